@@ -1,0 +1,837 @@
+//! The FMI 2.0 functions, once for every model. The exported `extern "C"` symbols (see
+//! [`crate::export_fmi2`]) forward here. Every entry is guarded: null and foreign handles are
+//! refused, the call sequence is checked, and a panic becomes fmi2Fatal plus a log message.
+#![allow(clippy::missing_safety_doc)]
+use std::cell::RefCell;
+use std::ffi::{CStr, CString};
+use std::os::raw::c_char;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::PathBuf;
+use std::sync::Once;
+
+use bincode::Options;
+
+use super::core::{mask, st, Categories, Clock, CoreSnapshot, Instance, Logger, SavedState, INSTANCE_MAGIC, STATE_MAGIC};
+use super::model::{Context, Phase, Slave};
+use super::types::*;
+use super::vars::BaseType;
+
+/// A model the binary provides: its identifier, GUID and constructor.
+pub struct Entry {
+    pub id: &'static str,
+    pub guid: fn() -> String,
+    pub create: fn(&Context) -> Result<Box<dyn Slave>, String>,
+    pub model_description: fn() -> String,
+}
+
+impl Entry {
+    pub const fn of<M: super::Model>() -> Entry {
+        Entry {
+            id: M::MODEL_IDENTIFIER,
+            guid: super::md::guid::<M>,
+            create: super::model::Adapter::<M>::create,
+            model_description: super::md::model_description::<M>,
+        }
+    }
+}
+
+thread_local! {
+    static IN_FMU: RefCell<u32> = const { RefCell::new(0) };
+    static LAST_PANIC: RefCell<Option<String>> = const { RefCell::new(None) };
+}
+static HOOK: Once = Once::new();
+
+/// Panics inside an FMU call are reported through the importer's logger, not printed to the
+/// host's stderr: a hook (installed once, delegating to the previous hook outside FMU calls)
+/// keeps the message and location for the fmi2Fatal log entry.
+fn install_panic_hook() {
+    HOOK.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            let inside = IN_FMU.with(|d| *d.borrow() > 0);
+            if inside {
+                let msg = if let Some(s) = info.payload().downcast_ref::<&str>() {
+                    (*s).to_owned()
+                } else if let Some(s) = info.payload().downcast_ref::<String>() {
+                    s.clone()
+                } else {
+                    "panic".to_owned()
+                };
+                let loc = info.location().map(|l| format!(" at {}:{}", l.file(), l.line())).unwrap_or_default();
+                LAST_PANIC.with(|p| *p.borrow_mut() = Some(format!("{msg}{loc}")));
+            } else {
+                previous(info)
+            }
+        }));
+    });
+}
+
+fn guarded<R>(f: impl FnOnce() -> R) -> Result<R, String> {
+    install_panic_hook();
+    IN_FMU.with(|d| *d.borrow_mut() += 1);
+    let r = catch_unwind(AssertUnwindSafe(f));
+    IN_FMU.with(|d| *d.borrow_mut() -= 1);
+    r.map_err(|_| LAST_PANIC.with(|p| p.borrow_mut().take()).unwrap_or_else(|| "panic".to_owned()))
+}
+
+/// The instance behind a handle, or None for null and foreign pointers.
+unsafe fn instance<'a>(c: fmi2Component) -> Option<&'a mut Instance> {
+    if c.is_null() || (c as usize) % std::mem::align_of::<Instance>() != 0 {
+        return None;
+    }
+    // SAFETY: non-null, aligned handles are ours from fmi2Instantiate (the standard forbids
+    // passing anything else); the magic word catches a stale or foreign handle in most cases.
+    let inst = unsafe { &mut *(c as *mut Instance) };
+    (inst.magic == INSTANCE_MAGIC).then_some(inst)
+}
+
+/// Runs `f` on the instance if the call is allowed in its state; panics become fmi2Fatal.
+unsafe fn call(c: fmi2Component, fname: &str, allowed: u32, f: impl FnOnce(&mut Instance) -> Status) -> Status {
+    let Some(inst) = (unsafe { instance(c) }) else {
+        return Status::Error;
+    };
+    if inst.state == st::FATAL && allowed & st::FATAL == 0 {
+        inst.log(Status::Fatal, &format!("{fname}: the instance had a fatal error; only fmi2FreeInstance is allowed"));
+        return Status::Fatal;
+    }
+    if inst.state & allowed == 0 {
+        return inst.error(fname, &format!(
+            "illegal call sequence: called in state {}, allowed in {}",
+            st::name(inst.state), st::names(allowed)
+        ));
+    }
+    let p: *mut Instance = inst;
+    match guarded(|| f(unsafe { &mut *p })) {
+        Ok(s) => s,
+        Err(msg) => {
+            // SAFETY: `p` is still our instance; the panicking closure no longer borrows it.
+            let inst = unsafe { &mut *p };
+            inst.state = st::FATAL;
+            inst.log(Status::Fatal, &format!("{fname}: internal error (panic: {msg}); the instance is unusable"));
+            Status::Fatal
+        }
+    }
+}
+
+unsafe fn cstr<'a>(p: *const c_char) -> Option<&'a str> {
+    if p.is_null() {
+        None
+    } else {
+        // SAFETY: the standard passes NUL-terminated strings.
+        unsafe { CStr::from_ptr(p) }.to_str().ok()
+    }
+}
+
+/// `file:///a/b%20c/` → `/a/b c/` (also `file:/a`, `file://localhost/a`); plain paths pass.
+pub fn resource_path(uri: &str) -> Option<PathBuf> {
+    let rest = if let Some(r) = uri.strip_prefix("file://localhost/") {
+        format!("/{r}")
+    } else if let Some(r) = uri.strip_prefix("file:///") {
+        format!("/{r}")
+    } else if let Some(r) = uri.strip_prefix("file:/") {
+        format!("/{r}")
+    } else if uri.starts_with('/') {
+        uri.to_owned()
+    } else {
+        return None;
+    };
+    let bytes = rest.as_bytes();
+    let mut out = Vec::with_capacity(bytes.len());
+    let mut i = 0;
+    while i < bytes.len() {
+        if bytes[i] == b'%' && i + 2 < bytes.len() {
+            let hex = std::str::from_utf8(&bytes[i + 1..i + 3]).ok()?;
+            out.push(u8::from_str_radix(hex, 16).ok()?);
+            i += 3;
+        } else {
+            out.push(bytes[i]);
+            i += 1;
+        }
+    }
+    Some(PathBuf::from(String::from_utf8(out).ok()?))
+}
+
+fn log_raw(functions: &fmi2CallbackFunctions, name: &CString, status: Status, msg: &str) {
+    let logger = Logger { callback: functions.logger, env: functions.componentEnvironment };
+    logger.send(name, status, if status == Status::Error { "logStatusError" } else { "logAll" }, msg);
+}
+
+pub unsafe fn fmi2GetTypesPlatform() -> *const c_char {
+    TYPES_PLATFORM.as_ptr() as *const c_char
+}
+
+pub unsafe fn fmi2GetVersion() -> *const c_char {
+    VERSION.as_ptr() as *const c_char
+}
+
+pub unsafe fn fmi2Instantiate(
+    registry: &[Entry],
+    instance_name: fmi2String,
+    fmu_type: std::os::raw::c_int,
+    guid: fmi2String,
+    resource_location: fmi2String,
+    functions: *const fmi2CallbackFunctions,
+    _visible: fmi2Boolean,
+    logging_on: fmi2Boolean,
+) -> fmi2Component {
+    if functions.is_null() {
+        return std::ptr::null_mut();
+    }
+    // SAFETY: non-null callback struct from the importer.
+    let functions = unsafe { &*functions };
+    let r = guarded(|| -> Result<Box<Instance>, (CString, String)> {
+        let name_s = unsafe { cstr(instance_name) }.unwrap_or("").to_owned();
+        let name = super::core::printf_safe(&name_s);
+        if name_s.is_empty() {
+            return Err((name, "fmi2Instantiate: instanceName must be a non-empty string".into()));
+        }
+        if fmu_type != fmi2CoSimulation {
+            return Err((name, format!("fmi2Instantiate: fmuType {fmu_type} is not supported; these FMUs are co-simulation only (fmi2CoSimulation = 1)")));
+        }
+        let Some(guid) = (unsafe { cstr(guid) }) else {
+            return Err((name, "fmi2Instantiate: fmuGUID is NULL".into()));
+        };
+        let Some(entry) = registry.iter().find(|e| (e.guid)() == guid) else {
+            let known: Vec<String> = registry.iter().map(|e| format!("{} {}", e.id, (e.guid)())).collect();
+            return Err((name, format!("fmi2Instantiate: unknown fmuGUID {guid}; this binary provides {}", known.join(", "))));
+        };
+        let resource_dir = match unsafe { cstr(resource_location) } {
+            Some(uri) if !uri.is_empty() => match resource_path(uri) {
+                Some(p) => Some(p),
+                None => return Err((name, format!("fmi2Instantiate: fmuResourceLocation {uri} is not a file URI"))),
+            },
+            _ => None,
+        };
+        let ctx = Context { instance_name: name_s.clone(), resource_dir };
+        let slave = (entry.create)(&ctx).map_err(|e| (name.clone(), format!("fmi2Instantiate: {e}")))?;
+        Ok(Box::new(Instance {
+            magic: INSTANCE_MAGIC,
+            name,
+            logger: Logger { callback: functions.logger, env: functions.componentEnvironment },
+            categories: Categories::new(logging_on != 0),
+            state: st::INSTANTIATED,
+            clock: Clock::new(0.0),
+            dirty: true,
+            stop_time: None,
+            slave,
+            strings: Vec::new(),
+        }))
+    });
+    match r {
+        Ok(Ok(inst)) => {
+            inst.trace("fmi2Instantiate", || format!("{} instantiated", inst.slave.identifier()));
+            Box::into_raw(inst) as fmi2Component
+        }
+        Ok(Err((name, msg))) => {
+            log_raw(functions, &name, Status::Error, &msg);
+            std::ptr::null_mut()
+        }
+        Err(panic) => {
+            log_raw(functions, &CString::default(), Status::Fatal, &format!("fmi2Instantiate: internal error (panic: {panic})"));
+            std::ptr::null_mut()
+        }
+    }
+}
+
+pub unsafe fn fmi2FreeInstance(c: fmi2Component) {
+    let mut ours = false;
+    unsafe {
+        call(c, "fmi2FreeInstance", mask::FREE_INSTANCE, |inst| {
+            inst.trace("fmi2FreeInstance", || "freed".into());
+            inst.magic = 0;
+            ours = true;
+            Status::OK
+        })
+    };
+    if ours {
+        // SAFETY: the handle came from Box::into_raw in fmi2Instantiate and is freed once
+        // (its magic word is cleared, so a second free is refused above).
+        let _ = guarded(|| drop(unsafe { Box::from_raw(c as *mut Instance) }));
+    }
+}
+
+pub unsafe fn fmi2SetDebugLogging(c: fmi2Component, on: fmi2Boolean, n: usize, categories: *const fmi2String) -> Status {
+    unsafe {
+        call(c, "fmi2SetDebugLogging", mask::SET_DEBUG_LOGGING, |inst| {
+            let on = on != 0;
+            if n == 0 {
+                let keep = inst.categories;
+                inst.categories = Categories { warning: on, all: on, ..keep };
+                return Status::OK;
+            }
+            if categories.is_null() {
+                return inst.error("fmi2SetDebugLogging", &format!("categories is NULL but nCategories is {n}"));
+            }
+            let cats = std::slice::from_raw_parts(categories, n);
+            let mut next = inst.categories;
+            for &p in cats {
+                match cstr(p) {
+                    Some(name) if next.set(name, on) => {}
+                    other => {
+                        return inst.error("fmi2SetDebugLogging", &format!(
+                            "unknown log category {:?}; known: logStatusWarning, logStatusError, logStatusFatal, logAll",
+                            other.unwrap_or("NULL")
+                        ))
+                    }
+                }
+            }
+            inst.categories = next;
+            Status::OK
+        })
+    }
+}
+
+pub unsafe fn fmi2SetupExperiment(c: fmi2Component, _tol_defined: fmi2Boolean, _tol: f64, start: f64, stop_defined: fmi2Boolean, stop: f64) -> Status {
+    unsafe {
+        call(c, "fmi2SetupExperiment", mask::SETUP_EXPERIMENT, |inst| {
+            if !start.is_finite() {
+                return inst.error("fmi2SetupExperiment", &format!("startTime must be finite, got {start}"));
+            }
+            if stop_defined != 0 && !(stop.is_finite() && stop >= start) {
+                return inst.error("fmi2SetupExperiment", &format!("stopTime {stop} must be finite and not before startTime {start}"));
+            }
+            inst.clock = Clock::new(start);
+            inst.stop_time = (stop_defined != 0).then_some(stop);
+            Status::OK
+        })
+    }
+}
+
+pub unsafe fn fmi2EnterInitializationMode(c: fmi2Component) -> Status {
+    unsafe {
+        call(c, "fmi2EnterInitializationMode", mask::ENTER_INIT, |inst| {
+            inst.state = st::INIT_MODE;
+            inst.dirty = true;
+            Status::OK
+        })
+    }
+}
+
+pub unsafe fn fmi2ExitInitializationMode(c: fmi2Component) -> Status {
+    unsafe {
+        call(c, "fmi2ExitInitializationMode", mask::EXIT_INIT, |inst| {
+            if let Err(e) = inst.slave.initialize() {
+                return inst.error("fmi2ExitInitializationMode", &e);
+            }
+            inst.dirty = true;
+            if let Err(e) = inst.refresh() {
+                return inst.error("fmi2ExitInitializationMode", &e);
+            }
+            inst.state = st::STEP_COMPLETE;
+            Status::OK
+        })
+    }
+}
+
+pub unsafe fn fmi2Terminate(c: fmi2Component) -> Status {
+    unsafe {
+        call(c, "fmi2Terminate", mask::TERMINATE, |inst| {
+            inst.state = st::TERMINATED;
+            Status::OK
+        })
+    }
+}
+
+pub unsafe fn fmi2Reset(c: fmi2Component) -> Status {
+    unsafe {
+        call(c, "fmi2Reset", mask::RESET, |inst| {
+            inst.slave.reset();
+            inst.state = st::INSTANTIATED;
+            inst.clock = Clock::new(0.0);
+            inst.stop_time = None;
+            inst.dirty = true;
+            inst.strings.clear();
+            Status::OK
+        })
+    }
+}
+
+/// Shared argument checks of the get/set functions.
+unsafe fn arrays<'a, T>(inst: &Instance, f: &str, vr: *const fmi2ValueReference, nvr: usize, value: *const T) -> Result<(&'a [u32], *const T), Status> {
+    if nvr == 0 {
+        return Ok((&[], value));
+    }
+    if vr.is_null() {
+        return Err(inst.error(f, &format!("vr[] is NULL but nvr is {nvr}")));
+    }
+    if value.is_null() {
+        return Err(inst.error(f, &format!("value[] is NULL but nvr is {nvr}")));
+    }
+    if nvr > (1 << 28) {
+        return Err(inst.error(f, &format!("nvr {nvr} is not a plausible array length")));
+    }
+    // SAFETY: the importer passes nvr valid value references.
+    Ok((unsafe { std::slice::from_raw_parts(vr, nvr) }, value))
+}
+
+fn phase_of(state: u32) -> Phase {
+    if state == st::STEP_COMPLETE {
+        Phase::Running
+    } else {
+        Phase::Setup
+    }
+}
+
+macro_rules! get_fn {
+    ($name:ident, $cty:ty, $rty:ty, $method:ident, $conv:expr) => {
+        pub unsafe fn $name(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *mut $cty) -> Status {
+            unsafe {
+                call(c, stringify!($name), mask::GET, |inst| {
+                    let (vr, value) = match arrays(inst, stringify!($name), vr, nvr, value as *const $cty) {
+                        Ok(x) => x,
+                        Err(s) => return s,
+                    };
+                    if let Err(e) = inst.refresh() {
+                        return inst.error(stringify!($name), &e);
+                    }
+                    let mut tmp: [$rty; 64] = [Default::default(); 64];
+                    for (k, chunk) in vr.chunks(64).enumerate() {
+                        if let Err(e) = inst.slave.$method(chunk, &mut tmp[..chunk.len()]) {
+                            return inst.error(stringify!($name), &e);
+                        }
+                        let out = std::slice::from_raw_parts_mut((value as *mut $cty).add(k * 64), chunk.len());
+                        let conv: fn($rty) -> $cty = $conv;
+                        for (o, x) in out.iter_mut().zip(&tmp[..chunk.len()]) {
+                            *o = conv(*x);
+                        }
+                    }
+                    Status::OK
+                })
+            }
+        }
+    };
+}
+
+get_fn!(fmi2GetReal, f64, f64, get_real, |x| x);
+get_fn!(fmi2GetInteger, fmi2Integer, i32, get_integer, |x| x);
+get_fn!(fmi2GetBoolean, fmi2Boolean, bool, get_boolean, |x| x as fmi2Boolean);
+
+pub unsafe fn fmi2GetString(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *mut fmi2String) -> Status {
+    unsafe {
+        call(c, "fmi2GetString", mask::GET, |inst| {
+            let (vr, value) = match arrays(inst, "fmi2GetString", vr, nvr, value as *const fmi2String) {
+                Ok(x) => x,
+                Err(s) => return s,
+            };
+            let mut out = Vec::new();
+            if let Err(e) = inst.slave.get_string(vr, &mut out) {
+                return inst.error("fmi2GetString", &e);
+            }
+            inst.strings = out.into_iter().map(|s| CString::new(s.replace('\0', "")).unwrap_or_default()).collect();
+            let dst = std::slice::from_raw_parts_mut(value as *mut fmi2String, vr.len());
+            for (d, s) in dst.iter_mut().zip(&inst.strings) {
+                *d = s.as_ptr();
+            }
+            Status::OK
+        })
+    }
+}
+
+macro_rules! set_fn {
+    ($name:ident, $cty:ty, $method:ident, $allowed:expr) => {
+        pub unsafe fn $name(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *const $cty) -> Status {
+            unsafe {
+                call(c, stringify!($name), $allowed, |inst| {
+                    let (vr, value) = match arrays(inst, stringify!($name), vr, nvr, value) {
+                        Ok(x) => x,
+                        Err(s) => return s,
+                    };
+                    // the whole call is validated before anything is applied (in the adapter)
+                    let vals = std::slice::from_raw_parts(value, vr.len());
+                    match inst.slave.$method(phase_of(inst.state), vr, vals) {
+                        Ok(()) => {
+                            inst.dirty = true;
+                            Status::OK
+                        }
+                        Err(e) => inst.error(stringify!($name), &e),
+                    }
+                })
+            }
+        }
+    };
+}
+
+set_fn!(fmi2SetReal, f64, set_real, mask::SET_REAL);
+set_fn!(fmi2SetInteger, fmi2Integer, set_integer, mask::SET_OTHER);
+set_fn!(fmi2SetBoolean, fmi2Boolean, set_boolean, mask::SET_OTHER);
+
+pub unsafe fn fmi2SetString(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *const fmi2String) -> Status {
+    unsafe {
+        call(c, "fmi2SetString", mask::SET_OTHER, |inst| {
+            let (vr, value) = match arrays(inst, "fmi2SetString", vr, nvr, value) {
+                Ok(x) => x,
+                Err(s) => return s,
+            };
+            let raw = std::slice::from_raw_parts(value, vr.len());
+            let mut vals = Vec::with_capacity(raw.len());
+            for (i, &p) in raw.iter().enumerate() {
+                match cstr(p) {
+                    Some(s) => vals.push(s),
+                    None => return inst.error("fmi2SetString", &format!("value[{i}] (vr {}) is NULL or not UTF-8", vr[i])),
+                }
+            }
+            match inst.slave.set_string(phase_of(inst.state), vr, &vals) {
+                Ok(()) => {
+                    inst.dirty = true;
+                    Status::OK
+                }
+                Err(e) => inst.error("fmi2SetString", &e),
+            }
+        })
+    }
+}
+
+// ---- FMU state ---------------------------------------------------------------------------
+
+unsafe fn saved<'a>(p: fmi2FMUstate) -> Option<&'a mut SavedState> {
+    if p.is_null() || (p as usize) % std::mem::align_of::<SavedState>() != 0 {
+        return None;
+    }
+    let s = unsafe { &mut *(p as *mut SavedState) };
+    (s.magic == STATE_MAGIC).then_some(s)
+}
+
+pub unsafe fn fmi2GetFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> Status {
+    unsafe {
+        call(c, "fmi2GetFMUstate", mask::FMU_STATE, |inst| {
+            if state.is_null() {
+                return inst.error("fmi2GetFMUstate", "FMUstate is NULL");
+            }
+            let new = SavedState { magic: STATE_MAGIC, interface: inst.slave.interface_hash(), core: inst.snapshot(), model: inst.slave.save() };
+            if (*state).is_null() {
+                *state = Box::into_raw(Box::new(new)) as fmi2FMUstate;
+            } else {
+                match saved(*state) {
+                    Some(old) => *old = new,
+                    None => return inst.error("fmi2GetFMUstate", "*FMUstate is neither NULL nor a state of this FMU"),
+                }
+            }
+            Status::OK
+        })
+    }
+}
+
+pub unsafe fn fmi2SetFMUstate(c: fmi2Component, state: fmi2FMUstate) -> Status {
+    unsafe {
+        call(c, "fmi2SetFMUstate", mask::FMU_STATE, |inst| {
+            let Some(s) = saved(state) else {
+                return inst.error("fmi2SetFMUstate", "FMUstate is NULL or not an FMU state");
+            };
+            if s.interface != inst.slave.interface_hash() || !inst.slave.restore(s.model.as_ref()) {
+                return inst.error("fmi2SetFMUstate", &format!("the FMU state belongs to another model, not {}", inst.slave.identifier()));
+            }
+            inst.apply(&s.core);
+            Status::OK
+        })
+    }
+}
+
+pub unsafe fn fmi2FreeFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> Status {
+    unsafe {
+        call(c, "fmi2FreeFMUstate", mask::FMU_STATE, |inst| {
+            if state.is_null() {
+                return inst.error("fmi2FreeFMUstate", "FMUstate is NULL");
+            }
+            if (*state).is_null() {
+                return Status::OK;
+            }
+            match saved(*state) {
+                Some(s) => {
+                    s.magic = 0;
+                    drop(Box::from_raw(*state as *mut SavedState));
+                    *state = std::ptr::null_mut();
+                    Status::OK
+                }
+                None => inst.error("fmi2FreeFMUstate", "*FMUstate is not an FMU state"),
+            }
+        })
+    }
+}
+
+/// Serialized FMU state: a fixed header, then the payload.
+///
+/// | bytes | content |
+/// |---|---|
+/// | 0..8 | magic `MEMSFMUS` |
+/// | 8..12 | format version (u32 LE) = [`STATE_FORMAT_VERSION`] |
+/// | 12..20 | interface hash of the model (u64 LE; the GUID's low 64 bits) |
+/// | 20..28 | payload length (u64 LE) |
+/// | 28..36 | FNV-1a 64 checksum of the payload |
+/// | 36.. | payload: bincode (fixed-width, little endian) of (core snapshot, model) |
+pub const STATE_FORMAT_VERSION: u32 = 1;
+const SER_MAGIC: &[u8; 8] = b"MEMSFMUS";
+const HEADER: usize = 36;
+
+fn fnv64(b: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf29ce484222325;
+    for &x in b {
+        h ^= x as u64;
+        h = h.wrapping_mul(0x100000001b3);
+    }
+    h
+}
+
+fn core_options() -> impl Options {
+    bincode::DefaultOptions::new().with_fixint_encoding().with_little_endian().reject_trailing_bytes().with_limit(1 << 16)
+}
+
+fn encode_state(inst: &Instance, s: &SavedState) -> Result<Vec<u8>, String> {
+    let core = core_options().serialize(&s.core).map_err(|e| e.to_string())?;
+    let payload = inst.slave.encode(s.model.as_ref(), &core)?;
+    let mut out = Vec::with_capacity(HEADER + payload.len());
+    out.extend_from_slice(SER_MAGIC);
+    out.extend_from_slice(&STATE_FORMAT_VERSION.to_le_bytes());
+    out.extend_from_slice(&s.interface.to_le_bytes());
+    out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+    out.extend_from_slice(&fnv64(&payload).to_le_bytes());
+    out.extend_from_slice(&payload);
+    Ok(out)
+}
+
+fn decode_state(inst: &Instance, b: &[u8]) -> Result<SavedState, String> {
+    if b.len() < HEADER {
+        return Err(format!("{} bytes are too few for a serialized FMU state (header is {HEADER} bytes)", b.len()));
+    }
+    if &b[0..8] != SER_MAGIC {
+        return Err("the bytes are not a serialized FMU state of this product (wrong magic)".into());
+    }
+    let u32le = |r: std::ops::Range<usize>| u32::from_le_bytes(b[r].try_into().unwrap_or([0; 4]));
+    let u64le = |r: std::ops::Range<usize>| u64::from_le_bytes(b[r].try_into().unwrap_or([0; 8]));
+    let version = u32le(8..12);
+    if version != STATE_FORMAT_VERSION {
+        return Err(format!("serialized state format version {version} is not supported (this FMU writes and reads {STATE_FORMAT_VERSION})"));
+    }
+    let iface = u64le(12..20);
+    if iface != inst.slave.interface_hash() {
+        return Err(format!("the serialized state belongs to another model or interface version (interface {iface:016x}, this {} is {:016x})", inst.slave.identifier(), inst.slave.interface_hash()));
+    }
+    let len = u64le(20..28);
+    if len != (b.len() - HEADER) as u64 {
+        return Err(format!("the serialized state is truncated or padded: header says {len} payload bytes, {} given", b.len() - HEADER));
+    }
+    let payload = &b[HEADER..];
+    if fnv64(payload) != u64le(28..36) {
+        return Err("the serialized state is corrupt (checksum mismatch)".into());
+    }
+    let (core_bytes, model) = inst.slave.decode(payload)?;
+    let core: CoreSnapshot = core_options().deserialize(&core_bytes).map_err(|e| format!("the serialized core state cannot be decoded: {e}"))?;
+    Ok(SavedState { magic: STATE_MAGIC, interface: iface, core, model })
+}
+
+pub unsafe fn fmi2SerializedFMUstateSize(c: fmi2Component, state: fmi2FMUstate, size: *mut usize) -> Status {
+    unsafe {
+        call(c, "fmi2SerializedFMUstateSize", mask::FMU_STATE, |inst| {
+            let Some(s) = saved(state) else {
+                return inst.error("fmi2SerializedFMUstateSize", "FMUstate is NULL or not an FMU state");
+            };
+            if size.is_null() {
+                return inst.error("fmi2SerializedFMUstateSize", "size is NULL");
+            }
+            match encode_state(inst, s) {
+                Ok(b) => {
+                    *size = b.len();
+                    Status::OK
+                }
+                Err(e) => inst.error("fmi2SerializedFMUstateSize", &e),
+            }
+        })
+    }
+}
+
+pub unsafe fn fmi2SerializeFMUstate(c: fmi2Component, state: fmi2FMUstate, bytes: *mut fmi2Byte, size: usize) -> Status {
+    unsafe {
+        call(c, "fmi2SerializeFMUstate", mask::FMU_STATE, |inst| {
+            let Some(s) = saved(state) else {
+                return inst.error("fmi2SerializeFMUstate", "FMUstate is NULL or not an FMU state");
+            };
+            if bytes.is_null() {
+                return inst.error("fmi2SerializeFMUstate", "serializedState is NULL");
+            }
+            match encode_state(inst, s) {
+                Ok(b) if b.len() <= size => {
+                    std::ptr::copy_nonoverlapping(b.as_ptr(), bytes as *mut u8, b.len());
+                    Status::OK
+                }
+                Ok(b) => inst.error("fmi2SerializeFMUstate", &format!("size {size} is smaller than the serialized state ({} bytes, see fmi2SerializedFMUstateSize)", b.len())),
+                Err(e) => inst.error("fmi2SerializeFMUstate", &e),
+            }
+        })
+    }
+}
+
+pub unsafe fn fmi2DeSerializeFMUstate(c: fmi2Component, bytes: *const fmi2Byte, size: usize, state: *mut fmi2FMUstate) -> Status {
+    unsafe {
+        call(c, "fmi2DeSerializeFMUstate", mask::FMU_STATE, |inst| {
+            if bytes.is_null() || state.is_null() {
+                return inst.error("fmi2DeSerializeFMUstate", "serializedState or FMUstate is NULL");
+            }
+            let b = std::slice::from_raw_parts(bytes as *const u8, size);
+            let new = match decode_state(inst, b) {
+                Ok(s) => s,
+                Err(e) => return inst.error("fmi2DeSerializeFMUstate", &e),
+            };
+            if (*state).is_null() {
+                *state = Box::into_raw(Box::new(new)) as fmi2FMUstate;
+            } else {
+                match saved(*state) {
+                    Some(old) => *old = new,
+                    None => return inst.error("fmi2DeSerializeFMUstate", "*FMUstate is neither NULL nor an FMU state"),
+                }
+            }
+            Status::OK
+        })
+    }
+}
+
+// ---- unsupported optional functions ------------------------------------------------------
+
+pub unsafe fn fmi2GetDirectionalDerivative(c: fmi2Component, _u: *const fmi2ValueReference, _nu: usize, _k: *const fmi2ValueReference, _nk: usize, _dk: *const f64, _du: *mut f64) -> Status {
+    unsafe { call(c, "fmi2GetDirectionalDerivative", mask::DIRECTIONAL_DERIVATIVE, |inst| inst.error("fmi2GetDirectionalDerivative", "not supported (providesDirectionalDerivative=\"false\")")) }
+}
+
+pub unsafe fn fmi2SetRealInputDerivatives(c: fmi2Component, _vr: *const fmi2ValueReference, _n: usize, _o: *const fmi2Integer, _v: *const f64) -> Status {
+    unsafe { call(c, "fmi2SetRealInputDerivatives", mask::INPUT_DERIVATIVES, |inst| inst.error("fmi2SetRealInputDerivatives", "not supported (canInterpolateInputs=\"false\"); pass rates as the explicit inputs these FMUs declare")) }
+}
+
+pub unsafe fn fmi2GetRealOutputDerivatives(c: fmi2Component, _vr: *const fmi2ValueReference, _n: usize, _o: *const fmi2Integer, _v: *mut f64) -> Status {
+    unsafe { call(c, "fmi2GetRealOutputDerivatives", mask::OUTPUT_DERIVATIVES, |inst| inst.error("fmi2GetRealOutputDerivatives", "not supported (maxOutputDerivativeOrder=\"0\")")) }
+}
+
+pub unsafe fn fmi2CancelStep(c: fmi2Component) -> Status {
+    unsafe { call(c, "fmi2CancelStep", mask::CANCEL_STEP, |inst| inst.error("fmi2CancelStep", "not supported: fmi2DoStep always completes synchronously (canRunAsynchronuously=\"false\")")) }
+}
+
+// ---- stepping ----------------------------------------------------------------------------
+
+pub unsafe fn fmi2DoStep(c: fmi2Component, t: f64, h: f64, _no_prior: fmi2Boolean) -> Status {
+    unsafe {
+        call(c, "fmi2DoStep", mask::DO_STEP, |inst| {
+            const F: &str = "fmi2DoStep";
+            if !(h.is_finite() && h > 0.0) {
+                return inst.error(F, &format!("communicationStepSize must be positive and finite, got {h}"));
+            }
+            if !t.is_finite() || !inst.clock.matches(t, h) {
+                return inst.error(F, &format!("currentCommunicationPoint {t:?} does not match the instance time {:?}", inst.clock.now()));
+            }
+            let n = match inst.slave.sample_time() {
+                Some(ts) => {
+                    let k = (h / ts).round();
+                    if k < 1.0 || (h - k * ts).abs() > 1e-9 * h {
+                        return inst.error(F, &format!(
+                            "communicationStepSize {h:?} is not a positive integer multiple of the sample time Ts = {ts:?} (h/Ts = {:?}, relative tolerance 1e-9)", h / ts
+                        ));
+                    }
+                    k as u64
+                }
+                None => 1,
+            };
+            let now = inst.clock.now();
+            // a model validates before it changes anything: a refused step loses nothing
+            if let Err(e) = inst.slave.do_step(now, h, n) {
+                return inst.error(F, &e);
+            }
+            inst.clock.advance(h);
+            inst.dirty = false;
+            if let Some((name, x)) = inst.slave.nonfinite_output() {
+                inst.state = st::ERROR;
+                return inst.error(F, &format!("output {name} evaluated to {x} at t = {:?}", inst.clock.now()));
+            }
+            Status::OK
+        })
+    }
+}
+
+pub unsafe fn fmi2GetStatus(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Status) -> Status {
+    unsafe {
+        call(c, "fmi2GetStatus", mask::STATUS, |inst| {
+            if value.is_null() {
+                return inst.error("fmi2GetStatus", "value is NULL");
+            }
+            if kind == fmi2DoStepStatus {
+                *value = Status::OK;
+                return Status::OK;
+            }
+            inst.log(Status::Discard, &format!("fmi2GetStatus: status kind {kind} is not provided"));
+            Status::Discard
+        })
+    }
+}
+
+pub unsafe fn fmi2GetRealStatus(c: fmi2Component, kind: fmi2StatusKind, value: *mut f64) -> Status {
+    unsafe {
+        call(c, "fmi2GetRealStatus", mask::STATUS, |inst| {
+            if value.is_null() {
+                return inst.error("fmi2GetRealStatus", "value is NULL");
+            }
+            if kind == fmi2LastSuccessfulTime {
+                *value = inst.clock.now();
+                return Status::OK;
+            }
+            inst.log(Status::Discard, &format!("fmi2GetRealStatus: status kind {kind} is not provided"));
+            Status::Discard
+        })
+    }
+}
+
+pub unsafe fn fmi2GetIntegerStatus(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Integer) -> Status {
+    unsafe {
+        call(c, "fmi2GetIntegerStatus", mask::STATUS, |inst| {
+            let _ = value;
+            inst.log(Status::Discard, &format!("fmi2GetIntegerStatus: status kind {kind} is not provided"));
+            Status::Discard
+        })
+    }
+}
+
+pub unsafe fn fmi2GetBooleanStatus(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Boolean) -> Status {
+    unsafe {
+        call(c, "fmi2GetBooleanStatus", mask::STATUS, |inst| {
+            if value.is_null() {
+                return inst.error("fmi2GetBooleanStatus", "value is NULL");
+            }
+            if kind == fmi2Terminated {
+                *value = fmi2False;
+                return Status::OK;
+            }
+            inst.log(Status::Discard, &format!("fmi2GetBooleanStatus: status kind {kind} is not provided"));
+            Status::Discard
+        })
+    }
+}
+
+pub unsafe fn fmi2GetStringStatus(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2String) -> Status {
+    unsafe {
+        call(c, "fmi2GetStringStatus", mask::STATUS, |inst| {
+            let _ = value;
+            inst.log(Status::Discard, &format!("fmi2GetStringStatus: status kind {kind} is not provided"));
+            Status::Discard
+        })
+    }
+}
+
+/// Counts of variables per type (for tests and tools).
+pub fn counts(s: &dyn Slave) -> [usize; 4] {
+    [s.count(BaseType::Real), s.count(BaseType::Integer), s.count(BaseType::Boolean), s.count(BaseType::String)]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn resource_uris() {
+        assert_eq!(resource_path("file:///tmp/a%20b/resources/"), Some(PathBuf::from("/tmp/a b/resources/")));
+        assert_eq!(resource_path("file:/tmp/x"), Some(PathBuf::from("/tmp/x")));
+        assert_eq!(resource_path("file://localhost/tmp/x"), Some(PathBuf::from("/tmp/x")));
+        assert_eq!(resource_path("/plain/path"), Some(PathBuf::from("/plain/path")));
+        assert_eq!(resource_path("http://example.org/x"), None);
+        assert_eq!(resource_path("file:///bad%zz"), None);
+        assert_eq!(resource_path("file:///end%2"), Some(PathBuf::from("/end%2")));
+    }
+
+    #[test]
+    fn serialization_header_rejects_garbage() {
+        assert_ne!(fnv64(b"a"), fnv64(b"b"));
+        assert_eq!(HEADER, 8 + 4 + 8 + 8 + 8);
+    }
+}

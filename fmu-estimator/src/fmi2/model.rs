@@ -1,0 +1,312 @@
+//! What an FMU provides to the layer: a model struct with a variable table and four calls.
+use std::any::Any;
+use std::path::PathBuf;
+
+use bincode::Options;
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+
+use super::vars::{BaseType, Causality, Kind, Var, Variability, VrMap};
+
+/// What `fmi2Instantiate` passes on to a model.
+#[derive(Clone, Debug)]
+pub struct Context {
+    pub instance_name: String,
+    /// The FMU's `resources/` folder, decoded from the `fmuResourceLocation` URI (if given).
+    pub resource_dir: Option<PathBuf>,
+}
+
+/// `DefaultExperiment` of the model description.
+#[derive(Clone, Copy, Debug)]
+pub struct DefaultExperiment {
+    pub start_time: f64,
+    pub stop_time: f64,
+    pub step_size: f64,
+}
+
+/// An FMU's model. Its state is the struct (deep-copied by `Clone`, serialised by serde), so
+/// FMU states, reset and serialisation come for free; the layer owns time and the call sequence.
+///
+/// Contract: `do_step` validates before it changes anything, so an `Err` leaves the model as it
+/// was; outputs are finite after `calculate` and `do_step`.
+pub trait Model: Clone + Send + Serialize + DeserializeOwned + 'static {
+    /// `modelIdentifier`, also the name of the shared object inside the FMU.
+    const MODEL_IDENTIFIER: &'static str;
+    /// One-line description for the model description.
+    const DESCRIPTION: &'static str;
+    /// The suggested experiment.
+    const DEFAULT_EXPERIMENT: Option<DefaultExperiment> = None;
+
+    /// The variable table (the one source of truth of the interface).
+    fn variables() -> &'static [Var<Self>];
+    /// A new model at instantiation; the layer then applies every start value of the table.
+    fn new(ctx: &Context) -> Result<Self, String>;
+    /// `fmi2ExitInitializationMode`: check the parameters, derive what depends on them.
+    /// An `Err` names the offending variable and value; the instance stays in initialisation
+    /// mode so the importer can correct it.
+    fn initialize(&mut self) -> Result<(), String>;
+    /// Bring outputs up to date with the current inputs without advancing time
+    /// (direct feedthrough). An `Err` (inputs outside the model's domain, named with their
+    /// values) must leave the previous outputs in place. The default does nothing.
+    fn calculate(&mut self) -> Result<(), String> {
+        Ok(())
+    }
+    /// The sample period of a sampled model: communication steps must be integer multiples.
+    fn sample_time(&self) -> Option<f64> {
+        None
+    }
+    /// Advance from `t` to `t + h`; `n_samples` is `h / Ts` for a sampled model, else 1.
+    fn do_step(&mut self, t: f64, h: f64, n_samples: u64) -> Result<(), String>;
+}
+
+/// When a set happens, for the variability rules of FMI 2.0 (section 4.2.4 / 2.2.7).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    /// Instantiated or initialisation mode: parameters and inputs may be set.
+    Setup,
+    /// Between steps: inputs and tunable parameters only.
+    Running,
+}
+
+/// The type-erased model, as the layer sees it. Implemented once, for [`Adapter`].
+pub trait Slave: Send {
+    fn identifier(&self) -> &'static str;
+    fn interface_hash(&self) -> u64;
+    fn count(&self, t: BaseType) -> usize;
+    fn set_real(&mut self, phase: Phase, vr: &[u32], v: &[f64]) -> Result<(), String>;
+    fn set_integer(&mut self, phase: Phase, vr: &[u32], v: &[i32]) -> Result<(), String>;
+    /// FMI Booleans: any non-zero integer is true.
+    fn set_boolean(&mut self, phase: Phase, vr: &[u32], v: &[i32]) -> Result<(), String>;
+    fn set_string(&mut self, phase: Phase, vr: &[u32], v: &[&str]) -> Result<(), String>;
+    fn get_real(&self, vr: &[u32], out: &mut [f64]) -> Result<(), String>;
+    fn get_integer(&self, vr: &[u32], out: &mut [i32]) -> Result<(), String>;
+    fn get_boolean(&self, vr: &[u32], out: &mut [bool]) -> Result<(), String>;
+    fn get_string(&self, vr: &[u32], out: &mut Vec<String>) -> Result<(), String>;
+    fn initialize(&mut self) -> Result<(), String>;
+    fn calculate(&mut self) -> Result<(), String>;
+    fn sample_time(&self) -> Option<f64>;
+    fn do_step(&mut self, t: f64, h: f64, n: u64) -> Result<(), String>;
+    /// First output that is not finite, if any.
+    fn nonfinite_output(&self) -> Option<(&'static str, f64)>;
+    fn reset(&mut self);
+    fn save(&self) -> Box<dyn Any + Send>;
+    fn restore(&mut self, state: &(dyn Any + Send)) -> bool;
+    fn encode(&self, state: &(dyn Any + Send), core: &[u8]) -> Result<Vec<u8>, String>;
+    fn decode(&self, bytes: &[u8]) -> Result<(Vec<u8>, Box<dyn Any + Send>), String>;
+}
+
+/// Couples a [`Model`] to the layer: variable access by value reference with the checks of the
+/// standard, and state handling.
+pub struct Adapter<M: Model> {
+    model: M,
+    pristine: M,
+    map: VrMap,
+    hash: u64,
+}
+
+impl<M: Model> Adapter<M> {
+    pub fn create(ctx: &Context) -> Result<Box<dyn Slave>, String> {
+        let vars = M::variables();
+        let mut model = M::new(ctx)?;
+        for v in vars {
+            v.apply_start(&mut model);
+        }
+        Ok(Box::new(Adapter { pristine: model.clone(), model, map: VrMap::new(vars), hash: super::md::interface_hash::<M>() as u64 }))
+    }
+
+    fn lookup(&self, t: BaseType, vr: u32) -> Result<&'static Var<M>, String> {
+        let idx = self.map.of(t);
+        match idx.get(vr as usize) {
+            Some(&i) => Ok(&M::variables()[i]),
+            None => Err(format!(
+                "unknown value reference {vr} for type {} ({} has {} {} variables, value references 0..{})",
+                t.as_str(), M::MODEL_IDENTIFIER, idx.len(), t.as_str(), idx.len().saturating_sub(1)
+            )),
+        }
+    }
+
+    fn settable(&self, t: BaseType, vr: u32, phase: Phase) -> Result<&'static Var<M>, String> {
+        let v = self.lookup(t, vr)?;
+        match (v.causality, v.variability, phase) {
+            (Causality::Output, ..) | (Causality::Local, ..) => Err(format!(
+                "variable {} (vr {vr}) is {} {}: it cannot be set", v.name,
+                if v.causality == Causality::Output { "an" } else { "a" }, v.causality.as_str()
+            )),
+            (Causality::Parameter, Variability::Fixed, Phase::Running) => Err(format!(
+                "variable {} (vr {vr}) is a fixed parameter: it can be set only before fmi2ExitInitializationMode",
+                v.name
+            )),
+            _ => Ok(v),
+        }
+    }
+}
+
+macro_rules! setter {
+    ($fn:ident, $ty:ty, $bt:expr, $variant:ident, $check:expr, $conv:expr) => {
+        fn $fn(&mut self, phase: Phase, vr: &[u32], v: &[$ty]) -> Result<(), String> {
+            // validate everything first: a rejected call changes nothing
+            for (r, x) in vr.iter().zip(v) {
+                let var = self.settable($bt, *r, phase)?;
+                let check: fn(&Var<M>, u32, &$ty) -> Result<(), String> = $check;
+                check(var, *r, x)?;
+            }
+            for (r, x) in vr.iter().zip(v) {
+                if let Kind::$variant { set, .. } = &self.lookup($bt, *r)?.kind {
+                    let conv: fn(&$ty) -> _ = $conv;
+                    set(&mut self.model, conv(x));
+                }
+            }
+            Ok(())
+        }
+    };
+}
+
+macro_rules! getter {
+    ($fn:ident, $ty:ty, $bt:expr, $variant:ident) => {
+        fn $fn(&self, vr: &[u32], out: &mut [$ty]) -> Result<(), String> {
+            for (r, o) in vr.iter().zip(out.iter_mut()) {
+                if let Kind::$variant { get, .. } = &self.lookup($bt, *r)?.kind {
+                    *o = get(&self.model);
+                }
+            }
+            Ok(())
+        }
+    };
+}
+
+fn check_real<M>(v: &Var<M>, vr: u32, x: &f64) -> Result<(), String> {
+    if !x.is_finite() {
+        return Err(format!("variable {} (vr {vr}) cannot be set to {x}: values must be finite", v.name));
+    }
+    if let Kind::Real { min, max, unit, .. } = v.kind {
+        let u = unit.unwrap_or("");
+        if let Some(lo) = min {
+            if *x < lo {
+                return Err(format!("variable {} (vr {vr}) cannot be set to {x:e} {u}: below its minimum {lo:e}", v.name));
+            }
+        }
+        if let Some(hi) = max {
+            if *x > hi {
+                return Err(format!("variable {} (vr {vr}) cannot be set to {x:e} {u}: above its maximum {hi:e}", v.name));
+            }
+        }
+    }
+    Ok(())
+}
+
+fn check_integer<M>(v: &Var<M>, vr: u32, x: &i32) -> Result<(), String> {
+    if let Kind::Integer { min, max, .. } = v.kind {
+        if min.is_some_and(|lo| *x < lo) || max.is_some_and(|hi| *x > hi) {
+            return Err(format!(
+                "variable {} (vr {vr}) cannot be set to {x}: allowed range {}..{}",
+                v.name,
+                min.map(|m| m.to_string()).unwrap_or_default(),
+                max.map(|m| m.to_string()).unwrap_or_default()
+            ));
+        }
+    }
+    Ok(())
+}
+
+impl<M: Model> Slave for Adapter<M> {
+    fn identifier(&self) -> &'static str {
+        M::MODEL_IDENTIFIER
+    }
+    fn interface_hash(&self) -> u64 {
+        self.hash
+    }
+    fn count(&self, t: BaseType) -> usize {
+        self.map.of(t).len()
+    }
+
+    setter!(set_real, f64, BaseType::Real, Real, check_real::<M>, |x| *x);
+    setter!(set_integer, i32, BaseType::Integer, Integer, check_integer::<M>, |x| *x);
+    setter!(set_boolean, i32, BaseType::Boolean, Boolean, |_, _, _| Ok(()), |x| *x != 0);
+
+    fn set_string(&mut self, phase: Phase, vr: &[u32], v: &[&str]) -> Result<(), String> {
+        for r in vr {
+            self.settable(BaseType::String, *r, phase)?;
+        }
+        for (r, x) in vr.iter().zip(v) {
+            if let Kind::String { set, .. } = &self.lookup(BaseType::String, *r)?.kind {
+                set(&mut self.model, x);
+            }
+        }
+        Ok(())
+    }
+
+    getter!(get_real, f64, BaseType::Real, Real);
+    getter!(get_integer, i32, BaseType::Integer, Integer);
+    getter!(get_boolean, bool, BaseType::Boolean, Boolean);
+
+    fn get_string(&self, vr: &[u32], out: &mut Vec<String>) -> Result<(), String> {
+        out.clear();
+        for r in vr {
+            if let Kind::String { get, .. } = &self.lookup(BaseType::String, *r)?.kind {
+                out.push(get(&self.model).to_owned());
+            }
+        }
+        Ok(())
+    }
+
+    fn initialize(&mut self) -> Result<(), String> {
+        self.model.initialize()
+    }
+    fn calculate(&mut self) -> Result<(), String> {
+        self.model.calculate()
+    }
+    fn sample_time(&self) -> Option<f64> {
+        self.model.sample_time()
+    }
+    fn do_step(&mut self, t: f64, h: f64, n: u64) -> Result<(), String> {
+        self.model.do_step(t, h, n)
+    }
+    fn nonfinite_output(&self) -> Option<(&'static str, f64)> {
+        for v in M::variables() {
+            if v.causality == Causality::Output {
+                if let Kind::Real { get, .. } = v.kind {
+                    let x = get(&self.model);
+                    if !x.is_finite() {
+                        return Some((v.name, x));
+                    }
+                }
+            }
+        }
+        None
+    }
+    fn reset(&mut self) {
+        self.model = self.pristine.clone();
+    }
+    fn save(&self) -> Box<dyn Any + Send> {
+        Box::new(self.model.clone())
+    }
+    fn restore(&mut self, state: &(dyn Any + Send)) -> bool {
+        match state.downcast_ref::<M>() {
+            Some(m) => {
+                self.model = m.clone();
+                true
+            }
+            None => false,
+        }
+    }
+    fn encode(&self, state: &(dyn Any + Send), core: &[u8]) -> Result<Vec<u8>, String> {
+        let m = state.downcast_ref::<M>().ok_or("the FMU state belongs to another model")?;
+        bincode_options(usize::MAX).serialize(&(core, m)).map_err(|e| format!("cannot encode the FMU state: {e}"))
+    }
+    fn decode(&self, bytes: &[u8]) -> Result<(Vec<u8>, Box<dyn Any + Send>), String> {
+        let (core, m): (Vec<u8>, M) =
+            bincode_options(bytes.len()).deserialize(bytes)
+                .map_err(|e| format!("the serialized FMU state cannot be decoded: {e}"))?;
+        Ok((core, Box::new(m)))
+    }
+}
+
+/// Fixed-width little-endian encoding; decoding never allocates more than the input's length
+/// (a corrupt length prefix is an error, not an out-of-memory abort).
+fn bincode_options(limit: usize) -> impl Options {
+    bincode::DefaultOptions::new()
+        .with_fixint_encoding()
+        .with_little_endian()
+        .reject_trailing_bytes()
+        .with_limit(limit as u64)
+}

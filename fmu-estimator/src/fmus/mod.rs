@@ -1,0 +1,10 @@
+//! The FMUs of this crate: one file each, and the registry the shared object exports.
+//! Adding an FMU: a file here with a [`Model`](crate::fmi2::Model) and one line below.
+use crate::fmi2::Entry;
+
+pub mod parallel_plate_sensor;
+
+/// Every FMU the `fmu-estimator-ffi` shared object provides (selected by GUID).
+pub static REGISTRY: &[Entry] = &[
+    Entry::of::<parallel_plate_sensor::ParallelPlateSensor>(),
+];

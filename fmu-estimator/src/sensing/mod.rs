@@ -1,0 +1,2 @@
+//! Sensing-circuit models (pure math, no FMI).
+pub mod parallel_plate;

@@ -1,0 +1,97 @@
+//! The committed `modelDescription/<Id>.xml` files are generated from the variable tables
+//! (`fmu-tool md modelDescription`); this test fails when one differs from the generated text,
+//! so the interface can never drift from the code.
+use std::path::PathBuf;
+
+use fmu_estimator::fmus::REGISTRY;
+
+fn committed(id: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join("modelDescription").join(format!("{id}.xml"))
+}
+
+#[test]
+fn committed_model_descriptions_match_the_tables() {
+    let mut stale = Vec::new();
+    for e in REGISTRY {
+        let generated = (e.model_description)();
+        match std::fs::read_to_string(committed(e.id)) {
+            Ok(text) if text == generated => {}
+            Ok(_) => stale.push(format!("{} differs", e.id)),
+            Err(err) => stale.push(format!("{} missing ({err})", e.id)),
+        }
+    }
+    assert!(
+        stale.is_empty(),
+        "model descriptions out of date: {stale:?}; regenerate with `cargo run --release --bin fmu-tool -- md modelDescription`"
+    );
+}
+
+#[test]
+fn no_stray_committed_descriptions() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../modelDescription");
+    for f in std::fs::read_dir(&dir).expect("modelDescription/ exists") {
+        let name = f.expect("dir entry").file_name().to_string_lossy().into_owned();
+        if let Some(id) = name.strip_suffix(".xml") {
+            assert!(
+                REGISTRY.iter().any(|e| e.id == id) || plant_ids().contains(&id),
+                "modelDescription/{name} has no FMU in a registry"
+            );
+        }
+    }
+}
+
+/// FMUs registered by other crates of the workspace (the plant FMUs), whose own drift test
+/// covers them.
+fn plant_ids() -> &'static [&'static str] {
+    &["PiezoStagePlant", "MicroScannerPlant"]
+}
+
+#[test]
+fn guids_are_unique_and_well_formed() {
+    let mut seen = std::collections::HashSet::new();
+    for e in REGISTRY {
+        let g = (e.guid)();
+        assert_eq!(g.len(), 38, "{g}");
+        assert!(g.starts_with('{') && g.ends_with('}'));
+        assert!(seen.insert(g), "duplicate GUID for {}", e.id);
+    }
+}
+
+#[test]
+fn descriptions_parse_and_list_every_variable_once_with_consecutive_value_references() {
+    for e in REGISTRY {
+        let xml = (e.model_description)();
+        let mut reader = quick_xml::Reader::from_str(&xml);
+        let mut per_type: std::collections::HashMap<String, Vec<u32>> = Default::default();
+        let mut names = std::collections::HashSet::new();
+        let mut current: Option<u32> = None;
+        loop {
+            match reader.read_event().expect("well-formed XML") {
+                quick_xml::events::Event::Eof => break,
+                quick_xml::events::Event::Start(t) | quick_xml::events::Event::Empty(t) => {
+                    let tag = String::from_utf8_lossy(t.name().as_ref()).into_owned();
+                    if tag == "ScalarVariable" {
+                        for a in t.attributes() {
+                            let a = a.expect("attribute");
+                            let v = String::from_utf8_lossy(&a.value).into_owned();
+                            match a.key.as_ref() {
+                                b"name" => assert!(names.insert(v.clone()), "{} lists {v} twice", e.id),
+                                b"valueReference" => current = Some(v.parse().expect("integer vr")),
+                                _ => {}
+                            }
+                        }
+                    } else if ["Real", "Integer", "Boolean", "String"].contains(&tag.as_str()) {
+                        if let Some(vr) = current.take() {
+                            per_type.entry(tag).or_default().push(vr);
+                        }
+                    }
+                }
+                _ => {}
+            }
+        }
+        for (t, vrs) in per_type {
+            let expect: Vec<u32> = (0..vrs.len() as u32).collect();
+            assert_eq!(vrs, expect, "{}: {t} value references", e.id);
+        }
+    }
+}
