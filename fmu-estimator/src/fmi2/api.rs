@@ -181,7 +181,8 @@ pub unsafe fn fmi2Instantiate(
     let functions = unsafe { &*functions };
     let r = guarded(|| -> Result<Box<Instance>, (CString, String)> {
         let name_s = unsafe { cstr(instance_name) }.unwrap_or("").to_owned();
-        let name = super::core::printf_safe(&name_s);
+        // the instance name is passed to the logger as a plain string (not a format): NULs only
+        let name = CString::new(name_s.replace('\0', "")).unwrap_or_default();
         if name_s.is_empty() {
             return Err((name, "fmi2Instantiate: instanceName must be a non-empty string".into()));
         }

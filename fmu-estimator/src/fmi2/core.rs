@@ -107,7 +107,7 @@ impl Logger {
     /// doubled, so printf-style loggers print it verbatim, as do loggers that do not format.
     pub fn send(&self, instance: &CString, status: Status, category: &str, msg: &str) {
         if let Some(cb) = self.callback {
-            let cat = printf_safe(category);
+            let cat = CString::new(category.replace('\0', "")).unwrap_or_default();
             let m = printf_safe(msg);
             // SAFETY: the callback comes from the importer's fmi2CallbackFunctions; all
             // pointers are valid NUL-terminated strings for the duration of the call.

@@ -42,8 +42,8 @@ pub const fmi2LastSuccessfulTime: fmi2StatusKind = 2;
 pub const fmi2Terminated: fmi2StatusKind = 3;
 
 /// The logger is variadic in C. We always call it with a complete message (every `%` doubled)
-/// as the format and no further arguments, which is right for printf-style loggers and for
-/// importers (fmpy among them) that print the format string as it is.
+/// as the format and no further arguments: a printf-style logger (fmpy formats through its
+/// native logger proxy, rust-fmi through vsnprintf) prints the message verbatim.
 pub type fmi2CallbackLogger = unsafe extern "C" fn(
     fmi2ComponentEnvironment,
     fmi2String,

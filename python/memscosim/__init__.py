@@ -1,0 +1,14 @@
+"""Co-simulation helpers of the project: drive FMUs step by step through fmpy, the metrics of the
+dissertation's tables, and the report (`python -m memscosim.report`)."""
+import os
+
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..'))
+FMU_DIR = os.environ.get('FMU_DIR', os.path.join(ROOT, 'build', 'fmus'))
+RESULTS = os.path.join(ROOT, 'build', 'results')
+
+
+def fmu_path(ident: str) -> str:
+    p = os.path.join(FMU_DIR, ident + '.fmu')
+    if not os.path.exists(p):
+        raise FileNotFoundError(f'{p} missing: run ./run setup')
+    return p

@@ -1,0 +1,160 @@
+"""The two importers agree: fmpy replays the runs the Rust `fmi` crate recorded.
+
+`cargo test --release -p fmi-import` (tests/fmi-import/tests/import.rs) imports every FMU of
+$FMU_DIR with the rust-fmi crate, steps it N = 2000 times with h = 1e-6 s and writes
+build/import/<Id>.csv (or $FMU_IMPORT_OUT/<Id>.csv):
+
+    time,<Real inputs in model-description order>,<Real outputs in model-description order>
+
+Row n holds the communication point t_n = n*h, the inputs set before fmi2DoStep(t_n, h) and the
+outputs read after that step. Values are Rust `{:?}` floats, which round-trip exactly.
+
+Here fmpy's FMU2Slave runs the same sequence (instantiate, setupExperiment(t0 = 0),
+enter/exitInitializationMode, then per row setReal / doStep / getReal) and every output must
+equal the CSV exactly. scripts/test.sh runs cargo before pytest; this module skips only if the
+CSV folder does not exist.
+"""
+
+import math
+import os
+from ctypes import c_void_p
+from pathlib import Path
+
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import (
+    FMU2Slave,
+    calloc,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    fmi2OK,
+    free,
+)
+
+ROOT = Path(__file__).resolve().parent.parent
+CSV_DIR = Path(os.environ.get("FMU_IMPORT_OUT", ROOT / "build" / "import"))
+FMU_DIR = Path(os.environ.get("FMU_DIR", ROOT / "build" / "fmus"))
+
+# the same constants as tests/fmi-import/tests/import.rs
+N = 2000
+H = 1e-6
+A = 1e-3
+
+
+def input_signal(i, t):
+    """Input number i (model-description order) at time t, as the Rust test computes it."""
+    f = 1000.0 * (i + 1)
+    return A * math.sin(2.0 * math.pi * f * t)
+
+
+def _params():
+    if not CSV_DIR.is_dir():
+        return [pytest.param(None, id="no-csv-folder")]
+    csvs = sorted(CSV_DIR.glob("*.csv"))
+    return [pytest.param(p, id=p.stem) for p in csvs] or [pytest.param("empty", id="empty-csv-folder")]
+
+
+def bits(values):
+    """Exact comparison key: float.hex distinguishes every bit pattern, -0.0 from 0.0 included."""
+    return [float(v).hex() for v in values]
+
+
+def read_csv(path):
+    lines = path.read_text().splitlines()
+    header = lines[0].split(",")
+    rows = [[float(x) for x in line.split(",")] for line in lines[1:] if line]
+    for k, row in enumerate(rows):
+        assert len(row) == len(header), f"{path.name}: row {k + 1} has {len(row)} fields, header {len(header)}"
+    return header, rows
+
+
+class Messages:
+    """fmi2CallbackFunctions whose logger keeps (status, category, message)."""
+
+    def __init__(self):
+        self.items = []
+
+        def logger(env, instance_name, status, category, message):
+            self.items.append((status, (category or b"").decode(), (message or b"").decode()))
+
+        self._logger = fmi2CallbackLoggerTYPE(logger)  # keep a reference for the FMU's lifetime
+        self.callbacks = fmi2CallbackFunctions()
+        self.callbacks.logger = self._logger
+        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self.callbacks.componentEnvironment = c_void_p(None)
+
+    def problems(self):
+        return [m for m in self.items if m[0] != fmi2OK]
+
+
+@pytest.mark.parametrize("csv_path", _params())
+def test_fmpy_reproduces_rust_fmi_run(csv_path, tmp_path):
+    if csv_path is None:
+        pytest.skip(
+            f"CSV folder {CSV_DIR} does not exist: run `cargo test --release -p fmi-import` first "
+            "(scripts/test.sh does, before pytest)"
+        )
+    assert csv_path != "empty", f"{CSV_DIR} exists but holds no CSV: the Rust importer test wrote nothing"
+
+    model_id = csv_path.stem
+    fmu = FMU_DIR / f"{model_id}.fmu"
+    assert fmu.is_file(), f"{csv_path.name} has no FMU {fmu}"
+    header, rows = read_csv(csv_path)
+    assert len(rows) == N, f"{csv_path.name}: {len(rows)} rows, expected {N}"
+
+    md = read_model_description(str(fmu))
+    real_in = [v for v in md.modelVariables if v.type == "Real" and v.causality == "input"]
+    real_out = [v for v in md.modelVariables if v.type == "Real" and v.causality == "output"]
+    # both importers read the model description the same way
+    assert header == ["time"] + [v.name for v in real_in] + [v.name for v in real_out], (
+        f"{csv_path.name}: header differs from fmpy's reading of the model description"
+    )
+    n_in = len(real_in)
+    vr_in = [v.valueReference for v in real_in]
+    vr_out = [v.valueReference for v in real_out]
+
+    # the recorded inputs are the specified signal at t_n = n*h, bit for bit
+    for n, row in enumerate(rows):
+        t = n * H
+        assert row[0] == t, f"{csv_path.name}: row {n} time {row[0]!r}, expected {t!r}"
+        expected = [input_signal(i, t) for i in range(n_in)]
+        assert bits(row[1 : 1 + n_in]) == bits(expected), (
+            f"{csv_path.name}: inputs of row {n} differ from A*sin(2*pi*f_i*t): {row[1 : 1 + n_in]} vs {expected}"
+        )
+
+    msgs = Messages()
+    unzipdir = extract(str(fmu), unzipdir=str(tmp_path / "fmu"))
+    slave = FMU2Slave(
+        guid=md.guid,
+        unzipDirectory=unzipdir,
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName=f"{model_id}-fmpy",
+    )
+    slave.instantiate(callbacks=msgs.callbacks, loggingOn=False)
+    try:
+        slave.setupExperiment(startTime=0.0)
+        slave.enterInitializationMode()
+        slave.exitInitializationMode()
+        mismatches = []
+        for n, row in enumerate(rows):
+            t = row[0]
+            if n_in:
+                slave.setReal(vr_in, row[1 : 1 + n_in])
+            slave.doStep(currentCommunicationPoint=t, communicationStepSize=H)
+            y = slave.getReal(vr_out)
+            for j, (a, b) in enumerate(zip(y, row[1 + n_in :])):
+                if a.hex() != b.hex() and len(mismatches) < 10:  # bit for bit (also the sign of 0)
+                    mismatches.append(f"step {n} (t = {t!r}) {real_out[j].name}: fmpy {a!r}, rust-fmi {b!r}")
+        if mismatches and fmu.stat().st_mtime > csv_path.stat().st_mtime:
+            mismatches.append(
+                f"NOTE {fmu.name} is newer than {csv_path.name}: the FMU was rebuilt after the Rust run; "
+                "rerun `cargo test --release -p fmi-import`"
+            )
+        assert not mismatches, f"{model_id}: fmpy and rust-fmi disagree:\n" + "\n".join(mismatches)
+        slave.terminate()
+    finally:
+        slave.freeInstance()
+    assert not msgs.problems(), f"{model_id}: the FMU logged problems under fmpy: {msgs.problems()}"
