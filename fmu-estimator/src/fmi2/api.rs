@@ -616,6 +616,7 @@ fn decode_state(inst: &Instance, b: &[u8]) -> Result<SavedState, String> {
     }
     let (core_bytes, model) = inst.slave.decode(payload)?;
     let core: CoreSnapshot = core_options().deserialize(&core_bytes).map_err(|e| format!("the serialized core state cannot be decoded: {e}"))?;
+    core.validate()?;
     Ok(SavedState { magic: STATE_MAGIC, interface: iface, core, model })
 }
 
@@ -715,9 +716,13 @@ pub unsafe fn fmi2DoStep(c: fmi2Component, t: f64, h: f64, _no_prior: fmi2Boolea
                 return inst.error(F, &format!("currentCommunicationPoint {t:?} does not match the instance time {:?}", inst.clock.now()));
             }
             let n = match inst.slave.sample_time() {
+                Some(ts) if !(ts.is_finite() && ts > 0.0) => {
+                    return inst.error(F, &format!("the sample time Ts = {ts:?} is not a positive finite number"));
+                }
                 Some(ts) => {
                     let k = (h / ts).round();
-                    if k < 1.0 || (h - k * ts).abs() > 1e-9 * h {
+                    // written so that NaN fails; at most 2^40 samples per step
+                    if !(k >= 1.0 && k <= (1u64 << 40) as f64 && (h - k * ts).abs() <= 1e-9 * h) {
                         return inst.error(F, &format!(
                             "communicationStepSize {h:?} is not a positive integer multiple of the sample time Ts = {ts:?} (h/Ts = {:?}, relative tolerance 1e-9)", h / ts
                         ));

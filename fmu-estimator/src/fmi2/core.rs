@@ -42,7 +42,8 @@ pub mod mask {
     use super::st::*;
     const ANY: u32 = INSTANTIATED | INIT_MODE | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR;
     pub const SET_DEBUG_LOGGING: u32 = ANY;
-    pub const FREE_INSTANCE: u32 = ANY | FATAL;
+    /// any state at all: an instance can always be freed
+    pub const FREE_INSTANCE: u32 = u32::MAX;
     pub const SETUP_EXPERIMENT: u32 = INSTANTIATED;
     pub const ENTER_INIT: u32 = INSTANTIATED;
     pub const EXIT_INIT: u32 = INIT_MODE;
@@ -141,10 +142,17 @@ impl Clock {
         self.n += 1;
     }
     /// Does the importer's communication point match our time? Tolerance 1e-9 relative to
-    /// the larger of |t| and the step: far below any step, far above rounding in t0 + n·h.
+    /// the larger of |t| and the step, but never more than 1e-3 of the step (a point a step
+    /// off is refused at any time), and never less than 4 ulp of t (the rounding of t0 + n·h).
     pub fn matches(&self, t: f64, h: f64) -> bool {
         let now = self.now();
-        (t - now).abs() <= 1e-9 * now.abs().max(h).max(1e-300)
+        let tol = (1e-9 * now.abs().max(h)).min(1e-3 * h).max(4.0 * f64::EPSILON * now.abs());
+        (t - now).abs() <= tol
+    }
+
+    /// A clock read from untrusted bytes is plausible: finite, non-negative step.
+    pub fn is_valid(&self) -> bool {
+        self.start.is_finite() && self.anchor.is_finite() && self.h.is_finite() && self.h >= 0.0 && self.now().is_finite()
     }
 }
 
@@ -173,6 +181,20 @@ pub struct Instance {
     pub slave: Box<dyn Slave>,
     /// Strings handed out by fmi2GetString stay valid until the next call.
     pub strings: Vec<CString>,
+}
+
+impl CoreSnapshot {
+    /// A snapshot read from untrusted bytes holds a state a saved instance can be in.
+    pub fn validate(&self) -> Result<(), String> {
+        use st::*;
+        if ![INSTANTIATED, INIT_MODE, STEP_COMPLETE, STEP_FAILED, TERMINATED, ERROR].contains(&self.state) {
+            return Err(format!("the serialized state holds an invalid state-machine word {:#x}", self.state));
+        }
+        if !self.clock.is_valid() || self.stop_time.is_some_and(|t| !t.is_finite()) {
+            return Err("the serialized state holds a non-finite or negative time".into());
+        }
+        Ok(())
+    }
 }
 
 impl Instance {
@@ -252,6 +274,17 @@ mod tests {
         assert!(c.matches(0.25 + 1_000_000.0 * 1e-7, 1e-7));
         assert!(c.matches(naive, 1e-7), "a master that sums steps is still accepted");
         assert!(!c.matches(c.now() + 1e-7, 1e-7));
+    }
+
+    #[test]
+    fn a_step_off_is_refused_at_large_times() {
+        for t0 in [1e4, 1e6, 1e9] {
+            let mut c = Clock::new(t0);
+            c.advance(1e-5);
+            assert!(c.matches(t0 + 1e-5, 1e-5));
+            assert!(!c.matches(t0 + 2e-5, 1e-5), "t0 = {t0}");
+            assert!(!c.matches(t0, 1e-5), "t0 = {t0}");
+        }
     }
 
     #[test]

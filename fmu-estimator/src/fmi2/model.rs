@@ -102,6 +102,8 @@ pub struct Adapter<M: Model> {
     pristine: M,
     map: VrMap,
     hash: u64,
+    /// (name, getter) of every Real output, for the finiteness check after each step
+    outputs: Vec<(&'static str, fn(&M) -> f64)>,
 }
 
 impl<M: Model> Adapter<M> {
@@ -111,7 +113,21 @@ impl<M: Model> Adapter<M> {
         for v in vars {
             v.apply_start(&mut model);
         }
-        Ok(Box::new(Adapter { pristine: model.clone(), model, map: VrMap::new(vars), hash: super::md::interface_hash::<M>() as u64 }))
+        let outputs = vars
+            .iter()
+            .filter(|v| v.causality == Causality::Output)
+            .filter_map(|v| match v.kind {
+                Kind::Real { get, .. } => Some((v.name, get)),
+                _ => None,
+            })
+            .collect();
+        Ok(Box::new(Adapter {
+            pristine: model.clone(),
+            model,
+            map: VrMap::new(vars),
+            hash: super::md::interface_hash::<M>() as u64,
+            outputs,
+        }))
     }
 
     fn lookup(&self, t: BaseType, vr: u32) -> Result<&'static Var<M>, String> {
@@ -262,17 +278,7 @@ impl<M: Model> Slave for Adapter<M> {
         self.model.do_step(t, h, n)
     }
     fn nonfinite_output(&self) -> Option<(&'static str, f64)> {
-        for v in M::variables() {
-            if v.causality == Causality::Output {
-                if let Kind::Real { get, .. } = v.kind {
-                    let x = get(&self.model);
-                    if !x.is_finite() {
-                        return Some((v.name, x));
-                    }
-                }
-            }
-        }
-        None
+        self.outputs.iter().map(|&(name, get)| (name, get(&self.model))).find(|(_, x)| !x.is_finite())
     }
     fn reset(&mut self) {
         self.model = self.pristine.clone();

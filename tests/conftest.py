@@ -1,0 +1,104 @@
+"""Fixtures for the FMU tests.
+
+- `fmu_dir`: the FMU folder (env FMU_DIR, default /work/main/build/fmus);
+- `fmu_paths`: every *.fmu in it (the session fails if there is none);
+- `fmu_path`: parametrizes a test over every FMU (ids = model identifiers);
+  `sampled_fmu_path`: over the sampled FMUs (a parameter named `Ts`), skipped with a reason
+  when there is none;
+- `fmu` / `sampled_fmu` / `all_fmus`: `fmi2_ctypes.FMU` objects, each extracted once per
+  session into a temporary folder and its binaries/linux64/<Id>.so loaded with ctypes;
+- `extract_fmu(path)`: a fresh extraction (its own copy of the shared object);
+- `instances`: a factory `instances(fmu, name=..., **kw)` of `fmi2_ctypes.Instance`s (each with
+  its own recording logger) that frees what the test left alive.
+"""
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, os.path.dirname(__file__))
+import fmi2_ctypes as F  # noqa: E402
+
+FMU_DIR = F.default_fmu_dir()
+FMU_PATHS = F.discover(FMU_DIR)
+_SAMPLED = [p for p in FMU_PATHS if F.sample_time(F.model_description(p)) is not None]
+
+
+def _id(p):
+    return Path(p).stem if p is not None else "none"
+
+
+def pytest_generate_tests(metafunc):
+    if "fmu_path" in metafunc.fixturenames:
+        params = FMU_PATHS or [pytest.param(None, id="no-fmus")]
+        metafunc.parametrize("fmu_path", params, ids=_id, scope="session")
+    if "sampled_fmu_path" in metafunc.fixturenames:
+        params = _SAMPLED or [pytest.param(None, id="no-sampled-fmu", marks=pytest.mark.skip(
+            reason=f"no sampled FMU (one with a parameter named Ts) in {FMU_DIR} yet"))]
+        metafunc.parametrize("sampled_fmu_path", params, ids=_id, scope="session")
+
+
+@pytest.fixture(scope="session")
+def fmu_dir() -> Path:
+    return FMU_DIR
+
+
+@pytest.fixture(scope="session")
+def fmu_paths(fmu_dir) -> list:
+    if not FMU_PATHS:
+        pytest.fail(f"no FMUs (*.fmu) in {fmu_dir}: run scripts/setup.sh first or set FMU_DIR")
+    return FMU_PATHS
+
+
+@pytest.fixture(scope="session")
+def _fmu_cache(tmp_path_factory):
+    cache = {}
+
+    def get(path):
+        if path not in cache:
+            cache[path] = F.FMU(path, tmp_path_factory.mktemp(Path(path).stem))
+        return cache[path]
+    return get
+
+
+@pytest.fixture(scope="session")
+def fmu(fmu_path, fmu_paths, _fmu_cache) -> F.FMU:
+    if fmu_path is None:
+        pytest.fail(f"no FMUs in {FMU_DIR}")
+    return _fmu_cache(fmu_path)
+
+
+@pytest.fixture(scope="session")
+def sampled_fmu(sampled_fmu_path, _fmu_cache) -> F.FMU:
+    return _fmu_cache(sampled_fmu_path)
+
+
+@pytest.fixture(scope="session")
+def all_fmus(fmu_paths, _fmu_cache) -> list:
+    return [_fmu_cache(p) for p in fmu_paths]
+
+
+@pytest.fixture
+def extract_fmu(tmp_path):
+    """extract_fmu(path) -> folder with a fresh extraction of the FMU."""
+    n = [0]
+
+    def do(path):
+        n[0] += 1
+        return F.extract(path, tmp_path / f"x{n[0]}")
+    return do
+
+
+@pytest.fixture
+def instances():
+    """instances(fmu, name="...", **kw) -> a new Instance; the ones left alive are freed."""
+    made = []
+
+    def new(fmu, name="test", **kw):
+        inst = fmu.instantiate(name, **kw)
+        made.append(inst)
+        return inst
+    yield new
+    for inst in made:
+        inst.free()
