@@ -136,8 +136,18 @@ def _venv_python():
     return str(p) if p.exists() else sys.executable
 
 
+def _check_catalogue():
+    """The SPEC's interface checker: ../shared/tools beside the repository (CI lays shared/
+    beside the clone), or $SHARED_DIR/tools."""
+    root = Path(__file__).resolve().parents[1]
+    for base in (os.environ.get("SHARED_DIR"), root.parent / "shared", Path("/work/shared")):
+        if base and (Path(base) / "tools" / "check_catalogue.py").exists():
+            return str(Path(base) / "tools" / "check_catalogue.py")
+    pytest.fail("check_catalogue.py not found: expected ../shared/tools/ beside the repository or $SHARED_DIR")
+
+
 def test_check_catalogue(fmu, fmu_dir):
-    r = subprocess.run([_venv_python(), "/work/shared/tools/check_catalogue.py", "--root", str(fmu_dir),
+    r = subprocess.run([_venv_python(), _check_catalogue(), "--root", str(fmu_dir),
                         fmu.identifier], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, f"check_catalogue exit {r.returncode}\n{r.stdout}\n{r.stderr}"
 
