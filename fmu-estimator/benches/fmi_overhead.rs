@@ -1,4 +1,6 @@
-//! Cost per sample of `ParallelPlateSensor` through the FMI layer, beside the bare library call.
+//! Cost per sample of the sensing-circuit FMUs through the FMI layer, beside the bare library
+//! calls: `ParallelPlateSensor` and `CombSensor` (ns per sample), and the `AmdmCircuit` chain
+//! (simulated seconds per wall second at f_internal = 20 MHz, through the layer and bare).
 //!
 //! The FMI path loads the real shared object (`target/release/libfmu_estimator_ffi.so`, or
 //! `$FMU_FFI_LIB`) with dlopen and calls its exported C functions as an importer would: per
@@ -6,7 +8,7 @@
 //! outputs. The bare path evaluates the same four dual-axis channels and readout directly.
 //! Both run in this one process, interleaved, best of several rounds; the ratio is printed.
 //!
-//! run: `cargo bench -p fmu-estimator --bench fmi_overhead`
+//! run: `cargo bench -p fmu-estimator --bench fmi_overhead` (after `./run setup`)
 use std::ffi::{c_void, CString};
 use std::hint::black_box;
 use std::time::Instant;
@@ -14,7 +16,11 @@ use std::time::Instant;
 use fmu_estimator::fmi2::types::*;
 use fmu_estimator::fmi2::vars::value_reference;
 use fmu_estimator::fmi2::Model;
+use fmu_estimator::fmus::amdm_circuit::{AmdmCircuit, Profile};
+use fmu_estimator::fmus::comb_sensor::CombSensor;
 use fmu_estimator::fmus::parallel_plate_sensor::ParallelPlateSensor;
+use fmu_estimator::sensing::amdm::{AmdmChain, AmdmParams};
+use fmu_estimator::sensing::comb::{comb_readout, CombProfile};
 use fmu_estimator::noise::Rng;
 use fmu_estimator::sensing::parallel_plate::{capacitance_dual, Channel, Geometry};
 
@@ -101,6 +107,109 @@ fn main() {
             best_bare = best_bare.min(t0.elapsed().as_secs_f64() / N as f64);
         }
         free(c);
+
+        // ---- CombSensor: SetReal x2, DoStep, GetReal x1 -------------------------------------
+        let comb = fmu_estimator::fmus::REGISTRY.iter().find(|e| e.id == "CombSensor").expect("registered");
+        let cguid = CString::new((comb.guid)()).expect("guid");
+        let cvr = |n: &str| value_reference(CombSensor::variables(), n).expect("variable").1;
+        let cc = instantiate(name.as_ptr(), fmi2CoSimulation, cguid.as_ptr(), std::ptr::null(), &callbacks, 0, 0);
+        assert!(!cc.is_null());
+        assert_eq!(setup(cc, 0, 0.0, 0.0, 0, 0.0), Status::OK);
+        assert_eq!(enter(cc), Status::OK);
+        assert_eq!(exit(cc), Status::OK);
+        let c_in = [cvr("theta"), cvr("omega")];
+        let c_out = [cvr("y_cap")];
+        let profile = CombProfile::Gaussian { c0: 1e-12, theta0: 0.05, cb: 5e-12, theta_th: 0.0037 };
+        let hc = 2e-6;
+        let (mut best_cf, mut best_cb) = (f64::INFINITY, f64::INFINITY);
+        let mut kc = 0u64;
+        let wm = 2.0 * std::f64::consts::PI * 625.0;
+        for _round in 0..5 {
+            let t0 = Instant::now();
+            let mut y = [0.0f64];
+            for _ in 0..N {
+                let t = kc as f64 * hc;
+                let inp = [0.15 * (wm * t).sin(), 0.15 * wm * (wm * t).cos()];
+                set_real(cc, c_in.as_ptr(), 2, inp.as_ptr() as *mut f64);
+                do_step(cc, t, hc, 1);
+                get_real(cc, c_out.as_ptr(), 1, y.as_mut_ptr());
+                black_box(&y);
+                kc += 1;
+            }
+            best_cf = best_cf.min(t0.elapsed().as_secs_f64() / N as f64);
+            let t0 = Instant::now();
+            for i in 0..N {
+                let t = i as f64 * hc;
+                let (th, om) = (0.15 * (wm * t).sin(), 0.15 * wm * (wm * t).cos());
+                let (_, dc) = profile.eval(black_box(th));
+                black_box(comb_readout(dc, om, 10e6, 10.0) + rng.gaussian(0.0435));
+            }
+            best_cb = best_cb.min(t0.elapsed().as_secs_f64() / N as f64);
+        }
+        free(cc);
+
+        // ---- AmdmCircuit: 1 ms of simulated time at h = 0.1 us and 1 us ----------------------
+        let am = fmu_estimator::fmus::REGISTRY.iter().find(|e| e.id == "AmdmCircuit").expect("registered");
+        let aguid = CString::new((am.guid)()).expect("guid");
+        let avr = |n: &str| value_reference(AmdmCircuit::variables(), n).expect("variable").1;
+        let a_in = [avr("theta"), avr("omega"), avr("v_drive"), avr("dv_drive")];
+        let a_out = [avr("y_cap")];
+        let mut amdm_rates = Vec::new();
+        for &ha in &[1e-7f64, 1e-6] {
+            let ca = instantiate(name.as_ptr(), fmi2CoSimulation, aguid.as_ptr(), std::ptr::null(), &callbacks, 0, 0);
+            assert!(!ca.is_null());
+            assert_eq!(setup(ca, 0, 0.0, 0.0, 0, 0.0), Status::OK);
+            assert_eq!(enter(ca), Status::OK);
+            assert_eq!(exit(ca), Status::OK);
+            let steps = (1e-3 / ha).round() as u64;
+            let (wd, wmo) = (2.0 * std::f64::consts::PI * 31.1e3, std::f64::consts::PI * 31.1e3);
+            let mut best = f64::INFINITY;
+            let mut k = 0u64;
+            for _round in 0..3 {
+                let t0 = Instant::now();
+                let mut y = [0.0f64];
+                for _ in 0..steps {
+                    let t = k as f64 * ha;
+                    let inp = [0.06 * (wmo * t).sin(), 0.06 * wmo * (wmo * t).cos(), 30.0 + 30.0 * (wd * t).sin(), 30.0 * wd * (wd * t).cos()];
+                    set_real(ca, a_in.as_ptr(), 4, inp.as_ptr() as *mut f64);
+                    do_step(ca, t, ha, 1);
+                    get_real(ca, a_out.as_ptr(), 1, y.as_mut_ptr());
+                    black_box(&y);
+                    k += 1;
+                }
+                best = best.min(t0.elapsed().as_secs_f64());
+            }
+            free(ca);
+            amdm_rates.push((ha, 1e-3 / best));
+        }
+        // bare chain, same 1 ms at h = 1 us
+        let params = AmdmParams::default();
+        let mut chain = AmdmChain::new(&params).expect("default chain");
+        // the FMU's default profile (Table 5.2's Gaussian), so both paths do the same work
+        let prof = Profile { kind: 1, c0: 5.71e-12, theta0: 0.2, c1: 0.0, theta1: 0.03, cb: 9.79e-12, a_s: 0.0, b_s: 0.0 };
+        let cap = |th: f64| prof.eval(th);
+        let mut best_bare_chain = f64::INFINITY;
+        let mut k = 0u64;
+        for _round in 0..3 {
+            let t0 = Instant::now();
+            for _ in 0..1000 {
+                let t = k as f64 * 1e-6;
+                let (wd, wmo) = (2.0 * std::f64::consts::PI * 31.1e3, std::f64::consts::PI * 31.1e3);
+                let n = chain.advance(t, 1e-6, 0.06 * (wmo * t).sin(), 0.06 * wmo * (wmo * t).cos(), 30.0 + 30.0 * (wd * t).sin(), 30.0 * wd * (wd * t).cos(), &cap);
+                black_box(n);
+                k += 1;
+            }
+            best_bare_chain = best_bare_chain.min(t0.elapsed().as_secs_f64());
+        }
+
+        println!("CombSensor (Gaussian), best of 5 rounds of {N} samples:");
+        println!("  through the FMI layer (SetReal x2, DoStep, GetReal x1): {:8.1} ns/sample", best_cf * 1e9);
+        println!("  bare library call (profile + readout + noise):          {:8.1} ns/sample", best_cb * 1e9);
+        println!("AmdmCircuit chain at f_internal = 20 MHz (1 ms of simulated time, best of 3):");
+        for (ha, rate) in &amdm_rates {
+            println!("  through the FMI layer, h = {:.1} us: {:6.3} simulated s per wall s ({:.1} ns per internal sample)", ha * 1e6, rate, 1e9 / (rate * 20e6));
+        }
+        println!("  bare AmdmChain::advance, h = 1.0 us:  {:6.3} simulated s per wall s ({:.1} ns per internal sample)", 1e-3 / best_bare_chain, best_bare_chain / 20e3 * 1e9);
         println!("ParallelPlateSensor, 4 channels dual axis, best of 5 rounds of {N} samples:");
         println!("  through the FMI layer (dlopen'd .so: SetReal x6, DoStep, GetReal x8): {:8.1} ns/sample", best_fmi * 1e9);
         println!("  bare library call (4 x capacitance_dual + readout + noise):        {:8.1} ns/sample", best_bare * 1e9);

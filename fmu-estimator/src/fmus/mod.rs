@@ -2,9 +2,13 @@
 //! Adding an FMU: a file here with a [`Model`](crate::fmi2::Model) and one line below.
 use crate::fmi2::Entry;
 
+pub mod amdm_circuit;
+pub mod comb_sensor;
 pub mod parallel_plate_sensor;
 
 /// Every FMU the `fmu-estimator-ffi` shared object provides (selected by GUID).
 pub static REGISTRY: &[Entry] = &[
     Entry::of::<parallel_plate_sensor::ParallelPlateSensor>(),
+    Entry::of::<comb_sensor::CombSensor>(),
+    Entry::of::<amdm_circuit::AmdmCircuit>(),
 ];

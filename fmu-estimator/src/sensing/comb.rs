@@ -106,7 +106,8 @@ pub fn ln_cosh(v: f64) -> f64 {
     let a = v.abs();
     if a < 0.05 {
         let u = a * a;
-        u * (0.5 + u * (-1.0 / 12.0 + u * (1.0 / 45.0 + u * (-17.0 / 2520.0 + u * (31.0 / 14175.0)))))
+        u * (0.5
+            + u * (-1.0 / 12.0 + u * (1.0 / 45.0 + u * (-17.0 / 2520.0 + u * (31.0 / 14175.0)))))
     } else if a < 20.0 {
         let s = a.sinh();
         0.5 * (s * s).ln_1p()
@@ -120,7 +121,8 @@ fn ln_cosh_over(v: f64) -> f64 {
     let a = v.abs();
     if a < 0.05 {
         let u = a * a;
-        v * (0.5 + u * (-1.0 / 12.0 + u * (1.0 / 45.0 + u * (-17.0 / 2520.0 + u * (31.0 / 14175.0)))))
+        v * (0.5
+            + u * (-1.0 / 12.0 + u * (1.0 / 45.0 + u * (-17.0 / 2520.0 + u * (31.0 / 14175.0)))))
     } else {
         ln_cosh(v) / v
     }
@@ -169,7 +171,11 @@ impl CombProfile {
             } => {
                 let u = (theta - theta_th) / theta0;
                 let g = c0 * (-u * u).exp();
-                (g + cb, -2.0 * u * g / theta0, (4.0 * u * u - 2.0) * g / (theta0 * theta0))
+                (
+                    g + cb,
+                    -2.0 * u * g / theta0,
+                    (4.0 * u * u - 2.0) * g / (theta0 * theta0),
+                )
             }
             CombProfile::Logistic {
                 n_g,
@@ -217,7 +223,9 @@ impl CombProfile {
                     ));
                 }
                 if theta0 <= 0.0 {
-                    return Err(format!("Gaussian comb profile needs theta0 > 0, got {theta0}"));
+                    return Err(format!(
+                        "Gaussian comb profile needs theta0 > 0, got {theta0}"
+                    ));
                 }
                 Ok(())
             }
@@ -305,6 +313,7 @@ mod tests {
     }
 
     /// Adaptive Gauss–Kronrod (7/15 points, QUADPACK qk15 nodes), relative tolerance `tol`.
+    #[allow(clippy::excessive_precision)] // the published QUADPACK tables, digit for digit
     fn gk15<F: Fn(f64) -> f64>(f: &F, a: f64, b: f64, tol: f64, depth: u32) -> f64 {
         const XGK: [f64; 8] = [
             0.991455371120812639206854697526329,
@@ -345,6 +354,9 @@ mod tests {
             }
         }
         let (k, g) = (k * h, g * h);
+        // |K15 − G7| over-estimates the K15 error by orders of magnitude for smooth
+        // integrands (the K15 error is ≈ (|K15 − G7|/|K15|)^1.5 relative, QUADPACK), so
+        // `tol` is applied to the G7 difference directly.
         if (k - g).abs() <= tol * k.abs() || depth == 0 {
             k
         } else {
@@ -362,7 +374,9 @@ mod tests {
         }
         let ser = |a: f64| {
             let u = a * a;
-            u * (0.5 + u * (-1.0 / 12.0 + u * (1.0 / 45.0 + u * (-17.0 / 2520.0 + u * (31.0 / 14175.0)))))
+            u * (0.5
+                + u * (-1.0 / 12.0
+                    + u * (1.0 / 45.0 + u * (-17.0 / 2520.0 + u * (31.0 / 14175.0)))))
         };
         let mid = |a: f64| 0.5 * (a.sinh() * a.sinh()).ln_1p();
         let asy = |a: f64| a - LN_2 + (-2.0 * a).exp().ln_1p();
@@ -423,8 +437,14 @@ mod tests {
                 let (_, c1, c2) = p.eval2(t);
                 let fd1 = (p.eval(t + d).0 - p.eval(t - d).0) / (2.0 * d);
                 let fd2 = (p.eval(t + d).1 - p.eval(t - d).1) / (2.0 * d);
-                assert!((fd1 - c1).abs() <= 2e-7 * dmax, "{p:?} θ={t}: {c1} vs {fd1}");
-                assert!((fd2 - c2).abs() <= 2e-7 * d2max, "{p:?} θ={t}: {c2} vs {fd2}");
+                assert!(
+                    (fd1 - c1).abs() <= 2e-7 * dmax,
+                    "{p:?} θ={t}: {c1} vs {fd1}"
+                );
+                assert!(
+                    (fd2 - c2).abs() <= 2e-7 * d2max,
+                    "{p:?} θ={t}: {c2} vs {fd2}"
+                );
             }
         }
     }
@@ -439,16 +459,24 @@ mod tests {
             let gain = |s: f64| N_G * (1.0 / (1.0 + (-n * (s - THETA_TH)).exp()) - 0.5);
             let mut worst: f64 = 0.0;
             let mut thetas: Vec<f64> = (0..=400).map(|i| -0.2 + 0.4 * i as f64 / 400.0).collect();
-            thetas.extend([THETA_TH + 1e-6, THETA_TH - 1e-6, THETA_TH + 1e-3, THETA_TH - 1e-3]);
+            thetas.extend([
+                THETA_TH + 1e-6,
+                THETA_TH - 1e-6,
+                THETA_TH + 1e-3,
+                THETA_TH - 1e-3,
+            ]);
             for th in thetas {
                 if th == THETA_TH {
                     continue;
                 }
-                let q = gk15(&gain, THETA_TH, th, 1e-14, 40);
+                let q = gk15(&gain, THETA_TH, th, 1e-11, 30);
                 let closed = logistic_gain_integral(N_G, n, th - THETA_TH);
                 let rel = ((closed - q) / q).abs();
                 worst = worst.max(rel);
-                assert!(rel < 1e-9, "N_θ={n} θ={th}: closed {closed} vs quadrature {q}");
+                assert!(
+                    rel < 1e-9,
+                    "N_θ={n} θ={th}: closed {closed} vs quadrature {q}"
+                );
                 let c_q = 10e-12 + 10e-12 - q / (R_S * V_BIAS);
                 let c = p.eval(th).0;
                 assert!(((c - c_q) / c_q).abs() < 1e-12);
@@ -469,7 +497,10 @@ mod tests {
             for i in 0..=400 {
                 let th = THETA_TH - 0.2 + 0.4 * i as f64 / 400.0;
                 let (c, d, d2) = p.eval2(th);
-                assert!(c.is_finite() && d.is_finite() && d2.is_finite(), "N={n} θ={th}");
+                assert!(
+                    c.is_finite() && d.is_finite() && d2.is_finite(),
+                    "N={n} θ={th}"
+                );
             }
         }
         // |N x| = 1e4: C = C0 + Cb − N_g·(|x|/2 − ln2/N)/(R_s V_bias), ĥ = ±N_g/2.
@@ -494,9 +525,14 @@ mod tests {
         assert!((d2 - (2.0 / 0.01 * 10e-12 * e)).abs() < 1e-22);
         assert!(p.validate().is_ok());
         assert!(logistic(N0).validate().is_ok());
-        assert!(CombProfile::Gaussian { c0: 1e-12, theta0: 0.0, cb: 0.0, theta_th: 0.0 }
-            .validate()
-            .is_err());
+        assert!(CombProfile::Gaussian {
+            c0: 1e-12,
+            theta0: 0.0,
+            cb: 0.0,
+            theta_th: 0.0
+        }
+        .validate()
+        .is_err());
         assert!(CombProfile::Logistic {
             n_g: 1.0,
             n_theta: 1.0,

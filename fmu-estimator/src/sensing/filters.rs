@@ -115,9 +115,7 @@ fn check_design(order: usize, fc: f64, fs: f64) -> Result<(), String> {
         ));
     }
     if !fc.is_finite() || fc <= 0.0 {
-        return Err(format!(
-            "cut-off fc must be finite and positive, got {fc}"
-        ));
+        return Err(format!("cut-off fc must be finite and positive, got {fc}"));
     }
     if fc >= 0.5 * fs {
         return Err(format!(
@@ -375,10 +373,16 @@ mod tests {
         for n in 1..=8 {
             let lp = design(FilterKind::Lowpass, n, 100.0, fs);
             let slope = db(lp.response(1e3, fs).0) - db(lp.response(1e4, fs).0);
-            assert!((slope - 20.0 * n as f64).abs() < 0.1, "LP n={n}: {slope} dB/dec");
+            assert!(
+                (slope - 20.0 * n as f64).abs() < 0.1,
+                "LP n={n}: {slope} dB/dec"
+            );
             let hp = design(FilterKind::Highpass, n, 1e4, fs);
             let slope = db(hp.response(1e3, fs).0) - db(hp.response(1e2, fs).0);
-            assert!((slope - 20.0 * n as f64).abs() < 0.1, "HP n={n}: {slope} dB/dec");
+            assert!(
+                (slope - 20.0 * n as f64).abs() < 0.1,
+                "HP n={n}: {slope} dB/dec"
+            );
         }
     }
 
@@ -439,15 +443,16 @@ mod tests {
                 }
             }
         }
-        // Analog check: an n-th order Butterworth LP at f ≪ fc has τ(0) = Σ 1/(ωc·sin((2k−1)π/(2n)))
-        // (= 2.6131/ωc for n = 4); here at fc/fs = 1e-4 warping is negligible.
+        // Analog check: an n-th order Butterworth LP has τ(0) = Σ_k −Re(p_k)/(ωc·|p_k|²)
+        // = Σ_{k=1}^{n} sin((2k−1)π/(2n))/ωc = 1/(ωc·sin(π/(2n))) (2.6131/ωc for n = 4); at
+        // fc/fs = 1e-4 the bilinear warping changes it by < 1e-7.
         let s = design(FilterKind::Lowpass, 4, 1e3, 1e7);
         let wc = 2.0 * PI * 1e3;
         let tau0: f64 = (1..=4)
-            .map(|k| 1.0 / ((2 * k - 1) as f64 * PI / 8.0).sin())
+            .map(|k| ((2 * k - 1) as f64 * PI / 8.0).sin())
             .sum::<f64>()
-            / 2.0
             / wc;
+        assert!((tau0 * wc * (PI / 8.0).sin() - 1.0).abs() < 1e-14);
         assert!((s.group_delay(1e-3, 1e7) - tau0).abs() < 1e-6 * tau0);
     }
 
@@ -469,7 +474,11 @@ mod tests {
                     assert!(y.is_finite());
                 }
                 assert!(ymax < 1.5, "{kind:?} n={n}: peak {ymax}");
-                let target = if kind == FilterKind::Lowpass { 1.0 } else { 0.0 };
+                let target = if kind == FilterKind::Lowpass {
+                    1.0
+                } else {
+                    0.0
+                };
                 assert!((y - target).abs() < 1e-9, "{kind:?} n={n}: final {y}");
             }
         }

@@ -1,2 +1,5 @@
 //! Sensing-circuit models (pure math, no FMI).
+pub mod amdm;
+pub mod comb;
+pub mod filters;
 pub mod parallel_plate;

@@ -1,0 +1,158 @@
+//! `AmdmCircuit` — the case C sensing circuit (SPEC §3.3, §6.2; dissertation §5.3.3, Fig. 5.2).
+//!
+//! The same comb electrodes drive and sense: a carrier `V_c0·sin(2π f_c t)` is summed onto the
+//! drive, the chain TIA → high-pass → square-law detector → low-pass recovers
+//! `y_cap ≈ a_cir·C_s(θ) + b_cir`. Inside each communication step the chain is integrated at
+//! `f_internal` on an absolute grid, with the inputs extrapolated as
+//! `θ(t) = θ_k + ω_k·(t − t_k)`, `v_drive(t) = v_k + dv_k·(t − t_k)` (see `sensing::amdm` for the
+//! equations and the component values). `y_cap` also carries white Gaussian noise of
+//! `noise_sigma`, one seeded sample per communication step (the ADC's noise).
+//!
+//! Capacitance profile (the truth the plant's electrodes have):
+//! - `profile = 1`: `C_s = C0·exp(−(θ/θ0)²) + C1·exp(−(θ/θ1)²) + Cb` (Table 5.2's Gaussian with
+//!   `C1 = 0`; a second, narrower component is what makes the ch. 5 plant self-excite, SPEC §6.1);
+//! - `profile = 2`: `C_s = a_s·θ² + b_s` (the quadratic of Eq. 85, for the circuit analysis).
+use serde::{Deserialize, Serialize};
+use std::sync::OnceLock;
+
+use crate::fmi2::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
+use crate::fmi2::{Context, DefaultExperiment, Model};
+use crate::noise::Rng;
+use crate::sensing::amdm::{AmdmChain, AmdmParams, Nodes};
+
+/// The capacitance profile of the electrodes.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Profile {
+    pub kind: i32,
+    pub c0: f64,
+    pub theta0: f64,
+    pub c1: f64,
+    pub theta1: f64,
+    pub cb: f64,
+    pub a_s: f64,
+    pub b_s: f64,
+}
+
+impl Profile {
+    /// (C_s, dC_s/dθ).
+    #[inline]
+    pub fn eval(&self, th: f64) -> (f64, f64) {
+        if self.kind == 2 {
+            return (self.a_s * th * th + self.b_s, 2.0 * self.a_s * th);
+        }
+        let u0 = th / self.theta0;
+        let g0 = self.c0 * (-u0 * u0).exp();
+        let (g1, d1) = if self.c1 != 0.0 {
+            let u1 = th / self.theta1;
+            let g1 = self.c1 * (-u1 * u1).exp();
+            (g1, -2.0 * u1 * g1 / self.theta1)
+        } else {
+            (0.0, 0.0)
+        };
+        (g0 + g1 + self.cb, -2.0 * u0 * g0 / self.theta0 + d1)
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct AmdmCircuit {
+    theta: f64,
+    omega: f64,
+    v_drive: f64,
+    dv_drive: f64,
+    p: AmdmParams,
+    profile: Profile,
+    noise_sigma: f64,
+    seed: i32,
+    chain: Option<AmdmChain>,
+    nodes: Nodes,
+    noise: f64,
+    rng: Rng,
+}
+
+fn vars() -> Vec<Var<AmdmCircuit>> {
+    type M = AmdmCircuit;
+    let d = AmdmParams::default();
+    vec![
+        real_input("theta", 0.0, "rad", "mirror tilt angle", |m: &M| m.theta, |m, x| m.theta = x),
+        real_input("omega", 0.0, "rad/s", "mirror angular velocity (extrapolates theta inside a step)", |m: &M| m.omega, |m, x| m.omega = x),
+        real_input("v_drive", 0.0, "V", "drive voltage without the carrier", |m: &M| m.v_drive, |m, x| m.v_drive = x),
+        real_input("dv_drive", 0.0, "V/s", "rate of the drive voltage (extrapolates v_drive inside a step)", |m: &M| m.dv_drive, |m, x| m.dv_drive = x),
+        real_param("V_c0", d.v_c0, "V", "carrier amplitude (Table 5.1: 6 V)", |m: &M| m.p.v_c0, |m, x| m.p.v_c0 = x),
+        real_param("f_c", d.f_c, "Hz", "carrier frequency (Table 5.1)", |m: &M| m.p.f_c, |m, x| m.p.f_c = x).bounds(Some(0.0), None),
+        real_param("R_f", d.r_f, "Ohm", "TIA feedback resistance", |m: &M| m.p.r_f, |m, x| m.p.r_f = x),
+        real_param("C_p", d.c_p, "F", "parasitic capacitance in parallel with C_s (pads, wiring)", |m: &M| m.p.c_p, |m, x| m.p.c_p = x),
+        int_param("profile", 1, Some(1), Some(2), "capacitance profile: 1 sum of two Gaussians + Cb, 2 quadratic a_s*theta^2 + b_s (Eq. 85)", |m: &M| m.profile.kind, |m, x| m.profile.kind = x),
+        real_param("C0", 5.71e-12, "F", "main Gaussian amplitude (Table 5.2)", |m: &M| m.profile.c0, |m, x| m.profile.c0 = x),
+        real_param("theta0", 0.2, "rad", "main Gaussian width (Table 5.2)", |m: &M| m.profile.theta0, |m, x| m.profile.theta0 = x).bounds(Some(1e-9), None),
+        real_param("C1", 0.0, "F", "second (narrow) Gaussian amplitude of a truth profile (SPEC 6.1); 0 for Table 5.2", |m: &M| m.profile.c1, |m, x| m.profile.c1 = x),
+        real_param("theta1", 0.03, "rad", "second Gaussian width", |m: &M| m.profile.theta1, |m, x| m.profile.theta1 = x).bounds(Some(1e-9), None),
+        real_param("Cb", 9.79e-12, "F", "capacitance bias (Table 5.2)", |m: &M| m.profile.cb, |m, x| m.profile.cb = x),
+        real_param("a_s", -1.5e-9, "F/rad2", "quadratic profile curvature (profile 2)", |m: &M| m.profile.a_s, |m, x| m.profile.a_s = x),
+        real_param("b_s", 15.5e-12, "F", "quadratic profile offset (profile 2)", |m: &M| m.profile.b_s, |m, x| m.profile.b_s = x),
+        real_param("f_hp", d.f_hp, "Hz", "high-pass cut-off (Butterworth): passes the carrier band f_c +- f_dr", |m: &M| m.p.f_hp, |m, x| m.p.f_hp = x).bounds(Some(0.0), None),
+        int_param("n_hp", d.n_hp as i32, Some(1), Some(8), "high-pass order", |m: &M| m.p.n_hp as i32, |m, x| m.p.n_hp = x as usize),
+        boolean("hp_bypass", Causality::Parameter, Variability::Fixed, d.hp_bypass, "bypass the high-pass (to show what it removes)", |m: &M| m.p.hp_bypass, |m, x| m.p.hp_bypass = x),
+        real_param("a_d", d.a_d, "1", "square-law detector, linear coefficient: V_o3 = a_d*V_o2 + b_d*V_o2^2", |m: &M| m.p.a_d, |m, x| m.p.a_d = x),
+        real_param("b_d", d.b_d, "1/V", "square-law detector, quadratic coefficient", |m: &M| m.p.b_d, |m, x| m.p.b_d = x),
+        real_param("f_lp", d.f_lp, "Hz", "low-pass cut-off (Butterworth), just above the drive frequency", |m: &M| m.p.f_lp, |m, x| m.p.f_lp = x).bounds(Some(0.0), None),
+        int_param("n_lp", d.n_lp as i32, Some(1), Some(8), "low-pass order", |m: &M| m.p.n_lp as i32, |m, x| m.p.n_lp = x as usize),
+        real_param("lp_gain", d.lp_gain, "1", "gain of the output stage (negative: inverting)", |m: &M| m.p.lp_gain, |m, x| m.p.lp_gain = x),
+        real_param("v_offset", d.v_offset, "V", "output level shift of the output stage", |m: &M| m.p.v_offset, |m, x| m.p.v_offset = x),
+        real_param("f_internal", d.f_internal, "Hz", "internal integration rate of the chain (>= 20 MHz)", |m: &M| m.p.f_internal, |m, x| m.p.f_internal = x)
+            .bounds(Some(1e3), Some(1e10)),
+        real_param("noise_sigma", 0.013856, "V", "standard deviation of the output noise (R = 1.92e-4 V^2, section 5.4)", |m: &M| m.noise_sigma, |m, x| m.noise_sigma = x)
+            .bounds(Some(0.0), None),
+        int_param("seed", 1, Some(0), None, "seed of the noise generator", |m: &M| m.seed, |m, x| m.seed = x),
+        real_output("y_cap", "V", "circuit output (low-pass), with noise", |m: &M| m.nodes.y + m.noise),
+        real_output("v_o1", "V", "TIA output", |m: &M| m.nodes.v_o1),
+        real_output("v_o2", "V", "high-pass output", |m: &M| m.nodes.v_o2),
+        real_output("v_o3", "V", "square-law detector output", |m: &M| m.nodes.v_o3),
+    ]
+}
+
+impl Model for AmdmCircuit {
+    const MODEL_IDENTIFIER: &'static str = "AmdmCircuit";
+    const DESCRIPTION: &'static str =
+        "Case C sensing circuit: AM/DM chain (carrier on the drive electrodes, TIA with parasitic capacitance, high-pass, square-law detector, low-pass) integrated at f_internal";
+    const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
+        Some(DefaultExperiment { start_time: 0.0, stop_time: 1e-3, step_size: 1e-7 });
+
+    fn variables() -> &'static [Var<Self>] {
+        static VARS: OnceLock<Vec<Var<AmdmCircuit>>> = OnceLock::new();
+        VARS.get_or_init(vars)
+    }
+
+    fn new(_ctx: &Context) -> Result<Self, String> {
+        Ok(AmdmCircuit {
+            theta: 0.0,
+            omega: 0.0,
+            v_drive: 0.0,
+            dv_drive: 0.0,
+            p: AmdmParams::default(),
+            profile: Profile { kind: 1, c0: 5.71e-12, theta0: 0.2, c1: 0.0, theta1: 0.03, cb: 9.79e-12, a_s: 0.0, b_s: 0.0 },
+            noise_sigma: 0.0,
+            seed: 1,
+            chain: None,
+            nodes: Nodes::default(),
+            noise: 0.0,
+            rng: Rng::new(1),
+        })
+    }
+
+    fn initialize(&mut self) -> Result<(), String> {
+        self.chain = Some(AmdmChain::new(&self.p)?);
+        self.nodes = Nodes::default();
+        self.rng = Rng::new(self.seed as u64);
+        self.noise = self.rng.gaussian(self.noise_sigma);
+        Ok(())
+    }
+
+    fn do_step(&mut self, t: f64, h: f64, _n: u64) -> Result<(), String> {
+        let chain = self.chain.as_mut().ok_or("the chain is not initialised")?;
+        let profile = self.profile;
+        let cap = move |th: f64| profile.eval(th);
+        self.nodes = chain.advance(t, h, self.theta, self.omega, self.v_drive, self.dv_drive, &cap);
+        self.noise = self.rng.gaussian(self.noise_sigma);
+        Ok(())
+    }
+}

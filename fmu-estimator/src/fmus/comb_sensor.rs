@@ -1,0 +1,150 @@
+//! `CombSensor` — the case B sensing circuit (SPEC §3.2, §5.2; dissertation §4.3.1, Eq. 71–75).
+//!
+//! The comb-finger sensing capacitance C_s(θ) peaks at the threshold angle θ_th; a DC
+//! transimpedance stage (R_s, bias V_bias) reads the motion current:
+//!
+//! - `y_cap = −R_s·V_bias·dC_s/dθ·ω + k_ft·dv_drive + noise` (Eq. 71 plus the drive feedthrough
+//!   and white Gaussian noise of `noise_sigma`, a new seeded sample per communication step);
+//! - `profile = 1`: Gaussian `C_s = C0·exp(−((θ − θ_th)/θ0)²) + Cb`;
+//!   `profile = 2`: logistic gain `ĥ = N_g·(σ(N_θ·(θ − θ_th)) − ½)` with C_s its integral
+//!   (Eq. 74–75), `C_s(θ_th) = C0 + Cb` (see `sensing::comb`).
+//!
+//! Memoryless: the outputs follow the inputs directly (a get after a set reflects it).
+//! The default C0, θ0 (and N_g, N_θ) are a plausible device; the case B issue identifies the
+//! values its plant needs and passes them as parameters.
+use serde::{Deserialize, Serialize};
+use std::sync::OnceLock;
+
+use crate::fmi2::vars::{int_param, real_input, real_output, real_param, Var};
+use crate::fmi2::{Context, DefaultExperiment, Model};
+use crate::noise::Rng;
+use crate::sensing::comb::{comb_readout, CombProfile};
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CombSensor {
+    theta: f64,
+    omega: f64,
+    v_drive: f64,
+    dv_drive: f64,
+    profile: i32,
+    c0: f64,
+    theta0: f64,
+    cb: f64,
+    theta_th: f64,
+    n_g: f64,
+    n_theta: f64,
+    r_s: f64,
+    v_bias: f64,
+    k_ft: f64,
+    noise_sigma: f64,
+    seed: i32,
+    y_cap: f64,
+    c_s: f64,
+    shape: CombProfile,
+    noise: f64,
+    rng: Rng,
+}
+
+impl CombSensor {
+    fn shape_from_parameters(&self) -> CombProfile {
+        if self.profile == 1 {
+            CombProfile::Gaussian { c0: self.c0, theta0: self.theta0, cb: self.cb, theta_th: self.theta_th }
+        } else {
+            CombProfile::Logistic {
+                n_g: self.n_g,
+                n_theta: self.n_theta,
+                theta_th: self.theta_th,
+                c0: self.c0,
+                cb: self.cb,
+                r_s: self.r_s,
+                v_bias: self.v_bias,
+            }
+        }
+    }
+}
+
+fn vars() -> Vec<Var<CombSensor>> {
+    type M = CombSensor;
+    vec![
+        real_input("theta", 0.0, "rad", "mirror tilt angle", |m: &M| m.theta, |m, x| m.theta = x),
+        real_input("omega", 0.0, "rad/s", "mirror angular velocity", |m: &M| m.omega, |m, x| m.omega = x),
+        real_input("v_drive", 0.0, "V", "comb drive voltage (informational; the feedthrough uses dv_drive)", |m: &M| m.v_drive, |m, x| m.v_drive = x),
+        real_input("dv_drive", 0.0, "V/s", "rate of the drive voltage, source of the feedthrough k_ft*dv_drive", |m: &M| m.dv_drive, |m, x| m.dv_drive = x),
+        int_param("profile", 1, Some(1), Some(2), "capacitance profile: 1 Gaussian, 2 logistic gain (Eq. 74-75)", |m: &M| m.profile, |m, x| m.profile = x),
+        real_param("C0", 1e-12, "F", "peak capacitance above Cb (Gaussian amplitude; logistic: C(theta_th) = C0 + Cb)", |m: &M| m.c0, |m, x| m.c0 = x),
+        real_param("theta0", 0.05, "rad", "Gaussian width", |m: &M| m.theta0, |m, x| m.theta0 = x).bounds(Some(1e-9), None),
+        real_param("Cb", 5e-12, "F", "capacitance bias", |m: &M| m.cb, |m, x| m.cb = x),
+        real_param("theta_th", 0.0037, "rad", "threshold angle: maximum of C_s (0.0037 rad identified, section 4.4.2)", |m: &M| m.theta_th, |m, x| m.theta_th = x),
+        real_param("N_g", 3.4e-3, "V.s/rad", "logistic gain normalisation (gain saturates at +-N_g/2)", |m: &M| m.n_g, |m, x| m.n_g = x),
+        real_param("N_theta", 200.0, "1/rad", "logistic angle normalisation (slope at theta_th: N_g*N_theta/4)", |m: &M| m.n_theta, |m, x| m.n_theta = x),
+        real_param("R_s", 10e6, "Ohm", "transimpedance feedback resistance (Table 4.2)", |m: &M| m.r_s, |m, x| m.r_s = x).bounds(Some(0.0), None),
+        real_param("V_bias", 10.0, "V", "sensing bias (Table 4.2)", |m: &M| m.v_bias, |m, x| m.v_bias = x),
+        real_param("k_ft", 0.0, "s", "drive feedthrough gain: y_ft = k_ft*dv_drive", |m: &M| m.k_ft, |m, x| m.k_ft = x),
+        real_param("noise_sigma", 0.0435, "V", "standard deviation of the white output noise (Table 4.2)", |m: &M| m.noise_sigma, |m, x| m.noise_sigma = x)
+            .bounds(Some(0.0), None),
+        int_param("seed", 1, Some(0), None, "seed of the noise generator", |m: &M| m.seed, |m, x| m.seed = x),
+        real_output("y_cap", "V", "sensing voltage", |m: &M| m.y_cap),
+        real_output("C_s", "F", "sensing capacitance", |m: &M| m.c_s),
+    ]
+}
+
+impl Model for CombSensor {
+    const MODEL_IDENTIFIER: &'static str = "CombSensor";
+    const DESCRIPTION: &'static str =
+        "Case B sensing circuit: comb-finger capacitance with a maximum at the threshold angle (Gaussian or logistic-gain profile), DC transimpedance readout, feedthrough and seeded noise";
+    const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
+        Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 2e-6 });
+
+    fn variables() -> &'static [Var<Self>] {
+        static VARS: OnceLock<Vec<Var<CombSensor>>> = OnceLock::new();
+        VARS.get_or_init(vars)
+    }
+
+    fn new(_ctx: &Context) -> Result<Self, String> {
+        let shape = CombProfile::Gaussian { c0: 1e-12, theta0: 0.05, cb: 5e-12, theta_th: 0.0037 };
+        Ok(CombSensor {
+            theta: 0.0,
+            omega: 0.0,
+            v_drive: 0.0,
+            dv_drive: 0.0,
+            profile: 1,
+            c0: 0.0,
+            theta0: 1.0,
+            cb: 0.0,
+            theta_th: 0.0,
+            n_g: 0.0,
+            n_theta: 0.0,
+            r_s: 0.0,
+            v_bias: 0.0,
+            k_ft: 0.0,
+            noise_sigma: 0.0,
+            seed: 1,
+            y_cap: 0.0,
+            c_s: 0.0,
+            shape,
+            noise: 0.0,
+            rng: Rng::new(1),
+        })
+    }
+
+    fn initialize(&mut self) -> Result<(), String> {
+        let shape = self.shape_from_parameters();
+        shape.validate()?;
+        self.shape = shape;
+        self.rng = Rng::new(self.seed as u64);
+        self.noise = self.rng.gaussian(self.noise_sigma);
+        Ok(())
+    }
+
+    fn calculate(&mut self) -> Result<(), String> {
+        let (c, dc) = self.shape.eval(self.theta);
+        self.c_s = c;
+        self.y_cap = comb_readout(dc, self.omega, self.r_s, self.v_bias) + self.k_ft * self.dv_drive + self.noise;
+        Ok(())
+    }
+
+    fn do_step(&mut self, _t: f64, _h: f64, _n: u64) -> Result<(), String> {
+        self.noise = self.rng.gaussian(self.noise_sigma);
+        self.calculate()
+    }
+}

@@ -1,0 +1,116 @@
+"""AmdmCircuit experiments (SPEC §3.3, §6.2): steady-state runs with C_s = a·θ² + b (Eq. 85),
+spectra of the chain's nodes against the bands of Eq. 97–103, the lumped model y = a_cir·C_s + b_cir
+fitted after the chain's delay, the drive feedthrough with and without the high-pass."""
+import json
+import math
+import os
+import subprocess
+
+import numpy as np
+
+from . import ROOT, fmu_path
+from .slave import Slave
+
+F_DR = 31.1e3          # drive frequency [Hz] (Table 5.1 range 31.10-31.15 kHz)
+F_C = 500e3            # carrier [Hz]
+THETA_AMP = 0.06       # rad
+A_S, B_S = -1.5e-9, 15.5e-12   # C_s = A_S*theta^2 + B_S: 15.5 pF at rest, 10.1 pF at 0.06 rad
+PHI = 0.3              # motion phase [rad]
+
+
+def drive(t):
+    """V_dr = 30 + 30·sin(ω_dr t) (0-60 V unipolar) and its rate."""
+    w = 2 * math.pi * F_DR
+    return 30.0 + 30.0 * math.sin(w * t), 30.0 * w * math.cos(w * t)
+
+
+def motion(t, amp=THETA_AMP):
+    """θ at half the drive frequency, and ω."""
+    w = math.pi * F_DR
+    return amp * math.sin(w * t + PHI), amp * w * math.cos(w * t + PHI)
+
+
+def c_s(theta):
+    return A_S * theta ** 2 + B_S
+
+
+def run(duration, h=1e-7, amp=THETA_AMP, outputs=('y_cap', 'v_o1', 'v_o2', 'v_o3'), **params):
+    """Steps the AmdmCircuit with the analytic θ(t), V_dr(t) set at the start of each step.
+    Returns times t_k + h and the outputs there (N x len(outputs))."""
+    p = dict(profile=2, a_s=A_S, b_s=B_S, noise_sigma=0.0)
+    p.update(params)
+    n = int(round(duration / h))
+    ts = np.empty(n)
+    out = np.empty((n, len(outputs)))
+    with Slave(fmu_path('AmdmCircuit'), 'amdm', **p) as s:
+        vr_in = [s.vr[k] for k in ('theta', 'omega', 'v_drive', 'dv_drive')]
+        vr_out = [s.vr[k] for k in outputs]
+        for k in range(n):
+            t = k * h
+            th, om = motion(t, amp)
+            v, dv = drive(t)
+            s.fmu.setReal(vr_in, [th, om, v, dv])
+            s.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+            ts[k] = t + h
+            out[k] = s.fmu.getReal(vr_out)
+    return ts, out
+
+
+def lumped(c_lo=None, c_hi=None, f_dr=F_DR, **overrides):
+    """The chain's analytic lumped model from the Rust library (`fmu-tool amdm-lumped`)."""
+    if c_lo is None:
+        c_lo, c_hi = c_s(THETA_AMP), c_s(0.0)
+    args = [os.path.join(ROOT, 'target', 'release', 'fmu-tool'), 'amdm-lumped', repr(c_lo), repr(c_hi), repr(f_dr)]
+    args += [f'{k}={v}' for k, v in overrides.items()]
+    return json.loads(subprocess.run(args, check=True, capture_output=True, text=True).stdout)
+
+
+def fit_lumped(ts, y, delays):
+    """Least squares y(t) ≈ a·C_s(θ(t − d)) + b over a grid of delays d; returns (a, b, d, resid)."""
+    best = None
+    for d in delays:
+        th = np.array([motion(t - d)[0] for t in ts])
+        A = np.column_stack([c_s(th) * 1e12, np.ones_like(th)])  # C_s in pF: a conditioned system
+        coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+        r = y - A @ coef
+        rms = float(np.sqrt(np.mean(r ** 2)))
+        if best is None or rms < best[3]:
+            best = (float(coef[0]) * 1e12, float(coef[1]), float(d), rms, r)
+    return best
+
+
+def spectrum(x, fs):
+    """One-sided amplitude spectrum with a Hann window (amplitude-corrected)."""
+    w = np.hanning(len(x))
+    X = np.fft.rfft((x - np.mean(x)) * w) / (np.sum(w) / 2)
+    f = np.fft.rfftfreq(len(x), 1 / fs)
+    return f, np.abs(X), float(np.mean(x))
+
+
+PREDICTED = {
+    # Eq. 97-98: V1, V3, V5 in the drive band, V2, V4, V6 around the carrier
+    'v_o1': [F_DR, 2 * F_DR, F_C - F_DR, F_C, F_C + F_DR],
+    # Eq. 99: the high-pass keeps the carrier band
+    'v_o2': [F_C - F_DR, F_C, F_C + F_DR],
+    # Eq. 100-102: square law of the carrier band, plus its linear part
+    'v_o3': [F_DR, 2 * F_DR, F_C - F_DR, F_C, F_C + F_DR, 2 * F_C - 2 * F_DR, 2 * F_C - F_DR, 2 * F_C,
+             2 * F_C + F_DR, 2 * F_C + 2 * F_DR],
+    # Eq. 103: the low-pass keeps the f_dr line (and DC)
+    'y_cap': [F_DR],
+}
+
+
+def find_peaks(f, a, floor_rel=1e-4):
+    """Local maxima of the spectrum above floor_rel of its maximum."""
+    thr = floor_rel * a.max()
+    idx = [i for i in range(1, len(a) - 1) if a[i] > thr and a[i] >= a[i - 1] and a[i] >= a[i + 1]]
+    return [(float(f[i]), float(a[i])) for i in idx]
+
+
+def match(predicted, peaks, df):
+    """For each predicted frequency the strongest found peak within 2 bins, or None."""
+    rows = []
+    for fp in predicted:
+        near = [p for p in peaks if abs(p[0] - fp) <= 2 * df]
+        rows.append((fp, max(near, key=lambda p: p[1]) if near else None))
+    return rows
