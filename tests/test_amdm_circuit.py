@@ -29,20 +29,11 @@ def steady():
 
 
 def test_spectra_show_the_predicted_bands(steady):
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
     ts, out = steady
-    names = ['y_cap', 'v_o1', 'v_o2', 'v_o3']
-    os.makedirs(RESULTS, exist_ok=True)
-    fig, axes = plt.subplots(4, 1, figsize=(9, 11))
+    res = amdm.analyse_spectra(ts, out, FS)
     rows = []
-    for ax, name in zip(axes, ['v_o1', 'v_o2', 'v_o3', 'y_cap']):
-        x = out[:, names.index(name)]
-        f, a, dc = amdm.spectrum(x, FS)
+    for name, (f, a, dc, peaks, matched) in res.items():
         df = f[1] - f[0]
-        peaks = amdm.find_peaks(f, a)
-        matched = amdm.match(amdm.PREDICTED[name], peaks, df)
         for fp, found in matched:
             rows.append([name, fp, found[0] if found else '', found[1] if found else ''])
             assert found is not None, f'{name}: no peak near the predicted {fp:.0f} Hz'
@@ -50,17 +41,8 @@ def test_spectra_show_the_predicted_bands(steady):
         strong = [p for p in peaks if p[1] > 0.01 * a.max()]
         for fpk, amp in strong:
             assert any(abs(fpk - fp) <= 2 * df for fp in amdm.PREDICTED[name]), (name, fpk, amp)
-        ax.semilogy(f / 1e3, a + 1e-12, lw=0.7)
-        for fp in amdm.PREDICTED[name]:
-            ax.axvline(fp / 1e3, color='r', ls=':', lw=0.8)
-        ax.set_xlim(0, 1200)
-        ax.set_ylim(a.max() * 1e-7, a.max() * 3)
-        ax.set_title(f'{name} (DC {dc:.3g} V); dotted: bands of Eq. 97-103')
-        ax.set_ylabel('amplitude [V]')
-    axes[-1].set_xlabel('frequency [kHz]')
-    fig.tight_layout()
-    fig.savefig(os.path.join(RESULTS, 'amdm_spectra.png'), dpi=110)
-    plt.close(fig)
+    os.makedirs(RESULTS, exist_ok=True)
+    amdm.plot_spectra(res, os.path.join(RESULTS, 'amdm_spectra.png'))
     with open(os.path.join(RESULTS, 'amdm_peaks.csv'), 'w', newline='') as fh:
         w = csv.writer(fh)
         w.writerow(['node', 'predicted_Hz', 'found_Hz', 'found_amplitude_V'])

@@ -114,3 +114,36 @@ def match(predicted, peaks, df):
         near = [p for p in peaks if abs(p[0] - fp) <= 2 * df]
         rows.append((fp, max(near, key=lambda p: p[1]) if near else None))
     return rows
+
+
+NODES = ('y_cap', 'v_o1', 'v_o2', 'v_o3')
+
+
+def analyse_spectra(ts, out, fs):
+    """Per node: (f, amplitude, dc, peaks, [(predicted, found peak or None)]) for the run's nodes."""
+    res = {}
+    for name in ('v_o1', 'v_o2', 'v_o3', 'y_cap'):
+        x = out[:, NODES.index(name)]
+        f, a, dc = spectrum(x, fs)
+        peaks = find_peaks(f, a)
+        res[name] = (f, a, dc, peaks, match(PREDICTED[name], peaks, f[1] - f[0]))
+    return res
+
+
+def plot_spectra(res, path):
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(4, 1, figsize=(9, 11))
+    for ax, (name, (f, a, dc, _, _)) in zip(axes, res.items()):
+        ax.semilogy(f / 1e3, a + 1e-12, lw=0.7)
+        for fp in PREDICTED[name]:
+            ax.axvline(fp / 1e3, color='r', ls=':', lw=0.8)
+        ax.set_xlim(0, 1200)
+        ax.set_ylim(a.max() * 1e-7, a.max() * 3)
+        ax.set_title(f'{name} (DC {dc:.3g} V); dotted: bands of Eq. 97-103')
+        ax.set_ylabel('amplitude [V]')
+    axes[-1].set_xlabel('frequency [kHz]')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -42,7 +42,7 @@ def versions():
     return out
 
 
-def section_table_3_4():
+def section_table_3_4(out_dir):
     from .case_a import CHANNELS, table_3_4
     rows = table_3_4()
     md = ['## Case A — off-axis signal rejection (Table 3.4)', '',
@@ -58,7 +58,73 @@ def section_table_3_4():
     return md, params
 
 
-SECTIONS = [('table_3_4', section_table_3_4)]
+def section_amdm(out_dir):
+    import numpy as np
+    from . import amdm
+    h = 1e-7
+    ts, out = amdm.run(2.1e-3, h=h)
+    keep = ts > 0.6e-3
+    ts, out = ts[keep], out[keep]
+    res = amdm.analyse_spectra(ts, out, 1 / h)
+    amdm.plot_spectra(res, os.path.join(out_dir, 'amdm_spectra.png'))
+    an = amdm.lumped()
+    a, b, d, rms, resid = amdm.fit_lumped(ts, out[:, 0], an['delay'] + np.linspace(-2e-7, 2e-7, 41))
+    md = ['## Case C — the AMDM sensing circuit', '',
+          f'`AmdmCircuit` with C_s = a·θ² + b (Eq. 85; {amdm.c_s(amdm.THETA_AMP) * 1e12:.1f}–{amdm.B_S * 1e12:.1f} pF), '
+          f'θ = {amdm.THETA_AMP} rad at half the {amdm.F_DR / 1e3:.1f} kHz drive (0–60 V), carrier 6 V at 500 kHz, '
+          'internal rate 20 MHz, communication step 0.1 µs.', '',
+          '| | a_cir [V/pF] | b_cir [V] | delay [µs] |', '|---|---|---|---|',
+          '| dissertation | −0.3574 | 6.3945 | – |',
+          f"| our components, analytic (Eq. 97–104) | {an['a_cir'] * 1e-12:.4f} | {an['b_cir']:.4f} | {an['delay'] * 1e6:.3f} |",
+          f'| our components, fitted to the FMU output | {a * 1e-12:.4f} | {b:.4f} | {d * 1e6:.3f} |', '',
+          f'Residual of the lumped model: rms {rms * 1e3:.2f} mV, max {np.max(np.abs(resid)) * 1e3:.2f} mV — the 2·f_dr '
+          f"line Eq. 104 drops (predicted {an['ripple_2f'] * 1e3:.2f} mV).", '',
+          '![AMDM spectra](amdm_spectra.png)', '',
+          '| node | predicted band [kHz] | peak found [kHz] | amplitude [V] |', '|---|---|---|---|']
+    for name, (_, _, _, _, matched) in res.items():
+        for fp, found in matched:
+            md.append(f'| {name} | {fp / 1e3:.1f} | ' + (f'{found[0] / 1e3:.1f} | {found[1]:.3g} |' if found else '– | – |'))
+    params = {'f_dr_Hz': amdm.F_DR, 'theta_amp_rad': amdm.THETA_AMP, 'a_s': amdm.A_S, 'b_s': amdm.B_S,
+              'h_s': h, 'duration_s': 2.1e-3, 'analysed_after_s': 0.6e-3, 'noise': 'none', 'lumped_analytic': an}
+    return md, params
+
+
+def to_html(md_text):
+    """A small Markdown subset (headings, tables, images, paragraphs) as a standalone page."""
+    out, table = [], []
+
+    def flush():
+        if table:
+            rows = [r for r in table if not set(r.replace('|', '').strip()) <= set('-: ')]
+            out.append('<table>')
+            for i, r in enumerate(rows):
+                cells = [html.escape(c.strip()) for c in r.strip().strip('|').split('|')]
+                tag = 'th' if i == 0 else 'td'
+                out.append('<tr>' + ''.join(f'<{tag}>{c}</{tag}>' for c in cells) + '</tr>')
+            out.append('</table>')
+            table.clear()
+
+    for line in md_text.splitlines():
+        if line.startswith('|'):
+            table.append(line)
+            continue
+        flush()
+        if line.startswith('#'):
+            level = len(line) - len(line.lstrip('#'))
+            out.append(f'<h{level}>{html.escape(line.lstrip("#").strip())}</h{level}>')
+        elif line.startswith('!['):
+            alt, src = line[2:].split('](')
+            out.append(f'<p><img src="{html.escape(src.rstrip(")"))}" alt="{html.escape(alt)}" style="max-width:100%"></p>')
+        elif line.strip():
+            out.append(f'<p>{html.escape(line)}</p>')
+    flush()
+    style = ('body{font-family:sans-serif;max-width:60em;margin:2em auto;line-height:1.4}'
+             'table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:.2em .6em;text-align:right}')
+    return (f'<!doctype html><html><head><meta charset="utf-8"><title>Reproduction report</title><style>{style}</style>'
+            '</head><body>' + '\n'.join(out) + '</body></html>\n')
+
+
+SECTIONS = [('table_3_4', section_table_3_4), ('amdm', section_amdm)]
 
 
 def main(argv=None):
@@ -75,7 +141,7 @@ def main(argv=None):
     for name, fn in SECTIONS:
         t0 = time.perf_counter()
         print(f'[report] {name} ...', flush=True)
-        md, params = fn()
+        md, params = fn(args.out)
         dt = time.perf_counter() - t0
         print(f'[report] {name} done in {dt:.1f} s', flush=True)
         body += md + ['']
@@ -86,8 +152,7 @@ def main(argv=None):
     with open(os.path.join(args.out, 'run.json'), 'w') as fh:
         json.dump(run, fh, indent=2)
     with open(os.path.join(args.out, 'index.html'), 'w') as fh:
-        fh.write('<!doctype html><html><head><meta charset="utf-8"><title>Reproduction report</title></head>'
-                 '<body><pre>' + html.escape(text) + '</pre></body></html>\n')
+        fh.write(to_html(text))
     print(f'[report] wrote {args.out}/summary.md')
     return 0
 
