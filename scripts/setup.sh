@@ -63,3 +63,14 @@ rm -rf "$BUILD/staging"
 target/release/fmu-tool stage target/release/libfmu_estimator_ffi.so "$BUILD/staging" >/dev/null
 .venv/bin/python scripts/package_fmus.py "$BUILD/staging" "$BUILD/fmus" >/dev/null
 say "FMUs in $BUILD/fmus: $(cd "$BUILD/fmus" && ls *.fmu | tr '\n' ' ')"
+
+# --- plant FMUs (plant-models) ---
+# PiezoStagePlant and MicroScannerPlant: their own shared object (run path $ORIGIN) with
+# libmujoco bundled beside it in binaries/linux64/ and the MJCF device folders in resources/.
+say "cargo build --release (plant FMUs)"
+cargo build --release --quiet -p plant-models -p plant-models-ffi
+rm -rf "$BUILD/staging-plants"
+target/release/plant-tool stage target/release/libplant_models_ffi.so mjcf "$MJ_LIB" "$BUILD/staging-plants" >/dev/null
+.venv/bin/python scripts/package_fmus.py "$BUILD/staging-plants" "$BUILD/fmus" >/dev/null
+say "plant FMUs in $BUILD/fmus: PiezoStagePlant.fmu MicroScannerPlant.fmu"
+# --- end plant FMUs ---

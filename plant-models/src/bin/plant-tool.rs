@@ -1,0 +1,317 @@
+//! Build and experiment tool of the plant FMUs.
+//!
+//! ```text
+//! plant-tool md <dir>                                 write <dir>/<Id>.xml for both plant FMUs
+//! plant-tool stage <lib.so> <mjcf> <libmujoco> <dir>  stage <dir>/<Id>/ (model description,
+//!                                                     binaries/linux64/<Id>.so + libmujoco,
+//!                                                     resources/<device>/ from <mjcf>/<device>/)
+//! plant-tool list                                     "<Id> <GUID>" per plant FMU
+//! plant-tool sweep <device> [key=value ...]           a drive schedule through MicroScannerPlant
+//! plant-tool bench [seconds]                          simulated seconds per wall second
+//! ```
+//!
+//! `sweep` runs the FMU's own model code (the `MicroScannerPlant` struct through the FMI
+//! layer's `Model` trait, without the C interface) on the MJCF of `mjcf/<device>/`, with the
+//! drive `V(t) = v_offset + v_amp·sin φ(t)`, `φ = 2π∫f`, `f(t)` piecewise linear through
+//! `sched=t0:f0,t1:f1,...` [s:Hz], `V = v_after` from `cut=<t>` on; inputs are set per
+//! communication step `h` with their rate (first-order hold). It writes one row per window of
+//! `window` seconds to `out` (CSV) and, if `trace=<file>`, every `decimate`-th step from
+//! `trace_from` on. Keys: sched, cut, v_offset (30), v_amp (30), v_after (0), h, window, out,
+//! trace, trace_from, decimate, theta_start, omega_start, T_noise, seed, V_bias, V_carrier,
+//! timestep.
+use std::collections::HashMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use fmu_estimator::fmi2::vars::Kind;
+use fmu_estimator::fmi2::{Context, Model};
+use plant_models::fmus::{devices, MicroScannerPlant, PiezoStagePlant, REGISTRY};
+
+fn set<M: Model>(m: &mut M, name: &str, value: &str) -> Result<(), String> {
+    let v = M::variables().iter().find(|v| v.name == name).ok_or_else(|| format!("{} has no variable {name}", M::MODEL_IDENTIFIER))?;
+    match &v.kind {
+        Kind::Real { set, .. } => set(m, value.parse::<f64>().map_err(|e| format!("{name}={value}: {e}"))?),
+        Kind::Integer { set, .. } => set(m, value.parse::<i32>().map_err(|e| format!("{name}={value}: {e}"))?),
+        Kind::Boolean { set, .. } => set(m, matches!(value, "1" | "true")),
+        Kind::String { set, .. } => set(m, value),
+    }
+    Ok(())
+}
+
+fn get<M: Model>(m: &M, name: &str) -> f64 {
+    match M::variables().iter().find(|v| v.name == name).map(|v| &v.kind) {
+        Some(Kind::Real { get, .. }) => get(m),
+        _ => f64::NAN,
+    }
+}
+
+/// A model with its start values applied (what fmi2Instantiate does), reading the MJCF from
+/// `resources` (a folder holding `<device>/scene.xml`).
+fn instantiate<M: Model>(resources: &Path) -> Result<M, String> {
+    let ctx = Context { instance_name: "plant-tool".into(), resource_dir: Some(resources.to_path_buf()) };
+    let mut m = M::new(&ctx)?;
+    for v in M::variables() {
+        v.apply_start(&mut m);
+    }
+    Ok(m)
+}
+
+fn copy_dir(src: &Path, dst: &Path) -> Result<(), String> {
+    std::fs::create_dir_all(dst).map_err(|e| format!("{}: {e}", dst.display()))?;
+    let mut entries: Vec<_> = std::fs::read_dir(src).map_err(|e| format!("{}: {e}", src.display()))?.filter_map(Result::ok).collect();
+    entries.sort_by_key(|e| e.file_name());
+    for e in entries {
+        let p = e.path();
+        if p.is_file() {
+            std::fs::copy(&p, dst.join(e.file_name())).map_err(|err| format!("{}: {err}", p.display()))?;
+        }
+    }
+    Ok(())
+}
+
+fn stage(lib: &str, mjcf: &str, libmujoco: &str, dir: &str) -> Result<(), String> {
+    let mj = Path::new(libmujoco);
+    let mj_name = mj.file_name().ok_or("libmujoco path has no file name")?;
+    for e in REGISTRY {
+        let root = Path::new(dir).join(e.id);
+        let _ = std::fs::remove_dir_all(&root);
+        let bin = root.join("binaries/linux64");
+        std::fs::create_dir_all(&bin).map_err(|err| format!("{}: {err}", bin.display()))?;
+        std::fs::write(root.join("modelDescription.xml"), (e.model_description)()).map_err(|err| err.to_string())?;
+        let so = bin.join(format!("{}.so", e.id));
+        std::fs::copy(lib, &so).map_err(|err| format!("{lib} -> {}: {err}", so.display()))?;
+        // the real file under its SONAME: the plant .so finds it through its $ORIGIN run path
+        let real = std::fs::canonicalize(mj).map_err(|err| format!("{libmujoco}: {err}"))?;
+        std::fs::copy(&real, bin.join(mj_name)).map_err(|err| format!("{} -> {}: {err}", real.display(), bin.display()))?;
+        for d in devices(e.id) {
+            copy_dir(&Path::new(mjcf).join(d), &root.join("resources").join(d))?;
+        }
+        println!("staged {}", root.display());
+    }
+    Ok(())
+}
+
+// ---- sweep -------------------------------------------------------------------------------
+
+struct Schedule {
+    pts: Vec<(f64, f64)>,
+}
+
+impl Schedule {
+    fn parse(s: &str) -> Result<Self, String> {
+        let mut pts = Vec::new();
+        for p in s.split(',') {
+            let (t, f) = p.split_once(':').ok_or_else(|| format!("schedule point {p:?} is not t:f"))?;
+            pts.push((t.parse::<f64>().map_err(|e| format!("{p}: {e}"))?, f.parse::<f64>().map_err(|e| format!("{p}: {e}"))?));
+        }
+        if pts.len() < 2 || pts.windows(2).any(|w| w[1].0 <= w[0].0) || pts[0].0 != 0.0 {
+            return Err("sched needs at least two points t:f starting at t = 0, times increasing".into());
+        }
+        Ok(Schedule { pts })
+    }
+    fn end(&self) -> f64 {
+        self.pts[self.pts.len() - 1].0
+    }
+    /// Frequency and exact phase φ(t) = 2π∫₀ᵗ f.
+    fn at(&self, t: f64) -> (f64, f64) {
+        let mut phase = 0.0;
+        for w in self.pts.windows(2) {
+            let ((t0, f0), (t1, f1)) = (w[0], w[1]);
+            let slope = (f1 - f0) / (t1 - t0);
+            if t <= t1 {
+                let u = t - t0;
+                return (f0 + slope * u, phase + 2.0 * std::f64::consts::PI * (f0 * u + 0.5 * slope * u * u));
+            }
+            let u = t1 - t0;
+            phase += 2.0 * std::f64::consts::PI * (f0 * u + 0.5 * slope * u * u);
+        }
+        let (tl, fl) = self.pts[self.pts.len() - 1];
+        (fl, phase + 2.0 * std::f64::consts::PI * fl * (t - tl))
+    }
+}
+
+fn sweep(device: &str, kv: &HashMap<String, String>) -> Result<(), String> {
+    let num = |k: &str, d: f64| -> Result<f64, String> {
+        kv.get(k).map_or(Ok(d), |s| s.parse::<f64>().map_err(|e| format!("{k}={s}: {e}")))
+    };
+    let sched = Schedule::parse(kv.get("sched").ok_or("sweep needs sched=t0:f0,t1:f1,...")?)?;
+    let cut = num("cut", f64::INFINITY)?;
+    let t_end = num("t_end", sched.end().max(if cut.is_finite() { cut } else { 0.0 }))?;
+    let (v_off, v_amp, v_after) = (num("v_offset", 30.0)?, num("v_amp", 30.0)?, num("v_after", 0.0)?);
+    let h = num("h", 2e-6)?;
+    let window = num("window", 2e-3)?;
+    let decimate = num("decimate", 1.0)?.max(1.0) as u64;
+    let trace_from = num("trace_from", 0.0)?;
+    let out = PathBuf::from(kv.get("out").ok_or("sweep needs out=<file.csv>")?);
+    let mjcf = kv.get("mjcf").map(PathBuf::from).unwrap_or_else(plant_models::repo_mjcf);
+
+    let mut m: MicroScannerPlant = instantiate(&mjcf)?;
+    set(&mut m, "model", device)?;
+    for k in ["theta_start", "omega_start", "T_noise", "seed", "V_bias", "V_carrier", "timestep"] {
+        if let Some(v) = kv.get(k) {
+            set(&mut m, k, v)?;
+        }
+    }
+    let volts = |t: f64| -> (f64, f64, f64) {
+        if t >= cut {
+            return (v_after, 0.0, sched.at(t.min(sched.end())).0);
+        }
+        let (f, ph) = sched.at(t);
+        (v_off + v_amp * ph.sin(), v_amp * ph.cos() * 2.0 * std::f64::consts::PI * f, f)
+    };
+    let (v0, dv0, _) = volts(0.0);
+    set(&mut m, "v_drive", &v0.to_string())?;
+    set(&mut m, "dv_drive", &dv0.to_string())?;
+    m.initialize()?;
+    m.calculate()?;
+
+    let mut w = std::io::BufWriter::new(std::fs::File::create(&out).map_err(|e| format!("{}: {e}", out.display()))?);
+    writeln!(w, "t_end_s,f_drive_hz,driven,theta_amp_rad,theta_max_rad,f_motion_hz,lock_ratio,crossings").map_err(|e| e.to_string())?;
+    let mut trace = match kv.get("trace") {
+        Some(p) => {
+            let mut f = std::io::BufWriter::new(std::fs::File::create(p).map_err(|e| format!("{p}: {e}"))?);
+            writeln!(f, "t_s,v_drive_v,theta_rad,omega_rad_s,torque_nm").map_err(|e| e.to_string())?;
+            Some(f)
+        }
+        None => None,
+    };
+    let n = (t_end / h).round() as u64;
+    let per_window = ((window / h).round() as u64).max(1);
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut crossings: Vec<f64> = Vec::new();
+    let mut prev_theta = get(&m, "theta");
+    let wall = Instant::now();
+    for k in 0..n {
+        let t = k as f64 * h;
+        let (v, dv, _) = volts(t);
+        m_set_real(&mut m, "v_drive", v);
+        m_set_real(&mut m, "dv_drive", if t + h <= cut { dv } else { 0.0 });
+        m.do_step(t, h, 1)?;
+        let th = get(&m, "theta");
+        lo = lo.min(th);
+        hi = hi.max(th);
+        if prev_theta < 0.0 && th >= 0.0 {
+            // upward zero crossing, interpolated
+            crossings.push(t + h * (-prev_theta) / (th - prev_theta));
+        }
+        prev_theta = th;
+        if let Some(f) = trace.as_mut() {
+            if t + h >= trace_from && (k + 1) % decimate == 0 {
+                writeln!(f, "{:.9e},{:.9e},{:.12e},{:.12e},{:.9e}", t + h, v, th, get(&m, "omega"), get(&m, "torque")).map_err(|e| e.to_string())?;
+            }
+        }
+        if (k + 1) % per_window == 0 || k + 1 == n {
+            let te = t + h;
+            let tc = te - 0.5 * window;
+            let (_, _, f) = volts(tc.max(0.0));
+            let driven = tc < cut;
+            let fm = if crossings.len() >= 3 {
+                (crossings.len() - 1) as f64 / (crossings[crossings.len() - 1] - crossings[0])
+            } else {
+                f64::NAN
+            };
+            writeln!(w, "{te:.9e},{f:.6},{},{:.9e},{:.9e},{fm:.6},{:.9},{}", driven as u8, 0.5 * (hi - lo), hi.max(-lo),
+                     fm / (0.5 * f), crossings.len()).map_err(|e| e.to_string())?;
+            lo = f64::INFINITY;
+            hi = f64::NEG_INFINITY;
+            crossings.clear();
+        }
+    }
+    w.flush().map_err(|e| e.to_string())?;
+    let secs = wall.elapsed().as_secs_f64();
+    eprintln!("sweep {device}: {t_end} s simulated in {secs:.1} s wall ({:.3} sim s / wall s); wrote {}", t_end / secs, out.display());
+    Ok(())
+}
+
+fn m_set_real<M: Model>(m: &mut M, name: &str, x: f64) {
+    if let Some(Kind::Real { set, .. }) = M::variables().iter().find(|v| v.name == name).map(|v| &v.kind) {
+        set(m, x);
+    }
+}
+
+// ---- bench -------------------------------------------------------------------------------
+
+fn bench_one<M: Model>(label: &str, params: &[(&str, &str)], inputs: &[(&str, f64)], h: f64, seconds: f64) -> Result<(), String> {
+    let mut m: M = instantiate(&plant_models::repo_mjcf())?;
+    for (k, v) in params {
+        set(&mut m, k, v)?;
+    }
+    m.initialize()?;
+    let n = (seconds / h).round() as u64;
+    let start = Instant::now();
+    for k in 0..n {
+        for (name, amp) in inputs {
+            m_set_real(&mut m, name, amp * (2.0 * std::f64::consts::PI * 1700.0 * k as f64 * h).sin());
+        }
+        m.do_step(k as f64 * h, h, 1)?;
+    }
+    let wall = start.elapsed().as_secs_f64();
+    println!("{label:<40} h = {h:.1e} s: {:.4} simulated s per wall s ({:.0} ns per MuJoCo step)", seconds / wall,
+             wall / (seconds / 1.0) * 1e9 * substep_of::<M>(&m));
+    Ok(())
+}
+
+fn substep_of<M: Model>(m: &M) -> f64 {
+    get(m, "timestep").max(0.0)
+}
+
+fn bench(seconds: f64) -> Result<(), String> {
+    // at the MuJoCo timestep (one substep per communication step) and at the estimator's Ts
+    bench_one::<PiezoStagePlant>("PiezoStagePlant (dt 1.6e-7)", &[("timestep", "1.6e-7")], &[("u_tilt_y", 1.0)], 1.6e-7, seconds)?;
+    bench_one::<PiezoStagePlant>("PiezoStagePlant (dt 1.6e-7)", &[("timestep", "1.6e-7")], &[("u_tilt_y", 1.0)], 1.6e-6, seconds)?;
+    bench_one::<MicroScannerPlant>("MicroScannerPlant scanner_ch4 (dt 2e-7)", &[("model", "scanner_ch4"), ("timestep", "2e-7")], &[("v_drive", 30.0)], 2e-7, seconds)?;
+    bench_one::<MicroScannerPlant>("MicroScannerPlant scanner_ch4 (dt 2e-7)", &[("model", "scanner_ch4"), ("timestep", "2e-7")], &[("v_drive", 30.0)], 2e-6, seconds)?;
+    bench_one::<MicroScannerPlant>("MicroScannerPlant scanner_ch5 (dt 1e-8)", &[("model", "scanner_ch5"), ("timestep", "1e-8")], &[("v_drive", 30.0)], 1e-8, seconds / 10.0)?;
+    bench_one::<MicroScannerPlant>("MicroScannerPlant scanner_ch5 (dt 1e-8)", &[("model", "scanner_ch5"), ("timestep", "1e-8")], &[("v_drive", 30.0)], 1e-7, seconds / 10.0)?;
+    Ok(())
+}
+
+fn run() -> Result<(), String> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let a: Vec<&str> = args.iter().map(String::as_str).collect();
+    match a.as_slice() {
+        ["md", dir] => {
+            std::fs::create_dir_all(dir).map_err(|e| format!("{dir}: {e}"))?;
+            for e in REGISTRY {
+                let p = Path::new(dir).join(format!("{}.xml", e.id));
+                std::fs::write(&p, (e.model_description)()).map_err(|err| format!("{}: {err}", p.display()))?;
+                println!("wrote {}", p.display());
+            }
+            Ok(())
+        }
+        ["stage", lib, mjcf, libmujoco, dir] => stage(lib, mjcf, libmujoco, dir),
+        ["list"] => {
+            for e in REGISTRY {
+                println!("{} {}", e.id, (e.guid)());
+            }
+            Ok(())
+        }
+        ["sweep", device, rest @ ..] => {
+            let mut kv = HashMap::new();
+            for r in rest {
+                let (k, v) = r.split_once('=').ok_or_else(|| format!("argument {r:?} is not key=value"))?;
+                kv.insert(k.to_owned(), v.to_owned());
+            }
+            sweep(device, &kv)
+        }
+        ["bench"] => bench(0.01),
+        ["bench", s] => bench(s.parse::<f64>().map_err(|e| format!("{s}: {e}"))?),
+        ["version"] => {
+            println!("MuJoCo {}", plant_models::mujoco_version());
+            Ok(())
+        }
+        _ => Err("usage: plant-tool md <dir> | stage <lib.so> <mjcf> <libmujoco> <dir> | list | sweep <device> key=value... | bench [s] | version".into()),
+    }
+}
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("plant-tool: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

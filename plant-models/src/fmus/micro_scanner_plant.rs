@@ -1,0 +1,168 @@
+//! `MicroScannerPlant` — the scanner of cases B and C in MuJoCo (SPEC §3.8): the mirror on its
+//! torsion hinge with the electrostatic comb torque (see [`crate::scanner`]). The device is
+//! chosen by the String parameter `model` (`scanner_ch4` or `scanner_ch5`): its MJCF folder
+//! is read from the FMU's `resources/<model>/` at `fmi2ExitInitializationMode`; a missing or
+//! broken MJCF is an fmi2Error carrying MuJoCo's message.
+//!
+//! A communication step `[t, t+h]` of any length is integrated exactly to its end: substeps at
+//! the MuJoCo timestep, the last one shortened. The drive within the step is
+//! `v_drive + dv_drive·(τ − t)` (first-order hold; `dv_drive = 0`, its start value, gives a
+//! zero-order hold), evaluated at the start of each substep.
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+use std::sync::OnceLock;
+
+use fmu_estimator::fmi2::vars::{int_param, real_input, real_output, real_param, Causality, Kind, Var, Variability};
+use fmu_estimator::fmi2::{Context, DefaultExperiment, Model};
+
+use crate::mj::device_dir;
+use crate::scanner::{Scanner, ScannerConfig};
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct MicroScannerPlant {
+    // inputs
+    v_drive: f64,
+    dv_drive: f64,
+    // parameters
+    model: String,
+    theta_start: f64,
+    omega_start: f64,
+    timestep: f64,
+    v_bias: f64,
+    v_carrier: f64,
+    t_noise: f64,
+    seed: i32,
+    // outputs
+    theta: f64,
+    omega: f64,
+    torque: f64,
+    c_drive: f64,
+    // the FMU's resources/ folder and the simulation (after initialisation)
+    resources: Option<PathBuf>,
+    sim: Option<Scanner>,
+}
+
+impl MicroScannerPlant {
+    fn config(&self) -> ScannerConfig {
+        ScannerConfig {
+            timestep: (self.timestep > 0.0).then_some(self.timestep),
+            theta_start: self.theta_start,
+            omega_start: self.omega_start,
+            v_bias: self.v_bias,
+            v_carrier: self.v_carrier,
+            t_noise: self.t_noise,
+            seed: self.seed as u64,
+        }
+    }
+
+    fn outputs(&mut self, v_now: f64) {
+        if let Some(s) = &self.sim {
+            self.theta = s.theta();
+            self.omega = s.omega();
+            self.torque = s.torque(self.theta, v_now);
+            self.c_drive = s.c_drive();
+        }
+    }
+
+    /// The simulation as the model runs it (after initialisation), for tools and tests.
+    pub fn scanner(&self) -> Option<&Scanner> {
+        self.sim.as_ref()
+    }
+}
+
+fn vars() -> Vec<Var<MicroScannerPlant>> {
+    type M = MicroScannerPlant;
+    vec![
+        real_input("v_drive", 0.0, "V", "drive voltage on the comb electrodes at the start of the step", |m: &M| m.v_drive, |m, x| m.v_drive = x)
+            .bounds(Some(-1e4), Some(1e4)),
+        real_input("dv_drive", 0.0, "V/s", "rate of the drive voltage over the step (first-order hold; 0 holds v_drive)", |m: &M| m.dv_drive, |m, x| m.dv_drive = x)
+            .bounds(Some(-1e12), Some(1e12)),
+        Var {
+            name: "model",
+            description: "device folder under resources/ (the MJCF): scanner_ch4 (case B) or scanner_ch5 (case C)",
+            causality: Causality::Parameter,
+            variability: Variability::Fixed,
+            kind: Kind::String { start: "scanner_ch4", get: |m: &M| m.model.as_str(), set: |m, s| m.model = s.to_owned() },
+        },
+        real_param("theta_start", 0.0, "rad", "initial tilt angle", |m: &M| m.theta_start, |m, x| m.theta_start = x)
+            .bounds(Some(-1.0), Some(1.0)),
+        real_param("omega_start", 0.0, "rad/s", "initial angular velocity", |m: &M| m.omega_start, |m, x| m.omega_start = x)
+            .bounds(Some(-1e5), Some(1e5)),
+        real_param("timestep", 0.0, "s", "MuJoCo timestep; 0 uses the MJCF's <option timestep> (scanner_ch4 2e-7 s, scanner_ch5 1e-8 s)", |m: &M| m.timestep, |m, x| m.timestep = x)
+            .bounds(Some(0.0), Some(1e-5)),
+        real_param("V_bias", 10.0, "V", "DC bias of the separate sensing comb (scanner_ch4); scanner_ch5 senses through the drive electrodes and has none, the value is not used", |m: &M| m.v_bias, |m, x| m.v_bias = x)
+            .bounds(Some(-1e3), Some(1e3)),
+        real_param("V_carrier", 0.0, "V", "amplitude of a carrier far above the mechanics on the drive electrodes (case C: 6 V at 500 kHz); adds V_carrier^2/2 to V^2", |m: &M| m.v_carrier, |m, x| m.v_carrier = x)
+            .bounds(Some(0.0), Some(1e3)),
+        real_param("T_noise", 300.0, "K", "temperature of the thermal (Brownian) torque noise of the hinge damping; 0 switches it off", |m: &M| m.t_noise, |m, x| m.t_noise = x)
+            .bounds(Some(0.0), Some(1e4)),
+        int_param("seed", 1, Some(0), None, "seed of the thermal noise", |m: &M| m.seed, |m, x| m.seed = x),
+        real_output("theta", "rad", "tilt angle", |m: &M| m.theta),
+        real_output("omega", "rad/s", "angular velocity", |m: &M| m.omega),
+        real_output("torque", "N.m", "electrostatic torque at the current angle and v_drive (drive comb, sensing-comb bias, carrier; without the thermal noise)", |m: &M| m.torque),
+        real_output("C_drive", "F", "drive-electrode capacitance at the current angle", |m: &M| m.c_drive),
+    ]
+}
+
+impl Model for MicroScannerPlant {
+    const MODEL_IDENTIFIER: &'static str = "MicroScannerPlant";
+    const DESCRIPTION: &'static str =
+        "Cases B and C plant: electrostatic parametric micro-scanner in MuJoCo (MJCF in resources/) with the comb torque 1/2 dC/dtheta V^2 applied between mj_step1 and mj_step2";
+    const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
+        Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 2e-6 });
+
+    fn variables() -> &'static [Var<Self>] {
+        static VARS: OnceLock<Vec<Var<MicroScannerPlant>>> = OnceLock::new();
+        VARS.get_or_init(vars)
+    }
+
+    fn new(ctx: &Context) -> Result<Self, String> {
+        Ok(MicroScannerPlant {
+            v_drive: 0.0,
+            dv_drive: 0.0,
+            model: String::new(),
+            theta_start: 0.0,
+            omega_start: 0.0,
+            timestep: 0.0,
+            v_bias: 0.0,
+            v_carrier: 0.0,
+            t_noise: 0.0,
+            seed: 1,
+            theta: 0.0,
+            omega: 0.0,
+            torque: 0.0,
+            c_drive: 0.0,
+            resources: ctx.resource_dir.clone(),
+            sim: None,
+        })
+    }
+
+    fn initialize(&mut self) -> Result<(), String> {
+        let root = self.resources.as_ref().ok_or(
+            "no fmuResourceLocation was given to fmi2Instantiate: the MJCF is read from the FMU's resources/ folder",
+        )?;
+        let dir = device_dir(root, &self.model)?;
+        let sim = Scanner::load(&dir, self.config())?;
+        self.sim = Some(sim);
+        self.outputs(self.v_drive);
+        Ok(())
+    }
+
+    fn calculate(&mut self) -> Result<(), String> {
+        self.outputs(self.v_drive);
+        Ok(())
+    }
+
+    fn do_step(&mut self, t: f64, h: f64, _n: u64) -> Result<(), String> {
+        let Some(sim) = self.sim.as_mut() else {
+            return Err("the simulation is not initialised".into());
+        };
+        let cp = sim.checkpoint();
+        if let Err(e) = sim.advance(t, h, self.v_drive, self.dv_drive) {
+            sim.rollback(cp)?;
+            return Err(e);
+        }
+        self.outputs(self.v_drive + self.dv_drive * h);
+        Ok(())
+    }
+}

@@ -1,0 +1,484 @@
+//! The MuJoCo glue every plant uses: error and warning handlers, loading an MJCF device folder
+//! with MuJoCo's own error messages, one integration step with custom forcing written between
+//! `mj_step1` and `mj_step2`, the integration state for saving and restoring, and reading the
+//! device constants from `<custom><numeric>`.
+//!
+//! Nothing here knows about FMI.
+//!
+//! **Errors.** MuJoCo's default error handler prints and calls `exit()`; the default warning
+//! handler prints to stdout and appends to `MUJOCO_LOG.TXT` in the working directory. Both are
+//! wrong inside a host process, so [`install_handlers`] sets the legacy `mju_user_error` /
+//! `mju_user_warning` hooks once per process, before any model is loaded. The error hook must
+//! not return into MuJoCo (the engine would continue in a broken state): it unwinds (Rust
+//! `resume_unwind` through the `C-unwind` ABI) to the [`guard`] around the MuJoCo call, which
+//! turns it into an `Err` with MuJoCo's message. Warnings are collected per thread and reported
+//! by the call that raised them. Outside a guard (other code of the process using MuJoCo
+//! without its own handler) the hooks behave like MuJoCo's defaults: print to stderr, and end
+//! the process on an error (never unwind through frames that are not ours). Model loading reports parse and compile errors through
+//! `mj_loadXML`'s error buffer (MuJoCo's compiler catches them itself), so a broken MJCF is an
+//! `Err` with MuJoCo's text whatever hook is installed. Python's `mujoco` package installs
+//! thread-local handlers only around its own calls, so both can share one `libmujoco` in a
+//! process.
+use std::cell::RefCell;
+use std::ffi::{c_char, CStr};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Once};
+
+use mujoco_rs::mujoco_c::{self, mjData, mjModel, mjtObj};
+use mujoco_rs::wrappers::mj_auxiliary::MjVfs;
+use mujoco_rs::wrappers::mj_data::MjData;
+use mujoco_rs::wrappers::mj_model::MjModel;
+use serde::{Deserialize, Serialize};
+
+/// `mjSTATE_INTEGRATION`: everything `mj_step` reads (time, qpos, qvel, act, history,
+/// warm-start, ctrl, applied forces, mocap, user data, plugin state): restoring it reproduces
+/// the continuation bit for bit.
+pub const STATE_INTEGRATION: u32 = mujoco_c::mjtState::mjSTATE_INTEGRATION as u32;
+
+/// The message of an `mju_error` raised inside a guarded MuJoCo call (the unwind payload).
+#[derive(Debug)]
+struct MujocoError(String);
+
+thread_local! {
+    static WARNINGS: RefCell<Vec<String>> = const { RefCell::new(Vec::new()) };
+    /// Depth of [`guard`] calls on this thread: only inside one may the error hook unwind.
+    static GUARDED: std::cell::Cell<u32> = const { std::cell::Cell::new(0) };
+}
+
+fn text(msg: *const c_char) -> String {
+    if msg.is_null() {
+        "(no message)".to_owned()
+    } else {
+        // SAFETY: MuJoCo passes a NUL-terminated buffer that lives for the call.
+        unsafe { CStr::from_ptr(msg) }.to_string_lossy().trim().to_owned()
+    }
+}
+
+/// `mju_user_error`: never returns into MuJoCo. Inside a [`guard`] it unwinds to it; anywhere
+/// else (MuJoCo used by other code of the process, outside our calls) it does what MuJoCo's
+/// default handler does: print and end the process, rather than unwind through foreign frames.
+unsafe extern "C-unwind" fn on_error(msg: *const c_char) {
+    let m = text(msg);
+    if GUARDED.with(|g| g.get()) > 0 {
+        std::panic::resume_unwind(Box::new(MujocoError(m)))
+    }
+    eprintln!("ERROR: {m}");
+    std::process::exit(1)
+}
+
+/// `mju_user_warning`: inside a [`guard`], keep the message for the caller (per thread) and
+/// print nothing; elsewhere print it to stderr as MuJoCo's default handler does.
+unsafe extern "C-unwind" fn on_warning(msg: *const c_char) {
+    let m = text(msg);
+    if GUARDED.with(|g| g.get()) == 0 {
+        eprintln!("WARNING: {m}");
+        return;
+    }
+    WARNINGS.with(|w| {
+        let mut w = w.borrow_mut();
+        if w.len() < 64 {
+            w.push(m);
+        }
+    });
+}
+
+static HANDLERS: Once = Once::new();
+
+/// Installs the error and warning hooks (once per process). Called by every loader before it
+/// touches MuJoCo, so no model can be loaded without them.
+pub fn install_handlers() {
+    HANDLERS.call_once(|| {
+        type Legacy = Option<unsafe extern "C" fn(*const c_char)>;
+        // SAFETY: "C-unwind" and "C" function pointers have the same calling convention; the
+        // "-unwind" ABI is what makes unwinding out of `on_error` defined. The two globals
+        // are written once, before this process loads any model through this crate.
+        unsafe {
+            mujoco_c::mju_user_error = std::mem::transmute::<unsafe extern "C-unwind" fn(*const c_char), Legacy>(on_error);
+            mujoco_c::mju_user_warning = std::mem::transmute::<unsafe extern "C-unwind" fn(*const c_char), Legacy>(on_warning);
+        }
+    });
+}
+
+fn take_warnings() -> Vec<String> {
+    WARNINGS.with(|w| std::mem::take(&mut *w.borrow_mut()))
+}
+
+/// The MuJoCo entry points this crate calls while stepping, declared with the `C-unwind` ABI
+/// so that an `mju_error` raised inside them may unwind to [`guard`].
+#[allow(clashing_extern_declarations)]
+mod unwinding {
+    use super::{mjData, mjModel};
+    extern "C-unwind" {
+        pub fn mj_step1(m: *const mjModel, d: *mut mjData);
+        pub fn mj_step2(m: *const mjModel, d: *mut mjData);
+        pub fn mj_forward(m: *const mjModel, d: *mut mjData);
+    }
+}
+
+/// Runs MuJoCo code; an `mju_error` inside it becomes `Err(MuJoCo's message)`, a warning
+/// raised during it becomes `Err` too (our devices never warn; a warning means the state is
+/// not trustworthy, e.g. a bad number in qacc).
+pub fn guard<R>(what: &str, f: impl FnOnce() -> R) -> Result<R, String> {
+    install_handlers();
+    take_warnings();
+    GUARDED.with(|g| g.set(g.get() + 1));
+    let r = catch_unwind(AssertUnwindSafe(f));
+    GUARDED.with(|g| g.set(g.get() - 1));
+    match r {
+        Ok(r) => {
+            let w = take_warnings();
+            if w.is_empty() {
+                Ok(r)
+            } else {
+                Err(format!("MuJoCo warning during {what}: {}", w.join("; ")))
+            }
+        }
+        Err(payload) => match payload.downcast::<MujocoError>() {
+            Ok(e) => Err(format!("MuJoCo error during {what}: {}", e.0)),
+            Err(other) => std::panic::resume_unwind(other),
+        },
+    }
+}
+
+/// The XML files of a device folder, kept with the simulation so that a saved state is
+/// self-contained (it rebuilds the model without the folder).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Mjcf {
+    /// File name of the top-level model (`scene.xml`).
+    pub main: String,
+    /// (file name, text) of every `*.xml` in the folder.
+    pub files: Vec<(String, String)>,
+}
+
+impl Mjcf {
+    /// Reads `<dir>/scene.xml` and its sibling XML files.
+    fn read(dir: &Path) -> Result<Mjcf, String> {
+        let mut files = Vec::new();
+        let entries = std::fs::read_dir(dir).map_err(|e| format!("cannot read {}: {e}", dir.display()))?;
+        let mut names: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
+        names.sort();
+        for p in names {
+            if p.extension().is_some_and(|x| x == "xml") && p.is_file() {
+                let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+                let text = std::fs::read_to_string(&p).map_err(|e| format!("cannot read {}: {e}", p.display()))?;
+                files.push((name, text));
+            }
+        }
+        Ok(Mjcf { main: "scene.xml".into(), files })
+    }
+
+    /// Compiles the kept texts through a MuJoCo virtual file system.
+    fn compile(&self) -> Result<MjModel, String> {
+        install_handlers();
+        let mut vfs = MjVfs::new();
+        for (name, text) in &self.files {
+            vfs.add_from_buffer(name, text.as_bytes()).map_err(|e| format!("MuJoCo VFS: {e}"))?;
+        }
+        MjModel::from_xml_vfs(&self.main, &vfs).map_err(|e| format!("MuJoCo could not load the saved MJCF: {e}"))
+    }
+}
+
+/// A MuJoCo model and its data, owned together, with the MJCF it came from.
+///
+/// `Clone` copies model and data exactly (`mj_copyModel`, `mj_copyData`); serde writes the MJCF
+/// texts, the timestep and the integration state, and reading rebuilds the model from the texts
+/// and sets that state. Either way the copy continues bit for bit like the original.
+pub struct Sim {
+    data: MjData<Box<MjModel>>,
+    mjcf: Arc<Mjcf>,
+    /// The nominal substep (the model's `opt.timestep`).
+    timestep: f64,
+}
+
+impl Clone for Sim {
+    fn clone(&self) -> Self {
+        Sim { data: self.data.clone(), mjcf: self.mjcf.clone(), timestep: self.timestep }
+    }
+}
+
+impl std::fmt::Debug for Sim {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Sim").field("timestep", &self.timestep).field("time", &self.time()).finish()
+    }
+}
+
+#[derive(Serialize, Deserialize)]
+struct SimRecord {
+    mjcf: Mjcf,
+    timestep: f64,
+    state: Vec<f64>,
+}
+
+impl Serialize for Sim {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        SimRecord { mjcf: (*self.mjcf).clone(), timestep: self.timestep, state: self.state() }.serialize(s)
+    }
+}
+
+impl<'de> Deserialize<'de> for Sim {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let r = SimRecord::deserialize(d)?;
+        let model = r.mjcf.compile().map_err(serde::de::Error::custom)?;
+        let mut sim = Sim::from_model(model, Arc::new(r.mjcf), Some(r.timestep)).map_err(serde::de::Error::custom)?;
+        sim.set_state(&r.state).map_err(serde::de::Error::custom)?;
+        Ok(sim)
+    }
+}
+
+impl Sim {
+    /// Loads `<dir>/scene.xml` (MuJoCo reads the files, so a missing or broken MJCF gives
+    /// MuJoCo's message) and keeps the folder's XML texts. `timestep`: `None` keeps the MJCF's
+    /// `<option timestep>`.
+    pub fn load(dir: &Path, timestep: Option<f64>) -> Result<Sim, String> {
+        install_handlers();
+        let scene = dir.join("scene.xml");
+        let model = MjModel::from_xml(&scene).map_err(|e| format!("MuJoCo could not load {}: {e}", scene.display()))?;
+        let mjcf = Mjcf::read(dir)?;
+        Sim::from_model(model, Arc::new(mjcf), timestep)
+    }
+
+    fn from_model(mut model: MjModel, mjcf: Arc<Mjcf>, timestep: Option<f64>) -> Result<Sim, String> {
+        if let Some(dt) = timestep {
+            if !(dt > 0.0 && dt.is_finite()) {
+                return Err(format!("timestep {dt:e} s must be positive"));
+            }
+            // SAFETY: the timestep is a plain option value MuJoCo reads at every step.
+            unsafe { model.ffi_mut() }.opt.timestep = dt;
+        }
+        let timestep = model.ffi().opt.timestep;
+        let data = guard("mj_makeData", || MjData::try_new(Box::new(model)))?.map_err(|e| format!("MuJoCo: {e}"))?;
+        let mut sim = Sim { data, mjcf, timestep };
+        sim.forward()?;
+        Ok(sim)
+    }
+
+    pub fn model(&self) -> &mjModel {
+        self.data.model().ffi()
+    }
+
+    pub fn data(&self) -> &mjData {
+        self.data.ffi()
+    }
+
+    /// Raw pointers to the model (derived from a mutable borrow: the step writes the model's
+    /// timestep) and the data, for MuJoCo calls.
+    fn raw(&mut self) -> (*mut mjModel, *mut mjData) {
+        // SAFETY: only the timestep is written through the model pointer; sizes, tables and the
+        // model itself stay as they are. Both pointers are only handed to MuJoCo functions that
+        // expect this model and this data.
+        let m: *mut mjModel = unsafe { self.data.model_mut().ffi_mut() };
+        let d: *mut mjData = unsafe { self.data.ffi_mut() };
+        (m, d)
+    }
+
+    pub fn timestep(&self) -> f64 {
+        self.timestep
+    }
+
+    pub fn time(&self) -> f64 {
+        self.data().time
+    }
+
+    /// One step of length `dt` (the nominal substep, or a shorter last one): `mj_step1`
+    /// (positions, velocities, sensors at the current state), then `force(model, data)` writes
+    /// the custom generalized forces (`qfrc_applied`), then `mj_step2` (actuation,
+    /// acceleration, semi-implicit Euler with implicit damping). Forces so written are
+    /// evaluated at the same state as MuJoCo's own spring and damper forces.
+    pub fn step(&mut self, dt: f64, force: impl FnOnce(&mjModel, &mut mjData)) -> Result<(), String> {
+        let (m, d) = self.raw();
+        let nominal = self.timestep;
+        guard("mj_step", || {
+            // SAFETY: m and d are this simulation's model and data; the timestep is restored
+            // before the closure returns (also if MuJoCo unwinds: `Restore` is dropped then).
+            unsafe {
+                (*m).opt.timestep = dt;
+                let restore = Restore(m, nominal);
+                unwinding::mj_step1(m, d);
+                force(&*m, &mut *d);
+                unwinding::mj_step2(m, d);
+                drop(restore);
+            }
+        })
+    }
+
+    /// `mj_forward`: sensors and derived quantities of the current state (no time advance).
+    pub fn forward(&mut self) -> Result<(), String> {
+        let (m, d) = self.raw();
+        // SAFETY: this simulation's model and data.
+        guard("mj_forward", || unsafe { unwinding::mj_forward(m, d) })
+    }
+
+    /// The integration state (`mjSTATE_INTEGRATION`).
+    pub fn state(&self) -> Vec<f64> {
+        self.data.state(STATE_INTEGRATION).into_vec()
+    }
+
+    /// Sets the integration state and recomputes the derived quantities.
+    pub fn set_state(&mut self, s: &[f64]) -> Result<(), String> {
+        let need = self.data.model().state_size(STATE_INTEGRATION);
+        if s.len() != need {
+            return Err(format!("the saved MuJoCo state has {} numbers, this model needs {need}", s.len()));
+        }
+        self.data.set_state(s, STATE_INTEGRATION).map_err(|e| format!("MuJoCo mj_setState: {e}"))?;
+        self.forward()
+    }
+
+    /// Count of each MuJoCo warning type so far (bad qpos/qvel/qacc, ...).
+    pub fn warning_count(&self) -> i32 {
+        self.data().warning.iter().map(|w| w.number).sum()
+    }
+
+    // ---- names and device constants ----------------------------------------------------
+
+    fn id(&self, kind: mjtObj, name: &str) -> Option<usize> {
+        let c = std::ffi::CString::new(name).ok()?;
+        // SAFETY: valid model, NUL-terminated name.
+        let id = unsafe { mujoco_c::mj_name2id(self.model(), kind as i32, c.as_ptr()) };
+        (id >= 0).then_some(id as usize)
+    }
+
+    /// (qpos address, dof address) of a named joint.
+    pub fn joint(&self, name: &str) -> Result<(usize, usize), String> {
+        let j = self.id(mjtObj::mjOBJ_JOINT, name).ok_or_else(|| format!("the MJCF has no joint named {name:?}"))?;
+        // SAFETY: j < njnt.
+        unsafe {
+            let m = self.model();
+            Ok((*m.jnt_qposadr.add(j) as usize, *m.jnt_dofadr.add(j) as usize))
+        }
+    }
+
+    /// Address in `sensordata` of a named sensor, checking its dimension.
+    pub fn sensor(&self, name: &str, dim: usize) -> Result<usize, String> {
+        let s = self.id(mjtObj::mjOBJ_SENSOR, name).ok_or_else(|| format!("the MJCF has no sensor named {name:?}"))?;
+        // SAFETY: s < nsensor.
+        unsafe {
+            let m = self.model();
+            let d = *m.sensor_dim.add(s) as usize;
+            if d != dim {
+                return Err(format!("sensor {name:?} has dimension {d}, expected {dim}"));
+            }
+            Ok(*m.sensor_adr.add(s) as usize)
+        }
+    }
+
+    /// The values of `<custom><numeric name=...>`.
+    pub fn numeric(&self, name: &str) -> Result<Vec<f64>, String> {
+        let i = self.id(mjtObj::mjOBJ_NUMERIC, name).ok_or_else(|| format!("the MJCF has no <custom><numeric name={name:?}>"))?;
+        // SAFETY: i < nnumeric; adr/size index numeric_data.
+        unsafe {
+            let m = self.model();
+            let adr = *m.numeric_adr.add(i) as usize;
+            let n = *m.numeric_size.add(i) as usize;
+            Ok((0..n).map(|k| *m.numeric_data.add(adr + k)).collect())
+        }
+    }
+
+    /// A numeric with exactly one value.
+    pub fn scalar(&self, name: &str) -> Result<f64, String> {
+        match self.numeric(name)?.as_slice() {
+            [x] => Ok(*x),
+            v => Err(format!("<numeric name={name:?}> must hold one value, it holds {}", v.len())),
+        }
+    }
+
+    /// Joint stiffness and damping of a DOF.
+    pub fn spring(&self, joint: usize, dof: usize) -> (f64, f64) {
+        // SAFETY: indices from `joint()`.
+        unsafe {
+            let m = self.model();
+            (*m.jnt_stiffness.add(joint), *m.dof_damping.add(dof))
+        }
+    }
+
+    /// Joint id of a named joint.
+    pub fn joint_id(&self, name: &str) -> Result<usize, String> {
+        self.id(mjtObj::mjOBJ_JOINT, name).ok_or_else(|| format!("the MJCF has no joint named {name:?}"))
+    }
+
+    /// Diagonal of the joint-space inertia matrix at the current configuration.
+    pub fn inertia_diag(&mut self) -> Result<Vec<f64>, String> {
+        self.forward()?;
+        let nv = self.model().nv as usize;
+        let mut full = vec![0.0; nv * nv];
+        let (m, d) = self.raw();
+        // SAFETY: full has nv*nv entries; qM was computed by mj_forward.
+        unsafe { mujoco_c::mj_fullM(m, d, full.as_mut_ptr()) };
+        Ok((0..nv).map(|i| full[i * nv + i]).collect())
+    }
+
+    pub fn mjcf(&self) -> &Mjcf {
+        &self.mjcf
+    }
+
+    pub fn qpos(&self, adr: usize) -> f64 {
+        // SAFETY: adr < nq (from joint()).
+        unsafe { *self.data().qpos.add(adr) }
+    }
+    pub fn qvel(&self, adr: usize) -> f64 {
+        // SAFETY: adr < nv (from joint()).
+        unsafe { *self.data().qvel.add(adr) }
+    }
+    pub fn sensordata(&self, adr: usize) -> f64 {
+        // SAFETY: adr < nsensordata (from sensor()).
+        unsafe { *self.data().sensordata.add(adr) }
+    }
+
+    /// Sets position and velocity of DOFs (before the first step) and recomputes.
+    pub fn set_qpos_qvel(&mut self, qpos: &[(usize, f64)], qvel: &[(usize, f64)]) -> Result<(), String> {
+        let (_, d) = self.raw();
+        // SAFETY: addresses from joint().
+        unsafe {
+            for &(a, x) in qpos {
+                *(*d).qpos.add(a) = x;
+            }
+            for &(a, x) in qvel {
+                *(*d).qvel.add(a) = x;
+            }
+        }
+        self.forward()
+    }
+}
+
+/// Restores the nominal timestep when dropped (also while unwinding).
+struct Restore(*mut mjModel, f64);
+impl Drop for Restore {
+    fn drop(&mut self) {
+        // SAFETY: the model outlives the step call that created this guard.
+        unsafe { (*self.0).opt.timestep = self.1 };
+    }
+}
+
+/// Substeps of a communication step of length `h` with nominal substep `dt`: `n − 1` full
+/// steps and a last one of `h − (n − 1)·dt ∈ (0, dt·(1 + 1e-9)]`, so the integration ends
+/// exactly at `t + h` and no step is a rounding sliver.
+pub fn substeps(h: f64, dt: f64) -> (u64, f64) {
+    let n = ((h / dt) * (1.0 - 1e-9)).ceil().max(1.0) as u64;
+    let last = h - (n - 1) as f64 * dt;
+    (n, last)
+}
+
+/// Folder of a device under an FMU's `resources/` (or under `mjcf/` of the repository).
+pub fn device_dir(root: &Path, device: &str) -> Result<PathBuf, String> {
+    if device.is_empty() || !device.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
+        return Err(format!("model {device:?} is not a device folder name (letters, digits, '_' or '-')"));
+    }
+    Ok(root.join(device))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn substeps_end_exactly() {
+        for &(h, dt) in &[(1e-5, 1e-7), (1e-5, 1.6e-7), (2.5e-7, 1e-7), (1e-7, 1e-7), (3e-8, 1e-7), (1.6e-6, 1.6e-7)] {
+            let (n, last) = substeps(h, dt);
+            assert!(last > 0.0 && last <= dt * (1.0 + 1e-9), "h {h} dt {dt}: n {n} last {last}");
+            let total = (n - 1) as f64 * dt + last;
+            assert!((total - h).abs() <= 1e-15 * h, "h {h} dt {dt}: total {total}");
+        }
+        assert_eq!(substeps(1e-5, 1e-7).0, 100);
+        assert_eq!(substeps(1e-5, 1.6e-7).0, 63);
+    }
+}

@@ -1,0 +1,206 @@
+//! The electrostatic micro-scanner (cases B and C, SPEC §5.1, §6.1): a mirror on a torsion
+//! hinge in MuJoCo (`J θ̈ + b θ̇ + k θ = τ`), driven by the comb torque MuJoCo does not have,
+//!
+//! `τ = ½·C_dr'(θ)·(V² + V_c²/2) + ½·C_s'(θ)·V_bias² + τ_th`,
+//!
+//! with `V` the drive voltage, `V_c` the amplitude of a high-frequency carrier on the same
+//! electrodes (case C's AMDM, 500 kHz: only its mean square acts on the mirror), `C_s` the
+//! separate sensing comb biased at `V_bias` (case B only) and `τ_th` the thermal (Brownian)
+//! torque of the hinge damping, white with two-sided density `2·k_B·T·b` (per step of length
+//! `Δt` a Gaussian of variance `2·k_B·T·b/Δt`). J, k, b are the MJCF's inertia, joint
+//! stiffness and damping; the profiles are its `<custom><numeric>` fields.
+use std::path::Path;
+
+use fmu_estimator::noise::Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::mj::{substeps, Sim};
+use crate::profile::GaussianSum;
+
+/// Boltzmann constant [J/K].
+pub const K_B: f64 = 1.380649e-23;
+
+/// What the MJCF of a scanner defines besides the mechanics.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ScannerDevice {
+    pub drive: GaussianSum,
+    /// The separate sensing comb (case B); `None` when drive and sense share electrodes.
+    pub sense: Option<GaussianSum>,
+    qadr: usize,
+    dadr: usize,
+    /// J [kg·m²], k [N·m/rad], b [N·m·s] as MuJoCo has them.
+    pub inertia: f64,
+    pub stiffness: f64,
+    pub damping: f64,
+}
+
+impl ScannerDevice {
+    fn profile(sim: &Sim, p: &str) -> Result<GaussianSum, String> {
+        let center = sim.numeric(&format!("{p}_center")).ok();
+        GaussianSum::new(p, sim.scalar(&format!("{p}_Cb"))?, &sim.numeric(&format!("{p}_C"))?,
+                         &sim.numeric(&format!("{p}_width"))?, center.as_deref())
+    }
+
+    fn read(sim: &mut Sim) -> Result<Self, String> {
+        let (qadr, dadr) = sim.joint("tilt")?;
+        if sim.model().nv != 1 {
+            return Err(format!("a scanner MJCF has one degree of freedom (the hinge \"tilt\"), this one has {}", sim.model().nv));
+        }
+        let drive = Self::profile(sim, "drive")?;
+        let sense = if sim.numeric("sense_C").is_ok() { Some(Self::profile(sim, "sense")?) } else { None };
+        let (stiffness, damping) = sim.spring(sim.joint_id("tilt")?, dadr);
+        let inertia = sim.inertia_diag()?[dadr];
+        Ok(ScannerDevice { drive, sense, qadr, dadr, inertia, stiffness, damping })
+    }
+
+    /// Natural frequency [rad/s] and damping ratio of the mechanics alone.
+    pub fn modal(&self) -> (f64, f64) {
+        let wn = (self.stiffness / self.inertia).sqrt();
+        (wn, self.damping / (2.0 * (self.stiffness * self.inertia).sqrt()))
+    }
+}
+
+/// Settings of a run that are not part of the device.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ScannerConfig {
+    /// MuJoCo timestep [s]; `None`: the MJCF's.
+    pub timestep: Option<f64>,
+    pub theta_start: f64,
+    pub omega_start: f64,
+    /// DC bias of the separate sensing comb [V] (ignored without one).
+    pub v_bias: f64,
+    /// Amplitude of a carrier far above the mechanics on the drive electrodes [V].
+    pub v_carrier: f64,
+    /// Temperature of the thermal torque noise [K]; 0 switches it off.
+    pub t_noise: f64,
+    pub seed: u64,
+}
+
+/// A scanner simulation: MuJoCo state, device, settings and the noise generator.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Scanner {
+    sim: Sim,
+    pub dev: ScannerDevice,
+    pub cfg: ScannerConfig,
+    rng: Rng,
+}
+
+/// What a failed call restores (a refused step changes nothing).
+pub struct Checkpoint {
+    state: Vec<f64>,
+    rng: Rng,
+}
+
+impl Scanner {
+    /// Loads `<dir>/scene.xml` and sets the initial state.
+    pub fn load(dir: &Path, cfg: ScannerConfig) -> Result<Self, String> {
+        let mut sim = Sim::load(dir, cfg.timestep)?;
+        let dev = ScannerDevice::read(&mut sim)?;
+        let (wn, _) = dev.modal();
+        check_resolution(sim.timestep(), wn, "the torsion mode")?;
+        for (name, x) in [("theta_start", cfg.theta_start), ("omega_start", cfg.omega_start), ("V_bias", cfg.v_bias),
+                          ("V_carrier", cfg.v_carrier), ("T_noise", cfg.t_noise)] {
+            if !x.is_finite() {
+                return Err(format!("{name} = {x} is not finite"));
+            }
+        }
+        if cfg.t_noise < 0.0 {
+            return Err(format!("T_noise = {} K must not be negative", cfg.t_noise));
+        }
+        sim.set_qpos_qvel(&[(dev.qadr, cfg.theta_start)], &[(dev.dadr, cfg.omega_start)])?;
+        Ok(Scanner { sim, dev, cfg, rng: Rng::new(cfg.seed) })
+    }
+
+    pub fn sim(&self) -> &Sim {
+        &self.sim
+    }
+    pub fn theta(&self) -> f64 {
+        self.sim.qpos(self.dev.qadr)
+    }
+    pub fn omega(&self) -> f64 {
+        self.sim.qvel(self.dev.dadr)
+    }
+    pub fn timestep(&self) -> f64 {
+        self.sim.timestep()
+    }
+
+    /// Electrostatic torque [N·m] at angle `theta` and drive voltage `v` (no thermal noise).
+    pub fn torque(&self, theta: f64, v: f64) -> f64 {
+        let v2 = v * v + 0.5 * self.cfg.v_carrier * self.cfg.v_carrier;
+        let mut t = 0.5 * self.dev.drive.dc(theta) * v2;
+        if let Some(s) = &self.dev.sense {
+            t += 0.5 * s.dc(theta) * self.cfg.v_bias * self.cfg.v_bias;
+        }
+        t
+    }
+
+    /// Drive capacitance [F] at the current angle.
+    pub fn c_drive(&self) -> f64 {
+        self.dev.drive.c(self.theta())
+    }
+
+    pub fn checkpoint(&self) -> Checkpoint {
+        Checkpoint { state: self.sim.state(), rng: self.rng.clone() }
+    }
+
+    pub fn rollback(&mut self, c: Checkpoint) -> Result<(), String> {
+        self.rng = c.rng;
+        self.sim.set_state(&c.state)
+    }
+
+    /// Integrates from `t0` to `t0 + h` with the drive `v(t)` evaluated at the start of each
+    /// substep (the forcing is held over a substep, like MuJoCo's own forces).
+    pub fn advance_with(&mut self, t0: f64, h: f64, mut v: impl FnMut(f64) -> f64) -> Result<(), String> {
+        let dt = self.sim.timestep();
+        let (n, last) = substeps(h, dt);
+        let warnings = self.sim.warning_count();
+        for i in 0..n {
+            let step = if i + 1 == n { last } else { dt };
+            let volts = v(t0 + i as f64 * dt);
+            let noise_sigma = if self.cfg.t_noise > 0.0 {
+                (2.0 * K_B * self.cfg.t_noise * self.dev.damping / step).sqrt()
+            } else {
+                0.0
+            };
+            let noise = self.rng.gaussian(noise_sigma);
+            let dev = &self.dev;
+            let cfg = self.cfg;
+            self.sim.step(step, |_m, d| {
+                // SAFETY: qadr < nq, dadr < nv (checked at load).
+                unsafe {
+                    let theta = *d.qpos.add(dev.qadr);
+                    let v2 = volts * volts + 0.5 * cfg.v_carrier * cfg.v_carrier;
+                    let mut tau = 0.5 * dev.drive.dc(theta) * v2;
+                    if let Some(s) = &dev.sense {
+                        tau += 0.5 * s.dc(theta) * cfg.v_bias * cfg.v_bias;
+                    }
+                    *d.qfrc_applied.add(dev.dadr) = tau + noise;
+                }
+            })?;
+        }
+        if self.sim.warning_count() != warnings {
+            return Err(format!("MuJoCo flagged a numerical problem (bad qpos/qvel/qacc) before t = {:e} s", t0 + h));
+        }
+        if !(self.theta().is_finite() && self.omega().is_finite()) {
+            return Err(format!("the state is no longer finite at t = {:e} s", t0 + h));
+        }
+        Ok(())
+    }
+
+    /// Integrates from `t0` to `t0 + h` with `v(t) = v0 + dv·(t − t0)` (first-order hold).
+    pub fn advance(&mut self, t0: f64, h: f64, v0: f64, dv: f64) -> Result<(), String> {
+        self.advance_with(t0, h, |t| v0 + dv * (t - t0))
+    }
+}
+
+/// The substep must resolve the fastest mode: `ω·Δt ≤ 0.05` keeps the semi-implicit Euler
+/// frequency error below 1e-4 and the method far from its stability limit `ω·Δt = 2`.
+pub fn check_resolution(dt: f64, w: f64, what: &str) -> Result<(), String> {
+    if w * dt > 0.05 {
+        return Err(format!(
+            "timestep {dt:e} s does not resolve {what} ({:.1} Hz): omega*timestep = {:.3} > 0.05; use at most {:e} s",
+            w / (2.0 * std::f64::consts::PI), w * dt, 0.05 / w
+        ));
+    }
+    Ok(())
+}

@@ -1,0 +1,214 @@
+//! The 6-DOF piezoelectric micro-stage carrying the MEMS IMU (case A, SPEC §4.1, §4.4): a plate
+//! on three slide and three hinge joints (each with the stiffness and damping of one mode) in
+//! MuJoCo, driven by four PZT legs whose forces MuJoCo does not have:
+//!
+//! - legs at (±a, 0) take `±u_tilt_y` (torque about Y), legs at (0, ±a) take `±u_tilt_x`
+//!   (torque about X), all four take `u_z` (vertical force); each leg pushes `g·u` [N];
+//! - the Y pair is misaligned by ψ about Z (the off-axis coupling: a torque `2ag·sin ψ·u_tilt_y`
+//!   about X) and its gains differ by ±δ (a vertical force `2gδ·u_tilt_y`);
+//! - the stage's active off-axis compensation (option) adds `−(1 − r)·sin ψ·u_tilt_y` to the X
+//!   pair, leaving the fraction r of the coupling.
+//!
+//! Generalized forces: `τ_ry = 2ag·cos ψ·u_y`, `τ_rx = 2ag·(u_x + sin ψ·u_y·(r or 1))`,
+//! `F_z = g·(4u_z + 2δ·u_y)`. The IMU is a body with a site and a MuJoCo `gyro` sensor; its
+//! reading goes through the error model of [`crate::gyro`].
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::gyro::{Gyro, GyroParams};
+use crate::mj::{substeps, Sim};
+use crate::scanner::check_resolution;
+
+/// Joint names in MJCF order and their role.
+pub const JOINTS: [&str; 6] = ["x", "y", "z", "rx", "ry", "rz"];
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StageDevice {
+    qadr: [usize; 6],
+    dadr: [usize; 6],
+    gyro_adr: usize,
+    /// Leg force per volt [N/V], lever arm [m], misalignment ψ [rad], gain mismatch δ,
+    /// compensation residual r.
+    pub gain: f64,
+    pub arm: f64,
+    pub misalignment: f64,
+    pub mismatch: f64,
+    pub residual: f64,
+    /// Diagonal inertia [kg or kg·m²], stiffness and damping per joint.
+    pub inertia: [f64; 6],
+    pub stiffness: [f64; 6],
+    pub damping: [f64; 6],
+}
+
+impl StageDevice {
+    fn read(sim: &mut Sim) -> Result<Self, String> {
+        if sim.model().nv != 6 {
+            return Err(format!("the stage MJCF has six degrees of freedom, this one has {}", sim.model().nv));
+        }
+        let mut qadr = [0; 6];
+        let mut dadr = [0; 6];
+        let mut stiffness = [0.0; 6];
+        let mut damping = [0.0; 6];
+        for (i, name) in JOINTS.iter().enumerate() {
+            let (q, d) = sim.joint(name)?;
+            qadr[i] = q;
+            dadr[i] = d;
+            let (k, b) = sim.spring(sim.joint_id(name)?, d);
+            stiffness[i] = k;
+            damping[i] = b;
+        }
+        let diag = sim.inertia_diag()?;
+        let inertia = dadr.map(|d| diag[d]);
+        let gyro_adr = sim.sensor("imu_gyro", 3)?;
+        let dev = StageDevice {
+            qadr, dadr, gyro_adr, inertia, stiffness, damping,
+            gain: sim.scalar("pzt_gain")?,
+            arm: sim.scalar("pzt_arm")?,
+            misalignment: sim.scalar("pzt_misalignment")?,
+            mismatch: sim.scalar("pzt_gain_mismatch")?,
+            residual: sim.scalar("compensation_residual")?,
+        };
+        if !(dev.gain.is_finite() && dev.arm > 0.0 && dev.misalignment.is_finite() && dev.mismatch.is_finite()
+             && (0.0..=1.0).contains(&dev.residual)) {
+            return Err(format!("stage drive constants out of range: {dev:?}"));
+        }
+        Ok(dev)
+    }
+
+    /// Natural frequencies [rad/s] and damping ratios of the six joint modes.
+    pub fn modes(&self) -> [(f64, f64); 6] {
+        [0, 1, 2, 3, 4, 5].map(|i| {
+            let (m, k, b) = (self.inertia[i], self.stiffness[i], self.damping[i]);
+            ((k / m).sqrt(), b / (2.0 * (k * m).sqrt()))
+        })
+    }
+
+    /// Tilt gain b_c [rad/s²/V] of the main (Y) axis.
+    pub fn b_c(&self) -> f64 {
+        2.0 * self.arm * self.gain * self.misalignment.cos() / self.inertia[4]
+    }
+
+    /// Generalized forces on (x, y, z, rx, ry, rz) of the drive voltages (u_tilt_x, u_tilt_y, u_z).
+    pub fn forces(&self, u: [f64; 3], compensation: bool) -> [f64; 6] {
+        let (ux, uy, uz) = (u[0], u[1], u[2]);
+        let left = if compensation { self.residual } else { 1.0 };
+        let two_ag = 2.0 * self.arm * self.gain;
+        [
+            0.0,
+            0.0,
+            self.gain * (4.0 * uz + 2.0 * self.mismatch * uy),
+            two_ag * (ux + self.misalignment.sin() * uy * left),
+            two_ag * self.misalignment.cos() * uy,
+            0.0,
+        ]
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StageConfig {
+    pub timestep: Option<f64>,
+    pub compensation: bool,
+    pub gyro: GyroParams,
+    pub seed: u64,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Stage {
+    sim: Sim,
+    pub dev: StageDevice,
+    pub cfg: StageConfig,
+    pub gyro: Gyro,
+    started: bool,
+}
+
+pub struct Checkpoint {
+    state: Vec<f64>,
+    gyro: Gyro,
+    started: bool,
+}
+
+impl Stage {
+    pub fn load(dir: &Path, cfg: StageConfig, t0: f64) -> Result<Self, String> {
+        let mut sim = Sim::load(dir, cfg.timestep)?;
+        let dev = StageDevice::read(&mut sim)?;
+        let wmax = dev.modes().iter().map(|m| m.0).fold(0.0, f64::max);
+        check_resolution(sim.timestep(), wmax, "the stiffest stage mode")?;
+        let w0 = [0, 1, 2].map(|i| sim.sensordata(dev.gyro_adr + i));
+        let gyro = Gyro::new(cfg.gyro, cfg.seed, t0, w0)?;
+        Ok(Stage { sim, dev, cfg, gyro, started: false })
+    }
+
+    pub fn sim(&self) -> &Sim {
+        &self.sim
+    }
+    /// Joint position / velocity by index into [`JOINTS`].
+    pub fn q(&self, i: usize) -> f64 {
+        self.sim.qpos(self.dev.qadr[i])
+    }
+    pub fn v(&self, i: usize) -> f64 {
+        self.sim.qvel(self.dev.dadr[i])
+    }
+    pub fn timestep(&self) -> f64 {
+        self.sim.timestep()
+    }
+    /// The true body rate at the IMU site (MuJoCo's gyro sensor) of the current state.
+    pub fn true_rate(&self) -> [f64; 3] {
+        [0, 1, 2].map(|i| self.sim.sensordata(self.dev.gyro_adr + i))
+    }
+
+    pub fn checkpoint(&self) -> Checkpoint {
+        Checkpoint { state: self.sim.state(), gyro: self.gyro.clone(), started: self.started }
+    }
+
+    pub fn rollback(&mut self, c: Checkpoint) -> Result<(), String> {
+        self.gyro = c.gyro;
+        self.started = c.started;
+        self.sim.set_state(&c.state)
+    }
+
+    /// Integrates from `t0` to `t0 + h` with the drive voltages held; the gyro samples on its
+    /// clock at `temperature`.
+    pub fn advance(&mut self, t0: f64, h: f64, u: [f64; 3], temperature: f64) -> Result<(), String> {
+        if !self.started {
+            self.gyro.anchor(t0, self.true_rate());
+            self.started = true;
+        }
+        let dt = self.sim.timestep();
+        let (n, last) = substeps(h, dt);
+        let f = self.dev.forces(u, self.cfg.compensation);
+        let warnings = self.sim.warning_count();
+        let dadr = self.dev.dadr;
+        let gadr = self.dev.gyro_adr;
+        for i in 0..n {
+            let step = if i + 1 == n { last } else { dt };
+            let t = t0 + i as f64 * dt;
+            let mut w = [0.0; 3];
+            self.sim.step(step, |_m, d| {
+                // SAFETY: addresses checked at load.
+                unsafe {
+                    for (k, wk) in w.iter_mut().enumerate() {
+                        *wk = *d.sensordata.add(gadr + k);
+                    }
+                    for (j, &a) in dadr.iter().enumerate() {
+                        *d.qfrc_applied.add(a) = f[j];
+                    }
+                }
+            })?;
+            if i > 0 {
+                // w is the rate at t (computed by mj_step1 from the state at t)
+                self.gyro.observe(t, w, temperature);
+            }
+        }
+        // the rate at the end of the step
+        self.sim.forward()?;
+        self.gyro.observe(t0 + h, self.true_rate(), temperature);
+        if self.sim.warning_count() != warnings {
+            return Err(format!("MuJoCo flagged a numerical problem (bad qpos/qvel/qacc) before t = {:e} s", t0 + h));
+        }
+        if !(0..6).all(|i| self.q(i).is_finite() && self.v(i).is_finite()) {
+            return Err(format!("the state is no longer finite at t = {:e} s", t0 + h));
+        }
+        Ok(())
+    }
+}

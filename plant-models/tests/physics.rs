@@ -1,0 +1,152 @@
+//! The MuJoCo glue and the plants, from Rust: errors come back as values with MuJoCo's text
+//! (the process survives), a communication step of any length ends exactly at t + h, and a
+//! cloned or serialised simulation continues bit for bit like the original.
+use std::ffi::c_uint;
+use std::path::PathBuf;
+
+use mujoco_rs::mujoco_c::mjModel;
+use plant_models::gyro::GyroParams;
+use plant_models::mj::{guard, Sim};
+use plant_models::scanner::{Scanner, ScannerConfig};
+use plant_models::stage::{Stage, StageConfig};
+
+fn mjcf(device: &str) -> PathBuf {
+    plant_models::repo_mjcf().join(device)
+}
+
+fn cfg() -> ScannerConfig {
+    ScannerConfig { timestep: None, theta_start: 0.01, omega_start: 0.0, v_bias: 10.0, v_carrier: 0.0, t_noise: 300.0, seed: 7 }
+}
+
+fn gyro() -> GyroParams {
+    GyroParams {
+        rate: 7994.0, phase: 37e-6, sf: [1.0, 1.0, 1.0], sf_tc: -4.2414e-3, cross: [[0.0, 0.01, 0.0], [0.0; 3], [0.0; 3]],
+        bias: [0.01, 0.0, 0.0], bias_tc: 0.0, noise: 1e-3, full_scale: 0.0, lsb: 0.0,
+    }
+}
+
+fn temp_device(name: &str, edit: impl Fn(&str) -> String) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("plant-models-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    for f in ["scene.xml", "scanner_ch4.xml"] {
+        let text = std::fs::read_to_string(mjcf("scanner_ch4").join(f)).expect("read MJCF");
+        let text = if f == "scanner_ch4.xml" { edit(&text) } else { text };
+        std::fs::write(dir.join(f), text).expect("write MJCF");
+    }
+    dir
+}
+
+#[test]
+fn a_broken_or_missing_mjcf_is_an_error_with_mujocos_message() {
+    let bad = temp_device("bogus", |t| t.replace("<joint name=\"tilt\"", "<joint bogus=\"1\" name=\"tilt\""));
+    let e = Scanner::load(&bad, cfg()).expect_err("a schema violation must be refused");
+    assert!(e.contains("Schema violation") && e.contains("bogus"), "{e}");
+    let truncated = temp_device("truncated", |t| t.replace("</mujoco>", ""));
+    let e = Scanner::load(&truncated, cfg()).expect_err("malformed XML must be refused");
+    assert!(e.contains("XML"), "{e}");
+    let e = Scanner::load(&mjcf("no_such_device"), cfg()).expect_err("a missing MJCF must be refused");
+    assert!(e.contains("Error opening file"), "{e}");
+    let no_numeric = temp_device("nonumeric", |t| t.replace("name=\"drive_width\"", "name=\"drive_widths\""));
+    let e = Scanner::load(&no_numeric, cfg()).expect_err("a missing device constant must be refused");
+    assert!(e.contains("drive_width"), "{e}");
+    // and the process goes on: a good device still loads and steps
+    let mut s = Scanner::load(&mjcf("scanner_ch4"), cfg()).expect("the repository's MJCF loads");
+    s.advance(0.0, 1e-5, 0.0, 0.0).expect("steps");
+}
+
+#[allow(clashing_extern_declarations)]
+mod raw {
+    use super::*;
+    extern "C-unwind" {
+        pub fn mj_stateSize(m: *const mjModel, sig: c_uint) -> std::ffi::c_int;
+    }
+}
+
+#[test]
+fn an_mju_error_inside_a_guarded_call_becomes_an_err_and_mujoco_keeps_working() {
+    let mut sim = Sim::load(&mjcf("scanner_ch5"), None).expect("loads");
+    let m: *const mjModel = sim.model();
+    // an invalid state signature makes MuJoCo call mju_error; the installed hook unwinds to guard
+    let r = guard("mj_stateSize", || unsafe { raw::mj_stateSize(m, 1 << 30) });
+    let e = r.expect_err("mju_error must come back as Err");
+    assert!(e.contains("MuJoCo error during mj_stateSize"), "{e}");
+    assert!(e.to_lowercase().contains("signature"), "{e}");
+    sim.step(1e-8, |_, _| {}).expect("the same model still steps");
+}
+
+#[test]
+fn a_step_of_any_length_ends_exactly_at_t_plus_h_and_equals_its_substeps() {
+    let dt = 2e-7;
+    let mut a = Scanner::load(&mjcf("scanner_ch4"), ScannerConfig { t_noise: 0.0, ..cfg() }).expect("loads");
+    let mut b = a.clone();
+    // 2.5 substeps in one call vs. dt, dt, dt/2 in three calls
+    a.advance(0.0, 2.5 * dt, 40.0, 0.0).expect("steps");
+    for (t0, h) in [(0.0, dt), (dt, dt), (2.0 * dt, 0.5 * dt)] {
+        b.advance(t0, h, 40.0, 0.0).expect("steps");
+    }
+    assert_eq!(a.theta().to_bits(), b.theta().to_bits());
+    assert_eq!(a.omega().to_bits(), b.omega().to_bits());
+    assert!((a.sim().time() - 2.5 * dt).abs() <= 1e-15 * dt, "MuJoCo time {} vs {}", a.sim().time(), 2.5 * dt);
+    // a long step that is no multiple of the timestep
+    let mut c = Scanner::load(&mjcf("scanner_ch4"), cfg()).expect("loads");
+    let h = 1.234567e-5;
+    c.advance(0.0, h, 30.0, 1e5).expect("steps");
+    assert!((c.sim().time() - h).abs() <= 1e-12 * h, "MuJoCo time {} vs {h}", c.sim().time());
+}
+
+#[test]
+fn clones_and_serialised_copies_continue_bit_for_bit() {
+    let mut s = Scanner::load(&mjcf("scanner_ch5"), ScannerConfig { t_noise: 300.0, ..cfg() }).expect("loads");
+    s.advance(0.0, 1e-6, 45.0, 1e6).expect("steps");
+    let c = s.clone();
+    let bytes = bincode::serialize(&s).expect("serialises");
+    let mut d: Scanner = bincode::deserialize(&bytes).expect("deserialises");
+    let mut c = c;
+    for k in 1..50 {
+        let t = k as f64 * 1e-6;
+        for x in [&mut s, &mut c, &mut d] {
+            x.advance(t, 1e-6, 30.0 + 30.0 * (2e5 * t).sin(), 0.0).expect("steps");
+        }
+    }
+    for x in [&c, &d] {
+        assert_eq!(x.theta().to_bits(), s.theta().to_bits());
+        assert_eq!(x.omega().to_bits(), s.omega().to_bits());
+    }
+
+    let scfg = StageConfig { timestep: None, compensation: true, gyro: gyro(), seed: 3 };
+    let mut st = Stage::load(&mjcf("piezo_stage"), scfg, 0.0).expect("loads");
+    st.advance(0.0, 1e-4, [0.2, 1.0, 0.3], 30.0).expect("steps");
+    let mut sc = st.clone();
+    let mut sd: Stage = bincode::deserialize(&bincode::serialize(&st).expect("ser")).expect("de");
+    for k in 1..40 {
+        let t = k as f64 * 1e-4;
+        let u = [0.0, (1e4 * t).sin(), 0.0];
+        for x in [&mut st, &mut sc, &mut sd] {
+            x.advance(t, 1e-4, u, 30.0).expect("steps");
+        }
+    }
+    for x in [&sc, &sd] {
+        for i in 0..6 {
+            assert_eq!(x.q(i).to_bits(), st.q(i).to_bits());
+        }
+        assert_eq!(x.gyro.output.map(f64::to_bits), st.gyro.output.map(f64::to_bits));
+    }
+    assert!(st.gyro.samples() > 25, "{} gyro samples in 4 ms at 8 kHz", st.gyro.samples());
+}
+
+#[test]
+fn the_devices_have_the_specified_constants() {
+    let s = Scanner::load(&mjcf("scanner_ch4"), cfg()).expect("loads");
+    let (wn, z) = s.dev.modal();
+    assert!((wn / (2.0 * std::f64::consts::PI) / 624.6 - 1.0).abs() < 1e-9 && (z / 0.0066 - 1.0).abs() < 1e-9, "{wn} {z}");
+    let s = Scanner::load(&mjcf("scanner_ch5"), cfg()).expect("loads");
+    assert_eq!((s.dev.inertia, s.dev.stiffness, s.dev.damping), (1.15e-14, 1.10e-4, 5.95e-12));
+    let st = Stage::load(&mjcf("piezo_stage"), StageConfig { timestep: None, compensation: true, gyro: gyro(), seed: 1 }, 0.0)
+        .expect("loads");
+    assert!((st.dev.b_c() / 3782.5 - 1.0).abs() < 1e-12, "b_c {}", st.dev.b_c());
+    let f: Vec<f64> = st.dev.modes().iter().map(|m| m.0 / (2.0 * std::f64::consts::PI)).collect();
+    for (got, want) in f.iter().zip([3000.0, 3000.0, 1002.0, 1716.0, 1714.5, 2500.0]) {
+        assert!((got / want - 1.0).abs() < 1e-9, "{f:?}");
+    }
+}
