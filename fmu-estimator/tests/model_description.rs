@@ -3,27 +3,14 @@
 //! so the interface can never drift from the code.
 use std::path::PathBuf;
 
-use fmu_estimator::fmus::REGISTRY;
+use fmu_estimator::fmi2::md::stale_descriptions;
 
-fn committed(id: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join("modelDescription").join(format!("{id}.xml"))
-}
+use fmu_estimator::fmus::REGISTRY;
 
 #[test]
 fn committed_model_descriptions_match_the_tables() {
-    let mut stale = Vec::new();
-    for e in REGISTRY {
-        let generated = (e.model_description)();
-        match std::fs::read_to_string(committed(e.id)) {
-            Ok(text) if text == generated => {}
-            Ok(_) => stale.push(format!("{} differs", e.id)),
-            Err(err) => stale.push(format!("{} missing ({err})", e.id)),
-        }
-    }
-    assert!(
-        stale.is_empty(),
-        "model descriptions out of date: {stale:?}; regenerate with `cargo run --release --bin fmu-tool -- md modelDescription`"
-    );
+    let stale = stale_descriptions(REGISTRY, &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../modelDescription"));
+    assert!(stale.is_empty(), "model descriptions out of date: {stale:?}; regenerate with `cargo run --release --bin fmu-tool -- md modelDescription`");
 }
 
 #[test]

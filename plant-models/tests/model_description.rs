@@ -3,26 +3,14 @@
 //! one differs from the generated text, so the plant interfaces cannot drift from the code.
 use std::path::PathBuf;
 
-use plant_models::fmus::REGISTRY;
+use fmu_estimator::fmi2::md::stale_descriptions;
 
-fn committed(id: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join("modelDescription").join(format!("{id}.xml"))
-}
+use plant_models::fmus::REGISTRY;
 
 #[test]
 fn committed_model_descriptions_match_the_tables() {
-    let mut stale = Vec::new();
-    for e in REGISTRY {
-        match std::fs::read_to_string(committed(e.id)) {
-            Ok(text) if text == (e.model_description)() => {}
-            Ok(_) => stale.push(format!("{} differs", e.id)),
-            Err(err) => stale.push(format!("{} missing ({err})", e.id)),
-        }
-    }
-    assert!(
-        stale.is_empty(),
-        "plant model descriptions out of date: {stale:?}; regenerate with `cargo run --release -p plant-models --bin plant-tool -- md modelDescription`"
-    );
+    let stale = stale_descriptions(REGISTRY, &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../modelDescription"));
+    assert!(stale.is_empty(), "plant model descriptions out of date: {stale:?}; regenerate with `cargo run --release -p plant-models --bin plant-tool -- md modelDescription`");
 }
 
 #[test]

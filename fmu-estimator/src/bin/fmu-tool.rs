@@ -12,16 +12,14 @@
 use std::path::Path;
 use std::process::ExitCode;
 
+use fmu_estimator::fmi2::md::write_descriptions;
 use fmu_estimator::fmus::REGISTRY;
 
 fn run() -> Result<(), String> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     match args.iter().map(String::as_str).collect::<Vec<_>>().as_slice() {
         ["md", dir] => {
-            std::fs::create_dir_all(dir).map_err(|e| format!("{dir}: {e}"))?;
-            for e in REGISTRY {
-                let p = Path::new(dir).join(format!("{}.xml", e.id));
-                std::fs::write(&p, (e.model_description)()).map_err(|err| format!("{}: {err}", p.display()))?;
+            for p in write_descriptions(REGISTRY, Path::new(dir))? {
                 println!("wrote {}", p.display());
             }
             Ok(())

@@ -333,3 +333,29 @@ pub fn model_description<M: Model>() -> String {
     }
     format!("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n{body}\n")
 }
+
+/// Writes `<dir>/<Id>.xml` for every FMU of a registry (the committed copies under
+/// `modelDescription/`); returns the files written.
+pub fn write_descriptions(registry: &[super::Entry], dir: &std::path::Path) -> Result<Vec<std::path::PathBuf>, String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let mut written = Vec::new();
+    for e in registry {
+        let p = dir.join(format!("{}.xml", e.id));
+        std::fs::write(&p, (e.model_description)()).map_err(|err| format!("{}: {err}", p.display()))?;
+        written.push(p);
+    }
+    Ok(written)
+}
+
+/// The FMUs of a registry whose committed `<dir>/<Id>.xml` is missing or differs from the text
+/// generated from their variable tables (the drift check), with the reason.
+pub fn stale_descriptions(registry: &[super::Entry], dir: &std::path::Path) -> Vec<String> {
+    registry
+        .iter()
+        .filter_map(|e| match std::fs::read_to_string(dir.join(format!("{}.xml", e.id))) {
+            Ok(text) if text == (e.model_description)() => None,
+            Ok(_) => Some(format!("{} differs", e.id)),
+            Err(err) => Some(format!("{} missing ({err})", e.id)),
+        })
+        .collect()
+}

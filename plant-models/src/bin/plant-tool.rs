@@ -25,6 +25,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
+use fmu_estimator::fmi2::md::write_descriptions;
 use fmu_estimator::fmi2::vars::Kind;
 use fmu_estimator::fmi2::{Context, Model};
 use plant_models::fmus::{devices, MicroScannerPlant, PiezoStagePlant, REGISTRY};
@@ -273,10 +274,7 @@ fn run() -> Result<(), String> {
     let a: Vec<&str> = args.iter().map(String::as_str).collect();
     match a.as_slice() {
         ["md", dir] => {
-            std::fs::create_dir_all(dir).map_err(|e| format!("{dir}: {e}"))?;
-            for e in REGISTRY {
-                let p = Path::new(dir).join(format!("{}.xml", e.id));
-                std::fs::write(&p, (e.model_description)()).map_err(|err| format!("{}: {err}", p.display()))?;
+            for p in write_descriptions(REGISTRY, Path::new(dir))? {
                 println!("wrote {}", p.display());
             }
             Ok(())
