@@ -191,17 +191,25 @@ def test_all_six_stage_modes_in_python_mujoco():
 
 
 SCANNER_MODES = {'scanner_ch4': (624.6, 0.0066, 2e-5, 0.12), 'scanner_ch5': (None, None, 2e-6, 3e-3)}
+#: Table 5.2 (J, the identified k, b) and Table 5.1's ring-down bias
+J5, K5, B5, V_RINGDOWN = 1.15e-14, 1.10e-4, 5.95e-12, 23.76
 
 
 def test_scanner_modal_identification(fmus):
     """Small-amplitude ring-down (1 mrad, no drive, no bias, no thermal noise) through the FMU: the
     torsion mode within 0.1 % and 2 % of its target (ch4: 624.6 Hz, 0.0066 from the dissertation;
-    ch5: sqrt(k/J)/2pi and b/(2 sqrt(kJ)) of Table 5.2)."""
-    print('\nMicroScannerPlant modal identification (ring-down fit through the FMU):')
+    ch5: the mechanics alone, sqrt(k_mech/J)/2pi and b/(2 sqrt(k_mech J)) with J, b of Table 5.2 and
+    k_mech = k − 23.76²·Σ Cᵢ/wᵢ², the stiffness behind Table 5.2's k identified under the 23.76 V bias:
+    mjcf/scanner_ch5/README.md)."""
+    ks = P.identified_stiffness('scanner_ch5')
+    assert (ks['k_identified'], ks['V_bias']) == (K5, V_RINGDOWN)
+    k_mech = K5 - V_RINGDOWN ** 2 * ks['kappa']
+    assert abs(ks['k_joint'] / k_mech - 1) < 1e-12, ks
+    print(f'\nMicroScannerPlant modal identification (ring-down fit through the FMU): scanner_ch5 k_mech = '
+          f'{K5:g} - {V_RINGDOWN}^2 * {ks["kappa"]:.6e} = {k_mech:.10e} N m (MJCF {ks["k_joint"]:.10e})')
     for dev, (f_t, z_t, h, dur) in SCANNER_MODES.items():
         if f_t is None:
-            J, k, b = 1.15e-14, 1.10e-4, 5.95e-12
-            f_t, z_t = math.sqrt(k / J) / TWO_PI, b / (2 * math.sqrt(k * J))
+            f_t, z_t = math.sqrt(k_mech / J5) / TWO_PI, B5 / (2 * math.sqrt(k_mech * J5))
         p = Plant(fmus[SCANNER], dev, model=dev, theta_start=1e-3, V_bias=0.0, T_noise=0.0)
         n = int(round(dur / h))
         r = p.run(n, h, ['v_drive'], ['theta'], lambda k: (0.0,))[:, 0]
@@ -210,6 +218,53 @@ def test_scanner_modal_identification(fmus):
         print(f'  {dev}: f_n = {fit["f_n"]:10.4f} Hz (target {f_t:.4f}, {100 * (fit["f_n"] / f_t - 1):+.5f} %)   '
               f'zeta = {fit["zeta"]:.6f} (target {z_t:.6f}, {100 * (fit["zeta"] / z_t - 1):+.4f} %)')
         assert abs(fit['f_n'] / f_t - 1) < 1e-3 and abs(fit['zeta'] / z_t - 1) < 0.02
+
+
+@pytest.fixture(scope='module')
+def ch5_climb(tmp_path_factory):
+    """scanner_ch5 as in the dissertation's experiments (section 5.4.2): 0–60 V swept down from
+    31.75 kHz (1 mrad start) through 31.15 → 31.10 kHz, held 5 ms at 31.10 kHz, then the drive
+    switched from AC to the 23.76 V DC bias and 15 ms of ring-down recorded at 1 MHz."""
+    d = tmp_path_factory.mktemp('ch5')
+    rows = P.run_sweep('scanner_ch5', d / 'ch5.csv', trace=d / 'ch5_trace.csv',
+                       sched='0:31750,0.045:31150,0.065:31100,0.07:31100', cut=0.07, t_end=0.085, v_after=V_RINGDOWN,
+                       h=1e-7, window=5e-4, theta_start=1e-3, trace_from=0.07, decimate=10)
+    return rows, np.genfromtxt(d / 'ch5_trace.csv', delimiter=',', names=True)
+
+
+def test_ch5_ringdown_under_bias_recovers_table_5_2_k(fmus, ch5_climb):
+    """The dissertation identified k from a ring-down under Table 5.1's 23.76 V DC bias on the same
+    electrodes; the plant, identified that way, gives Table 5.2's 1.10e-4 N m within 1 %:
+    (a) small signal through the FMU (1 mrad, v_drive = 23.76 V held, no noise): the effective
+    stiffness J·ω_n² = k_mech + 23.76²·Σ Cᵢ/wᵢ², and ζ = b/(2 sqrt(k J)) of Table 5.2;
+    (b) as the experiment did it: the free oscillation after the AC drive at 31.10 kHz is switched to
+    the DC bias, from about 0.04 rad, fitted over 10 ms with a linear spring and damper (the
+    amplitude-dependent comb stiffness makes this fit a little softer than (a))."""
+    h, dur = 2e-6, 3e-3
+    p = Plant(fmus[SCANNER], 'rd-bias', model='scanner_ch5', theta_start=1e-3, V_bias=0.0, T_noise=0.0)
+    n = int(round(dur / h))
+    r = p.run(n, h, ['v_drive'], ['theta'], lambda k: (V_RINGDOWN,))[:, 0]
+    p.free()
+    fit = P.fit_ringdown((np.arange(n) + 1) * h, r)
+    k_a = J5 * (TWO_PI * fit['f_n']) ** 2
+    z_t = B5 / (2 * math.sqrt(K5 * J5))
+    print(f'\nscanner_ch5 ring-down under {V_RINGDOWN} V DC bias: (a) small signal: f_n = {fit["f_n"]:.4f} Hz, '
+          f'k = J w^2 = {k_a:.6e} N m ({100 * (k_a / K5 - 1):+.4f} % vs Table 5.2), zeta = {fit["zeta"]:.6f} '
+          f'({100 * (fit["zeta"] / z_t - 1):+.3f} % vs {z_t:.6f}), offset {fit["c"]:.1e} rad')
+    assert abs(k_a / K5 - 1) < 0.01
+    assert abs(fit['zeta'] / z_t - 1) < 0.02
+    assert abs(fit['c']) < 1e-6
+    _, tr = ch5_climb
+    s = tr['t_s'] <= tr['t_s'][0] + 10e-3
+    fit = P.fit_ringdown(tr['t_s'][s], tr['theta_rad'][s])
+    k_b = J5 * (TWO_PI * fit['f_n']) ** 2
+    a0, a1 = np.abs(tr['theta_rad'][s][:100]).max(), np.abs(tr['theta_rad'][s][-100:]).max()
+    print(f'  (b) after the drive at 31.10 kHz, {a0:.4f} -> {a1:.4f} rad in 10 ms: f_n = {fit["f_n"]:.4f} Hz, '
+          f'k = {k_b:.6e} N m ({100 * (k_b / K5 - 1):+.3f} % vs Table 5.2), zeta = {fit["zeta"]:.6f}, '
+          f'b = 2 zeta w J = {2 * fit["zeta"] * TWO_PI * fit["f_n"] * J5:.4e} N m s')
+    assert a0 > 0.03
+    assert abs(k_b / K5 - 1) < 0.01
+    assert np.all(tr['v_drive_v'][1:] == V_RINGDOWN)  # row 0: the last AC step, ending at the switch
 
 
 # ---- cross-validation (a): Python's mujoco with the forcing written again -----------------------
@@ -360,25 +415,26 @@ def test_parametric_resonance_ch4_shortened(tmp_path):
     assert abs(fit['f_n'] / 624.6 - 1) < 5e-3
 
 
-def test_parametric_resonance_ch5_shortened(tmp_path):
-    """0–60 V, swept down from 31.75 kHz (1 mrad start) through 31.15 → 31.10 kHz: the motion
-    locks at half the drive frequency on the way down, climbs past 0.05 rad, and the lock ends
-    just above 2·f_n of Table 5.2 (31.131 kHz): between 31.12 and 31.26 kHz at this sweep rate.
-    So the dissertation's band 31.15 → 31.10 kHz is NOT locked in this plant (printed; why, and a
-    resolution checked as a what-if: mjcf/scanner_ch5/README.md)."""
-    rows = P.run_sweep('scanner_ch5', tmp_path / 'ch5.csv', sched='0:31750,0.045:31150,0.065:31100',
-                       h=1e-7, window=5e-4, theta_start=1e-3)
+def test_parametric_resonance_ch5_shortened(ch5_climb):
+    """0–60 V, swept down from 31.75 kHz (1 mrad start) through the dissertation's band
+    31.15 → 31.10 kHz (then held at 31.10 kHz): the motion locks at half the drive frequency
+    (|f_m/(f_d/2) − 1| ≤ 1e-3) on the way down and stays locked through the whole band and the hold,
+    at 0.03–0.05 rad (the lock needs the mechanical k behind Table 5.2's bias-identified k:
+    mjcf/scanner_ch5/README.md)."""
+    rows, _ = ch5_climb
     lr = P.lock_range(rows, tol=1e-3, min_amp=0.01)
     assert lr is not None
-    locked = rows[(rows['f_drive_hz'] <= lr[0]) & (rows['f_drive_hz'] >= lr[1])]
-    amp = float(locked['theta_amp_rad'].max())
-    band = rows[(rows['f_drive_hz'] <= 31150) & (rows['f_drive_hz'] >= 31100)]
+    d = rows[rows['driven'] == 1]
+    band = d[(d['f_drive_hz'] <= 31150) & (d['f_drive_hz'] >= 31100)]
+    amp = float(d['theta_amp_rad'].max())
     print(f'\nscanner_ch5 (shortened sweep): locked at f_drive/2 from {lr[0]:.1f} down to {lr[1]:.1f} Hz, '
-          f'max amplitude {amp:.4f} rad; in the band 31150 -> 31100 Hz: lock ratio '
-          f'{band["lock_ratio"].min():.5f}..{band["lock_ratio"].max():.5f}, amplitude '
-          f'{band["theta_amp_rad"].max():.4f}..{band["theta_amp_rad"].min():.4f} rad')
-    assert lr[0] > 31500 and amp > 0.05
-    assert 31120 < lr[1] < 31260
+          f'max amplitude {amp:.4f} rad; in the band 31150 -> 31100 Hz ({len(band)} windows of 0.5 ms, incl. the hold): '
+          f'lock ratio {band["lock_ratio"].min():.6f}..{band["lock_ratio"].max():.6f}, amplitude '
+          f'{band["theta_amp_rad"].min():.4f}..{band["theta_amp_rad"].max():.4f} rad')
+    assert lr[0] > 31500 and lr[1] <= 31100.5
+    assert len(band) >= 40
+    assert np.all(np.abs(band['lock_ratio'] - 1) <= 1e-3)
+    assert np.all((band['theta_amp_rad'] > 0.03) & (band['theta_amp_rad'] < 0.05))
 
 
 # ---- packaging ------------------------------------------------------------------------------------

@@ -140,8 +140,17 @@ fn the_devices_have_the_specified_constants() {
     let s = Scanner::load(&mjcf("scanner_ch4"), cfg()).expect("loads");
     let (wn, z) = s.dev.modal();
     assert!((wn / (2.0 * std::f64::consts::PI) / 624.6 - 1.0).abs() < 1e-9 && (z / 0.0066 - 1.0).abs() < 1e-9, "{wn} {z}");
+    // scanner_ch5: J and b of Table 5.2; the joint carries the mechanical stiffness behind Table
+    // 5.2's k, which the dissertation identified under a 23.76 V DC bias on the same electrodes:
+    // k_mech = k_identified − V_bias²·Σ Cᵢ/wᵢ² (README), with Σ Cᵢ/wᵢ² = −½C''(0) of the MJCF's profile
     let s = Scanner::load(&mjcf("scanner_ch5"), cfg()).expect("loads");
-    assert_eq!((s.dev.inertia, s.dev.stiffness, s.dev.damping), (1.15e-14, 1.10e-4, 5.95e-12));
+    assert_eq!((s.dev.inertia, s.dev.damping), (1.15e-14, 5.95e-12));
+    let k_id = s.sim().scalar("identified_k").expect("identified_k");
+    let v_id = s.sim().scalar("identified_bias").expect("identified_bias");
+    assert_eq!((k_id, v_id), (1.10e-4, 23.76));
+    let k_mech = k_id - v_id * v_id * s.dev.drive.stiffness_per_v2();
+    assert!((s.dev.stiffness / k_mech - 1.0).abs() < 1e-12, "stiffness {:e} vs k_mech {k_mech:e}", s.dev.stiffness);
+    assert!((s.dev.stiffness / 1.0807586768e-4 - 1.0).abs() < 1e-12, "{:e}", s.dev.stiffness);
     let st = Stage::load(&mjcf("piezo_stage"), StageConfig { timestep: None, compensation: true, gyro: gyro(), seed: 1 }, 0.0)
         .expect("loads");
     assert!((st.dev.b_c() / 3782.5 - 1.0).abs() < 1e-12, "b_c {}", st.dev.b_c());

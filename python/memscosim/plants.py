@@ -126,6 +126,15 @@ class Profile:
             s += -2.0 * c * u / w * math.exp(-u * u)
         return s
 
+    def stiffness_per_v2(self):
+        """Small-angle electrostatic stiffness per volt² at θ = 0, −½C''(0) [N·m/(rad·V²)]
+        (Σ Cᵢ/wᵢ² for centred terms; plant_models::profile::GaussianSum::stiffness_per_v2)."""
+        s = 0.0
+        for c, ctr, w in self.terms:
+            u = -ctr / w
+            s += -0.5 * c * (4.0 * u * u - 2.0) / (w * w) * math.exp(-u * u)
+        return s
+
 
 def substeps(h, dt):
     n = max(1, math.ceil((h / dt) * (1.0 - 1e-9)))
@@ -301,6 +310,19 @@ GYRO_DEFAULTS = dict(rate=7994.0, phase=37e-6, sf=[1.012, 1.0, 0.991], sf_tc=-4.
                      cross=[[0.0, 0.006, -0.004], [0.008, 0.0, 0.003], [-0.005, 0.007, 0.0]],
                      bias=[2.1 * DPS, -3.4 * DPS, 1.2 * DPS], bias_tc=0.02 * DPS, noise=0.1 * DPS,
                      full_scale=2000.0 * DPS, lsb=2000.0 / 32768.0 * DPS)
+
+
+def identified_stiffness(device='scanner_ch5'):
+    """The stiffness record of a scanner whose MJCF carries `identified_k` (the spring constant the
+    dissertation fitted to a ring-down under the DC bias `identified_bias` on the drive electrodes)
+    and the mechanical stiffness derived from it (mjcf/scanner_ch5/README.md):
+    dict(k_identified, V_bias, kappa = −½C''(0), k_mech = k_identified − V_bias²·kappa,
+    k_joint = the MJCF's joint stiffness)."""
+    m, _ = load(device)
+    k_id, vb = numeric(m, 'identified_k')[0], numeric(m, 'identified_bias')[0]
+    kappa = Profile(m, 'drive').stiffness_per_v2()
+    return dict(k_identified=k_id, V_bias=vb, kappa=kappa, k_mech=k_id - vb * vb * kappa,
+                k_joint=float(m.jnt_stiffness[0]))
 
 
 # ---- README equations as ODEs -----------------------------------------------------------------
