@@ -43,6 +43,12 @@ H = 1e-6
 A = 1e-3
 
 
+def step_size(md):
+    """H, or for a sampled FMU (a parameter Ts) the multiple of Ts nearest to it (as the Rust test)."""
+    ts = next((float(v.start) for v in md.modelVariables if v.name == 'Ts' and v.causality == 'parameter'), None)
+    return H if ts is None else ts * max(1.0, round(H / ts))
+
+
 def input_signal(i, t):
     """Input number i (model-description order) at time t, as the Rust test computes it."""
     f = 1000.0 * (i + 1)
@@ -113,12 +119,13 @@ def test_fmpy_reproduces_rust_fmi_run(csv_path, tmp_path):
         f"{csv_path.name}: header differs from fmpy's reading of the model description"
     )
     n_in = len(real_in)
+    h = step_size(md)
     vr_in = [v.valueReference for v in real_in]
     vr_out = [v.valueReference for v in real_out]
 
     # the recorded inputs are the specified signal at t_n = n*h, bit for bit
     for n, row in enumerate(rows):
-        t = n * H
+        t = n * h
         assert row[0] == t, f"{csv_path.name}: row {n} time {row[0]!r}, expected {t!r}"
         expected = [input_signal(i, t) for i in range(n_in)]
         assert bits(row[1 : 1 + n_in]) == bits(expected), (
@@ -143,7 +150,7 @@ def test_fmpy_reproduces_rust_fmi_run(csv_path, tmp_path):
             t = row[0]
             if n_in:
                 slave.setReal(vr_in, row[1 : 1 + n_in])
-            slave.doStep(currentCommunicationPoint=t, communicationStepSize=H)
+            slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
             y = slave.getReal(vr_out)
             for j, (a, b) in enumerate(zip(y, row[1 + n_in :])):
                 if a.hex() != b.hex() and len(mismatches) < 10:  # bit for bit (also the sign of 0)

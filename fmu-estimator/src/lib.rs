@@ -8,6 +8,7 @@
 //!   registry of all FMUs this crate exports.
 #![allow(non_snake_case)]
 
+pub mod estimation;
 pub mod fmi2;
 pub mod fmus;
 pub mod noise;

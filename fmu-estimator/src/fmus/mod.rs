@@ -5,10 +5,12 @@ use crate::fmi2::Entry;
 pub mod amdm_circuit;
 pub mod comb_sensor;
 pub mod parallel_plate_sensor;
+pub mod stage_estimator;
 
 /// Every FMU the `fmu-estimator-ffi` shared object provides (selected by GUID).
 pub static REGISTRY: &[Entry] = &[
     Entry::of::<parallel_plate_sensor::ParallelPlateSensor>(),
     Entry::of::<comb_sensor::CombSensor>(),
     Entry::of::<amdm_circuit::AmdmCircuit>(),
+    Entry::of::<stage_estimator::StageEstimator>(),
 ];

@@ -20,7 +20,8 @@ use fmi::fmi2::schema::{Causality, ScalarVariableElement};
 use fmi::fmi2::{Fmi2Error, Fmi2Res};
 use fmi::traits::FmiImport;
 
-/// Number of steps, step size, input amplitude.
+/// Number of steps, step size (a sampled FMU, one with a parameter `Ts`, steps with the
+/// multiple of Ts nearest to it, as tests/fmi2_ctypes.py does), input amplitude.
 const N: usize = 2000;
 const H: f64 = 1e-6;
 const A: f64 = 1e-3;
@@ -115,6 +116,8 @@ fn stem(p: &Path) -> String {
 struct Io {
     inputs: Vec<(String, u32)>,
     outputs: Vec<(String, u32)>,
+    /// communication step: H, or for a sampled FMU Ts·max(1, round(H/Ts))
+    h: f64,
 }
 
 fn io_of(import: &Fmi2Import) -> Io {
@@ -127,7 +130,12 @@ fn io_of(import: &Fmi2Import) -> Io {
             .map(|v| (v.name.clone(), v.value_reference))
             .collect()
     };
-    Io { inputs: pick(Causality::Input), outputs: pick(Causality::Output) }
+    let ts = md.model_variables.variables.iter().find_map(|v| match &v.elem {
+        ScalarVariableElement::Real(r) if v.name == "Ts" && v.causality == Causality::Parameter => r.start,
+        _ => None,
+    });
+    let h = ts.map_or(H, |ts| ts * (H / ts).round().max(1.0));
+    Io { inputs: pick(Causality::Input), outputs: pick(Causality::Output), h }
 }
 
 /// Input number i at time t.
@@ -149,12 +157,12 @@ fn run(inst: &mut InstanceCS, io: &Io, first: usize, n: usize, label: &str) -> V
     let vr_out: Vec<u32> = io.outputs.iter().map(|x| x.1).collect();
     let mut rows = Vec::with_capacity(n);
     for k in first..first + n {
-        let t = k as f64 * H;
+        let t = k as f64 * io.h;
         let u: Vec<f64> = (0..vr_in.len()).map(|i| input_signal(i, t)).collect();
         if !u.is_empty() {
             ok(&format!("{label}: fmi2SetReal at step {k}"), inst.set_real(&vr_in, &u));
         }
-        ok(&format!("{label}: fmi2DoStep({t:?}, {H:?}) at step {k}"), inst.do_step(t, H, true));
+        ok(&format!("{label}: fmi2DoStep({t:?}, {:?}) at step {k}", io.h), inst.do_step(t, io.h, true));
         let mut y = vec![0.0; vr_out.len()];
         if !y.is_empty() {
             ok(&format!("{label}: fmi2GetReal at step {k}"), inst.get_real(&vr_out, &mut y));
@@ -196,7 +204,7 @@ fn write_csv(path: &Path, io: &Io, rows: &[(Vec<f64>, Vec<f64>)]) {
     }
     s.push('\n');
     for (k, (u, y)) in rows.iter().enumerate() {
-        let t = k as f64 * H;
+        let t = k as f64 * io.h;
         write!(s, "{t:?}").expect("write to String");
         for v in u.iter().chain(y) {
             write!(s, ",{v:?}").expect("write to String");
@@ -267,7 +275,7 @@ fn import_and_step(fmu: &Path) {
     std::fs::create_dir_all(out_dir()).expect("create the CSV folder");
     let csv = out_dir().join(format!("{id}.csv"));
     write_csv(&csv, &io, &rows);
-    println!("{id}: {N} steps of {H:?} s OK, CSV {}", csv.display());
+    println!("{id}: {N} steps of {:?} s OK, CSV {}", io.h, csv.display());
 
     // FMU state: back to step K_STATE, re-run N_RERUN steps, compare bit for bit
     if let Some(state) = &state {

@@ -1,0 +1,1014 @@
+//! EKF of the case-A micro-stage tilt (SPEC §4.1–4.3; dissertation §3.4.2–3.4.4, Eq. 31–34,
+//! 48–53, Fig. 3.8). Pure math, static sizes, no allocation per step.
+//!
+//! # Process model (Eq. 31–34)
+//!
+//! ```text
+//! θ̈ = −ωn²·θ − 2ζωn·θ̇ + b_c·u,   x = [θ, ω],   ẋ = A·x + B·u,
+//! A = [[0, 1], [−ωn², −2ζωn]],   B = [0, b_c]ᵀ
+//! ```
+//!
+//! discretised exactly for an input held over each sample (zero-order hold, [`zoh`]):
+//!
+//! ```text
+//! x_{k+1} = Φ·x_k + Γ·(u_k + w_k),   Φ = e^{A·Ts},   Γ = ∫₀^Ts e^{A·s} ds · B,
+//! w_k ~ N(0, Q)  ⇒  Qd = Γ·Q·Γᵀ                      (Eq. 49: process noise on the input)
+//! ```
+//!
+//! `Q` is a variance of the drive voltage per sample \[V²\]; `Qd` has rank one, so the prior
+//! covariance stays positive definite through the dynamics (the pair (Φ, Γ) is controllable).
+//!
+//! # Measurement (Eq. 46–47, 50)
+//!
+//! Per enabled channel c ∈ {1A, 1B, 2A, 2B} (single-axis capacitance of
+//! [`crate::sensing::parallel_plate`]):
+//!
+//! ```text
+//! y_c = η_c·∂C_c/∂θ(θ; D_n,c)·ω + v_c,   v_c ~ N(0, R)
+//! pseudo-linear (the dissertation's Eq. 50):  H_c = [0, η_c·C′_c(θ̂⁻)]
+//! full Jacobian:                              H_c = [η_c·C″_c(θ̂⁻)·ω̂⁻, η_c·C′_c(θ̂⁻)]
+//! ```
+//!
+//! Both linearise at the a-priori estimate x̂⁻ (the pseudo-linear H makes `H·x̂⁻` equal the
+//! predicted measurement, so Eq. 52's `y − H·x̂⁻` is the innovation either way).
+//!
+//! # Update
+//!
+//! Sequential scalar updates, one per enabled channel in the order 1A, 1B, 2A, 2B, all
+//! linearised once at x̂⁻: channel i uses the innovation `ν_i = y_i − ŷ_i(x̂⁻) − H_i·(x̂ − x̂⁻)` at
+//! the running estimate x̂. With R diagonal this is algebraically the joint update of the stacked
+//! measurement (Eq. 51–53) — checked against it in the tests — and the summed scalar NIS equals the
+//! joint NIS `νᵀ·S⁻¹·ν`. Each scalar update is in Joseph form
+//! ([`super::scalar_update_joseph`]). All channels are linearised before the first scalar
+//! update (independent capacitance evaluations overlap in the CPU: 4 channels ≈ 5 % faster, one
+//! channel ≈ 10 % slower than interleaving). A NaN measurement is skipped and counted; ±∞ is an
+//! error; after the update the posterior must be finite and positive definite, after the
+//! prediction too.
+//!
+//! # One sample (what [`StageEkf::step`] does)
+//!
+//! Sample k at time t_k uses the measurement y(t_k) and the drive u(t_k), held until t_{k+1}:
+//!
+//! ```text
+//! x̂⁻(t_k) ──update with y(t_k)──► x̂⁺(t_k) ──predict with u(t_k) over Ts──► x̂⁻(t_{k+1})
+//! ```
+//!
+//! so a step's output is the estimate at the *next* sample instant given every measurement up
+//! to now: exactly what a co-simulation output "at t + h" means (see the StageEstimator FMU).
+//! The dissertation's Eq. 48 writes the same recursion with the prediction first.
+#![allow(non_snake_case)]
+// `!(x > 0.0)` is the NaN-rejecting comparison on purpose
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+use nalgebra::{Matrix2, Matrix3, RowVector2, Vector2};
+use serde::{Deserialize, Serialize};
+
+use super::{check_estimate, scalar_update_joseph, symmetrize, EkfError, StateAndCovariance};
+use crate::sensing::parallel_plate::{capacitance_single_d2, Channel, Geometry, Limits};
+
+/// State \[θ rad, ω rad/s\] and its covariance.
+pub type Estimate = StateAndCovariance<2>;
+
+/// Labels of the four channels in the order of [`Channel::ALL`] (for error messages).
+pub const CHANNEL_LABELS: [&str; 4] = ["channel 1A", "channel 1B", "channel 2A", "channel 2B"];
+
+// ---------------------------------------------------------------------------------------------
+// Process model and its exact discretisation
+// ---------------------------------------------------------------------------------------------
+
+/// Continuous-time tilt mode (Table 3.3 values by default).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StageParams {
+    /// natural frequency ωn \[rad/s\]
+    pub omega_n: f64,
+    /// damping ratio ζ \[1\]
+    pub zeta: f64,
+    /// input gain b_c \[rad/s²/V\]
+    pub b_c: f64,
+}
+
+impl Default for StageParams {
+    /// Table 3.3: ωn = 2π·1714.5 rad/s, ζ = 0.005, b_c = 3782.5 rad/s²/V.
+    fn default() -> Self {
+        StageParams { omega_n: 2.0 * std::f64::consts::PI * 1714.5, zeta: 0.005, b_c: 3782.5 }
+    }
+}
+
+impl StageParams {
+    /// `A = [[0, 1], [−ωn², −2ζωn]]` (Eq. 32).
+    pub fn A(&self) -> Matrix2<f64> {
+        let w = self.omega_n;
+        Matrix2::new(0.0, 1.0, -w * w, -2.0 * self.zeta * w)
+    }
+
+    /// `B = [0, b_c]ᵀ` (Eq. 33).
+    pub fn B(&self) -> Vector2<f64> {
+        Vector2::new(0.0, self.b_c)
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        if !(self.omega_n > 0.0 && self.omega_n.is_finite()) {
+            return Err(format!("omega_n = {:e} rad/s must be positive and finite", self.omega_n));
+        }
+        if !(self.zeta >= 0.0 && self.zeta.is_finite()) {
+            return Err(format!("zeta = {:e} must be non-negative and finite", self.zeta));
+        }
+        if !self.b_c.is_finite() {
+            return Err(format!("b_c = {:e} rad/s2/V must be finite", self.b_c));
+        }
+        Ok(())
+    }
+}
+
+/// Zero-order-hold discretisation `x_{k+1} = Φ·x_k + Γ·u_k`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Zoh {
+    pub Phi: Matrix2<f64>,
+    pub Gamma: Vector2<f64>,
+}
+
+/// Most squarings [`zoh`] accepts (‖A·Ts‖ up to ≈ 2⁶⁰): beyond, Ts is no sample period.
+const MAX_SQUARINGS: i32 = 60;
+
+/// Exact ZOH discretisation for any ωn > 0, ζ ≥ 0, Ts > 0:
+/// `exp([[A, B], [0, 0]]·Ts) = [[Φ, Γ], [0, 1]]` (Van Loan), evaluated by scaling and squaring
+/// of a Taylor series on a balanced problem.
+///
+/// Balancing: in the coordinates z = [ωn·θ, ω] and with the input scaled by b_c/ωn the
+/// generator is `ωn·Ts·[[0, 1, 0], [−1, −2ζ, 1], [0, 0, 0]]`, whose entries are all O(ωn·Ts)
+/// (the raw A mixes 1 and ωn² ≈ 1e8). It is divided by 2ˢ until its 1-norm is ≤ ½, summed
+/// by Taylor terms until the next term is below 1e-17 of the sum (≤ 16 terms), and squared s
+/// times. At the default Ts (ωn·Ts = 0.017) s = 0 and 7 terms suffice. The tests compare it with
+/// [`zoh_closed_form`] and with a high-order numerical integration of ẋ = A·x + B·u.
+pub fn zoh(p: &StageParams, Ts: f64) -> Result<Zoh, String> {
+    p.validate()?;
+    if !(Ts > 0.0 && Ts.is_finite()) {
+        return Err(format!("Ts = {Ts:e} s must be positive and finite"));
+    }
+    let wn = p.omega_n;
+    let a = wn * Ts;
+    let mut M = Matrix3::zeros();
+    M[(0, 1)] = a;
+    M[(1, 0)] = -a;
+    M[(1, 1)] = -2.0 * p.zeta * a;
+    M[(1, 2)] = a;
+    let norm1 = (0..3).map(|j| M.column(j).abs().sum()).fold(0.0, f64::max);
+    let s = if norm1 > 0.5 { (norm1 / 0.5).log2().ceil() as i32 } else { 0 };
+    if s > MAX_SQUARINGS {
+        return Err(format!("omega_n*Ts = {a:e} is too large for a sample period"));
+    }
+    let Ms = M * 0.5f64.powi(s);
+    let mut E = Matrix3::identity();
+    let mut T = Matrix3::identity();
+    for k in 1..=30 {
+        T = T * Ms / k as f64;
+        E += T;
+        if T.abs().max() <= 1e-17 * E.abs().max() {
+            break;
+        }
+    }
+    for _ in 0..s {
+        E = E * E;
+    }
+    // back to x = [θ, ω] and to the unscaled input: Φ = S⁻¹·Φ̃·S with S = diag(ωn, 1),
+    // Γ = S⁻¹·Γ̃·(b_c/ωn)
+    let g = p.b_c / wn;
+    let zoh = Zoh {
+        Phi: Matrix2::new(E[(0, 0)], E[(0, 1)] / wn, E[(1, 0)] * wn, E[(1, 1)]),
+        Gamma: Vector2::new(E[(0, 2)] * g / wn, E[(1, 2)] * g),
+    };
+    if zoh.Phi.iter().chain(zoh.Gamma.iter()).all(|v| v.is_finite()) {
+        Ok(zoh)
+    } else {
+        Err(format!("the discretisation at omega_n = {wn:e}, zeta = {:e}, Ts = {Ts:e} is not finite", p.zeta))
+    }
+}
+
+/// Closed form of the ZOH discretisation for the underdamped case 0 ≤ ζ < 1 (None otherwise):
+/// with σ = ζωn, ωd = ωn·√(1 − ζ²), e = e^{−σTs}, c = cos ωdTs, s = sin ωdTs,
+///
+/// ```text
+/// Φ = e·[[c + σ·s/ωd, s/ωd], [−ωn²·s/ωd, c − σ·s/ωd]],
+/// Γ = b_c·[(1 − Φ₁₁)/ωn², Φ₁₂]ᵀ,   1 − Φ₁₁ = (1 − e) + 2e·sin²(ωdTs/2) − e·σ·s/ωd.
+/// ```
+///
+/// An independent cross-check of [`zoh`] (the term 1 − Φ₁₁ still loses ≈ log10(σ/(ωn²Ts))
+/// digits for tiny Ts, which is why the series is the production path).
+pub fn zoh_closed_form(p: &StageParams, Ts: f64) -> Option<Zoh> {
+    if p.validate().is_err() || !(p.zeta < 1.0) || !(Ts > 0.0) {
+        return None;
+    }
+    let wn = p.omega_n;
+    let sigma = p.zeta * wn;
+    let wd = wn * (1.0 - p.zeta * p.zeta).sqrt();
+    let e = (-sigma * Ts).exp();
+    let (s, c) = (wd * Ts).sin_cos();
+    let sw = s / wd;
+    let one_minus_phi11 = -(-sigma * Ts).exp_m1() + 2.0 * e * (0.5 * wd * Ts).sin().powi(2) - e * sigma * sw;
+    Some(Zoh {
+        Phi: Matrix2::new(e * (c + sigma * sw), e * sw, -wn * wn * e * sw, e * (c - sigma * sw)),
+        Gamma: Vector2::new(p.b_c * one_minus_phi11 / (wn * wn), p.b_c * e * sw),
+    })
+}
+
+/// The discrete process model: ZOH transition and the process noise entering through the input.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StageModel {
+    pub params: StageParams,
+    /// sample period \[s\]
+    pub Ts: f64,
+    pub zoh: Zoh,
+    /// variance of the input noise w_k \[V²\]
+    pub Q: f64,
+    /// `Qd = Γ·Q·Γᵀ`
+    pub Qd: Matrix2<f64>,
+}
+
+impl StageModel {
+    pub fn new(params: StageParams, Ts: f64, Q: f64) -> Result<Self, String> {
+        if !(Q >= 0.0 && Q.is_finite()) {
+            return Err(format!("Q = {Q:e} V2 must be non-negative and finite"));
+        }
+        let zoh = zoh(&params, Ts)?;
+        let Qd = zoh.Gamma * zoh.Gamma.transpose() * Q;
+        Ok(StageModel { params, Ts, zoh, Q, Qd })
+    }
+
+    /// `x⁻ = Φ·x + Γ·u`, `P⁻ = Φ·P·Φᵀ + Qd` (Eq. 48–49) over one sample with u held.
+    #[inline]
+    pub fn predict(&self, est: &Estimate, u: f64) -> Estimate {
+        let Phi = &self.zoh.Phi;
+        Estimate {
+            x: Phi * est.x + self.zoh.Gamma * u,
+            P: symmetrize(&(Phi * est.P * Phi.transpose() + self.Qd)),
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Observation model
+// ---------------------------------------------------------------------------------------------
+
+/// Which linearisation of `y = η·C′(θ)·ω` the update uses (SPEC §4.3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Jacobian {
+    /// `H = [0, η·C′(θ̂⁻)]` (the dissertation's Eq. 50).
+    PseudoLinear,
+    /// `H = [η·C″(θ̂⁻)·ω̂⁻, η·C′(θ̂⁻)]`.
+    Full,
+}
+
+/// One sensing channel: its electrode limits, gap and readout gain.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ChannelModel {
+    pub limits: Limits,
+    /// neutral gap D_n \[m\]
+    pub D_n: f64,
+    /// effective readout gain η \[V·s/F\]
+    pub eta: f64,
+}
+
+/// The measurement model of 1 to 4 channels (in the order of [`Channel::ALL`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StageSensor {
+    /// `None`: channel not used.
+    pub channels: [Option<ChannelModel>; 4],
+    /// relative permittivity of the gap
+    pub eps_r: f64,
+    /// measurement noise variance of each channel \[V²\]
+    pub R: f64,
+    pub jacobian: Jacobian,
+}
+
+/// What one update did.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct UpdateInfo {
+    /// normalised innovation squared of the update, summed over the fused channels
+    /// (= νᵀ·S⁻¹·ν of the joint update; χ² with `fused` degrees of freedom); 0 if none fused
+    pub nis: f64,
+    /// channels fused
+    pub fused: u8,
+    /// enabled channels whose measurement was NaN (skipped)
+    pub skipped_nan: u8,
+}
+
+impl StageSensor {
+    /// A sensor with the channels `use_ch` of `geometry`, each with its (D_n, η).
+    pub fn new(
+        geometry: &Geometry,
+        use_ch: [bool; 4],
+        D_n: [f64; 4],
+        eta: [f64; 4],
+        R: f64,
+        jacobian: Jacobian,
+    ) -> Result<Self, String> {
+        let mut channels = [None; 4];
+        for (i, ch) in Channel::ALL.into_iter().enumerate() {
+            if !use_ch[i] {
+                continue;
+            }
+            if !(D_n[i] > 0.0 && D_n[i].is_finite()) {
+                return Err(format!("D_n of {} = {:e} m must be positive", CHANNEL_LABELS[i], D_n[i]));
+            }
+            if !(eta[i] != 0.0 && eta[i].is_finite()) {
+                return Err(format!("eta of {} = {:e} V.s/F must be finite and non-zero", CHANNEL_LABELS[i], eta[i]));
+            }
+            channels[i] = Some(ChannelModel { limits: geometry.limits(ch), D_n: D_n[i], eta: eta[i] });
+        }
+        if channels.iter().all(Option::is_none) {
+            return Err("no channel enabled".to_owned());
+        }
+        if !(R > 0.0 && R.is_finite()) {
+            return Err(format!("R = {R:e} V2 must be positive and finite"));
+        }
+        if !(geometry.eps_r > 0.0 && geometry.eps_r.is_finite()) {
+            return Err(format!("eps_r = {:e} must be positive", geometry.eps_r));
+        }
+        Ok(StageSensor { channels, eps_r: geometry.eps_r, R, jacobian })
+    }
+
+    /// Number of enabled channels.
+    pub fn n_channels(&self) -> usize {
+        self.channels.iter().filter(|c| c.is_some()).count()
+    }
+
+    /// Predicted measurement `η·C′(θ)·ω` of every channel at `x` (NaN for a disabled channel or
+    /// outside the sensor model's domain).
+    pub fn predict_observation(&self, x: &Vector2<f64>) -> [f64; 4] {
+        let mut y = [f64::NAN; 4];
+        for (i, c) in self.channels.iter().enumerate() {
+            if let Some(c) = c {
+                let (_, c1, _) = capacitance_single_d2(&c.limits, c.D_n, self.eps_r, x[0]);
+                y[i] = c.eta * c1 * x[1];
+            }
+        }
+        y
+    }
+
+    /// Predicted measurement and Jacobian row of channel `c` at `x` (None outside the domain).
+    #[inline(always)]
+    pub fn linearize(&self, c: &ChannelModel, x: &Vector2<f64>) -> Option<(f64, RowVector2<f64>)> {
+        let (_, c1, c2) = capacitance_single_d2(&c.limits, c.D_n, self.eps_r, x[0]);
+        if !(c1.is_finite() && c2.is_finite()) {
+            return None;
+        }
+        let h = c.eta * c1;
+        let H = match self.jacobian {
+            Jacobian::PseudoLinear => RowVector2::new(0.0, h),
+            Jacobian::Full => RowVector2::new(c.eta * c2 * x[1], h),
+        };
+        Some((h * x[1], H))
+    }
+
+    /// The measurement update at one sample: `y` in the order 1A, 1B, 2A, 2B (entries of
+    /// disabled channels are ignored, NaN entries of enabled channels are skipped and counted).
+    /// Returns the posterior, checked finite and positive definite.
+    #[inline]
+    pub fn update(&self, prior: &Estimate, y: &[f64; 4]) -> Result<(Estimate, UpdateInfo), EkfError> {
+        let x0 = prior.x;
+        let mut info = UpdateInfo::default();
+        // all linearisations first: they depend on x̂⁻ only, so the channels' capacitance
+        // evaluations can overlap instead of waiting for each other's covariance update
+        let mut fuse = [false; 4];
+        let mut yhat = [0.0; 4];
+        let mut H = [RowVector2::zeros(); 4];
+        for i in 0..4 {
+            let Some(c) = &self.channels[i] else { continue };
+            let yi = y[i];
+            if yi.is_nan() {
+                info.skipped_nan += 1;
+                continue;
+            }
+            if !yi.is_finite() {
+                return Err(EkfError::InfiniteMeasurement { what: CHANNEL_LABELS[i], value: yi });
+            }
+            (yhat[i], H[i]) = self
+                .linearize(c, &x0)
+                .ok_or(EkfError::OutsideMeasurementDomain { what: CHANNEL_LABELS[i], value: x0[0] })?;
+            fuse[i] = true;
+        }
+        let mut est = *prior;
+        for i in 0..4 {
+            if !fuse[i] {
+                continue;
+            }
+            let nu = y[i] - yhat[i] - (H[i] * (est.x - x0))[(0, 0)];
+            let (next, nis) = scalar_update_joseph(&est, &H[i], nu, self.R, CHANNEL_LABELS[i])?;
+            est = next;
+            info.nis += nis;
+            info.fused += 1;
+        }
+        if info.fused > 0 {
+            check_estimate(&est, "the measurement update")?;
+        }
+        Ok((est, info))
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The filter
+// ---------------------------------------------------------------------------------------------
+
+/// The stage EKF: process model and measurement model; no state of its own.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StageEkf {
+    pub model: StageModel,
+    pub sensor: StageSensor,
+}
+
+impl StageEkf {
+    pub fn new(model: StageModel, sensor: StageSensor) -> Self {
+        StageEkf { model, sensor }
+    }
+
+    /// One sample (module docs): update the a-priori estimate at t_k with y(t_k), then predict
+    /// to t_{k+1} with u(t_k). Returns x̂⁻(t_{k+1}), P⁻(t_{k+1}) and what the update did. An
+    /// error leaves nothing changed (the input is borrowed, the result is a new value).
+    #[inline]
+    pub fn step(&self, prior: &Estimate, u: f64, y: &[f64; 4]) -> Result<(Estimate, UpdateInfo), EkfError> {
+        let (post, info) = self.sensor.update(prior, y)?;
+        let next = self.model.predict(&post, u);
+        check_estimate(&next, "the prediction")?;
+        Ok((next, info))
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Tests
+// ---------------------------------------------------------------------------------------------
+
+#[cfg(test)]
+#[allow(clippy::needless_range_loop)] // index loops over parallel records read like the math
+mod tests {
+    use super::*;
+    use crate::noise::Rng;
+    use nalgebra::{Matrix4, SMatrix, Vector4};
+    use std::f64::consts::PI;
+
+    const TS: f64 = 1.0 / 625e3;
+
+    // ---- allocation counter (this thread only): the filter step must not allocate ----------
+    mod alloc_count {
+        use std::alloc::{GlobalAlloc, Layout, System};
+        use std::cell::Cell;
+
+        thread_local!(static COUNT: Cell<u64> = const { Cell::new(0) });
+
+        pub struct Counting;
+        unsafe impl GlobalAlloc for Counting {
+            unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+                let _ = COUNT.try_with(|c| c.set(c.get() + 1));
+                unsafe { System.alloc(l) }
+            }
+            unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+                unsafe { System.dealloc(p, l) }
+            }
+            unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+                let _ = COUNT.try_with(|c| c.set(c.get() + 1));
+                unsafe { System.realloc(p, l, n) }
+            }
+        }
+        #[global_allocator]
+        static A: Counting = Counting;
+
+        pub fn allocations() -> u64 {
+            COUNT.with(|c| c.get())
+        }
+    }
+
+    // ---- helpers -----------------------------------------------------------------------------
+
+    /// Reference: ẋ = A·x + B·u from 0 to Ts for x(0) = e₁, e₂ (columns of Φ) and for x(0) = 0,
+    /// u = 1 (Γ), by classical RK4 (4th order, local error ≈ (ωn·h)⁵/120) with ωn·h ≤ 1e-3 and
+    /// compensated (Kahan) accumulation of the increments: truncation < 1e-17 per step, so
+    /// what is left is rounding, ≈ 1e-14 relative.
+    fn zoh_rk4(p: &StageParams, Ts: f64) -> Zoh {
+        let A = p.A();
+        let B = p.B();
+        // step bound from the fastest eigenvalue, ≤ ωn·(1 + 2ζ)
+        let n = ((p.omega_n * (1.0 + 2.0 * p.zeta) * Ts / 1e-3).ceil() as usize).max(16);
+        let h = Ts / n as f64;
+        let run = |x0: Vector2<f64>, u: f64| {
+            let f = |x: &Vector2<f64>| A * x + B * u;
+            let mut x = x0;
+            let mut comp = Vector2::zeros();
+            for _ in 0..n {
+                let k1 = f(&x);
+                let k2 = f(&(x + k1 * (h / 2.0)));
+                let k3 = f(&(x + k2 * (h / 2.0)));
+                let k4 = f(&(x + k3 * h));
+                let dx = (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0) - comp;
+                let t = x + dx;
+                comp = (t - x) - dx;
+                x = t;
+            }
+            x
+        };
+        let c1 = run(Vector2::new(1.0, 0.0), 0.0);
+        let c2 = run(Vector2::new(0.0, 1.0), 0.0);
+        let g = run(Vector2::zeros(), 1.0);
+        Zoh { Phi: Matrix2::from_columns(&[c1, c2]), Gamma: g }
+    }
+
+    /// Largest difference of two discretisations in the balanced coordinates z = [ωn·θ, ω],
+    /// input scaled by b_c/ωn (all entries O(1) there): an absolute error relative to 1.
+    fn zoh_diff(p: &StageParams, a: &Zoh, b: &Zoh) -> f64 {
+        let wn = p.omega_n;
+        let S = Matrix2::new(wn, 0.0, 0.0, 1.0);
+        let Si = Matrix2::new(1.0 / wn, 0.0, 0.0, 1.0);
+        let dP = S * (a.Phi - b.Phi) * Si;
+        let dG = S * (a.Gamma - b.Gamma) * (wn / p.b_c);
+        dP.abs().max().max(dG.abs().max())
+    }
+
+    fn sensor(use_ch: [bool; 4], R: f64, jac: Jacobian) -> StageSensor {
+        StageSensor::new(&Geometry::default(), use_ch, [19.2e-6; 4], [-2.40752e7; 4], R, jac).expect("valid sensor")
+    }
+
+    const ALL4: [bool; 4] = [true; 4];
+    const ONLY_1A: [bool; 4] = [true, false, false, false];
+
+    /// u = 1.2 V·sin(2π·1700 Hz·t).
+    fn drive(k: usize) -> f64 {
+        1.2 * (2.0 * PI * 1700.0 * k as f64 * TS).sin()
+    }
+
+    /// Amplitude of ω on the steady-state orbit of the drive above \[rad/s\].
+    fn omega_amplitude() -> f64 {
+        let p = StageParams::default();
+        let w = 2.0 * PI * 1700.0;
+        let (re, im) = (p.omega_n * p.omega_n - w * w, 2.0 * p.zeta * p.omega_n * w);
+        1.2 * w * p.b_c / (re * re + im * im).sqrt()
+    }
+
+    /// The steady-state orbit of the continuous model at t = 0 for the drive above.
+    fn steady_state_x0() -> Vector2<f64> {
+        let p = StageParams::default();
+        let w = 2.0 * PI * 1700.0;
+        // θ = Im(G·1.2·e^{iwt}), G = b_c/(ωn² − w² + 2iζωn w)
+        let (re, im) = (p.omega_n * p.omega_n - w * w, 2.0 * p.zeta * p.omega_n * w);
+        let d = re * re + im * im;
+        let (gr, gi) = (p.b_c * re / d, -p.b_c * im / d);
+        Vector2::new(1.2 * gi, 1.2 * w * gr)
+    }
+
+    /// Simulated experiment from the exact discrete model with noise: truth x_k, drive u_k and
+    /// measurements y_k (channels of `truth_sensor`), x_{k+1} = Φx_k + Γ(u_k + w_k).
+    struct Record {
+        x: Vec<Vector2<f64>>,
+        u: Vec<f64>,
+        y: Vec<[f64; 4]>,
+    }
+
+    fn simulate(model: &StageModel, truth_sensor: &StageSensor, x0: Vector2<f64>, n: usize, rng: &mut Rng) -> Record {
+        let (sq, sr) = (model.Q.sqrt(), truth_sensor.R.sqrt());
+        let mut x = x0;
+        let mut r = Record { x: Vec::with_capacity(n + 1), u: Vec::with_capacity(n), y: Vec::with_capacity(n) };
+        for k in 0..n {
+            let mut y = truth_sensor.predict_observation(&x);
+            for v in y.iter_mut() {
+                *v += rng.gaussian(sr);
+            }
+            let u = drive(k);
+            r.x.push(x);
+            r.u.push(u);
+            r.y.push(y);
+            x = model.zoh.Phi * x + model.zoh.Gamma * (u + rng.gaussian(sq));
+        }
+        r.x.push(x);
+        r
+    }
+
+    /// Runs the filter over a record; returns the a-priori estimates x̂⁻(t_{k+1}) (index k) and
+    /// the update infos.
+    fn run(ekf: &StageEkf, rec: &Record, init: Estimate) -> (Vec<Estimate>, Vec<UpdateInfo>) {
+        let mut est = init;
+        let mut out = Vec::with_capacity(rec.u.len());
+        let mut infos = Vec::with_capacity(rec.u.len());
+        for k in 0..rec.u.len() {
+            let (e, info) = ekf.step(&est, rec.u[k], &rec.y[k]).expect("filter step");
+            est = e;
+            out.push(e);
+            infos.push(info);
+        }
+        (out, infos)
+    }
+
+    fn draw_initial(rng: &mut Rng, mean: Vector2<f64>, P0: &Matrix2<f64>) -> Vector2<f64> {
+        let L = P0.cholesky().expect("P0 positive definite").l();
+        mean + L * Vector2::new(rng.normal(), rng.normal())
+    }
+
+    // ---- discretisation ----------------------------------------------------------------------
+
+    #[test]
+    fn zoh_matches_closed_form_and_rk4_reference() {
+        let mut worst_cf: f64 = 0.0;
+        let mut worst_rk: f64 = 0.0;
+        for &zeta in &[0.0, 0.005, 0.3, 0.95, 1.0, 2.5] {
+            for &Ts in &[1e-8, TS, 1e-5, 1e-4, 1e-3, 7.3e-3] {
+                let p = StageParams { zeta, ..StageParams::default() };
+                let z = zoh(&p, Ts).expect("zoh");
+                let rk = zoh_rk4(&p, Ts);
+                let d_rk = zoh_diff(&p, &z, &rk);
+                assert!(d_rk < 1e-12, "zeta {zeta} Ts {Ts}: series vs RK4 {d_rk:e}\n{z:?}\n{rk:?}");
+                worst_rk = worst_rk.max(d_rk);
+                if let Some(cf) = zoh_closed_form(&p, Ts) {
+                    let d_cf = zoh_diff(&p, &z, &cf);
+                    // the closed form's own rounding grows with the number of periods in Ts
+                    let tol = 1e-14 * (1.0 + p.omega_n * Ts);
+                    assert!(d_cf < tol, "zeta {zeta} Ts {Ts}: series vs closed form {d_cf:e} > {tol:e}");
+                    worst_cf = worst_cf.max(d_cf / (1.0 + p.omega_n * Ts));
+                } else {
+                    assert!(zeta >= 1.0);
+                }
+            }
+        }
+        // the default case, relative to each entry
+        let p = StageParams::default();
+        let z = zoh(&p, TS).expect("zoh");
+        let cf = zoh_closed_form(&p, TS).expect("underdamped");
+        for (a, b) in z.Phi.iter().chain(z.Gamma.iter()).zip(cf.Phi.iter().chain(cf.Gamma.iter())) {
+            assert!(((a - b) / b).abs() < 1e-13, "{a} vs {b}");
+        }
+        eprintln!(
+            "ZOH by series: vs closed form {worst_cf:.1e} (per unit of 1 + wn*Ts), vs RK4 {worst_rk:.1e} (balanced coordinates); default Phi = {:?}, Gamma = {:?}",
+            z.Phi.as_slice(),
+            z.Gamma.as_slice()
+        );
+    }
+
+    #[test]
+    fn zoh_properties() {
+        let p = StageParams::default();
+        let z = zoh(&p, TS).expect("zoh");
+        // semigroup: two half steps make a full step (exactness, not just an approximation)
+        let h = zoh(&p, TS / 2.0).expect("zoh");
+        let two = Zoh { Phi: h.Phi * h.Phi, Gamma: h.Phi * h.Gamma + h.Gamma };
+        assert!(zoh_diff(&p, &z, &two) < 1e-15 * 8.0, "{}", zoh_diff(&p, &z, &two));
+        // det Φ = e^{tr A·Ts} = e^{−2ζωn·Ts}
+        let det = z.Phi.determinant();
+        let want = (-2.0 * p.zeta * p.omega_n * TS).exp();
+        assert!((det - want).abs() < 1e-15, "{det} vs {want}");
+        // DC: a constant input settles at θ = b_c·u/ωn²: (I − Φ)⁻¹·Γ = [b_c/ωn², 0]
+        let dc = (Matrix2::identity() - z.Phi).try_inverse().expect("invertible") * z.Gamma;
+        assert!((dc[0] / (p.b_c / (p.omega_n * p.omega_n)) - 1.0).abs() < 1e-9, "{dc}");
+        assert!(dc[1].abs() < 1e-9 * p.b_c / p.omega_n);
+        // b_c = 0: no input path; bad parameters are refused with their names
+        assert_eq!(zoh(&StageParams { b_c: 0.0, ..p }, TS).expect("zoh").Gamma, Vector2::zeros());
+        assert!(zoh(&p, 0.0).expect_err("must fail").contains("Ts"));
+        assert!(zoh(&p, f64::NAN).expect_err("must fail").contains("Ts"));
+        assert!(zoh(&StageParams { omega_n: -1.0, ..p }, TS).expect_err("must fail").contains("omega_n"));
+        assert!(zoh(&StageParams { zeta: -0.1, ..p }, TS).expect_err("must fail").contains("zeta"));
+        assert!(zoh(&p, 1e300).is_err());
+    }
+
+    #[test]
+    fn process_noise_enters_through_the_input() {
+        let m = StageModel::new(StageParams::default(), TS, 0.04).expect("model");
+        let G = m.zoh.Gamma;
+        assert_eq!(m.Qd, G * G.transpose() * 0.04);
+        assert!(m.Qd.determinant().abs() <= 1e-30 * m.Qd.norm_squared()); // rank one
+        assert!(StageModel::new(StageParams::default(), TS, -1.0).is_err());
+    }
+
+    // ---- measurement model -------------------------------------------------------------------
+
+    #[test]
+    fn jacobians_match_finite_differences() {
+        for jac in [Jacobian::PseudoLinear, Jacobian::Full] {
+            let s = sensor(ALL4, 1e-8, jac);
+            let x = Vector2::new(1.7e-3, -12.0);
+            for c in s.channels.iter().flatten() {
+                let (yhat, H) = s.linearize(c, &x).expect("in domain");
+                let f = |x: Vector2<f64>| s.linearize(c, &x).expect("in domain").0;
+                let (ht, hw) = (1e-7, 1e-3);
+                let dth = (f(x + Vector2::new(ht, 0.0)) - f(x - Vector2::new(ht, 0.0))) / (2.0 * ht);
+                let dom = (f(x + Vector2::new(0.0, hw)) - f(x - Vector2::new(0.0, hw))) / (2.0 * hw);
+                assert!((H[1] - dom).abs() < 1e-9 * dom.abs());
+                match jac {
+                    Jacobian::Full => assert!((H[0] - dth).abs() < 1e-6 * dth.abs(), "{} vs {dth}", H[0]),
+                    Jacobian::PseudoLinear => assert_eq!(H[0], 0.0),
+                }
+                assert_eq!(yhat, H[1] * x[1]);
+            }
+        }
+    }
+
+    #[test]
+    fn sequential_update_equals_joint_update() {
+        for jac in [Jacobian::PseudoLinear, Jacobian::Full] {
+            let s = sensor(ALL4, 2e-8, jac);
+            let prior = Estimate::new(Vector2::new(1.2e-3, 15.0), Matrix2::new(4e-12, 3e-9, 3e-9, 4e-4));
+            let y = [1.5e-3, 6.1e-4, -1.4e-3, -7.3e-4];
+            let (post, info) = s.update(&prior, &y).expect("update");
+            // joint: stacked H (4×2), S = H P Hᵀ + R I, K = P Hᵀ S⁻¹, Joseph form
+            let mut H = SMatrix::<f64, 4, 2>::zeros();
+            let mut yhat = Vector4::zeros();
+            for (i, c) in s.channels.iter().enumerate() {
+                let (yh, h) = s.linearize(c.as_ref().expect("enabled"), &prior.x).expect("domain");
+                H.set_row(i, &h);
+                yhat[i] = yh;
+            }
+            let Rm = Matrix4::identity() * s.R;
+            let S = H * prior.P * H.transpose() + Rm;
+            let Si = S.try_inverse().expect("S invertible");
+            let K = prior.P * H.transpose() * Si;
+            let nu = Vector4::from_column_slice(&y) - yhat;
+            let x = prior.x + K * nu;
+            let A = Matrix2::identity() - K * H;
+            let P = A * prior.P * A.transpose() + K * Rm * K.transpose();
+            let nis = (nu.transpose() * Si * nu)[(0, 0)];
+            assert!(((post.x - x).component_div(&x)).abs().max() < 1e-12, "{jac:?}: {} vs {}", post.x, x);
+            for (a, b) in post.P.iter().zip(P.iter()) {
+                assert!((a - b).abs() < 1e-10 * b.abs() + 1e-13 * P.diagonal().max(), "{jac:?}: P {post:?} vs {P}");
+            }
+            assert!((info.nis - nis).abs() < 1e-10 * nis, "{} vs {nis}", info.nis);
+            assert_eq!((info.fused, info.skipped_nan), (4, 0));
+        }
+    }
+
+    #[test]
+    fn nan_sample_is_skipped_and_counted() {
+        let s4 = sensor(ALL4, 1e-8, Jacobian::Full);
+        let s3 = sensor([true, false, true, true], 1e-8, Jacobian::Full);
+        let prior = Estimate::new(Vector2::new(5e-4, 3.0), Matrix2::new(1e-10, 1e-8, 1e-8, 1e-2));
+        let y = [4e-4, f64::NAN, -3e-4, -1e-4];
+        let (a, ia) = s4.update(&prior, &y).expect("update");
+        let (b, ib) = s3.update(&prior, &y).expect("update");
+        assert_eq!(a, b, "skipping 1B must equal not having it");
+        assert_eq!((ia.fused, ia.skipped_nan), (3, 1));
+        assert_eq!((ib.fused, ib.skipped_nan), (3, 0));
+        assert_eq!(ia.nis, ib.nis);
+        // all missing: the posterior is the prior, NIS 0, four counted
+        let (c, ic) = s4.update(&prior, &[f64::NAN; 4]).expect("update");
+        assert_eq!(c, prior);
+        assert_eq!((ic.fused, ic.skipped_nan, ic.nis), (0, 4, 0.0));
+        // a disabled channel's NaN is neither used nor counted
+        let (_, id) = s3.update(&prior, &[4e-4, f64::NAN, -3e-4, f64::NAN]).expect("update");
+        assert_eq!((id.fused, id.skipped_nan), (2, 1));
+        // over a run: counted per step, the filter goes on
+        let model = StageModel::new(StageParams::default(), TS, 1e-2).expect("model");
+        let ekf = StageEkf::new(model, s4);
+        let mut rng = Rng::new(7);
+        let mut rec = simulate(&model, &s4, steady_state_x0(), 2000, &mut rng);
+        let mut n_nan = 0;
+        for k in (0..2000).step_by(7) {
+            rec.y[k][k % 4] = f64::NAN;
+            n_nan += 1;
+        }
+        let init = Estimate::new(steady_state_x0(), Matrix2::new(1e-8, 0.0, 0.0, 1.0));
+        let (est, infos) = run(&ekf, &rec, init);
+        assert_eq!(infos.iter().map(|i| i.skipped_nan as usize).sum::<usize>(), n_nan);
+        assert!(est.iter().all(|e| e.x.iter().all(|v| v.is_finite())));
+    }
+
+    #[test]
+    fn faults_are_error_values() {
+        let s = sensor(ALL4, 1e-8, Jacobian::Full);
+        let ok = Estimate::new(Vector2::new(0.0, 1.0), Matrix2::new(1e-10, 0.0, 0.0, 1.0));
+        let ekf = StageEkf::new(StageModel::new(StageParams::default(), TS, 1e-2).expect("model"), s);
+        // infinite measurement
+        let e = ekf.step(&ok, 0.0, &[f64::INFINITY, 0.0, 0.0, 0.0]).expect_err("must fail");
+        assert!(matches!(e, EkfError::InfiniteMeasurement { what: "channel 1A", .. }), "{e}");
+        // a-priori angle beyond plate contact (≈ 13.8 mrad for the outer channels)
+        let far = Estimate { x: Vector2::new(0.02, 0.0), ..ok };
+        let e = ekf.step(&far, 0.0, &[0.0; 4]).expect_err("must fail");
+        assert!(matches!(e, EkfError::OutsideMeasurementDomain { .. }), "{e}");
+        assert!(e.to_string().contains("2e-2"), "{e}");
+        // indefinite prior covariance
+        let bad = Estimate { P: Matrix2::new(1e-10, 0.0, 0.0, -1.0), ..ok };
+        assert!(ekf.step(&bad, 0.0, &[0.0; 4]).is_err());
+        // non-finite state
+        let nan = Estimate { x: Vector2::new(0.0, f64::NAN), ..ok };
+        assert!(ekf.step(&nan, 0.0, &[f64::NAN; 4]).is_err());
+        // an indefinite covariance with no update to catch it: the prediction check does
+        let sing = Estimate { P: Matrix2::new(1.0, 2.0, 2.0, 1.0), ..ok };
+        let e = StageEkf::new(StageModel::new(StageParams::default(), TS, 0.0).expect("model"), s)
+            .step(&sing, 0.0, &[f64::NAN; 4])
+            .expect_err("must fail");
+        assert!(matches!(e, EkfError::NotPositiveDefinite { after: "the prediction", .. }), "{e}");
+        // sensor configuration errors
+        let g = Geometry::default();
+        assert!(StageSensor::new(&g, [false; 4], [19.2e-6; 4], [-2.4e7; 4], 1e-8, Jacobian::Full).is_err());
+        assert!(StageSensor::new(&g, ALL4, [0.0; 4], [-2.4e7; 4], 1e-8, Jacobian::Full).expect_err("must fail").contains("D_n"));
+        assert!(StageSensor::new(&g, ALL4, [19.2e-6; 4], [0.0; 4], 1e-8, Jacobian::Full).expect_err("must fail").contains("eta"));
+        assert!(StageSensor::new(&g, ALL4, [19.2e-6; 4], [-2.4e7; 4], 0.0, Jacobian::Full).expect_err("must fail").contains("R"));
+    }
+
+    #[test]
+    fn step_does_not_allocate() {
+        for (use_ch, jac) in [(ONLY_1A, Jacobian::PseudoLinear), (ALL4, Jacobian::Full)] {
+            let s = sensor(use_ch, 1e-8, jac);
+            let ekf = StageEkf::new(StageModel::new(StageParams::default(), TS, 1e-2).expect("model"), s);
+            let mut est = Estimate::new(Vector2::new(1e-3, 5.0), Matrix2::new(1e-10, 0.0, 0.0, 1.0));
+            let y = [2e-4, 1e-4, -2e-4, -1e-4];
+            let before = alloc_count::allocations();
+            for k in 0..1000 {
+                est = ekf.step(&est, drive(k), &y).expect("step").0;
+            }
+            assert_eq!(alloc_count::allocations(), before, "the EKF step allocated");
+        }
+    }
+
+    // ---- the filter on simulated data --------------------------------------------------------
+
+    struct Stats {
+        nees: f64,
+        nis_per_dof: f64,
+        nees_run_se: f64,
+        rmse_theta: f64,
+        rmse_omega: f64,
+        rms_sd_omega: f64,
+    }
+
+    /// Monte Carlo: `runs` records of `n` samples from the exact discrete model with process
+    /// and measurement noise; the truth starts at x ~ N(x̂₀, P₀), so the filter is consistent
+    /// from the first sample. NEES of x̂⁻(t_{k+1}) against x_{k+1} and NIS of each update over
+    /// all samples; RMSEs and the filter's σ over the samples from `skip` on.
+    #[allow(clippy::too_many_arguments)]
+    fn monte_carlo(
+        use_ch: [bool; 4],
+        jac: Jacobian,
+        Q: f64,
+        R: f64,
+        R_filter: f64,
+        runs: usize,
+        n: usize,
+        skip: usize,
+        seed: u64,
+    ) -> Stats {
+        let model = StageModel::new(StageParams::default(), TS, Q).expect("model");
+        let truth = sensor(use_ch, R, jac);
+        let ekf = StageEkf::new(model, sensor(use_ch, R_filter, jac));
+        let m = truth.n_channels() as f64;
+        let P0 = Matrix2::new(1e-8, 0.0, 0.0, 1e-2);
+        let mut rng = Rng::new(seed);
+        let (mut nees_sum, mut nis_sum, mut count) = (0.0, 0.0, 0usize);
+        let (mut e2t, mut e2w, mut pw, mut n_rmse) = (0.0, 0.0, 0.0, 0usize);
+        let mut run_means = Vec::with_capacity(runs);
+        for _ in 0..runs {
+            let x0 = draw_initial(&mut rng, steady_state_x0(), &P0);
+            let rec = simulate(&model, &truth, x0, n, &mut rng);
+            let (est, infos) = run(&ekf, &rec, Estimate::new(steady_state_x0(), P0));
+            let mut run_nees = 0.0;
+            for k in 0..n {
+                let truth = rec.x[k + 1];
+                let nees = est[k].nees(&truth);
+                run_nees += nees;
+                nis_sum += infos[k].nis;
+                if k >= skip {
+                    let e = truth - est[k].x;
+                    e2t += e[0] * e[0];
+                    e2w += e[1] * e[1];
+                    pw += est[k].P[(1, 1)];
+                    n_rmse += 1;
+                }
+            }
+            nees_sum += run_nees;
+            count += n;
+            run_means.push(run_nees / n as f64);
+        }
+        let mean = nees_sum / count as f64;
+        let var = run_means.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (runs - 1) as f64;
+        Stats {
+            nees: mean,
+            nis_per_dof: nis_sum / count as f64 / m,
+            nees_run_se: (var / runs as f64).sqrt(),
+            rmse_theta: (e2t / n_rmse as f64).sqrt(),
+            rmse_omega: (e2w / n_rmse as f64).sqrt(),
+            rms_sd_omega: (pw / n_rmse as f64).sqrt(),
+        }
+    }
+
+    /// NEES/NIS consistency on data from the exact discrete model (Q = 1e-2 V², σ_y = 0.1 mV,
+    /// the 1.2 V / 1700 Hz drive). 2000 runs × 600 samples, each truth drawn from the filter's
+    /// prior: NEES is χ²(2) per sample but correlated over the filter's memory (longer than a run),
+    /// so its mean has a standard error of ≈ 0.03 (printed, from the run-to-run spread); NIS is
+    /// white, its mean per channel has a standard error ≈ √(2/(1.2e6·m)) ≤ 0.0013.
+    /// Tolerances: mean NEES in 2 ± 0.15, mean NIS per channel in 1 ± 0.03 (both ≥ 4 standard
+    /// errors); a filter that assumes R/2 lands far outside (checked last).
+    #[test]
+    fn nees_and_nis_are_consistent_with_the_covariance() {
+        for (use_ch, jac) in [(ALL4, Jacobian::Full), (ONLY_1A, Jacobian::Full), (ALL4, Jacobian::PseudoLinear)] {
+            let s = monte_carlo(use_ch, jac, 1e-2, 1e-8, 1e-8, 2000, 600, 0, 11);
+            eprintln!(
+                "{} ch {jac:?}: mean NEES {:.4} (run SE {:.4}), mean NIS/m {:.4}, RMSE theta {:.3e} rad omega {:.3e} rad/s (filter sd {:.3e})",
+                use_ch.iter().filter(|&&u| u).count(),
+                s.nees,
+                s.nees_run_se,
+                s.nis_per_dof,
+                s.rmse_theta,
+                s.rmse_omega,
+                s.rms_sd_omega
+            );
+            assert!((s.nees - 2.0).abs() < 0.15, "NEES {}", s.nees);
+            assert!((s.nis_per_dof - 1.0).abs() < 0.03, "NIS/m {}", s.nis_per_dof);
+        }
+        // a filter that assumes half the true measurement noise is caught by the same test
+        let s = monte_carlo(ALL4, Jacobian::Full, 1e-2, 1e-8, 0.5e-8, 100, 600, 0, 12);
+        eprintln!("R_filter = R/2: mean NEES {:.3}, mean NIS/m {:.3}", s.nees, s.nis_per_dof);
+        assert!((s.nis_per_dof - 1.0).abs() > 0.3, "the consistency check cannot see a wrong R: {}", s.nis_per_dof);
+    }
+
+    /// No slow divergence: 100 runs × 20 000 samples (32 ms, 54 drive periods), 4 channels,
+    /// full Jacobian. The estimation error is narrow-band at the drive frequency with a
+    /// coherence time of thousands of samples (a single record's NEES can sit at 4–8 for a few
+    /// ms), so the segment means of 100 runs scatter by ≈ ±15 %: each segment's mean NEES must
+    /// lie in 2 ± 0.5 and the NIS per channel in 1 ± 0.02.
+    #[test]
+    fn nees_stays_consistent_over_long_runs() {
+        let model = StageModel::new(StageParams::default(), TS, 1e-2).expect("model");
+        let truth = sensor(ALL4, 1e-8, Jacobian::Full);
+        let ekf = StageEkf::new(model, sensor(ALL4, 1e-8, Jacobian::Full));
+        let P0 = Matrix2::new(1e-12, 0.0, 0.0, 1e-3);
+        let mut rng = Rng::new(5);
+        let segs = [0usize, 2000, 5000, 10_000, 20_000];
+        let (runs, n) = (100, 20_000);
+        let mut nees = [0.0; 4];
+        let mut nis = [0.0; 4];
+        for _ in 0..runs {
+            let x0 = draw_initial(&mut rng, steady_state_x0(), &P0);
+            let rec = simulate(&model, &truth, x0, n, &mut rng);
+            let (est, infos) = run(&ekf, &rec, Estimate::new(steady_state_x0(), P0));
+            for s in 0..4 {
+                for k in segs[s]..segs[s + 1] {
+                    nees[s] += est[k].nees(&rec.x[k + 1]);
+                    nis[s] += infos[k].nis;
+                }
+            }
+        }
+        for s in 0..4 {
+            let m = (runs * (segs[s + 1] - segs[s])) as f64;
+            nees[s] /= m;
+            nis[s] /= 4.0 * m;
+        }
+        eprintln!("samples {segs:?}: mean NEES {nees:.3?}, mean NIS per channel {nis:.4?}");
+        for s in 0..4 {
+            assert!((nees[s] - 2.0).abs() < 0.5, "segment {s}: NEES {}", nees[s]);
+            assert!((nis[s] - 1.0).abs() < 0.02, "segment {s}: NIS {}", nis[s]);
+        }
+    }
+
+    /// Four channels carry more information than one (the inner ones ≈ 0.43× the gain of the
+    /// outer ones, so ≈ 2.4× the Fisher information of 1A alone). With σ_y = 1 mV (SNR ≈ 2.4 at
+    /// the peak) and Q = 1 V² the steady-state ω error falls by ≈ 16 % (the DARE linearised at
+    /// θ = 0 gives σ_ω 0.206 → 0.174 rad/s; on the ±2 mrad orbit, where the gains vary by ±30 %,
+    /// this test measures ≈ 22 %): asserted > 8 %, 100 runs × 4000 samples after the first
+    /// 1000; each RMSE agrees with the filter's own σ within 10 %.
+    #[test]
+    fn four_channels_give_lower_error_than_one() {
+        let one = monte_carlo(ONLY_1A, Jacobian::Full, 1.0, 1e-6, 1e-6, 100, 4000, 1000, 21);
+        let four = monte_carlo(ALL4, Jacobian::Full, 1.0, 1e-6, 1e-6, 100, 4000, 1000, 21);
+        eprintln!(
+            "RMSE omega: 1 channel {:.4e} (sd {:.4e}), 4 channels {:.4e} (sd {:.4e}) rad/s; theta {:.3e} / {:.3e} rad",
+            one.rmse_omega, one.rms_sd_omega, four.rmse_omega, four.rms_sd_omega, one.rmse_theta, four.rmse_theta
+        );
+        assert!(four.rmse_omega < 0.92 * one.rmse_omega);
+        assert!(four.rmse_theta < one.rmse_theta);
+        for s in [&one, &four] {
+            assert!((s.rmse_omega / s.rms_sd_omega - 1.0).abs() < 0.1);
+        }
+    }
+
+    /// Both Jacobians converge from a wrong start (estimate at rest, truth on its 2 mrad /
+    /// 21 rad/s orbit, P₀ covering it): after 2 ms the ω error is below 0.5 % of the amplitude
+    /// and within 30 % of the filter's σ, the θ error has fallen by more than 50× from the
+    /// start; the two linearisations then agree within 10 %.
+    #[test]
+    fn pseudo_linear_and_full_jacobian_both_converge() {
+        let model = StageModel::new(StageParams::default(), TS, 1e-2).expect("model");
+        let truth = sensor(ALL4, 1e-8, Jacobian::Full);
+        let mut rng = Rng::new(31);
+        let x0 = steady_state_x0();
+        let n = 10_000;
+        let rec = simulate(&model, &truth, x0, n, &mut rng);
+        let amp = omega_amplitude();
+        let init = Estimate::new(Vector2::zeros(), Matrix2::new(9e-6, 0.0, 0.0, 900.0));
+        let mut rmse = [0.0; 2];
+        for (j, jac) in [Jacobian::PseudoLinear, Jacobian::Full].into_iter().enumerate() {
+            let ekf = StageEkf::new(model, sensor(ALL4, 1e-8, jac));
+            let (est, _) = run(&ekf, &rec, init);
+            let start = 1250; // 2 ms
+            let (mut e2, mut e2t, mut p) = (0.0, 0.0, 0.0);
+            for k in start..n {
+                e2 += (rec.x[k + 1][1] - est[k].x[1]).powi(2);
+                e2t += (rec.x[k + 1][0] - est[k].x[0]).powi(2);
+                p += est[k].P[(1, 1)];
+            }
+            let m = (n - start) as f64;
+            rmse[j] = (e2 / m).sqrt();
+            let rmse_t = (e2t / m).sqrt();
+            let sd = (p / m).sqrt();
+            let e0 = (rec.x[1][0] - est[0].x[0]).abs();
+            eprintln!(
+                "{jac:?}: first-sample theta error {e0:.3e} rad; after 2 ms RMSE theta {rmse_t:.3e} rad, omega {:.3e} rad/s (filter sd {sd:.3e}, amplitude {amp:.2})",
+                rmse[j]
+            );
+            assert!(rmse[j] < 5e-3 * amp, "{jac:?} did not converge: RMSE {}", rmse[j]);
+            assert!(rmse[j] < 1.3 * sd && rmse[j] > 0.7 * sd, "{jac:?}: RMSE {} vs sd {sd}", rmse[j]);
+            assert!(e0 > 50.0 * rmse_t, "{jac:?}: theta error {e0} -> {rmse_t}");
+        }
+        assert!((rmse[0] / rmse[1] - 1.0).abs() < 0.1, "{rmse:?}");
+    }
+}

@@ -1,0 +1,401 @@
+//! `StageEstimator` — the case A motion estimator (SPEC §3.4, §4.1–4.3; dissertation §3.4.4,
+//! Eq. 48–53, Fig. 3.8): the EKF of [`crate::estimation::stage_ekf`] as a sampled FMU.
+//!
+//! - process: θ̈ = −ωn²·θ − 2ζωn·θ̇ + b_c·u, discretised exactly (ZOH) at `Ts`; process noise of
+//!   variance `Q` \[V²\] on the drive input, `Qd = Γ·Q·Γᵀ` (Eq. 49);
+//! - measurement per enabled channel (`use_<ch>`): `y_<ch> = eta_<ch>·∂C/∂θ(θ; D_n_<ch>)·ω`,
+//!   single-axis capacitance of the electrode geometry `W, S_A, S_B, D_W, eps_r`, noise variance
+//!   `R` per channel; `jacobian = 1` the dissertation's H = [0, h(θ̂⁻)], `2` the full Jacobian;
+//! - outputs `theta`, `omega`, their variances `P_theta`, `P_omega`, and `nis`, the normalised
+//!   innovation squared of the last update summed over the fused channels (χ² with as many
+//!   degrees of freedom as channels for a consistent filter).
+//!
+//! # Timing
+//!
+//! A communication step from t to t + h must be n = h/Ts samples (relative tolerance 1e-9;
+//! anything else is refused by the FMI layer with fmi2Error). Sample k (t_k = t + k·Ts,
+//! k = 0 … n−1) consumes the inputs as set at the start of the step (SPEC §3): it updates the
+//! a-priori estimate at t_k with `y_*`, then predicts over one sample with `u_drive` held. After
+//! the n-th sample the estimate is the a-priori x̂⁻(t + h) = E[x(t + h) | y(t₀) … y(t + h − Ts)],
+//! and that is what the outputs show: they describe time t + h. Before the first step they are
+//! the initial a-priori estimate `theta_init`, `omega_init`, `P_theta_init`, `P_omega_init` of the
+//! start time, and `nis` is 0. Use h = Ts in a coupled simulation: with n > 1 the same
+//! measurement is fused n times.
+//!
+//! A sample that fails (a-priori angle outside the sensor model, loss of positive
+//! definiteness, a non-finite result) refuses the whole step: the estimate stays at t and the
+//! message names the sample and the reason.
+//!
+//! The defaults of `Q` (1e-2 V², σ_u = 0.1 V) and `R` (1e-8 V², σ_y = 0.1 mV) are a plausible
+//! operating point for the Table 3.3 stage; the case A identification (SPEC §4.6) supplies the
+//! identified values. `P_theta_init` = (3 mrad)² and `P_omega_init` = (30 rad/s)² cover the
+//! ±2 mrad / ±21 rad/s motion of the 1.2 V, 1700 Hz calibration drive from a start at rest.
+// `!(x > 0.0)` is the NaN-rejecting comparison on purpose
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+use serde::{Deserialize, Serialize};
+use std::sync::OnceLock;
+
+use nalgebra::{Matrix2, Vector2};
+
+use crate::estimation::stage_ekf::{Estimate, Jacobian, StageEkf, StageModel, StageParams, StageSensor};
+use crate::fmi2::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
+use crate::fmi2::{Context, DefaultExperiment, Model};
+use crate::sensing::parallel_plate::{capacitance_single_d2, Channel, Geometry};
+
+const CH: [&str; 4] = ["1A", "1B", "2A", "2B"];
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct StageEstimator {
+    // inputs
+    u_drive: f64,
+    y: [f64; 4],
+    // parameters
+    Ts: f64,
+    omega_n: f64,
+    zeta: f64,
+    b_c: f64,
+    use_ch: [bool; 4],
+    D_n: [f64; 4],
+    eta: [f64; 4],
+    geometry: Geometry,
+    Q: f64,
+    R: f64,
+    jacobian: i32,
+    theta_init: f64,
+    omega_init: f64,
+    P_theta_init: f64,
+    P_omega_init: f64,
+    // derived at initialisation
+    ekf: Option<StageEkf>,
+    // state: the a-priori estimate at the current communication point
+    est: Estimate,
+    nis: f64,
+    /// NaN samples skipped so far. The FMI layer refuses non-finite inputs, so through FMI this
+    /// stays 0; it is kept with the state so that the core's count is never dropped.
+    nan_skipped: u64,
+}
+
+impl StageEstimator {
+    fn initial_estimate(&self) -> Estimate {
+        Estimate::new(
+            Vector2::new(self.theta_init, self.omega_init),
+            Matrix2::new(self.P_theta_init, 0.0, 0.0, self.P_omega_init),
+        )
+    }
+
+    /// Checks the parameters; messages name the variable and its value.
+    fn validate(&self) -> Result<(), String> {
+        if !(self.Ts > 0.0) {
+            return Err(format!("Ts = {:e} s must be positive", self.Ts));
+        }
+        if !(self.omega_n > 0.0) {
+            return Err(format!("omega_n = {:e} rad/s must be positive", self.omega_n));
+        }
+        if !self.use_ch.iter().any(|&u| u) {
+            return Err("no channel enabled: set at least one of use_1A, use_1B, use_2A, use_2B to true".to_owned());
+        }
+        let g = &self.geometry;
+        for (name, v) in [("W", g.W), ("S_A", g.S_A), ("S_B", g.S_B), ("D_W", g.D_W), ("eps_r", g.eps_r)] {
+            if !(v > 0.0) {
+                return Err(format!("{name} = {v:e} must be positive"));
+            }
+        }
+        let inner = g.S_A + g.D_W + g.S_B;
+        if 2.0 * inner > g.W {
+            return Err(format!(
+                "geometry does not fit: S_A + D_W + S_B = {inner:e} m on each side exceeds W/2 = {:e} m",
+                g.W / 2.0
+            ));
+        }
+        for (i, ch) in Channel::ALL.into_iter().enumerate() {
+            if !self.use_ch[i] {
+                continue;
+            }
+            if !(self.D_n[i] > 0.0) {
+                return Err(format!("D_n_{} = {:e} m must be positive", CH[i], self.D_n[i]));
+            }
+            if self.eta[i] == 0.0 {
+                return Err(format!(
+                    "eta_{0} = 0 V.s/F: a channel without gain carries no information (disable it with use_{0} = false)",
+                    CH[i]
+                ));
+            }
+            let lim = g.limits(ch);
+            let (_, c1, _) = capacitance_single_d2(&lim, self.D_n[i], g.eps_r, self.theta_init);
+            if !c1.is_finite() {
+                return Err(format!(
+                    "theta_init = {:e} rad closes the gap of channel {} (D_n_{} = {:e} m): outside the sensor model",
+                    self.theta_init, CH[i], CH[i], self.D_n[i]
+                ));
+            }
+        }
+        if !(self.R > 0.0) {
+            return Err(format!("R = {:e} V2 must be positive (the measurement noise variance of each channel)", self.R));
+        }
+        if !(self.P_theta_init > 0.0) {
+            return Err(format!("P_theta_init = {:e} rad2 must be positive", self.P_theta_init));
+        }
+        if !(self.P_omega_init > 0.0) {
+            return Err(format!("P_omega_init = {:e} rad2/s2 must be positive", self.P_omega_init));
+        }
+        Ok(())
+    }
+}
+
+macro_rules! channel_vars {
+    ($v:ident, $i:literal, $label:literal) => {
+        $v.push(boolean(
+            concat!("use_", $label),
+            Causality::Parameter,
+            Variability::Fixed,
+            true,
+            concat!("fuse channel ", $label, " in the measurement update"),
+            |m: &M| m.use_ch[$i],
+            |m, x| m.use_ch[$i] = x,
+        ));
+        $v.push(
+            real_param(concat!("D_n_", $label), 19.2e-6, "m", concat!("neutral gap of channel ", $label, " (Table 3.3)"),
+                       |m: &M| m.D_n[$i], |m, x| m.D_n[$i] = x)
+                .bounds(Some(0.0), None),
+        );
+        $v.push(real_param(
+            concat!("eta_", $label),
+            -2.40752e7,
+            "V.s/F",
+            concat!("effective readout gain of channel ", $label, " (Table 3.3)"),
+            |m: &M| m.eta[$i],
+            |m, x| m.eta[$i] = x,
+        ));
+    };
+}
+
+type M = StageEstimator;
+
+fn vars() -> Vec<Var<M>> {
+    let mut v: Vec<Var<M>> = vec![
+        real_input("u_drive", 0.0, "V", "drive voltage, held over each sample (zero-order hold)", |m: &M| m.u_drive, |m, x| m.u_drive = x),
+        real_input("y_1A", 0.0, "V", "sensing voltage of channel 1A", |m: &M| m.y[0], |m, x| m.y[0] = x),
+        real_input("y_1B", 0.0, "V", "sensing voltage of channel 1B", |m: &M| m.y[1], |m, x| m.y[1] = x),
+        real_input("y_2A", 0.0, "V", "sensing voltage of channel 2A", |m: &M| m.y[2], |m, x| m.y[2] = x),
+        real_input("y_2B", 0.0, "V", "sensing voltage of channel 2B", |m: &M| m.y[3], |m, x| m.y[3] = x),
+        real_param("Ts", 1.0 / 625e3, "s", "sample period; a communication step must be a positive integer multiple of it", |m: &M| m.Ts, |m, x| m.Ts = x)
+            .bounds(Some(0.0), None),
+        real_param("omega_n", 2.0 * std::f64::consts::PI * 1714.5, "rad/s", "natural frequency of the tilt mode (Table 3.3)", |m: &M| m.omega_n, |m, x| m.omega_n = x)
+            .bounds(Some(0.0), None),
+        real_param("zeta", 0.005, "1", "damping ratio of the tilt mode (Table 3.3)", |m: &M| m.zeta, |m, x| m.zeta = x).bounds(Some(0.0), None),
+        real_param("b_c", 3782.5, "rad/(s2.V)", "input gain of the tilt mode (Table 3.3)", |m: &M| m.b_c, |m, x| m.b_c = x),
+    ];
+    channel_vars!(v, 0, "1A");
+    channel_vars!(v, 1, "1B");
+    channel_vars!(v, 2, "2A");
+    channel_vars!(v, 3, "2B");
+    v.extend([
+        real_param("W", 2780e-6, "m", "total width across the rotors (Table A.2)", |m: &M| m.geometry.W, |m, x| m.geometry.W = x).bounds(Some(0.0), None),
+        real_param("S_A", 400e-6, "m", "width of the outer (large) stator electrodes (Table A.2)", |m: &M| m.geometry.S_A, |m, x| m.geometry.S_A = x).bounds(Some(0.0), None),
+        real_param("S_B", 320e-6, "m", "width of the inner (small) stator electrodes (Table A.2)", |m: &M| m.geometry.S_B, |m, x| m.geometry.S_B = x).bounds(Some(0.0), None),
+        real_param("D_W", 195e-6, "m", "distance between inner and outer stator (Table A.2)", |m: &M| m.geometry.D_W, |m, x| m.geometry.D_W = x).bounds(Some(0.0), None),
+        real_param("eps_r", 1.0, "1", "relative permittivity of the gap", |m: &M| m.geometry.eps_r, |m, x| m.geometry.eps_r = x).bounds(Some(0.0), None),
+        real_param("Q", 1e-2, "V2", "process noise variance on the drive input per sample (Eq. 49: Qd = Gamma*Q*Gamma')", |m: &M| m.Q, |m, x| m.Q = x)
+            .bounds(Some(0.0), None),
+        real_param("R", 1e-8, "V2", "measurement noise variance of each channel", |m: &M| m.R, |m, x| m.R = x).bounds(Some(0.0), None),
+        int_param("jacobian", 1, Some(1), Some(2), "measurement Jacobian: 1 pseudo-linear H = [0, h(theta)] (Eq. 50), 2 full", |m: &M| m.jacobian, |m, x| m.jacobian = x),
+        real_param("theta_init", 0.0, "rad", "a-priori angle at the start time", |m: &M| m.theta_init, |m, x| m.theta_init = x),
+        real_param("omega_init", 0.0, "rad/s", "a-priori angular velocity at the start time", |m: &M| m.omega_init, |m, x| m.omega_init = x),
+        real_param("P_theta_init", 9e-6, "rad2", "a-priori variance of the angle at the start time", |m: &M| m.P_theta_init, |m, x| m.P_theta_init = x)
+            .bounds(Some(0.0), None),
+        real_param("P_omega_init", 900.0, "rad2/s2", "a-priori variance of the angular velocity at the start time", |m: &M| m.P_omega_init, |m, x| m.P_omega_init = x)
+            .bounds(Some(0.0), None),
+        real_output("theta", "rad", "estimated tilt angle at t + h (a priori: all measurements up to t + h - Ts)", |m: &M| m.est.x[0]),
+        real_output("omega", "rad/s", "estimated angular velocity at t + h", |m: &M| m.est.x[1]),
+        real_output("P_theta", "rad2", "variance of the angle estimate", |m: &M| m.est.P[(0, 0)]),
+        real_output("P_omega", "rad2/s2", "variance of the angular-velocity estimate", |m: &M| m.est.P[(1, 1)]),
+        real_output("nis", "1", "normalised innovation squared of the last update, summed over the fused channels", |m: &M| m.nis),
+    ]);
+    v
+}
+
+impl Model for StageEstimator {
+    const MODEL_IDENTIFIER: &'static str = "StageEstimator";
+    const DESCRIPTION: &'static str =
+        "Case A motion estimator: EKF of the micro-stage tilt (exact ZOH linear 2nd-order model, state-dependent capacitive measurement gain, 1 to 4 channels, pseudo-linear or full Jacobian, Joseph form)";
+    const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
+        Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 1.6e-6 });
+
+    fn variables() -> &'static [Var<Self>] {
+        static VARS: OnceLock<Vec<Var<StageEstimator>>> = OnceLock::new();
+        VARS.get_or_init(vars)
+    }
+
+    fn new(_ctx: &Context) -> Result<Self, String> {
+        let mut m = StageEstimator {
+            u_drive: 0.0,
+            y: [0.0; 4],
+            Ts: 1.0 / 625e3,
+            omega_n: StageParams::default().omega_n,
+            zeta: 0.005,
+            b_c: 3782.5,
+            use_ch: [true; 4],
+            D_n: [19.2e-6; 4],
+            eta: [-2.40752e7; 4],
+            geometry: Geometry::default(),
+            Q: 1e-2,
+            R: 1e-8,
+            jacobian: 1,
+            theta_init: 0.0,
+            omega_init: 0.0,
+            P_theta_init: 9e-6,
+            P_omega_init: 900.0,
+            ekf: None,
+            est: Estimate::new(Vector2::zeros(), Matrix2::zeros()),
+            nis: 0.0,
+            nan_skipped: 0,
+        };
+        m.est = m.initial_estimate();
+        Ok(m)
+    }
+
+    fn initialize(&mut self) -> Result<(), String> {
+        self.validate()?;
+        let params = StageParams { omega_n: self.omega_n, zeta: self.zeta, b_c: self.b_c };
+        let model = StageModel::new(params, self.Ts, self.Q)?;
+        let jacobian = if self.jacobian == 2 { Jacobian::Full } else { Jacobian::PseudoLinear };
+        let sensor = StageSensor::new(&self.geometry, self.use_ch, self.D_n, self.eta, self.R, jacobian)?;
+        self.ekf = Some(StageEkf::new(model, sensor));
+        self.est = self.initial_estimate();
+        self.nis = 0.0;
+        self.nan_skipped = 0;
+        Ok(())
+    }
+
+    fn sample_time(&self) -> Option<f64> {
+        Some(self.Ts)
+    }
+
+    fn do_step(&mut self, t: f64, h: f64, n_samples: u64) -> Result<(), String> {
+        let ekf = self.ekf.as_ref().ok_or("the estimator is not initialised")?;
+        // work on a copy: a sample that fails refuses the step and changes nothing
+        let mut est = self.est;
+        let mut nis = self.nis;
+        let mut skipped = 0u64;
+        for k in 0..n_samples {
+            match ekf.step(&est, self.u_drive, &self.y) {
+                Ok((next, info)) => {
+                    est = next;
+                    nis = info.nis;
+                    skipped += info.skipped_nan as u64;
+                }
+                Err(e) => {
+                    return Err(format!(
+                        "EKF sample {} of {n_samples} at t = {:?} s (step from t = {t:?} s, h = {h:?} s): {e}; the step is refused, the estimate stays at t = {t:?} s",
+                        k + 1,
+                        t + k as f64 * self.Ts
+                    ))
+                }
+            }
+        }
+        self.est = est;
+        self.nis = nis;
+        self.nan_skipped += skipped;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fmi2::vars::{value_reference, BaseType};
+    use crate::fmi2::model::{Adapter, Phase};
+
+    fn ctx() -> Context {
+        Context { instance_name: "t".into(), resource_dir: None }
+    }
+
+    fn vr(name: &str) -> (BaseType, u32) {
+        value_reference(StageEstimator::variables(), name).expect("variable exists")
+    }
+
+    #[test]
+    fn table_matches_spec_3_4() {
+        let names: Vec<&str> = StageEstimator::variables().iter().map(|v| v.name).collect();
+        let want = "u_drive y_1A y_1B y_2A y_2B Ts omega_n zeta b_c use_1A D_n_1A eta_1A use_1B D_n_1B eta_1B \
+                    use_2A D_n_2A eta_2A use_2B D_n_2B eta_2B W S_A S_B D_W eps_r Q R jacobian theta_init omega_init \
+                    P_theta_init P_omega_init theta omega P_theta P_omega nis";
+        assert_eq!(names, want.split_whitespace().collect::<Vec<_>>());
+        crate::fmi2::vars::check_table(StageEstimator::variables()).expect("valid table");
+        assert_eq!(vr("Ts").0, BaseType::Real);
+        assert_eq!(vr("use_2B").0, BaseType::Boolean);
+        assert_eq!(vr("jacobian").0, BaseType::Integer);
+    }
+
+    #[test]
+    fn initialize_names_bad_parameters() {
+        type Case = (&'static str, fn(&mut M));
+        let cases: [Case; 9] = [
+            ("Ts", |m| m.Ts = 0.0),
+            ("omega_n", |m| m.omega_n = 0.0),
+            ("use_1A", |m| m.use_ch = [false; 4]),
+            ("D_n_2A", |m| m.D_n[2] = 0.0),
+            ("eta_1B", |m| m.eta[1] = 0.0),
+            ("R", |m| m.R = 0.0),
+            ("P_omega_init", |m| m.P_omega_init = 0.0),
+            ("theta_init", |m| m.theta_init = 0.02),
+            ("W/2", |m| m.geometry.W = 1e-3),
+        ];
+        for (name, f) in cases {
+            let mut m = StageEstimator::new(&ctx()).expect("new");
+            f(&mut m);
+            let e = m.initialize().expect_err(name);
+            assert!(e.contains(name), "{name}: {e}");
+        }
+        // a disabled channel's parameters do not matter
+        let mut m = StageEstimator::new(&ctx()).expect("new");
+        m.use_ch[3] = false;
+        m.D_n[3] = 0.0;
+        m.initialize().expect("valid");
+    }
+
+    #[test]
+    fn outputs_describe_t_plus_h_and_failed_steps_change_nothing() {
+        let mut m = StageEstimator::new(&ctx()).expect("new");
+        m.initialize().expect("init");
+        let init = m.est;
+        m.u_drive = 0.8;
+        m.y = [1e-4, 4e-5, -1e-4, -4e-5];
+        // one step of 3 samples = three single-sample EKF steps with the same inputs
+        let ekf = m.ekf.expect("initialised");
+        let mut want = init;
+        for _ in 0..3 {
+            want = ekf.step(&want, 0.8, &m.y).expect("step").0;
+        }
+        let mut a = m.clone();
+        a.do_step(0.0, 3.0 * a.Ts, 3).expect("step");
+        assert_eq!(a.est, want);
+        let mut b = m.clone();
+        for k in 0..3 {
+            b.do_step(k as f64 * b.Ts, b.Ts, 1).expect("step");
+        }
+        assert_eq!(b.est, want);
+        assert!(a.nis > 0.0 && a.nis.is_finite());
+        // a failing sample (prior beyond plate contact) refuses the step and keeps the estimate
+        let mut c = m.clone();
+        c.est.x[0] = 0.02;
+        let before = c.est;
+        let e = c.do_step(0.0, c.Ts, 1).expect_err("outside the sensor model");
+        assert!(e.contains("sample 1 of 1") && e.contains("channel 2A"), "{e}"); // θ > 0 closes the gap at w_X > 0
+        assert_eq!(c.est, before);
+    }
+
+    #[test]
+    fn through_the_layer_the_step_is_checked_against_ts() {
+        let mut s = Adapter::<StageEstimator>::create(&ctx()).expect("create");
+        let (_, vr_q) = vr("Q");
+        s.set_real(Phase::Setup, &[vr_q], &[4e-2]).expect("set Q");
+        s.initialize().expect("init");
+        assert_eq!(s.sample_time(), Some(1.0 / 625e3));
+        let (_, vr_pt) = vr("P_theta");
+        let mut out = [0.0];
+        s.get_real(&[vr_pt], &mut out).expect("get");
+        assert_eq!(out[0], 9e-6);
+    }
+}
