@@ -124,13 +124,27 @@ def to_html(md_text):
             '</head><body>' + '\n'.join(out) + '</body></html>\n')
 
 
-SECTIONS = [('table_3_4', section_table_3_4), ('amdm', section_amdm)]
+def section_plants(out_dir):
+    """The plants' parametric resonance and ring-downs (`memscosim.plant_sweeps`, ~1.5 min)."""
+    from . import plant_sweeps as S
+    rows, traces, wall = S.run_all(out_dir)
+    s = S.summarize(rows, traces)
+    S.write_tables(out_dir, rows)
+    png = S.plot(out_dir, rows, traces, s)
+    md = S.report(s, wall).splitlines()
+    md[0] = '## Plants — parametric resonance of the MuJoCo scanners'
+    md += ['', f'![plant sweeps]({os.path.basename(png)})']
+    return md, {'runs': {k: v[1] for k, v in S.RUNS.items()}, 'lock_tolerance': S.LOCK_TOL}
+
+
+#: (name, function, part of the --quick variant)
+SECTIONS = [('table_3_4', section_table_3_4, True), ('amdm', section_amdm, True), ('plants', section_plants, False)]
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('--out', default=os.path.join(ROOT, 'report'))
-    ap.add_argument('--quick', action='store_true', help='CI variant (a few minutes on 2 cores)')
+    ap.add_argument('--quick', action='store_true', help='CI variant (under a minute; the full run takes about 3 minutes on 2 cores)')
     args = ap.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
     started = datetime.datetime.now(datetime.timezone.utc)
@@ -138,7 +152,10 @@ def main(argv=None):
            'sections': {}}
     body = ['# Reproduction report', '',
             f'Generated {started:%Y-%m-%d %H:%M UTC}; versions, parameters and seeds in `run.json`.', '']
-    for name, fn in SECTIONS:
+    for name, fn, quick in SECTIONS:
+        if args.quick and not quick:
+            print(f'[report] {name}: skipped in the --quick variant', flush=True)
+            continue
         t0 = time.perf_counter()
         print(f'[report] {name} ...', flush=True)
         md, params = fn(args.out)
