@@ -1,7 +1,8 @@
 """The MuJoCo plant FMUs (PiezoStagePlant, MicroScannerPlant; plant-models/, mjcf/) from outside:
 modal identification, cross-validation against Python's `mujoco` and against scipy, parametric
 resonance (shortened sweeps; the full figures: `python -m memscosim.plant_sweeps`), the FMUs'
-packaging (MuJoCo's errors, a clean environment, readelf) and a bench.
+packaging (MuJoCo's errors, a clean environment, readelf). Speed is a benchmark, not a test:
+`target/release/plant-tool bench`.
 
 Every number the issue asks to show is printed (run with `-s` to see them).
 """
@@ -576,25 +577,3 @@ def test_readelf_shows_only_system_libraries_and_the_bundled_libmujoco(ident, tm
     # libmujoco itself needs glibc only (librt.so.1 is part of glibc)
     assert set(mj_needed) <= ALLOWED | {'librt.so.1'} and not mj_runpath
 
-
-# ---- bench ----------------------------------------------------------------------------------------
-def test_bench_simulated_seconds_per_wall_second(fmus):
-    """Each plant FMU through its C interface (ctypes), one communication step per MuJoCo step and
-    one per estimator sample period: simulated seconds per wall-clock second."""
-    import time
-    cases = [(STAGE, {}, 'u_tilt_y', 1.6e-7, [1.6e-7, 1.6e-6], 5e-3),
-             (SCANNER, {'model': 'scanner_ch4'}, 'v_drive', 2e-7, [2e-7, 2e-6], 1e-2),
-             (SCANNER, {'model': 'scanner_ch5'}, 'v_drive', 1e-8, [1e-8, 1e-7], 5e-4)]
-    print('\nbench (simulated s per wall s):')
-    for ident, params, u, dt, hs, dur in cases:
-        for h in hs:
-            p = Plant(fmus[ident], 'bench', **params)
-            n = int(round(dur / h))
-            t0 = time.perf_counter()
-            p.run(n, h, [u], ['theta' if ident == SCANNER else 'theta_y'], lambda k: (30.0 * math.sin(1e4 * k * h),))
-            wall = time.perf_counter() - t0
-            p.free()
-            label = f'{ident} {params.get("model", "")}'.strip()
-            print(f'  {label:32s} MuJoCo dt {dt:.1e} s, communication step {h:.1e} s: {dur / wall:8.4f} sim s/wall s '
-                  f'({wall / (dur / dt) * 1e9:6.0f} ns per MuJoCo step)')
-            assert dur / wall > 0.1 * (dt / 1e-6)  # sanity: not more than ~10 us per MuJoCo step
