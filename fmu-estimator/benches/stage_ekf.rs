@@ -13,10 +13,10 @@
 //! `ExtendedKalmanFilter` on the same data and model and checks it gives the same estimates.
 //! Result lines (`RESULT channels=.. jacobian=.. median_ns=..`) are for that script.
 //!
-//! A second column times the measurement linearisation alone (`capacitance_single_d2` of
-//! `sensing::parallel_plate` for each enabled channel at the same a-priori angles, each call
-//! fed by the previous result so the calls form a chain like the filter's): the part of the
-//! step that is the sensor model rather than the filter.
+//! A second column times the measurement linearisation alone (`SingleAxisBank::eval` of
+//! `sensing::parallel_plate`, C, C′, C″ of all enabled channels, as the filter's update calls it,
+//! at the same a-priori angles, each call fed by the previous result so the calls form a chain
+//! like the filter's): the part of the step that is the sensor model rather than the filter.
 //!
 //! run: `cargo bench -p fmu-estimator --bench stage_ekf [-- --dump PATH]`
 #![allow(non_snake_case)]
@@ -28,7 +28,7 @@ use nalgebra::{Matrix2, Vector2};
 
 use fmu_estimator::estimation::stage_ekf::{Estimate, Jacobian, StageEkf, StageModel, StageParams, StageSensor};
 use fmu_estimator::noise::Rng;
-use fmu_estimator::sensing::parallel_plate::{capacitance_single_d2, Channel, Geometry, EPS0};
+use fmu_estimator::sensing::parallel_plate::{Channel, Geometry, EPS0};
 
 const N: usize = 5000;
 const PASSES: usize = 100;
@@ -141,17 +141,15 @@ fn main() {
         });
         // timing: the linearisation alone, at the a-priori angles the filter saw
         let prior_theta: Vec<f64> = std::iter::once(init.x[0]).chain(xs.iter().map(|e| e.x[0])).take(N).collect();
-        let channels: Vec<_> = sensor.channels.iter().flatten().copied().collect();
+        let first = sensor.channels.iter().position(Option::is_some).expect("a channel");
         let (lin, _, _) = time_chunks(|out| {
             let mut carry = 0.0;
             for chunk in 0..N / CHUNK {
                 let t0 = Instant::now();
                 for th in &prior_theta[chunk * CHUNK..(chunk + 1) * CHUNK] {
                     let th = th + carry; // carry is 0 but the compiler cannot know: a chain
-                    for c in &channels {
-                        let (_, c1, c2) = capacitance_single_d2(black_box(&c.limits), c.D_n, sensor.eps_r, th);
-                        carry = (c1 + c2) * 0.0;
-                    }
+                    let cap = black_box(sensor.bank()).eval(th);
+                    carry = (cap[first].1 + cap[first].2) * 0.0;
                 }
                 out.push(t0.elapsed().as_nanos() as f64 / CHUNK as f64);
             }

@@ -40,8 +40,9 @@
 //! measurement (Eq. 51–53) — checked against it in the tests — and the summed scalar NIS equals the
 //! joint NIS `νᵀ·S⁻¹·ν`. Each scalar update is in Joseph form
 //! ([`super::scalar_update_joseph`]). All channels are linearised before the first scalar
-//! update (independent capacitance evaluations overlap in the CPU: 4 channels ≈ 5 % faster, one
-//! channel ≈ 10 % slower than interleaving). A NaN measurement is skipped and counted; ±∞ is an
+//! update, from one [`SingleAxisBank::eval`] at θ̂⁻ (tan θ shared by the channels, a
+//! fixed-degree series per channel; equal to [`capacitance_single_d2`] to ≈ 1e-15, which it
+//! falls back to beyond |θ| ≈ 6.8 mrad). A NaN measurement is skipped and counted; ±∞ is an
 //! error; after the update the posterior must be finite and positive definite, after the
 //! prediction too.
 //!
@@ -64,7 +65,7 @@ use nalgebra::{Matrix2, Matrix3, RowVector2, Vector2};
 use serde::{Deserialize, Serialize};
 
 use super::{check_estimate, scalar_update_joseph, symmetrize, EkfError, StateAndCovariance};
-use crate::sensing::parallel_plate::{capacitance_single_d2, Channel, Geometry, Limits};
+use crate::sensing::parallel_plate::{capacitance_single_d2, Channel, Geometry, Limits, SingleAxisBank};
 
 /// State \[θ rad, ω rad/s\] and its covariance.
 pub type Estimate = StateAndCovariance<2>;
@@ -278,6 +279,9 @@ pub struct StageSensor {
     /// measurement noise variance of each channel \[V²\]
     pub R: f64,
     pub jacobian: Jacobian,
+    /// C, C′, C″ of the enabled channels together (built by [`StageSensor::new`] from
+    /// `channels` and `eps_r`, which are therefore not to be changed afterwards).
+    bank: SingleAxisBank,
 }
 
 /// What one update did.
@@ -324,7 +328,8 @@ impl StageSensor {
         if !(geometry.eps_r > 0.0 && geometry.eps_r.is_finite()) {
             return Err(format!("eps_r = {:e} must be positive", geometry.eps_r));
         }
-        Ok(StageSensor { channels, eps_r: geometry.eps_r, R, jacobian })
+        let bank = SingleAxisBank::new(channels.map(|c| c.map(|c| (c.limits, c.D_n))), geometry.eps_r);
+        Ok(StageSensor { channels, eps_r: geometry.eps_r, R, jacobian, bank })
     }
 
     /// Number of enabled channels.
@@ -332,23 +337,35 @@ impl StageSensor {
         self.channels.iter().filter(|c| c.is_some()).count()
     }
 
+    /// The multi-channel capacitance evaluator the update uses.
+    pub fn bank(&self) -> &SingleAxisBank {
+        &self.bank
+    }
+
     /// Predicted measurement `η·C′(θ)·ω` of every channel at `x` (NaN for a disabled channel or
     /// outside the sensor model's domain).
     pub fn predict_observation(&self, x: &Vector2<f64>) -> [f64; 4] {
         let mut y = [f64::NAN; 4];
+        let cap = self.bank.eval(x[0]);
         for (i, c) in self.channels.iter().enumerate() {
             if let Some(c) = c {
-                let (_, c1, _) = capacitance_single_d2(&c.limits, c.D_n, self.eps_r, x[0]);
-                y[i] = c.eta * c1 * x[1];
+                y[i] = c.eta * cap[i].1 * x[1];
             }
         }
         y
     }
 
     /// Predicted measurement and Jacobian row of channel `c` at `x` (None outside the domain).
-    #[inline(always)]
+    /// (Evaluates the channel alone by [`capacitance_single_d2`]; [`StageSensor::update`] takes
+    /// C′, C″ of all channels at once from the [`SingleAxisBank`], equal to ≈ 1e-15 relative.)
     pub fn linearize(&self, c: &ChannelModel, x: &Vector2<f64>) -> Option<(f64, RowVector2<f64>)> {
         let (_, c1, c2) = capacitance_single_d2(&c.limits, c.D_n, self.eps_r, x[0]);
+        self.linearize_with(c, c1, c2, x)
+    }
+
+    /// Predicted measurement and Jacobian row of channel `c` from its C′, C″ at `x[0]`.
+    #[inline(always)]
+    fn linearize_with(&self, c: &ChannelModel, c1: f64, c2: f64, x: &Vector2<f64>) -> Option<(f64, RowVector2<f64>)> {
         if !(c1.is_finite() && c2.is_finite()) {
             return None;
         }
@@ -367,9 +384,10 @@ impl StageSensor {
     pub fn update(&self, prior: &Estimate, y: &[f64; 4]) -> Result<(Estimate, UpdateInfo), EkfError> {
         let x0 = prior.x;
         let mut info = UpdateInfo::default();
-        // all linearisations first: they depend on x̂⁻ only, so the channels' capacitance
-        // evaluations can overlap instead of waiting for each other's covariance update
+        // all linearisations first: they depend on x̂⁻ only (one evaluation of every channel's
+        // C′, C″), not on each other's covariance update
         let mut fuse = [false; 4];
+        let cap = self.bank.eval(x0[0]);
         let mut yhat = [0.0; 4];
         let mut H = [RowVector2::zeros(); 4];
         for i in 0..4 {
@@ -383,7 +401,7 @@ impl StageSensor {
                 return Err(EkfError::InfiniteMeasurement { what: CHANNEL_LABELS[i], value: yi });
             }
             (yhat[i], H[i]) = self
-                .linearize(c, &x0)
+                .linearize_with(c, cap[i].1, cap[i].2, &x0)
                 .ok_or(EkfError::OutsideMeasurementDomain { what: CHANNEL_LABELS[i], value: x0[0] })?;
             fuse[i] = true;
         }
@@ -726,6 +744,62 @@ mod tests {
             assert!((info.nis - nis).abs() < 1e-10 * nis, "{} vs {nis}", info.nis);
             assert_eq!((info.fused, info.skipped_nan), (4, 0));
         }
+    }
+
+    /// The update takes C′, C″ from the SingleAxisBank; the same update with every channel
+    /// linearised by capacitance_single_d2 (`linearize`) gives the same posterior to ≤ 1e-13
+    /// (state relative to the orbit amplitude, covariance entries relative to themselves and
+    /// P₀₁ to √(P₀₀·P₁₁)) one update at a time along a simulated run, and ≤ 1e-12 after 3000
+    /// samples of the two filters running side by side.
+    #[test]
+    fn update_from_the_bank_equals_the_update_from_capacitance_single_d2() {
+        fn reference(s: &StageSensor, prior: &Estimate, y: &[f64; 4]) -> Estimate {
+            let x0 = prior.x;
+            let mut est = *prior;
+            for (i, c) in s.channels.iter().enumerate() {
+                let Some(c) = c else { continue };
+                if y[i].is_nan() {
+                    continue;
+                }
+                let (yhat, H) = s.linearize(c, &x0).expect("in domain");
+                let nu = y[i] - yhat - (H * (est.x - x0))[(0, 0)];
+                est = scalar_update_joseph(&est, &H, nu, s.R, CHANNEL_LABELS[i]).expect("update").0;
+            }
+            est
+        }
+        let model = StageModel::new(StageParams::default(), TS, 1e-2).expect("model");
+        let amp = Vector2::new(omega_amplitude() / (2.0 * PI * 1700.0), omega_amplitude());
+        let mut worst = [0.0f64; 2];
+        for (use_ch, jac) in [(ALL4, Jacobian::Full), (ONLY_1A, Jacobian::PseudoLinear), ([false, true, false, true], Jacobian::Full)] {
+            let s = sensor(use_ch, 1e-8, jac);
+            let mut rng = Rng::new(41);
+            let rec = simulate(&model, &s, steady_state_x0(), 3000, &mut rng);
+            let init = Estimate::new(steady_state_x0(), Matrix2::new(1e-12, 0.0, 0.0, 1e-3));
+            let (mut a, mut b) = (init, init);
+            let diff = |p: &Estimate, q: &Estimate| {
+                let dx = (p.x - q.x).component_div(&amp).abs().max();
+                let sd = (q.P[(0, 0)] * q.P[(1, 1)]).sqrt();
+                let dp = ((p.P[(0, 0)] - q.P[(0, 0)]) / q.P[(0, 0)])
+                    .abs()
+                    .max(((p.P[(1, 1)] - q.P[(1, 1)]) / q.P[(1, 1)]).abs())
+                    .max(((p.P[(0, 1)] - q.P[(0, 1)]) / sd).abs());
+                dx.max(dp)
+            };
+            for k in 0..rec.u.len() {
+                // one update from the same prior
+                let (post, _) = s.update(&a, &rec.y[k]).expect("update");
+                let r = reference(&s, &a, &rec.y[k]);
+                let e1 = diff(&post, &r);
+                assert!(e1 <= 1e-13, "{use_ch:?} {jac:?} sample {k}: {e1:e}");
+                worst[0] = worst[0].max(e1);
+                // the two filters run side by side
+                a = model.predict(&post, rec.u[k]);
+                b = model.predict(&reference(&s, &b, &rec.y[k]), rec.u[k]);
+            }
+            worst[1] = worst[1].max(diff(&a, &b));
+            assert!(diff(&a, &b) <= 1e-12, "{use_ch:?} {jac:?} after the run: {:e}", diff(&a, &b));
+        }
+        eprintln!("bank vs capacitance_single_d2 in the update: one update {:.2e}, after 3000 samples {:.2e}", worst[0], worst[1]);
     }
 
     #[test]

@@ -579,6 +579,244 @@ pub fn capacitance_dual(lim: &Limits, d_n: f64, eps_r: f64, theta_x: f64, theta_
 }
 
 // ---------------------------------------------------------------------------------------------
+// Multi-channel single-axis evaluator
+// ---------------------------------------------------------------------------------------------
+
+/// Terms of the fixed-degree series of [`SingleAxisBank`] (degree `BANK_TERMS − 1` in s = P²).
+const BANK_TERMS: usize = 10;
+/// s = P² up to which [`BANK_TERMS`] terms suffice: every one of the three positive series
+/// (A, A′/P, A″ below) then has a tail below 2e-17 of its sum (c_N·s^N/(1 − s) with the
+/// largest coefficient ratio; the tail is summed in the tests). For the default geometry s = 0.015 is
+/// |θ| ≈ 6.8 mrad on the outer channels (closing side), ≈ 9.9 mrad on the inner ones, so the
+/// whole 6 mrad box runs the fixed-degree path. Beyond it (and outside the physical domain)
+/// the bank falls back to [`capacitance_single_d2`], i.e. the adaptive series up to s = 1/2
+/// and the closed form above (the cut-off of [`kernel1`]).
+const BANK_S_MAX: f64 = 0.015;
+
+/// A(P) = artanh(P)/P = Σ sⁿ/(2n+1).
+const BANK_CA: [f64; BANK_TERMS] = {
+    let mut t = [0.0; BANK_TERMS];
+    let mut n = 0;
+    while n < BANK_TERMS {
+        t[n] = 1.0 / ((2 * n + 1) as f64);
+        n += 1;
+    }
+    t
+};
+
+/// A′(P)/P = Σ 2(n+1)/(2n+3)·sⁿ.
+const BANK_CA1: [f64; BANK_TERMS] = {
+    let mut t = [0.0; BANK_TERMS];
+    let mut n = 0;
+    while n < BANK_TERMS {
+        t[n] = (2 * (n + 1)) as f64 / ((2 * n + 3) as f64);
+        n += 1;
+    }
+    t
+};
+
+/// A″(P) = Σ (2n+1)(2n+2)/(2n+3)·sⁿ (= 2A_s + 4s·A_ss of [`kernel1`]).
+const BANK_CA2: [f64; BANK_TERMS] = {
+    let mut t = [0.0; BANK_TERMS];
+    let mut n = 0;
+    while n < BANK_TERMS {
+        t[n] = ((2 * n + 1) * (2 * n + 2)) as f64 / ((2 * n + 3) as f64);
+        n += 1;
+    }
+    t
+};
+
+/// Σ c_j·s^j for 10 coefficients by Estrin's scheme (s2 = s², s4 = s⁴, s8 = s⁸): four levels
+/// of dependent operations instead of Horner's nine. With positive c_j and s ≥ 0 every
+/// operation adds non-negative numbers, so the rounding error stays a few ulps like Horner's.
+#[inline(always)]
+fn estrin10(c: &[f64; BANK_TERMS], s: f64, s2: f64, s4: f64, s8: f64) -> f64 {
+    let e0 = c[0] + c[1] * s;
+    let e1 = c[2] + c[3] * s;
+    let e2 = c[4] + c[5] * s;
+    let e3 = c[6] + c[7] * s;
+    let e4 = c[8] + c[9] * s;
+    let f0 = e0 + e1 * s2;
+    let f1 = e2 + e3 * s2;
+    (f0 + f1 * s4) + e4 * s8
+}
+
+/// |θ| up to which [`tan_small`] uses its polynomial.
+const TAN_POLY_MAX: f64 = 0.02;
+
+/// tan θ: for |θ| ≤ 0.02 the Maclaurin series θ·(1 + t/3 + 2t²/15 + 17t³/315 + 62t⁴/2835),
+/// t = θ² ≤ 4e-4 (next term 1382t⁵/155925 < 1e-19 relative), by Estrin's scheme; `f64::tan`
+/// (libm) otherwise. Agrees with libm to ≈ 1 ulp (tested), at a fraction of its latency.
+#[inline(always)]
+fn tan_small(theta: f64) -> f64 {
+    if theta.abs() <= TAN_POLY_MAX {
+        let t = theta * theta;
+        let t2 = t * t;
+        let lo = 1.0 + t * (1.0 / 3.0);
+        let hi = (2.0 / 15.0 + t * (17.0 / 315.0)) + t2 * (62.0 / 2835.0);
+        theta * (lo + t2 * hi)
+    } else {
+        theta.tan()
+    }
+}
+
+/// Up to four channels' single-axis capacitance C(θ), C′(θ), C″(θ) (θ_X = 0, as
+/// [`capacitance_single_d2`]) at one angle, evaluated together.
+///
+/// Built once from each channel's [`Limits`] and D_n and the common εr; everything that does
+/// not depend on θ is precomputed (electrode centre and half-width, ε0·εr·Δx·Δy, (Δx/2)·D_n).
+/// [`SingleAxisBank::eval`] computes tan θ and sec²θ once for all channels and, per channel,
+/// one division and three fixed-degree polynomials in s = P² (Estrin's scheme; all
+/// coefficients positive, so the series keeps its no-cancellation property), with
+///
+/// ```text
+/// D_c = D_n − a·x_c,  u = 1/D_c,  P = a·(Δx/2)·u,  g = (Δx/2)·D_n·u,   a = tan θ
+/// C    = pre·u·A
+/// dC/da  = pre·u²·(A′·g + A·x_c)
+/// d²C/da² = pre·u³·(A″·g² + 4A′·g·x_c + 2A·x_c²)
+/// C′ = sec²θ·dC/da,   C″ = sec²θ·(sec²θ·d²C/da² + 2a·dC/da)
+/// ```
+///
+/// (the chain rule of [`capacitance_single_d2`], regrouped). A channel whose s exceeds
+/// `BANK_S_MAX` = 0.015 (default geometry: |θ| > 6.8 mrad on the outer channels), or that is
+/// outside the physical domain, is handed to [`capacitance_single_d2`] itself, so the result is
+/// that function's everywhere: inside the fixed-degree region the two agree to ≤ 2e-15
+/// (tests: C 8e-16 relative, C′ 1.1e-15 and C″ 1.7e-15 of their scales; tan θ is
+/// `tan_small`, within 2 ulp of `f64::tan`).
+/// Channels are stored packed: a bank of n channels costs n channel evaluations, not four.
+/// Allocation-free.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SingleAxisBank {
+    /// enabled channels (packed lanes 0..n)
+    n: usize,
+    /// lane → position in the caller's array
+    slot: [usize; 4],
+    /// electrode centre x_c = (w1 + w2)/2
+    xc: [f64; 4],
+    /// half-width Δx/2
+    h: [f64; 4],
+    /// (Δx/2)·D_n
+    hdn: [f64; 4],
+    d_n: [f64; 4],
+    /// ε0·εr·Δx·Δy
+    pre: [f64; 4],
+    /// for the fallback
+    limits: [Limits; 4],
+    eps_r: f64,
+}
+
+impl SingleAxisBank {
+    /// A bank of the channels given as `Some((limits, D_n))`; `None` entries are disabled and
+    /// cost nothing in [`SingleAxisBank::eval`] (their outputs are NaN). Non-finite D_n or εr
+    /// give NaN for that channel, like [`capacitance_single_d2`].
+    pub fn new(channels: [Option<(Limits, f64)>; 4], eps_r: f64) -> Self {
+        let zero = Limits {
+            w1: 0.0,
+            w2: 0.0,
+            w3: 0.0,
+            w4: 0.0,
+        };
+        let mut b = SingleAxisBank {
+            n: 0,
+            slot: [0; 4],
+            xc: [0.0; 4],
+            h: [0.0; 4],
+            hdn: [0.0; 4],
+            d_n: [f64::NAN; 4],
+            pre: [0.0; 4],
+            limits: [zero; 4],
+            eps_r,
+        };
+        for (i, ch) in channels.iter().enumerate() {
+            let Some((lim, d_n)) = *ch else { continue };
+            let k = b.n;
+            let dx = lim.w2 - lim.w1;
+            let dy = lim.w4 - lim.w3;
+            let ok = d_n.is_finite() && eps_r.is_finite();
+            b.slot[k] = i;
+            b.xc[k] = 0.5 * (lim.w1 + lim.w2);
+            // a NaN half-width makes s NaN: such a channel always takes the fallback (NaN)
+            b.h[k] = if ok { 0.5 * dx } else { f64::NAN };
+            b.hdn[k] = 0.5 * dx * d_n;
+            b.d_n[k] = d_n;
+            b.pre[k] = EPS0 * eps_r * dx * dy;
+            b.limits[k] = lim;
+            b.n += 1;
+        }
+        b
+    }
+
+    /// Number of enabled channels.
+    pub fn n_channels(&self) -> usize {
+        self.n
+    }
+
+    /// (C \[F\], dC/dθ \[F/rad\], d²C/dθ² \[F/rad²\]) of every channel at the main-axis angle
+    /// `theta`, in the positions given to [`SingleAxisBank::new`] (NaN for disabled channels,
+    /// outside the physical domain and for non-finite input).
+    #[inline]
+    pub fn eval(&self, theta: f64) -> [(f64, f64, f64); 4] {
+        let (packed, ok) = match self.n {
+            1 => self.eval_lanes::<1>(theta),
+            2 => self.eval_lanes::<2>(theta),
+            3 => self.eval_lanes::<3>(theta),
+            4 => self.eval_lanes::<4>(theta),
+            _ => return [(f64::NAN, f64::NAN, f64::NAN); 4],
+        };
+        let mut out = [(f64::NAN, f64::NAN, f64::NAN); 4];
+        for k in 0..self.n {
+            out[self.slot[k]] = if ok & (1 << k) != 0 {
+                packed[k]
+            } else {
+                self.fallback(k, theta)
+            };
+        }
+        out
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn fallback(&self, k: usize, theta: f64) -> (f64, f64, f64) {
+        capacitance_single_d2(&self.limits[k], self.d_n[k], self.eps_r, theta)
+    }
+
+    /// Lanes 0..N by the fixed-degree series; bit k of the mask set if lane k is valid there.
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // lane k of several structure-of-arrays fields
+    fn eval_lanes<const N: usize>(&self, theta: f64) -> ([(f64, f64, f64); 4], u32) {
+        let a = tan_small(theta);
+        let sa = 1.0 + a * a;
+        let two_a = 2.0 * a;
+        let mut out = [(0.0, 0.0, 0.0); 4];
+        let mut ok = 0u32;
+        for k in 0..N {
+            let xc = self.xc[k];
+            let dcn = self.d_n[k] - a * xc;
+            let u = 1.0 / dcn;
+            let p = a * self.h[k] * u;
+            let s = p * p;
+            let s2 = s * s;
+            let s4 = s2 * s2;
+            let s8 = s4 * s4;
+            let ka = estrin10(&BANK_CA, s, s2, s4, s8);
+            let k1 = estrin10(&BANK_CA1, s, s2, s4, s8);
+            let k2 = estrin10(&BANK_CA2, s, s2, s4, s8);
+            let ap = p * k1; // A′(P)
+            let g = self.hdn[k] * u;
+            let pu = self.pre[k] * u;
+            let pu2 = pu * u;
+            let pu3 = pu2 * u;
+            let ag = ap * g;
+            let c_a = pu2 * (ag + ka * xc);
+            let c_aa = pu3 * (k2 * g * g + 4.0 * ag * xc + 2.0 * ka * xc * xc);
+            out[k] = (pu * ka, sa * c_a, sa * (sa * c_aa + two_a * c_a));
+            ok |= ((dcn > 0.0 && s <= BANK_S_MAX) as u32) << k;
+        }
+        (out, ok)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
 // Reference quadrature of Eq. 40
 // ---------------------------------------------------------------------------------------------
 
@@ -1434,5 +1672,266 @@ mod tests {
             );
             assert!(th.abs() > 0.006);
         }
+    }
+
+    // ---- SingleAxisBank ----------------------------------------------------------------------
+
+    /// Scale of C″: ε0·εr·A·w_max²/D_n³ (|C″| at θ = 0 is 2·ε0εr·A·(x_c² + Δx²/12)/D_n³).
+    fn grad2_scale(lim: &Limits, d_n: f64) -> f64 {
+        let wmax = lim.w1.abs().max(lim.w2.abs());
+        EPS0 * lim.area().abs() * wmax * wmax / (d_n * d_n * d_n)
+    }
+
+    fn bank_of(g: &Geometry, use_ch: [bool; 4], d_n: [f64; 4]) -> SingleAxisBank {
+        let mut chs = [None; 4];
+        for (i, ch) in Channel::ALL.into_iter().enumerate() {
+            if use_ch[i] {
+                chs[i] = Some((g.limits(ch), d_n[i]));
+            }
+        }
+        SingleAxisBank::new(chs, g.eps_r)
+    }
+
+    /// Dense grid of |θ| ≤ 6 mrad plus exact zero and tiny angles.
+    fn bank_angles() -> Vec<f64> {
+        let mut v: Vec<f64> = ANGLES.to_vec();
+        v.extend([
+            f64::MIN_POSITIVE,
+            -5e-324,
+            1e-300,
+            1e-15,
+            -2e-13,
+            6e-3,
+            -6e-3,
+        ]);
+        let n = 1200;
+        for i in 0..=n {
+            v.push(-6e-3 + 12e-3 * i as f64 / n as f64);
+        }
+        v
+    }
+
+    #[test]
+    fn bank_matches_capacitance_single_d2() {
+        let mut worst = (0.0f64, 0.0f64, 0.0f64);
+        for eps_r in [1.0, 1.0006] {
+            let g = Geometry { eps_r, ..geo() };
+            for d_n in [[DN; 4], [19.2e-6, 18.7e-6, 19.9e-6, 19.4e-6]] {
+                let bank = bank_of(&g, [true; 4], d_n);
+                assert_eq!(bank.n_channels(), 4);
+                for th in bank_angles() {
+                    // every angle of the box runs the fixed-degree series on every channel
+                    assert_eq!(bank.eval_lanes::<4>(th).1, 0b1111, "θ = {th:e}");
+                    let out = bank.eval(th);
+                    for (i, ch) in Channel::ALL.into_iter().enumerate() {
+                        let l = g.limits(ch);
+                        let (c, d1, d2) = capacitance_single_d2(&l, d_n[i], eps_r, th);
+                        let (bc, b1, b2) = out[i];
+                        let ec = rel(bc, c);
+                        let e1 = rel_d(b1, d1, grad_scale(&l, d_n[i]));
+                        let e2 = rel_d(b2, d2, grad2_scale(&l, d_n[i]));
+                        assert!(
+                            ec <= 1e-13 && e1 <= 1e-12 && e2 <= 1e-12,
+                            "{} θ = {th:e}: C {ec:e}, C′ {e1:e}, C″ {e2:e}",
+                            ch.name()
+                        );
+                        // plain relative too (C′ is O(1)·G at every angle here, C″ likewise)
+                        assert!(rel(b1, d1) <= 1e-12 && rel(b2, d2) <= 1e-12);
+                        worst = (worst.0.max(ec), worst.1.max(e1), worst.2.max(e2));
+                    }
+                }
+            }
+        }
+        eprintln!(
+            "SingleAxisBank vs capacitance_single_d2, |θ| ≤ 6 mrad: C {:.2e}, C′ {:.2e}, C″ {:.2e}",
+            worst.0, worst.1, worst.2
+        );
+    }
+
+    #[test]
+    fn bank_falls_back_outside_the_series_region() {
+        let g = geo();
+        let bank = bank_of(&g, [true; 4], [DN; 4]);
+        let mut n_fallback = 0;
+        let mut th = -0.0145;
+        while th <= 0.0145 {
+            let out = bank.eval(th);
+            let mask = bank.eval_lanes::<4>(th).1;
+            for (i, ch) in Channel::ALL.into_iter().enumerate() {
+                let l = g.limits(ch);
+                let r = capacitance_single_d2(&l, DN, 1.0, th);
+                let b = out[i];
+                if mask & (1 << i) == 0 {
+                    n_fallback += 1;
+                    // the fallback *is* capacitance_single_d2 (NaN beyond contact included)
+                    assert!(
+                        (b.0 == r.0 || (b.0.is_nan() && r.0.is_nan()))
+                            && (b.1 == r.1 || (b.1.is_nan() && r.1.is_nan()))
+                            && (b.2 == r.2 || (b.2.is_nan() && r.2.is_nan())),
+                        "{} θ = {th}",
+                        ch.name()
+                    );
+                } else {
+                    assert!(
+                        rel(b.0, r.0) < 1e-13 && rel(b.1, r.1) < 1e-12 && rel(b.2, r.2) < 1e-12
+                    );
+                }
+            }
+            th += 1.3e-5;
+        }
+        assert!(n_fallback > 100);
+        // beyond contact, non-finite input
+        let th_c = (DN / g.limits(Channel::Ch2A).w2).atan();
+        let o = bank.eval(th_c * 1.0001);
+        assert!(o[2].0.is_nan() && o[2].1.is_nan() && o[2].2.is_nan());
+        assert!(o[0].1.is_finite()); // 1A opens its gap at positive θ
+        for t in [f64::NAN, f64::INFINITY, -f64::INFINITY] {
+            assert!(bank
+                .eval(t)
+                .iter()
+                .all(|v| v.0.is_nan() && v.1.is_nan() && v.2.is_nan()));
+        }
+        let bad = bank_of(&g, [true; 4], [DN, f64::NAN, DN, f64::INFINITY]);
+        let o = bad.eval(1e-3);
+        assert!(o[1].1.is_nan() && o[3].1.is_nan() && o[0].1.is_finite() && o[2].1.is_finite());
+        let bad_eps = SingleAxisBank::new(
+            [Some((g.limits(Channel::Ch1A), DN)), None, None, None],
+            f64::NAN,
+        );
+        assert!(bad_eps.eval(1e-3)[0].0.is_nan());
+    }
+
+    #[test]
+    fn bank_subsets_are_packed_and_give_the_same_values() {
+        let g = geo();
+        let d_n = [19.2e-6, 18.7e-6, 19.9e-6, 19.4e-6];
+        let full = bank_of(&g, [true; 4], d_n);
+        for mask in 0u32..16 {
+            let use_ch = [mask & 1 != 0, mask & 2 != 0, mask & 4 != 0, mask & 8 != 0];
+            let b = bank_of(&g, use_ch, d_n);
+            assert_eq!(b.n_channels(), mask.count_ones() as usize);
+            for th in [0.0, 1e-9, -2e-3, 5.5e-3, 0.0125, 0.02] {
+                let (o, f) = (b.eval(th), full.eval(th));
+                for i in 0..4 {
+                    if use_ch[i] {
+                        // bit-identical: same arithmetic per lane whatever the lane count
+                        assert_eq!(o[i].0.to_bits(), f[i].0.to_bits());
+                        assert_eq!(o[i].1.to_bits(), f[i].1.to_bits());
+                        assert_eq!(o[i].2.to_bits(), f[i].2.to_bits());
+                    } else {
+                        assert!(o[i].0.is_nan() && o[i].1.is_nan() && o[i].2.is_nan());
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn bank_matches_quadrature() {
+        let g = geo();
+        let bank = bank_of(&g, [true; 4], [DN; 4]);
+        let mut worst = (0.0f64, 0.0f64, 0.0f64);
+        for ty in [
+            0.0, 1e-9, -3e-12, 1e-4, -1e-3, 2e-3, -4.5e-3, 6e-3, -6e-3, 0.0132,
+        ] {
+            let out = bank.eval(ty);
+            let a = f64::tan(ty);
+            let sa = 1.0 + a * a;
+            for (i, ch) in Channel::ALL.into_iter().enumerate() {
+                let l = g.limits(ch);
+                let r = capacitance_quadrature(&l, DN, 1.0, 0.0, ty);
+                let i2 = quad2(
+                    &|x, _y| {
+                        let d = DN - x * a;
+                        x * x / (d * d * d)
+                    },
+                    &l,
+                    1e-14,
+                );
+                let i1 = quad2(
+                    &|x, _y| {
+                        let d = DN - x * a;
+                        x / (d * d)
+                    },
+                    &l,
+                    1e-14,
+                );
+                let r2 = EPS0 * (sa * sa * 2.0 * i2 + 2.0 * a * sa * i1);
+                let (ec, e1, e2) = (
+                    rel(out[i].0, r.c),
+                    rel_d(out[i].1, r.dc_dthy, grad_scale(&l, DN)),
+                    rel_d(out[i].2, r2, grad2_scale(&l, DN)),
+                );
+                assert!(
+                    ec < 1e-13 && e1 < 1e-12 && e2 < 1e-11,
+                    "{} θ = {ty}: {ec:e} {e1:e} {e2:e}",
+                    ch.name()
+                );
+                worst = (worst.0.max(ec), worst.1.max(e1), worst.2.max(e2));
+            }
+        }
+        eprintln!(
+            "SingleAxisBank vs quadrature: C {:.2e}, C′ {:.2e}, C″ {:.2e}",
+            worst.0, worst.1, worst.2
+        );
+    }
+
+    #[test]
+    fn tan_small_matches_libm() {
+        let mut worst = 0.0f64;
+        let n = 20000;
+        for i in 0..=n {
+            let th = -0.025 + 0.05 * i as f64 / n as f64;
+            for th in [th, th * 1e-3, th * 1e-9] {
+                let (a, r) = (tan_small(th), th.tan());
+                let e = rel(a, r);
+                worst = worst.max(e);
+                assert!(
+                    e <= 3.0 * f64::EPSILON,
+                    "θ = {th:e}: {a:e} vs {r:e} ({e:e})"
+                );
+            }
+        }
+        assert_eq!(tan_small(0.0), 0.0);
+        assert!(tan_small(f64::NAN).is_nan() && tan_small(f64::INFINITY).is_nan());
+        eprintln!(
+            "tan_small vs f64::tan: worst {:.2} ulp-relative",
+            worst / f64::EPSILON
+        );
+    }
+
+    /// The fixed degree is enough up to BANK_S_MAX: each series' tail past BANK_TERMS terms is
+    /// below 2e-17 of its sum there; and the coefficients are those of kernel1's series.
+    #[test]
+    #[allow(clippy::needless_range_loop)]
+    fn bank_series_truncation_bound() {
+        let s = BANK_S_MAX;
+        let series: [&dyn Fn(usize) -> f64; 3] = [
+            &|n| 1.0 / (2 * n + 1) as f64,
+            &|n| (2 * (n + 1)) as f64 / (2 * n + 3) as f64,
+            &|n| ((2 * n + 1) * (2 * n + 2)) as f64 / (2 * n + 3) as f64,
+        ];
+        let tabs = [&BANK_CA, &BANK_CA1, &BANK_CA2];
+        for (c, tab) in series.iter().zip(tabs) {
+            let (mut head, mut tail) = (0.0, 0.0);
+            for n in 0..400 {
+                let t = c(n) * s.powi(n as i32);
+                if n < BANK_TERMS {
+                    assert_eq!(tab[n], c(n));
+                    head += t;
+                } else {
+                    tail += t;
+                }
+            }
+            assert!(tail < 2e-17 * head, "tail {:e}", tail / head);
+        }
+        let k = kernel1(s.sqrt());
+        let est = |tab: &[f64; BANK_TERMS]| {
+            let s2 = s * s;
+            estrin10(tab, s, s2, s2 * s2, s2 * s2 * s2 * s2)
+        };
+        assert!(rel(est(&BANK_CA), k.a) < 1e-15);
+        assert!(rel(est(&BANK_CA1), k.a1) < 1e-15);
+        assert!(rel(est(&BANK_CA2), k.a2) < 1e-15);
     }
 }
