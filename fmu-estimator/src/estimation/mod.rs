@@ -11,6 +11,10 @@
 //! - static sizes (nalgebra `SMatrix`/`SVector`): nothing is allocated per step.
 //!
 //! - [`stage_ekf`]: case A, the micro-stage tilt EKF (SPEC §4.1–4.3).
+//! - [`dog`]: case B, the derivative-of-Gaussian threshold-crossing detector (offline and causal
+//!   O(1) streaming forms, non-maximum suppression, Canny's timing variance; SPEC §5.3).
+//! - [`hybrid_ekf`]: case B, the hybrid EKF of Table 4.1 with late crossings fused at their
+//!   instant by re-filtering (SPEC §5.1–5.4).
 //! - [`scanner`]: case C, EKF and UKF of the shared-electrode scanner (SPEC §6.1–6.4).
 //! - [`period_metrics`]: case C per-period amplitude and phase, for estimates and truth (SPEC §6.4).
 #![allow(non_snake_case)]
@@ -20,6 +24,8 @@ use std::fmt;
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
+pub mod dog;
+pub mod hybrid_ekf;
 pub mod period_metrics;
 pub mod scanner;
 pub mod stage_ekf;
