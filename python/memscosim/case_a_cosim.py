@@ -1,0 +1,120 @@
+"""Case A coupled co-simulation master (SPEC §2) through fmpy:
+
+    drive u(t) -> PiezoStagePlant (u_tilt_y, temperature)
+               -> ParallelPlateSensor (theta_y/omega_y = main axis Y, theta_x/omega_x = off axis,
+                                        u_drive, du_drive, bias_on, temperature)
+               -> StageEstimator (u_drive, y_1A..y_2B)
+
+Communication step = the estimator's Ts (1.6e-6 s); the plant sub-steps internally (1.6e-7 s).
+
+Timing convention at communication point t_k = k*Ts (all three FMUs see the same u_k, held
+over [t_k, t_k+1) - the estimator's zero-order-hold model):
+  1. u_k, du_k evaluated at t_k;
+  2. the plant's outputs describe x(t_k) (its state after the previous step);
+  3. the sensor is set with x(t_k), u_k, du_k and read: y(t_k) (algebraic; noise is drawn per step);
+  4. the estimator is given u_k, y(t_k) and stepped; its outputs then describe t_{k+1}
+     (the a-priori estimate, SPEC §3.4 / stage_estimator.rs);
+  5. the plant is given u_k and stepped: its outputs describe x(t_{k+1}).
+Row k of the returned arrays therefore holds quantities at t_{k+1} for the truth, estimate and
+gyro, and at t_k for u and y (the inputs of step k).
+"""
+import math
+
+import numpy as np
+
+from . import fmu_path
+from .slave import Slave
+
+TS = 1.6e-6
+CH = ['1A', '1B', '2A', '2B']
+EST_OUT = ['theta', 'omega', 'P_theta', 'P_omega', 'nis']
+PLANT_OUT = ['theta_x', 'theta_y', 'omega_x', 'omega_y', 'gyro_x', 'gyro_y', 'gyro_z']
+
+# the dissertation's identified values (Table 3.3) and the sensor's nominal gain / gap
+NOMINAL_ESTIMATOR = dict(omega_n=2 * math.pi * 1714.5, zeta=0.005, b_c=3782.5,
+                         **{f'D_n_{c}': 19.2e-6 for c in CH}, **{f'eta_{c}': -2.40752e7 for c in CH})
+
+
+def sine_drive(amp, freq, phase=0.0, offset=0.0):
+    """u(t) = offset + amp sin(2 pi f t + phase) and its derivative."""
+    w = 2 * math.pi * freq
+
+    def u(t):
+        return offset + amp * math.sin(w * t + phase), amp * w * math.cos(w * t + phase)
+    return u
+
+
+def run(duration, drive, temperature=22.9, bias_on=True, estimator=None, plant=None, sensor=None,
+        ts=TS, with_estimator=True, bias_schedule=None):
+    """Runs the coupled chain for `duration` seconds at communication step `ts`.
+
+    drive: callable t -> (u, du/dt) [V, V/s], or an array of u_k (du then by central difference).
+    estimator / plant / sensor: FMU parameter dicts (estimator parameters are what the user gives:
+    identified or nominal values - never read from the plant).
+    bias_schedule: optional callable k -> bool overriding bias_on per step.
+    Returns dict of numpy arrays: t (t_{k+1}), u, du, y (N x 4, at t_k), truth_theta, truth_omega
+    (plant main axis Y at t_{k+1}), off_theta, off_omega (X axis), theta, omega, P_theta, P_omega,
+    nis (estimate at t_{k+1}), gyro (N x 3).
+    """
+    n = int(round(duration / ts))
+    if callable(drive):
+        ud = np.array([drive(k * ts) for k in range(n)])
+        u_arr, du_arr = ud[:, 0], ud[:, 1]
+    else:
+        u_arr = np.asarray(drive, float)[:n]
+        du_arr = np.gradient(u_arr, ts)
+    est_p = dict(NOMINAL_ESTIMATOR)
+    est_p.update(estimator or {})
+    est_p['Ts'] = ts
+    sen_p = dict(sensor or {})
+    pl_p = dict(plant or {})
+
+    y = np.empty((n, 4))
+    po = np.empty((n, len(PLANT_OUT)))
+    eo = np.full((n, len(EST_OUT)), np.nan)
+    pl = Slave(fmu_path('PiezoStagePlant'), 'plant', **pl_p)
+    se = Slave(fmu_path('ParallelPlateSensor'), 'sensor', **sen_p)
+    es = Slave(fmu_path('StageEstimator'), 'estimator', **est_p) if with_estimator else None
+    try:
+        pf, sf = pl.fmu, se.fmu
+        pl.set(temperature=temperature)
+        se.set(temperature=temperature, bias_on=bias_on)
+        vr_pl_in = [pl.vr['u_tilt_y']]
+        vr_pl_out = [pl.vr[k] for k in PLANT_OUT]
+        vr_se_in = [se.vr[k] for k in ('theta_x', 'theta_y', 'omega_x', 'omega_y', 'u_drive', 'du_drive')]
+        vr_se_out = [se.vr['y_' + c] for c in CH]
+        vr_bias = [se.vr['bias_on']]
+        if es is not None:
+            ef = es.fmu
+            vr_es_in = [es.vr[k] for k in ['u_drive'] + ['y_' + c for c in CH]]
+            vr_es_out = [es.vr[k] for k in EST_OUT]
+        x = pf.getReal(vr_pl_out)  # x(t_0)
+        bias_state = bool(bias_on)
+        for k in range(n):
+            t = k * ts
+            uk, duk = float(u_arr[k]), float(du_arr[k])
+            if bias_schedule is not None:
+                b = bool(bias_schedule(k))
+                if b != bias_state:
+                    sf.setBoolean(vr_bias, [b])
+                    bias_state = b
+            sf.setReal(vr_se_in, [x[0], x[1], x[2], x[3], uk, duk])
+            yk = sf.getReal(vr_se_out)
+            y[k] = yk
+            sf.doStep(currentCommunicationPoint=t, communicationStepSize=ts)
+            if es is not None:
+                ef.setReal(vr_es_in, [uk, *yk])
+                ef.doStep(currentCommunicationPoint=t, communicationStepSize=ts)
+                eo[k] = ef.getReal(vr_es_out)
+            pf.setReal(vr_pl_in, [uk])
+            pf.doStep(currentCommunicationPoint=t, communicationStepSize=ts)
+            x = pf.getReal(vr_pl_out)
+            po[k] = x
+    finally:
+        for s in (pl, se, es):
+            if s is not None:
+                s.close()
+    return dict(t=(np.arange(n) + 1) * ts, u=u_arr, du=du_arr, y=y,
+                truth_theta=po[:, 1], truth_omega=po[:, 3], off_theta=po[:, 0], off_omega=po[:, 2],
+                gyro=po[:, 4:7], theta=eo[:, 0], omega=eo[:, 1], P_theta=eo[:, 2], P_omega=eo[:, 3],
+                nis=eo[:, 4])

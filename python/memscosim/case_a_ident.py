@@ -1,0 +1,440 @@
+"""Case A identification from simulated experiments only (SPEC §4.6, dissertation §3.5.4).
+
+The experiments run the coupled plant -> sensor chain of `case_a_cosim` (estimator off) and a
+simulated LDV. Everything identified comes from the records: the plant's and sensor's true
+parameters are never read here (`TRUE_FOR_REPORT` is the README's table, printed beside the
+identified values only).
+
+Our documented choices for the simulated instruments (not the dissertation's, which gives none):
+  LDV      velocity output omega(t - 6.9 us) + bias 0.15 rad/s + white noise 0.02 rad/s per sample
+  sensor   noise_sigma 1e-4 V per channel per sample, feedthrough k_ft = 2e-8 s (y_ft = k_ft du/dt,
+           0.26 mV at 1.2 V / 1700 Hz, about 40 % of the motion signal of channel 1A)
+
+Steps (each a function): ldv_reference / find_delay_bias (a), circle_fit / identify_stage (b),
+feedthrough_cancel (c), identify_gap_gain (d), identify_R (e), identify_Q (f), write_params.
+"""
+import json
+import math
+import os
+
+import numpy as np
+
+from . import RESULTS, fmu_path
+from .case_a_cosim import CH, TS, run
+from .slave import Slave
+
+LDV_DELAY, LDV_BIAS, LDV_NOISE = 6.9e-6, 0.15, 0.02
+SENSOR_NOISE, K_FT = 1e-4, 2e-8
+ETA_NOM, DN_NOM = -2.40752e7, 19.2e-6
+F_DRIVE = 1700.0
+TRUE_FOR_REPORT = dict(omega_n=2 * math.pi * 1714.5, zeta=0.005, b_c=3782.5, D_n_ref=19.2e-6,
+                       dDn_dT=10e-9, eta=-2.40752e7, ldv_delay=LDV_DELAY, ldv_bias=LDV_BIAS)
+
+
+def true_dn(temperature):
+    return TRUE_FOR_REPORT['D_n_ref'] + TRUE_FOR_REPORT['dDn_dT'] * (temperature - 22.9)
+
+
+# ---------------------------------------------------------------------------------------------
+# (a) the simulated LDV and the removal of its delay and bias
+def ldv_reference(t, omega, delay=LDV_DELAY, bias=LDV_BIAS, noise=LDV_NOISE, seed=0):
+    """LDV samples at times t of the true rate omega(t) (given at the same t): omega(t - delay)
+    (linear interpolation; before the record starts the stage is at rest) + bias + noise."""
+    rng = np.random.default_rng(seed)
+    w = np.interp(t - delay, t, omega, left=0.0)
+    return w + bias + rng.normal(0.0, noise, len(t))
+
+
+def _fourier(t, x, freq, harmonics):
+    """Least-squares Fourier series of x(t) at the fundamental freq: coefficients c0, (a_h, b_h)."""
+    w = 2 * math.pi * freq
+    cols = [np.ones_like(t)]
+    for h in range(1, harmonics + 1):
+        cols += [np.cos(h * w * t), np.sin(h * w * t)]
+    coef, *_ = np.linalg.lstsq(np.column_stack(cols), x, rcond=None)
+    return coef
+
+
+def select_harmonics(t, x, freq, hmax=10, k=3.0):
+    """The highest harmonic whose amplitude exceeds k standard errors of the noise (residual sd of
+    an hmax fit times sqrt(2/N)) - the cut that keeps the waveform's shape and drops the noise."""
+    coef = _fourier(t, x, freq, hmax)
+    resid = x - _eval_fourier(coef, t, freq)
+    se = float(np.std(resid)) * math.sqrt(2.0 / len(x))
+    amps = np.hypot(coef[1::2], coef[2::2])
+    sig = np.nonzero(amps > k * se)[0]
+    return int(sig[-1]) + 1 if len(sig) else 1
+
+
+def _eval_fourier(coef, t, freq, deriv=0, integ=False):
+    w = 2 * math.pi * freq
+    out = np.full_like(t, 0.0 if (deriv or integ) else coef[0])
+    for h in range(1, (len(coef) - 1) // 2 + 1):
+        a, b = coef[2 * h - 1], coef[2 * h]
+        c, s = np.cos(h * w * t), np.sin(h * w * t)
+        if integ:          # zero-mean antiderivative
+            out += (a * s - b * c) / (h * w)
+        else:
+            out += a * c + b * s
+    return out
+
+
+def find_delay_bias(t_ldv, ldv, t_ref, ref, max_lag=30):
+    """Delay of the LDV behind an undelayed reference signal proportional to omega (here the
+    feedthrough-cancelled sensor signal y_1A - y_2A, which needs no model parameter), by cross-
+    correlation (Hann-weighted) over integer lags with parabolic sub-sample refinement; then the bias by least
+    squares ldv(t + d) = a ref(t) + b. Both records on the same uniform grid of step TS, their
+    start times may differ. Returns (delay [s], bias [rad/s], scale a)."""
+    x = ldv - np.mean(ldv)
+    r = ref - np.mean(ref)
+    n = min(len(x), len(r)) - 2 * max_lag
+    lags = np.arange(-max_lag, max_lag + 1)
+    # Hann-weighted: without the taper the window edges of a narrow-band signal bias the peak
+    # (by 0.3 samples for 20 ms of a 1700 Hz sine)
+    rw = r[max_lag:max_lag + n] * np.hanning(n)
+    c = np.array([np.dot(x[max_lag + L:max_lag + L + n], rw) for L in lags])
+    c *= np.sign(c[max_lag])  # the reference may be of either sign (eta < 0)
+    i = int(np.argmax(c))
+    if 0 < i < len(c) - 1:
+        frac = 0.5 * (c[i - 1] - c[i + 1]) / (c[i - 1] - 2 * c[i] + c[i + 1])
+    else:
+        frac = 0.0
+    lag = lags[i] + frac
+    delay = lag * TS + (t_ldv[0] - t_ref[0])
+    shifted = np.interp(t_ref + delay, t_ldv, ldv)
+    ok = (t_ref + delay >= t_ldv[0]) & (t_ref + delay <= t_ldv[-1])
+    A = np.column_stack([ref[ok], np.ones(int(ok.sum()))])
+    (a, b), *_ = np.linalg.lstsq(A, shifted[ok], rcond=None)
+    return float(delay), float(b), float(a)
+
+
+def correct_ldv(t_ldv, ldv, delay, bias):
+    """LDV with its delay and bias removed: (times, omega) with omega(t) = ldv(t + delay) - bias."""
+    return t_ldv - delay, ldv - bias
+
+
+# ---------------------------------------------------------------------------------------------
+# (c) bias on/off feedthrough cancellation
+def feedthrough_experiment(temperature=22.9, amp=1.2, freq=F_DRIVE, settle=0.12, record=0.02,
+                           seed=11, ldv_seed=5, sensor_noise=SENSOR_NOISE, plant=None):
+    """One drive, settle, then `record` s with the bias on followed by `record` s with it off
+    (record a whole number of drive periods: 20 ms = 34 periods at 1700 Hz). Returns the
+    on-record u, the raw y of both records, the LDV (raw) and their times."""
+    periods = record * freq
+    assert abs(periods - round(periods)) < 1e-9, 'the two records must hold whole drive periods'
+    n_settle, n_rec = int(round(settle / TS)), int(round(record / TS))
+    n = n_settle + 2 * n_rec
+    w = 2 * math.pi * freq
+    k = np.arange(n)
+    u = amp * np.sin(w * k * TS)
+    du = amp * w * np.cos(w * k * TS)
+    on_end = n_settle + n_rec
+    r = run(n * TS, lambda t: (amp * math.sin(w * t), amp * w * math.cos(w * t)), temperature=temperature,
+            with_estimator=False, sensor=dict(noise_sigma=sensor_noise, seed=seed, k_ft=K_FT),
+            plant=plant, bias_schedule=lambda i: i < on_end)
+    ldv = ldv_reference(r['t'], r['truth_omega'], seed=ldv_seed)
+    on = slice(n_settle, on_end)
+    off = slice(on_end, n)
+    return dict(t_y=k[on] * TS, u=u[on], du=du[on], y_on=r['y'][on], y_off=r['y'][off],
+                t_ldv=r['t'][on], ldv=ldv[on], truth_omega=r['truth_omega'][on],
+                truth_theta=r['truth_theta'][on], gyro=r['gyro'][on], temperature=temperature, amp=amp,
+                freq=freq)
+
+
+def feedthrough_cancel(y_on, y_off):
+    """The motion signal: bias-on record minus the identical-drive bias-off record."""
+    return np.asarray(y_on) - np.asarray(y_off)
+
+
+# ---------------------------------------------------------------------------------------------
+# (b) circle fit of the stepped-sine sweep
+def sweep_experiment(freqs=tuple(range(1711, 1720)), amp=0.8, settle_first=0.06, settle=0.03,
+                     window=0.015, temperature=22.9, ldv_seed=7, plant=None):
+    """Phase-continuous stepped sine through the plant; the LDV records omega. Returns per
+    frequency the LDV samples and times of its measurement window, plus the drive phase model."""
+    segs, phase, t0 = [], 0.0, 0.0
+    u_parts = []
+    for i, f in enumerate(freqs):
+        n = int(round(((settle_first if i == 0 else settle) + window) / TS))
+        k = np.arange(n)
+        ph = phase + 2 * math.pi * f * k * TS
+        u_parts.append(amp * np.sin(ph))
+        segs.append((f, t0, phase, n, int(round(window / TS))))
+        phase = (phase + 2 * math.pi * f * n * TS) % (2 * math.pi)
+        t0 += n * TS
+    u = np.concatenate(u_parts)
+    r = run(len(u) * TS, u, temperature=temperature, with_estimator=False, plant=plant)
+    ldv = ldv_reference(r['t'], r['truth_omega'], seed=ldv_seed)
+    out, start = [], 0
+    for f, ts0, ph0, n, nw in segs:
+        sl = slice(start + n - nw, start + n)
+        out.append(dict(freq=f, t_seg0=ts0, phase0=ph0, t_ldv=r['t'][sl], ldv=ldv[sl],
+                        truth=r['truth_omega'][sl]))
+        start += n
+    return dict(segments=out, amp=amp)
+
+
+def mobility_points(sweep, delay, bias):
+    """Complex mobility omega/u per frequency from the corrected LDV; u is held over each step
+    (the DAC's zero-order hold: factor sinc(x) e^{-jx}, x = Omega Ts / 2)."""
+    pts = []
+    for s in sweep['segments']:
+        W = 2 * math.pi * s['freq']
+        t, w = correct_ldv(s['t_ldv'], s['ldv'], delay, bias)
+        ph = s['phase0'] + W * (t - s['t_seg0'])
+        A = np.column_stack([np.cos(ph), np.sin(ph), np.ones_like(ph)])
+        (a, b, _), *_ = np.linalg.lstsq(A, w, rcond=None)
+        Wph = complex(a, -b)                       # omega = Re(Wph e^{j phi})
+        x = W * TS / 2
+        U = -1j * sweep['amp'] * (math.sin(x) / x) * np.exp(-1j * x)
+        pts.append((W, Wph / U))
+    return np.array([p[0] for p in pts]), np.array([p[1] for p in pts])
+
+
+def circle_fit(Om, Y):
+    """Circle fit of the mobility Y(Omega) = b_c / (2 zeta wn + j (Omega^2 - wn^2)/Omega): its
+    Nyquist plot is exactly a circle through the origin (viscous damping), diameter b_c/(2 zeta wn)
+    along the centre's direction. Algebraic (Kasa) circle, then the angle gamma of each point about
+    the centre gives tan(gamma/2) = (Omega^2 - wn^2)/(2 zeta wn Omega), a linear regression
+    Omega^2 = wn^2 + (2 zeta wn) tan(gamma/2) Omega. Returns (wn, zeta, b_c, centre, radius)."""
+    x, y = Y.real, Y.imag
+    A = np.column_stack([x, y, np.ones_like(x)])
+    (D, E, F), *_ = np.linalg.lstsq(A, -(x * x + y * y), rcond=None)
+    c = complex(-D / 2, -E / 2)
+    rad = math.sqrt(abs(c) ** 2 - F)
+    gam = -np.angle((Y - c) / c)
+    tt = np.tan(gam / 2)
+    B = np.column_stack([np.ones_like(Om), tt * Om])
+    (wn2, two_zw), *_ = np.linalg.lstsq(B, Om ** 2, rcond=None)
+    wn = math.sqrt(wn2)
+    zeta = two_zw / (2 * wn)
+    bc = 2 * rad * two_zw
+    return wn, zeta, bc, c, rad
+
+
+# ---------------------------------------------------------------------------------------------
+# (d) gap by crest-to-trough spacing, gain by amplitude
+def crest_trough(wave, period):
+    """lambda = time from the crest (maximum) to the following trough (minimum) of one cycle
+    sampled uniformly (parabolic refinement of both extrema)."""
+    m = len(wave)
+
+    def refine(i, sgn):
+        a, b, c = wave[(i - 1) % m], wave[i], wave[(i + 1) % m]
+        den = a - 2 * b + c
+        return i + (0.5 * (a - c) / den if den != 0 else 0.0)
+    i_max = refine(int(np.argmax(wave)), 1)
+    i_min = refine(int(np.argmin(wave)), -1)
+    return ((i_min - i_max) % m) * period / m
+
+
+def sensor_model_cycle(theta, omega, d_n, eta=ETA_NOM, ch='1A'):
+    """The single-axis sensor model (ParallelPlateSensor, axes = 1, no noise, no feedthrough) on
+    one cycle of theta, omega; returns y of channel ch."""
+    out = np.empty(len(theta))
+    with Slave(fmu_path('ParallelPlateSensor'), 'model', axes=1, D_n=d_n, eta=eta) as s:
+        vr_in = [s.vr['theta_y'], s.vr['omega_y']]
+        vr_out = [s.vr['y_' + ch]]
+        for i, (th, om) in enumerate(zip(theta, omega)):
+            s.fmu.setReal(vr_in, [th, om])
+            out[i] = s.fmu.getReal(vr_out)[0]
+    return out
+
+
+def identify_gap_gain(exp, delay, bias, harmonics=None, grid=720, dn_bounds=(14e-6, 26e-6)):
+    """Per channel: D_n minimising (lambda_measured - lambda_model)^2, the model driven by the
+    de-delayed, de-biased LDV (omega; theta its zero-mean integral), then eta from the
+    peak-to-peak ratio. Works on one Fourier-averaged cycle of the feedthrough-cancelled signal
+    (the temperature enters the sensor, not the model: D_n identified at each temperature).
+    Returns {ch: dict(D_n, eta, lam_meas, lam_model)}."""
+    from scipy.optimize import minimize_scalar
+    f = exp['freq']
+    T = 1.0 / f
+    tl, wl = correct_ldv(exp['t_ldv'], exp['ldv'], delay, bias)
+    cw = _fourier(tl, wl, f, harmonics or select_harmonics(tl, wl, f))
+    tc = np.arange(grid) * T / grid
+    om = _eval_fourier(cw, tc, f)
+    om -= cw[0]                      # bias removed already; the motion has no mean rate
+    th = _eval_fourier(cw, tc, f, integ=True)
+    dsig = feedthrough_cancel(exp['y_on'], exp['y_off'])
+    res = {}
+    for j, ch in enumerate(CH):
+        hj = harmonics or select_harmonics(exp['t_y'], dsig[:, j], f)
+        cy = _fourier(exp['t_y'], dsig[:, j], f, hj)
+        ym = _eval_fourier(cy, tc, f)
+        lam_m = crest_trough(ym, T)
+
+        def cost(dn):
+            return (crest_trough(sensor_model_cycle(th, om, dn, ch=ch), T) - lam_m) ** 2 * 1e12
+        opt = minimize_scalar(cost, bounds=dn_bounds, method='bounded', options=dict(xatol=1e-10))
+        dn = float(opt.x)
+        yp = sensor_model_cycle(th, om, dn, ch=ch)
+        eta = ETA_NOM * float(np.ptp(ym) / np.ptp(yp))
+        res[ch] = dict(D_n=dn, eta=eta, lam_meas=lam_m, lam_model=crest_trough(yp, T), harmonics=hj)
+    return res
+
+
+def lambda_vs_dn(exp, delay, bias, dns, ch='1A', harmonics=None, grid=720):
+    """lambda of the model over a list of gaps (Fig. 3.12's feature), for the report."""
+    f = exp['freq']
+    T = 1.0 / f
+    tl, wl = correct_ldv(exp['t_ldv'], exp['ldv'], delay, bias)
+    cw = _fourier(tl, wl, f, harmonics or select_harmonics(tl, wl, f))
+    tc = np.arange(grid) * T / grid
+    om = _eval_fourier(cw, tc, f) - cw[0]
+    th = _eval_fourier(cw, tc, f, integ=True)
+    return [crest_trough(sensor_model_cycle(th, om, dn, ch=ch), T) for dn in dns]
+
+
+# ---------------------------------------------------------------------------------------------
+# (e) R, (f) Q
+def zero_input_experiment(duration=0.005, temperature=22.9, seed=23, ldv_seed=9,
+                          sensor_noise=SENSOR_NOISE):
+    r = run(duration, np.zeros(int(round(duration / TS))), temperature=temperature, with_estimator=False,
+            sensor=dict(noise_sigma=sensor_noise, seed=seed, k_ft=K_FT))
+    ldv = ldv_reference(r['t'], r['truth_omega'], seed=ldv_seed)
+    return dict(y=r['y'], ldv=ldv)
+
+
+def ldv_bias_at_rest(zero):
+    """The LDV's bias: its mean with the stage at rest (zero-input record)."""
+    return float(np.mean(zero['ldv'])), float(np.var(zero['ldv'], ddof=1))
+
+
+def identify_R(zero):
+    """Per-channel variances of the zero-input record and their mean (the estimator's R)."""
+    v = np.var(zero['y'], axis=0, ddof=1)
+    return float(np.mean(v)), v
+
+
+def run_estimator_offline(u, y, params):
+    """The StageEstimator FMU alone on recorded u, y (rows at t_k); outputs describe t_{k+1}."""
+    outs = ['theta', 'omega', 'P_theta', 'P_omega', 'nis']
+    out = np.empty((len(u), len(outs)))
+    with Slave(fmu_path('StageEstimator'), 'offline', Ts=TS, **params) as e:
+        vr_in = [e.vr[n] for n in ['u_drive'] + ['y_' + c for c in CH]]
+        vr_out = [e.vr[n] for n in outs]
+        for k in range(len(u)):
+            e.fmu.setReal(vr_in, [u[k], *y[k]])
+            e.fmu.doStep(currentCommunicationPoint=k * TS, communicationStepSize=TS)
+            out[k] = e.fmu.getReal(vr_out)
+    return out
+
+
+def identify_Q(exp, params, R_eff, delay, bias, ldv_var, skip=1250, bounds=(-6.0, 2.0), iters=10):
+    """Q (input noise variance) by covariance matching of the a-priori error against the corrected
+    LDV: mean((omega_LDV - omega_prior)^2) - var(LDV noise) = mean(P_omega^-), solved by bisection
+    in log10 Q. The estimator runs on the feedthrough-cancelled signal (noise variance R_eff = 2 R).
+    Returns (Q, realised a-priori rms error with the LDV noise removed, filter rms)."""
+    dsig = feedthrough_cancel(exp['y_on'], exp['y_off'])
+    tl, wl = correct_ldv(exp['t_ldv'], exp['ldv'], delay, bias)
+    t_est = exp['t_y'] + TS
+    ref = np.interp(t_est, tl, wl)
+    ok = (t_est >= tl[0]) & (t_est <= tl[-1])
+    ok[:skip] = False
+
+    def gap(lq):
+        out = run_estimator_offline(exp['u'], dsig, dict(params, Q=10 ** lq, R=R_eff))
+        mse = float(np.mean((ref[ok] - out[ok, 1]) ** 2)) - ldv_var
+        return float(np.mean(out[ok, 3])) - mse, mse, out
+    lo, hi = bounds
+    glo = gap(lo)[0]
+    for _ in range(iters):
+        mid = 0.5 * (lo + hi)
+        g, mse, _ = gap(mid)
+        if (g > 0) == (glo > 0):
+            lo, glo = mid, g
+        else:
+            hi = mid
+    lq = 0.5 * (lo + hi)
+    g, mse, out = gap(lq)
+    return 10 ** lq, math.sqrt(max(mse, 0.0)), math.sqrt(float(np.mean(out[ok, 3])))
+
+
+# ---------------------------------------------------------------------------------------------
+def write_params(params, temperature, path=None):
+    path = path or os.path.join(RESULTS, f'case_a_params_{temperature:g}.json')
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path, 'w') as fh:
+        json.dump(params, fh, indent=1, sort_keys=True)
+    return path
+
+
+ESTIMATOR_KEYS = ['omega_n', 'zeta', 'b_c', 'Q', 'R'] + [f'{p}_{c}' for c in CH for p in ('D_n', 'eta')]
+
+
+def load_params(path):
+    """The estimator's FMU parameters from a parameter file (pass to case_a_cosim.run(estimator=))."""
+    with open(path) as fh:
+        p = json.load(fh)
+    return {k: p[k] for k in ESTIMATOR_KEYS if k in p}
+
+
+# ---------------------------------------------------------------------------------------------
+def identify(temperature=22.9, ft_record=0.1, sweep_kw=None, plant=None, write=True, verbose=True):
+    """The whole procedure at one temperature (training records only; the seeds of the test
+    records used elsewhere differ). Returns (estimator parameters, report dict)."""
+    zero = zero_input_experiment(temperature=temperature)
+    R, R_ch = identify_R(zero)
+    ldv_bias, ldv_var = ldv_bias_at_rest(zero)
+    exp = feedthrough_experiment(temperature=temperature, record=ft_record, plant=plant)
+    dsig = feedthrough_cancel(exp['y_on'], exp['y_off'])
+    delay, bias_corr, _ = find_delay_bias(exp['t_ldv'], exp['ldv'], exp['t_y'], dsig[:, 0] - dsig[:, 2])
+    skw = dict(settle_first=0.1, settle=0.075, window=0.02)
+    skw.update(sweep_kw or {})
+    sw = sweep_experiment(temperature=temperature, plant=plant, **skw)
+    Om, Y = mobility_points(sw, delay, ldv_bias)
+    wn, zeta, bc, _, _ = circle_fit(Om, Y)
+    gg = identify_gap_gain(exp, delay, ldv_bias)
+    params = dict(omega_n=wn, zeta=zeta, b_c=bc, R=R)
+    for c in CH:
+        params[f'D_n_{c}'] = gg[c]['D_n']
+        params[f'eta_{c}'] = gg[c]['eta']
+    Q, e_rms, p_rms = identify_Q(exp, params, 2 * R, delay, ldv_bias, ldv_var)
+    params['Q'] = Q
+    rep = dict(temperature=temperature, ldv_delay=delay, ldv_bias=ldv_bias, ldv_bias_corr=bias_corr,
+               ldv_noise_var=ldv_var, R_per_channel=list(map(float, R_ch)),
+               lambda_meas={c: gg[c]['lam_meas'] for c in CH}, harmonics={c: gg[c]['harmonics'] for c in CH},
+               Q_prior_error_rms=e_rms, Q_filter_rms=p_rms)
+    if write:
+        rep['path'] = write_params(dict(params, temperature=temperature, report=rep), temperature)
+    if verbose:
+        print(format_report(params, rep))
+    return params, rep
+
+
+def evaluate(params, temperature=22.9, record=0.04, seed=101, ldv_seed=102, skip=1250, plant=None):
+    """Test set: a fresh bias on/off record (other noise seeds), the estimator offline on the
+    feedthrough-cancelled signal (R_eff = 2 R), compared with the plant's true omega. Returns
+    dict(rmse, alpha, beta, amp) over the record after `skip` samples of convergence."""
+    exp = feedthrough_experiment(temperature=temperature, record=record, seed=seed, ldv_seed=ldv_seed,
+                                 plant=plant)
+    dsig = feedthrough_cancel(exp['y_on'], exp['y_off'])
+    out = run_estimator_offline(exp['u'], dsig, dict(params, R=2 * params['R']))
+    truth = exp['truth_omega'][skip:]          # x(t_{k+1}), what output k describes
+    est = out[skip:, 1]
+    A = np.column_stack([truth, np.ones(len(truth))])
+    (alpha, beta), *_ = np.linalg.lstsq(A, est, rcond=None)
+    return dict(rmse=float(np.sqrt(np.mean((truth - est) ** 2))), alpha=float(alpha), beta=float(beta),
+                amp=float(np.max(np.abs(truth))), exp=exp, out=out)
+
+
+def format_report(params, rep):
+    T = rep['temperature']
+    tr = TRUE_FOR_REPORT
+    rows = [('omega_n/2pi [Hz]', params['omega_n'] / 2 / math.pi, tr['omega_n'] / 2 / math.pi),
+            ('zeta', params['zeta'], tr['zeta']), ('b_c [rad/s^2/V]', params['b_c'], tr['b_c']),
+            ('LDV delay [us]', rep['ldv_delay'] * 1e6, tr['ldv_delay'] * 1e6),
+            ('LDV bias [rad/s]', rep['ldv_bias'], tr['ldv_bias'])]
+    for c in CH:
+        rows.append((f'D_n_{c} [um]', params[f'D_n_{c}'] * 1e6, true_dn(T) * 1e6))
+    for c in CH:
+        rows.append((f'eta_{c} [1e7]', params[f'eta_{c}'] / 1e7, tr['eta'] / 1e7))
+    rows.append(('R [V^2]', params['R'], SENSOR_NOISE ** 2))
+    out = [f'case A identification at {T} C (identified | true | error)']
+    for name, a, b in rows:
+        out.append(f'  {name:18s} {a:14.6g} {b:14.6g} {100 * (a - b) / b:+8.3f} %')
+    out.append(f"  Q [V^2]            {params['Q']:14.6g}   (a-priori omega error rms {rep['Q_prior_error_rms']:.4f} "
+               f"rad/s, filter {rep['Q_filter_rms']:.4f})")
+    out.append('  lambda [us]: ' + ', '.join(f'{c} {1e6 * v:.3f}' for c, v in rep['lambda_meas'].items()))
+    return '\n'.join(out)
