@@ -299,7 +299,7 @@ mod tests {
 
     #[test]
     fn printf_safe_doubles_percent_and_drops_nul() {
-        assert_eq!(printf_safe("50% of %s\0x").to_str().unwrap(), "50%% of %%sx");
+        assert_eq!(printf_safe("50% of %s\0x").as_bytes(), b"50%% of %%sx");
     }
 
     #[test]
