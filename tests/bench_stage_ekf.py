@@ -44,7 +44,7 @@ def run_rust(dump):
     for line in r.stdout.splitlines():
         if line.startswith('RESULT '):
             kv = dict(re.findall(r'(\w+)=(\S+)', line))
-            results[(int(kv['channels']), kv['jacobian'])] = {k: float(v) for k, v in kv.items()
+            results[(int(kv['channels']), kv['jacobian'], kv.get('form', 'joseph'))] = {k: float(v) for k, v in kv.items()
                                                               if k.endswith('_ns')}
     return results, r.stdout
 
@@ -142,14 +142,15 @@ def main():
         dp = float(np.max(np.abs(ps - p_rs) / np.abs(p_rs[:, [0, 0, 2]]).max(axis=1, keepdims=True)))
         worst = max(worst, dx, dp)
         _, _, py_ns = run_filterpy(d, cfg, timed=True)
-        rs_ns = rust[(m, cfg['jacobian'])]['median_ns']
-        rows.append((m, cfg['jacobian'], rs_ns, py_ns, dx, dp))
+        form = cfg.get('form', 'joseph')
+        rs_ns = rust[(m, cfg['jacobian'], form)]['median_ns']
+        rows.append((m, cfg['jacobian'], form, rs_ns, py_ns, dx, dp))
     print(f'\nfilterpy {__import__("filterpy").__version__} ExtendedKalmanFilter vs Rust StageEkf::step, '
           f'{len(d["u"])} samples, same data and model (medians per step)')
-    print(f'{"channels":>8} {"jacobian":>8} {"Rust ns":>9} {"filterpy ns":>12} {"ratio":>8} '
+    print(f'{"channels":>8} {"jacobian":>8} {"update":>7} {"Rust ns":>9} {"filterpy ns":>12} {"ratio":>8} '
           f'{"Rust<100ns":>10} {"ratio>=1000":>11} {"max |dx|/rms":>13} {"max |dP|/P":>11}')
-    for m, jac, rs, py, dx, dp in rows:
-        print(f'{m:>8} {jac:>8} {rs:>9.1f} {py:>12.0f} {py / rs:>8.0f} {"yes" if rs < 100 else "no":>10} '
+    for m, jac, form, rs, py, dx, dp in rows:
+        print(f'{m:>8} {jac:>8} {form:>7} {rs:>9.1f} {py:>12.0f} {py / rs:>8.0f} {"yes" if rs < 100 else "no":>10} '
               f'{"yes" if py / rs >= 1000 else "no":>11} {dx:>13.1e} {dp:>11.1e}')
     if worst > 1e-8:
         sys.exit(f'the estimates of filterpy and Rust differ by {worst:.2e} (relative): not the same filter')

@@ -1,5 +1,7 @@
 //! Cost of one stage-EKF sample (update with 1 or 4 channels + ZOH prediction,
-//! `StageEkf::step`), pseudo-linear and full Jacobian, on simulated data.
+//! `StageEkf::step`), pseudo-linear and full Jacobian, each with the sequential Joseph update
+//! (`joseph`, the default) and the information-form joint update (`info`,
+//! `UpdateForm::Information`), on simulated data.
 //!
 //! The data: 5000 samples (8 ms, ≈ 14 periods of the 1.2 V / 1700 Hz drive) from the exact
 //! discrete model with process noise Q = 1e-2 V² on the input and measurement noise
@@ -11,7 +13,7 @@
 //! `--dump PATH` also writes the model (Φ, Γ, Qd, R, the channels' limits, D_n, η), the data and
 //! each configuration's estimates as JSON, so that `tests/bench_stage_ekf.py` runs filterpy's
 //! `ExtendedKalmanFilter` on the same data and model and checks it gives the same estimates.
-//! Result lines (`RESULT channels=.. jacobian=.. median_ns=..`) are for that script.
+//! Result lines (`RESULT channels=.. jacobian=.. form=.. median_ns=..`) are for that script.
 //!
 //! A second column times the measurement linearisation alone (`SingleAxisBank::eval` of
 //! `sensing::parallel_plate`, C, C′, C″ of all enabled channels, as the filter's update calls it,
@@ -26,7 +28,7 @@ use std::time::Instant;
 
 use nalgebra::{Matrix2, Vector2};
 
-use fmu_estimator::estimation::stage_ekf::{Estimate, Jacobian, StageEkf, StageModel, StageParams, StageSensor};
+use fmu_estimator::estimation::stage_ekf::{Estimate, Jacobian, StageEkf, StageModel, StageParams, StageSensor, UpdateForm};
 use fmu_estimator::noise::Rng;
 use fmu_estimator::sensing::parallel_plate::{Channel, Geometry, EPS0};
 
@@ -39,6 +41,14 @@ const R: f64 = 1e-8;
 struct Config {
     use_ch: [bool; 4],
     jacobian: Jacobian,
+    form: UpdateForm,
+}
+
+fn form_name(f: UpdateForm) -> &'static str {
+    match f {
+        UpdateForm::SequentialJoseph => "joseph",
+        UpdateForm::Information => "info",
+    }
 }
 
 fn jac_name(j: Jacobian) -> &'static str {
@@ -101,20 +111,22 @@ fn main() {
     }
     let init = Estimate::new(x0, Matrix2::new(1e-12, 0.0, 0.0, 1e-3));
 
-    let configs = [
-        Config { use_ch: [true, false, false, false], jacobian: Jacobian::PseudoLinear },
-        Config { use_ch: [true, false, false, false], jacobian: Jacobian::Full },
-        Config { use_ch: [true; 4], jacobian: Jacobian::PseudoLinear },
-        Config { use_ch: [true; 4], jacobian: Jacobian::Full },
-    ];
+    let mut configs = Vec::new();
+    for form in [UpdateForm::SequentialJoseph, UpdateForm::Information] {
+        for use_ch in [[true, false, false, false], [true; 4]] {
+            for jacobian in [Jacobian::PseudoLinear, Jacobian::Full] {
+                configs.push(Config { use_ch, jacobian, form });
+            }
+        }
+    }
     let mut json_configs = Vec::new();
     println!("stage EKF step (update + ZOH prediction), {N} samples x {PASSES} passes, chunks of {CHUNK} dependent steps");
     println!(
-        "{:>9} {:>9} {:>12} {:>9} {:>9} {:>13} {:>14}",
-        "channels", "jacobian", "median ns", "p10", "p90", "of it C', C''", "RMSE omega"
+        "{:>9} {:>9} {:>7} {:>12} {:>9} {:>9} {:>13} {:>14}",
+        "channels", "jacobian", "update", "median ns", "p10", "p90", "of it C', C''", "RMSE omega"
     );
     for c in &configs {
-        let sensor = StageSensor::new(&geometry, c.use_ch, D_n, eta, R, c.jacobian).expect("sensor");
+        let sensor = StageSensor::new(&geometry, c.use_ch, D_n, eta, R, c.jacobian).expect("sensor").with_update_form(c.form);
         let ekf = StageEkf::new(model, sensor);
         let n_ch = sensor.n_channels();
         // the estimates (once, untimed) for the parity check and the RMSE
@@ -156,19 +168,22 @@ fn main() {
             black_box(carry);
         });
         println!(
-            "{n_ch:>9} {:>9} {median:>12.1} {p10:>9.1} {p90:>9.1} {lin:>13.1} {rmse:>14.4e}",
-            jac_name(c.jacobian)
+            "{n_ch:>9} {:>9} {:>7} {median:>12.1} {p10:>9.1} {p90:>9.1} {lin:>13.1} {rmse:>14.4e}",
+            jac_name(c.jacobian),
+            form_name(c.form)
         );
         println!(
-            "RESULT channels={n_ch} jacobian={} median_ns={median:.3} p10_ns={p10:.3} p90_ns={p90:.3} linearisation_ns={lin:.3}",
-            jac_name(c.jacobian)
+            "RESULT channels={n_ch} jacobian={} form={} median_ns={median:.3} p10_ns={p10:.3} p90_ns={p90:.3} linearisation_ns={lin:.3}",
+            jac_name(c.jacobian),
+            form_name(c.form)
         );
         let mut s = String::new();
         let _ = write!(
             s,
-            "{{\"use_ch\":[{}],\"jacobian\":\"{}\",\"x\":[{}],\"P\":[{}]}}",
+            "{{\"use_ch\":[{}],\"jacobian\":\"{}\",\"form\":\"{}\",\"x\":[{}],\"P\":[{}]}}",
             c.use_ch.iter().map(|b| b.to_string()).collect::<Vec<_>>().join(","),
             jac_name(c.jacobian),
+            form_name(c.form),
             xs.iter().map(|e| list([e.x[0], e.x[1]])).collect::<Vec<_>>().join(","),
             xs.iter().map(|e| list([e.P[(0, 0)], e.P[(0, 1)], e.P[(1, 1)]])).collect::<Vec<_>>().join(",")
         );

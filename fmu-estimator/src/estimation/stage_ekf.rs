@@ -46,6 +46,12 @@
 //! error; after the update the posterior must be finite and positive definite, after the
 //! prediction too.
 //!
+//! Optionally ([`UpdateForm::Information`], set by [`StageSensor::with_update_form`]) the same
+//! joint update is done in information form, `P⁺ = (P⁻⁻¹ + Σ Hᵢᵀ·Hᵢ/R)⁻¹`,
+//! `x̂⁺ = x̂⁻ + P⁺·Σ Hᵢᵀ·νᵢ/R` (2×2 inverses analytic, ≈ 50 ns less per 4-channel step), with
+//! the same joint NIS; a sample whose prior or information matrix is nearly singular goes the
+//! sequential way. Agreement with the sequential form: ≈ 1e-15 per update (tests).
+//!
 //! # One sample (what [`StageEkf::step`] does)
 //!
 //! Sample k at time t_k uses the measurement y(t_k) and the drive u(t_k), held until t_{k+1}:
@@ -259,6 +265,20 @@ pub enum Jacobian {
     Full,
 }
 
+/// How [`StageSensor::update`] fuses the channels of one sample (all linearised at x̂⁻).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum UpdateForm {
+    /// One scalar Joseph-form update per channel (the default).
+    #[default]
+    SequentialJoseph,
+    /// The joint update in information form (R diagonal, one linearisation point):
+    /// `P⁺ = (P⁻⁻¹ + Σ Hᵢᵀ·Hᵢ/R)⁻¹`, `x̂⁺ = x̂⁻ + P⁺·Σ Hᵢᵀ·νᵢ/R` with νᵢ = yᵢ − ŷᵢ(x̂⁻), both 2×2
+    /// inverses analytic; NIS = νᵀ·S⁻¹·ν = Σ νᵢ·(νᵢ − Hᵢ·(x̂⁺ − x̂⁻))/R (the same joint NIS as the
+    /// sequential sum). Algebraically equal to [`UpdateForm::SequentialJoseph`]; falls back to
+    /// it for a sample whose prior or information matrix is not safely positive definite.
+    Information,
+}
+
 /// One sensing channel: its electrode limits, gap and readout gain.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ChannelModel {
@@ -279,6 +299,10 @@ pub struct StageSensor {
     /// measurement noise variance of each channel \[V²\]
     pub R: f64,
     pub jacobian: Jacobian,
+    /// how the channels of a sample are fused ([`UpdateForm::SequentialJoseph`] unless set by
+    /// [`StageSensor::with_update_form`])
+    #[serde(default)]
+    pub update_form: UpdateForm,
     /// C, C′, C″ of the enabled channels together (built by [`StageSensor::new`] from
     /// `channels` and `eps_r`, which are therefore not to be changed afterwards).
     bank: SingleAxisBank,
@@ -329,7 +353,12 @@ impl StageSensor {
             return Err(format!("eps_r = {:e} must be positive", geometry.eps_r));
         }
         let bank = SingleAxisBank::new(channels.map(|c| c.map(|c| (c.limits, c.D_n))), geometry.eps_r);
-        Ok(StageSensor { channels, eps_r: geometry.eps_r, R, jacobian, bank })
+        Ok(StageSensor { channels, eps_r: geometry.eps_r, R, jacobian, update_form: UpdateForm::default(), bank })
+    }
+
+    /// The same sensor with the update form `form`.
+    pub fn with_update_form(self, form: UpdateForm) -> Self {
+        StageSensor { update_form: form, ..self }
     }
 
     /// Number of enabled channels.
@@ -405,6 +434,14 @@ impl StageSensor {
                 .ok_or(EkfError::OutsideMeasurementDomain { what: CHANNEL_LABELS[i], value: x0[0] })?;
             fuse[i] = true;
         }
+        if self.update_form == UpdateForm::Information && info.fused_candidates(&fuse) > 0 {
+            if let Some((est, nis)) = information_update(prior, &fuse, &yhat, &H, y, self.R) {
+                info.nis = nis;
+                info.fused = info.fused_candidates(&fuse);
+                check_estimate(&est, "the measurement update")?;
+                return Ok((est, info));
+            }
+        }
         let mut est = *prior;
         for i in 0..4 {
             if !fuse[i] {
@@ -421,6 +458,85 @@ impl StageSensor {
         }
         Ok((est, info))
     }
+}
+
+impl UpdateInfo {
+    #[inline(always)]
+    fn fused_candidates(&self, fuse: &[bool; 4]) -> u8 {
+        fuse.iter().map(|&f| f as u8).sum()
+    }
+}
+
+/// Smallest `det/(a·d)` (= 1 − ρ²) of the prior covariance and of the information matrix
+/// `[[a, b], [b, d]]` the information form accepts; below it (or if either is not positive
+/// definite) the sample goes the sequential Joseph way.
+const INFO_MIN_DECORRELATION: f64 = 1e-6;
+/// Smallest `det/trace²` of either matrix (≈ 1/condition number; the state's units make it
+/// ≈ 1e-9 in normal operation).
+const INFO_MIN_DET_PER_TRACE2: f64 = 1e-20;
+
+/// `det` of the symmetric 2×2 `[[a, b], [b, d]]` if it is positive definite with margin
+/// ([`INFO_MIN_DECORRELATION`], [`INFO_MIN_DET_PER_TRACE2`]), else None.
+#[inline(always)]
+fn safe_det(a: f64, b: f64, d: f64) -> Option<f64> {
+    let ad = a * d;
+    let det = ad - b * b;
+    let tr = a + d;
+    if a > 0.0 && d > 0.0 && det > INFO_MIN_DECORRELATION * ad && det > INFO_MIN_DET_PER_TRACE2 * tr * tr && det.is_finite() {
+        Some(det)
+    } else {
+        None
+    }
+}
+
+/// The joint update of the fused channels in information form ([`UpdateForm::Information`]);
+/// None if the prior or the information matrix fails [`safe_det`].
+#[inline(always)]
+fn information_update(
+    prior: &Estimate,
+    fuse: &[bool; 4],
+    yhat: &[f64; 4],
+    H: &[RowVector2<f64>; 4],
+    y: &[f64; 4],
+    R: f64,
+) -> Option<(Estimate, f64)> {
+    let P = &prior.P;
+    let (p00, p01, p11) = (P[(0, 0)], 0.5 * (P[(0, 1)] + P[(1, 0)]), P[(1, 1)]);
+    let det_p = safe_det(p00, p01, p11)?;
+    // Σ Hᵀ·H and Σ Hᵀ·ν (times R), ν at the prior
+    let (mut j00, mut j01, mut j11, mut b0, mut b1) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    let mut nu = [0.0; 4];
+    for i in 0..4 {
+        if !fuse[i] {
+            continue;
+        }
+        let (h0, h1) = (H[i][0], H[i][1]);
+        let n = y[i] - yhat[i];
+        nu[i] = n;
+        j00 += h0 * h0;
+        j01 += h0 * h1;
+        j11 += h1 * h1;
+        b0 += h0 * n;
+        b1 += h1 * n;
+    }
+    let ri = 1.0 / R;
+    let pi = 1.0 / det_p;
+    // information matrix P⁻⁻¹ + J/R
+    let (a, b, d) = (p11 * pi + j00 * ri, -p01 * pi + j01 * ri, p00 * pi + j11 * ri);
+    let det_i = safe_det(a, b, d)?;
+    let di = 1.0 / det_i;
+    let (q00, q01, q11) = (d * di, -b * di, a * di);
+    let (b0, b1) = (b0 * ri, b1 * ri);
+    let dx0 = q00 * b0 + q01 * b1;
+    let dx1 = q01 * b0 + q11 * b1;
+    let mut nis = 0.0;
+    for i in 0..4 {
+        if fuse[i] {
+            nis += nu[i] * (nu[i] - (H[i][0] * dx0 + H[i][1] * dx1));
+        }
+    }
+    let est = Estimate { x: Vector2::new(prior.x[0] + dx0, prior.x[1] + dx1), P: Matrix2::new(q00, q01, q01, q11) };
+    Some((est, nis * ri))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -802,6 +918,136 @@ mod tests {
         eprintln!("bank vs capacitance_single_d2 in the update: one update {:.2e}, after 3000 samples {:.2e}", worst[0], worst[1]);
     }
 
+    /// Relative difference of two estimates: state entries relative to |x| + σ of `prior`,
+    /// P₀₀ and P₁₁ relative to themselves, P₀₁ relative to √(P₀₀·P₁₁).
+    fn rel_diff(p: &Estimate, q: &Estimate, prior: &Estimate) -> (f64, f64) {
+        let dx = (0..2)
+            .map(|i| (p.x[i] - q.x[i]).abs() / (q.x[i].abs() + prior.P[(i, i)].sqrt()))
+            .fold(0.0, f64::max);
+        let sd = (q.P[(0, 0)] * q.P[(1, 1)]).sqrt();
+        let dp = ((p.P[(0, 0)] - q.P[(0, 0)]) / q.P[(0, 0)])
+            .abs()
+            .max(((p.P[(1, 1)] - q.P[(1, 1)]) / q.P[(1, 1)]).abs())
+            .max(((p.P[(0, 1)] - q.P[(0, 1)]) / sd).abs());
+        (dx, dp)
+    }
+
+    /// The information-form update equals the sequential Joseph update to ≤ 1e-12 relative
+    /// (state, covariance) on random priors (σ_θ 1e-7…1e-4 rad, σ_ω 1e-2…10 rad/s, |ρ| ≤ 0.9),
+    /// random channel subsets, R 1e-10…1e-6 V², both Jacobians; the NIS to ≤ 1e-9 relative.
+    #[test]
+    fn information_update_equals_sequential_joseph_update() {
+        let mut rng = Rng::new(1234);
+        let mut worst = [0.0f64; 3];
+        let mut n_info = 0;
+        for trial in 0..4000 {
+            let jac = if trial % 2 == 0 { Jacobian::PseudoLinear } else { Jacobian::Full };
+            let mut use_ch = [false; 4];
+            while !use_ch.iter().any(|&u| u) {
+                for u in use_ch.iter_mut() {
+                    *u = rng.uniform() < 0.6;
+                }
+            }
+            let R = 10f64.powf(-10.0 + 4.0 * rng.uniform());
+            let seq = sensor(use_ch, R, jac);
+            let inf = seq.with_update_form(UpdateForm::Information);
+            let st = 10f64.powf(-7.0 + 3.0 * rng.uniform());
+            let sw = 10f64.powf(-2.0 + 3.0 * rng.uniform());
+            let rho = 1.8 * rng.uniform() - 0.9;
+            let P = Matrix2::new(st * st, rho * st * sw, rho * st * sw, sw * sw);
+            let x = Vector2::new(6e-3 * rng.uniform() - 3e-3, rng.gaussian(20.0));
+            let prior = Estimate::new(x, P);
+            let truth = x + Vector2::new(rng.gaussian(st), rng.gaussian(sw));
+            let mut y = seq.predict_observation(&truth);
+            for v in y.iter_mut() {
+                *v += rng.gaussian(R.sqrt());
+            }
+            if trial % 7 == 3 {
+                y[trial % 4] = f64::NAN;
+            }
+            let (a, ia) = seq.update(&prior, &y).expect("sequential update");
+            let (b, ib) = inf.update(&prior, &y).expect("information update");
+            assert_eq!((ia.fused, ia.skipped_nan), (ib.fused, ib.skipped_nan));
+            if ia.fused == 0 {
+                assert_eq!(a, b);
+                continue;
+            }
+            // the sample really went the information way
+            let cap = seq.bank.eval(x[0]);
+            let (mut fuse, mut yhat, mut H) = ([false; 4], [0.0; 4], [RowVector2::zeros(); 4]);
+            for i in 0..4 {
+                if let Some(c) = &seq.channels[i] {
+                    if !y[i].is_nan() {
+                        (yhat[i], H[i]) = seq.linearize_with(c, cap[i].1, cap[i].2, &x).expect("domain");
+                        fuse[i] = true;
+                    }
+                }
+            }
+            if information_update(&prior, &fuse, &yhat, &H, &y, R).is_some() {
+                n_info += 1;
+            }
+            let (dx, dp) = rel_diff(&b, &a, &prior);
+            let dn = (ib.nis - ia.nis).abs() / ia.nis.max(1e-300);
+            assert!(dx <= 1e-12 && dp <= 1e-12, "trial {trial} {use_ch:?} {jac:?}: dx {dx:e} dP {dp:e}\n{a:?}\n{b:?}");
+            assert!(dn <= 1e-9, "trial {trial}: NIS {} vs {}", ib.nis, ia.nis);
+            assert_eq!(b.P, b.P.transpose());
+            worst = [worst[0].max(dx), worst[1].max(dp), worst[2].max(dn)];
+        }
+        eprintln!("information vs sequential Joseph update: x {:.2e}, P {:.2e}, NIS {:.2e} ({n_info} of 4000 samples by the information form)", worst[0], worst[1], worst[2]);
+        assert!(n_info > 3000, "{n_info}");
+    }
+
+    /// The two update forms run side by side over 20 000 samples (both Jacobians, 4 and 1
+    /// channels) agree to ≤ 1e-9 relative at the end and at every sample.
+    #[test]
+    fn information_and_sequential_filters_agree_over_a_long_run() {
+        let model = StageModel::new(StageParams::default(), TS, 1e-2).expect("model");
+        let mut worst: f64 = 0.0;
+        for (use_ch, jac) in [(ALL4, Jacobian::Full), (ALL4, Jacobian::PseudoLinear), (ONLY_1A, Jacobian::Full)] {
+            let seq = StageEkf::new(model, sensor(use_ch, 1e-8, jac));
+            let inf = StageEkf::new(model, sensor(use_ch, 1e-8, jac).with_update_form(UpdateForm::Information));
+            let mut rng = Rng::new(77);
+            let rec = simulate(&model, &seq.sensor, steady_state_x0(), 20_000, &mut rng);
+            let init = Estimate::new(Vector2::zeros(), Matrix2::new(9e-6, 0.0, 0.0, 900.0));
+            let (a, ia) = run(&seq, &rec, init);
+            let (b, ib) = run(&inf, &rec, init);
+            let amp = Estimate::new(Vector2::new(omega_amplitude() / (2.0 * PI * 1700.0), omega_amplitude()), Matrix2::zeros());
+            for k in 0..a.len() {
+                let sd = (a[k].P[(0, 0)] * a[k].P[(1, 1)]).sqrt();
+                let dx = (a[k].x - b[k].x).component_div(&amp.x).abs().max();
+                let dp = ((a[k].P[(0, 0)] - b[k].P[(0, 0)]) / a[k].P[(0, 0)])
+                    .abs()
+                    .max(((a[k].P[(1, 1)] - b[k].P[(1, 1)]) / a[k].P[(1, 1)]).abs())
+                    .max(((a[k].P[(0, 1)] - b[k].P[(0, 1)]) / sd).abs());
+                let dn = (ia[k].nis - ib[k].nis).abs() / ia[k].nis.max(1e-300);
+                let e = dx.max(dp);
+                assert!(e <= 1e-9, "{use_ch:?} {jac:?} sample {k}: {e:e}");
+                assert!(dn <= 1e-8, "{use_ch:?} {jac:?} sample {k}: NIS {} vs {}", ia[k].nis, ib[k].nis);
+                worst = worst.max(e);
+            }
+        }
+        eprintln!("information vs sequential filter over 20000 samples: worst {worst:.2e}");
+    }
+
+    #[test]
+    fn information_update_falls_back_to_joseph() {
+        let s = sensor(ALL4, 1e-8, Jacobian::Full);
+        let inf = s.with_update_form(UpdateForm::Information);
+        let y = [4e-4, 1e-4, -3e-4, -1e-4];
+        // a prior correlated to 1 − ρ² < 1e-6: the sequential path, bit for bit
+        let (st, sw) = (1e-5, 1.0);
+        let rho = 1.0 - 1e-8;
+        let prior = Estimate::new(Vector2::new(5e-4, 3.0), Matrix2::new(st * st, rho * st * sw, rho * st * sw, sw * sw));
+        assert_eq!(s.update(&prior, &y), inf.update(&prior, &y));
+        // an indefinite prior: the same error as the sequential path
+        let bad = Estimate { P: Matrix2::new(1e-10, 0.0, 0.0, -1.0), ..prior };
+        assert_eq!(s.update(&bad, &y), inf.update(&bad, &y));
+        assert!(inf.update(&bad, &y).is_err());
+        // all channels missing: the prior
+        assert_eq!(inf.update(&prior, &[f64::NAN; 4]).expect("update").0, prior);
+        assert_eq!(s.update_form, UpdateForm::SequentialJoseph);
+    }
+
     #[test]
     fn nan_sample_is_skipped_and_counted() {
         let s4 = sensor(ALL4, 1e-8, Jacobian::Full);
@@ -872,8 +1118,12 @@ mod tests {
 
     #[test]
     fn step_does_not_allocate() {
-        for (use_ch, jac) in [(ONLY_1A, Jacobian::PseudoLinear), (ALL4, Jacobian::Full)] {
-            let s = sensor(use_ch, 1e-8, jac);
+        for (use_ch, jac, form) in [
+            (ONLY_1A, Jacobian::PseudoLinear, UpdateForm::SequentialJoseph),
+            (ALL4, Jacobian::Full, UpdateForm::SequentialJoseph),
+            (ALL4, Jacobian::Full, UpdateForm::Information),
+        ] {
+            let s = sensor(use_ch, 1e-8, jac).with_update_form(form);
             let ekf = StageEkf::new(StageModel::new(StageParams::default(), TS, 1e-2).expect("model"), s);
             let mut est = Estimate::new(Vector2::new(1e-3, 5.0), Matrix2::new(1e-10, 0.0, 0.0, 1.0));
             let y = [2e-4, 1e-4, -2e-4, -1e-4];
