@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="PiezoStagePlant" guid="{add8afd0-02a9-3b16-3f69-942cce792fea}" description="Case A plant: 6-DOF piezo micro-stage in MuJoCo (MJCF in resources/) with PZT drive forces applied between mj_step1 and mj_step2, off-axis coupling and compensation, and the on-stage MEMS gyroscope with its error model" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="PiezoStagePlant" guid="{7d88a5c7-e739-9dcd-b349-69c567ebd362}" description="Case A plant: 6-DOF piezo micro-stage in MuJoCo (MJCF in resources/) with PZT drive forces applied between mj_step1 and mj_step2, off-axis coupling and compensation, and the on-stage MEMS gyroscope with its error model" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="PiezoStagePlant" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="1"/>
@@ -40,97 +40,99 @@
     <ScalarVariable name="offaxis_compensation" valueReference="0" description="the stage's active off-axis compensation (leaves compensation_residual of the coupling)" causality="parameter" variability="fixed" initial="exact">
       <Boolean start="true"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_rate" valueReference="5" description="gyro sample rate (its own clock, about 8 kHz)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="stiffness_scale" valueReference="5" description="scale of every flexure stiffness of this device against the MJCF's nominal one (manufacturing variation; the tilt frequency scales with its square root)" causality="parameter" variability="fixed" initial="exact">
+      <Real start="1" unit="1" min="0.5" max="2"/>
+    </ScalarVariable>
+    <ScalarVariable name="gyro_rate" valueReference="6" description="gyro sample rate (its own clock, about 8 kHz)" causality="parameter" variability="fixed" initial="exact">
       <Real start="7994" unit="Hz" min="1" max="1000000"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_phase" valueReference="6" description="time of the first gyro sample" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="gyro_phase" valueReference="7" description="time of the first gyro sample" causality="parameter" variability="fixed" initial="exact">
       <Real start="3.7e-5" unit="s" min="0"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_sf_x" valueReference="7" description="gyro scale factor of X at 22.9 degC (datasheet: 1 +- 3 %)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="gyro_sf_x" valueReference="8" description="gyro scale factor of X at 22.9 degC (datasheet: 1 +- 3 %)" causality="parameter" variability="fixed" initial="exact">
       <Real start="1.012" unit="1"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_sf_y" valueReference="8" description="gyro scale factor of Y at 22.9 degC (the calibrated axis)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="gyro_sf_y" valueReference="9" description="gyro scale factor of Y at 22.9 degC (the calibrated axis)" causality="parameter" variability="fixed" initial="exact">
       <Real start="1" unit="1"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_sf_z" valueReference="9" description="gyro scale factor of Z at 22.9 degC" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="gyro_sf_z" valueReference="10" description="gyro scale factor of Z at 22.9 degC" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.991" unit="1"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_sf_tc" valueReference="10" description="relative scale-factor change per kelvin (Table 3.6: -5.43 % for +12.8 K)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="gyro_sf_tc" valueReference="11" description="relative scale-factor change per kelvin (Table 3.6: -5.43 % for +12.8 K)" causality="parameter" variability="fixed" initial="exact">
       <Real start="-0.0042414" unit="1/K"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_cross_xy" valueReference="11" description="gyro cross-axis sensitivity (output axis, rate axis; datasheet +- 2 %)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="gyro_cross_xy" valueReference="12" description="gyro cross-axis sensitivity (output axis, rate axis; datasheet +- 2 %)" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.006" unit="1"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_cross_xz" valueReference="12" description="gyro cross-axis sensitivity (output axis, rate axis; datasheet +- 2 %)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="gyro_cross_xz" valueReference="13" description="gyro cross-axis sensitivity (output axis, rate axis; datasheet +- 2 %)" causality="parameter" variability="fixed" initial="exact">
       <Real start="-0.004" unit="1"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_cross_yx" valueReference="13" description="gyro cross-axis sensitivity (output axis, rate axis; datasheet +- 2 %)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="gyro_cross_yx" valueReference="14" description="gyro cross-axis sensitivity (output axis, rate axis; datasheet +- 2 %)" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.008" unit="1"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_cross_yz" valueReference="14" description="gyro cross-axis sensitivity (output axis, rate axis; datasheet +- 2 %)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="gyro_cross_yz" valueReference="15" description="gyro cross-axis sensitivity (output axis, rate axis; datasheet +- 2 %)" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.003" unit="1"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_cross_zx" valueReference="15" description="gyro cross-axis sensitivity (output axis, rate axis; datasheet +- 2 %)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="gyro_cross_zx" valueReference="16" description="gyro cross-axis sensitivity (output axis, rate axis; datasheet +- 2 %)" causality="parameter" variability="fixed" initial="exact">
       <Real start="-0.005" unit="1"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_cross_zy" valueReference="16" description="gyro cross-axis sensitivity (output axis, rate axis; datasheet +- 2 %)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="gyro_cross_zy" valueReference="17" description="gyro cross-axis sensitivity (output axis, rate axis; datasheet +- 2 %)" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.007" unit="1"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_bias_x" valueReference="17" description="gyro bias of X at 22.9 degC (datasheet +- 5 dps)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="gyro_bias_x" valueReference="18" description="gyro bias of X at 22.9 degC (datasheet +- 5 dps)" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.03665191429188092" unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_bias_y" valueReference="18" description="gyro bias of Y at 22.9 degC" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="gyro_bias_y" valueReference="19" description="gyro bias of Y at 22.9 degC" causality="parameter" variability="fixed" initial="exact">
       <Real start="-0.059341194567807204" unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_bias_z" valueReference="19" description="gyro bias of Z at 22.9 degC" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="gyro_bias_z" valueReference="20" description="gyro bias of Z at 22.9 degC" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.020943951023931952" unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_bias_tc" valueReference="20" description="gyro bias change per kelvin (all axes)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="gyro_bias_tc" valueReference="21" description="gyro bias change per kelvin (all axes)" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.00034906585039886593" unit="rad/s/K"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_noise" valueReference="21" description="gyro white noise per sample and axis (Table 3.1: 0.1 dps RMS)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="gyro_noise" valueReference="22" description="gyro white noise per sample and axis (Table 3.1: 0.1 dps RMS)" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.0017453292519943296" unit="rad/s" min="0"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_full_scale" valueReference="22" description="gyro saturation (+-2000 dps range); 0: none" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="gyro_full_scale" valueReference="23" description="gyro saturation (+-2000 dps range); 0: none" causality="parameter" variability="fixed" initial="exact">
       <Real start="34.90658503988659" unit="rad/s" min="0"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_lsb" valueReference="23" description="gyro quantisation step (16 bit over +-2000 dps); 0: none" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="gyro_lsb" valueReference="24" description="gyro quantisation step (16 bit over +-2000 dps); 0: none" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.0010652644360316954" unit="rad/s" min="0"/>
     </ScalarVariable>
     <ScalarVariable name="seed" valueReference="0" description="seed of the gyro noise" causality="parameter" variability="fixed" initial="exact">
       <Integer start="1" min="0"/>
     </ScalarVariable>
-    <ScalarVariable name="theta_x" valueReference="24" description="stage tilt about X (off axis)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="theta_x" valueReference="25" description="stage tilt about X (off axis)" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad"/>
     </ScalarVariable>
-    <ScalarVariable name="theta_y" valueReference="25" description="stage tilt about Y (main axis)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="theta_y" valueReference="26" description="stage tilt about Y (main axis)" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad"/>
     </ScalarVariable>
-    <ScalarVariable name="omega_x" valueReference="26" description="tilt rate about X" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="omega_x" valueReference="27" description="tilt rate about X" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="omega_y" valueReference="27" description="tilt rate about Y" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="omega_y" valueReference="28" description="tilt rate about Y" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="z" valueReference="28" description="vertical displacement" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="z" valueReference="29" description="vertical displacement" causality="output" variability="continuous" initial="calculated">
       <Real unit="m"/>
     </ScalarVariable>
-    <ScalarVariable name="v_z" valueReference="29" description="vertical velocity" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="v_z" valueReference="30" description="vertical velocity" causality="output" variability="continuous" initial="calculated">
       <Real unit="m/s"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_x" valueReference="30" description="on-stage gyroscope, X axis (held sample)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="gyro_x" valueReference="31" description="on-stage gyroscope, X axis (held sample)" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_y" valueReference="31" description="on-stage gyroscope, Y axis (held sample)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="gyro_y" valueReference="32" description="on-stage gyroscope, Y axis (held sample)" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_z" valueReference="32" description="on-stage gyroscope, Z axis (held sample)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="gyro_z" valueReference="33" description="on-stage gyroscope, Z axis (held sample)" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="27"/>
       <Unknown index="28"/>
       <Unknown index="29"/>
       <Unknown index="30"/>
@@ -139,9 +141,9 @@
       <Unknown index="33"/>
       <Unknown index="34"/>
       <Unknown index="35"/>
+      <Unknown index="36"/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="27"/>
       <Unknown index="28"/>
       <Unknown index="29"/>
       <Unknown index="30"/>
@@ -150,6 +152,7 @@
       <Unknown index="33"/>
       <Unknown index="34"/>
       <Unknown index="35"/>
+      <Unknown index="36"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -2,8 +2,8 @@
 
 One run of the whole procedure at 22.9 C (module fixture, ~45 s): zero-input record (R, LDV bias),
 a 1700 Hz / 1.2 V bias on/off pair of 100 ms records (feedthrough cancellation, LDV delay, D_n by
-crest-to-trough, eta by amplitude, Q by covariance matching), a 1711-1719 Hz stepped sine at 0.8 V
-(circle fit). Noise levels (our documented choices, case_a_ident docstring): sensor 1e-4 V,
+crest-to-trough, eta by amplitude, Q by covariance matching), a ring-down whose frequency places the stepped sine
+(1711-1719 Hz here, 0.8 V; circle fit). Noise levels (our documented choices, case_a_ident docstring): sensor 1e-4 V,
 feedthrough k_ft 2e-8 s, LDV 0.02 rad/s + 0.15 rad/s bias + 6.9 us delay. Nothing of the plant's
 true parameters enters the procedure; they are printed beside the identified values.
 

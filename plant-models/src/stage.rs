@@ -39,6 +39,8 @@ pub struct StageDevice {
     pub inertia: [f64; 6],
     pub stiffness: [f64; 6],
     pub damping: [f64; 6],
+    /// Stiffness added to the MJCF's by [`StageConfig::stiffness_scale`], applied as a force.
+    pub extra_stiffness: [f64; 6],
 }
 
 impl StageDevice {
@@ -62,7 +64,7 @@ impl StageDevice {
         let inertia = dadr.map(|d| diag[d]);
         let gyro_adr = sim.sensor("imu_gyro", 3)?;
         let dev = StageDevice {
-            qadr, dadr, gyro_adr, inertia, stiffness, damping,
+            qadr, dadr, gyro_adr, inertia, stiffness, damping, extra_stiffness: [0.0; 6],
             gain: sim.scalar("pzt_gain")?,
             arm: sim.scalar("pzt_arm")?,
             misalignment: sim.scalar("pzt_misalignment")?,
@@ -76,10 +78,11 @@ impl StageDevice {
         Ok(dev)
     }
 
-    /// Natural frequencies [rad/s] and damping ratios of the six joint modes.
+    /// Natural frequencies [rad/s] and damping ratios of the six joint modes (with the
+    /// stiffness scale applied).
     pub fn modes(&self) -> [(f64, f64); 6] {
         [0, 1, 2, 3, 4, 5].map(|i| {
-            let (m, k, b) = (self.inertia[i], self.stiffness[i], self.damping[i]);
+            let (m, k, b) = (self.inertia[i], self.stiffness[i] + self.extra_stiffness[i], self.damping[i]);
             ((k / m).sqrt(), b / (2.0 * (k * m).sqrt()))
         })
     }
@@ -109,6 +112,9 @@ impl StageDevice {
 pub struct StageConfig {
     pub timestep: Option<f64>,
     pub compensation: bool,
+    /// Scale of every joint's stiffness (a flexure-stiffness variation of this device from the
+    /// MJCF's nominal one; 1 = nominal). Applied as the extra spring force −(s − 1)·k·q.
+    pub stiffness_scale: f64,
     pub gyro: GyroParams,
     pub seed: u64,
 }
@@ -130,8 +136,12 @@ pub struct Checkpoint {
 
 impl Stage {
     pub fn load(dir: &Path, cfg: StageConfig, t0: f64) -> Result<Self, String> {
+        if !(cfg.stiffness_scale > 0.0 && cfg.stiffness_scale.is_finite()) {
+            return Err(format!("stiffness_scale {:e} must be positive and finite", cfg.stiffness_scale));
+        }
         let mut sim = Sim::load(dir, cfg.timestep)?;
-        let dev = StageDevice::read(&mut sim)?;
+        let mut dev = StageDevice::read(&mut sim)?;
+        dev.extra_stiffness = dev.stiffness.map(|k| (cfg.stiffness_scale - 1.0) * k);
         let wmax = dev.modes().iter().map(|m| m.0).fold(0.0, f64::max);
         check_resolution(sim.timestep(), wmax, "the stiffest stage mode")?;
         let w0 = [0, 1, 2].map(|i| sim.sensordata(dev.gyro_adr + i));
@@ -179,6 +189,8 @@ impl Stage {
         let f = self.dev.forces(u, self.cfg.compensation);
         let warnings = self.sim.warning_count();
         let dadr = self.dev.dadr;
+        let qadr = self.dev.qadr;
+        let dk = self.dev.extra_stiffness;
         let gadr = self.dev.gyro_adr;
         for i in 0..n {
             let step = if i + 1 == n { last } else { dt };
@@ -191,7 +203,7 @@ impl Stage {
                         *wk = *d.sensordata.add(gadr + k);
                     }
                     for (j, &a) in dadr.iter().enumerate() {
-                        *d.qfrc_applied.add(a) = f[j];
+                        *d.qfrc_applied.add(a) = f[j] - dk[j] * *d.qpos.add(qadr[j]);
                     }
                 }
             })?;

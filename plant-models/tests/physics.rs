@@ -114,7 +114,7 @@ fn clones_and_serialised_copies_continue_bit_for_bit() {
         assert_eq!(x.omega().to_bits(), s.omega().to_bits());
     }
 
-    let scfg = StageConfig { timestep: None, compensation: true, gyro: gyro(), seed: 3 };
+    let scfg = StageConfig { timestep: None, compensation: true, stiffness_scale: 1.0, gyro: gyro(), seed: 3 };
     let mut st = Stage::load(&mjcf("piezo_stage"), scfg, 0.0).expect("loads");
     st.advance(0.0, 1e-4, [0.2, 1.0, 0.3], 30.0).expect("steps");
     let mut sc = st.clone();
@@ -151,11 +151,48 @@ fn the_devices_have_the_specified_constants() {
     let k_mech = k_id - v_id * v_id * s.dev.drive.stiffness_per_v2();
     assert!((s.dev.stiffness / k_mech - 1.0).abs() < 1e-12, "stiffness {:e} vs k_mech {k_mech:e}", s.dev.stiffness);
     assert!((s.dev.stiffness / 1.0807586768e-4 - 1.0).abs() < 1e-12, "{:e}", s.dev.stiffness);
-    let st = Stage::load(&mjcf("piezo_stage"), StageConfig { timestep: None, compensation: true, gyro: gyro(), seed: 1 }, 0.0)
+    let st = Stage::load(&mjcf("piezo_stage"), StageConfig { timestep: None, compensation: true, stiffness_scale: 1.0, gyro: gyro(), seed: 1 }, 0.0)
         .expect("loads");
     assert!((st.dev.b_c() / 3782.5 - 1.0).abs() < 1e-12, "b_c {}", st.dev.b_c());
     let f: Vec<f64> = st.dev.modes().iter().map(|m| m.0 / (2.0 * std::f64::consts::PI)).collect();
     for (got, want) in f.iter().zip([3000.0, 3000.0, 1002.0, 1716.0, 1714.5, 2500.0]) {
         assert!((got / want - 1.0).abs() < 1e-9, "{f:?}");
+    }
+}
+
+/// Main-axis (Y tilt) ring-down frequency [Hz] measured from the MuJoCo trajectory: mean period
+/// between interpolated upward zero crossings over 20 ms after a 0.5 ms pulse.
+fn ringdown_frequency(scale: f64) -> f64 {
+    let cfg = StageConfig { timestep: None, compensation: true, stiffness_scale: scale, gyro: gyro(), seed: 1 };
+    let mut st = Stage::load(&mjcf("piezo_stage"), cfg, 0.0).expect("loads");
+    let h = 1.6e-6;
+    let mut ups = Vec::new();
+    let mut prev = st.q(4);
+    for k in 0..12_500 {
+        let t = k as f64 * h;
+        let u = if t < 5e-4 { [0.0, 1.0, 0.0] } else { [0.0; 3] };
+        st.advance(t, h, u, 22.9).expect("steps");
+        let q = st.q(4);
+        if t > 1e-3 && prev < 0.0 && q >= 0.0 {
+            ups.push(t + h * (-prev / (q - prev)));
+        }
+        prev = q;
+    }
+    (ups.len() - 1) as f64 / (ups[ups.len() - 1] - ups[0])
+}
+
+#[test]
+fn the_stiffness_scale_moves_the_tilt_modes_by_its_square_root() {
+    let st = Stage::load(&mjcf("piezo_stage"), StageConfig { timestep: None, compensation: true, stiffness_scale: 1.02, gyro: gyro(), seed: 1 }, 0.0)
+        .expect("loads");
+    let f4 = st.dev.modes()[4].0 / (2.0 * std::f64::consts::PI);
+    assert!((f4 / (1714.5 * 1.02f64.sqrt()) - 1.0).abs() < 1e-9, "{f4}");
+    // and the simulated device really rings at it (the extra spring is applied as a force)
+    let (f0, f2) = (ringdown_frequency(1.0), ringdown_frequency(1.02));
+    assert!((f0 / 1714.5 - 1.0).abs() < 2e-4, "nominal ring-down at {f0} Hz");
+    assert!((f2 / f0 / 1.02f64.sqrt() - 1.0).abs() < 2e-4, "ring-down {f0} -> {f2} Hz");
+    for bad in [0.0, -1.0, f64::NAN] {
+        let cfg = StageConfig { timestep: None, compensation: true, stiffness_scale: bad, gyro: gyro(), seed: 1 };
+        assert!(Stage::load(&mjcf("piezo_stage"), cfg, 0.0).is_err());
     }
 }

@@ -174,6 +174,37 @@ def sweep_experiment(freqs=tuple(range(1711, 1720)), amp=0.8, settle_first=0.06,
     return dict(segments=out, amp=amp)
 
 
+def ringdown_experiment(amp=1.0, pulse=2.5e-4, record=0.015, temperature=22.9, ldv_seed=8, plant=None):
+    """A short pulse on the main axis, then the free oscillation recorded by the LDV: the coarse
+    look at the resonance that tells the stepped sine where to go (a device whose stiffness differs
+    from the last one's has its resonance elsewhere)."""
+    n_p, n = int(round(pulse / TS)), int(round((pulse + record) / TS))
+    u = np.where(np.arange(n) < n_p, amp, 0.0)
+    r = run(n * TS, u, temperature=temperature, with_estimator=False, plant=plant)
+    ldv = ldv_reference(r['t'], r['truth_omega'], seed=ldv_seed)
+    return dict(t_ldv=r['t'][n_p:], ldv=ldv[n_p:])
+
+
+def ringdown_frequency(ring, bias, lo=1000.0, hi=3000.0):
+    """Frequency [Hz] of the free oscillation: the peak of the periodogram of the bias-corrected
+    LDV (1 Hz grid, then parabolic interpolation of the log power; the slow decay broadens the
+    peak symmetrically, the noise of 0.02 rad/s moves it by a few 0.1 Hz)."""
+    t = ring['t_ldv'] - ring['t_ldv'][0]
+    x = (ring['ldv'] - bias) * np.hanning(len(t))
+    f = np.arange(lo, hi + 1.0)
+    pw = np.abs(np.exp(-2j * math.pi * np.outer(f, t)) @ x) ** 2
+    i = int(np.clip(np.argmax(pw), 1, len(f) - 2))
+    a, b, c = np.log(pw[i - 1:i + 2])
+    return float(f[i] + 0.5 * (a - c) / (a - 2 * b + c))
+
+
+def sweep_frequencies(f_ring):
+    """The stepped sine's nine 1 Hz steps around the ring-down's frequency: 3 below, 5 above, as
+    the dissertation's 1711-1719 Hz sits about the 1714.5 Hz mode (that is what it gives there)."""
+    f0 = math.floor(f_ring)
+    return tuple(range(f0 - 3, f0 + 6))
+
+
 def mobility_points(sweep, delay, bias):
     """Complex mobility omega/u per frequency from the corrected LDV; u is held over each step
     (the DAC's zero-order hold: factor sinc(x) e^{-jx}, x = Omega Ts / 2)."""
@@ -380,7 +411,8 @@ def identify(temperature=22.9, ft_record=0.1, sweep_kw=None, plant=None, write=T
     exp = feedthrough_experiment(temperature=temperature, record=ft_record, plant=plant)
     dsig = feedthrough_cancel(exp['y_on'], exp['y_off'])
     delay, bias_corr, _ = find_delay_bias(exp['t_ldv'], exp['ldv'], exp['t_y'], dsig[:, 0] - dsig[:, 2])
-    skw = dict(settle_first=0.1, settle=0.075, window=0.02)
+    f_ring = ringdown_frequency(ringdown_experiment(temperature=temperature, plant=plant), ldv_bias)
+    skw = dict(freqs=sweep_frequencies(f_ring), settle_first=0.1, settle=0.075, window=0.02)
     skw.update(sweep_kw or {})
     sw = sweep_experiment(temperature=temperature, plant=plant, **skw)
     Om, Y = mobility_points(sw, delay, ldv_bias)
@@ -392,7 +424,7 @@ def identify(temperature=22.9, ft_record=0.1, sweep_kw=None, plant=None, write=T
         params[f'eta_{c}'] = gg[c]['eta']
     Q, e_rms, p_rms = identify_Q(exp, params, 2 * R, delay, ldv_bias, ldv_var)
     params['Q'] = Q
-    rep = dict(temperature=temperature, ldv_delay=delay, ldv_bias=ldv_bias, ldv_bias_corr=bias_corr,
+    rep = dict(temperature=temperature, f_ringdown=f_ring, sweep_Hz=list(skw['freqs']), ldv_delay=delay, ldv_bias=ldv_bias, ldv_bias_corr=bias_corr,
                ldv_noise_var=ldv_var, R_per_channel=list(map(float, R_ch)),
                lambda_meas={c: gg[c]['lam_meas'] for c in CH}, harmonics={c: gg[c]['harmonics'] for c in CH},
                Q_prior_error_rms=e_rms, Q_filter_rms=p_rms)
@@ -432,6 +464,8 @@ def format_report(params, rep):
         rows.append((f'eta_{c} [1e7]', params[f'eta_{c}'] / 1e7, tr['eta'] / 1e7))
     rows.append(('R [V^2]', params['R'], SENSOR_NOISE ** 2))
     out = [f'case A identification at {T} C (identified | true | error)']
+    if 'f_ringdown' in rep:
+        out.append(f"  ring-down {rep['f_ringdown']:.2f} Hz -> stepped sine {rep['sweep_Hz'][0]}-{rep['sweep_Hz'][-1]} Hz")
     for name, a, b in rows:
         out.append(f'  {name:18s} {a:14.6g} {b:14.6g} {100 * (a - b) / b:+8.3f} %')
     out.append(f"  Q [V^2]            {params['Q']:14.6g}   (a-priori omega error rms {rep['Q_prior_error_rms']:.4f} "

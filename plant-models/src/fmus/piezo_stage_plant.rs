@@ -27,6 +27,7 @@ pub struct PiezoStagePlant {
     // parameters
     timestep: f64,
     compensation: bool,
+    stiffness_scale: f64,
     gyro: GyroParams,
     seed: i32,
     // outputs
@@ -70,6 +71,8 @@ fn vars() -> Vec<Var<PiezoStagePlant>> {
             .bounds(Some(0.0), Some(1e-5)),
         boolean("offaxis_compensation", Causality::Parameter, Variability::Fixed, true,
                 "the stage's active off-axis compensation (leaves compensation_residual of the coupling)", |m: &M| m.compensation, |m, x| m.compensation = x),
+        real_param("stiffness_scale", 1.0, "1", "scale of every flexure stiffness of this device against the MJCF's nominal one (manufacturing variation; the tilt frequency scales with its square root)", |m: &M| m.stiffness_scale, |m, x| m.stiffness_scale = x)
+            .bounds(Some(0.5), Some(2.0)),
         real_param("gyro_rate", 7994.0, "Hz", "gyro sample rate (its own clock, about 8 kHz)", |m: &M| m.gyro.rate, |m, x| m.gyro.rate = x)
             .bounds(Some(1.0), Some(1e6)),
         real_param("gyro_phase", 37e-6, "s", "time of the first gyro sample", |m: &M| m.gyro.phase, |m, x| m.gyro.phase = x)
@@ -138,6 +141,7 @@ impl Model for PiezoStagePlant {
             temperature: T_REF_DEGC,
             timestep: 0.0,
             compensation: true,
+            stiffness_scale: 1.0,
             gyro: GyroParams {
                 rate: 8000.0, phase: 0.0, sf: [1.0; 3], sf_tc: 0.0, cross: [[0.0; 3]; 3], bias: [0.0; 3],
                 bias_tc: 0.0, noise: 0.0, full_scale: 0.0, lsb: 0.0,
@@ -160,6 +164,7 @@ impl Model for PiezoStagePlant {
         let cfg = StageConfig {
             timestep: (self.timestep > 0.0).then_some(self.timestep),
             compensation: self.compensation,
+            stiffness_scale: self.stiffness_scale,
             gyro: self.gyro,
             seed: self.seed as u64,
         };
