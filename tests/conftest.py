@@ -102,3 +102,18 @@ def instances():
     yield new
     for inst in made:
         inst.free()
+
+
+@pytest.fixture(scope="session")
+def case_a_identified():
+    """`case_a_identified(T)` -> (parameters, report) of case A's identification at temperature T
+    (memscosim.case_a_ident.identify, ~35 s), run once per session and temperature and shared by
+    the case A test modules (it also writes build/results/case_a_params_<T>.json)."""
+    from memscosim.case_a_ident import identify
+    cache = {}
+
+    def get(T):
+        if T not in cache:
+            cache[T] = identify(T)
+        return cache[T]
+    return get

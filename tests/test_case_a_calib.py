@@ -1,57 +1,90 @@
-"""Case A in-situ gyro calibration (SPEC §4.4; python/memscosim/case_a_calib.py) at 22.9 and 35.7 C.
+"""Case A in-situ gyro calibration against the MuJoCo stage (SPEC §4.4; issue 5;
+python/memscosim/case_a_calib.py) at 22.9 and 35.7 C, the coupled PiezoStagePlant ->
+ParallelPlateSensor -> StageEstimator chain through fmpy.
 
-Per temperature (~50 s each): the estimator is identified at that temperature from its own
-training records (case_a_ident.identify), then three trials at 1700 Hz, 1.0 / 1.15 / 1.3 V (test
-seeds), peak-to-peak with +-15-sample averaging, least-squares scale factor and bias of the
-on-stage gyro (gyro_y) by the stage's estimate and by the corrected LDV.
+Per temperature: the estimator is identified at that temperature from its own training records
+(the session's case_a_identified(T): ring-down, stepped sine + output-error fit, 0.4 s bias on/off
+pair, zero-input record); then, on the test seeds,
+  - a 40 ms test record scores the stage estimate (omega RMSE, alpha, beta of omega_est =
+    alpha omega + beta, Table 3.5);
+  - three calibration trials at 1700 Hz, 1.0 / 1.15 / 1.3 V, 160 ms each (bias on/off pair):
+    peak-to-peak with +-15-sample averaging, least-squares scale factor and bias of the on-stage
+    gyro (gyro_y) by the stage's estimate and by the corrected LDV (Table 3.6).
+Noise levels (documented in case_a_ident): sensor 1e-4 V per channel and sample, feedthrough
+k_ft 2e-8 s, LDV 0.02 rad/s + 0.15 rad/s bias + 6.9 us delay, gyro 0.1 dps + 16-bit quantisation.
 
-What is asserted (ours): the LDV-based scale factor is the plant gyro's (1.00000 at 22.9 C, the
--5.43 % shift at 35.7 C) to 1e-3 - the pp procedure itself is sound; the stage-based scale factor
-removes the -5.43 % shift to within 1 % (|ppm| < 1e4). The issue's 286 ppm RMS target is printed
-beside the result and NOT asserted. Measured (22.9 C, identified parameters): the stage's pp is
-high by a systematic +600..+790 ppm that falls with amplitude (one noise seed, 1.0 -> 1.3 V: the
-gain error of the identified sensor model, D_n/eta off by up to 1.2 %/2.3 % on channel 2A), plus a
-seed-to-seed scatter of several hundred ppm per 40 ms trial (+104 / +775 / -159 ppm with the seeds
-of the three trials: the estimation error, RMSE ~0.04 rad/s, is narrow-band, so one record holds
-only ~10 independent looks at the amplitude). Over the narrow 1.0-1.3 V range the least-squares
-slope magnifies both to ~900 ppm. The trials reuse the same noise seeds at both temperatures, so
-the two figures are correlated.
+Asserted (the issue's thresholds, ours, not the dissertation's): |alpha - 1| <= 1e-3; the RMS over
+both temperatures of (SF by stage - SF by LDV) <= 286 ppm; the LDV-based SF is the plant gyro's
+(1.00000 at 22.9 C, the -5.43 % shift at 35.7 C) to 1e-3 (the pp procedure itself is sound); the
+stage-calibrated SF removes the -5.43 % shift to within 286 ppm of the gyro's true-rate SF; the
+gap change of the sensor (dDn_dT = 10 nm/K: +0.128 um over 12.8 K) shows in the identified D_n of
+every channel (within 25 % of it) and shortens the crest-to-trough spacing lambda.
+The trials and identification records use the same noise seeds at both temperatures, so the two
+temperatures' figures are correlated: they are not two independent looks.
 """
 import math
 
 import numpy as np
 import pytest
 
-from memscosim.case_a_calib import calibrate, format_calibration
-from memscosim.case_a_ident import identify, load_params
+from memscosim.case_a_calib import DISSERTATION, calibrate, format_calibration
+from memscosim.case_a_ident import CH, TRUE_FOR_REPORT, evaluate, load_params
 
-SF_TRUE = {22.9: 1.0, 35.7: 1.0 * (1 - 4.2414e-3 * 12.8)}  # README gyro table, for the report only
+SF_TRUE = {22.9: 1.0, 35.7: 1.0 * (1 - 4.2414e-3 * 12.8)}  # README gyro table, for the assertions only
 AMPS = (1.0, 1.15, 1.3)
-_RESULTS = {}
 
 
-@pytest.fixture(scope='module', params=[22.9, 35.7])
-def calibration(request):
-    T = request.param
-    p, rep = identify(T)
-    params = dict(estimator=load_params(rep['path']), ldv_delay=rep['ldv_delay'], ldv_bias=rep['ldv_bias'])
-    r = calibrate(params, T, amps=AMPS)
-    _RESULTS[T] = r
-    print('\n' + format_calibration([r]))
-    for t in r['trials']:
-        print(f"   {t['amp']:.2f} V: pp gyro {t['pp_gyro']:.4f}, stage {t['pp_stage']:.4f}, LDV {t['pp_ldv']:.4f}, "
-              f"true {t['pp_truth']:.4f} rad/s (stage/true - 1 = {1e6 * (t['pp_stage'] / t['pp_truth'] - 1):+.0f} ppm)")
-    return r
+@pytest.fixture(scope='module')
+def results(case_a_identified):
+    res = {}
+    for T in (22.9, 35.7):
+        p, rep = case_a_identified(T)
+        est = load_params(rep['path'])
+        ev = evaluate(est, temperature=T)
+        params = dict(estimator=est, ldv_delay=rep['ldv_delay'], ldv_bias=rep['ldv_bias'])
+        cal = calibrate(params, T, amps=AMPS)
+        res[T] = dict(p=p, rep=rep, ev=ev, cal=cal)
+        print(f"\n{T} C test set (40 ms, 1.2 V): omega RMSE {ev['rmse']:.4f} rad/s of {ev['amp']:.2f}, alpha "
+              f"{ev['alpha']:.5f}, beta {ev['beta']:+.4f} rad/s (dissertation 0.1140 rad/s, 1.0008, -0.0207 rad/s)")
+        for t in cal['trials']:
+            print(f"   {t['amp']:.2f} V: pp gyro {t['pp_gyro']:.4f}, stage {t['pp_stage']:.4f}, LDV {t['pp_ldv']:.4f}, "
+                  f"true {t['pp_truth']:.4f} rad/s (stage/true - 1 = {1e6 * (t['pp_stage'] / t['pp_truth'] - 1):+.0f} ppm)")
+    cals = [res[22.9]['cal'], res[35.7]['cal']]
+    print('\n' + format_calibration(cals))
+    return res
 
 
-def test_scale_factor_by_ldv_and_by_stage(calibration):
-    r = calibration
-    T = r['temperature']
-    assert abs(r['sf_ldv'] - SF_TRUE[T]) < 1e-3
-    assert abs(r['ppm']) < 1e4
-    if len(_RESULTS) == 2:
-        res = [_RESULTS[22.9], _RESULTS[35.7]]
-        print('\n' + format_calibration(res))
-        rms = math.sqrt(np.mean([x['ppm'] ** 2 for x in res]))
-        print(f'scale-factor difference RMS {rms:.0f} ppm (issue target <= 286 ppm: '
-              f'{"met" if rms <= 286 else "NOT met"})')
+def test_stage_estimate_on_the_test_set(results):
+    for T, r in results.items():
+        assert abs(r['ev']['alpha'] - 1) <= 1e-3, (T, r['ev']['alpha'])
+        assert r['ev']['rmse'] < 0.01 * r['ev']['amp']
+
+
+def test_scale_factor_by_stage_matches_the_ldv_within_286_ppm_rms(results):
+    ppm = [results[T]['cal']['ppm'] for T in (22.9, 35.7)]
+    rms = math.sqrt(np.mean(np.square(ppm)))
+    print(f"scale-factor difference {ppm[0]:+.0f} / {ppm[1]:+.0f} ppm, RMS {rms:.0f} ppm "
+          f"(dissertation {DISSERTATION['ppm_22_9']:+.0f} / {DISSERTATION['ppm_35_7']:+.0f}, RMS {DISSERTATION['ppm_rms']:.0f})")
+    assert rms <= 286
+
+
+def test_ldv_procedure_and_the_temperature_shift_removed(results):
+    for T, r in results.items():
+        c = r['cal']
+        assert abs(c['sf_ldv'] - SF_TRUE[T]) < 1e-3, (T, c['sf_ldv'])
+        # the stage calibration recovers the gyro's scale factor (vs its true-rate one) at both temperatures
+        assert abs(c['sf_stage'] / c['sf_truth'] - 1) <= 286e-6, (T, c['sf_stage'], c['sf_truth'])
+    shift = results[35.7]['cal']['sf_stage'] / results[22.9]['cal']['sf_stage'] - 1
+    print(f"SF shift 22.9 -> 35.7 C by stage {100 * shift:+.3f} % (dissertation {100 * (DISSERTATION['sf_ldv'][1] - 1):+.2f} %)")
+    assert abs(shift - (SF_TRUE[35.7] - 1)) < 286e-6 * 2
+
+
+def test_gap_change_shows_in_identified_D_n_and_lambda(results):
+    expect = TRUE_FOR_REPORT['dDn_dT'] * (35.7 - 22.9)
+    for c in CH:
+        d = results[35.7]['p'][f'D_n_{c}'] - results[22.9]['p'][f'D_n_{c}']
+        lam0, lam1 = results[22.9]['rep']['lambda_meas'][c], results[35.7]['rep']['lambda_meas'][c]
+        print(f"  {c}: D_n {1e6 * results[22.9]['p'][f'D_n_{c}']:.4f} -> {1e6 * results[35.7]['p'][f'D_n_{c}']:.4f} um "
+              f"(change {1e9 * d:+.1f} nm, plant {1e9 * expect:+.1f} nm); lambda {1e6 * lam0:.3f} -> {1e6 * lam1:.3f} us")
+        assert abs(d / expect - 1) < 0.25, c
+        assert lam1 < lam0, c

@@ -1,8 +1,9 @@
 """Case A identification from simulated experiments (SPEC §4.6; python/memscosim/case_a_ident.py).
 
-One run of the whole procedure at 22.9 C (module fixture, ~45 s): zero-input record (R, LDV bias),
-a 1700 Hz / 1.2 V bias on/off pair of 100 ms records (feedthrough cancellation, LDV delay, D_n by
-crest-to-trough, eta by amplitude, Q by covariance matching), a ring-down whose frequency places the stepped sine
+One run of the whole procedure at 22.9 C (the session's case_a_identified fixture, ~70 s): zero-input
+record (R, LDV bias), a 1700 Hz / 1.2 V bias on/off pair of 400 ms records (feedthrough
+cancellation, LDV delay, D_n and eta by waveform least squares, Q by covariance matching on its
+first 100 ms), a ring-down whose frequency places the stepped sine
 (1711-1719 Hz here, 0.8 V; circle fit). Noise levels (our documented choices, case_a_ident docstring): sensor 1e-4 V,
 feedthrough k_ft 2e-8 s, LDV 0.02 rad/s + 0.15 rad/s bias + 6.9 us delay. Nothing of the plant's
 true parameters enters the procedure; they are printed beside the identified values.
@@ -11,14 +12,20 @@ Tolerances (why):
 - delay within 0.1 us: the Hann-weighted correlation of 100 ms is noise-limited far below that
   (the unweighted one was biased by 0.37 us - the reason for the taper);
 - LDV bias within 2e-3 rad/s: 5 standard errors of the mean of 3125 samples of 0.02 rad/s;
-- omega_n within 0.05 %, zeta and b_c within 3 %: each step of the sweep settles 75 ms (4 time
-  constants), the residual transient of the 1 Hz steps, not the noise, limits zeta and b_c;
-- D_n within 2 %, eta within 4 % per channel: the crest-to-trough spacing moves 2.6 us per um of
-  gap and is read from a Fourier-averaged cycle whose harmonics are cut at the 3-sigma noise
-  level; the inner channels 1B/2B carry 2.4x less signal;
+- omega_n within 0.01 %, zeta and b_c within 0.5 %: the circle fit reads each step's steady state
+  and is biased by the residual transient of the previous step (75 ms of settling = 4 time
+  constants; measured +0.47 % zeta, +0.85 % b_c); the output-error fit on the whole record that
+  starts from it uses the transients and lands at the noise level (measured -4 ppm, -7 ppm);
+- D_n within 2 %, eta within 4 % per channel: the gap shows only in the cycle's shape (its
+  harmonics; the crest-to-trough spacing moves 2.6 us per um), read from a Fourier-averaged cycle
+  whose harmonics are cut at the 3-sigma noise level; the inner channels 1B/2B carry 2.4x less
+  signal; eta/D_n^2 (the gain at the operating point) is far better determined than either, the
+  errors of the two are correlated (eta error ~ 2x the D_n error);
 - R within 10 % of sigma_y^2 (chi-square sd of the mean of 4 x 3125 samples is 1.3 %);
+- Q: the covariance matching finds a crossing inside its search range (not a bound) and the
+  filter's a-priori sd equals the realised one within 5 %;
 - the test set (other seeds): estimator with the identified parameters, omega RMSE below 1 % of
-  the amplitude and |alpha - 1| <= 1e-2 (the parameters carry the errors above, b_c's sets the gain).
+  the amplitude and |alpha - 1| <= 1e-3 (the issue's threshold).
 """
 import json
 import math
@@ -39,8 +46,8 @@ def test_circle_fit_exact_on_analytic_mobility():
 
 
 @pytest.fixture(scope='module')
-def ident():
-    return identify(22.9)
+def ident(case_a_identified):
+    return case_a_identified(22.9)
 
 
 def test_ldv_delay_and_bias(ident):
@@ -50,10 +57,12 @@ def test_ldv_delay_and_bias(ident):
 
 
 def test_stage_circle_fit(ident):
-    p, _ = ident
-    assert abs(p['omega_n'] / TRUE_FOR_REPORT['omega_n'] - 1) < 5e-4
-    assert abs(p['zeta'] / TRUE_FOR_REPORT['zeta'] - 1) < 0.03
-    assert abs(p['b_c'] / TRUE_FOR_REPORT['b_c'] - 1) < 0.03
+    p, rep = ident
+    assert abs(p['omega_n'] / TRUE_FOR_REPORT['omega_n'] - 1) < 1e-4
+    assert abs(p['zeta'] / TRUE_FOR_REPORT['zeta'] - 1) < 5e-3
+    assert abs(p['b_c'] / TRUE_FOR_REPORT['b_c'] - 1) < 5e-3
+    # the output-error residual is the LDV's own noise: the model explains the whole record
+    assert rep['output_error_rms'] < 1.05 * 0.02
 
 
 def test_gap_and_gain(ident):
@@ -68,6 +77,7 @@ def test_R_Q_and_parameter_file(ident):
     assert abs(p['R'] / 1e-8 - 1) < 0.1
     assert 0 < p['Q'] < 1e2
     # covariance matching: the filter's a-priori sd equals the realised one
+    assert rep['Q_at_bound'] is None
     assert abs(rep['Q_filter_rms'] / rep['Q_prior_error_rms'] - 1) < 0.05
     with open(rep['path']) as fh:
         assert json.load(fh)['temperature'] == 22.9
@@ -82,4 +92,4 @@ def test_identified_estimator_on_test_set(ident):
           f"alpha {ev['alpha']:.5f}, beta {ev['beta']:.4f} rad/s "
           f"(dissertation 0.1140 rad/s, 1.0008, -0.0207 rad/s)")
     assert ev['rmse'] < 0.01 * ev['amp']
-    assert abs(ev['alpha'] - 1) <= 1e-2
+    assert abs(ev['alpha'] - 1) <= 1e-3

@@ -1,7 +1,8 @@
 """The estimator is not told the plant's parameters (issue 5): a device whose flexures are 2 %
 stiffer (PiezoStagePlant `stiffness_scale` = 1.02, its tilt mode at 1714.5*sqrt(1.02) =
-1731.56 Hz) is identified from its own simulated experiments (case_a_ident.identify: the ring-down
-finds the resonance, the stepped sine goes there, the circle fit gives omega_n), and the estimator
+1731.56 Hz) is identified from its own simulated experiments (case_a_ident.identify with a 100 ms
+bias on/off pair: the ring-down finds the resonance, the stepped sine goes there, the circle and
+output-error fits give omega_n), and the estimator
 with those parameters is run on a test record of that device (other noise seeds).
 
 Asserted: the identified omega_n follows the device (within 5e-4 of the stiffer device's mode, as
@@ -9,7 +10,7 @@ test_case_a_ident asks of the nominal one) and the estimate is as accurate as on
 device (omega RMSE < 1 % of the amplitude, |alpha - 1| <= 1e-2). As a control, the nominal
 parameters (Table 3.3, as if the last device's identification were reused) on the stiffer device
 are scored too and must be clearly worse: the accuracy comes from identifying this device.
-~50 s (one identification + two test records).
+~45 s (one identification + two test records).
 """
 import math
 
@@ -25,7 +26,7 @@ WN_TRUE = 2 * math.pi * 1714.5 * math.sqrt(SCALE)   # for the assertion only
 @pytest.fixture(scope='module')
 def stiff():
     plant = dict(stiffness_scale=SCALE)
-    p, rep = identify(22.9, plant=plant, write=False, verbose=False)
+    p, rep = identify(22.9, plant=plant, write=False, verbose=False, ft_record=0.1)
     ev = evaluate(p, plant=plant)
     stale = evaluate(dict(NOMINAL_ESTIMATOR, R=p['R'], Q=p['Q']), plant=plant)
     print(f"\n+2 % stiffness: ring-down {rep['f_ringdown']:.2f} Hz, sweep {rep['sweep_Hz'][0]}-{rep['sweep_Hz'][-1]} Hz; "

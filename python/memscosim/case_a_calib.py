@@ -52,9 +52,9 @@ def model_steady_state(est, amp, freq, t):
     return float(z.imag), float((1j * w * z).imag)
 
 
-def trial(params, amp, temperature, record=0.04, seed=0, skip=1250, plant=None):
+def trial(params, amp, temperature, record=0.16, seed=0, skip=1250, plant=None, noise=1.0):
     exp = feedthrough_experiment(temperature=temperature, amp=amp, record=record, seed=1000 + seed,
-                                 ldv_seed=2000 + seed, plant=plant)
+                                 ldv_seed=2000 + seed, plant=plant, noise=noise)
     dsig = feedthrough_cancel(exp['y_on'], exp['y_off'])
     est = params['estimator']
     th0, om0 = model_steady_state(est, amp, F_DRIVE, exp['t_y'][0])
@@ -74,8 +74,9 @@ def scale_factor(pp_ref, pp_imu):
     return float(sf), float(b)
 
 
-def calibrate(params, temperature, amps=(1.0, 1.1, 1.2, 1.3), record=0.04, plant=None):
-    trials = [trial(params, a, temperature, record=record, seed=i, plant=plant) for i, a in enumerate(amps)]
+def calibrate(params, temperature, amps=(1.0, 1.1, 1.2, 1.3), record=0.16, plant=None, noise=1.0):
+    trials = [trial(params, a, temperature, record=record, seed=i, plant=plant, noise=noise)
+              for i, a in enumerate(amps)]
     g = [t['pp_gyro'] for t in trials]
     sf_s, b_s = scale_factor([t['pp_stage'] for t in trials], g)
     sf_l, b_l = scale_factor([t['pp_ldv'] for t in trials], g)

@@ -39,9 +39,13 @@ def true_dn(temperature):
 # (a) the simulated LDV and the removal of its delay and bias
 def ldv_reference(t, omega, delay=LDV_DELAY, bias=LDV_BIAS, noise=LDV_NOISE, seed=0):
     """LDV samples at times t of the true rate omega(t) (given at the same t): omega(t - delay)
-    (linear interpolation; before the record starts the stage is at rest) + bias + noise."""
+    (cubic-spline interpolation: a linear one would shrink a 1700 Hz amplitude by up to
+    (2 pi f Ts)^2/8 = 36 ppm, an artefact no LDV has; before the record starts the stage is at
+    rest) + bias + noise."""
+    from scipy.interpolate import CubicSpline
     rng = np.random.default_rng(seed)
-    w = np.interp(t - delay, t, omega, left=0.0)
+    td = t - delay
+    w = np.where(td >= t[0], CubicSpline(t, omega)(np.maximum(td, t[0])), 0.0)
     return w + bias + rng.normal(0.0, noise, len(t))
 
 
@@ -116,7 +120,7 @@ def correct_ldv(t_ldv, ldv, delay, bias):
 # ---------------------------------------------------------------------------------------------
 # (c) bias on/off feedthrough cancellation
 def feedthrough_experiment(temperature=22.9, amp=1.2, freq=F_DRIVE, settle=0.12, record=0.02,
-                           seed=11, ldv_seed=5, sensor_noise=SENSOR_NOISE, plant=None):
+                           seed=11, ldv_seed=5, sensor_noise=SENSOR_NOISE, plant=None, noise=1.0):
     """One drive, settle, then `record` s with the bias on followed by `record` s with it off
     (record a whole number of drive periods: 20 ms = 34 periods at 1700 Hz). Returns the
     on-record u, the raw y of both records, the LDV (raw) and their times."""
@@ -130,9 +134,9 @@ def feedthrough_experiment(temperature=22.9, amp=1.2, freq=F_DRIVE, settle=0.12,
     du = amp * w * np.cos(w * k * TS)
     on_end = n_settle + n_rec
     r = run(n * TS, lambda t: (amp * math.sin(w * t), amp * w * math.cos(w * t)), temperature=temperature,
-            with_estimator=False, sensor=dict(noise_sigma=sensor_noise, seed=seed, k_ft=K_FT),
+            with_estimator=False, sensor=dict(noise_sigma=noise * sensor_noise, seed=seed, k_ft=K_FT),
             plant=plant, bias_schedule=lambda i: i < on_end)
-    ldv = ldv_reference(r['t'], r['truth_omega'], seed=ldv_seed)
+    ldv = ldv_reference(r['t'], r['truth_omega'], noise=noise * LDV_NOISE, seed=ldv_seed)
     on = slice(n_settle, on_end)
     off = slice(on_end, n)
     return dict(t_y=k[on] * TS, u=u[on], du=du[on], y_on=r['y'][on], y_off=r['y'][off],
@@ -149,7 +153,7 @@ def feedthrough_cancel(y_on, y_off):
 # ---------------------------------------------------------------------------------------------
 # (b) circle fit of the stepped-sine sweep
 def sweep_experiment(freqs=tuple(range(1711, 1720)), amp=0.8, settle_first=0.06, settle=0.03,
-                     window=0.015, temperature=22.9, ldv_seed=7, plant=None):
+                     window=0.015, temperature=22.9, ldv_seed=7, plant=None, noise=1.0):
     """Phase-continuous stepped sine through the plant; the LDV records omega. Returns per
     frequency the LDV samples and times of its measurement window, plus the drive phase model."""
     segs, phase, t0 = [], 0.0, 0.0
@@ -164,24 +168,24 @@ def sweep_experiment(freqs=tuple(range(1711, 1720)), amp=0.8, settle_first=0.06,
         t0 += n * TS
     u = np.concatenate(u_parts)
     r = run(len(u) * TS, u, temperature=temperature, with_estimator=False, plant=plant)
-    ldv = ldv_reference(r['t'], r['truth_omega'], seed=ldv_seed)
+    ldv = ldv_reference(r['t'], r['truth_omega'], noise=noise * LDV_NOISE, seed=ldv_seed)
     out, start = [], 0
     for f, ts0, ph0, n, nw in segs:
         sl = slice(start + n - nw, start + n)
         out.append(dict(freq=f, t_seg0=ts0, phase0=ph0, t_ldv=r['t'][sl], ldv=ldv[sl],
                         truth=r['truth_omega'][sl]))
         start += n
-    return dict(segments=out, amp=amp)
+    return dict(segments=out, amp=amp, u=u, t_ldv=r['t'], ldv=ldv)
 
 
-def ringdown_experiment(amp=1.0, pulse=2.5e-4, record=0.015, temperature=22.9, ldv_seed=8, plant=None):
+def ringdown_experiment(amp=1.0, pulse=2.5e-4, record=0.015, temperature=22.9, ldv_seed=8, plant=None, noise=1.0):
     """A short pulse on the main axis, then the free oscillation recorded by the LDV: the coarse
     look at the resonance that tells the stepped sine where to go (a device whose stiffness differs
     from the last one's has its resonance elsewhere)."""
     n_p, n = int(round(pulse / TS)), int(round((pulse + record) / TS))
     u = np.where(np.arange(n) < n_p, amp, 0.0)
     r = run(n * TS, u, temperature=temperature, with_estimator=False, plant=plant)
-    ldv = ldv_reference(r['t'], r['truth_omega'], seed=ldv_seed)
+    ldv = ldv_reference(r['t'], r['truth_omega'], noise=noise * LDV_NOISE, seed=ldv_seed)
     return dict(t_ldv=r['t'][n_p:], ldv=ldv[n_p:])
 
 
@@ -220,6 +224,52 @@ def mobility_points(sweep, delay, bias):
         U = -1j * sweep['amp'] * (math.sin(x) / x) * np.exp(-1j * x)
         pts.append((W, Wph / U))
     return np.array([p[0] for p in pts]), np.array([p[1] for p in pts])
+
+
+def zoh_rate_response(u, wn, zeta, bc=1.0):
+    """omega(t_{k+1}) of the linear stage model (SPEC §4.1) driven by u_k held over each step,
+    from rest: the exact ZOH discretisation, run as a recursive filter."""
+    import scipy.linalg as sl
+    from scipy.signal import lfilter
+    m = np.zeros((3, 3))
+    m[:2, :2] = np.array([[0.0, 1.0], [-wn * wn, -2 * zeta * wn]]) * TS
+    m[1, 2] = bc * TS
+    e = sl.expm(m)
+    phi, gam = e[:2, :2], e[:2, 2]
+    # omega_{k+1} = [0 1] x_{k+1}, x_{k+1} = phi x_k + gam u_k: H(z) = [0 1] (I - phi z^-1)^-1 gam
+    a1, a2 = -np.trace(phi), np.linalg.det(phi)
+    b0 = gam[1]
+    b1 = phi[1, 0] * gam[0] - phi[0, 0] * gam[1]
+    return lfilter([b0, b1], [1.0, a1, a2], u)
+
+
+def refine_output_error(sweep, delay, bias, wn0, zeta0):
+    """Output-error least squares of (omega_n, zeta, b_c) on the whole stepped-sine record: the
+    ZOH model's rate response to the recorded drive, delayed by the LDV's identified delay (cubic
+    spline) plus its bias, against the raw LDV samples. The circle fit reads only the steady
+    state of each step and is biased by what is left of the previous step's transient (75 ms of
+    settling is 4 time constants: e^-4 = 1.8 % of the step's change); the output error uses the
+    transients as information instead. b_c enters linearly and is solved for at every
+    (omega_n, zeta) (variable projection); the start is the circle fit."""
+    from scipy.interpolate import CubicSpline
+    from scipy.optimize import least_squares
+    t, ldv, u = sweep['t_ldv'], sweep['ldv'] - bias, sweep['u']
+    td = np.maximum(t - delay, t[0])
+
+    def unit(p):
+        w = zoh_rate_response(u, wn0 * p[0], zeta0 * p[1])
+        return np.where(t - delay >= t[0], CubicSpline(t, w)(td), 0.0)
+
+    def resid(p):
+        g = unit(p)
+        bc = float(np.dot(g, ldv) / np.dot(g, g))
+        return bc * g - ldv
+
+    sol = least_squares(resid, [1.0, 1.0], x_scale=[1e-4, 1e-2], method='lm')
+    g = unit(sol.x)
+    bc = float(np.dot(g, ldv) / np.dot(g, g))
+    rms = float(np.sqrt(np.mean(sol.fun ** 2)))
+    return wn0 * sol.x[0], zeta0 * sol.x[1], bc, rms
 
 
 def circle_fit(Om, Y):
@@ -272,12 +322,28 @@ def sensor_model_cycle(theta, omega, d_n, eta=ETA_NOM, ch='1A'):
     return out
 
 
-def identify_gap_gain(exp, delay, bias, harmonics=None, grid=720, dn_bounds=(14e-6, 26e-6)):
-    """Per channel: D_n minimising (lambda_measured - lambda_model)^2, the model driven by the
-    de-delayed, de-biased LDV (omega; theta its zero-mean integral), then eta from the
-    peak-to-peak ratio. Works on one Fourier-averaged cycle of the feedthrough-cancelled signal
-    (the temperature enters the sensor, not the model: D_n identified at each temperature).
-    Returns {ch: dict(D_n, eta, lam_meas, lam_model)}."""
+def project(wave, tc, f, harmonics):
+    """The cycle `wave` (on the uniform grid tc of one period) kept to its first `harmonics`
+    harmonics and its mean: what a Fourier fit with that many harmonics can represent."""
+    return _eval_fourier(_fourier(tc, wave, f, harmonics), tc, f)
+
+
+def identify_gap_gain(exp, delay, bias, harmonics=None, grid=720, dn_bounds=(14e-6, 26e-6), method='waveform'):
+    """Per channel D_n and eta from one Fourier-averaged cycle of the feedthrough-cancelled signal
+    against the sensor model driven by the de-delayed, de-biased LDV (omega; theta its zero-mean
+    integral; the temperature enters the sensor, not the model: D_n identified at each
+    temperature). Two criteria:
+
+    - 'crest_trough' (the dissertation's Eq. 55 features): D_n minimising (lambda_meas -
+      lambda_model)^2, then eta from the peak-to-peak ratio;
+    - 'waveform' (default): D_n and eta minimising the squared difference of the measured cycle
+      and the model cycle, both kept to the same harmonics (the measured cycle's 3-sigma cut),
+      eta solved linearly at each D_n. White noise leaves every Fourier coefficient with the
+      same variance, so this least squares is the maximum-likelihood fit of both parameters; the
+      features above use two numbers of the cycle and compare a truncated measured cycle with an
+      untruncated model one (a bias in eta that moves with the record length: the longer the
+      record, the more harmonics pass the cut).
+    Returns {ch: dict(D_n, eta, lam_meas, lam_model, harmonics)}."""
     from scipy.optimize import minimize_scalar
     f = exp['freq']
     T = 1.0 / f
@@ -294,13 +360,24 @@ def identify_gap_gain(exp, delay, bias, harmonics=None, grid=720, dn_bounds=(14e
         cy = _fourier(exp['t_y'], dsig[:, j], f, hj)
         ym = _eval_fourier(cy, tc, f)
         lam_m = crest_trough(ym, T)
-
-        def cost(dn):
-            return (crest_trough(sensor_model_cycle(th, om, dn, ch=ch), T) - lam_m) ** 2 * 1e12
+        if method == 'crest_trough':
+            def cost(dn):
+                return (crest_trough(sensor_model_cycle(th, om, dn, ch=ch), T) - lam_m) ** 2 * 1e12
+        elif method == 'waveform':
+            def cost(dn):
+                g = project(sensor_model_cycle(th, om, dn, ch=ch), tc, f, hj)
+                a = float(np.dot(g, ym) / np.dot(g, g))
+                return float(np.sum((ym - a * g) ** 2)) / float(np.sum(ym ** 2))
+        else:
+            raise ValueError(f'method {method!r}: crest_trough or waveform')
         opt = minimize_scalar(cost, bounds=dn_bounds, method='bounded', options=dict(xatol=1e-10))
         dn = float(opt.x)
         yp = sensor_model_cycle(th, om, dn, ch=ch)
-        eta = ETA_NOM * float(np.ptp(ym) / np.ptp(yp))
+        if method == 'waveform':
+            g = project(yp, tc, f, hj)
+            eta = ETA_NOM * float(np.dot(g, ym) / np.dot(g, g))
+        else:
+            eta = ETA_NOM * float(np.ptp(ym) / np.ptp(yp))
         res[ch] = dict(D_n=dn, eta=eta, lam_meas=lam_m, lam_model=crest_trough(yp, T), harmonics=hj)
     return res
 
@@ -320,10 +397,10 @@ def lambda_vs_dn(exp, delay, bias, dns, ch='1A', harmonics=None, grid=720):
 # ---------------------------------------------------------------------------------------------
 # (e) R, (f) Q
 def zero_input_experiment(duration=0.005, temperature=22.9, seed=23, ldv_seed=9,
-                          sensor_noise=SENSOR_NOISE):
+                          sensor_noise=SENSOR_NOISE, noise=1.0):
     r = run(duration, np.zeros(int(round(duration / TS))), temperature=temperature, with_estimator=False,
-            sensor=dict(noise_sigma=sensor_noise, seed=seed, k_ft=K_FT))
-    ldv = ldv_reference(r['t'], r['truth_omega'], seed=ldv_seed)
+            sensor=dict(noise_sigma=noise * sensor_noise, seed=seed, k_ft=K_FT))
+    ldv = ldv_reference(r['t'], r['truth_omega'], noise=noise * LDV_NOISE, seed=ldv_seed)
     return dict(y=r['y'], ldv=ldv)
 
 
@@ -352,24 +429,39 @@ def run_estimator_offline(u, y, params):
     return out
 
 
-def identify_Q(exp, params, R_eff, delay, bias, ldv_var, skip=1250, bounds=(-6.0, 2.0), iters=10):
+def identify_Q(exp, params, R_eff, delay, bias, ldv_var, skip=1250, bounds=(-12.0, 2.0), iters=14, record=0.1):
     """Q (input noise variance) by covariance matching of the a-priori error against the corrected
     LDV: mean((omega_LDV - omega_prior)^2) - var(LDV noise) = mean(P_omega^-), solved by bisection
-    in log10 Q. The estimator runs on the feedthrough-cancelled signal (noise variance R_eff = 2 R).
-    Returns (Q, realised a-priori rms error with the LDV noise removed, filter rms)."""
+    in log10 Q, on the first `record` seconds of the experiment (each bisection step runs the
+    estimator over it). The estimator runs on the feedthrough-cancelled signal (noise variance
+    R_eff = 2 R). If the filter's a-priori variance exceeds the realised one already at the lower
+    bound (a process model that explains the plant to the LDV's noise level: our plant has no
+    process noise, so with an exact model Q -> 0), Q is that bound and `at_bound` says so; likewise
+    at the upper bound. Returns (Q, realised a-priori rms error with the LDV noise removed,
+    filter rms, at_bound: None | 'lower' | 'upper')."""
+    n = min(len(exp['u']), int(round(record / TS)))
+    exp = {k: (v[:n] if isinstance(v, np.ndarray) and len(v) == len(exp['u']) else v) for k, v in exp.items()}
+    from scipy.interpolate import CubicSpline
     dsig = feedthrough_cancel(exp['y_on'], exp['y_off'])
     tl, wl = correct_ldv(exp['t_ldv'], exp['ldv'], delay, bias)
     t_est = exp['t_y'] + TS
-    ref = np.interp(t_est, tl, wl)
-    ok = (t_est >= tl[0]) & (t_est <= tl[-1])
-    ok[:skip] = False
+    # the estimate (smooth) is interpolated to the LDV's de-delayed sample instants, not the LDV
+    # to the estimate's: interpolating between noisy samples would shrink the noise variance
+    # (by 0.57 at the 0.31-sample fraction of a 6.9 us delay) and ldv_var would no longer apply
+    ok = (tl >= t_est[skip]) & (tl <= t_est[-1])
 
     def gap(lq):
         out = run_estimator_offline(exp['u'], dsig, dict(params, Q=10 ** lq, R=R_eff))
-        mse = float(np.mean((ref[ok] - out[ok, 1]) ** 2)) - ldv_var
-        return float(np.mean(out[ok, 3])) - mse, mse, out
+        est = CubicSpline(t_est, out[:, 1])(tl[ok])
+        mse = float(np.mean((wl[ok] - est) ** 2)) - ldv_var
+        return float(np.mean(out[skip:, 3])) - mse, mse, out
     lo, hi = bounds
-    glo = gap(lo)[0]
+    glo, mse, out = gap(lo)
+    if glo > 0:
+        return 10 ** lo, math.sqrt(max(mse, 0.0)), math.sqrt(float(np.mean(out[skip:, 3]))), 'lower'
+    ghi, mse, out = gap(hi)
+    if ghi < 0:
+        return 10 ** hi, math.sqrt(max(mse, 0.0)), math.sqrt(float(np.mean(out[skip:, 3]))), 'upper'
     for _ in range(iters):
         mid = 0.5 * (lo + hi)
         g, mse, _ = gap(mid)
@@ -379,7 +471,7 @@ def identify_Q(exp, params, R_eff, delay, bias, ldv_var, skip=1250, bounds=(-6.0
             hi = mid
     lq = 0.5 * (lo + hi)
     g, mse, out = gap(lq)
-    return 10 ** lq, math.sqrt(max(mse, 0.0)), math.sqrt(float(np.mean(out[ok, 3])))
+    return 10 ** lq, math.sqrt(max(mse, 0.0)), math.sqrt(float(np.mean(out[skip:, 3]))), None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -402,32 +494,35 @@ def load_params(path):
 
 
 # ---------------------------------------------------------------------------------------------
-def identify(temperature=22.9, ft_record=0.1, sweep_kw=None, plant=None, write=True, verbose=True):
+def identify(temperature=22.9, ft_record=0.4, sweep_kw=None, plant=None, write=True, verbose=True, noise=1.0):
     """The whole procedure at one temperature (training records only; the seeds of the test
-    records used elsewhere differ). Returns (estimator parameters, report dict)."""
-    zero = zero_input_experiment(temperature=temperature)
+    records used elsewhere differ). `noise` scales every noise of the simulated instruments
+    (sensor and LDV) against the documented levels. Returns (estimator parameters, report dict)."""
+    zero = zero_input_experiment(temperature=temperature, noise=noise)
     R, R_ch = identify_R(zero)
     ldv_bias, ldv_var = ldv_bias_at_rest(zero)
-    exp = feedthrough_experiment(temperature=temperature, record=ft_record, plant=plant)
+    exp = feedthrough_experiment(temperature=temperature, record=ft_record, plant=plant, noise=noise)
     dsig = feedthrough_cancel(exp['y_on'], exp['y_off'])
     delay, bias_corr, _ = find_delay_bias(exp['t_ldv'], exp['ldv'], exp['t_y'], dsig[:, 0] - dsig[:, 2])
-    f_ring = ringdown_frequency(ringdown_experiment(temperature=temperature, plant=plant), ldv_bias)
+    f_ring = ringdown_frequency(ringdown_experiment(temperature=temperature, plant=plant, noise=noise), ldv_bias)
     skw = dict(freqs=sweep_frequencies(f_ring), settle_first=0.1, settle=0.075, window=0.02)
     skw.update(sweep_kw or {})
-    sw = sweep_experiment(temperature=temperature, plant=plant, **skw)
+    sw = sweep_experiment(temperature=temperature, plant=plant, noise=noise, **skw)
     Om, Y = mobility_points(sw, delay, ldv_bias)
-    wn, zeta, bc, _, _ = circle_fit(Om, Y)
+    wn_c, zeta_c, bc_c, _, _ = circle_fit(Om, Y)
+    wn, zeta, bc, oe_rms = refine_output_error(sw, delay, ldv_bias, wn_c, zeta_c)
     gg = identify_gap_gain(exp, delay, ldv_bias)
     params = dict(omega_n=wn, zeta=zeta, b_c=bc, R=R)
     for c in CH:
         params[f'D_n_{c}'] = gg[c]['D_n']
         params[f'eta_{c}'] = gg[c]['eta']
-    Q, e_rms, p_rms = identify_Q(exp, params, 2 * R, delay, ldv_bias, ldv_var)
+    Q, e_rms, p_rms, q_bound = identify_Q(exp, params, 2 * R, delay, ldv_bias, ldv_var)
     params['Q'] = Q
-    rep = dict(temperature=temperature, f_ringdown=f_ring, sweep_Hz=list(skw['freqs']), ldv_delay=delay, ldv_bias=ldv_bias, ldv_bias_corr=bias_corr,
+    rep = dict(temperature=temperature, circle_fit=dict(omega_n=wn_c, zeta=zeta_c, b_c=bc_c), output_error_rms=oe_rms,
+               f_ringdown=f_ring, sweep_Hz=list(skw['freqs']), ldv_delay=delay, ldv_bias=ldv_bias, ldv_bias_corr=bias_corr,
                ldv_noise_var=ldv_var, R_per_channel=list(map(float, R_ch)),
                lambda_meas={c: gg[c]['lam_meas'] for c in CH}, harmonics={c: gg[c]['harmonics'] for c in CH},
-               Q_prior_error_rms=e_rms, Q_filter_rms=p_rms)
+               Q_prior_error_rms=e_rms, Q_filter_rms=p_rms, Q_at_bound=q_bound)
     if write:
         rep['path'] = write_params(dict(params, temperature=temperature, report=rep), temperature)
     if verbose:
@@ -435,12 +530,12 @@ def identify(temperature=22.9, ft_record=0.1, sweep_kw=None, plant=None, write=T
     return params, rep
 
 
-def evaluate(params, temperature=22.9, record=0.04, seed=101, ldv_seed=102, skip=1250, plant=None):
+def evaluate(params, temperature=22.9, record=0.04, seed=101, ldv_seed=102, skip=1250, plant=None, noise=1.0):
     """Test set: a fresh bias on/off record (other noise seeds), the estimator offline on the
     feedthrough-cancelled signal (R_eff = 2 R), compared with the plant's true omega. Returns
     dict(rmse, alpha, beta, amp) over the record after `skip` samples of convergence."""
     exp = feedthrough_experiment(temperature=temperature, record=record, seed=seed, ldv_seed=ldv_seed,
-                                 plant=plant)
+                                 plant=plant, noise=noise)
     dsig = feedthrough_cancel(exp['y_on'], exp['y_off'])
     out = run_estimator_offline(exp['u'], dsig, dict(params, R=2 * params['R']))
     truth = exp['truth_omega'][skip:]          # x(t_{k+1}), what output k describes
@@ -464,11 +559,18 @@ def format_report(params, rep):
         rows.append((f'eta_{c} [1e7]', params[f'eta_{c}'] / 1e7, tr['eta'] / 1e7))
     rows.append(('R [V^2]', params['R'], SENSOR_NOISE ** 2))
     out = [f'case A identification at {T} C (identified | true | error)']
+    if 'circle_fit' in rep:
+        c = rep['circle_fit']
+        out.append(f"  circle fit (start of the output-error fit): f_n {c['omega_n'] / 2 / math.pi:.3f} Hz "
+                   f"({100 * (c['omega_n'] / tr['omega_n'] - 1):+.3f} %), zeta {c['zeta']:.6f} "
+                   f"({100 * (c['zeta'] / tr['zeta'] - 1):+.3f} %), b_c {c['b_c']:.1f} ({100 * (c['b_c'] / tr['b_c'] - 1):+.3f} %); "
+                   f"output-error residual {rep['output_error_rms']:.4f} rad/s")
     if 'f_ringdown' in rep:
         out.append(f"  ring-down {rep['f_ringdown']:.2f} Hz -> stepped sine {rep['sweep_Hz'][0]}-{rep['sweep_Hz'][-1]} Hz")
     for name, a, b in rows:
         out.append(f'  {name:18s} {a:14.6g} {b:14.6g} {100 * (a - b) / b:+8.3f} %')
     out.append(f"  Q [V^2]            {params['Q']:14.6g}   (a-priori omega error rms {rep['Q_prior_error_rms']:.4f} "
-               f"rad/s, filter {rep['Q_filter_rms']:.4f})")
+               f"rad/s, filter {rep['Q_filter_rms']:.4f}"
+               + (f"; at the {rep['Q_at_bound']} bound of the search" if rep.get('Q_at_bound') else '') + ')')
     out.append('  lambda [us]: ' + ', '.join(f'{c} {1e6 * v:.3f}' for c, v in rep['lambda_meas'].items()))
     return '\n'.join(out)
