@@ -328,7 +328,8 @@ def project(wave, tc, f, harmonics):
     return _eval_fourier(_fourier(tc, wave, f, harmonics), tc, f)
 
 
-def identify_gap_gain(exp, delay, bias, harmonics=None, grid=720, dn_bounds=(14e-6, 26e-6), method='waveform'):
+def identify_gap_gain(exp, delay, bias, harmonics=None, grid=720, dn_bounds=(14e-6, 26e-6), method='waveform',
+                      dn_fixed=None):
     """Per channel D_n and eta from one Fourier-averaged cycle of the feedthrough-cancelled signal
     against the sensor model driven by the de-delayed, de-biased LDV (omega; theta its zero-mean
     integral; the temperature enters the sensor, not the model: D_n identified at each
@@ -343,6 +344,8 @@ def identify_gap_gain(exp, delay, bias, harmonics=None, grid=720, dn_bounds=(14e
       features above use two numbers of the cycle and compare a truncated measured cycle with an
       untruncated model one (a bias in eta that moves with the record length: the longer the
       record, the more harmonics pass the cut).
+    `dn_fixed` (a gap [m]) skips the gap search and identifies only eta at that gap (the
+    sensitivity study's "gain only" mechanism).
     Returns {ch: dict(D_n, eta, lam_meas, lam_model, harmonics)}."""
     from scipy.optimize import minimize_scalar
     f = exp['freq']
@@ -370,8 +373,11 @@ def identify_gap_gain(exp, delay, bias, harmonics=None, grid=720, dn_bounds=(14e
                 return float(np.sum((ym - a * g) ** 2)) / float(np.sum(ym ** 2))
         else:
             raise ValueError(f'method {method!r}: crest_trough or waveform')
-        opt = minimize_scalar(cost, bounds=dn_bounds, method='bounded', options=dict(xatol=1e-10))
-        dn = float(opt.x)
+        if dn_fixed is None:
+            opt = minimize_scalar(cost, bounds=dn_bounds, method='bounded', options=dict(xatol=1e-10))
+            dn = float(opt.x)
+        else:
+            dn = float(dn_fixed)
         yp = sensor_model_cycle(th, om, dn, ch=ch)
         if method == 'waveform':
             g = project(yp, tc, f, hj)
