@@ -4,6 +4,7 @@ use crate::fmi2::Entry;
 
 pub mod amdm_circuit;
 pub mod comb_sensor;
+pub mod drive_source;
 pub mod parallel_plate_sensor;
 pub mod stage_estimator;
 
@@ -13,4 +14,5 @@ pub static REGISTRY: &[Entry] = &[
     Entry::of::<comb_sensor::CombSensor>(),
     Entry::of::<amdm_circuit::AmdmCircuit>(),
     Entry::of::<stage_estimator::StageEstimator>(),
+    Entry::of::<drive_source::DriveSource>(),
 ];
