@@ -1,0 +1,298 @@
+"""SSP 1.0 packages of the three coupled systems (SPEC §2), for other SSP tools, fmpy.ssp and the
+Rust runner (`cosim-runner`).
+
+    python -m memscosim.ssp [a b c] [--out build/ssp]    ->  build/ssp/case_<x>.ssp
+
+Each package holds `SystemStructure.ssd` (SSP 1.0: the components, their connectors and the
+connections), `resources/<Id>.fmu` (the FMUs of build/fmus, the drive `DriveSource` included, so the
+package is self-contained) and `resources/case_<x>.ssv` (the parameter set, bound at system level;
+names are `<component>.<variable>`). The master's settings are the system annotation
+`org.memscosim.master`: the algorithm (`spec`, the ordering of SPEC §2 / case_a_cosim.py), the
+communication step and the components with direct feedthrough (algebraic sensing circuits).
+
+A system is one entry of SYSTEMS: its components (document order = signal flow), connections,
+extra recorded outputs, the parameter set and where it came from. The estimator parameters come
+from the identification's files (build/results/case_a_params_<T>.json for case A); without a
+file the package is not written (the estimator never gets the plant's true values). The plant,
+circuit and drive values are the experiment's documented settings (the same as the fmpy masters
+use). Cases B and C have no estimator FMU on this branch yet: their packages couple drive, plant
+and circuit; adding the estimator is one more component, two connections and its parameters
+from the case's identification file (see `_case_b` / `_case_c`).
+"""
+import argparse
+import json
+import os
+import sys
+import zipfile
+from xml.sax.saxutils import quoteattr
+
+from fmpy import read_model_description
+
+from . import FMU_DIR, RESULTS, ROOT
+
+SSD_NS = ('xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
+          'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
+          'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"')
+SSV_NS = 'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"'
+MASTER_ANNOTATION = 'org.memscosim.master'
+FIXED = (2026, 1, 1, 0, 0, 0)
+OUT = os.path.join(ROOT, 'build', 'ssp')
+
+# the estimator keys an identification file provides (case A: case_a_ident.ESTIMATOR_KEYS)
+CASE_A_ESTIMATOR_KEYS = ['omega_n', 'zeta', 'b_c', 'Q', 'R'] + [
+    f'{p}_{c}' for c in ('1A', '1B', '2A', '2B') for p in ('D_n', 'eta')]
+
+
+class MissingParameters(RuntimeError):
+    pass
+
+
+def _case_a(temperature=22.9, amp=1.2, freq=1700.0, sensor_noise=1e-4, sensor_seed=11, k_ft=2e-8,
+            params_file=None):
+    """Case A (SPEC §2): drive -> PiezoStagePlant -> ParallelPlateSensor -> StageEstimator, the
+    calibration drive of case_a_calib (1700 Hz), the sensor's documented noise and feedthrough
+    (case_a_ident: 1e-4 V, k_ft 2e-8 s), the estimator's parameters from the identification at
+    `temperature`."""
+    ts = 1.6e-6
+    path = params_file or os.path.join(RESULTS, f'case_a_params_{temperature:g}.json')
+    if not os.path.exists(path):
+        raise MissingParameters(f'{path} missing: run the case A identification first '
+                                f'(python -m memscosim.report or case_a_ident.identify)')
+    with open(path) as fh:
+        ident = json.load(fh)
+    est = {k: ident[k] for k in CASE_A_ESTIMATOR_KEYS}
+    est['Ts'] = ts
+    ch = ['1A', '1B', '2A', '2B']
+    return dict(
+        name='case_a', step=ts, stop=0.02, feedthrough=['sensor'],
+        description='Case A: piezo micro-stage, parallel-plate sensing, stage EKF (SPEC 2, 4)',
+        components=[
+            ('drive', 'DriveSource', dict(waveform=1, amplitude=amp, f_start=freq, f_end=freq)),
+            ('plant', 'PiezoStagePlant', dict(temperature=temperature)),
+            ('sensor', 'ParallelPlateSensor', dict(temperature=temperature, noise_sigma=sensor_noise,
+                                                   seed=sensor_seed, k_ft=k_ft)),
+            ('estimator', 'StageEstimator', est),
+        ],
+        connections=[('drive.u', 'plant.u_tilt_y')]
+        + [(f'plant.{v}', f'sensor.{v}') for v in ('theta_x', 'theta_y', 'omega_x', 'omega_y')]
+        + [('drive.u', 'sensor.u_drive'), ('drive.du', 'sensor.du_drive'), ('drive.u', 'estimator.u_drive')]
+        + [(f'sensor.y_{c}', f'estimator.y_{c}') for c in ch],
+        record=dict(plant=['gyro_x', 'gyro_y', 'gyro_z'],
+                    estimator=['theta', 'omega', 'P_theta', 'P_omega', 'nis']),
+        sources={'estimator': os.path.relpath(path, ROOT),
+                 'drive, plant, sensor': 'case_a_ident / case_a_calib documented experiment settings'},
+    )
+
+
+def _case_b(seed=1):
+    """Case B (SPEC §5.1): the cut-off experiment of plant_sweeps (`ch4_cutoff`): 0-60 V swept
+    1600 -> 1258 Hz, held 0.2 s, cut (V_dr = 0, the sensing bias kept), 80 ms of free
+    oscillation; CombSensor at 500 kHz with Table 4.2's noise. To complete: the
+    ThresholdEstimator component (inputs v_drive <- drive.u, y_cap <- sensor.y_cap) with its
+    parameters from the case B identification file."""
+    t_sweep, t_cut = 3.663158, 3.863158
+    return dict(
+        name='case_b', step=2e-6, stop=t_cut + 0.08, feedthrough=['sensor'],
+        description='Case B: electrostatic micro-scanner (scanner_ch4), comb threshold sensing (SPEC 2, 5)',
+        components=[
+            ('drive', 'DriveSource', dict(waveform=2, offset=30.0, amplitude=30.0, f_start=1600.0, f_end=1258.0,
+                                          t_sweep=t_sweep, t_cut=t_cut, v_after=0.0)),
+            ('plant', 'MicroScannerPlant', dict(model='scanner_ch4', seed=seed)),
+            ('sensor', 'CombSensor', dict(seed=seed + 10)),
+        ],
+        connections=[('drive.u', 'plant.v_drive'), ('drive.du', 'plant.dv_drive'),
+                     ('plant.theta', 'sensor.theta'), ('plant.omega', 'sensor.omega'),
+                     ('drive.u', 'sensor.v_drive'), ('drive.du', 'sensor.dv_drive')],
+        record=dict(drive=['f'], plant=['torque', 'C_drive'], sensor=['C_s']),
+        sources={'drive, plant, sensor': 'plant_sweeps ch4_cutoff schedule; CombSensor defaults (Table 4.2)',
+                 'estimator': 'not on this branch (ThresholdEstimator)'},
+    )
+
+
+def _case_c(seed=1):
+    """Case C (SPEC §6.1): 0-60 V (30 + 30 sin) swept down from 31.8 kHz at plant_sweeps'
+    ch5_sweep rate (9375 Hz/s) to 31.10 kHz and held there (the lock band of the truth plant),
+    AmdmCircuit at 10 MHz with its default components. To complete: the ScannerEstimator
+    component (v_drive <- drive.u, y_cap <- circuit.y_cap) with the case C identification's
+    parameters."""
+    rate = (31800.0 - 31050.0) / 0.08
+    return dict(
+        name='case_c', step=1e-7, stop=0.1, feedthrough=[],
+        description='Case C: endomicroscope scanner (scanner_ch5), shared drive/sense electrodes, AMDM (SPEC 2, 6)',
+        components=[
+            ('drive', 'DriveSource', dict(waveform=2, offset=30.0, amplitude=30.0, f_start=31800.0, f_end=31100.0,
+                                          t_sweep=(31800.0 - 31100.0) / rate)),
+            ('plant', 'MicroScannerPlant', dict(model='scanner_ch5', seed=seed)),
+            ('circuit', 'AmdmCircuit', dict(seed=seed + 10)),
+        ],
+        connections=[('drive.u', 'plant.v_drive'), ('drive.du', 'plant.dv_drive'),
+                     ('plant.theta', 'circuit.theta'), ('plant.omega', 'circuit.omega'),
+                     ('drive.u', 'circuit.v_drive'), ('drive.du', 'circuit.dv_drive')],
+        record=dict(drive=['f'], plant=['torque'], circuit=['v_o1', 'v_o2', 'v_o3']),
+        sources={'drive, plant, circuit': 'plant_sweeps ch5_sweep rate; AmdmCircuit defaults',
+                 'estimator': 'not on this branch (ScannerEstimator)'},
+    )
+
+
+SYSTEMS = {'a': _case_a, 'b': _case_b, 'c': _case_c}
+
+
+def _fmt(v):
+    """An xs value that round-trips: repr of floats, true/false of Booleans."""
+    if isinstance(v, bool):
+        return 'true' if v else 'false'
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def _connectors(system, models):
+    """Per component: (name, kind) in model-description order - every connected input and
+    output, and the recorded outputs."""
+    used = {}
+    for a, b in system['connections']:
+        for end in (a, b):
+            comp, var = end.split('.', 1)
+            used.setdefault(comp, set()).add(var)
+    for comp, vs in system['record'].items():
+        used.setdefault(comp, set()).update(vs)
+    out = {}
+    for comp, ident, _ in system['components']:
+        md = models[ident]
+        cons = []
+        for v in md.modelVariables:
+            if v.name in used.get(comp, ()):
+                if v.causality not in ('input', 'output'):
+                    raise ValueError(f'{comp}.{v.name} is a {v.causality}: only inputs and outputs are connectors')
+                cons.append((v.name, v.causality, v.type))
+        missing = used.get(comp, set()) - {c[0] for c in cons}
+        if missing:
+            raise ValueError(f'{comp} ({ident}) has no variables {sorted(missing)}')
+        out[comp] = cons
+    return out
+
+
+def _check_parameters(system, models):
+    for comp, ident, params in system['components']:
+        names = {v.name: v for v in models[ident].modelVariables}
+        for k in params:
+            if k not in names:
+                raise ValueError(f'{comp}.{k}: {ident} has no such variable')
+            if names[k].causality not in ('parameter', 'input'):
+                raise ValueError(f'{comp}.{k} is a {names[k].causality}: it cannot be set')
+
+
+def ssd_xml(system, models):
+    cons = _connectors(system, models)
+    e = []
+    e.append('<?xml version="1.0" encoding="UTF-8"?>')
+    e.append(f'<ssd:SystemStructureDescription {SSD_NS} version="1.0" name={quoteattr(system["name"])} '
+             f'generationTool="memscosim.ssp">')
+    e.append(f'  <ssd:System name={quoteattr(system["name"])} description={quoteattr(system["description"])}>')
+    e.append('    <ssd:ParameterBindings>')
+    e.append(f'      <ssd:ParameterBinding source="resources/{system["name"]}.ssv"/>')
+    e.append('    </ssd:ParameterBindings>')
+    e.append('    <ssd:Elements>')
+    for comp, ident, _ in system['components']:
+        e.append(f'      <ssd:Component name="{comp}" type="application/x-fmu-sharedlibrary" '
+                 f'source="resources/{ident}.fmu">')
+        e.append('        <ssd:Connectors>')
+        for name, kind, ty in cons[comp]:
+            e.append(f'          <ssd:Connector name="{name}" kind="{kind}"><ssc:{ty}/></ssd:Connector>')
+        e.append('        </ssd:Connectors>')
+        e.append('      </ssd:Component>')
+    e.append('    </ssd:Elements>')
+    e.append('    <ssd:Connections>')
+    for a, b in system['connections']:
+        (sa, ca), (sb, cb) = a.split('.', 1), b.split('.', 1)
+        e.append(f'      <ssd:Connection startElement="{sa}" startConnector="{ca}" endElement="{sb}" endConnector="{cb}"/>')
+    e.append('    </ssd:Connections>')
+    e.append('    <ssd:Annotations>')
+    e.append(f'      <ssc:Annotation type="{MASTER_ANNOTATION}">')
+    e.append(f'        <mc:Master xmlns:mc="urn:memscosim:master" algorithm="spec" stepSize={quoteattr(repr(system["step"]))}>')
+    for f in system['feedthrough']:
+        e.append(f'          <mc:Feedthrough component="{f}"/>')
+    e.append('        </mc:Master>')
+    e.append('      </ssc:Annotation>')
+    e.append('    </ssd:Annotations>')
+    e.append('  </ssd:System>')
+    e.append(f'  <ssd:DefaultExperiment startTime="0.0" stopTime={quoteattr(repr(system["stop"]))}/>')
+    e.append('</ssd:SystemStructureDescription>')
+    return '\n'.join(e) + '\n'
+
+
+def ssv_xml(system, models):
+    e = ['<?xml version="1.0" encoding="UTF-8"?>',
+         f'<ssv:ParameterSet {SSV_NS} version="1.0" name={quoteattr(system["name"])}>', '  <ssv:Parameters>']
+    for comp, ident, params in system['components']:
+        types = {v.name: v.type for v in models[ident].modelVariables}
+        for k, v in params.items():
+            ty = types[k]
+            if ty == 'Real':
+                v = float(v)
+            e.append(f'    <ssv:Parameter name="{comp}.{k}"><ssv:{ty} value={quoteattr(_fmt(v))}/></ssv:Parameter>')
+    e.append('  </ssv:Parameters>')
+    src = '; '.join(f'{k}: {v}' for k, v in system['sources'].items())
+    e.append(f'  <ssv:Annotations><ssc:Annotation xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
+             f'type="org.memscosim.sources"><mc:Sources xmlns:mc="urn:memscosim:master" text={quoteattr(src)}/>'
+             f'</ssc:Annotation></ssv:Annotations>')
+    e.append('</ssv:ParameterSet>')
+    return '\n'.join(e) + '\n'
+
+
+def write(system, out_dir=OUT, fmu_dir=FMU_DIR):
+    """Writes <out_dir>/<name>.ssp; returns its path. Byte-identical for identical inputs."""
+    fmus = {ident: os.path.join(fmu_dir, ident + '.fmu') for _, ident, _ in system['components']}
+    for ident, p in fmus.items():
+        if not os.path.exists(p):
+            raise FileNotFoundError(f'{p} missing: run ./run setup')
+    models = {ident: read_model_description(p) for ident, p in fmus.items()}
+    _check_parameters(system, models)
+    os.makedirs(out_dir, exist_ok=True)
+    dst = os.path.join(out_dir, system['name'] + '.ssp')
+    tmp = dst + '.tmp'
+    with zipfile.ZipFile(tmp, 'w', zipfile.ZIP_DEFLATED) as z:
+        def put(name, data):
+            info = zipfile.ZipInfo(name, FIXED)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            z.writestr(info, data)
+        put('SystemStructure.ssd', ssd_xml(system, models))
+        put(f'resources/{system["name"]}.ssv', ssv_xml(system, models))
+        for ident in sorted(fmus):
+            with open(fmus[ident], 'rb') as fh:
+                info = zipfile.ZipInfo(f'resources/{ident}.fmu', FIXED)
+                info.compress_type = zipfile.ZIP_STORED  # already compressed
+                z.writestr(info, fh.read())
+    os.replace(tmp, dst)
+    return dst
+
+
+def parameters(ssp_path):
+    """The package's parameter set as {'component.variable': value} (typed)."""
+    from fmpy.ssp.ssd import read_ssv
+    name = os.path.splitext(os.path.basename(ssp_path))[0]
+    out = {}
+    for p in read_ssv(ssp_path, resource=f'resources/{name}.ssv').parameters:
+        v = p.value
+        out[p.name] = (float(v) if p.type == 'Real' else int(v) if p.type == 'Integer'
+                       else v in ('true', '1') if p.type == 'Boolean' else v)
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap.add_argument('cases', nargs='*', default=['a', 'b', 'c'])
+    ap.add_argument('--out', default=OUT)
+    a = ap.parse_args(argv)
+    rc = 0
+    for c in a.cases:
+        try:
+            print('wrote', write(SYSTEMS[c](), a.out))
+        except MissingParameters as e:
+            print(f'case {c}: not written: {e}', file=sys.stderr)
+            rc = 1
+    return rc
+
+
+if __name__ == '__main__':
+    sys.exit(main())
