@@ -74,3 +74,9 @@ target/release/plant-tool stage target/release/libplant_models_ffi.so mjcf "$MJ_
 .venv/bin/python scripts/package_fmus.py "$BUILD/staging-plants" "$BUILD/fmus" >/dev/null
 say "plant FMUs in $BUILD/fmus: PiezoStagePlant.fmu MicroScannerPlant.fmu"
 # --- end plant FMUs ---
+
+# --- co-simulation runner (cosim-runner) ---
+# The Rust master over the SSP packages (python -m memscosim.ssp writes them to build/ssp/).
+say "cargo build --release (cosim-runner)"
+cargo build --release --quiet -p cosim-runner
+# --- end co-simulation runner ---

@@ -100,7 +100,7 @@ fn main_() -> Result<(), String> {
                 r.write_csv(&mut w).map_err(|e| format!("{p}: {e}"))?;
             }
             println!(
-                "{} {:?}: {} steps of {:?} s, {:.6} s simulated in {:.3} s wall: {:.4} simulated s per wall s{}",
+                "{} {:?}: {} steps of {:?} s, {:.6} s simulated in {:.6} s wall: {:.6e} simulated s per wall s{}",
                 pkg.system.name, r.algorithm, r.steps, r.step_size, r.simulated, r.wall_seconds, r.throughput(),
                 out.map(|p| format!(", {} rows to {p}", r.rows())).unwrap_or_default()
             );
