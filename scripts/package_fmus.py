@@ -1,13 +1,23 @@
-"""Zips staged FMU folders (from `fmu-tool stage`) into <out>/<Id>.fmu.
+"""Zips staged FMU folders (from `fmu-tool stage`) into <out>/<Id>.fmu, with their documentation.
 
-usage: package_fmus.py <staging dir> <out dir>
-Each archive holds modelDescription.xml, binaries/linux64/<Id>.so and whatever the staging
-folder has besides (resources/, documentation/). Timestamps are fixed so that the same inputs
-give byte-identical archives (a second set-up run changes nothing).
+usage: package_fmus.py <staging dir> <out dir> [--readme README.md]
+Each archive holds modelDescription.xml, binaries/linux64/<Id>.so, whatever the staging folder
+has besides (resources/) and documentation/index.html, generated here - never hand-written -
+from two sources of truth: the README's section of the FMU (`### <Id> (...)`: purpose,
+equations, parameters and their sources) and the model description (itself generated from the
+FMU's variable table): identification, capabilities, default experiment and the table of every
+variable (name, causality, variability, type, unit, start, min/max, description). An FMU without
+a README section is an error. Timestamps are fixed so that the same inputs give byte-identical
+archives (a second set-up run changes nothing).
 """
+import html
 import os
+import re
 import sys
+import xml.etree.ElementTree as ET
 import zipfile
+
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..'))
 
 FIXED = (2026, 1, 1, 0, 0, 0)
 
@@ -32,15 +42,164 @@ def pack(src: str, dst: str) -> None:
     os.replace(tmp, dst)
 
 
+# ---- documentation/index.html ------------------------------------------------------------
+
+def readme_section(readme: str, ident: str) -> tuple[str, str]:
+    """(title, markdown) of the section `### <ident> (...)`, up to the next heading of level
+    2 or 3."""
+    m = re.search(r'^### ' + re.escape(ident) + r'(\s.*)?$', readme, flags=re.M)
+    if not m:
+        raise SystemExit(f'package_fmus: README.md has no section "### {ident} (...)": every FMU '
+                         f'needs one (purpose, equations, parameters and their sources); it becomes '
+                         f'the FMU\'s documentation/index.html')
+    rest = readme[m.end():]
+    nxt = [x.start() for x in (re.search(r'^## ', rest, flags=re.M), re.search(r'^### ', rest, flags=re.M)) if x]
+    body = rest[:min(nxt)] if nxt else rest
+    return m.group(0)[4:].strip(), body.strip('\n')
+
+
+def _inline(text: str) -> str:
+    """`code`, **bold**, *emphasis*, [text](link) of one line of markdown, HTML-escaped."""
+    out, pos = [], 0
+    for m in re.finditer(r'`([^`]+)`', text):
+        out.append(_span(text[pos:m.start()]))
+        out.append('<code>' + html.escape(m.group(1)) + '</code>')
+        pos = m.end()
+    out.append(_span(text[pos:]))
+    return ''.join(out)
+
+
+def _span(t: str) -> str:
+    t = html.escape(t, quote=False)
+    t = re.sub(r'\*\*(.+?)\*\*', r'<strong>\1</strong>', t)
+    t = re.sub(r'(?<![\w*])\*(?!\s)(.+?)(?<!\s)\*(?![\w*])', r'<em>\1</em>', t)
+    t = re.sub(r'\[([^\]]+)\]\(([^)\s]+)\)', r'<a href="\2">\1</a>', t)
+    return t
+
+
+def markdown_to_html(md: str) -> str:
+    """The markdown the README uses: paragraphs, bullet lists (continuation lines indented),
+    fenced code blocks, pipe tables, inline code/bold/emphasis/links."""
+    lines = md.split('\n')
+    out, i = [], 0
+    while i < len(lines):
+        line = lines[i]
+        if not line.strip():
+            i += 1
+            continue
+        if line.startswith('```'):
+            j = i + 1
+            while j < len(lines) and not lines[j].startswith('```'):
+                j += 1
+            out.append('<pre>' + html.escape('\n'.join(lines[i + 1:j])) + '</pre>')
+            i = j + 1
+            continue
+        if line.lstrip().startswith('|'):
+            rows = []
+            while i < len(lines) and lines[i].lstrip().startswith('|'):
+                cells = [c.strip() for c in lines[i].strip().strip('|').split('|')]
+                if not all(re.fullmatch(r':?-+:?', c) for c in cells):
+                    rows.append(cells)
+                i += 1
+            head, *body = rows
+            t = ['<table class="md"><tr>' + ''.join(f'<th>{_inline(c)}</th>' for c in head) + '</tr>']
+            t += ['<tr>' + ''.join(f'<td>{_inline(c)}</td>' for c in r) + '</tr>' for r in body]
+            out.append('\n'.join(t) + '</table>')
+            continue
+        if re.match(r'\s*[-*] ', line):
+            items = []
+            while i < len(lines) and lines[i].strip():
+                if re.match(r'\s*[-*] ', lines[i]):
+                    items.append(re.sub(r'^\s*[-*] ', '', lines[i]))
+                else:
+                    items[-1] += ' ' + lines[i].strip()
+                i += 1
+            out.append('<ul>' + ''.join(f'<li>{_inline(x)}</li>' for x in items) + '</ul>')
+            continue
+        para = []
+        while i < len(lines) and lines[i].strip() and not re.match(r'\s*[-*] ', lines[i]) \
+                and not lines[i].startswith('```'):
+            para.append(lines[i].strip())
+            i += 1
+        out.append('<p>' + _inline(' '.join(para)) + '</p>')
+    return '\n'.join(out)
+
+
+CSS = """body{font-family:sans-serif;max-width:70em;margin:1em auto;padding:0 1em;line-height:1.4}
+code,pre{background:#f3f3f3;padding:0 .2em}table{border-collapse:collapse;margin:.5em 0}
+td,th{border:1px solid #ccc;padding:.15em .4em;vertical-align:top;font-size:.9em}th{background:#eee}
+td.n{font-family:monospace;white-space:nowrap}"""
+
+
+def documentation(md_xml: bytes, readme: str) -> str:
+    root = ET.fromstring(md_xml)
+    cs = root.find('CoSimulation')
+    ident = cs.get('modelIdentifier')
+    title, body = readme_section(readme, ident)
+    h = ['<!DOCTYPE html>', '<html lang="en"><head><meta charset="utf-8">',
+         f'<title>{html.escape(ident)} - FMU documentation</title><style>{CSS}</style></head><body>',
+         f'<h1>{html.escape(title)}</h1>',
+         f'<p>{html.escape(root.get("description") or "")}</p>',
+         '<h2>Purpose, equations, parameters and their sources</h2>',
+         '<p><em>From the section of this FMU in the project README.</em></p>',
+         markdown_to_html(body),
+         '<h2>Identification and capabilities</h2><table>']
+    facts = [('fmiVersion', root.get('fmiVersion')), ('modelName', root.get('modelName')),
+             ('modelIdentifier', ident), ('guid', root.get('guid')),
+             ('generationTool', root.get('generationTool')),
+             ('variableNamingConvention', root.get('variableNamingConvention'))]
+    facts += [(k, v) for k, v in cs.attrib.items() if k != 'modelIdentifier']
+    de = root.find('DefaultExperiment')
+    if de is not None:
+        facts += [(f'DefaultExperiment {k}', v) for k, v in de.attrib.items()]
+    cats = [c.get('name') for c in root.iter('Category')]
+    if cats:
+        facts.append(('log categories', ', '.join(cats)))
+    h += [f'<tr><th>{html.escape(k)}</th><td>{html.escape(str(v))}</td></tr>' for k, v in facts if v is not None]
+    h.append('</table>')
+    h.append('<h2>Variables</h2><p><em>Every variable of modelDescription.xml, in value-reference '
+             'order per type.</em></p>')
+    h.append('<table><tr><th>name</th><th>causality</th><th>variability</th><th>type</th><th>vr</th>'
+             '<th>unit</th><th>start</th><th>min</th><th>max</th><th>description</th></tr>')
+    for sv in root.iter('ScalarVariable'):
+        t = next(iter(sv))
+        cells = [sv.get('name'), sv.get('causality', 'local'), sv.get('variability', 'continuous'), t.tag,
+                 sv.get('valueReference'), t.get('unit', ''), t.get('start', ''), t.get('min', ''),
+                 t.get('max', ''), sv.get('description', '')]
+        h.append('<tr>' + ''.join(f'<td class="n">{html.escape(c)}</td>' for c in cells[:9])
+                 + f'<td>{html.escape(cells[9])}</td></tr>')
+    h.append('</table></body></html>')
+    return '\n'.join(h) + '\n'
+
+
+def write_documentation(src: str, readme: str) -> str:
+    with open(os.path.join(src, 'modelDescription.xml'), 'rb') as fh:
+        doc = documentation(fh.read(), readme)
+    os.makedirs(os.path.join(src, 'documentation'), exist_ok=True)
+    path = os.path.join(src, 'documentation', 'index.html')
+    with open(path, 'w', encoding='utf-8') as fh:
+        fh.write(doc)
+    return path
+
+
 def main() -> int:
-    if len(sys.argv) != 3:
+    args = sys.argv[1:]
+    readme_path = os.path.join(ROOT, 'README.md')
+    if '--readme' in args:
+        i = args.index('--readme')
+        readme_path = args[i + 1]
+        del args[i:i + 2]
+    if len(args) != 2:
         print(__doc__)
         return 2
-    staging, out = sys.argv[1], sys.argv[2]
+    staging, out = args
+    with open(readme_path, encoding='utf-8') as fh:
+        readme = fh.read()
     os.makedirs(out, exist_ok=True)
     for ident in sorted(os.listdir(staging)):
         src = os.path.join(staging, ident)
         if os.path.isfile(os.path.join(src, 'modelDescription.xml')):
+            write_documentation(src, readme)
             pack(src, os.path.join(out, ident + '.fmu'))
             print(f'packaged {os.path.join(out, ident + ".fmu")}')
     return 0
