@@ -109,7 +109,7 @@ def bench_case(case, system, tmp, stop):
         T = sub['plant'].pop('temperature')
         sub['sensor'].pop('temperature')
         t = time.perf_counter()
-        py = cc.run(stop, cc.sine_drive(sub['drive']['amplitude'], sub['drive']['f_start']), temperature=T,
+        py = cc.run(stop, cc.sine_drive(sub['drive']['amplitude'], sub['drive']['frequency']), temperature=T,
                     estimator=sub['estimator'], sensor=sub['sensor'], plant=sub['plant'] or None)
         out['fmpy_master'] = stop / (time.perf_counter() - t)
         res, _ = runner.run(path, stop_time=stop)

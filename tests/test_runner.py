@@ -35,7 +35,7 @@ def _fmpy_master(pkg, stop):
     assert drv['waveform'] == 1
     temperature = sub['plant'].pop('temperature')
     assert sub['sensor'].pop('temperature') == temperature
-    return cc.run(stop, cc.sine_drive(drv['amplitude'], drv['f_start']), temperature=temperature,
+    return cc.run(stop, cc.sine_drive(drv['amplitude'], drv['frequency']), temperature=temperature,
                   estimator=sub['estimator'], sensor=sub['sensor'], plant=sub['plant'] or None)
 
 

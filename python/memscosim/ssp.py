@@ -67,7 +67,7 @@ def _case_a(temperature=22.9, amp=1.2, freq=1700.0, sensor_noise=1e-4, sensor_se
         name='case_a', step=ts, stop=0.02, feedthrough=['sensor'],
         description='Case A: piezo micro-stage, parallel-plate sensing, stage EKF (SPEC 2, 4)',
         components=[
-            ('drive', 'DriveSource', dict(waveform=1, amplitude=amp, f_start=freq, f_end=freq)),
+            ('drive', 'DriveSource', dict(waveform=1, amplitude=amp, frequency=freq)),
             ('plant', 'PiezoStagePlant', dict(temperature=temperature)),
             ('sensor', 'ParallelPlateSensor', dict(temperature=temperature, noise_sigma=sensor_noise,
                                                    seed=sensor_seed, k_ft=k_ft)),
@@ -84,52 +84,70 @@ def _case_a(temperature=22.9, amp=1.2, freq=1700.0, sensor_noise=1e-4, sensor_se
     )
 
 
-def _case_b(seed=1):
-    """Case B (SPEC §5.1): the cut-off experiment of plant_sweeps (`ch4_cutoff`): 0-60 V swept
-    1600 -> 1258 Hz, held 0.2 s, cut (V_dr = 0, the sensing bias kept), 80 ms of free
-    oscillation; CombSensor at 500 kHz with Table 4.2's noise. To complete: the
-    ThresholdEstimator component (inputs v_drive <- drive.u, y_cap <- sensor.y_cap) with its
-    parameters from the case B identification file."""
-    t_sweep, t_cut = 3.663158, 3.863158
+def _case_b(seed=1, sensor_seed=11):
+    """Case B (SPEC §5.1, the case B master's power-cut-off experiment): 0-60 V,
+    V = 30 + 30 sin φ, f swept 1600 -> 1258 Hz at 95 Hz/s, held 0.2 s, then cut (V_dr = 0, the
+    sensing bias kept) and 80 ms of free oscillation; CombSensor at 500 kHz with Table 4.2's noise
+    and the device's C0 = 1.7 pF, θ0 = 0.1 rad (SNR about 85 in the first segment after the cut).
+    To complete: the ThresholdEstimator component (v_drive <- drive.u, y_cap <- sensor.y_cap)
+    with its parameters from the case B identification file."""
+    f0, f1, rate, hold, record = 1600.0, 1258.0, 95.0, 0.2, 0.08
+    t1 = (f0 - f1) / rate
+    t_cut = t1 + hold
+    sensor = dict(profile=1, C0=1.7e-12, theta0=0.1, Cb=5e-12, theta_th=0.0037, R_s=10e6, V_bias=10.0,
+                  k_ft=0.0, noise_sigma=0.0435, seed=sensor_seed)
     return dict(
-        name='case_b', step=2e-6, stop=t_cut + 0.08, feedthrough=['sensor'],
+        name='case_b', step=2e-6, stop=t_cut + record, feedthrough=['sensor'],
         description='Case B: electrostatic micro-scanner (scanner_ch4), comb threshold sensing (SPEC 2, 5)',
         components=[
-            ('drive', 'DriveSource', dict(waveform=2, offset=30.0, amplitude=30.0, f_start=1600.0, f_end=1258.0,
-                                          t_sweep=t_sweep, t_cut=t_cut, v_after=0.0)),
-            ('plant', 'MicroScannerPlant', dict(model='scanner_ch4', seed=seed)),
-            ('sensor', 'CombSensor', dict(seed=seed + 10)),
+            ('drive', 'DriveSource', dict(waveform=2, offset=30.0, amplitude=30.0, schedule=f'0:{f0!r},{t1!r}:{f1!r}',
+                                          t_cut=t_cut, v_after=0.0)),
+            ('plant', 'MicroScannerPlant', dict(model='scanner_ch4', V_bias=10.0, T_noise=300.0, seed=seed)),
+            ('sensor', 'CombSensor', sensor),
         ],
         connections=[('drive.u', 'plant.v_drive'), ('drive.du', 'plant.dv_drive'),
                      ('plant.theta', 'sensor.theta'), ('plant.omega', 'sensor.omega'),
                      ('drive.u', 'sensor.v_drive'), ('drive.du', 'sensor.dv_drive')],
         record=dict(drive=['f'], plant=['torque', 'C_drive'], sensor=['C_s']),
-        sources={'drive, plant, sensor': 'plant_sweeps ch4_cutoff schedule; CombSensor defaults (Table 4.2)',
+        sources={'drive': 'the case B master\'s schedule (1600 -> 1258 Hz at 95 Hz/s, 0.2 s hold, cut, 80 ms)',
+                 'plant, sensor': 'the case B master\'s documented device (CombSensor C0 1.7 pF, theta0 0.1 rad; Table 4.2)',
                  'estimator': 'not on this branch (ThresholdEstimator)'},
     )
 
 
-def _case_c(seed=1):
-    """Case C (SPEC §6.1): 0-60 V (30 + 30 sin) swept down from 31.8 kHz at plant_sweeps'
-    ch5_sweep rate (9375 Hz/s) to 31.10 kHz and held there (the lock band of the truth plant),
-    AmdmCircuit at 10 MHz with its default components. To complete: the ScannerEstimator
-    component (v_drive <- drive.u, y_cap <- circuit.y_cap) with the case C identification's
-    parameters."""
-    rate = (31800.0 - 31050.0) / 0.08
+def _circuit_truth_profile():
+    """AmdmCircuit parameters that give the circuit the electrodes' truth profile of the
+    scanner_ch5 MJCF (the circuit is part of the simulated hardware; the estimator never sees
+    them): the broad Gaussian term as C0/theta0, the narrow one as C1/theta1, and Cb."""
+    from .plants import Profile, load
+    m, _ = load('scanner_ch5')
+    p = Profile(m, 'drive')
+    (c0, _, w0), (c1, _, w1) = sorted(p.terms, key=lambda c: -c[2])
+    return dict(profile=1, C0=float(c0), theta0=float(w0), C1=float(c1), theta1=float(w1), Cb=float(p.cb))
+
+
+def _case_c(seed=1, circuit_seed=7, v_carrier=6.0):
+    """Case C (SPEC §6.1, the case C master's climb): from θ = 1 mrad, 0-60 V (30 + 30 sin φ)
+    swept 31.75 -> 31.15 kHz in 45 ms, -> 31.10 kHz in 20 ms, then held (the locked band of
+    Table 5.1); the 6 V, 500 kHz carrier on the electrodes (plant and circuit); AmdmCircuit at
+    10 MHz with the electrodes' truth profile. To complete: the ScannerEstimator component
+    (v_drive <- drive.u, y_cap <- circuit.y_cap) with the case C identification's parameters."""
+    circuit = dict(_circuit_truth_profile(), V_c0=v_carrier, f_c=500e3, seed=circuit_seed)
     return dict(
         name='case_c', step=1e-7, stop=0.1, feedthrough=[],
         description='Case C: endomicroscope scanner (scanner_ch5), shared drive/sense electrodes, AMDM (SPEC 2, 6)',
         components=[
-            ('drive', 'DriveSource', dict(waveform=2, offset=30.0, amplitude=30.0, f_start=31800.0, f_end=31100.0,
-                                          t_sweep=(31800.0 - 31100.0) / rate)),
-            ('plant', 'MicroScannerPlant', dict(model='scanner_ch5', seed=seed)),
-            ('circuit', 'AmdmCircuit', dict(seed=seed + 10)),
+            ('drive', 'DriveSource', dict(waveform=2, offset=30.0, amplitude=30.0,
+                                          schedule='0:31750.0,0.045:31150.0,0.065:31100.0')),
+            ('plant', 'MicroScannerPlant', dict(model='scanner_ch5', theta_start=1e-3, V_carrier=v_carrier, seed=seed)),
+            ('circuit', 'AmdmCircuit', circuit),
         ],
         connections=[('drive.u', 'plant.v_drive'), ('drive.du', 'plant.dv_drive'),
                      ('plant.theta', 'circuit.theta'), ('plant.omega', 'circuit.omega'),
                      ('drive.u', 'circuit.v_drive'), ('drive.du', 'circuit.dv_drive')],
         record=dict(drive=['f'], plant=['torque'], circuit=['v_o1', 'v_o2', 'v_o3']),
-        sources={'drive, plant, circuit': 'plant_sweeps ch5_sweep rate; AmdmCircuit defaults',
+        sources={'drive, plant': 'the case C master\'s climb (31.75 -> 31.15 -> 31.10 kHz, 1 mrad start, 6 V carrier)',
+                 'circuit': 'AmdmCircuit defaults with the scanner_ch5 MJCF truth profile (hardware)',
                  'estimator': 'not on this branch (ScannerEstimator)'},
     )
 

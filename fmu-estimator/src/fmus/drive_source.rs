@@ -1,14 +1,15 @@
 //! `DriveSource` — the drive voltage u(t) of a coupled system as an FMU (SPEC §2: "drive u(t)"),
 //! so that a system description (SSP) holds everything a run needs, the drive included.
 //!
-//! - `waveform = 1` sine: `u = offset + amplitude·sin(ω·t + phase)`, `ω = 2π·f_start`,
-//!   `du = amplitude·ω·cos(ω·t + phase)` — evaluated in this order, which is the order of the
+//! - `waveform = 1` sine: `u = offset + amplitude·sin(ω·τ + phase)`, `ω = 2π·frequency`,
+//!   `du = amplitude·ω·cos(ω·τ + phase)` — evaluated in this order, which is the order of the
 //!   fmpy masters' Python drive (`case_a_cosim.sine_drive`), so both give the same bits;
-//! - `waveform = 2` linear sweep: the frequency goes linearly from `f_start` (t = 0) to `f_end`
-//!   (t = `t_sweep`) and stays at `f_end`; the phase is its exact integral
-//!   `φ(t) = phase + 2π·(f_start·t + ½·s·t²)`, `s = (f_end − f_start)/t_sweep` (continued with
-//!   `2π·f_end·(t − t_sweep)` after the sweep), `u = offset + amplitude·sin φ`,
-//!   `du = amplitude·2π·f(t)·cos φ` — the case B/C climb onto the parametric resonance;
+//! - `waveform = 2` frequency schedule: `schedule` lists knots `t0:f0,t1:f1,…` (s:Hz, t0 = 0,
+//!   times increasing); f(τ) is piecewise linear through them and constant after the last (the
+//!   format of `plant-tool sweep sched=`); the phase is its exact integral
+//!   `φ(τ) = phase + 2π·∫₀^τ f`, accumulated knot by knot (precomputed at initialisation),
+//!   `u = offset + amplitude·sin φ`, `du = amplitude·2π·f(τ)·cos φ` — the case B/C climbs
+//!   onto the parametric resonance;
 //! - cut-off: from `t ≥ t_cut` on, `u = v_after` and `du = 0` (the case B power cut-off, the
 //!   case C ring-down under a DC bias).
 //!
@@ -17,14 +18,14 @@
 //!   Default 0: the ideal source.
 //!
 //! Time is counted from the experiment's start (`startTime` of fmi2SetupExperiment): the
-//! waveform, `t_sweep` and `t_cut` refer to τ = t − startTime. Outputs describe the instance
+//! waveform, the `schedule` knots and `t_cut` refer to τ = t − startTime. Outputs describe the instance
 //! time: after initialisation τ = 0, after `fmi2DoStep(t, h)` τ + h, kept as `anchor + n·h`
 //! like the layer's clock, so with startTime 0 `τ_k = k·h` exactly (no running sum).
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use std::sync::OnceLock;
 
-use crate::fmi2::vars::{int_param, real_output, real_param, Var};
+use crate::fmi2::vars::{int_param, real_output, real_param, Causality, Kind, Var, Variability};
 use crate::fmi2::{Context, DefaultExperiment, Model};
 use crate::noise::Rng;
 
@@ -33,14 +34,15 @@ pub struct DriveSource {
     waveform: i32,
     offset: f64,
     amplitude: f64,
-    f_start: f64,
-    f_end: f64,
-    t_sweep: f64,
+    frequency: f64,
+    schedule: String,
     phase: f64,
     t_cut: f64,
     v_after: f64,
     noise_sigma: f64,
     seed: i32,
+    /// knots (t, f) of the schedule and 2π·∫₀^t f at each knot
+    knots: Vec<(f64, f64, f64)>,
     // clock: τ = anchor + n·h
     anchor: f64,
     h: f64,
@@ -56,15 +58,18 @@ pub struct DriveSource {
 fn vars() -> Vec<Var<DriveSource>> {
     type M = DriveSource;
     vec![
-        int_param("waveform", 1, Some(1), Some(2), "1 sine at f_start, 2 linear frequency sweep f_start -> f_end over [0, t_sweep]", |m: &M| m.waveform, |m, x| m.waveform = x),
+        int_param("waveform", 1, Some(1), Some(2), "1 sine at frequency, 2 frequency schedule (piecewise linear through the knots of schedule)", |m: &M| m.waveform, |m, x| m.waveform = x),
         real_param("offset", 0.0, "V", "DC offset of the drive", |m: &M| m.offset, |m, x| m.offset = x),
         real_param("amplitude", 1.0, "V", "amplitude of the sine", |m: &M| m.amplitude, |m, x| m.amplitude = x),
-        real_param("f_start", 1700.0, "Hz", "drive frequency (sine) or the sweep's frequency at t = 0", |m: &M| m.f_start, |m, x| m.f_start = x)
+        real_param("frequency", 1700.0, "Hz", "frequency of the sine (waveform 1)", |m: &M| m.frequency, |m, x| m.frequency = x)
             .bounds(Some(0.0), None),
-        real_param("f_end", 1700.0, "Hz", "the sweep's frequency from t = t_sweep on (waveform 2)", |m: &M| m.f_end, |m, x| m.f_end = x)
-            .bounds(Some(0.0), None),
-        real_param("t_sweep", 0.0, "s", "duration of the sweep (waveform 2; 0: f_end from the start)", |m: &M| m.t_sweep, |m, x| m.t_sweep = x)
-            .bounds(Some(0.0), None),
+        Var {
+            name: "schedule",
+            description: "waveform 2: frequency knots t0:f0,t1:f1,... [s:Hz], t0 = 0, times increasing; piecewise linear, constant after the last",
+            causality: Causality::Parameter,
+            variability: Variability::Fixed,
+            kind: Kind::String { start: "0:1700", get: |m: &M| m.schedule.as_str(), set: |m, s| m.schedule = s.to_owned() },
+        },
         real_param("phase", 0.0, "rad", "phase of the sine at t = 0", |m: &M| m.phase, |m, x| m.phase = x),
         real_param("t_cut", 1e30, "s", "cut-off time: from t >= t_cut on u = v_after, du = 0 (default: never)", |m: &M| m.t_cut, |m, x| m.t_cut = x),
         real_param("v_after", 0.0, "V", "drive voltage after the cut-off", |m: &M| m.v_after, |m, x| m.v_after = x),
@@ -82,44 +87,67 @@ impl DriveSource {
         self.anchor + self.n as f64 * self.h
     }
 
-    /// (u, du, f) at time t.
+    /// (u, du, f) at time τ.
     fn eval(&self, t: f64) -> (f64, f64, f64) {
-        let f_now = self.frequency(t);
-        if t >= self.t_cut {
-            return (self.v_after, 0.0, f_now);
-        }
         if self.waveform == 1 {
-            let w = 2.0 * PI * self.f_start;
+            if t >= self.t_cut {
+                return (self.v_after, 0.0, self.frequency);
+            }
+            let w = 2.0 * PI * self.frequency;
             let x = w * t + self.phase;
-            return (self.offset + self.amplitude * x.sin(), self.amplitude * w * x.cos(), f_now);
+            return (self.offset + self.amplitude * x.sin(), self.amplitude * w * x.cos(), self.frequency);
         }
-        let ph = self.phase + self.sweep_phase(t);
-        (self.offset + self.amplitude * ph.sin(), self.amplitude * 2.0 * PI * f_now * ph.cos(), f_now)
+        let (f, phi) = self.schedule_at(t);
+        if t >= self.t_cut {
+            return (self.v_after, 0.0, f);
+        }
+        let ph = self.phase + phi;
+        (self.offset + self.amplitude * ph.sin(), self.amplitude * 2.0 * PI * f * ph.cos(), f)
     }
 
-    fn frequency(&self, t: f64) -> f64 {
-        if self.waveform == 1 {
-            self.f_start
-        } else if t >= self.t_sweep || self.t_sweep == 0.0 {
-            self.f_end
-        } else {
-            self.f_start + (self.f_end - self.f_start) / self.t_sweep * t
+    /// f(τ) and 2π·∫₀^τ f of the schedule.
+    fn schedule_at(&self, t: f64) -> (f64, f64) {
+        let k = &self.knots;
+        for w in k.windows(2) {
+            let ((t0, f0, p0), (t1, f1, _)) = (w[0], w[1]);
+            if t < t1 {
+                let s = (f1 - f0) / (t1 - t0);
+                let u = t - t0;
+                return (f0 + s * u, p0 + 2.0 * PI * (f0 * u + 0.5 * s * u * u));
+            }
         }
+        let (tl, fl, pl) = k[k.len() - 1];
+        (fl, pl + 2.0 * PI * fl * (t - tl))
     }
+}
 
-    /// 2π·∫₀ᵗ f (without the initial phase).
-    fn sweep_phase(&self, t: f64) -> f64 {
-        let ts = self.t_sweep;
-        if ts == 0.0 {
-            return 2.0 * PI * self.f_end * t;
+/// Parses `t0:f0,t1:f1,…`: t0 = 0, times strictly increasing, frequencies ≥ 0; the phase at
+/// each knot is accumulated segment by segment.
+fn parse_schedule(s: &str) -> Result<Vec<(f64, f64, f64)>, String> {
+    let mut pts: Vec<(f64, f64)> = Vec::new();
+    for p in s.split(',') {
+        let (t, f) = p.trim().split_once(':').ok_or_else(|| format!("schedule = {s:?}: knot {p:?} is not t:f"))?;
+        let t: f64 = t.trim().parse().map_err(|e| format!("schedule = {s:?}: knot {p:?}: {e}"))?;
+        let f: f64 = f.trim().parse().map_err(|e| format!("schedule = {s:?}: knot {p:?}: {e}"))?;
+        if !(t.is_finite() && f.is_finite() && f >= 0.0) {
+            return Err(format!("schedule = {s:?}: knot {p:?} needs a finite time and a finite frequency >= 0"));
         }
-        let s = (self.f_end - self.f_start) / ts;
-        if t < ts {
-            2.0 * PI * (self.f_start * t + 0.5 * s * t * t)
-        } else {
-            2.0 * PI * (self.f_start * ts + 0.5 * s * ts * ts) + 2.0 * PI * self.f_end * (t - ts)
-        }
+        pts.push((t, f));
     }
+    if pts[0].0 != 0.0 || pts.windows(2).any(|w| w[1].0 <= w[0].0) {
+        return Err(format!("schedule = {s:?}: the first knot must be at t = 0 and the times must increase"));
+    }
+    let mut out = Vec::with_capacity(pts.len());
+    let mut phase = 0.0;
+    for (i, &(t, f)) in pts.iter().enumerate() {
+        if i > 0 {
+            let (t0, f0) = pts[i - 1];
+            let u = t - t0;
+            phase += 2.0 * PI * (f0 * u + 0.5 * (f - f0) / u * u * u);
+        }
+        out.push((t, f, phase));
+    }
+    Ok(out)
 }
 
 impl Model for DriveSource {
@@ -139,14 +167,14 @@ impl Model for DriveSource {
             waveform: 1,
             offset: 0.0,
             amplitude: 0.0,
-            f_start: 0.0,
-            f_end: 0.0,
-            t_sweep: 0.0,
+            frequency: 0.0,
+            schedule: String::new(),
             phase: 0.0,
             t_cut: f64::INFINITY,
             v_after: 0.0,
             noise_sigma: 0.0,
             seed: 1,
+            knots: vec![(0.0, 0.0, 0.0)],
             anchor: 0.0,
             h: 0.0,
             n: 0,
@@ -159,13 +187,8 @@ impl Model for DriveSource {
     }
 
     fn initialize(&mut self) -> Result<(), String> {
-        // bounds are checked on set; what remains is consistency
-        if self.waveform == 2 && self.t_sweep == 0.0 && self.f_start != self.f_end {
-            return Err(format!(
-                "t_sweep = 0 with f_start = {:?} Hz != f_end = {:?} Hz: a sweep needs a positive duration",
-                self.f_start, self.f_end
-            ));
-        }
+        // bounds are checked on set; the schedule is parsed here (never in a step)
+        self.knots = if self.waveform == 2 { parse_schedule(&self.schedule)? } else { vec![(0.0, self.frequency, 0.0)] };
         self.anchor = 0.0;
         self.h = 0.0;
         self.n = 0;
@@ -210,10 +233,11 @@ mod tests {
     fn sine_is_the_python_drive_bit_for_bit() {
         let mut m = source();
         m.amplitude = 1.2;
-        m.f_start = 1700.0;
+        m.frequency = 1700.0;
         m.initialize().expect("init");
         let h = 1.6e-6;
         let w = 2.0 * PI * 1700.0;
+        assert_eq!((m.u, m.du), (0.0, 1.2 * w));
         for k in 0..1000u64 {
             m.do_step(k as f64 * h, h, 1).expect("step");
             let t = (k + 1) as f64 * h;
@@ -223,42 +247,52 @@ mod tests {
     }
 
     #[test]
-    fn sweep_phase_is_continuous_and_the_cut_holds() {
+    fn schedule_phase_is_the_integral_and_the_cut_holds() {
         let mut m = source();
         m.waveform = 2;
         m.amplitude = 30.0;
         m.offset = 30.0;
-        m.f_start = 1600.0;
-        m.f_end = 1220.0;
-        m.t_sweep = 0.1;
-        m.t_cut = 0.12;
+        m.schedule = "0:31750, 0.045:31150,0.065:31100".into();
+        m.t_cut = 0.08;
+        m.v_after = 23.76;
         m.initialize().expect("init");
-        let e = 1e-9;
-        let (a, b) = (m.sweep_phase(0.1 - e), m.sweep_phase(0.1 + e));
-        assert!((b - a - 2.0 * PI * 1220.0 * 2.0 * e).abs() < 1e-6, "{a} {b}");
-        assert_eq!(m.frequency(0.05), 1410.0);
+        // the phase is 2π∫f: compare with a fine trapezoid sum, and f is continuous at knots
+        let n = 200_000;
+        let (mut integral, mut prev) = (0.0, m.schedule_at(0.0).0);
+        for i in 1..=n {
+            let t = 0.07 * i as f64 / n as f64;
+            let f = m.schedule_at(t).0;
+            integral += 0.5 * (f + prev) * 0.07 / n as f64;
+            prev = f;
+        }
+        let phi = m.schedule_at(0.07).1;
+        assert!((phi - 2.0 * PI * integral).abs() < 1e-6, "{phi} vs {}", 2.0 * PI * integral);
+        assert!((m.schedule_at(0.045 - 1e-12).0 - 31150.0).abs() < 1e-6);
+        assert_eq!(m.schedule_at(0.1).0, 31100.0);
         // du is the derivative of u (central difference)
         let t = 0.0371;
-        let d = (m.eval(t + 1e-9).0 - m.eval(t - 1e-9).0) / 2e-9;
+        let d = (m.eval(t + 1e-10).0 - m.eval(t - 1e-10).0) / 2e-10;
         assert!((d - m.eval(t).1).abs() < 1e-4 * m.eval(t).1.abs().max(1.0), "{d} vs {}", m.eval(t).1);
-        assert_eq!(m.eval(0.12), (0.0, 0.0, 1220.0));
-        assert!(m.eval(0.1199).0 != 0.0);
+        assert_eq!(m.eval(0.08), (23.76, 0.0, 31100.0));
+        assert!(m.eval(0.0799).0 != 23.76);
     }
 
     #[test]
-    fn time_counts_from_the_start_and_an_inconsistent_sweep_is_refused() {
+    fn time_counts_from_the_start_and_a_bad_schedule_is_refused() {
         let mut m = source();
         m.amplitude = 2.0;
-        m.f_start = 1000.0;
+        m.frequency = 1000.0;
         m.phase = 0.3;
         m.initialize().expect("init");
         assert_eq!(m.u, 2.0 * 0.3f64.sin());
         m.do_step(1e4, 1e-6, 1).expect("a late start is the waveform's origin");
         assert_eq!(m.u, 2.0 * (2.0 * PI * 1000.0 * 1e-6 + 0.3).sin());
-        let mut m = source();
-        m.waveform = 2;
-        m.f_end = 100.0;
-        let e = m.initialize().expect_err("sweep");
-        assert!(e.contains("t_sweep"), "{e}");
+        for bad in ["", "1:100,2:200", "0:100,0:200", "0:100,x:1", "0:-5", "0:100;1:200"] {
+            let mut m = source();
+            m.waveform = 2;
+            m.schedule = bad.into();
+            let e = m.initialize().expect_err(bad);
+            assert!(e.contains("schedule"), "{bad}: {e}");
+        }
     }
 }
