@@ -108,3 +108,25 @@ def test_spec_and_jacobi_masters_differ_only_where_a_connection_lags(packages):
     assert np.array_equal(jac['estimator.y_1A'], jac['sensor.y_1A'])
     # Spec rows hold what step k consumed: y(t_k), read before the sensor's step
     assert np.array_equal(spec['estimator.y_1A'], spec['sensor.y_1A'])
+
+
+def test_case_b_package_climbs_onto_the_resonance_and_rings_down(tmp_path):
+    """The whole case B package through the runner (3.88 s simulated, about 20 s wall): the
+    drive schedule climbs the scanner onto its parametric resonance (SPEC §5.1: about 0.15 rad),
+    the cut leaves the drive at 0 V and the free oscillation decays at the plant's damping."""
+    path = ssp.write(ssp.SYSTEMS['b'](), out_dir=str(tmp_path))
+    res, summary = runner.run(path, decimate=25)
+    assert summary['steps'] == 1_940_000
+    t, th, u = res['time'], res['plant.theta'], res['drive.u']
+    t_cut = (1600.0 - 1258.0) / 95.0 + 0.2
+    hold = (t > t_cut - 0.05) & (t < t_cut)
+    amp = np.max(np.abs(th[hold]))
+    assert 0.12 < amp < 0.2, amp
+    after = t >= t_cut
+    assert np.all(u[after] == 0.0) and np.all(res['drive.du'][after] == 0.0)
+    late = t > t_cut + 0.07
+    ratio = np.max(np.abs(th[late])) / amp
+    # zeta 0.0066 at 624.6 Hz: e^(-zeta*wn*0.07) = 0.16; the sensing comb's bias stiffness and the
+    # amplitude-dependent frequency keep it within a factor 2
+    assert 0.08 < ratio < 0.32, ratio
+    assert np.std(res['sensor.y_cap'][hold]) > 10 * 0.0435   # the motion is far above the noise

@@ -132,9 +132,10 @@ impl Run {
     }
 }
 
+/// fmi2OK and fmi2Warning go on (a warning reached the log already); anything else stops the run.
 fn status(what: impl FnOnce() -> String, r: Result<Fmi2Res, Fmi2Error>) -> Result<(), String> {
     match r {
-        Ok(Fmi2Res::OK) => Ok(()),
+        Ok(Fmi2Res::OK | Fmi2Res::Warning) => Ok(()),
         Ok(other) => Err(format!("{} returned {other:?}", what())),
         Err(e) => Err(format!("{} failed: {e:?} (the FMU's log above names the cause)", what())),
     }
@@ -344,8 +345,9 @@ fn read_outputs(c: &mut Component, slots: &mut [f64], t: f64) -> Result<(), Stri
     if c.out_vr.is_empty() {
         return Ok(());
     }
-    if let Err(e) = c.inst.get_real(&c.out_vr, &mut c.out_buf) {
-        return Err(format!("{}: fmi2GetReal at t = {t:?} failed: {e:?}", c.name));
+    match c.inst.get_real(&c.out_vr, &mut c.out_buf) {
+        Ok(Fmi2Res::OK | Fmi2Res::Warning) => {}
+        other => return Err(format!("{}: fmi2GetReal at t = {t:?} returned {other:?}", c.name)),
     }
     for (s, x) in c.out_slot.iter().zip(&c.out_buf) {
         slots[*s] = *x;
@@ -364,14 +366,14 @@ fn write_inputs(c: &mut Component, slots: &mut [f64], from_source: bool, t: f64)
         slots[c.in_slot[i]] = x;
     }
     match c.inst.set_real(&c.in_vr, &c.in_buf) {
-        Ok(Fmi2Res::OK) => Ok(()),
+        Ok(Fmi2Res::OK | Fmi2Res::Warning) => Ok(()),
         other => Err(format!("{}: fmi2SetReal at t = {t:?} returned {other:?}", c.name)),
     }
 }
 
 fn step(c: &mut Component, t: f64, h: f64) -> Result<(), String> {
     match c.inst.do_step(t, h, true) {
-        Ok(Fmi2Res::OK) => Ok(()),
+        Ok(Fmi2Res::OK | Fmi2Res::Warning) => Ok(()),
         other => Err(format!("{}: fmi2DoStep({t:?}, {h:?}) returned {other:?}", c.name)),
     }
 }
