@@ -80,7 +80,7 @@ struct Component {
     inst: InstanceCS,
     _import: Fmi2Import,
     name: String,
-    vars: HashMap<String, (VarType, u32)>,
+    vars: VarMap,
     feedthrough: bool,
     in_vr: Vec<u32>,
     /// slot of each input connector
@@ -141,7 +141,10 @@ fn status(what: impl FnOnce() -> String, r: Result<Fmi2Res, Fmi2Error>) -> Resul
     }
 }
 
-fn load(pkg: &Package, name: &str, source: &str) -> Result<(Fmi2Import, InstanceCS, HashMap<String, (VarType, u32)>), String> {
+/// Variable name -> (type, value reference).
+type VarMap = HashMap<String, (VarType, u32)>;
+
+fn load(pkg: &Package, name: &str, source: &str) -> Result<(Fmi2Import, InstanceCS, VarMap), String> {
     let bytes = pkg.file(source)?;
     let import: Fmi2Import = fmi::import::new(Cursor::new(bytes.to_vec())).map_err(|e| format!("{name}: cannot import {source}: {e}"))?;
     let md = import.model_description();
@@ -412,7 +415,7 @@ fn run_spec(comps: &mut [Component], slots: &mut [f64], t0: f64, stop: f64, h: f
     let n = ((stop - t0) / h).round() as u64;
     let order = feedthrough_order(comps)?;
     let rest: Vec<usize> = (0..comps.len()).filter(|i| !comps[*i].feedthrough).collect();
-    let mut data = Vec::with_capacity(if decimate == 0 { 0 } else { (n as usize / decimate + 1) * ncol });
+    let mut data = Vec::with_capacity((n as usize).checked_div(decimate).map_or(0, |r| (r + 1) * ncol));
     for c in comps.iter_mut().filter(|c| !c.feedthrough) {
         read_outputs(c, slots, t0)?; // x(t_0)
     }
@@ -441,7 +444,7 @@ fn run_spec(comps: &mut [Component], slots: &mut [f64], t0: f64, stop: f64, h: f
 fn run_jacobi(comps: &mut [Component], slots: &mut [f64], t0: f64, stop: f64, h: f64, decimate: usize, ncol: usize) -> Result<(Vec<f64>, u64, f64), String> {
     // fmpy.ssp.simulate_ssp: connector values start at 0.0, time is a running sum
     let est = ((stop - t0) / h).ceil().max(0.0) as usize + 1;
-    let mut data = Vec::with_capacity(if decimate == 0 { 0 } else { (est / decimate + 1) * ncol });
+    let mut data = Vec::with_capacity(est.checked_div(decimate).map_or(0, |r| (r + 1) * ncol));
     let links: Vec<(usize, usize)> = comps.iter().flat_map(|c| c.in_src.iter().copied().zip(c.in_slot.iter().copied())).collect();
     let mut time = t0;
     let mut k: u64 = 0;
