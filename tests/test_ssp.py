@@ -16,12 +16,14 @@ Cases B and C are the packages this branch can build (drive, plant, circuit): th
 FMUs are added by the case issues (ssp.py, _case_b / _case_c)."""
 import json
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
 from fmpy.ssp import simulation as fmpy_ssp
 from fmpy.ssp.ssd import read_ssd, read_ssv
 
+from memscosim import FMU_DIR
 from memscosim import case_a_cosim as cc
 from memscosim import runner, ssp
 
@@ -130,3 +132,25 @@ def test_case_b_package_climbs_onto_the_resonance_and_rings_down(tmp_path):
     # amplitude-dependent frequency keep it within a factor 2
     assert 0.08 < ratio < 0.32, ratio
     assert np.std(res['sensor.y_cap'][hold]) > 10 * 0.0435   # the motion is far above the noise
+
+
+@pytest.mark.parametrize('case, ident', [('b', 'ThresholdEstimator'), ('c', 'ScannerEstimator')])
+def test_estimator_completes_the_system(tmp_path, monkeypatch, case, ident):
+    """With the case's estimator FMU in build/fmus (the case B and C issues add them), the package
+    with the estimator component couples it as SPEC §2 does, and fmpy.ssp again gives the runner's
+    results bit for bit. The estimator runs on its FMU's start values here: the plumbing is under
+    test, not the identification."""
+    if not (Path(FMU_DIR) / f'{ident}.fmu').exists():
+        pytest.skip(f'{ident}.fmu is not in {FMU_DIR} (added by the case {case.upper()} issue)')
+    system = ssp.SYSTEMS[case](estimator={})
+    path = ssp.write(system, out_dir=str(tmp_path))
+    stop = RUNS[case]
+    res, _ = runner.run(path, stop_time=stop)
+    assert np.all(np.isfinite(res['estimator.theta'])) and np.any(res['estimator.P_theta'] != res['estimator.P_theta'][0])
+    monkeypatch.setattr(fmpy_ssp, 'set_value', _set_value)
+    ps = read_ssv(path, resource=f'resources/case_{case}.ssv')
+    ref = fmpy_ssp.simulate_ssp(path, stop_time=stop, step_size=system['step'], parameter_set=ps)
+    jac, _ = runner.run(path, stop_time=stop, master='jacobi')
+    assert set(jac) == set(ref.dtype.names)
+    for name in ref.dtype.names:
+        assert jac[name].tobytes() == np.ascontiguousarray(ref[name], dtype=np.float64).tobytes(), name

@@ -15,9 +15,9 @@ extra recorded outputs, the parameter set and where it came from. The estimator 
 from the identification's files (build/results/case_a_params_<T>.json for case A); without a
 file the package is not written (the estimator never gets the plant's true values). The plant,
 circuit and drive values are the experiment's documented settings (the same as the fmpy masters
-use). Cases B and C have no estimator FMU on this branch yet: their packages couple drive, plant
-and circuit; adding the estimator is one more component, two connections and its parameters
-from the case's identification file (see `_case_b` / `_case_c`).
+use). Cases B and C: drive, plant and circuit; `SYSTEMS['b'](estimator=params)` (and 'c') add
+the estimator component with its FMU parameters from the case's identification (the estimator
+FMUs come with the case issues).
 """
 import argparse
 import json
@@ -84,19 +84,28 @@ def _case_a(temperature=22.9, amp=1.2, freq=1700.0, sensor_noise=1e-4, sensor_se
     )
 
 
-def _case_b(seed=1, sensor_seed=11):
+def _with_estimator(system, ident, params, circuit, outputs, extra=()):
+    """Adds an estimator component to a system: v_drive <- drive.u, y_cap <- <circuit>.y_cap
+    (and `extra` connections), its Real `outputs` recorded, `params` its FMU parameters."""
+    system['components'].append(('estimator', ident, dict(params)))
+    system['connections'] += [('drive.u', 'estimator.v_drive'), (f'{circuit}.y_cap', 'estimator.y_cap'), *extra]
+    system['record']['estimator'] = list(outputs)
+    return system
+
+
+def _case_b(seed=1, sensor_seed=11, estimator=None):
     """Case B (SPEC §5.1, the case B master's power-cut-off experiment): 0-60 V,
     V = 30 + 30 sin φ, f swept 1600 -> 1258 Hz at 95 Hz/s, held 0.2 s, then cut (V_dr = 0, the
     sensing bias kept) and 80 ms of free oscillation; CombSensor at 500 kHz with Table 4.2's noise
     and the device's C0 = 1.7 pF, θ0 = 0.1 rad (SNR about 85 in the first segment after the cut).
-    To complete: the ThresholdEstimator component (v_drive <- drive.u, y_cap <- sensor.y_cap)
-    with its parameters from the case B identification file."""
+    `estimator`: ThresholdEstimator parameters (from the case B identification,
+    case_b_ident.estimator_params) add the estimator (v_drive <- drive.u, y_cap <- sensor.y_cap)."""
     f0, f1, rate, hold, record = 1600.0, 1258.0, 95.0, 0.2, 0.08
     t1 = (f0 - f1) / rate
     t_cut = t1 + hold
     sensor = dict(profile=1, C0=1.7e-12, theta0=0.1, Cb=5e-12, theta_th=0.0037, R_s=10e6, V_bias=10.0,
                   k_ft=0.0, noise_sigma=0.0435, seed=sensor_seed)
-    return dict(
+    system = dict(
         name='case_b', step=2e-6, stop=t_cut + record, feedthrough=['sensor'],
         description='Case B: electrostatic micro-scanner (scanner_ch4), comb threshold sensing (SPEC 2, 5)',
         components=[
@@ -113,6 +122,11 @@ def _case_b(seed=1, sensor_seed=11):
                  'plant, sensor': 'the case B master\'s documented device (CombSensor C0 1.7 pF, theta0 0.1 rad; Table 4.2)',
                  'estimator': 'not on this branch (ThresholdEstimator)'},
     )
+    if estimator is not None:
+        system['sources']['estimator'] = 'the case B identification (estimator parameters passed in)'
+        _with_estimator(system, 'ThresholdEstimator', estimator, 'sensor',
+                        ['theta', 'omega', 'P_theta', 'P_omega', 'threshold_time', 'threshold_angle', 'dog_response'])
+    return system
 
 
 def _circuit_truth_profile():
@@ -126,14 +140,16 @@ def _circuit_truth_profile():
     return dict(profile=1, C0=float(c0), theta0=float(w0), C1=float(c1), theta1=float(w1), Cb=float(p.cb))
 
 
-def _case_c(seed=1, circuit_seed=7, v_carrier=6.0):
+def _case_c(seed=1, circuit_seed=7, v_carrier=6.0, estimator=None):
     """Case C (SPEC §6.1, the case C master's climb): from θ = 1 mrad, 0-60 V (30 + 30 sin φ)
     swept 31.75 -> 31.15 kHz in 45 ms, -> 31.10 kHz in 20 ms, then held (the locked band of
     Table 5.1); the 6 V, 500 kHz carrier on the electrodes (plant and circuit); AmdmCircuit at
-    10 MHz with the electrodes' truth profile. To complete: the ScannerEstimator component
-    (v_drive <- drive.u, y_cap <- circuit.y_cap) with the case C identification's parameters."""
+    10 MHz with the electrodes' truth profile. `estimator`: ScannerEstimator parameters (from the
+    case C identification) add the estimator (v_drive <- drive.u, y_cap <- circuit.y_cap,
+    theta_ref <- plant.theta: the truth is scored per period by the estimator's own code, it is
+    never used to estimate)."""
     circuit = dict(_circuit_truth_profile(), V_c0=v_carrier, f_c=500e3, seed=circuit_seed)
-    return dict(
+    system = dict(
         name='case_c', step=1e-7, stop=0.1, feedthrough=[],
         description='Case C: endomicroscope scanner (scanner_ch5), shared drive/sense electrodes, AMDM (SPEC 2, 6)',
         components=[
@@ -150,6 +166,12 @@ def _case_c(seed=1, circuit_seed=7, v_carrier=6.0):
                  'circuit': 'AmdmCircuit defaults with the scanner_ch5 MJCF truth profile (hardware)',
                  'estimator': 'not on this branch (ScannerEstimator)'},
     )
+    if estimator is not None:
+        system['sources']['estimator'] = 'the case C identification (estimator parameters passed in)'
+        _with_estimator(system, 'ScannerEstimator', estimator, 'circuit',
+                        ['theta', 'omega', 'P_theta', 'P_omega', 'amplitude_deg', 'phase_deg'],
+                        extra=[('plant.theta', 'estimator.theta_ref')])
+    return system
 
 
 SYSTEMS = {'a': _case_a, 'b': _case_b, 'c': _case_c}
