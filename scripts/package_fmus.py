@@ -131,7 +131,7 @@ td,th{border:1px solid #ccc;padding:.15em .4em;vertical-align:top;font-size:.9em
 td.n{font-family:monospace;white-space:nowrap}"""
 
 
-def documentation(md_xml: bytes, readme: str) -> str:
+def documentation(md_xml: bytes, readme: str, resource_docs=()) -> str:
     root = ET.fromstring(md_xml)
     cs = root.find('CoSimulation')
     ident = cs.get('modelIdentifier')
@@ -157,6 +157,10 @@ def documentation(md_xml: bytes, readme: str) -> str:
         facts.append(('log categories', ', '.join(cats)))
     h += [f'<tr><th>{html.escape(k)}</th><td>{html.escape(str(v))}</td></tr>' for k, v in facts if v is not None]
     h.append('</table>')
+    if resource_docs:
+        h.append('<h2>Model descriptions carried in resources/</h2><ul>')
+        h += [f'<li><a href="../{html.escape(r)}">{html.escape(r)}</a></li>' for r in resource_docs]
+        h.append('</ul>')
     h.append('<h2>Variables</h2><p><em>Every variable of modelDescription.xml, in value-reference '
              'order per type.</em></p>')
     h.append('<table><tr><th>name</th><th>causality</th><th>variability</th><th>type</th><th>vr</th>'
@@ -173,8 +177,12 @@ def documentation(md_xml: bytes, readme: str) -> str:
 
 
 def write_documentation(src: str, readme: str) -> str:
+    # the device READMEs a plant FMU carries with its MJCF (equations, parameters, provenance)
+    res = os.path.join(src, 'resources')
+    docs = sorted(os.path.relpath(os.path.join(r, f), src).replace(os.sep, '/')
+                  for r, _, fs in os.walk(res) for f in fs if f.lower() == 'readme.md')
     with open(os.path.join(src, 'modelDescription.xml'), 'rb') as fh:
-        doc = documentation(fh.read(), readme)
+        doc = documentation(fh.read(), readme, docs)
     os.makedirs(os.path.join(src, 'documentation'), exist_ok=True)
     path = os.path.join(src, 'documentation', 'index.html')
     with open(path, 'w', encoding='utf-8') as fh:

@@ -115,3 +115,13 @@ def test_markdown_is_escaped_and_structured():
     h = package_fmus.markdown_to_html('a <b> & `x < y` **bold**\n\n- one\n  continued\n- two `c`\n')
     assert h == ('<p>a &lt;b&gt; &amp; <code>x &lt; y</code> <strong>bold</strong></p>\n'
                  '<ul><li>one continued</li><li>two <code>c</code></li></ul>')
+
+
+@pytest.mark.parametrize('path', FMUS, ids=[p.stem for p in FMUS])
+def test_device_readmes_inside_the_fmu_are_linked(path):
+    page = _page(path)
+    with zipfile.ZipFile(path) as z:
+        names = z.namelist()
+    readmes = sorted(n for n in names if n.startswith('resources/') and n.lower().endswith('/readme.md'))
+    links = sorted(re.findall(r'href="\.\./(resources/[^"]+)"', page))
+    assert links == readmes
