@@ -146,7 +146,27 @@ def _check_catalogue():
     pytest.fail("check_catalogue.py not found: expected ../shared/tools/ beside the repository or $SHARED_DIR")
 
 
+def _catalogue_ids():
+    """The FMUs of SPEC §3's catalogue: the keys of the checker's CAT table (read with ast; the
+    tool runs when imported)."""
+    import ast
+    tree = ast.parse(Path(_check_catalogue()).read_text())
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(getattr(t, "id", None) == "CAT" for t in node.targets):
+            return {k.value for k in node.value.keys}
+    pytest.fail("check_catalogue.py has no CAT table")
+
+
+def test_every_catalogue_fmu_is_built(fmu_paths, fmu_dir):
+    built = {Path(p).stem for p in fmu_paths}
+    missing = sorted(_catalogue_ids() - built)
+    assert not missing, f"SPEC catalogue FMUs missing from {fmu_dir}: {missing}"
+
+
 def test_check_catalogue(fmu, fmu_dir):
+    if fmu.identifier not in _catalogue_ids():
+        pytest.skip(f"{fmu.identifier} is not in SPEC §3's catalogue (a component of our own, e.g. the "
+                    "drive source of the SSP packages): its interface is its model description")
     r = subprocess.run([_venv_python(), _check_catalogue(), "--root", str(fmu_dir),
                         fmu.identifier], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, f"check_catalogue exit {r.returncode}\n{r.stdout}\n{r.stderr}"
