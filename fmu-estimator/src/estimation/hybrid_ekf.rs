@@ -39,6 +39,27 @@
 //! sub-sample fraction: the crossing is at t_c = (k + frac)·Ts, so θ(t_c) ≈ θ_k + ω_k·frac·Ts =
 //! θ_th, i.e. the angle row becomes H = \[1, frac·Ts\] (still linear and exact to first order).
 //!
+//! # The angle a detection measures ([`CrossingModel`])
+//!
+//! Table 4.1 takes the detected instant to be the instant θ = θ_th ([`CrossingModel::Threshold`]).
+//! The DOG detector finds the steepest rise of y_cap, which lies at θ_th only for a symmetric
+//! edge (module doc of [`super::dog`]): along a free oscillation of amplitude A,
+//! θ̇² = ωn²·(A² − θ²) and θ̈ = −ωn²·θ, so
+//!
+//! ```text
+//! ẏ = h′(θ)·θ̇² + h(θ)·θ̈ = ωn²·[h′(θ)·(A² − θ²) − h(θ)·θ]      (the same in both directions)
+//! ```
+//!
+//! whose maximum near θ_th is the root of F(θ) = h″·(A² − θ²) − 3θ·h′ − h — for the Gaussian
+//! profile and θ_th ≠ 0 it is θ_th − 3θ_th/(4 + 6A²/θ0²) to first order (−0.63 mrad at A = 0.15
+//! rad, θ0 = 0.1 rad; −2.6 mrad at 0.02 rad). [`CrossingModel::PeakSlope`] fuses that angle,
+//! computed from the estimator's own sensor model at the a-priori amplitude
+//! A = √(θ̂⁻² + (ω̂⁻/ωn)²) (a model-based correction of the bias, not a fitted constant; the
+//! residual — the smoothing of the kernel, the drive-free assumption — is what R_θ,th from
+//! detection-error statistics then contains). The angle row is still H = \[1, 0\] (or
+//! \[1, frac·Ts\]): the amplitude dependence of the predicted angle is weak and is not
+//! linearised.
+//!
 //! A NaN y_cap is missing: its row is skipped (a detection in that sample is still fused) and
 //! counted. A non-finite drive or an infinite y_cap is an error value.
 //!
@@ -331,6 +352,47 @@ impl CombSensorModel {
     pub fn theta_th(&self) -> f64 {
         self.profile.theta_th()
     }
+
+    /// The angle at which the noise-free y_cap of a free oscillation of amplitude `amp` has its
+    /// steepest rise (module doc): the root near θ_th of
+    /// `F(θ) = h″(θ)·(A² − θ²) − 3θ·h′(θ) − h(θ)` (the derivative of ẏ/ωn² = h′·(A² − θ²) − h·θ),
+    /// by the secant method from θ_th and 0.75·θ_th (h″ by a central difference of h′ with
+    /// δ = 1e-7 rad). Returns θ_th if A ≤ 2|θ_th|, if the iteration does not converge to a point
+    /// within A/2 of θ_th, or if anything is not finite. O(1), no allocation.
+    pub fn detection_angle(&self, amp: f64) -> f64 {
+        let th = self.theta_th();
+        if !(amp.is_finite() && amp > 2.0 * th.abs()) {
+            return th;
+        }
+        let k = -self.r_s * self.v_bias;
+        let a2 = amp * amp;
+        let d = 1e-7;
+        let F = |t: f64| {
+            let (_, c1, c2) = self.profile.eval2(t);
+            let h2 = k * (self.profile.eval2(t + d).2 - self.profile.eval2(t - d).2) / (2.0 * d);
+            h2 * (a2 - t * t) - 3.0 * t * k * c2 - k * c1
+        };
+        let (mut t0, mut t1) = (th, if th != 0.0 { 0.75 * th } else { 1e-6 });
+        let (mut f0, mut f1) = (F(t0), F(t1));
+        for _ in 0..30 {
+            if f1 == f0 || !(f0.is_finite() && f1.is_finite()) {
+                break;
+            }
+            let t2 = t1 - f1 * (t1 - t0) / (f1 - f0);
+            t0 = t1;
+            f0 = f1;
+            t1 = t2;
+            f1 = F(t1);
+            if (t1 - t0).abs() <= 1e-13 + 1e-10 * t1.abs() {
+                break;
+            }
+        }
+        if t1.is_finite() && (t1 - th).abs() < 0.5 * amp {
+            t1
+        } else {
+            th
+        }
+    }
 }
 
 /// Which angle row a detection contributes (module doc).
@@ -356,20 +418,54 @@ pub struct UpdateInfo {
     pub skipped_nan: bool,
 }
 
+/// Which angle a detection is taken to measure (module doc, "The angle a detection measures").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum CrossingModel {
+    /// Table 4.1: the detected instant is the instant the angle equals θ_th.
+    #[default]
+    Threshold,
+    /// The detected instant is where the noise-free dy_cap/dt of a free oscillation of the
+    /// a-priori amplitude peaks ([`CombSensorModel::detection_angle`]); = θ_th for a symmetric edge.
+    PeakSlope,
+}
+
 /// Process and measurement model; no state of its own.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ThresholdModel {
     pub process: ProcessModel,
     pub sensor: CombSensorModel,
     pub fusion: CrossingFusion,
+    #[serde(default)]
+    pub crossing: CrossingModel,
 }
 
 impl ThresholdModel {
+    /// The model with Table 4.1's crossing angle θ_th ([`CrossingModel::Threshold`]).
     pub fn new(process: ProcessModel, sensor: CombSensorModel, fusion: CrossingFusion) -> Self {
         ThresholdModel {
             process,
             sensor,
             fusion,
+            crossing: CrossingModel::Threshold,
+        }
+    }
+
+    /// The same model with another crossing-angle model.
+    pub fn with_crossing(mut self, crossing: CrossingModel) -> Self {
+        self.crossing = crossing;
+        self
+    }
+
+    /// The angle a detection at the a-priori state `x` measures \[rad\].
+    #[inline]
+    pub fn crossing_angle(&self, x: &Vector2<f64>) -> f64 {
+        match self.crossing {
+            CrossingModel::Threshold => self.sensor.theta_th(),
+            CrossingModel::PeakSlope => {
+                let wn = self.process.params().omega_n;
+                let a2 = x[0] * x[0] + (x[1] / wn) * (x[1] / wn);
+                self.sensor.detection_angle(a2.sqrt())
+            }
         }
     }
 
@@ -396,7 +492,7 @@ impl ThresholdModel {
                 CrossingFusion::AtSample => RowVector2::new(1.0, 0.0),
                 CrossingFusion::SubSample => RowVector2::new(1.0, frac * self.process.Ts),
             };
-            let nu = self.sensor.theta_th() - (H * x0)[(0, 0)];
+            let nu = self.crossing_angle(&x0) - (H * x0)[(0, 0)];
             let (e, nis) =
                 scalar_update_joseph(&est, &H, nu, self.sensor.R_theta_th, "threshold crossing")?;
             est = e;
@@ -1006,6 +1102,63 @@ mod tests {
             println!("{scheme:?} {fusion:?}: {compared} steps identical; max |Δθ| if fused one sample late {:.2e}, if never {:.2e}", dmax(&off_late), dmax(&plain));
             assert!(dmax(&off_late) > 1e-6 && dmax(&plain) > 1e-5);
         }
+    }
+
+    /// The peak-slope crossing angle: the first-order formula of the module doc, and where the
+    /// noise-free DOG detector (σ = 15 kernel) actually fires on an undamped oscillation at ωn.
+    #[test]
+    fn detection_angle_predicts_the_noise_free_detector() {
+        let m = model(
+            Discretisation::ExactLinear,
+            CrossingFusion::SubSample,
+            SIGMA_N,
+            1e-6,
+        )
+        .with_crossing(CrossingModel::PeakSlope);
+        let d = DogDesign::new(&DogConfig::new(400, 15.0, 0.0)).expect("design");
+        for amp in [0.15, 0.05, 0.02] {
+            let pred = m.sensor.detection_angle(amp);
+            let first = THETA_TH - 3.0 * THETA_TH / (4.0 + 6.0 * amp * amp / 0.01);
+            let x = Vector2::new(0.0, amp * WN);
+            assert_eq!(m.crossing_angle(&x), pred);
+            let n = 8000;
+            let (th, om): (Vec<f64>, Vec<f64>) = (0..n)
+                .map(|k| {
+                    let p = WN * TS * k as f64 + 0.3;
+                    (amp * p.sin(), amp * WN * p.cos())
+                })
+                .unzip();
+            let y: Vec<f64> = th
+                .iter()
+                .zip(&om)
+                .map(|(&t, &w)| m.sensor.h_cap(t) * w)
+                .collect();
+            let det = d.detect_offline(&y, crate::estimation::dog::OfflineKernel::Effective);
+            assert!(det.len() >= 8, "{} detections", det.len());
+            let mut worst: f64 = 0.0;
+            for x in &det {
+                let (j, f) = if x.frac >= 0.0 {
+                    (x.index as usize, x.frac)
+                } else {
+                    (x.index as usize - 1, 1.0 + x.frac)
+                };
+                let at = th[j] + f * (th[j + 1] - th[j]);
+                worst = worst.max((at - pred).abs());
+            }
+            println!(
+                "A = {amp}: peak-slope angle {:+.4} mrad (first order {:+.4}), noise-free detections within {:.4} mrad of it; θ_th = {:+.4} mrad",
+                pred * 1e3,
+                first * 1e3,
+                worst * 1e3,
+                THETA_TH * 1e3
+            );
+            assert!((pred - first).abs() < 0.15 * (first - THETA_TH).abs());
+            // the kernel's smoothing (σ = 15 samples) leaves less than a sixth of the bias removed
+            assert!(worst < 0.16 * (pred - THETA_TH).abs(), "{worst}");
+        }
+        // degenerate amplitudes fall back to θ_th
+        assert_eq!(m.sensor.detection_angle(0.001), THETA_TH);
+        assert_eq!(m.sensor.detection_angle(f64::NAN), THETA_TH);
     }
 
     /// `hybrid = false` is the plain EKF: identical to the offline filter told no crossing.

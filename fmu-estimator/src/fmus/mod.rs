@@ -6,6 +6,7 @@ pub mod amdm_circuit;
 pub mod comb_sensor;
 pub mod parallel_plate_sensor;
 pub mod stage_estimator;
+pub mod threshold_estimator;
 
 /// Every FMU the `fmu-estimator-ffi` shared object provides (selected by GUID).
 pub static REGISTRY: &[Entry] = &[
@@ -13,4 +14,5 @@ pub static REGISTRY: &[Entry] = &[
     Entry::of::<comb_sensor::CombSensor>(),
     Entry::of::<amdm_circuit::AmdmCircuit>(),
     Entry::of::<stage_estimator::StageEstimator>(),
+    Entry::of::<threshold_estimator::ThresholdEstimator>(),
 ];

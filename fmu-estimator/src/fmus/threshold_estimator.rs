@@ -1,0 +1,444 @@
+//! `ThresholdEstimator` — the case B motion estimator (SPEC §3.5, §5; dissertation §4.3, Table 4.1):
+//! the causal derivative-of-Gaussian crossing detector of [`crate::estimation::dog`] and the hybrid
+//! EKF of [`crate::estimation::hybrid_ekf`] as a sampled FMU.
+//!
+//! - process (Eq. 66–70): θ̈ = −ωn²·θ − 2ζωn·θ̇ + ½·dC_dr/dθ·V²/J with the Gaussian drive
+//!   capacitance `C_dr = Cdr0·exp(−(θ/theta0_dr)²)`; `discretisation = 1` forward Euler (Eq. 70,
+//!   SPEC §7), `2` the exact exponential of the linear part; process noise `diag(Q_theta, Q_omega)`
+//!   per sample;
+//! - measurement (Eq. 71): `y_cap = h_cap(θ)·ω`, `h_cap = −R_s·V_bias·dC_s/dθ` with the comb profile
+//!   of CombSensor (`profile = 1` Gaussian `C0, theta0, Cb, theta_th`; `2` logistic gain
+//!   `N_g, N_theta`), variance `R_cap`;
+//! - detector: DOG of width `dog_width` and σ `dog_sigma` \[samples\] on y_cap, non-maximum
+//!   suppression (look-behind `dog_look_behind`, 0 = ⌊w/2⌋), floor `dog_min_response` \[V per
+//!   sample\]; each crossing is known ⌊w/2⌋ samples late and fused *at its crossing sample* by
+//!   re-filtering the stored history (Table 4.1 with `Y = [θ_c, y_cap]`, variance `R_theta_th`);
+//! - `crossing_fusion = 1` the angle row at the crossing's sample (Table 4.1), `2` with the
+//!   detector's sub-sample fraction (H = \[1, frac·Ts\]); `crossing_model = 1` the crossing angle
+//!   is θ_th (Table 4.1), `2` the angle of steepest rise of the noise-free y_cap at the a-priori
+//!   amplitude (the detector's bias computed from the model; `hybrid_ekf` module doc);
+//! - `hybrid = false`: the same detector runs (its detections are counted and reported) but
+//!   nothing is fused — the plain EKF baseline on the same data.
+//!
+//! # Timing
+//!
+//! A communication step from t to t + h must be n = h/Ts samples (relative tolerance 1e-9; the
+//! FMI layer refuses anything else). Sample k (t_k = t + k·Ts) consumes `v_drive` and `y_cap` as
+//! set at the start of the step. The outputs after the step are the a-priori estimate at t + h
+//! (every measurement up to t + h − Ts, and every crossing known by then). Before the first step
+//! they are `theta_init`, `omega_init`, `P_theta_init`, `P_omega_init`. Use h = Ts in a coupled
+//! simulation.
+//!
+//! `threshold_event` is true after a step in which the detector reported a crossing (fused if
+//! `hybrid`), `threshold_count` counts the reported crossings, `threshold_time` \[s\] is the
+//! sub-sample instant of the last one (start time + (index + frac)·Ts; −1 before the first),
+//! `threshold_angle` \[rad\] the angle it was fused as (θ_th, or the peak-slope angle), and
+//! `dog_response` \[V per sample\] the latest DOG response (at sample `delay` before the
+//! newest input; 0 until the kernel has filled).
+//!
+//! A numerical failure of the filter (loss of positive definiteness, non-finite state) is
+//! terminal: the step returns fmi2Error naming the sample and every further step is refused
+//! until fmi2Reset.
+//!
+//! Defaults: Table 4.2 and SPEC §3.5 (`Ts`, `omega_n`, `zeta`, `R_s`, `V_bias`, `theta_th`,
+//! `dog_width`, `dog_sigma`); J, Cdr0, theta0_dr the SPEC §5.1 feasible point; C0, theta0, Cb the
+//! CombSensor defaults; `R_cap` = 0.0435² V² (Table 4.2's σ_n); `dog_min_response` ≈ 5 standard
+//! deviations of the DOG response to that noise at σ = 15; `R_theta_th` (1 mrad)², `Q_theta` 0,
+//! `Q_omega` 1e-3 (rad/s)². The case B identification (python/memscosim/case_b_ident.py) supplies
+//! the values of its plant.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+use serde::{Deserialize, Serialize};
+use std::sync::OnceLock;
+
+use nalgebra::{Matrix2, Vector2};
+
+use crate::estimation::dog::{DogConfig, DogDesign};
+use crate::estimation::hybrid_ekf::{
+    CombSensorModel, CrossingFusion, CrossingModel, Discretisation, Estimate, HybridEkf, ProcessModel, ScannerParams,
+    ThresholdModel,
+};
+use crate::fmi2::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Kind, Var, Variability};
+use crate::fmi2::{Context, DefaultExperiment, Model};
+use crate::sensing::comb::CombProfile;
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ThresholdEstimator {
+    // inputs
+    v_drive: f64,
+    y_cap: f64,
+    // parameters
+    Ts: f64,
+    omega_n: f64,
+    zeta: f64,
+    J: f64,
+    cdr0: f64,
+    theta0_dr: f64,
+    profile: i32,
+    c0: f64,
+    theta0: f64,
+    cb: f64,
+    theta_th: f64,
+    n_g: f64,
+    n_theta: f64,
+    r_s: f64,
+    v_bias: f64,
+    R_cap: f64,
+    R_theta_th: f64,
+    Q_theta: f64,
+    Q_omega: f64,
+    dog_width: i32,
+    dog_sigma: f64,
+    dog_min_response: f64,
+    dog_look_behind: i32,
+    hybrid: bool,
+    discretisation: i32,
+    crossing_fusion: i32,
+    crossing_model: i32,
+    theta_init: f64,
+    omega_init: f64,
+    P_theta_init: f64,
+    P_omega_init: f64,
+    // derived at initialisation: the filter and its state
+    filter: Option<HybridEkf>,
+    start_time: Option<f64>,
+    // outputs
+    est: Estimate,
+    event: bool,
+    count: i32,
+    last_time: f64,
+    last_angle: f64,
+    response: f64,
+}
+
+impl ThresholdEstimator {
+    fn initial_estimate(&self) -> Estimate {
+        Estimate::new(
+            Vector2::new(self.theta_init, self.omega_init),
+            Matrix2::new(self.P_theta_init, 0.0, 0.0, self.P_omega_init),
+        )
+    }
+
+    fn shape(&self) -> CombProfile {
+        if self.profile == 1 {
+            CombProfile::Gaussian { c0: self.c0, theta0: self.theta0, cb: self.cb, theta_th: self.theta_th }
+        } else {
+            CombProfile::Logistic {
+                n_g: self.n_g,
+                n_theta: self.n_theta,
+                theta_th: self.theta_th,
+                c0: self.c0,
+                cb: self.cb,
+                r_s: self.r_s,
+                v_bias: self.v_bias,
+            }
+        }
+    }
+
+    /// Builds the filter from the parameters; messages name the variable and its value.
+    fn build(&self) -> Result<HybridEkf, String> {
+        if !(self.Ts > 0.0) {
+            return Err(format!("Ts = {:e} s must be positive", self.Ts));
+        }
+        if !(self.P_theta_init > 0.0) {
+            return Err(format!("P_theta_init = {:e} rad2 must be positive", self.P_theta_init));
+        }
+        if !(self.P_omega_init > 0.0) {
+            return Err(format!("P_omega_init = {:e} rad2/s2 must be positive", self.P_omega_init));
+        }
+        if self.profile == 1 && !(self.theta0 > 0.0) {
+            return Err(format!("theta0 = {:e} rad must be positive (profile = 1, Gaussian)", self.theta0));
+        }
+        if self.profile == 2 && !(self.n_g * self.n_theta > 0.0) {
+            return Err(format!(
+                "N_g = {:e} V.s/rad and N_theta = {:e} /rad must have a positive product (profile = 2: the capacitance maximum at theta_th)",
+                self.n_g, self.n_theta
+            ));
+        }
+        if self.profile == 1 && !(self.c0 > 0.0) {
+            return Err(format!("C0 = {:e} F must be positive (profile = 1: the capacitance maximum at theta_th)", self.c0));
+        }
+        let params =
+            ScannerParams { omega_n: self.omega_n, zeta: self.zeta, J: self.J, cdr0: self.cdr0, theta0_dr: self.theta0_dr };
+        let scheme = if self.discretisation == 2 { Discretisation::ExactLinear } else { Discretisation::ForwardEuler };
+        let process = ProcessModel::new(params, self.Ts, self.Q_theta, self.Q_omega, scheme)?;
+        let sensor = CombSensorModel::new(self.shape(), self.r_s, self.v_bias, self.R_cap, self.R_theta_th)?;
+        let fusion = if self.crossing_fusion == 2 { CrossingFusion::SubSample } else { CrossingFusion::AtSample };
+        let crossing = if self.crossing_model == 2 { CrossingModel::PeakSlope } else { CrossingModel::Threshold };
+        let model = ThresholdModel::new(process, sensor, fusion).with_crossing(crossing);
+        let cfg = DogConfig {
+            look_behind: (self.dog_look_behind > 0).then_some(self.dog_look_behind as usize),
+            ..DogConfig::new(self.dog_width.max(0) as usize, self.dog_sigma, self.dog_min_response)
+        };
+        let design = DogDesign::new(&cfg)?;
+        HybridEkf::new(model, design, self.initial_estimate(), self.hybrid)
+    }
+}
+
+type M = ThresholdEstimator;
+
+fn vars() -> Vec<Var<M>> {
+    let pi2 = 2.0 * std::f64::consts::PI;
+    vec![
+        real_input("v_drive", 0.0, "V", "drive voltage, held over each sample", |m: &M| m.v_drive, |m, x| m.v_drive = x),
+        real_input("y_cap", 0.0, "V", "comb sensing voltage (transimpedance output)", |m: &M| m.y_cap, |m, x| m.y_cap = x),
+        real_param("Ts", 2e-6, "s", "sample period (500 kHz, Table 4.2); a communication step must be a positive integer multiple of it", |m: &M| m.Ts, |m, x| m.Ts = x)
+            .bounds(Some(0.0), None),
+        real_param("omega_n", pi2 * 624.6, "rad/s", "natural frequency of the tilt mode (identified from the ring-down, section 4.4.2)", |m: &M| m.omega_n, |m, x| m.omega_n = x)
+            .bounds(Some(0.0), None),
+        real_param("zeta", 0.0066, "1", "damping ratio of the tilt mode (section 4.4.2)", |m: &M| m.zeta, |m, x| m.zeta = x).bounds(Some(0.0), None),
+        real_param("J", 1e-12, "kg.m2", "moment of inertia (drive torque / J; SPEC 5.1 feasible point)", |m: &M| m.J, |m, x| m.J = x).bounds(Some(0.0), None),
+        real_param("Cdr0", 30e-12, "F", "peak of the Gaussian drive capacitance Cdr0*exp(-(theta/theta0_dr)^2) (Eq. 67)", |m: &M| m.cdr0, |m, x| m.cdr0 = x),
+        real_param("theta0_dr", 0.2, "rad", "angular width of the drive capacitance", |m: &M| m.theta0_dr, |m, x| m.theta0_dr = x)
+            .bounds(Some(1e-9), None),
+        int_param("profile", 1, Some(1), Some(2), "sensing capacitance profile: 1 Gaussian, 2 logistic gain (Eq. 74-75), as CombSensor", |m: &M| m.profile, |m, x| m.profile = x),
+        real_param("C0", 1e-12, "F", "peak sensing capacitance above Cb (Gaussian amplitude; logistic: C(theta_th) = C0 + Cb)", |m: &M| m.c0, |m, x| m.c0 = x),
+        real_param("theta0", 0.05, "rad", "Gaussian width of the sensing capacitance", |m: &M| m.theta0, |m, x| m.theta0 = x).bounds(Some(1e-9), None),
+        real_param("Cb", 5e-12, "F", "sensing capacitance bias", |m: &M| m.cb, |m, x| m.cb = x),
+        real_param("theta_th", 0.0037, "rad", "threshold angle: maximum of the sensing capacitance (section 4.4.2)", |m: &M| m.theta_th, |m, x| m.theta_th = x),
+        real_param("N_g", 3.4e-3, "V.s/rad", "logistic gain normalisation (profile = 2)", |m: &M| m.n_g, |m, x| m.n_g = x),
+        real_param("N_theta", 200.0, "1/rad", "logistic angle normalisation (profile = 2)", |m: &M| m.n_theta, |m, x| m.n_theta = x),
+        real_param("R_s", 10e6, "Ohm", "transimpedance feedback resistance (Table 4.2)", |m: &M| m.r_s, |m, x| m.r_s = x).bounds(Some(0.0), None),
+        real_param("V_bias", 10.0, "V", "sensing bias voltage (Table 4.2)", |m: &M| m.v_bias, |m, x| m.v_bias = x),
+        real_param("R_cap", 0.0435 * 0.0435, "V2", "variance of the y_cap noise (Table 4.2: sigma_n = 0.0435 V)", |m: &M| m.R_cap, |m, x| m.R_cap = x)
+            .bounds(Some(0.0), None),
+        real_param("R_theta_th", 1e-6, "rad2", "variance of the angle at a detected crossing (from detection-error statistics)", |m: &M| m.R_theta_th, |m, x| m.R_theta_th = x)
+            .bounds(Some(0.0), None),
+        real_param("Q_theta", 0.0, "rad2", "process noise variance of the angle per sample", |m: &M| m.Q_theta, |m, x| m.Q_theta = x).bounds(Some(0.0), None),
+        real_param("Q_omega", 1e-3, "rad2/s2", "process noise variance of the angular velocity per sample", |m: &M| m.Q_omega, |m, x| m.Q_omega = x)
+            .bounds(Some(0.0), None),
+        int_param("dog_width", 400, Some(4), Some(8192), "DOG filter width w [samples] (Table 4.2); detections are known w/2 samples late", |m: &M| m.dog_width, |m, x| m.dog_width = x),
+        real_param("dog_sigma", 15.0, "1", "standard deviation of the DOG filter [samples] (Table 4.2)", |m: &M| m.dog_sigma, |m, x| m.dog_sigma = x)
+            .bounds(Some(0.5), None),
+        real_param("dog_min_response", 1.4e-3, "V", "detection floor on the DOG response [V per sample]: local maxima at or below it are not crossings", |m: &M| m.dog_min_response, |m, x| m.dog_min_response = x),
+        int_param("dog_look_behind", 0, Some(0), Some(8192), "non-maximum suppression look-behind and refractory time [samples]; 0: dog_width/2", |m: &M| m.dog_look_behind, |m, x| m.dog_look_behind = x),
+        boolean("hybrid", Causality::Parameter, Variability::Fixed, true, "fuse the detected threshold crossings (false: the plain EKF on the same data)", |m: &M| m.hybrid, |m, x| m.hybrid = x),
+        int_param("discretisation", 1, Some(1), Some(2), "process discretisation: 1 forward Euler (Eq. 70), 2 exact exponential of the linear part", |m: &M| m.discretisation, |m, x| m.discretisation = x),
+        int_param("crossing_fusion", 1, Some(1), Some(2), "angle row of a crossing: 1 at its sample (Table 4.1), 2 with the sub-sample fraction (H = [1, frac*Ts])", |m: &M| m.crossing_fusion, |m, x| m.crossing_fusion = x),
+        int_param("crossing_model", 1, Some(1), Some(2), "angle a crossing measures: 1 theta_th (Table 4.1), 2 the angle of steepest rise of the noise-free y_cap at the a-priori amplitude", |m: &M| m.crossing_model, |m, x| m.crossing_model = x),
+        real_param("theta_init", 0.0, "rad", "a-priori angle at the start time", |m: &M| m.theta_init, |m, x| m.theta_init = x),
+        real_param("omega_init", 0.0, "rad/s", "a-priori angular velocity at the start time", |m: &M| m.omega_init, |m, x| m.omega_init = x),
+        real_param("P_theta_init", 1e-6, "rad2", "a-priori variance of the angle at the start time", |m: &M| m.P_theta_init, |m, x| m.P_theta_init = x)
+            .bounds(Some(0.0), None),
+        real_param("P_omega_init", 1.0, "rad2/s2", "a-priori variance of the angular velocity at the start time", |m: &M| m.P_omega_init, |m, x| m.P_omega_init = x)
+            .bounds(Some(0.0), None),
+        real_output("theta", "rad", "estimated tilt angle at t + h (a priori: all measurements up to t + h - Ts)", |m: &M| m.est.x[0]),
+        real_output("omega", "rad/s", "estimated angular velocity at t + h", |m: &M| m.est.x[1]),
+        real_output("P_theta", "rad2", "variance of the angle estimate", |m: &M| m.est.P[(0, 0)]),
+        real_output("P_omega", "rad2/s2", "variance of the angular-velocity estimate", |m: &M| m.est.P[(1, 1)]),
+        boolean("threshold_event", Causality::Output, Variability::Discrete, false, "the detector reported a crossing in the last step (fused if hybrid)", |m: &M| m.event, |_, _| {}),
+        Var {
+            name: "threshold_count",
+            description: "crossings reported by the detector so far",
+            causality: Causality::Output,
+            variability: Variability::Discrete,
+            kind: Kind::Integer { start: 0, min: None, max: None, get: |m: &M| m.count, set: |_, _| {} },
+        },
+        real_output("threshold_time", "s", "sub-sample instant of the last reported crossing (-1 before the first)", |m: &M| m.last_time),
+        real_output("threshold_angle", "rad", "angle the last crossing was fused as (theta_th or the peak-slope angle)", |m: &M| m.last_angle),
+        real_output("dog_response", "V", "latest DOG response [V per sample] (0 until the kernel has filled)", |m: &M| m.response),
+    ]
+}
+
+impl Model for ThresholdEstimator {
+    const MODEL_IDENTIFIER: &'static str = "ThresholdEstimator";
+    const DESCRIPTION: &'static str =
+        "Case B motion estimator: causal derivative-of-Gaussian threshold-crossing detector and hybrid EKF (Table 4.1) with late crossings fused at their instant";
+    const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
+        Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 2e-6 });
+
+    fn variables() -> &'static [Var<Self>] {
+        static VARS: OnceLock<Vec<Var<ThresholdEstimator>>> = OnceLock::new();
+        VARS.get_or_init(vars)
+    }
+
+    fn new(_ctx: &Context) -> Result<Self, String> {
+        let mut m = ThresholdEstimator {
+            v_drive: 0.0,
+            y_cap: 0.0,
+            Ts: 2e-6,
+            omega_n: 2.0 * std::f64::consts::PI * 624.6,
+            zeta: 0.0066,
+            J: 1e-12,
+            cdr0: 30e-12,
+            theta0_dr: 0.2,
+            profile: 1,
+            c0: 1e-12,
+            theta0: 0.05,
+            cb: 5e-12,
+            theta_th: 0.0037,
+            n_g: 3.4e-3,
+            n_theta: 200.0,
+            r_s: 10e6,
+            v_bias: 10.0,
+            R_cap: 0.0435 * 0.0435,
+            R_theta_th: 1e-6,
+            Q_theta: 0.0,
+            Q_omega: 1e-3,
+            dog_width: 400,
+            dog_sigma: 15.0,
+            dog_min_response: 1.4e-3,
+            dog_look_behind: 0,
+            hybrid: true,
+            discretisation: 1,
+            crossing_fusion: 1,
+            crossing_model: 1,
+            theta_init: 0.0,
+            omega_init: 0.0,
+            P_theta_init: 1e-6,
+            P_omega_init: 1.0,
+            filter: None,
+            start_time: None,
+            est: Estimate::new(Vector2::zeros(), Matrix2::zeros()),
+            event: false,
+            count: 0,
+            last_time: -1.0,
+            last_angle: 0.0,
+            response: 0.0,
+        };
+        m.est = m.initial_estimate();
+        Ok(m)
+    }
+
+    fn initialize(&mut self) -> Result<(), String> {
+        let f = self.build()?;
+        self.filter = Some(f);
+        self.est = self.initial_estimate();
+        self.start_time = None;
+        self.event = false;
+        self.count = 0;
+        self.last_time = -1.0;
+        self.last_angle = 0.0;
+        self.response = 0.0;
+        Ok(())
+    }
+
+    fn sample_time(&self) -> Option<f64> {
+        Some(self.Ts)
+    }
+
+    fn do_step(&mut self, t: f64, h: f64, n_samples: u64) -> Result<(), String> {
+        let f = self.filter.as_mut().ok_or("the estimator is not initialised")?;
+        let t0 = *self.start_time.get_or_insert(t - f.counters().samples as f64 * self.Ts);
+        let mut event = false;
+        for k in 0..n_samples {
+            match f.step(self.v_drive, self.y_cap) {
+                Ok(o) => {
+                    self.est = o.prior_next;
+                    if let Some(d) = o.detection {
+                        event = true;
+                        self.count = self.count.saturating_add(1);
+                        self.last_time = t0 + d.time_index() * self.Ts;
+                        let at = f.history_prior(d.index).map(|e| e.x).unwrap_or(o.posterior.x);
+                        self.last_angle = f.model().crossing_angle(&at);
+                    }
+                }
+                Err(e) => {
+                    return Err(format!(
+                        "hybrid EKF sample {} of {n_samples} at t = {:?} s (step from t = {t:?} s, h = {h:?} s): {e}; the filter is stopped until fmi2Reset",
+                        k + 1,
+                        t + k as f64 * self.Ts
+                    ))
+                }
+            }
+        }
+        self.event = event;
+        self.response = f.detector().response().unwrap_or(0.0);
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fmi2::model::{Adapter, Phase};
+    use crate::fmi2::vars::{value_reference, BaseType};
+
+    fn ctx() -> Context {
+        Context { instance_name: "t".into(), resource_dir: None }
+    }
+
+    #[test]
+    fn table_matches_spec_3_5() {
+        let names: Vec<&str> = ThresholdEstimator::variables().iter().map(|v| v.name).collect();
+        let spec = "v_drive y_cap Ts omega_n zeta J Cdr0 theta0_dr profile C0 theta0 Cb theta_th N_g N_theta R_s V_bias \
+                    R_cap R_theta_th Q_theta Q_omega dog_width dog_sigma dog_min_response hybrid theta_init omega_init \
+                    P_theta_init P_omega_init theta omega P_theta P_omega threshold_event threshold_count";
+        for n in spec.split_whitespace() {
+            assert!(names.contains(&n), "{n} missing");
+        }
+        crate::fmi2::vars::check_table(ThresholdEstimator::variables()).expect("valid table");
+        let vr = |n: &str| value_reference(ThresholdEstimator::variables(), n).expect("exists").0;
+        assert_eq!(vr("hybrid"), BaseType::Boolean);
+        assert_eq!(vr("threshold_event"), BaseType::Boolean);
+        assert_eq!(vr("threshold_count"), BaseType::Integer);
+        assert_eq!(vr("dog_width"), BaseType::Integer);
+    }
+
+    #[test]
+    fn initialize_names_bad_parameters() {
+        type Case = (&'static str, fn(&mut M));
+        let cases: [Case; 8] = [
+            ("Ts", |m| m.Ts = 0.0),
+            ("omega_n", |m| m.omega_n = 0.0),
+            ("J", |m| m.J = 0.0),
+            ("R_cap", |m| m.R_cap = 0.0),
+            ("R_theta_th", |m| m.R_theta_th = 0.0),
+            ("dog_sigma", |m| {
+                m.dog_width = 20;
+                m.dog_sigma = 15.0
+            }),
+            ("P_theta_init", |m| m.P_theta_init = 0.0),
+            ("N_theta", |m| {
+                m.profile = 2;
+                m.n_theta = 0.0
+            }),
+        ];
+        for (name, f) in cases {
+            let mut m = ThresholdEstimator::new(&ctx()).expect("new");
+            f(&mut m);
+            let e = m.initialize().expect_err(name);
+            assert!(e.contains(name), "{name}: {e}");
+        }
+    }
+
+    /// One step of n samples = n single-sample steps; the outputs follow the core filter.
+    #[test]
+    fn steps_follow_the_core_filter() {
+        let mut m = ThresholdEstimator::new(&ctx()).expect("new");
+        m.c0 = 10e-12;
+        m.theta0 = 0.1;
+        m.theta_init = 0.0;
+        m.omega_init = 500.0;
+        m.initialize().expect("init");
+        let mut core = m.build().expect("core");
+        let mut a = m.clone();
+        a.y_cap = 0.3;
+        a.do_step(0.0, 3.0 * a.Ts, 3).expect("step");
+        let mut want = None;
+        for _ in 0..3 {
+            want = Some(core.step(0.0, 0.3).expect("core step").prior_next);
+        }
+        assert_eq!(Some(a.est), want);
+        let mut b = m.clone();
+        b.y_cap = 0.3;
+        for k in 0..3 {
+            b.do_step(k as f64 * b.Ts, b.Ts, 1).expect("step");
+        }
+        assert_eq!(a.est, b.est);
+        assert!(!a.event && a.count == 0 && a.last_time == -1.0);
+    }
+
+    #[test]
+    fn through_the_layer() {
+        let mut s = Adapter::<ThresholdEstimator>::create(&ctx()).expect("create");
+        let (_, vr_q) = value_reference(ThresholdEstimator::variables(), "Q_omega").expect("Q_omega");
+        s.set_real(Phase::Setup, &[vr_q], &[4e-2]).expect("set Q_omega");
+        s.initialize().expect("init");
+        assert_eq!(s.sample_time(), Some(2e-6));
+        let (_, vr_pt) = value_reference(ThresholdEstimator::variables(), "P_theta").expect("P_theta");
+        let mut out = [0.0];
+        s.get_real(&[vr_pt], &mut out).expect("get");
+        assert_eq!(out[0], 1e-6);
+    }
+}
