@@ -1,0 +1,263 @@
+"""Case B coupled co-simulation master (SPEC §2, §5; dissertation §4.4.1) through fmpy:
+
+    drive V(t) -> MicroScannerPlant (model = scanner_ch4; v_drive, dv_drive)
+               -> CombSensor (theta, omega, v_drive, dv_drive)  -> y_cap
+               -> ThresholdEstimator x N (v_drive, y_cap): e.g. hybrid = false (EKF) and true (HYB)
+
+The power-cut-off experiment (section 4.4.1): 0-60 V, V = 30 + 30 sin(phi), phi = 2 pi int f dt,
+f swept 1600 -> 1258 Hz at 95 Hz/s, held 0.2 s at 1258 Hz (the stabilised motion, ~0.16 rad,
+mjcf/scanner_ch4/README.md), then V = 0 with the sensing bias kept and 80 ms of free oscillation
+recorded at 500 kHz. The sweep is driven with communication steps of 20 us and a first-order hold
+of the drive (dv_drive; the plant integrates at its own 0.2 us inside); it is run once per plant
+seed and its end state is kept as a serialised FMU state (fmi2SerializeFMUstate), cached in
+build/results. Each trial restores that state, keeps driving for a trial-specific extra time
+(so that the cut falls at a different phase of the motion and the drive) with h = Ts, cuts the
+drive, and records; trials differ in that extra time and in the sensor's noise seed. (Thermal
+noise of the plant is ~1e-8 rad: trial-to-trial variation in the laboratory comes from the cut
+and the sensing noise, which is what is varied here.)
+
+Timing convention at communication point t_k (h = Ts = 2 us), as in case A:
+  1. v_k, dv_k at t_k; 2. the plant's outputs are x(t_k); 3. the sensor is set with x(t_k), v_k,
+  dv_k and read: y(t_k); 4. each estimator gets v_k, y(t_k) and is stepped: its outputs describe
+  t_{k+1} (a priori); 5. the plant gets v_k, dv_k and is stepped.
+Record arrays: truth theta/omega[k] = x(t_k), y[k] = y(t_k), est[k] = estimate at t_{k+1}, so the
+estimate aligned with the truth is est[k - 1] vs truth[k] (`aligned`).
+
+The PSD reference (section 4.4.1, SPEC §5.5) is simulated from the truth with our documented
+choices: theta_PSD(t) = theta(t - 0.114 ms) + 0.2 mrad bias + white noise 0.1 mrad per sample.
+"""
+import hashlib
+import math
+import os
+
+import numpy as np
+
+from . import RESULTS, fmu_path
+from .slave import Slave
+
+TS = 2e-6
+FS = 1.0 / TS
+RECORD = 80e-3                 # free oscillation recorded after the cut
+SEGMENTS = 4
+F_START, F_HOLD, RATE, HOLD = 1600.0, 1258.0, 95.0, 0.2
+H_SWEEP = 2e-5
+PRE = 0.4e-3                   # recorded before the cut (the PSD delay needs the past)
+
+#: the comb sensing circuit of the truth (CombSensor FMU parameters). C0 and theta0 are our
+#: device: theta0 = 0.1 rad, C0 = 1.7 pF give a power SNR (mean y_clean^2 / sigma_n^2 per 20 ms
+#: segment) of about 85 / 24 / 4.5 / 0.7 after the cut from 0.16 rad (the dissertation: 85/22/5/1).
+SENSOR = dict(profile=1, C0=1.7e-12, theta0=0.1, Cb=5e-12, theta_th=0.0037, R_s=10e6, V_bias=10.0,
+              k_ft=0.0, noise_sigma=0.0435)
+PLANT = dict(model='scanner_ch4', V_bias=10.0, T_noise=300.0)
+PSD_DELAY, PSD_BIAS, PSD_NOISE = 0.114e-3, 2e-4, 1e-4
+EST_OUT = ['theta', 'omega', 'P_theta', 'P_omega', 'threshold_time', 'threshold_angle', 'dog_response']
+
+
+def sweep_schedule():
+    """(t_end_sweep, t_hold_end) of the drive schedule."""
+    t1 = (F_START - F_HOLD) / RATE
+    return t1, t1 + HOLD
+
+
+def drive_phase(t):
+    """phi(t) = 2 pi int_0^t f: f falls linearly from F_START at RATE until F_HOLD, then holds."""
+    t1, _ = sweep_schedule()
+    if t <= t1:
+        return 2 * math.pi * (F_START * t - 0.5 * RATE * t * t)
+    return 2 * math.pi * (F_START * t1 - 0.5 * RATE * t1 * t1 + F_HOLD * (t - t1))
+
+
+def drive(t):
+    """V(t) = 30 + 30 sin(phi(t)) [V] while driven."""
+    return 30.0 + 30.0 * math.sin(drive_phase(t))
+
+
+def _state_path(seed):
+    key = f'{F_START},{F_HOLD},{RATE},{HOLD},{H_SWEEP},{PLANT},{seed}'
+    digest = hashlib.sha1((key + str(os.path.getmtime(fmu_path('MicroScannerPlant')))).encode()).hexdigest()[:12]
+    return os.path.join(RESULTS, f'case_b_hold_state_{digest}.bin')
+
+
+def hold_state(seed=1, cache=True):
+    """The plant driven through the sweep and the hold (to t_hold_end), as serialised FMU state
+    bytes; cached in build/results keyed by the schedule, the seed and the plant FMU's mtime."""
+    path = _state_path(seed)
+    if cache and os.path.exists(path):
+        return open(path, 'rb').read(), sweep_schedule()[1]
+    _, t_end = sweep_schedule()
+    n = int(round(t_end / H_SWEEP))
+    with Slave(fmu_path('MicroScannerPlant'), 'plant', seed=seed, **PLANT) as pl:
+        f = pl.fmu
+        vr_in = [pl.vr['v_drive'], pl.vr['dv_drive']]
+        v0 = drive(0.0)
+        for k in range(n):
+            v1 = drive((k + 1) * H_SWEEP)
+            f.setReal(vr_in, [v0, (v1 - v0) / H_SWEEP])
+            f.doStep(currentCommunicationPoint=k * H_SWEEP, communicationStepSize=H_SWEEP)
+            v0 = v1
+        data = bytes(f.serializeFMUstate(f.getFMUstate()))
+    t_end = n * H_SWEEP
+    if cache:
+        os.makedirs(RESULTS, exist_ok=True)
+        with open(path, 'wb') as fh:
+            fh.write(data)
+    return data, t_end
+
+
+def trial_offset(trial):
+    """Extra driven time before the cut of trial i [s]: a golden-ratio sequence over one drive
+    period pair (1.6 ms), so the cut phases are spread evenly."""
+    frac = (trial * 0.6180339887498949) % 1.0
+    return 0.5e-3 + frac * 2.0 / F_HOLD
+
+
+def psd_reference(t, theta, seed, delay=PSD_DELAY, bias=PSD_BIAS, noise=PSD_NOISE):
+    """theta_PSD at times t from the truth theta(t) on the same grid: theta(t - delay) (linear
+    interpolation) + bias + white noise."""
+    rng = np.random.default_rng(seed)
+    return np.interp(t - delay, t, theta) + bias + rng.normal(0.0, noise, len(t))
+
+
+def run_trial(trial, estimators=(), sensor_seed=None, state=None, record=RECORD, sensor=None, plant_seed=1):
+    """One power-cut-off trial through the chain. `estimators`: list of ThresholdEstimator
+    parameter dicts (each one instance, started at the cut; theta_init/omega_init may be callables
+    of the reference record, see `init_from_reference`). Returns dict of arrays on the grid
+    t_k = t_cut + (k - n_pre) Ts: t, v, truth_theta, truth_omega, y, psd and for each estimator
+    est[i] (N x len(EST_OUT), at t_{k+1}, NaN before the cut), events[i] (bool), count[i]."""
+    if state is None:
+        state, t_hold = hold_state(plant_seed)
+    else:
+        state, t_hold = state
+    sen_p = dict(SENSOR)
+    sen_p.update(sensor or {})
+    sen_p['seed'] = 1000 + trial if sensor_seed is None else sensor_seed
+    t_cut_local = trial_offset(trial)              # after t_hold
+    n_drive = int(round(t_cut_local / TS))
+    n_pre = int(round(PRE / TS))
+    n_rec = int(round(record / TS))
+    n_total = n_drive + n_rec
+    t_cut = t_hold + n_drive * TS
+    first = n_drive - n_pre
+    N = n_pre + n_rec
+    th = np.empty(N)
+    om = np.empty(N)
+    y = np.empty(N)
+    v_rec = np.empty(N)
+    pl = Slave(fmu_path('MicroScannerPlant'), 'plant', seed=plant_seed, **PLANT)
+    se = Slave(fmu_path('CombSensor'), 'sensor', start_time=t_hold + first * TS, **sen_p)
+    ests = []
+    try:
+        pf, sf = pl.fmu, se.fmu
+        pf.setFMUstate(pf.deSerializeFMUstate(state))
+        vr_pl_in = [pl.vr['v_drive'], pl.vr['dv_drive']]
+        vr_pl_out = [pl.vr['theta'], pl.vr['omega']]
+        vr_se_in = [se.vr[k] for k in ('theta', 'omega', 'v_drive', 'dv_drive')]
+        vr_se_out = [se.vr['y_cap']]
+        x = pf.getReal(vr_pl_out)
+        est_out = [None] * len(estimators)
+        ev = [None] * len(estimators)
+        cnt = [None] * len(estimators)
+        for k in range(n_total):
+            t = t_hold + k * TS
+            if k < n_drive:
+                v0, v1 = drive(t), drive(t + TS)
+                dv = (v1 - v0) / TS
+            else:
+                v0, dv = 0.0, 0.0
+            if k == n_drive:
+                # the cut: the estimators start here (their parameters may come from the reference)
+                for i, p in enumerate(estimators):
+                    ests.append(Slave(fmu_path('ThresholdEstimator'), f'est{i}', start_time=t_cut, **p))
+                    est_out[i] = np.full((n_rec, len(EST_OUT)), np.nan)
+                    ev[i] = np.zeros(n_rec, bool)
+                    cnt[i] = np.zeros(n_rec, int)
+                vr_es_in = [[e.vr['v_drive'], e.vr['y_cap']] for e in ests]
+                vr_es_out = [[e.vr[n] for n in EST_OUT] for e in ests]
+                vr_ev = [[e.vr['threshold_event']] for e in ests]
+                vr_cnt = [[e.vr['threshold_count']] for e in ests]
+            j = k - first
+            if k >= first or k >= n_drive:
+                sf.setReal(vr_se_in, [x[0], x[1], v0, dv])
+                yk = sf.getReal(vr_se_out)[0]
+                sf.doStep(currentCommunicationPoint=t, communicationStepSize=TS)
+                th[j], om[j], y[j], v_rec[j] = x[0], x[1], yk, v0
+            if k >= n_drive:
+                r = k - n_drive
+                for i, e in enumerate(ests):
+                    ef = e.fmu
+                    ef.setReal(vr_es_in[i], [v0, yk])
+                    ef.doStep(currentCommunicationPoint=t, communicationStepSize=TS)
+                    est_out[i][r] = ef.getReal(vr_es_out[i])
+                    ev[i][r] = ef.getBoolean(vr_ev[i])[0]
+                    cnt[i][r] = ef.getInteger(vr_cnt[i])[0]
+            pf.setReal(vr_pl_in, [v0, dv])
+            pf.doStep(currentCommunicationPoint=t, communicationStepSize=TS)
+            x = pf.getReal(vr_pl_out)
+    finally:
+        for s in [pl, se] + ests:
+            s.close()
+    t = t_cut + (np.arange(N) - n_pre) * TS
+    pad = lambda a: np.concatenate([np.full((n_pre,) + a.shape[1:], np.nan if a.dtype.kind == 'f' else 0, a.dtype), a])
+    out = dict(t=t, t_cut=t_cut, n_pre=n_pre, v=v_rec, truth_theta=th, truth_omega=om, y=y,
+               psd=psd_reference(t, th, seed=5000 + trial), trial=trial, sensor_seed=sen_p['seed'],
+               est=[pad(a) for a in est_out if a is not None], events=[pad(a) for a in ev if a is not None],
+               count=[pad(a) for a in cnt if a is not None])
+    return out
+
+
+def after_cut(rec, key):
+    """The part of rec[key] from the cut on."""
+    return rec[key][rec['n_pre']:]
+
+
+def aligned(rec, i):
+    """(truth theta at t_k, estimate of estimator i for t_k) for the samples after the cut
+    (est[k-1] describes t_k; the first sample's estimate is the initial one, not recorded)."""
+    n0 = rec['n_pre']
+    return rec['truth_theta'][n0 + 1:], rec['est'][i][n0:-1, 0]
+
+
+def clean_y(theta, omega, sensor=None):
+    """The noise-free y_cap = -R_s V_bias dC_s/dtheta omega of the truth circuit (Gaussian)."""
+    p = dict(SENSOR)
+    p.update(sensor or {})
+    u = (np.asarray(theta) - p['theta_th']) / p['theta0']
+    dc = -2.0 * u / p['theta0'] * p['C0'] * np.exp(-u * u)
+    return -p['R_s'] * p['V_bias'] * dc * np.asarray(omega)
+
+
+def segment_snr(rec, sensor=None):
+    """Power SNR per segment: mean(y_clean^2) / sigma_n^2 over each quarter of the record."""
+    p = dict(SENSOR)
+    p.update(sensor or {})
+    yc = clean_y(after_cut(rec, 'truth_theta'), after_cut(rec, 'truth_omega'), sensor)
+    q = len(yc) // SEGMENTS
+    return [float(np.mean(yc[s * q:(s + 1) * q] ** 2) / p['noise_sigma'] ** 2) for s in range(SEGMENTS)]
+
+
+def replay(rec, params, name='replay'):
+    """Runs one ThresholdEstimator over a recorded trial's inputs (v, y after the cut) through
+    fmpy: the estimator has no feedback to the plant, so this is the same as running it in the
+    chain (tested). Returns (est N x len(EST_OUT) at t_{k+1}, events, counts) laid out as the
+    record (NaN / 0 before the cut)."""
+    v = after_cut(rec, 'v')
+    y = after_cut(rec, 'y')
+    n = len(y)
+    out = np.empty((n, len(EST_OUT)))
+    ev = np.zeros(n, bool)
+    cnt = np.zeros(n, int)
+    with Slave(fmu_path('ThresholdEstimator'), name, start_time=rec['t_cut'], **params) as e:
+        f = e.fmu
+        vin = [e.vr['v_drive'], e.vr['y_cap']]
+        vout = [e.vr[k] for k in EST_OUT]
+        vev, vcnt = [e.vr['threshold_event']], [e.vr['threshold_count']]
+        t0 = rec['t_cut']
+        for k in range(n):
+            f.setReal(vin, [float(v[k]), float(y[k])])
+            f.doStep(currentCommunicationPoint=t0 + k * TS, communicationStepSize=TS)
+            out[k] = f.getReal(vout)
+            ev[k] = f.getBoolean(vev)[0]
+            cnt[k] = f.getInteger(vcnt)[0]
+    n0 = rec['n_pre']
+    return (np.concatenate([np.full((n0, len(EST_OUT)), np.nan), out]), np.concatenate([np.zeros(n0, bool), ev]),
+            np.concatenate([np.zeros(n0, int), cnt]))

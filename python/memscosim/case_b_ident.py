@@ -1,0 +1,308 @@
+"""Case B identification from simulated experiments only (SPEC §5.1-5.5, dissertation §4.4.2).
+
+Inputs are records of the coupled chain (`case_b_cosim.run_trial`: MicroScannerPlant ->
+CombSensor, estimators off) and their simulated PSD reference. The plant's and sensor's true
+parameters are never read here (`TRUTH_FOR_REPORT` is printed beside the identified values only).
+
+Steps (each a function):
+  (a) `identify_noise`: a zero-input record (mirror at rest, bias on): R_cap = var(y_cap), and the
+      DOG detection floor = FLOOR_K standard deviations of the detector's response to it;
+  (b) `identify_ringdown`: the free decay of the PSD reference after the cut fitted with
+      c + A e^{-sigma t} cos(omega_d t + phi) (linear viscous damping, [67]) -> omega_n, zeta and
+      the PSD offset (bias);
+  (c) `identify_delay`: C_s(t) = -int y_cap dt / (R_s V_bias) (Eq. 73) against theta_PSD(t + d):
+      the d that lets one smooth function of the angle (an even+odd polynomial and a drift)
+      explain C_s best, refined by a parabola;
+  (d) `identify_profile`: the Gaussian C0 exp(-((theta - c)/theta0)^2) + Cb + drift fitted to
+      C_s(t) vs the delay-corrected reference; theta_th as the mean reference angle at the
+      peaks of C_s(t) (section 4.4.2);
+  (e) `detection_errors` / `identify_R_theta_th`: the estimator FMU's detections on the training
+      records against the reference: e_t,th, e_theta,th, R_theta_th = mean(e_theta,th^2)
+      (bias included);
+  (f) `identify_Q`: Q_omega by the plain EKF's theta RMSE against the reference over a grid.
+Training records and test records are disjoint trials (`TRAIN_TRIALS`).
+"""
+import json
+import math
+import os
+
+import numpy as np
+
+from . import RESULTS
+from . import case_b_cosim as C
+from .plants import fit_ringdown
+
+TRAIN_TRIALS = (101, 102, 103)
+FLOOR_K = 5.0
+Q_GRID = (1e-5, 1e-4, 1e-3, 1e-2, 1e-1)
+FIT_WINDOW = 40e-3          # the high-SNR first half of the record is used for the profile
+TRUTH_FOR_REPORT = dict(f_n_free=625.0, zeta=0.0066, theta_th=C.SENSOR['theta_th'], C0=C.SENSOR['C0'],
+                        theta0=C.SENSOR['theta0'], sigma_n=C.SENSOR['noise_sigma'], psd_delay=C.PSD_DELAY,
+                        psd_bias=C.PSD_BIAS)
+
+
+def zero_input_record(duration=20e-3, seed=77):
+    """Plant at rest (no drive, thermal noise, 10 V bias) -> CombSensor: y_cap is the noise."""
+    from . import fmu_path
+    from .slave import Slave
+    n = int(round(duration / C.TS))
+    sen = dict(C.SENSOR, seed=seed)
+    y = np.empty(n)
+    with Slave(fmu_path('MicroScannerPlant'), 'plant', seed=seed, **C.PLANT) as pl, \
+            Slave(fmu_path('CombSensor'), 'sensor', **sen) as se:
+        vr_x = [pl.vr['theta'], pl.vr['omega']]
+        vr_in = [se.vr['theta'], se.vr['omega']]
+        for k in range(n):
+            x = pl.fmu.getReal(vr_x)
+            se.fmu.setReal(vr_in, x)
+            y[k] = se.fmu.getReal([se.vr['y_cap']])[0]
+            se.step(C.TS)
+            pl.step(C.TS)
+    return y
+
+
+def identify_noise(y0, dog_width=400, dog_sigma=15.0):
+    """(R_cap, dog_min_response): the noise variance and FLOOR_K standard deviations of the DOG
+    response to the zero-input record (through the estimator FMU, floor disabled)."""
+    n = len(y0)
+    rec = dict(v=np.zeros(n), y=np.asarray(y0), n_pre=0, t_cut=0.0)
+    out, _, _ = C.replay(rec, dict(dog_width=dog_width, dog_sigma=dog_sigma, dog_min_response=1e9))
+    r = out[2 * dog_width:, C.EST_OUT.index('dog_response')]
+    return float(np.var(y0)), float(FLOOR_K * np.std(r))
+
+
+def identify_ringdown(recs):
+    """omega_n, zeta and the reference offset from the PSD free decay of each record (mean over
+    records; per-record values returned too)."""
+    fits = []
+    for r in recs:
+        t = C.after_cut(r, 't')
+        fits.append(fit_ringdown(t, C.after_cut(r, 'psd')))
+    f = float(np.mean([x['f_n'] for x in fits]))
+    return dict(omega_n=2 * math.pi * f, f_n=f, zeta=float(np.mean([x['zeta'] for x in fits])),
+                psd_offset=float(np.mean([x['c'] for x in fits])), per_record=fits)
+
+
+def capacitance(r, sensor_gain):
+    """Eq. 73: C_s(t) - C_s(t_cut) = -int y_cap dt / (R_s V_bias) (trapezoid) after the cut."""
+    y = C.after_cut(r, 'y')
+    c = np.concatenate([[0.0], np.cumsum(0.5 * (y[1:] + y[:-1]))]) * C.TS
+    return -c / sensor_gain
+
+
+def reference(r, delay, offset):
+    """theta_ref(t) = theta_PSD(t + delay) - offset on the record's grid (NaN past its end)."""
+    t = r['t']
+    return np.interp(t + delay, t, r['psd'], right=np.nan) - offset
+
+
+def _poly_residual(cs, th, t):
+    X = [np.ones_like(th), t - t.mean()] + [th ** p for p in range(1, 9)]
+    X = np.column_stack(X)
+    coef, res, *_ = np.linalg.lstsq(X, cs, rcond=None)
+    return float(np.mean((X @ coef - cs) ** 2))
+
+
+def identify_delay(recs, offset, sensor_gain, d_max=0.3e-3):
+    """The PSD delay (module doc (c)): a grid of every 5th sample over 0 .. d_max, then every
+    sample around the best, then a parabola through the best three."""
+    n = int(round(FIT_WINDOW / C.TS))
+    data = [(capacitance(r, sensor_gain)[:n:2], C.after_cut(r, 't')[:n:2], r) for r in recs]
+
+    def cost(d):
+        c = 0.0
+        for cs, t, r in data:
+            th = reference(r, d, offset)[r['n_pre']:][:n:2]
+            c += _poly_residual(cs, th, t)
+        return c
+    m = int(round(d_max / C.TS))
+    coarse = list(range(0, m + 1, 5))
+    cc = [cost(i * C.TS) for i in coarse]
+    i0 = coarse[int(np.argmin(cc))]
+    fine = list(range(max(0, i0 - 5), min(m, i0 + 5) + 1))
+    cf = [cost(i * C.TS) for i in fine]
+    j = int(np.argmin(cf))
+    frac = 0.0
+    if 0 < j < len(fine) - 1:
+        a, b, c = cf[j - 1], cf[j], cf[j + 1]
+        frac = 0.5 * (a - c) / (a - 2 * b + c)
+    ds = np.array(coarse + fine, float) * C.TS
+    return float((fine[j] + frac) * C.TS), ds, np.array(cc + cf)
+
+
+def identify_profile(recs, delay, offset, sensor_gain):
+    """Gaussian fit of C_s(t) vs theta_ref(t) (plus Cb and a drift per record) over the first
+    FIT_WINDOW of each record, jointly; theta_th from the peaks of C_s(t)."""
+    from scipy.optimize import least_squares
+    n = int(round(FIT_WINDOW / C.TS))
+    data = []
+    for r in recs:
+        cs = capacitance(r, sensor_gain)[:n]
+        th = reference(r, delay, offset)[r['n_pre']:][:n]
+        t = C.after_cut(r, 't')[:n]
+        data.append((cs, th, t - t[0]))
+    sub = [(cs[::4], th[::4], t[::4]) for cs, th, t in data]
+    m = len(data)
+
+    def res(p):
+        c0, th0, thc = p[:3]
+        out = []
+        for j, (cs, th, t) in enumerate(sub):
+            cb, drift = p[3 + 2 * j], p[4 + 2 * j]
+            out.append((c0 * np.exp(-((th - thc) / th0) ** 2) + cb + drift * t - cs) * 1e12)
+        return np.concatenate(out)
+    p0 = [float(np.ptp(data[0][0])), 0.1, 0.0] + [float(-np.ptp(data[0][0])), 0.0] * m
+    fit = least_squares(res, p0, x_scale='jac')
+    c0, th0, thc = fit.x[:3]
+    # theta_th: the reference angle at each local maximum of the drift-corrected C_s(t)
+    peaks = []
+    for j, (cs, th, t) in enumerate(data):
+        cb, drift = fit.x[3 + 2 * j], fit.x[4 + 2 * j]
+        c = cs - drift * t
+        k = np.convolve(c, np.ones(9) / 9, mode='same')       # 18 us smoothing
+        w = 60                                                   # +-120 us: a sixth of a period
+        from scipy.signal import find_peaks
+        pk, _ = find_peaks(k[w:-w], distance=w)
+        for i in pk + w:
+            if k[i] == k[i - w:i + w + 1].max() and abs(th[i] - thc) < 0.02:
+                peaks.append(th[i])
+    return dict(C0=float(c0), theta0=float(abs(th0)), theta_center=float(thc),
+                theta_th=float(np.mean(peaks)), theta_th_sd=float(np.std(peaks)), n_peaks=len(peaks),
+                rms_pF=float(np.sqrt(np.mean(fit.fun ** 2))))
+
+
+def init_from_reference(r, delay, offset, half=10):
+    """theta_init, omega_init at the cut from the delay-corrected reference (quadratic fit over
+    +-half samples) and their variances from the fit's residual (SPEC §6.6: the estimate's sign
+    comes from here)."""
+    th = reference(r, delay, offset)
+    n0 = r['n_pre']
+    s = slice(n0 - half, n0 + half + 1)
+    tt = (np.arange(-half, half + 1)) * C.TS
+    X = np.column_stack([np.ones_like(tt), tt, tt * tt])
+    coef, *_ = np.linalg.lstsq(X, th[s], rcond=None)
+    resid = th[s] - X @ coef
+    s2 = float(np.sum(resid ** 2) / (len(tt) - 3))
+    cov = s2 * np.linalg.inv(X.T @ X)
+    return dict(theta_init=float(coef[0]), omega_init=float(coef[1]),
+                P_theta_init=max(float(cov[0, 0]), 1e-10), P_omega_init=max(float(cov[1, 1]), 1e-2))
+
+
+def estimator_params(ident, **over):
+    """ThresholdEstimator parameters from an identification (nothing from the truth)."""
+    p = dict(Ts=C.TS, omega_n=ident['omega_n'], zeta=ident['zeta_model'], profile=1, C0=ident['C0'],
+             theta0=ident['theta0'], Cb=ident['Cb'], theta_th=ident['theta_th'], R_s=C.SENSOR['R_s'],
+             V_bias=C.SENSOR['V_bias'], R_cap=ident['R_cap'], R_theta_th=ident['R_theta_th'], Q_theta=0.0,
+             Q_omega=ident['Q_omega'], dog_width=400, dog_sigma=15.0, dog_min_response=ident['dog_min_response'],
+             discretisation=1, crossing_fusion=2, crossing_model=2)
+    p.update(over)
+    return p
+
+
+def detection_errors(r, est, events, delay, offset, theta_th):
+    """Per detection of one run: time [s], e_t,th [s] (detected instant - the reference's
+    crossing of theta_th), e_theta,th [rad] (reference angle at the detected instant - the
+    angle fused), and the same against the truth (for the report; not used to identify)."""
+    n0 = r['n_pre']
+    t = r['t']
+    ref = reference(r, delay, offset)
+    idx = np.nonzero(events)[0]
+    i_t, i_a = C.EST_OUT.index('threshold_time'), C.EST_OUT.index('threshold_angle')
+    rows = []
+    for k in idx:
+        td, ang = est[k, i_t], est[k, i_a]
+        th_ref = float(np.interp(td, t, ref))
+        th_true = float(np.interp(td, t, r['truth_theta']))
+        # nearest crossing of theta_th by the reference and by the truth
+        tc = []
+        for series in (ref, r['truth_theta']):
+            j = int(round((td - t[0]) / C.TS))
+            lo, hi = max(n0, j - 150), min(len(t) - 1, j + 150)
+            s = series[lo:hi + 1] - theta_th
+            z = np.nonzero(np.sign(s[1:]) != np.sign(s[:-1]))[0]
+            if len(z):
+                zz = z[np.argmin(np.abs(z + lo - j))]
+                a, b = s[zz], s[zz + 1]
+                tc.append(t[lo + zz] + C.TS * a / (a - b))
+            else:
+                tc.append(np.nan)
+        rows.append((td, td - tc[0], th_ref - ang, td - tc[1], th_true - ang, ang))
+    return np.array(rows).reshape(-1, 6)
+
+
+def identify_R_theta_th(recs, params, delay, offset, passes=2):
+    """R_theta_th = mean square of e_theta,th over the training detections (bias included);
+    iterated (the peak-slope angle depends on the filter's amplitude, which depends on R)."""
+    R = params['R_theta_th']
+    for _ in range(passes):
+        errs = []
+        for r in recs:
+            p = dict(params, R_theta_th=R, hybrid=True, **init_from_reference(r, delay, offset))
+            est, ev, _ = C.replay(r, p)
+            errs.append(detection_errors(r, est, ev, delay, offset, params['theta_th']))
+        e = np.concatenate(errs)
+        R = float(np.mean(e[:, 2] ** 2))
+    return R, e
+
+
+def theta_rmse(r, est, delay, offset):
+    """theta RMSE of an estimate against the delay-corrected reference over the record."""
+    ref = reference(r, delay, offset)[r['n_pre'] + 1:]
+    e = est[r['n_pre']:-1, 0] - ref
+    ok = np.isfinite(e)
+    return float(np.sqrt(np.mean(e[ok] ** 2)))
+
+
+def identify_Q(recs, params, delay, offset, grid=Q_GRID):
+    """Q_omega of the grid with the smallest plain-EKF theta RMSE against the reference."""
+    costs = []
+    for q in grid:
+        c = 0.0
+        for r in recs:
+            p = dict(params, Q_omega=q, hybrid=False, **init_from_reference(r, delay, offset))
+            est, _, _ = C.replay(r, p)
+            c += theta_rmse(r, est, delay, offset) ** 2
+        costs.append(math.sqrt(c / len(recs)))
+    return float(grid[int(np.argmin(costs))]), list(zip(grid, costs))
+
+
+def identify(train_recs, y0, euler_matched=True, log=print):
+    """Runs (a)-(f); returns the identified parameters (JSON-serialisable) and diagnostics."""
+    gain = C.SENSOR['R_s'] * C.SENSOR['V_bias']   # the circuit's known components (10 MOhm, 10 V)
+    R_cap, floor = identify_noise(y0)
+    log(f'(a) R_cap = {R_cap:.4e} V^2 (sigma {math.sqrt(R_cap):.5f} V), DOG floor {floor:.3e} V/sample')
+    rd = identify_ringdown(train_recs)
+    log(f"(b) ring-down: f_n = {rd['f_n']:.4f} Hz, zeta = {rd['zeta']:.6f}, PSD offset {rd['psd_offset']:.3e} rad")
+    offset = rd['psd_offset']
+    delay, ds, cost = identify_delay(train_recs, offset, gain)
+    log(f'(c) PSD delay = {delay * 1e3:.4f} ms')
+    prof = identify_profile(train_recs, delay, offset, gain)
+    log(f"(d) C0 = {prof['C0'] * 1e12:.4f} pF, theta0 = {prof['theta0']:.5f} rad, centre {prof['theta_center'] * 1e3:.4f} mrad, "
+        f"theta_th (mean angle of peak C) = {prof['theta_th'] * 1e3:.4f} mrad over {prof['n_peaks']} peaks")
+    wn = rd['omega_n']
+    # the Euler model's damping fitted to the same decay: det(Phi) = 1 - 2 zeta wn Ts + wn^2 Ts^2
+    zeta_model = rd['zeta'] + wn * C.TS / 2 if euler_matched else rd['zeta']
+    ident = dict(omega_n=wn, f_n=rd['f_n'], zeta=rd['zeta'], zeta_model=zeta_model, psd_offset=offset, psd_delay=delay,
+                 C0=prof['C0'], theta0=prof['theta0'], Cb=C.SENSOR['Cb'], theta_center=prof['theta_center'],
+                 theta_th=prof['theta_th'], theta_th_sd=prof['theta_th_sd'], n_peaks=prof['n_peaks'],
+                 R_cap=R_cap, dog_min_response=floor, R_theta_th=1e-6, Q_omega=1e-3)
+    p = estimator_params(ident)
+    q, qcost = identify_Q(train_recs, p, delay, offset)
+    ident['Q_omega'] = q
+    log('(f) Q_omega grid (plain EKF theta RMSE vs reference): ' + ', '.join(f'{a:g}: {b:.5f}' for a, b in qcost)
+        + f' -> {q:g}')
+    R, errs = identify_R_theta_th(train_recs, estimator_params(ident), delay, offset)
+    ident['R_theta_th'] = R
+    log(f'(e) R_theta_th = {R:.3e} rad^2 (rms {math.sqrt(R) * 1e3:.3f} mrad, mean {np.mean(errs[:, 2]) * 1e3:+.3f} mrad, '
+        f'{len(errs)} detections)')
+    diag = dict(delay_grid=ds.tolist(), delay_cost=cost.tolist(), Q_cost=qcost, ringdown=rd['per_record'],
+                train_errors=errs.tolist())
+    return ident, diag
+
+
+def write_params(ident, tag='default'):
+    os.makedirs(RESULTS, exist_ok=True)
+    path = os.path.join(RESULTS, f'case_b_params_{tag}.json')
+    with open(path, 'w') as fh:
+        json.dump(ident, fh, indent=2)
+    return path

@@ -1,0 +1,548 @@
+"""Case B for the main report: identification, the power-cut-off co-simulation (Table 4.3),
+detection-error statistics (Fig. 4.9, Eq. 65) and the parametric studies (Figs. 4.6 a/b, 4.11,
+4.12). `section(out_dir, quick)` returns (markdown lines, params dict) and writes PNG and CSV
+files into out_dir.
+
+Parametric studies are pure per-point functions `study_point(kind, value, seed) -> dict` (a Dask
+task graph can fan them out):
+  kind 'fs_x0.1' | 'fs_x1' | 'fs_x10'  value = sampling rate [Hz]: the dissertation's §4.5
+      simulation (sinusoidal 625 Hz motion of 0.15 rad through the identified Gaussian sensor,
+      noise sigma_n times the factor), DOG width and sigma scaled with the rate (400 and 15 at
+      500 kHz), the offline detector (sampled DOG kernel = MATLAB nlfilter, non-maximum
+      suppression); returns var(e_theta,th), var(e_t,th), the Canny prediction (Eq. 65);
+  kind 'n_theta'  value = multiplier of the baseline N_theta: the logistic gain of Eq. 74 (N_g
+      and the baseline N_theta matched to the identified Gaussian's peak gain and slope), same
+      simulation at 500 kHz;
+  kind 'sigma_dog'  value = sigma_DOG [samples]: the co-simulated power-cut-off trial `seed`
+      replayed through the ThresholdEstimator FMU (hybrid) with that sigma (w = 400): per-segment
+      var(e_theta,th) and NRMSE (Figs. 4.11, 4.12); needs the identified parameters
+      (build/results/case_b_params_report.json, written by `section`).
+"""
+import csv
+import json
+import math
+import os
+
+import numpy as np
+
+from . import RESULTS
+from . import case_b_cosim as C
+from . import case_b_ident as I
+
+TABLE_4_3 = dict(EKF=[0.0050, 0.0029, 0.0026, 0.0025, 0.0034], HYB=[0.0047, 0.0023, 0.0019, 0.0018, 0.0029],
+                 EKF_th=[0.0055, 0.0051, 0.0050, 0.0049, 0.0051], HYB_th=[0.0041, 0.0045, 0.0049, 0.0045, 0.0045])
+TEST_TRIALS = tuple(range(1, 11))
+TH_SAMPLES = 50
+PARAMS_FILE = os.path.join(RESULTS, 'case_b_params_report.json')
+
+
+# ---------------------------------------------------------------------------------------------
+# metrics (Eq. 76-77, Table 4.3)
+def trial_errors(rec, est, events):
+    """(squared-error sums and counts per segment + overall, the same for the TH_SAMPLES samples
+    after each step in which a crossing became known, amplitude per segment). Estimates are
+    compared with the MuJoCo truth at the instant they describe (`case_b_cosim.aligned`)."""
+    truth, th = C.aligned(dict(rec, est=[est]), 0)
+    e = th - truth
+    n = len(e)
+    q = n // C.SEGMENTS
+    seg = np.minimum(np.arange(n) // q, C.SEGMENTS - 1)
+    se = np.array([np.sum(e[seg == s] ** 2) for s in range(C.SEGMENTS)] + [np.sum(e ** 2)])
+    cnt = np.array([np.sum(seg == s) for s in range(C.SEGMENTS)] + [n], float)
+    ev = np.nonzero(events[rec['n_pre']:-1])[0]
+    mask = np.zeros(n, bool)
+    for k in ev:
+        mask[k:k + TH_SAMPLES] = True
+    se_th = np.array([np.sum(e[mask & (seg == s)] ** 2) for s in range(C.SEGMENTS)] + [np.sum(e[mask] ** 2)])
+    cnt_th = np.array([np.sum(mask & (seg == s)) for s in range(C.SEGMENTS)] + [np.sum(mask)], float)
+    amp = np.array([np.max(np.abs(truth[seg == s])) for s in range(C.SEGMENTS)])
+    return se, cnt, se_th, cnt_th, amp
+
+
+def table(results, events_from):
+    """RMSE rows from per-trial errors: results[name] = list of trial_errors; the theta_RMSE,th
+    windows of every estimator are those of `events_from` (the HYB run's detections)."""
+    out = {}
+    for name, rows in results.items():
+        se = sum(r[0] for r in rows)
+        cnt = sum(r[1] for r in rows)
+        amp = np.mean([r[4] for r in rows], axis=0)
+        out[name] = dict(rmse=np.sqrt(se / cnt), nrmse=np.sqrt(se / cnt)[:4] / amp)
+    return out
+
+
+def reduction(a, b):
+    return [100.0 * (x - y) / x for x, y in zip(a, b)]
+
+
+# ---------------------------------------------------------------------------------------------
+# the experiment
+def variants(ident):
+    """Estimator configurations compared on the same records (name -> parameters)."""
+    base = I.estimator_params(ident)
+    v = {'EKF': dict(base, hybrid=False), 'HYB': dict(base, hybrid=True)}
+    v['EKF exact'] = dict(base, hybrid=False, discretisation=2, zeta=ident['zeta'])
+    v['HYB exact'] = dict(base, hybrid=True, discretisation=2, zeta=ident['zeta'], R_theta_th=ident.get('R_theta_th_exact', base['R_theta_th']))
+    v['EKF Eq.70 literal'] = dict(base, hybrid=False, zeta=ident['zeta'])
+    v['HYB Eq.70 literal'] = dict(base, hybrid=True, zeta=ident['zeta'])
+    v['HYB Table 4.1'] = dict(base, hybrid=True, crossing_model=1, crossing_fusion=1, R_theta_th=ident.get('R_theta_th_t41', base['R_theta_th']))
+    return v
+
+
+def run_experiment(n_test=10, n_train=3, names=None, log=print):
+    """Identification on training trials, then every variant on the test trials. Returns dict
+    with ident, diag, tables, per-trial errors, detection statistics and the records' SNR."""
+    state = C.hold_state(1)
+    train = [C.run_trial(t, state=state) for t in I.TRAIN_TRIALS[:n_train]]
+    y0 = I.zero_input_record()
+    ident, diag = I.identify(train, y0, log=log)
+    d, off = ident['psd_delay'], ident['psd_offset']
+    R41, _ = I.identify_R_theta_th(train, I.estimator_params(ident, crossing_model=1, crossing_fusion=1), d, off, passes=1)
+    ident['R_theta_th_t41'] = R41
+    Rex, _ = I.identify_R_theta_th(train, I.estimator_params(ident, discretisation=2, zeta=ident['zeta']), d, off, passes=1)
+    ident['R_theta_th_exact'] = Rex
+    vs = variants(ident)
+    if names:
+        vs = {k: v for k, v in vs.items() if k in names}
+    res = {k: [] for k in vs}
+    det, snr, recs_events = [], [], []
+    first = None
+    for t in TEST_TRIALS[:n_test]:
+        rec = C.run_trial(t, state=state)
+        init = I.init_from_reference(rec, d, off)
+        snr.append(C.segment_snr(rec))
+        runs = {}
+        for name, p in vs.items():
+            runs[name] = C.replay(rec, dict(p, **init))
+        ev = runs['HYB'][1]
+        for name, (est, _, _) in runs.items():
+            res[name].append(trial_errors(rec, est, ev))
+        e = I.detection_errors(rec, runs['HYB'][0], ev, d, off, ident['theta_th'])
+        seg = np.minimum(((e[:, 0] - rec['t_cut']) / (C.RECORD / C.SEGMENTS)).astype(int), C.SEGMENTS - 1)
+        det.append(np.column_stack([e, seg]))
+        if first is None:
+            first = (rec, runs)
+    tab = table(res, 'HYB')
+    th = {}
+    for name, rows in res.items():
+        se = sum(r[2] for r in rows)
+        cnt = sum(r[3] for r in rows)
+        th[name] = np.sqrt(se / np.maximum(cnt, 1))
+    return dict(ident=ident, diag=diag, table=tab, th=th, det=np.concatenate(det), snr=np.mean(snr, axis=0),
+                first=first, train=train, variants=vs)
+
+
+# ---------------------------------------------------------------------------------------------
+# parametric studies (pure per-point functions)
+def _sensor_gaussian(ident):
+    return dict(C0=ident['C0'], theta0=ident['theta0'], theta_th=ident['theta_th'])
+
+
+def _params():
+    if os.path.exists(PARAMS_FILE):
+        return json.load(open(PARAMS_FILE))
+    # before a report run: the circuit's design values (the studies then describe the design)
+    return dict(C0=C.SENSOR['C0'], theta0=C.SENSOR['theta0'], theta_th=C.SENSOR['theta_th'],
+                R_cap=C.SENSOR['noise_sigma'] ** 2)
+
+
+def _h_gauss(th, s):
+    u = (th - s['theta_th']) / s['theta0']
+    return -C.SENSOR['R_s'] * C.SENSOR['V_bias'] * (-2.0 * u / s['theta0'] * s['C0'] * np.exp(-u * u))
+
+
+def _dh_gauss(th, s):
+    u = (th - s['theta_th']) / s['theta0']
+    return -C.SENSOR['R_s'] * C.SENSOR['V_bias'] * ((4 * u * u - 2) / s['theta0'] ** 2 * s['C0'] * np.exp(-u * u))
+
+
+def logistic_baseline(s):
+    """N_g, N_theta0 of Eq. 74 matched to the Gaussian: the same peak |h| (N_g/2 = max|h|) and the
+    same slope at theta_th (N_g N_theta/4 = h'(theta_th))."""
+    hmax = C.SENSOR['R_s'] * C.SENSOR['V_bias'] * 2 * s['C0'] / s['theta0'] * math.exp(-0.5) / math.sqrt(2)
+    ng = 2 * hmax
+    slope = C.SENSOR['R_s'] * C.SENSOR['V_bias'] * 2 * s['C0'] / s['theta0'] ** 2
+    return ng, 4 * slope / ng
+
+
+def sampled_dog(width, sigma):
+    h = (int(width) - 1) // 2
+    o = np.arange(-h, h + 1, dtype=float)
+    g = -o * np.exp(-o * o / (2 * sigma * sigma))
+    return g / np.sum(o * o * np.exp(-o * o / (2 * sigma * sigma)))
+
+
+def offline_detect(y, kernel, behind, floor):
+    """Convolution (valid part) and non-maximum suppression (local maxima of R above the floor,
+    first of each window of `behind` samples on either side): (index + parabolic frac)."""
+    from scipy.signal import fftconvolve, find_peaks
+    r = fftconvolve(y, kernel, mode='valid')
+    h = len(kernel) // 2
+    pk, _ = find_peaks(r, height=floor, distance=max(1, behind))
+    pk = pk[(pk > 0) & (pk < len(r) - 1)]
+    a, b, c = r[pk - 1], r[pk], r[pk + 1]
+    den = (b - a) + (b - c)
+    frac = np.where(den > 0, 0.5 * ((b - a) - (b - c)) / np.where(den > 0, den, 1), 0.0)
+    return pk + h + frac, r
+
+
+def canny_rtheta(sigma_n, kernel, ydot, omega_c, Ts):
+    """Eq. 65 in samples (f' of the kernel by central differences) and as an angle variance."""
+    fd = 0.5 * (np.concatenate([kernel[1:], [0]]) - np.concatenate([[0], kernel[:-1]]))
+    rt = sigma_n ** 2 * np.sum(fd * fd) / np.sum(fd * ydot[::-1]) ** 2
+    return rt, (omega_c * Ts) ** 2 * rt
+
+
+def sinusoid_detection(fs, sigma_n, seed, h_fn, dh_fn, theta_th, periods=40, amp=0.15, f=625.0,
+                       width=None, sigma=None):
+    """The §4.5 simulation: theta = amp sin(2 pi f t + phase), y = h(theta) omega + noise, offline
+    DOG detection; returns (e_t [s], e_theta [rad], Canny R_theta [rad^2])."""
+    rng = np.random.default_rng(seed)
+    scale = fs / 500e3
+    width = width or max(5, int(round(400 * scale)))
+    sigma = sigma or 15.0 * scale
+    Ts = 1.0 / fs
+    n = int(periods / f * fs)
+    w = 2 * math.pi * f
+    ph = rng.uniform(0, 2 * math.pi)
+    t = np.arange(n) * Ts
+    th = amp * np.sin(w * t + ph)
+    om = amp * w * np.cos(w * t + ph)
+    y = h_fn(th) * om + rng.normal(0, sigma_n, n)
+    g = sampled_dog(width, sigma)
+    r_noise = sigma_n * math.sqrt(np.sum(g * g))
+    idx, _ = offline_detect(y, g, max(1, width // 2), 5 * r_noise)
+    # true crossings of theta_th
+    pc = math.asin(theta_th / amp)
+    et, eth = [], []
+    for x in idx:
+        td = x * Ts
+        phase = w * td + ph
+        # nearest crossing (rising: phase = pc + 2 pi m; falling: pi - pc + 2 pi m)
+        cands = []
+        for base in (pc, math.pi - pc):
+            m = round((phase - base) / (2 * math.pi))
+            cands.append((base + 2 * math.pi * m - ph) / w)
+        tc = min(cands, key=lambda c: abs(c - td))
+        if abs(tc - td) > 0.25 / f:
+            continue
+        et.append(td - tc)
+        eth.append(amp * math.sin(w * td + ph) - theta_th)
+    # Canny at the rising crossing
+    hh = len(g) // 2
+    o = np.arange(-hh, hh + 1)
+    phs = pc + w * Ts * o
+    tho, omo = amp * np.sin(phs), amp * w * np.cos(phs)
+    ydot = (dh_fn(tho) * omo * omo + h_fn(tho) * (-w * w * tho)) * Ts
+    _, rth = canny_rtheta(sigma_n, g, ydot, amp * w * math.cos(pc), Ts)
+    return np.array(et), np.array(eth), rth
+
+
+def study_point(kind, value, seed):
+    """One point of a parametric study (module doc). Pure: depends only on its arguments and the
+    identified parameters file."""
+    s = _params()
+    sg = _sensor_gaussian(s) if 'theta0' in s else s
+    sigma_n = math.sqrt(s.get('R_cap', C.SENSOR['noise_sigma'] ** 2))
+    if kind.startswith('fs_x'):
+        factor = float(kind[4:])
+        et, eth, rth = sinusoid_detection(value, sigma_n * factor, seed, lambda th: _h_gauss(th, sg),
+                                          lambda th: _dh_gauss(th, sg), sg['theta_th'])
+        return dict(kind=kind, value=value, seed=seed, n=len(eth), var_theta=float(np.var(eth)) if len(eth) > 2 else math.nan,
+                    mean_theta=float(np.mean(eth)) if len(eth) else math.nan,
+                    var_t=float(np.var(et)) if len(et) > 2 else math.nan, canny_theta=float(rth))
+    if kind == 'n_theta':
+        ng, n0 = logistic_baseline(sg)
+        nt = n0 * value
+        th0 = sg['theta_th']
+
+        def h(th):
+            return 0.5 * ng * np.tanh(0.5 * nt * (th - th0))
+
+        def dh(th):
+            e = np.exp(-np.abs(nt * (th - th0)))
+            return ng * nt * e / (1 + e) ** 2
+        out = {}
+        for factor in (0.1, 1.0, 10.0):
+            et, eth, rth = sinusoid_detection(500e3, sigma_n * factor, seed, h, dh, th0)
+            out[f'x{factor:g}'] = dict(n=len(eth), var_theta=float(np.var(eth)) if len(eth) > 2 else math.nan, canny_theta=float(rth))
+        return dict(kind=kind, value=value, seed=seed, N_g=ng, N_theta=nt, **{f'var_theta_{k}': v['var_theta'] for k, v in out.items()},
+                    **{f'canny_{k}': v['canny_theta'] for k, v in out.items()})
+    if kind == 'sigma_dog':
+        rec = C.run_trial(seed)
+        p = dict(I.estimator_params(s), dog_sigma=value, **I.init_from_reference(rec, s['psd_delay'], s['psd_offset']))
+        est, ev, _ = C.replay(rec, p)
+        se, cnt, _, _, amp = trial_errors(rec, est, ev)
+        e = I.detection_errors(rec, est, ev, s['psd_delay'], s['psd_offset'], s['theta_th'])
+        seg = np.minimum(((e[:, 0] - rec['t_cut']) / (C.RECORD / C.SEGMENTS)).astype(int), C.SEGMENTS - 1)
+        var = [float(np.var(e[seg == k, 4])) if np.sum(seg == k) > 2 else math.nan for k in range(C.SEGMENTS)]
+        nrmse = (np.sqrt(se[:4] / cnt[:4]) / amp).tolist()
+        return dict(kind=kind, value=value, seed=seed, var_theta_seg=var, nrmse_seg=nrmse, detections=len(e))
+    raise ValueError(f'unknown study kind {kind!r}')
+
+
+def run_studies(quick):
+    fs = [50e3, 125e3, 250e3, 500e3, 1.25e6, 2.5e6, 5e6] if not quick else [50e3, 500e3, 2.5e6]
+    seeds = range(3) if not quick else range(1)
+    nth = [0.2, 0.5, 1.0, 2.0, 5.0] if not quick else [0.2, 1.0, 5.0]
+    sig = [1.5, 5, 15, 30, 45] if not quick else [5, 15, 45]
+    sig_seeds = range(1, 4) if not quick else range(1, 2)
+    out = dict(fs=[], n_theta=[], sigma_dog=[])
+    for kind in ('fs_x0.1', 'fs_x1', 'fs_x10'):
+        for f in fs:
+            pts = [study_point(kind, f, s) for s in seeds]
+            out['fs'].append(dict(kind=kind, fs=f, var_theta=float(np.nanmean([p['var_theta'] for p in pts])),
+                                  canny=pts[0]['canny_theta'], n=sum(p['n'] for p in pts)))
+    for m in nth:
+        pts = [study_point('n_theta', m, s) for s in seeds]
+        row = dict(multiplier=m, N_theta=pts[0]['N_theta'])
+        for k in ('x0.1', 'x1', 'x10'):
+            row[f'var_{k}'] = float(np.nanmean([p[f'var_theta_{k}'] for p in pts]))
+            row[f'canny_{k}'] = pts[0][f'canny_{k}']
+        out['n_theta'].append(row)
+    for sgm in sig:
+        pts = [study_point('sigma_dog', sgm, s) for s in sig_seeds]
+        out['sigma_dog'].append(dict(sigma=sgm, var=np.nanmean([p['var_theta_seg'] for p in pts], axis=0).tolist(),
+                                     nrmse=np.mean([p['nrmse_seg'] for p in pts], axis=0).tolist()))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# figures and tables
+def _plt():
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def write_csv(path, header, rows):
+    with open(path, 'w', newline='') as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        w.writerows(rows)
+
+
+def plots(out_dir, ex, st):
+    plt = _plt()
+    ident = ex['ident']
+    files = []
+    # Fig. 4.5: ring-down and sensor gain
+    rec = ex['train'][0]
+    t = C.after_cut(rec, 't') - rec['t_cut']
+    psd = C.after_cut(rec, 'psd')
+    fit = ex['diag']['ringdown'][0]
+    fig, ax = plt.subplots(1, 2, figsize=(12, 4))
+    ax[0].plot(t * 1e3, psd, lw=0.3, label='PSD reference (simulated)')
+    env = fit['A'] * np.exp(-fit['zeta'] * 2 * math.pi * fit['f_n'] * t)
+    ax[0].plot(t * 1e3, fit['c'] + env, 'r', lw=1, label=f"fit: f_n {fit['f_n']:.2f} Hz, ζ {fit['zeta']:.5f}")
+    ax[0].plot(t * 1e3, fit['c'] - env, 'r', lw=1)
+    ax[0].set_xlabel('time after the cut [ms]')
+    ax[0].set_ylabel('θ [rad]')
+    ax[0].legend(fontsize=8)
+    ax[0].set_title('Fig. 4.5a: free oscillation after the power cut-off')
+    ref = I.reference(rec, ident['psd_delay'], ident['psd_offset'])[rec['n_pre']:]
+    cs = I.capacitance(rec, C.SENSOR['R_s'] * C.SENSOR['V_bias'])
+    dcs = np.gradient(cs, ref)
+    n = int(I.FIT_WINDOW / C.TS)
+    sel = np.isfinite(ref[:n]) & (np.abs(np.gradient(ref[:n])) > 1e-5)
+    h_data = -C.SENSOR['R_s'] * C.SENSOR['V_bias'] * dcs[:n][sel]
+    ax[1].plot(ref[:n][sel], h_data, ',', alpha=0.3, label='from ∫y_cap (Eq. 73) vs reference')
+    g = np.linspace(-0.17, 0.17, 400)
+    ax[1].plot(g, _h_gauss(g, ident), 'r', label='identified Gaussian')
+    ax[1].set_ylim(np.percentile(h_data, 1) * 1.5, np.percentile(h_data, 99) * 1.5)
+    ax[1].set_xlabel('θ [rad]')
+    ax[1].set_ylabel('h_cap [V·s/rad]')
+    ax[1].legend(fontsize=8)
+    ax[1].set_title('Fig. 4.5b: identified sensor gain')
+    fig.tight_layout()
+    files.append('case_b_fig4_5.png')
+    fig.savefig(os.path.join(out_dir, files[-1]), dpi=110)
+    plt.close(fig)
+    # Fig. 4.6 a/b
+    fig, ax = plt.subplots(1, 2, figsize=(12, 4))
+    for kind in ('fs_x0.1', 'fs_x1', 'fs_x10'):
+        rows = [r for r in st['fs'] if r['kind'] == kind]
+        ax[0].loglog([r['fs'] for r in rows], [r['var_theta'] for r in rows], 'o-', label=f'σ_n × {kind[4:]}')
+        ax[0].loglog([r['fs'] for r in rows], [r['canny'] for r in rows], 'k:', lw=0.8)
+    ax[0].set_xlabel('sampling rate [Hz]')
+    ax[0].set_ylabel('var(e_θ,th) [rad²]')
+    ax[0].set_title('Fig. 4.6a (dotted: Canny, Eq. 65)')
+    ax[0].legend(fontsize=8)
+    for k in ('x0.1', 'x1', 'x10'):
+        ax[1].loglog([r['multiplier'] for r in st['n_theta']], [r[f'var_{k}'] for r in st['n_theta']], 'o-', label=f'σ_n {k}')
+    ax[1].set_xlabel('N_θ / N_θ,baseline')
+    ax[1].set_ylabel('var(e_θ,th) [rad²]')
+    ax[1].set_title('Fig. 4.6b: vs maximum gain slope')
+    ax[1].legend(fontsize=8)
+    fig.tight_layout()
+    files.append('case_b_fig4_6.png')
+    fig.savefig(os.path.join(out_dir, files[-1]), dpi=110)
+    plt.close(fig)
+    # Fig. 4.9: distributions of e_theta,th per segment with normal fits
+    from scipy import stats
+    det = ex['det']
+    fig, ax = plt.subplots(1, 4, figsize=(14, 3.2))
+    for s in range(C.SEGMENTS):
+        e = det[det[:, 6] == s, 2] * 1e3
+        if len(e) < 3:
+            continue
+        ax[s].hist(e, bins=20, density=True, alpha=0.6)
+        x = np.linspace(e.min(), e.max(), 200)
+        ax[s].plot(x, stats.norm.pdf(x, e.mean(), e.std()), 'r')
+        ax[s].set_title(f'segment {s + 1} (SNR {ex["snr"][s]:.1f})', fontsize=9)
+        ax[s].set_xlabel('e_θ,th [mrad]')
+    fig.tight_layout()
+    files.append('case_b_fig4_9.png')
+    fig.savefig(os.path.join(out_dir, files[-1]), dpi=110)
+    plt.close(fig)
+    # Fig. 4.10: detections and estimates of the first test trial
+    rec, runs = ex['first']
+    t = (rec['t'] - rec['t_cut']) * 1e3
+    fig, ax = plt.subplots(3, 1, figsize=(12, 8))
+    ax[0].plot(t, rec['truth_theta'], 'k', lw=0.6, label='truth (MuJoCo)')
+    for name in ('EKF', 'HYB'):
+        est = runs[name][0]
+        ax[0].plot(t[1:], est[:-1, 0], lw=0.6, label=name)
+    ax[0].set_xlim(0, 80)
+    ax[0].legend(fontsize=8)
+    ax[0].set_ylabel('θ [rad]')
+    ax[0].set_title('Fig. 4.10: estimates, y_cap and the DOG response (test trial 1)')
+    for name, c in (('EKF', 'C0'), ('HYB', 'C1')):
+        est = runs[name][0]
+        ax[1].plot(t[1:], est[:-1, 0] - rec['truth_theta'][1:], c, lw=0.5, label=f'{name} error')
+    evt = np.nonzero(runs['HYB'][1])[0]
+    ax[1].plot(t[evt], np.zeros(len(evt)), 'k|', ms=10, label='crossing known (fused)')
+    ax[1].set_ylabel('θ̂ − θ [rad]')
+    ax[1].set_xlim(0, 80)
+    ax[1].legend(fontsize=8)
+    ax[2].plot(t, rec['y'], lw=0.3, label='y_cap')
+    ax[2].plot(t, runs['HYB'][0][:, C.EST_OUT.index('dog_response')] * 100, lw=0.6, label='DOG response × 100')
+    ax[2].set_xlim(0, 80)
+    ax[2].set_xlabel('time after the cut [ms]')
+    ax[2].legend(fontsize=8)
+    fig.tight_layout()
+    files.append('case_b_fig4_10.png')
+    fig.savefig(os.path.join(out_dir, files[-1]), dpi=110)
+    plt.close(fig)
+    # Fig. 4.11 / 4.12
+    fig, ax = plt.subplots(1, 2, figsize=(12, 4))
+    sg = [r['sigma'] for r in st['sigma_dog']]
+    for s in range(C.SEGMENTS):
+        ax[0].plot(sg, [r['var'][s] for r in st['sigma_dog']], 'o-', label=f'segment {s + 1}')
+        ax[1].plot(sg, [r['nrmse'][s] for r in st['sigma_dog']], 'o-', label=f'segment {s + 1}')
+    ax[0].set_yscale('log')
+    ax[0].set_xlabel('σ_DOG [samples]')
+    ax[0].set_ylabel('var(e_θ,th) [rad²]')
+    ax[0].set_title('Fig. 4.11')
+    ax[1].set_xlabel('σ_DOG [samples]')
+    ax[1].set_ylabel('θ NRMSE (HYB)')
+    ax[1].set_title('Fig. 4.12')
+    for a in ax:
+        a.legend(fontsize=8)
+    fig.tight_layout()
+    files.append('case_b_fig4_11_12.png')
+    fig.savefig(os.path.join(out_dir, files[-1]), dpi=110)
+    plt.close(fig)
+    return files
+
+
+def detection_stats(det):
+    """Per segment and overall: n, mean/var of e_t,th and e_theta,th (vs truth), KS p-value."""
+    from scipy import stats
+    rows = []
+    for s in list(range(C.SEGMENTS)) + [None]:
+        d = det if s is None else det[det[:, 6] == s]
+        et, eth = d[:, 3], d[:, 4]
+        et = et[np.isfinite(et)]
+        if len(eth) < 3:
+            rows.append((s, len(eth)) + (math.nan,) * 6)
+            continue
+        ks_t = stats.kstest((et - et.mean()) / et.std(), 'norm').pvalue
+        ks = stats.kstest((eth - eth.mean()) / eth.std(), 'norm').pvalue
+        rows.append((s, len(eth), float(et.mean()), float(et.var()), float(eth.mean()), float(eth.var()), float(ks_t), float(ks)))
+    return rows
+
+
+def section(out_dir, quick):
+    """(markdown lines, params dict); writes PNG and CSV into out_dir."""
+    os.makedirs(out_dir, exist_ok=True)
+    n_test = 3 if quick else 10
+    names = ['EKF', 'HYB', 'EKF exact', 'HYB exact'] if quick else None
+    ex = run_experiment(n_test=n_test, names=names, log=lambda m: print('[case B]', m, flush=True))
+    ident = ex['ident']
+    with open(PARAMS_FILE, 'w') as fh:
+        json.dump(ident, fh, indent=2)
+    st = run_studies(quick)
+    files = plots(out_dir, ex, st)
+    tab, th = ex['table'], ex['th']
+    write_csv(os.path.join(out_dir, 'case_b_table_4_3.csv'), ['estimator', 'seg1', 'seg2', 'seg3', 'seg4', 'overall', 'th_seg1', 'th_seg2', 'th_seg3', 'th_seg4', 'th_overall'],
+              [[k] + list(v['rmse']) + list(th[k]) for k, v in tab.items()])
+    write_csv(os.path.join(out_dir, 'case_b_fig4_6a.csv'), ['noise_factor', 'fs_Hz', 'var_theta_rad2', 'canny_rad2', 'detections'],
+              [[r['kind'][4:], r['fs'], r['var_theta'], r['canny'], r['n']] for r in st['fs']])
+    write_csv(os.path.join(out_dir, 'case_b_fig4_6b.csv'), ['N_theta_multiplier', 'N_theta_per_rad'] + [f'{a}_{k}' for k in ('x0.1', 'x1', 'x10') for a in ('var', 'canny')],
+              [[r['multiplier'], r['N_theta']] + [r[f'{a}_{k}'] for k in ('x0.1', 'x1', 'x10') for a in ('var', 'canny')] for r in st['n_theta']])
+    write_csv(os.path.join(out_dir, 'case_b_fig4_11_12.csv'), ['sigma_dog'] + [f'var_seg{s + 1}' for s in range(4)] + [f'nrmse_seg{s + 1}' for s in range(4)],
+              [[r['sigma']] + list(r['var']) + list(r['nrmse']) for r in st['sigma_dog']])
+    ds = detection_stats(ex['det'])
+    write_csv(os.path.join(out_dir, 'case_b_detection_stats.csv'), ['segment', 'n', 'mean_e_t_s', 'var_e_t_s2', 'mean_e_theta_rad', 'var_e_theta_rad2', 'ks_p_e_t', 'ks_p_e_theta'],
+              [[('all' if r[0] is None else r[0] + 1)] + list(r[1:]) for r in ds])
+    snr = ex['snr']
+    md = ['## Case B — threshold sensing on the micro-scanner (Table 4.3, Figs. 4.5–4.12)', '',
+          f'Chain through fmpy: `MicroScannerPlant` (scanner_ch4, MuJoCo) → `CombSensor` → `ThresholdEstimator`. '
+          f'Power cut-off after 0–60 V swept {C.F_START:.0f} → {C.F_HOLD:.0f} Hz and held {C.HOLD} s; {n_test} test trials '
+          f'(cut at different phases, sensor seeds 1001…), 80 ms at 500 kHz, 4 segments of 20 ms; power SNR '
+          f'(mean y_clean²/σ_n²) of the segments {" / ".join(f"{x:.1f}" for x in snr)} (dissertation 85 / 22 / 5 / 1). '
+          'Errors against the MuJoCo truth; θ_RMSE,th over the 50 samples after each step in which a crossing became known '
+          '(causal outputs: a crossing is fused 200 samples after it happened).', '',
+          '### Identified parameters beside the truth', '',
+          '| quantity | identified | truth | error |', '|---|---|---|---|']
+    tr = I.TRUTH_FOR_REPORT
+    for name, a, b, unit, sc in (('f_n (free decay)', ident['f_n'], tr['f_n_free'], 'Hz', 1), ('ζ', ident['zeta'], tr['zeta'], '', 1),
+                                 ('C0', ident['C0'], tr['C0'], 'pF', 1e12), ('θ0', ident['theta0'], tr['theta0'], 'rad', 1),
+                                 ('θ_th (mean angle of peak C_s)', ident['theta_th'], tr['theta_th'], 'mrad', 1e3),
+                                 ('θ_th (Gaussian centre)', ident['theta_center'], tr['theta_th'], 'mrad', 1e3),
+                                 ('σ_n = √R_cap', math.sqrt(ident['R_cap']), tr['sigma_n'], 'V', 1),
+                                 ('PSD delay', ident['psd_delay'], tr['psd_delay'], 'ms', 1e3), ('PSD bias', ident['psd_offset'], tr['psd_bias'], 'mrad', 1e3)):
+        md.append(f'| {name} | {a * sc:.5g} {unit} | {b * sc:.5g} {unit} | {100 * (a / b - 1):+.2f} % |')
+    md += ['', f"Estimator-only values: ζ of the Euler model (Eq. 70) matched to the decay ζ + ωn·Ts/2 = {ident['zeta_model']:.5f}; "
+           f"Q_ω = {ident['Q_omega']:g} (rad/s)² (grid, plain EKF vs the reference); R_θ,th = {ident['R_theta_th']:.3e} rad² "
+           f"(peak-slope crossing model, sub-sample fusion), {ident['R_theta_th_t41']:.3e} rad² (Table 4.1 literal); "
+           f"DOG floor {ident['dog_min_response']:.3e} V/sample (5 σ of the response to the zero-input record). J, Cdr0, θ0_dr are unused "
+           'after the cut (V_dr = 0) and keep their SPEC values.', '',
+           '### Table 4.3 — θ RMSE [rad]', '',
+           '| estimator | SNR 85 | SNR 22 | SNR 5 | SNR 1 | overall | θ_RMSE,th overall |', '|---|---|---|---|---|---|---|',
+           '| dissertation EKF | ' + ' | '.join(f'{x:.4f}' for x in TABLE_4_3['EKF']) + f" | {TABLE_4_3['EKF_th'][4]:.4f} |",
+           '| dissertation HYB | ' + ' | '.join(f'{x:.4f}' for x in TABLE_4_3['HYB']) + f" | {TABLE_4_3['HYB_th'][4]:.4f} |",
+           '| dissertation reduction | ' + ' | '.join(f'{x:.1f} %' for x in reduction(TABLE_4_3['EKF'], TABLE_4_3['HYB'])) + ' | 12.3 % |']
+    for name, v in tab.items():
+        md.append(f'| {name} | ' + ' | '.join(f'{x:.5f}' for x in v['rmse']) + f' | {th[name][4]:.5f} |')
+    for a, b in (('EKF', 'HYB'), ('EKF exact', 'HYB exact'), ('EKF Eq.70 literal', 'HYB Eq.70 literal'), ('EKF', 'HYB Table 4.1')):
+        if a in tab and b in tab:
+            md.append(f'| reduction {b} vs {a} | ' + ' | '.join(f'{x:+.1f} %' for x in reduction(tab[a]['rmse'], tab[b]['rmse']))
+                      + f' | {reduction([th[a][4]], [th[b][4]])[0]:+.1f} % |')
+    md += ['', 'NRMSE (Eq. 77) per segment: ' + '; '.join(f"{k} " + ' / '.join(f'{x:.4f}' for x in v['nrmse']) for k, v in tab.items() if k in ('EKF', 'HYB')), '',
+           '### Detection errors (HYB, test trials, against the truth; Fig. 4.9)', '',
+           '| segment | n | mean e_t,th [µs] | var e_t,th [µs²] | mean e_θ,th [mrad] | var e_θ,th [rad²] | KS p (e_t) | KS p (e_θ) |',
+           '|---|---|---|---|---|---|---|---|']
+    for r in ds:
+        md.append(f"| {'all' if r[0] is None else r[0] + 1} | {r[1]} | {r[2] * 1e6:+.3f} | {r[3] * 1e12:.3f} | {r[4] * 1e3:+.4f} | {r[5]:.3e} | {r[6]:.3f} | {r[7]:.3f} |")
+    base = [r for r in st['fs'] if r['kind'] == 'fs_x1' and r['fs'] == 500e3]
+    if base:
+        md += ['', f"Canny (Eq. 65) at the Table 4.2 baseline (sinusoid 0.15 rad, 500 kHz, w 400, σ 15): predicted var(e_θ,th) "
+               f"{base[0]['canny']:.3e} rad², simulated {base[0]['var_theta']:.3e} rad²."]
+    best = {}
+    for kind in ('fs_x0.1', 'fs_x1', 'fs_x10'):
+        rows = [r for r in st['fs'] if r['kind'] == kind and np.isfinite(r['var_theta'])]
+        if rows:
+            b = min(rows, key=lambda r: r['var_theta'])
+            best[kind] = b['fs']
+    md += ['', 'Optimal sampling rate (smallest var(e_θ,th), window scaled with the rate): ' +
+           ', '.join(f'σ_n × {k[4:]}: {v / 1e3:.0f} kHz' for k, v in best.items()) + ' (dissertation: ~1.25 MHz).', '']
+    md += [f'![{f}]({f})' for f in files]
+    params = dict(ident={k: v for k, v in ident.items()}, sensor=C.SENSOR, plant=C.PLANT,
+                  schedule=dict(f_start=C.F_START, f_hold=C.F_HOLD, rate=C.RATE, hold=C.HOLD, h_sweep=C.H_SWEEP),
+                  psd=dict(delay=C.PSD_DELAY, bias=C.PSD_BIAS, noise=C.PSD_NOISE), train_trials=list(I.TRAIN_TRIALS),
+                  test_trials=list(TEST_TRIALS[:n_test]), seeds='plant 1; sensor 1000 + trial; PSD 5000 + trial; zero-input 77',
+                  variants={k: v for k, v in ex['variants'].items()}, studies=st, quick=quick)
+    return md, params
