@@ -34,7 +34,9 @@ from .plants import fit_ringdown
 
 TRAIN_TRIALS = (101, 102, 103)
 FLOOR_K = 5.0
-Q_GRID = (1e-5, 1e-4, 1e-3, 1e-2, 1e-1)
+Q_GRID = (1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1)
+#: sigma_DOG candidates [samples] (the dissertation's sweep reaches 45; w = 400 throughout)
+SIGMA_GRID = (15.0, 30.0, 45.0)
 FIT_WINDOW = 40e-3          # the high-SNR first half of the record is used for the profile
 TRUTH_FOR_REPORT = dict(f_n_free=625.0, zeta=0.0066, theta_th=C.SENSOR['theta_th'], C0=C.SENSOR['C0'],
                         theta0=C.SENSOR['theta0'], sigma_n=C.SENSOR['noise_sigma'], psd_delay=C.PSD_DELAY,
@@ -193,7 +195,8 @@ def estimator_params(ident, **over):
     p = dict(Ts=C.TS, omega_n=ident['omega_n'], zeta=ident['zeta_model'], profile=1, C0=ident['C0'],
              theta0=ident['theta0'], Cb=ident['Cb'], theta_th=ident['theta_th'], R_s=C.SENSOR['R_s'],
              V_bias=C.SENSOR['V_bias'], R_cap=ident['R_cap'], R_theta_th=ident['R_theta_th'], Q_theta=0.0,
-             Q_omega=ident['Q_omega'], dog_width=400, dog_sigma=15.0, dog_min_response=ident['dog_min_response'],
+             Q_omega=ident['Q_omega'], dog_width=400, dog_sigma=ident.get('dog_sigma', 15.0),
+             dog_min_response=ident['dog_min_response'],
              discretisation=1, crossing_fusion=2, crossing_model=2)
     p.update(over)
     return p
@@ -291,10 +294,26 @@ def identify(train_recs, y0, euler_matched=True, log=print):
     ident['Q_omega'] = q
     log('(f) Q_omega grid (plain EKF theta RMSE vs reference): ' + ', '.join(f'{a:g}: {b:.5f}' for a, b in qcost)
         + f' -> {q:g}')
-    R, errs = identify_R_theta_th(train_recs, estimator_params(ident), delay, offset)
-    ident['R_theta_th'] = R
-    log(f'(e) R_theta_th = {R:.3e} rad^2 (rms {math.sqrt(R) * 1e3:.3f} mrad, mean {np.mean(errs[:, 2]) * 1e3:+.3f} mrad, '
-        f'{len(errs)} detections)')
+    # sigma_DOG, its floor and R_theta_th: each candidate's floor from the zero-input record and
+    # R from the training detections; the one whose HYB has the smallest theta RMSE against the
+    # reference on the training records is kept (Figs. 4.11-4.12 explore the same choice)
+    cands = []
+    for sg in SIGMA_GRID:
+        _, fl = identify_noise(y0, dog_sigma=sg)
+        p = estimator_params(dict(ident, dog_sigma=sg, dog_min_response=fl))
+        R, errs = identify_R_theta_th(train_recs, p, delay, offset)
+        c = 0.0
+        for r in train_recs:
+            est, _, _ = C.replay(r, dict(p, R_theta_th=R, hybrid=True, **init_from_reference(r, delay, offset)))
+            c += theta_rmse(r, est, delay, offset) ** 2
+        cands.append((math.sqrt(c / len(train_recs)), sg, fl, R, errs))
+        log(f'(e) sigma_DOG {sg:g}: floor {fl:.3e} V/sample, R_theta_th = {R:.3e} rad^2 (rms {math.sqrt(R) * 1e3:.3f} mrad, '
+            f'mean {np.mean(errs[:, 2]) * 1e3:+.3f} mrad, {len(errs)} detections), HYB theta RMSE vs reference {cands[-1][0]:.6f} rad')
+    best = min(cands, key=lambda c: c[0])
+    _, sg, fl, R, errs = best
+    ident.update(dog_sigma=sg, dog_min_response=fl, R_theta_th=R,
+                 sigma_candidates=[dict(sigma=c[1], floor=c[2], R_theta_th=c[3], train_rmse=c[0]) for c in cands])
+    log(f'(e) chosen sigma_DOG = {sg:g}')
     diag = dict(delay_grid=ds.tolist(), delay_cost=cost.tolist(), Q_cost=qcost, ringdown=rd['per_record'],
                 train_errors=errs.tolist())
     return ident, diag

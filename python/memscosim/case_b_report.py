@@ -19,6 +19,7 @@ task graph can fan them out):
       (build/results/case_b_params_report.json, written by `section`).
 """
 import csv
+import functools
 import json
 import math
 import os
@@ -80,7 +81,9 @@ def reduction(a, b):
 def variants(ident):
     """Estimator configurations compared on the same records (name -> parameters)."""
     base = I.estimator_params(ident)
+    s15 = next(c for c in ident['sigma_candidates'] if c['sigma'] == 15.0)
     v = {'EKF': dict(base, hybrid=False), 'HYB': dict(base, hybrid=True)}
+    v['HYB σ15 (Table 4.2)'] = dict(base, hybrid=True, dog_sigma=15.0, dog_min_response=s15['floor'], R_theta_th=s15['R_theta_th'])
     v['EKF exact'] = dict(base, hybrid=False, discretisation=2, zeta=ident['zeta'])
     v['HYB exact'] = dict(base, hybrid=True, discretisation=2, zeta=ident['zeta'], R_theta_th=ident.get('R_theta_th_exact', base['R_theta_th']))
     v['EKF Eq.70 literal'] = dict(base, hybrid=False, zeta=ident['zeta'])
@@ -238,6 +241,18 @@ def sinusoid_detection(fs, sigma_n, seed, h_fn, dh_fn, theta_th, periods=40, amp
     return np.array(et), np.array(eth), rth
 
 
+@functools.lru_cache(maxsize=None)
+def _sigma_calibration(sigma):
+    """(floor, R_theta_th) for a sigma_DOG, from the zero-input record and the first training
+    trial, as the identification does (deterministic; cached within a process)."""
+    s = _params()
+    _, fl = I.identify_noise(I.zero_input_record(), dog_sigma=sigma)
+    train = [C.run_trial(I.TRAIN_TRIALS[0])]
+    R, _ = I.identify_R_theta_th(train, I.estimator_params(s, dog_sigma=sigma, dog_min_response=fl), s['psd_delay'],
+                                 s['psd_offset'])
+    return fl, R
+
+
 def study_point(kind, value, seed):
     """One point of a parametric study (module doc). Pure: depends only on its arguments and the
     identified parameters file."""
@@ -269,15 +284,18 @@ def study_point(kind, value, seed):
         return dict(kind=kind, value=value, seed=seed, N_g=ng, N_theta=nt, **{f'var_theta_{k}': v['var_theta'] for k, v in out.items()},
                     **{f'canny_{k}': v['canny_theta'] for k, v in out.items()})
     if kind == 'sigma_dog':
+        fl, R = _sigma_calibration(value)
         rec = C.run_trial(seed)
-        p = dict(I.estimator_params(s), dog_sigma=value, **I.init_from_reference(rec, s['psd_delay'], s['psd_offset']))
+        p = dict(I.estimator_params(s), dog_sigma=value, dog_min_response=fl, R_theta_th=R,
+                 **I.init_from_reference(rec, s['psd_delay'], s['psd_offset']))
         est, ev, _ = C.replay(rec, p)
         se, cnt, _, _, amp = trial_errors(rec, est, ev)
         e = I.detection_errors(rec, est, ev, s['psd_delay'], s['psd_offset'], s['theta_th'])
         seg = np.minimum(((e[:, 0] - rec['t_cut']) / (C.RECORD / C.SEGMENTS)).astype(int), C.SEGMENTS - 1)
         var = [float(np.var(e[seg == k, 4])) if np.sum(seg == k) > 2 else math.nan for k in range(C.SEGMENTS)]
         nrmse = (np.sqrt(se[:4] / cnt[:4]) / amp).tolist()
-        return dict(kind=kind, value=value, seed=seed, var_theta_seg=var, nrmse_seg=nrmse, detections=len(e))
+        return dict(kind=kind, value=value, seed=seed, var_theta_seg=var, nrmse_seg=nrmse, detections=len(e),
+                    floor=fl, R_theta_th=R)
     raise ValueError(f'unknown study kind {kind!r}')
 
 
@@ -468,7 +486,7 @@ def section(out_dir, quick):
     """(markdown lines, params dict); writes PNG and CSV into out_dir."""
     os.makedirs(out_dir, exist_ok=True)
     n_test = 3 if quick else 10
-    names = ['EKF', 'HYB', 'EKF exact', 'HYB exact'] if quick else None
+    names = ['EKF', 'HYB', 'HYB σ15 (Table 4.2)', 'EKF exact', 'HYB exact'] if quick else None
     ex = run_experiment(n_test=n_test, names=names, log=lambda m: print('[case B]', m, flush=True))
     ident = ex['ident']
     with open(PARAMS_FILE, 'w') as fh:
@@ -506,7 +524,9 @@ def section(out_dir, quick):
                                  ('PSD delay', ident['psd_delay'], tr['psd_delay'], 'ms', 1e3), ('PSD bias', ident['psd_offset'], tr['psd_bias'], 'mrad', 1e3)):
         md.append(f'| {name} | {a * sc:.5g} {unit} | {b * sc:.5g} {unit} | {100 * (a / b - 1):+.2f} % |')
     md += ['', f"Estimator-only values: ζ of the Euler model (Eq. 70) matched to the decay ζ + ωn·Ts/2 = {ident['zeta_model']:.5f}; "
-           f"Q_ω = {ident['Q_omega']:g} (rad/s)² (grid, plain EKF vs the reference); R_θ,th = {ident['R_theta_th']:.3e} rad² "
+           f"Q_ω = {ident['Q_omega']:g} (rad/s)² (grid, plain EKF vs the reference); σ_DOG = {ident['dog_sigma']:g} samples (of "
+           + ', '.join(f"{c['sigma']:g}: train RMSE {c['train_rmse']:.5f}, R_θ,th {c['R_theta_th']:.2e}" for c in ident['sigma_candidates'])
+           + f"); R_θ,th = {ident['R_theta_th']:.3e} rad² "
            f"(peak-slope crossing model, sub-sample fusion), {ident['R_theta_th_t41']:.3e} rad² (Table 4.1 literal); "
            f"DOG floor {ident['dog_min_response']:.3e} V/sample (5 σ of the response to the zero-input record). J, Cdr0, θ0_dr are unused "
            'after the cut (V_dr = 0) and keep their SPEC values.', '',
@@ -517,7 +537,8 @@ def section(out_dir, quick):
            '| dissertation reduction | ' + ' | '.join(f'{x:.1f} %' for x in reduction(TABLE_4_3['EKF'], TABLE_4_3['HYB'])) + ' | 12.3 % |']
     for name, v in tab.items():
         md.append(f'| {name} | ' + ' | '.join(f'{x:.5f}' for x in v['rmse']) + f' | {th[name][4]:.5f} |')
-    for a, b in (('EKF', 'HYB'), ('EKF exact', 'HYB exact'), ('EKF Eq.70 literal', 'HYB Eq.70 literal'), ('EKF', 'HYB Table 4.1')):
+    for a, b in (('EKF', 'HYB'), ('EKF', 'HYB σ15 (Table 4.2)'), ('EKF exact', 'HYB exact'), ('EKF Eq.70 literal', 'HYB Eq.70 literal'),
+                 ('EKF', 'HYB Table 4.1')):
         if a in tab and b in tab:
             md.append(f'| reduction {b} vs {a} | ' + ' | '.join(f'{x:+.1f} %' for x in reduction(tab[a]['rmse'], tab[b]['rmse']))
                       + f' | {reduction([th[a][4]], [th[b][4]])[0]:+.1f} % |')
