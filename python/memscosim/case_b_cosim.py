@@ -217,11 +217,21 @@ def aligned(rec, i):
     return rec['truth_theta'][n0 + 1:], rec['est'][i][n0:-1, 0]
 
 
+#: a truth richer than the estimator's Gaussian (SPEC §7), for the mismatch study: comb fingers
+#: with linear capacitance flanks and a rounded maximum, i.e. the logistic gain of Eq. 74 (profile
+#: 2), N_theta = 70 /rad (core ~57 mrad), N_g for a first-segment power SNR of 85 (85/21/4/0.7)
+SENSOR_LOGISTIC = dict(SENSOR, profile=2, N_g=0.0026468576196322135, N_theta=70.0, C0=1.7e-12)
+
+
 def clean_y(theta, omega, sensor=None):
-    """The noise-free y_cap = -R_s V_bias dC_s/dtheta omega of the truth circuit (Gaussian)."""
+    """The noise-free y_cap = -R_s V_bias dC_s/dtheta omega of the truth circuit (profile 1
+    Gaussian, 2 logistic gain N_g (sigma(N_theta x) - 1/2))."""
     p = dict(SENSOR)
     p.update(sensor or {})
-    u = (np.asarray(theta) - p['theta_th']) / p['theta0']
+    x = np.asarray(theta) - p['theta_th']
+    if p['profile'] == 2:
+        return 0.5 * p['N_g'] * np.tanh(0.5 * p['N_theta'] * x) * np.asarray(omega)
+    u = x / p['theta0']
     dc = -2.0 * u / p['theta0'] * p['C0'] * np.exp(-u * u)
     return -p['R_s'] * p['V_bias'] * dc * np.asarray(omega)
 

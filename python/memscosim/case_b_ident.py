@@ -43,12 +43,13 @@ TRUTH_FOR_REPORT = dict(f_n_free=625.0, zeta=0.0066, theta_th=C.SENSOR['theta_th
                         psd_bias=C.PSD_BIAS)
 
 
-def zero_input_record(duration=20e-3, seed=77):
+def zero_input_record(duration=20e-3, seed=77, sensor=None):
     """Plant at rest (no drive, thermal noise, 10 V bias) -> CombSensor: y_cap is the noise."""
     from . import fmu_path
     from .slave import Slave
     n = int(round(duration / C.TS))
-    sen = dict(C.SENSOR, seed=seed)
+    sen = dict(C.SENSOR, **(sensor or {}))
+    sen['seed'] = seed
     y = np.empty(n)
     with Slave(fmu_path('MicroScannerPlant'), 'plant', seed=seed, **C.PLANT) as pl, \
             Slave(fmu_path('CombSensor'), 'sensor', **sen) as se:

@@ -31,7 +31,9 @@ from . import case_b_cosim as C
 from . import case_b_ident as I
 
 TABLE_4_3 = dict(EKF=[0.0050, 0.0029, 0.0026, 0.0025, 0.0034], HYB=[0.0047, 0.0023, 0.0019, 0.0018, 0.0029],
-                 EKF_th=[0.0055, 0.0051, 0.0050, 0.0049, 0.0051], HYB_th=[0.0041, 0.0045, 0.0049, 0.0045, 0.0045])
+                 EKF_th=[0.0055, 0.0051, 0.0050, 0.0049, 0.0051], HYB_th=[0.0041, 0.0045, 0.0049, 0.0045, 0.0045],
+                 # the reductions as printed in Table 4.3 (computed there from unrounded RMSEs)
+                 red=[6.9, 21.4, 27.6, 30.3, 15.1], red_th=[26.0, 11.6, 2.6, 8.1, 12.3])
 TEST_TRIALS = tuple(range(1, 11))
 TH_SAMPLES = 50
 PARAMS_FILE = os.path.join(RESULTS, 'case_b_params_report.json')
@@ -133,6 +135,29 @@ def run_experiment(n_test=10, n_train=3, names=None, log=print):
         th[name] = np.sqrt(se / np.maximum(cnt, 1))
     return dict(ident=ident, diag=diag, table=tab, th=th, det=np.concatenate(det), snr=np.mean(snr, axis=0),
                 first=first, train=train, variants=vs)
+
+
+def mismatch_experiment(n_test=10, n_train=3, log=print):
+    """SPEC §7's richer truth: CombSensor with the logistic gain (`case_b_cosim.SENSOR_LOGISTIC`),
+    the estimator identifies and uses its Gaussian as before. EKF vs HYB on the test trials."""
+    sen = C.SENSOR_LOGISTIC
+    state = C.hold_state(1)
+    train = [C.run_trial(t, state=state, sensor=sen) for t in I.TRAIN_TRIALS[:n_train]]
+    ident, _ = I.identify(train, I.zero_input_record(sensor=sen), log=log)
+    d, off = ident['psd_delay'], ident['psd_offset']
+    base = I.estimator_params(ident)
+    res = {'EKF': [], 'HYB': []}
+    snr = []
+    for t in TEST_TRIALS[:n_test]:
+        rec = C.run_trial(t, state=state, sensor=sen)
+        snr.append(C.segment_snr(rec, sen))
+        init = I.init_from_reference(rec, d, off)
+        runs = {k: C.replay(rec, dict(base, hybrid=(k == 'HYB'), **init)) for k in res}
+        for k in res:
+            res[k].append(trial_errors(rec, runs[k][0], runs['HYB'][1]))
+    tab = table(res, 'HYB')
+    th = {k: np.sqrt(sum(r[2] for r in v) / np.maximum(sum(r[3] for r in v), 1)) for k, v in res.items()}
+    return dict(ident=ident, table=tab, th=th, snr=np.mean(snr, axis=0))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -534,7 +559,7 @@ def section(out_dir, quick):
            '| estimator | SNR 85 | SNR 22 | SNR 5 | SNR 1 | overall | θ_RMSE,th overall |', '|---|---|---|---|---|---|---|',
            '| dissertation EKF | ' + ' | '.join(f'{x:.4f}' for x in TABLE_4_3['EKF']) + f" | {TABLE_4_3['EKF_th'][4]:.4f} |",
            '| dissertation HYB | ' + ' | '.join(f'{x:.4f}' for x in TABLE_4_3['HYB']) + f" | {TABLE_4_3['HYB_th'][4]:.4f} |",
-           '| dissertation reduction | ' + ' | '.join(f'{x:.1f} %' for x in reduction(TABLE_4_3['EKF'], TABLE_4_3['HYB'])) + ' | 12.3 % |']
+           '| dissertation reduction (as printed) | ' + ' | '.join(f'{x:.1f} %' for x in TABLE_4_3['red']) + f" | {TABLE_4_3['red_th'][4]:.1f} % |"]
     for name, v in tab.items():
         md.append(f'| {name} | ' + ' | '.join(f'{x:.5f}' for x in v['rmse']) + f' | {th[name][4]:.5f} |')
     for a, b in (('EKF', 'HYB'), ('EKF', 'HYB σ15 (Table 4.2)'), ('EKF exact', 'HYB exact'), ('EKF Eq.70 literal', 'HYB Eq.70 literal'),
@@ -560,10 +585,29 @@ def section(out_dir, quick):
             best[kind] = b['fs']
     md += ['', 'Optimal sampling rate (smallest var(e_θ,th), window scaled with the rate): ' +
            ', '.join(f'σ_n × {k[4:]}: {v / 1e3:.0f} kHz' for k, v in best.items()) + ' (dissertation: ~1.25 MHz).', '']
+    mm = None
+    if not quick:
+        mm = mismatch_experiment(n_test=n_test, log=lambda m: print('[case B mismatch]', m, flush=True))
+        t2, i2 = mm['table'], mm['ident']
+        g = C.SENSOR_LOGISTIC
+        md += ['### Sensor-model mismatch (SPEC §7): logistic-gain truth, Gaussian estimator', '',
+               f"CombSensor `profile = 2` (N_g {g['N_g']:.4g} V·s/rad, N_θ {g['N_theta']:g} /rad: linear capacitance flanks, "
+               f"rounded maximum); segment SNR {' / '.join(f'{x:.1f}' for x in mm['snr'])}. Identified Gaussian C0 "
+               f"{i2['C0'] * 1e12:.3f} pF, θ0 {i2['theta0']:.4f} rad (slope at θ_th {2e8 * i2['C0'] / i2['theta0'] ** 2:.4f} V·s/rad² "
+               f"vs the truth's N_g·N_θ/4 = {g['N_g'] * g['N_theta'] / 4:.4f}), θ_th {i2['theta_th'] * 1e3:.4f} mrad (truth 3.7), "
+               f"Q_ω {i2['Q_omega']:g}, σ_DOG {i2['dog_sigma']:g}, R_θ,th {i2['R_theta_th']:.3e} rad².", '',
+               '| estimator | SNR 85 | SNR 22 | SNR 5 | SNR 1 | overall | θ_RMSE,th overall |', '|---|---|---|---|---|---|---|']
+        for name, v in t2.items():
+            md.append(f'| {name} | ' + ' | '.join(f'{x:.5f}' for x in v['rmse']) + f" | {mm['th'][name][4]:.5f} |")
+        md.append('| reduction | ' + ' | '.join(f'{x:+.1f} %' for x in reduction(t2['EKF']['rmse'], t2['HYB']['rmse']))
+                  + f" | {reduction([mm['th']['EKF'][4]], [mm['th']['HYB'][4]])[0]:+.1f} % |")
+        md.append('')
     md += [f'![{f}]({f})' for f in files]
     params = dict(ident={k: v for k, v in ident.items()}, sensor=C.SENSOR, plant=C.PLANT,
                   schedule=dict(f_start=C.F_START, f_hold=C.F_HOLD, rate=C.RATE, hold=C.HOLD, h_sweep=C.H_SWEEP),
                   psd=dict(delay=C.PSD_DELAY, bias=C.PSD_BIAS, noise=C.PSD_NOISE), train_trials=list(I.TRAIN_TRIALS),
                   test_trials=list(TEST_TRIALS[:n_test]), seeds='plant 1; sensor 1000 + trial; PSD 5000 + trial; zero-input 77',
-                  variants={k: v for k, v in ex['variants'].items()}, studies=st, quick=quick)
+                  variants={k: v for k, v in ex['variants'].items()}, studies=st, quick=quick,
+                  mismatch=None if mm is None else dict(sensor=C.SENSOR_LOGISTIC, ident=mm['ident'],
+                                                        rmse={k: v['rmse'].tolist() for k, v in mm['table'].items()}))
     return md, params
