@@ -124,7 +124,11 @@ def run_experiment(n_test=10, n_train=3, names=None, log=print):
             res[name].append(trial_errors(rec, est, ev))
         e = I.detection_errors(rec, runs['HYB'][0], ev, d, off, ident['theta_th'])
         seg = np.minimum(((e[:, 0] - rec['t_cut']) / (C.RECORD / C.SEGMENTS)).astype(int), C.SEGMENTS - 1)
-        det.append(np.column_stack([e, seg]))
+        wn = ident['omega_n']
+        amp = np.interp(e[:, 0], rec['t'], np.hypot(rec['truth_theta'], rec['truth_omega'] / wn))
+        kern = sampled_dog(400, ident['dog_sigma'])
+        can = [canny_amplitude(a, kern, math.sqrt(ident['R_cap']), ident, wn) for a in amp]
+        det.append(np.column_stack([e, seg, amp, can]))
         if first is None:
             first = (rec, runs)
     tab = table(res, 'HYB')
@@ -276,6 +280,20 @@ def _sigma_calibration(sigma):
     R, _ = I.identify_R_theta_th(train, I.estimator_params(s, dog_sigma=sigma, dog_min_response=fl), s['psd_delay'],
                                  s['psd_offset'])
     return fl, R
+
+
+def canny_amplitude(amp, kernel, sigma_n, s, wn):
+    """Eq. 65 for a crossing of the free oscillation of amplitude `amp` through the Gaussian
+    sensor `s` (C0, theta0, theta_th) at 500 kHz: var(e_theta,th) [rad^2]."""
+    if not amp > 2 * abs(s['theta_th']):
+        return math.nan
+    Ts = C.TS
+    pc = math.asin(s['theta_th'] / amp)
+    hh = len(kernel) // 2
+    phs = pc + wn * Ts * np.arange(-hh, hh + 1)
+    tho, omo = amp * np.sin(phs), amp * wn * np.cos(phs)
+    ydot = (_dh_gauss(tho, s) * omo * omo + _h_gauss(tho, s) * (-wn * wn * tho)) * Ts
+    return canny_rtheta(sigma_n, kernel, ydot, amp * wn * math.cos(pc), Ts)[1]
 
 
 def study_point(kind, value, seed):
@@ -491,7 +509,8 @@ def plots(out_dir, ex, st):
 
 
 def detection_stats(det):
-    """Per segment and overall: n, mean/var of e_t,th and e_theta,th (vs truth), KS p-value."""
+    """Per segment and overall: n, mean/var of e_t,th and e_theta,th (vs truth), KS p-values,
+    and Canny's var(e_theta,th) (Eq. 65) averaged over the detections' amplitudes."""
     from scipy import stats
     rows = []
     for s in list(range(C.SEGMENTS)) + [None]:
@@ -499,11 +518,12 @@ def detection_stats(det):
         et, eth = d[:, 3], d[:, 4]
         et = et[np.isfinite(et)]
         if len(eth) < 3:
-            rows.append((s, len(eth)) + (math.nan,) * 6)
+            rows.append((s, len(eth)) + (math.nan,) * 7)
             continue
         ks_t = stats.kstest((et - et.mean()) / et.std(), 'norm').pvalue
         ks = stats.kstest((eth - eth.mean()) / eth.std(), 'norm').pvalue
-        rows.append((s, len(eth), float(et.mean()), float(et.var()), float(eth.mean()), float(eth.var()), float(ks_t), float(ks)))
+        rows.append((s, len(eth), float(et.mean()), float(et.var()), float(eth.mean()), float(eth.var()), float(ks_t), float(ks),
+                     float(np.nanmean(d[:, 8]))))
     return rows
 
 
@@ -528,7 +548,7 @@ def section(out_dir, quick):
     write_csv(os.path.join(out_dir, 'case_b_fig4_11_12.csv'), ['sigma_dog'] + [f'var_seg{s + 1}' for s in range(4)] + [f'nrmse_seg{s + 1}' for s in range(4)],
               [[r['sigma']] + list(r['var']) + list(r['nrmse']) for r in st['sigma_dog']])
     ds = detection_stats(ex['det'])
-    write_csv(os.path.join(out_dir, 'case_b_detection_stats.csv'), ['segment', 'n', 'mean_e_t_s', 'var_e_t_s2', 'mean_e_theta_rad', 'var_e_theta_rad2', 'ks_p_e_t', 'ks_p_e_theta'],
+    write_csv(os.path.join(out_dir, 'case_b_detection_stats.csv'), ['segment', 'n', 'mean_e_t_s', 'var_e_t_s2', 'mean_e_theta_rad', 'var_e_theta_rad2', 'ks_p_e_t', 'ks_p_e_theta', 'canny_var_e_theta_rad2'],
               [[('all' if r[0] is None else r[0] + 1)] + list(r[1:]) for r in ds])
     snr = ex['snr']
     md = ['## Case B — threshold sensing on the micro-scanner (Table 4.3, Figs. 4.5–4.12)', '',
@@ -569,10 +589,14 @@ def section(out_dir, quick):
                       + f' | {reduction([th[a][4]], [th[b][4]])[0]:+.1f} % |')
     md += ['', 'NRMSE (Eq. 77) per segment: ' + '; '.join(f"{k} " + ' / '.join(f'{x:.4f}' for x in v['nrmse']) for k, v in tab.items() if k in ('EKF', 'HYB')), '',
            '### Detection errors (HYB, test trials, against the truth; Fig. 4.9)', '',
-           '| segment | n | mean e_t,th [µs] | var e_t,th [µs²] | mean e_θ,th [mrad] | var e_θ,th [rad²] | KS p (e_t) | KS p (e_θ) |',
-           '|---|---|---|---|---|---|---|---|']
+           '| segment | n | mean e_t,th [µs] | var e_t,th [µs²] | mean e_θ,th [mrad] | var e_θ,th [rad²] | KS p (e_t) | KS p (e_θ) | Canny var e_θ,th (Eq. 65) [rad²] |',
+           '|---|---|---|---|---|---|---|---|---|']
     for r in ds:
-        md.append(f"| {'all' if r[0] is None else r[0] + 1} | {r[1]} | {r[2] * 1e6:+.3f} | {r[3] * 1e12:.3f} | {r[4] * 1e3:+.4f} | {r[5]:.3e} | {r[6]:.3f} | {r[7]:.3f} |")
+        md.append(f"| {'all' if r[0] is None else r[0] + 1} | {r[1]} | {r[2] * 1e6:+.3f} | {r[3] * 1e12:.3f} | {r[4] * 1e3:+.4f} | {r[5]:.3e} | {r[6]:.3f} | {r[7]:.3f} | {r[8]:.3e} |")
+    md += ['', 'e_t,th: detected instant − the truth’s crossing of the identified θ_th; e_θ,th: truth angle at the detected instant − '
+           'the angle fused (peak-slope model). The pooled row mixes segments of different variance, so its KS test rejects normality '
+           'by construction; the per-segment rows are the Fig. 4.9 test. e_t,th alternates its sign with the direction of motion '
+           '(the peak-slope offset is an angle), which widens and flattens its distribution.']
     base = [r for r in st['fs'] if r['kind'] == 'fs_x1' and r['fs'] == 500e3]
     if base:
         md += ['', f"Canny (Eq. 65) at the Table 4.2 baseline (sinusoid 0.15 rad, 500 kHz, w 400, σ 15): predicted var(e_θ,th) "
