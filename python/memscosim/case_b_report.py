@@ -432,6 +432,9 @@ def plots(out_dir, ex, st):
     ax[0].legend(fontsize=8)
     for k in ('x0.1', 'x1', 'x10'):
         ax[1].loglog([r['multiplier'] for r in st['n_theta']], [r[f'var_{k}'] for r in st['n_theta']], 'o-', label=f'σ_n {k}')
+    ms = [r['multiplier'] for r in st['n_theta']]
+    ax[1].set_xticks(ms, [f'{m:g}' for m in ms])
+    ax[1].minorticks_off()
     ax[1].set_xlabel('N_θ / N_θ,baseline')
     ax[1].set_ylabel('var(e_θ,th) [rad²]')
     ax[1].set_title('Fig. 4.6b: vs maximum gain slope')
