@@ -7,6 +7,7 @@ pub mod comb_sensor;
 pub mod drive_source;
 pub mod parallel_plate_sensor;
 pub mod stage_estimator;
+pub mod threshold_estimator;
 
 /// Every FMU the `fmu-estimator-ffi` shared object provides (selected by GUID).
 pub static REGISTRY: &[Entry] = &[
@@ -14,5 +15,6 @@ pub static REGISTRY: &[Entry] = &[
     Entry::of::<comb_sensor::CombSensor>(),
     Entry::of::<amdm_circuit::AmdmCircuit>(),
     Entry::of::<stage_estimator::StageEstimator>(),
+    Entry::of::<threshold_estimator::ThresholdEstimator>(),
     Entry::of::<drive_source::DriveSource>(),
 ];
