@@ -38,7 +38,7 @@ use std::sync::OnceLock;
 
 use nalgebra::{Matrix2, Vector2};
 
-use crate::estimation::stage_ekf::{Estimate, Jacobian, StageEkf, StageModel, StageParams, StageSensor};
+use crate::estimation::stage_ekf::{Estimate, Jacobian, StageEkf, StageModel, StageParams, StageSensor, UpdateForm};
 use crate::fmi2::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
 use crate::fmi2::{Context, DefaultExperiment, Model};
 use crate::sensing::parallel_plate::{capacitance_single_d2, Channel, Geometry};
@@ -62,6 +62,7 @@ pub struct StageEstimator {
     Q: f64,
     R: f64,
     jacobian: i32,
+    update_form: i32,
     theta_init: f64,
     omega_init: f64,
     P_theta_init: f64,
@@ -200,6 +201,7 @@ fn vars() -> Vec<Var<M>> {
             .bounds(Some(0.0), None),
         real_param("R", 1e-8, "V2", "measurement noise variance of each channel", |m: &M| m.R, |m, x| m.R = x).bounds(Some(0.0), None),
         int_param("jacobian", 1, Some(1), Some(2), "measurement Jacobian: 1 pseudo-linear H = [0, h(theta)] (Eq. 50), 2 full", |m: &M| m.jacobian, |m, x| m.jacobian = x),
+        int_param("update_form", 1, Some(1), Some(2), "measurement update: 1 sequential scalar Joseph updates (default), 2 the joint update in information form (the same estimate to rounding, faster with several channels)", |m: &M| m.update_form, |m, x| m.update_form = x),
         real_param("theta_init", 0.0, "rad", "a-priori angle at the start time", |m: &M| m.theta_init, |m, x| m.theta_init = x),
         real_param("omega_init", 0.0, "rad/s", "a-priori angular velocity at the start time", |m: &M| m.omega_init, |m, x| m.omega_init = x),
         real_param("P_theta_init", 9e-6, "rad2", "a-priori variance of the angle at the start time", |m: &M| m.P_theta_init, |m, x| m.P_theta_init = x)
@@ -242,6 +244,7 @@ impl Model for StageEstimator {
             Q: 1e-2,
             R: 1e-8,
             jacobian: 1,
+            update_form: 1,
             theta_init: 0.0,
             omega_init: 0.0,
             P_theta_init: 9e-6,
@@ -260,7 +263,8 @@ impl Model for StageEstimator {
         let params = StageParams { omega_n: self.omega_n, zeta: self.zeta, b_c: self.b_c };
         let model = StageModel::new(params, self.Ts, self.Q)?;
         let jacobian = if self.jacobian == 2 { Jacobian::Full } else { Jacobian::PseudoLinear };
-        let sensor = StageSensor::new(&self.geometry, self.use_ch, self.D_n, self.eta, self.R, jacobian)?;
+        let form = if self.update_form == 2 { UpdateForm::Information } else { UpdateForm::SequentialJoseph };
+        let sensor = StageSensor::new(&self.geometry, self.use_ch, self.D_n, self.eta, self.R, jacobian)?.with_update_form(form);
         self.ekf = Some(StageEkf::new(model, sensor));
         self.est = self.initial_estimate();
         self.nis = 0.0;
@@ -319,7 +323,7 @@ mod tests {
     fn table_matches_spec_3_4() {
         let names: Vec<&str> = StageEstimator::variables().iter().map(|v| v.name).collect();
         let want = "u_drive y_1A y_1B y_2A y_2B Ts omega_n zeta b_c use_1A D_n_1A eta_1A use_1B D_n_1B eta_1B \
-                    use_2A D_n_2A eta_2A use_2B D_n_2B eta_2B W S_A S_B D_W eps_r Q R jacobian theta_init omega_init \
+                    use_2A D_n_2A eta_2A use_2B D_n_2B eta_2B W S_A S_B D_W eps_r Q R jacobian update_form theta_init omega_init \
                     P_theta_init P_omega_init theta omega P_theta P_omega nis";
         assert_eq!(names, want.split_whitespace().collect::<Vec<_>>());
         crate::fmi2::vars::check_table(StageEstimator::variables()).expect("valid table");
