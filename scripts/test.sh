@@ -5,4 +5,6 @@ cd "$PROJECT_ROOT"
 echo "== cargo test (release) =="
 cargo test --release --workspace --quiet
 echo "== pytest =="
-.venv/bin/python -m pytest -q tests "$@"
+# both cores: modules (and the case A modules together) stay whole in one worker, see
+# tests/conftest.py; a plain `pytest tests` gives the same results serially
+.venv/bin/python -m pytest -q -n 2 --dist loadgroup tests "$@"

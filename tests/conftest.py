@@ -117,3 +117,20 @@ def case_a_identified():
             cache[T] = identify(T)
         return cache[T]
     return get
+
+
+def pytest_collection_modifyitems(config, items):
+    """Groups for `pytest -n 2 --dist loadgroup` (scripts/test.sh): the case A modules share the
+    session's identification (`case_a_identified`), so they run in one worker; the conformance
+    suite is split by FMU (each worker extracts the FMUs it tests); every other module stays whole
+    in one worker, so its module-scoped experiment fixtures run once."""
+    for item in items:
+        mod = Path(str(item.fspath)).stem
+        if mod.startswith("test_case_a_"):
+            group = "case_a"
+        elif mod == "test_fmu_common" and hasattr(item, "callspec"):
+            ids = [str(v) for v in item.callspec.params.values()]
+            group = f"{mod}:{Path(ids[0]).stem if ids else ''}"
+        else:
+            group = mod
+        item.add_marker(pytest.mark.xdist_group(group))

@@ -525,6 +525,7 @@ def identify(temperature=22.9, ft_record=0.4, sweep_kw=None, plant=None, write=T
     Q, e_rms, p_rms, q_bound = identify_Q(exp, params, 2 * R, delay, ldv_bias, ldv_var)
     params['Q'] = Q
     rep = dict(temperature=temperature, circle_fit=dict(omega_n=wn_c, zeta=zeta_c, b_c=bc_c), output_error_rms=oe_rms,
+               mobility=dict(Omega=list(map(float, Om)), re=list(map(float, Y.real)), im=list(map(float, Y.imag))),
                f_ringdown=f_ring, sweep_Hz=list(skw['freqs']), ldv_delay=delay, ldv_bias=ldv_bias, ldv_bias_corr=bias_corr,
                ldv_noise_var=ldv_var, R_per_channel=list(map(float, R_ch)),
                lambda_meas={c: gg[c]['lam_meas'] for c in CH}, harmonics={c: gg[c]['harmonics'] for c in CH},

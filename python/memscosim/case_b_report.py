@@ -342,27 +342,38 @@ def study_point(kind, value, seed):
     raise ValueError(f'unknown study kind {kind!r}')
 
 
-def run_studies(quick):
+def run_studies(quick, scheduler=None, workers=None):
+    """Every study point as one task of a Dask task graph (memscosim.sweeps: a local cluster by
+    default, `scheduler` an address or 'serial'), then the per-figure aggregation."""
+    from .sweeps import run_sweep
     fs = [50e3, 125e3, 250e3, 500e3, 1.25e6, 2.5e6, 5e6] if not quick else [50e3, 500e3, 2.5e6]
     seeds = range(3) if not quick else range(1)
     nth = [0.2, 0.5, 1.0, 2.0, 5.0] if not quick else [0.2, 1.0, 5.0]
     sig = [1.5, 5, 15, 30, 45] if not quick else [5, 15, 45]
     sig_seeds = range(1, 4) if not quick else range(1, 2)
+    todo = ([(k, f, sd) for k in ('fs_x0.1', 'fs_x1', 'fs_x10') for f in fs for sd in seeds]
+            + [('n_theta', m, sd) for m in nth for sd in seeds] + [('sigma_dog', g, sd) for g in sig for sd in sig_seeds])
+    res = run_sweep(study_point, [dict(kind=k, value=v, seed=sd) for k, v, sd in todo], scheduler=scheduler,
+                    workers=workers, label='case B studies')
+    done = dict(zip(todo, res))
+
+    def done_point(kind, value, seed):
+        return done[(kind, value, seed)]
     out = dict(fs=[], n_theta=[], sigma_dog=[])
     for kind in ('fs_x0.1', 'fs_x1', 'fs_x10'):
         for f in fs:
-            pts = [study_point(kind, f, s) for s in seeds]
+            pts = [done_point(kind, f, s) for s in seeds]
             out['fs'].append(dict(kind=kind, fs=f, var_theta=float(np.nanmean([p['var_theta'] for p in pts])),
                                   canny=pts[0]['canny_theta'], n=sum(p['n'] for p in pts)))
     for m in nth:
-        pts = [study_point('n_theta', m, s) for s in seeds]
+        pts = [done_point('n_theta', m, s) for s in seeds]
         row = dict(multiplier=m, N_theta=pts[0]['N_theta'])
         for k in ('x0.1', 'x1', 'x10'):
             row[f'var_{k}'] = float(np.nanmean([p[f'var_theta_{k}'] for p in pts]))
             row[f'canny_{k}'] = pts[0][f'canny_{k}']
         out['n_theta'].append(row)
     for sgm in sig:
-        pts = [study_point('sigma_dog', sgm, s) for s in sig_seeds]
+        pts = [done_point('sigma_dog', sgm, s) for s in sig_seeds]
         out['sigma_dog'].append(dict(sigma=sgm, var=np.nanmean([p['var_theta_seg'] for p in pts], axis=0).tolist(),
                                      nrmse=np.mean([p['nrmse_seg'] for p in pts], axis=0).tolist()))
     return out
@@ -530,7 +541,7 @@ def detection_stats(det):
     return rows
 
 
-def section(out_dir, quick):
+def section(out_dir, quick, scheduler=None, workers=None):
     """(markdown lines, params dict); writes PNG and CSV into out_dir."""
     os.makedirs(out_dir, exist_ok=True)
     n_test = 3 if quick else 10
@@ -539,7 +550,7 @@ def section(out_dir, quick):
     ident = ex['ident']
     with open(PARAMS_FILE, 'w') as fh:
         json.dump(ident, fh, indent=2)
-    st = run_studies(quick)
+    st = run_studies(quick, scheduler=scheduler, workers=workers)
     files = plots(out_dir, ex, st)
     tab, th = ex['table'], ex['th']
     write_csv(os.path.join(out_dir, 'case_b_table_4_3.csv'), ['estimator', 'seg1', 'seg2', 'seg3', 'seg4', 'overall', 'th_seg1', 'th_seg2', 'th_seg3', 'th_seg4', 'th_overall'],
