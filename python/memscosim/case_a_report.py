@@ -138,7 +138,10 @@ def plot_calibration(res, path):
 
 def section(out_dir, quick, scheduler=None, workers=None):
     os.makedirs(out_dir, exist_ok=True)
-    ft_record = 0.1 if quick else 0.4
+    # the identification's bias on/off pair is 400 ms in both variants: with 100 ms the gap and gain
+    # come out noisier, the covariance matching then raises Q to cover the mismatch, and the scale
+    # factor is off by ~1000 ppm instead of ~85 (measured; the Fig. 3.16 mechanism)
+    ft_record = 0.4
     amps = (1.0, 1.15, 1.3) if quick else (1.0, 1.1, 1.2, 1.3)
     cal_record = 0.16 if quick else 0.32
     res = {}
