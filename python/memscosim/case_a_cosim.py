@@ -23,7 +23,11 @@ import math
 import numpy as np
 
 from . import fmu_path
+from .progress import Progress
 from .slave import Slave
+
+#: records of at least this many steps show a progress bar on stderr (rate, ETA)
+PROGRESS_MIN_STEPS = 200_000
 
 TS = 1.6e-6
 CH = ['1A', '1B', '2A', '2B']
@@ -90,7 +94,10 @@ def run(duration, drive, temperature=22.9, bias_on=True, estimator=None, plant=N
             vr_es_out = [es.vr[k] for k in EST_OUT]
         x = pf.getReal(vr_pl_out)  # x(t_0)
         bias_state = bool(bias_on)
+        bar = Progress(n, 'case A chain', unit='step') if n >= PROGRESS_MIN_STEPS else None
         for k in range(n):
+            if bar is not None and k % 25000 == 0 and k:
+                bar.update(25000)
             t = k * ts
             uk, duk = float(u_arr[k]), float(du_arr[k])
             if bias_schedule is not None:
@@ -110,6 +117,8 @@ def run(duration, drive, temperature=22.9, bias_on=True, estimator=None, plant=N
             pf.doStep(currentCommunicationPoint=t, communicationStepSize=ts)
             x = pf.getReal(vr_pl_out)
             po[k] = x
+        if bar is not None:
+            bar.update(n - bar.done)
     finally:
         for s in (pl, se, es):
             if s is not None:
