@@ -171,6 +171,15 @@ impl PeakTracker {
         }
     }
 
+    /// Becomes a copy of `src` without allocating (the ring's allocation is reused when the
+    /// lengths agree, as they do for trackers of the same configuration).
+    pub fn copy_from(&mut self, src: &PeakTracker) {
+        let mut ring = std::mem::take(&mut self.ring);
+        ring.clear();
+        ring.extend_from_slice(&src.ring);
+        *self = PeakTracker { ring, ..*src };
+    }
+
     /// Back to the state of `new` (the ring keeps its allocation).
     pub fn reset(&mut self) {
         let mut ring = std::mem::take(&mut self.ring);
@@ -423,6 +432,18 @@ impl PeriodMetrics {
     }
 
     /// Back to the state of `new` (allocations kept).
+    /// Becomes a copy of `src` without allocating (for a refused step's rollback).
+    pub fn copy_from(&mut self, src: &PeriodMetrics) {
+        self.angle.copy_from(&src.angle);
+        self.drive.copy_from(&src.drive);
+        self.drive_peaks = src.drive_peaks;
+        self.last_max = src.last_max;
+        self.last_min = src.last_min;
+        self.pending = src.pending;
+        self.last = src.last;
+        self.count = src.count;
+    }
+
     pub fn reset(&mut self) {
         self.angle.reset();
         self.drive.reset();

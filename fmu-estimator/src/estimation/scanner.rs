@@ -812,6 +812,38 @@ impl ScannerEstimator {
         })
     }
 
+    /// Becomes a copy of `src` (an estimator with the same parameters) without allocating:
+    /// the FMU keeps a copy to roll a multi-sample step back when one of its samples fails.
+    pub fn copy_from(&mut self, src: &ScannerEstimator) {
+        self.model = src.model;
+        self.est = src.est;
+        self.n = src.n;
+        self.t_start = src.t_start;
+        self.drive.clear();
+        self.drive.extend_from_slice(&src.drive);
+        self.head = src.head;
+        self.stats = src.stats;
+        self.metrics.copy_from(&src.metrics);
+    }
+
+    /// Moves sample 0 to `t_start`; only before the first sample.
+    pub fn set_start_time(&mut self, t_start: f64) -> Result<(), String> {
+        if self.n != 0 {
+            return Err(format!("the start time cannot change after {} samples", self.n));
+        }
+        if !t_start.is_finite() {
+            return Err(format!("start time {t_start} must be finite"));
+        }
+        self.t_start = t_start;
+        Ok(())
+    }
+
+    /// Replaces the filter's posterior (tests of failure handling only).
+    #[cfg(test)]
+    pub fn force_estimate_for_tests(&mut self, e: Estimate) {
+        self.est = e;
+    }
+
     /// Back to the initial state (allocations kept).
     pub fn reset(&mut self) {
         self.est = self.model.params.initial_estimate();

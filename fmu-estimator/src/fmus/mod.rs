@@ -5,6 +5,7 @@ use crate::fmi2::Entry;
 pub mod amdm_circuit;
 pub mod comb_sensor;
 pub mod parallel_plate_sensor;
+pub mod scanner_estimator;
 pub mod stage_estimator;
 
 /// Every FMU the `fmu-estimator-ffi` shared object provides (selected by GUID).
@@ -13,4 +14,5 @@ pub static REGISTRY: &[Entry] = &[
     Entry::of::<comb_sensor::CombSensor>(),
     Entry::of::<amdm_circuit::AmdmCircuit>(),
     Entry::of::<stage_estimator::StageEstimator>(),
+    Entry::of::<scanner_estimator::ScannerEstimator>(),
 ];

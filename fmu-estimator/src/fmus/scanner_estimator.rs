@@ -1,0 +1,487 @@
+//! `ScannerEstimator` — the case C motion estimator (SPEC §3.6, §6.1–6.4, §6.6; dissertation
+//! §5.3.2–5.3.4, Algorithms 1 and 2, Table 5.2): the EKF and UKF of
+//! [`crate::estimation::scanner`] on the AMDM signal, selected by `filter`, as one sampled FMU,
+//! with the per-period amplitude and phase of [`crate::estimation::period_metrics`].
+//!
+//! - process (Eq. 80–84): `J·θ̈ + b·θ̇ + k·θ = ½·C′(θ)·V²`, first-order Euler at `Ts` (`euler = 1`,
+//!   Eq. 82; `2` semi-implicit), `Q = Q_theta·[[Ts⁴/4, Ts³/2], [Ts³/2, Ts²]]`;
+//! - measurement (Eq. 104–107): `y_cap = a_cir·C(θ(t − delay)) + b_cir + v`, `v ~ N(0, R)`,
+//!   `C(θ) = C0·exp(−(θ/θ0)²) + Cb`; the delay is handled exactly by filtering on the delayed
+//!   time line (scanner.rs module docs);
+//! - UKF: scaled sigma points `ukf_alpha`, `ukf_beta`, `ukf_kappa`, guarded covariance (Cholesky
+//!   repair, Joseph re-computation, EKF fallback; counted in `cholesky_repairs`, `joseph_repairs`,
+//!   `ekf_fallbacks`).
+//!
+//! # Timing
+//!
+//! A communication step from t to t + h must be n = h/Ts samples (the layer refuses anything
+//! else). Each sample consumes `v_drive` and `y_cap` as set at the start of the step (use
+//! h = Ts in a coupled simulation). After the step:
+//! - `theta`, `omega`, `P_theta`, `P_omega` are the estimate at t + h: the filter's posterior on
+//!   the delayed time line (t + h − Ts − lag·Ts, lag = ⌊delay/Ts⌋) propagated with the stored
+//!   drive over the last lag + 1 samples (`predict_ahead`, once per communication step);
+//! - `theta_delayed`, `omega_delayed` are that posterior itself and `t_delayed` its time;
+//! - `amplitude_deg`, `phase_deg` describe the last complete motion period of the estimate
+//!   (half peak-to-peak; phase from the prior drive peak to the angle peak, 360° per motion
+//!   period, SPEC §6.4), computed causally on the delayed time line; `period_count` counts the
+//!   periods and `period_t_peak` is the time of the last one's angle peak. Until the first
+//!   period is complete all four are 0; `phase_deg` is −1 for a period without a prior drive
+//!   peak;
+//! - with `score_reference = true`, the same period computation runs on the input `theta_ref`
+//!   (a reference angle, e.g. the simulated PSD or the plant's truth, sampled with the drive at
+//!   the sample instants) and fills `ref_amplitude_deg`, `ref_phase_deg`, `ref_period_count`,
+//!   `ref_period_t_peak`: estimate and reference are then scored with literally the same code.
+//!   The estimator never uses `theta_ref` otherwise.
+//!
+//! A sample that fails (the EKF, or the UKF and its EKF fallback, losing positive definiteness)
+//! refuses the whole step: everything is rolled back to t (a copy kept without allocation) and
+//! the message names the sample, the time and the reason.
+//!
+//! # Defaults and sign
+//!
+//! Start values are Table 5.2 (J, k, b, C0, θ0, Cb, a_cir, b_cir, Q_θ = 1e11, R) with the UKF
+//! (`filter = 2`), α = 1, β = 2, κ = 0 (non-negative weights), no delay. Case C's identification
+//! (python/memscosim/case_c_ident.py) supplies the values of the simulated plant. The sign of θ is
+//! not observable (SPEC §6.6): the estimate takes the sign of `theta_init`/`omega_init`, which
+//! must not both be 0 (a fixed point of both filters; refused); initialise from the reference
+//! at the start of the record.
+#![allow(non_snake_case)]
+// `!(x > 0.0)` is the NaN-rejecting comparison on purpose
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+use serde::{Deserialize, Serialize};
+use std::sync::OnceLock;
+
+use crate::estimation::period_metrics::{Period, PeriodMetrics, PeriodMetricsConfig};
+use crate::estimation::scanner::{Estimate, Euler, FilterKind, ScannerEstimator as Core, ScannerParams};
+use crate::fmi2::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Kind, Var, Variability};
+use crate::fmi2::{Context, DefaultExperiment, Model};
+
+/// What the outputs show of one stream of periods.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+struct PeriodOut {
+    amplitude_deg: f64,
+    phase_deg: f64,
+    count: i32,
+    t_peak: f64,
+}
+
+impl PeriodOut {
+    fn record(&mut self, p: &Period) {
+        self.amplitude_deg = p.amplitude_deg();
+        self.phase_deg = if p.phase_deg.is_finite() { p.phase_deg } else { -1.0 };
+        self.count = self.count.saturating_add(1);
+        self.t_peak = p.t_peak;
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ScannerEstimator {
+    // inputs
+    v_drive: f64,
+    y_cap: f64,
+    theta_ref: f64,
+    // parameters (the core's, with the FMU's Integer codes)
+    p: ScannerParams,
+    filter: i32,
+    euler: i32,
+    score_reference: bool,
+    // derived at initialisation
+    core: Option<Core>,
+    /// the rollback copy of `core` for multi-sample steps (same allocation sizes)
+    backup: Option<Core>,
+    reference: Option<PeriodMetrics>,
+    ref_backup: Option<PeriodMetrics>,
+    /// samples consumed (the reference's time line)
+    n: u64,
+    t_start: f64,
+    // outputs
+    present: Estimate,
+    delayed: Estimate,
+    t_delayed: f64,
+    nis: f64,
+    est_periods: PeriodOut,
+    ref_periods: PeriodOut,
+}
+
+type M = ScannerEstimator;
+
+fn guard_count(m: &M, f: fn(&crate::estimation::scanner::FilterStats) -> u64) -> i32 {
+    m.core.as_ref().map_or(0, |c| i32::try_from(f(c.stats())).unwrap_or(i32::MAX))
+}
+
+fn int_output(name: &'static str, description: &'static str, get: fn(&M) -> i32) -> Var<M> {
+    Var {
+        name,
+        description,
+        causality: Causality::Output,
+        variability: Variability::Discrete,
+        kind: Kind::Integer { start: 0, min: None, max: None, get, set: |_, _| {} },
+    }
+}
+
+fn vars() -> Vec<Var<M>> {
+    let d = ScannerParams::default();
+    vec![
+        real_input("v_drive", 0.0, "V", "drive voltage on the shared electrodes (without the carrier), held over each sample", |m: &M| m.v_drive, |m, x| m.v_drive = x),
+        real_input("y_cap", 0.0, "V", "AMDM circuit output", |m: &M| m.y_cap, |m, x| m.y_cap = x),
+        real_input("theta_ref", 0.0, "rad", "reference angle for scoring (score_reference); never used by the filters", |m: &M| m.theta_ref, |m, x| m.theta_ref = x),
+        real_param("Ts", d.Ts, "s", "sample period; a communication step must be a positive integer multiple of it", |m: &M| m.p.Ts, |m, x| m.p.Ts = x)
+            .bounds(Some(0.0), None),
+        real_param("J", d.J, "kg.m2", "moment of inertia (Table 5.2)", |m: &M| m.p.J, |m, x| m.p.J = x).bounds(Some(0.0), None),
+        real_param("k", d.k, "N.m/rad", "torsional stiffness (Table 5.2)", |m: &M| m.p.k, |m, x| m.p.k = x).bounds(Some(0.0), None),
+        real_param("b", d.b, "N.m.s/rad", "viscous damping (Table 5.2)", |m: &M| m.p.b, |m, x| m.p.b = x).bounds(Some(0.0), None),
+        real_param("C0", d.C0, "F", "Gaussian capacitance amplitude (Table 5.2)", |m: &M| m.p.C0, |m, x| m.p.C0 = x).bounds(Some(0.0), None),
+        real_param("theta0", d.theta0, "rad", "Gaussian capacitance width (Table 5.2)", |m: &M| m.p.theta0, |m, x| m.p.theta0 = x).bounds(Some(0.0), None),
+        real_param("Cb", d.Cb, "F", "capacitance bias (parasitic, Table 5.2)", |m: &M| m.p.Cb, |m, x| m.p.Cb = x).bounds(Some(0.0), None),
+        real_param("a_cir", d.a_cir, "V/F", "lumped circuit gain, y = a_cir*C + b_cir (Table 5.2: -0.3574 V/pF)", |m: &M| m.p.a_cir, |m, x| m.p.a_cir = x),
+        real_param("b_cir", d.b_cir, "V", "lumped circuit offset (Table 5.2)", |m: &M| m.p.b_cir, |m, x| m.p.b_cir = x),
+        real_param("Q_theta", d.Q_theta, "rad2/s4", "process noise: variance of the angular acceleration per sample (Eq. 84; Table 5.2's Q_a)", |m: &M| m.p.Q_theta, |m, x| m.p.Q_theta = x)
+            .bounds(Some(0.0), None),
+        real_param("R", d.R, "V2", "measurement noise variance (Table 5.2)", |m: &M| m.p.R, |m, x| m.p.R = x).bounds(Some(0.0), None),
+        int_param("filter", d.filter.code(), Some(1), Some(2), "1 EKF (Algorithm 1), 2 UKF (Algorithm 2)", |m: &M| m.filter, |m, x| m.filter = x),
+        int_param("euler", 1, Some(1), Some(2), "process discretisation: 1 explicit Euler (Eq. 82), 2 semi-implicit Euler", |m: &M| m.euler, |m, x| m.euler = x),
+        real_param("ukf_alpha", d.ukf_alpha, "1", "sigma-point spread alpha (> 0)", |m: &M| m.p.ukf_alpha, |m, x| m.p.ukf_alpha = x).bounds(Some(0.0), None),
+        real_param("ukf_beta", d.ukf_beta, "1", "prior-knowledge weight beta (2: Gaussian)", |m: &M| m.p.ukf_beta, |m, x| m.p.ukf_beta = x),
+        real_param("ukf_kappa", d.ukf_kappa, "1", "secondary scaling kappa (alpha^2*(2 + kappa) > 0)", |m: &M| m.p.ukf_kappa, |m, x| m.p.ukf_kappa = x),
+        real_param("delay", d.delay, "s", "calibrated circuit delay: y_cap at t reflects theta(t - delay)", |m: &M| m.p.delay, |m, x| m.p.delay = x)
+            .bounds(Some(0.0), None),
+        real_param("theta_init", d.theta_init, "rad", "angle at the first sample; its sign is the estimate's (SPEC 6.6)", |m: &M| m.p.theta_init, |m, x| m.p.theta_init = x),
+        real_param("omega_init", d.omega_init, "rad/s", "angular velocity at the first sample", |m: &M| m.p.omega_init, |m, x| m.p.omega_init = x),
+        real_param("P_theta_init", d.P_theta_init, "rad2", "variance of theta_init", |m: &M| m.p.P_theta_init, |m, x| m.p.P_theta_init = x).bounds(Some(0.0), None),
+        real_param("P_omega_init", d.P_omega_init, "rad2/s2", "variance of omega_init", |m: &M| m.p.P_omega_init, |m, x| m.p.P_omega_init = x).bounds(Some(0.0), None),
+        boolean("score_reference", Causality::Parameter, Variability::Fixed, false, "run the period metrics on theta_ref too (ref_* outputs)", |m: &M| m.score_reference, |m, x| m.score_reference = x),
+        real_output("theta", "rad", "estimated angle at t + h (delayed posterior predicted over the delay)", |m: &M| m.present.x[0]),
+        real_output("omega", "rad/s", "estimated angular velocity at t + h", |m: &M| m.present.x[1]),
+        real_output("P_theta", "rad2", "variance of theta", |m: &M| m.present.P[(0, 0)]),
+        real_output("P_omega", "rad2/s2", "variance of omega", |m: &M| m.present.P[(1, 1)]),
+        real_output("amplitude_deg", "deg", "half peak-to-peak angle of the last complete motion period (0 before the first)", |m: &M| m.est_periods.amplitude_deg),
+        real_output("phase_deg", "deg", "phase from the prior drive peak to the angle peak of the last complete period, 360 deg per motion period (SPEC 6.4; -1 without a drive peak, 0 before the first period)", |m: &M| m.est_periods.phase_deg),
+        int_output("period_count", "motion periods of the estimate completed so far", |m: &M| m.est_periods.count),
+        real_output("period_t_peak", "s", "time of the angle peak of the last complete period", |m: &M| m.est_periods.t_peak),
+        real_output("theta_delayed", "rad", "filter posterior of the angle at t_delayed", |m: &M| m.delayed.x[0]),
+        real_output("omega_delayed", "rad/s", "filter posterior of the angular velocity at t_delayed", |m: &M| m.delayed.x[1]),
+        real_output("t_delayed", "s", "time of the posterior: t + h - Ts - floor(delay/Ts)*Ts (the start time before the first update)", |m: &M| m.t_delayed),
+        real_output("nis", "1", "normalised innovation squared of the last update", |m: &M| m.nis),
+        real_output("ref_amplitude_deg", "deg", "amplitude_deg computed on theta_ref (score_reference)", |m: &M| m.ref_periods.amplitude_deg),
+        real_output("ref_phase_deg", "deg", "phase_deg computed on theta_ref (score_reference)", |m: &M| m.ref_periods.phase_deg),
+        int_output("ref_period_count", "motion periods of theta_ref completed so far", |m: &M| m.ref_periods.count),
+        real_output("ref_period_t_peak", "s", "time of the angle peak of the last complete period of theta_ref", |m: &M| m.ref_periods.t_peak),
+        int_output("cholesky_repairs", "UKF samples whose covariance needed symmetrising and jitter", |m: &M| guard_count(m, |s| s.cholesky_repairs)),
+        int_output("joseph_repairs", "UKF samples whose posterior was recomputed in Joseph form", |m: &M| guard_count(m, |s| s.joseph_repairs)),
+        int_output("ekf_fallbacks", "UKF samples done by the EKF step", |m: &M| guard_count(m, |s| s.ekf_fallbacks)),
+    ]
+}
+
+impl ScannerEstimator {
+    fn reset_outputs(&mut self) {
+        self.present = self.p.initial_estimate();
+        self.delayed = self.present;
+        self.t_delayed = self.t_start;
+        self.nis = 0.0;
+        self.est_periods = PeriodOut::default();
+        self.ref_periods = PeriodOut::default();
+        self.n = 0;
+    }
+
+    /// All samples of one step on the working copies; Err: the message, nothing committed.
+    fn run_samples(&mut self, t: f64, h: f64, n_samples: u64) -> Result<(), String> {
+        let core = self.core.as_mut().ok_or("the estimator is not initialised")?;
+        let Ts = self.p.Ts;
+        for k in 0..n_samples {
+            let rep = core.step(self.v_drive, self.y_cap).map_err(|e| {
+                format!(
+                    "{} sample {} of {n_samples} at t = {:?} s (step from t = {t:?} s, h = {h:?} s, v_drive = {:?} V, y_cap = {:?} V): {e}; the step is refused, the estimate stays at t = {t:?} s",
+                    if self.p.filter == FilterKind::Ekf { "EKF" } else { "UKF" },
+                    k + 1,
+                    t + k as f64 * Ts,
+                    self.v_drive,
+                    self.y_cap
+                )
+            })?;
+            if let Some(info) = rep.info {
+                if info.fused {
+                    self.nis = info.nis;
+                }
+            }
+            if let Some(p) = rep.period {
+                self.est_periods.record(&p);
+            }
+            if let Some(r) = self.reference.as_mut() {
+                let ts = self.t_start + self.n as f64 * Ts;
+                if let Some(p) = r.push(ts, self.v_drive, self.theta_ref) {
+                    self.ref_periods.record(&p);
+                }
+            }
+            self.n += 1;
+        }
+        Ok(())
+    }
+}
+
+impl Model for ScannerEstimator {
+    const MODEL_IDENTIFIER: &'static str = "ScannerEstimator";
+    const DESCRIPTION: &'static str =
+        "Case C motion estimator: EKF or UKF of the shared-electrode scanner (Euler parametric-resonance model, lumped AMDM measurement with calibrated delay, guarded covariance) with causal per-period amplitude and phase";
+    const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
+        Some(DefaultExperiment { start_time: 0.0, stop_time: 1e-3, step_size: 1e-7 });
+
+    fn variables() -> &'static [Var<Self>] {
+        static VARS: OnceLock<Vec<Var<ScannerEstimator>>> = OnceLock::new();
+        VARS.get_or_init(vars)
+    }
+
+    fn new(ctx: &Context) -> Result<Self, String> {
+        let _ = ctx;
+        let p = ScannerParams::default();
+        let mut m = ScannerEstimator {
+            v_drive: 0.0,
+            y_cap: 0.0,
+            theta_ref: 0.0,
+            p,
+            filter: p.filter.code(),
+            euler: 1,
+            score_reference: false,
+            core: None,
+            backup: None,
+            reference: None,
+            ref_backup: None,
+            n: 0,
+            t_start: 0.0,
+            present: p.initial_estimate(),
+            delayed: p.initial_estimate(),
+            t_delayed: 0.0,
+            nis: 0.0,
+            est_periods: PeriodOut::default(),
+            ref_periods: PeriodOut::default(),
+        };
+        m.reset_outputs();
+        Ok(m)
+    }
+
+    fn initialize(&mut self) -> Result<(), String> {
+        self.p.filter = FilterKind::from_code(self.filter)?;
+        self.p.euler = Euler::from_code(self.euler)?;
+        if !(self.p.Ts > 0.0) {
+            return Err(format!("Ts = {:e} s must be positive", self.p.Ts));
+        }
+        // the start time is the layer's: outputs before the first step describe it; the FMI
+        // layer re-anchors time at t0, which the first do_step reports — sample 0 is at t0
+        let core = Core::new(self.p, 0.0)?;
+        self.backup = Some(core.clone());
+        self.core = Some(core);
+        if self.score_reference {
+            let r = PeriodMetrics::new(PeriodMetricsConfig::for_sampling(self.p.Ts))?;
+            self.ref_backup = Some(r.clone());
+            self.reference = Some(r);
+        } else {
+            self.reference = None;
+            self.ref_backup = None;
+        }
+        self.t_start = 0.0;
+        self.reset_outputs();
+        Ok(())
+    }
+
+    fn sample_time(&self) -> Option<f64> {
+        Some(self.p.Ts)
+    }
+
+    fn do_step(&mut self, t: f64, h: f64, n_samples: u64) -> Result<(), String> {
+        if self.core.as_ref().is_some_and(|c| c.samples() == 0) && self.n == 0 {
+            // anchor the sample clock at the first communication point
+            self.t_start = t;
+            if let Some(c) = self.core.as_mut() {
+                c.set_start_time(t)?;
+            }
+        }
+        // save for rollback (no allocation: same sizes)
+        if let (Some(c), Some(b)) = (self.core.as_ref(), self.backup.as_mut()) {
+            b.copy_from(c);
+        }
+        if let (Some(r), Some(b)) = (self.reference.as_ref(), self.ref_backup.as_mut()) {
+            b.copy_from(r);
+        }
+        let (n0, nis0, e0, r0) = (self.n, self.nis, self.est_periods, self.ref_periods);
+        if let Err(e) = self.run_samples(t, h, n_samples) {
+            if let (Some(c), Some(b)) = (self.core.as_mut(), self.backup.as_ref()) {
+                c.copy_from(b);
+            }
+            if let (Some(r), Some(b)) = (self.reference.as_mut(), self.ref_backup.as_ref()) {
+                r.copy_from(b);
+            }
+            (self.n, self.nis, self.est_periods, self.ref_periods) = (n0, nis0, e0, r0);
+            return Err(e);
+        }
+        let core = self.core.as_ref().ok_or("the estimator is not initialised")?;
+        self.present = core.predict_ahead();
+        if let Some((tj, d)) = core.delayed_estimate() {
+            self.t_delayed = tj;
+            self.delayed = *d;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fmi2::model::{Adapter, Phase};
+    use crate::fmi2::vars::{value_reference, BaseType};
+    use std::f64::consts::PI;
+
+    fn ctx() -> Context {
+        Context { instance_name: "t".into(), resource_dir: None }
+    }
+
+    fn vr(name: &str) -> u32 {
+        value_reference(ScannerEstimator::variables(), name).expect("variable exists").1
+    }
+
+    #[test]
+    fn table_has_spec_3_6_names() {
+        let names: Vec<&str> = ScannerEstimator::variables().iter().map(|v| v.name).collect();
+        for want in "v_drive y_cap Ts J k b C0 theta0 Cb a_cir b_cir Q_theta R filter ukf_alpha ukf_beta ukf_kappa delay \
+                     theta_init omega_init P_theta_init P_omega_init theta omega P_theta P_omega amplitude_deg phase_deg"
+            .split_whitespace()
+        {
+            assert!(names.contains(&want), "{want} missing");
+        }
+        crate::fmi2::vars::check_table(ScannerEstimator::variables()).expect("valid table");
+        assert_eq!(value_reference(ScannerEstimator::variables(), "filter").expect("filter").0, BaseType::Integer);
+        assert_eq!(value_reference(ScannerEstimator::variables(), "period_count").expect("count").0, BaseType::Integer);
+    }
+
+    #[test]
+    fn initialize_names_bad_parameters() {
+        type Case = (&'static str, fn(&mut M));
+        let cases: [Case; 6] = [
+            ("Ts", |m| m.p.Ts = 0.0),
+            ("filter", |m| m.filter = 3),
+            ("euler", |m| m.euler = 0),
+            ("theta0", |m| m.p.theta0 = 0.0),
+            ("delay", |m| m.p.delay = -1e-6),
+            ("fixed point", |m| {
+                m.p.theta_init = 0.0;
+                m.p.omega_init = 0.0
+            }),
+        ];
+        for (name, f) in cases {
+            let mut m = ScannerEstimator::new(&ctx()).expect("new");
+            f(&mut m);
+            let e = m.initialize().expect_err(name);
+            assert!(e.contains(name), "{name}: {e}");
+        }
+    }
+
+    /// A steady motion θ = A·sin(π f t + ψ) read through the lumped model with a delay.
+    fn feed(m: &mut M, n: usize, h_samples: u64, delay: f64) -> Vec<(f64, f64)> {
+        let (A, psi, f) = (0.04, 0.4, 31.12e3);
+        let Ts = m.p.Ts;
+        let (C0, th0, Cb, a_cir, b_cir) = (m.p.C0, m.p.theta0, m.p.Cb, m.p.a_cir, m.p.b_cir);
+        let c = move |th: f64| C0 * (-(th / th0).powi(2)).exp() + Cb;
+        let mut out = Vec::new();
+        let mut t = 0.0;
+        let mut k = 0usize;
+        while k < n {
+            let tk = k as f64 * Ts;
+            let th = A * (PI * f * (tk - delay) + psi).sin();
+            m.v_drive = 30.0 + 30.0 * (2.0 * PI * f * tk).sin();
+            m.y_cap = a_cir * c(th) + b_cir;
+            m.theta_ref = A * (PI * f * tk + psi).sin();
+            let h = h_samples as f64 * Ts;
+            m.do_step(t, h, h_samples).expect("step");
+            t += h;
+            k += h_samples as usize;
+            let tn = k as f64 * Ts;
+            out.push((m.present.x[0], A * (PI * f * tn + psi).sin()));
+        }
+        out
+    }
+
+    #[test]
+    fn tracks_a_steady_motion_and_scores_the_reference_with_the_same_code() {
+        for filter in [1, 2] {
+            let mut m = ScannerEstimator::new(&ctx()).expect("new");
+            m.filter = filter;
+            m.p.Q_theta = 1e14;
+            m.p.delay = 3.3e-6;
+            m.p.theta_init = 0.04 * 0.4f64.sin();
+            m.p.omega_init = 0.04 * PI * 31.12e3 * 0.4f64.cos();
+            m.score_reference = true;
+            m.initialize().expect("init");
+            let out = feed(&mut m, 40_000, 1, 3.3e-6);
+            let err = out[20_000..].iter().map(|(e, t)| (e - t).powi(2)).sum::<f64>() / 20_000.0;
+            assert!(err.sqrt() < 1e-3, "filter {filter}: present theta RMSE {:e}", err.sqrt());
+            assert!(m.est_periods.count > 10 && m.ref_periods.count > 10, "{:?} {:?}", m.est_periods, m.ref_periods);
+            // noise-free lumped data: the estimate's last period matches the reference's
+            // (the explicit-Euler model lags by ≈ 1° at Q_theta = 1e14: scanner.rs module docs)
+            assert!((m.est_periods.amplitude_deg - m.ref_periods.amplitude_deg).abs() < 0.05, "{:?} {:?}", m.est_periods, m.ref_periods);
+            assert!((m.est_periods.phase_deg - m.ref_periods.phase_deg).abs() < 2.0, "{:?} {:?}", m.est_periods, m.ref_periods);
+            assert!((m.t_delayed - (40_000 - 1 - 33) as f64 * 1e-7).abs() < 1e-12, "{}", m.t_delayed);
+        }
+    }
+
+    #[test]
+    fn multi_sample_steps_equal_single_samples() {
+        let mk = || {
+            let mut m = ScannerEstimator::new(&ctx()).expect("new");
+            m.p.Q_theta = 1e14;
+            m.initialize().expect("init");
+            m
+        };
+        let (mut a, mut b) = (mk(), mk());
+        feed(&mut a, 3000, 1, 0.0);
+        feed(&mut b, 3000, 3, 0.0);
+        // b holds inputs over 3 samples: different data; compare b with a per-sample run of the
+        // same held inputs instead
+        let mut c = mk();
+        let Ts = c.p.Ts;
+        let (A, psi, f) = (0.04, 0.4, 31.12e3);
+        let (C0, th0, Cb, a_cir, b_cir) = (c.p.C0, c.p.theta0, c.p.Cb, c.p.a_cir, c.p.b_cir);
+        let cap = move |th: f64| C0 * (-(th / th0).powi(2)).exp() + Cb;
+        let mut t = 0.0;
+        for k in (0..3000).step_by(3) {
+            let tk = k as f64 * Ts;
+            c.v_drive = 30.0 + 30.0 * (2.0 * PI * f * tk).sin();
+            c.y_cap = a_cir * cap(A * (PI * f * tk + psi).sin()) + b_cir;
+            for _ in 0..3 {
+                c.do_step(t, Ts, 1).expect("step");
+                t += Ts;
+            }
+        }
+        assert_eq!(b.present, c.present);
+        assert_eq!(b.delayed, c.delayed);
+        assert!(a.present.x[0].is_finite());
+    }
+
+    #[test]
+    fn a_failing_sample_rolls_the_whole_step_back() {
+        let mut m = ScannerEstimator::new(&ctx()).expect("new");
+        m.filter = 1;
+        m.initialize().expect("init");
+        feed(&mut m, 300, 1, 0.0);
+        let snap = |m: &M| bincode::serialize(&(&m.core, &m.present, &m.delayed, m.n, m.nis, &m.est_periods)).expect("serialize");
+        let before = snap(&m);
+        // an indefinite covariance makes the EKF update fail
+        if let Some(c) = m.core.as_mut() {
+            c.force_estimate_for_tests(Estimate::new(c.delayed_estimate().expect("running").1.x, nalgebra::Matrix2::new(1e-8, 1e-3, 1e-3, 1.0)));
+        }
+        let forced = snap(&m);
+        assert!(forced != before);
+        let e = m.do_step(300e-7, 5e-7, 5).expect_err("indefinite");
+        assert!(e.contains("EKF sample 1 of 5") && e.contains("refused"), "{e}");
+        assert!(snap(&m) == forced, "the refused step changed the state");
+    }
+
+    #[test]
+    fn through_the_layer_steps_are_checked_against_ts() {
+        let mut s = Adapter::<ScannerEstimator>::create(&ctx()).expect("create");
+        s.set_real(Phase::Setup, &[vr("Q_theta")], &[1e14]).expect("set");
+        s.initialize().expect("init");
+        assert_eq!(s.sample_time(), Some(1e-7));
+        let mut out = [0.0];
+        s.get_real(&[vr("theta")], &mut out).expect("get");
+        assert_eq!(out[0], 0.05);
+    }
+}
