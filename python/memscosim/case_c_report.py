@@ -1,0 +1,403 @@
+"""Case C end to end for the report (SPEC §6; dissertation ch. 5): identification from simulated
+experiments, the steady-state co-simulation MicroScannerPlant -> AmdmCircuit -> ScannerEstimator
+(EKF and UKF in the loop) through fmpy, Table 5.3 beside the dissertation and the 0.18 deg target,
+the sign ambiguity, the AMDM bypass, and the sensitivity to the sampling rate and the carrier.
+
+    section(out_dir, quick) -> (markdown_lines, params_dict)
+    study_point(kind, value, seed, quick=False) -> dict      (pure: one point of a study)
+
+usage: python -m memscosim.case_c_report [--quick] [--out DIR]
+
+Records (simulated time; MuJoCo at 1e-8 s): the climb 65 ms (once per carrier and plant seed),
+the ring-down 8 ms, the zero-motion record 1 ms, the training and test sweeps (full: 20 ms each =
+the band 31.10 -> 31.15 kHz at 2.5 Hz/ms; quick: the first 2.3 / 3.3 ms of it). Scores exclude the
+first 0.5 ms after the estimators start (convergence) and the AMDM filters' first 0.3 ms.
+"""
+import argparse
+import csv
+import json
+import math
+import os
+import time
+
+import numpy as np
+
+from . import case_c as C
+from . import case_c_ident as I
+
+SIZES = {False: dict(train=20.3e-3, test=20.3e-3), True: dict(train=2.3e-3, test=3.3e-3)}
+SETTLE = 0.3e-3        # AMDM filters' start-up, not used
+CONVERGE = 0.5e-3      # estimators' convergence, not scored
+TABLE_5_3 = dict(EKF=dict(amplitude=5.04, phase=1.82), UKF=dict(amplitude=0.63, phase=0.39))
+TARGET_PHASE_DEG = 0.18
+FILTERS = ((1, 'EKF'), (2, 'UKF'))
+P_INIT = dict(P_theta_init=(5 * I.PSD['sigma']) ** 2, P_omega_init=100.0 ** 2)
+
+_CACHE = {}
+
+
+def seeds(seed):
+    """Every seed of one experiment set, derived from one integer."""
+    return dict(plant_train=10 * seed + 1, plant_test=10 * seed + 2, plant_ringdown=10 * seed + 3,
+                circuit_train=100 * seed + 11, circuit_test=100 * seed + 12, ringdown=100 * seed + 31,
+                noise=100 * seed + 21)
+
+
+def experiments(seed=1, quick=False, v_carrier=C.V_CARRIER):
+    """The identification experiments and the training sweep (cached per process)."""
+    key = ('exp', seed, quick, v_carrier)
+    if key not in _CACHE:
+        s = seeds(seed)
+        rd = _CACHE.setdefault(('rd', seed), None) or I.ringdown_experiment(plant_seed=s['plant_ringdown'], seed=s['ringdown'])
+        _CACHE[('rd', seed)] = rd
+        ny = I.noise_record(seed=s['noise'], v_c0=v_carrier)
+        train = I.steady_experiment(SIZES[quick]['train'], s['plant_train'], s['circuit_train'], v_carrier=v_carrier)
+        _CACHE[key] = (rd, ny, train)
+    return _CACHE[key]
+
+
+def identification(seed=1, quick=False, v_carrier=C.V_CARRIER):
+    key = ('ident', seed, quick, v_carrier)
+    if key not in _CACHE:
+        rd, ny, train = experiments(seed, quick, v_carrier)
+        rk = ('rdident', seed)
+        if rk not in _CACHE:
+            _CACHE[rk] = I.identify_ringdown(rd)
+        _CACHE[key] = I.identify(train, rd, ny, ringdown=_CACHE[rk], settle=SETTLE)
+    return _CACHE[key]
+
+
+def coupled_test(seed=1, quick=False, v_carrier=C.V_CARRIER):
+    """The test sweep with the EKF and the UKF in the loop (MicroScannerPlant -> AmdmCircuit ->
+    ScannerEstimator x 2 through fmpy), both started at SETTLE from the corrected reference."""
+    key = ('test', seed, quick, v_carrier)
+    if key not in _CACHE:
+        ident = identification(seed, quick, v_carrier)
+        s = seeds(seed)
+
+        def init(kind):
+            def make(so_far):
+                rec = dict(theta_psd=I.psd(so_far['theta'], s['circuit_test'] + 1))
+                th0, om0 = I.initial_state(rec, len(so_far['theta']) - 1, ident['psd_delay'], ident['psd_bias'])
+                return I.estimator_params(ident, kind, theta_init=th0, omega_init=om0, **P_INIT)
+            return make
+        rec = I.steady_experiment(SIZES[quick]['test'], s['plant_test'], s['circuit_test'],
+                                  estimators=[init(k) for k, _ in FILTERS], est_start=SETTLE, v_carrier=v_carrier)
+        _CACHE[key] = rec
+    return _CACHE[key]
+
+
+def t_score(rec):
+    return rec['t'][0] + SETTLE + CONVERGE
+
+
+def table(rec):
+    """Table 5.3's metrics of the in-loop estimators, by name."""
+    return {name: C.score(rec, r, t_score(rec)) for (_, name), r in zip(FILTERS, rec['est'])}
+
+
+def test_init(rec, ident, sign=1.0, k=None):
+    k = rec['k_est'] if k is None else k
+    th0, om0 = I.initial_state(rec, k, ident['psd_delay'], ident['psd_bias'], sign=sign)
+    return dict(theta_init=th0, omega_init=om0, **P_INIT)
+
+
+# ---- the AMDM bypass -------------------------------------------------------------------------
+def dc_readout(rec, seed, sigma=0.013856):
+    """The same electrodes read by a DC transimpedance amplifier instead of the AMDM chain
+    (CombSensor-style, computed here from the plant's theta, omega and the drive):
+    y = R_f * d[V (C_s(theta) + C_p)]/dt = R_f * (V C_s'(theta) omega + dV/dt (C_s(theta) + C_p)) + noise,
+    C_s the electrodes' truth profile (MJCF), C_p the AmdmCircuit's 2 pF, R_f 17.86 kOhm, the
+    noise of the AMDM output (same sigma). Returns (y, motion part, feedthrough part)."""
+    p = C.truth_profile()
+    cs = np.array([p.c(x) for x in rec['theta']])
+    dcs = np.array([p.dc(x) for x in rec['theta']])
+    c_p = 2e-12
+    motion = I.R_F * rec['v'] * dcs * rec['omega']
+    feed = I.R_F * rec['dv'] * (cs + c_p)
+    rng = np.random.default_rng(seed)
+    return motion + feed + rng.normal(0.0, sigma, len(cs)), motion, feed
+
+
+# ---- study points ----------------------------------------------------------------------------
+def study_point(kind, value, seed=1, quick=False):
+    """One point of a study, a pure function of its arguments (the plant runs it needs are cached
+    per process, which does not change the result). kinds:
+    - 'sampling': value = DAQ rate [Hz] (1e6, 2e6, 5e6, 10e6): the same analog records sampled
+      every 1e7/value-th row; Q_theta and the delay re-identified on the decimated training sweep;
+    - 'carrier': value = carrier amplitude [V]: plant (mean-square torque), circuit, whole
+      identification and test at that carrier;
+    - 'sign': value = +1 or -1: the estimators started from +/- the reference state;
+    - 'bypass': value = 0 (AMDM) or 1 (DC transimpedance readout, identified the same way).
+    Returns dict(kind, value, seed, EKF={metrics}, UKF={metrics}, ...)."""
+    out = dict(kind=kind, value=value, seed=seed, quick=quick)
+    if kind == 'carrier':
+        ident = identification(seed, quick, float(value))
+        rec = coupled_test(seed, quick, float(value))
+        out.update(table(rec))
+        out['ident'] = {k: ident[k] for k in ('a_cir', 'b_cir', 'delay', 'R', 'R_noise', 'Q_theta')}
+        return out
+    ident = identification(seed, quick)
+    rec = coupled_test(seed, quick)
+    rd, ny, train = experiments(seed, quick)
+    k0 = rec['k_est']
+    if kind == 'sampling':
+        dec = int(round(1.0 / (float(value) * C.TS)))
+        idn = I.identify(train, rd, ny, ringdown=ident, settle=SETTLE, decimate=dec) if dec > 1 else ident
+        for fk, name in FILTERS:
+            r = C.replay(rec, I.estimator_params(idn, fk, **test_init(rec, idn)), k0, decimate=dec)
+            out[name] = C.score(rec, r, t_score(rec))
+        out['ident'] = {k: idn[k] for k in ('Q_theta', 'delay')}
+        out['Ts'] = dec * C.TS
+        return out
+    if kind == 'sign':
+        sg = float(value)
+        for fk, name in FILTERS:
+            tr = sg * rec['theta']
+            r = C.replay(rec, I.estimator_params(ident, fk, **test_init(rec, ident, sign=sg)), k0, theta_ref=tr)
+            # aligned: the truth fed to the same period code is sign*theta (r['ref_periods'])
+            out[name] = C.score_sign_flipped(rec, r, r, t_score(rec)) if sg < 0 else C.score(rec, r, t_score(rec))
+            # unaligned: the same run scored against +theta_true
+            rr = C.replay(rec, I.estimator_params(ident, fk, **test_init(rec, ident, sign=sg)), k0)
+            out[name + '_unaligned'] = C.score(rec, rr, t_score(rec))
+        return out
+    if kind == 'bypass':
+        if not value:
+            out.update(table(rec))
+            return out
+        s = seeds(seed)
+        y_tr, m_tr, f_tr = dc_readout(train, s['circuit_train'] + 500)
+        y_te, m_te, f_te = dc_readout(rec, s['circuit_test'] + 500)
+        idn = I.identify(dict(train, y=y_tr), rd, ny, ringdown=ident, settle=SETTLE, y=y_tr)
+        out['ident'] = {k: idn[k] for k in ('a_cir', 'b_cir', 'delay', 'R', 'Q_theta', 'lumped_fit_rms')}
+        k1 = int(round(SETTLE / C.TS))
+        out['feedthrough_rms_V'] = float(np.std(f_te[k1:]))
+        out['motion_rms_V'] = float(np.std(m_te[k1:]))
+        for fk, name in FILTERS:
+            r = C.replay(rec, I.estimator_params(idn, fk, **test_init(rec, idn)), k0, y=y_te)
+            out[name] = C.score(rec, r, t_score(rec))
+        return out
+    raise ValueError(f'unknown study kind {kind!r}')
+
+
+# ---- the section -----------------------------------------------------------------------------
+def _fmt(x, f='.4g'):
+    return format(x, f) if isinstance(x, (int, float, np.floating)) and math.isfinite(x) else str(x)
+
+
+def _plots(out_dir, ident, rd, rec, mm):
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    files = []
+    # Fig. 5.7: the capacitance profile
+    thc, cap = ident['_cap']
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    ax.plot(np.degrees(thc), cap * 1e12, '.', ms=1.5, alpha=0.4, label='ring-down: integrated TIA vs reference')
+    ax.plot(np.degrees(mm['theta']), mm['c_hat'] * 1e12, 'r', lw=1.5, label='identified Gaussian')
+    ax.plot(np.degrees(mm['theta']), mm['c_true'] * 1e12, 'k--', lw=1, label='plant truth (two Gaussians)')
+    ax.set_xlabel('angle [deg]')
+    ax.set_ylabel('C_s [pF]')
+    ax.set_title('Fig. 5.7 (ours): capacitance profile')
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    files.append('case_c_fig5_7_capacitance.png')
+    fig.savefig(os.path.join(out_dir, files[-1]), dpi=110)
+    plt.close(fig)
+    # Fig. 5.8: drive, angle, sensing output over 0.25 ms of the test
+    k0 = rec['k_est']
+    sl = slice(k0 + int(CONVERGE / C.TS), k0 + int((CONVERGE + 0.25e-3) / C.TS))
+    t = (rec['t'][sl] - rec['t'][0]) * 1e3
+    fig, axs = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    axs[0].plot(t, rec['v'][sl], 'k', lw=0.8)
+    axs[0].set_ylabel('V_dr [V]')
+    axs[1].plot(t, np.degrees(rec['theta'][sl]), 'k', lw=1.5, label='truth (MuJoCo)')
+    for (fk, name), r, st in zip(FILTERS, rec['est'], ('r-', 'b--')):
+        j = np.arange(sl.start, sl.stop) - k0
+        # the present estimate at row k describes t_{k+1}: shift back one row to compare at t_k
+        axs[1].plot(t[1:], np.degrees(r['theta'][j][:-1]), st, lw=0.8, label=name)
+        thd = np.interp(rec['t'][sl] - ident['delay'], r['t_delayed'][np.isfinite(r['t_delayed'])],
+                        r['theta_delayed'][np.isfinite(r['t_delayed'])])
+        axs[2].plot(t, ident['a_cir'] * I.gauss(thd, ident['C0'], ident['theta0'], ident['Cb']) + ident['b_cir'], st, lw=0.8,
+                    label=f'{name}: a_cir C(theta_hat(t - d)) + b_cir')
+    axs[1].set_ylabel('angle [deg]')
+    axs[1].legend(fontsize=8)
+    axs[2].plot(t, rec['y'][sl], color='0.6', lw=0.6, label='y_cap (AmdmCircuit)', zorder=0)
+    axs[2].set_ylabel('y_cap [V]')
+    axs[2].set_xlabel('time [ms]')
+    axs[2].legend(fontsize=7)
+    axs[0].set_title('Fig. 5.8 (ours): drive, angle, sensing output')
+    fig.tight_layout()
+    files.append('case_c_fig5_8_estimates.png')
+    fig.savefig(os.path.join(out_dir, files[-1]), dpi=110)
+    plt.close(fig)
+    # Fig. 5.9: per-period amplitude and phase
+    fig, axs = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    ref = rec['est'][0]['ref_periods']
+    tt = t_score(rec)
+    ref = ref[ref[:, 0] >= tt]
+    axs[0].plot((ref[:, 0] - rec['t'][0]) * 1e3, ref[:, 1], 'k.-', lw=1, label='truth')
+    axs[1].plot((ref[:, 0] - rec['t'][0]) * 1e3, ref[:, 2], 'k.-', lw=1, label='truth')
+    for (fk, name), r, st in zip(FILTERS, rec['est'], ('r.-', 'b.--')):
+        p = r['periods']
+        p = p[p[:, 0] >= tt]
+        axs[0].plot((p[:, 0] - rec['t'][0]) * 1e3, p[:, 1], st, lw=0.7, ms=3, label=name)
+        axs[1].plot((p[:, 0] - rec['t'][0]) * 1e3, p[:, 2], st, lw=0.7, ms=3, label=name)
+    axs[0].set_ylabel('amplitude [deg]')
+    axs[1].set_ylabel('phase [deg]')
+    axs[1].set_xlabel('time [ms] (angle peak)')
+    axs[0].legend(fontsize=8)
+    axs[0].set_title('Fig. 5.9 (ours): per-period amplitude and phase')
+    fig.tight_layout()
+    files.append('case_c_fig5_9_amplitude_phase.png')
+    fig.savefig(os.path.join(out_dir, files[-1]), dpi=110)
+    plt.close(fig)
+    return files
+
+
+def _csv(path, header, rows):
+    with open(path, 'w', newline='') as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        w.writerows(rows)
+
+
+def section(out_dir, quick=False, seed=1):
+    """Runs case C and writes its plots and tables into out_dir; returns (markdown lines, params)."""
+    os.makedirs(out_dir, exist_ok=True)
+    t_wall = time.time()
+    ident = identification(seed, quick)
+    rd, ny, train = experiments(seed, quick)
+    rec = coupled_test(seed, quick)
+    tab = table(rec)
+    truth = C.truth_design()
+    mm = I.truth_profile_mismatch(ident, ident['cap_theta_range'])
+    files = _plots(out_dir, ident, rd, rec, mm)
+    L = ['## Case C: shared drive/sense electrodes, AMDM, EKF vs UKF', '',
+         f'MicroScannerPlant (scanner_ch5, carrier {C.V_CARRIER} V) -> AmdmCircuit -> ScannerEstimator (EKF and UKF in the '
+         f'loop) through fmpy at Ts = 1e-7 s; test sweep {SIZES[quick]["test"] * 1e3:.1f} ms from 31.10 kHz at 2.5 Hz/ms '
+         f'(training sweep {SIZES[quick]["train"] * 1e3:.1f} ms, another plant seed); scored from '
+         f'{(SETTLE + CONVERGE) * 1e3:.1f} ms on, against MuJoCo\'s angle. Period metrics of the estimate and of the truth '
+         'come from the same FMU code (theta_ref).', '',
+         '| estimator | theta RMSE [deg] | amplitude RMSE [deg] (dissertation) | phase RMSE [deg] (dissertation) | '
+         'phase bias [deg] | periods | target phase |', '|---|---|---|---|---|---|---|']
+    rows = []
+    for name in ('EKF', 'UKF'):
+        s = tab[name]
+        L.append(f'| {name} | {s["theta_rmse_deg"]:.4f} | {s["amplitude_rmse_deg"]:.4f} ({TABLE_5_3[name]["amplitude"]}) | '
+                 f'{s["phase_rmse_deg"]:.4f} ({TABLE_5_3[name]["phase"]}) | {s["phase_bias_deg"]:+.4f} | {s["n_phase"]} | '
+                 f'{TARGET_PHASE_DEG} |')
+        rows.append([name, s['theta_rmse_rad'], s['theta_rmse_deg'], s['amplitude_rmse_deg'], TABLE_5_3[name]['amplitude'],
+                     s['phase_rmse_deg'], TABLE_5_3[name]['phase'], s['phase_bias_deg'], s['n_phase'], TARGET_PHASE_DEG])
+    _csv(os.path.join(out_dir, 'case_c_table5_3.csv'),
+         ['filter', 'theta_rmse_rad', 'theta_rmse_deg', 'amplitude_rmse_deg', 'amplitude_rmse_deg_dissertation',
+          'phase_rmse_deg', 'phase_rmse_deg_dissertation', 'phase_bias_deg', 'periods', 'target_phase_deg'], rows)
+    e, u = tab['EKF'], tab['UKF']
+    L += ['', f'UKF/EKF: amplitude {u["amplitude_rmse_deg"] / e["amplitude_rmse_deg"]:.5f}, phase '
+          f'{u["phase_rmse_deg"] / e["phase_rmse_deg"]:.5f} (dissertation 0.125, 0.214): at this operating point the '
+          'sigma points span +-gamma*sigma_theta ~ 1e-3 rad where the identified Gaussian is locally linear, so the '
+          'unscented and the first-order linearisations coincide; the errors are model mismatch and noise, common to both.', '']
+    # parameters
+    ptab = [('J [kg m2]', ident['J'], truth['J'], I.TABLE_5_2['J'], 'design value (not identified)'),
+            ('k [N m/rad] (mechanical)', ident['k'], truth['k_mech'], I.TABLE_5_2['k'], 'ring-down k_eff - V_bias^2 C0/theta0^2'),
+            ('k_eff under 23.76 V [N m/rad]', ident['k_eff'], None, I.TABLE_5_2['k'], 'ring-down tail'),
+            ('b [N m s/rad]', ident['b'], truth['b'], I.TABLE_5_2['b'], 'ring-down tail'),
+            ('C0 [pF]', ident['C0'] * 1e12, None, 5.71, 'Gaussian fit (truth: two Gaussians 3 pF/0.03 rad + 3 pF/0.2 rad)'),
+            ('theta0 [rad]', ident['theta0'], None, 0.2, 'Gaussian fit'),
+            ('Cb [pF]', ident['Cb'] * 1e12, 9.79, 9.79, 'meter at rest - C0'),
+            ('a_cir [V/pF]', ident['a_cir'] * 1e-12, None, -0.3574, 'steady-state training sweep'),
+            ('b_cir [V]', ident['b_cir'], None, 6.3945, 'steady-state training sweep'),
+            ('delay [us]', ident['delay'] * 1e6, None, None, f'lumped fit {ident["delay_lumped"] * 1e6:.3f} us, calibrated on the phase'),
+            ('R [V2] (filters)', ident['R'], None, 1.92e-4, 'lumped-model residual on the training sweep'),
+            ('R_noise [V2]', ident['R_noise'], 0.013856 ** 2, 1.92e-4, 'zero-motion record'),
+            ('Q_theta [rad2/s4]', ident['Q_theta'], None, 1e11, 'EKF mean NIS = 1 on the training sweep'),
+            ('PSD delay [us]', ident['psd_delay'] * 1e6, I.PSD['delay'] * 1e6, None, 'C(theta) single-valued'),
+            ('PSD bias [rad]', ident['psd_bias'], I.PSD['bias'], None, 'ring-down rest level')]
+    L += ['| parameter | identified | plant truth | Table 5.2 | from |', '|---|---|---|---|---|']
+    for n, a, b, c, how in ptab:
+        L.append(f'| {n} | {_fmt(a, ".5g")} | {_fmt(b, ".5g") if b is not None else "-"} | '
+                 f'{_fmt(c, ".5g") if c is not None else "-"} | {how} |')
+    _csv(os.path.join(out_dir, 'case_c_parameters.csv'), ['parameter', 'identified', 'truth', 'table_5_2', 'from'],
+         [[n, a, b, c, how] for n, a, b, c, how in ptab])
+    L += ['', f'Gaussian fit against the plant\'s truth profile over |theta| <= {mm["theta_max"]:.4f} rad: rms '
+          f'{mm["rms_shape"] * 1e12:.4f} pF, max {mm["max_shape"] * 1e12:.4f} pF (offset removed; with offset rms '
+          f'{mm["rms_abs"] * 1e12:.4f} pF); fit residual on the ring-down data {ident["cap_fit_rms"] * 1e12:.4f} pF; '
+          f'lumped-model residual on the training sweep {ident["lumped_fit_rms"] * 1e3:.2f} mV rms against the '
+          f'circuit noise {math.sqrt(ident["R_noise"]) * 1e3:.2f} mV — the mismatch the filters live with.', '']
+    params = dict(seed=seed, seeds=seeds(seed), quick=quick, sizes=SIZES[quick], psd=I.PSD, settle=SETTLE,
+                  converge=CONVERGE, identified={k: (float(v) if isinstance(v, (int, float, np.floating)) else v)
+                                                 for k, v in ident.items() if not k.startswith('_') and k != 'Q_trace'},
+                  table_5_3={k: {m: float(x) for m, x in v.items()} for k, v in tab.items()})
+    # studies
+    studies = dict(sign=[1, -1], bypass=[0, 1], sampling=[1e6, 2e6, 5e6, 10e6],
+                   carrier=[3.0, 6.0] if quick else [1.5, 3.0, 6.0, 12.0])
+    res = {}
+    for kind, values in studies.items():
+        res[kind] = []
+        for v in values:
+            res[kind].append(study_point(kind, v, seed, quick))
+    srows = []
+    for kind, pts in res.items():
+        for p in pts:
+            for name in ('EKF', 'UKF'):
+                s = p[name]
+                srows.append([kind, p['value'], name, s['theta_rmse_rad'], s['amplitude_rmse_deg'], s['phase_rmse_deg'],
+                              s['phase_bias_deg'], s['n_phase']])
+    _csv(os.path.join(out_dir, 'case_c_studies.csv'),
+         ['study', 'value', 'filter', 'theta_rmse_rad', 'amplitude_rmse_deg', 'phase_rmse_deg', 'phase_bias_deg', 'periods'], srows)
+    L += ['| study | value | EKF theta / amplitude / phase RMSE | UKF theta / amplitude / phase RMSE |', '|---|---|---|---|']
+    for kind, pts in res.items():
+        for p in pts:
+            cells = []
+            for name in ('EKF', 'UKF'):
+                s = p[name]
+                cells.append(f'{s["theta_rmse_deg"]:.4f} deg / {s["amplitude_rmse_deg"]:.4f} deg / {s["phase_rmse_deg"]:.4f} deg '
+                             f'({s["n_phase"]} periods)')
+            L.append(f'| {kind} | {p["value"]:g} | {cells[0]} | {cells[1]} |')
+    sg = res['sign'][1]
+    L += ['', 'Sign (SPEC 6.6): the estimators start from the reference state at the start of the test (theta_init, '
+          'omega_init from the delay- and bias-corrected PSD); started from minus it they converge to -theta. '
+          f'Scored against -theta_true with the truth periods computed by the FMU on -theta_true: EKF phase RMSE '
+          f'{sg["EKF"]["phase_rmse_deg"]:.4f} deg, theta RMSE {sg["EKF"]["theta_rmse_rad"]:.3e} rad; unaligned '
+          f'(against +theta_true) theta RMSE {sg["EKF_unaligned"]["theta_rmse_rad"]:.3e} rad and '
+          f'{sg["EKF_unaligned"]["n_paired"]} of {sg["EKF_unaligned"]["n_periods"]} periods paired. Every metric here '
+          'aligns by the sign of the start state (the sign the reference gives).', '']
+    bp = res['bypass'][1]
+    L += [f'Bypass: a DC transimpedance readout of the same electrodes under the same drive carries a feedthrough '
+          f'R_f dV/dt (C_s + C_p) of {bp["feedthrough_rms_V"]:.3f} V rms against a motion signal R_f V C_s\' omega of '
+          f'{bp["motion_rms_V"]:.3f} V rms; the lumped model identified on it the same way leaves '
+          f'{bp["ident"]["lumped_fit_rms"]:.3f} V rms (AMDM: {ident["lumped_fit_rms"]:.4f} V), and the filters reach a '
+          f'phase RMSE of {bp["EKF"]["phase_rmse_deg"]:.3f} deg (EKF) / {bp["UKF"]["phase_rmse_deg"]:.3f} deg (UKF), '
+          f'amplitude RMSE {bp["EKF"]["amplitude_rmse_deg"]:.3f} / {bp["UKF"]["amplitude_rmse_deg"]:.3f} deg.', '']
+    L += [f'Plots: {", ".join(files)}; tables: case_c_table5_3.csv, case_c_parameters.csv, case_c_studies.csv. '
+          f'Wall time {time.time() - t_wall:.0f} s.', '']
+    params['studies'] = {k: [_jsonable(p) for p in v] for k, v in res.items()}
+    with open(os.path.join(out_dir, 'case_c_params.json'), 'w') as fh:
+        json.dump(_jsonable(params), fh, indent=1)
+    return L, params
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    return x
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--quick', action='store_true')
+    ap.add_argument('--out', default=os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', '..', 'build', 'results'))
+    ap.add_argument('--seed', type=int, default=1)
+    a = ap.parse_args()
+    lines, _ = section(a.out, a.quick, a.seed)
+    print('\n'.join(lines))
+
+
+if __name__ == '__main__':
+    main()
