@@ -26,6 +26,7 @@ end is serialised (fmi2SerializeFMUstate) and every experiment restores it (`cli
 import math
 
 import numpy as np
+from fmpy.fmi1 import FMICallException  # noqa: F401 (re-exported: a refused fmi2DoStep)
 
 from . import fmu_path
 from .plants import Profile, load, numeric
@@ -278,6 +279,14 @@ def run_chain(duration, knots=None, v_carrier=V_CARRIER, plant_seed=1, circuit=N
         r['idx'] = np.arange(k_est, n)
     return dict(t=t, v=v, dv=dv, y=y, theta=th, omega=om, v_o1=vo1, est=results, t0=t0, knots=knots,
                 v_carrier=v_carrier, k_est=k_est)
+
+
+def failed_score(message):
+    """The score of a run the FMU refused (a diverged filter): NaN metrics and the reason."""
+    nan = float('nan')
+    return dict(theta_rmse_rad=nan, theta_rmse_deg=nan, theta_delayed_rmse_rad=nan, amplitude_rmse_deg=nan,
+                amplitude_bias_deg=nan, phase_rmse_deg=nan, phase_bias_deg=nan, n_periods=0, n_paired=0, n_phase=0,
+                failed=message)
 
 
 def replay(rec, params, i0=0, i1=None, decimate=1, y=None, theta_ref=None):

@@ -17,9 +17,14 @@ What the estimator gets, and from where (never from the plant's parameters):
   electrodes at rest (Cb = C_meter - C0); only a_cir*Cb + b_cir enters the filters.
 - a_cir, b_cir, delay: least squares y_cap = a_cir*C_hat(theta_ref(t - d)) + b_cir on the
   steady-state training sweep, d on a grid refined by a parabola (the circuit's phase delay).
-- R: the variance of y_cap in a zero-motion record (mirror at rest, drive off, carrier on).
+- R: the residual variance of the lumped model on the training sweep (what the filters meet:
+  circuit noise + profile mismatch + the lumped model's error); the zero-motion record's variance
+  (the circuit noise alone) is reported beside it.
 - Q_theta: the process noise that makes the EKF consistent on the training sweep: mean NIS = 1
-  (bisection in log10 Q_theta). Table 5.2's 1e11 is reported beside it.
+  (bisection in log10 Q_theta). Table 5.2's 1e11 is reported beside it. (The covariance matching
+  against the reference of case A, `identify_Q_cov`, has no root here; see there.)
+- delay: the lumped fit's delay, then calibrated on the training sweep so that the EKF's mean
+  phase against the reference's vanishes (`calibrate_delay`).
 
 The reference instrument (the dissertation's PSD) is simulated: theta_psd(t) = theta(t - d_psd) +
 bias + N(0, sigma_psd^2), with its own seed; the identification finds and removes d_psd and the
@@ -112,7 +117,7 @@ def ringdown_experiment(duration=8e-3, plant_seed=3, seed=31):
     return rec
 
 
-def steady_experiment(duration, plant_seed, seed, estimators=(), est_start=0.0, sweep_rate=2.5e6, v_carrier=C.V_CARRIER):
+def steady_experiment(duration, plant_seed, seed, estimators=(), est_start=0.0, sweep_rate=2.5e3, v_carrier=C.V_CARRIER):
     """The steady-state sweep: 0-60 V from 31.10 kHz upward at sweep_rate [Hz/s] (2.5 Hz/ms: the
     band 31.10 -> 31.15 kHz in 20 ms), carrier 6 V at 500 kHz, y_cap sampled at 10 MHz; the reference
     angle recorded beside it. estimators: as case_c.run_chain."""
@@ -214,13 +219,49 @@ def estimator_params(ident, filter_kind, Q_theta=None, **kw):
     return p
 
 
+def identify_Q_cov(rec, ident, i0, i1, bounds=(9.0, 17.0), iters=8, decimate=1, y=None, skip=0.5e-3):
+    """Q_theta by covariance matching against the reference (SPEC 4.6's rule, as case A's
+    identify_Q): the EKF's predicted variance P_theta of its output theta (the estimate at t_{k+1},
+    predicted over the delay) equals its realised squared error against the corrected reference
+    minus the reference's noise variance, mean over the training rows after `skip`; bisection in
+    log10 Q_theta. Returns (Q_theta, [(log10 Q, gap, rms error)]). Measured on case C's training
+    sweeps: no root in 1e9..1e17 (the realised error stays above P_theta: the error is dominated by
+    the profile mismatch, which no Q makes white), so `identify` uses the NIS rule by default."""
+    thc = corrected_ref(rec['theta_psd'], ident['psd_delay'], ident['psd_bias'])
+    th0, om0 = initial_state(rec, i0, ident['psd_delay'], ident['psd_bias'])
+    P0 = dict(theta_init=th0, omega_init=om0, P_theta_init=(5 * PSD['sigma']) ** 2, P_omega_init=100.0 ** 2)
+    n_skip = int(round(skip / (decimate * C.TS)))
+
+    def gap(lq):
+        r = C.replay(rec, estimator_params(ident, 1, 10 ** lq, **P0), i0, i1, decimate=decimate, y=y)
+        nxt = np.minimum(r['idx'] + decimate, len(thc) - 1)
+        e2 = (r['theta'] - thc[nxt])[n_skip:] ** 2
+        mse = float(np.mean(e2)) - PSD['sigma'] ** 2
+        return float(np.mean(r['P_theta'][n_skip:])) - mse, math.sqrt(max(mse, 0.0))
+    lo, hi = bounds
+    glo = gap(lo)[0]
+    trace = []
+    for _ in range(iters):
+        mid = 0.5 * (lo + hi)
+        g, rms = gap(mid)
+        trace.append((mid, g, rms))
+        if (g > 0) == (glo > 0):
+            lo, glo = mid, g
+        else:
+            hi = mid
+    return 10 ** (0.5 * (lo + hi)), trace
+
+
 def identify_Q(rec, ident, i0, i1, bounds=(9.0, 17.0), iters=8, decimate=1, y=None):
     """Q_theta with mean NIS = 1 for the EKF over the second half of the training rows i0:i1."""
     th0, om0 = initial_state(rec, i0, ident['psd_delay'], ident['psd_bias'])
     P0 = dict(theta_init=th0, omega_init=om0, P_theta_init=(5 * PSD['sigma']) ** 2, P_omega_init=100.0 ** 2)
 
     def mean_nis(lq):
-        r = C.replay(rec, estimator_params(ident, 1, 10 ** lq, **P0), i0, i1, decimate=decimate, y=y)
+        try:
+            r = C.replay(rec, estimator_params(ident, 1, 10 ** lq, **P0), i0, i1, decimate=decimate, y=y)
+        except C.FMICallException:
+            return math.inf  # the filter diverged (a refused step): not consistent at this Q
         nis = r['nis'][len(r['nis']) // 2:]
         return float(np.mean(nis))
     lo, hi = bounds
@@ -258,7 +299,7 @@ def calibrate_delay(rec, ident, i0, i1, step=0.2e-6, skip=0.5e-3, decimate=1, y=
     return float(d), b0, b1
 
 
-def identify(train, rd, noise_y, settle=0.3e-3, decimate=1, y=None, q_iters=8, euler=1, ringdown=None):
+def identify(train, rd, noise_y, settle=0.3e-3, decimate=1, y=None, q_iters=8, euler=1, ringdown=None, q_rule='nis'):
     """The whole identification (dict of the estimator's parameters and the diagnostics).
     y: another readout of the training sweep (the bypass); decimate: a slower DAQ (Ts = decimate*1e-7);
     ringdown: a previous identify_ringdown result to reuse."""
@@ -272,7 +313,11 @@ def identify(train, rd, noise_y, settle=0.3e-3, decimate=1, y=None, q_iters=8, e
     ident['R_noise'] = float(np.var(noise_y))
     ident['R'] = max(ident['lumped_fit_rms'] ** 2, ident['R_noise'])
     ident['euler'] = euler
-    q, trace = identify_Q(train, ident, i0, i1, iters=q_iters, decimate=decimate, y=y)
+    if q_rule == 'nis':
+        q, trace = identify_Q(train, ident, i0, i1, iters=q_iters, decimate=decimate, y=y)
+    else:
+        q, trace = identify_Q_cov(train, ident, i0, i1, iters=q_iters, decimate=decimate, y=y)
+    ident['Q_rule'] = q_rule
     ident['Q_theta'] = q
     ident['Q_trace'] = trace
     ident['delay_lumped'] = ident['delay']

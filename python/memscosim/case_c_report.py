@@ -128,7 +128,10 @@ def study_point(kind, value, seed=1, quick=False):
     - 'carrier': value = carrier amplitude [V]: plant (mean-square torque), circuit, whole
       identification and test at that carrier;
     - 'sign': value = +1 or -1: the estimators started from +/- the reference state;
-    - 'bypass': value = 0 (AMDM) or 1 (DC transimpedance readout, identified the same way).
+    - 'bypass': value = 0 (AMDM) or 1 (DC transimpedance readout, identified the same way);
+    - 'prior': value = scale of the start state (1: the reference's; 0.5: half the amplitude with a
+      prior that covers the error): metrics over the convergence window (the first CONVERGE s,
+      excluded elsewhere) and after it — where the sigma points spread over the Gaussian's width.
     Returns dict(kind, value, seed, EKF={metrics}, UKF={metrics}, ...)."""
     out = dict(kind=kind, value=value, seed=seed, quick=quick)
     if kind == 'carrier':
@@ -142,13 +145,22 @@ def study_point(kind, value, seed=1, quick=False):
     rd, ny, train = experiments(seed, quick)
     k0 = rec['k_est']
     if kind == 'sampling':
+        # explicit Euler (Eq. 82, the estimator's default) and semi-implicit Euler: the explicit
+        # step's spurious growth det G - 1 = Ts^2 k/J grows with Ts (4.4e-5 at 10 MHz, 9.4e-3 at 1 MHz)
         dec = int(round(1.0 / (float(value) * C.TS)))
-        idn = I.identify(train, rd, ny, ringdown=ident, settle=SETTLE, decimate=dec) if dec > 1 else ident
-        for fk, name in FILTERS:
-            r = C.replay(rec, I.estimator_params(idn, fk, **test_init(rec, idn)), k0, decimate=dec)
-            out[name] = C.score(rec, r, t_score(rec))
-        out['ident'] = {k: idn[k] for k in ('Q_theta', 'delay')}
         out['Ts'] = dec * C.TS
+        for euler, suffix in ((1, ''), (2, '_semi')):
+            if dec == 1 and euler == 1:
+                idn = ident
+            else:
+                idn = I.identify(train, rd, ny, ringdown=ident, settle=SETTLE, decimate=dec, euler=euler)
+            out['ident' + suffix] = {k: idn[k] for k in ('Q_theta', 'delay')}
+            for fk, name in FILTERS:
+                try:
+                    r = C.replay(rec, I.estimator_params(idn, fk, **test_init(rec, idn)), k0, decimate=dec)
+                    out[name + suffix] = C.score(rec, r, t_score(rec))
+                except C.FMICallException as e:
+                    out[name + suffix] = C.failed_score(f'the FMU refused a step (diverged): {e}')
         return out
     if kind == 'sign':
         sg = float(value)
@@ -176,6 +188,18 @@ def study_point(kind, value, seed=1, quick=False):
         for fk, name in FILTERS:
             r = C.replay(rec, I.estimator_params(idn, fk, **test_init(rec, idn)), k0, y=y_te)
             out[name] = C.score(rec, r, t_score(rec))
+        return out
+    if kind == 'prior':
+        sc = float(value)
+        t0 = rec['t'][k0]
+        for fk, name in FILTERS:
+            p = test_init(rec, ident)
+            err = (1.0 - sc) * abs(p['theta_init']) + 5 * I.PSD['sigma']
+            p.update(theta_init=sc * p['theta_init'], omega_init=sc * p['omega_init'], P_theta_init=err ** 2,
+                     P_omega_init=(err * 2 * math.pi * C.BAND[0] / 2) ** 2)
+            r = C.replay(rec, I.estimator_params(ident, fk, **p), k0)
+            out[name] = C.score(rec, r, t0, t0 + CONVERGE)
+            out[name + '_after'] = C.score(rec, r, t_score(rec))
         return out
     raise ValueError(f'unknown study kind {kind!r}')
 
@@ -329,7 +353,7 @@ def section(out_dir, quick=False, seed=1):
                                                  for k, v in ident.items() if not k.startswith('_') and k != 'Q_trace'},
                   table_5_3={k: {m: float(x) for m, x in v.items()} for k, v in tab.items()})
     # studies
-    studies = dict(sign=[1, -1], bypass=[0, 1], sampling=[1e6, 2e6, 5e6, 10e6],
+    studies = dict(sign=[1, -1], bypass=[0, 1], prior=[1.0, 0.5], sampling=[1e6, 2e6, 5e6, 10e6],
                    carrier=[3.0, 6.0] if quick else [1.5, 3.0, 6.0, 12.0])
     res = {}
     for kind, values in studies.items():
@@ -339,7 +363,7 @@ def section(out_dir, quick=False, seed=1):
     srows = []
     for kind, pts in res.items():
         for p in pts:
-            for name in ('EKF', 'UKF'):
+            for name in [k for k in p if k.startswith(('EKF', 'UKF'))]:
                 s = p[name]
                 srows.append([kind, p['value'], name, s['theta_rmse_rad'], s['amplitude_rmse_deg'], s['phase_rmse_deg'],
                               s['phase_bias_deg'], s['n_phase']])
@@ -348,12 +372,15 @@ def section(out_dir, quick=False, seed=1):
     L += ['| study | value | EKF theta / amplitude / phase RMSE | UKF theta / amplitude / phase RMSE |', '|---|---|---|---|']
     for kind, pts in res.items():
         for p in pts:
-            cells = []
-            for name in ('EKF', 'UKF'):
-                s = p[name]
-                cells.append(f'{s["theta_rmse_deg"]:.4f} deg / {s["amplitude_rmse_deg"]:.4f} deg / {s["phase_rmse_deg"]:.4f} deg '
-                             f'({s["n_phase"]} periods)')
-            L.append(f'| {kind} | {p["value"]:g} | {cells[0]} | {cells[1]} |')
+            for suffix in ('', '_semi') if kind == 'sampling' else ('',):
+                cells = []
+                for name in ('EKF', 'UKF'):
+                    s = p[name + suffix]
+                    cells.append('diverged (step refused)' if s.get('failed') else
+                                 f'{s["theta_rmse_deg"]:.4f} deg / {s["amplitude_rmse_deg"]:.4f} deg / {s["phase_rmse_deg"]:.4f} deg '
+                                 f'({s["n_phase"]} periods)')
+                label = kind + (' (semi-implicit Euler)' if suffix else '')
+                L.append(f'| {label} | {p["value"]:g} | {cells[0]} | {cells[1]} |')
     sg = res['sign'][1]
     L += ['', 'Sign (SPEC 6.6): the estimators start from the reference state at the start of the test (theta_init, '
           'omega_init from the delay- and bias-corrected PSD); started from minus it they converge to -theta. '
@@ -362,6 +389,12 @@ def section(out_dir, quick=False, seed=1):
           f'(against +theta_true) theta RMSE {sg["EKF_unaligned"]["theta_rmse_rad"]:.3e} rad and '
           f'{sg["EKF_unaligned"]["n_paired"]} of {sg["EKF_unaligned"]["n_periods"]} periods paired. Every metric here '
           'aligns by the sign of the start state (the sign the reference gives).', '']
+    pr = res['prior'][1]
+    L += [f'Convergence (study prior; the window of the first {CONVERGE * 1e3:.1f} ms, excluded from the table): started at '
+          f'half the reference amplitude with a prior covering the error, theta RMSE EKF {pr["EKF"]["theta_rmse_rad"]:.3e} rad, '
+          f'UKF {pr["UKF"]["theta_rmse_rad"]:.3e} rad; afterwards both {pr["EKF_after"]["theta_rmse_rad"]:.3e} / '
+          f'{pr["UKF_after"]["theta_rmse_rad"]:.3e} rad. Only while sigma_theta is comparable to theta0 does the unscented '
+          'transform differ from the linearisation.', '']
     bp = res['bypass'][1]
     L += [f'Bypass: a DC transimpedance readout of the same electrodes under the same drive carries a feedthrough '
           f'R_f dV/dt (C_s + C_p) of {bp["feedthrough_rms_V"]:.3f} V rms against a motion signal R_f V C_s\' omega of '
