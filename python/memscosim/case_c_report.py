@@ -348,10 +348,30 @@ def section(out_dir, quick=False, seed=1):
           f'{mm["rms_abs"] * 1e12:.4f} pF); fit residual on the ring-down data {ident["cap_fit_rms"] * 1e12:.4f} pF; '
           f'lumped-model residual on the training sweep {ident["lumped_fit_rms"] * 1e3:.2f} mV rms against the '
           f'circuit noise {math.sqrt(ident["R_noise"]) * 1e3:.2f} mV — the mismatch the filters live with.', '']
+    # where the phase bias comes from: the delay is calibrated against the corrected reference on
+    # the training sweep; the same EKF scored against the truth there shows what the reference's
+    # own calibration (its identified delay) leaves
+    i0 = int(round(SETTLE / C.TS))
+    th0, om0 = I.initial_state(train, i0, ident['psd_delay'], ident['psd_bias'])
+    rt = C.replay(train, I.estimator_params(ident, 1, theta_init=th0, omega_init=om0, **P_INIT), i0)
+    st = C._score_periods(rt['periods'], rt['ref_periods'], train['t'][i0] + CONVERGE, train['t'][-1], math.nan, math.nan)
+    thc = I.corrected_ref(train['theta_psd'], ident['psd_delay'], ident['psd_bias'])
+    rr = C.replay(train, I.estimator_params(ident, 1, theta_init=th0, omega_init=om0, **P_INIT), i0, theta_ref=thc)
+    sr = C._score_periods(rr['periods'], rr['ref_periods'], train['t'][i0] + CONVERGE, train['t'][-1], math.nan, math.nan)
+    t_m = 2.0 / C.BAND[0]
+    psd_err = I.PSD['delay'] - ident['psd_delay']
+    se = sr['phase_rmse_deg'] / math.sqrt(max(sr['n_phase'], 1))
+    L += [f'Phase bias: on the training sweep the calibrated delay zeroes the EKF\'s mean phase against the corrected '
+          f'reference ({sr["phase_bias_deg"]:+.4f} deg; per period {sr["phase_rmse_deg"]:.3f} deg rms over {sr["n_phase"]} '
+          f'periods, the reference\'s noise: standard error of the mean {se:.3f} deg); against the truth it is '
+          f'{st["phase_bias_deg"]:+.4f} deg there (test {tab["EKF"]["phase_bias_deg"]:+.4f} deg). The corrected reference '
+          f'lags the truth by the error of its identified delay, {psd_err * 1e9:+.1f} ns = {360 * psd_err / t_m:+.4f} deg '
+          'of the motion period: the phase calibration inherits that error and the standard error above.', '']
     params = dict(seed=seed, seeds=seeds(seed), quick=quick, sizes=SIZES[quick], psd=I.PSD, settle=SETTLE,
                   converge=CONVERGE, identified={k: (float(v) if isinstance(v, (int, float, np.floating)) else v)
                                                  for k, v in ident.items() if not k.startswith('_') and k != 'Q_trace'},
-                  table_5_3={k: {m: float(x) for m, x in v.items()} for k, v in tab.items()})
+                  table_5_3={k: {m: float(x) for m, x in v.items()} for k, v in tab.items()},
+                  train_phase_bias_vs_truth_deg=st['phase_bias_deg'], train_phase_bias_vs_reference_deg=sr['phase_bias_deg'])
     # studies
     studies = dict(sign=[1, -1], bypass=[0, 1], prior=[1.0, 0.5], sampling=[1e6, 2e6, 5e6, 10e6],
                    carrier=[3.0, 6.0] if quick else [1.5, 3.0, 6.0, 12.0])
