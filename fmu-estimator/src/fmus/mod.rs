@@ -6,6 +6,7 @@ pub mod amdm_circuit;
 pub mod comb_sensor;
 pub mod drive_source;
 pub mod parallel_plate_sensor;
+pub mod scanner_estimator;
 pub mod stage_estimator;
 pub mod threshold_estimator;
 
@@ -16,5 +17,6 @@ pub static REGISTRY: &[Entry] = &[
     Entry::of::<amdm_circuit::AmdmCircuit>(),
     Entry::of::<stage_estimator::StageEstimator>(),
     Entry::of::<threshold_estimator::ThresholdEstimator>(),
+    Entry::of::<scanner_estimator::ScannerEstimator>(),
     Entry::of::<drive_source::DriveSource>(),
 ];
