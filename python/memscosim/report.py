@@ -159,6 +159,23 @@ def section_case_b(out_dir, quick=False, scheduler=None, workers=None):
     return section(out_dir, quick, scheduler=scheduler, workers=workers)
 
 
+def section_case_c(out_dir, quick=False, scheduler=None, workers=None):
+    """Case C (its studies run in this process: each point reuses the section's identification and
+    plant runs, which a per-process cache holds). Also writes the identified UKF parameters for the
+    case C SSP package."""
+    from . import case_c_ident, case_c_report
+    md, params = case_c_report.section(out_dir, quick)
+    ident = case_c_report.identification(1, quick)
+    est = case_c_ident.estimator_params(ident, 2)
+    with open(CASE_C_ESTIMATOR, 'w') as fh:
+        json.dump({k: (float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v) for k, v in est.items()},
+                  fh, indent=1)
+    return md, params
+
+
+CASE_C_ESTIMATOR = os.path.join(ROOT, 'build', 'results', 'case_c_estimator_params.json')
+
+
 def section_ssp(out_dir, quick=False, scheduler=None, workers=None):
     """The SSP packages of the coupled systems with this run's identified estimator parameters,
     each run once through the Rust runner (SPEC §2 ordering): throughput, and for case B the
@@ -196,20 +213,27 @@ def section_ssp(out_dir, quick=False, scheduler=None, workers=None):
         if 'estimator' in kw and c in ('b', 'c'):
             t, e, tr = res['time'], res['estimator.theta'], res['plant.theta']
             m = t > t[-1] - (0.08 if c == 'b' else 0.005)
-            note = f'θ RMSE {np.sqrt(np.mean((e[m] - tr[m]) ** 2)):.2e} rad over the last {"80 ms (after the cut)" if c == "b" else "5 ms"}'
+            r = np.sqrt(np.mean((e[m] - tr[m]) ** 2))
+            note = f'θ RMSE {r:.2e} rad over the last {"80 ms (after the cut)" if c == "b" else "5 ms"}'
+            if c == 'c':       # SPEC 6.6: the sign is not observable; the estimate starts at 0
+                rm = np.sqrt(np.mean((e[m] + tr[m]) ** 2))
+                note = (f'θ RMSE {min(r, rm):.2e} rad over the last 5 ms, aligned by sign ({"same" if r <= rm else "opposite"} '
+                        f'sign: the estimator starts at 0, SPEC 6.6), amplitude {np.max(np.abs(tr[m])):.3f} rad')
         md.append(f"| {c.upper()} | `{os.path.relpath(path, ROOT)}` | {summ['steps']} | {summ['simulated']:.4g} | "
                   f"{summ['wall']:.1f} | {summ['throughput']:.3g} | {note} |")
     return md, {'packages': written}
 
 
 def _case_c_estimator_params():
-    """The case C identification's ScannerEstimator parameters of this run, if it wrote them."""
-    path = os.path.join(ROOT, 'build', 'results', 'case_c_params_report.json')
-    if not os.path.exists(path):
+    """The case C identification's ScannerEstimator (UKF) parameters of this run, if it wrote them."""
+    if not os.path.exists(CASE_C_ESTIMATOR):
         return None
-    with open(path) as fh:
+    with open(CASE_C_ESTIMATOR) as fh:
         p = json.load(fh)
-    return p.get('estimator', p)
+    for k in ('filter', 'euler'):
+        if k in p:
+            p[k] = int(p[k])
+    return p
 
 
 def section_plants(out_dir, quick=False, scheduler=None, workers=None):
@@ -227,7 +251,7 @@ def section_plants(out_dir, quick=False, scheduler=None, workers=None):
 
 #: (name, function, part of the --quick variant)
 SECTIONS = [('table_3_4', section_table_3_4, True), ('case_a', section_case_a, True), ('case_b', section_case_b, True),
-            ('amdm', section_amdm, True), ('ssp', section_ssp, True), ('plants', section_plants, False)]
+            ('case_c', section_case_c, True), ('amdm', section_amdm, True), ('ssp', section_ssp, True), ('plants', section_plants, False)]
 
 
 def main(argv=None):
