@@ -9,6 +9,7 @@ import subprocess
 import numpy as np
 
 from . import ROOT, fmu_path
+from .output import pyplot
 from .slave import Slave
 
 F_DR = 31.1e3          # drive frequency [Hz] (Table 5.1 range 31.10-31.15 kHz)
@@ -131,9 +132,7 @@ def analyse_spectra(ts, out, fs):
 
 
 def plot_spectra(res, path):
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     fig, axes = plt.subplots(4, 1, figsize=(9, 11))
     for ax, (name, (f, a, dc, _, _)) in zip(axes, res.items()):
         ax.semilogy(f / 1e3, a + 1e-12, lw=0.7)

@@ -13,16 +13,9 @@ from .case_a_compare import compare
 from .case_a_cosim import CH
 from .case_a_ident import (ETA_NOM, LDV_BIAS, LDV_DELAY, LDV_NOISE, SENSOR_NOISE, K_FT, TRUE_FOR_REPORT, evaluate,
                            identify, load_params, sensor_model_cycle, true_dn)
-from .sweeps import write_csv
+from .output import pyplot, write_csv
 
 TEMPS = (22.9, 35.7)
-
-
-def _plt():
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-    return plt
 
 
 def _ident_rows(res):
@@ -45,7 +38,7 @@ def _ident_rows(res):
 
 
 def plot_nyquist(res, path):
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5, 5))
     for T, mk in zip(TEMPS, 'os'):
         p, rep = res[T]['p'], res[T]['rep']
@@ -69,7 +62,7 @@ def plot_nyquist(res, path):
 def plot_profiles(res, path):
     """Fig. 3.13: the sensor's output cycle vs the tilt (one cycle at 1.2 V): model with the
     identified D_n, eta at both temperatures, and with the true ones."""
-    plt = _plt()
+    plt = pyplot()
     fig, axs = plt.subplots(1, 2, figsize=(10, 4))
     th = 2.2e-3 * np.sin(np.linspace(0, 2 * np.pi, 361))
     om = 2.2e-3 * 2 * np.pi * 1700 * np.cos(np.linspace(0, 2 * np.pi, 361))
@@ -90,7 +83,7 @@ def plot_profiles(res, path):
 
 
 def plot_omega(res, path):
-    plt = _plt()
+    plt = pyplot()
     ev = res[TEMPS[0]]['ev']
     exp, out = ev['exp'], ev['out']
     n = 1250 + int(2.0 / 1700 / 1.6e-6)
@@ -115,7 +108,7 @@ def plot_omega(res, path):
 
 
 def plot_calibration(res, path):
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 4.5))
     for T, col in zip(TEMPS, ('C0', 'C3')):
         c = res[T]['cal']

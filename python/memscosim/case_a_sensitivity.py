@@ -31,6 +31,7 @@ from .case_a_cosim import CH, TS
 from .case_a_ident import (ETA_NOM, F_DRIVE, LDV_BIAS, LDV_DELAY, LDV_NOISE, TRUE_FOR_REPORT, correct_ldv,
                            feedthrough_cancel, feedthrough_experiment, identify_gap_gain,
                            run_estimator_offline, true_dn)
+from .output import pyplot
 
 MECHANISMS = ('D_n', 'eta', 'stochastic')
 SETTINGS = dict(temperature=22.9, ident_record=0.2, trial_record=0.08, amps=(1.0, 1.15, 1.3), Q=3.3e-5,
@@ -62,6 +63,8 @@ def records(settings=SETTINGS, cache_dir=None):
         tmp = path + f'.{os.getpid()}.tmp.npz'
         np.savez(tmp, **arrays)
         os.replace(tmp, path)
+    if path in _LOADED:             # read once per process (every point of a sweep uses them)
+        return _LOADED[path]
     with np.load(path) as z:
         out = {}
         for k in z.files:
@@ -70,7 +73,11 @@ def records(settings=SETTINGS, cache_dir=None):
     for e in out.values():
         e['amp'] = float(e['amp'])
         e['freq'] = F_DRIVE
+    _LOADED[path] = out
     return out
+
+
+_LOADED = {}
 
 
 def perfect_params(temperature):
@@ -143,9 +150,7 @@ def summarize(rows):
 
 
 def plot(summary, path):
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 4))
     for m, mk in zip(MECHANISMS, 'os^'):
         s = [r for r in summary if r['mechanism'] == m]
@@ -173,7 +178,7 @@ def sweep(sigmas, seeds, scheduler=None, workers=None, progress=True):
 
 if __name__ == '__main__':
     import argparse
-    from .sweeps import write_csv
+    from .output import write_csv
     ap = argparse.ArgumentParser(description='Fig. 3.16 sensitivity sweep (Dask)')
     ap.add_argument('--scheduler', default=None, help="tcp://host:8786, or 'serial'; default: a local cluster")
     ap.add_argument('--workers', type=int, default=None)

@@ -18,7 +18,6 @@ task graph can fan them out):
       var(e_theta,th) and NRMSE (Figs. 4.11, 4.12); needs the identified parameters
       (build/results/case_b_params_report.json, written by `section`).
 """
-import csv
 import functools
 import json
 import math
@@ -29,6 +28,7 @@ import numpy as np
 from . import RESULTS
 from . import case_b_cosim as C
 from . import case_b_ident as I
+from .output import pyplot, write_rows
 
 TABLE_4_3 = dict(EKF=[0.0050, 0.0029, 0.0026, 0.0025, 0.0034], HYB=[0.0047, 0.0023, 0.0019, 0.0018, 0.0029],
                  EKF_th=[0.0055, 0.0051, 0.0050, 0.0049, 0.0051], HYB_th=[0.0041, 0.0045, 0.0049, 0.0045, 0.0045],
@@ -381,22 +381,8 @@ def run_studies(quick, scheduler=None, workers=None):
 
 # ---------------------------------------------------------------------------------------------
 # figures and tables
-def _plt():
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-    return plt
-
-
-def write_csv(path, header, rows):
-    with open(path, 'w', newline='') as fh:
-        w = csv.writer(fh)
-        w.writerow(header)
-        w.writerows(rows)
-
-
 def plots(out_dir, ex, st):
-    plt = _plt()
+    plt = pyplot()
     ident = ex['ident']
     files = []
     # Fig. 4.5: ring-down and sensor gain
@@ -553,16 +539,16 @@ def section(out_dir, quick, scheduler=None, workers=None):
     st = run_studies(quick, scheduler=scheduler, workers=workers)
     files = plots(out_dir, ex, st)
     tab, th = ex['table'], ex['th']
-    write_csv(os.path.join(out_dir, 'case_b_table_4_3.csv'), ['estimator', 'seg1', 'seg2', 'seg3', 'seg4', 'overall', 'th_seg1', 'th_seg2', 'th_seg3', 'th_seg4', 'th_overall'],
+    write_rows(os.path.join(out_dir, 'case_b_table_4_3.csv'), ['estimator', 'seg1', 'seg2', 'seg3', 'seg4', 'overall', 'th_seg1', 'th_seg2', 'th_seg3', 'th_seg4', 'th_overall'],
               [[k] + list(v['rmse']) + list(th[k]) for k, v in tab.items()])
-    write_csv(os.path.join(out_dir, 'case_b_fig4_6a.csv'), ['noise_factor', 'fs_Hz', 'var_theta_rad2', 'canny_rad2', 'detections'],
+    write_rows(os.path.join(out_dir, 'case_b_fig4_6a.csv'), ['noise_factor', 'fs_Hz', 'var_theta_rad2', 'canny_rad2', 'detections'],
               [[r['kind'][4:], r['fs'], r['var_theta'], r['canny'], r['n']] for r in st['fs']])
-    write_csv(os.path.join(out_dir, 'case_b_fig4_6b.csv'), ['N_theta_multiplier', 'N_theta_per_rad'] + [f'{a}_{k}' for k in ('x0.1', 'x1', 'x10') for a in ('var', 'canny')],
+    write_rows(os.path.join(out_dir, 'case_b_fig4_6b.csv'), ['N_theta_multiplier', 'N_theta_per_rad'] + [f'{a}_{k}' for k in ('x0.1', 'x1', 'x10') for a in ('var', 'canny')],
               [[r['multiplier'], r['N_theta']] + [r[f'{a}_{k}'] for k in ('x0.1', 'x1', 'x10') for a in ('var', 'canny')] for r in st['n_theta']])
-    write_csv(os.path.join(out_dir, 'case_b_fig4_11_12.csv'), ['sigma_dog'] + [f'var_seg{s + 1}' for s in range(4)] + [f'nrmse_seg{s + 1}' for s in range(4)],
+    write_rows(os.path.join(out_dir, 'case_b_fig4_11_12.csv'), ['sigma_dog'] + [f'var_seg{s + 1}' for s in range(4)] + [f'nrmse_seg{s + 1}' for s in range(4)],
               [[r['sigma']] + list(r['var']) + list(r['nrmse']) for r in st['sigma_dog']])
     ds = detection_stats(ex['det'])
-    write_csv(os.path.join(out_dir, 'case_b_detection_stats.csv'), ['segment', 'n', 'mean_e_t_s', 'var_e_t_s2', 'mean_e_theta_rad', 'var_e_theta_rad2', 'ks_p_e_t', 'ks_p_e_theta', 'canny_var_e_theta_rad2'],
+    write_rows(os.path.join(out_dir, 'case_b_detection_stats.csv'), ['segment', 'n', 'mean_e_t_s', 'var_e_t_s2', 'mean_e_theta_rad', 'var_e_theta_rad2', 'ks_p_e_t', 'ks_p_e_theta', 'canny_var_e_theta_rad2'],
               [[('all' if r[0] is None else r[0] + 1)] + list(r[1:]) for r in ds])
     snr = ex['snr']
     md = ['## Case B — threshold sensing on the micro-scanner (Table 4.3, Figs. 4.5–4.12)', '',

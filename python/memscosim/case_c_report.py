@@ -14,7 +14,6 @@ the band 31.10 -> 31.15 kHz at 2.5 Hz/ms; quick: the first 2.3 / 3.3 ms of it). 
 first 0.5 ms after the estimators start (convergence) and the AMDM filters' first 0.3 ms.
 """
 import argparse
-import csv
 import json
 import math
 import os
@@ -24,6 +23,7 @@ import numpy as np
 
 from . import case_c as C
 from . import case_c_ident as I
+from .output import pyplot, write_rows
 
 SIZES = {False: dict(train=20.3e-3, test=20.3e-3), True: dict(train=2.3e-3, test=3.3e-3)}
 SETTLE = 0.3e-3        # AMDM filters' start-up, not used
@@ -210,9 +210,7 @@ def _fmt(x, f='.4g'):
 
 
 def _plots(out_dir, ident, rd, rec, mm):
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     files = []
     # Fig. 5.7: the capacitance profile
     thc, cap = ident['_cap']
@@ -279,13 +277,6 @@ def _plots(out_dir, ident, rd, rec, mm):
     return files
 
 
-def _csv(path, header, rows):
-    with open(path, 'w', newline='') as fh:
-        w = csv.writer(fh)
-        w.writerow(header)
-        w.writerows(rows)
-
-
 def section(out_dir, quick=False, seed=1):
     """Runs case C and writes its plots and tables into out_dir; returns (markdown lines, params)."""
     os.makedirs(out_dir, exist_ok=True)
@@ -313,7 +304,7 @@ def section(out_dir, quick=False, seed=1):
                  f'{TARGET_PHASE_DEG} |')
         rows.append([name, s['theta_rmse_rad'], s['theta_rmse_deg'], s['amplitude_rmse_deg'], TABLE_5_3[name]['amplitude'],
                      s['phase_rmse_deg'], TABLE_5_3[name]['phase'], s['phase_bias_deg'], s['n_phase'], TARGET_PHASE_DEG])
-    _csv(os.path.join(out_dir, 'case_c_table5_3.csv'),
+    write_rows(os.path.join(out_dir, 'case_c_table5_3.csv'),
          ['filter', 'theta_rmse_rad', 'theta_rmse_deg', 'amplitude_rmse_deg', 'amplitude_rmse_deg_dissertation',
           'phase_rmse_deg', 'phase_rmse_deg_dissertation', 'phase_bias_deg', 'periods', 'target_phase_deg'], rows)
     e, u = tab['EKF'], tab['UKF']
@@ -341,7 +332,7 @@ def section(out_dir, quick=False, seed=1):
     for n, a, b, c, how in ptab:
         L.append(f'| {n} | {_fmt(a, ".5g")} | {_fmt(b, ".5g") if b is not None else "-"} | '
                  f'{_fmt(c, ".5g") if c is not None else "-"} | {how} |')
-    _csv(os.path.join(out_dir, 'case_c_parameters.csv'), ['parameter', 'identified', 'truth', 'table_5_2', 'from'],
+    write_rows(os.path.join(out_dir, 'case_c_parameters.csv'), ['parameter', 'identified', 'truth', 'table_5_2', 'from'],
          [[n, a, b, c, how] for n, a, b, c, how in ptab])
     L += ['', f'Gaussian fit against the plant\'s truth profile over |theta| <= {mm["theta_max"]:.4f} rad: rms '
           f'{mm["rms_shape"] * 1e12:.4f} pF, max {mm["max_shape"] * 1e12:.4f} pF (offset removed; with offset rms '
@@ -387,7 +378,7 @@ def section(out_dir, quick=False, seed=1):
                 s = p[name]
                 srows.append([kind, p['value'], name, s['theta_rmse_rad'], s['amplitude_rmse_deg'], s['phase_rmse_deg'],
                               s['phase_bias_deg'], s['n_phase']])
-    _csv(os.path.join(out_dir, 'case_c_studies.csv'),
+    write_rows(os.path.join(out_dir, 'case_c_studies.csv'),
          ['study', 'value', 'filter', 'theta_rmse_rad', 'amplitude_rmse_deg', 'phase_rmse_deg', 'phase_bias_deg', 'periods'], srows)
     L += ['| study | value | EKF theta / amplitude / phase RMSE | UKF theta / amplitude / phase RMSE |', '|---|---|---|---|']
     for kind, pts in res.items():

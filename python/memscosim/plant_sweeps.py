@@ -27,6 +27,7 @@ import time
 import numpy as np
 
 from . import plants as P
+from .output import pyplot
 
 RUNS = {
     'ch4_sweep': ('scanner_ch4', dict(sched='0:1600,4:1220', h=2e-6, window=0.01)),
@@ -158,9 +159,7 @@ def write_tables(out, rows):
 
 
 def plot(out, rows, traces, s):
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     fig, ax = plt.subplots(2, 2, figsize=(12, 8.5))
     r = rows['ch4_sweep']
     d = r[r['driven'] == 1]

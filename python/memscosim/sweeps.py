@@ -17,9 +17,8 @@ Each point is one task (key = fn name + index); tasks are submitted at once and 
 complete, with a progress bar (rate, ETA). A failing point re-raises its error with the point
 that failed.
 
-Results are written by the callers as CSV (`write_csv`) next to their PNG plots.
+Results are written by the callers as CSV (`memscosim.output.write_csv`) next to their PNG plots.
 """
-import csv
 import os
 
 from .progress import Progress
@@ -80,12 +79,3 @@ def _worker_env():
         env['FMU_DIR'] = os.environ['FMU_DIR']
     return env
 
-
-def write_csv(path, rows, fields=None):
-    fields = fields or list(rows[0].keys())
-    with open(path, 'w', newline='') as fh:
-        w = csv.DictWriter(fh, fieldnames=fields, extrasaction='ignore')
-        w.writeheader()
-        for r in rows:
-            w.writerow(r)
-    return path

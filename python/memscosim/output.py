@@ -1,0 +1,30 @@
+"""What every report section writes: CSV tables and matplotlib figures (headless)."""
+import csv
+
+
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (no display on CI machines or Dask workers)."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def write_csv(path, rows, fields=None):
+    """Rows given as dicts (fields: the first row's keys unless given; extra keys ignored)."""
+    fields = fields or list(rows[0].keys())
+    with open(path, 'w', newline='') as fh:
+        w = csv.DictWriter(fh, fieldnames=fields, extrasaction='ignore')
+        w.writeheader()
+        for r in rows:
+            w.writerow(r)
+    return path
+
+
+def write_rows(path, header, rows):
+    """Rows given as sequences under a header."""
+    with open(path, 'w', newline='') as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        w.writerows(rows)
+    return path
