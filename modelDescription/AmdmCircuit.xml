@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="AmdmCircuit" guid="{5b05675a-f4e4-b4f3-aead-0fee1bef7167}" description="Case C sensing circuit: AM/DM chain (carrier on the drive electrodes, TIA with parasitic capacitance, high-pass, square-law detector, low-pass) integrated at f_internal" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="AmdmCircuit" guid="{fe9bf0ec-7ee9-2c22-c79f-89f3d5567fc5}" description="Case C sensing circuit: AM/DM chain (carrier on the drive electrodes, TIA with parasitic capacitance, high-pass, square-law detector, low-pass) integrated at f_internal" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="AmdmCircuit" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="1"/>
@@ -99,10 +99,13 @@
     <ScalarVariable name="f_internal" valueReference="21" description="internal integration rate of the chain (&gt;= 20 MHz)" causality="parameter" variability="fixed" initial="exact">
       <Real start="20000000" unit="Hz" min="1000" max="10000000000"/>
     </ScalarVariable>
+    <ScalarVariable name="input_order" valueReference="3" description="input extrapolation inside a step: 1 first order (theta_k + omega_k*s, SPEC 3.3), 2 second order (theta and v_drive accelerations from the previous step's omega and dv_drive inputs: no h-lag in the motion current)" causality="parameter" variability="fixed" initial="exact">
+      <Integer start="1" min="1" max="2"/>
+    </ScalarVariable>
     <ScalarVariable name="noise_sigma" valueReference="22" description="standard deviation of the output noise (R = 1.92e-4 V^2, section 5.4)" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.013856" unit="V" min="0"/>
     </ScalarVariable>
-    <ScalarVariable name="seed" valueReference="3" description="seed of the noise generator" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="seed" valueReference="4" description="seed of the noise generator" causality="parameter" variability="fixed" initial="exact">
       <Integer start="1" min="0"/>
     </ScalarVariable>
     <ScalarVariable name="y_cap" valueReference="23" description="circuit output (low-pass), with noise" causality="output" variability="continuous" initial="calculated">
@@ -120,16 +123,16 @@
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="29"/>
       <Unknown index="30"/>
       <Unknown index="31"/>
       <Unknown index="32"/>
+      <Unknown index="33"/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="29"/>
       <Unknown index="30"/>
       <Unknown index="31"/>
       <Unknown index="32"/>
+      <Unknown index="33"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

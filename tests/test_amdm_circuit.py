@@ -150,3 +150,28 @@ def test_result_does_not_depend_on_the_communication_step():
           f'0.1 vs 0.5 us {d_01_05 * 1e3:.3f} mV (bound {bound(5e-7) * 1e3:.3f} mV)')
     assert d_01_1 <= bound(1e-6)
     assert d_01_05 <= bound(5e-7)
+
+
+def test_ringdown_readout_does_not_drift_with_second_order_inputs():
+    """Eq. 108's readout through the FMU: DC bias 23.76 V, carrier off, the analytic sinusoid at
+    15.55 kHz for 10 periods, h = 0.1 us; the capacitance integrated from the sampled v_o1 against
+    C_s(theta(t)). input_order 1 (SPEC 3.3) drifts at (h/2) a_s Omega^2 theta_a^2 (the end-of-step
+    sample carries the rate of the step's start; amdm.rs, 'Second-order extrapolation'); input_order
+    2 removes it to O(h^2)."""
+    h, v_bias, r_f = 1e-7, 23.76, 17.86e3
+    w = math.pi * amdm.F_DR
+    n_per = 10
+    duration = n_per * 2 * math.pi / w
+    predicted = 0.5 * h * amdm.A_S * w * w * amdm.THETA_AMP ** 2 * duration
+    drift = {}
+    for order in (1, 2):
+        ts, out = amdm.run(duration, h=h, outputs=('v_o1',), v_bias=v_bias, V_c0=0.0, input_order=order)
+        v = out[:, 0]
+        c_int = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * h)]) / (r_f * v_bias)
+        c_true = np.array([amdm.c_s(amdm.motion(t)[0]) for t in ts])
+        dev = c_int - (c_true - c_true[0])
+        drift[order] = dev[-1]
+        print(f'\ninput_order {order}: drift over {n_per} periods {dev[-1] * 1e12:+.4f} pF '
+              f'(first-order prediction {predicted * 1e12:+.4f} pF), max |dev| {np.abs(dev).max() * 1e12:.4f} pF')
+    assert drift[1] == pytest.approx(predicted, rel=0.03)
+    assert abs(drift[2]) < 2e-3 * abs(predicted)

@@ -35,9 +35,10 @@ def c_s(theta):
     return A_S * theta ** 2 + B_S
 
 
-def run(duration, h=1e-7, amp=THETA_AMP, outputs=('y_cap', 'v_o1', 'v_o2', 'v_o3'), **params):
-    """Steps the AmdmCircuit with the analytic θ(t), V_dr(t) set at the start of each step.
-    Returns times t_k + h and the outputs there (N x len(outputs))."""
+def run(duration, h=1e-7, amp=THETA_AMP, outputs=('y_cap', 'v_o1', 'v_o2', 'v_o3'), v_bias=None, **params):
+    """Steps the AmdmCircuit with the analytic θ(t), V_dr(t) set at the start of each step (V_dr
+    held at v_bias instead when given: the ring-down's DC bias). Returns times t_k + h and the
+    outputs there (N x len(outputs))."""
     p = dict(profile=2, a_s=A_S, b_s=B_S, noise_sigma=0.0)
     p.update(params)
     n = int(round(duration / h))
@@ -49,7 +50,7 @@ def run(duration, h=1e-7, amp=THETA_AMP, outputs=('y_cap', 'v_o1', 'v_o2', 'v_o3
         for k in range(n):
             t = k * h
             th, om = motion(t, amp)
-            v, dv = drive(t)
+            v, dv = drive(t) if v_bias is None else (v_bias, 0.0)
             s.fmu.setReal(vr_in, [th, om, v, dv])
             s.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
             ts[k] = t + h

@@ -169,9 +169,16 @@ def climbed_plant(v_carrier=V_CARRIER, seed=1, name='plant'):
 
 
 # ---- the coupled run -------------------------------------------------------------------------
+#: the circuit's input extrapolation in our experiments: second order (AmdmCircuit's
+#: input_order 2; the SPEC's first order lags the motion current by h in its rate factor,
+#: which shifted the ring-down's capacitance by ~30 ns against the angle and biased the
+#: reference delay identified from it: README, AmdmCircuit)
+CIRCUIT_INPUT_ORDER = 2
+
+
 def circuit_params(v_c0=V_CARRIER, seed=7, **kw):
     p = circuit_profile_params()
-    p.update(V_c0=v_c0, f_c=F_CARRIER, seed=seed)
+    p.update(V_c0=v_c0, f_c=F_CARRIER, seed=seed, input_order=CIRCUIT_INPUT_ORDER)
     p.update(kw)
     return p
 

@@ -148,7 +148,8 @@ def _case_c(seed=1, circuit_seed=7, v_carrier=6.0, estimator=None):
     case C identification) add the estimator (v_drive <- drive.u, y_cap <- circuit.y_cap,
     theta_ref <- plant.theta: the truth is scored per period by the estimator's own code, it is
     never used to estimate)."""
-    circuit = dict(_circuit_truth_profile(), V_c0=v_carrier, f_c=500e3, seed=circuit_seed)
+    from .case_c import CIRCUIT_INPUT_ORDER  # the extrapolation the case C identification ran with
+    circuit = dict(_circuit_truth_profile(), V_c0=v_carrier, f_c=500e3, seed=circuit_seed, input_order=CIRCUIT_INPUT_ORDER)
     system = dict(
         name='case_c', step=1e-7, stop=0.1, feedthrough=[],
         description='Case C: endomicroscope scanner (scanner_ch5), shared drive/sense electrodes, AMDM (SPEC 2, 6)',

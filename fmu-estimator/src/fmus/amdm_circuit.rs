@@ -100,6 +100,7 @@ fn vars() -> Vec<Var<AmdmCircuit>> {
         real_param("v_offset", d.v_offset, "V", "output level shift of the output stage", |m: &M| m.p.v_offset, |m, x| m.p.v_offset = x),
         real_param("f_internal", d.f_internal, "Hz", "internal integration rate of the chain (>= 20 MHz)", |m: &M| m.p.f_internal, |m, x| m.p.f_internal = x)
             .bounds(Some(1e3), Some(1e10)),
+        int_param("input_order", d.input_order as i32, Some(1), Some(2), "input extrapolation inside a step: 1 first order (theta_k + omega_k*s, SPEC 3.3), 2 second order (theta and v_drive accelerations from the previous step's omega and dv_drive inputs: no h-lag in the motion current)", |m: &M| m.p.input_order as i32, |m, x| m.p.input_order = x as usize),
         real_param("noise_sigma", 0.013856, "V", "standard deviation of the output noise (R = 1.92e-4 V^2, section 5.4)", |m: &M| m.noise_sigma, |m, x| m.noise_sigma = x)
             .bounds(Some(0.0), None),
         int_param("seed", 1, Some(0), None, "seed of the noise generator", |m: &M| m.seed, |m, x| m.seed = x),

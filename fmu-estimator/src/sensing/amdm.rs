@@ -129,6 +129,11 @@ use std::f64::consts::PI;
 /// Boundary tolerance of the internal grid, as a fraction of one internal sample.
 const GRID_TOL: f64 = 1e-9;
 
+/// Two steps are contiguous (the charge-conserving hold joins them) when one starts within
+/// this fraction of an internal sample of where the previous one ended (a master's
+/// accumulated time t += h drifts by a few ulp).
+const JOIN_TOL: f64 = 1e-3;
+
 /// The carrier phasor is re-evaluated exactly whenever j is a multiple of this, and rotated by
 /// the exact per-sample increment in between (a deterministic function of j only).
 const CARRIER_RESYNC: i64 = 64;
@@ -165,6 +170,16 @@ pub struct AmdmParams {
     pub v_offset: f64,
     /// Internal integration rate \[Hz\] (≥ 20 MHz recommended; must exceed 4·f_c).
     pub f_internal: f64,
+    /// Order of the input extrapolation inside a step: 1 the SPEC §3.3 form
+    /// θ(τ) = θ_k + ω_k·(τ − t_k), V_dr(τ) = v_k + dv_k·(τ − t_k); 2 adds the second-order term
+    /// with θ̈ and V̈_dr from the backward differences of the ω and dV_dr/dt inputs (see
+    /// [`AmdmChain::advance`]).
+    #[serde(default = "one")]
+    pub input_order: usize,
+}
+
+fn one() -> usize {
+    1
 }
 
 impl Default for AmdmParams {
@@ -185,6 +200,7 @@ impl Default for AmdmParams {
             lp_gain: -2.0,
             v_offset: 4.548,
             f_internal: 20e6,
+            input_order: 1,
         }
     }
 }
@@ -211,6 +227,12 @@ impl AmdmParams {
             if !v.is_finite() {
                 return Err(format!("AMDM parameter {name} must be finite, got {v}"));
             }
+        }
+        if !(1..=2).contains(&self.input_order) {
+            return Err(format!(
+                "input_order must be 1 (first-order extrapolation) or 2 (second order), got {}",
+                self.input_order
+            ));
         }
         if self.f_internal <= 0.0 {
             return Err(format!(
@@ -278,6 +300,11 @@ pub struct AmdmChain {
     k: i64,
     started: bool,
     nodes: Nodes,
+    /// End time and charge V·(C_s + C_p) of the previous step's extrapolated path (the
+    /// charge-conserving hold, [`AmdmChain::advance`]); `None` before the first step.
+    q_end: Option<(f64, f64)>,
+    /// (t_k, ω_k, dv_k) of the previous step's inputs (the second-order extrapolation).
+    prev_in: Option<(f64, f64, f64)>,
     /// Carrier phasor (sin, cos)(ω_c·τ_k) at the last processed sample.
     car: (f64, f64),
     /// Per-sample carrier rotation (sin, cos)(2π·f_c/f_internal).
@@ -309,6 +336,8 @@ impl AmdmChain {
             k: 0,
             started: false,
             nodes: Nodes::default(),
+            q_end: None,
+            prev_in: None,
             car: (0.0, 1.0),
             rot: (2.0 * PI * p.f_c / p.f_internal).sin_cos(),
             fc_int: if whole_hz(p.f_internal) > 0 {
@@ -331,6 +360,8 @@ impl AmdmChain {
         self.k = 0;
         self.started = false;
         self.nodes = Nodes::default();
+        self.q_end = None;
+        self.prev_in = None;
         self.car = (0.0, 1.0);
     }
 
@@ -369,9 +400,30 @@ impl AmdmChain {
 
     /// Advances over the communication step (t_k, t_k + h]: processes every internal sample
     /// τ_j = j/f_internal with t_k < τ_j ≤ t_k + h (tolerance 1e-9 of a sample) using the
-    /// extrapolated inputs θ(τ) = θ_k + ω_k·(τ − t_k), ω = ω_k, V_dr(τ) = v_k + dv_k·(τ − t_k),
-    /// dV_dr/dτ = dv_k, and returns the nodes at the last internal sample ≤ t_k + h.
-    /// `cap(θ)` returns (C_s \[F\], dC_s/dθ \[F/rad\]).
+    /// extrapolated inputs θ(τ) = θ_k + ω_k·s, ω = ω_k, V_dr(τ) = v_k + dv_k·s, dV_dr/dτ = dv_k
+    /// (s = τ − t_k; `input_order` 1, SPEC §3.3), and returns the nodes at the last internal
+    /// sample ≤ t_k + h. `cap(θ)` returns (C_s \[F\], dC_s/dθ \[F/rad\]).
+    ///
+    /// **Second-order extrapolation** (`input_order` 2). With ω held at ω_k the node V_o1 at
+    /// the end of a step, R_f·V·C_s'·ω_k, carries the rate of t_k at t_k + h: the motion current
+    /// lags by h in its ω factor (an error −R_f·V·C_s'·θ̈·h, 1 % of the current at 15.5 kHz and
+    /// h = 0.1 µs), which in the ring-down of Eq. 108 biases the capacitance integrated from the
+    /// sampled V_o1 by a drift and a ≈ 30 ns shift against θ. Order 2 estimates θ̈ ≈ (ω_k −
+    /// ω_{k−1})/(t_k − t_{k−1}) and V̈_dr from the dv inputs of the previous contiguous step and
+    /// extrapolates θ(τ) = θ_k + ω_k·s + ½θ̈·s², ω(τ) = ω_k + θ̈·s (and V_dr alike): the error
+    /// becomes O(h²). The first step, and a step after a gap, fall back to order 1.
+    ///
+    /// **Charge-conserving hold** (both orders). The extrapolated path of a step does not end
+    /// at the θ_{k+1} the next step starts from (order 1: they differ by ½·θ̈·h²), and likewise
+    /// for V_dr, so the drive-side charge Q_dr = V_dr·(C_s + C_p) jumps at every communication
+    /// point. The derivative of the path alone never sees those jumps: ∫V_o1 dτ would drift
+    /// from R_f·ΔQ by (h/2)·R_f·∫(V_dr·C_s'·θ̈ + V̈_dr·C_t) dτ, which does not average out
+    /// (C_s'·θ̈ ≥ 0 for a profile peaked at θ = 0). So the jump ΔQ_dr found at the start of a
+    /// step (when it starts where the previous one ended) is spread over the step as the
+    /// constant current ΔQ_dr/h added to V_o1/R_f: ∫V_o1 dτ then telescopes to R_f·ΔQ over
+    /// contiguous steps up to the carrier's share of the jumps, V_c·ΔC_s, which oscillates at
+    /// f_c and has no mean (it is left out: held over a step it would distort the carrier band
+    /// at long steps). Each jump is released one step late; two profile evaluations per step.
     ///
     /// Samples are counted, not re-derived from t_k: a step that starts (by rounding of a
     /// master's accumulated time) a hair after an unprocessed grid point still processes it,
@@ -405,6 +457,25 @@ impl AmdmChain {
         let (a_d, b_d, g, off) = (self.p.a_d, self.p.b_d, self.p.lp_gain, self.p.v_offset);
         let bypass = self.p.hp_bypass;
         let (rs, rc) = self.rot;
+        let contiguous = matches!(self.q_end, Some((t_e, _)) if (t_e - t_k).abs() <= JOIN_TOL / fi);
+        // Second-order terms θ̈, V̈_dr from the previous inputs (input_order 2, contiguous steps).
+        let (acc, vdd) = match self.prev_in {
+            Some((t_p, w_p, dv_p)) if self.p.input_order == 2 && contiguous && t_k > t_p => {
+                ((omega_k - w_p) / (t_k - t_p), (dv_k - dv_p) / (t_k - t_p))
+            }
+            _ => (0.0, 0.0),
+        };
+        self.prev_in = Some((t_k, omega_k, dv_k));
+        // Charge-conserving hold (doc above): the jump of Q_dr at t_k, spread over this step.
+        let q_start = v_k * (cap(theta_k).0 + c_p);
+        let i_jump = match self.q_end {
+            Some((_, q_e)) if h > 0.0 && contiguous => (q_start - q_e) / h,
+            _ => 0.0,
+        };
+        let t_e = t_k + h;
+        let theta_e = theta_k + (omega_k + 0.5 * acc * h) * h;
+        let v_e = v_k + (dv_k + 0.5 * vdd * h) * h;
+        self.q_end = Some((t_e, v_e * (cap(theta_e).0 + c_p)));
         let mut j = self.k + 1;
         while j <= j_end {
             let tau = j as f64 / fi;
@@ -417,11 +488,12 @@ impl AmdmChain {
                 (ps * rc + pc * rs, pc * rc - ps * rs)
             };
             self.car = (cs, cc);
-            let theta = theta_k + omega_k * s;
-            let v = v_k + dv_k * s + v_c0 * cs; // (94)
-            let dv = dv_k + v_c0 * w_c * cc;
+            let omega = omega_k + acc * s;
+            let theta = theta_k + (omega_k + 0.5 * acc * s) * s;
+            let v = v_k + (dv_k + 0.5 * vdd * s) * s + v_c0 * cs; // (94)
+            let dv = dv_k + vdd * s + v_c0 * w_c * cc;
             let (c_s, dc_s) = cap(theta);
-            let v_o1 = r_f * (dv * (c_s + c_p) + v * dc_s * omega_k); // (93)
+            let v_o1 = r_f * (dv * (c_s + c_p) + v * dc_s * omega + i_jump); // (93)
             let v_o2 = if bypass { v_o1 } else { self.hp.process(v_o1) }; // (99)
             let v_o3 = a_d * v_o2 + b_d * v_o2 * v_o2; // (100)
             let y = g * self.lp.process(v_o3) + off; // (103)
@@ -1064,6 +1136,62 @@ mod tests {
                 assert!(a1 > 0.5);
             } else {
                 assert!(a1 < 1e-4 && a2 < 1e-6);
+            }
+        }
+    }
+
+    /// The ring-down readout of Eq. 108 in both extrapolation orders: V = 23.76 V, no carrier,
+    /// θ = 0.06·sin(2π·15.55 kHz·t), h = 0.1 µs, 10 motion periods. The capacitance integrated
+    /// from the *sampled* V_o1 (one value per step, trapezoid rule, as the DAQ of the
+    /// identification sees it), ∫V_o1 dt/(R_f·V), against C_s(θ(t)) − C_s(θ(h)):
+    ///
+    /// - order 1: the end-of-step sample lags by h/2 in its ω factor (charge-conserving hold
+    ///   included; without it the lag would be h), so the integral drifts at
+    ///   −(h/2)·⟨C_s'·θ̈⟩ = (h/2)·a_s·Ω²·θ_a²: −1.84 pF over 10 periods, asserted within 2 %;
+    /// - order 2: the drift is below 1e-3 of that (O(h²)), and the shape error stays below
+    ///   1e-3 of the 6 pF swing.
+    #[test]
+    fn ringdown_readout_drift() {
+        let v_bias = 23.76;
+        let h = 1e-7;
+        let n = (10.0 / F_M / h).round() as usize;
+        let w = 2.0 * PI * F_M;
+        let predicted_order1 = 0.5 * h * A_S * w * w * THETA_A * THETA_A * (n as f64 * h);
+        for order in [1usize, 2] {
+            let p = AmdmParams {
+                v_c0: 0.0,
+                input_order: order,
+                ..AmdmParams::default()
+            };
+            let mut chain = AmdmChain::new(&p).expect("valid");
+            let (mut integral, mut prev_v, mut sum_v) = (0.0, None, 0.0);
+            let (mut max_dev, mut dev_end) = (0.0f64, 0.0);
+            for i in 0..n {
+                let t = i as f64 * h;
+                let (th, om) = theta_of(t);
+                let v_o1 = chain.advance(t, h, th, om, v_bias, 0.0, &quad).v_o1;
+                if let Some(pv) = prev_v {
+                    integral += 0.5 * h * (pv + v_o1);
+                }
+                prev_v = Some(v_o1);
+                sum_v += v_o1;
+                let dev = integral / (p.r_f * v_bias)
+                    - (quad(theta_of(t + h).0).0 - quad(theta_of(h).0).0);
+                max_dev = max_dev.max(dev.abs());
+                dev_end = dev;
+            }
+            println!(
+                "input_order {order}: drift over 10 periods {:.4e} pF (order-1 prediction {:.4} pF), max |dev| {:.3e} pF, mean V_o1 {:.3e} mV",
+                dev_end * 1e12,
+                predicted_order1 * 1e12,
+                max_dev * 1e12,
+                sum_v / n as f64 * 1e3
+            );
+            if order == 1 {
+                assert!((dev_end / predicted_order1 - 1.0).abs() < 0.02);
+            } else {
+                assert!(dev_end.abs() < 1e-3 * predicted_order1.abs());
+                assert!(max_dev < 1e-3 * 6e-12);
             }
         }
     }
