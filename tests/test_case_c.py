@@ -69,7 +69,10 @@ def test_identified_parameters_beside_truth(base):
           f'{mm["max_shape"] * 1e12:.4f} pF; PSD delay {ident["psd_delay"] * 1e6:.3f} us (0.8), bias {ident["psd_bias"]:.3e} (2e-4)')
     assert abs(ident['k'] / truth['k_mech'] - 1) < 0.01
     assert abs(ident['b'] / truth['b'] - 1) < 0.02
-    assert abs(ident['psd_delay'] - I.PSD['delay']) < 0.1e-6 and abs(ident['psd_bias'] - I.PSD['bias']) < 2e-5
+    # the reference's delay from the ring-down (C(theta) single-valued): within 5 ns of the
+    # instrument's 0.8 us (measured: 0.2 ns; 26-33 ns short with the SPEC's first-order circuit
+    # inputs, whose rate lag shifted the integrated capacitance — AmdmCircuit input_order)
+    assert abs(ident['psd_delay'] - I.PSD['delay']) < 5e-9 and abs(ident['psd_bias'] - I.PSD['bias']) < 2e-5
     assert abs(ident['R_noise'] / 0.013856 ** 2 - 1) < 0.1
     assert mm['rms_shape'] < 0.1e-12
     assert 15e-6 < ident['delay'] < 20e-6
@@ -122,10 +125,14 @@ def test_sensitivity_to_sampling_rate_and_carrier(base):
             print(f'{fs / 1e6:4.0f} MHz {label:>14}: EKF phase {e["phase_rmse_deg"]:.4f} deg, UKF {u["phase_rmse_deg"]:.4f} deg, '
                   f'amplitude {u["amplitude_rmse_deg"]:.4f} deg, theta {u["theta_rmse_rad"]:.2e} rad '
                   f'(Q_theta {p["ident" + sx]["Q_theta"]:.2e}){" " + u["failed"][:60] if u.get("failed") else ""}')
-    # semi-implicit Euler runs at every rate; the phase error grows as the rate falls
-    for fs in (1e6, 2e6, 5e6):
+    # semi-implicit Euler runs at every rate without the explicit step's spurious growth: its phase
+    # error hardly depends on the rate (measured 0.14-0.39 deg quick, 0.23-0.55 deg in the report)
+    # and its angle error stays below the explicit filter's at the low rates
+    for fs in (1e6, 2e6, 5e6, 10e6):
         assert not rows[fs]['UKF_semi'].get('failed')
-    assert rows[1e6]['UKF_semi']['phase_rmse_deg'] > rows[10e6]['UKF_semi']['phase_rmse_deg']
+        assert rows[fs]['UKF_semi']['phase_rmse_deg'] < 1.0
+    for fs in (1e6, 2e6):
+        assert rows[fs]['UKF_semi']['theta_rmse_rad'] < rows[fs]['UKF']['theta_rmse_rad']
     # explicit Euler (Eq. 82): it diverges or degrades at 1 MHz
     assert rows[1e6]['UKF'].get('failed') or rows[1e6]['UKF']['phase_rmse_deg'] > rows[10e6]['UKF']['phase_rmse_deg']
     # the 10 MHz replay is the coupled run itself (no feedback in the chain): the same numbers
@@ -139,12 +146,21 @@ def test_sensitivity_to_sampling_rate_and_carrier(base):
     assert abs(c3['ident']['a_cir']) < abs(R.identification(1, True)['a_cir'])
 
 
-def test_convergence_from_half_the_amplitude():
-    """Where the two filters can differ: while sigma_theta is comparable to theta0 (a start at half
-    the reference amplitude with a prior that covers the error). Both must converge."""
-    p = R.study_point('prior', 0.5, 1, quick=True)
+def test_ukf_converges_faster_from_a_poor_start():
+    """Where the two filters differ: while sigma_theta is comparable to theta0. Started at 10 % of
+    the reference state with a prior covering the error, the UKF's angle error over the
+    convergence window (the first CONVERGE s) is measured 36 % (quick) / 38 % (report) below the
+    EKF's; asserted: below 0.8x. At a 50 % start they agree within a few %. Both converge to the
+    table's figures."""
+    p = R.study_point('prior', 0.1, 1, quick=True)
+    h = R.study_point('prior', 0.5, 1, quick=True)
     for name in ('EKF', 'UKF'):
         a, b = p[name], p[name + '_after']
-        print(f'\n{name} from half the amplitude: first {R.CONVERGE * 1e3:.1f} ms theta RMSE {a["theta_rmse_rad"]:.3e} rad, '
-              f'then {b["theta_rmse_rad"]:.3e} rad, phase {b["phase_rmse_deg"]:.4f} deg')
+        print(f'\n{name} from 10 % of the start state: first {R.CONVERGE * 1e3:.1f} ms theta RMSE {a["theta_rmse_rad"]:.3e} rad '
+              f'(from 50 %: {h[name]["theta_rmse_rad"]:.3e}), phase {a["phase_rmse_deg"]:.4f} deg, amplitude '
+              f'{a["amplitude_rmse_deg"]:.4f} deg; then {b["theta_rmse_rad"]:.3e} rad, phase {b["phase_rmse_deg"]:.4f} deg')
         assert b['theta_rmse_rad'] < 2e-3 and b['phase_rmse_deg'] < 2.0
+    print(f'UKF/EKF over the convergence window: theta {p["UKF"]["theta_rmse_rad"] / p["EKF"]["theta_rmse_rad"]:.3f} '
+          f'(from 50 %: {h["UKF"]["theta_rmse_rad"] / h["EKF"]["theta_rmse_rad"]:.3f})')
+    assert p['UKF']['theta_rmse_rad'] < 0.8 * p['EKF']['theta_rmse_rad']
+    assert abs(h['UKF']['theta_rmse_rad'] / h['EKF']['theta_rmse_rad'] - 1) < 0.1

@@ -299,10 +299,16 @@ def calibrate_delay(rec, ident, i0, i1, step=0.2e-6, skip=0.5e-3, decimate=1, y=
     return float(d), b0, b1
 
 
-def identify(train, rd, noise_y, settle=0.3e-3, decimate=1, y=None, q_iters=8, euler=1, ringdown=None, q_rule='nis'):
+def identify(train, rd, noise_y, settle=0.3e-3, decimate=1, y=None, q_iters=8, euler=1, ringdown=None, q_rule='nis',
+             delay_start=None):
     """The whole identification (dict of the estimator's parameters and the diagnostics).
     y: another readout of the training sweep (the bypass); decimate: a slower DAQ (Ts = decimate*1e-7);
-    ringdown: a previous identify_ringdown result to reuse."""
+    ringdown: a previous identify_ringdown result to reuse; delay_start: the delay at which Q_theta
+    is identified instead of the lumped fit's (a delay already calibrated on this readout by
+    another filter variant: the lumped fit's delay can be far enough off for the Q rule to lose its
+    root — a filter whose Q sits on a bound follows its model rather than the measurement, and the
+    calibration's phase-vs-delay slope then collapses; 'delay_cal_follow' reports that slope as a
+    fraction of a pure time shift's)."""
     ident = dict(ringdown) if ringdown is not None else identify_ringdown(rd)
     i0 = int(round(settle / C.TS))
     i1 = len(train['t'])
@@ -313,6 +319,9 @@ def identify(train, rd, noise_y, settle=0.3e-3, decimate=1, y=None, q_iters=8, e
     ident['R_noise'] = float(np.var(noise_y))
     ident['R'] = max(ident['lumped_fit_rms'] ** 2, ident['R_noise'])
     ident['euler'] = euler
+    ident['delay_lumped'] = ident['delay']
+    if delay_start is not None:
+        ident['delay'] = float(delay_start)
     if q_rule == 'nis':
         q, trace = identify_Q(train, ident, i0, i1, iters=q_iters, decimate=decimate, y=y)
     else:
@@ -320,9 +329,28 @@ def identify(train, rd, noise_y, settle=0.3e-3, decimate=1, y=None, q_iters=8, e
     ident['Q_rule'] = q_rule
     ident['Q_theta'] = q
     ident['Q_trace'] = trace
-    ident['delay_lumped'] = ident['delay']
+    ident['Q_at_bound'] = q_bound_hit(trace) if q_rule == 'nis' else ''
+    d_q = ident['delay']
     ident['delay'], ident['delay_cal_bias0'], ident['delay_cal_bias1'] = calibrate_delay(train, ident, i0, i1, decimate=decimate, y=y)
+    # a pure time shift of the estimate moves its phase by -360 deg per motion period of delay
+    step = 0.2e-6
+    t_m = 2.0 / C.BAND[0]
+    ident['delay_cal_follow'] = float(-(ident['delay_cal_bias1'] - ident['delay_cal_bias0']) / step * t_m / 360.0)
+    ident['delay_Q_at'] = d_q
     return ident
+
+
+def q_bound_hit(trace):
+    """'lower' / 'upper' when identify_Q's bisection (target mean NIS = 1) never crossed its
+    target: every step moved the same way and the result sits at that bound of the bracket (mean
+    NIS below 1 down to the lower bound: the filter's innovations are smaller than R at any Q in
+    the bracket); else ''."""
+    above = [t[1] > 1.0 for t in trace]
+    if trace and all(above):
+        return 'upper'
+    if trace and not any(above):
+        return 'lower'
+    return ''
 
 
 def truth_profile_mismatch(ident, theta_max):

@@ -96,6 +96,21 @@ def table(rec):
     return {name: C.score(rec, r, t_score(rec)) for (_, name), r in zip(FILTERS, rec['est'])}
 
 
+def linearity(rec, ident):
+    """How nonlinear the measurement is over the filters' uncertainty on the test (UKF run, scored
+    window): sigma_theta (rms of sqrt(P_theta)), its ratio to theta0, and the second-order term
+    (1/2)|h''|max P_theta of h = a_cir C0 exp(-(theta/theta0)^2) + .. (|h''| is largest at 0:
+    2|a_cir| C0/theta0^2) against sqrt(R)."""
+    r = rec['est'][1]
+    ok = rec['t'][r['idx']] >= t_score(rec)
+    p = np.asarray(r['P_theta'])[ok]
+    sig = float(np.sqrt(np.mean(p)))
+    h2 = 2.0 * abs(ident['a_cir']) * ident['C0'] / ident['theta0'] ** 2
+    term = 0.5 * h2 * sig ** 2
+    return dict(sigma_theta=sig, sigma_over_theta0=sig / ident['theta0'], curvature_term_V=term,
+                curvature_over_sqrtR=term / math.sqrt(ident['R']))
+
+
 def test_init(rec, ident, sign=1.0, k=None):
     k = rec['k_est'] if k is None else k
     th0, om0 = I.initial_state(rec, k, ident['psd_delay'], ident['psd_bias'], sign=sign)
@@ -129,9 +144,10 @@ def study_point(kind, value, seed=1, quick=False):
       identification and test at that carrier;
     - 'sign': value = +1 or -1: the estimators started from +/- the reference state;
     - 'bypass': value = 0 (AMDM) or 1 (DC transimpedance readout, identified the same way);
-    - 'prior': value = scale of the start state (1: the reference's; 0.5: half the amplitude with a
-      prior that covers the error): metrics over the convergence window (the first CONVERGE s,
-      excluded elsewhere) and after it — where the sigma points spread over the Gaussian's width.
+    - 'prior': value = scale of the start state (1: the reference's; 0.5, 0.25, 0.1: that fraction
+      of it, with a prior that covers the error): metrics over the convergence window (the first
+      CONVERGE s, excluded elsewhere) and after it — where the sigma points spread over the
+      Gaussian's width.
     Returns dict(kind, value, seed, EKF={metrics}, UKF={metrics}, ...)."""
     out = dict(kind=kind, value=value, seed=seed, quick=quick)
     if kind == 'carrier':
@@ -147,14 +163,18 @@ def study_point(kind, value, seed=1, quick=False):
     if kind == 'sampling':
         # explicit Euler (Eq. 82, the estimator's default) and semi-implicit Euler: the explicit
         # step's spurious growth det G - 1 = Ts^2 k/J grows with Ts (4.4e-5 at 10 MHz, 9.4e-3 at 1 MHz)
+        # the semi-implicit variant identifies its Q_theta at the explicit variant's calibrated
+        # delay (not the lumped fit's), then calibrates its own
         dec = int(round(1.0 / (float(value) * C.TS)))
         out['Ts'] = dec * C.TS
+        idn = ident
         for euler, suffix in ((1, ''), (2, '_semi')):
             if dec == 1 and euler == 1:
                 idn = ident
             else:
-                idn = I.identify(train, rd, ny, ringdown=ident, settle=SETTLE, decimate=dec, euler=euler)
-            out['ident' + suffix] = {k: idn[k] for k in ('Q_theta', 'delay')}
+                idn = I.identify(train, rd, ny, ringdown=ident, settle=SETTLE, decimate=dec, euler=euler,
+                                 delay_start=None if euler == 1 else idn['delay'])
+            out['ident' + suffix] = {k: idn.get(k, '') for k in ('Q_theta', 'delay', 'Q_at_bound', 'delay_cal_follow')}
             for fk, name in FILTERS:
                 try:
                     r = C.replay(rec, I.estimator_params(idn, fk, **test_init(rec, idn)), k0, decimate=dec)
@@ -308,10 +328,18 @@ def section(out_dir, quick=False, seed=1):
          ['filter', 'theta_rmse_rad', 'theta_rmse_deg', 'amplitude_rmse_deg', 'amplitude_rmse_deg_dissertation',
           'phase_rmse_deg', 'phase_rmse_deg_dissertation', 'phase_bias_deg', 'periods', 'target_phase_deg'], rows)
     e, u = tab['EKF'], tab['UKF']
+    lin = linearity(rec, ident)
     L += ['', f'UKF/EKF: amplitude {u["amplitude_rmse_deg"] / e["amplitude_rmse_deg"]:.5f}, phase '
-          f'{u["phase_rmse_deg"] / e["phase_rmse_deg"]:.5f} (dissertation 0.125, 0.214): at this operating point the '
-          'sigma points span +-gamma*sigma_theta ~ 1e-3 rad where the identified Gaussian is locally linear, so the '
-          'unscented and the first-order linearisations coincide; the errors are model mismatch and noise, common to both.', '']
+          f'{u["phase_rmse_deg"] / e["phase_rmse_deg"]:.5f} (dissertation 0.125, 0.214). **The UKF does not beat the EKF '
+          f'here**, and why: the filters\' angle uncertainty is sigma_theta = {lin["sigma_theta"]:.2e} rad (rms of '
+          f'sqrt(P_theta) over the scored window), {lin["sigma_over_theta0"]:.1e} of the identified theta0; the '
+          f'second-order term the unscented transform adds to the predicted measurement, (1/2)|h\'\'|P_theta '
+          f'<= {lin["curvature_term_V"]:.2e} V, is {lin["curvature_over_sqrtR"]:.1e} of the measurement noise '
+          f'sqrt(R) = {math.sqrt(ident["R"]):.3f} V. The sigma points sit where the Gaussian is locally linear, so '
+          'the unscented and the first-order linearisations give the same gain; the errors are model mismatch '
+          '(the lumped model\'s residual) and noise, common to both. The dissertation\'s EKF lost 8x in amplitude '
+          'to its linearisation; that needs sigma_theta comparable to theta0 (during acquisition: see the prior '
+          'study), which an identified model at 10 MHz does not leave.', '']
     # parameters
     ptab = [('J [kg m2]', ident['J'], truth['J'], I.TABLE_5_2['J'], 'design value (not identified)'),
             ('k [N m/rad] (mechanical)', ident['k'], truth['k_mech'], I.TABLE_5_2['k'], 'ring-down k_eff - V_bias^2 C0/theta0^2'),
@@ -362,9 +390,10 @@ def section(out_dir, quick=False, seed=1):
                   converge=CONVERGE, identified={k: (float(v) if isinstance(v, (int, float, np.floating)) else v)
                                                  for k, v in ident.items() if not k.startswith('_') and k != 'Q_trace'},
                   table_5_3={k: {m: float(x) for m, x in v.items()} for k, v in tab.items()},
-                  train_phase_bias_vs_truth_deg=st['phase_bias_deg'], train_phase_bias_vs_reference_deg=sr['phase_bias_deg'])
+                  train_phase_bias_vs_truth_deg=st['phase_bias_deg'], train_phase_bias_vs_reference_deg=sr['phase_bias_deg'],
+                  linearity=lin)
     # studies
-    studies = dict(sign=[1, -1], bypass=[0, 1], prior=[1.0, 0.5], sampling=[1e6, 2e6, 5e6, 10e6],
+    studies = dict(sign=[1, -1], bypass=[0, 1], prior=[1.0, 0.5, 0.25, 0.1], sampling=[1e6, 2e6, 5e6, 10e6],
                    carrier=[3.0, 6.0] if quick else [1.5, 3.0, 6.0, 12.0])
     res = {}
     for kind, values in studies.items():
@@ -400,12 +429,19 @@ def section(out_dir, quick=False, seed=1):
           f'(against +theta_true) theta RMSE {sg["EKF_unaligned"]["theta_rmse_rad"]:.3e} rad and '
           f'{sg["EKF_unaligned"]["n_paired"]} of {sg["EKF_unaligned"]["n_periods"]} periods paired. Every metric here '
           'aligns by the sign of the start state (the sign the reference gives).', '']
-    pr = res['prior'][1]
-    L += [f'Convergence (study prior; the window of the first {CONVERGE * 1e3:.1f} ms, excluded from the table): started at '
-          f'half the reference amplitude with a prior covering the error, theta RMSE EKF {pr["EKF"]["theta_rmse_rad"]:.3e} rad, '
-          f'UKF {pr["UKF"]["theta_rmse_rad"]:.3e} rad; afterwards both {pr["EKF_after"]["theta_rmse_rad"]:.3e} / '
-          f'{pr["UKF_after"]["theta_rmse_rad"]:.3e} rad. Only while sigma_theta is comparable to theta0 does the unscented '
-          'transform differ from the linearisation.', '']
+    conv = []
+    for pr in res['prior']:
+        e, u = pr['EKF'], pr['UKF']
+        conv.append(f'start at {pr["value"]:g} x the reference state: theta RMSE EKF {e["theta_rmse_rad"]:.2e} / UKF '
+                    f'{u["theta_rmse_rad"]:.2e} rad, phase {e["phase_rmse_deg"]:.4f} / {u["phase_rmse_deg"]:.4f} deg, '
+                    f'amplitude {e["amplitude_rmse_deg"]:.4f} / {u["amplitude_rmse_deg"]:.4f} deg')
+    last = res['prior'][-1]
+    L += [f'Convergence (study prior; the window of the first {CONVERGE * 1e3:.1f} ms, excluded from the table, '
+          f'{last["EKF"]["n_phase"]} periods; the prior covers the start error): ' + '; '.join(conv) + '. '
+          f'Afterwards every start gives the table\'s figures (from {last["value"]:g}: theta RMSE '
+          f'{last["EKF_after"]["theta_rmse_rad"]:.3e} / {last["UKF_after"]["theta_rmse_rad"]:.3e} rad). This is where the '
+          'UKF pays: while sigma_theta is comparable to theta0 its sigma points see the curvature of the Gaussian '
+          'that the EKF\'s linearisation misses.', '']
     bp = res['bypass'][1]
     L += [f'Bypass: a DC transimpedance readout of the same electrodes under the same drive carries a feedthrough '
           f'R_f dV/dt (C_s + C_p) of {bp["feedthrough_rms_V"]:.3f} V rms against a motion signal R_f V C_s\' omega of '
