@@ -1,7 +1,8 @@
 //! Cost per sample of the case-C scanner estimators (`estimation::scanner`): EKF and UKF, as
 //! the bare filter step (`ScannerModel::{ekf,ukf}_step`: predict + update on an estimate
 //! value) and as the streaming `ScannerEstimator::step` (drive ring for the 17.58 µs delay,
-//! period metrics), plus the on-demand `predict_ahead` over the delay. Real time at 10 MHz
+//! period metrics, the streaming present-time estimate — everything the FMU does per sample),
+//! plus the exact `predict_ahead` over the delay that the streaming one replaces. Real time at 10 MHz
 //! needs < 100 ns per sample on one core. A counting allocator checks that no timed loop
 //! allocates (the binary exits with status 1 if one does).
 //!

@@ -769,6 +769,11 @@ pub struct StepReport {
     pub period: Option<Period>,
 }
 
+/// The streaming present-time estimate is recomputed exactly every this many windows (lag + 1
+/// samples): the amortised cost of the exact loop is 1/PRESENT_RESYNC model steps per sample,
+/// and the first-order error of the slide accumulates in between (`streaming_present_…` test).
+const PRESENT_RESYNC: u64 = 4;
+
 /// The streaming estimator: the model, the delayed posterior, the drive ring and the period
 /// metrics of the estimate. One call of [`step`](Self::step) per sample; allocation-free after
 /// `new`; serialisable (FMU state).
@@ -787,6 +792,19 @@ pub struct ScannerEstimator {
     head: usize,
     stats: FilterStats,
     metrics: PeriodMetrics,
+    /// The present-time estimate at t_n (what [`predict_ahead`](Self::predict_ahead) computes),
+    /// maintained incrementally ([`present`](Self::present)).
+    present: Estimate,
+    /// Jacobian of the window's propagation, ∂x_n/∂x_j, and its accumulated process noise W
+    /// (P_present = Φ·P_j·Φᵀ + W).
+    phi: Matrix2<f64>,
+    w: Matrix2<f64>,
+    /// G_i of the window's step with drive i, in the drive ring's slots.
+    jac: Vec<Matrix2<f64>>,
+    /// incremental steps since the last exact recomputation
+    since_sync: u64,
+    /// b of Q = Q_theta·b·bᵀ (Eq. 84): (Ts²/2, Ts)
+    q_b: Vector2<f64>,
 }
 
 impl ScannerEstimator {
@@ -808,6 +826,12 @@ impl ScannerEstimator {
             head: 0,
             stats: FilterStats::default(),
             metrics: PeriodMetrics::new(metrics)?,
+            present: params.initial_estimate(),
+            phi: Matrix2::identity(),
+            w: Matrix2::zeros(),
+            jac: vec![Matrix2::identity(); model.lag + 2],
+            since_sync: 0,
+            q_b: Vector2::new(0.5 * params.Ts * params.Ts, params.Ts),
             model,
         })
     }
@@ -824,6 +848,13 @@ impl ScannerEstimator {
         self.head = src.head;
         self.stats = src.stats;
         self.metrics.copy_from(&src.metrics);
+        self.present = src.present;
+        self.phi = src.phi;
+        self.w = src.w;
+        self.jac.clear();
+        self.jac.extend_from_slice(&src.jac);
+        self.since_sync = src.since_sync;
+        self.q_b = src.q_b;
     }
 
     /// Moves sample 0 to `t_start`; only before the first sample.
@@ -852,6 +883,11 @@ impl ScannerEstimator {
         self.drive.iter_mut().for_each(|v| *v = f64::NAN);
         self.stats = FilterStats::default();
         self.metrics.reset();
+        self.present = self.est;
+        self.phi = Matrix2::identity();
+        self.w = Matrix2::zeros();
+        self.jac.iter_mut().for_each(|g| *g = Matrix2::identity());
+        self.since_sync = 0;
     }
 
     pub fn model(&self) -> &ScannerModel {
@@ -929,13 +965,86 @@ impl ScannerEstimator {
     /// The estimate at the next sample instant t_n given every sample so far: the delayed
     /// posterior propagated with the stored drive (EKF prediction: mean through g, covariance
     /// through G·P·Gᵀ + Q, for both filters) — the FMU's output at t + h. Costs lag + 1 model
-    /// steps; before any update it is the initial state propagated open loop.
+    /// steps; before any update it is the initial state propagated open loop. The streaming
+    /// [`present`](Self::present) is the same estimate maintained at O(1) per sample.
     pub fn predict_ahead(&self) -> Estimate {
         let mut e = self.est;
         for i in self.j_est()..self.n {
             e = self.model.ekf_predict(&e, self.drive_at(i));
         }
         e
+    }
+
+    /// [`predict_ahead`](Self::predict_ahead), maintained incrementally by [`step`](Self::step):
+    /// when the window [j, n) slides by one sample and the filter moves the delayed estimate
+    /// from ξ_j = g(x_{j−1}⁺) to x_j⁺, the exact answer is F(x_j⁺) with F the window's
+    /// propagation, and F(ξ_j) is the previous present estimate propagated one more step; so
+    ///
+    /// ```text
+    /// x_n ≈ g(x_{n−1}, V_{n−1}) + Φ·(x_j⁺ − ξ_j),      Φ ← G_{n−1}·Φ·G_{j−1}⁻¹
+    /// P_n = Φ·P_j⁺·Φᵀ + W,                           W ← G_{n−1}·W·G_{n−1}ᵀ + Q − Φ·Q·Φᵀ
+    /// ```
+    ///
+    /// (first order in the correction x_j⁺ − ξ_j, which is one Kalman gain times an innovation;
+    /// Φ and W slide by one Jacobian in and one out). Every 4·(lag + 1) samples, during the warm-up,
+    /// and whenever an update is not a plain slide, it is recomputed exactly (the loop of
+    /// `predict_ahead`, which also refills the Jacobians). Cost: two model steps, a 2×2 inverse
+    /// and a few 2×2 products per sample, plus one amortised exact step; a test bounds its
+    /// distance to `predict_ahead`.
+    #[inline]
+    pub fn present(&self) -> &Estimate {
+        &self.present
+    }
+
+    /// The exact recomputation of [`present`](Self::present) (and of Φ, W and the window's
+    /// Jacobians).
+    fn resync_present(&mut self) {
+        let mut e = self.est;
+        let mut phi = Matrix2::identity();
+        let mut w = Matrix2::zeros();
+        let Q = self.model.Q;
+        for i in self.j_est()..self.n {
+            let (x, G) = self.model.transition_linearized(&e.x, self.drive_at(i));
+            e = Estimate { x, P: symmetrize(&(G * e.P * G.transpose() + Q)) };
+            phi = G * phi;
+            w = G * w * G.transpose() + Q;
+            let s = self.slot(i);
+            self.jac[s] = G;
+        }
+        self.present = e;
+        self.phi = phi;
+        self.w = symmetrize(&w);
+        self.since_sync = 0;
+    }
+
+    /// Advances `present` after a committed sample; `xi`: ξ_j = g(x_{j−1}⁺, V_{j−1}) when the
+    /// sample slid the window by one (None: recompute exactly).
+    #[inline]
+    fn advance_present(&mut self, xi: Option<Vector2<f64>>) {
+        let lag = self.model.lag as u64;
+        let Some(xi) = xi else { return self.resync_present() };
+        if self.since_sync >= PRESENT_RESYNC * (lag + 1) || self.n < lag + 3 {
+            return self.resync_present();
+        }
+        let j = self.j_est();
+        let g_out = self.jac[self.slot(j - 1)];
+        let det = g_out[(0, 0)] * g_out[(1, 1)] - g_out[(0, 1)] * g_out[(1, 0)];
+        if !(det.abs() > 1e-12) {
+            return self.resync_present();
+        }
+        let g_out_inv = Matrix2::new(g_out[(1, 1)], -g_out[(0, 1)], -g_out[(1, 0)], g_out[(0, 0)]) / det;
+        let v_front = self.drive_at(self.n - 1);
+        let (x_front, g_in) = self.model.transition_linearized(&self.present.x, v_front);
+        let s = self.slot(self.n - 1);
+        self.jac[s] = g_in;
+        self.phi = g_in * self.phi * g_out_inv;
+        // Q = Q_theta·b·bᵀ (Eq. 84, rank one): Φ·Q·Φᵀ = Q_theta·(Φb)(Φb)ᵀ
+        let pb = self.phi * self.q_b;
+        self.w = g_in * self.w * g_in.transpose() + self.model.Q - pb * pb.transpose() * self.model.params.Q_theta;
+        let x = x_front + self.phi * (self.est.x - xi);
+        let P = symmetrize(&(self.phi * self.est.P * self.phi.transpose() + self.w));
+        self.present = Estimate { x, P };
+        self.since_sync += 1;
     }
 
     /// One sample: the drive `v` [V] and the measurement `y` [V] at t_n (both as set at the
@@ -953,22 +1062,26 @@ impl ScannerEstimator {
             self.push_drive(v);
             self.stats.samples += 1;
             self.stats.warmup += 1;
+            self.resync_present();
             return Ok(StepReport { info: None, period: None });
         }
         let j = k - lag;
-        let (est, info) = if j == 0 {
+        let (est, info, xi) = if j == 0 {
             // the initial estimate is at t_0: nothing to predict yet, only the update
-            match self.model.params.filter {
+            let (e, i) = match self.model.params.filter {
                 FilterKind::Ekf => self.model.ekf_update(&self.est, y)?,
                 FilterKind::Ukf => self.ukf_update_only(y)?,
-            }
+            };
+            (e, i, None)
         } else {
             let v_prev = self.drive_at(j - 1);
-            self.model.step(self.model.params.filter, &self.est, v_prev, y)?
+            let (e, i) = self.model.step(self.model.params.filter, &self.est, v_prev, y)?;
+            (e, i, Some(self.model.transition(&self.est.x, v_prev)))
         };
         // commit
         self.push_drive(v);
         self.est = est;
+        self.advance_present(xi);
         let s = &mut self.stats;
         s.samples += 1;
         s.updates += info.fused as u64;
@@ -1162,6 +1275,40 @@ mod tests {
             P_omega_init: (0.1 * tr.A * wn).powi(2),
             Q_theta: Q_TEST,
             ..ScannerParams::default()
+        }
+    }
+
+    /// The streaming present-time estimate equals `predict_ahead` (the exact propagation of the
+    /// delayed posterior over the window) at every sample, for both filters, from a start 20 %
+    /// off (large corrections while converging) through 3 ms of tracking: |Δθ| and |Δω| within
+    /// 1 % of the estimate's σ, P within 1e-3 relative (measured 2.4e-3 σ, 1.8e-3 σ, 3.4e-4 for
+    /// the EKF: the first-order error of the slide between the exact recomputations).
+    /// Also across an FMU-style rollback (copy_from) and a NaN measurement (skipped update).
+    #[test]
+    fn streaming_present_equals_predict_ahead() {
+        let tr = Truth { A: 0.0625, psi: 0.9 };
+        for filter in [FilterKind::Ekf, FilterKind::Ukf] {
+            let p = params(filter, DELAY, tr, 0.2);
+            let r = record(&p, tr, DELAY, 3e-3, 11);
+            let mut f = ScannerEstimator::new(p, 0.0).expect("estimator");
+            let mut backup = f.clone();
+            let (mut dth, mut dom, mut dp) = (0.0f64, 0.0f64, 0.0f64);
+            for k in 0..r.v.len() {
+                let y = if k == 20_000 { f64::NAN } else { r.y[k] };
+                if k == 15_000 {
+                    // a rolled-back step: the state is restored and the sample replayed
+                    backup.copy_from(&f);
+                    f.step(r.v[k], r.y[k] + 1.0).expect("step");
+                    f.copy_from(&backup);
+                }
+                f.step(r.v[k], y).expect("step");
+                let (a, b) = (*f.present(), f.predict_ahead());
+                dth = dth.max((a.x[0] - b.x[0]).abs() / b.P[(0, 0)].sqrt());
+                dom = dom.max((a.x[1] - b.x[1]).abs() / b.P[(1, 1)].sqrt());
+                dp = dp.max(((a.P - b.P).abs().max() / b.P.abs().max()).abs());
+            }
+            println!("{filter:?}: streaming present vs predict_ahead: max |dtheta|/sigma {dth:.2e}, |domega|/sigma {dom:.2e}, |dP|/|P| {dp:.2e}");
+            assert!(dth < 1e-2 && dom < 1e-2 && dp < 1e-3, "{filter:?}: {dth} {dom} {dp}");
         }
     }
 
