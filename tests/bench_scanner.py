@@ -205,7 +205,7 @@ def main():
         print(f"{name:<6} {ns_py / 1e3:>9.1f} us {core:>8.1f} ns {step:>8.1f} ns {ns_py / core:>8.0f}x {ns_py / step:>10.0f}x "
               f"{'yes' if step < 100.0 else 'NO':>10}")
     print("(Rust step: ScannerModel::{ekf,ukf}_step, the work filterpy does; Rust est.: ScannerEstimator::step with "
-          "the delay ring and the period metrics; goal >= 1000x, real time at 10 MHz < 100 ns)")
+          "the delay ring, the period metrics and the streaming present-time estimate, all the FMU does per sample; goal >= 1000x, real time at 10 MHz < 100 ns)")
 
     # same model, same data: the estimates agree to rounding (the EKF's Joseph form and the UKF's
     # sigma points, weights and reuse of the propagated points are the same algorithms)
