@@ -579,11 +579,19 @@ impl ScannerModel {
     /// measurement that reflects t_j).
     #[inline]
     pub fn ekf_step(&self, post: &Estimate, v: f64, y: f64) -> Result<(Estimate, UpdateInfo), EkfError> {
+        let mut xi = Vector2::zeros();
+        self.ekf_step_xi(post, v, y, &mut xi)
+    }
+
+    /// [`ekf_step`](Self::ekf_step) that also writes the prior mean g(x⁺, V) into `xi`.
+    #[inline(always)]
+    fn ekf_step_xi(&self, post: &Estimate, v: f64, y: f64, xi: &mut Vector2<f64>) -> Result<(Estimate, UpdateInfo), EkfError> {
         check_measurement(y)?;
         // = ekf_predict then ekf_update, sharing exp(−(θ/θ0)²) between them
         let th = post.x[0];
         let e = self.gauss(th);
         let (x, G) = self.transition_linearized_with(&post.x, v, e);
+        *xi = x;
         let prior = Estimate { x, P: symmetrize(&(G * post.P * G.transpose() + self.Q)) };
         let mut info = UpdateInfo::default();
         if y.is_nan() {
@@ -617,15 +625,23 @@ impl ScannerModel {
     /// the EKF fallback fails too.
     #[inline]
     pub fn ukf_step(&self, post: &Estimate, v: f64, y: f64) -> Result<(Estimate, UpdateInfo), EkfError> {
+        let mut xi = Vector2::zeros();
+        self.ukf_step_xi(post, v, y, &mut xi)
+    }
+
+    /// [`ukf_step`](Self::ukf_step) that also writes g(x⁺, V) (the central sigma point
+    /// propagated) into `xi`.
+    #[inline]
+    fn ukf_step_xi(&self, post: &Estimate, v: f64, y: f64, xi: &mut Vector2<f64>) -> Result<(Estimate, UpdateInfo), EkfError> {
         check_measurement(y)?;
         let mut info = UpdateInfo::default();
         if let Some((l, repaired)) = self.sigma_factor(&post.P) {
             info.cholesky_repair = repaired;
-            if let Some(est) = self.ukf_core(&post.x, l, v, y, &mut info) {
+            if let Some(est) = self.ukf_core(&post.x, l, v, y, &mut info, xi) {
                 return Ok((est, info));
             }
         }
-        let (est, mut fb) = self.ekf_step(post, v, y)?;
+        let (est, mut fb) = self.ekf_step_xi(post, v, y, xi)?;
         fb.cholesky_repair = info.cholesky_repair;
         fb.joseph_repair = info.joseph_repair;
         fb.ekf_fallback = true;
@@ -635,7 +651,7 @@ impl ScannerModel {
     /// The unscented predict + update from mean x and Cholesky factor l of P. None: the result
     /// is unusable even after the Joseph repair (the caller falls back to the EKF).
     #[inline]
-    fn ukf_core(&self, x: &Vector2<f64>, l: (f64, f64, f64), v: f64, y: f64, info: &mut UpdateInfo) -> Option<Estimate> {
+    fn ukf_core(&self, x: &Vector2<f64>, l: (f64, f64, f64), v: f64, y: f64, info: &mut UpdateInfo, xi: &mut Vector2<f64>) -> Option<Estimate> {
         let w = &self.weights;
         let Ts = self.params.Ts;
         let (th, om) = (x[0], x[1]);
@@ -661,6 +677,7 @@ impl ScannerModel {
             let tb = (self.c_delay * *Xi)[(0, 0)];
             *Yi = self.aC0 * e * exp_near_zero(-(tb - t) * (tb + t) * inv) + self.y_bias;
         }
+        *xi = X[0];
         let xm = X[0] * w.wm0 + (X[1] + X[2] + X[3] + X[4]) * w.wi;
         let ym = w.wm0 * Y[0] + w.wi * (Y[1] + Y[2] + Y[3] + Y[4]);
         let mut Pm = self.Q;
@@ -1075,8 +1092,12 @@ impl ScannerEstimator {
             (e, i, None)
         } else {
             let v_prev = self.drive_at(j - 1);
-            let (e, i) = self.model.step(self.model.params.filter, &self.est, v_prev, y)?;
-            (e, i, Some(self.model.transition(&self.est.x, v_prev)))
+            let mut xi = Vector2::zeros();
+            let (e, i) = match self.model.params.filter {
+                FilterKind::Ekf => self.model.ekf_step_xi(&self.est, v_prev, y, &mut xi)?,
+                FilterKind::Ukf => self.model.ukf_step_xi(&self.est, v_prev, y, &mut xi)?,
+            };
+            (e, i, Some(xi))
         };
         // commit
         self.push_drive(v);
