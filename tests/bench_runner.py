@@ -38,22 +38,7 @@ from fmpy.ssp.ssd import read_ssv  # noqa: E402
 
 from memscosim import RESULTS, case_a_cosim as cc, runner, ssp  # noqa: E402
 
-_FMPY_SET_VALUE = fmpy_ssp.set_value
-
-
-def _set_value(component, name, value):
-    """fmpy 0.3.32's set_value cannot set Strings and reads every Boolean literal as true
-    (see tests/test_ssp.py); everything else is fmpy's."""
-    v = component.variables[name]
-    if v.type == 'String':
-        component.fmu.setString([v.valueReference], [str(value)])
-    elif v.type == 'Boolean' and isinstance(value, str):
-        component.fmu.setBoolean([v.valueReference], [value.strip() in ('true', '1')])
-    else:
-        _FMPY_SET_VALUE(component, name, value)
-
-
-fmpy_ssp.set_value = _set_value
+fmpy_ssp.set_value = ssp.fmpy_set_value  # Strings and Boolean literals (memscosim.ssp)
 
 
 def plant_only(system):

@@ -10,7 +10,7 @@ Jacobi loop (every connector starts at 0.0; each component gets its inputs, step
 then all connections copy outputs to inputs; `time += step` while `time < stop`). Its
 `set_value` sets String parameters not at all (it raises) and turns every Boolean literal into
 True (`'false' != 0.0`); the package needs a String (the scanner's `model`), so the test
-replaces that one function with one that handles both - everything else is fmpy's.
+replaces that one function with `ssp.fmpy_set_value`, which handles both - everything else is fmpy's.
 
 Cases B and C are the packages this branch can build (drive, plant, circuit): their estimator
 FMUs are added by the case issues (ssp.py, _case_b / _case_c)."""
@@ -40,20 +40,6 @@ def packages(tmp_path_factory):
     return {c: (ssp.write(s, out_dir=str(d)), s) for c, s in systems.items()}
 
 
-def _set_value(component, name, value):
-    """fmpy.ssp.simulation.set_value with xs:boolean literals and Strings (see the docstring)."""
-    v = component.variables[name]
-    if v.type == 'String':
-        component.fmu.setString([v.valueReference], [str(value)])
-    elif v.type == 'Boolean' and isinstance(value, str):
-        component.fmu.setBoolean([v.valueReference], [value.strip() in ('true', '1')])
-    else:
-        _FMPY_SET_VALUE(component, name, value)
-
-
-_FMPY_SET_VALUE = fmpy_ssp.set_value
-
-
 @pytest.mark.parametrize('case', sorted(RUNS))
 def test_package_is_valid_ssp_and_self_contained(packages, case):
     path, system = packages[case]
@@ -81,7 +67,7 @@ def test_package_is_valid_ssp_and_self_contained(packages, case):
 def test_fmpy_ssp_gives_the_runners_results(packages, case, monkeypatch):
     (path, system), stop = packages[case], RUNS[case]
     h = system['step']
-    monkeypatch.setattr(fmpy_ssp, 'set_value', _set_value)
+    monkeypatch.setattr(fmpy_ssp, 'set_value', ssp.fmpy_set_value)
     ps = read_ssv(path, resource=f'resources/case_{case}.ssv')
     ref = fmpy_ssp.simulate_ssp(path, stop_time=stop, step_size=h, parameter_set=ps)
     res, summary = runner.run(path, stop_time=stop, step=h, master='jacobi')
@@ -147,7 +133,7 @@ def test_estimator_completes_the_system(tmp_path, monkeypatch, case, ident):
     stop = RUNS[case]
     res, _ = runner.run(path, stop_time=stop)
     assert np.all(np.isfinite(res['estimator.theta'])) and np.any(res['estimator.P_theta'] != res['estimator.P_theta'][0])
-    monkeypatch.setattr(fmpy_ssp, 'set_value', _set_value)
+    monkeypatch.setattr(fmpy_ssp, 'set_value', ssp.fmpy_set_value)
     ps = read_ssv(path, resource=f'resources/case_{case}.ssv')
     ref = fmpy_ssp.simulate_ssp(path, stop_time=stop, step_size=system['step'], parameter_set=ps)
     jac, _ = runner.run(path, stop_time=stop, master='jacobi')

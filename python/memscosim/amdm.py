@@ -9,7 +9,7 @@ import subprocess
 import numpy as np
 
 from . import ROOT, fmu_path
-from .output import pyplot
+from .output import pyplot, save_figure
 from .slave import Slave
 
 F_DR = 31.1e3          # drive frequency [Hz] (Table 5.1 range 31.10-31.15 kHz)
@@ -144,6 +144,4 @@ def plot_spectra(res, path):
         ax.set_title(f'{name} (DC {dc:.3g} V); dotted: bands of Eq. 97-103')
         ax.set_ylabel('amplitude [V]')
     axes[-1].set_xlabel('frequency [kHz]')
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)

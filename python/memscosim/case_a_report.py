@@ -13,7 +13,7 @@ from .case_a_compare import compare
 from .case_a_cosim import CH
 from .case_a_ident import (ETA_NOM, LDV_BIAS, LDV_DELAY, LDV_NOISE, SENSOR_NOISE, K_FT, TRUE_FOR_REPORT, evaluate,
                            identify, load_params, sensor_model_cycle, true_dn)
-from .output import pyplot, write_csv
+from .output import pyplot, save_figure, write_csv
 
 TEMPS = (22.9, 35.7)
 
@@ -54,9 +54,7 @@ def plot_nyquist(res, path):
     ax.axis('equal')
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
 
 
 def plot_profiles(res, path):
@@ -77,9 +75,7 @@ def plot_profiles(res, path):
         ax.set_title(f'Fig. 3.13 — channel {c}, one 1700 Hz cycle')
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
 
 
 def plot_omega(res, path):
@@ -102,9 +98,7 @@ def plot_omega(res, path):
     b.legend(fontsize=8)
     for x in (a, b):
         x.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
 
 
 def plot_calibration(res, path):
@@ -124,9 +118,7 @@ def plot_calibration(res, path):
     ax.set_title('Fig. 3.15 — gyro calibration lines')
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
 
 
 def section(out_dir, quick, scheduler=None, workers=None):

@@ -31,7 +31,7 @@ from .case_a_cosim import CH, TS
 from .case_a_ident import (ETA_NOM, F_DRIVE, LDV_BIAS, LDV_DELAY, LDV_NOISE, TRUE_FOR_REPORT, correct_ldv,
                            feedthrough_cancel, feedthrough_experiment, identify_gap_gain,
                            run_estimator_offline, true_dn)
-from .output import pyplot
+from .output import pyplot, save_figure
 
 MECHANISMS = ('D_n', 'eta', 'stochastic')
 SETTINGS = dict(temperature=22.9, ident_record=0.2, trial_record=0.08, amps=(1.0, 1.15, 1.3), Q=3.3e-5,
@@ -162,9 +162,7 @@ def plot(summary, path):
     ax.set_title('Fig. 3.16 — scale-factor error vs sensor noise')
     ax.grid(True, which='both', alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
     return path
 
 

@@ -28,7 +28,7 @@ import numpy as np
 from . import RESULTS
 from . import case_b_cosim as C
 from . import case_b_ident as I
-from .output import pyplot, write_rows
+from .output import pyplot, save_figure, write_rows
 
 TABLE_4_3 = dict(EKF=[0.0050, 0.0029, 0.0026, 0.0025, 0.0034], HYB=[0.0047, 0.0023, 0.0019, 0.0018, 0.0029],
                  EKF_th=[0.0055, 0.0051, 0.0050, 0.0049, 0.0051], HYB_th=[0.0041, 0.0045, 0.0049, 0.0045, 0.0045],
@@ -413,10 +413,7 @@ def plots(out_dir, ex, st):
     ax[1].set_ylabel('h_cap [V·s/rad]')
     ax[1].legend(fontsize=8)
     ax[1].set_title('Fig. 4.5b: identified sensor gain')
-    fig.tight_layout()
-    files.append('case_b_fig4_5.png')
-    fig.savefig(os.path.join(out_dir, files[-1]), dpi=110)
-    plt.close(fig)
+    files.append(save_figure(fig, os.path.join(out_dir, 'case_b_fig4_5.png')))
     # Fig. 4.6 a/b
     fig, ax = plt.subplots(1, 2, figsize=(12, 4))
     for kind in ('fs_x0.1', 'fs_x1', 'fs_x10'):
@@ -436,10 +433,7 @@ def plots(out_dir, ex, st):
     ax[1].set_ylabel('var(e_θ,th) [rad²]')
     ax[1].set_title('Fig. 4.6b: vs maximum gain slope')
     ax[1].legend(fontsize=8)
-    fig.tight_layout()
-    files.append('case_b_fig4_6.png')
-    fig.savefig(os.path.join(out_dir, files[-1]), dpi=110)
-    plt.close(fig)
+    files.append(save_figure(fig, os.path.join(out_dir, 'case_b_fig4_6.png')))
     # Fig. 4.9: distributions of e_theta,th per segment with normal fits
     from scipy import stats
     det = ex['det']
@@ -453,10 +447,7 @@ def plots(out_dir, ex, st):
         ax[s].plot(x, stats.norm.pdf(x, e.mean(), e.std()), 'r')
         ax[s].set_title(f'segment {s + 1} (SNR {ex["snr"][s]:.1f})', fontsize=9)
         ax[s].set_xlabel('e_θ,th [mrad]')
-    fig.tight_layout()
-    files.append('case_b_fig4_9.png')
-    fig.savefig(os.path.join(out_dir, files[-1]), dpi=110)
-    plt.close(fig)
+    files.append(save_figure(fig, os.path.join(out_dir, 'case_b_fig4_9.png')))
     # Fig. 4.10: detections and estimates of the first test trial
     rec, runs = ex['first']
     t = (rec['t'] - rec['t_cut']) * 1e3
@@ -482,10 +473,7 @@ def plots(out_dir, ex, st):
     ax[2].set_xlim(0, 80)
     ax[2].set_xlabel('time after the cut [ms]')
     ax[2].legend(fontsize=8)
-    fig.tight_layout()
-    files.append('case_b_fig4_10.png')
-    fig.savefig(os.path.join(out_dir, files[-1]), dpi=110)
-    plt.close(fig)
+    files.append(save_figure(fig, os.path.join(out_dir, 'case_b_fig4_10.png')))
     # Fig. 4.11 / 4.12
     fig, ax = plt.subplots(1, 2, figsize=(12, 4))
     sg = [r['sigma'] for r in st['sigma_dog']]
@@ -501,10 +489,7 @@ def plots(out_dir, ex, st):
     ax[1].set_title('Fig. 4.12')
     for a in ax:
         a.legend(fontsize=8)
-    fig.tight_layout()
-    files.append('case_b_fig4_11_12.png')
-    fig.savefig(os.path.join(out_dir, files[-1]), dpi=110)
-    plt.close(fig)
+    files.append(save_figure(fig, os.path.join(out_dir, 'case_b_fig4_11_12.png')))
     return files
 
 

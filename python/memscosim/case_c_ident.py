@@ -282,7 +282,8 @@ def calibrate_delay(rec, ident, i0, i1, step=0.2e-6, skip=0.5e-3, decimate=1, y=
     """The circuit's delay calibrated from steady state (section 6.5): the EKF on the training rows
     with the lumped fit's delay d and with d + step; the mean phase error of its periods against the
     periods of the corrected reference (computed by the FMU from theta_ref) is linear in the delay
-    near d; the delay where it vanishes is returned with the two measured biases."""
+    near d; the delay where it vanishes is returned with the two measured biases and the slope as a
+    fraction of a pure time shift's (1: the estimate follows the measurement's timing; near 0: its model)."""
     thc = corrected_ref(rec['theta_psd'], ident['psd_delay'], ident['psd_bias'])
     th0, om0 = initial_state(rec, i0, ident['psd_delay'], ident['psd_bias'])
     P0 = dict(theta_init=th0, omega_init=om0, P_theta_init=(5 * PSD['sigma']) ** 2, P_omega_init=100.0 ** 2)
@@ -296,7 +297,9 @@ def calibrate_delay(rec, ident, i0, i1, step=0.2e-6, skip=0.5e-3, decimate=1, y=
     b0, b1 = bias(d0), bias(d0 + step)
     slope = (b1 - b0) / step
     d = d0 - b0 / slope if slope != 0 and math.isfinite(slope) else d0
-    return float(d), b0, b1
+    # a pure time shift of the estimate moves its phase by -360 deg per motion period of delay
+    follow = float(-slope * (2.0 / C.BAND[0]) / 360.0)
+    return float(d), b0, b1, follow
 
 
 def identify(train, rd, noise_y, settle=0.3e-3, decimate=1, y=None, q_iters=8, euler=1, ringdown=None, q_rule='nis',
@@ -331,11 +334,8 @@ def identify(train, rd, noise_y, settle=0.3e-3, decimate=1, y=None, q_iters=8, e
     ident['Q_trace'] = trace
     ident['Q_at_bound'] = q_bound_hit(trace) if q_rule == 'nis' else ''
     d_q = ident['delay']
-    ident['delay'], ident['delay_cal_bias0'], ident['delay_cal_bias1'] = calibrate_delay(train, ident, i0, i1, decimate=decimate, y=y)
-    # a pure time shift of the estimate moves its phase by -360 deg per motion period of delay
-    step = 0.2e-6
-    t_m = 2.0 / C.BAND[0]
-    ident['delay_cal_follow'] = float(-(ident['delay_cal_bias1'] - ident['delay_cal_bias0']) / step * t_m / 360.0)
+    (ident['delay'], ident['delay_cal_bias0'], ident['delay_cal_bias1'],
+     ident['delay_cal_follow']) = calibrate_delay(train, ident, i0, i1, decimate=decimate, y=y)
     ident['delay_Q_at'] = d_q
     return ident
 

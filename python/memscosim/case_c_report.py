@@ -23,7 +23,7 @@ import numpy as np
 
 from . import case_c as C
 from . import case_c_ident as I
-from .output import pyplot, write_rows
+from .output import pyplot, save_figure, write_rows
 
 SIZES = {False: dict(train=20.3e-3, test=20.3e-3), True: dict(train=2.3e-3, test=3.3e-3)}
 SETTLE = 0.3e-3        # AMDM filters' start-up, not used
@@ -167,7 +167,6 @@ def study_point(kind, value, seed=1, quick=False):
         # delay (not the lumped fit's), then calibrates its own
         dec = int(round(1.0 / (float(value) * C.TS)))
         out['Ts'] = dec * C.TS
-        idn = ident
         for euler, suffix in ((1, ''), (2, '_semi')):
             if dec == 1 and euler == 1:
                 idn = ident
@@ -242,10 +241,7 @@ def _plots(out_dir, ident, rd, rec, mm):
     ax.set_ylabel('C_s [pF]')
     ax.set_title('Fig. 5.7 (ours): capacitance profile')
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    files.append('case_c_fig5_7_capacitance.png')
-    fig.savefig(os.path.join(out_dir, files[-1]), dpi=110)
-    plt.close(fig)
+    files.append(save_figure(fig, os.path.join(out_dir, 'case_c_fig5_7_capacitance.png')))
     # Fig. 5.8: drive, angle, sensing output over 0.25 ms of the test
     k0 = rec['k_est']
     sl = slice(k0 + int(CONVERGE / C.TS), k0 + int((CONVERGE + 0.25e-3) / C.TS))
@@ -269,10 +265,7 @@ def _plots(out_dir, ident, rd, rec, mm):
     axs[2].set_xlabel('time [ms]')
     axs[2].legend(fontsize=7)
     axs[0].set_title('Fig. 5.8 (ours): drive, angle, sensing output')
-    fig.tight_layout()
-    files.append('case_c_fig5_8_estimates.png')
-    fig.savefig(os.path.join(out_dir, files[-1]), dpi=110)
-    plt.close(fig)
+    files.append(save_figure(fig, os.path.join(out_dir, 'case_c_fig5_8_estimates.png')))
     # Fig. 5.9: per-period amplitude and phase
     fig, axs = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     ref = rec['est'][0]['ref_periods']
@@ -290,10 +283,7 @@ def _plots(out_dir, ident, rd, rec, mm):
     axs[1].set_xlabel('time [ms] (angle peak)')
     axs[0].legend(fontsize=8)
     axs[0].set_title('Fig. 5.9 (ours): per-period amplitude and phase')
-    fig.tight_layout()
-    files.append('case_c_fig5_9_amplitude_phase.png')
-    fig.savefig(os.path.join(out_dir, files[-1]), dpi=110)
-    plt.close(fig)
+    files.append(save_figure(fig, os.path.join(out_dir, 'case_c_fig5_9_amplitude_phase.png')))
     return files
 
 

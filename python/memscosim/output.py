@@ -10,6 +10,15 @@ def pyplot():
     return plt
 
 
+def save_figure(fig, path, dpi=110):
+    """Lays out, writes and closes a figure; returns the file's name (for a section's list)."""
+    import os
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    pyplot().close(fig)
+    return os.path.basename(path)
+
+
 def write_csv(path, rows, fields=None):
     """Rows given as dicts (fields: the first row's keys unless given; extra keys ignored)."""
     fields = fields or list(rows[0].keys())

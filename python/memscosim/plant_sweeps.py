@@ -27,7 +27,7 @@ import time
 import numpy as np
 
 from . import plants as P
-from .output import pyplot
+from .output import pyplot, save_figure
 
 RUNS = {
     'ch4_sweep': ('scanner_ch4', dict(sched='0:1600,4:1220', h=2e-6, window=0.01)),
@@ -239,9 +239,8 @@ def plot(out, rows, traces, s):
     ins.plot(tt[sel] * 1e3, -env, 'r', lw=0.8)
     ins.set_title(f'ring-down under 23.76 V DC: k = {fit["k"]:.4e} N·m', fontsize=7)
     ins.tick_params(labelsize=6)
-    fig.tight_layout()
     path = os.path.join(out, 'plant_sweeps.png')
-    fig.savefig(path, dpi=130)
+    save_figure(fig, path, dpi=130)
     return path
 
 

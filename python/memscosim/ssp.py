@@ -27,8 +27,25 @@ import zipfile
 from xml.sax.saxutils import quoteattr
 
 from fmpy import read_model_description
+from fmpy.ssp import simulation as _fmpy_ssp_simulation
 
 from . import FMU_DIR, RESULTS, ROOT
+
+_FMPY_SET_VALUE = _fmpy_ssp_simulation.set_value
+
+
+def fmpy_set_value(component, name, value):
+    """A replacement for fmpy 0.3.32's fmpy.ssp.simulation.set_value when fmpy simulates our
+    packages: fmpy's cannot set Strings (the scanner's `model`; it raises) and reads every Boolean
+    literal as true ('false' != 0.0); everything else is passed to fmpy's own."""
+    v = component.variables[name]
+    if v.type == 'String':
+        component.fmu.setString([v.valueReference], [str(value)])
+    elif v.type == 'Boolean' and isinstance(value, str):
+        component.fmu.setBoolean([v.valueReference], [value.strip() in ('true', '1')])
+    else:
+        _FMPY_SET_VALUE(component, name, value)
+
 
 SSD_NS = ('xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
           'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '

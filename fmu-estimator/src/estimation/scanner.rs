@@ -820,8 +820,6 @@ pub struct ScannerEstimator {
     jac: Vec<Matrix2<f64>>,
     /// incremental steps since the last exact recomputation
     since_sync: u64,
-    /// b of Q = Q_theta·b·bᵀ (Eq. 84): (Ts²/2, Ts)
-    q_b: Vector2<f64>,
 }
 
 impl ScannerEstimator {
@@ -848,7 +846,6 @@ impl ScannerEstimator {
             w: Matrix2::zeros(),
             jac: vec![Matrix2::identity(); model.lag + 2],
             since_sync: 0,
-            q_b: Vector2::new(0.5 * params.Ts * params.Ts, params.Ts),
             model,
         })
     }
@@ -871,7 +868,6 @@ impl ScannerEstimator {
         self.jac.clear();
         self.jac.extend_from_slice(&src.jac);
         self.since_sync = src.since_sync;
-        self.q_b = src.q_b;
     }
 
     /// Moves sample 0 to `t_start`; only before the first sample.
@@ -1056,7 +1052,8 @@ impl ScannerEstimator {
         self.jac[s] = g_in;
         self.phi = g_in * self.phi * g_out_inv;
         // Q = Q_theta·b·bᵀ (Eq. 84, rank one): Φ·Q·Φᵀ = Q_theta·(Φb)(Φb)ᵀ
-        let pb = self.phi * self.q_b;
+        let Ts = self.model.params.Ts;
+        let pb = self.phi * Vector2::new(0.5 * Ts * Ts, Ts);
         self.w = g_in * self.w * g_in.transpose() + self.model.Q - pb * pb.transpose() * self.model.params.Q_theta;
         let x = x_front + self.phi * (self.est.x - xi);
         let P = symmetrize(&(self.phi * self.est.P * self.phi.transpose() + self.w));
