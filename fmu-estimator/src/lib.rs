@@ -13,3 +13,4 @@ pub mod fmi2;
 pub mod fmus;
 pub mod noise;
 pub mod sensing;
+pub mod state_check;

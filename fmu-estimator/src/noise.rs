@@ -7,10 +7,35 @@
 use serde::{Deserialize, Serialize};
 
 /// xoshiro256++ pseudo-random generator with a cached second Gaussian sample.
+///
+/// A generator read from bytes (an FMU state) is checked: the all-zero state is the one fixed
+/// point of xoshiro (it would give 0 forever, and [`Rng::normal`]'s rejection loop would never
+/// end), and a cached sample must be finite.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "RngState")]
 pub struct Rng {
     s: [u64; 4],
     spare: Option<f64>,
+}
+
+/// The serialized form of [`Rng`], before its checks.
+#[derive(Deserialize)]
+struct RngState {
+    s: [u64; 4],
+    spare: Option<f64>,
+}
+
+impl TryFrom<RngState> for Rng {
+    type Error = String;
+    fn try_from(r: RngState) -> Result<Self, String> {
+        if r.s == [0; 4] {
+            return Err("a random generator state is all zero (xoshiro's fixed point)".into());
+        }
+        if r.spare.is_some_and(|z| !z.is_finite()) {
+            return Err(format!("a random generator holds a non-finite cached sample {:?}", r.spare));
+        }
+        Ok(Rng { s: r.s, spare: r.spare })
+    }
 }
 
 fn splitmix64(x: &mut u64) -> u64 {
@@ -106,6 +131,19 @@ mod tests {
         assert!(mean.abs() < 0.012, "mean {mean}");
         assert!((var - 1.0).abs() < 0.016, "var {var}");
         assert!((kurt - 3.0).abs() < 0.06, "kurtosis {kurt}");
+    }
+
+    #[test]
+    fn a_generator_from_bytes_is_checked() {
+        let mut r = Rng::new(3);
+        r.normal();
+        let b = bincode::serialize(&r).expect("encode");
+        assert_eq!(bincode::deserialize::<Rng>(&b).expect("decode"), r);
+        let zero = Rng { s: [0; 4], spare: None };
+        let e = bincode::deserialize::<Rng>(&bincode::serialize(&zero).expect("encode")).expect_err("all zero");
+        assert!(e.to_string().contains("all zero"), "{e}");
+        let nan = Rng { s: [1, 2, 3, 4], spare: Some(f64::NAN) };
+        assert!(bincode::deserialize::<Rng>(&bincode::serialize(&nan).expect("encode")).is_err());
     }
 
     #[test]

@@ -9,9 +9,9 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 use std::sync::Once;
 
-use bincode::Options;
 
-use super::core::{mask, st, Categories, Clock, CoreSnapshot, Instance, Logger, SavedState, INSTANCE_MAGIC, STATE_MAGIC};
+
+use super::core::{mask, st, Categories, Clock, Instance, Logger, SavedState, INSTANCE_MAGIC, STATE_MAGIC};
 use super::model::{Context, Phase, Slave};
 use super::types::*;
 use super::vars::BaseType;
@@ -572,13 +572,8 @@ fn fnv64(b: &[u8]) -> u64 {
     h
 }
 
-fn core_options() -> impl Options {
-    bincode::DefaultOptions::new().with_fixint_encoding().with_little_endian().reject_trailing_bytes().with_limit(1 << 16)
-}
-
 fn encode_state(inst: &Instance, s: &SavedState) -> Result<Vec<u8>, String> {
-    let core = core_options().serialize(&s.core).map_err(|e| e.to_string())?;
-    let payload = inst.slave.encode(s.model.as_ref(), &core)?;
+    let payload = inst.slave.encode(s.model.as_ref(), &s.core)?;
     let mut out = Vec::with_capacity(HEADER + payload.len());
     out.extend_from_slice(SER_MAGIC);
     out.extend_from_slice(&STATE_FORMAT_VERSION.to_le_bytes());
@@ -614,9 +609,7 @@ fn decode_state(inst: &Instance, b: &[u8]) -> Result<SavedState, String> {
     if fnv64(payload) != u64le(28..36) {
         return Err("the serialized state is corrupt (checksum mismatch)".into());
     }
-    let (core_bytes, model) = inst.slave.decode(payload)?;
-    let core: CoreSnapshot = core_options().deserialize(&core_bytes).map_err(|e| format!("the serialized core state cannot be decoded: {e}"))?;
-    core.validate()?;
+    let (core, model) = inst.slave.decode(payload)?;
     Ok(SavedState { magic: STATE_MAGIC, interface: iface, core, model })
 }
 

@@ -190,11 +190,47 @@ impl CoreSnapshot {
         if ![INSTANTIATED, INIT_MODE, STEP_COMPLETE, STEP_FAILED, TERMINATED, ERROR].contains(&self.state) {
             return Err(format!("the serialized state holds an invalid state-machine word {:#x}", self.state));
         }
-        if !self.clock.is_valid() || self.stop_time.is_some_and(|t| !t.is_finite()) {
+        let c = &self.clock;
+        if !c.is_valid() || self.stop_time.is_some_and(|t| !t.is_finite()) {
             return Err("the serialized state holds a non-finite or negative time".into());
+        }
+        // n·h stays exact enough to be a time: at most 2^53 steps of one size
+        if c.n > 1u64 << 53 || (c.n > 0 && c.h == 0.0) {
+            return Err(format!("the serialized state holds an impossible clock ({} steps of {:e} s)", c.n, c.h));
+        }
+        if self.before_initialization() && (c.n != 0 || c.anchor.to_bits() != c.start.to_bits()) {
+            return Err(format!(
+                "the serialized state is from before initialisation but its clock has advanced (t = {:e} s, start {:e} s)",
+                c.now(), c.start
+            ));
         }
         Ok(())
     }
+
+    /// Saved in Instantiated or InitializationMode (the model is not initialised).
+    pub fn before_initialization(&self) -> bool {
+        self.state == st::INSTANTIATED || self.state == st::INIT_MODE
+    }
+}
+
+fn core_options() -> impl bincode::Options {
+    use bincode::Options;
+    bincode::DefaultOptions::new().with_fixint_encoding().with_little_endian().reject_trailing_bytes().with_limit(1 << 16)
+}
+
+/// The core snapshot's part of a serialized FMU state.
+pub fn encode(s: &CoreSnapshot) -> Result<Vec<u8>, String> {
+    use bincode::Options;
+    core_options().serialize(s).map_err(|e| e.to_string())
+}
+
+/// Reads and validates the core snapshot of a serialized FMU state (untrusted bytes).
+pub fn decode(b: &[u8]) -> Result<CoreSnapshot, String> {
+    use bincode::Options;
+    let core: CoreSnapshot =
+        core_options().deserialize(b).map_err(|e| format!("the serialized core state cannot be decoded: {e}"))?;
+    core.validate()?;
+    Ok(core)
 }
 
 impl Instance {

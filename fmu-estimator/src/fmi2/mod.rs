@@ -20,7 +20,7 @@ pub mod types;
 pub mod vars;
 
 pub use api::Entry;
-pub use model::{Context, DefaultExperiment, Model};
+pub use model::{Context, DefaultExperiment, Model, StateInfo};
 pub use types::Status;
 
 /// Defines the FMI 2.0 entry points of a shared object for the models of `registry`

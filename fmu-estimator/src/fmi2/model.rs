@@ -6,6 +6,7 @@ use bincode::Options;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 
+use super::core::{self as core_state, CoreSnapshot};
 use super::vars::{BaseType, Causality, Kind, Var, Variability, VrMap};
 
 /// What `fmi2Instantiate` passes on to a model.
@@ -24,11 +25,34 @@ pub struct DefaultExperiment {
     pub step_size: f64,
 }
 
+/// What the layer knows of a serialized FMU state it is about to accept (its core part).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StateInfo {
+    /// The instance time of the state \[s\] (start + n·h of its clock): the time the next
+    /// `fmi2DoStep` must start from.
+    pub time: f64,
+    /// The start time of the experiment \[s\] (`fmi2SetupExperiment`).
+    pub start: f64,
+    /// The state was saved in the Error state (an output had become non-finite).
+    pub error: bool,
+}
+
 /// An FMU's model. Its state is the struct (deep-copied by `Clone`, serialised by serde), so
 /// FMU states, reset and serialisation come for free; the layer owns time and the call sequence.
 ///
 /// Contract: `do_step` validates before it changes anything, so an `Err` leaves the model as it
-/// was; outputs are finite after `calculate` and `do_step`.
+/// was; outputs are finite after `calculate` and `do_step`; the work of one `do_step` is bounded
+/// by `h` and the model's own rates, whatever its inputs, parameters or restored state.
+///
+/// Serialized FMU states are untrusted input (anyone can write a header and a checksum). The
+/// layer accepts one in three stages, and only then hands it to `fmi2SetFMUstate`:
+/// 1. every variable of the table is checked: Reals finite (outputs too, unless the state was
+///    saved in the Error state), parameters and inputs within their `min`/`max`, Integers in
+///    range — as if they had been set;
+/// 2. a state from before initialisation is rebuilt from this instance's pristine model with
+///    the state's parameter and input values (nothing else of it is used); a later one is
+///    checked against `fresh`, the same rebuild initialised ([`Model::initialize`]);
+/// 3. [`Model::accept_state`] checks the rest.
 pub trait Model: Clone + Send + Serialize + DeserializeOwned + 'static {
     /// `modelIdentifier`, also the name of the shared object inside the FMU.
     const MODEL_IDENTIFIER: &'static str;
@@ -57,6 +81,19 @@ pub trait Model: Clone + Send + Serialize + DeserializeOwned + 'static {
     }
     /// Advance from `t` to `t + h`; `n_samples` is `h / Ts` for a sampled model, else 1.
     fn do_step(&mut self, t: f64, h: f64, n_samples: u64) -> Result<(), String>;
+    /// Accepts a model decoded from a serialized FMU state saved after initialisation, or
+    /// refuses it with a message saying what is wrong. `self` is what the bytes decoded to (its
+    /// variables already checked, see above); `fresh` is this instance's model with the state's
+    /// parameter and input values, just initialised. Everything that follows from the
+    /// parameters alone (designs, discretisations, sizes, loaded devices) must equal `fresh`'s;
+    /// what evolves (filter states, buffers, indices, counters, the time a model keeps) must be
+    /// finite, in range and consistent with itself and with `info.time`; what belongs to the
+    /// instance rather than the state (its resource folder) is taken from `fresh`. An `Err`
+    /// leaves the instance as it was.
+    fn accept_state(&mut self, fresh: &Self, info: &StateInfo) -> Result<(), String> {
+        let _ = (fresh, info);
+        Err("TRANSITIONAL: no state check yet".into())
+    }
 }
 
 /// When a set happens, for the variability rules of FMI 2.0 (section 4.2.4 / 2.2.7).
@@ -91,8 +128,10 @@ pub trait Slave: Send {
     fn reset(&mut self);
     fn save(&self) -> Box<dyn Any + Send>;
     fn restore(&mut self, state: &(dyn Any + Send)) -> bool;
-    fn encode(&self, state: &(dyn Any + Send), core: &[u8]) -> Result<Vec<u8>, String>;
-    fn decode(&self, bytes: &[u8]) -> Result<(Vec<u8>, Box<dyn Any + Send>), String>;
+    fn encode(&self, state: &(dyn Any + Send), core: &CoreSnapshot) -> Result<Vec<u8>, String>;
+    /// Decodes and accepts a serialized payload (untrusted bytes): the core snapshot and a
+    /// model checked as [`Model`] describes.
+    fn decode(&self, bytes: &[u8]) -> Result<(CoreSnapshot, Box<dyn Any + Send>), String>;
 }
 
 /// Couples a [`Model`] to the layer: variable access by value reference with the checks of the
@@ -266,7 +305,12 @@ impl<M: Model> Slave for Adapter<M> {
     }
 
     fn initialize(&mut self) -> Result<(), String> {
-        self.model.initialize()
+        // transactional: a refused initialisation leaves the model as it was (so a model
+        // before initialisation is always its pristine self with variable values set)
+        let mut m = self.model.clone();
+        m.initialize()?;
+        self.model = m;
+        Ok(())
     }
     fn calculate(&mut self) -> Result<(), String> {
         self.model.calculate()
@@ -295,16 +339,106 @@ impl<M: Model> Slave for Adapter<M> {
             None => false,
         }
     }
-    fn encode(&self, state: &(dyn Any + Send), core: &[u8]) -> Result<Vec<u8>, String> {
+    fn encode(&self, state: &(dyn Any + Send), core: &CoreSnapshot) -> Result<Vec<u8>, String> {
         let m = state.downcast_ref::<M>().ok_or("the FMU state belongs to another model")?;
+        let core = core_state::encode(core)?;
         bincode_options(usize::MAX).serialize(&(core, m)).map_err(|e| format!("cannot encode the FMU state: {e}"))
     }
-    fn decode(&self, bytes: &[u8]) -> Result<(Vec<u8>, Box<dyn Any + Send>), String> {
+    fn decode(&self, bytes: &[u8]) -> Result<(CoreSnapshot, Box<dyn Any + Send>), String> {
         let (core, m): (Vec<u8>, M) =
             bincode_options(bytes.len()).deserialize(bytes)
                 .map_err(|e| format!("the serialized FMU state cannot be decoded: {e}"))?;
+        let core = core_state::decode(&core)?;
+        let m = self.accept(m, &core).map_err(|e| format!("the serialized FMU state is refused: {e}"))?;
         Ok((core, Box::new(m)))
     }
+}
+
+impl<M: Model> Adapter<M> {
+    /// Stages 1 and 2 of accepting a decoded state (see [`Model`]), then the model's own check.
+    fn accept(&self, decoded: M, core: &CoreSnapshot) -> Result<M, String> {
+        let error = core.state == core_state::st::ERROR;
+        check_values(&decoded, !error)?;
+        let mut rebuilt = self.pristine.clone();
+        copy_settable(&decoded, &mut rebuilt);
+        if core.before_initialization() {
+            // nothing but the variable values: outputs as the importer saw them are either the
+            // pristine ones or those of `calculate` (a pending recalculation redoes them anyway)
+            if !core.dirty && !outputs_equal(&rebuilt, &decoded) {
+                rebuilt.calculate().map_err(|e| format!("its inputs are outside the model's domain: {e}"))?;
+                if !outputs_equal(&rebuilt, &decoded) {
+                    return Err("its outputs do not follow from its inputs and parameters".into());
+                }
+            }
+            return Ok(rebuilt);
+        }
+        rebuilt.initialize().map_err(|e| format!("its parameters are not valid: {e}"))?;
+        let info = StateInfo { time: core.clock.now(), start: core.clock.start, error };
+        let mut m = decoded;
+        m.accept_state(&rebuilt, &info)?;
+        Ok(m)
+    }
+}
+
+fn settable<M>(v: &Var<M>) -> bool {
+    matches!(v.causality, Causality::Parameter | Causality::Input)
+}
+
+/// Stage 1: every variable value as a set would have accepted it; Reals of outputs finite.
+fn check_values<M: Model>(m: &M, outputs_finite: bool) -> Result<(), String> {
+    for v in M::variables() {
+        match &v.kind {
+            Kind::Real { get, min, max, .. } => {
+                let x = get(m);
+                if !x.is_finite() && (settable(v) || outputs_finite) {
+                    return Err(format!("it holds {} = {x}: values must be finite", v.name));
+                }
+                if settable(v) {
+                    if let Some(lo) = min.filter(|lo| x < *lo) {
+                        return Err(format!("it holds {} = {x:e}, below its minimum {lo:e}", v.name));
+                    }
+                    if let Some(hi) = max.filter(|hi| x > *hi) {
+                        return Err(format!("it holds {} = {x:e}, above its maximum {hi:e}", v.name));
+                    }
+                }
+            }
+            Kind::Integer { get, min, max, .. } if settable(v) => {
+                let x = get(m);
+                if min.is_some_and(|lo| x < lo) || max.is_some_and(|hi| x > hi) {
+                    return Err(format!(
+                        "it holds {} = {x}, outside its range {}..{}",
+                        v.name,
+                        min.map(|m| m.to_string()).unwrap_or_default(),
+                        max.map(|m| m.to_string()).unwrap_or_default()
+                    ));
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+/// The parameter and input values of `from`, set into `to` through the table.
+fn copy_settable<M: Model>(from: &M, to: &mut M) {
+    for v in M::variables().iter().filter(|v| settable(v)) {
+        match &v.kind {
+            Kind::Real { get, set, .. } => set(to, get(from)),
+            Kind::Integer { get, set, .. } => set(to, get(from)),
+            Kind::Boolean { get, set, .. } => set(to, get(from)),
+            Kind::String { get, set, .. } => set(to, get(from)),
+        }
+    }
+}
+
+/// Every output of `a` equals `b`'s (Reals bit for bit).
+fn outputs_equal<M: Model>(a: &M, b: &M) -> bool {
+    M::variables().iter().filter(|v| v.causality == Causality::Output).all(|v| match &v.kind {
+        Kind::Real { get, .. } => get(a).to_bits() == get(b).to_bits(),
+        Kind::Integer { get, .. } => get(a) == get(b),
+        Kind::Boolean { get, .. } => get(a) == get(b),
+        Kind::String { get, .. } => get(a) == get(b),
+    })
 }
 
 /// Fixed-width little-endian encoding; decoding never allocates more than the input's length
