@@ -42,6 +42,26 @@ impl<const N: usize> StateAndCovariance<N> {
         StateAndCovariance { x, P }
     }
 
+    /// An estimate read back from untrusted bytes (an FMU state) is one a filter can hold:
+    /// every entry finite, variances non-negative, `P` symmetric to rounding (1e-9 of its
+    /// diagonal). Positive definiteness is the filters' own check at their next step.
+    pub fn check_restored(&self, what: &str) -> Result<(), String> {
+        crate::state_check::all_finite(&format!("{what}.x"), self.x.iter())?;
+        crate::state_check::all_finite(&format!("{what}.P"), self.P.iter())?;
+        for i in 0..N {
+            if self.P[(i, i)] < 0.0 {
+                return Err(format!("{what}: variance P[{i}][{i}] = {:e} is negative", self.P[(i, i)]));
+            }
+            for j in 0..i {
+                let tol = 1e-9 * (self.P[(i, i)] + self.P[(j, j)]);
+                if (self.P[(i, j)] - self.P[(j, i)]).abs() > tol {
+                    return Err(format!("{what}: P is not symmetric (P[{i}][{j}] = {:e}, P[{j}][{i}] = {:e})", self.P[(i, j)], self.P[(j, i)]));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Normalised estimation error squared `eᵀ·P⁻¹·e`, `e = truth − x` (NEES; χ² with N degrees
     /// of freedom for a consistent filter). NaN if `P` is not invertible.
     pub fn nees(&self, truth: &SVector<f64, N>) -> f64 {
