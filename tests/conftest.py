@@ -9,7 +9,8 @@
   session into a temporary folder and its binaries/linux64/<Id>.so loaded with ctypes;
 - `extract_fmu(path)`: a fresh extraction (its own copy of the shared object);
 - `instances`: a factory `instances(fmu, name=..., **kw)` of `fmi2_ctypes.Instance`s (each with
-  its own recording logger) that frees what the test left alive.
+  its own recording logger) that frees what the test left alive;
+- `fuzz_scale`: 1 for the CI-size fuzz runs, 30 with `pytest --long` (the long run).
 """
 import os
 import sys
@@ -27,6 +28,16 @@ _SAMPLED = [p for p in FMU_PATHS if F.sample_time(F.model_description(p)) is not
 
 def _id(p):
     return Path(p).stem if p is not None else "none"
+
+
+def pytest_addoption(parser):
+    parser.addoption("--long", action="store_true", default=False,
+                     help="the long fuzz runs: 30x the CI-size forged states and call sequences")
+
+
+@pytest.fixture(scope="session")
+def fuzz_scale(request) -> int:
+    return 30 if request.config.getoption("--long") else 1
 
 
 def pytest_generate_tests(metafunc):
@@ -122,13 +133,13 @@ def case_a_identified():
 def pytest_collection_modifyitems(config, items):
     """Groups for `pytest -n 2 --dist loadgroup` (scripts/test.sh): the case A modules share the
     session's identification (`case_a_identified`), so they run in one worker; the conformance
-    suite is split by FMU (each worker extracts the FMUs it tests); every other module stays whole
+    suite and the state fuzz are split by FMU (each worker extracts the FMUs it tests); every other module stays whole
     in one worker, so its module-scoped experiment fixtures run once."""
     for item in items:
         mod = Path(str(item.fspath)).stem
         if mod.startswith("test_case_a_"):
             group = "case_a"
-        elif mod == "test_fmu_common" and hasattr(item, "callspec"):
+        elif mod in ("test_fmu_common", "test_fuzz_states") and hasattr(item, "callspec"):
             ids = [str(v) for v in item.callspec.params.values()]
             group = f"{mod}:{Path(ids[0]).stem if ids else ''}"
         else:

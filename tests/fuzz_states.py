@@ -207,6 +207,7 @@ def run_case(target: Target, forged: bytes, stats: dict, verbose=False) -> str:
             dt = time.perf_counter() - t0
             if dt > stats["longest_step_s"]:
                 stats["longest_step_s"], stats["longest_step_h"] = dt, h
+                stats["longest_step_case"] = stats.get("case")
             if s not in (OK, ERROR):
                 raise AssertionError(f"fmi2DoStep returned {s} after {outcome}\n{inst.logger.dump()}")
             statuses.append(s)
@@ -254,6 +255,7 @@ def main(argv=None):
                 progress.flush()
             if a.verbose:
                 print(f"case {i}: {desc} ({len(data)} bytes)")
+            stats["case"] = i
             try:
                 outcome = run_case(target, data, stats, a.verbose)
             except AssertionError as e:
@@ -265,6 +267,7 @@ def main(argv=None):
             for k in desc.split(": ", 1)[-1].split("+"):
                 stats["mutations"][k] = stats["mutations"].get(k, 0) + 1
         stats["wall_s"] = time.perf_counter() - t_start
+        stats.pop("case", None)
         if progress:
             progress.seek(0)
             progress.write("done\n")

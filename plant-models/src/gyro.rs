@@ -111,10 +111,34 @@ impl Gyro {
         self.p.phase + k as f64 / self.p.rate
     }
 
+    /// A sampling state read back from untrusted bytes (an FMU state), against `fresh` (the
+    /// same gyro as built from the parameters) at FMU time `t`: the same parameters; the last
+    /// call's time is `t`; the next sample is the first one after it (so [`Gyro::observe`]
+    /// takes exactly the samples of the next interval); no more samples counted than clock
+    /// ticks; held output and last rate finite.
+    pub fn check_restored(&self, fresh: &Gyro, t: f64) -> Result<(), String> {
+        use fmu_estimator::state_check::{all_finite, ensure, same, same_time};
+        same("the gyro parameters", &self.p, &fresh.p)?;
+        same_time("the gyro's last observation time", self.prev_t, t, 1.0 / self.p.rate)?;
+        let next_t = self.sample_time(self.next);
+        let period = 1.0 / self.p.rate;
+        let tol = 1e-9 * t.abs().max(period);
+        ensure(next_t > self.prev_t - tol && (self.next == 0 || next_t <= self.prev_t + period + tol), || {
+            format!("the gyro's next sample {} at {next_t:e} s is not the first after its last observation at {:e} s", self.next, self.prev_t)
+        })?;
+        ensure(self.samples <= self.next, || {
+            format!("the gyro counts {} samples but its clock is at sample {}", self.samples, self.next)
+        })?;
+        all_finite("gyro output", &self.output)?;
+        all_finite("gyro last rate", &self.prev_w)
+    }
+
     /// The true rate is `w` at time `t` (≥ the previous call's time): take every sample in
-    /// (previous t, t], interpolating the true rate linearly in between.
+    /// (previous t, t], interpolating the true rate linearly in between. At most as many as the
+    /// clock has in that interval (plus one for rounding), whatever the state.
     pub fn observe(&mut self, t: f64, w: [f64; 3], temperature: f64) {
-        loop {
+        let most = ((t - self.prev_t) * self.p.rate).ceil().clamp(0.0, 1e15) as u64 + 1;
+        for _ in 0..most {
             let ts = self.sample_time(self.next);
             if ts > t {
                 break;

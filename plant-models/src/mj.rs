@@ -26,7 +26,6 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Once};
 
 use mujoco_rs::mujoco_c::{self, mjData, mjModel, mjtObj};
-use mujoco_rs::wrappers::mj_auxiliary::MjVfs;
 use mujoco_rs::wrappers::mj_data::MjData;
 use mujoco_rs::wrappers::mj_model::MjModel;
 use serde::{Deserialize, Serialize};
@@ -141,89 +140,69 @@ pub fn guard<R>(what: &str, f: impl FnOnce() -> R) -> Result<R, String> {
     }
 }
 
-/// The XML files of a device folder, kept with the simulation so that a saved state is
-/// self-contained (it rebuilds the model without the folder).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Mjcf {
-    /// File name of the top-level model (`scene.xml`).
-    pub main: String,
-    /// (file name, text) of every `*.xml` in the folder.
-    pub files: Vec<(String, String)>,
+/// FNV-1a 64 of the `*.xml` files of a device folder (names and texts, in name order): the
+/// identity of the MJCF a simulation was loaded from, which a saved state must match.
+fn folder_hash(dir: &Path) -> Result<u64, String> {
+    let entries = std::fs::read_dir(dir).map_err(|e| format!("cannot read {}: {e}", dir.display()))?;
+    let mut names: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
+    names.sort();
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |b: &[u8]| {
+        for &x in (b.len() as u64).to_le_bytes().iter().chain(b) {
+            h ^= x as u64;
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    for p in names {
+        if p.extension().is_some_and(|x| x == "xml") && p.is_file() {
+            let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            let text = std::fs::read(&p).map_err(|e| format!("cannot read {}: {e}", p.display()))?;
+            eat(name.as_bytes());
+            eat(&text);
+        }
+    }
+    Ok(h)
 }
 
-impl Mjcf {
-    /// Reads `<dir>/scene.xml` and its sibling XML files.
-    fn read(dir: &Path) -> Result<Mjcf, String> {
-        let mut files = Vec::new();
-        let entries = std::fs::read_dir(dir).map_err(|e| format!("cannot read {}: {e}", dir.display()))?;
-        let mut names: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
-        names.sort();
-        for p in names {
-            if p.extension().is_some_and(|x| x == "xml") && p.is_file() {
-                let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-                let text = std::fs::read_to_string(&p).map_err(|e| format!("cannot read {}: {e}", p.display()))?;
-                files.push((name, text));
-            }
-        }
-        Ok(Mjcf { main: "scene.xml".into(), files })
-    }
-
-    /// Compiles the kept texts through a MuJoCo virtual file system.
-    fn compile(&self) -> Result<MjModel, String> {
-        install_handlers();
-        let mut vfs = MjVfs::new();
-        for (name, text) in &self.files {
-            vfs.add_from_buffer(name, text.as_bytes()).map_err(|e| format!("MuJoCo VFS: {e}"))?;
-        }
-        MjModel::from_xml_vfs(&self.main, &vfs).map_err(|e| format!("MuJoCo could not load the saved MJCF: {e}"))
-    }
-}
-
-/// A MuJoCo model and its data, owned together, with the MJCF it came from.
+/// A MuJoCo model and its data, owned together, with the identity of the device folder they
+/// were loaded from.
 ///
-/// `Clone` copies model and data exactly (`mj_copyModel`, `mj_copyData`); serde writes the MJCF
-/// texts, the timestep and the integration state, and reading rebuilds the model from the texts
-/// and sets that state. Either way the copy continues bit for bit like the original.
+/// `Clone` copies model and data exactly (`mj_copyModel`, `mj_copyData`). A saved state
+/// ([`SimState`]) holds only the device's name and MJCF hash, the timestep and MuJoCo's
+/// integration state; it is restored into a simulation loaded from the device folder itself
+/// ([`Sim::restore`]), never by compiling text out of the state. Either way the copy continues
+/// bit for bit like the original.
 pub struct Sim {
     data: MjData<Box<MjModel>>,
-    mjcf: Arc<Mjcf>,
+    /// The device folder's name and the hash of its MJCF files as loaded.
+    device: Arc<str>,
+    mjcf_hash: u64,
     /// The nominal substep (the model's `opt.timestep`).
     timestep: f64,
 }
 
 impl Clone for Sim {
     fn clone(&self) -> Self {
-        Sim { data: self.data.clone(), mjcf: self.mjcf.clone(), timestep: self.timestep }
+        Sim { data: self.data.clone(), device: self.device.clone(), mjcf_hash: self.mjcf_hash, timestep: self.timestep }
     }
 }
 
 impl std::fmt::Debug for Sim {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Sim").field("timestep", &self.timestep).field("time", &self.time()).finish()
+        f.debug_struct("Sim").field("device", &self.device).field("timestep", &self.timestep).field("time", &self.time()).finish()
     }
 }
 
-#[derive(Serialize, Deserialize)]
-struct SimRecord {
-    mjcf: Mjcf,
-    timestep: f64,
-    state: Vec<f64>,
-}
-
-impl Serialize for Sim {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        SimRecord { mjcf: (*self.mjcf).clone(), timestep: self.timestep, state: self.state() }.serialize(s)
-    }
-}
-
-impl<'de> Deserialize<'de> for Sim {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let r = SimRecord::deserialize(d)?;
-        let model = r.mjcf.compile().map_err(serde::de::Error::custom)?;
-        let mut sim = Sim::from_model(model, Arc::new(r.mjcf), Some(r.timestep)).map_err(serde::de::Error::custom)?;
-        sim.set_state(&r.state).map_err(serde::de::Error::custom)?;
-        Ok(sim)
-    }
+/// What an FMU state holds of a simulation (see [`Sim`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SimState {
+    /// Device folder name and FNV-1a hash of its MJCF files.
+    pub device: String,
+    pub mjcf_hash: u64,
+    /// Nominal substep [s].
+    pub timestep: f64,
+    /// `mjSTATE_INTEGRATION` (time first).
+    pub state: Vec<f64>,
 }
 
 impl Sim {
@@ -234,11 +213,11 @@ impl Sim {
         install_handlers();
         let scene = dir.join("scene.xml");
         let model = MjModel::from_xml(&scene).map_err(|e| format!("MuJoCo could not load {}: {e}", scene.display()))?;
-        let mjcf = Mjcf::read(dir)?;
-        Sim::from_model(model, Arc::new(mjcf), timestep)
+        let device: Arc<str> = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default().into();
+        Sim::from_model(model, device, folder_hash(dir)?, timestep)
     }
 
-    fn from_model(mut model: MjModel, mjcf: Arc<Mjcf>, timestep: Option<f64>) -> Result<Sim, String> {
+    fn from_model(mut model: MjModel, device: Arc<str>, mjcf_hash: u64, timestep: Option<f64>) -> Result<Sim, String> {
         if let Some(dt) = timestep {
             if !(dt > 0.0 && dt.is_finite()) {
                 return Err(format!("timestep {dt:e} s must be positive"));
@@ -248,7 +227,7 @@ impl Sim {
         }
         let timestep = model.ffi().opt.timestep;
         let data = guard("mj_makeData", || MjData::try_new(Box::new(model)))?.map_err(|e| format!("MuJoCo: {e}"))?;
-        let mut sim = Sim { data, mjcf, timestep };
+        let mut sim = Sim { data, device, mjcf_hash, timestep };
         sim.forward()?;
         Ok(sim)
     }
@@ -312,6 +291,51 @@ impl Sim {
     /// The integration state (`mjSTATE_INTEGRATION`).
     pub fn state(&self) -> Vec<f64> {
         self.data.state(STATE_INTEGRATION).into_vec()
+    }
+
+    /// The state an FMU state holds (see [`Sim`]).
+    pub fn save(&self) -> SimState {
+        SimState { device: self.device.to_string(), mjcf_hash: self.mjcf_hash, timestep: self.timestep, state: self.state() }
+    }
+
+    /// Restores a saved state (untrusted bytes) into this simulation, which must have been
+    /// loaded from the same device folder with the same timestep: the device name, the MJCF
+    /// hash and the timestep must match, the state must have exactly `mj_stateSize` numbers,
+    /// all finite, and its time must be `time` (the FMU's time since its start; `scale` the
+    /// magnitude of the absolute times it was computed from). MuJoCo sums its substeps into
+    /// its time, so the two agree to 1e-6 relative only (1e9 substeps round by ~1e-7); a forged
+    /// time is far off. Nothing is changed unless everything holds.
+    pub fn restore(&mut self, s: &SimState, time: f64, scale: f64) -> Result<(), String> {
+        if s.device != *self.device {
+            return Err(format!("the saved simulation is of device {:?}, this instance loaded {:?}", s.device, self.device));
+        }
+        if s.mjcf_hash != self.mjcf_hash {
+            return Err(format!(
+                "the saved simulation's MJCF (hash {:016x}) is not the one this instance loaded from resources/{} (hash {:016x})",
+                s.mjcf_hash, self.device, self.mjcf_hash
+            ));
+        }
+        if s.timestep.to_bits() != self.timestep.to_bits() {
+            return Err(format!("the saved simulation's timestep {:e} s is not this instance's {:e} s", s.timestep, self.timestep));
+        }
+        let need = self.data.model().state_size(STATE_INTEGRATION);
+        if s.state.len() != need {
+            return Err(format!("the saved MuJoCo state has {} numbers, this model needs {need}", s.state.len()));
+        }
+        if let Some((i, x)) = s.state.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+            return Err(format!("the saved MuJoCo state holds a non-finite number {x} at position {i}"));
+        }
+        let t = s.state[0];
+        let tol = 1e-6 * time.abs().max(scale.abs()).max(self.timestep);
+        if (t - time).abs() > tol {
+            return Err(format!("the saved MuJoCo time {t:e} s does not match the instance's time since its start {time:e} s"));
+        }
+        let backup = self.state();
+        if let Err(e) = self.set_state(&s.state) {
+            self.set_state(&backup)?;
+            return Err(e);
+        }
+        Ok(())
     }
 
     /// Sets the integration state and recomputes the derived quantities.
@@ -407,8 +431,9 @@ impl Sim {
         Ok((0..nv).map(|i| full[i * nv + i]).collect())
     }
 
-    pub fn mjcf(&self) -> &Mjcf {
-        &self.mjcf
+    /// The device folder's name.
+    pub fn device(&self) -> &str {
+        &self.device
     }
 
     pub fn qpos(&self, adr: usize) -> f64 {

@@ -14,7 +14,7 @@ use std::path::Path;
 use fmu_estimator::noise::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::mj::{substeps, Sim};
+use crate::mj::{substeps, Sim, SimState};
 use crate::profile::GaussianSum;
 
 /// Boltzmann constant [J/K].
@@ -77,12 +77,20 @@ pub struct ScannerConfig {
 }
 
 /// A scanner simulation: MuJoCo state, device, settings and the noise generator.
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug)]
 pub struct Scanner {
     sim: Sim,
     pub dev: ScannerDevice,
     pub cfg: ScannerConfig,
     rng: Rng,
+}
+
+/// What an FMU state holds of a scanner: the MuJoCo state and the noise generator. Device and
+/// settings follow from the MJCF and the parameters, so they are not part of it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ScannerState {
+    pub sim: SimState,
+    pub rng: Rng,
 }
 
 /// What a failed call restores (a refused step changes nothing).
@@ -143,6 +151,20 @@ impl Scanner {
         Checkpoint { state: self.sim.state(), rng: self.rng.clone() }
     }
 
+    /// The part of an FMU state (see [`ScannerState`]).
+    pub fn save(&self) -> ScannerState {
+        ScannerState { sim: self.sim.save(), rng: self.rng.clone() }
+    }
+
+    /// Restores a saved state into this scanner (loaded from the same device folder with the
+    /// same settings): `t` is the FMU time of the state, `since_start` its time since the start
+    /// (the MuJoCo time). See [`Sim::restore`].
+    pub fn restore(&mut self, s: &ScannerState, t: f64, since_start: f64) -> Result<(), String> {
+        self.sim.restore(&s.sim, since_start, t.abs() + (t - since_start).abs())?;
+        self.rng = s.rng.clone();
+        Ok(())
+    }
+
     pub fn rollback(&mut self, c: Checkpoint) -> Result<(), String> {
         self.rng = c.rng;
         self.sim.set_state(&c.state)
@@ -194,12 +216,21 @@ impl Scanner {
 }
 
 /// The substep must resolve the fastest mode: `ω·Δt ≤ 0.05` keeps the semi-implicit Euler
-/// frequency error below 1e-4 and the method far from its stability limit `ω·Δt = 2`.
+/// frequency error below 1e-4 and the method far from its stability limit `ω·Δt = 2`. It must
+/// not be absurdly fine either: `ω·Δt ≥ 1e-5` (at most 6.3e5 substeps per period of the mode)
+/// bounds the work of a communication step by its length and the model's own rate, whatever a
+/// `timestep` parameter asks for.
 pub fn check_resolution(dt: f64, w: f64, what: &str) -> Result<(), String> {
     if w * dt > 0.05 {
         return Err(format!(
             "timestep {dt:e} s does not resolve {what} ({:.1} Hz): omega*timestep = {:.3} > 0.05; use at most {:e} s",
             w / (2.0 * std::f64::consts::PI), w * dt, 0.05 / w
+        ));
+    }
+    if !(w * dt >= 1e-5) {
+        return Err(format!(
+            "timestep {dt:e} s is finer than {what} ({:.1} Hz) needs: omega*timestep = {:e} < 1e-5; use at least {:e} s",
+            w / (2.0 * std::f64::consts::PI), w * dt, 1e-5 / w
         ));
     }
     Ok(())

@@ -17,7 +17,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::gyro::{Gyro, GyroParams};
-use crate::mj::{substeps, Sim};
+use crate::mj::{substeps, Sim, SimState};
 use crate::scanner::check_resolution;
 
 /// Joint names in MJCF order and their role.
@@ -119,7 +119,7 @@ pub struct StageConfig {
     pub seed: u64,
 }
 
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug)]
 pub struct Stage {
     sim: Sim,
     pub dev: StageDevice,
@@ -132,6 +132,16 @@ pub struct Checkpoint {
     state: Vec<f64>,
     gyro: Gyro,
     started: bool,
+}
+
+/// What an FMU state holds of a stage: the MuJoCo state, the gyro's sampling state and whether
+/// the first step has anchored the gyro clock. Device and settings follow from the MJCF and the
+/// parameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StageState {
+    pub sim: SimState,
+    pub gyro: Gyro,
+    pub started: bool,
 }
 
 impl Stage {
@@ -175,6 +185,30 @@ impl Stage {
         self.gyro = c.gyro;
         self.started = c.started;
         self.sim.set_state(&c.state)
+    }
+
+    /// The part of an FMU state (see [`StageState`]).
+    pub fn save(&self) -> StageState {
+        StageState { sim: self.sim.save(), gyro: self.gyro.clone(), started: self.started }
+    }
+
+    /// Restores a saved state into this stage, freshly loaded from the same device folder with
+    /// the same settings: `t` is the FMU time of the state and `since_start` its time since the
+    /// start (the MuJoCo time). Before the first step nothing has moved, so the state must be
+    /// this fresh stage's own; after it the gyro's clock must agree with `t`
+    /// ([`Gyro::check_restored`]). Nothing is changed unless everything holds.
+    pub fn restore(&mut self, s: &StageState, t: f64, since_start: f64) -> Result<(), String> {
+        if !s.started {
+            if s.sim.state != self.sim.state() || s.gyro != self.gyro {
+                return Err("the saved stage has not stepped yet but differs from a freshly loaded one".into());
+            }
+            return Ok(());
+        }
+        s.gyro.check_restored(&self.gyro, t)?;
+        self.sim.restore(&s.sim, since_start, t.abs() + (t - since_start).abs())?;
+        self.gyro = s.gyro.clone();
+        self.started = true;
+        Ok(())
     }
 
     /// Integrates from `t0` to `t0 + h` with the drive voltages held; the gyro samples on its

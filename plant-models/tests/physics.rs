@@ -1,6 +1,7 @@
 //! The MuJoCo glue and the plants, from Rust: errors come back as values with MuJoCo's text
-//! (the process survives), a communication step of any length ends exactly at t + h, and a
-//! cloned or serialised simulation continues bit for bit like the original.
+//! (the process survives), a communication step of any length ends exactly at t + h, a cloned
+//! or restored simulation continues bit for bit like the original, and a saved state is
+//! restored only into the device it came from.
 use std::ffi::c_uint;
 use std::path::PathBuf;
 
@@ -96,12 +97,15 @@ fn a_step_of_any_length_ends_exactly_at_t_plus_h_and_equals_its_substeps() {
 }
 
 #[test]
-fn clones_and_serialised_copies_continue_bit_for_bit() {
-    let mut s = Scanner::load(&mjcf("scanner_ch5"), ScannerConfig { t_noise: 300.0, ..cfg() }).expect("loads");
+fn clones_and_restored_copies_continue_bit_for_bit() {
+    let scfg5 = ScannerConfig { t_noise: 300.0, ..cfg() };
+    let mut s = Scanner::load(&mjcf("scanner_ch5"), scfg5).expect("loads");
     s.advance(0.0, 1e-6, 45.0, 1e6).expect("steps");
     let c = s.clone();
-    let bytes = bincode::serialize(&s).expect("serialises");
-    let mut d: Scanner = bincode::deserialize(&bytes).expect("deserialises");
+    // what an FMU state holds, through bytes, restored into a freshly loaded scanner
+    let bytes = bincode::serialize(&s.save()).expect("serialises");
+    let mut d = Scanner::load(&mjcf("scanner_ch5"), scfg5).expect("loads");
+    d.restore(&bincode::deserialize(&bytes).expect("deserialises"), 1e-6, 1e-6).expect("restores");
     let mut c = c;
     for k in 1..50 {
         let t = k as f64 * 1e-6;
@@ -118,7 +122,9 @@ fn clones_and_serialised_copies_continue_bit_for_bit() {
     let mut st = Stage::load(&mjcf("piezo_stage"), scfg, 0.0).expect("loads");
     st.advance(0.0, 1e-4, [0.2, 1.0, 0.3], 30.0).expect("steps");
     let mut sc = st.clone();
-    let mut sd: Stage = bincode::deserialize(&bincode::serialize(&st).expect("ser")).expect("de");
+    let mut sd = Stage::load(&mjcf("piezo_stage"), scfg, 0.0).expect("loads");
+    let saved = bincode::deserialize(&bincode::serialize(&st.save()).expect("ser")).expect("de");
+    sd.restore(&saved, 1e-4, 1e-4).expect("restores");
     for k in 1..40 {
         let t = k as f64 * 1e-4;
         let u = [0.0, (1e4 * t).sin(), 0.0];
@@ -133,6 +139,65 @@ fn clones_and_serialised_copies_continue_bit_for_bit() {
         assert_eq!(x.gyro.output.map(f64::to_bits), st.gyro.output.map(f64::to_bits));
     }
     assert!(st.gyro.samples() > 25, "{} gyro samples in 4 ms at 8 kHz", st.gyro.samples());
+}
+
+#[test]
+fn a_saved_simulation_is_restored_only_into_the_device_it_came_from() {
+    let mut a = Scanner::load(&mjcf("scanner_ch4"), cfg()).expect("loads");
+    a.advance(0.0, 1e-5, 20.0, 0.0).expect("steps");
+    let saved = a.save();
+    let fresh = || Scanner::load(&mjcf("scanner_ch4"), cfg()).expect("loads");
+    fresh().restore(&saved, 1e-5, 1e-5).expect("its own device");
+    let refused = |mut into: Scanner, s: &plant_models::scanner::ScannerState, t: f64, needle: &str| {
+        let before = into.save();
+        let e = into.restore(s, t, t).expect_err(needle);
+        assert!(e.contains(needle), "{needle}: {e}");
+        assert_eq!(into.save(), before, "a refused restore changed the simulation");
+    };
+    // the same folder name, an edited MJCF (another device of that name): another hash
+    let root = std::env::temp_dir().join(format!("plant-models-test-{}-hash", std::process::id()));
+    let dir = root.join("scanner_ch4");
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    for f in ["scene.xml", "scanner_ch4.xml"] {
+        let text = std::fs::read_to_string(mjcf("scanner_ch4").join(f)).expect("read MJCF");
+        std::fs::write(dir.join(f), if f == "scene.xml" { text } else { text.replacen("<mujoco", "<!-- edited -->\n<mujoco", 1) }).expect("write");
+    }
+    refused(Scanner::load(&dir, cfg()).expect("loads"), &saved, 1e-5, "hash");
+    let _ = std::fs::remove_dir_all(&root);
+    refused(Scanner::load(&mjcf("scanner_ch5"), cfg()).expect("loads"), &saved, 1e-5, "device");
+    let mut s = saved.clone();
+    s.sim.state.pop();
+    refused(fresh(), &s, 1e-5, "numbers");
+    let mut s = saved.clone();
+    s.sim.state.extend([0.0; 1000]);
+    refused(fresh(), &s, 1e-5, "numbers");
+    let mut s = saved.clone();
+    s.sim.state[1] = f64::NAN;
+    refused(fresh(), &s, 1e-5, "non-finite");
+    refused(fresh(), &saved, 2e-5, "time");
+    let mut s = saved.clone();
+    s.sim.timestep *= 0.5;
+    refused(fresh(), &s, 1e-5, "timestep");
+
+    // the stage's gyro clock must agree with the FMU time
+    let scfg = StageConfig { timestep: None, compensation: true, stiffness_scale: 1.0, gyro: gyro(), seed: 3 };
+    let mut st = Stage::load(&mjcf("piezo_stage"), scfg, 0.0).expect("loads");
+    st.advance(0.0, 1e-3, [0.0, 1.0, 0.0], 30.0).expect("steps");
+    let saved = st.save();
+    let sfresh = || Stage::load(&mjcf("piezo_stage"), scfg, 0.0).expect("loads");
+    sfresh().restore(&saved, 1e-3, 1e-3).expect("its own state");
+    let e = sfresh().restore(&saved, 2e-3, 1e-3).expect_err("gyro time");
+    assert!(e.contains("gyro"), "{e}");
+    // a gyro clock from a stage that has run ten times longer
+    let mut g = saved.clone();
+    let mut far = Stage::load(&mjcf("piezo_stage"), scfg, 0.0).expect("loads");
+    far.advance(0.0, 1e-2, [0.0, 1.0, 0.0], 30.0).expect("steps");
+    g.gyro = far.save().gyro;
+    let e = sfresh().restore(&g, 1e-3, 1e-3).expect_err("gyro clock");
+    assert!(e.contains("gyro"), "{e}");
+    let mut ns = saved.clone();
+    ns.started = false;
+    assert!(sfresh().restore(&ns, 1e-3, 1e-3).is_err(), "a stage that has moved cannot claim not to have stepped");
 }
 
 #[test]

@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use std::sync::OnceLock;
 
 use crate::fmi2::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
-use crate::fmi2::{Context, DefaultExperiment, Model};
+use crate::fmi2::{Context, DefaultExperiment, Model, StateInfo};
 use crate::noise::Rng;
 use crate::sensing::amdm::{AmdmChain, AmdmParams, Nodes};
 
@@ -155,5 +155,20 @@ impl Model for AmdmCircuit {
         self.nodes = chain.advance(t, h, self.theta, self.omega, self.v_drive, self.dv_drive, &cap);
         self.noise = self.rng.gaussian(self.noise_sigma);
         Ok(())
+    }
+
+    /// The chain against the one the parameters build, its grid index against the instance
+    /// time (`AmdmChain::check_restored`); the nodes are the chain's; the held noise sample is
+    /// finite (and 0 without noise).
+    fn accept_state(&mut self, fresh: &Self, info: &StateInfo) -> Result<(), String> {
+        let (Some(chain), Some(built)) = (&self.chain, &fresh.chain) else {
+            return Err("a state saved after initialisation holds no AMDM chain".into());
+        };
+        chain.check_restored(built, info.time)?;
+        crate::state_check::same("the output nodes", &self.nodes, &chain.nodes())?;
+        crate::state_check::finite("the held noise sample", self.noise)?;
+        crate::state_check::ensure(self.noise_sigma > 0.0 || self.noise == 0.0, || {
+            format!("the held noise sample is {:e} V without noise", self.noise)
+        })
     }
 }

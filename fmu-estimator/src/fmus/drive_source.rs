@@ -26,7 +26,7 @@ use std::f64::consts::PI;
 use std::sync::OnceLock;
 
 use crate::fmi2::vars::{int_param, real_output, real_param, Causality, Kind, Var, Variability};
-use crate::fmi2::{Context, DefaultExperiment, Model};
+use crate::fmi2::{Context, DefaultExperiment, Model, StateInfo};
 use crate::noise::Rng;
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -105,16 +105,16 @@ impl DriveSource {
         (self.offset + self.amplitude * ph.sin(), self.amplitude * 2.0 * PI * f * ph.cos(), f)
     }
 
-    /// f(τ) and 2π·∫₀^τ f of the schedule.
+    /// f(τ) and 2π·∫₀^τ f of the schedule: the segment by binary search, so a schedule of
+    /// many knots costs O(log n) per step.
     fn schedule_at(&self, t: f64) -> (f64, f64) {
         let k = &self.knots;
-        for w in k.windows(2) {
-            let ((t0, f0, p0), (t1, f1, _)) = (w[0], w[1]);
-            if t < t1 {
-                let s = (f1 - f0) / (t1 - t0);
-                let u = t - t0;
-                return (f0 + s * u, p0 + 2.0 * PI * (f0 * u + 0.5 * s * u * u));
-            }
+        let j = k.partition_point(|knot| knot.0 <= t);
+        if j < k.len() {
+            let ((t0, f0, p0), (t1, f1, _)) = (k[j.max(1) - 1], k[j.max(1)]);
+            let s = (f1 - f0) / (t1 - t0);
+            let u = t - t0;
+            return (f0 + s * u, p0 + 2.0 * PI * (f0 * u + 0.5 * s * u * u));
         }
         let (tl, fl, pl) = k[k.len() - 1];
         (fl, pl + 2.0 * PI * fl * (t - tl))
@@ -214,6 +214,25 @@ impl Model for DriveSource {
         self.n += 1;
         self.noise = self.rng.gaussian(self.noise_sigma);
         self.calculate()
+    }
+
+    /// The knots are the schedule's; the source's own clock τ = anchor + n·h is the instance's
+    /// time since its start; the held noise sample is finite (0 without noise); the outputs are
+    /// the waveform at τ.
+    fn accept_state(&mut self, fresh: &Self, info: &StateInfo) -> Result<(), String> {
+        use crate::state_check::{ensure, finite, same, same_time};
+        same("the schedule's knots", &self.knots, &fresh.knots)?;
+        ensure(self.anchor >= 0.0 && self.h >= 0.0 && self.n <= 1 << 53 && (self.n == 0 || self.h > 0.0), || {
+            format!("the source clock (anchor {:e} s, {} steps of {:e} s) is impossible", self.anchor, self.n, self.h)
+        })?;
+        same_time("the source time", self.now(), info.time - info.start, info.time.abs().max(info.start.abs()).max(self.h))?;
+        finite("the held noise sample", self.noise)?;
+        ensure(self.noise_sigma > 0.0 || self.noise == 0.0, || format!("the held noise sample is {:e} V without noise", self.noise))?;
+        let mut check = self.clone();
+        check.calculate()?;
+        ensure([check.u, check.du, check.f].map(f64::to_bits) == [self.u, self.du, self.f].map(f64::to_bits), || {
+            format!("the outputs (u {:e}, du {:e}, f {:e}) are not the waveform at its time {:e} s", self.u, self.du, self.f, self.now())
+        })
     }
 }
 

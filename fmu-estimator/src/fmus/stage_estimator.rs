@@ -40,7 +40,7 @@ use nalgebra::{Matrix2, Vector2};
 
 use crate::estimation::stage_ekf::{Estimate, Jacobian, StageEkf, StageModel, StageParams, StageSensor, UpdateForm};
 use crate::fmi2::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
-use crate::fmi2::{Context, DefaultExperiment, Model};
+use crate::fmi2::{Context, DefaultExperiment, Model, StateInfo};
 use crate::sensing::parallel_plate::{capacitance_single_d2, Channel, Geometry};
 
 const CH: [&str; 4] = ["1A", "1B", "2A", "2B"];
@@ -302,6 +302,22 @@ impl Model for StageEstimator {
         self.nis = nis;
         self.nan_skipped += skipped;
         Ok(())
+    }
+
+    /// The EKF (discretised model, channel bank) is bit for bit the one the parameters give;
+    /// the estimate finite with a symmetric non-negative covariance; the NIS finite and
+    /// non-negative; no more NaN samples skipped than samples taken since the start.
+    fn accept_state(&mut self, fresh: &Self, info: &StateInfo) -> Result<(), String> {
+        use crate::state_check::{ensure, finite, same_bits};
+        ensure(self.ekf.is_some(), || "a state saved after initialisation holds no EKF".into())?;
+        same_bits("the EKF (discretised model and channel bank)", &self.ekf, &fresh.ekf)?;
+        self.est.check_restored("the estimate")?;
+        finite("nis", self.nis)?;
+        ensure(self.nis >= 0.0, || format!("nis = {:e} is negative", self.nis))?;
+        let samples = ((info.time - info.start) / self.Ts).round() + 1.0;
+        ensure((self.nan_skipped as f64) <= samples, || {
+            format!("{} NaN samples skipped in {samples} samples", self.nan_skipped)
+        })
     }
 }
 

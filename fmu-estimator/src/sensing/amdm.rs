@@ -375,6 +375,50 @@ impl AmdmChain {
         self.nodes
     }
 
+    /// A chain read back from untrusted bytes (an FMU state), against `fresh` (the chain built
+    /// from the same parameters) at instance time `now`: the same parameters, filter designs
+    /// and carrier constants; a finite filter state and nodes; a unit carrier phasor; and an
+    /// internal grid index that agrees with `now` (the last processed sample is the last one
+    /// at or before `now`, ±1 for the rounding of a master's time), with the charge-conserving
+    /// hold's and the second-order terms' times at and before `now`. A chain that has not
+    /// stepped must be `fresh` itself.
+    pub fn check_restored(&self, fresh: &AmdmChain, now: f64) -> Result<(), String> {
+        use crate::state_check::{all_finite, ensure, finite, same};
+        same("the AMDM parameters", &self.p, &fresh.p)?;
+        self.hp.check_restored("high-pass", &fresh.hp)?;
+        self.lp.check_restored("low-pass", &fresh.lp)?;
+        same("the carrier rotation", &self.rot, &fresh.rot)?;
+        same("the integer carrier frequencies", &(self.fc_int, self.fi_int), &(fresh.fc_int, fresh.fi_int))?;
+        if !self.started {
+            let mut reset = fresh.clone();
+            reset.reset();
+            return ensure(*self == reset, || "the AMDM chain has not stepped but is not at rest".into());
+        }
+        let n = &self.nodes;
+        all_finite("the AMDM nodes", &[n.v_o1, n.v_o2, n.v_o3, n.y])?;
+        let (cs, cc) = self.car;
+        ensure(cs.is_finite() && cc.is_finite() && (cs * cs + cc * cc - 1.0).abs() <= 1e-9, || {
+            format!("the carrier phasor ({cs:e}, {cc:e}) is not a unit phasor")
+        })?;
+        let fi = self.p.f_internal;
+        let j_now = (now * fi + GRID_TOL).floor();
+        ensure(j_now.abs() < 9e15 && (self.k as f64 - j_now).abs() <= 1.0, || {
+            format!("the AMDM grid index {} does not agree with the instance time {now:?} s (index {j_now} at {fi:e} Hz)", self.k)
+        })?;
+        let Some((t_e, q)) = self.q_end else {
+            return Err("a stepped AMDM chain holds no end charge".into());
+        };
+        finite("the end charge", q)?;
+        ensure((t_e - now).abs() <= JOIN_TOL / fi + 1e-9 * now.abs(), || {
+            format!("the end time of the last step {t_e:?} s is not the instance time {now:?} s")
+        })?;
+        let Some((t_p, w_p, dv_p)) = self.prev_in else {
+            return Err("a stepped AMDM chain holds no previous inputs".into());
+        };
+        all_finite("the previous inputs", &[w_p, dv_p])?;
+        ensure(t_p.is_finite() && t_p <= t_e, || format!("the previous step's start {t_p:?} s is after its end {t_e:?} s"))
+    }
+
     /// Index j and time j/f_internal of the last processed internal sample.
     pub fn last_sample(&self) -> Option<(i64, f64)> {
         if self.started {
@@ -448,6 +492,8 @@ impl AmdmChain {
         }
         let j_first_t = ((t_k * fi + GRID_TOL).floor() as i64).saturating_add(1);
         let j_end = ((t_k + h) * fi + GRID_TOL).floor() as i64;
+        // so a step never processes more samples than its own length holds (plus the one a
+        // rounded start may have left): an index behind t_k restarts the counting
         if !self.started || j_first_t > self.k.saturating_add(2) {
             self.k = j_first_t - 1;
             self.started = true;

@@ -209,6 +209,18 @@ impl Sos {
         v
     }
 
+    /// A filter read back from untrusted bytes (an FMU state) is `design` (the same filter as
+    /// designed from the parameters, any state) with a finite state.
+    pub fn check_restored(&self, what: &str, design: &Sos) -> Result<(), String> {
+        let (mut a, mut b) = (self.clone(), design.clone());
+        a.reset();
+        b.reset();
+        if a != b {
+            return Err(format!("the {what} filter is not the one its parameters design"));
+        }
+        crate::state_check::all_finite(&format!("{what} filter state"), self.state.iter().flatten())
+    }
+
     /// Zeroes the state (the filter then starts as if all past inputs were 0).
     pub fn reset(&mut self) {
         self.state = [[0.0; 2]; MAX_SECTIONS];

@@ -13,8 +13,9 @@ use std::path::PathBuf;
 use std::sync::OnceLock;
 
 use fmu_estimator::fmi2::vars::{int_param, real_input, real_output, real_param, Causality, Kind, Var, Variability};
-use fmu_estimator::fmi2::{Context, DefaultExperiment, Model};
+use fmu_estimator::fmi2::{Context, DefaultExperiment, Model, StateInfo};
 
+use super::slot::SimSlot;
 use crate::mj::device_dir;
 use crate::scanner::{Scanner, ScannerConfig};
 
@@ -37,9 +38,11 @@ pub struct MicroScannerPlant {
     omega: f64,
     torque: f64,
     c_drive: f64,
-    // the FMU's resources/ folder and the simulation (after initialisation)
+    // the FMU's resources/ folder (the instance's, never part of a state) and the simulation
+    // (after initialisation; a state holds only its evolving part, see `fmus::slot`)
+    #[serde(skip)]
     resources: Option<PathBuf>,
-    sim: Option<Scanner>,
+    sim: SimSlot<Scanner>,
 }
 
 impl MicroScannerPlant {
@@ -56,7 +59,7 @@ impl MicroScannerPlant {
     }
 
     fn outputs(&mut self, v_now: f64) {
-        if let Some(s) = &self.sim {
+        if let Some(s) = self.sim.live() {
             self.theta = s.theta();
             self.omega = s.omega();
             self.torque = s.torque(self.theta, v_now);
@@ -66,7 +69,7 @@ impl MicroScannerPlant {
 
     /// The simulation as the model runs it (after initialisation), for tools and tests.
     pub fn scanner(&self) -> Option<&Scanner> {
-        self.sim.as_ref()
+        self.sim.live()
     }
 }
 
@@ -133,7 +136,7 @@ impl Model for MicroScannerPlant {
             torque: 0.0,
             c_drive: 0.0,
             resources: ctx.resource_dir.clone(),
-            sim: None,
+            sim: SimSlot::Empty,
         })
     }
 
@@ -143,7 +146,7 @@ impl Model for MicroScannerPlant {
         )?;
         let dir = device_dir(root, &self.model)?;
         let sim = Scanner::load(&dir, self.config())?;
-        self.sim = Some(sim);
+        self.sim = SimSlot::Live(sim);
         self.outputs(self.v_drive);
         Ok(())
     }
@@ -154,7 +157,7 @@ impl Model for MicroScannerPlant {
     }
 
     fn do_step(&mut self, t: f64, h: f64, _n: u64) -> Result<(), String> {
-        let Some(sim) = self.sim.as_mut() else {
+        let Some(sim) = self.sim.live_mut() else {
             return Err("the simulation is not initialised".into());
         };
         let cp = sim.checkpoint();
@@ -163,6 +166,21 @@ impl Model for MicroScannerPlant {
             return Err(e);
         }
         self.outputs(self.v_drive + self.dv_drive * h);
+        Ok(())
+    }
+
+    /// The simulation is restored into the one `fresh` loaded from this instance's resources
+    /// (device name, MJCF hash, timestep, state size and MuJoCo time checked, see
+    /// `mj::Sim::restore`); the outputs that describe the simulation must be its own.
+    fn accept_state(&mut self, fresh: &Self, info: &StateInfo) -> Result<(), String> {
+        self.resources = fresh.resources.clone();
+        self.sim.accept(&fresh.sim, info.time, info.time - info.start)?;
+        let s = self.sim.live().ok_or("no simulation")?;
+        for (name, held, actual) in [("theta", self.theta, s.theta()), ("omega", self.omega, s.omega()), ("C_drive", self.c_drive, s.c_drive())] {
+            if held.to_bits() != actual.to_bits() {
+                return Err(format!("output {name} = {held:e} is not the simulation's {actual:e}"));
+            }
+        }
         Ok(())
     }
 }

@@ -4,6 +4,7 @@ use fmu_estimator::fmi2::Entry;
 
 pub mod micro_scanner_plant;
 pub mod piezo_stage_plant;
+pub mod slot;
 
 pub use micro_scanner_plant::MicroScannerPlant;
 pub use piezo_stage_plant::PiezoStagePlant;

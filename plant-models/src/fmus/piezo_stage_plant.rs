@@ -12,7 +12,9 @@ use std::path::PathBuf;
 use std::sync::OnceLock;
 
 use fmu_estimator::fmi2::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
-use fmu_estimator::fmi2::{Context, DefaultExperiment, Model};
+use fmu_estimator::fmi2::{Context, DefaultExperiment, Model, StateInfo};
+
+use super::slot::SimSlot;
 
 use crate::gyro::{GyroParams, T_REF_DEGC};
 use crate::stage::{Stage, StageConfig};
@@ -36,13 +38,16 @@ pub struct PiezoStagePlant {
     z: f64,
     v_z: f64,
     gyro_out: [f64; 3],
+    // the instance's resources/ folder (never part of a state) and the simulation (a state
+    // holds only its evolving part, see `fmus::slot`)
+    #[serde(skip)]
     resources: Option<PathBuf>,
-    sim: Option<Stage>,
+    sim: SimSlot<Stage>,
 }
 
 impl PiezoStagePlant {
     fn outputs(&mut self) {
-        if let Some(s) = &self.sim {
+        if let Some(s) = self.sim.live() {
             self.theta = [s.q(3), s.q(4)];
             self.omega = [s.v(3), s.v(4)];
             self.z = s.q(2);
@@ -52,7 +57,7 @@ impl PiezoStagePlant {
     }
 
     pub fn stage(&self) -> Option<&Stage> {
-        self.sim.as_ref()
+        self.sim.live()
     }
 }
 
@@ -153,7 +158,7 @@ impl Model for PiezoStagePlant {
             v_z: 0.0,
             gyro_out: [0.0; 3],
             resources: ctx.resource_dir.clone(),
-            sim: None,
+            sim: SimSlot::Empty,
         })
     }
 
@@ -168,13 +173,13 @@ impl Model for PiezoStagePlant {
             gyro: self.gyro,
             seed: self.seed as u64,
         };
-        self.sim = Some(Stage::load(&root.join("piezo_stage"), cfg, 0.0)?);
+        self.sim = SimSlot::Live(Stage::load(&root.join("piezo_stage"), cfg, 0.0)?);
         self.outputs();
         Ok(())
     }
 
     fn do_step(&mut self, t: f64, h: f64, _n: u64) -> Result<(), String> {
-        let Some(sim) = self.sim.as_mut() else {
+        let Some(sim) = self.sim.live_mut() else {
             return Err("the simulation is not initialised".into());
         };
         let cp = sim.checkpoint();
@@ -185,4 +190,23 @@ impl Model for PiezoStagePlant {
         self.outputs();
         Ok(())
     }
+
+    /// The simulation is restored into the one `fresh` loaded from this instance's resources
+    /// (device, MJCF hash, timestep, state size and MuJoCo time checked, see `mj::Sim::restore`;
+    /// the gyro clock against the instance time, see `gyro::Gyro::check_restored`); the outputs
+    /// must be the simulation's own.
+    fn accept_state(&mut self, fresh: &Self, info: &StateInfo) -> Result<(), String> {
+        self.resources = fresh.resources.clone();
+        self.sim.accept(&fresh.sim, info.time, info.time - info.start)?;
+        let mut check = self.clone();
+        check.outputs();
+        let held = [self.theta[0], self.theta[1], self.omega[0], self.omega[1], self.z, self.v_z, self.gyro_out[0], self.gyro_out[1], self.gyro_out[2]];
+        let actual = [check.theta[0], check.theta[1], check.omega[0], check.omega[1], check.z, check.v_z, check.gyro_out[0], check.gyro_out[1], check.gyro_out[2]];
+        if let Some(i) = (0..held.len()).find(|&i| held[i].to_bits() != actual[i].to_bits()) {
+            return Err(format!("output {} = {:e} is not the simulation's {:e}", OUTPUTS[i], held[i], actual[i]));
+        }
+        Ok(())
+    }
 }
+
+const OUTPUTS: [&str; 9] = ["theta_x", "theta_y", "omega_x", "omega_y", "z", "v_z", "gyro_x", "gyro_y", "gyro_z"];
