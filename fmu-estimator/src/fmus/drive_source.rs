@@ -249,6 +249,48 @@ mod tests {
     }
 
     #[test]
+    fn a_restored_source_is_checked_against_its_clock_and_waveform() {
+        let mut m = source();
+        m.amplitude = 1.2;
+        m.initialize().expect("init");
+        let fresh = m.clone();
+        let h = 1.6e-6;
+        for k in 0..100u64 {
+            m.do_step(k as f64 * h, h, 1).expect("step");
+        }
+        let info = StateInfo { time: 100.0 * h, start: 0.0, error: false };
+        m.clone().accept_state(&fresh, &info).expect("its own state");
+        let refused = |f: &dyn Fn(&mut DriveSource), needle: &str| {
+            let mut b = m.clone();
+            f(&mut b);
+            let e = b.accept_state(&fresh, &info).expect_err(needle);
+            assert!(e.contains(needle), "{needle}: {e}");
+        };
+        refused(&|b| b.n += 1, "source time");
+        refused(&|b| b.n = u64::MAX, "impossible");
+        refused(&|b| b.u += 1e-9, "waveform");
+        refused(&|b| b.knots.push((1.0, 2.0, 3.0)), "knots");
+    }
+
+    #[test]
+    fn a_schedule_of_many_knots_is_looked_up_in_log_time() {
+        let mut m = source();
+        m.waveform = 2;
+        m.schedule = (0..100_000).map(|i| format!("{}:{}", i as f64 * 1e-3, 1000 + i % 7)).collect::<Vec<_>>().join(",");
+        m.initialize().expect("init");
+        // the binary search finds the segment the linear scan found
+        for t in [0.0, 0.0005, 1.2345, 99.9985, 150.0] {
+            let j = m.knots.iter().position(|k| k.0 > t).unwrap_or(m.knots.len());
+            let (f, _) = m.schedule_at(t);
+            let want = if j == m.knots.len() { m.knots[j - 1].1 } else {
+                let (a, b) = (m.knots[j - 1], m.knots[j]);
+                a.1 + (b.1 - a.1) / (b.0 - a.0) * (t - a.0)
+            };
+            assert_eq!(f.to_bits(), want.to_bits(), "t = {t}");
+        }
+    }
+
+    #[test]
     fn sine_is_the_python_drive_bit_for_bit() {
         let mut m = source();
         m.amplitude = 1.2;

@@ -1268,6 +1268,41 @@ mod tests {
         assert_eq!(first, again);
     }
 
+    /// A chain read back from bytes is checked against the one its parameters build and the
+    /// instance time; each forged part is refused by name.
+    #[test]
+    fn restored_chain_is_checked() {
+        let p = AmdmParams::default();
+        let fresh = AmdmChain::new(&p).expect("valid");
+        let mut a = fresh.clone();
+        fresh.check_restored(&fresh, 0.0).expect("a fresh chain");
+        for i in 0..50 {
+            let t = i as f64 * 1e-7;
+            let (th, om) = theta_of(t);
+            let (v, dv) = drive(t);
+            a.advance(t, 1e-7, th, om, v, dv, &quad);
+        }
+        let now = 50.0 * 1e-7;
+        a.check_restored(&fresh, now).expect("its own state");
+        let refused = |f: &dyn Fn(&mut AmdmChain), t: f64, needle: &str| {
+            let mut b = a.clone();
+            f(&mut b);
+            let e = b.check_restored(&fresh, t).expect_err(needle);
+            assert!(e.contains(needle), "{needle}: {e}");
+        };
+        refused(&|_| {}, 2.0 * now, "grid index");
+        refused(&|b| b.k = -(1 << 40), now, "grid index");
+        refused(&|b| b.p.f_lp *= 1.0001, now, "parameters");
+        refused(&|b| b.lp.coef_mut()[0][1] *= 1.0001, now, "low-pass");
+        refused(&|b| b.hp.state_mut()[2][0] = f64::INFINITY, now, "high-pass filter state");
+        refused(&|b| b.car = (0.6, 0.9), now, "unit phasor");
+        refused(&|b| b.rot.0 += 1e-12, now, "carrier rotation");
+        refused(&|b| b.q_end = None, now, "end charge");
+        refused(&|b| b.q_end = Some((now + 1e-6, 0.0)), now, "end time");
+        refused(&|b| b.nodes.y = f64::NAN, now, "nodes");
+        refused(&|b| b.started = false, now, "not at rest");
+    }
+
     /// The carrier recurrence (exact every 64 samples, rotated in between) agrees with the
     /// exact phasor to 1e-13 over long runs.
     #[test]

@@ -221,6 +221,16 @@ impl Sos {
         crate::state_check::all_finite(&format!("{what} filter state"), self.state.iter().flatten())
     }
 
+    #[cfg(test)]
+    pub(crate) fn coef_mut(&mut self) -> &mut [[f64; 5]; MAX_SECTIONS] {
+        &mut self.coef
+    }
+
+    #[cfg(test)]
+    pub(crate) fn state_mut(&mut self) -> &mut [[f64; 2]; MAX_SECTIONS] {
+        &mut self.state
+    }
+
     /// Zeroes the state (the filter then starts as if all past inputs were 0).
     pub fn reset(&mut self) {
         self.state = [[0.0; 2]; MAX_SECTIONS];
