@@ -603,7 +603,18 @@ def test_fuzz_random_call_sequences(fmu, instances, fuzz_scale, tmp_path):
 N_INSTANCES, N_THREADS, N_STEPS = 64, 4, 2000
 
 
-def _run_group(fmu, variants, runners, results, barrier=None, chunk=20):
+def _state_round_trip(inst):
+    """Serialize the instance's state, deserialize it and set it back (FMU states from threads)."""
+    s, st = inst.get_state()
+    assert s == OK, inst.logger.dump()
+    s, data = inst.serialize(st)
+    assert s == OK and inst.free_state(st) == (OK, None), inst.logger.dump()
+    s, st = inst.deserialize(data)
+    assert s == OK, inst.logger.dump()
+    assert inst.set_state(st) == OK and inst.free_state(st) == (OK, None), inst.logger.dump()
+
+
+def _run_group(fmu, variants, runners, results, barrier=None, chunk=20, round_trip_at=None):
     insts = [fmu.instantiate(f"thread{v}") for v in variants]
     try:
         for inst, v in zip(insts, variants):
@@ -613,6 +624,8 @@ def _run_group(fmu, variants, runners, results, barrier=None, chunk=20):
         parts = {v: [] for v in variants}
         for k0 in range(0, N_STEPS, chunk):  # interleave the instances of a thread
             for inst, v in zip(insts, variants):
+                if k0 == round_trip_at:
+                    _state_round_trip(inst)
                 parts[v].append(runners[v].run(inst, k0, min(N_STEPS, k0 + chunk)))
         for v in variants:
             results[v] = np.concatenate(parts[v])
@@ -622,13 +635,17 @@ def _run_group(fmu, variants, runners, results, barrier=None, chunk=20):
 
 
 def test_threads_give_the_sequential_results(fmu):
+    """64 instances stepped from 4 threads at once, each with a serialized-state round trip
+    half-way, give bit for bit the results of the same instances run one after another without
+    one (MuJoCo plants included: each instance owns its mjModel and mjData; MuJoCo's warnings
+    are collected per thread)."""
     runners = {v: F.Runner(fmu, v, N_STEPS) for v in range(N_INSTANCES)}
     threaded, errors = {}, []
     barrier = threading.Barrier(N_THREADS)
 
     def worker(vs):
         try:
-            _run_group(fmu, vs, runners, threaded, barrier)
+            _run_group(fmu, vs, runners, threaded, barrier, round_trip_at=N_STEPS // 2)
         except BaseException as e:  # noqa: BLE001 - reported below
             errors.append(e)
             barrier.abort()
