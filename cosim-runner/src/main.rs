@@ -1,7 +1,7 @@
 //! Command line of the runner.
 //!
 //! ```text
-//! cosim-runner run <package.ssp> [--stop-time T] [--step H] [--master spec|jacobi]
+//! cosim-runner run <package.ssp> [--stop-time T] [--step H] [--master spec|jacobi|parallel]
 //!                  [--set component.variable=value]... [--out results.csv] [--decimate N]
 //!                  [--log]
 //! cosim-runner info <package.ssp>
@@ -31,7 +31,7 @@ impl log::Log for StderrLog {
     fn flush(&self) {}
 }
 
-const USAGE: &str = "usage: cosim-runner run <package.ssp> [--stop-time T] [--step H] [--master spec|jacobi] \
+const USAGE: &str = "usage: cosim-runner run <package.ssp> [--stop-time T] [--step H] [--master spec|jacobi|parallel] \
 [--set component.variable=value]... [--out results.csv] [--decimate N] [--log]\n       cosim-runner info <package.ssp>";
 
 fn main() -> ExitCode {

@@ -18,11 +18,19 @@
 //!   component in document order gets its inputs, is stepped and read; then all connections
 //!   copy outputs to inputs (every connection is one step late); time advances by a running
 //!   sum `t += h` while `t < stop`.
+//! - [`Algorithm::Parallel`] — the parallel schedule of the FMU Manipulation Toolbox's C
+//!   container (`fmucontainer` 2.0, its default): in initialisation mode the outputs are read
+//!   and copied along the connections into the inputs; after initialisation every output is
+//!   read and copied again (connectors start at the outputs of `t_0`, not at 0.0);
+//!   per step every component gets its inputs from those copies and is stepped over
+//!   `[t_k, t_k + h]`, then every output is read and copied (every connection is one step
+//!   late, as in Jacobi). `t_k = t_0 + k·h`.
 //!
 //! Recorded row k (one per step, `decimate` thins them): `time` = `t_k`, then every connector
 //! of every component in document order, with the value it held when step k had been taken:
 //! inputs as set for step k; outputs as read last (Spec: feedthrough outputs at `t_k`, the
-//! others at `t_{k+1}`; Jacobi: as fmpy records them).
+//! others at `t_{k+1}`; Jacobi: as fmpy records them; Parallel: inputs as set for step k,
+//! outputs at `t_{k+1}`).
 //!
 //! The stepping loop allocates nothing: value buffers are sized once, rows go into one
 //! preallocated vector.
@@ -43,6 +51,7 @@ use crate::ssp::{Kind, Package, Value};
 pub enum Algorithm {
     Spec,
     Jacobi,
+    Parallel,
 }
 
 impl Algorithm {
@@ -50,7 +59,8 @@ impl Algorithm {
         match s {
             "spec" => Ok(Algorithm::Spec),
             "jacobi" | "fmpy-ssp" => Ok(Algorithm::Jacobi),
-            other => Err(format!("unknown master algorithm {other:?} (spec | jacobi)")),
+            "parallel" | "container" => Ok(Algorithm::Parallel),
+            other => Err(format!("unknown master algorithm {other:?} (spec | jacobi | parallel)")),
         }
     }
 }
@@ -323,10 +333,33 @@ pub fn run(pkg: &Package, opt: &Options) -> Result<Run, String> {
     for (i, v, val) in &settings {
         set_value(&mut comps[*i], v, val)?;
     }
-    for c in comps.iter_mut() {
-        let name = c.name.clone();
-        status(|| format!("{name}: fmi2EnterInitializationMode"), Common::enter_initialization_mode(&mut c.inst))?;
-        status(|| format!("{name}: fmi2ExitInitializationMode"), Common::exit_initialization_mode(&mut c.inst))?;
+    if algorithm == Algorithm::Parallel {
+        // the container's initialisation: every component in initialisation mode, the outputs
+        // read there copied along the connections into the inputs, then every one leaves it
+        for c in comps.iter_mut() {
+            let name = c.name.clone();
+            status(|| format!("{name}: fmi2EnterInitializationMode"), Common::enter_initialization_mode(&mut c.inst))?;
+        }
+        let mut init = vec![0.0f64; kind_of.len()];
+        for c in comps.iter_mut() {
+            read_outputs(c, &mut init, t0)?;
+        }
+        for c in comps.iter_mut() {
+            for i in 0..c.in_slot.len() {
+                init[c.in_slot[i]] = init[c.in_src[i]];
+            }
+            write_inputs(c, &mut init, false, t0)?;
+        }
+        for c in comps.iter_mut() {
+            let name = c.name.clone();
+            status(|| format!("{name}: fmi2ExitInitializationMode"), Common::exit_initialization_mode(&mut c.inst))?;
+        }
+    } else {
+        for c in comps.iter_mut() {
+            let name = c.name.clone();
+            status(|| format!("{name}: fmi2EnterInitializationMode"), Common::enter_initialization_mode(&mut c.inst))?;
+            status(|| format!("{name}: fmi2ExitInitializationMode"), Common::exit_initialization_mode(&mut c.inst))?;
+        }
     }
 
     let ncol = columns.len();
@@ -335,6 +368,7 @@ pub fn run(pkg: &Package, opt: &Options) -> Result<Run, String> {
     let (data, steps, simulated) = match algorithm {
         Algorithm::Spec => run_spec(&mut comps, &mut slots, t0, stop, h, opt.decimate, ncol)?,
         Algorithm::Jacobi => run_jacobi(&mut comps, &mut slots, t0, stop, h, opt.decimate, ncol)?,
+        Algorithm::Parallel => run_parallel(&mut comps, &mut slots, t0, stop, h, opt.decimate, ncol)?,
     };
     let wall_seconds = wall.elapsed().as_secs_f64();
     for c in comps.iter_mut() {
@@ -464,4 +498,36 @@ fn run_jacobi(comps: &mut [Component], slots: &mut [f64], t0: f64, stop: f64, h:
         k += 1;
     }
     Ok((data, k, time - t0))
+}
+
+fn run_parallel(comps: &mut [Component], slots: &mut [f64], t0: f64, stop: f64, h: f64, decimate: usize, ncol: usize) -> Result<(Vec<f64>, u64, f64), String> {
+    let n = ((stop - t0) / h).round() as u64;
+    let mut data = Vec::with_capacity((n as usize).checked_div(decimate).map_or(0, |r| (r + 1) * ncol));
+    let links: Vec<(usize, usize)> = comps.iter().flat_map(|c| c.in_src.iter().copied().zip(c.in_slot.iter().copied())).collect();
+    let copy = |slots: &mut [f64]| {
+        for &(src, dst) in &links {
+            slots[dst] = slots[src];
+        }
+    };
+    for c in comps.iter_mut() {
+        read_outputs(c, slots, t0)?; // the outputs of t_0, after initialisation
+    }
+    copy(slots);
+    for k in 0..n {
+        let t = t0 + k as f64 * h;
+        for c in comps.iter_mut() {
+            write_inputs(c, slots, false, t)?;
+        }
+        for c in comps.iter_mut() {
+            step(c, t, h)?;
+        }
+        for c in comps.iter_mut() {
+            read_outputs(c, slots, t + h)?;
+        }
+        copy(slots);
+        if decimate > 0 && k % decimate as u64 == 0 {
+            record(&mut data, t, slots);
+        }
+    }
+    Ok((data, n, n as f64 * h))
 }
