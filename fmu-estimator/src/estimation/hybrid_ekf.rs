@@ -629,8 +629,9 @@ pub struct HybridEkf {
     /// re-filtered a-priori estimates before they are committed
     scratch: Box<[Estimate]>,
     counters: Counters,
-    /// a numerical failure: further steps are refused until reset (not part of a saved state)
-    #[serde(skip)]
+    /// a numerical failure: further steps are refused until reset (part of a saved state: a
+    /// restored failed filter refuses them with the same error)
+    #[serde(with = "fault_serde")]
     fault: Option<EkfError>,
 }
 
@@ -791,6 +792,54 @@ impl HybridEkf {
             info,
             refiltered,
         })
+    }
+}
+
+/// The latched fault of a saved state ([`EkfError`] holds `&'static str`s: they are saved by
+/// name and read back as the names this module's steps use; any other name is refused).
+mod fault_serde {
+    use super::EkfError;
+    use serde::de::Error;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    /// Every name the steps of this module put into an error.
+    const NAMES: [&str; 5] = ["v_drive", "y_cap", "threshold crossing", "the measurement update", "the prediction"];
+
+    #[derive(Serialize, Deserialize)]
+    enum Saved {
+        InnovationVariance(String, f64),
+        NonFinite(String),
+        NotPositiveDefinite(String, f64, f64),
+        OutsideMeasurementDomain(String, f64),
+        InfiniteMeasurement(String, f64),
+    }
+
+    pub fn serialize<S: Serializer>(f: &Option<EkfError>, s: S) -> Result<S::Ok, S::Error> {
+        f.map(|e| match e {
+            EkfError::InnovationVariance { what, S } => Saved::InnovationVariance(what.into(), S),
+            EkfError::NonFinite { after } => Saved::NonFinite(after.into()),
+            EkfError::NotPositiveDefinite { after, min_diag, det } => Saved::NotPositiveDefinite(after.into(), min_diag, det),
+            EkfError::OutsideMeasurementDomain { what, value } => Saved::OutsideMeasurementDomain(what.into(), value),
+            EkfError::InfiniteMeasurement { what, value } => Saved::InfiniteMeasurement(what.into(), value),
+        })
+        .serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<EkfError>, D::Error> {
+        let name = |s: String| {
+            NAMES.iter().copied().find(|n| *n == s).ok_or_else(|| D::Error::custom(format!("fault: unknown name {s:?}")))
+        };
+        Option::<Saved>::deserialize(d)?
+            .map(|f| {
+                Ok(match f {
+                    Saved::InnovationVariance(w, S) => EkfError::InnovationVariance { what: name(w)?, S },
+                    Saved::NonFinite(a) => EkfError::NonFinite { after: name(a)? },
+                    Saved::NotPositiveDefinite(a, min_diag, det) => EkfError::NotPositiveDefinite { after: name(a)?, min_diag, det },
+                    Saved::OutsideMeasurementDomain(w, value) => EkfError::OutsideMeasurementDomain { what: name(w)?, value },
+                    Saved::InfiniteMeasurement(w, value) => EkfError::InfiniteMeasurement { what: name(w)?, value },
+                })
+            })
+            .transpose()
     }
 }
 
