@@ -793,7 +793,7 @@ impl StreamingDog {
         let n = self.n;
         self.n += 1;
         let mut v = self.quantise(y) as i128;
-        for s in 0..self.design.n_boxes {
+        for s in 0..self.design.n_boxes.min(MAX_BOXES) {
             let len = self.design.boxes[s] as u64;
             let (b, mk) = (self.base[s], self.mask[s]);
             let old = self.ring[b + (n.wrapping_sub(len) & mk) as usize];
@@ -817,7 +817,13 @@ impl StreamingDog {
         }
         self.last_response = Some(r);
         self.resp[(n & self.resp_mask) as usize] = r;
-        // monotonic deque: values strictly decreasing from the head (earliest maximum first)
+        // monotonic deque: values non-increasing from the head (earliest maximum first). It never
+        // holds more than a + b + 1 entries; should a corrupted state say otherwise it is emptied,
+        // so that both loops below are bounded by its capacity (a restored state is checked, see
+        // `check_invariants`: this is defence in depth)
+        if self.dq_tail.wrapping_sub(self.dq_head) > self.dq_mask {
+            self.dq_head = self.dq_tail;
+        }
         while self.dq_tail > self.dq_head
             && self.dq_val[((self.dq_tail - 1) & self.dq_mask) as usize] < r
         {
@@ -829,7 +835,8 @@ impl StreamingDog {
         self.dq_tail += 1;
         let (a, b) = (self.design.ahead as u64, self.design.behind as u64);
         // window [c − b, c + a] of the candidate c = n − a
-        while self.dq_idx[(self.dq_head & self.dq_mask) as usize] + a + b < n {
+        // (n − idx > a + b: stops at the newest entry whatever the stored indices)
+        while n.saturating_sub(self.dq_idx[(self.dq_head & self.dq_mask) as usize]) > a + b {
             self.dq_head += 1;
         }
         if n < d2 + a + b {
@@ -839,7 +846,7 @@ impl StreamingDog {
         let c = n - a;
         if self.dq_idx[h] == c
             && self.dq_val[h] > self.design.min_response
-            && self.last_det.is_none_or(|l| l + b < c)
+            && self.last_det.is_none_or(|l| c.saturating_sub(l) > b)
         {
             self.last_det = Some(c);
             let at = |j: u64| self.resp[(j & self.resp_mask) as usize];

@@ -750,9 +750,11 @@ impl HybridEkf {
         let mut refiltered = 0;
         let mut from = 0;
         // d.index = k − L by construction of the detector (the ring holds k − L … k − 1; the
-        // check only fails for a corrupted state, which `check_invariants` rejects)
-        let late = detection
-            .filter(|d| self.hybrid && k.checked_sub(d.index) == Some(self.scratch.len() as u64));
+        // check only fails for a corrupted state, which `check_invariants` rejects); the
+        // re-filtering runs L < the history's capacity steps, whatever the state says
+        let late = detection.filter(|d| {
+            self.hybrid && k.checked_sub(d.index) == Some(self.scratch.len() as u64) && (self.scratch.len() as u64) <= mask
+        });
         debug_assert!(!self.hybrid || detection.is_none() || late.is_some());
         if let Some(d) = late {
             let c = d.index;
