@@ -136,6 +136,9 @@ pub const MIN_SIGMA: f64 = 0.5;
 pub const DEFAULT_QUANTUM: f64 = 1.0 / (1u64 << 40) as f64;
 /// Saturation of the quantised input, |q| ≤ 2⁶² (fits i64; sums stay below 2¹¹⁵).
 const CLIP: i64 = 1 << 62;
+/// Most samples a restored detector may have seen (2⁶², 290 000 years at 500 kHz): every index
+/// sum of [`StreamingDog::push`] stays far from overflow.
+pub const MAX_SAMPLES: u64 = 1 << 62;
 
 /// What the user asks for.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -674,12 +677,14 @@ impl StreamingDog {
         }
     }
 
-    /// Back to the initial state (the buffers are kept).
+    /// Back to the initial state (the buffers are kept and cleared: equal to a new detector).
     pub fn reset(&mut self) {
         self.n = 0;
         self.acc = [0; MAX_BOXES];
         self.ring.fill(0);
         self.resp.fill(0.0);
+        self.dq_idx.fill(0);
+        self.dq_val.fill(0.0);
         self.dq_head = 0;
         self.dq_tail = 0;
         self.last_q = 0;
@@ -709,54 +714,167 @@ impl StreamingDog {
         self.last_response
     }
 
-    /// Checks that the design is self-consistent and the buffers fit it (for a state that was
-    /// deserialised from outside: an inconsistent one would index out of bounds).
-    pub fn check_invariants(&self) -> Result<(), String> {
+    /// Crossing sample of the last detection (`index` of the [`Detection`]), if there was one.
+    pub fn last_crossing(&self) -> Option<u64> {
+        self.last_det.map(|c| c - self.design.delay as u64)
+    }
+
+    /// The most detections `samples()` inputs can have produced: the first crossing is at sample
+    /// D + b at the earliest, each is reported `latency` samples after it, and the refractory
+    /// time b separates them.
+    pub fn max_detections(&self) -> u64 {
         let d = &self.design;
-        let bad = |what: &str| Err(format!("DOG state: {what} is inconsistent"));
-        if d.n_boxes > MAX_BOXES
-            || d.boxes[d.n_boxes..].iter().any(|&l| l != 0)
-            || d.boxes().iter().any(|&l| !(2..=MAX_WIDTH).contains(&l))
-        {
-            return bad("the box list");
+        let (first, b) = ((d.delay + d.behind) as u64, d.behind as u64);
+        match self.n.checked_sub(1 + d.latency as u64) {
+            Some(last) if last >= first => (last - first) / (b + 1) + 1,
+            _ => 0,
         }
-        let p = plan(d.boxes());
-        if !(d.width >= 4
-            && d.width <= MAX_WIDTH
-            && d.latency == d.width / 2
-            && p.lag == d.lag
-            && p.delay == d.delay
-            && d.delay < d.latency
-            && d.ahead == d.latency - d.delay
-            && (1..=MAX_WIDTH).contains(&d.behind))
-            || !(d.quantum > 0.0 && d.quantum.is_finite() && d.min_response.is_finite())
-        {
-            return bad("the design");
-        }
-        let mut total = 0;
-        for (i, &l) in d.boxes().iter().enumerate() {
-            let size = pow2_at_least(l + 1);
-            if self.base[i] != total || self.mask[i] != (size - 1) as u64 {
-                return bad("a box ring");
+    }
+
+    /// `lag·ΠLᵢ·R/Δ` (an integer difference of the last stage) in units of y per sample.
+    #[inline]
+    fn scale(&self, ri: i128) -> f64 {
+        let rf = match i64::try_from(ri) {
+            Ok(x) => x as f64,
+            Err(_) => ri as f64,
+        };
+        rf * (self.design.quantum / self.design.divisor())
+    }
+
+    /// The stages of the cascade as (first ring slot, ring size, length of the running sum):
+    /// one per box, then the final difference (its ring of 4, the lag).
+    fn stages(&self) -> impl Iterator<Item = (usize, usize, usize)> + '_ {
+        let d = &self.design;
+        (0..d.n_boxes)
+            .map(|s| (self.base[s], (self.mask[s] + 1) as usize, d.boxes[s]))
+            .chain(std::iter::once((self.base[MAX_BOXES], 4, d.lag)))
+    }
+
+    /// Accepts a detector read back from untrusted bytes (a serialized FMU state), or says which
+    /// field is wrong. `fresh` is a new detector of the design the parameters give: the design,
+    /// ring layout, sizes and masks must equal its; what evolves must be what `push` can have
+    /// left after `n` samples: counters ≤ n, every ring entry within the range of its stage and
+    /// zero where nothing has been written yet, each running sum equal to the sum of its ring,
+    /// each stage's inputs the running sums of the previous stage wherever both rings hold them
+    /// (its newest the previous stage's sum), the latest responses those of the difference
+    /// ring, every response finite and within the quantiser's range, every deque slot unwritten
+    /// or a response as `resp` holds it, the deque a window of at most a + b + 1 increasing
+    /// sample indices with non-increasing responses ending at the newest, and the last
+    /// detection where the window allows one.
+    pub fn check_restored(&self, fresh: &StreamingDog) -> Result<(), String> {
+        use crate::state_check::{ensure, same};
+        same("design", &self.design, &fresh.design)?;
+        same("ring offsets (base)", &self.base, &fresh.base)?;
+        same("ring masks (mask)", &self.mask, &fresh.mask)?;
+        same("ring length", &self.ring.len(), &fresh.ring.len())?;
+        same("resp length", &self.resp.len(), &fresh.resp.len())?;
+        same("resp_mask", &self.resp_mask, &fresh.resp_mask)?;
+        same("dq_idx length", &self.dq_idx.len(), &fresh.dq_idx.len())?;
+        same("dq_val length", &self.dq_val.len(), &fresh.dq_val.len())?;
+        same("dq_mask", &self.dq_mask, &fresh.dq_mask)?;
+        let d = &self.design;
+        let n = self.n;
+        ensure(n <= MAX_SAMPLES, || format!("n = {n} samples is beyond {MAX_SAMPLES}"))?;
+        ensure(self.missing <= n, || format!("missing = {} exceeds the samples n = {n}", self.missing))?;
+        ensure(self.saturated <= n, || format!("saturated = {} exceeds the samples n = {n}", self.saturated))?;
+        let q = self.last_q;
+        let qa = q.unsigned_abs();
+        ensure(qa <= CLIP as u64 && (qa < CLIP as u64 || self.saturated > 0) && (n > 0 || q == 0), || {
+            format!("last_q = {q} is not a quantised input of {n} samples ({} saturated)", self.saturated)
+        })?;
+        // the cascade: the input of stage 0 is q, that of stage s + 1 the running sum of stage s
+        let (mut bound, mut newest) = (CLIP as u128, q as i128);
+        for (s, (b, size, len)) in self.stages().enumerate() {
+            let ring = &self.ring[b..b + size];
+            let m = (size - 1) as u64;
+            for (i, &x) in ring.iter().enumerate() {
+                ensure(x.unsigned_abs() <= bound && ((i as u64) < n || x == 0), || {
+                    format!("ring[{}] = {x} (stage {s}, slot {i}) is not an input of this stage after {n} samples (|x| <= {bound}, 0 if unwritten)", b + i)
+                })?;
             }
-            total += size;
+            if n > 0 {
+                let x = ring[((n - 1) & m) as usize];
+                let from = if s == 0 { "last_q".to_owned() } else { format!("acc[{}]", s - 1) };
+                ensure(x == newest, || format!("ring[{}] = {x}, the newest input of stage {s}, is not {from} = {newest}", b + ((n - 1) & m) as usize))?;
+            }
+            if s < d.n_boxes {
+                let sum: i128 = (1..=len as u64).map(|i| ring[(n.wrapping_sub(i) & m) as usize]).sum();
+                ensure(self.acc[s] == sum, || format!("acc[{s}] = {} is not the sum of its last {len} ring entries ({sum})", self.acc[s]))?;
+                newest = sum;
+                bound *= len as u128;
+            }
         }
-        let ok = self.base[MAX_BOXES] == total
-            && self.mask[MAX_BOXES] == 3
-            && self.ring.len() == total + 4
-            && self.resp.len() == pow2_at_least(d.ahead + 2)
-            && self.resp_mask == (self.resp.len() - 1) as u64
-            && self.dq_idx.len() == pow2_at_least(d.ahead + d.behind + 2)
-            && self.dq_val.len() == self.dq_idx.len()
-            && self.dq_mask == (self.dq_idx.len() - 1) as u64
-            && self.dq_head <= self.dq_tail
-            && self.dq_tail - self.dq_head <= self.dq_idx.len() as u64
-            && (self.dq_tail == 0 || self.dq_tail > self.dq_head);
-        if ok {
-            Ok(())
-        } else {
-            bad("a buffer size")
+        // each stage's input is the running sum of the previous one's wherever the rings hold
+        // both: in₊(j) − in₊(j − 1) = in(j) − in(j − L) (inputs before sample 0 are 0)
+        let held = |b: usize, z: usize, i: i128| match i {
+            i if i < 0 => Some(0),
+            i if i >= n as i128 - z as i128 && i < n as i128 => Some(self.ring[b + (i as usize & (z - 1))]),
+            _ => None,
+        };
+        for (s, ((b0, z0, l0), (b1, z1, _))) in self.stages().zip(self.stages().skip(1)).enumerate() {
+            for j in (n as i128 - z0.max(z1) as i128).max(0)..n as i128 {
+                let four = (held(b1, z1, j), held(b1, z1, j - 1), held(b0, z0, j), held(b0, z0, j - l0 as i128));
+                if let (Some(a1), Some(a0), Some(x1), Some(x0)) = four {
+                    ensure(a1 - a0 == x1 - x0, || {
+                        format!("ring of stage {} at sample {j}: its input rose by {} but the running sum of stage {s} by {}", s + 1, a1 - a0, x1 - x0)
+                    })?;
+                }
+            }
         }
+        for s in d.n_boxes..MAX_BOXES {
+            ensure(self.acc[s] == 0, || format!("acc[{s}] = {} belongs to no box and must be 0", self.acc[s]))?;
+        }
+        // responses: valid from input sample 2D on; the last two follow from the difference ring
+        let d2 = 2 * d.delay as u64;
+        let rmax = 2.0 * CLIP as f64 * d.quantum;
+        let diff = &self.ring[self.base[MAX_BOXES]..];
+        let r_at = |j: u64| self.scale(diff[(j & 3) as usize] - diff[(j.wrapping_sub(d.lag as u64) & 3) as usize]);
+        let want = (n > d2).then(|| r_at(n - 1));
+        ensure(self.last_response == want, || format!("last_response = {:?} is not the response of the difference ring ({want:?})", self.last_response))?;
+        let rm = self.resp_mask;
+        let written = n.saturating_sub(d2); // responses stored so far
+        for (i, &r) in self.resp.iter().enumerate() {
+            let slot_written = written > rm || ((i as u64).wrapping_sub(d2) & rm) < written;
+            ensure(r.is_finite() && r.abs() <= rmax && (slot_written || r == 0.0), || {
+                format!("resp[{i}] = {r:e} is not a response after {n} samples (finite, |r| <= {rmax:e}, 0 if unwritten)")
+            })?;
+        }
+        for j in (n.saturating_sub(2)..n).filter(|&j| j >= d2) {
+            let (r, w) = (self.resp[(j & rm) as usize], r_at(j));
+            ensure(r == w, || format!("resp[{}] = {r:e} is not the response of the difference ring at sample {j} ({w:e})", j & rm))?;
+        }
+        // the monotonic deque over the NMS window of the newest response
+        let (a, b) = (d.ahead as u64, d.behind as u64);
+        let (h, t) = (self.dq_head, self.dq_tail);
+        ensure(h <= t && t - h <= a + b + 1 && t <= written && (written == 0 || t > h), || {
+            format!("dq_head = {h}, dq_tail = {t}: not a window of at most a + b + 1 = {} of the {written} responses (non-empty once there is one)", a + b + 1)
+        })?;
+        // every slot: never written (0, 0), or a response pushed (sample ≥ 2D) as resp holds it
+        for (i, (&j, &v)) in self.dq_idx.iter().zip(self.dq_val.iter()).enumerate() {
+            let unwritten = j == 0 && v.to_bits() == 0;
+            let pushed = j >= d2 && j < n && v.is_finite() && v.abs() <= rmax && (n - 1 - j > rm || self.resp[(j & rm) as usize] == v);
+            ensure(unwritten || pushed, || {
+                format!("dq slot {i} = (sample {j}, {v:e}) is not a response pushed in {n} samples (sample >= {d2}, finite, |r| <= {rmax:e}, as resp holds it)")
+            })?;
+        }
+        let mut prev: Option<(u64, f64)> = None;
+        for p in h..t {
+            let slot = (p & self.dq_mask) as usize;
+            let (j, v) = (self.dq_idx[slot], self.dq_val[slot]);
+            let in_window = j >= d2 && j + a + b + 1 >= n && prev.is_none_or(|(pj, pv)| pj < j && pv >= v);
+            let stored = n - 1 - j > rm || self.resp[(j & rm) as usize] == v;
+            ensure(in_window && stored, || {
+                format!("dq[{p}] = (sample {j}, {v:e}) does not continue a deque of increasing samples and non-increasing responses in the window of sample {} (or is not resp[{}])", n - 1, j & rm)
+            })?;
+            prev = Some((j, v));
+        }
+        if let Some((j, v)) = prev {
+            ensure(j == n - 1 && Some(v) == self.last_response, || format!("the deque ends at (sample {j}, {v:e}), not at the newest response"))?;
+        }
+        if let Some(c) = self.last_det {
+            ensure(c >= d2 + b && n.checked_sub(a).is_some_and(|m| c < m), || format!("last_det = {c} is outside the samples that can hold a detection ({}..={})", d2 + b, n.saturating_sub(1 + a)))?;
+        }
+        Ok(())
     }
 
     #[inline]
@@ -765,6 +883,17 @@ impl StreamingDog {
             self.missing += 1;
             return self.last_q;
         }
+        let q = self.quantised(y);
+        // (below 2⁶² in magnitude the largest f64 is 2⁶² − 512: ±2⁶² only by saturation)
+        self.saturated += (q.abs() == CLIP) as u64;
+        self.last_q = q;
+        q
+    }
+
+    /// The quantised value of an input that is not NaN: the integer nearest to y/Δ, saturated
+    /// at ±2⁶².
+    #[inline]
+    pub fn quantised(&self, y: f64) -> i64 {
         let x = y / self.design.quantum;
         // nearest integer (ties to even): adding 1.5·2⁵² rounds exactly for |x| < 2⁵¹ and avoids
         // a libm call; beyond, `round` (and from 2⁵² on x is an integer already)
@@ -773,17 +902,20 @@ impl StreamingDog {
         } else {
             x.round()
         };
-        let q = if x >= CLIP as f64 {
-            self.saturated += 1;
+        if x >= CLIP as f64 {
             CLIP
         } else if x <= -(CLIP as f64) {
-            self.saturated += 1;
             -CLIP
         } else {
             x as i64
-        };
-        self.last_q = q;
-        q
+        }
+    }
+
+    /// The quantised input of sample j (a NaN's held value), while the first stage's ring still
+    /// holds it.
+    pub fn input(&self, j: u64) -> Option<i128> {
+        let (b, size, _) = self.stages().next()?;
+        (j < self.n && self.n - j <= size as u64).then(|| self.ring[b + (j & (size as u64 - 1)) as usize])
     }
 
     /// Consumes input sample n = `samples()` and returns the detection whose crossing is at
@@ -804,12 +936,7 @@ impl StreamingDog {
         let b = self.base[MAX_BOXES];
         let old = self.ring[b + (n.wrapping_sub(self.design.lag as u64) & 3) as usize];
         self.ring[b + (n & 3) as usize] = v;
-        let ri = v - old;
-        let rf = match i64::try_from(ri) {
-            Ok(x) => x as f64,
-            Err(_) => ri as f64,
-        };
-        let r = rf * (self.design.quantum / self.design.divisor());
+        let r = self.scale(v - old);
 
         let d2 = 2 * self.design.delay as u64;
         if n < d2 {
@@ -820,7 +947,7 @@ impl StreamingDog {
         // monotonic deque: values non-increasing from the head (earliest maximum first). It never
         // holds more than a + b + 1 entries; should a corrupted state say otherwise it is emptied,
         // so that both loops below are bounded by its capacity (a restored state is checked, see
-        // `check_invariants`: this is defence in depth)
+        // `check_restored`: this is defence in depth)
         if self.dq_tail.wrapping_sub(self.dq_head) > self.dq_mask {
             self.dq_head = self.dq_tail;
         }
@@ -1550,7 +1677,7 @@ mod tests {
         assert_eq!(s.saturated(), 1);
         let bytes = bincode::serialize(&s).expect("serialize");
         let mut t: StreamingDog = bincode::deserialize(&bytes).expect("deserialize");
-        t.check_invariants().expect("consistent");
+        t.check_restored(&StreamingDog::new(d)).expect("consistent");
         assert_eq!(s, t);
         for &v in &y[3100..] {
             assert_eq!(s.push(v), t.push(v));
@@ -1558,12 +1685,61 @@ mod tests {
         }
         let mut u = StreamingDog::new(d);
         s.reset();
+        assert_eq!(s, u);
         for &v in &y {
             assert_eq!(s.push(v), u.push(v));
         }
-        let mut bad = t.clone();
-        bad.resp = vec![0.0; 3].into_boxed_slice();
-        assert!(bad.check_invariants().is_err());
+    }
+
+    /// A restored detector is checked against a new one of its design: real states (new, while
+    /// the kernel fills, with wrapped rings and detections, with saturated and missing inputs)
+    /// pass; each forged field is refused by name. A forged deque cannot make `push` run away.
+    #[test]
+    fn restored_detector_is_checked() {
+        let d = design(200, 8.0, 0.01);
+        let (th, om) = sinusoid(3000, 0.15, 625.0, 0.0);
+        let (_, mut y) = readout(&profile(), &th, &om, SIGMA_N, &mut Rng::new(5));
+        y[700] = f64::NAN;
+        y[900] = -1e300;
+        let fresh = StreamingDog::new(d);
+        let mut s = fresh.clone();
+        let mut dets = 0;
+        for (k, &v) in y.iter().enumerate() {
+            dets += s.push(v).is_some() as u64;
+            if k < 240 || k % 97 == 0 {
+                s.check_restored(&fresh).unwrap_or_else(|e| panic!("after {k} samples: {e}"));
+            }
+        }
+        assert!(dets >= 5 && dets <= s.max_detections() && s.missing == 1 && s.saturated == 1);
+        type Forge = (&'static str, fn(&mut StreamingDog));
+        let cases: [Forge; 17] = [
+            ("ring masks", |s| s.mask[1] = u64::MAX),
+            ("dq_mask", |s| s.dq_mask = (1 << 40) - 1),
+            ("resp length", |s| s.resp = vec![0.0; 3].into_boxed_slice()),
+            ("design", |s| s.design.min_response = 0.5),
+            ("n = 18446744073709551615", |s| s.n = u64::MAX),
+            ("missing = ", |s| s.missing = s.n + 1),
+            ("last_q", |s| s.last_q += 1),
+            ("acc[2] = ", |s| s.acc[2] += 1),
+            ("running sum of stage 1", |s| s.ring[s.base[1] + ((s.n - 16) & s.mask[1]) as usize] += 1),
+            ("ring[3] = 170141183460469231731687303715884105727", |s| s.ring[3] = i128::MAX),
+            ("resp[5] = NaN", |s| s.resp[5] = f64::NAN),
+            ("last_response", |s| s.last_response = Some(1.0)),
+            ("dq_head = 0", |s| s.dq_head = 0),
+            ("dq_head", |s| s.dq_head = s.dq_tail + 1),
+            ("dq[", |s| s.dq_val[(s.dq_head & s.dq_mask) as usize] *= 0.5),
+            ("dq slot", |s| s.dq_idx[0] = u64::MAX - 5),
+            ("last_det = 18446744073709551610", |s| s.last_det = Some(u64::MAX - 5)),
+        ];
+        for (what, forge) in cases {
+            let mut f = s.clone();
+            forge(&mut f);
+            let e = f.check_restored(&fresh).expect_err(what);
+            assert!(e.contains(what), "{what}: {e}");
+        }
+        let mut f = s.clone();
+        f.dq_tail = 1 << 60;
+        f.push(0.0); // bounded by the capacity: returns
     }
 
     /// Canny's prediction (Eq. 65) against Monte Carlo of the offline detector, 3000 trials per

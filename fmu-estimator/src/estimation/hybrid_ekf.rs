@@ -662,7 +662,8 @@ impl HybridEkf {
         })
     }
 
-    /// Back to `init` (or the construction's initial estimate), detector and history cleared.
+    /// Back to `init` (or the construction's initial estimate), detector and history cleared (the
+    /// filter equals a new one).
     pub fn reset(&mut self, init: Option<Estimate>) -> Result<(), String> {
         if let Some(e) = init {
             check_estimate(&e, "initialisation").map_err(|e| format!("initial estimate: {e}"))?;
@@ -670,6 +671,11 @@ impl HybridEkf {
         }
         self.prior = self.init;
         self.detector.reset();
+        let zero = Estimate::new(Vector2::zeros(), Matrix2::zeros());
+        self.hist_v.fill(0.0);
+        self.hist_y.fill(0.0);
+        self.hist_prior.fill(zero);
+        self.scratch.fill(zero);
         self.counters = Counters::default();
         self.fault = None;
         Ok(())
@@ -701,18 +707,108 @@ impl HybridEkf {
         (j < k && k - j <= self.mask).then(|| self.hist_prior[(j & self.mask) as usize])
     }
 
-    /// Checks a state that was deserialised from outside (sizes consistent).
-    pub fn check_invariants(&self) -> Result<(), String> {
-        self.detector.check_invariants()?;
-        let cap = (self.latency() + 1).next_power_of_two();
-        if self.hist_v.len() != cap
-            || self.hist_y.len() != cap
-            || self.hist_prior.len() != cap
-            || self.mask != (cap - 1) as u64
-            || self.scratch.len() != self.latency()
-            || self.detector.samples() != self.counters.samples
-        {
-            return Err("hybrid EKF state: history sizes are inconsistent".to_owned());
+    /// The latched numerical failure, if any (every further step is refused with it).
+    pub fn fault(&self) -> Option<EkfError> {
+        self.fault
+    }
+
+    /// Crossing sample of the last detection that [`HybridEkf::step`] reported, if there was one
+    /// and the detector still knows it (after a numerical failure at a sample with a detection,
+    /// the detector has moved on to the unreported one: `None`).
+    pub fn last_reported_crossing(&self) -> Option<u64> {
+        self.detector.last_crossing().filter(|_| !self.unreported_detection())
+    }
+
+    /// A numerical failure happened at a sample at which the detector reported a crossing: the
+    /// detector counts it, the counters do not.
+    fn unreported_detection(&self) -> bool {
+        let newest = self.detector.samples().checked_sub(1 + self.latency() as u64);
+        self.fault.is_some() && newest.is_some() && self.detector.last_crossing() == newest
+    }
+
+    /// Accepts a filter read back from untrusted bytes (a serialized FMU state), or says which
+    /// field is wrong. `fresh` is the filter the parameters give (just constructed): the model,
+    /// `hybrid`, the initial estimate, the detector's design and every size and mask must equal
+    /// its. What evolves must be what [`HybridEkf::step`] can have left: the detector as
+    /// [`StreamingDog::check_restored`] requires and one sample ahead of the counters exactly
+    /// when a fault is latched (it consumed the failing sample); the prior a finite positive
+    /// definite estimate; the history finite (y NaN only where counted as missing), zero where
+    /// nothing has been written yet, its a-priori estimates positive definite, its y the
+    /// detector's inputs where the detector still holds them; the scratch the estimates the
+    /// last fusion committed to the history (zero before the first); the counters consistent
+    /// with each other and with the detector (every detection fused if `hybrid`, `latency`
+    /// re-filtered steps each, no more detections than the refractory time allows).
+    pub fn check_restored(&self, fresh: &HybridEkf) -> Result<(), String> {
+        use crate::state_check::{all_finite, ensure, same};
+        same("model", &self.model, &fresh.model)?;
+        same("hybrid", &self.hybrid, &fresh.hybrid)?;
+        same("init", &self.init, &fresh.init)?;
+        same("hist_v length", &self.hist_v.len(), &fresh.hist_v.len())?;
+        same("hist_y length", &self.hist_y.len(), &fresh.hist_y.len())?;
+        same("hist_prior length", &self.hist_prior.len(), &fresh.hist_prior.len())?;
+        same("mask", &self.mask, &fresh.mask)?;
+        same("scratch length", &self.scratch.len(), &fresh.scratch.len())?;
+        self.detector.check_restored(&fresh.detector).map_err(|e| format!("detector: {e}"))?;
+        self.prior.check_restored("prior")?;
+        check_estimate(&self.prior, "restoring").map_err(|e| format!("prior: {e}"))?;
+        let c = &self.counters;
+        let (k, faulted) = (c.samples, self.fault.is_some());
+        let n = self.detector.samples();
+        ensure(n.checked_sub(faulted as u64) == Some(k), || {
+            format!("counters.samples = {k} does not match the detector's {n} samples ({})", if faulted { "a fault is latched: one more" } else { "no fault: as many" })
+        })?;
+        // history: slots of samples k − cap … k − 1, zero before the first cap samples
+        let cap = self.hist_v.len() as u64;
+        let zero = Estimate::new(Vector2::zeros(), Matrix2::zeros());
+        all_finite("hist_v", self.hist_v.iter())?;
+        let mut nan_y = 0;
+        for (i, ((&v, &y), e)) in self.hist_v.iter().zip(self.hist_y.iter()).zip(self.hist_prior.iter()).enumerate() {
+            if (i as u64) < k {
+                ensure(!y.is_infinite(), || format!("hist_y[{i}] = {y} is infinite"))?;
+                nan_y += y.is_nan() as u64;
+                e.check_restored(&format!("hist_prior[{i}]"))?;
+                check_estimate(e, "restoring").map_err(|err| format!("hist_prior[{i}]: {err}"))?;
+            } else {
+                ensure(v == 0.0 && y.to_bits() == 0 && *e == zero, || {
+                    format!("history slot {i} (v {v:e}, y {y:e}, prior {:?}) is not empty after {k} samples", e.x)
+                })?;
+            }
+        }
+        // counters
+        let missing = self.detector.missing();
+        ensure(c.missing_y <= missing && missing - c.missing_y <= faulted as u64 && nan_y <= c.missing_y, || {
+            format!("counters.missing_y = {} does not match the detector's {missing} missing samples or the {nan_y} NaN in the history", c.missing_y)
+        })?;
+        let made = c.detections.checked_add(self.unreported_detection() as u64);
+        ensure(made.is_some_and(|m| m <= self.detector.max_detections() && (m > 0) == self.detector.last_crossing().is_some()), || {
+            format!("counters.detections = {} is not possible after {n} samples (at most {}; the detector's last crossing {:?})", c.detections, self.detector.max_detections(), self.detector.last_crossing())
+        })?;
+        let fused = if self.hybrid { c.detections } else { 0 };
+        ensure(c.fused == fused, || format!("counters.fused = {} is not {fused} (hybrid = {}: every detection or none)", c.fused, self.hybrid))?;
+        let steps = fused.checked_mul(self.latency() as u64);
+        ensure(Some(c.refiltered_steps) == steps, || {
+            format!("counters.refiltered_steps = {} is not the latency {} times counters.fused = {fused}", c.refiltered_steps, self.latency())
+        })?;
+        // the y of the history as the detector quantised it, while its first ring holds them
+        for j in k.saturating_sub(cap)..k {
+            let (y, q) = (self.hist_y[(j & self.mask) as usize], self.detector.input(j));
+            if let Some(q) = q.filter(|_| !y.is_nan()) {
+                let want = self.detector.quantised(y) as i128;
+                ensure(q == want, || format!("hist_y[{}] = {y:e} (sample {j}) is not the detector's input {q} (it quantises to {want})", j & self.mask))?;
+            }
+        }
+        // the scratch: the a-priori estimates the last fusion re-filtered (samples c + 1 … c + L),
+        // committed to the history, which still holds those of samples k − cap … (all zero
+        // before the first fusion; unknown after a failure in a re-filtering)
+        let refiltering_failed = self.hybrid && self.unreported_detection();
+        let last_fused = self.detector.last_crossing().filter(|_| c.fused > 0 && !refiltering_failed);
+        for (i, e) in self.scratch.iter().enumerate() {
+            e.check_restored(&format!("scratch[{i}]"))?;
+            let want = match last_fused {
+                Some(cf) => (cf + 1 + i as u64 + cap >= k).then(|| self.hist_prior[((cf + 1 + i as u64) & self.mask) as usize]),
+                None => (!refiltering_failed).then_some(zero),
+            };
+            ensure(want.is_none_or(|w| w == *e), || format!("scratch[{i}] (x {:?}) is not the re-filtered estimate the history holds ({:?})", e.x, want.map(|w| w.x)))?;
         }
         Ok(())
     }
@@ -750,7 +846,7 @@ impl HybridEkf {
         let mut refiltered = 0;
         let mut from = 0;
         // d.index = k − L by construction of the detector (the ring holds k − L … k − 1; the
-        // check only fails for a corrupted state, which `check_invariants` rejects); the
+        // check only fails for a corrupted state, which `check_restored` rejects); the
         // re-filtering runs L < the history's capacity steps, whatever the state says
         let late = detection.filter(|d| {
             self.hybrid && k.checked_sub(d.index) == Some(self.scratch.len() as u64) && (self.scratch.len() as u64) <= mask
@@ -1478,7 +1574,7 @@ mod tests {
         // save and restore mid-run
         let bytes = bincode::serialize(&f).expect("serialize");
         let mut h: HybridEkf = bincode::deserialize(&bytes).expect("deserialize");
-        h.check_invariants().expect("consistent");
+        h.check_restored(&HybridEkf::new(m, dog(SIGMA_N), init, true).expect("filter")).expect("consistent");
         for k in 3_000..6_000 {
             assert_eq!(
                 f.step(rec.v[k], rec.y[k]).expect("f"),
@@ -1529,5 +1625,88 @@ mod tests {
         .contains("J"));
         let bad = Estimate::new(Vector2::zeros(), Matrix2::new(1.0, 0.0, 0.0, -1.0));
         assert!(HybridEkf::new(m, dog(SIGMA_N), bad, true).is_err());
+    }
+
+    /// A restored filter is checked against a new one from the same parameters: real states
+    /// (early, wrapped, after fusions, hybrid or not, after a latched failure) pass and continue
+    /// bit for bit (a failed one refuses with the same error); each forged field is named.
+    #[test]
+    fn restored_filter_is_checked() {
+        let rec = free_decay(3_000, 0.15, SIGMA_N, 11);
+        let m = model(Discretisation::ExactLinear, CrossingFusion::SubSample, SIGMA_N, 1e-6);
+        let init = initial(&rec, 11);
+        let enc = |x: &HybridEkf| bincode::serialize(x).expect("serialize");
+        let mut early = None;
+        for hybrid in [true, false] {
+            let fresh = HybridEkf::new(m, dog(SIGMA_N), init, hybrid).expect("filter");
+            let mut f = fresh.clone();
+            for k in 0..rec.y.len() {
+                if k < 300 || k % 101 == 0 {
+                    f.check_restored(&fresh).unwrap_or_else(|e| panic!("after {k} samples: {e}"));
+                }
+                if k == 100 {
+                    early = Some(f.clone());
+                }
+                f.step(rec.v[k], rec.y[k]).expect("step");
+            }
+            assert!(f.counters().detections >= 5 && f.counters().fused == hybrid as u64 * f.counters().detections);
+            let mut g: HybridEkf = bincode::deserialize(&enc(&f)).expect("decode");
+            g.check_restored(&fresh).expect("round trip");
+            for k in 0..500 {
+                assert_eq!(f.step(0.0, rec.y[k]), g.step(0.0, rec.y[k]));
+            }
+        }
+        // a latched failure is part of the state
+        let mf = model(Discretisation::ForwardEuler, CrossingFusion::AtSample, 1e-150, 1e-6);
+        let fresh = HybridEkf::new(mf, dog(SIGMA_N), init, true).expect("filter");
+        let mut p = fresh.clone();
+        p.step(0.0, 1.0).expect("fine");
+        let e = p.step(0.0, f64::MAX).expect_err("overflow");
+        p.check_restored(&fresh).expect("a failed filter");
+        let bytes = enc(&p);
+        let mut q: HybridEkf = bincode::deserialize(&bytes).expect("decode");
+        q.check_restored(&fresh).expect("a failed filter, restored");
+        assert_eq!((q.fault(), q.step(0.0, 0.0)), (Some(e), Err(e)));
+        let mut bad = bytes.clone();
+        let names = ["v_drive", "y_cap", "threshold crossing", "the measurement update", "the prediction"];
+        let at = names.iter().filter_map(|n| bytes.windows(n.len()).rposition(|w| w == n.as_bytes())).max();
+        bad[at.expect("the fault's name is saved")] ^= 0x20; // a lower-case letter to upper case
+        let err = bincode::deserialize::<HybridEkf>(&bad).expect_err("unknown name").to_string();
+        assert!(err.contains("fault: unknown name"), "{err}");
+        // forgeries
+        let fresh = HybridEkf::new(m, dog(SIGMA_N), init, true).expect("filter");
+        let mut f = fresh.clone();
+        for k in 0..1_000 {
+            f.step(rec.v[k], rec.y[k]).expect("step");
+        }
+        type Forge = (&'static str, fn(&mut HybridEkf));
+        let cases: [Forge; 16] = [
+            ("model", |f| f.model.process.Q_omega *= 2.0),
+            ("hist_v length", |f| f.hist_v = vec![0.0; 3].into_boxed_slice()),
+            ("mask", |f| f.mask = u64::MAX),
+            ("detector: design", |f| f.detector = StreamingDog::new(DogDesign::new(&DogConfig::new(400, 15.0, 0.5)).expect("design"))),
+            ("hist_v[7] = NaN", |f| f.hist_v[7] = f64::NAN),
+            ("hist_y[9] = inf", |f| f.hist_y[9] = f64::INFINITY),
+            ("hist_prior[3]: P is not symmetric", |f| f.hist_prior[3].P[(0, 1)] = 1.0),
+            ("prior: covariance lost positive definiteness", |f| f.prior.P = Matrix2::new(1.0, 2.0, 2.0, 1.0)),
+            ("scratch[4].x[1] = NaN", |f| f.scratch[4].x[1] = f64::NAN),
+            ("scratch[199] (x", |f| f.scratch[199].x[0] += 1e-9),
+            ("is not the detector's input", |f| f.hist_y[((f.counters.samples - 1) & f.mask) as usize] += 1e-3),
+            ("counters.samples", |f| f.counters.samples += 1),
+            ("counters.samples", |f| f.fault = Some(EkfError::NonFinite { after: "the prediction" })),
+            ("counters.detections", |f| f.counters.detections += 100),
+            ("counters.fused", |f| f.counters.fused -= 1),
+            ("counters.refiltered_steps", |f| f.counters.refiltered_steps += 1),
+        ];
+        for (what, forge) in cases {
+            let mut g = f.clone();
+            forge(&mut g);
+            let e = g.check_restored(&fresh).expect_err(what);
+            assert!(e.contains(what), "{what}: {e}");
+        }
+        let mut g = early.expect("taken");
+        g.hist_v[250] = 1.0;
+        let e = g.check_restored(&HybridEkf::new(m, dog(SIGMA_N), init, false).expect("filter")).expect_err("slot");
+        assert!(e.contains("history slot 250"), "{e}");
     }
 }
