@@ -59,7 +59,8 @@ use crate::estimation::hybrid_ekf::{
     ThresholdModel,
 };
 use crate::fmi2::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Kind, Var, Variability};
-use crate::fmi2::{Context, DefaultExperiment, Model};
+use crate::fmi2::{Context, DefaultExperiment, Model, StateInfo};
+use crate::state_check::{ensure, finite, same_time};
 use crate::sensing::comb::CombProfile;
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -346,6 +347,93 @@ impl Model for ThresholdEstimator {
         self.response = f.detector().response().unwrap_or(0.0);
         Ok(())
     }
+
+    /// The filter as [`HybridEkf::check_restored`] requires (against the one the parameters
+    /// give); the time it has run from `start_time` (which is the experiment's start, set at
+    /// the first step) consistent with the instance time: `samples·Ts` after the start to the
+    /// rounding of the communication steps, or — with a numerical failure latched, part of the
+    /// failed step done — at most 2⁴⁰ samples more; no missing samples (the inputs are always
+    /// finite); the outputs those of the filter: the estimate its prior, the count its
+    /// detections, the time and angle of the last one where they are known, the DOG response
+    /// the detector's (unless a failure stopped the step before it was written).
+    fn accept_state(&mut self, fresh: &Self, info: &StateInfo) -> Result<(), String> {
+        let (Some(f), Some(f0)) = (&self.filter, &fresh.filter) else {
+            return Err("filter = None: a state saved after initialisation holds the filter".into());
+        };
+        f.check_restored(f0).map_err(|e| format!("filter: {e}"))?;
+        let (c, det, faulted) = (f.counters(), f.detector(), f.fault().is_some());
+        let ts = self.Ts;
+        // time: the layer's clock is start + Σh with |h − n·Ts| ≤ 1e-9·h per step
+        let scale = 2.0 * (info.time - info.start).abs() + info.start.abs() + ts;
+        let t0 = match self.start_time {
+            None => {
+                ensure(c.samples == 0 && det.samples() == 0, || {
+                    format!("start_time = None (no step yet) but the filter has consumed {} samples", c.samples)
+                })?;
+                ensure(info.time == info.start, || {
+                    format!("start_time = None (no step yet), but the instance time {:?} s is not the start {:?} s", info.time, info.start)
+                })?;
+                info.start
+            }
+            Some(t0) => {
+                // the time of the first step: exactly the experiment's start (its clock was at
+                // start + 0·0 then)
+                ensure(t0 == info.start, || format!("start_time = {t0:?} s is not the experiment's start {:?} s", info.start))?;
+                let t = t0 + c.samples as f64 * ts;
+                if faulted {
+                    let tol = 1e-9 * info.time.abs().max(scale) + 1e-12;
+                    let (lo, hi) = (info.time - tol, info.time + (1u64 << 40) as f64 * ts + tol);
+                    ensure(t >= lo && t <= hi, || {
+                        format!("start_time + samples*Ts = {t:?} s (samples = {}) is not within the failed step from the instance time {:?} s", c.samples, info.time)
+                    })?;
+                } else {
+                    same_time("start_time + samples*Ts", t, info.time, scale)
+                        .map_err(|e| format!("{e} (samples = {}, Ts = {ts:e} s)", c.samples))?;
+                }
+                t0
+            }
+        };
+        ensure(c.missing_y == 0 && det.missing() == 0, || {
+            format!("filter: {} missing (NaN) samples, but the inputs of this FMU are always finite", det.missing())
+        })?;
+        // outputs (finite even in a state saved in the Error state: this FMU never has a
+        // non-finite output)
+        finite("threshold_time", self.last_time)?;
+        finite("threshold_angle", self.last_angle)?;
+        finite("dog_response", self.response)?;
+        ensure(self.est == *f.prior(), || format!("theta, omega, P_theta, P_omega ({:?}, {:?}) are not the filter's prior estimate", self.est.x, self.est.P))?;
+        let count = c.detections.min(i32::MAX as u64) as i32;
+        ensure(self.count == count, || format!("threshold_count = {} is not the filter's {} detections", self.count, c.detections))?;
+        if count == 0 {
+            ensure(self.last_time == -1.0 && self.last_angle == 0.0 && !self.event, || {
+                format!("threshold_time = {:?}, threshold_angle = {:?}, threshold_event = {} before the first detection (must be -1, 0, false)", self.last_time, self.last_angle, self.event)
+            })?;
+        } else if let Some(j) = f.last_reported_crossing() {
+            // t0 + (j + frac)·Ts with |frac| ≤ ½ (and the rounding of j + frac as f64)
+            let at = t0 + j as f64 * ts;
+            let tol = ts * (0.5 + 1e-12 * j as f64) + 1e-12 * at.abs();
+            ensure((self.last_time - at).abs() <= tol, || {
+                format!("threshold_time = {:?} s is not within half a sample of the last crossing (sample {j}, {at:?} s)", self.last_time)
+            })?;
+            // the angle at the crossing's a-priori estimate, while the history still holds it
+            // (then it held it when the crossing was reported, and nothing has rewritten it)
+            let want = match f.model().crossing {
+                CrossingModel::Threshold => Some(f.model().sensor.theta_th()),
+                CrossingModel::PeakSlope => f.history_prior(j).map(|e| f.model().crossing_angle(&e.x)),
+            };
+            if let Some(a) = want {
+                ensure(self.last_angle == a, || format!("threshold_angle = {:?} is not the angle {a:?} of the last crossing (sample {j})", self.last_angle))?;
+            }
+        } else if f.model().crossing == CrossingModel::Threshold {
+            let th = f.model().sensor.theta_th();
+            ensure(self.last_angle == th, || format!("threshold_angle = {:?} is not theta_th = {th:?} (crossing_model = 1)", self.last_angle))?;
+        }
+        if !faulted {
+            let r = det.response().unwrap_or(0.0);
+            ensure(self.response == r, || format!("dog_response = {:e} is not the detector's latest response {r:e}", self.response))?;
+        }
+        Ok(())
+    }
 }
 
 #[cfg(test)]
@@ -440,5 +528,150 @@ mod tests {
         let mut out = [0.0];
         s.get_real(&[vr_pt], &mut out).expect("get");
         assert_eq!(out[0], 1e-6);
+    }
+
+    fn enc(m: &M) -> Vec<u8> {
+        bincode::serialize(m).expect("serialize")
+    }
+
+    /// The model a state of `m` decodes to, accepted as the layer would (against the same
+    /// parameters, just initialised) at the instance time `t`.
+    fn restore(m: &M, t: f64, start: f64) -> Result<M, String> {
+        let mut fresh = m.clone();
+        fresh.initialize().expect("init");
+        let mut r: M = bincode::deserialize(&enc(m)).expect("deserialize");
+        r.accept_state(&fresh, &StateInfo { time: t, start, error: false }).map(|_| r)
+    }
+
+    /// States the FMU produces are accepted at every point (just initialised, while the kernel
+    /// fills, with wrapped rings, after detections, after a latched failure; both crossing
+    /// models) and continue bit for bit; forged outputs, filters and times are refused by name.
+    #[test]
+    fn states_are_accepted_and_forgeries_named() {
+        use crate::estimation::dog::synthetic::{self, SIGMA_N};
+        let (th, om) = synthetic::sinusoid(4_000, 0.15, 625.0, 0.3);
+        let (_, y) = synthetic::readout(&synthetic::profile(), &th, &om, SIGMA_N, &mut crate::noise::Rng::new(3));
+        let start = 0.25;
+        let mut last = None;
+        for crossing in [2, 1] {
+            let mut m = ThresholdEstimator::new(&ctx()).expect("new");
+            (m.c0, m.theta0, m.theta_init, m.omega_init) = (10e-12, 0.1, th[0], om[0]);
+            (m.crossing_model, m.crossing_fusion) = (crossing, crossing);
+            m.initialize().expect("init");
+            let ts = m.Ts;
+            let (mut k, mut i) = (0, 0);
+            while k < y.len() {
+                let t = start + k as f64 * ts;
+                restore(&m, t, start).unwrap_or_else(|e| panic!("after {k} samples: {e}"));
+                let n = [1, 7, 50][i % 3].min(y.len() - k);
+                m.y_cap = y[k];
+                m.do_step(t, n as f64 * ts, n as u64).expect("step");
+                (k, i) = (k + n, i + 1);
+            }
+            assert!(m.count >= 5, "{}", m.count);
+            let t = start + k as f64 * ts;
+            let mut r = restore(&m, t, start).expect("after detections");
+            let mut a = m.clone();
+            for j in 0..100 {
+                a.do_step(t + j as f64 * ts, ts, 1).expect("a");
+                r.do_step(t + j as f64 * ts, ts, 1).expect("r");
+            }
+            assert_eq!(enc(&a), enc(&r), "continues bit for bit");
+            last = Some((m, t));
+        }
+        // a latched numerical failure is kept, and refuses the next step alike
+        let mut p = ThresholdEstimator::new(&ctx()).expect("new");
+        p.R_cap = 1e-300;
+        p.initialize().expect("init");
+        let ts = p.Ts;
+        p.y_cap = 0.0;
+        p.do_step(start, 3.0 * ts, 3).expect("fine");
+        p.y_cap = f64::MAX;
+        p.do_step(start + 3.0 * ts, 5.0 * ts, 5).expect_err("overflow");
+        let mut q = restore(&p, start + 3.0 * ts, start).expect("a failed state");
+        assert!(q.filter.as_ref().and_then(|f| f.fault()).is_some());
+        assert_eq!(q.do_step(start + 3.0 * ts, ts, 1), p.do_step(start + 3.0 * ts, ts, 1));
+        // forgeries (of the Threshold model's state after detections)
+        let (m, t) = last.expect("ran");
+        let refuse = |m: &M, t: f64, what: &str| {
+            let e = restore(m, t, start).err().unwrap_or_else(|| panic!("{what}: accepted"));
+            assert!(e.contains(what), "{what}: {e}");
+        };
+        refuse(&m, t + 10.0 * ts, "start_time + samples*Ts");
+        type Forge = (&'static str, fn(&mut M));
+        let cases: [Forge; 9] = [
+            ("filter = None", |m| m.filter = None),
+            ("start_time = ", |m| m.start_time = Some(0.3)),
+            ("theta, omega", |m| m.est.x[0] += 1e-9),
+            ("threshold_count = ", |m| m.count += 1),
+            ("threshold_time = ", |m| m.last_time += 2.0 * m.Ts),
+            ("threshold_angle = ", |m| m.last_angle *= 1.0 + 1e-12),
+            ("dog_response = ", |m| m.response += 1e-3),
+            ("filter: model", |m| m.filter = Some(ThresholdEstimator { Q_omega: 2.0 * m.Q_omega, ..m.clone() }.build().expect("other"))),
+            ("filter: detector: design", |m| m.filter = Some(ThresholdEstimator { dog_min_response: 1.0, ..m.clone() }.build().expect("other"))),
+        ];
+        for (what, forge) in cases {
+            let mut f = m.clone();
+            forge(&mut f);
+            refuse(&f, t, what);
+        }
+        let mut f = ThresholdEstimator::new(&ctx()).expect("new");
+        f.initialize().expect("init");
+        restore(&f, start, start).expect("just initialised");
+        refuse(&f, start + ts, "start_time = None (no step yet), but the instance time");
+        f.start_time = Some(start + ts);
+        refuse(&f, start, "is not the experiment's start");
+        (f.start_time, f.event) = (None, true);
+        refuse(&f, start, "threshold_event = true");
+    }
+
+    /// Every state of runs with other designs (w = 6 with a history of exactly L + 1, w = 8192,
+    /// look-behind 1, σ = ½ without boxes, lag 1, plain EKF, exact discretisation, logistic
+    /// profile, saturating inputs, a numerical failure, steps of random length) is accepted and
+    /// continues bit for bit.
+    #[test]
+    fn states_of_other_designs_are_accepted() {
+        type Setup = fn(&mut M);
+        let setups: [Setup; 6] = [
+            |m| (m.dog_width, m.dog_sigma) = (6, 0.5),
+            |m| (m.dog_width, m.dog_sigma, m.dog_min_response) = (8192, 150.0, 1e-5),
+            |m| (m.dog_width, m.dog_sigma, m.dog_look_behind, m.dog_min_response) = (80, 15.0, 1, 0.0),
+            |m| (m.dog_width, m.dog_sigma, m.hybrid, m.discretisation) = (100, 7.3, false, 2),
+            |m| (m.profile, m.crossing_model, m.dog_width, m.dog_sigma) = (2, 2, 40, 1.5),
+            |m| (m.dog_width, m.dog_sigma) = (200, 8.0),
+        ];
+        let mut rng = crate::noise::Rng::new(17);
+        for (case, setup) in setups.iter().enumerate() {
+            let mut m = ThresholdEstimator::new(&ctx()).expect("new");
+            (m.c0, m.theta0, m.omega_init) = (10e-12, 0.1, 500.0);
+            setup(&mut m);
+            m.initialize().unwrap_or_else(|e| panic!("case {case}: {e}"));
+            let (ts, start) = (m.Ts, -1.0);
+            let mut k = 0u64;
+            for step in 0..300 {
+                let n = 1 + (rng.next_u64() % if case == 1 { 800 } else { 40 }) * (rng.next_u64() % 2);
+                let t = start + k as f64 * ts;
+                let w = 2.0 * std::f64::consts::PI * 625.0 * k as f64 * ts;
+                m.y_cap = if step % 97 == 13 || rng.uniform() < 0.01 { 1e7 * rng.normal().signum() } else { 4.0 * w.sin() + 0.05 * rng.normal() };
+                // (a drive of 1e200 V overflows the prediction: a numerical failure)
+                m.v_drive = if case == 5 && step == 200 { 1e200 } else if rng.uniform() < 0.5 { 0.0 } else { 50.0 * rng.normal() };
+                let mut r = restore(&m, t, start).unwrap_or_else(|e| panic!("case {case}, step {step}, after {k} samples: {e}"));
+                if step % 50 == 49 {
+                    let mut a = m.clone();
+                    for j in 0..20u64 {
+                        let tj = t + (j * 7) as f64 * ts;
+                        assert_eq!(a.do_step(tj, 7.0 * ts, 7), r.do_step(tj, 7.0 * ts, 7));
+                    }
+                    assert_eq!(enc(&a), enc(&r), "case {case}: continues bit for bit");
+                }
+                if m.do_step(t, n as f64 * ts, n).is_ok() {
+                    k += n;
+                }
+            }
+            restore(&m, start + k as f64 * ts, start).unwrap_or_else(|e| panic!("case {case}, at the end: {e}"));
+            let f = m.filter.as_ref().expect("filter");
+            assert!(f.counters().detections > 3 && f.fault().is_some() == (case == 5), "case {case}: {:?}", f.counters());
+            assert!(f.detector().saturated() > 0 || case == 5, "case {case}");
+        }
     }
 }
