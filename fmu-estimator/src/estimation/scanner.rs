@@ -131,6 +131,11 @@ pub type Estimate = StateAndCovariance<2>;
 /// Largest lag ⌊delay/Ts⌋ accepted (the drive ring holds lag + 2 samples).
 pub const MAX_LAG: usize = 1 << 20;
 
+/// Smallest sample period accepted [s] (10 GHz, a thousand times the 10 MHz DAQ of case C).
+/// A communication step of h costs h/Ts samples: without a floor a sample period mistyped or
+/// forged in a serialized state (2.3e-17 s) turns one 0.1 µs step into 4.3e9 samples.
+pub const MIN_TS: f64 = 1e-10;
+
 /// State dimension of the UKF.
 const N: f64 = 2.0;
 
@@ -264,6 +269,9 @@ impl ScannerParams {
             }
         };
         pos("Ts", self.Ts, "s")?;
+        if self.Ts < MIN_TS {
+            return Err(format!("Ts = {:e} s is below the smallest sample period {MIN_TS:e} s (a step of h costs h/Ts samples)", self.Ts));
+        }
         pos("J", self.J, "kg.m2")?;
         pos("k", self.k, "N.m/rad")?;
         pos("C0", self.C0, "F")?;
@@ -1747,8 +1755,9 @@ mod tests {
     #[test]
     fn bad_parameters_are_refused_with_their_names() {
         let d = ScannerParams::default();
-        let cases: [(ScannerParams, &str); 11] = [
+        let cases: [(ScannerParams, &str); 12] = [
             (ScannerParams { Ts: 0.0, ..d }, "Ts"),
+            (ScannerParams { Ts: 2.3e-17, ..d }, "smallest sample period"),
             (ScannerParams { J: -1.0, ..d }, "J"),
             (ScannerParams { theta0: f64::NAN, ..d }, "theta0"),
             (ScannerParams { R: 0.0, ..d }, "R"),
