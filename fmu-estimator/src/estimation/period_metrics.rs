@@ -108,6 +108,17 @@ pub struct Extremum {
     pub is_max: bool,
 }
 
+/// (lo + hi)/2, finite for finite lo and hi (halved first where the sum would overflow).
+#[inline]
+fn midpoint(lo: f64, hi: f64) -> f64 {
+    let m = 0.5 * (hi + lo);
+    if m.is_finite() {
+        m
+    } else {
+        0.5 * hi + 0.5 * lo
+    }
+}
+
 /// Lobe the tracker is in.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 enum Lobe {
@@ -249,7 +260,12 @@ impl PeakTracker {
         if !(tau_v >= tau_min && tau_v <= tau_max) {
             return raw;
         }
-        Extremum { t: tb + tau_v * dt, value: xb + c0 - c1 * c1 / (4.0 * c2), is_max }
+        let (t, value) = (tb + tau_v * dt, xb + c0 - c1 * c1 / (4.0 * c2));
+        // (samples near ±f64::MAX can overflow the normal equations: then the sample itself)
+        if !(t.is_finite() && value.is_finite()) {
+            return raw;
+        }
+        Extremum { t, value, is_max }
     }
 
     /// Starts tracking the lobe `lobe` at the current sample.
@@ -278,9 +294,12 @@ impl PeakTracker {
             self.last_min = Some(e.value);
         }
         if let (Some(hi), Some(lo)) = (self.last_max, self.last_min) {
-            if hi > lo {
-                self.mid = 0.5 * (hi + lo);
-                self.hyst = (self.cfg.hysteresis_frac * 0.5 * (hi - lo)).max(self.cfg.hysteresis_min);
+            let (mid, hyst) = (0.5 * (hi + lo), (self.cfg.hysteresis_frac * 0.5 * (hi - lo)).max(self.cfg.hysteresis_min));
+            // levels beyond the range of f64 (extrema near ±f64::MAX) are not adopted: the
+            // levels stay finite, as the state check requires
+            if hi > lo && mid.is_finite() && hyst.is_finite() {
+                self.mid = mid;
+                self.hyst = hyst;
             }
         }
         Some(e)
@@ -305,7 +324,7 @@ impl PeakTracker {
                 self.learn_lo = self.learn_lo.min(x);
                 self.learn_hi = self.learn_hi.max(x);
                 if self.learn_hi - self.learn_lo > 4.0 * self.cfg.hysteresis_min {
-                    self.mid = 0.5 * (self.learn_hi + self.learn_lo);
+                    self.mid = midpoint(self.learn_lo, self.learn_hi);
                     self.lobe = Lobe::Unknown;
                 }
             }
@@ -477,13 +496,14 @@ impl PeriodMetrics {
         }
         let T_m = 2.0 * (t_d - t_d_prev);
         let phase_deg = if T_m > 0.0 { 360.0 * (max.t - t_d) / T_m } else { f64::NAN };
+        let phase_deg = if phase_deg.is_finite() { phase_deg } else { f64::NAN };
         let p = Period {
             index: self.count,
             t_peak: max.t,
             theta_max: max.value,
             t_trough: min.t,
             theta_min: min.value,
-            amplitude: 0.5 * (max.value - min.value),
+            amplitude: midpoint(-min.value, max.value),
             t_drive_peak: t_d,
             motion_period: if T_m > 0.0 { T_m } else { f64::NAN },
             phase_deg,
