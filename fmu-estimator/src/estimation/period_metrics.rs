@@ -62,6 +62,8 @@
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
+use crate::state_check::ensure;
+
 /// Largest `half_width` a [`PeakTracker`] accepts.
 pub const MAX_HALF_WIDTH: usize = 4096;
 
@@ -367,6 +369,106 @@ impl PeakTracker {
     }
 }
 
+/// A time read back from a state is finite and not after `t_last`, the time of the last sample
+/// fed (a fitted vertex may lie a rounding error beyond it).
+fn not_after(what: &str, t: f64, t_last: f64) -> Result<(), String> {
+    let tol = 1e-9 * t_last.abs() + 1e-12;
+    ensure(t.is_finite() && t <= t_last + tol, || format!("{what} = {t:?} s is not a time at or before the last sample ({t_last:?} s)"))
+}
+
+/// An extremum read back from a state: finite, of the kind `is_max`, not after `t_last`.
+fn check_extremum(what: &str, e: &Extremum, is_max: bool, t_last: f64) -> Result<(), String> {
+    ensure(e.is_max == is_max, || format!("{what}.is_max = {} where a {} is expected", e.is_max, if is_max { "maximum" } else { "minimum" }))?;
+    crate::state_check::finite(&format!("{what}.value"), e.value)?;
+    not_after(&format!("{what}.t"), e.t, t_last)
+}
+
+impl PeakTracker {
+    /// A tracker read back from untrusted bytes (an FMU state) is one that `fresh` (a tracker of
+    /// the same configuration, as built by `new`) becomes when fed `samples` finite samples, the
+    /// last at `t_last`: configuration and ring length equal, ring index and lobe consistent
+    /// with the count, the samples finite and in time order, levels and extrema finite.
+    pub fn check_restored(&self, fresh: &PeakTracker, what: &str, samples: u64, t_last: f64) -> Result<(), String> {
+        let (c, f) = (&self.cfg, &fresh.cfg);
+        let same_cfg = c.half_width == f.half_width
+            && c.hysteresis_frac.to_bits() == f.hysteresis_frac.to_bits()
+            && c.hysteresis_min.to_bits() == f.hysteresis_min.to_bits()
+            && c.mid_init.to_bits() == f.mid_init.to_bits();
+        ensure(same_cfg, || format!("{what}: configuration {c:?} is not what the parameters give ({f:?})"))?;
+        let len = self.ring.len();
+        ensure(len == fresh.ring.len(), || format!("{what}: ring length {len} is not what the parameters give ({})", fresh.ring.len()))?;
+        let n = self.n;
+        ensure(n == samples, || format!("{what}: n = {n} samples, but {samples} were fed"))?;
+        ensure(self.pos as u64 == n % len as u64, || format!("{what}: ring position pos = {} is not n mod {len} (n = {n})", self.pos))?;
+        // slots of the last min(n, len) samples hold them (finite, in time order), the others
+        // have never been written
+        let first = n.saturating_sub(len as u64);
+        let mut t_prev = f64::NEG_INFINITY;
+        for i in first..n {
+            let (t, x) = self.ring[(i % len as u64) as usize];
+            ensure(x.is_finite(), || format!("{what}: sample {i} = {x} in the ring is not finite"))?;
+            not_after(&format!("{what}: time of sample {i}"), t, t_last)?;
+            ensure(t >= t_prev, || format!("{what}: sample {i} at t = {t:?} s is before the sample ahead of it ({t_prev:?} s)"))?;
+            t_prev = t;
+        }
+        for s in (n.min(len as u64) as usize)..len {
+            let (t, x) = self.ring[s];
+            ensure(t.is_nan() && x.is_nan(), || format!("{what}: ring slot {s} = ({t}, {x}) is written, but only {n} samples were fed"))?;
+        }
+        // the learnt range: never (the mid-level was given) or the range of finite samples
+        let (lo, hi) = (self.learn_lo, self.learn_hi);
+        let never = lo == f64::INFINITY && hi == f64::NEG_INFINITY;
+        let learnt = lo.is_finite() && hi.is_finite() && lo <= hi;
+        let learns = c.mid_init.is_nan();
+        if learns {
+            let range_ok = if n == 0 { never } else { learnt };
+            ensure(range_ok, || format!("{what}: learnt range ({lo:e}, {hi:e}) is not the range of {n} samples"))?;
+        } else {
+            ensure(never, || format!("{what}: learnt range ({lo:e}, {hi:e}) with a given mid-level"))?;
+        }
+        // it learns until the range exceeds 4·hysteresis_min; then the range stays as it was
+        // (the range is finite here: checked above)
+        let still_learning = learns && (n == 0 || hi - lo <= 4.0 * c.hysteresis_min);
+        ensure((self.lobe == Lobe::Learning) == still_learning, || {
+            format!("{what}: lobe {:?} does not follow from the learnt range ({lo:e}, {hi:e}) after {n} samples", self.lobe)
+        })?;
+        let h = c.half_width as u64;
+        match self.lobe {
+            Lobe::Learning | Lobe::Unknown => {
+                let mid_ok = match self.lobe {
+                    Lobe::Learning => self.mid.is_nan(),
+                    _ if learns => self.mid.to_bits() == midpoint(lo, hi).to_bits(),
+                    _ => self.mid.to_bits() == c.mid_init.to_bits(),
+                };
+                ensure(mid_ok, || format!("{what}: mid-level {:e} in lobe {:?} is not the given or learnt one", self.mid, self.lobe))?;
+                ensure(self.hyst.to_bits() == c.hysteresis_min.to_bits(), || format!("{what}: hysteresis {:e} before the first lobe is not hysteresis_min {:e}", self.hyst, c.hysteresis_min))?;
+                let untouched = self.best_x.is_nan() && self.best_n == 0 && self.fitted.is_none() && self.last_max.is_none() && self.last_min.is_none();
+                ensure(untouched, || format!("{what}: in lobe {:?} (no lobe entered yet) it holds an extremum (best_n = {}, best_x = {:e}, fitted {:?}, last max {:?}, last min {:?})",
+                    self.lobe, self.best_n, self.best_x, self.fitted, self.last_max, self.last_min))?;
+            }
+            Lobe::High | Lobe::Low => {
+                crate::state_check::finite(&format!("{what}: mid-level"), self.mid)?;
+                ensure(self.hyst.is_finite() && self.hyst >= c.hysteresis_min, || format!("{what}: hysteresis {:e} is not finite and at least hysteresis_min {:e}", self.hyst, c.hysteresis_min))?;
+                crate::state_check::finite(&format!("{what}: best_x"), self.best_x)?;
+                ensure(self.best_n < n, || format!("{what}: best_n = {} is not a sample seen (n = {n})", self.best_n))?;
+                let due = n - self.best_n > h;
+                ensure(self.fitted.is_some() == due, || {
+                    format!("{what}: fitted = {:?} {} {h} samples after best_n = {} (n = {n})", self.fitted, if due { "missing" } else { "before" }, self.best_n)
+                })?;
+                if let Some(e) = &self.fitted {
+                    check_extremum(&format!("{what}: fitted"), e, self.lobe == Lobe::High, t_last)?;
+                }
+            }
+        }
+        for (name, v) in [("last_max", self.last_max), ("last_min", self.last_min)] {
+            if let Some(x) = v {
+                crate::state_check::finite(&format!("{what}: {name}"), x)?;
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Configuration of [`PeriodMetrics`]: one tracker for the angle, one for the drive.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PeriodMetricsConfig {
@@ -472,6 +574,62 @@ impl PeriodMetrics {
         self.pending = None;
         self.last = None;
         self.count = 0;
+    }
+
+    /// Period metrics read back from untrusted bytes (an FMU state) are what `fresh` (built by
+    /// `new` with the same configuration) becomes when fed `samples` samples with finite
+    /// values, the last at `t_last` (the estimator and the FMU feed nothing else): both trackers
+    /// as [`PeakTracker::check_restored`] says, the drive peaks in time order, extrema of the
+    /// right kind, the last period consistent with the count, every value finite (NaN only
+    /// where it means "none") and no time after `t_last`.
+    pub fn check_restored(&self, fresh: &PeriodMetrics, samples: u64, t_last: f64) -> Result<(), String> {
+        self.angle.check_restored(&fresh.angle, "angle tracker", samples, t_last)?;
+        self.drive.check_restored(&fresh.drive, "drive tracker", samples, t_last)?;
+        let mut seen = false;
+        for (i, &t) in self.drive_peaks.iter().enumerate() {
+            if t.is_nan() {
+                ensure(!seen, || format!("drive_peaks[{i}] is none after a peak (oldest first): {:?}", self.drive_peaks))?;
+                continue;
+            }
+            not_after(&format!("drive_peaks[{i}]"), t, t_last)?;
+            ensure(!seen || t >= self.drive_peaks[i - 1], || format!("drive_peaks[{i}] = {t:?} s is before the peak ahead of it: {:?}", self.drive_peaks))?;
+            seen = true;
+        }
+        if let Some(e) = &self.last_max {
+            check_extremum("last_max", e, true, t_last)?;
+        }
+        if let Some(e) = &self.last_min {
+            check_extremum("last_min", e, false, t_last)?;
+        }
+        if let Some((max, min)) = &self.pending {
+            check_extremum("pending maximum", max, true, t_last)?;
+            check_extremum("pending minimum", min, false, t_last)?;
+            ensure(self.last_max.as_ref() == Some(max), || format!("the pending period's maximum {max:?} is not the last maximum {:?}", self.last_max))?;
+        }
+        let count = self.count;
+        ensure(count <= samples, || format!("count = {count} periods in {samples} samples"))?;
+        match &self.last {
+            None => ensure(count == 0, || format!("count = {count} periods, but no last period"))?,
+            Some(p) => {
+                ensure(count > 0 && p.index == count - 1, || format!("the last period has index {} with count = {count}", p.index))?;
+                for (name, x) in [("t_trough", p.t_trough), ("t_peak", p.t_peak)] {
+                    not_after(&format!("last period: {name}"), x, t_last)?;
+                }
+                for (name, x) in [("theta_max", p.theta_max), ("theta_min", p.theta_min), ("amplitude", p.amplitude)] {
+                    crate::state_check::finite(&format!("last period: {name}"), x)?;
+                }
+                ensure(p.t_drive_peak.is_nan() || (p.t_drive_peak.is_finite() && p.t_drive_peak <= p.t_peak), || {
+                    format!("last period: t_drive_peak = {:?} s is not none or a time at or before t_peak = {:?} s", p.t_drive_peak, p.t_peak)
+                })?;
+                ensure(p.motion_period.is_nan() || (p.motion_period.is_finite() && p.motion_period > 0.0), || {
+                    format!("last period: motion_period = {:e} s is not none or positive and finite", p.motion_period)
+                })?;
+                ensure(p.phase_deg.is_nan() || (p.phase_deg.is_finite() && p.phase_deg >= 0.0 && !p.motion_period.is_nan()), || {
+                    format!("last period: phase_deg = {} is not none or a non-negative phase (motion_period {:e})", p.phase_deg, p.motion_period)
+                })?;
+            }
+        }
+        Ok(())
     }
 
     /// The last complete period reported.
@@ -763,6 +921,44 @@ mod tests {
         }
         // non-finite samples are ignored
         assert!(t.push(1.0, f64::NAN).is_none());
+    }
+
+    #[test]
+    fn restored_metrics_are_checked_field_by_field() {
+        let fresh = PeriodMetrics::new(PeriodMetricsConfig::for_sampling(1e-7)).expect("config");
+        fresh.check_restored(&fresh, 0, f64::NAN).expect("new");
+        let mut m = fresh.clone();
+        let mut t = 0.0;
+        for k in 0..5000u64 {
+            t = 2e-3 + k as f64 * 1e-7;
+            m.push(t, 30.0 + 30.0 * (2.0 * PI * F_DR * t).sin(), 0.06 * (PI * F_DR * t + 0.4).sin());
+            if k < 40 || k % 499 == 0 {
+                m.check_restored(&fresh, k + 1, t).unwrap_or_else(|e| panic!("after sample {k}: {e}"));
+            }
+        }
+        assert!(m.count() > 2 && !m.drive_peaks[2].is_nan());
+        type Forge = (&'static str, fn(&mut PeriodMetrics));
+        let cases: [Forge; 11] = [
+            ("angle tracker: configuration", |m| m.angle.cfg.half_width += 1),
+            ("drive tracker: ring length 3", |m| {
+                m.drive.ring.pop();
+            }),
+            ("angle tracker: ring position pos = 18", |m| m.angle.pos = m.angle.ring.len()),
+            ("angle tracker: n = 5001 samples", |m| m.angle.n += 1),
+            ("in the ring is not finite", |m| m.angle.ring[3].1 = f64::NAN),
+            ("angle tracker: best_n", |m| m.angle.best_n = m.angle.n),
+            ("drive tracker: lobe Learning", |m| m.drive.lobe = Lobe::Learning),
+            ("is before the peak ahead of it", |m| m.drive_peaks.swap(2, 3)),
+            ("last period: t_peak", |m| m.last.as_mut().expect("a period").t_peak = 1.0),
+            ("the last period has index", |m| m.count += 1),
+            ("last_max.is_max", |m| m.last_max.as_mut().expect("a maximum").is_max = false),
+        ];
+        for (what, forge) in cases {
+            let mut g = m.clone();
+            forge(&mut g);
+            let e = g.check_restored(&fresh, 5000, t).expect_err(what);
+            assert!(e.contains(what), "{what}: {e}");
+        }
     }
 
     #[test]
