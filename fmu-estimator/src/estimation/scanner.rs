@@ -940,6 +940,14 @@ impl ScannerEstimator {
         self.n.saturating_sub(self.model.lag as u64 + 1)
     }
 
+    /// First sample of the window [j, n) that the present estimate propagates over: `j_est()`,
+    /// and never more than the drive ring holds (lag + 1 samples, also for a state whose
+    /// counters were not checked: the loops over the window are bounded by the ring's size).
+    #[inline]
+    fn window_start(&self) -> u64 {
+        self.j_est().max(self.n.saturating_sub(self.drive.len().saturating_sub(1) as u64))
+    }
+
     /// Slot of sample i, n − len ≤ i < n (no division: one conditional subtraction).
     #[inline]
     fn slot(&self, i: u64) -> usize {
@@ -990,7 +998,7 @@ impl ScannerEstimator {
     /// [`present`](Self::present) is the same estimate maintained at O(1) per sample.
     pub fn predict_ahead(&self) -> Estimate {
         let mut e = self.est;
-        for i in self.j_est()..self.n {
+        for i in self.window_start()..self.n {
             e = self.model.ekf_predict(&e, self.drive_at(i));
         }
         e
@@ -1024,7 +1032,7 @@ impl ScannerEstimator {
         let mut phi = Matrix2::identity();
         let mut w = Matrix2::zeros();
         let Q = self.model.Q;
-        for i in self.j_est()..self.n {
+        for i in self.window_start()..self.n {
             let (x, G) = self.model.transition_linearized(&e.x, self.drive_at(i));
             e = Estimate { x, P: symmetrize(&(G * e.P * G.transpose() + Q)) };
             phi = G * phi;
