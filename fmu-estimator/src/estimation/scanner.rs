@@ -124,6 +124,7 @@ use serde::{Deserialize, Serialize};
 
 use super::period_metrics::{Period, PeriodMetrics, PeriodMetricsConfig};
 use super::{check_estimate, scalar_update_joseph, symmetrize, EkfError, StateAndCovariance};
+use crate::state_check::{all_finite, ensure, finite, same};
 
 /// State [θ rad, ω rad/s] and its covariance.
 pub type Estimate = StateAndCovariance<2>;
@@ -415,6 +416,12 @@ fn chol2(P: &Matrix2<f64>) -> Option<(f64, f64, f64)> {
         return None;
     }
     Some((l00, l10, s.sqrt()))
+}
+
+/// The two estimates are equal bit for bit (NaN included: for states whose outputs went
+/// non-finite).
+pub fn same_bits(a: &Estimate, b: &Estimate) -> bool {
+    a.x.iter().chain(a.P.iter()).zip(b.x.iter().chain(b.P.iter())).all(|(p, q)| p.to_bits() == q.to_bits())
 }
 
 /// Sylvester's criterion for a finite 2×2 matrix.
@@ -911,6 +918,67 @@ impl ScannerEstimator {
         self.since_sync = 0;
     }
 
+    /// An estimator read back from untrusted bytes (an FMU state) is one that `fresh` (built
+    /// by [`with_metrics`](Self::with_metrics) from the same parameters and metrics
+    /// configuration) can have become through [`step`](Self::step)s from some start time:
+    /// - the model (every constant derived from the parameters) and the window lengths equal
+    ///   `fresh`'s;
+    /// - `head` is n mod the window length; the drive samples of the last lag + 2 samples are
+    ///   finite, slots not written yet NaN;
+    /// - the counters agree with n: samples = n, warmup = min(n, lag), updates + skipped_nan =
+    ///   n − warmup, no guard event beyond that (none for the EKF), since_sync at most the
+    ///   resync period 4·(lag + 1) and the samples since the warm-up;
+    /// - the posterior is finite, symmetric and positive definite (the initial estimate until
+    ///   the first update); the present estimate, Φ, W and the window's Jacobians finite
+    ///   unless `outputs_finite` is false (a state saved after an output went non-finite);
+    /// - the period metrics were fed the n − warmup delayed samples, the last at t_j.
+    pub fn check_restored(&self, fresh: &Self, outputs_finite: bool) -> Result<(), String> {
+        let m = &self.model;
+        same("lag", &m.lag, &fresh.model.lag)?;
+        same("the model's constants", m, &fresh.model)?;
+        let (n, lag) = (self.n, m.lag as u64);
+        finite("t_start", self.t_start)?;
+        finite("the time of sample n", self.sample_time(n))?;
+        let len = self.drive.len();
+        same("drive window length", &len, &fresh.drive.len())?;
+        same("jac window length", &self.jac.len(), &fresh.jac.len())?;
+        ensure(self.head as u64 == n % len as u64, || format!("head = {} is not n mod the drive window length (n = {n}, length {len})", self.head))?;
+        for (s, v) in self.drive.iter().enumerate() {
+            let written = n >= len as u64 || (s as u64) < n;
+            ensure(if written { v.is_finite() } else { v.is_nan() }, || {
+                format!("drive[{s}] = {v} {} (n = {n})", if written { "is not finite" } else { "is written, but no sample went there yet" })
+            })?;
+        }
+        let st = &self.stats;
+        ensure(st.samples == n, || format!("stats.samples = {} is not n = {n}", st.samples))?;
+        let warmup = n.min(lag);
+        ensure(st.warmup == warmup, || format!("stats.warmup = {} is not min(n, lag) = {warmup}", st.warmup))?;
+        let filtered = n - warmup;
+        ensure(st.updates.checked_add(st.skipped_nan) == Some(filtered), || {
+            format!("stats.updates + stats.skipped_nan = {} + {} is not the {filtered} samples after the warm-up", st.updates, st.skipped_nan)
+        })?;
+        let ukf = m.params.filter == FilterKind::Ukf;
+        for (name, c) in [("cholesky_repairs", st.cholesky_repairs), ("joseph_repairs", st.joseph_repairs), ("ekf_fallbacks", st.ekf_fallbacks)] {
+            ensure(c <= filtered && (ukf || c == 0), || format!("stats.{name} = {c} exceeds the {} UKF samples after the warm-up", if ukf { filtered } else { 0 }))?;
+        }
+        self.est.check_restored("est")?;
+        ensure(is_pd2(&self.est.P), || format!("est: P = {:?} is not positive definite", self.est.P))?;
+        if n <= lag {
+            ensure(same_bits(&self.est, &fresh.est), || format!("est = {:?} differs from the initial estimate before the first update (n = {n}, lag {lag})", self.est))?;
+        }
+        if outputs_finite {
+            all_finite("present.x", self.present.x.iter())?;
+            all_finite("present.P", self.present.P.iter())?;
+            all_finite("phi", self.phi.iter())?;
+            all_finite("w", self.w.iter())?;
+            all_finite("jac", self.jac.iter().flat_map(|g| g.iter()))?;
+        }
+        let resync = (PRESENT_RESYNC * (lag + 1)).min(n.saturating_sub(lag + 2));
+        ensure(self.since_sync <= resync, || format!("since_sync = {} exceeds {resync} (resync period {}, n = {n})", self.since_sync, PRESENT_RESYNC * (lag + 1)))?;
+        let t_last = if filtered > 0 { self.sample_time(self.j_est()) } else { f64::NAN };
+        self.metrics.check_restored(&fresh.metrics, filtered, t_last).map_err(|e| format!("period metrics: {e}"))
+    }
+
     pub fn model(&self) -> &ScannerModel {
         &self.model
     }
@@ -926,6 +994,16 @@ impl ScannerEstimator {
     /// Samples consumed.
     pub fn samples(&self) -> u64 {
         self.n
+    }
+
+    /// Time of sample 0 [s].
+    pub fn t_start(&self) -> f64 {
+        self.t_start
+    }
+
+    /// The period metrics of the estimate (delayed time line).
+    pub fn metrics(&self) -> &PeriodMetrics {
+        &self.metrics
     }
 
     /// Time of sample i.
@@ -1787,6 +1865,57 @@ mod tests {
         assert!(ScannerEstimator::new(d, f64::NAN).is_err());
         // θ = 0 with ω ≠ 0 is a valid start (it leaves the fixed point)
         assert!(ScannerModel::new(ScannerParams { theta_init: 0.0, omega_init: 100.0, ..d }).is_ok());
+    }
+
+    #[test]
+    fn restored_states_are_checked_field_by_field() {
+        let tr = TRUTH;
+        // lag 3 (drive window 5) with a sub-sample rest; 2000 samples: windows wrapped, periods
+        let p = params(FilterKind::Ukf, 3.3e-7, tr, 0.05);
+        let r = record(&p, tr, 3.3e-7, 2e-4, 4);
+        let fresh = ScannerEstimator::new(p, 0.0).expect("estimator");
+        fresh.check_restored(&fresh, true).expect("a new estimator");
+        let mut f = ScannerEstimator::new(p, 1e-3).expect("estimator");
+        for k in 0..r.v.len() {
+            f.step(r.v[k], r.y[k]).expect("step");
+            if k < 8 || k % 331 == 0 {
+                f.check_restored(&fresh, true).unwrap_or_else(|e| panic!("after sample {k}: {e}"));
+            }
+        }
+        assert!(f.last_period().is_some() && f.stats.updates > 0);
+        type Forge = (&'static str, fn(&mut ScannerEstimator));
+        let cases: [Forge; 12] = [
+            ("head = 5 is not n mod", |f| f.head = f.drive.len()),
+            ("drive window length", |f| f.drive.push(0.0)),
+            ("lag", |f| f.model.lag += 1),
+            ("the model's constants", |f| f.model.Q[(1, 1)] *= 2.0),
+            ("est.x[0] = NaN", |f| f.est.x[0] = f64::NAN),
+            ("est: P", |f| f.est.P[(0, 1)] = 1.0),
+            ("present.P[3] = inf", |f| f.present.P[(1, 1)] = f64::INFINITY),
+            ("drive[2] = inf", |f| f.drive[2] = f64::INFINITY),
+            ("stats.samples", |f| f.stats.samples += 1),
+            ("stats.updates + stats.skipped_nan", |f| f.stats.skipped_nan = u64::MAX),
+            ("since_sync = 1099511627776 exceeds", |f| f.since_sync = 1 << 40),
+            ("period metrics: angle tracker: n =", |f| f.metrics = PeriodMetrics::new(PeriodMetricsConfig::for_sampling(f.model.params.Ts)).expect("metrics")),
+        ];
+        for (what, forge) in cases {
+            let mut g = f.clone();
+            forge(&mut g);
+            let e = g.check_restored(&fresh, true).expect_err(what);
+            assert!(e.contains(what), "{what}: {e}");
+        }
+        // a state saved after an output went non-finite may hold a non-finite present estimate
+        let mut g = f.clone();
+        g.present.x[0] = f64::NAN;
+        g.check_restored(&fresh, false).expect("outputs_finite = false");
+        // whatever the counters say, the window loops are bounded by the drive ring (lag + 1)
+        let mut g = f.clone();
+        (g.model.lag, g.n) = (1 << 40, (1 << 40) - 1);
+        g.head = (g.n % g.drive.len() as u64) as usize;
+        let t = std::time::Instant::now();
+        g.step(30.0, 1.0).expect("warm-up step of the forged state");
+        let _ = g.predict_ahead();
+        assert!(t.elapsed().as_secs_f64() < 0.1, "{:?}", t.elapsed());
     }
 
     #[test]
