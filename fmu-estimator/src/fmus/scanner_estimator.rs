@@ -55,9 +55,10 @@ use serde::{Deserialize, Serialize};
 use std::sync::OnceLock;
 
 use crate::estimation::period_metrics::{Period, PeriodMetrics, PeriodMetricsConfig};
-use crate::estimation::scanner::{Estimate, Euler, FilterKind, ScannerEstimator as Core, ScannerParams};
+use crate::estimation::scanner::{same_bits, Estimate, Euler, FilterKind, ScannerEstimator as Core, ScannerParams};
 use crate::fmi2::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Kind, Var, Variability};
-use crate::fmi2::{Context, DefaultExperiment, Model};
+use crate::fmi2::{Context, DefaultExperiment, Model, StateInfo};
+use crate::state_check::{ensure, same, same_time};
 
 /// What the outputs show of one stream of periods.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -74,6 +75,22 @@ impl PeriodOut {
         self.phase_deg = if p.phase_deg.is_finite() { p.phase_deg } else { -1.0 };
         self.count = self.count.saturating_add(1);
         self.t_peak = p.t_peak;
+    }
+
+    /// What the outputs show after the periods of `m` (none: the defaults).
+    fn of(m: Option<&PeriodMetrics>) -> PeriodOut {
+        let mut o = PeriodOut::default();
+        if let Some((m, p)) = m.and_then(|m| m.last().map(|p| (m, p))) {
+            o.record(p);
+            o.count = i32::try_from(m.count()).unwrap_or(i32::MAX);
+        }
+        o
+    }
+
+    /// Equal bit for bit.
+    fn same_bits(&self, o: &PeriodOut) -> bool {
+        let b = |p: &PeriodOut| (p.amplitude_deg.to_bits(), p.phase_deg.to_bits(), p.count, p.t_peak.to_bits());
+        b(self) == b(o)
     }
 }
 
@@ -289,6 +306,58 @@ impl Model for ScannerEstimator {
         Some(self.p.Ts)
     }
 
+    /// A state saved after initialisation (see [`Model::accept_state`]): the parameters and
+    /// the cores as `fresh`'s ([`Core::check_restored`], [`PeriodMetrics::check_restored`]),
+    /// the rollback copies as earlier states of the same run, the sample count and start time
+    /// consistent with the instance time, and the outputs what the cores give.
+    fn accept_state(&mut self, fresh: &Self, info: &StateInfo) -> Result<(), String> {
+        let outputs_finite = !info.error;
+        same("the parameters", &self.p, &fresh.p)?;
+        let Some(fc) = fresh.core.as_ref() else { return Err("the rebuilt model has no estimator".into()) };
+        let (Some(core), Some(backup)) = (self.core.as_ref(), self.backup.as_ref()) else {
+            return Err(format!("estimator {:?} and its rollback copy {:?}: both must be present after initialisation", self.core.is_some(), self.backup.is_some()));
+        };
+        core.check_restored(fc, outputs_finite).map_err(|e| format!("estimator: {e}"))?;
+        backup.check_restored(fc, outputs_finite).map_err(|e| format!("rollback copy of the estimator: {e}"))?;
+        ensure(backup.samples() <= core.samples() && backup.t_start().to_bits() == core.t_start().to_bits(), || {
+            format!("the rollback copy (n = {}, t_start = {:?} s) is not an earlier state of the estimator (n = {}, t_start = {:?} s)",
+                backup.samples(), backup.t_start(), core.samples(), core.t_start())
+        })?;
+        // the sample clock and the instance time
+        let (n, Ts, t0) = (self.n, self.p.Ts, self.t_start);
+        ensure(n == core.samples(), || format!("n = {n} samples, but the estimator consumed {}", core.samples()))?;
+        ensure(t0.to_bits() == core.t_start().to_bits(), || format!("t_start = {t0:?} s, but the estimator's is {:?} s", core.t_start()))?;
+        if n == 0 {
+            same_time("the instance time before the first sample", info.time, info.start, Ts)?;
+            if t0.to_bits() != fresh.t_start.to_bits() {
+                same_time("t_start", t0, info.start, Ts)?;
+            }
+        } else {
+            same_time("t_start", t0, info.start, Ts)?;
+            same_time("t_start + n*Ts", t0 + n as f64 * Ts, info.time, Ts).map_err(|e| format!("{e} (n = {n}, Ts = {Ts:e} s)"))?;
+        }
+        // the reference's metrics, fed with every sample
+        let last = |k: u64| if k > 0 { t0 + (k - 1) as f64 * Ts } else { f64::NAN };
+        ensure(self.reference.is_some() == self.score_reference && self.ref_backup.is_some() == self.score_reference, || {
+            format!("reference metrics {:?} and their rollback copy {:?} with score_reference = {}", self.reference.is_some(), self.ref_backup.is_some(), self.score_reference)
+        })?;
+        if let (Some(r), Some(rb), Some(fr)) = (&self.reference, &self.ref_backup, &fresh.reference) {
+            r.check_restored(fr, n, last(n)).map_err(|e| format!("reference metrics: {e}"))?;
+            rb.check_restored(fr, backup.samples(), last(backup.samples())).map_err(|e| format!("rollback copy of the reference metrics: {e}"))?;
+        }
+        // the outputs are what the cores give
+        ensure(same_bits(&self.present, core.present()), || format!("present = {:?} is not the estimator's present estimate {:?}", self.present, core.present()))?;
+        let (td, d) = core.delayed_estimate().unwrap_or((fresh.t_delayed, &fresh.delayed));
+        ensure(self.t_delayed.to_bits() == td.to_bits() && same_bits(&self.delayed, d), || {
+            format!("delayed = {:?} at t_delayed = {:?} s is not the estimator's posterior {d:?} at {td:?} s", self.delayed, self.t_delayed)
+        })?;
+        ensure(!(self.nis < 0.0) && (core.stats().updates > 0 || self.nis == 0.0), || format!("nis = {:e} after {} updates", self.nis, core.stats().updates))?;
+        let (e, r) = (PeriodOut::of(Some(core.metrics())), PeriodOut::of(self.reference.as_ref()));
+        ensure(self.est_periods.same_bits(&e), || format!("the period outputs {:?} are not the estimator's last period {e:?}", self.est_periods))?;
+        ensure(self.ref_periods.same_bits(&r), || format!("the reference period outputs {:?} are not the reference's last period {r:?}", self.ref_periods))?;
+        Ok(())
+    }
+
     fn do_step(&mut self, t: f64, h: f64, n_samples: u64) -> Result<(), String> {
         if self.core.as_ref().is_some_and(|c| c.samples() == 0) && self.n == 0 {
             // anchor the sample clock at the first communication point
@@ -474,6 +543,102 @@ mod tests {
         let e = m.do_step(300e-7, 5e-7, 5).expect_err("indefinite");
         assert!(e.contains("EKF sample 1 of 5") && e.contains("refused"), "{e}");
         assert!(snap(&m) == forced, "the refused step changed the state");
+    }
+
+    /// `m` serialised by the layer as saved in state `word` at its own time (start 0, h = Ts),
+    /// then decoded and accepted as `fmi2DeSerializeFMUstate` does; with the bytes.
+    fn through_layer(m: &M, word: u32, clock_n: u64) -> Result<(M, Vec<u8>), String> {
+        use crate::fmi2::core::{Clock, CoreSnapshot};
+        let s = Adapter::<M>::create(&ctx())?;
+        let core = CoreSnapshot { state: word, clock: Clock { start: 0.0, anchor: 0.0, h: m.p.Ts, n: clock_n }, dirty: false, stop_time: None };
+        let bytes = s.encode(m as &(dyn std::any::Any + Send), &core)?;
+        let (_, b) = s.decode(&bytes)?;
+        let b = b.downcast_ref::<M>().expect("a ScannerEstimator").clone();
+        assert_eq!(s.encode(&b as &(dyn std::any::Any + Send), &core)?, bytes, "decode -> encode is not the identity");
+        Ok((b, bytes))
+    }
+
+    fn configured(filter: i32, score_reference: bool, delay: f64) -> M {
+        let mut m = ScannerEstimator::new(&ctx()).expect("new");
+        (m.filter, m.score_reference, m.p.delay, m.p.Q_theta) = (filter, score_reference, delay, 1e14);
+        m.initialize().expect("init");
+        m
+    }
+
+    #[test]
+    fn produced_states_are_accepted_and_continue_bit_identically() {
+        use crate::fmi2::core::st;
+        let bytes = |m: &M| bincode::serialize(m).expect("serialize");
+        for (filter, reference, delay, h) in [(2, true, 3.3e-6, 3), (1, false, 0.0, 1), (2, false, 1.23e-7, 7)] {
+            let mut m = configured(filter, reference, delay);
+            let mut checkpoints = vec![m.clone()];
+            for (samples, h) in [(21, 1), (3000, h), (700, h)] {
+                feed(&mut m, samples, h, delay);
+                checkpoints.push(m.clone());
+            }
+            assert!(m.est_periods.count > 0 && (m.ref_periods.count > 0) == reference, "{:?}", m.est_periods);
+            // a refused step (infinite measurement) leaves the rollback copies behind
+            m.y_cap = f64::INFINITY;
+            m.do_step(0.0, 5e-7, 5).expect_err("infinite y_cap");
+            m.y_cap = 0.0;
+            checkpoints.push(m.clone());
+            for a in &checkpoints {
+                for word in [st::STEP_COMPLETE, st::TERMINATED] {
+                    let (b, _) = through_layer(a, word, a.n).unwrap_or_else(|e| panic!("filter {filter}, n = {}: {e}", a.n));
+                    assert_eq!(bytes(&b), bytes(a));
+                }
+                let (mut a, mut b) = (a.clone(), through_layer(a, st::STEP_COMPLETE, a.n).expect("accepted").0);
+                let (ra, rb) = (feed(&mut a, 400, h, delay), feed(&mut b, 400, h, delay));
+                assert!(ra.iter().zip(&rb).all(|(p, q)| p.0.to_bits() == q.0.to_bits()), "filter {filter}: outputs differ");
+                assert_eq!(bytes(&a), bytes(&b), "filter {filter}: the states differ after the continuation");
+            }
+        }
+        // a state saved after an output went non-finite (v_drive = 1e200 overflows the present
+        // estimate's propagation) is accepted in the Error state only
+        let mut m = configured(2, false, 0.0);
+        feed(&mut m, 50, 1, 0.0);
+        m.v_drive = 1e200;
+        m.do_step(0.0, 1e-7, 1).expect("the step itself succeeds");
+        assert!(!m.present.x[1].is_finite() || !m.present.P[(1, 1)].is_finite(), "{:?}", m.present);
+        through_layer(&m, st::ERROR, m.n).expect("Error state");
+        through_layer(&m, st::STEP_COMPLETE, m.n).expect_err("non-finite outputs");
+    }
+
+    #[test]
+    fn forged_states_are_refused_naming_the_field() {
+        use crate::fmi2::core::st;
+        let mut m = configured(2, true, 3.3e-6);
+        feed(&mut m, 3000, 1, 3.3e-6);
+        let n = m.n;
+        type Forge = (&'static str, fn(&mut M));
+        let cases: [Forge; 10] = [
+            ("the parameters", |m| m.p.filter = FilterKind::Ekf),
+            ("estimator: the model's constants", |m| {
+                if let Some(c) = m.core.as_mut() {
+                    *c = Core::new(ScannerParams { R: 2.0 * m.p.R, ..m.p }, 0.0).expect("core");
+                }
+            }),
+            ("n = 3001 samples, but the estimator consumed 3000", |m| m.n += 1),
+            ("t_start = 1e-6 s, but the estimator's is 0.0 s", |m| m.t_start = 1e-6),
+            ("its rollback copy false", |m| m.backup = None),
+            ("reference metrics: angle tracker: n = 0 samples, but 3000 were fed", |m| {
+                m.reference = PeriodMetrics::new(PeriodMetricsConfig::for_sampling(m.p.Ts)).ok();
+            }),
+            ("present = ", |m| m.present.x[0] += 1e-9),
+            ("delayed = ", |m| m.t_delayed += 1e-7),
+            ("nis = -1e0", |m| m.nis = -1.0),
+            ("the period outputs", |m| m.est_periods.count += 1),
+        ];
+        for (what, forge) in cases {
+            let mut g = m.clone();
+            forge(&mut g);
+            let e = through_layer(&g, st::STEP_COMPLETE, n).map(|_| ()).expect_err(what);
+            assert!(e.contains(what), "{what}: {e}");
+        }
+        // a counter inconsistent with the instance time: the state claims one more step of h
+        let e = through_layer(&m, st::STEP_COMPLETE, n + 1).map(|_| ()).expect_err("time");
+        assert!(e.contains("t_start + n*Ts") && e.contains("does not match the instance time"), "{e}");
+        through_layer(&m, st::STEP_COMPLETE, n).expect("the unforged state");
     }
 
     #[test]
