@@ -279,6 +279,15 @@ impl PeakTracker {
         self.fitted = None;
     }
 
+    /// The mid-level and hysteresis of the last reported maximum and minimum (module docs), if
+    /// both are known, in order, and within the range of f64 (levels beyond it, from extrema
+    /// near ±f64::MAX, are not adopted: the levels stay finite, as the state check requires).
+    fn adapted_levels(&self) -> Option<(f64, f64)> {
+        let (hi, lo) = (self.last_max?, self.last_min?);
+        let (mid, hyst) = (0.5 * (hi + lo), (self.cfg.hysteresis_frac * 0.5 * (hi - lo)).max(self.cfg.hysteresis_min));
+        (hi > lo && mid.is_finite() && hyst.is_finite()).then_some((mid, hyst))
+    }
+
     /// Ends the current lobe at sample `self.n` (the sample that left it): its extremum, if
     /// its extreme sample is a true local extremum (it has a neighbour before it, i.e. it is not
     /// the first sample of the record).
@@ -295,14 +304,9 @@ impl PeakTracker {
         } else {
             self.last_min = Some(e.value);
         }
-        if let (Some(hi), Some(lo)) = (self.last_max, self.last_min) {
-            let (mid, hyst) = (0.5 * (hi + lo), (self.cfg.hysteresis_frac * 0.5 * (hi - lo)).max(self.cfg.hysteresis_min));
-            // levels beyond the range of f64 (extrema near ±f64::MAX) are not adopted: the
-            // levels stay finite, as the state check requires
-            if hi > lo && mid.is_finite() && hyst.is_finite() {
-                self.mid = mid;
-                self.hyst = hyst;
-            }
+        if let Some((mid, hyst)) = self.adapted_levels() {
+            self.mid = mid;
+            self.hyst = hyst;
         }
         Some(e)
     }
@@ -385,10 +389,11 @@ fn check_extremum(what: &str, e: &Extremum, is_max: bool, t_last: f64) -> Result
 
 impl PeakTracker {
     /// A tracker read back from untrusted bytes (an FMU state) is one that `fresh` (a tracker of
-    /// the same configuration, as built by `new`) becomes when fed `samples` finite samples, the
-    /// last at `t_last`: configuration and ring length equal, ring index and lobe consistent
-    /// with the count, the samples finite and in time order, levels and extrema finite.
-    pub fn check_restored(&self, fresh: &PeakTracker, what: &str, samples: u64, t_last: f64) -> Result<(), String> {
+    /// the same configuration, as built by `new`) becomes when fed `samples` finite samples,
+    /// sample i at `time_of(i)`: configuration and ring length equal, ring index and lobe
+    /// consistent with the count, the samples finite at their times, levels and extrema finite
+    /// and not after the last sample.
+    pub fn check_restored(&self, fresh: &PeakTracker, what: &str, samples: u64, time_of: &dyn Fn(u64) -> f64) -> Result<(), String> {
         let (c, f) = (&self.cfg, &fresh.cfg);
         let same_cfg = c.half_width == f.half_width
             && c.hysteresis_frac.to_bits() == f.hysteresis_frac.to_bits()
@@ -402,14 +407,11 @@ impl PeakTracker {
         ensure(self.pos as u64 == n % len as u64, || format!("{what}: ring position pos = {} is not n mod {len} (n = {n})", self.pos))?;
         // slots of the last min(n, len) samples hold them (finite, in time order), the others
         // have never been written
-        let first = n.saturating_sub(len as u64);
-        let mut t_prev = f64::NEG_INFINITY;
-        for i in first..n {
+        let t_last = if n > 0 { time_of(n - 1) } else { f64::NAN };
+        for i in n.saturating_sub(len as u64)..n {
             let (t, x) = self.ring[(i % len as u64) as usize];
             ensure(x.is_finite(), || format!("{what}: sample {i} = {x} in the ring is not finite"))?;
-            not_after(&format!("{what}: time of sample {i}"), t, t_last)?;
-            ensure(t >= t_prev, || format!("{what}: sample {i} at t = {t:?} s is before the sample ahead of it ({t_prev:?} s)"))?;
-            t_prev = t;
+            ensure(t.to_bits() == time_of(i).to_bits(), || format!("{what}: sample {i} in the ring is at t = {t:?} s, not at its time {:?} s", time_of(i)))?;
         }
         for s in (n.min(len as u64) as usize)..len {
             let (t, x) = self.ring[s];
@@ -457,6 +459,23 @@ impl PeakTracker {
                 })?;
                 if let Some(e) = &self.fitted {
                     check_extremum(&format!("{what}: fitted"), e, self.lobe == Lobe::High, t_last)?;
+                }
+                if n - self.best_n <= len as u64 {
+                    let (_, x) = self.ring[(self.best_n % len as u64) as usize];
+                    ensure(x.to_bits() == self.best_x.to_bits(), || format!("{what}: best_x = {:e} is not sample best_n = {} in the ring ({x:e})", self.best_x, self.best_n))?;
+                }
+                // the levels were adapted to the last extrema when the later of them was reported;
+                // before a maximum and a minimum were both reported, they are the initial ones
+                let initial = (if learns { midpoint(lo, hi) } else { c.mid_init }, c.hysteresis_min);
+                let levels = match (self.adapted_levels(), self.last_max.is_some() && self.last_min.is_some()) {
+                    (Some(l), _) => Some(l),
+                    (None, false) => Some(initial),
+                    (None, true) => None, // adapted earlier, or initial: any finite levels
+                };
+                if let Some((mid, hyst)) = levels {
+                    ensure(mid.to_bits() == self.mid.to_bits() && hyst.to_bits() == self.hyst.to_bits(), || {
+                        format!("{what}: levels (mid {:e}, hysteresis {:e}) are not those of the last extrema {:?}, {:?} or the initial ones ({mid:e}, {hyst:e})", self.mid, self.hyst, self.last_max, self.last_min)
+                    })?;
                 }
             }
         }
@@ -578,13 +597,14 @@ impl PeriodMetrics {
 
     /// Period metrics read back from untrusted bytes (an FMU state) are what `fresh` (built by
     /// `new` with the same configuration) becomes when fed `samples` samples with finite
-    /// values, the last at `t_last` (the estimator and the FMU feed nothing else): both trackers
-    /// as [`PeakTracker::check_restored`] says, the drive peaks in time order, extrema of the
-    /// right kind, the last period consistent with the count, every value finite (NaN only
-    /// where it means "none") and no time after `t_last`.
-    pub fn check_restored(&self, fresh: &PeriodMetrics, samples: u64, t_last: f64) -> Result<(), String> {
-        self.angle.check_restored(&fresh.angle, "angle tracker", samples, t_last)?;
-        self.drive.check_restored(&fresh.drive, "drive tracker", samples, t_last)?;
+    /// values, sample i at `time_of(i)` (the estimator and the FMU feed nothing else): both
+    /// trackers as [`PeakTracker::check_restored`] says, the drive peaks in time order,
+    /// extrema of the right kind, the last period consistent with the count and with itself,
+    /// every value finite (NaN only where it means "none") and no time after the last sample.
+    pub fn check_restored(&self, fresh: &PeriodMetrics, samples: u64, time_of: &dyn Fn(u64) -> f64) -> Result<(), String> {
+        self.angle.check_restored(&fresh.angle, "angle tracker", samples, time_of)?;
+        self.drive.check_restored(&fresh.drive, "drive tracker", samples, time_of)?;
+        let t_last = if samples > 0 { time_of(samples - 1) } else { f64::NAN };
         let mut seen = false;
         for (i, &t) in self.drive_peaks.iter().enumerate() {
             if t.is_nan() {
@@ -618,14 +638,22 @@ impl PeriodMetrics {
                 for (name, x) in [("theta_max", p.theta_max), ("theta_min", p.theta_min), ("amplitude", p.amplitude)] {
                     crate::state_check::finite(&format!("last period: {name}"), x)?;
                 }
+                ensure(p.amplitude.to_bits() == midpoint(-p.theta_min, p.theta_max).to_bits(), || {
+                    format!("last period: amplitude = {:e} is not half of theta_max - theta_min = {:e} - {:e}", p.amplitude, p.theta_max, p.theta_min)
+                })?;
                 ensure(p.t_drive_peak.is_nan() || (p.t_drive_peak.is_finite() && p.t_drive_peak <= p.t_peak), || {
                     format!("last period: t_drive_peak = {:?} s is not none or a time at or before t_peak = {:?} s", p.t_drive_peak, p.t_peak)
                 })?;
-                ensure(p.motion_period.is_nan() || (p.motion_period.is_finite() && p.motion_period > 0.0), || {
-                    format!("last period: motion_period = {:e} s is not none or positive and finite", p.motion_period)
-                })?;
-                ensure(p.phase_deg.is_nan() || (p.phase_deg.is_finite() && p.phase_deg >= 0.0 && !p.motion_period.is_nan()), || {
-                    format!("last period: phase_deg = {} is not none or a non-negative phase (motion_period {:e})", p.phase_deg, p.motion_period)
+                // a phase exactly where a motion period (and so a prior drive peak) is known
+                let timed = !p.motion_period.is_nan();
+                let phase = 360.0 * (p.t_peak - p.t_drive_peak) / p.motion_period;
+                let ok = if timed {
+                    p.motion_period.is_finite() && p.motion_period > 0.0 && p.t_drive_peak.is_finite() && p.phase_deg.to_bits() == phase.to_bits()
+                } else {
+                    p.phase_deg.is_nan()
+                };
+                ensure(ok, || {
+                    format!("last period: phase_deg = {} does not follow from t_peak, t_drive_peak and motion_period = {:?}, {:?}, {:e} s", p.phase_deg, p.t_peak, p.t_drive_peak, p.motion_period)
                 })?;
             }
         }
@@ -653,8 +681,9 @@ impl PeriodMetrics {
             }
         }
         let T_m = 2.0 * (t_d - t_d_prev);
-        let phase_deg = if T_m > 0.0 { 360.0 * (max.t - t_d) / T_m } else { f64::NAN };
-        let phase_deg = if phase_deg.is_finite() { phase_deg } else { f64::NAN };
+        let phase_deg = 360.0 * (max.t - t_d) / T_m;
+        // both or neither: none without two drive peaks (or where the ratio would overflow)
+        let timed = T_m > 0.0 && phase_deg.is_finite();
         let p = Period {
             index: self.count,
             t_peak: max.t,
@@ -663,8 +692,8 @@ impl PeriodMetrics {
             theta_min: min.value,
             amplitude: midpoint(-min.value, max.value),
             t_drive_peak: t_d,
-            motion_period: if T_m > 0.0 { T_m } else { f64::NAN },
-            phase_deg,
+            motion_period: if timed { T_m } else { f64::NAN },
+            phase_deg: if timed { phase_deg } else { f64::NAN },
         };
         self.count += 1;
         self.last = Some(p);
@@ -926,19 +955,19 @@ mod tests {
     #[test]
     fn restored_metrics_are_checked_field_by_field() {
         let fresh = PeriodMetrics::new(PeriodMetricsConfig::for_sampling(1e-7)).expect("config");
-        fresh.check_restored(&fresh, 0, f64::NAN).expect("new");
+        let time_of = |i: u64| 2e-3 + i as f64 * 1e-7;
+        fresh.check_restored(&fresh, 0, &time_of).expect("new");
         let mut m = fresh.clone();
-        let mut t = 0.0;
         for k in 0..5000u64 {
-            t = 2e-3 + k as f64 * 1e-7;
+            let t = time_of(k);
             m.push(t, 30.0 + 30.0 * (2.0 * PI * F_DR * t).sin(), 0.06 * (PI * F_DR * t + 0.4).sin());
             if k < 40 || k % 499 == 0 {
-                m.check_restored(&fresh, k + 1, t).unwrap_or_else(|e| panic!("after sample {k}: {e}"));
+                m.check_restored(&fresh, k + 1, &time_of).unwrap_or_else(|e| panic!("after sample {k}: {e}"));
             }
         }
         assert!(m.count() > 2 && !m.drive_peaks[2].is_nan());
         type Forge = (&'static str, fn(&mut PeriodMetrics));
-        let cases: [Forge; 11] = [
+        let cases: [Forge; 14] = [
             ("angle tracker: configuration", |m| m.angle.cfg.half_width += 1),
             ("drive tracker: ring length 3", |m| {
                 m.drive.ring.pop();
@@ -946,7 +975,10 @@ mod tests {
             ("angle tracker: ring position pos = 18", |m| m.angle.pos = m.angle.ring.len()),
             ("angle tracker: n = 5001 samples", |m| m.angle.n += 1),
             ("in the ring is not finite", |m| m.angle.ring[3].1 = f64::NAN),
+            ("not at its time", |m| m.drive.ring[3].0 += 1e-12),
+            ("phase_deg", |m| m.last.as_mut().expect("a period").motion_period *= 1.5),
             ("angle tracker: best_n", |m| m.angle.best_n = m.angle.n),
+            ("angle tracker: levels", |m| m.angle.mid += 1e-9),
             ("drive tracker: lobe Learning", |m| m.drive.lobe = Lobe::Learning),
             ("is before the peak ahead of it", |m| m.drive_peaks.swap(2, 3)),
             ("last period: t_peak", |m| m.last.as_mut().expect("a period").t_peak = 1.0),
@@ -956,7 +988,7 @@ mod tests {
         for (what, forge) in cases {
             let mut g = m.clone();
             forge(&mut g);
-            let e = g.check_restored(&fresh, 5000, t).expect_err(what);
+            let e = g.check_restored(&fresh, 5000, &time_of).expect_err(what);
             assert!(e.contains(what), "{what}: {e}");
         }
     }

@@ -975,8 +975,8 @@ impl ScannerEstimator {
         }
         let resync = (PRESENT_RESYNC * (lag + 1)).min(n.saturating_sub(lag + 2));
         ensure(self.since_sync <= resync, || format!("since_sync = {} exceeds {resync} (resync period {}, n = {n})", self.since_sync, PRESENT_RESYNC * (lag + 1)))?;
-        let t_last = if filtered > 0 { self.sample_time(self.j_est()) } else { f64::NAN };
-        self.metrics.check_restored(&fresh.metrics, filtered, t_last).map_err(|e| format!("period metrics: {e}"))
+        // the metrics' sample i is the delayed sample j = i
+        self.metrics.check_restored(&fresh.metrics, filtered, &|i| self.sample_time(i)).map_err(|e| format!("period metrics: {e}"))
     }
 
     pub fn model(&self) -> &ScannerModel {

@@ -337,13 +337,13 @@ impl Model for ScannerEstimator {
             same_time("t_start + n*Ts", t0 + n as f64 * Ts, info.time, Ts).map_err(|e| format!("{e} (n = {n}, Ts = {Ts:e} s)"))?;
         }
         // the reference's metrics, fed with every sample
-        let last = |k: u64| if k > 0 { t0 + (k - 1) as f64 * Ts } else { f64::NAN };
+        let time_of = |i: u64| t0 + i as f64 * Ts;
         ensure(self.reference.is_some() == self.score_reference && self.ref_backup.is_some() == self.score_reference, || {
             format!("reference metrics {:?} and their rollback copy {:?} with score_reference = {}", self.reference.is_some(), self.ref_backup.is_some(), self.score_reference)
         })?;
         if let (Some(r), Some(rb), Some(fr)) = (&self.reference, &self.ref_backup, &fresh.reference) {
-            r.check_restored(fr, n, last(n)).map_err(|e| format!("reference metrics: {e}"))?;
-            rb.check_restored(fr, backup.samples(), last(backup.samples())).map_err(|e| format!("rollback copy of the reference metrics: {e}"))?;
+            r.check_restored(fr, n, &time_of).map_err(|e| format!("reference metrics: {e}"))?;
+            rb.check_restored(fr, backup.samples(), &time_of).map_err(|e| format!("rollback copy of the reference metrics: {e}"))?;
         }
         // the outputs are what the cores give
         ensure(same_bits(&self.present, core.present()), || format!("present = {:?} is not the estimator's present estimate {:?}", self.present, core.present()))?;
