@@ -424,6 +424,13 @@ pub fn same_bits(a: &Estimate, b: &Estimate) -> bool {
     a.x.iter().chain(a.P.iter()).zip(b.x.iter().chain(b.P.iter())).all(|(p, q)| p.to_bits() == q.to_bits())
 }
 
+/// `value` equals what the parameters give (`expected`) bit for bit, as serialised (so 0.0 and
+/// −0.0 differ, and NaN equals NaN).
+pub fn same_encoding<T: Serialize + std::fmt::Debug>(what: &str, value: &T, expected: &T) -> Result<(), String> {
+    let enc = |x: &T| bincode::serialize(x).map_err(|e| format!("{what}: {e}"));
+    ensure(enc(value)? == enc(expected)?, || format!("{what} ({value:?}) is not what the parameters give ({expected:?})"))
+}
+
 /// Sylvester's criterion for a finite 2×2 matrix.
 #[inline]
 fn is_pd2(P: &Matrix2<f64>) -> bool {
@@ -931,11 +938,12 @@ impl ScannerEstimator {
     /// - the posterior is finite, symmetric and positive definite (the initial estimate until
     ///   the first update); the present estimate, Φ, W and the window's Jacobians finite
     ///   unless `outputs_finite` is false (a state saved after an output went non-finite);
-    /// - the period metrics were fed the n − warmup delayed samples, the last at t_j.
+    /// - the period metrics were fed the n − warmup delayed samples, the last at t_j;
+    /// - before the first sample, everything but the start time is `fresh`'s.
     pub fn check_restored(&self, fresh: &Self, outputs_finite: bool) -> Result<(), String> {
         let m = &self.model;
         same("lag", &m.lag, &fresh.model.lag)?;
-        same("the model's constants", m, &fresh.model)?;
+        same_encoding("the model's constants", m, &fresh.model)?;
         let (n, lag) = (self.n, m.lag as u64);
         finite("t_start", self.t_start)?;
         finite("the time of sample n", self.sample_time(n))?;
@@ -976,7 +984,16 @@ impl ScannerEstimator {
         let resync = (PRESENT_RESYNC * (lag + 1)).min(n.saturating_sub(lag + 2));
         ensure(self.since_sync <= resync, || format!("since_sync = {} exceeds {resync} (resync period {}, n = {n})", self.since_sync, PRESENT_RESYNC * (lag + 1)))?;
         // the metrics' sample i is the delayed sample j = i
-        self.metrics.check_restored(&fresh.metrics, filtered, &|i| self.sample_time(i)).map_err(|e| format!("period metrics: {e}"))
+        self.metrics.check_restored(&fresh.metrics, filtered, &|i| self.sample_time(i)).map_err(|e| format!("period metrics: {e}"))?;
+        if n == 0 {
+            // nothing happened yet but (perhaps) the choice of the start time
+            let new = ScannerEstimator { t_start: self.t_start, ..fresh.clone() };
+            let enc = |x: &Self| bincode::serialize(x).map_err(|e| e.to_string());
+            ensure(enc(self)? == enc(&new)?, || {
+                format!("before the first sample the estimator is not a new one (present {:?}, phi {:?}, w {:?}, window Jacobians or metrics changed)", self.present, self.phi, self.w)
+            })?;
+        }
+        Ok(())
     }
 
     pub fn model(&self) -> &ScannerModel {
@@ -1898,6 +1915,11 @@ mod tests {
             ("since_sync = 1099511627776 exceeds", |f| f.since_sync = 1 << 40),
             ("period metrics: angle tracker: n =", |f| f.metrics = PeriodMetrics::new(PeriodMetricsConfig::for_sampling(f.model.params.Ts)).expect("metrics")),
         ];
+        let mut g = ScannerEstimator::new(p, 2.5).expect("estimator");
+        g.check_restored(&fresh, true).expect("a new estimator with another start time");
+        g.phi[(0, 1)] = 1e-9;
+        let e = g.check_restored(&fresh, true).expect_err("phi before the first sample");
+        assert!(e.contains("before the first sample"), "{e}");
         for (what, forge) in cases {
             let mut g = f.clone();
             forge(&mut g);

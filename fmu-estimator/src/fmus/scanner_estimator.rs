@@ -55,10 +55,10 @@ use serde::{Deserialize, Serialize};
 use std::sync::OnceLock;
 
 use crate::estimation::period_metrics::{Period, PeriodMetrics, PeriodMetricsConfig};
-use crate::estimation::scanner::{same_bits, Estimate, Euler, FilterKind, ScannerEstimator as Core, ScannerParams};
+use crate::estimation::scanner::{same_bits, same_encoding, Estimate, Euler, FilterKind, ScannerEstimator as Core, ScannerParams};
 use crate::fmi2::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Kind, Var, Variability};
 use crate::fmi2::{Context, DefaultExperiment, Model, StateInfo};
-use crate::state_check::{ensure, same, same_time};
+use crate::state_check::{ensure, same_time};
 
 /// What the outputs show of one stream of periods.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -312,7 +312,7 @@ impl Model for ScannerEstimator {
     /// consistent with the instance time, and the outputs what the cores give.
     fn accept_state(&mut self, fresh: &Self, info: &StateInfo) -> Result<(), String> {
         let outputs_finite = !info.error;
-        same("the parameters", &self.p, &fresh.p)?;
+        same_encoding("the parameters", &self.p, &fresh.p)?;
         let Some(fc) = fresh.core.as_ref() else { return Err("the rebuilt model has no estimator".into()) };
         let (Some(core), Some(backup)) = (self.core.as_ref(), self.backup.as_ref()) else {
             return Err(format!("estimator {:?} and its rollback copy {:?}: both must be present after initialisation", self.core.is_some(), self.backup.is_some()));
