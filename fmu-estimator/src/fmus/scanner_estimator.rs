@@ -545,17 +545,21 @@ mod tests {
         assert!(snap(&m) == forced, "the refused step changed the state");
     }
 
-    /// `m` serialised by the layer as saved in state `word` at its own time (start 0, h = Ts),
-    /// then decoded and accepted as `fmi2DeSerializeFMUstate` does; with the bytes.
-    fn through_layer(m: &M, word: u32, clock_n: u64) -> Result<(M, Vec<u8>), String> {
+    /// `m` serialised by the layer as saved in state `word` at time `start + clock_n·Ts`, then
+    /// decoded and accepted as `fmi2DeSerializeFMUstate` does; with the bytes.
+    fn through_layer_at(m: &M, word: u32, start: f64, clock_n: u64) -> Result<(M, Vec<u8>), String> {
         use crate::fmi2::core::{Clock, CoreSnapshot};
         let s = Adapter::<M>::create(&ctx())?;
-        let core = CoreSnapshot { state: word, clock: Clock { start: 0.0, anchor: 0.0, h: m.p.Ts, n: clock_n }, dirty: false, stop_time: None };
+        let core = CoreSnapshot { state: word, clock: Clock { start, anchor: start, h: m.p.Ts, n: clock_n }, dirty: false, stop_time: None };
         let bytes = s.encode(m as &(dyn std::any::Any + Send), &core)?;
         let (_, b) = s.decode(&bytes)?;
         let b = b.downcast_ref::<M>().expect("a ScannerEstimator").clone();
         assert_eq!(s.encode(&b as &(dyn std::any::Any + Send), &core)?, bytes, "decode -> encode is not the identity");
         Ok((b, bytes))
+    }
+
+    fn through_layer(m: &M, word: u32, clock_n: u64) -> Result<(M, Vec<u8>), String> {
+        through_layer_at(m, word, 0.0, clock_n)
     }
 
     fn configured(filter: i32, score_reference: bool, delay: f64) -> M {
@@ -602,6 +606,19 @@ mod tests {
         assert!(!m.present.x[1].is_finite() || !m.present.P[(1, 1)].is_finite(), "{:?}", m.present);
         through_layer(&m, st::ERROR, m.n).expect("Error state");
         through_layer(&m, st::STEP_COMPLETE, m.n).expect_err("non-finite outputs");
+        // an experiment that starts at 2.5 s: the sample clock is anchored there by the first
+        // step, also by a refused one
+        let mut m = configured(2, true, 3.3e-6);
+        m.y_cap = f64::INFINITY;
+        m.do_step(2.5, 1e-7, 1).expect_err("infinite y_cap");
+        m.y_cap = 6.0;
+        through_layer_at(&m, st::STEP_COMPLETE, 2.5, 0).expect("anchored, nothing consumed");
+        let e = through_layer_at(&m, st::STEP_COMPLETE, 0.0, 0).map(|_| ()).expect_err("another start");
+        assert!(e.contains("t_start = 2.5 s does not match"), "{e}");
+        for k in 0..50 {
+            m.do_step(2.5 + k as f64 * 1e-7, 1e-7, 1).expect("step");
+        }
+        through_layer_at(&m, st::STEP_COMPLETE, 2.5, 50).expect("50 samples after 2.5 s");
     }
 
     #[test]
