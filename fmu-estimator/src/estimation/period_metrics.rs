@@ -62,6 +62,8 @@
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
+use crate::state_check::ensure;
+
 /// Largest `half_width` a [`PeakTracker`] accepts.
 pub const MAX_HALF_WIDTH: usize = 4096;
 
@@ -106,6 +108,17 @@ pub struct Extremum {
     pub value: f64,
     /// true: a maximum; false: a minimum
     pub is_max: bool,
+}
+
+/// (lo + hi)/2, finite for finite lo and hi (halved first where the sum would overflow).
+#[inline]
+fn midpoint(lo: f64, hi: f64) -> f64 {
+    let m = 0.5 * (hi + lo);
+    if m.is_finite() {
+        m
+    } else {
+        0.5 * hi + 0.5 * lo
+    }
 }
 
 /// Lobe the tracker is in.
@@ -249,7 +262,12 @@ impl PeakTracker {
         if !(tau_v >= tau_min && tau_v <= tau_max) {
             return raw;
         }
-        Extremum { t: tb + tau_v * dt, value: xb + c0 - c1 * c1 / (4.0 * c2), is_max }
+        let (t, value) = (tb + tau_v * dt, xb + c0 - c1 * c1 / (4.0 * c2));
+        // (samples near ±f64::MAX can overflow the normal equations: then the sample itself)
+        if !(t.is_finite() && value.is_finite()) {
+            return raw;
+        }
+        Extremum { t, value, is_max }
     }
 
     /// Starts tracking the lobe `lobe` at the current sample.
@@ -259,6 +277,15 @@ impl PeakTracker {
         self.best_x = x;
         self.best_n = self.n;
         self.fitted = None;
+    }
+
+    /// The mid-level and hysteresis of the last reported maximum and minimum (module docs), if
+    /// both are known, in order, and within the range of f64 (levels beyond it, from extrema
+    /// near ±f64::MAX, are not adopted: the levels stay finite, as the state check requires).
+    fn adapted_levels(&self) -> Option<(f64, f64)> {
+        let (hi, lo) = (self.last_max?, self.last_min?);
+        let (mid, hyst) = (0.5 * (hi + lo), (self.cfg.hysteresis_frac * 0.5 * (hi - lo)).max(self.cfg.hysteresis_min));
+        (hi > lo && mid.is_finite() && hyst.is_finite()).then_some((mid, hyst))
     }
 
     /// Ends the current lobe at sample `self.n` (the sample that left it): its extremum, if
@@ -277,11 +304,9 @@ impl PeakTracker {
         } else {
             self.last_min = Some(e.value);
         }
-        if let (Some(hi), Some(lo)) = (self.last_max, self.last_min) {
-            if hi > lo {
-                self.mid = 0.5 * (hi + lo);
-                self.hyst = (self.cfg.hysteresis_frac * 0.5 * (hi - lo)).max(self.cfg.hysteresis_min);
-            }
+        if let Some((mid, hyst)) = self.adapted_levels() {
+            self.mid = mid;
+            self.hyst = hyst;
         }
         Some(e)
     }
@@ -305,7 +330,7 @@ impl PeakTracker {
                 self.learn_lo = self.learn_lo.min(x);
                 self.learn_hi = self.learn_hi.max(x);
                 if self.learn_hi - self.learn_lo > 4.0 * self.cfg.hysteresis_min {
-                    self.mid = 0.5 * (self.learn_hi + self.learn_lo);
+                    self.mid = midpoint(self.learn_lo, self.learn_hi);
                     self.lobe = Lobe::Unknown;
                 }
             }
@@ -345,6 +370,121 @@ impl PeakTracker {
         }
         self.n += 1;
         out
+    }
+}
+
+/// A time read back from a state is finite and not after `t_last`, the time of the last sample
+/// fed (a fitted vertex may lie a rounding error beyond it).
+fn not_after(what: &str, t: f64, t_last: f64) -> Result<(), String> {
+    let tol = 1e-9 * t_last.abs() + 1e-12;
+    ensure(t.is_finite() && t <= t_last + tol, || format!("{what} = {t:?} s is not a time at or before the last sample ({t_last:?} s)"))
+}
+
+/// An extremum read back from a state: finite, of the kind `is_max`, not after `t_last`.
+fn check_extremum(what: &str, e: &Extremum, is_max: bool, t_last: f64) -> Result<(), String> {
+    ensure(e.is_max == is_max, || format!("{what}.is_max = {} where a {} is expected", e.is_max, if is_max { "maximum" } else { "minimum" }))?;
+    crate::state_check::finite(&format!("{what}.value"), e.value)?;
+    not_after(&format!("{what}.t"), e.t, t_last)
+}
+
+impl PeakTracker {
+    /// A tracker read back from untrusted bytes (an FMU state) is one that `fresh` (a tracker of
+    /// the same configuration, as built by `new`) becomes when fed `samples` finite samples,
+    /// sample i at `time_of(i)`: configuration and ring length equal, ring index and lobe
+    /// consistent with the count, the samples finite at their times, levels and extrema finite
+    /// and not after the last sample.
+    pub fn check_restored(&self, fresh: &PeakTracker, what: &str, samples: u64, time_of: &dyn Fn(u64) -> f64) -> Result<(), String> {
+        let (c, f) = (&self.cfg, &fresh.cfg);
+        let same_cfg = c.half_width == f.half_width
+            && c.hysteresis_frac.to_bits() == f.hysteresis_frac.to_bits()
+            && c.hysteresis_min.to_bits() == f.hysteresis_min.to_bits()
+            && c.mid_init.to_bits() == f.mid_init.to_bits();
+        ensure(same_cfg, || format!("{what}: configuration {c:?} is not what the parameters give ({f:?})"))?;
+        let len = self.ring.len();
+        ensure(len == fresh.ring.len(), || format!("{what}: ring length {len} is not what the parameters give ({})", fresh.ring.len()))?;
+        let n = self.n;
+        ensure(n == samples, || format!("{what}: n = {n} samples, but {samples} were fed"))?;
+        ensure(self.pos as u64 == n % len as u64, || format!("{what}: ring position pos = {} is not n mod {len} (n = {n})", self.pos))?;
+        // slots of the last min(n, len) samples hold them (finite, in time order), the others
+        // have never been written
+        let t_last = if n > 0 { time_of(n - 1) } else { f64::NAN };
+        for i in n.saturating_sub(len as u64)..n {
+            let (t, x) = self.ring[(i % len as u64) as usize];
+            ensure(x.is_finite(), || format!("{what}: sample {i} = {x} in the ring is not finite"))?;
+            ensure(t.to_bits() == time_of(i).to_bits(), || format!("{what}: sample {i} in the ring is at t = {t:?} s, not at its time {:?} s", time_of(i)))?;
+        }
+        for s in (n.min(len as u64) as usize)..len {
+            let (t, x) = self.ring[s];
+            ensure(t.is_nan() && x.is_nan(), || format!("{what}: ring slot {s} = ({t}, {x}) is written, but only {n} samples were fed"))?;
+        }
+        // the learnt range: never (the mid-level was given) or the range of finite samples
+        let (lo, hi) = (self.learn_lo, self.learn_hi);
+        let never = lo == f64::INFINITY && hi == f64::NEG_INFINITY;
+        let learnt = lo.is_finite() && hi.is_finite() && lo <= hi;
+        let learns = c.mid_init.is_nan();
+        if learns {
+            let range_ok = if n == 0 { never } else { learnt };
+            ensure(range_ok, || format!("{what}: learnt range ({lo:e}, {hi:e}) is not the range of {n} samples"))?;
+        } else {
+            ensure(never, || format!("{what}: learnt range ({lo:e}, {hi:e}) with a given mid-level"))?;
+        }
+        // it learns until the range exceeds 4·hysteresis_min; then the range stays as it was
+        // (the range is finite here: checked above)
+        let still_learning = learns && (n == 0 || hi - lo <= 4.0 * c.hysteresis_min);
+        ensure((self.lobe == Lobe::Learning) == still_learning, || {
+            format!("{what}: lobe {:?} does not follow from the learnt range ({lo:e}, {hi:e}) after {n} samples", self.lobe)
+        })?;
+        let h = c.half_width as u64;
+        match self.lobe {
+            Lobe::Learning | Lobe::Unknown => {
+                let mid_ok = match self.lobe {
+                    Lobe::Learning => self.mid.is_nan(),
+                    _ if learns => self.mid.to_bits() == midpoint(lo, hi).to_bits(),
+                    _ => self.mid.to_bits() == c.mid_init.to_bits(),
+                };
+                ensure(mid_ok, || format!("{what}: mid-level {:e} in lobe {:?} is not the given or learnt one", self.mid, self.lobe))?;
+                ensure(self.hyst.to_bits() == c.hysteresis_min.to_bits(), || format!("{what}: hysteresis {:e} before the first lobe is not hysteresis_min {:e}", self.hyst, c.hysteresis_min))?;
+                let untouched = self.best_x.is_nan() && self.best_n == 0 && self.fitted.is_none() && self.last_max.is_none() && self.last_min.is_none();
+                ensure(untouched, || format!("{what}: in lobe {:?} (no lobe entered yet) it holds an extremum (best_n = {}, best_x = {:e}, fitted {:?}, last max {:?}, last min {:?})",
+                    self.lobe, self.best_n, self.best_x, self.fitted, self.last_max, self.last_min))?;
+            }
+            Lobe::High | Lobe::Low => {
+                crate::state_check::finite(&format!("{what}: mid-level"), self.mid)?;
+                ensure(self.hyst.is_finite() && self.hyst >= c.hysteresis_min, || format!("{what}: hysteresis {:e} is not finite and at least hysteresis_min {:e}", self.hyst, c.hysteresis_min))?;
+                crate::state_check::finite(&format!("{what}: best_x"), self.best_x)?;
+                ensure(self.best_n < n, || format!("{what}: best_n = {} is not a sample seen (n = {n})", self.best_n))?;
+                let due = n - self.best_n > h;
+                ensure(self.fitted.is_some() == due, || {
+                    format!("{what}: fitted = {:?} {} {h} samples after best_n = {} (n = {n})", self.fitted, if due { "missing" } else { "before" }, self.best_n)
+                })?;
+                if let Some(e) = &self.fitted {
+                    check_extremum(&format!("{what}: fitted"), e, self.lobe == Lobe::High, t_last)?;
+                }
+                if n - self.best_n <= len as u64 {
+                    let (_, x) = self.ring[(self.best_n % len as u64) as usize];
+                    ensure(x.to_bits() == self.best_x.to_bits(), || format!("{what}: best_x = {:e} is not sample best_n = {} in the ring ({x:e})", self.best_x, self.best_n))?;
+                }
+                // the levels were adapted to the last extrema when the later of them was reported;
+                // before a maximum and a minimum were both reported, they are the initial ones
+                let initial = (if learns { midpoint(lo, hi) } else { c.mid_init }, c.hysteresis_min);
+                let levels = match (self.adapted_levels(), self.last_max.is_some() && self.last_min.is_some()) {
+                    (Some(l), _) => Some(l),
+                    (None, false) => Some(initial),
+                    (None, true) => None, // adapted earlier, or initial: any finite levels
+                };
+                if let Some((mid, hyst)) = levels {
+                    ensure(mid.to_bits() == self.mid.to_bits() && hyst.to_bits() == self.hyst.to_bits(), || {
+                        format!("{what}: levels (mid {:e}, hysteresis {:e}) are not those of the last extrema {:?}, {:?} or the initial ones ({mid:e}, {hyst:e})", self.mid, self.hyst, self.last_max, self.last_min)
+                    })?;
+                }
+            }
+        }
+        for (name, v) in [("last_max", self.last_max), ("last_min", self.last_min)] {
+            if let Some(x) = v {
+                crate::state_check::finite(&format!("{what}: {name}"), x)?;
+            }
+        }
+        Ok(())
     }
 }
 
@@ -455,6 +595,71 @@ impl PeriodMetrics {
         self.count = 0;
     }
 
+    /// Period metrics read back from untrusted bytes (an FMU state) are what `fresh` (built by
+    /// `new` with the same configuration) becomes when fed `samples` samples with finite
+    /// values, sample i at `time_of(i)` (the estimator and the FMU feed nothing else): both
+    /// trackers as [`PeakTracker::check_restored`] says, the drive peaks in time order,
+    /// extrema of the right kind, the last period consistent with the count and with itself,
+    /// every value finite (NaN only where it means "none") and no time after the last sample.
+    pub fn check_restored(&self, fresh: &PeriodMetrics, samples: u64, time_of: &dyn Fn(u64) -> f64) -> Result<(), String> {
+        self.angle.check_restored(&fresh.angle, "angle tracker", samples, time_of)?;
+        self.drive.check_restored(&fresh.drive, "drive tracker", samples, time_of)?;
+        let t_last = if samples > 0 { time_of(samples - 1) } else { f64::NAN };
+        let mut seen = false;
+        for (i, &t) in self.drive_peaks.iter().enumerate() {
+            if t.is_nan() {
+                ensure(!seen, || format!("drive_peaks[{i}] is none after a peak (oldest first): {:?}", self.drive_peaks))?;
+                continue;
+            }
+            not_after(&format!("drive_peaks[{i}]"), t, t_last)?;
+            ensure(!seen || t >= self.drive_peaks[i - 1], || format!("drive_peaks[{i}] = {t:?} s is before the peak ahead of it: {:?}", self.drive_peaks))?;
+            seen = true;
+        }
+        if let Some(e) = &self.last_max {
+            check_extremum("last_max", e, true, t_last)?;
+        }
+        if let Some(e) = &self.last_min {
+            check_extremum("last_min", e, false, t_last)?;
+        }
+        if let Some((max, min)) = &self.pending {
+            check_extremum("pending maximum", max, true, t_last)?;
+            check_extremum("pending minimum", min, false, t_last)?;
+            ensure(self.last_max.as_ref() == Some(max), || format!("the pending period's maximum {max:?} is not the last maximum {:?}", self.last_max))?;
+        }
+        let count = self.count;
+        ensure(count <= samples, || format!("count = {count} periods in {samples} samples"))?;
+        match &self.last {
+            None => ensure(count == 0, || format!("count = {count} periods, but no last period"))?,
+            Some(p) => {
+                ensure(count > 0 && p.index == count - 1, || format!("the last period has index {} with count = {count}", p.index))?;
+                for (name, x) in [("t_trough", p.t_trough), ("t_peak", p.t_peak)] {
+                    not_after(&format!("last period: {name}"), x, t_last)?;
+                }
+                for (name, x) in [("theta_max", p.theta_max), ("theta_min", p.theta_min), ("amplitude", p.amplitude)] {
+                    crate::state_check::finite(&format!("last period: {name}"), x)?;
+                }
+                ensure(p.amplitude.to_bits() == midpoint(-p.theta_min, p.theta_max).to_bits(), || {
+                    format!("last period: amplitude = {:e} is not half of theta_max - theta_min = {:e} - {:e}", p.amplitude, p.theta_max, p.theta_min)
+                })?;
+                ensure(p.t_drive_peak.is_nan() || (p.t_drive_peak.is_finite() && p.t_drive_peak <= p.t_peak), || {
+                    format!("last period: t_drive_peak = {:?} s is not none or a time at or before t_peak = {:?} s", p.t_drive_peak, p.t_peak)
+                })?;
+                // a phase exactly where a motion period (and so a prior drive peak) is known
+                let timed = !p.motion_period.is_nan();
+                let phase = 360.0 * (p.t_peak - p.t_drive_peak) / p.motion_period;
+                let ok = if timed {
+                    p.motion_period.is_finite() && p.motion_period > 0.0 && p.t_drive_peak.is_finite() && p.phase_deg.to_bits() == phase.to_bits()
+                } else {
+                    p.phase_deg.is_nan()
+                };
+                ensure(ok, || {
+                    format!("last period: phase_deg = {} does not follow from t_peak, t_drive_peak and motion_period = {:?}, {:?}, {:e} s", p.phase_deg, p.t_peak, p.t_drive_peak, p.motion_period)
+                })?;
+            }
+        }
+        Ok(())
+    }
+
     /// The last complete period reported.
     pub fn last(&self) -> Option<&Period> {
         self.last.as_ref()
@@ -476,17 +681,19 @@ impl PeriodMetrics {
             }
         }
         let T_m = 2.0 * (t_d - t_d_prev);
-        let phase_deg = if T_m > 0.0 { 360.0 * (max.t - t_d) / T_m } else { f64::NAN };
+        let phase_deg = 360.0 * (max.t - t_d) / T_m;
+        // both or neither: none without two drive peaks (or where the ratio would overflow)
+        let timed = T_m > 0.0 && phase_deg.is_finite();
         let p = Period {
             index: self.count,
             t_peak: max.t,
             theta_max: max.value,
             t_trough: min.t,
             theta_min: min.value,
-            amplitude: 0.5 * (max.value - min.value),
+            amplitude: midpoint(-min.value, max.value),
             t_drive_peak: t_d,
-            motion_period: if T_m > 0.0 { T_m } else { f64::NAN },
-            phase_deg,
+            motion_period: if timed { T_m } else { f64::NAN },
+            phase_deg: if timed { phase_deg } else { f64::NAN },
         };
         self.count += 1;
         self.last = Some(p);
@@ -743,6 +950,47 @@ mod tests {
         }
         // non-finite samples are ignored
         assert!(t.push(1.0, f64::NAN).is_none());
+    }
+
+    #[test]
+    fn restored_metrics_are_checked_field_by_field() {
+        let fresh = PeriodMetrics::new(PeriodMetricsConfig::for_sampling(1e-7)).expect("config");
+        let time_of = |i: u64| 2e-3 + i as f64 * 1e-7;
+        fresh.check_restored(&fresh, 0, &time_of).expect("new");
+        let mut m = fresh.clone();
+        for k in 0..5000u64 {
+            let t = time_of(k);
+            m.push(t, 30.0 + 30.0 * (2.0 * PI * F_DR * t).sin(), 0.06 * (PI * F_DR * t + 0.4).sin());
+            if k < 40 || k % 499 == 0 {
+                m.check_restored(&fresh, k + 1, &time_of).unwrap_or_else(|e| panic!("after sample {k}: {e}"));
+            }
+        }
+        assert!(m.count() > 2 && !m.drive_peaks[2].is_nan());
+        type Forge = (&'static str, fn(&mut PeriodMetrics));
+        let cases: [Forge; 14] = [
+            ("angle tracker: configuration", |m| m.angle.cfg.half_width += 1),
+            ("drive tracker: ring length 3", |m| {
+                m.drive.ring.pop();
+            }),
+            ("angle tracker: ring position pos = 18", |m| m.angle.pos = m.angle.ring.len()),
+            ("angle tracker: n = 5001 samples", |m| m.angle.n += 1),
+            ("in the ring is not finite", |m| m.angle.ring[3].1 = f64::NAN),
+            ("not at its time", |m| m.drive.ring[3].0 += 1e-12),
+            ("phase_deg", |m| m.last.as_mut().expect("a period").motion_period *= 1.5),
+            ("angle tracker: best_n", |m| m.angle.best_n = m.angle.n),
+            ("angle tracker: levels", |m| m.angle.mid += 1e-9),
+            ("drive tracker: lobe Learning", |m| m.drive.lobe = Lobe::Learning),
+            ("is before the peak ahead of it", |m| m.drive_peaks.swap(2, 3)),
+            ("last period: t_peak", |m| m.last.as_mut().expect("a period").t_peak = 1.0),
+            ("the last period has index", |m| m.count += 1),
+            ("last_max.is_max", |m| m.last_max.as_mut().expect("a maximum").is_max = false),
+        ];
+        for (what, forge) in cases {
+            let mut g = m.clone();
+            forge(&mut g);
+            let e = g.check_restored(&fresh, 5000, &time_of).expect_err(what);
+            assert!(e.contains(what), "{what}: {e}");
+        }
     }
 
     #[test]
