@@ -35,8 +35,8 @@
     <ScalarVariable name="theta_ref" valueReference="2" description="reference angle for scoring (score_reference); never used by the filters" causality="input" variability="continuous">
       <Real start="0" unit="rad"/>
     </ScalarVariable>
-    <ScalarVariable name="Ts" valueReference="3" description="sample period; a communication step must be a positive integer multiple of it" causality="parameter" variability="fixed" initial="exact">
-      <Real start="1e-7" unit="s" min="0"/>
+    <ScalarVariable name="Ts" valueReference="3" description="sample period; a communication step must be a positive integer multiple of it; at least 1e-10 s (10 GHz), so that the samples of a step stay bounded by its length" causality="parameter" variability="fixed" initial="exact">
+      <Real start="1e-7" unit="s" min="1e-10"/>
     </ScalarVariable>
     <ScalarVariable name="J" valueReference="4" description="moment of inertia (Table 5.2)" causality="parameter" variability="fixed" initial="exact">
       <Real start="1.15e-14" unit="kg.m2" min="0"/>

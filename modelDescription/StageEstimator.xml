@@ -37,8 +37,8 @@
     <ScalarVariable name="y_2B" valueReference="4" description="sensing voltage of channel 2B" causality="input" variability="continuous">
       <Real start="0" unit="V"/>
     </ScalarVariable>
-    <ScalarVariable name="Ts" valueReference="5" description="sample period; a communication step must be a positive integer multiple of it" causality="parameter" variability="fixed" initial="exact">
-      <Real start="1.6e-6" unit="s" min="0"/>
+    <ScalarVariable name="Ts" valueReference="5" description="sample period; a communication step must be a positive integer multiple of it; at least 1e-10 s (10 GHz), so that the samples of a step stay bounded by its length" causality="parameter" variability="fixed" initial="exact">
+      <Real start="1.6e-6" unit="s" min="1e-10"/>
     </ScalarVariable>
     <ScalarVariable name="omega_n" valueReference="6" description="natural frequency of the tilt mode (Table 3.3)" causality="parameter" variability="fixed" initial="exact">
       <Real start="10772.5212091594" unit="rad/s" min="0"/>

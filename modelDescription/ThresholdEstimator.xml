@@ -30,8 +30,8 @@
     <ScalarVariable name="y_cap" valueReference="1" description="comb sensing voltage (transimpedance output)" causality="input" variability="continuous">
       <Real start="0" unit="V"/>
     </ScalarVariable>
-    <ScalarVariable name="Ts" valueReference="2" description="sample period (500 kHz, Table 4.2); a communication step must be a positive integer multiple of it" causality="parameter" variability="fixed" initial="exact">
-      <Real start="2e-6" unit="s" min="0"/>
+    <ScalarVariable name="Ts" valueReference="2" description="sample period (500 kHz, Table 4.2); a communication step must be a positive integer multiple of it; at least 1e-10 s (10 GHz), so that the samples of a step stay bounded by its length" causality="parameter" variability="fixed" initial="exact">
+      <Real start="2e-6" unit="s" min="1e-10"/>
     </ScalarVariable>
     <ScalarVariable name="omega_n" valueReference="3" description="natural frequency of the tilt mode (identified from the ring-down, section 4.4.2)" causality="parameter" variability="fixed" initial="exact">
       <Real start="3924.4775428643698" unit="rad/s" min="0"/>

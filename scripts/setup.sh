@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Set-up from nothing (idempotent; a second run only checks and is fast):
-#  1. Debian's libclang-dev (bindgen of the `fmi` crate, used by the Rust-side importer test)
+#  1. Debian's libclang-dev (bindgen of the `fmi` crate, used by the Rust-side importer test) and
+#     valgrind (scripts/memcheck.sh, tests/test_memcheck.py)
 #  2. the project-local Python environment .venv with the pinned requirements.txt
 #  3. the libmujoco.so link folder mujoco-rs links against (MUJOCO_DYNAMIC_LINK_DIR)
 #  4. the Rust build (release) and the FMUs, packaged into build/fmus/<Id>.fmu
@@ -12,15 +13,18 @@ BUILD="$ROOT/build"
 mkdir -p "$BUILD"
 say() { printf '[setup] %s\n' "$*"; }
 
-# 1. libclang-dev --------------------------------------------------------------------------
-if ! dpkg -s libclang-dev >/dev/null 2>&1; then
+# 1. libclang-dev, valgrind ---------------------------------------------------------------
+MISSING=()
+dpkg -s libclang-dev >/dev/null 2>&1 || MISSING+=(libclang-dev)
+command -v valgrind >/dev/null 2>&1 || MISSING+=(valgrind)
+if [[ ${#MISSING[@]} -gt 0 ]]; then
     if [[ $(id -u) -eq 0 ]]; then
-        say "installing libclang-dev (Debian)"
+        say "installing ${MISSING[*]} (Debian)"
         export DEBIAN_FRONTEND=noninteractive
         apt-get update -qq
-        apt-get install -y -qq libclang-dev >/dev/null
+        apt-get install -y -qq "${MISSING[@]}" >/dev/null
     else
-        say "libclang-dev is missing and we are not root: run 'sudo apt-get install libclang-dev'"
+        say "${MISSING[*]} missing and we are not root: run 'sudo apt-get install ${MISSING[*]}'"
         exit 1
     fi
 fi

@@ -113,7 +113,8 @@ def mutate(payload: bytearray, rng: random.Random, kind: str) -> bytearray:
         payload[at:at] = payload[at:at + k]
     elif kind == "i32_special":
         at = min(at, max(0, n - 4))
-        struct.pack_into("<i", payload, at, rng.choice([0, -1, 1, 2, 3, 99, 2**31 - 1, -2**31]))
+        word = struct.pack("<i", rng.choice([0, -1, 1, 2, 3, 99, 2**31 - 1, -2**31]))
+        payload[at:at + 4] = word[: n - at]
     elif kind == "bool_byte":
         cands = [i for i in range(n) if payload[i] in (0, 1)]
         if cands:

@@ -559,7 +559,9 @@ pub unsafe fn fmi2FreeFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> St
 /// | 20..28 | payload length (u64 LE) |
 /// | 28..36 | FNV-1a 64 checksum of the payload |
 /// | 36.. | payload: bincode (fixed-width, little endian) of (core snapshot, model) |
-pub const STATE_FORMAT_VERSION: u32 = 1;
+/// 2: plant states name their device and MJCF hash instead of carrying the MJCF; the hybrid
+/// EKF's latched fault is part of the state.
+pub const STATE_FORMAT_VERSION: u32 = 2;
 const SER_MAGIC: &[u8; 8] = b"MEMSFMUS";
 const HEADER: usize = 36;
 

@@ -90,10 +90,7 @@ pub trait Model: Clone + Send + Serialize + DeserializeOwned + 'static {
     /// finite, in range and consistent with itself and with `info.time`; what belongs to the
     /// instance rather than the state (its resource folder) is taken from `fresh`. An `Err`
     /// leaves the instance as it was.
-    fn accept_state(&mut self, fresh: &Self, info: &StateInfo) -> Result<(), String> {
-        let _ = (fresh, info);
-        Err("TRANSITIONAL: no state check yet".into())
-    }
+    fn accept_state(&mut self, fresh: &Self, info: &StateInfo) -> Result<(), String>;
 }
 
 /// When a set happens, for the variability rules of FMI 2.0 (section 4.2.4 / 2.2.7).

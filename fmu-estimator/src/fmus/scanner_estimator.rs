@@ -145,8 +145,8 @@ fn vars() -> Vec<Var<M>> {
         real_input("v_drive", 0.0, "V", "drive voltage on the shared electrodes (without the carrier), held over each sample", |m: &M| m.v_drive, |m, x| m.v_drive = x),
         real_input("y_cap", 0.0, "V", "AMDM circuit output", |m: &M| m.y_cap, |m, x| m.y_cap = x),
         real_input("theta_ref", 0.0, "rad", "reference angle for scoring (score_reference); never used by the filters", |m: &M| m.theta_ref, |m, x| m.theta_ref = x),
-        real_param("Ts", d.Ts, "s", "sample period; a communication step must be a positive integer multiple of it", |m: &M| m.p.Ts, |m, x| m.p.Ts = x)
-            .bounds(Some(0.0), None),
+        real_param("Ts", d.Ts, "s", "sample period; a communication step must be a positive integer multiple of it; at least 1e-10 s (10 GHz), so that the samples of a step stay bounded by its length", |m: &M| m.p.Ts, |m, x| m.p.Ts = x)
+            .bounds(Some(1e-10), None),
         real_param("J", d.J, "kg.m2", "moment of inertia (Table 5.2)", |m: &M| m.p.J, |m, x| m.p.J = x).bounds(Some(0.0), None),
         real_param("k", d.k, "N.m/rad", "torsional stiffness (Table 5.2)", |m: &M| m.p.k, |m, x| m.p.k = x).bounds(Some(0.0), None),
         real_param("b", d.b, "N.m.s/rad", "viscous damping (Table 5.2)", |m: &M| m.p.b, |m, x| m.p.b = x).bounds(Some(0.0), None),

@@ -180,8 +180,8 @@ fn vars() -> Vec<Var<M>> {
         real_input("y_1B", 0.0, "V", "sensing voltage of channel 1B", |m: &M| m.y[1], |m, x| m.y[1] = x),
         real_input("y_2A", 0.0, "V", "sensing voltage of channel 2A", |m: &M| m.y[2], |m, x| m.y[2] = x),
         real_input("y_2B", 0.0, "V", "sensing voltage of channel 2B", |m: &M| m.y[3], |m, x| m.y[3] = x),
-        real_param("Ts", 1.0 / 625e3, "s", "sample period; a communication step must be a positive integer multiple of it", |m: &M| m.Ts, |m, x| m.Ts = x)
-            .bounds(Some(0.0), None),
+        real_param("Ts", 1.0 / 625e3, "s", "sample period; a communication step must be a positive integer multiple of it; at least 1e-10 s (10 GHz), so that the samples of a step stay bounded by its length", |m: &M| m.Ts, |m, x| m.Ts = x)
+            .bounds(Some(1e-10), None),
         real_param("omega_n", 2.0 * std::f64::consts::PI * 1714.5, "rad/s", "natural frequency of the tilt mode (Table 3.3)", |m: &M| m.omega_n, |m, x| m.omega_n = x)
             .bounds(Some(0.0), None),
         real_param("zeta", 0.005, "1", "damping ratio of the tilt mode (Table 3.3)", |m: &M| m.zeta, |m, x| m.zeta = x).bounds(Some(0.0), None),

@@ -183,8 +183,8 @@ fn vars() -> Vec<Var<M>> {
     vec![
         real_input("v_drive", 0.0, "V", "drive voltage, held over each sample", |m: &M| m.v_drive, |m, x| m.v_drive = x),
         real_input("y_cap", 0.0, "V", "comb sensing voltage (transimpedance output)", |m: &M| m.y_cap, |m, x| m.y_cap = x),
-        real_param("Ts", 2e-6, "s", "sample period (500 kHz, Table 4.2); a communication step must be a positive integer multiple of it", |m: &M| m.Ts, |m, x| m.Ts = x)
-            .bounds(Some(0.0), None),
+        real_param("Ts", 2e-6, "s", "sample period (500 kHz, Table 4.2); a communication step must be a positive integer multiple of it; at least 1e-10 s (10 GHz), so that the samples of a step stay bounded by its length", |m: &M| m.Ts, |m, x| m.Ts = x)
+            .bounds(Some(1e-10), None),
         real_param("omega_n", pi2 * 624.6, "rad/s", "natural frequency of the tilt mode (identified from the ring-down, section 4.4.2)", |m: &M| m.omega_n, |m, x| m.omega_n = x)
             .bounds(Some(0.0), None),
         real_param("zeta", 0.0066, "1", "damping ratio of the tilt mode (section 4.4.2)", |m: &M| m.zeta, |m, x| m.zeta = x).bounds(Some(0.0), None),
