@@ -227,7 +227,7 @@ pub fn check_resolution(dt: f64, w: f64, what: &str) -> Result<(), String> {
             w / (2.0 * std::f64::consts::PI), w * dt, 0.05 / w
         ));
     }
-    if !(w * dt >= 1e-5) {
+    if (w * dt).is_nan() || w * dt < 1e-5 {
         return Err(format!(
             "timestep {dt:e} s is finer than {what} ({:.1} Hz) needs: omega*timestep = {:e} < 1e-5; use at least {:e} s",
             w / (2.0 * std::f64::consts::PI), w * dt, 1e-5 / w

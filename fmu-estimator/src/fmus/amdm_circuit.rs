@@ -150,6 +150,12 @@ impl Model for AmdmCircuit {
 
     fn do_step(&mut self, t: f64, h: f64, _n: u64) -> Result<(), String> {
         let chain = self.chain.as_mut().ok_or("the chain is not initialised")?;
+        if !chain.grid_exact_at(t + h) {
+            return Err(format!(
+                "t + h = {:e} s is beyond the time range of the internal grid at f_internal = {:e} Hz (t*f_internal must stay below 2^53, i.e. t below {:e} s)",
+                t + h, self.p.f_internal, 9.007_199_254_740_992e15 / self.p.f_internal
+            ));
+        }
         let profile = self.profile;
         let cap = move |th: f64| profile.eval(th);
         self.nodes = chain.advance(t, h, self.theta, self.omega, self.v_drive, self.dv_drive, &cap);
@@ -244,6 +250,25 @@ mod tests {
         needle(forged(s.as_ref(), &later, |_| {}), "grid index");
         needle(forged(s.as_ref(), &core, |m| m.nodes.y += 1.0), "output nodes");
         needle(forged(s.as_ref(), &core, |m| { m.noise_sigma = 0.0; m.noise = 1.0 }), "without noise");
+    }
+
+    /// A time beyond the grid's exact range (a forged clock of 1.2e225 s once made the grid
+    /// index saturate at i64::MAX and the sample loop wrap around for ever) is refused at once.
+    #[test]
+    fn a_step_beyond_the_grid_range_is_refused_not_run() {
+        let (s, core) = running(0);
+        let saved = s.save();
+        let mut m = saved.downcast_ref::<AmdmCircuit>().expect("this model").clone();
+        for t in [1.2e225, 1e9, -1e9] {
+            let e = m.do_step(t, H, 1).expect_err("beyond the grid");
+            assert!(e.contains("beyond the time range"), "{e}");
+        }
+        m.do_step(4e8, H, 1).expect("within the range at 20 MHz");
+        assert_eq!(core.clock.now(), 0.0);
+        // the chain itself, called directly, returns its last nodes instead of looping
+        let mut chain = m.chain.clone().expect("initialised");
+        let before = chain.nodes();
+        assert_eq!(chain.advance(1.2e225, H, 0.0, 0.0, 0.0, 0.0, &|_| (1e-11, 0.0)), before);
     }
 
     #[test]

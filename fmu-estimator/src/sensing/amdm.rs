@@ -487,7 +487,7 @@ impl AmdmChain {
         cap: &F,
     ) -> Nodes {
         let fi = self.p.f_internal;
-        if !(t_k.is_finite() && h.is_finite()) {
+        if !(t_k.is_finite() && h.is_finite() && self.grid_exact_at(t_k) && self.grid_exact_at(t_k + h)) {
             return self.nodes;
         }
         let j_first_t = ((t_k * fi + GRID_TOL).floor() as i64).saturating_add(1);
@@ -522,8 +522,8 @@ impl AmdmChain {
         let theta_e = theta_k + (omega_k + 0.5 * acc * h) * h;
         let v_e = v_k + (dv_k + 0.5 * vdd * h) * h;
         self.q_end = Some((t_e, v_e * (cap(theta_e).0 + c_p)));
-        let mut j = self.k + 1;
-        while j <= j_end {
+        // a range, not `j += 1` up to `j_end`: at i64::MAX that would wrap and never end
+        for j in self.k.saturating_add(1)..=j_end {
             let tau = j as f64 / fi;
             let s = tau - t_k;
             // Carrier phasor at j: exact at multiples of CARRIER_RESYNC, else rotated from j − 1.
@@ -550,9 +550,15 @@ impl AmdmChain {
                 y,
             };
             self.k = j;
-            j += 1;
         }
         self.nodes
+    }
+
+    /// Whether a step ending at `t_end` keeps the internal grid exact: `t_end·f_internal` below
+    /// 2^53 (4.5e8 s at 20 MHz), so that each grid index is an exact integer in f64 and
+    /// fits i64. Beyond it [`AmdmChain::advance`] would compute garbage indices.
+    pub fn grid_exact_at(&self, t_end: f64) -> bool {
+        (t_end.abs() * self.p.f_internal) < 9.007_199_254_740_992e15
     }
 }
 
