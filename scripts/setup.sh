@@ -61,26 +61,12 @@ ENV
 source "$BUILD/env.sh"
 
 # 4. Rust build and FMU packaging ----------------------------------------------------------
+# every FMU of every registry (fmu-tool's list): the estimator/circuit shared object, and the
+# plant shared object (run path $ORIGIN) with libmujoco bundled beside it in binaries/linux64/
+# and the MJCF device folders in resources/; then the co-simulation runner
 say "cargo build --release"
-cargo build --release --quiet -p fmu-estimator -p fmu-estimator-ffi
+cargo build --release --quiet -p fmu-estimator-ffi -p plant-models-ffi -p fmu-tool -p plant-models -p cosim-runner
 rm -rf "$BUILD/staging"
-target/release/fmu-tool stage target/release/libfmu_estimator_ffi.so "$BUILD/staging" >/dev/null
+target/release/fmu-tool stage "$BUILD/staging" --libdir target/release --mjcf mjcf --libmujoco "$MJ_LIB" >/dev/null
 .venv/bin/python scripts/package_fmus.py "$BUILD/staging" "$BUILD/fmus" >/dev/null
 say "FMUs in $BUILD/fmus: $(cd "$BUILD/fmus" && ls *.fmu | tr '\n' ' ')"
-
-# --- plant FMUs (plant-models) ---
-# PiezoStagePlant and MicroScannerPlant: their own shared object (run path $ORIGIN) with
-# libmujoco bundled beside it in binaries/linux64/ and the MJCF device folders in resources/.
-say "cargo build --release (plant FMUs)"
-cargo build --release --quiet -p plant-models -p plant-models-ffi
-rm -rf "$BUILD/staging-plants"
-target/release/plant-tool stage target/release/libplant_models_ffi.so mjcf "$MJ_LIB" "$BUILD/staging-plants" >/dev/null
-.venv/bin/python scripts/package_fmus.py "$BUILD/staging-plants" "$BUILD/fmus" >/dev/null
-say "plant FMUs in $BUILD/fmus: PiezoStagePlant.fmu MicroScannerPlant.fmu"
-# --- end plant FMUs ---
-
-# --- co-simulation runner (cosim-runner) ---
-# The Rust master over the SSP packages (python -m memscosim.ssp writes them to build/ssp/).
-say "cargo build --release (cosim-runner)"
-cargo build --release --quiet -p cosim-runner
-# --- end co-simulation runner ---

@@ -1,4 +1,4 @@
-"""Tests of the shared FMI 2.0 layer (fmu-estimator/src/fmi2), run on every FMU in FMU_DIR.
+"""Tests of the shared FMI 2.0 layer (fmu-export), run on every FMU in FMU_DIR.
 
 Everything is derived from each FMU's modelDescription.xml: value references, causalities, start
 values and bounds. Valid values are generic: Real inputs between 0 and 1e-4, a per-instance

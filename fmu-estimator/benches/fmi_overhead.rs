@@ -13,15 +13,15 @@ use std::ffi::{c_void, CString};
 use std::hint::black_box;
 use std::time::Instant;
 
-use fmu_estimator::fmi2::types::*;
-use fmu_estimator::fmi2::vars::value_reference;
-use fmu_estimator::fmi2::Model;
+use fmu_export::fmi2::types::*;
+use fmu_export::vars::value_reference;
+use fmu_export::fmi2::Model;
 use fmu_estimator::fmus::amdm_circuit::{AmdmCircuit, Profile};
 use fmu_estimator::fmus::comb_sensor::CombSensor;
 use fmu_estimator::fmus::parallel_plate_sensor::ParallelPlateSensor;
 use fmu_estimator::sensing::amdm::{AmdmChain, AmdmParams};
 use fmu_estimator::sensing::comb::{comb_readout, CombProfile};
-use fmu_estimator::noise::Rng;
+use mems_core::noise::Rng;
 use fmu_estimator::sensing::parallel_plate::{capacitance_dual, Channel, Geometry};
 
 type Instantiate = unsafe extern "C" fn(fmi2String, i32, fmi2String, fmi2String, *const fmi2CallbackFunctions, fmi2Boolean, fmi2Boolean) -> fmi2Component;

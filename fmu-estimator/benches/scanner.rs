@@ -29,7 +29,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use fmu_estimator::estimation::scanner::{FilterKind, ScannerEstimator, ScannerModel, ScannerParams};
-use fmu_estimator::noise::Rng;
+use mems_core::noise::Rng;
 
 // ---- allocation counter -----------------------------------------------------------------------
 

@@ -29,7 +29,7 @@ use std::time::Instant;
 use nalgebra::{Matrix2, Vector2};
 
 use fmu_estimator::estimation::stage_ekf::{Estimate, Jacobian, StageEkf, StageModel, StageParams, StageSensor, UpdateForm};
-use fmu_estimator::noise::Rng;
+use mems_core::noise::Rng;
 use fmu_estimator::sensing::parallel_plate::{Channel, Geometry, EPS0};
 
 const N: usize = 5000;

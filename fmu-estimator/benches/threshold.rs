@@ -31,7 +31,7 @@ use fmu_estimator::estimation::hybrid_ekf::{
     CombSensorModel, CrossingFusion, Discretisation, Estimate, HybridEkf, ProcessModel,
     ScannerParams, ThresholdModel,
 };
-use fmu_estimator::noise::Rng;
+use mems_core::noise::Rng;
 use fmu_estimator::sensing::comb::{comb_readout, CombProfile};
 use nalgebra::{Matrix2, Vector2};
 

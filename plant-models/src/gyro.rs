@@ -6,7 +6,7 @@
 //! frame), linearly interpolated between MuJoCo steps to the exact sample instant.
 //! `S(T) = diag(sᵢ·(1 + α·(T − T_ref)))`, `b(T) = bᵢ + β·(T − T_ref)`, `X` the cross-axis
 //! sensitivities (zero diagonal), `n` white Gaussian of `noise` [rad/s] per sample and axis.
-use fmu_estimator::noise::Rng;
+use mems_core::noise::Rng;
 use serde::{Deserialize, Serialize};
 
 /// Temperature at which the scale factors and biases are given (the dissertation's room
@@ -117,7 +117,7 @@ impl Gyro {
     /// takes exactly the samples of the next interval); no more samples counted than clock
     /// ticks; held output and last rate finite.
     pub fn check_restored(&self, fresh: &Gyro, t: f64) -> Result<(), String> {
-        use fmu_estimator::state_check::{all_finite, ensure, same, same_time};
+        use mems_core::state_check::{all_finite, ensure, same, same_time};
         same("the gyro parameters", &self.p, &fresh.p)?;
         same_time("the gyro's last observation time", self.prev_t, t, 1.0 / self.p.rate)?;
         let next_t = self.sample_time(self.next);

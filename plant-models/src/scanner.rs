@@ -11,7 +11,7 @@
 //! stiffness and damping; the profiles are its `<custom><numeric>` fields.
 use std::path::Path;
 
-use fmu_estimator::noise::Rng;
+use mems_core::noise::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::mj::{substeps, Sim, SimState};

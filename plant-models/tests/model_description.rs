@@ -1,17 +1,6 @@
-//! The committed `modelDescription/PiezoStagePlant.xml` and `MicroScannerPlant.xml` are
-//! generated from the variable tables (`plant-tool md modelDescription`); this test fails when
-//! one differs from the generated text, so the plant interfaces cannot drift from the code.
-use std::path::PathBuf;
-
-use fmu_estimator::fmi2::md::stale_descriptions;
-
+//! The plant FMUs' interfaces: the catalogue names of SPEC §3.7–3.8 with their causality. (The
+//! drift of the committed model descriptions is checked for every FMU by fmu-tool's tests.)
 use plant_models::fmus::REGISTRY;
-
-#[test]
-fn committed_model_descriptions_match_the_tables() {
-    let stale = stale_descriptions(REGISTRY, &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../modelDescription"));
-    assert!(stale.is_empty(), "plant model descriptions out of date: {stale:?}; regenerate with `cargo run --release -p plant-models --bin plant-tool -- md modelDescription`");
-}
 
 #[test]
 fn the_catalogue_names_of_spec_3_7_and_3_8_are_there_with_their_causality() {
@@ -38,10 +27,3 @@ fn the_catalogue_names_of_spec_3_7_and_3_8_are_there_with_their_causality() {
     }
 }
 
-#[test]
-fn guids_differ_from_each_other() {
-    let a = (REGISTRY[0].guid)();
-    let b = (REGISTRY[1].guid)();
-    assert_ne!(a, b);
-    assert_eq!(a.len(), 38);
-}

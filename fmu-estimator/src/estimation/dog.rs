@@ -762,7 +762,7 @@ impl StreamingDog {
     /// sample indices with non-increasing responses ending at the newest, and the last
     /// detection where the window allows one.
     pub fn check_restored(&self, fresh: &StreamingDog) -> Result<(), String> {
-        use crate::state_check::{ensure, same};
+        use mems_core::state_check::{ensure, same};
         same("design", &self.design, &fresh.design)?;
         same("ring offsets (base)", &self.base, &fresh.base)?;
         same("ring masks (mask)", &self.mask, &fresh.mask)?;
@@ -1092,7 +1092,7 @@ pub fn canny_sinusoid_variance(
 
 #[cfg(test)]
 pub(crate) mod synthetic {
-    use crate::noise::Rng;
+    use mems_core::noise::Rng;
     use crate::sensing::comb::{comb_readout, CombProfile};
 
     pub const FS: f64 = 500e3;
@@ -1178,7 +1178,7 @@ pub(crate) mod synthetic {
 mod tests {
     use super::synthetic::*;
     use super::*;
-    use crate::noise::Rng;
+    use mems_core::noise::Rng;
 
     fn design(w: usize, sigma: f64, floor: f64) -> DogDesign {
         DogDesign::new(&DogConfig::new(w, sigma, floor)).expect("valid design")

@@ -739,7 +739,7 @@ impl HybridEkf {
     /// with each other and with the detector (every detection fused if `hybrid`, `latency`
     /// re-filtered steps each, no more detections than the refractory time allows).
     pub fn check_restored(&self, fresh: &HybridEkf) -> Result<(), String> {
-        use crate::state_check::{all_finite, ensure, same};
+        use mems_core::state_check::{all_finite, ensure, same};
         same("model", &self.model, &fresh.model)?;
         same("hybrid", &self.hybrid, &fresh.hybrid)?;
         same("init", &self.init, &fresh.init)?;
@@ -950,7 +950,7 @@ mod tests {
     use super::*;
     use crate::estimation::dog::synthetic::{self, R_S, SIGMA_N, THETA_TH, TS, V_BIAS};
     use crate::estimation::dog::{noise_gain, DogConfig};
-    use crate::noise::Rng;
+    use mems_core::noise::Rng;
     use std::f64::consts::PI;
 
     const WN: f64 = 2.0 * PI * 624.6;

@@ -46,8 +46,8 @@ impl<const N: usize> StateAndCovariance<N> {
     /// every entry finite, variances non-negative, `P` symmetric to rounding (1e-9 of its
     /// diagonal). Positive definiteness is the filters' own check at their next step.
     pub fn check_restored(&self, what: &str) -> Result<(), String> {
-        crate::state_check::all_finite(&format!("{what}.x"), self.x.iter())?;
-        crate::state_check::all_finite(&format!("{what}.P"), self.P.iter())?;
+        mems_core::state_check::all_finite(&format!("{what}.x"), self.x.iter())?;
+        mems_core::state_check::all_finite(&format!("{what}.P"), self.P.iter())?;
         for i in 0..N {
             if self.P[(i, i)] < 0.0 {
                 return Err(format!("{what}: variance P[{i}][{i}] = {:e} is negative", self.P[(i, i)]));

@@ -62,7 +62,7 @@
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::state_check::ensure;
+use mems_core::state_check::ensure;
 
 /// Largest `half_width` a [`PeakTracker`] accepts.
 pub const MAX_HALF_WIDTH: usize = 4096;
@@ -383,7 +383,7 @@ fn not_after(what: &str, t: f64, t_last: f64) -> Result<(), String> {
 /// An extremum read back from a state: finite, of the kind `is_max`, not after `t_last`.
 fn check_extremum(what: &str, e: &Extremum, is_max: bool, t_last: f64) -> Result<(), String> {
     ensure(e.is_max == is_max, || format!("{what}.is_max = {} where a {} is expected", e.is_max, if is_max { "maximum" } else { "minimum" }))?;
-    crate::state_check::finite(&format!("{what}.value"), e.value)?;
+    mems_core::state_check::finite(&format!("{what}.value"), e.value)?;
     not_after(&format!("{what}.t"), e.t, t_last)
 }
 
@@ -449,9 +449,9 @@ impl PeakTracker {
                     self.lobe, self.best_n, self.best_x, self.fitted, self.last_max, self.last_min))?;
             }
             Lobe::High | Lobe::Low => {
-                crate::state_check::finite(&format!("{what}: mid-level"), self.mid)?;
+                mems_core::state_check::finite(&format!("{what}: mid-level"), self.mid)?;
                 ensure(self.hyst.is_finite() && self.hyst >= c.hysteresis_min, || format!("{what}: hysteresis {:e} is not finite and at least hysteresis_min {:e}", self.hyst, c.hysteresis_min))?;
-                crate::state_check::finite(&format!("{what}: best_x"), self.best_x)?;
+                mems_core::state_check::finite(&format!("{what}: best_x"), self.best_x)?;
                 ensure(self.best_n < n, || format!("{what}: best_n = {} is not a sample seen (n = {n})", self.best_n))?;
                 let due = n - self.best_n > h;
                 ensure(self.fitted.is_some() == due, || {
@@ -481,7 +481,7 @@ impl PeakTracker {
         }
         for (name, v) in [("last_max", self.last_max), ("last_min", self.last_min)] {
             if let Some(x) = v {
-                crate::state_check::finite(&format!("{what}: {name}"), x)?;
+                mems_core::state_check::finite(&format!("{what}: {name}"), x)?;
             }
         }
         Ok(())
@@ -636,7 +636,7 @@ impl PeriodMetrics {
                     not_after(&format!("last period: {name}"), x, t_last)?;
                 }
                 for (name, x) in [("theta_max", p.theta_max), ("theta_min", p.theta_min), ("amplitude", p.amplitude)] {
-                    crate::state_check::finite(&format!("last period: {name}"), x)?;
+                    mems_core::state_check::finite(&format!("last period: {name}"), x)?;
                 }
                 ensure(p.amplitude.to_bits() == midpoint(-p.theta_min, p.theta_max).to_bits(), || {
                     format!("last period: amplitude = {:e} is not half of theta_max - theta_min = {:e} - {:e}", p.amplitude, p.theta_max, p.theta_min)
@@ -793,7 +793,7 @@ pub fn score_periods(est: &[Period], truth: &[Period], max_dt: f64) -> PeriodSco
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::noise::Rng;
+    use mems_core::noise::Rng;
     use std::f64::consts::PI;
 
     const F_DR: f64 = 31.12e3;

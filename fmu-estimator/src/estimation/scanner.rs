@@ -124,7 +124,7 @@ use serde::{Deserialize, Serialize};
 
 use super::period_metrics::{Period, PeriodMetrics, PeriodMetricsConfig};
 use super::{check_estimate, scalar_update_joseph, symmetrize, EkfError, StateAndCovariance};
-use crate::state_check::{all_finite, ensure, finite, same};
+use mems_core::state_check::{all_finite, ensure, finite, same};
 
 /// State [θ rad, ω rad/s] and its covariance.
 pub type Estimate = StateAndCovariance<2>;
@@ -1286,7 +1286,7 @@ impl ScannerEstimator {
 mod tests {
     use super::*;
     use crate::estimation::period_metrics::{score_periods, PeriodScore};
-    use crate::noise::Rng;
+    use mems_core::noise::Rng;
     use std::f64::consts::PI;
 
     const F_DR: f64 = 31.12e3;

@@ -575,7 +575,7 @@ impl StageEkf {
 #[allow(clippy::needless_range_loop)] // index loops over parallel records read like the math
 mod tests {
     use super::*;
-    use crate::noise::Rng;
+    use mems_core::noise::Rng;
     use nalgebra::{Matrix4, SMatrix, Vector4};
     use std::f64::consts::PI;
 

@@ -15,9 +15,9 @@
 use serde::{Deserialize, Serialize};
 use std::sync::OnceLock;
 
-use crate::fmi2::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
-use crate::fmi2::{Context, DefaultExperiment, Model, StateInfo};
-use crate::noise::Rng;
+use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
+use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
+use mems_core::noise::Rng;
 use crate::sensing::amdm::{AmdmChain, AmdmParams, Nodes};
 
 /// The capacitance profile of the electrodes.
@@ -171,9 +171,9 @@ impl Model for AmdmCircuit {
             return Err("a state saved after initialisation holds no AMDM chain".into());
         };
         chain.check_restored(built, info.time)?;
-        crate::state_check::same("the output nodes", &self.nodes, &chain.nodes())?;
-        crate::state_check::finite("the held noise sample", self.noise)?;
-        crate::state_check::ensure(self.noise_sigma > 0.0 || self.noise == 0.0, || {
+        mems_core::state_check::same("the output nodes", &self.nodes, &chain.nodes())?;
+        mems_core::state_check::finite("the held noise sample", self.noise)?;
+        mems_core::state_check::ensure(self.noise_sigma > 0.0 || self.noise == 0.0, || {
             format!("the held noise sample is {:e} V without noise", self.noise)
         })
     }
@@ -185,9 +185,9 @@ mod tests {
     //! set would have checked them, a state from before initialisation rebuilt from its values
     //! only, a later one checked by `accept_state`.
     use super::*;
-    use crate::fmi2::core::{st, Clock, CoreSnapshot};
-    use crate::fmi2::model::{Adapter, Phase, Slave};
-    use crate::fmi2::vars::value_reference;
+    use fmu_export::fmi2::core::{st, Clock, CoreSnapshot};
+    use fmu_export::fmi2::model::{Adapter, Phase, Slave};
+    use fmu_export::vars::value_reference;
 
     const H: f64 = 1e-7;
 

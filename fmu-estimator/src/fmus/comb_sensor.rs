@@ -15,9 +15,9 @@
 use serde::{Deserialize, Serialize};
 use std::sync::OnceLock;
 
-use crate::fmi2::vars::{int_param, real_input, real_output, real_param, Var};
-use crate::fmi2::{Context, DefaultExperiment, Model, StateInfo};
-use crate::noise::Rng;
+use fmu_export::vars::{int_param, real_input, real_output, real_param, Var};
+use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
+use mems_core::noise::Rng;
 use crate::sensing::comb::{comb_readout, CombProfile};
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -151,9 +151,9 @@ impl Model for CombSensor {
     /// Memoryless but for the noise: the profile is the parameters' and the held noise sample
     /// finite (0 without noise).
     fn accept_state(&mut self, fresh: &Self, _info: &StateInfo) -> Result<(), String> {
-        crate::state_check::same_bits("the comb profile", &self.shape, &fresh.shape)?;
-        crate::state_check::finite("the held noise sample", self.noise)?;
-        crate::state_check::ensure(self.noise_sigma > 0.0 || self.noise == 0.0, || {
+        mems_core::state_check::same_bits("the comb profile", &self.shape, &fresh.shape)?;
+        mems_core::state_check::finite("the held noise sample", self.noise)?;
+        mems_core::state_check::ensure(self.noise_sigma > 0.0 || self.noise == 0.0, || {
             format!("the held noise sample is {:e} V without noise", self.noise)
         })
     }

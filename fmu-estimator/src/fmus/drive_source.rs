@@ -25,9 +25,9 @@ use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use std::sync::OnceLock;
 
-use crate::fmi2::vars::{int_param, real_output, real_param, Causality, Kind, Var, Variability};
-use crate::fmi2::{Context, DefaultExperiment, Model, StateInfo};
-use crate::noise::Rng;
+use fmu_export::vars::{int_param, real_output, real_param, Causality, Kind, Var, Variability};
+use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
+use mems_core::noise::Rng;
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct DriveSource {
@@ -220,7 +220,7 @@ impl Model for DriveSource {
     /// time since its start; the held noise sample is finite (0 without noise); the outputs are
     /// the waveform at τ.
     fn accept_state(&mut self, fresh: &Self, info: &StateInfo) -> Result<(), String> {
-        use crate::state_check::{ensure, finite, same, same_time};
+        use mems_core::state_check::{ensure, finite, same, same_time};
         same("the schedule's knots", &self.knots, &fresh.knots)?;
         ensure(self.anchor >= 0.0 && self.h >= 0.0 && self.n <= 1 << 53 && (self.n == 0 || self.h > 0.0), || {
             format!("the source clock (anchor {:e} s, {} steps of {:e} s) is impossible", self.anchor, self.n, self.h)

@@ -1,6 +1,6 @@
 //! The FMUs of this crate: one file each, and the registry the shared object exports.
-//! Adding an FMU: a file here with a [`Model`](crate::fmi2::Model) and one line below.
-use crate::fmi2::Entry;
+//! Adding an FMU: a file here with a [`Model`](fmu_export::fmi2::Model) and one line below.
+use fmu_export::fmi2::Entry;
 
 pub mod amdm_circuit;
 pub mod comb_sensor;

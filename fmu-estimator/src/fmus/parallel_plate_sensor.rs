@@ -14,9 +14,9 @@
 use serde::{Deserialize, Serialize};
 use std::sync::OnceLock;
 
-use crate::fmi2::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
-use crate::fmi2::{Context, DefaultExperiment, Model, StateInfo};
-use crate::noise::Rng;
+use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
+use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
+use mems_core::noise::Rng;
 use crate::sensing::parallel_plate::{capacitance_dual, capacitance_single, Channel, Geometry, Limits};
 
 /// Temperature at which `D_n` is the gap (the dissertation's room-temperature experiment).
@@ -208,9 +208,9 @@ impl Model for ParallelPlateSensor {
     /// Memoryless but for the noise: the electrode limits are the geometry's and the held
     /// noise samples finite (0 without noise).
     fn accept_state(&mut self, fresh: &Self, _info: &StateInfo) -> Result<(), String> {
-        crate::state_check::same_bits("the electrode limits", &self.limits, &fresh.limits)?;
-        crate::state_check::all_finite("the held noise samples", &self.noise)?;
-        crate::state_check::ensure(self.noise_sigma > 0.0 || self.noise == [0.0; 4], || {
+        mems_core::state_check::same_bits("the electrode limits", &self.limits, &fresh.limits)?;
+        mems_core::state_check::all_finite("the held noise samples", &self.noise)?;
+        mems_core::state_check::ensure(self.noise_sigma > 0.0 || self.noise == [0.0; 4], || {
             format!("the held noise samples are {:?} V without noise", self.noise)
         })
     }

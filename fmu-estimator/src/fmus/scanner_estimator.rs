@@ -56,9 +56,9 @@ use std::sync::OnceLock;
 
 use crate::estimation::period_metrics::{Period, PeriodMetrics, PeriodMetricsConfig};
 use crate::estimation::scanner::{same_bits, same_encoding, Estimate, Euler, FilterKind, ScannerEstimator as Core, ScannerParams};
-use crate::fmi2::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Kind, Var, Variability};
-use crate::fmi2::{Context, DefaultExperiment, Model, StateInfo};
-use crate::state_check::{ensure, same_time};
+use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Kind, Var, Variability};
+use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
+use mems_core::state_check::{ensure, same_time};
 
 /// What the outputs show of one stream of periods.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -397,8 +397,8 @@ impl Model for ScannerEstimator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fmi2::model::{Adapter, Phase};
-    use crate::fmi2::vars::{value_reference, BaseType};
+    use fmu_export::fmi2::model::{Adapter, Phase};
+    use fmu_export::vars::{value_reference, BaseType};
     use std::f64::consts::PI;
 
     fn ctx() -> Context {
@@ -418,7 +418,7 @@ mod tests {
         {
             assert!(names.contains(&want), "{want} missing");
         }
-        crate::fmi2::vars::check_table(ScannerEstimator::variables()).expect("valid table");
+        fmu_export::vars::check_table(ScannerEstimator::variables()).expect("valid table");
         assert_eq!(value_reference(ScannerEstimator::variables(), "filter").expect("filter").0, BaseType::Integer);
         assert_eq!(value_reference(ScannerEstimator::variables(), "period_count").expect("count").0, BaseType::Integer);
     }
@@ -548,7 +548,7 @@ mod tests {
     /// `m` serialised by the layer as saved in state `word` at time `start + clock_n·Ts`, then
     /// decoded and accepted as `fmi2DeSerializeFMUstate` does; with the bytes.
     fn through_layer_at(m: &M, word: u32, start: f64, clock_n: u64) -> Result<(M, Vec<u8>), String> {
-        use crate::fmi2::core::{Clock, CoreSnapshot};
+        use fmu_export::fmi2::core::{Clock, CoreSnapshot};
         let s = Adapter::<M>::create(&ctx())?;
         let core = CoreSnapshot { state: word, clock: Clock { start, anchor: start, h: m.p.Ts, n: clock_n }, dirty: false, stop_time: None };
         let bytes = s.encode(m as &(dyn std::any::Any + Send), &core)?;
@@ -571,7 +571,7 @@ mod tests {
 
     #[test]
     fn produced_states_are_accepted_and_continue_bit_identically() {
-        use crate::fmi2::core::st;
+        use fmu_export::fmi2::core::st;
         let bytes = |m: &M| bincode::serialize(m).expect("serialize");
         for (filter, reference, delay, h) in [(2, true, 3.3e-6, 3), (1, false, 0.0, 1), (2, false, 1.23e-7, 7)] {
             let mut m = configured(filter, reference, delay);
@@ -623,7 +623,7 @@ mod tests {
 
     #[test]
     fn forged_states_are_refused_naming_the_field() {
-        use crate::fmi2::core::st;
+        use fmu_export::fmi2::core::st;
         let mut m = configured(2, true, 3.3e-6);
         feed(&mut m, 3000, 1, 3.3e-6);
         let n = m.n;

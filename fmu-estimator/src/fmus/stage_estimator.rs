@@ -39,8 +39,8 @@ use std::sync::OnceLock;
 use nalgebra::{Matrix2, Vector2};
 
 use crate::estimation::stage_ekf::{Estimate, Jacobian, StageEkf, StageModel, StageParams, StageSensor, UpdateForm};
-use crate::fmi2::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
-use crate::fmi2::{Context, DefaultExperiment, Model, StateInfo};
+use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
+use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
 use crate::sensing::parallel_plate::{capacitance_single_d2, Channel, Geometry};
 
 const CH: [&str; 4] = ["1A", "1B", "2A", "2B"];
@@ -308,7 +308,7 @@ impl Model for StageEstimator {
     /// the estimate finite with a symmetric non-negative covariance; the NIS finite and
     /// non-negative; no more NaN samples skipped than samples taken since the start.
     fn accept_state(&mut self, fresh: &Self, info: &StateInfo) -> Result<(), String> {
-        use crate::state_check::{ensure, finite, same_bits};
+        use mems_core::state_check::{ensure, finite, same_bits};
         ensure(self.ekf.is_some(), || "a state saved after initialisation holds no EKF".into())?;
         same_bits("the EKF (discretised model and channel bank)", &self.ekf, &fresh.ekf)?;
         self.est.check_restored("the estimate")?;
@@ -324,8 +324,8 @@ impl Model for StageEstimator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fmi2::vars::{value_reference, BaseType};
-    use crate::fmi2::model::{Adapter, Phase};
+    use fmu_export::vars::{value_reference, BaseType};
+    use fmu_export::fmi2::model::{Adapter, Phase};
 
     fn ctx() -> Context {
         Context { instance_name: "t".into(), resource_dir: None }
@@ -342,7 +342,7 @@ mod tests {
                     use_2A D_n_2A eta_2A use_2B D_n_2B eta_2B W S_A S_B D_W eps_r Q R jacobian update_form theta_init omega_init \
                     P_theta_init P_omega_init theta omega P_theta P_omega nis";
         assert_eq!(names, want.split_whitespace().collect::<Vec<_>>());
-        crate::fmi2::vars::check_table(StageEstimator::variables()).expect("valid table");
+        fmu_export::vars::check_table(StageEstimator::variables()).expect("valid table");
         assert_eq!(vr("Ts").0, BaseType::Real);
         assert_eq!(vr("use_2B").0, BaseType::Boolean);
         assert_eq!(vr("jacobian").0, BaseType::Integer);

@@ -58,9 +58,9 @@ use crate::estimation::hybrid_ekf::{
     CombSensorModel, CrossingFusion, CrossingModel, Discretisation, Estimate, HybridEkf, ProcessModel, ScannerParams,
     ThresholdModel,
 };
-use crate::fmi2::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Kind, Var, Variability};
-use crate::fmi2::{Context, DefaultExperiment, Model, StateInfo};
-use crate::state_check::{ensure, finite, same_time};
+use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Kind, Var, Variability};
+use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
+use mems_core::state_check::{ensure, finite, same_time};
 use crate::sensing::comb::CombProfile;
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -439,8 +439,8 @@ impl Model for ThresholdEstimator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fmi2::model::{Adapter, Phase};
-    use crate::fmi2::vars::{value_reference, BaseType};
+    use fmu_export::fmi2::model::{Adapter, Phase};
+    use fmu_export::vars::{value_reference, BaseType};
 
     fn ctx() -> Context {
         Context { instance_name: "t".into(), resource_dir: None }
@@ -455,7 +455,7 @@ mod tests {
         for n in spec.split_whitespace() {
             assert!(names.contains(&n), "{n} missing");
         }
-        crate::fmi2::vars::check_table(ThresholdEstimator::variables()).expect("valid table");
+        fmu_export::vars::check_table(ThresholdEstimator::variables()).expect("valid table");
         let vr = |n: &str| value_reference(ThresholdEstimator::variables(), n).expect("exists").0;
         assert_eq!(vr("hybrid"), BaseType::Boolean);
         assert_eq!(vr("threshold_event"), BaseType::Boolean);
@@ -550,7 +550,7 @@ mod tests {
     fn states_are_accepted_and_forgeries_named() {
         use crate::estimation::dog::synthetic::{self, SIGMA_N};
         let (th, om) = synthetic::sinusoid(4_000, 0.15, 625.0, 0.3);
-        let (_, y) = synthetic::readout(&synthetic::profile(), &th, &om, SIGMA_N, &mut crate::noise::Rng::new(3));
+        let (_, y) = synthetic::readout(&synthetic::profile(), &th, &om, SIGMA_N, &mut mems_core::noise::Rng::new(3));
         let start = 0.25;
         let mut last = None;
         for crossing in [2, 1] {
@@ -640,7 +640,7 @@ mod tests {
             |m| (m.profile, m.crossing_model, m.dog_width, m.dog_sigma) = (2, 2, 40, 1.5),
             |m| (m.dog_width, m.dog_sigma) = (200, 8.0),
         ];
-        let mut rng = crate::noise::Rng::new(17);
+        let mut rng = mems_core::noise::Rng::new(17);
         for (case, setup) in setups.iter().enumerate() {
             let mut m = ThresholdEstimator::new(&ctx()).expect("new");
             (m.c0, m.theta0, m.omega_init) = (10e-12, 0.1, 500.0);

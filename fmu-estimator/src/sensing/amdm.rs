@@ -383,7 +383,7 @@ impl AmdmChain {
     /// hold's and the second-order terms' times at and before `now`. A chain that has not
     /// stepped must be `fresh` itself.
     pub fn check_restored(&self, fresh: &AmdmChain, now: f64) -> Result<(), String> {
-        use crate::state_check::{all_finite, ensure, finite, same};
+        use mems_core::state_check::{all_finite, ensure, finite, same};
         same("the AMDM parameters", &self.p, &fresh.p)?;
         self.hp.check_restored("high-pass", &fresh.hp)?;
         self.lp.check_restored("low-pass", &fresh.lp)?;

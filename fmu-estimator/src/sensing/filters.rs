@@ -218,7 +218,7 @@ impl Sos {
         if a != b {
             return Err(format!("the {what} filter is not the one its parameters design"));
         }
-        crate::state_check::all_finite(&format!("{what} filter state"), self.state.iter().flatten())
+        mems_core::state_check::all_finite(&format!("{what} filter state"), self.state.iter().flatten())
     }
 
     #[cfg(test)]

@@ -1,13 +1,10 @@
-//! Build and experiment tool of the plant FMUs.
+//! Experiment tool of the plant FMUs (their model descriptions and FMU folders are the
+//! workspace tool's: `fmu-tool md`, `fmu-tool stage`).
 //!
 //! ```text
-//! plant-tool md <dir>                                 write <dir>/<Id>.xml for both plant FMUs
-//! plant-tool stage <lib.so> <mjcf> <libmujoco> <dir>  stage <dir>/<Id>/ (model description,
-//!                                                     binaries/linux64/<Id>.so + libmujoco,
-//!                                                     resources/<device>/ from <mjcf>/<device>/)
-//! plant-tool list                                     "<Id> <GUID>" per plant FMU
 //! plant-tool sweep <device> [key=value ...]           a drive schedule through MicroScannerPlant
 //! plant-tool bench [seconds]                          simulated seconds per wall second
+//! plant-tool version                                  the MuJoCo version linked at run time
 //! ```
 //!
 //! `sweep` runs the FMU's own model code (the `MicroScannerPlant` struct through the FMI
@@ -25,10 +22,9 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
-use fmu_estimator::fmi2::md::write_descriptions;
-use fmu_estimator::fmi2::vars::Kind;
-use fmu_estimator::fmi2::{Context, Model};
-use plant_models::fmus::{devices, MicroScannerPlant, PiezoStagePlant, REGISTRY};
+use fmu_export::vars::Kind;
+use fmu_export::{Context, Model};
+use plant_models::fmus::{MicroScannerPlant, PiezoStagePlant};
 
 fn set<M: Model>(m: &mut M, name: &str, value: &str) -> Result<(), String> {
     let v = M::variables().iter().find(|v| v.name == name).ok_or_else(|| format!("{} has no variable {name}", M::MODEL_IDENTIFIER))?;
@@ -57,41 +53,6 @@ fn instantiate<M: Model>(resources: &Path) -> Result<M, String> {
         v.apply_start(&mut m);
     }
     Ok(m)
-}
-
-fn copy_dir(src: &Path, dst: &Path) -> Result<(), String> {
-    std::fs::create_dir_all(dst).map_err(|e| format!("{}: {e}", dst.display()))?;
-    let mut entries: Vec<_> = std::fs::read_dir(src).map_err(|e| format!("{}: {e}", src.display()))?.filter_map(Result::ok).collect();
-    entries.sort_by_key(|e| e.file_name());
-    for e in entries {
-        let p = e.path();
-        if p.is_file() {
-            std::fs::copy(&p, dst.join(e.file_name())).map_err(|err| format!("{}: {err}", p.display()))?;
-        }
-    }
-    Ok(())
-}
-
-fn stage(lib: &str, mjcf: &str, libmujoco: &str, dir: &str) -> Result<(), String> {
-    let mj = Path::new(libmujoco);
-    let mj_name = mj.file_name().ok_or("libmujoco path has no file name")?;
-    for e in REGISTRY {
-        let root = Path::new(dir).join(e.id);
-        let _ = std::fs::remove_dir_all(&root);
-        let bin = root.join("binaries/linux64");
-        std::fs::create_dir_all(&bin).map_err(|err| format!("{}: {err}", bin.display()))?;
-        std::fs::write(root.join("modelDescription.xml"), (e.model_description)()).map_err(|err| err.to_string())?;
-        let so = bin.join(format!("{}.so", e.id));
-        std::fs::copy(lib, &so).map_err(|err| format!("{lib} -> {}: {err}", so.display()))?;
-        // the real file under its SONAME: the plant .so finds it through its $ORIGIN run path
-        let real = std::fs::canonicalize(mj).map_err(|err| format!("{libmujoco}: {err}"))?;
-        std::fs::copy(&real, bin.join(mj_name)).map_err(|err| format!("{} -> {}: {err}", real.display(), bin.display()))?;
-        for d in devices(e.id) {
-            copy_dir(&Path::new(mjcf).join(d), &root.join("resources").join(d))?;
-        }
-        println!("staged {}", root.display());
-    }
-    Ok(())
 }
 
 // ---- sweep -------------------------------------------------------------------------------
@@ -273,19 +234,6 @@ fn run() -> Result<(), String> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let a: Vec<&str> = args.iter().map(String::as_str).collect();
     match a.as_slice() {
-        ["md", dir] => {
-            for p in write_descriptions(REGISTRY, Path::new(dir))? {
-                println!("wrote {}", p.display());
-            }
-            Ok(())
-        }
-        ["stage", lib, mjcf, libmujoco, dir] => stage(lib, mjcf, libmujoco, dir),
-        ["list"] => {
-            for e in REGISTRY {
-                println!("{} {}", e.id, (e.guid)());
-            }
-            Ok(())
-        }
         ["sweep", device, rest @ ..] => {
             let mut kv = HashMap::new();
             for r in rest {
@@ -300,7 +248,7 @@ fn run() -> Result<(), String> {
             println!("MuJoCo {}", plant_models::mujoco_version());
             Ok(())
         }
-        _ => Err("usage: plant-tool md <dir> | stage <lib.so> <mjcf> <libmujoco> <dir> | list | sweep <device> key=value... | bench [s] | version".into()),
+        _ => Err("usage: plant-tool sweep <device> key=value... | bench [s] | version".into()),
     }
 }
 

@@ -1,6 +1,6 @@
 //! The plant FMUs: one file each, and the registry the plant shared object exports
-//! (`plant-models/ffi`: `fmu_estimator::export_fmi2!(plant_models::fmus::REGISTRY)`).
-use fmu_estimator::fmi2::Entry;
+//! (`plant-models/ffi`: `fmu_export::export_fmi2!(plant_models::fmus::REGISTRY)`).
+use fmu_export::fmi2::Entry;
 
 pub mod micro_scanner_plant;
 pub mod piezo_stage_plant;

@@ -11,8 +11,8 @@ use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
-use fmu_estimator::fmi2::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
-use fmu_estimator::fmi2::{Context, DefaultExperiment, Model, StateInfo};
+use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
+use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
 
 use super::slot::SimSlot;
 

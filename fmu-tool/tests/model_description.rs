@@ -1,42 +1,46 @@
 //! The committed `modelDescription/<Id>.xml` files are generated from the variable tables
 //! (`fmu-tool md modelDescription`); this test fails when one differs from the generated text,
-//! so the interface can never drift from the code.
+//! so the interface can never drift from the code. Every FMU of every registry of the workspace
+//! (`fmu_tool::REGISTRIES`: no list kept by hand).
 use std::path::PathBuf;
 
-use fmu_estimator::fmi2::md::stale_descriptions;
+use fmu_export::fmi2::md::stale_descriptions;
+use fmu_tool::{all, REGISTRIES};
 
-use fmu_estimator::fmus::REGISTRY;
+fn committed() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../modelDescription")
+}
 
 #[test]
 fn committed_model_descriptions_match_the_tables() {
-    let stale = stale_descriptions(REGISTRY, &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../modelDescription"));
-    assert!(stale.is_empty(), "model descriptions out of date: {stale:?}; regenerate with `cargo run --release --bin fmu-tool -- md modelDescription`");
+    for reg in REGISTRIES {
+        let stale = stale_descriptions(reg.entries, &committed());
+        assert!(stale.is_empty(), "{}: model descriptions out of date: {stale:?}; regenerate with `cargo run --release -p fmu-tool -- md modelDescription`", reg.crate_name);
+    }
 }
 
 #[test]
 fn no_stray_committed_descriptions() {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../modelDescription");
-    for f in std::fs::read_dir(&dir).expect("modelDescription/ exists") {
+    for f in std::fs::read_dir(committed()).expect("modelDescription/ exists") {
         let name = f.expect("dir entry").file_name().to_string_lossy().into_owned();
         if let Some(id) = name.strip_suffix(".xml") {
-            assert!(
-                REGISTRY.iter().any(|e| e.id == id) || plant_ids().contains(&id),
-                "modelDescription/{name} has no FMU in a registry"
-            );
+            assert!(all().any(|(_, e)| e.id == id), "modelDescription/{name} has no FMU in a registry");
         }
     }
 }
 
-/// FMUs registered by other crates of the workspace (the plant FMUs), whose own drift test
-/// covers them.
-fn plant_ids() -> &'static [&'static str] {
-    &["PiezoStagePlant", "MicroScannerPlant"]
+#[test]
+fn identifiers_are_unique_across_registries() {
+    let mut seen = std::collections::HashSet::new();
+    for (reg, e) in all() {
+        assert!(seen.insert(e.id), "{} is registered twice (again by {})", e.id, reg.crate_name);
+    }
 }
 
 #[test]
 fn guids_are_unique_and_well_formed() {
     let mut seen = std::collections::HashSet::new();
-    for e in REGISTRY {
+    for (_, e) in all() {
         let g = (e.guid)();
         assert_eq!(g.len(), 38, "{g}");
         assert!(g.starts_with('{') && g.ends_with('}'));
@@ -46,7 +50,7 @@ fn guids_are_unique_and_well_formed() {
 
 #[test]
 fn descriptions_parse_and_list_every_variable_once_with_consecutive_value_references() {
-    for e in REGISTRY {
+    for (_, e) in all() {
         let xml = (e.model_description)();
         let mut reader = quick_xml::Reader::from_str(&xml);
         let mut per_type: std::collections::HashMap<String, Vec<u32>> = Default::default();

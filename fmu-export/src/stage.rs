@@ -1,0 +1,57 @@
+//! FMU folders for packaging: `<out>/<Id>/modelDescription.xml` (generated from the variable
+//! table), `binaries/<platform>/<Id>.so` (the shared object that exports the registry) with the
+//! libraries it loads from its `$ORIGIN`, and `resources/` with the folders the model reads at
+//! run time. The zip and the documentation are `scripts/package_fmus.py`'s.
+use std::path::{Path, PathBuf};
+
+use crate::Entry;
+
+/// The platform folder of the binaries (a parameter of the staging, so that others can add
+/// win64/darwin64 builds; this toolchain builds linux64 only).
+pub const PLATFORM: &str = "linux64";
+
+/// What one FMU folder holds besides its model description.
+#[derive(Clone, Debug, Default)]
+pub struct Contents {
+    /// The shared object that exports the FMU's registry (copied as `<Id>.so`).
+    pub library: PathBuf,
+    /// Libraries the shared object loads from its own folder (copied under their file names,
+    /// links resolved to the real file).
+    pub bundled: Vec<PathBuf>,
+    /// `(source folder, name)`: copied to `resources/<name>/` (files only, in name order).
+    pub resources: Vec<(PathBuf, String)>,
+}
+
+fn copy_dir(src: &Path, dst: &Path) -> Result<(), String> {
+    std::fs::create_dir_all(dst).map_err(|e| format!("{}: {e}", dst.display()))?;
+    let mut entries: Vec<_> = std::fs::read_dir(src).map_err(|e| format!("{}: {e}", src.display()))?.filter_map(Result::ok).collect();
+    entries.sort_by_key(|e| e.file_name());
+    for e in entries {
+        let p = e.path();
+        if p.is_file() {
+            std::fs::copy(&p, dst.join(e.file_name())).map_err(|err| format!("{}: {err}", p.display()))?;
+        }
+    }
+    Ok(())
+}
+
+/// Writes `<out>/<Id>/` for `entry`; returns the folder. An existing folder is replaced.
+pub fn stage(entry: &Entry, out: &Path, contents: &Contents) -> Result<PathBuf, String> {
+    let root = out.join(entry.id);
+    let _ = std::fs::remove_dir_all(&root);
+    let bin = root.join("binaries").join(PLATFORM);
+    std::fs::create_dir_all(&bin).map_err(|e| format!("{}: {e}", bin.display()))?;
+    std::fs::create_dir_all(root.join("resources")).map_err(|e| format!("{}: {e}", root.display()))?;
+    std::fs::write(root.join("modelDescription.xml"), (entry.model_description)()).map_err(|e| e.to_string())?;
+    let so = bin.join(format!("{}.so", entry.id));
+    std::fs::copy(&contents.library, &so).map_err(|e| format!("{} -> {}: {e}", contents.library.display(), so.display()))?;
+    for lib in &contents.bundled {
+        let name = lib.file_name().ok_or_else(|| format!("{}: no file name", lib.display()))?;
+        let real = std::fs::canonicalize(lib).map_err(|e| format!("{}: {e}", lib.display()))?;
+        std::fs::copy(&real, bin.join(name)).map_err(|e| format!("{} -> {}: {e}", real.display(), bin.display()))?;
+    }
+    for (src, name) in &contents.resources {
+        copy_dir(src, &root.join("resources").join(name))?;
+    }
+    Ok(root)
+}

@@ -1,0 +1,8 @@
+//! What the sensing circuits, the estimators and the MuJoCo plants share. Pure math, no FMI.
+//!
+//! - [`noise`]: seeded, serialisable noise (xoshiro256++, polar Gaussian);
+//! - [`state_check`]: one-line checks of values read back from untrusted bytes (FMU states).
+#![allow(non_snake_case)]
+
+pub mod noise;
+pub mod state_check;
