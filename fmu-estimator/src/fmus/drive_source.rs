@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use std::sync::OnceLock;
 
-use fmu_export::vars::{int_param, real_output, real_param, Causality, Kind, Var, Variability};
+use fmu_export::vars::{int_param, real_output, real_param, string_param, Var};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
 use mems_core::noise::Rng;
 
@@ -63,13 +63,8 @@ fn vars() -> Vec<Var<DriveSource>> {
         real_param("amplitude", 1.0, "V", "amplitude of the sine", |m: &M| m.amplitude, |m, x| m.amplitude = x),
         real_param("frequency", 1700.0, "Hz", "frequency of the sine (waveform 1)", |m: &M| m.frequency, |m, x| m.frequency = x)
             .bounds(Some(0.0), None),
-        Var {
-            name: "schedule",
-            description: "waveform 2: frequency knots t0:f0,t1:f1,... [s:Hz], t0 = 0, times increasing; piecewise linear, constant after the last",
-            causality: Causality::Parameter,
-            variability: Variability::Fixed,
-            kind: Kind::String { start: "0:1700", get: |m: &M| m.schedule.as_str(), set: |m, s| m.schedule = s.to_owned() },
-        },
+        string_param("schedule", "0:1700", "waveform 2: frequency knots t0:f0,t1:f1,... [s:Hz], t0 = 0, times increasing; piecewise linear, constant after the last",
+                     |m: &M| m.schedule.as_str(), |m, s| m.schedule = s.to_owned()),
         real_param("phase", 0.0, "rad", "phase of the sine at t = 0", |m: &M| m.phase, |m, x| m.phase = x),
         real_param("t_cut", 1e30, "s", "cut-off time: from t >= t_cut on u = v_after, du = 0 (default: never)", |m: &M| m.t_cut, |m, x| m.t_cut = x),
         real_param("v_after", 0.0, "V", "drive voltage after the cut-off", |m: &M| m.v_after, |m, x| m.v_after = x),

@@ -5,6 +5,7 @@ use fmu_export::fmi2::Entry;
 pub mod amdm_circuit;
 pub mod comb_sensor;
 pub mod drive_source;
+pub mod estimator;
 pub mod parallel_plate_sensor;
 pub mod scanner_estimator;
 pub mod stage_estimator;

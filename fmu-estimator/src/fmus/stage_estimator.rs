@@ -36,37 +36,62 @@
 use serde::{Deserialize, Serialize};
 use std::sync::OnceLock;
 
-use nalgebra::{Matrix2, Vector2};
 
-use crate::estimation::stage_ekf::{Estimate, Jacobian, StageEkf, StageModel, StageParams, StageSensor, UpdateForm};
+use super::estimator::{estimate_rows, initial_state_rows, run_samples, Estimate, EstimatorFmu, InitialState};
+use crate::estimation::stage_ekf::{Jacobian, StageEkf, StageModel, StageParams, StageSensor, UpdateForm};
 use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
 use crate::sensing::parallel_plate::{capacitance_single_d2, Channel, Geometry};
 
 const CH: [&str; 4] = ["1A", "1B", "2A", "2B"];
 
+/// The parameters, with the documented start values (the variable table takes its start
+/// values from this `Default`, so they are written once).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StageEstimatorParams {
+    pub Ts: f64,
+    pub omega_n: f64,
+    pub zeta: f64,
+    pub b_c: f64,
+    pub use_ch: [bool; 4],
+    pub D_n: [f64; 4],
+    pub eta: [f64; 4],
+    pub geometry: Geometry,
+    pub Q: f64,
+    pub R: f64,
+    pub jacobian: i32,
+    pub update_form: i32,
+    pub initial: InitialState,
+}
+
+impl Default for StageEstimatorParams {
+    /// Table 3.3 (ωn, ζ, b_c, D_n, η), Table A.2 (the geometry), SPEC §3.4 (Ts); `Q`, `R` and
+    /// the a-priori state are our defaults (module doc).
+    fn default() -> Self {
+        StageEstimatorParams {
+            Ts: 1.0 / 625e3,
+            omega_n: StageParams::default().omega_n,
+            zeta: 0.005,
+            b_c: 3782.5,
+            use_ch: [true; 4],
+            D_n: [19.2e-6; 4],
+            eta: [-2.40752e7; 4],
+            geometry: Geometry::default(),
+            Q: 1e-2,
+            R: 1e-8,
+            jacobian: 1,
+            update_form: 1,
+            initial: InitialState { theta: 0.0, omega: 0.0, P_theta: 9e-6, P_omega: 900.0 },
+        }
+    }
+}
+
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct StageEstimator {
     // inputs
     u_drive: f64,
     y: [f64; 4],
-    // parameters
-    Ts: f64,
-    omega_n: f64,
-    zeta: f64,
-    b_c: f64,
-    use_ch: [bool; 4],
-    D_n: [f64; 4],
-    eta: [f64; 4],
-    geometry: Geometry,
-    Q: f64,
-    R: f64,
-    jacobian: i32,
-    update_form: i32,
-    theta_init: f64,
-    omega_init: f64,
-    P_theta_init: f64,
-    P_omega_init: f64,
+    p: StageEstimatorParams,
     // derived at initialisation
     ekf: Option<StageEkf>,
     // state: the a-priori estimate at the current communication point
@@ -77,26 +102,31 @@ pub struct StageEstimator {
     nan_skipped: u64,
 }
 
-impl StageEstimator {
-    fn initial_estimate(&self) -> Estimate {
-        Estimate::new(
-            Vector2::new(self.theta_init, self.omega_init),
-            Matrix2::new(self.P_theta_init, 0.0, 0.0, self.P_omega_init),
-        )
+impl EstimatorFmu for StageEstimator {
+    fn initial(&self) -> &InitialState {
+        &self.p.initial
     }
+    fn initial_mut(&mut self) -> &mut InitialState {
+        &mut self.p.initial
+    }
+    fn estimate(&self) -> &Estimate {
+        &self.est
+    }
+}
 
+impl StageEstimator {
     /// Checks the parameters; messages name the variable and its value.
     fn validate(&self) -> Result<(), String> {
-        if !(self.Ts > 0.0) {
-            return Err(format!("Ts = {:e} s must be positive", self.Ts));
+        if !(self.p.Ts > 0.0) {
+            return Err(format!("Ts = {:e} s must be positive", self.p.Ts));
         }
-        if !(self.omega_n > 0.0) {
-            return Err(format!("omega_n = {:e} rad/s must be positive", self.omega_n));
+        if !(self.p.omega_n > 0.0) {
+            return Err(format!("omega_n = {:e} rad/s must be positive", self.p.omega_n));
         }
-        if !self.use_ch.iter().any(|&u| u) {
+        if !self.p.use_ch.iter().any(|&u| u) {
             return Err("no channel enabled: set at least one of use_1A, use_1B, use_2A, use_2B to true".to_owned());
         }
-        let g = &self.geometry;
+        let g = &self.p.geometry;
         for (name, v) in [("W", g.W), ("S_A", g.S_A), ("S_B", g.S_B), ("D_W", g.D_W), ("eps_r", g.eps_r)] {
             if !(v > 0.0) {
                 return Err(format!("{name} = {v:e} must be positive"));
@@ -110,63 +140,57 @@ impl StageEstimator {
             ));
         }
         for (i, ch) in Channel::ALL.into_iter().enumerate() {
-            if !self.use_ch[i] {
+            if !self.p.use_ch[i] {
                 continue;
             }
-            if !(self.D_n[i] > 0.0) {
-                return Err(format!("D_n_{} = {:e} m must be positive", CH[i], self.D_n[i]));
+            if !(self.p.D_n[i] > 0.0) {
+                return Err(format!("D_n_{} = {:e} m must be positive", CH[i], self.p.D_n[i]));
             }
-            if self.eta[i] == 0.0 {
+            if self.p.eta[i] == 0.0 {
                 return Err(format!(
                     "eta_{0} = 0 V.s/F: a channel without gain carries no information (disable it with use_{0} = false)",
                     CH[i]
                 ));
             }
             let lim = g.limits(ch);
-            let (_, c1, _) = capacitance_single_d2(&lim, self.D_n[i], g.eps_r, self.theta_init);
+            let (_, c1, _) = capacitance_single_d2(&lim, self.p.D_n[i], g.eps_r, self.p.initial.theta);
             if !c1.is_finite() {
                 return Err(format!(
                     "theta_init = {:e} rad closes the gap of channel {} (D_n_{} = {:e} m): outside the sensor model",
-                    self.theta_init, CH[i], CH[i], self.D_n[i]
+                    self.p.initial.theta, CH[i], CH[i], self.p.D_n[i]
                 ));
             }
         }
-        if !(self.R > 0.0) {
-            return Err(format!("R = {:e} V2 must be positive (the measurement noise variance of each channel)", self.R));
+        if !(self.p.R > 0.0) {
+            return Err(format!("R = {:e} V2 must be positive (the measurement noise variance of each channel)", self.p.R));
         }
-        if !(self.P_theta_init > 0.0) {
-            return Err(format!("P_theta_init = {:e} rad2 must be positive", self.P_theta_init));
-        }
-        if !(self.P_omega_init > 0.0) {
-            return Err(format!("P_omega_init = {:e} rad2/s2 must be positive", self.P_omega_init));
-        }
-        Ok(())
+        self.p.initial.validate()
     }
 }
 
 macro_rules! channel_vars {
-    ($v:ident, $i:literal, $label:literal) => {
+    ($v:ident, $d:ident, $i:literal, $label:literal) => {
         $v.push(boolean(
             concat!("use_", $label),
             Causality::Parameter,
             Variability::Fixed,
-            true,
+            $d.use_ch[$i],
             concat!("fuse channel ", $label, " in the measurement update"),
-            |m: &M| m.use_ch[$i],
-            |m, x| m.use_ch[$i] = x,
+            |m: &M| m.p.use_ch[$i],
+            |m, x| m.p.use_ch[$i] = x,
         ));
         $v.push(
-            real_param(concat!("D_n_", $label), 19.2e-6, "m", concat!("neutral gap of channel ", $label, " (Table 3.3)"),
-                       |m: &M| m.D_n[$i], |m, x| m.D_n[$i] = x)
+            real_param(concat!("D_n_", $label), $d.D_n[$i], "m", concat!("neutral gap of channel ", $label, " (Table 3.3)"),
+                       |m: &M| m.p.D_n[$i], |m, x| m.p.D_n[$i] = x)
                 .bounds(Some(0.0), None),
         );
         $v.push(real_param(
             concat!("eta_", $label),
-            -2.40752e7,
+            $d.eta[$i],
             "V.s/F",
             concat!("effective readout gain of channel ", $label, " (Table 3.3)"),
-            |m: &M| m.eta[$i],
-            |m, x| m.eta[$i] = x,
+            |m: &M| m.p.eta[$i],
+            |m, x| m.p.eta[$i] = x,
         ));
     };
 }
@@ -174,44 +198,39 @@ macro_rules! channel_vars {
 type M = StageEstimator;
 
 fn vars() -> Vec<Var<M>> {
+    let d = StageEstimatorParams::default();
     let mut v: Vec<Var<M>> = vec![
         real_input("u_drive", 0.0, "V", "drive voltage, held over each sample (zero-order hold)", |m: &M| m.u_drive, |m, x| m.u_drive = x),
         real_input("y_1A", 0.0, "V", "sensing voltage of channel 1A", |m: &M| m.y[0], |m, x| m.y[0] = x),
         real_input("y_1B", 0.0, "V", "sensing voltage of channel 1B", |m: &M| m.y[1], |m, x| m.y[1] = x),
         real_input("y_2A", 0.0, "V", "sensing voltage of channel 2A", |m: &M| m.y[2], |m, x| m.y[2] = x),
         real_input("y_2B", 0.0, "V", "sensing voltage of channel 2B", |m: &M| m.y[3], |m, x| m.y[3] = x),
-        real_param("Ts", 1.0 / 625e3, "s", "sample period; a communication step must be a positive integer multiple of it; at least 1e-10 s (10 GHz), so that the samples of a step stay bounded by its length", |m: &M| m.Ts, |m, x| m.Ts = x)
+        real_param("Ts", d.Ts, "s", "sample period; a communication step must be a positive integer multiple of it; at least 1e-10 s (10 GHz), so that the samples of a step stay bounded by its length", |m: &M| m.p.Ts, |m, x| m.p.Ts = x)
             .bounds(Some(1e-10), None),
-        real_param("omega_n", 2.0 * std::f64::consts::PI * 1714.5, "rad/s", "natural frequency of the tilt mode (Table 3.3)", |m: &M| m.omega_n, |m, x| m.omega_n = x)
+        real_param("omega_n", d.omega_n, "rad/s", "natural frequency of the tilt mode (Table 3.3)", |m: &M| m.p.omega_n, |m, x| m.p.omega_n = x)
             .bounds(Some(0.0), None),
-        real_param("zeta", 0.005, "1", "damping ratio of the tilt mode (Table 3.3)", |m: &M| m.zeta, |m, x| m.zeta = x).bounds(Some(0.0), None),
-        real_param("b_c", 3782.5, "rad/(s2.V)", "input gain of the tilt mode (Table 3.3)", |m: &M| m.b_c, |m, x| m.b_c = x),
+        real_param("zeta", d.zeta, "1", "damping ratio of the tilt mode (Table 3.3)", |m: &M| m.p.zeta, |m, x| m.p.zeta = x).bounds(Some(0.0), None),
+        real_param("b_c", d.b_c, "rad/(s2.V)", "input gain of the tilt mode (Table 3.3)", |m: &M| m.p.b_c, |m, x| m.p.b_c = x),
     ];
-    channel_vars!(v, 0, "1A");
-    channel_vars!(v, 1, "1B");
-    channel_vars!(v, 2, "2A");
-    channel_vars!(v, 3, "2B");
+    channel_vars!(v, d, 0, "1A");
+    channel_vars!(v, d, 1, "1B");
+    channel_vars!(v, d, 2, "2A");
+    channel_vars!(v, d, 3, "2B");
     v.extend([
-        real_param("W", 2780e-6, "m", "total width across the rotors (Table A.2)", |m: &M| m.geometry.W, |m, x| m.geometry.W = x).bounds(Some(0.0), None),
-        real_param("S_A", 400e-6, "m", "width of the outer (large) stator electrodes (Table A.2)", |m: &M| m.geometry.S_A, |m, x| m.geometry.S_A = x).bounds(Some(0.0), None),
-        real_param("S_B", 320e-6, "m", "width of the inner (small) stator electrodes (Table A.2)", |m: &M| m.geometry.S_B, |m, x| m.geometry.S_B = x).bounds(Some(0.0), None),
-        real_param("D_W", 195e-6, "m", "distance between inner and outer stator (Table A.2)", |m: &M| m.geometry.D_W, |m, x| m.geometry.D_W = x).bounds(Some(0.0), None),
-        real_param("eps_r", 1.0, "1", "relative permittivity of the gap", |m: &M| m.geometry.eps_r, |m, x| m.geometry.eps_r = x).bounds(Some(0.0), None),
-        real_param("Q", 1e-2, "V2", "process noise variance on the drive input per sample (Eq. 49: Qd = Gamma*Q*Gamma')", |m: &M| m.Q, |m, x| m.Q = x)
+        real_param("W", d.geometry.W, "m", "total width across the rotors (Table A.2)", |m: &M| m.p.geometry.W, |m, x| m.p.geometry.W = x).bounds(Some(0.0), None),
+        real_param("S_A", d.geometry.S_A, "m", "width of the outer (large) stator electrodes (Table A.2)", |m: &M| m.p.geometry.S_A, |m, x| m.p.geometry.S_A = x).bounds(Some(0.0), None),
+        real_param("S_B", d.geometry.S_B, "m", "width of the inner (small) stator electrodes (Table A.2)", |m: &M| m.p.geometry.S_B, |m, x| m.p.geometry.S_B = x).bounds(Some(0.0), None),
+        real_param("D_W", d.geometry.D_W, "m", "distance between inner and outer stator (Table A.2)", |m: &M| m.p.geometry.D_W, |m, x| m.p.geometry.D_W = x).bounds(Some(0.0), None),
+        real_param("eps_r", d.geometry.eps_r, "1", "relative permittivity of the gap", |m: &M| m.p.geometry.eps_r, |m, x| m.p.geometry.eps_r = x).bounds(Some(0.0), None),
+        real_param("Q", d.Q, "V2", "process noise variance on the drive input per sample (Eq. 49: Qd = Gamma*Q*Gamma')", |m: &M| m.p.Q, |m, x| m.p.Q = x)
             .bounds(Some(0.0), None),
-        real_param("R", 1e-8, "V2", "measurement noise variance of each channel", |m: &M| m.R, |m, x| m.R = x).bounds(Some(0.0), None),
-        int_param("jacobian", 1, Some(1), Some(2), "measurement Jacobian: 1 pseudo-linear H = [0, h(theta)] (Eq. 50), 2 full", |m: &M| m.jacobian, |m, x| m.jacobian = x),
-        int_param("update_form", 1, Some(1), Some(2), "measurement update: 1 sequential scalar Joseph updates (default), 2 the joint update in information form (the same estimate to rounding, faster with several channels)", |m: &M| m.update_form, |m, x| m.update_form = x),
-        real_param("theta_init", 0.0, "rad", "a-priori angle at the start time", |m: &M| m.theta_init, |m, x| m.theta_init = x),
-        real_param("omega_init", 0.0, "rad/s", "a-priori angular velocity at the start time", |m: &M| m.omega_init, |m, x| m.omega_init = x),
-        real_param("P_theta_init", 9e-6, "rad2", "a-priori variance of the angle at the start time", |m: &M| m.P_theta_init, |m, x| m.P_theta_init = x)
-            .bounds(Some(0.0), None),
-        real_param("P_omega_init", 900.0, "rad2/s2", "a-priori variance of the angular velocity at the start time", |m: &M| m.P_omega_init, |m, x| m.P_omega_init = x)
-            .bounds(Some(0.0), None),
-        real_output("theta", "rad", "estimated tilt angle at t + h (a priori: all measurements up to t + h - Ts)", |m: &M| m.est.x[0]),
-        real_output("omega", "rad/s", "estimated angular velocity at t + h", |m: &M| m.est.x[1]),
-        real_output("P_theta", "rad2", "variance of the angle estimate", |m: &M| m.est.P[(0, 0)]),
-        real_output("P_omega", "rad2/s2", "variance of the angular-velocity estimate", |m: &M| m.est.P[(1, 1)]),
+        real_param("R", d.R, "V2", "measurement noise variance of each channel", |m: &M| m.p.R, |m, x| m.p.R = x).bounds(Some(0.0), None),
+        int_param("jacobian", d.jacobian, Some(1), Some(2), "measurement Jacobian: 1 pseudo-linear H = [0, h(theta)] (Eq. 50), 2 full", |m: &M| m.p.jacobian, |m, x| m.p.jacobian = x),
+        int_param("update_form", d.update_form, Some(1), Some(2), "measurement update: 1 sequential scalar Joseph updates (default), 2 the joint update in information form (the same estimate to rounding, faster with several channels)", |m: &M| m.p.update_form, |m, x| m.p.update_form = x),
+    ]);
+    v.extend(initial_state_rows(d.initial));
+    v.extend(estimate_rows("estimated tilt angle at t + h (a priori: all measurements up to t + h - Ts)"));
+    v.extend([
         real_output("nis", "1", "normalised innovation squared of the last update, summed over the fused channels", |m: &M| m.nis),
     ]);
     v
@@ -230,77 +249,47 @@ impl Model for StageEstimator {
     }
 
     fn new(_ctx: &Context) -> Result<Self, String> {
-        let mut m = StageEstimator {
-            u_drive: 0.0,
-            y: [0.0; 4],
-            Ts: 1.0 / 625e3,
-            omega_n: StageParams::default().omega_n,
-            zeta: 0.005,
-            b_c: 3782.5,
-            use_ch: [true; 4],
-            D_n: [19.2e-6; 4],
-            eta: [-2.40752e7; 4],
-            geometry: Geometry::default(),
-            Q: 1e-2,
-            R: 1e-8,
-            jacobian: 1,
-            update_form: 1,
-            theta_init: 0.0,
-            omega_init: 0.0,
-            P_theta_init: 9e-6,
-            P_omega_init: 900.0,
-            ekf: None,
-            est: Estimate::new(Vector2::zeros(), Matrix2::zeros()),
-            nis: 0.0,
-            nan_skipped: 0,
-        };
-        m.est = m.initial_estimate();
-        Ok(m)
+        let p = StageEstimatorParams::default();
+        Ok(StageEstimator { u_drive: 0.0, y: [0.0; 4], p, ekf: None, est: p.initial.estimate(), nis: 0.0, nan_skipped: 0 })
     }
 
     fn initialize(&mut self) -> Result<(), String> {
         self.validate()?;
-        let params = StageParams { omega_n: self.omega_n, zeta: self.zeta, b_c: self.b_c };
-        let model = StageModel::new(params, self.Ts, self.Q)?;
-        let jacobian = if self.jacobian == 2 { Jacobian::Full } else { Jacobian::PseudoLinear };
-        let form = if self.update_form == 2 { UpdateForm::Information } else { UpdateForm::SequentialJoseph };
-        let sensor = StageSensor::new(&self.geometry, self.use_ch, self.D_n, self.eta, self.R, jacobian)?.with_update_form(form);
+        let params = StageParams { omega_n: self.p.omega_n, zeta: self.p.zeta, b_c: self.p.b_c };
+        let model = StageModel::new(params, self.p.Ts, self.p.Q)?;
+        let jacobian = if self.p.jacobian == 2 { Jacobian::Full } else { Jacobian::PseudoLinear };
+        let form = if self.p.update_form == 2 { UpdateForm::Information } else { UpdateForm::SequentialJoseph };
+        let sensor = StageSensor::new(&self.p.geometry, self.p.use_ch, self.p.D_n, self.p.eta, self.p.R, jacobian)?.with_update_form(form);
         self.ekf = Some(StageEkf::new(model, sensor));
-        self.est = self.initial_estimate();
+        self.est = self.p.initial.estimate();
         self.nis = 0.0;
         self.nan_skipped = 0;
         Ok(())
     }
 
     fn sample_time(&self) -> Option<f64> {
-        Some(self.Ts)
+        Some(self.p.Ts)
     }
 
     fn do_step(&mut self, t: f64, h: f64, n_samples: u64) -> Result<(), String> {
         let ekf = self.ekf.as_ref().ok_or("the estimator is not initialised")?;
-        // work on a copy: a sample that fails refuses the step and changes nothing
-        let mut est = self.est;
-        let mut nis = self.nis;
-        let mut skipped = 0u64;
-        for k in 0..n_samples {
-            match ekf.step(&est, self.u_drive, &self.y) {
-                Ok((next, info)) => {
-                    est = next;
-                    nis = info.nis;
-                    skipped += info.skipped_nan as u64;
-                }
-                Err(e) => {
-                    return Err(format!(
-                        "EKF sample {} of {n_samples} at t = {:?} s (step from t = {t:?} s, h = {h:?} s): {e}; the step is refused, the estimate stays at t = {t:?} s",
-                        k + 1,
-                        t + k as f64 * self.Ts
-                    ))
-                }
-            }
-        }
-        self.est = est;
-        self.nis = nis;
-        self.nan_skipped += skipped;
+        // the EKF step is pure: a failed sample changes nothing (estimator::run_samples' rule)
+        let (u, y, ts) = (self.u_drive, self.y, self.p.Ts);
+        let mut backup = self.est;
+        let mut out = (self.nis, self.nan_skipped);
+        run_samples(&mut self.est, &mut backup, &mut out, n_samples, |est, out, k| {
+            let (next, info) = ekf.step(est, u, &y).map_err(|e| {
+                format!(
+                    "EKF sample {} of {n_samples} at t = {:?} s (step from t = {t:?} s, h = {h:?} s): {e}; the step is refused, the estimate stays at t = {t:?} s",
+                    k + 1,
+                    t + k as f64 * ts
+                )
+            })?;
+            *est = next;
+            *out = (info.nis, out.1 + info.skipped_nan as u64);
+            Ok(())
+        })?;
+        (self.nis, self.nan_skipped) = out;
         Ok(())
     }
 
@@ -314,7 +303,7 @@ impl Model for StageEstimator {
         self.est.check_restored("the estimate")?;
         finite("nis", self.nis)?;
         ensure(self.nis >= 0.0, || format!("nis = {:e} is negative", self.nis))?;
-        let samples = ((info.time - info.start) / self.Ts).round() + 1.0;
+        let samples = ((info.time - info.start) / self.p.Ts).round() + 1.0;
         ensure((self.nan_skipped as f64) <= samples, || {
             format!("{} NaN samples skipped in {samples} samples", self.nan_skipped)
         })
@@ -352,15 +341,15 @@ mod tests {
     fn initialize_names_bad_parameters() {
         type Case = (&'static str, fn(&mut M));
         let cases: [Case; 9] = [
-            ("Ts", |m| m.Ts = 0.0),
-            ("omega_n", |m| m.omega_n = 0.0),
-            ("use_1A", |m| m.use_ch = [false; 4]),
-            ("D_n_2A", |m| m.D_n[2] = 0.0),
-            ("eta_1B", |m| m.eta[1] = 0.0),
-            ("R", |m| m.R = 0.0),
-            ("P_omega_init", |m| m.P_omega_init = 0.0),
-            ("theta_init", |m| m.theta_init = 0.02),
-            ("W/2", |m| m.geometry.W = 1e-3),
+            ("Ts", |m| m.p.Ts = 0.0),
+            ("omega_n", |m| m.p.omega_n = 0.0),
+            ("use_1A", |m| m.p.use_ch = [false; 4]),
+            ("D_n_2A", |m| m.p.D_n[2] = 0.0),
+            ("eta_1B", |m| m.p.eta[1] = 0.0),
+            ("R", |m| m.p.R = 0.0),
+            ("P_omega_init", |m| m.p.initial.P_omega = 0.0),
+            ("theta_init", |m| m.p.initial.theta = 0.02),
+            ("W/2", |m| m.p.geometry.W = 1e-3),
         ];
         for (name, f) in cases {
             let mut m = StageEstimator::new(&ctx()).expect("new");
@@ -370,8 +359,8 @@ mod tests {
         }
         // a disabled channel's parameters do not matter
         let mut m = StageEstimator::new(&ctx()).expect("new");
-        m.use_ch[3] = false;
-        m.D_n[3] = 0.0;
+        m.p.use_ch[3] = false;
+        m.p.D_n[3] = 0.0;
         m.initialize().expect("valid");
     }
 
@@ -389,11 +378,11 @@ mod tests {
             want = ekf.step(&want, 0.8, &m.y).expect("step").0;
         }
         let mut a = m.clone();
-        a.do_step(0.0, 3.0 * a.Ts, 3).expect("step");
+        a.do_step(0.0, 3.0 * a.p.Ts, 3).expect("step");
         assert_eq!(a.est, want);
         let mut b = m.clone();
         for k in 0..3 {
-            b.do_step(k as f64 * b.Ts, b.Ts, 1).expect("step");
+            b.do_step(k as f64 * b.p.Ts, b.p.Ts, 1).expect("step");
         }
         assert_eq!(b.est, want);
         assert!(a.nis > 0.0 && a.nis.is_finite());
@@ -401,7 +390,7 @@ mod tests {
         let mut c = m.clone();
         c.est.x[0] = 0.02;
         let before = c.est;
-        let e = c.do_step(0.0, c.Ts, 1).expect_err("outside the sensor model");
+        let e = c.do_step(0.0, c.p.Ts, 1).expect_err("outside the sensor model");
         assert!(e.contains("sample 1 of 1") && e.contains("channel 2A"), "{e}"); // θ > 0 closes the gap at w_X > 0
         assert_eq!(c.est, before);
     }

@@ -51,212 +51,55 @@
 use serde::{Deserialize, Serialize};
 use std::sync::OnceLock;
 
-use nalgebra::{Matrix2, Vector2};
 
 use crate::estimation::dog::{DogConfig, DogDesign};
 use crate::estimation::hybrid_ekf::{
-    CombSensorModel, CrossingFusion, CrossingModel, Discretisation, Estimate, HybridEkf, ProcessModel, ScannerParams,
+    CombSensorModel, CrossingFusion, CrossingModel, Discretisation, HybridEkf, ProcessModel, ScannerParams,
     ThresholdModel,
 };
-use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Kind, Var, Variability};
+use super::estimator::{estimate_rows, initial_state_rows, Estimate, EstimatorFmu, InitialState};
+use fmu_export::vars::{bool_output, bool_param, int_output, int_param, real_input, real_output, real_param, Var};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
 use mems_core::state_check::{ensure, finite, same_time};
 use crate::sensing::comb::CombProfile;
 
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct ThresholdEstimator {
-    // inputs
-    v_drive: f64,
-    y_cap: f64,
-    // parameters
-    Ts: f64,
-    omega_n: f64,
-    zeta: f64,
-    J: f64,
-    cdr0: f64,
-    theta0_dr: f64,
-    profile: i32,
-    c0: f64,
-    theta0: f64,
-    cb: f64,
-    theta_th: f64,
-    n_g: f64,
-    n_theta: f64,
-    r_s: f64,
-    v_bias: f64,
-    R_cap: f64,
-    R_theta_th: f64,
-    Q_theta: f64,
-    Q_omega: f64,
-    dog_width: i32,
-    dog_sigma: f64,
-    dog_min_response: f64,
-    dog_look_behind: i32,
-    hybrid: bool,
-    discretisation: i32,
-    crossing_fusion: i32,
-    crossing_model: i32,
-    theta_init: f64,
-    omega_init: f64,
-    P_theta_init: f64,
-    P_omega_init: f64,
-    // derived at initialisation: the filter and its state
-    filter: Option<HybridEkf>,
-    start_time: Option<f64>,
-    // outputs
-    est: Estimate,
-    event: bool,
-    count: i32,
-    last_time: f64,
-    last_angle: f64,
-    response: f64,
+/// The parameters, with the documented start values (module doc; the variable table takes its
+/// start values from this `Default`, so they are written once).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ThresholdEstimatorParams {
+    pub Ts: f64,
+    pub omega_n: f64,
+    pub zeta: f64,
+    pub J: f64,
+    pub cdr0: f64,
+    pub theta0_dr: f64,
+    pub profile: i32,
+    pub c0: f64,
+    pub theta0: f64,
+    pub cb: f64,
+    pub theta_th: f64,
+    pub n_g: f64,
+    pub n_theta: f64,
+    pub r_s: f64,
+    pub v_bias: f64,
+    pub R_cap: f64,
+    pub R_theta_th: f64,
+    pub Q_theta: f64,
+    pub Q_omega: f64,
+    pub dog_width: i32,
+    pub dog_sigma: f64,
+    pub dog_min_response: f64,
+    pub dog_look_behind: i32,
+    pub hybrid: bool,
+    pub discretisation: i32,
+    pub crossing_fusion: i32,
+    pub crossing_model: i32,
+    pub initial: InitialState,
 }
 
-impl ThresholdEstimator {
-    fn initial_estimate(&self) -> Estimate {
-        Estimate::new(
-            Vector2::new(self.theta_init, self.omega_init),
-            Matrix2::new(self.P_theta_init, 0.0, 0.0, self.P_omega_init),
-        )
-    }
-
-    fn shape(&self) -> CombProfile {
-        if self.profile == 1 {
-            CombProfile::Gaussian { c0: self.c0, theta0: self.theta0, cb: self.cb, theta_th: self.theta_th }
-        } else {
-            CombProfile::Logistic {
-                n_g: self.n_g,
-                n_theta: self.n_theta,
-                theta_th: self.theta_th,
-                c0: self.c0,
-                cb: self.cb,
-                r_s: self.r_s,
-                v_bias: self.v_bias,
-            }
-        }
-    }
-
-    /// Builds the filter from the parameters; messages name the variable and its value.
-    fn build(&self) -> Result<HybridEkf, String> {
-        if !(self.Ts > 0.0) {
-            return Err(format!("Ts = {:e} s must be positive", self.Ts));
-        }
-        if !(self.P_theta_init > 0.0) {
-            return Err(format!("P_theta_init = {:e} rad2 must be positive", self.P_theta_init));
-        }
-        if !(self.P_omega_init > 0.0) {
-            return Err(format!("P_omega_init = {:e} rad2/s2 must be positive", self.P_omega_init));
-        }
-        if self.profile == 1 && !(self.theta0 > 0.0) {
-            return Err(format!("theta0 = {:e} rad must be positive (profile = 1, Gaussian)", self.theta0));
-        }
-        if self.profile == 2 && !(self.n_g * self.n_theta > 0.0) {
-            return Err(format!(
-                "N_g = {:e} V.s/rad and N_theta = {:e} /rad must have a positive product (profile = 2: the capacitance maximum at theta_th)",
-                self.n_g, self.n_theta
-            ));
-        }
-        if self.profile == 1 && !(self.c0 > 0.0) {
-            return Err(format!("C0 = {:e} F must be positive (profile = 1: the capacitance maximum at theta_th)", self.c0));
-        }
-        let params =
-            ScannerParams { omega_n: self.omega_n, zeta: self.zeta, J: self.J, cdr0: self.cdr0, theta0_dr: self.theta0_dr };
-        let scheme = if self.discretisation == 2 { Discretisation::ExactLinear } else { Discretisation::ForwardEuler };
-        let process = ProcessModel::new(params, self.Ts, self.Q_theta, self.Q_omega, scheme)?;
-        let sensor = CombSensorModel::new(self.shape(), self.r_s, self.v_bias, self.R_cap, self.R_theta_th)?;
-        let fusion = if self.crossing_fusion == 2 { CrossingFusion::SubSample } else { CrossingFusion::AtSample };
-        let crossing = if self.crossing_model == 2 { CrossingModel::PeakSlope } else { CrossingModel::Threshold };
-        let model = ThresholdModel::new(process, sensor, fusion).with_crossing(crossing);
-        let cfg = DogConfig {
-            look_behind: (self.dog_look_behind > 0).then_some(self.dog_look_behind as usize),
-            ..DogConfig::new(self.dog_width.max(0) as usize, self.dog_sigma, self.dog_min_response)
-        };
-        let design = DogDesign::new(&cfg)?;
-        HybridEkf::new(model, design, self.initial_estimate(), self.hybrid)
-    }
-}
-
-type M = ThresholdEstimator;
-
-fn vars() -> Vec<Var<M>> {
-    let pi2 = 2.0 * std::f64::consts::PI;
-    vec![
-        real_input("v_drive", 0.0, "V", "drive voltage, held over each sample", |m: &M| m.v_drive, |m, x| m.v_drive = x),
-        real_input("y_cap", 0.0, "V", "comb sensing voltage (transimpedance output)", |m: &M| m.y_cap, |m, x| m.y_cap = x),
-        real_param("Ts", 2e-6, "s", "sample period (500 kHz, Table 4.2); a communication step must be a positive integer multiple of it; at least 1e-10 s (10 GHz), so that the samples of a step stay bounded by its length", |m: &M| m.Ts, |m, x| m.Ts = x)
-            .bounds(Some(1e-10), None),
-        real_param("omega_n", pi2 * 624.6, "rad/s", "natural frequency of the tilt mode (identified from the ring-down, section 4.4.2)", |m: &M| m.omega_n, |m, x| m.omega_n = x)
-            .bounds(Some(0.0), None),
-        real_param("zeta", 0.0066, "1", "damping ratio of the tilt mode (section 4.4.2)", |m: &M| m.zeta, |m, x| m.zeta = x).bounds(Some(0.0), None),
-        real_param("J", 1e-12, "kg.m2", "moment of inertia (drive torque / J; SPEC 5.1 feasible point)", |m: &M| m.J, |m, x| m.J = x).bounds(Some(0.0), None),
-        real_param("Cdr0", 30e-12, "F", "peak of the Gaussian drive capacitance Cdr0*exp(-(theta/theta0_dr)^2) (Eq. 67)", |m: &M| m.cdr0, |m, x| m.cdr0 = x),
-        real_param("theta0_dr", 0.2, "rad", "angular width of the drive capacitance", |m: &M| m.theta0_dr, |m, x| m.theta0_dr = x)
-            .bounds(Some(1e-9), None),
-        int_param("profile", 1, Some(1), Some(2), "sensing capacitance profile: 1 Gaussian, 2 logistic gain (Eq. 74-75), as CombSensor", |m: &M| m.profile, |m, x| m.profile = x),
-        real_param("C0", 1e-12, "F", "peak sensing capacitance above Cb (Gaussian amplitude; logistic: C(theta_th) = C0 + Cb)", |m: &M| m.c0, |m, x| m.c0 = x),
-        real_param("theta0", 0.05, "rad", "Gaussian width of the sensing capacitance", |m: &M| m.theta0, |m, x| m.theta0 = x).bounds(Some(1e-9), None),
-        real_param("Cb", 5e-12, "F", "sensing capacitance bias", |m: &M| m.cb, |m, x| m.cb = x),
-        real_param("theta_th", 0.0037, "rad", "threshold angle: maximum of the sensing capacitance (section 4.4.2)", |m: &M| m.theta_th, |m, x| m.theta_th = x),
-        real_param("N_g", 3.4e-3, "V.s/rad", "logistic gain normalisation (profile = 2)", |m: &M| m.n_g, |m, x| m.n_g = x),
-        real_param("N_theta", 200.0, "1/rad", "logistic angle normalisation (profile = 2)", |m: &M| m.n_theta, |m, x| m.n_theta = x),
-        real_param("R_s", 10e6, "Ohm", "transimpedance feedback resistance (Table 4.2)", |m: &M| m.r_s, |m, x| m.r_s = x).bounds(Some(0.0), None),
-        real_param("V_bias", 10.0, "V", "sensing bias voltage (Table 4.2)", |m: &M| m.v_bias, |m, x| m.v_bias = x),
-        real_param("R_cap", 0.0435 * 0.0435, "V2", "variance of the y_cap noise (Table 4.2: sigma_n = 0.0435 V)", |m: &M| m.R_cap, |m, x| m.R_cap = x)
-            .bounds(Some(0.0), None),
-        real_param("R_theta_th", 1e-6, "rad2", "variance of the angle at a detected crossing (from detection-error statistics)", |m: &M| m.R_theta_th, |m, x| m.R_theta_th = x)
-            .bounds(Some(0.0), None),
-        real_param("Q_theta", 0.0, "rad2", "process noise variance of the angle per sample", |m: &M| m.Q_theta, |m, x| m.Q_theta = x).bounds(Some(0.0), None),
-        real_param("Q_omega", 1e-3, "rad2/s2", "process noise variance of the angular velocity per sample", |m: &M| m.Q_omega, |m, x| m.Q_omega = x)
-            .bounds(Some(0.0), None),
-        int_param("dog_width", 400, Some(4), Some(8192), "DOG filter width w [samples] (Table 4.2); detections are known w/2 samples late", |m: &M| m.dog_width, |m, x| m.dog_width = x),
-        real_param("dog_sigma", 15.0, "1", "standard deviation of the DOG filter [samples] (Table 4.2)", |m: &M| m.dog_sigma, |m, x| m.dog_sigma = x)
-            .bounds(Some(0.5), None),
-        real_param("dog_min_response", 1.4e-3, "V", "detection floor on the DOG response [V per sample]: local maxima at or below it are not crossings", |m: &M| m.dog_min_response, |m, x| m.dog_min_response = x),
-        int_param("dog_look_behind", 0, Some(0), Some(8192), "non-maximum suppression look-behind and refractory time [samples]; 0: dog_width/2", |m: &M| m.dog_look_behind, |m, x| m.dog_look_behind = x),
-        boolean("hybrid", Causality::Parameter, Variability::Fixed, true, "fuse the detected threshold crossings (false: the plain EKF on the same data)", |m: &M| m.hybrid, |m, x| m.hybrid = x),
-        int_param("discretisation", 1, Some(1), Some(2), "process discretisation: 1 forward Euler (Eq. 70), 2 exact exponential of the linear part", |m: &M| m.discretisation, |m, x| m.discretisation = x),
-        int_param("crossing_fusion", 1, Some(1), Some(2), "angle row of a crossing: 1 at its sample (Table 4.1), 2 with the sub-sample fraction (H = [1, frac*Ts])", |m: &M| m.crossing_fusion, |m, x| m.crossing_fusion = x),
-        int_param("crossing_model", 1, Some(1), Some(2), "angle a crossing measures: 1 theta_th (Table 4.1), 2 the angle of steepest rise of the noise-free y_cap at the a-priori amplitude", |m: &M| m.crossing_model, |m, x| m.crossing_model = x),
-        real_param("theta_init", 0.0, "rad", "a-priori angle at the start time", |m: &M| m.theta_init, |m, x| m.theta_init = x),
-        real_param("omega_init", 0.0, "rad/s", "a-priori angular velocity at the start time", |m: &M| m.omega_init, |m, x| m.omega_init = x),
-        real_param("P_theta_init", 1e-6, "rad2", "a-priori variance of the angle at the start time", |m: &M| m.P_theta_init, |m, x| m.P_theta_init = x)
-            .bounds(Some(0.0), None),
-        real_param("P_omega_init", 1.0, "rad2/s2", "a-priori variance of the angular velocity at the start time", |m: &M| m.P_omega_init, |m, x| m.P_omega_init = x)
-            .bounds(Some(0.0), None),
-        real_output("theta", "rad", "estimated tilt angle at t + h (a priori: all measurements up to t + h - Ts)", |m: &M| m.est.x[0]),
-        real_output("omega", "rad/s", "estimated angular velocity at t + h", |m: &M| m.est.x[1]),
-        real_output("P_theta", "rad2", "variance of the angle estimate", |m: &M| m.est.P[(0, 0)]),
-        real_output("P_omega", "rad2/s2", "variance of the angular-velocity estimate", |m: &M| m.est.P[(1, 1)]),
-        boolean("threshold_event", Causality::Output, Variability::Discrete, false, "the detector reported a crossing in the last step (fused if hybrid)", |m: &M| m.event, |_, _| {}),
-        Var {
-            name: "threshold_count",
-            description: "crossings reported by the detector so far",
-            causality: Causality::Output,
-            variability: Variability::Discrete,
-            kind: Kind::Integer { start: 0, min: None, max: None, get: |m: &M| m.count, set: |_, _| {} },
-        },
-        real_output("threshold_time", "s", "sub-sample instant of the last reported crossing (-1 before the first)", |m: &M| m.last_time),
-        real_output("threshold_angle", "rad", "angle the last crossing was fused as (theta_th or the peak-slope angle)", |m: &M| m.last_angle),
-        real_output("dog_response", "V", "latest DOG response [V per sample] (0 until the kernel has filled)", |m: &M| m.response),
-    ]
-}
-
-impl Model for ThresholdEstimator {
-    const MODEL_IDENTIFIER: &'static str = "ThresholdEstimator";
-    const DESCRIPTION: &'static str =
-        "Case B motion estimator: causal derivative-of-Gaussian threshold-crossing detector and hybrid EKF (Table 4.1) with late crossings fused at their instant";
-    const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
-        Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 2e-6 });
-
-    fn variables() -> &'static [Var<Self>] {
-        static VARS: OnceLock<Vec<Var<ThresholdEstimator>>> = OnceLock::new();
-        VARS.get_or_init(vars)
-    }
-
-    fn new(_ctx: &Context) -> Result<Self, String> {
-        let mut m = ThresholdEstimator {
-            v_drive: 0.0,
-            y_cap: 0.0,
+impl Default for ThresholdEstimatorParams {
+    fn default() -> Self {
+        ThresholdEstimatorParams {
             Ts: 2e-6,
             omega_n: 2.0 * std::f64::consts::PI * 624.6,
             zeta: 0.0066,
@@ -284,27 +127,180 @@ impl Model for ThresholdEstimator {
             discretisation: 1,
             crossing_fusion: 1,
             crossing_model: 1,
-            theta_init: 0.0,
-            omega_init: 0.0,
-            P_theta_init: 1e-6,
-            P_omega_init: 1.0,
+            initial: InitialState { theta: 0.0, omega: 0.0, P_theta: 1e-6, P_omega: 1.0 },
+        }
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ThresholdEstimator {
+    // inputs
+    v_drive: f64,
+    y_cap: f64,
+    p: ThresholdEstimatorParams,
+    // derived at initialisation: the filter and its state
+    filter: Option<HybridEkf>,
+    start_time: Option<f64>,
+    // outputs
+    est: Estimate,
+    event: bool,
+    count: i32,
+    last_time: f64,
+    last_angle: f64,
+    response: f64,
+}
+
+impl EstimatorFmu for ThresholdEstimator {
+    fn initial(&self) -> &InitialState {
+        &self.p.initial
+    }
+    fn initial_mut(&mut self) -> &mut InitialState {
+        &mut self.p.initial
+    }
+    fn estimate(&self) -> &Estimate {
+        &self.est
+    }
+}
+
+impl ThresholdEstimator {
+    fn shape(&self) -> CombProfile {
+        if self.p.profile == 1 {
+            CombProfile::Gaussian { c0: self.p.c0, theta0: self.p.theta0, cb: self.p.cb, theta_th: self.p.theta_th }
+        } else {
+            CombProfile::Logistic {
+                n_g: self.p.n_g,
+                n_theta: self.p.n_theta,
+                theta_th: self.p.theta_th,
+                c0: self.p.c0,
+                cb: self.p.cb,
+                r_s: self.p.r_s,
+                v_bias: self.p.v_bias,
+            }
+        }
+    }
+
+    /// Builds the filter from the parameters; messages name the variable and its value.
+    fn build(&self) -> Result<HybridEkf, String> {
+        if !(self.p.Ts > 0.0) {
+            return Err(format!("Ts = {:e} s must be positive", self.p.Ts));
+        }
+        self.p.initial.validate()?;
+        if self.p.profile == 1 && !(self.p.theta0 > 0.0) {
+            return Err(format!("theta0 = {:e} rad must be positive (profile = 1, Gaussian)", self.p.theta0));
+        }
+        if self.p.profile == 2 && !(self.p.n_g * self.p.n_theta > 0.0) {
+            return Err(format!(
+                "N_g = {:e} V.s/rad and N_theta = {:e} /rad must have a positive product (profile = 2: the capacitance maximum at theta_th)",
+                self.p.n_g, self.p.n_theta
+            ));
+        }
+        if self.p.profile == 1 && !(self.p.c0 > 0.0) {
+            return Err(format!("C0 = {:e} F must be positive (profile = 1: the capacitance maximum at theta_th)", self.p.c0));
+        }
+        let params =
+            ScannerParams { omega_n: self.p.omega_n, zeta: self.p.zeta, J: self.p.J, cdr0: self.p.cdr0, theta0_dr: self.p.theta0_dr };
+        let scheme = if self.p.discretisation == 2 { Discretisation::ExactLinear } else { Discretisation::ForwardEuler };
+        let process = ProcessModel::new(params, self.p.Ts, self.p.Q_theta, self.p.Q_omega, scheme)?;
+        let sensor = CombSensorModel::new(self.shape(), self.p.r_s, self.p.v_bias, self.p.R_cap, self.p.R_theta_th)?;
+        let fusion = if self.p.crossing_fusion == 2 { CrossingFusion::SubSample } else { CrossingFusion::AtSample };
+        let crossing = if self.p.crossing_model == 2 { CrossingModel::PeakSlope } else { CrossingModel::Threshold };
+        let model = ThresholdModel::new(process, sensor, fusion).with_crossing(crossing);
+        let cfg = DogConfig {
+            look_behind: (self.p.dog_look_behind > 0).then_some(self.p.dog_look_behind as usize),
+            ..DogConfig::new(self.p.dog_width.max(0) as usize, self.p.dog_sigma, self.p.dog_min_response)
+        };
+        let design = DogDesign::new(&cfg)?;
+        HybridEkf::new(model, design, self.p.initial.estimate(), self.p.hybrid)
+    }
+}
+
+type M = ThresholdEstimator;
+
+fn vars() -> Vec<Var<M>> {
+    let d = ThresholdEstimatorParams::default();
+    let mut v = vec![
+        real_input("v_drive", 0.0, "V", "drive voltage, held over each sample", |m: &M| m.v_drive, |m, x| m.v_drive = x),
+        real_input("y_cap", 0.0, "V", "comb sensing voltage (transimpedance output)", |m: &M| m.y_cap, |m, x| m.y_cap = x),
+        real_param("Ts", d.Ts, "s", "sample period (500 kHz, Table 4.2); a communication step must be a positive integer multiple of it; at least 1e-10 s (10 GHz), so that the samples of a step stay bounded by its length", |m: &M| m.p.Ts, |m, x| m.p.Ts = x)
+            .bounds(Some(1e-10), None),
+        real_param("omega_n", d.omega_n, "rad/s", "natural frequency of the tilt mode (identified from the ring-down, section 4.4.2)", |m: &M| m.p.omega_n, |m, x| m.p.omega_n = x)
+            .bounds(Some(0.0), None),
+        real_param("zeta", d.zeta, "1", "damping ratio of the tilt mode (section 4.4.2)", |m: &M| m.p.zeta, |m, x| m.p.zeta = x).bounds(Some(0.0), None),
+        real_param("J", d.J, "kg.m2", "moment of inertia (drive torque / J; SPEC 5.1 feasible point)", |m: &M| m.p.J, |m, x| m.p.J = x).bounds(Some(0.0), None),
+        real_param("Cdr0", d.cdr0, "F", "peak of the Gaussian drive capacitance Cdr0*exp(-(theta/theta0_dr)^2) (Eq. 67)", |m: &M| m.p.cdr0, |m, x| m.p.cdr0 = x),
+        real_param("theta0_dr", d.theta0_dr, "rad", "angular width of the drive capacitance", |m: &M| m.p.theta0_dr, |m, x| m.p.theta0_dr = x)
+            .bounds(Some(1e-9), None),
+        int_param("profile", d.profile, Some(1), Some(2), "sensing capacitance profile: 1 Gaussian, 2 logistic gain (Eq. 74-75), as CombSensor", |m: &M| m.p.profile, |m, x| m.p.profile = x),
+        real_param("C0", d.c0, "F", "peak sensing capacitance above Cb (Gaussian amplitude; logistic: C(theta_th) = C0 + Cb)", |m: &M| m.p.c0, |m, x| m.p.c0 = x),
+        real_param("theta0", d.theta0, "rad", "Gaussian width of the sensing capacitance", |m: &M| m.p.theta0, |m, x| m.p.theta0 = x).bounds(Some(1e-9), None),
+        real_param("Cb", d.cb, "F", "sensing capacitance bias", |m: &M| m.p.cb, |m, x| m.p.cb = x),
+        real_param("theta_th", d.theta_th, "rad", "threshold angle: maximum of the sensing capacitance (section 4.4.2)", |m: &M| m.p.theta_th, |m, x| m.p.theta_th = x),
+        real_param("N_g", d.n_g, "V.s/rad", "logistic gain normalisation (profile = 2)", |m: &M| m.p.n_g, |m, x| m.p.n_g = x),
+        real_param("N_theta", d.n_theta, "1/rad", "logistic angle normalisation (profile = 2)", |m: &M| m.p.n_theta, |m, x| m.p.n_theta = x),
+        real_param("R_s", d.r_s, "Ohm", "transimpedance feedback resistance (Table 4.2)", |m: &M| m.p.r_s, |m, x| m.p.r_s = x).bounds(Some(0.0), None),
+        real_param("V_bias", d.v_bias, "V", "sensing bias voltage (Table 4.2)", |m: &M| m.p.v_bias, |m, x| m.p.v_bias = x),
+        real_param("R_cap", d.R_cap, "V2", "variance of the y_cap noise (Table 4.2: sigma_n = 0.0435 V)", |m: &M| m.p.R_cap, |m, x| m.p.R_cap = x)
+            .bounds(Some(0.0), None),
+        real_param("R_theta_th", d.R_theta_th, "rad2", "variance of the angle at a detected crossing (from detection-error statistics)", |m: &M| m.p.R_theta_th, |m, x| m.p.R_theta_th = x)
+            .bounds(Some(0.0), None),
+        real_param("Q_theta", d.Q_theta, "rad2", "process noise variance of the angle per sample", |m: &M| m.p.Q_theta, |m, x| m.p.Q_theta = x).bounds(Some(0.0), None),
+        real_param("Q_omega", d.Q_omega, "rad2/s2", "process noise variance of the angular velocity per sample", |m: &M| m.p.Q_omega, |m, x| m.p.Q_omega = x)
+            .bounds(Some(0.0), None),
+        int_param("dog_width", d.dog_width, Some(4), Some(8192), "DOG filter width w [samples] (Table 4.2); detections are known w/2 samples late", |m: &M| m.p.dog_width, |m, x| m.p.dog_width = x),
+        real_param("dog_sigma", d.dog_sigma, "1", "standard deviation of the DOG filter [samples] (Table 4.2)", |m: &M| m.p.dog_sigma, |m, x| m.p.dog_sigma = x)
+            .bounds(Some(0.5), None),
+        real_param("dog_min_response", d.dog_min_response, "V", "detection floor on the DOG response [V per sample]: local maxima at or below it are not crossings", |m: &M| m.p.dog_min_response, |m, x| m.p.dog_min_response = x),
+        int_param("dog_look_behind", d.dog_look_behind, Some(0), Some(8192), "non-maximum suppression look-behind and refractory time [samples]; 0: dog_width/2", |m: &M| m.p.dog_look_behind, |m, x| m.p.dog_look_behind = x),
+        bool_param("hybrid", d.hybrid, "fuse the detected threshold crossings (false: the plain EKF on the same data)", |m: &M| m.p.hybrid, |m, x| m.p.hybrid = x),
+        int_param("discretisation", d.discretisation, Some(1), Some(2), "process discretisation: 1 forward Euler (Eq. 70), 2 exact exponential of the linear part", |m: &M| m.p.discretisation, |m, x| m.p.discretisation = x),
+        int_param("crossing_fusion", d.crossing_fusion, Some(1), Some(2), "angle row of a crossing: 1 at its sample (Table 4.1), 2 with the sub-sample fraction (H = [1, frac*Ts])", |m: &M| m.p.crossing_fusion, |m, x| m.p.crossing_fusion = x),
+        int_param("crossing_model", d.crossing_model, Some(1), Some(2), "angle a crossing measures: 1 theta_th (Table 4.1), 2 the angle of steepest rise of the noise-free y_cap at the a-priori amplitude", |m: &M| m.p.crossing_model, |m, x| m.p.crossing_model = x),
+    ];
+    v.extend(initial_state_rows(d.initial));
+    v.extend(estimate_rows("estimated tilt angle at t + h (a priori: all measurements up to t + h - Ts)"));
+    v.extend([
+        bool_output("threshold_event", "the detector reported a crossing in the last step (fused if hybrid)", |m: &M| m.event),
+        int_output("threshold_count", "crossings reported by the detector so far", |m: &M| m.count),
+        real_output("threshold_time", "s", "sub-sample instant of the last reported crossing (-1 before the first)", |m: &M| m.last_time),
+        real_output("threshold_angle", "rad", "angle the last crossing was fused as (theta_th or the peak-slope angle)", |m: &M| m.last_angle),
+        real_output("dog_response", "V", "latest DOG response [V per sample] (0 until the kernel has filled)", |m: &M| m.response),
+    ]);
+    v
+}
+
+impl Model for ThresholdEstimator {
+    const MODEL_IDENTIFIER: &'static str = "ThresholdEstimator";
+    const DESCRIPTION: &'static str =
+        "Case B motion estimator: causal derivative-of-Gaussian threshold-crossing detector and hybrid EKF (Table 4.1) with late crossings fused at their instant";
+    const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
+        Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 2e-6 });
+
+    fn variables() -> &'static [Var<Self>] {
+        static VARS: OnceLock<Vec<Var<ThresholdEstimator>>> = OnceLock::new();
+        VARS.get_or_init(vars)
+    }
+
+    fn new(_ctx: &Context) -> Result<Self, String> {
+        let p = ThresholdEstimatorParams::default();
+        Ok(ThresholdEstimator {
+            v_drive: 0.0,
+            y_cap: 0.0,
+            p,
             filter: None,
             start_time: None,
-            est: Estimate::new(Vector2::zeros(), Matrix2::zeros()),
+            est: p.initial.estimate(),
             event: false,
             count: 0,
             last_time: -1.0,
             last_angle: 0.0,
             response: 0.0,
-        };
-        m.est = m.initial_estimate();
-        Ok(m)
+        })
     }
 
     fn initialize(&mut self) -> Result<(), String> {
         let f = self.build()?;
         self.filter = Some(f);
-        self.est = self.initial_estimate();
+        self.est = self.p.initial.estimate();
         self.start_time = None;
         self.event = false;
         self.count = 0;
@@ -315,12 +311,12 @@ impl Model for ThresholdEstimator {
     }
 
     fn sample_time(&self) -> Option<f64> {
-        Some(self.Ts)
+        Some(self.p.Ts)
     }
 
     fn do_step(&mut self, t: f64, h: f64, n_samples: u64) -> Result<(), String> {
         let f = self.filter.as_mut().ok_or("the estimator is not initialised")?;
-        let t0 = *self.start_time.get_or_insert(t - f.counters().samples as f64 * self.Ts);
+        let t0 = *self.start_time.get_or_insert(t - f.counters().samples as f64 * self.p.Ts);
         let mut event = false;
         for k in 0..n_samples {
             match f.step(self.v_drive, self.y_cap) {
@@ -329,7 +325,7 @@ impl Model for ThresholdEstimator {
                     if let Some(d) = o.detection {
                         event = true;
                         self.count = self.count.saturating_add(1);
-                        self.last_time = t0 + d.time_index() * self.Ts;
+                        self.last_time = t0 + d.time_index() * self.p.Ts;
                         let at = f.history_prior(d.index).map(|e| e.x).unwrap_or(o.posterior.x);
                         self.last_angle = f.model().crossing_angle(&at);
                     }
@@ -338,7 +334,7 @@ impl Model for ThresholdEstimator {
                     return Err(format!(
                         "hybrid EKF sample {} of {n_samples} at t = {:?} s (step from t = {t:?} s, h = {h:?} s): {e}; the filter is stopped until fmi2Reset",
                         k + 1,
-                        t + k as f64 * self.Ts
+                        t + k as f64 * self.p.Ts
                     ))
                 }
             }
@@ -362,7 +358,7 @@ impl Model for ThresholdEstimator {
         };
         f.check_restored(f0).map_err(|e| format!("filter: {e}"))?;
         let (c, det, faulted) = (f.counters(), f.detector(), f.fault().is_some());
-        let ts = self.Ts;
+        let ts = self.p.Ts;
         // time: the layer's clock is start + Σh with |h − n·Ts| ≤ 1e-9·h per step
         let scale = 2.0 * (info.time - info.start).abs() + info.start.abs() + ts;
         let t0 = match self.start_time {
@@ -467,19 +463,19 @@ mod tests {
     fn initialize_names_bad_parameters() {
         type Case = (&'static str, fn(&mut M));
         let cases: [Case; 8] = [
-            ("Ts", |m| m.Ts = 0.0),
-            ("omega_n", |m| m.omega_n = 0.0),
-            ("J", |m| m.J = 0.0),
-            ("R_cap", |m| m.R_cap = 0.0),
-            ("R_theta_th", |m| m.R_theta_th = 0.0),
+            ("Ts", |m| m.p.Ts = 0.0),
+            ("omega_n", |m| m.p.omega_n = 0.0),
+            ("J", |m| m.p.J = 0.0),
+            ("R_cap", |m| m.p.R_cap = 0.0),
+            ("R_theta_th", |m| m.p.R_theta_th = 0.0),
             ("dog_sigma", |m| {
-                m.dog_width = 20;
-                m.dog_sigma = 15.0
+                m.p.dog_width = 20;
+                m.p.dog_sigma = 15.0
             }),
-            ("P_theta_init", |m| m.P_theta_init = 0.0),
+            ("P_theta_init", |m| m.p.initial.P_theta = 0.0),
             ("N_theta", |m| {
-                m.profile = 2;
-                m.n_theta = 0.0
+                m.p.profile = 2;
+                m.p.n_theta = 0.0
             }),
         ];
         for (name, f) in cases {
@@ -494,15 +490,15 @@ mod tests {
     #[test]
     fn steps_follow_the_core_filter() {
         let mut m = ThresholdEstimator::new(&ctx()).expect("new");
-        m.c0 = 10e-12;
-        m.theta0 = 0.1;
-        m.theta_init = 0.0;
-        m.omega_init = 500.0;
+        m.p.c0 = 10e-12;
+        m.p.theta0 = 0.1;
+        m.p.initial.theta = 0.0;
+        m.p.initial.omega = 500.0;
         m.initialize().expect("init");
         let mut core = m.build().expect("core");
         let mut a = m.clone();
         a.y_cap = 0.3;
-        a.do_step(0.0, 3.0 * a.Ts, 3).expect("step");
+        a.do_step(0.0, 3.0 * a.p.Ts, 3).expect("step");
         let mut want = None;
         for _ in 0..3 {
             want = Some(core.step(0.0, 0.3).expect("core step").prior_next);
@@ -511,7 +507,7 @@ mod tests {
         let mut b = m.clone();
         b.y_cap = 0.3;
         for k in 0..3 {
-            b.do_step(k as f64 * b.Ts, b.Ts, 1).expect("step");
+            b.do_step(k as f64 * b.p.Ts, b.p.Ts, 1).expect("step");
         }
         assert_eq!(a.est, b.est);
         assert!(!a.event && a.count == 0 && a.last_time == -1.0);
@@ -555,10 +551,10 @@ mod tests {
         let mut last = None;
         for crossing in [2, 1] {
             let mut m = ThresholdEstimator::new(&ctx()).expect("new");
-            (m.c0, m.theta0, m.theta_init, m.omega_init) = (10e-12, 0.1, th[0], om[0]);
-            (m.crossing_model, m.crossing_fusion) = (crossing, crossing);
+            (m.p.c0, m.p.theta0, m.p.initial.theta, m.p.initial.omega) = (10e-12, 0.1, th[0], om[0]);
+            (m.p.crossing_model, m.p.crossing_fusion) = (crossing, crossing);
             m.initialize().expect("init");
-            let ts = m.Ts;
+            let ts = m.p.Ts;
             let (mut k, mut i) = (0, 0);
             while k < y.len() {
                 let t = start + k as f64 * ts;
@@ -581,9 +577,9 @@ mod tests {
         }
         // a latched numerical failure is kept, and refuses the next step alike
         let mut p = ThresholdEstimator::new(&ctx()).expect("new");
-        p.R_cap = 1e-300;
+        p.p.R_cap = 1e-300;
         p.initialize().expect("init");
-        let ts = p.Ts;
+        let ts = p.p.Ts;
         p.y_cap = 0.0;
         p.do_step(start, 3.0 * ts, 3).expect("fine");
         p.y_cap = f64::MAX;
@@ -604,11 +600,11 @@ mod tests {
             ("start_time = ", |m| m.start_time = Some(0.3)),
             ("theta, omega", |m| m.est.x[0] += 1e-9),
             ("threshold_count = ", |m| m.count += 1),
-            ("threshold_time = ", |m| m.last_time += 2.0 * m.Ts),
+            ("threshold_time = ", |m| m.last_time += 2.0 * m.p.Ts),
             ("threshold_angle = ", |m| m.last_angle *= 1.0 + 1e-12),
             ("dog_response = ", |m| m.response += 1e-3),
-            ("filter: model", |m| m.filter = Some(ThresholdEstimator { Q_omega: 2.0 * m.Q_omega, ..m.clone() }.build().expect("other"))),
-            ("filter: detector: design", |m| m.filter = Some(ThresholdEstimator { dog_min_response: 1.0, ..m.clone() }.build().expect("other"))),
+            ("filter: model", |m| m.filter = Some(ThresholdEstimator { p: ThresholdEstimatorParams { Q_omega: 2.0 * m.p.Q_omega, ..m.p }, ..m.clone() }.build().expect("other"))),
+            ("filter: detector: design", |m| m.filter = Some(ThresholdEstimator { p: ThresholdEstimatorParams { dog_min_response: 1.0, ..m.p }, ..m.clone() }.build().expect("other"))),
         ];
         for (what, forge) in cases {
             let mut f = m.clone();
@@ -633,20 +629,20 @@ mod tests {
     fn states_of_other_designs_are_accepted() {
         type Setup = fn(&mut M);
         let setups: [Setup; 6] = [
-            |m| (m.dog_width, m.dog_sigma) = (6, 0.5),
-            |m| (m.dog_width, m.dog_sigma, m.dog_min_response) = (8192, 150.0, 1e-5),
-            |m| (m.dog_width, m.dog_sigma, m.dog_look_behind, m.dog_min_response) = (80, 15.0, 1, 0.0),
-            |m| (m.dog_width, m.dog_sigma, m.hybrid, m.discretisation) = (100, 7.3, false, 2),
-            |m| (m.profile, m.crossing_model, m.dog_width, m.dog_sigma) = (2, 2, 40, 1.5),
-            |m| (m.dog_width, m.dog_sigma) = (200, 8.0),
+            |m| (m.p.dog_width, m.p.dog_sigma) = (6, 0.5),
+            |m| (m.p.dog_width, m.p.dog_sigma, m.p.dog_min_response) = (8192, 150.0, 1e-5),
+            |m| (m.p.dog_width, m.p.dog_sigma, m.p.dog_look_behind, m.p.dog_min_response) = (80, 15.0, 1, 0.0),
+            |m| (m.p.dog_width, m.p.dog_sigma, m.p.hybrid, m.p.discretisation) = (100, 7.3, false, 2),
+            |m| (m.p.profile, m.p.crossing_model, m.p.dog_width, m.p.dog_sigma) = (2, 2, 40, 1.5),
+            |m| (m.p.dog_width, m.p.dog_sigma) = (200, 8.0),
         ];
         let mut rng = mems_core::noise::Rng::new(17);
         for (case, setup) in setups.iter().enumerate() {
             let mut m = ThresholdEstimator::new(&ctx()).expect("new");
-            (m.c0, m.theta0, m.omega_init) = (10e-12, 0.1, 500.0);
+            (m.p.c0, m.p.theta0, m.p.initial.omega) = (10e-12, 0.1, 500.0);
             setup(&mut m);
             m.initialize().unwrap_or_else(|e| panic!("case {case}: {e}"));
-            let (ts, start) = (m.Ts, -1.0);
+            let (ts, start) = (m.p.Ts, -1.0);
             let mut k = 0u64;
             for step in 0..300 {
                 let n = 1 + (rng.next_u64() % if case == 1 { 800 } else { 40 }) * (rng.next_u64() % 2);

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
-use fmu_export::vars::{int_param, real_input, real_output, real_param, Causality, Kind, Var, Variability};
+use fmu_export::vars::{int_param, real_input, real_output, real_param, string_param, Var};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
 
 use super::slot::SimSlot;
@@ -80,13 +80,8 @@ fn vars() -> Vec<Var<MicroScannerPlant>> {
             .bounds(Some(-1e4), Some(1e4)),
         real_input("dv_drive", 0.0, "V/s", "rate of the drive voltage over the step (first-order hold; 0 holds v_drive)", |m: &M| m.dv_drive, |m, x| m.dv_drive = x)
             .bounds(Some(-1e12), Some(1e12)),
-        Var {
-            name: "model",
-            description: "device folder under resources/ (the MJCF): scanner_ch4 (case B) or scanner_ch5 (case C)",
-            causality: Causality::Parameter,
-            variability: Variability::Fixed,
-            kind: Kind::String { start: "scanner_ch4", get: |m: &M| m.model.as_str(), set: |m, s| m.model = s.to_owned() },
-        },
+        string_param("model", "scanner_ch4", "device folder under resources/ (the MJCF): scanner_ch4 (case B) or scanner_ch5 (case C)",
+                     |m: &M| m.model.as_str(), |m, s| m.model = s.to_owned()),
         real_param("theta_start", 0.0, "rad", "initial tilt angle", |m: &M| m.theta_start, |m, x| m.theta_start = x)
             .bounds(Some(-1.0), Some(1.0)),
         real_param("omega_start", 0.0, "rad/s", "initial angular velocity", |m: &M| m.omega_start, |m, x| m.omega_start = x)

@@ -1,0 +1,160 @@
+//! What the three estimator FMUs (`StageEstimator`, `ThresholdEstimator`, `ScannerEstimator`)
+//! share, written once: the rows of the a-priori state and of the estimate they output, and the
+//! one sample loop with its one rule for a failed sample.
+//!
+//! **The rule.** A communication step of n samples either takes all n or changes nothing: an
+//! `Err` leaves the model as it was (the [`fmu_export::Model`] contract), whatever sample fails.
+//! A core's single sample is transactional by itself ([`SampledCore`]: it computes, then
+//! commits), so a one-sample step (h = Ts, the co-simulations' case) needs no copy; a step of
+//! several samples first copies the core into a backup of the same sizes (no allocation) and
+//! restores it if a later sample fails. The FMU's outputs of the step (`O`, plain values) are
+//! restored alike.
+use mems_core::state_check::ensure;
+use nalgebra::{Matrix2, Vector2};
+use serde::{Deserialize, Serialize};
+
+use crate::estimation::StateAndCovariance;
+use fmu_export::vars::{real_output, real_param, Var};
+
+/// A two-state estimate: angle \[rad\] and angular velocity \[rad/s\] with their covariance.
+pub type Estimate = StateAndCovariance<2>;
+
+/// The a-priori state at the start time: the rows `theta_init`, `omega_init`, `P_theta_init`,
+/// `P_omega_init` (uncorrelated).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct InitialState {
+    pub theta: f64,
+    pub omega: f64,
+    pub P_theta: f64,
+    pub P_omega: f64,
+}
+
+impl InitialState {
+    pub fn estimate(&self) -> Estimate {
+        Estimate::new(Vector2::new(self.theta, self.omega), Matrix2::new(self.P_theta, 0.0, 0.0, self.P_omega))
+    }
+
+    /// Both variances positive; the message names the variable and its value.
+    pub fn validate(&self) -> Result<(), String> {
+        ensure(self.P_theta > 0.0, || format!("P_theta_init = {:e} rad2 must be positive", self.P_theta))?;
+        ensure(self.P_omega > 0.0, || format!("P_omega_init = {:e} rad2/s2 must be positive", self.P_omega))
+    }
+}
+
+/// An estimator FMU, as the shared rows see it.
+pub trait EstimatorFmu: 'static {
+    fn initial(&self) -> &InitialState;
+    fn initial_mut(&mut self) -> &mut InitialState;
+    /// The estimate the outputs `theta`, `omega`, `P_theta`, `P_omega` show (at t + h).
+    fn estimate(&self) -> &Estimate;
+}
+
+/// `theta_init`, `omega_init`, `P_theta_init`, `P_omega_init`, with start values `d`.
+pub fn initial_state_rows<M: EstimatorFmu>(d: InitialState) -> [Var<M>; 4] {
+    [
+        real_param("theta_init", d.theta, "rad", "a-priori angle at the start time", |m: &M| m.initial().theta, |m, x| m.initial_mut().theta = x),
+        real_param("omega_init", d.omega, "rad/s", "a-priori angular velocity at the start time", |m: &M| m.initial().omega, |m, x| m.initial_mut().omega = x),
+        real_param("P_theta_init", d.P_theta, "rad2", "a-priori variance of the angle at the start time", |m: &M| m.initial().P_theta, |m, x| m.initial_mut().P_theta = x)
+            .bounds(Some(0.0), None),
+        real_param("P_omega_init", d.P_omega, "rad2/s2", "a-priori variance of the angular velocity at the start time", |m: &M| m.initial().P_omega, |m, x| m.initial_mut().P_omega = x)
+            .bounds(Some(0.0), None),
+    ]
+}
+
+/// `theta`, `omega`, `P_theta`, `P_omega`: the estimate at t + h (`theta` described by `what`).
+pub fn estimate_rows<M: EstimatorFmu>(what: &'static str) -> [Var<M>; 4] {
+    [
+        real_output("theta", "rad", what, |m: &M| m.estimate().x[0]),
+        real_output("omega", "rad/s", "estimated angular velocity at t + h", |m: &M| m.estimate().x[1]),
+        real_output("P_theta", "rad2", "variance of the angle estimate", |m: &M| m.estimate().P[(0, 0)]),
+        real_output("P_omega", "rad2/s2", "variance of the angular-velocity estimate", |m: &M| m.estimate().P[(1, 1)]),
+    ]
+}
+
+/// A core stepped one sample at a time whose sample, when it fails, leaves it as it was.
+pub trait SampledCore {
+    /// Becomes a copy of `src` (a core of the same parameters) without allocating.
+    fn copy_from(&mut self, src: &Self);
+}
+
+impl SampledCore for Estimate {
+    fn copy_from(&mut self, src: &Self) {
+        *self = *src;
+    }
+}
+
+/// The one sample loop (see the module doc for its rule): `sample(core, out, k)` takes sample
+/// k of `n`; on an `Err` at any sample, `core` and `out` are as they were before the step.
+pub fn run_samples<C: SampledCore, O: Copy>(
+    core: &mut C,
+    backup: &mut C,
+    out: &mut O,
+    n: u64,
+    mut sample: impl FnMut(&mut C, &mut O, u64) -> Result<(), String>,
+) -> Result<(), String> {
+    if n > 1 {
+        backup.copy_from(core);
+    }
+    let saved = *out;
+    for k in 0..n {
+        if let Err(e) = sample(core, out, k) {
+            if k > 0 {
+                core.copy_from(backup);
+            }
+            *out = saved;
+            return Err(e);
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A core that counts samples and fails at a given one (without changing, as the contract
+    /// asks).
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct Counter(u64);
+    impl SampledCore for Counter {
+        fn copy_from(&mut self, src: &Self) {
+            *self = *src;
+        }
+    }
+
+    #[test]
+    fn a_failed_sample_leaves_core_and_outputs_as_they_were() {
+        for n in [1u64, 2, 5] {
+            for fail_at in 0..n {
+                let (mut core, mut backup, mut out) = (Counter(10), Counter(0), 0.5f64);
+                let r = run_samples(&mut core, &mut backup, &mut out, n, |c, o, k| {
+                    if k == fail_at {
+                        return Err(format!("sample {k}"));
+                    }
+                    c.0 += 1;
+                    *o += 1.0;
+                    Ok(())
+                });
+                assert_eq!(r, Err(format!("sample {fail_at}")));
+                assert_eq!((core, out), (Counter(10), 0.5), "n {n}, failing at {fail_at}");
+            }
+            let (mut core, mut backup, mut out) = (Counter(10), Counter(0), 0.0f64);
+            run_samples(&mut core, &mut backup, &mut out, n, |c, o, _| {
+                c.0 += 1;
+                *o += 1.0;
+                Ok(())
+            })
+            .expect("no failure");
+            assert_eq!((core, out), (Counter(10 + n), n as f64));
+        }
+    }
+
+    #[test]
+    fn the_initial_state_names_a_bad_variance() {
+        let s = InitialState { theta: 0.0, omega: 0.0, P_theta: 0.0, P_omega: 1.0 };
+        assert!(s.validate().expect_err("P_theta").contains("P_theta_init"));
+        let s = InitialState { P_theta: 1.0, P_omega: -1.0, ..s };
+        assert!(s.validate().expect_err("P_omega").contains("P_omega_init"));
+        assert_eq!(InitialState { P_omega: 2.0, ..s }.estimate().P, Matrix2::new(1.0, 0.0, 0.0, 2.0));
+    }
+}
