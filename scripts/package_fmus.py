@@ -1,14 +1,15 @@
 """Zips staged FMU folders (from `fmu-tool stage`) into <out>/<Id>.fmu, with their documentation.
 
-usage: package_fmus.py <staging dir> <out dir> [--readme README.md]
+usage: package_fmus.py <staging dir> <out dir>
 Each archive holds modelDescription.xml, binaries/linux64/<Id>.so, whatever the staging folder
-has besides (resources/) and documentation/index.html, generated here - never hand-written -
-from two sources of truth: the README's section of the FMU (`### <Id> (...)`: purpose,
-equations, parameters and their sources) and the model description (itself generated from the
-FMU's variable table): identification, capabilities, default experiment and the table of every
-variable (name, causality, variability, type, unit, start, min/max, description). An FMU without
-a README section is an error. Timestamps are fixed so that the same inputs give byte-identical
-archives (a second set-up run changes nothing).
+has besides (resources/, documentation/description.md) and documentation/index.html, generated
+here - never hand-written - from two sources of truth: the FMU's documentation file beside its
+code (staged as documentation/description.md by `fmu-tool stage`, first line `# <Id> (<role>)`:
+purpose, equations, parameters and their sources) and the model description (itself generated
+from the FMU's variable table): identification, capabilities, default experiment and the table of
+every variable (name, causality, variability, type, unit, start, min/max, description). An FMU
+without its documentation is an error. Timestamps are fixed so that the same inputs give
+byte-identical archives (a second set-up run changes nothing).
 """
 import html
 import os
@@ -44,18 +45,19 @@ def pack(src: str, dst: str) -> None:
 
 # ---- documentation/index.html ------------------------------------------------------------
 
-def readme_section(readme: str, ident: str) -> tuple[str, str]:
-    """(title, markdown) of the section `### <ident> (...)`, up to the next heading of level
-    2 or 3."""
-    m = re.search(r'^### ' + re.escape(ident) + r'(\s.*)?$', readme, flags=re.M)
+def description(src: str, ident: str) -> tuple[str, str]:
+    """(title, markdown) of the staged documentation file of the FMU in `src`."""
+    path = os.path.join(src, 'documentation', 'description.md')
+    if not os.path.isfile(path):
+        raise SystemExit(f'package_fmus: {ident} has no documentation/description.md: every FMU needs '
+                         f'its documentation file beside its code (purpose, equations, parameters and '
+                         f'their sources; Model::DOCUMENTATION); it becomes its documentation/index.html')
+    with open(path, encoding='utf-8') as fh:
+        text = fh.read()
+    m = re.match(r'# (' + re.escape(ident) + r'(?:\s.*)?)\n', text)
     if not m:
-        raise SystemExit(f'package_fmus: README.md has no section "### {ident} (...)": every FMU '
-                         f'needs one (purpose, equations, parameters and their sources); it becomes '
-                         f'the FMU\'s documentation/index.html')
-    rest = readme[m.end():]
-    nxt = [x.start() for x in (re.search(r'^## ', rest, flags=re.M), re.search(r'^### ', rest, flags=re.M)) if x]
-    body = rest[:min(nxt)] if nxt else rest
-    return m.group(0)[4:].strip(), body.strip('\n')
+        raise SystemExit(f'package_fmus: {path} must start with "# {ident} (<role>)"')
+    return m.group(1).strip(), text[m.end():].strip('\n')
 
 
 def _inline(text: str) -> str:
@@ -131,17 +133,17 @@ td,th{border:1px solid #ccc;padding:.15em .4em;vertical-align:top;font-size:.9em
 td.n{font-family:monospace;white-space:nowrap}"""
 
 
-def documentation(md_xml: bytes, readme: str, resource_docs=()) -> str:
+def documentation(md_xml: bytes, src: str, resource_docs=()) -> str:
     root = ET.fromstring(md_xml)
     cs = root.find('CoSimulation')
     ident = cs.get('modelIdentifier')
-    title, body = readme_section(readme, ident)
+    title, body = description(src, ident)
     h = ['<!DOCTYPE html>', '<html lang="en"><head><meta charset="utf-8">',
          f'<title>{html.escape(ident)} - FMU documentation</title><style>{CSS}</style></head><body>',
          f'<h1>{html.escape(title)}</h1>',
          f'<p>{html.escape(root.get("description") or "")}</p>',
          '<h2>Purpose, equations, parameters and their sources</h2>',
-         '<p><em>From the section of this FMU in the project README.</em></p>',
+         '<p><em>From the documentation file beside this FMU\'s code.</em></p>',
          markdown_to_html(body),
          '<h2>Identification and capabilities</h2><table>']
     facts = [('fmiVersion', root.get('fmiVersion')), ('modelName', root.get('modelName')),
@@ -176,13 +178,13 @@ def documentation(md_xml: bytes, readme: str, resource_docs=()) -> str:
     return '\n'.join(h) + '\n'
 
 
-def write_documentation(src: str, readme: str) -> str:
+def write_documentation(src: str) -> str:
     # the device READMEs a plant FMU carries with its MJCF (equations, parameters, provenance)
     res = os.path.join(src, 'resources')
     docs = sorted(os.path.relpath(os.path.join(r, f), src).replace(os.sep, '/')
                   for r, _, fs in os.walk(res) for f in fs if f.lower() == 'readme.md')
     with open(os.path.join(src, 'modelDescription.xml'), 'rb') as fh:
-        doc = documentation(fh.read(), readme, docs)
+        doc = documentation(fh.read(), src, docs)
     os.makedirs(os.path.join(src, 'documentation'), exist_ok=True)
     path = os.path.join(src, 'documentation', 'index.html')
     with open(path, 'w', encoding='utf-8') as fh:
@@ -192,22 +194,15 @@ def write_documentation(src: str, readme: str) -> str:
 
 def main() -> int:
     args = sys.argv[1:]
-    readme_path = os.path.join(ROOT, 'README.md')
-    if '--readme' in args:
-        i = args.index('--readme')
-        readme_path = args[i + 1]
-        del args[i:i + 2]
     if len(args) != 2:
         print(__doc__)
         return 2
     staging, out = args
-    with open(readme_path, encoding='utf-8') as fh:
-        readme = fh.read()
     os.makedirs(out, exist_ok=True)
     for ident in sorted(os.listdir(staging)):
         src = os.path.join(staging, ident)
         if os.path.isfile(os.path.join(src, 'modelDescription.xml')):
-            write_documentation(src, readme)
+            write_documentation(src)
             pack(src, os.path.join(out, ident + '.fmu'))
             print(f'packaged {os.path.join(out, ident + ".fmu")}')
     return 0

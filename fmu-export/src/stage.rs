@@ -1,7 +1,8 @@
 //! FMU folders for packaging: `<out>/<Id>/modelDescription.xml` (generated from the variable
 //! table), `binaries/<platform>/<Id>.so` (the shared object that exports the registry) with the
-//! libraries it loads from its `$ORIGIN`, and `resources/` with the folders the model reads at
-//! run time. The zip and the documentation are `scripts/package_fmus.py`'s.
+//! libraries it loads from its `$ORIGIN`, `resources/` with the folders the model reads at run
+//! time, and `documentation/description.md` (the FMU's documentation file). The zip and the
+//! HTML page are `scripts/package_fmus.py`'s.
 use std::path::{Path, PathBuf};
 
 use crate::Entry;
@@ -43,6 +44,8 @@ pub fn stage(entry: &Entry, out: &Path, contents: &Contents) -> Result<PathBuf, 
     std::fs::create_dir_all(&bin).map_err(|e| format!("{}: {e}", bin.display()))?;
     std::fs::create_dir_all(root.join("resources")).map_err(|e| format!("{}: {e}", root.display()))?;
     std::fs::write(root.join("modelDescription.xml"), (entry.model_description)()).map_err(|e| e.to_string())?;
+    std::fs::create_dir_all(root.join("documentation")).map_err(|e| format!("{}: {e}", root.display()))?;
+    std::fs::write(root.join("documentation").join("description.md"), entry.documentation).map_err(|e| e.to_string())?;
     let so = bin.join(format!("{}.so", entry.id));
     std::fs::copy(&contents.library, &so).map_err(|e| format!("{} -> {}: {e}", contents.library.display(), so.display()))?;
     for lib in &contents.bundled {

@@ -115,6 +115,7 @@ impl Model for AmdmCircuit {
     const MODEL_IDENTIFIER: &'static str = "AmdmCircuit";
     const DESCRIPTION: &'static str =
         "Case C sensing circuit: AM/DM chain (carrier on the drive electrodes, TIA with parasitic capacitance, high-pass, square-law detector, low-pass) integrated at f_internal";
+    const DOCUMENTATION: &'static str = include_str!("amdm_circuit.md");
     const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
         Some(DefaultExperiment { start_time: 0.0, stop_time: 1e-3, step_size: 1e-7 });
 

@@ -92,6 +92,7 @@ impl Model for CombSensor {
     const MODEL_IDENTIFIER: &'static str = "CombSensor";
     const DESCRIPTION: &'static str =
         "Case B sensing circuit: comb-finger capacitance with a maximum at the threshold angle (Gaussian or logistic-gain profile), DC transimpedance readout, feedthrough and seeded noise";
+    const DOCUMENTATION: &'static str = include_str!("comb_sensor.md");
     const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
         Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 2e-6 });
 

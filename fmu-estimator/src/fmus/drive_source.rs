@@ -149,6 +149,7 @@ impl Model for DriveSource {
     const MODEL_IDENTIFIER: &'static str = "DriveSource";
     const DESCRIPTION: &'static str =
         "Drive voltage source of the coupled systems: sine or linear frequency sweep with an optional cut-off, and its time derivative";
+    const DOCUMENTATION: &'static str = include_str!("drive_source.md");
     const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
         Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 1.6e-6 });
 

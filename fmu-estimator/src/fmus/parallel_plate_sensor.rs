@@ -131,6 +131,7 @@ impl Model for ParallelPlateSensor {
     const MODEL_IDENTIFIER: &'static str = "ParallelPlateSensor";
     const DESCRIPTION: &'static str =
         "Case A sensing circuit: rotational parallel-plate capacitors (4 channels, single or dual axis) with DC transimpedance readout, feedthrough, temperature-dependent gap and seeded noise";
+    const DOCUMENTATION: &'static str = include_str!("parallel_plate_sensor.md");
     const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
         Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 1.6e-6 });
 

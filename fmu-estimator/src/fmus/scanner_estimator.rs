@@ -242,6 +242,7 @@ impl Model for ScannerEstimator {
     const MODEL_IDENTIFIER: &'static str = "ScannerEstimator";
     const DESCRIPTION: &'static str =
         "Case C motion estimator: EKF or UKF of the shared-electrode scanner (Euler parametric-resonance model, lumped AMDM measurement with calibrated delay, guarded covariance) with causal per-period amplitude and phase";
+    const DOCUMENTATION: &'static str = include_str!("scanner_estimator.md");
     const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
         Some(DefaultExperiment { start_time: 0.0, stop_time: 1e-3, step_size: 1e-7 });
 

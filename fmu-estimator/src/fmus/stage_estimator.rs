@@ -240,6 +240,7 @@ impl Model for StageEstimator {
     const MODEL_IDENTIFIER: &'static str = "StageEstimator";
     const DESCRIPTION: &'static str =
         "Case A motion estimator: EKF of the micro-stage tilt (exact ZOH linear 2nd-order model, state-dependent capacitive measurement gain, 1 to 4 channels, pseudo-linear or full Jacobian, Joseph form)";
+    const DOCUMENTATION: &'static str = include_str!("stage_estimator.md");
     const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
         Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 1.6e-6 });
 

@@ -272,6 +272,7 @@ impl Model for ThresholdEstimator {
     const MODEL_IDENTIFIER: &'static str = "ThresholdEstimator";
     const DESCRIPTION: &'static str =
         "Case B motion estimator: causal derivative-of-Gaussian threshold-crossing detector and hybrid EKF (Table 4.1) with late crossings fused at their instant";
+    const DOCUMENTATION: &'static str = include_str!("threshold_estimator.md");
     const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
         Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 2e-6 });
 

@@ -22,6 +22,8 @@ pub struct Entry {
     pub guid: fn() -> String,
     pub create: fn(&Context) -> Result<Box<dyn Slave>, String>,
     pub model_description: fn() -> String,
+    /// [`super::Model::DOCUMENTATION`].
+    pub documentation: &'static str,
 }
 
 impl Entry {
@@ -31,6 +33,7 @@ impl Entry {
             guid: super::md::guid::<M>,
             create: super::model::Adapter::<M>::create,
             model_description: super::md::model_description::<M>,
+            documentation: M::DOCUMENTATION,
         }
     }
 }

@@ -58,6 +58,10 @@ pub trait Model: Clone + Send + Serialize + DeserializeOwned + 'static {
     const MODEL_IDENTIFIER: &'static str;
     /// One-line description for the model description.
     const DESCRIPTION: &'static str;
+    /// The FMU's documentation (Markdown: purpose, equations, parameters and their sources),
+    /// kept in a file beside its code (`include_str!("<file>.md")`); packaging makes it the
+    /// FMU's `documentation/index.html`. Its first line is `# <Id> (<role>)`.
+    const DOCUMENTATION: &'static str;
     /// The suggested experiment.
     const DEFAULT_EXPERIMENT: Option<DefaultExperiment> = None;
 

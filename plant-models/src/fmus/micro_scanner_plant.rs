@@ -106,6 +106,7 @@ impl Model for MicroScannerPlant {
     const MODEL_IDENTIFIER: &'static str = "MicroScannerPlant";
     const DESCRIPTION: &'static str =
         "Cases B and C plant: electrostatic parametric micro-scanner in MuJoCo (MJCF in resources/) with the comb torque 1/2 dC/dtheta V^2 applied between mj_step1 and mj_step2";
+    const DOCUMENTATION: &'static str = include_str!("micro_scanner_plant.md");
     const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
         Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 2e-6 });
 

@@ -132,6 +132,7 @@ impl Model for PiezoStagePlant {
     const MODEL_IDENTIFIER: &'static str = "PiezoStagePlant";
     const DESCRIPTION: &'static str =
         "Case A plant: 6-DOF piezo micro-stage in MuJoCo (MJCF in resources/) with PZT drive forces applied between mj_step1 and mj_step2, off-axis coupling and compensation, and the on-stage MEMS gyroscope with its error model";
+    const DOCUMENTATION: &'static str = include_str!("piezo_stage_plant.md");
     const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
         Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 1.6e-6 });
 
