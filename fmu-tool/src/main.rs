@@ -7,6 +7,7 @@
 //!                                    write <out>/<Id>/{modelDescription.xml, binaries/linux64/
 //!                                    <Id>.so (+ libmujoco for the plants), resources/<device>/}
 //! fmu-tool list                      print "<Id> <GUID> <crate>" per FMU
+//! fmu-tool devices                   print "<Id> <device>" per MJCF device folder an FMU carries
 //! fmu-tool amdm-lumped [c_lo c_hi f_dr [name=value ...]]
 //!                                    the AMDM chain's lumped model (a_cir, b_cir, delay) as JSON,
 //!                                    for the default components or overrides (f_hp=..., C_p=...)
@@ -17,7 +18,7 @@ use std::process::ExitCode;
 use fmu_export::fmi2::md::write_descriptions;
 use fmu_tool::{all, contents, REGISTRIES};
 
-const USAGE: &str = "usage: fmu-tool md <dir> | stage <out> --libdir <dir> [--mjcf <dir>] [--libmujoco <file>] [--only <crate>] | list | amdm-lumped [...]";
+const USAGE: &str = "usage: fmu-tool md <dir> | stage <out> --libdir <dir> [--mjcf <dir>] [--libmujoco <file>] [--only <crate>] | list | devices | amdm-lumped [...]";
 
 fn stage(args: &[&str]) -> Result<(), String> {
     let (out, rest) = args.split_first().ok_or(USAGE)?;
@@ -66,6 +67,14 @@ fn run() -> Result<(), String> {
         ["list"] => {
             for (reg, e) in all() {
                 println!("{} {} {}", e.id, (e.guid)(), reg.crate_name);
+            }
+            Ok(())
+        }
+        ["devices"] => {
+            for (reg, e) in all() {
+                for d in (reg.devices)(e.id) {
+                    println!("{} {d}", e.id);
+                }
             }
             Ok(())
         }

@@ -79,7 +79,7 @@ fn guarded<R>(f: impl FnOnce() -> R) -> Result<R, String> {
 
 /// The instance behind a handle, or None for null and foreign pointers.
 unsafe fn instance<'a>(c: fmi2Component) -> Option<&'a mut Instance> {
-    if c.is_null() || (c as usize) % std::mem::align_of::<Instance>() != 0 {
+    if c.is_null() || !(c as usize).is_multiple_of(std::mem::align_of::<Instance>()) {
         return None;
     }
     // SAFETY: non-null, aligned handles are ours from fmi2Instantiate (the standard forbids
@@ -167,6 +167,8 @@ pub unsafe fn fmi2GetVersion() -> *const c_char {
     VERSION.as_ptr() as *const c_char
 }
 
+// the seven arguments of the standard's fmi2Instantiate, plus the registry
+#[allow(clippy::too_many_arguments)]
 pub unsafe fn fmi2Instantiate(
     registry: &[Entry],
     instance_name: fmi2String,
@@ -488,7 +490,7 @@ pub unsafe fn fmi2SetString(c: fmi2Component, vr: *const fmi2ValueReference, nvr
 // ---- FMU state ---------------------------------------------------------------------------
 
 unsafe fn saved<'a>(p: fmi2FMUstate) -> Option<&'a mut SavedState> {
-    if p.is_null() || (p as usize) % std::mem::align_of::<SavedState>() != 0 {
+    if p.is_null() || !(p as usize).is_multiple_of(std::mem::align_of::<SavedState>()) {
         return None;
     }
     let s = unsafe { &mut *(p as *mut SavedState) };

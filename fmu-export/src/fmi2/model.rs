@@ -142,9 +142,12 @@ pub struct Adapter<M: Model> {
     pristine: M,
     map: VrMap,
     hash: u64,
-    /// (name, getter) of every Real output, for the finiteness check after each step
-    outputs: Vec<(&'static str, fn(&M) -> f64)>,
+    /// every Real output, for the finiteness check after each step
+    outputs: Vec<RealOutput<M>>,
 }
+
+/// (name, getter) of a Real output.
+type RealOutput<M> = (&'static str, fn(&M) -> f64);
 
 impl<M: Model> Adapter<M> {
     pub fn create(ctx: &Context) -> Result<Box<dyn Slave>, String> {

@@ -135,6 +135,8 @@ impl<M> Var<M> {
 
 /// Builders that keep variable tables short and readable. The accessors are non-capturing
 /// closures, e.g. `real_param("D_n", 19.2e-6, "m", "nominal gap", |m| m.p.d_n, |m, v| m.p.d_n = v)`.
+/// (`real` takes every attribute of a Real row: the others are its short forms.)
+#[allow(clippy::too_many_arguments)]
 pub fn real<M>(
     name: &'static str,
     causality: Causality,
