@@ -12,7 +12,7 @@ dissertation's Table 3.3 values, as the note says):
   runner jacobi    cosim-runner --master jacobi (fmpy.ssp's algorithm)
   runner plant     the same package reduced to drive + plant: what the plant alone costs, so
                    the rest (circuit, estimator, the master) is the difference
-  fmpy master      case A only: python/memscosim/case_a_cosim.run, the project's fmpy master
+  fmpy master      case A only: memscosim.case_a.cosim.run, the project's fmpy master
   fmpy.ssp         fmpy.ssp.simulate_ssp on the package (wall time of the call)
 Checks, at the benchmark's length, that runner spec == fmpy master (case A) and runner jacobi ==
 fmpy.ssp, bit for bit, on every recorded column; exit status 1 otherwise. The ratios are printed,
@@ -36,7 +36,8 @@ sys.path.insert(0, str(ROOT / 'python'))
 from fmpy.ssp import simulation as fmpy_ssp  # noqa: E402
 from fmpy.ssp.ssd import read_ssv  # noqa: E402
 
-from memscosim import RESULTS, case_a_cosim as cc, runner, ssp  # noqa: E402
+from memscosim import RESULTS, runner, ssp  # noqa: E402
+from memscosim.case_a import cosim as cc  # noqa: E402
 
 fmpy_ssp.set_value = ssp.fmpy_set_value  # Strings and Boolean literals (memscosim.ssp)
 

@@ -7,7 +7,7 @@ wall times, the speed-up, and whether every result equals the serial one.
 import argparse
 import time
 
-from memscosim import case_a_sensitivity as S
+from memscosim.case_a import sensitivity as S
 from memscosim.sweeps import run_sweep
 
 

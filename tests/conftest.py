@@ -118,9 +118,9 @@ def instances():
 @pytest.fixture(scope="session")
 def case_a_identified():
     """`case_a_identified(T)` -> (parameters, report) of case A's identification at temperature T
-    (memscosim.case_a_ident.identify, ~35 s), run once per session and temperature and shared by
+    (memscosim.case_a.ident.identify, ~35 s), run once per session and temperature and shared by
     the case A test modules (it also writes build/results/case_a_params_<T>.json)."""
-    from memscosim.case_a_ident import identify
+    from memscosim.case_a.ident import identify
     cache = {}
 
     def get(T):

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from memscosim import RESULTS
-from memscosim import amdm
+from memscosim.case_c import amdm
 
 H = 1e-7
 FS = 1 / H

@@ -1,5 +1,5 @@
 """Case A in-situ gyro calibration against the MuJoCo stage (SPEC §4.4; issue 5;
-python/memscosim/case_a_calib.py) at 22.9 and 35.7 C, the coupled PiezoStagePlant ->
+python/memscosim/case_a/calib.py) at 22.9 and 35.7 C, the coupled PiezoStagePlant ->
 ParallelPlateSensor -> StageEstimator chain through fmpy.
 
 Per temperature: the estimator is identified at that temperature from its own training records
@@ -10,7 +10,7 @@ pair, zero-input record); then, on the test seeds,
   - three calibration trials at 1700 Hz, 1.0 / 1.15 / 1.3 V, 160 ms each (bias on/off pair):
     peak-to-peak with +-15-sample averaging, least-squares scale factor and bias of the on-stage
     gyro (gyro_y) by the stage's estimate and by the corrected LDV (Table 3.6).
-Noise levels (documented in case_a_ident): sensor 1e-4 V per channel and sample, feedthrough
+Noise levels (documented in case_a.ident): sensor 1e-4 V per channel and sample, feedthrough
 k_ft 2e-8 s, LDV 0.02 rad/s + 0.15 rad/s bias + 6.9 us delay, gyro 0.1 dps + 16-bit quantisation.
 
 Asserted (the issue's thresholds, ours, not the dissertation's): |alpha - 1| <= 1e-3; the RMS over
@@ -27,8 +27,8 @@ import math
 import numpy as np
 import pytest
 
-from memscosim.case_a_calib import DISSERTATION, calibrate, format_calibration
-from memscosim.case_a_ident import CH, TRUE_FOR_REPORT, evaluate, load_params
+from memscosim.case_a.calib import DISSERTATION, calibrate, format_calibration
+from memscosim.case_a.ident import CH, TRUE_FOR_REPORT, evaluate, load_params
 
 SF_TRUE = {22.9: 1.0, 35.7: 1.0 * (1 - 4.2414e-3 * 12.8)}  # README gyro table, for the assertions only
 AMPS = (1.0, 1.15, 1.3)

@@ -1,4 +1,4 @@
-"""Case A estimator variants on the same data (issue 5; python/memscosim/case_a_compare.py): the
+"""Case A estimator variants on the same data (issue 5; python/memscosim/case_a/compare.py): the
 pseudo-linear and the full measurement Jacobian, and 1, 2 and 4 channels, through the
 StageEstimator FMU on one 80 ms test record (1.2 V, 1700 Hz, noise seeds of the test set) with the
 parameters identified at 22.9 C (the session's identification, shared with test_case_a_ident).
@@ -14,8 +14,8 @@ pseudo-linear H = [0, h] leaves to the process model. (Our prior guess, that bot
 """
 import pytest
 
-from memscosim.case_a_compare import compare, format_rows
-from memscosim.case_a_ident import load_params
+from memscosim.case_a.compare import compare, format_rows
+from memscosim.case_a.ident import load_params
 
 
 @pytest.fixture(scope='module')

@@ -22,7 +22,7 @@ import numpy as np
 import scipy.linalg as sl
 
 from memscosim import fmu_path
-from memscosim.case_a_cosim import CH, TS, run, sine_drive
+from memscosim.case_a.cosim import CH, TS, run, sine_drive
 from memscosim.slave import Slave
 
 Q, SIGMA_Y = 1e-2, 1e-4

@@ -1,10 +1,10 @@
-"""Case A identification from simulated experiments (SPEC §4.6; python/memscosim/case_a_ident.py).
+"""Case A identification from simulated experiments (SPEC §4.6; python/memscosim/case_a/ident.py).
 
 One run of the whole procedure at 22.9 C (the session's case_a_identified fixture, ~70 s): zero-input
 record (R, LDV bias), a 1700 Hz / 1.2 V bias on/off pair of 400 ms records (feedthrough
 cancellation, LDV delay, D_n and eta by waveform least squares, Q by covariance matching on its
 first 100 ms), a ring-down whose frequency places the stepped sine
-(1711-1719 Hz here, 0.8 V; circle fit). Noise levels (our documented choices, case_a_ident docstring): sensor 1e-4 V,
+(1711-1719 Hz here, 0.8 V; circle fit). Noise levels (our documented choices, case_a.ident docstring): sensor 1e-4 V,
 feedthrough k_ft 2e-8 s, LDV 0.02 rad/s + 0.15 rad/s bias + 6.9 us delay. Nothing of the plant's
 true parameters enters the procedure; they are printed beside the identified values.
 
@@ -33,7 +33,7 @@ import math
 import numpy as np
 import pytest
 
-from memscosim.case_a_ident import (CH, TRUE_FOR_REPORT, circle_fit, evaluate, identify,
+from memscosim.case_a.ident import (CH, TRUE_FOR_REPORT, circle_fit, evaluate, identify,
                                     load_params, true_dn)
 
 

@@ -1,6 +1,6 @@
 """Case A with every instrument noise doubled (issue 5): sensor 2e-4 V, LDV 0.04 rad/s (the gyro's
 own noise is the plant's and stays). Identification, test record and calibration at 22.9 C exactly as
-test_case_a_calib does them, with case_a_ident's `noise = 2`; the figures are printed beside the
+test_case_a_calib does them, with case_a.ident's `noise = 2`; the figures are printed beside the
 nominal-noise ones (the session's identification) so the degradation reads directly.
 
 Asserted (loose, what doubling must not break): the estimate still tracks (omega RMSE < 1 % of the
@@ -10,8 +10,8 @@ printed, not asserted (one temperature, three trials). ~100 s.
 """
 import pytest
 
-from memscosim.case_a_calib import calibrate
-from memscosim.case_a_ident import evaluate, identify, load_params
+from memscosim.case_a.calib import calibrate
+from memscosim.case_a.ident import evaluate, identify, load_params
 
 AMPS = (1.0, 1.15, 1.3)
 

@@ -1,6 +1,6 @@
 """The estimator is not told the plant's parameters (issue 5): a device whose flexures are 2 %
 stiffer (PiezoStagePlant `stiffness_scale` = 1.02, its tilt mode at 1714.5*sqrt(1.02) =
-1731.56 Hz) is identified from its own simulated experiments (case_a_ident.identify with a 100 ms
+1731.56 Hz) is identified from its own simulated experiments (case_a.ident.identify with a 100 ms
 bias on/off pair: the ring-down finds the resonance, the stepped sine goes there, the circle and
 output-error fits give omega_n), and the estimator
 with those parameters is run on a test record of that device (other noise seeds).
@@ -16,8 +16,8 @@ import math
 
 import pytest
 
-from memscosim.case_a_cosim import NOMINAL_ESTIMATOR
-from memscosim.case_a_ident import evaluate, identify
+from memscosim.case_a.cosim import NOMINAL_ESTIMATOR
+from memscosim.case_a.ident import evaluate, identify
 
 SCALE = 1.02
 WN_TRUE = 2 * math.pi * 1714.5 * math.sqrt(SCALE)   # for the assertion only

@@ -1,12 +1,12 @@
 """Case B end to end through fmpy: MicroScannerPlant (scanner_ch4, MuJoCo) -> CombSensor ->
 ThresholdEstimator (hybrid = false: EKF; hybrid = true: HYB), with the estimator's parameters
-identified from simulated experiments (memscosim.case_b_ident), never read from the plant.
+identified from simulated experiments (memscosim.case_b.ident), never read from the plant.
 
 What this test runs (CI size, about a minute): the 1600 -> 1258 Hz sweep and hold once (its end
 state cached in build/results as a serialised FMU state), a zero-input record, 2 training trials
 for the identification, and 2 test trials of 80 ms after the cut (the full 4 segments). One test
 trial runs the estimators inside the chain and is checked bit-for-bit against the replay of its
-recorded inputs, which the other trial uses. The main report (`memscosim.case_b_report`,
+recorded inputs, which the other trial uses. The main report (`memscosim.case_b.report`,
 `./run report`) runs 3 training and all 10 test trials, the variants (exact discretisation,
 Eq. 70 literal, Table 4.1 literal) and the parametric studies.
 
@@ -19,9 +19,9 @@ import math
 import numpy as np
 import pytest
 
-from memscosim import case_b_cosim as C
-from memscosim import case_b_ident as I
-from memscosim import case_b_report as R
+from memscosim.case_b import cosim as C
+from memscosim.case_b import ident as I
+from memscosim.case_b import report as R
 
 pytestmark = pytest.mark.filterwarnings('ignore::RuntimeWarning')
 

@@ -2,13 +2,13 @@
 AmdmCircuit -> ScannerEstimator (EKF and UKF in the loop), with the parameters identified from
 simulated experiments.
 
-What this test runs (CI size, `case_c_report` with quick=True, about 2 min on 2 cores): the 65 ms
+What this test runs (CI size, `case_c.report` with quick=True, about 2 min on 2 cores): the 65 ms
 climb to the locked resonance (once per plant seed and carrier), an 8 ms ring-down under the
 23.76 V DC bias, a 1 ms zero-motion record, a 2.3 ms training sweep and a 3.3 ms test sweep from
 31.10 kHz at 2.5 Hz/ms (the first 3.3 ms of the report's 20 ms sweep through the band), scored over
 its last 2.5 ms (39 motion periods); the studies with the sampling rates 1, 2, 5, 10 MHz, the
 carrier at 3 V beside 6 V, the sign flip and the DC-transimpedance bypass on those records. The
-report (`python -m memscosim.case_c_report`, full) runs 20 ms training and test sweeps (the whole
+report (`python -m memscosim.case_c.report`, full) runs 20 ms training and test sweeps (the whole
 band) and the carrier at 1.5, 3, 6, 12 V. The bounds below are wide margins on what was measured;
 the figures are printed beside Table 5.3 as measured.
 """
@@ -16,9 +16,9 @@ import math
 
 import pytest
 
-from memscosim import case_c as C
-from memscosim import case_c_ident as I
-from memscosim import case_c_report as R
+from memscosim.case_c import cosim as C
+from memscosim.case_c import ident as I
+from memscosim.case_c import report as R
 
 
 @pytest.fixture(scope='module')
@@ -49,7 +49,7 @@ def test_table_5_3_through_fmpy(base):
         assert s['amplitude_rmse_deg'] < 0.5 and s['phase_rmse_deg'] < 2.0, s
         r = rec['est'][0 if name == 'EKF' else 1]
         assert r['ekf_fallbacks'][-1] == 0
-    # measured: the UKF equals the EKF to ~1e-4 here (see case_c_report: the sigma points sit
+    # measured: the UKF equals the EKF to ~1e-4 here (see case_c.report: the sigma points sit
     # where the identified Gaussian is locally linear); it must at least not lose
     assert u['phase_rmse_deg'] <= 1.01 * e['phase_rmse_deg'] and u['amplitude_rmse_deg'] <= 1.01 * e['amplitude_rmse_deg']
 
@@ -107,7 +107,7 @@ def test_bypassing_the_amdm_chain_degrades_the_estimate(base):
               f'{b["amplitude_rmse_deg"] / a["amplitude_rmse_deg"]:.2f}, phase {b["phase_rmse_deg"] / a["phase_rmse_deg"]:.2f}')
         # measured (quick): 1.3x, 2.7x, 2.3x — it degrades, it does not fail: in the locked steady
         # state the feedthrough is a periodic function of the drive phase, which the lumped fit
-        # partly absorbs (case_c_report)
+        # partly absorbs (case_c.report)
         assert b['phase_rmse_deg'] > 1.5 * a['phase_rmse_deg'] and b['amplitude_rmse_deg'] > 1.5 * a['amplitude_rmse_deg']
     assert p['feedthrough_rms_V'] > 5 * p['motion_rms_V']
     assert p['ident']['lumped_fit_rms'] > 2 * R.identification(1, True)['lumped_fit_rms']

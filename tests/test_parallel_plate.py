@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from memscosim import RESULTS, fmu_path
-from memscosim.case_a import CHANNELS, TABLE_3_4, table_3_4
+from memscosim.case_a.offaxis import CHANNELS, TABLE_3_4, table_3_4
 from memscosim.slave import Slave
 
 CH = CHANNELS

@@ -1,9 +1,9 @@
-"""The Rust runner (cosim-runner) against the fmpy master of case A (case_a_cosim.run): the same
+"""The Rust runner (cosim-runner) against the fmpy master of case A (case_a.cosim.run): the same
 package parameters and seeds give the same bits, step by step, for every coupled signal; and the
 runner refuses bad settings with a message naming them.
 
 The estimator parameters of the package here are the dissertation's Table 3.3 values (what
-case_a_cosim.NOMINAL_ESTIMATOR holds) plus a Q and R of the identified order, written to a
+case_a.cosim.NOMINAL_ESTIMATOR holds) plus a Q and R of the identified order, written to a
 test-local parameter file: the comparison is of two masters on one system, so it must not
 depend on whether the identification has run (build/results)."""
 import json
@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from memscosim import case_a_cosim as cc
+from memscosim.case_a import cosim as cc
 from memscosim import runner, ssp
 
 STOP = 0.002  # 1250 steps of Ts = 1.6 us: 3.4 drive periods, the estimator well past its start
@@ -45,7 +45,7 @@ def test_runner_equals_the_fmpy_master_bit_for_bit(case_a):
     n = int(round(STOP / cc.TS))
     assert summary['steps'] == n and len(res['time']) == n
     # row k: step k from t_k; inputs and the (feedthrough) sensor outputs at t_k, the plant's
-    # and the estimator's outputs after the step (t_{k+1}) - case_a_cosim's row convention
+    # and the estimator's outputs after the step (t_{k+1}) - case_a.cosim's row convention
     assert np.array_equal(res['time'], np.arange(n) * cc.TS)
     pairs = {
         'sensor.u_drive': py['u'], 'sensor.du_drive': py['du'], 'estimator.u_drive': py['u'],

@@ -24,7 +24,7 @@ from fmpy.ssp import simulation as fmpy_ssp
 from fmpy.ssp.ssd import read_ssd, read_ssv
 
 from memscosim import FMU_DIR
-from memscosim import case_a_cosim as cc
+from memscosim.case_a import cosim as cc
 from memscosim import runner, ssp
 
 # (case, stop time): about 300-1000 communication steps each

@@ -1,5 +1,5 @@
 """Parameter sweeps as Dask task graphs (issue 8; python/memscosim/sweeps.py): the same Fig. 3.16
-sweep points (python/memscosim/case_a_sensitivity.py: one per mechanism, ~3 s each) evaluated
+sweep points (python/memscosim/case_a/sensitivity.py: one per mechanism, ~3 s each) evaluated
 serially in this process, on a LocalCluster the sweep starts itself (2 worker processes), and on a
 `dask-scheduler` + two `dask-worker` processes this test starts on loopback; the three results
 must be identical value for value (each point carries its seed, results come back in point order).
@@ -14,7 +14,7 @@ import time
 
 import pytest
 
-from memscosim import case_a_sensitivity as S
+from memscosim.case_a import sensitivity as S
 from memscosim.sweeps import run_sweep
 
 POINTS = [dict(mechanism='stochastic', sigma=1e-4, seed=0), dict(mechanism='D_n', sigma=3e-4, seed=1),

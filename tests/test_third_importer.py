@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from memscosim import case_a_cosim as cc
+from memscosim.case_a import cosim as cc
 from memscosim import container, runner, ssp
 
 FMUTOOL = Path(sys.executable).with_name("fmutool")

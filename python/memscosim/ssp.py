@@ -7,7 +7,7 @@ Each package holds `SystemStructure.ssd` (SSP 1.0: the components, their connect
 connections), `resources/<Id>.fmu` (the FMUs of build/fmus, the drive `DriveSource` included, so the
 package is self-contained) and `resources/case_<x>.ssv` (the parameter set, bound at system level;
 names are `<component>.<variable>`). The master's settings are the system annotation
-`org.memscosim.master`: the algorithm (`spec`, the ordering of SPEC §2 / case_a_cosim.py), the
+`org.memscosim.master`: the algorithm (`spec`, the ordering of SPEC §2 / case_a/cosim.py), the
 communication step and the components with direct feedthrough (algebraic sensing circuits).
 
 A system is one entry of SYSTEMS: its components (document order = signal flow), connections,
@@ -55,7 +55,7 @@ MASTER_ANNOTATION = 'org.memscosim.master'
 FIXED = (2026, 1, 1, 0, 0, 0)
 OUT = os.path.join(ROOT, 'build', 'ssp')
 
-# the estimator keys an identification file provides (case A: case_a_ident.ESTIMATOR_KEYS)
+# the estimator keys an identification file provides (case A: case_a.ident.ESTIMATOR_KEYS)
 CASE_A_ESTIMATOR_KEYS = ['omega_n', 'zeta', 'b_c', 'Q', 'R'] + [
     f'{p}_{c}' for c in ('1A', '1B', '2A', '2B') for p in ('D_n', 'eta')]
 
@@ -67,14 +67,14 @@ class MissingParameters(RuntimeError):
 def _case_a(temperature=22.9, amp=1.2, freq=1700.0, sensor_noise=1e-4, sensor_seed=11, k_ft=2e-8,
             params_file=None):
     """Case A (SPEC §2): drive -> PiezoStagePlant -> ParallelPlateSensor -> StageEstimator, the
-    calibration drive of case_a_calib (1700 Hz), the sensor's documented noise and feedthrough
-    (case_a_ident: 1e-4 V, k_ft 2e-8 s), the estimator's parameters from the identification at
+    calibration drive of case_a.calib (1700 Hz), the sensor's documented noise and feedthrough
+    (case_a.ident: 1e-4 V, k_ft 2e-8 s), the estimator's parameters from the identification at
     `temperature`."""
     ts = 1.6e-6
     path = params_file or os.path.join(RESULTS, f'case_a_params_{temperature:g}.json')
     if not os.path.exists(path):
         raise MissingParameters(f'{path} missing: run the case A identification first '
-                                f'(python -m memscosim.report or case_a_ident.identify)')
+                                f'(python -m memscosim.report or case_a.ident.identify)')
     with open(path) as fh:
         ident = json.load(fh)
     est = {k: ident[k] for k in CASE_A_ESTIMATOR_KEYS}
@@ -97,7 +97,7 @@ def _case_a(temperature=22.9, amp=1.2, freq=1700.0, sensor_noise=1e-4, sensor_se
         record=dict(plant=['gyro_x', 'gyro_y', 'gyro_z'],
                     estimator=['theta', 'omega', 'P_theta', 'P_omega', 'nis']),
         sources={'estimator': os.path.relpath(path, ROOT),
-                 'drive, plant, sensor': 'case_a_ident / case_a_calib documented experiment settings'},
+                 'drive, plant, sensor': 'case_a.ident / case_a.calib documented experiment settings'},
     )
 
 
@@ -116,7 +116,7 @@ def _case_b(seed=1, sensor_seed=11, estimator=None):
     sensing bias kept) and 80 ms of free oscillation; CombSensor at 500 kHz with Table 4.2's noise
     and the device's C0 = 1.7 pF, θ0 = 0.1 rad (SNR about 85 in the first segment after the cut).
     `estimator`: ThresholdEstimator parameters (from the case B identification,
-    case_b_ident.estimator_params) add the estimator (v_drive <- drive.u, y_cap <- sensor.y_cap)."""
+    case_b.ident.estimator_params) add the estimator (v_drive <- drive.u, y_cap <- sensor.y_cap)."""
     f0, f1, rate, hold, record = 1600.0, 1258.0, 95.0, 0.2, 0.08
     t1 = (f0 - f1) / rate
     t_cut = t1 + hold
@@ -165,7 +165,7 @@ def _case_c(seed=1, circuit_seed=7, v_carrier=6.0, estimator=None):
     case C identification) add the estimator (v_drive <- drive.u, y_cap <- circuit.y_cap,
     theta_ref <- plant.theta: the truth is scored per period by the estimator's own code, it is
     never used to estimate)."""
-    from .case_c import CIRCUIT_INPUT_ORDER  # the extrapolation the case C identification ran with
+    from .case_c.cosim import CIRCUIT_INPUT_ORDER  # the extrapolation the case C identification ran with
     circuit = dict(_circuit_truth_profile(), V_c0=v_carrier, f_c=500e3, seed=circuit_seed, input_order=CIRCUIT_INPUT_ORDER)
     system = dict(
         name='case_c', step=1e-7, stop=0.1, feedthrough=[],

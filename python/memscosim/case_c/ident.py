@@ -34,10 +34,10 @@ import math
 
 import numpy as np
 
-from . import case_c as C
-from .plants import fit_ringdown
-from .slave import Slave
-from . import fmu_path
+from . import cosim as C
+from ..plants import fit_ringdown
+from ..slave import Slave
+from .. import fmu_path
 
 PSD = dict(delay=0.8e-6, bias=2e-4, sigma=1e-4)   # our reference instrument (SPEC §7)
 DAQ_SIGMA_VO1 = 0.5e-3        # V, noise of the TIA record in the ring-down
@@ -120,7 +120,7 @@ def ringdown_experiment(duration=8e-3, plant_seed=3, seed=31):
 def steady_experiment(duration, plant_seed, seed, estimators=(), est_start=0.0, sweep_rate=2.5e3, v_carrier=C.V_CARRIER):
     """The steady-state sweep: 0-60 V from 31.10 kHz upward at sweep_rate [Hz/s] (2.5 Hz/ms: the
     band 31.10 -> 31.15 kHz in 20 ms), carrier 6 V at 500 kHz, y_cap sampled at 10 MHz; the reference
-    angle recorded beside it. estimators: as case_c.run_chain."""
+    angle recorded beside it. estimators: as case_c.cosim.run_chain."""
     knots = ((0.0, C.BAND[0]), (duration, C.BAND[0] + sweep_rate * duration))
     rec = C.run_chain(duration, knots=knots, v_carrier=v_carrier, plant_seed=plant_seed, circuit=dict(seed=seed),
                       estimators=estimators, est_start=est_start)

@@ -7,13 +7,13 @@ import os
 
 import numpy as np
 
-from . import case_a_sensitivity as SENS
-from .case_a_calib import DISSERTATION, calibrate
-from .case_a_compare import compare
-from .case_a_cosim import CH
-from .case_a_ident import (ETA_NOM, LDV_BIAS, LDV_DELAY, LDV_NOISE, SENSOR_NOISE, K_FT, TRUE_FOR_REPORT, evaluate,
+from . import sensitivity as SENS
+from .calib import DISSERTATION, calibrate
+from .compare import compare
+from .cosim import CH
+from .ident import (ETA_NOM, LDV_BIAS, LDV_DELAY, LDV_NOISE, SENSOR_NOISE, K_FT, TRUE_FOR_REPORT, evaluate,
                            identify, load_params, sensor_model_cycle, true_dn)
-from .output import pyplot, save_figure, write_csv
+from ..output import pyplot, save_figure, write_csv
 
 TEMPS = (22.9, 35.7)
 
@@ -217,7 +217,7 @@ def section(out_dir, quick, scheduler=None, workers=None):
     params = dict(temperatures=list(TEMPS), ident_record_s=ft_record, calibration_amps_V=list(amps),
                   calibration_record_s=cal_record, sensor_noise_V=SENSOR_NOISE, k_ft_s=K_FT, ldv=dict(
                       noise=LDV_NOISE, bias=LDV_BIAS, delay=LDV_DELAY),
-                  seeds=dict(identification='case_a_ident defaults (sensor 11/23, LDV 5/7/8/9)', test='101/102',
+                  seeds=dict(identification='case_a.ident defaults (sensor 11/23, LDV 5/7/8/9)', test='101/102',
                              calibration='sensor 1000+i, LDV 2000+i', variants=301, fig3_16=f'0..{seeds - 1}'),
                   fig3_16=dict(sigmas=list(sig), seeds=seeds, settings=SENS.SETTINGS),
                   parameter_files=[res[T]['rep']['path'] for T in TEMPS])

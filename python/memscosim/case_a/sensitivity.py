@@ -7,7 +7,7 @@
 
 "Exact" and "perfectly identified" mean the plant's and sensor's true values (ωn, ζ, b_c, D_n, η
 and the LDV's delay and bias): this is a study of error mechanisms, as in the dissertation, not an
-estimate — the product's estimator never gets them (case_a_ident, case_a_calib).
+estimate — the product's estimator never gets them (case_a.ident, case_a.calib).
 
 Each point (mechanism, noise sigma, seed) is a pure function of its arguments: the noise-free
 chain records (MuJoCo plant -> sensor with noise 0: one identification record, 1.2 V, and one
@@ -25,13 +25,13 @@ import os
 
 import numpy as np
 
-from . import RESULTS
-from .case_a_calib import gyro_samples, model_steady_state, pp_averaged, scale_factor
-from .case_a_cosim import CH, TS
-from .case_a_ident import (ETA_NOM, F_DRIVE, LDV_BIAS, LDV_DELAY, LDV_NOISE, TRUE_FOR_REPORT, correct_ldv,
+from .. import RESULTS
+from .calib import gyro_samples, model_steady_state, pp_averaged, scale_factor
+from .cosim import CH, TS
+from .ident import (ETA_NOM, F_DRIVE, LDV_BIAS, LDV_DELAY, LDV_NOISE, TRUE_FOR_REPORT, correct_ldv,
                            feedthrough_cancel, feedthrough_experiment, identify_gap_gain,
                            run_estimator_offline, true_dn)
-from .output import pyplot, save_figure
+from ..output import pyplot, save_figure
 
 MECHANISMS = ('D_n', 'eta', 'stochastic')
 SETTINGS = dict(temperature=22.9, ident_record=0.2, trial_record=0.08, amps=(1.0, 1.15, 1.3), Q=3.3e-5,
@@ -167,7 +167,7 @@ def plot(summary, path):
 
 
 def sweep(sigmas, seeds, scheduler=None, workers=None, progress=True):
-    from .sweeps import run_sweep
+    from ..sweeps import run_sweep
     records(SETTINGS)            # once, before the workers read the cache
     rows = run_sweep(point, points(sigmas, seeds), scheduler=scheduler, workers=workers,
                      label='fig3.16', progress=progress)
@@ -176,7 +176,7 @@ def sweep(sigmas, seeds, scheduler=None, workers=None, progress=True):
 
 if __name__ == '__main__':
     import argparse
-    from .output import write_csv
+    from ..output import write_csv
     ap = argparse.ArgumentParser(description='Fig. 3.16 sensitivity sweep (Dask)')
     ap.add_argument('--scheduler', default=None, help="tcp://host:8786, or 'serial'; default: a local cluster")
     ap.add_argument('--workers', type=int, default=None)

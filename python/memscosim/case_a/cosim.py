@@ -22,9 +22,9 @@ import math
 
 import numpy as np
 
-from . import fmu_path
-from .progress import Progress
-from .slave import Slave
+from .. import fmu_path
+from ..progress import Progress
+from ..slave import Slave
 
 #: records of at least this many steps show a progress bar on stderr (rate, ETA)
 PROGRESS_MIN_STEPS = 200_000

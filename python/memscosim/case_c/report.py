@@ -6,7 +6,7 @@ the sign ambiguity, the AMDM bypass, and the sensitivity to the sampling rate an
     section(out_dir, quick) -> (markdown_lines, params_dict)
     study_point(kind, value, seed, quick=False) -> dict      (pure: one point of a study)
 
-usage: python -m memscosim.case_c_report [--quick] [--out DIR]
+usage: python -m memscosim.case_c.report [--quick] [--out DIR]
 
 Records (simulated time; MuJoCo at 1e-8 s): the climb 65 ms (once per carrier and plant seed),
 the ring-down 8 ms, the zero-motion record 1 ms, the training and test sweeps (full: 20 ms each =
@@ -21,9 +21,10 @@ import time
 
 import numpy as np
 
-from . import case_c as C
-from . import case_c_ident as I
-from .output import pyplot, save_figure, write_rows
+from .. import RESULTS
+from . import cosim as C
+from . import ident as I
+from ..output import pyplot, save_figure, write_rows
 
 SIZES = {False: dict(train=20.3e-3, test=20.3e-3), True: dict(train=2.3e-3, test=3.3e-3)}
 SETTLE = 0.3e-3        # AMDM filters' start-up, not used
@@ -447,6 +448,35 @@ def section(out_dir, quick=False, seed=1):
     return L, params
 
 
+#: this run's identified ScannerEstimator (UKF) parameters, for the case C SSP package
+ESTIMATOR_FILE = os.path.join(RESULTS, 'case_c_estimator_params.json')
+
+
+def report_section(out_dir, quick=False, scheduler=None, workers=None):
+    """The main report's case C section: `section` with seed 1 (its studies run in this process:
+    each point reuses the section's identification and plant runs, which a per-process cache
+    holds); also writes the identified UKF parameters to ESTIMATOR_FILE for the SSP package."""
+    md, params = section(out_dir, quick)
+    est = I.estimator_params(identification(1, quick), 2)
+    os.makedirs(RESULTS, exist_ok=True)
+    with open(ESTIMATOR_FILE, 'w') as fh:
+        json.dump({k: (float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v) for k, v in est.items()},
+                  fh, indent=1)
+    return md, params
+
+
+def estimator_file_params():
+    """The ScannerEstimator parameters of ESTIMATOR_FILE (None if this run has not written it)."""
+    if not os.path.exists(ESTIMATOR_FILE):
+        return None
+    with open(ESTIMATOR_FILE) as fh:
+        p = json.load(fh)
+    for k in ('filter', 'euler'):
+        if k in p:
+            p[k] = int(p[k])
+    return p
+
+
 def _jsonable(x):
     if isinstance(x, dict):
         return {str(k): _jsonable(v) for k, v in x.items()}
@@ -462,7 +492,7 @@ def _jsonable(x):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--quick', action='store_true')
-    ap.add_argument('--out', default=os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', '..', 'build', 'results'))
+    ap.add_argument('--out', default=RESULTS)
     ap.add_argument('--seed', type=int, default=1)
     a = ap.parse_args()
     lines, _ = section(a.out, a.quick, a.seed)

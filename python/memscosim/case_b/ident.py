@@ -1,6 +1,6 @@
 """Case B identification from simulated experiments only (SPEC §5.1-5.5, dissertation §4.4.2).
 
-Inputs are records of the coupled chain (`case_b_cosim.run_trial`: MicroScannerPlant ->
+Inputs are records of the coupled chain (`case_b.cosim.run_trial`: MicroScannerPlant ->
 CombSensor, estimators off) and their simulated PSD reference. The plant's and sensor's true
 parameters are never read here (`TRUTH_FOR_REPORT` is printed beside the identified values only).
 
@@ -28,9 +28,9 @@ import os
 
 import numpy as np
 
-from . import RESULTS
-from . import case_b_cosim as C
-from .plants import fit_ringdown
+from .. import RESULTS
+from . import cosim as C
+from ..plants import fit_ringdown
 
 TRAIN_TRIALS = (101, 102, 103)
 FLOOR_K = 5.0
@@ -45,8 +45,8 @@ TRUTH_FOR_REPORT = dict(f_n_free=625.0, zeta=0.0066, theta_th=C.SENSOR['theta_th
 
 def zero_input_record(duration=20e-3, seed=77, sensor=None):
     """Plant at rest (no drive, thermal noise, 10 V bias) -> CombSensor: y_cap is the noise."""
-    from . import fmu_path
-    from .slave import Slave
+    from .. import fmu_path
+    from ..slave import Slave
     n = int(round(duration / C.TS))
     sen = dict(C.SENSOR, **(sensor or {}))
     sen['seed'] = seed

@@ -32,8 +32,8 @@ import os
 
 import numpy as np
 
-from . import RESULTS, fmu_path
-from .slave import Slave
+from .. import RESULTS, fmu_path
+from ..slave import Slave
 
 TS = 2e-6
 FS = 1.0 / TS

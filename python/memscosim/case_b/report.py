@@ -25,10 +25,10 @@ import os
 
 import numpy as np
 
-from . import RESULTS
-from . import case_b_cosim as C
-from . import case_b_ident as I
-from .output import pyplot, save_figure, write_rows
+from .. import RESULTS
+from . import cosim as C
+from . import ident as I
+from ..output import pyplot, save_figure, write_rows
 
 TABLE_4_3 = dict(EKF=[0.0050, 0.0029, 0.0026, 0.0025, 0.0034], HYB=[0.0047, 0.0023, 0.0019, 0.0018, 0.0029],
                  EKF_th=[0.0055, 0.0051, 0.0050, 0.0049, 0.0051], HYB_th=[0.0041, 0.0045, 0.0049, 0.0045, 0.0045],
@@ -44,7 +44,7 @@ PARAMS_FILE = os.path.join(RESULTS, 'case_b_params_report.json')
 def trial_errors(rec, est, events):
     """(squared-error sums and counts per segment + overall, the same for the TH_SAMPLES samples
     after each step in which a crossing became known, amplitude per segment). Estimates are
-    compared with the MuJoCo truth at the instant they describe (`case_b_cosim.aligned`)."""
+    compared with the MuJoCo truth at the instant they describe (`case_b.cosim.aligned`)."""
     truth, th = C.aligned(dict(rec, est=[est]), 0)
     e = th - truth
     n = len(e)
@@ -142,7 +142,7 @@ def run_experiment(n_test=10, n_train=3, names=None, log=print):
 
 
 def mismatch_experiment(n_test=10, n_train=3, log=print):
-    """SPEC §7's richer truth: CombSensor with the logistic gain (`case_b_cosim.SENSOR_LOGISTIC`),
+    """SPEC §7's richer truth: CombSensor with the logistic gain (`case_b.cosim.SENSOR_LOGISTIC`),
     the estimator identifies and uses its Gaussian as before. EKF vs HYB on the test trials."""
     sen = C.SENSOR_LOGISTIC
     state = C.hold_state(1)
@@ -345,7 +345,7 @@ def study_point(kind, value, seed):
 def run_studies(quick, scheduler=None, workers=None):
     """Every study point as one task of a Dask task graph (memscosim.sweeps: a local cluster by
     default, `scheduler` an address or 'serial'), then the per-figure aggregation."""
-    from .sweeps import run_sweep
+    from ..sweeps import run_sweep
     fs = [50e3, 125e3, 250e3, 500e3, 1.25e6, 2.5e6, 5e6] if not quick else [50e3, 500e3, 2.5e6]
     seeds = range(3) if not quick else range(1)
     nth = [0.2, 0.5, 1.0, 2.0, 5.0] if not quick else [0.2, 1.0, 5.0]

@@ -6,12 +6,12 @@ on/off pair, feedthrough cancelled), with the parameters identified at that temp
 
 Scores against the plant's true rate after `skip` samples: omega RMSE, the regression
 omega_est = alpha omega + beta, and the peak-to-peak error in ppm (the quantity the gyro
-calibration reads, case_a_calib.pp_averaged)."""
+calibration reads, case_a.calib.pp_averaged)."""
 import numpy as np
 
-from .case_a_calib import model_steady_state, pp_averaged
-from .case_a_cosim import CH, TS
-from .case_a_ident import F_DRIVE, feedthrough_cancel, feedthrough_experiment, run_estimator_offline
+from .calib import model_steady_state, pp_averaged
+from .cosim import CH, TS
+from .ident import F_DRIVE, feedthrough_cancel, feedthrough_experiment, run_estimator_offline
 
 VARIANTS = [
     ('pseudo-linear, 4 ch', 1, CH),

@@ -1,6 +1,6 @@
 """Case A in-situ gyroscope calibration (SPEC §4.4, dissertation §3.6, Table 3.6, Fig. 3.15).
 
-At each temperature: the estimator's parameters are identified at that temperature (case_a_ident;
+At each temperature: the estimator's parameters are identified at that temperature (case_a.ident;
 the gap of the sensor changes with temperature), then trials at 1700 Hz with amplitudes between
 1.0 and 1.3 V. In each trial (a bias on/off record pair, the estimator run on the feedthrough-
 cancelled signal) the peak-to-peak omega is taken from the on-stage gyro (PiezoStagePlant's
@@ -19,8 +19,8 @@ import math
 
 import numpy as np
 
-from .case_a_cosim import TS
-from .case_a_ident import (F_DRIVE, _eval_fourier, _fourier, correct_ldv, feedthrough_cancel,
+from .cosim import TS
+from .ident import (F_DRIVE, _eval_fourier, _fourier, correct_ldv, feedthrough_cancel,
                            feedthrough_experiment, run_estimator_offline)
 
 DISSERTATION = dict(ppm_22_9=-340.0, ppm_35_7=220.0, ppm_rms=286.0, sf_ldv=(1.00000, 0.94571))

@@ -1,6 +1,6 @@
 """Case A identification from simulated experiments only (SPEC §4.6, dissertation §3.5.4).
 
-The experiments run the coupled plant -> sensor chain of `case_a_cosim` (estimator off) and a
+The experiments run the coupled plant -> sensor chain of `case_a.cosim` (estimator off) and a
 simulated LDV. Everything identified comes from the records: the plant's and sensor's true
 parameters are never read here (`TRUE_FOR_REPORT` is the README's table, printed beside the
 identified values only).
@@ -19,9 +19,9 @@ import os
 
 import numpy as np
 
-from . import RESULTS, fmu_path
-from .case_a_cosim import CH, TS, run
-from .slave import Slave
+from .. import RESULTS, fmu_path
+from .cosim import CH, TS, run
+from ..slave import Slave
 
 LDV_DELAY, LDV_BIAS, LDV_NOISE = 6.9e-6, 0.15, 0.02
 SENSOR_NOISE, K_FT = 1e-4, 2e-8
@@ -493,7 +493,7 @@ ESTIMATOR_KEYS = ['omega_n', 'zeta', 'b_c', 'Q', 'R'] + [f'{p}_{c}' for c in CH 
 
 
 def load_params(path):
-    """The estimator's FMU parameters from a parameter file (pass to case_a_cosim.run(estimator=))."""
+    """The estimator's FMU parameters from a parameter file (pass to case_a.cosim.run(estimator=))."""
     with open(path) as fh:
         p = json.load(fh)
     return {k: p[k] for k in ESTIMATOR_KEYS if k in p}

@@ -28,9 +28,9 @@ import math
 import numpy as np
 from fmpy.fmi1 import FMICallException  # noqa: F401 (re-exported: a refused fmi2DoStep)
 
-from . import fmu_path
-from .plants import Profile, load, numeric
-from .slave import Slave
+from .. import fmu_path
+from ..plants import Profile, load, numeric
+from ..slave import Slave
 
 TS = 1e-7                      # 10 MHz
 V_DR0 = 30.0                   # Table 5.1: 0-60 V unipolar

@@ -8,9 +8,9 @@ import subprocess
 
 import numpy as np
 
-from . import ROOT, fmu_path
-from .output import pyplot, save_figure
-from .slave import Slave
+from .. import ROOT, fmu_path
+from ..output import pyplot, save_figure
+from ..slave import Slave
 
 F_DR = 31.1e3          # drive frequency [Hz] (Table 5.1 range 31.10-31.15 kHz)
 F_C = 500e3            # carrier [Hz]
@@ -145,3 +145,33 @@ def plot_spectra(res, path):
         ax.set_ylabel('amplitude [V]')
     axes[-1].set_xlabel('frequency [kHz]')
     save_figure(fig, path, dpi=110)
+
+
+def section(out_dir, quick=False, scheduler=None, workers=None):
+    """The report's AMDM section: the spectra plot into out_dir; (markdown lines, parameters)."""
+    h = 1e-7
+    ts, out = run(2.1e-3, h=h)
+    keep = ts > 0.6e-3
+    ts, out = ts[keep], out[keep]
+    res = analyse_spectra(ts, out, 1 / h)
+    plot_spectra(res, os.path.join(out_dir, 'amdm_spectra.png'))
+    an = lumped()
+    a, b, d, rms, resid = fit_lumped(ts, out[:, 0], an['delay'] + np.linspace(-2e-7, 2e-7, 41))
+    md = ['## Case C — the AMDM sensing circuit', '',
+          f'`AmdmCircuit` with C_s = a·θ² + b (Eq. 85; {c_s(THETA_AMP) * 1e12:.1f}–{B_S * 1e12:.1f} pF), '
+          f'θ = {THETA_AMP} rad at half the {F_DR / 1e3:.1f} kHz drive (0–60 V), carrier 6 V at 500 kHz, '
+          'internal rate 20 MHz, communication step 0.1 µs.', '',
+          '| | a_cir [V/pF] | b_cir [V] | delay [µs] |', '|---|---|---|---|',
+          '| dissertation | −0.3574 | 6.3945 | – |',
+          f"| our components, analytic (Eq. 97–104) | {an['a_cir'] * 1e-12:.4f} | {an['b_cir']:.4f} | {an['delay'] * 1e6:.3f} |",
+          f'| our components, fitted to the FMU output | {a * 1e-12:.4f} | {b:.4f} | {d * 1e6:.3f} |', '',
+          f'Residual of the lumped model: rms {rms * 1e3:.2f} mV, max {np.max(np.abs(resid)) * 1e3:.2f} mV — the 2·f_dr '
+          f"line Eq. 104 drops (predicted {an['ripple_2f'] * 1e3:.2f} mV).", '',
+          '![AMDM spectra](amdm_spectra.png)', '',
+          '| node | predicted band [kHz] | peak found [kHz] | amplitude [V] |', '|---|---|---|---|']
+    for name, (_, _, _, _, matched) in res.items():
+        for fp, found in matched:
+            md.append(f'| {name} | {fp / 1e3:.1f} | ' + (f'{found[0] / 1e3:.1f} | {found[1]:.3g} |' if found else '– | – |'))
+    params = {'f_dr_Hz': F_DR, 'theta_amp_rad': THETA_AMP, 'a_s': A_S, 'b_s': B_S,
+              'h_s': h, 'duration_s': 2.1e-3, 'analysed_after_s': 0.6e-3, 'noise': 'none', 'lumped_analytic': an}
+    return md, params

@@ -3,8 +3,8 @@ import math
 
 import numpy as np
 
-from . import fmu_path
-from .slave import Slave
+from .. import fmu_path
+from ..slave import Slave
 
 CHANNELS = ['1A', '1B', '2A', '2B']
 TABLE_3_4 = {0.01: 99.98, 0.10: 99.98, 0.50: 99.90}
@@ -44,3 +44,19 @@ def table_3_4(phases=(0.0, math.pi / 2)):
             ys, yd = off_axis_run(ratio, phi)
             rows.append((phi, ratio, ref, [100 * r_off(ys[:, i], yd[:, i], ratio) for i in range(4)]))
     return rows
+
+
+def section(out_dir, quick=False, scheduler=None, workers=None):
+    """The report's Table 3.4 section (no files): (markdown lines, parameters)."""
+    rows = table_3_4()
+    md = ['## Case A — off-axis signal rejection (Table 3.4)', '',
+          'Single-axis vs dual-axis sensor model through the `ParallelPlateSensor` FMU (fmpy), main axis '
+          '±3 mrad at 1700 Hz, off-axis at the given ratio and phase; R_off by Eq. 56–57. The dissertation '
+          'reports one figure per ratio (its outer channels); ours per channel.', '',
+          '| phase [rad] | off/main | dissertation | ' + ' | '.join(f'R_off {c}' for c in CHANNELS) + ' |',
+          '|---|---|---|' + '---|' * len(CHANNELS)]
+    for phi, ratio, ref, r in rows:
+        md.append(f'| {phi:.3f} | {100 * ratio:.0f} % | {ref:.2f} % | ' + ' | '.join(f'{x:.3f} %' for x in r) + ' |')
+    params = {'main_amplitude_rad': 3e-3, 'frequency_Hz': 1700.0, 'periods': 10, 'samples_per_period': 200,
+              'phases_rad': [0.0, math.pi / 2], 'ratios': [0.01, 0.10, 0.50], 'noise': 'none (noise_sigma = 0)'}
+    return md, params
