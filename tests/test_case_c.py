@@ -72,7 +72,7 @@ def test_identified_parameters_beside_truth(base):
     # the reference's delay from the ring-down (C(theta) single-valued): within 5 ns of the
     # instrument's 0.8 us (measured: 0.2 ns; 26-33 ns short with the SPEC's first-order circuit
     # inputs, whose rate lag shifted the integrated capacitance — AmdmCircuit input_order)
-    assert abs(ident['psd_delay'] - I.PSD['delay']) < 5e-9 and abs(ident['psd_bias'] - I.PSD['bias']) < 2e-5
+    assert abs(ident['psd_delay'] - I.PSD.delay) < 5e-9 and abs(ident['psd_bias'] - I.PSD.bias) < 2e-5
     assert abs(ident['R_noise'] / 0.013856 ** 2 - 1) < 0.1
     assert mm['rms_shape'] < 0.1e-12
     assert 15e-6 < ident['delay'] < 20e-6

@@ -21,7 +21,7 @@ import numpy as np
 
 from .cosim import TS
 from .ident import (F_DRIVE, _eval_fourier, _fourier, correct_ldv, feedthrough_cancel,
-                           feedthrough_experiment, run_estimator_offline)
+                    feedthrough_experiment, run_estimator_offline)
 
 DISSERTATION = dict(ppm_22_9=-340.0, ppm_35_7=220.0, ppm_rms=286.0, sf_ldv=(1.00000, 0.94571))
 

@@ -10,7 +10,7 @@ Our documented choices for the simulated instruments (not the dissertation's, wh
   sensor   noise_sigma 1e-4 V per channel per sample, feedthrough k_ft = 2e-8 s (y_ft = k_ft du/dt,
            0.26 mV at 1.2 V / 1700 Hz, about 40 % of the motion signal of channel 1A)
 
-Steps (each a function): ldv_reference / find_delay_bias (a), circle_fit / identify_stage (b),
+Steps (each a function): LDV.measure / find_delay_bias (a), circle_fit / identify_stage (b),
 feedthrough_cancel (c), identify_gap_gain (d), identify_R (e), identify_Q (f), write_params.
 """
 import json
@@ -20,10 +20,14 @@ import os
 import numpy as np
 
 from .. import RESULTS, fmu_path
+from ..instruments import Reference
+from ..qsearch import log_bisect
 from .cosim import CH, TS, run
 from ..slave import Slave
 
-LDV_DELAY, LDV_BIAS, LDV_NOISE = 6.9e-6, 0.15, 0.02
+#: the simulated LDV (velocity output; before a record starts the stage is at rest)
+LDV = Reference(delay=6.9e-6, bias=0.15, noise=0.02, interpolation='cubic', rest=0.0)
+LDV_DELAY, LDV_BIAS, LDV_NOISE = LDV.delay, LDV.bias, LDV.noise
 SENSOR_NOISE, K_FT = 1e-4, 2e-8
 ETA_NOM, DN_NOM = -2.40752e7, 19.2e-6
 F_DRIVE = 1700.0
@@ -36,19 +40,7 @@ def true_dn(temperature):
 
 
 # ---------------------------------------------------------------------------------------------
-# (a) the simulated LDV and the removal of its delay and bias
-def ldv_reference(t, omega, delay=LDV_DELAY, bias=LDV_BIAS, noise=LDV_NOISE, seed=0):
-    """LDV samples at times t of the true rate omega(t) (given at the same t): omega(t - delay)
-    (cubic-spline interpolation: a linear one would shrink a 1700 Hz amplitude by up to
-    (2 pi f Ts)^2/8 = 36 ppm, an artefact no LDV has; before the record starts the stage is at
-    rest) + bias + noise."""
-    from scipy.interpolate import CubicSpline
-    rng = np.random.default_rng(seed)
-    td = t - delay
-    w = np.where(td >= t[0], CubicSpline(t, omega)(np.maximum(td, t[0])), 0.0)
-    return w + bias + rng.normal(0.0, noise, len(t))
-
-
+# (a) the removal of the LDV's delay and bias (the LDV itself: LDV, memscosim.instruments)
 def _fourier(t, x, freq, harmonics):
     """Least-squares Fourier series of x(t) at the fundamental freq: coefficients c0, (a_h, b_h)."""
     w = 2 * math.pi * freq
@@ -136,7 +128,7 @@ def feedthrough_experiment(temperature=22.9, amp=1.2, freq=F_DRIVE, settle=0.12,
     r = run(n * TS, lambda t: (amp * math.sin(w * t), amp * w * math.cos(w * t)), temperature=temperature,
             with_estimator=False, sensor=dict(noise_sigma=noise * sensor_noise, seed=seed, k_ft=K_FT),
             plant=plant, bias_schedule=lambda i: i < on_end)
-    ldv = ldv_reference(r['t'], r['truth_omega'], noise=noise * LDV_NOISE, seed=ldv_seed)
+    ldv = LDV.measure(r['t'], r['truth_omega'], ldv_seed, noise=noise * LDV_NOISE)
     on = slice(n_settle, on_end)
     off = slice(on_end, n)
     return dict(t_y=k[on] * TS, u=u[on], du=du[on], y_on=r['y'][on], y_off=r['y'][off],
@@ -168,7 +160,7 @@ def sweep_experiment(freqs=tuple(range(1711, 1720)), amp=0.8, settle_first=0.06,
         t0 += n * TS
     u = np.concatenate(u_parts)
     r = run(len(u) * TS, u, temperature=temperature, with_estimator=False, plant=plant)
-    ldv = ldv_reference(r['t'], r['truth_omega'], noise=noise * LDV_NOISE, seed=ldv_seed)
+    ldv = LDV.measure(r['t'], r['truth_omega'], ldv_seed, noise=noise * LDV_NOISE)
     out, start = [], 0
     for f, ts0, ph0, n, nw in segs:
         sl = slice(start + n - nw, start + n)
@@ -185,7 +177,7 @@ def ringdown_experiment(amp=1.0, pulse=2.5e-4, record=0.015, temperature=22.9, l
     n_p, n = int(round(pulse / TS)), int(round((pulse + record) / TS))
     u = np.where(np.arange(n) < n_p, amp, 0.0)
     r = run(n * TS, u, temperature=temperature, with_estimator=False, plant=plant)
-    ldv = ldv_reference(r['t'], r['truth_omega'], noise=noise * LDV_NOISE, seed=ldv_seed)
+    ldv = LDV.measure(r['t'], r['truth_omega'], ldv_seed, noise=noise * LDV_NOISE)
     return dict(t_ldv=r['t'][n_p:], ldv=ldv[n_p:])
 
 
@@ -406,7 +398,7 @@ def zero_input_experiment(duration=0.005, temperature=22.9, seed=23, ldv_seed=9,
                           sensor_noise=SENSOR_NOISE, noise=1.0):
     r = run(duration, np.zeros(int(round(duration / TS))), temperature=temperature, with_estimator=False,
             sensor=dict(noise_sigma=noise * sensor_noise, seed=seed, k_ft=K_FT))
-    ldv = ldv_reference(r['t'], r['truth_omega'], noise=noise * LDV_NOISE, seed=ldv_seed)
+    ldv = LDV.measure(r['t'], r['truth_omega'], ldv_seed, noise=noise * LDV_NOISE)
     return dict(y=r['y'], ldv=ldv)
 
 
@@ -468,14 +460,7 @@ def identify_Q(exp, params, R_eff, delay, bias, ldv_var, skip=1250, bounds=(-12.
     ghi, mse, out = gap(hi)
     if ghi < 0:
         return 10 ** hi, math.sqrt(max(mse, 0.0)), math.sqrt(float(np.mean(out[skip:, 3]))), 'upper'
-    for _ in range(iters):
-        mid = 0.5 * (lo + hi)
-        g, mse, _ = gap(mid)
-        if (g > 0) == (glo > 0):
-            lo, glo = mid, g
-        else:
-            hi = mid
-    lq = 0.5 * (lo + hi)
+    lq, _ = log_bisect(lambda m: gap(m)[:1], bounds, iters, lambda v: (v[0] > 0) == (glo > 0))
     g, mse, out = gap(lq)
     return 10 ** lq, math.sqrt(max(mse, 0.0)), math.sqrt(float(np.mean(out[skip:, 3]))), None
 

@@ -12,7 +12,7 @@ from .calib import DISSERTATION, calibrate
 from .compare import compare
 from .cosim import CH
 from .ident import (ETA_NOM, LDV_BIAS, LDV_DELAY, LDV_NOISE, SENSOR_NOISE, K_FT, TRUE_FOR_REPORT, evaluate,
-                           identify, load_params, sensor_model_cycle, true_dn)
+                    identify, load_params, sensor_model_cycle, true_dn)
 from ..output import pyplot, save_figure, write_csv
 
 TEMPS = (22.9, 35.7)

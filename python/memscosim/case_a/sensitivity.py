@@ -20,7 +20,6 @@ is the figure; the sweep runs as a Dask task graph (memscosim.sweeps).
 """
 import hashlib
 import json
-import math
 import os
 
 import numpy as np
@@ -28,9 +27,8 @@ import numpy as np
 from .. import RESULTS
 from .calib import gyro_samples, model_steady_state, pp_averaged, scale_factor
 from .cosim import CH, TS
-from .ident import (ETA_NOM, F_DRIVE, LDV_BIAS, LDV_DELAY, LDV_NOISE, TRUE_FOR_REPORT, correct_ldv,
-                           feedthrough_cancel, feedthrough_experiment, identify_gap_gain,
-                           run_estimator_offline, true_dn)
+from .ident import (ETA_NOM, F_DRIVE, LDV_BIAS, LDV_DELAY, LDV_NOISE, TRUE_FOR_REPORT, feedthrough_cancel,
+                    feedthrough_experiment, identify_gap_gain, run_estimator_offline, true_dn)
 from ..output import pyplot, save_figure
 
 MECHANISMS = ('D_n', 'eta', 'stochastic')

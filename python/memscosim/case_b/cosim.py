@@ -24,7 +24,8 @@ Record arrays: truth theta/omega[k] = x(t_k), y[k] = y(t_k), est[k] = estimate a
 estimate aligned with the truth is est[k - 1] vs truth[k] (`aligned`).
 
 The PSD reference (section 4.4.1, SPEC §5.5) is simulated from the truth with our documented
-choices: theta_PSD(t) = theta(t - 0.114 ms) + 0.2 mrad bias + white noise 0.1 mrad per sample.
+choices: theta_PSD(t) = theta(t - 0.114 ms) (linear interpolation) + 0.2 mrad bias + white noise
+0.1 mrad per sample (`PSD`, a memscosim.instruments.Reference).
 """
 import hashlib
 import math
@@ -33,6 +34,7 @@ import os
 import numpy as np
 
 from .. import RESULTS, fmu_path
+from ..instruments import Reference
 from ..slave import Slave
 
 TS = 2e-6
@@ -49,7 +51,9 @@ PRE = 0.4e-3                   # recorded before the cut (the PSD delay needs th
 SENSOR = dict(profile=1, C0=1.7e-12, theta0=0.1, Cb=5e-12, theta_th=0.0037, R_s=10e6, V_bias=10.0,
               k_ft=0.0, noise_sigma=0.0435)
 PLANT = dict(model='scanner_ch4', V_bias=10.0, T_noise=300.0)
-PSD_DELAY, PSD_BIAS, PSD_NOISE = 0.114e-3, 2e-4, 1e-4
+#: the simulated PSD reference (module doc)
+PSD = Reference(delay=0.114e-3, bias=2e-4, noise=1e-4)
+PSD_DELAY, PSD_BIAS, PSD_NOISE = PSD.delay, PSD.bias, PSD.noise
 EST_OUT = ['theta', 'omega', 'P_theta', 'P_omega', 'threshold_time', 'threshold_angle', 'dog_response']
 
 
@@ -109,13 +113,6 @@ def trial_offset(trial):
     period pair (1.6 ms), so the cut phases are spread evenly."""
     frac = (trial * 0.6180339887498949) % 1.0
     return 0.5e-3 + frac * 2.0 / F_HOLD
-
-
-def psd_reference(t, theta, seed, delay=PSD_DELAY, bias=PSD_BIAS, noise=PSD_NOISE):
-    """theta_PSD at times t from the truth theta(t) on the same grid: theta(t - delay) (linear
-    interpolation) + bias + white noise."""
-    rng = np.random.default_rng(seed)
-    return np.interp(t - delay, t, theta) + bias + rng.normal(0.0, noise, len(t))
 
 
 def run_trial(trial, estimators=(), sensor_seed=None, state=None, record=RECORD, sensor=None, plant_seed=1):
@@ -199,7 +196,7 @@ def run_trial(trial, estimators=(), sensor_seed=None, state=None, record=RECORD,
     t = t_cut + (np.arange(N) - n_pre) * TS
     pad = lambda a: np.concatenate([np.full((n_pre,) + a.shape[1:], np.nan if a.dtype.kind == 'f' else 0, a.dtype), a])
     out = dict(t=t, t_cut=t_cut, n_pre=n_pre, v=v_rec, truth_theta=th, truth_omega=om, y=y,
-               psd=psd_reference(t, th, seed=5000 + trial), trial=trial, sensor_seed=sen_p['seed'],
+               psd=PSD.measure(t, th, 5000 + trial), trial=trial, sensor_seed=sen_p['seed'],
                est=[pad(a) for a in est_out if a is not None], events=[pad(a) for a in ev if a is not None],
                count=[pad(a) for a in cnt if a is not None])
     return out

@@ -30,6 +30,7 @@ import numpy as np
 
 from .. import RESULTS
 from . import cosim as C
+from ..instruments import Reference
 from ..plants import fit_ringdown
 
 TRAIN_TRIALS = (101, 102, 103)
@@ -95,8 +96,7 @@ def capacitance(r, sensor_gain):
 
 def reference(r, delay, offset):
     """theta_ref(t) = theta_PSD(t + delay) - offset on the record's grid (NaN past its end)."""
-    t = r['t']
-    return np.interp(t + delay, t, r['psd'], right=np.nan) - offset
+    return Reference.corrected(r['t'], r['psd'], delay, offset, past_end=np.nan)
 
 
 def _poly_residual(cs, th, t):

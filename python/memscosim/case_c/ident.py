@@ -36,10 +36,15 @@ import numpy as np
 
 from . import cosim as C
 from ..plants import fit_ringdown
-from ..slave import Slave
 from .. import fmu_path
+from ..instruments import Reference
+from ..qsearch import log_bisect
+from ..slave import Slave
 
-PSD = dict(delay=0.8e-6, bias=2e-4, sigma=1e-4)   # our reference instrument (SPEC §7)
+#: our reference instrument (SPEC §7), on the record's grid t = k Ts from the record's start
+PSD = Reference(delay=0.8e-6, bias=2e-4, noise=1e-4)
+#: the estimators' prior at a start state taken from the corrected reference
+P_INIT = dict(P_theta_init=(5 * PSD.noise) ** 2, P_omega_init=100.0 ** 2)
 DAQ_SIGMA_VO1 = 0.5e-3        # V, noise of the TIA record in the ring-down
 METER_SIGMA = 0.01e-12        # F, capacitance meter at rest
 RD_SMALL = 0.012              # rad: the ring-down's linear tail
@@ -49,19 +54,14 @@ TABLE_5_2 = dict(J=1.15e-14, k=1.10e-4, b=5.95e-12, Q_theta=1e11, theta0=0.2, C0
                  a_cir=-0.3574e12, b_cir=6.3945, R=1.92e-4)
 
 
-def psd(theta, seed, dt=C.TS, p=PSD):
-    """The reference angle: theta delayed by p['delay'] (linear interpolation), biased, noisy."""
-    n = len(theta)
-    t = np.arange(n) * dt
-    d = np.interp(t - p['delay'], t, theta)
-    rng = np.random.default_rng(seed)
-    return d + p['bias'] + rng.normal(0.0, p['sigma'], n)
+def psd(theta, seed, dt=C.TS):
+    """The reference angle of a record theta (rows k at k dt): `PSD.measure`."""
+    return PSD.measure(np.arange(len(theta)) * dt, theta, seed)
 
 
 def corrected_ref(theta_psd, d_psd, bias, dt=C.TS):
     """The reference with its identified delay and bias removed: theta_c(t) = theta_psd(t + d) - bias."""
-    t = np.arange(len(theta_psd)) * dt
-    return np.interp(t + d_psd, t, theta_psd) - bias
+    return Reference.corrected(np.arange(len(theta_psd)) * dt, theta_psd, d_psd, bias)
 
 
 def gauss(th, C0, th0, Cb):
@@ -229,52 +229,33 @@ def identify_Q_cov(rec, ident, i0, i1, bounds=(9.0, 17.0), iters=8, decimate=1, 
     the profile mismatch, which no Q makes white), so `identify` uses the NIS rule by default."""
     thc = corrected_ref(rec['theta_psd'], ident['psd_delay'], ident['psd_bias'])
     th0, om0 = initial_state(rec, i0, ident['psd_delay'], ident['psd_bias'])
-    P0 = dict(theta_init=th0, omega_init=om0, P_theta_init=(5 * PSD['sigma']) ** 2, P_omega_init=100.0 ** 2)
+    P0 = dict(theta_init=th0, omega_init=om0, **P_INIT)
     n_skip = int(round(skip / (decimate * C.TS)))
 
     def gap(lq):
         r = C.replay(rec, estimator_params(ident, 1, 10 ** lq, **P0), i0, i1, decimate=decimate, y=y)
         nxt = np.minimum(r['idx'] + decimate, len(thc) - 1)
         e2 = (r['theta'] - thc[nxt])[n_skip:] ** 2
-        mse = float(np.mean(e2)) - PSD['sigma'] ** 2
+        mse = float(np.mean(e2)) - PSD.noise ** 2
         return float(np.mean(r['P_theta'][n_skip:])) - mse, math.sqrt(max(mse, 0.0))
-    lo, hi = bounds
-    glo = gap(lo)[0]
-    trace = []
-    for _ in range(iters):
-        mid = 0.5 * (lo + hi)
-        g, rms = gap(mid)
-        trace.append((mid, g, rms))
-        if (g > 0) == (glo > 0):
-            lo, glo = mid, g
-        else:
-            hi = mid
-    return 10 ** (0.5 * (lo + hi)), trace
+    glo = gap(bounds[0])[0]
+    lq, trace = log_bisect(gap, bounds, iters, lambda v: (v[0] > 0) == (glo > 0))
+    return 10 ** lq, trace
 
 
 def identify_Q(rec, ident, i0, i1, bounds=(9.0, 17.0), iters=8, decimate=1, y=None):
     """Q_theta with mean NIS = 1 for the EKF over the second half of the training rows i0:i1."""
     th0, om0 = initial_state(rec, i0, ident['psd_delay'], ident['psd_bias'])
-    P0 = dict(theta_init=th0, omega_init=om0, P_theta_init=(5 * PSD['sigma']) ** 2, P_omega_init=100.0 ** 2)
+    P0 = dict(theta_init=th0, omega_init=om0, **P_INIT)
 
     def mean_nis(lq):
         try:
             r = C.replay(rec, estimator_params(ident, 1, 10 ** lq, **P0), i0, i1, decimate=decimate, y=y)
         except C.FMICallException:
-            return math.inf  # the filter diverged (a refused step): not consistent at this Q
+            return (math.inf,)  # the filter diverged (a refused step): not consistent at this Q
         nis = r['nis'][len(r['nis']) // 2:]
-        return float(np.mean(nis))
-    lo, hi = bounds
-    trace = []
-    for _ in range(iters):
-        mid = 0.5 * (lo + hi)
-        m = mean_nis(mid)
-        trace.append((mid, m))
-        if m > 1.0:
-            lo = mid
-        else:
-            hi = mid
-    lq = 0.5 * (lo + hi)
+        return (float(np.mean(nis)),)
+    lq, trace = log_bisect(mean_nis, bounds, iters, lambda v: v[0] > 1.0)
     return 10 ** lq, trace
 
 
@@ -286,7 +267,7 @@ def calibrate_delay(rec, ident, i0, i1, step=0.2e-6, skip=0.5e-3, decimate=1, y=
     fraction of a pure time shift's (1: the estimate follows the measurement's timing; near 0: its model)."""
     thc = corrected_ref(rec['theta_psd'], ident['psd_delay'], ident['psd_bias'])
     th0, om0 = initial_state(rec, i0, ident['psd_delay'], ident['psd_bias'])
-    P0 = dict(theta_init=th0, omega_init=om0, P_theta_init=(5 * PSD['sigma']) ** 2, P_omega_init=100.0 ** 2)
+    P0 = dict(theta_init=th0, omega_init=om0, **P_INIT)
     t_from = rec['t'][i0] + skip
 
     def bias(d):

@@ -32,7 +32,7 @@ CONVERGE = 0.5e-3      # estimators' convergence, not scored
 TABLE_5_3 = dict(EKF=dict(amplitude=5.04, phase=1.82), UKF=dict(amplitude=0.63, phase=0.39))
 TARGET_PHASE_DEG = 0.18
 FILTERS = ((1, 'EKF'), (2, 'UKF'))
-P_INIT = dict(P_theta_init=(5 * I.PSD['sigma']) ** 2, P_omega_init=100.0 ** 2)
+P_INIT = I.P_INIT
 
 _CACHE = {}
 
@@ -214,7 +214,7 @@ def study_point(kind, value, seed=1, quick=False):
         t0 = rec['t'][k0]
         for fk, name in FILTERS:
             p = test_init(rec, ident)
-            err = (1.0 - sc) * abs(p['theta_init']) + 5 * I.PSD['sigma']
+            err = (1.0 - sc) * abs(p['theta_init']) + 5 * I.PSD.noise
             p.update(theta_init=sc * p['theta_init'], omega_init=sc * p['omega_init'], P_theta_init=err ** 2,
                      P_omega_init=(err * 2 * math.pi * C.BAND[0] / 2) ** 2)
             r = C.replay(rec, I.estimator_params(ident, fk, **p), k0)
@@ -345,8 +345,8 @@ def section(out_dir, quick=False, seed=1):
             ('R [V2] (filters)', ident['R'], None, 1.92e-4, 'lumped-model residual on the training sweep'),
             ('R_noise [V2]', ident['R_noise'], 0.013856 ** 2, 1.92e-4, 'zero-motion record'),
             ('Q_theta [rad2/s4]', ident['Q_theta'], None, 1e11, 'EKF mean NIS = 1 on the training sweep'),
-            ('PSD delay [us]', ident['psd_delay'] * 1e6, I.PSD['delay'] * 1e6, None, 'C(theta) single-valued'),
-            ('PSD bias [rad]', ident['psd_bias'], I.PSD['bias'], None, 'ring-down rest level')]
+            ('PSD delay [us]', ident['psd_delay'] * 1e6, I.PSD.delay * 1e6, None, 'C(theta) single-valued'),
+            ('PSD bias [rad]', ident['psd_bias'], I.PSD.bias, None, 'ring-down rest level')]
     L += ['| parameter | identified | plant truth | Table 5.2 | from |', '|---|---|---|---|---|']
     for n, a, b, c, how in ptab:
         L.append(f'| {n} | {_fmt(a, ".5g")} | {_fmt(b, ".5g") if b is not None else "-"} | '
@@ -369,7 +369,7 @@ def section(out_dir, quick=False, seed=1):
     rr = C.replay(train, I.estimator_params(ident, 1, theta_init=th0, omega_init=om0, **P_INIT), i0, theta_ref=thc)
     sr = C._score_periods(rr['periods'], rr['ref_periods'], train['t'][i0] + CONVERGE, train['t'][-1], math.nan, math.nan)
     t_m = 2.0 / C.BAND[0]
-    psd_err = I.PSD['delay'] - ident['psd_delay']
+    psd_err = I.PSD.delay - ident['psd_delay']
     se = sr['phase_rmse_deg'] / math.sqrt(max(sr['n_phase'], 1))
     L += [f'Phase bias: on the training sweep the calibrated delay zeroes the EKF\'s mean phase against the corrected '
           f'reference ({sr["phase_bias_deg"]:+.4f} deg; per period {sr["phase_rmse_deg"]:.3f} deg rms over {sr["n_phase"]} '
@@ -377,7 +377,8 @@ def section(out_dir, quick=False, seed=1):
           f'{st["phase_bias_deg"]:+.4f} deg there (test {tab["EKF"]["phase_bias_deg"]:+.4f} deg). The corrected reference '
           f'lags the truth by the error of its identified delay, {psd_err * 1e9:+.1f} ns = {360 * psd_err / t_m:+.4f} deg '
           'of the motion period: the phase calibration inherits that error and the standard error above.', '']
-    params = dict(seed=seed, seeds=seeds(seed), quick=quick, sizes=SIZES[quick], psd=I.PSD, settle=SETTLE,
+    params = dict(seed=seed, seeds=seeds(seed), quick=quick, sizes=SIZES[quick],
+                  psd=dict(delay=I.PSD.delay, bias=I.PSD.bias, sigma=I.PSD.noise), settle=SETTLE,
                   converge=CONVERGE, identified={k: (float(v) if isinstance(v, (int, float, np.floating)) else v)
                                                  for k, v in ident.items() if not k.startswith('_') and k != 'Q_trace'},
                   table_5_3={k: {m: float(x) for m, x in v.items()} for k, v in tab.items()},

@@ -1,0 +1,56 @@
+"""The simulated instruments the cases share.
+
+`Reference`: the reference instrument of an identification (case A's LDV, the PSD of cases B and
+C) — what the laboratory measures the motion with beside the sensor under test. Each case gives
+it its documented delay, bias and noise; the identification finds and removes delay and bias
+from the records alone (`Reference.corrected`), never from these values.
+"""
+import numpy as np
+
+
+class Reference:
+    """A reference instrument: at the sample instants t of the true signal x(t) (given on the same
+    grid) it reads
+
+        x(t - delay) + bias + white noise N(0, noise^2)
+
+    - `interpolation`: how x(t - delay) falls between samples: 'linear' (np.interp) or 'cubic'
+      (scipy's CubicSpline: a linear one would shrink a 1700 Hz amplitude sampled at 625 kHz by
+      up to (2 pi f Ts)^2/8 = 36 ppm, an artefact no LDV has);
+    - `rest`: the signal before the record starts (t - delay < t[0]): None holds the first
+      sample, a number is that value (0: the motion at rest);
+    - the noise is drawn by numpy's default_rng(seed), one normal per sample, after the signal:
+      a record's reading depends on its seed only, never on what was measured before.
+    No quantisation (none of the cases' instruments has one)."""
+
+    def __init__(self, delay, bias, noise, interpolation='linear', rest=None):
+        if interpolation not in ('linear', 'cubic'):
+            raise ValueError(f"interpolation {interpolation!r}: 'linear' or 'cubic'")
+        self.delay, self.bias, self.noise = delay, bias, noise
+        self.interpolation, self.rest = interpolation, rest
+
+    def __repr__(self):
+        return (f'Reference(delay={self.delay!r}, bias={self.bias!r}, noise={self.noise!r}, '
+                f'interpolation={self.interpolation!r}, rest={self.rest!r})')
+
+    def measure(self, t, x, seed, noise=None):
+        """The instrument's samples at times t of the true signal x(t); `noise` overrides the
+        noise standard deviation for this record (e.g. a scaled noise level)."""
+        t = np.asarray(t)
+        td = t - self.delay
+        if self.interpolation == 'cubic':
+            from scipy.interpolate import CubicSpline
+            w = CubicSpline(t, x)(np.maximum(td, t[0]))
+        else:
+            w = np.interp(td, t, x)
+        if self.rest is not None:
+            w = np.where(td >= t[0], w, self.rest)
+        rng = np.random.default_rng(seed)
+        return w + self.bias + rng.normal(0.0, self.noise if noise is None else noise, len(t))
+
+    @staticmethod
+    def corrected(t, y, delay, bias, past_end=None):
+        """A reading y (at times t) with an identified delay and bias removed, on the same grid:
+        y(t + delay) - bias by linear interpolation; past the record's end the last sample, or
+        `past_end` (e.g. NaN)."""
+        return np.interp(t + delay, t, y, right=past_end) - bias
