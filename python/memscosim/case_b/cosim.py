@@ -242,29 +242,68 @@ def segment_snr(rec, sensor=None):
     return [float(np.mean(yc[s * q:(s + 1) * q] ** 2) / p['noise_sigma'] ** 2) for s in range(SEGMENTS)]
 
 
+def run_estimator(params, v, y, t0, name='replay', outputs=EST_OUT):
+    """One ThresholdEstimator through fmpy over the inputs v, y (sample k at t0 + k Ts, one
+    communication step each; Ts = params['Ts'], default TS). Returns (the Real `outputs` after
+    each step, N x len(outputs), at t_{k+1}; threshold_event; threshold_count)."""
+    ts = params.get('Ts', TS)
+    n = len(y)
+    out = np.empty((n, len(outputs)))
+    ev = np.zeros(n, bool)
+    cnt = np.zeros(n, int)
+    with Slave(fmu_path('ThresholdEstimator'), name, start_time=t0, **params) as e:
+        f = e.fmu
+        vin = [e.vr['v_drive'], e.vr['y_cap']]
+        vout = [e.vr[k] for k in outputs]
+        vev, vcnt = [e.vr['threshold_event']], [e.vr['threshold_count']]
+        for k in range(n):
+            f.setReal(vin, [float(v[k]), float(y[k])])
+            f.doStep(currentCommunicationPoint=t0 + k * ts, communicationStepSize=ts)
+            out[k] = f.getReal(vout)
+            ev[k] = f.getBoolean(vev)[0]
+            cnt[k] = f.getInteger(vcnt)[0]
+    return out, ev, cnt
+
+
 def replay(rec, params, name='replay'):
     """Runs one ThresholdEstimator over a recorded trial's inputs (v, y after the cut) through
     fmpy: the estimator has no feedback to the plant, so this is the same as running it in the
     chain (tested). Returns (est N x len(EST_OUT) at t_{k+1}, events, counts) laid out as the
     record (NaN / 0 before the cut)."""
-    v = after_cut(rec, 'v')
-    y = after_cut(rec, 'y')
-    n = len(y)
-    out = np.empty((n, len(EST_OUT)))
-    ev = np.zeros(n, bool)
-    cnt = np.zeros(n, int)
-    with Slave(fmu_path('ThresholdEstimator'), name, start_time=rec['t_cut'], **params) as e:
-        f = e.fmu
-        vin = [e.vr['v_drive'], e.vr['y_cap']]
-        vout = [e.vr[k] for k in EST_OUT]
-        vev, vcnt = [e.vr['threshold_event']], [e.vr['threshold_count']]
-        t0 = rec['t_cut']
-        for k in range(n):
-            f.setReal(vin, [float(v[k]), float(y[k])])
-            f.doStep(currentCommunicationPoint=t0 + k * TS, communicationStepSize=TS)
-            out[k] = f.getReal(vout)
-            ev[k] = f.getBoolean(vev)[0]
-            cnt[k] = f.getInteger(vcnt)[0]
+    out, ev, cnt = run_estimator(params, after_cut(rec, 'v'), after_cut(rec, 'y'), rec['t_cut'], name)
     n0 = rec['n_pre']
     return (np.concatenate([np.full((n0, len(EST_OUT)), np.nan), out]), np.concatenate([np.zeros(n0, bool), ev]),
             np.concatenate([np.zeros(n0, int), cnt]))
+
+
+def detector_params(ts, width, sigma, floor):
+    """ThresholdEstimator parameters that make it the DOG crossing detector alone (Rust,
+    fmu_estimator::estimation::dog: the streaming box-cascade kernel, non-maximum suppression with
+    look-behind w/2 and refractory time, detection floor, parabolic sub-sample refinement) at
+    sample period ts: hybrid = false fuses nothing, and the filter beside it (exact
+    discretisation, started at rest, measurement variance 1e12 V^2) stays at rest whatever y is,
+    so that no signal can make it fail; its outputs are not used."""
+    return dict(Ts=ts, dog_width=int(width), dog_sigma=float(sigma), dog_min_response=float(floor), hybrid=False,
+                discretisation=2, R_cap=1e12, Q_omega=0.0)
+
+
+def detector_kernel(ts, width, sigma):
+    """The kernel g of the detector of `detector_params(ts, width, sigma, .)` as the FMU realises
+    it (R[c] = sum_o g[o] y[c - o]): its dog_response to a unit impulse placed after the kernel
+    has filled (the input quantum is a power of two: the taps are exact)."""
+    n = 2 * int(width) + 1
+    y = np.zeros(n)
+    y[int(width)] = 1.0
+    out, _, _ = run_estimator(detector_params(ts, width, sigma, 1e300), np.zeros(n), y, 0.0, 'kernel',
+                              outputs=('dog_response',))
+    r = out[:, 0]
+    nz = np.nonzero(r)[0]
+    return r[nz[0]:nz[-1] + 1]
+
+
+def detect(y, params, name='detector'):
+    """The crossings the ThresholdEstimator's detector reports on a record y (sample k at k Ts, no
+    drive), e.g. with `detector_params`: their sub-sample instants [s] (threshold_time at each
+    threshold_event; one at most per sample), in order."""
+    out, ev, _ = run_estimator(params, np.zeros(len(y)), y, 0.0, name, outputs=('threshold_time',))
+    return out[ev, 0]

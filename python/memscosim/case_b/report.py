@@ -8,8 +8,9 @@ task graph can fan them out):
   kind 'fs_x0.1' | 'fs_x1' | 'fs_x10'  value = sampling rate [Hz]: the dissertation's §4.5
       simulation (sinusoidal 625 Hz motion of 0.15 rad through the identified Gaussian sensor,
       noise sigma_n times the factor), DOG width and sigma scaled with the rate (400 and 15 at
-      500 kHz), the offline detector (sampled DOG kernel = MATLAB nlfilter, non-maximum
-      suppression); returns var(e_theta,th), var(e_t,th), the Canny prediction (Eq. 65);
+      500 kHz), the crossings found by the detector of the co-simulation (the ThresholdEstimator
+      FMU, hybrid = false: the Rust streaming DOG and its non-maximum suppression); returns
+      var(e_theta,th), var(e_t,th), the Canny prediction (Eq. 65, sampled DOG kernel);
   kind 'n_theta'  value = multiplier of the baseline N_theta: the logistic gain of Eq. 74 (N_g
       and the baseline N_theta matched to the identified Gaussian's peak gain and slope), same
       simulation at 500 kHz;
@@ -204,18 +205,12 @@ def sampled_dog(width, sigma):
     return g / np.sum(o * o * np.exp(-o * o / (2 * sigma * sigma)))
 
 
-def offline_detect(y, kernel, behind, floor):
-    """Convolution (valid part) and non-maximum suppression (local maxima of R above the floor,
-    first of each window of `behind` samples on either side): (index + parabolic frac)."""
-    from scipy.signal import fftconvolve, find_peaks
-    r = fftconvolve(y, kernel, mode='valid')
-    h = len(kernel) // 2
-    pk, _ = find_peaks(r, height=floor, distance=max(1, behind))
-    pk = pk[(pk > 0) & (pk < len(r) - 1)]
-    a, b, c = r[pk - 1], r[pk], r[pk + 1]
-    den = (b - a) + (b - c)
-    frac = np.where(den > 0, 0.5 * ((b - a) - (b - c)) / np.where(den > 0, den, 1), 0.0)
-    return pk + h + frac, r
+@functools.lru_cache(maxsize=None)
+def detector_norm(ts, width, sigma):
+    """sqrt(sum g^2) of the FMU detector's kernel (`case_b.cosim.detector_kernel`): its response
+    to white noise of unit variance has this standard deviation."""
+    g = C.detector_kernel(ts, width, sigma)
+    return math.sqrt(float(np.sum(g * g)))
 
 
 def canny_rtheta(sigma_n, kernel, ydot, omega_c, Ts):
@@ -227,8 +222,11 @@ def canny_rtheta(sigma_n, kernel, ydot, omega_c, Ts):
 
 def sinusoid_detection(fs, sigma_n, seed, h_fn, dh_fn, theta_th, periods=40, amp=0.15, f=625.0,
                        width=None, sigma=None):
-    """The §4.5 simulation: theta = amp sin(2 pi f t + phase), y = h(theta) omega + noise, offline
-    DOG detection; returns (e_t [s], e_theta [rad], Canny R_theta [rad^2])."""
+    """The §4.5 simulation: theta = amp sin(2 pi f t + phase), y = h(theta) omega + noise, the
+    crossings found by the ThresholdEstimator FMU's DOG detector (`case_b.cosim.detect`: the Rust
+    detector of the co-simulation, at width and sigma scaled with the rate; floor FLOOR_K standard
+    deviations of its response to the noise); returns (e_t [s], e_theta [rad], Canny R_theta
+    [rad^2]: Eq. 65 for the sampled DOG kernel of that width and sigma, as the dissertation's)."""
     rng = np.random.default_rng(seed)
     scale = fs / 500e3
     width = width or max(5, int(round(400 * scale)))
@@ -241,14 +239,12 @@ def sinusoid_detection(fs, sigma_n, seed, h_fn, dh_fn, theta_th, periods=40, amp
     th = amp * np.sin(w * t + ph)
     om = amp * w * np.cos(w * t + ph)
     y = h_fn(th) * om + rng.normal(0, sigma_n, n)
-    g = sampled_dog(width, sigma)
-    r_noise = sigma_n * math.sqrt(np.sum(g * g))
-    idx, _ = offline_detect(y, g, max(1, width // 2), 5 * r_noise)
+    floor = I.FLOOR_K * sigma_n * detector_norm(Ts, width, sigma)
+    times = C.detect(y, C.detector_params(Ts, width, sigma, floor))
     # true crossings of theta_th
     pc = math.asin(theta_th / amp)
     et, eth = [], []
-    for x in idx:
-        td = x * Ts
+    for td in times:
         phase = w * td + ph
         # nearest crossing (rising: phase = pc + 2 pi m; falling: pi - pc + 2 pi m)
         cands = []
@@ -261,6 +257,7 @@ def sinusoid_detection(fs, sigma_n, seed, h_fn, dh_fn, theta_th, periods=40, amp
         et.append(td - tc)
         eth.append(amp * math.sin(w * td + ph) - theta_th)
     # Canny at the rising crossing
+    g = sampled_dog(width, sigma)
     hh = len(g) // 2
     o = np.arange(-hh, hh + 1)
     phs = pc + w * Ts * o
