@@ -10,7 +10,7 @@ task graph can fan them out):
       noise sigma_n times the factor), DOG width and sigma scaled with the rate (400 and 15 at
       500 kHz), the crossings found by the detector of the co-simulation (the ThresholdEstimator
       FMU, hybrid = false: the Rust streaming DOG and its non-maximum suppression); returns
-      var(e_theta,th), var(e_t,th), the Canny prediction (Eq. 65, sampled DOG kernel);
+      var(e_theta,th), var(e_t,th), the Canny prediction (Eq. 65, for the detector's kernel);
   kind 'n_theta'  value = multiplier of the baseline N_theta: the logistic gain of Eq. 74 (N_g
       and the baseline N_theta matched to the identified Gaussian's peak gain and slope), same
       simulation at 500 kHz;
@@ -127,7 +127,7 @@ def run_experiment(n_test=10, n_train=3, names=None, log=print):
         seg = np.minimum(((e[:, 0] - rec['t_cut']) / (C.RECORD / C.SEGMENTS)).astype(int), C.SEGMENTS - 1)
         wn = ident['omega_n']
         amp = np.interp(e[:, 0], rec['t'], np.hypot(rec['truth_theta'], rec['truth_omega'] / wn))
-        kern = sampled_dog(400, ident['dog_sigma'])
+        kern = detector_kernel(C.TS, 400, ident['dog_sigma'])
         can = [canny_amplitude(a, kern, math.sqrt(ident['R_cap']), ident, wn) for a in amp]
         det.append(np.column_stack([e, seg, amp, can]))
         if first is None:
@@ -198,19 +198,14 @@ def logistic_baseline(s):
     return ng, 4 * slope / ng
 
 
-def sampled_dog(width, sigma):
-    h = (int(width) - 1) // 2
-    o = np.arange(-h, h + 1, dtype=float)
-    g = -o * np.exp(-o * o / (2 * sigma * sigma))
-    return g / np.sum(o * o * np.exp(-o * o / (2 * sigma * sigma)))
-
-
 @functools.lru_cache(maxsize=None)
-def detector_norm(ts, width, sigma):
-    """sqrt(sum g^2) of the FMU detector's kernel (`case_b.cosim.detector_kernel`): its response
-    to white noise of unit variance has this standard deviation."""
+def detector_kernel(ts, width, sigma):
+    """The kernel of the FMU's detector at (ts, width, sigma) (`case_b.cosim.detector_kernel`),
+    read once per process: what the floor (sqrt(sum g^2) is the sd of its response to white noise
+    of unit variance) and Canny's prediction (Eq. 65) are computed for."""
     g = C.detector_kernel(ts, width, sigma)
-    return math.sqrt(float(np.sum(g * g)))
+    g.flags.writeable = False
+    return g
 
 
 def canny_rtheta(sigma_n, kernel, ydot, omega_c, Ts):
@@ -226,7 +221,7 @@ def sinusoid_detection(fs, sigma_n, seed, h_fn, dh_fn, theta_th, periods=40, amp
     crossings found by the ThresholdEstimator FMU's DOG detector (`case_b.cosim.detect`: the Rust
     detector of the co-simulation, at width and sigma scaled with the rate; floor FLOOR_K standard
     deviations of its response to the noise); returns (e_t [s], e_theta [rad], Canny R_theta
-    [rad^2]: Eq. 65 for the sampled DOG kernel of that width and sigma, as the dissertation's)."""
+    [rad^2]: Eq. 65 for that detector's kernel)."""
     rng = np.random.default_rng(seed)
     scale = fs / 500e3
     width = width or max(5, int(round(400 * scale)))
@@ -239,7 +234,8 @@ def sinusoid_detection(fs, sigma_n, seed, h_fn, dh_fn, theta_th, periods=40, amp
     th = amp * np.sin(w * t + ph)
     om = amp * w * np.cos(w * t + ph)
     y = h_fn(th) * om + rng.normal(0, sigma_n, n)
-    floor = I.FLOOR_K * sigma_n * detector_norm(Ts, width, sigma)
+    g = detector_kernel(Ts, width, sigma)
+    floor = I.FLOOR_K * sigma_n * math.sqrt(float(np.sum(g * g)))
     times = C.detect(y, C.detector_params(Ts, width, sigma, floor))
     # true crossings of theta_th
     pc = math.asin(theta_th / amp)
@@ -257,7 +253,6 @@ def sinusoid_detection(fs, sigma_n, seed, h_fn, dh_fn, theta_th, periods=40, amp
         et.append(td - tc)
         eth.append(amp * math.sin(w * td + ph) - theta_th)
     # Canny at the rising crossing
-    g = sampled_dog(width, sigma)
     hh = len(g) // 2
     o = np.arange(-hh, hh + 1)
     phs = pc + w * Ts * o
