@@ -101,9 +101,14 @@ def _case_a(temperature=22.9, amp=1.2, freq=1700.0, sensor_noise=1e-4, sensor_se
     )
 
 
-def _with_estimator(system, ident, params, circuit, outputs, extra=()):
-    """Adds an estimator component to a system: v_drive <- drive.u, y_cap <- <circuit>.y_cap
-    (and `extra` connections), its Real `outputs` recorded, `params` its FMU parameters."""
+def _with_estimator(system, params, ident, circuit, outputs, extra=()):
+    """Adds an estimator component `ident` to a system unless `params` (its FMU parameters, from
+    the case's identification) is None: v_drive <- drive.u, y_cap <- <circuit>.y_cap (and `extra`
+    connections), its Real `outputs` recorded."""
+    if params is None:
+        return system
+    case = system['name'][len('case_'):].upper()
+    system['sources']['estimator'] = f'the case {case} identification (estimator parameters passed in)'
     system['components'].append(('estimator', ident, dict(params)))
     system['connections'] += [('drive.u', 'estimator.v_drive'), (f'{circuit}.y_cap', 'estimator.y_cap'), *extra]
     system['record']['estimator'] = list(outputs)
@@ -139,11 +144,8 @@ def _case_b(seed=1, sensor_seed=11, estimator=None):
                  'plant, sensor': 'the case B master\'s documented device (CombSensor C0 1.7 pF, theta0 0.1 rad; Table 4.2)',
                  'estimator': 'not on this branch (ThresholdEstimator)'},
     )
-    if estimator is not None:
-        system['sources']['estimator'] = 'the case B identification (estimator parameters passed in)'
-        _with_estimator(system, 'ThresholdEstimator', estimator, 'sensor',
-                        ['theta', 'omega', 'P_theta', 'P_omega', 'threshold_time', 'threshold_angle', 'dog_response'])
-    return system
+    return _with_estimator(system, estimator, 'ThresholdEstimator', 'sensor',
+                           ['theta', 'omega', 'P_theta', 'P_omega', 'threshold_time', 'threshold_angle', 'dog_response'])
 
 
 def _circuit_truth_profile():
@@ -184,12 +186,9 @@ def _case_c(seed=1, circuit_seed=7, v_carrier=6.0, estimator=None):
                  'circuit': 'AmdmCircuit defaults with the scanner_ch5 MJCF truth profile (hardware)',
                  'estimator': 'not on this branch (ScannerEstimator)'},
     )
-    if estimator is not None:
-        system['sources']['estimator'] = 'the case C identification (estimator parameters passed in)'
-        _with_estimator(system, 'ScannerEstimator', estimator, 'circuit',
-                        ['theta', 'omega', 'P_theta', 'P_omega', 'amplitude_deg', 'phase_deg'],
-                        extra=[('plant.theta', 'estimator.theta_ref')])
-    return system
+    return _with_estimator(system, estimator, 'ScannerEstimator', 'circuit',
+                           ['theta', 'omega', 'P_theta', 'P_omega', 'amplitude_deg', 'phase_deg'],
+                           extra=[('plant.theta', 'estimator.theta_ref')])
 
 
 SYSTEMS = {'a': _case_a, 'b': _case_b, 'c': _case_c}

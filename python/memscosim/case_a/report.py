@@ -37,6 +37,15 @@ def _ident_rows(res):
     return rows
 
 
+def _annotate(ax, xlabel, ylabel, title, legend):
+    """Axis labels, title, a light grid and the legend (font size `legend`) of one panel."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=legend)
+
+
 def plot_nyquist(res, path):
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(5, 5))
@@ -48,12 +57,8 @@ def plot_nyquist(res, path):
     W = 2 * math.pi * np.linspace(1690, 1740, 400)
     Y = 1j * W * p['b_c'] / (p['omega_n'] ** 2 - W ** 2 + 2j * p['zeta'] * p['omega_n'] * W)
     ax.plot(Y.real, Y.imag, '-', label='identified model (22.9 °C)')
-    ax.set_xlabel('Re ω/u [rad/s/V]')
-    ax.set_ylabel('Im ω/u [rad/s/V]')
-    ax.set_title('Fig. 3.11 — Nyquist fit of the tilt mode')
     ax.axis('equal')
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    _annotate(ax, 'Re ω/u [rad/s/V]', 'Im ω/u [rad/s/V]', 'Fig. 3.11 — Nyquist fit of the tilt mode', 8)
     save_figure(fig, path, dpi=120)
 
 
@@ -70,11 +75,7 @@ def plot_profiles(res, path):
             ax.plot(th * 1e3, 1e3 * sensor_model_cycle(th, om, p[f'D_n_{c}'], p[f'eta_{c}'], ch=c), ls,
                     label=f'identified, {T} °C')
             ax.plot(th * 1e3, 1e3 * sensor_model_cycle(th, om, true_dn(T), ETA_NOM, ch=c), ':', label=f'truth, {T} °C')
-        ax.set_xlabel('θ [mrad]')
-        ax.set_ylabel(f'y_{c} [mV]')
-        ax.set_title(f'Fig. 3.13 — channel {c}, one 1700 Hz cycle')
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+        _annotate(ax, 'θ [mrad]', f'y_{c} [mV]', f'Fig. 3.13 — channel {c}, one 1700 Hz cycle', 7)
     save_figure(fig, path, dpi=120)
 
 
@@ -113,11 +114,7 @@ def plot_calibration(res, path):
         ax.plot(l, g, 'x', color=col, ms=9, label=f'{T} °C by LDV: SF {c["sf_ldv"]:.5f}')
         x = np.linspace(s.min() * 0.97, s.max() * 1.03, 2)
         ax.plot(x, c['sf_stage'] * x + c['bias_stage'], '-', color=col, lw=0.8)
-    ax.set_xlabel('reference ω peak-to-peak [rad/s]')
-    ax.set_ylabel('gyro ω peak-to-peak [rad/s]')
-    ax.set_title('Fig. 3.15 — gyro calibration lines')
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+    _annotate(ax, 'reference ω peak-to-peak [rad/s]', 'gyro ω peak-to-peak [rad/s]', 'Fig. 3.15 — gyro calibration lines', 7)
     save_figure(fig, path, dpi=120)
 
 
