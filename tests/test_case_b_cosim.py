@@ -119,3 +119,29 @@ def test_detection_error_statistics(experiment):
     # the first segment's e_theta is normal at the 1 % level (Fig. 4.9)
     d = e[e[:, 6] == 0, 4]
     assert stats.kstest((d - d.mean()) / d.std(), 'norm').pvalue > 0.01
+
+
+def test_studies_detect_with_the_estimators_detector():
+    """The detector of the parametric studies (`cosim.detect`: the ThresholdEstimator FMU with
+    hybrid = false and its filter held at rest) reports exactly the crossings the estimator of
+    the co-simulation reports with the same detector settings, one per crossing of theta_th; its
+    kernel (`cosim.detector_kernel`, read from the FMU) is the normalised DOG of dog.rs (ramp gain
+    1, antisymmetric, 2 D + 1 = 103 taps at sigma 15)."""
+    n = 20_000
+    t = np.arange(n) * C.TS
+    w = 2 * math.pi * 625.0
+    th, om = 0.15 * np.sin(w * t), 0.15 * w * np.cos(w * t)
+    sigma_n = C.SENSOR['noise_sigma']
+    y = C.clean_y(th, om) + np.random.default_rng(3).normal(0.0, sigma_n, n)
+    g = C.detector_kernel(C.TS, 400, 15.0)
+    o = np.arange(len(g)) - len(g) // 2
+    assert len(g) == 103 and abs(np.sum(-o * g) - 1.0) < 1e-12 and np.allclose(g, -g[::-1], rtol=0, atol=1e-15)
+    floor = I.FLOOR_K * sigma_n * math.sqrt(np.sum(g * g))
+    times = C.detect(y, C.detector_params(C.TS, 400, 15.0, floor))
+    rec = dict(v=np.zeros(n), y=y, n_pre=0, t_cut=0.0)
+    est, ev, _ = C.replay(rec, dict(dog_width=400, dog_sigma=15.0, dog_min_response=floor, hybrid=False))
+    assert np.array_equal(times, est[ev, C.EST_OUT.index('threshold_time')])
+    z = np.nonzero(np.diff(np.sign(th - C.SENSOR['theta_th'])))[0] * C.TS
+    inside = z[(z > 300 * C.TS) & (z < t[-1] - 300 * C.TS)]
+    assert len(times) == len(inside)
+    assert np.max(np.abs(times - inside)) < 20 * C.TS
