@@ -1,12 +1,12 @@
 """Case B end to end through fmpy: MicroScannerPlant (scanner_ch4, MuJoCo) -> CombSensor ->
 ThresholdEstimator (hybrid = false: EKF; hybrid = true: HYB), with the estimator's parameters
-identified from simulated experiments (memscosim.case_b_ident), never read from the plant.
+identified from simulated experiments (memscosim.case_b.ident), never read from the plant.
 
 What this test runs (CI size, about a minute): the 1600 -> 1258 Hz sweep and hold once (its end
 state cached in build/results as a serialised FMU state), a zero-input record, 2 training trials
 for the identification, and 2 test trials of 80 ms after the cut (the full 4 segments). One test
 trial runs the estimators inside the chain and is checked bit-for-bit against the replay of its
-recorded inputs, which the other trial uses. The main report (`memscosim.case_b_report`,
+recorded inputs, which the other trial uses. The main report (`memscosim.case_b.report`,
 `./run report`) runs 3 training and all 10 test trials, the variants (exact discretisation,
 Eq. 70 literal, Table 4.1 literal) and the parametric studies.
 
@@ -19,9 +19,9 @@ import math
 import numpy as np
 import pytest
 
-from memscosim import case_b_cosim as C
-from memscosim import case_b_ident as I
-from memscosim import case_b_report as R
+from memscosim.case_b import cosim as C
+from memscosim.case_b import ident as I
+from memscosim.case_b import report as R
 
 pytestmark = pytest.mark.filterwarnings('ignore::RuntimeWarning')
 
@@ -119,3 +119,29 @@ def test_detection_error_statistics(experiment):
     # the first segment's e_theta is normal at the 1 % level (Fig. 4.9)
     d = e[e[:, 6] == 0, 4]
     assert stats.kstest((d - d.mean()) / d.std(), 'norm').pvalue > 0.01
+
+
+def test_studies_detect_with_the_estimators_detector():
+    """The detector of the parametric studies (`cosim.detect`: the ThresholdEstimator FMU with
+    hybrid = false and its filter held at rest) reports exactly the crossings the estimator of
+    the co-simulation reports with the same detector settings, one per crossing of theta_th; its
+    kernel (`cosim.detector_kernel`, read from the FMU) is the normalised DOG of dog.rs (ramp gain
+    1, antisymmetric, 2 D + 1 = 103 taps at sigma 15)."""
+    n = 20_000
+    t = np.arange(n) * C.TS
+    w = 2 * math.pi * 625.0
+    th, om = 0.15 * np.sin(w * t), 0.15 * w * np.cos(w * t)
+    sigma_n = C.SENSOR['noise_sigma']
+    y = C.clean_y(th, om) + np.random.default_rng(3).normal(0.0, sigma_n, n)
+    g = C.detector_kernel(C.TS, 400, 15.0)
+    o = np.arange(len(g)) - len(g) // 2
+    assert len(g) == 103 and abs(np.sum(-o * g) - 1.0) < 1e-12 and np.allclose(g, -g[::-1], rtol=0, atol=1e-15)
+    floor = I.FLOOR_K * sigma_n * math.sqrt(np.sum(g * g))
+    times = C.detect(y, C.detector_params(C.TS, 400, 15.0, floor))
+    rec = dict(v=np.zeros(n), y=y, n_pre=0, t_cut=0.0)
+    est, ev, _ = C.replay(rec, dict(dog_width=400, dog_sigma=15.0, dog_min_response=floor, hybrid=False))
+    assert np.array_equal(times, est[ev, C.EST_OUT.index('threshold_time')])
+    z = np.nonzero(np.diff(np.sign(th - C.SENSOR['theta_th'])))[0] * C.TS
+    inside = z[(z > 300 * C.TS) & (z < t[-1] - 300 * C.TS)]
+    assert len(times) == len(inside)
+    assert np.max(np.abs(times - inside)) < 20 * C.TS

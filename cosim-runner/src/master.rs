@@ -5,7 +5,7 @@
 //! bits):
 //!
 //! - [`Algorithm::Spec`] — the ordering of SPEC §2 and of the project's fmpy masters
-//!   (`python/memscosim/case_a_cosim.py`): at each communication point every output describes
+//!   (`python/memscosim/case_a/cosim.py`): at each communication point every output describes
 //!   `t_k`. Outputs of components without direct feedthrough were read after their previous
 //!   step (or after initialisation); then the feedthrough components (the annotation's
 //!   `mc:Feedthrough`, algebraic sensing circuits) get their inputs and are read, in

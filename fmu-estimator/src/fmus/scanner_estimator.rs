@@ -43,7 +43,7 @@
 //!
 //! Start values are Table 5.2 (J, k, b, C0, θ0, Cb, a_cir, b_cir, Q_θ = 1e11, R) with the UKF
 //! (`filter = 2`), α = 1, β = 2, κ = 0 (non-negative weights), no delay. Case C's identification
-//! (python/memscosim/case_c_ident.py) supplies the values of the simulated plant. The sign of θ is
+//! (python/memscosim/case_c/ident.py) supplies the values of the simulated plant. The sign of θ is
 //! not observable (SPEC §6.6): the estimate takes the sign of `theta_init`/`omega_init`, which
 //! must not both be 0 (a fixed point of both filters; refused); initialise from the reference
 //! at the start of the record.

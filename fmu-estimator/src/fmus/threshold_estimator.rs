@@ -44,7 +44,7 @@
 //! `dog_width`, `dog_sigma`); J, Cdr0, theta0_dr the SPEC §5.1 feasible point; C0, theta0, Cb the
 //! CombSensor defaults; `R_cap` = 0.0435² V² (Table 4.2's σ_n); `dog_min_response` ≈ 5 standard
 //! deviations of the DOG response to that noise at σ = 15; `R_theta_th` (1 mrad)², `Q_theta` 0,
-//! `Q_omega` 1e-3 (rad/s)². The case B identification (python/memscosim/case_b_ident.py) supplies
+//! `Q_omega` 1e-3 (rad/s)². The case B identification (python/memscosim/case_b/ident.py) supplies
 //! the values of its plant.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 

@@ -6,7 +6,7 @@ the sign ambiguity, the AMDM bypass, and the sensitivity to the sampling rate an
     section(out_dir, quick) -> (markdown_lines, params_dict)
     study_point(kind, value, seed, quick=False) -> dict      (pure: one point of a study)
 
-usage: python -m memscosim.case_c_report [--quick] [--out DIR]
+usage: python -m memscosim.case_c.report [--quick] [--out DIR]
 
 Records (simulated time; MuJoCo at 1e-8 s): the climb 65 ms (once per carrier and plant seed),
 the ring-down 8 ms, the zero-motion record 1 ms, the training and test sweeps (full: 20 ms each =
@@ -21,9 +21,10 @@ import time
 
 import numpy as np
 
-from . import case_c as C
-from . import case_c_ident as I
-from .output import pyplot, save_figure, write_rows
+from .. import RESULTS
+from . import cosim as C
+from . import ident as I
+from ..output import pyplot, save_figure, write_rows
 
 SIZES = {False: dict(train=20.3e-3, test=20.3e-3), True: dict(train=2.3e-3, test=3.3e-3)}
 SETTLE = 0.3e-3        # AMDM filters' start-up, not used
@@ -31,7 +32,7 @@ CONVERGE = 0.5e-3      # estimators' convergence, not scored
 TABLE_5_3 = dict(EKF=dict(amplitude=5.04, phase=1.82), UKF=dict(amplitude=0.63, phase=0.39))
 TARGET_PHASE_DEG = 0.18
 FILTERS = ((1, 'EKF'), (2, 'UKF'))
-P_INIT = dict(P_theta_init=(5 * I.PSD['sigma']) ** 2, P_omega_init=100.0 ** 2)
+P_INIT = I.P_INIT
 
 _CACHE = {}
 
@@ -213,7 +214,7 @@ def study_point(kind, value, seed=1, quick=False):
         t0 = rec['t'][k0]
         for fk, name in FILTERS:
             p = test_init(rec, ident)
-            err = (1.0 - sc) * abs(p['theta_init']) + 5 * I.PSD['sigma']
+            err = (1.0 - sc) * abs(p['theta_init']) + 5 * I.PSD.noise
             p.update(theta_init=sc * p['theta_init'], omega_init=sc * p['omega_init'], P_theta_init=err ** 2,
                      P_omega_init=(err * 2 * math.pi * C.BAND[0] / 2) ** 2)
             r = C.replay(rec, I.estimator_params(ident, fk, **p), k0)
@@ -344,8 +345,8 @@ def section(out_dir, quick=False, seed=1):
             ('R [V2] (filters)', ident['R'], None, 1.92e-4, 'lumped-model residual on the training sweep'),
             ('R_noise [V2]', ident['R_noise'], 0.013856 ** 2, 1.92e-4, 'zero-motion record'),
             ('Q_theta [rad2/s4]', ident['Q_theta'], None, 1e11, 'EKF mean NIS = 1 on the training sweep'),
-            ('PSD delay [us]', ident['psd_delay'] * 1e6, I.PSD['delay'] * 1e6, None, 'C(theta) single-valued'),
-            ('PSD bias [rad]', ident['psd_bias'], I.PSD['bias'], None, 'ring-down rest level')]
+            ('PSD delay [us]', ident['psd_delay'] * 1e6, I.PSD.delay * 1e6, None, 'C(theta) single-valued'),
+            ('PSD bias [rad]', ident['psd_bias'], I.PSD.bias, None, 'ring-down rest level')]
     L += ['| parameter | identified | plant truth | Table 5.2 | from |', '|---|---|---|---|---|']
     for n, a, b, c, how in ptab:
         L.append(f'| {n} | {_fmt(a, ".5g")} | {_fmt(b, ".5g") if b is not None else "-"} | '
@@ -368,7 +369,7 @@ def section(out_dir, quick=False, seed=1):
     rr = C.replay(train, I.estimator_params(ident, 1, theta_init=th0, omega_init=om0, **P_INIT), i0, theta_ref=thc)
     sr = C._score_periods(rr['periods'], rr['ref_periods'], train['t'][i0] + CONVERGE, train['t'][-1], math.nan, math.nan)
     t_m = 2.0 / C.BAND[0]
-    psd_err = I.PSD['delay'] - ident['psd_delay']
+    psd_err = I.PSD.delay - ident['psd_delay']
     se = sr['phase_rmse_deg'] / math.sqrt(max(sr['n_phase'], 1))
     L += [f'Phase bias: on the training sweep the calibrated delay zeroes the EKF\'s mean phase against the corrected '
           f'reference ({sr["phase_bias_deg"]:+.4f} deg; per period {sr["phase_rmse_deg"]:.3f} deg rms over {sr["n_phase"]} '
@@ -376,7 +377,8 @@ def section(out_dir, quick=False, seed=1):
           f'{st["phase_bias_deg"]:+.4f} deg there (test {tab["EKF"]["phase_bias_deg"]:+.4f} deg). The corrected reference '
           f'lags the truth by the error of its identified delay, {psd_err * 1e9:+.1f} ns = {360 * psd_err / t_m:+.4f} deg '
           'of the motion period: the phase calibration inherits that error and the standard error above.', '']
-    params = dict(seed=seed, seeds=seeds(seed), quick=quick, sizes=SIZES[quick], psd=I.PSD, settle=SETTLE,
+    params = dict(seed=seed, seeds=seeds(seed), quick=quick, sizes=SIZES[quick],
+                  psd=dict(delay=I.PSD.delay, bias=I.PSD.bias, sigma=I.PSD.noise), settle=SETTLE,
                   converge=CONVERGE, identified={k: (float(v) if isinstance(v, (int, float, np.floating)) else v)
                                                  for k, v in ident.items() if not k.startswith('_') and k != 'Q_trace'},
                   table_5_3={k: {m: float(x) for m, x in v.items()} for k, v in tab.items()},
@@ -447,6 +449,35 @@ def section(out_dir, quick=False, seed=1):
     return L, params
 
 
+#: this run's identified ScannerEstimator (UKF) parameters, for the case C SSP package
+ESTIMATOR_FILE = os.path.join(RESULTS, 'case_c_estimator_params.json')
+
+
+def report_section(out_dir, quick=False, scheduler=None, workers=None):
+    """The main report's case C section: `section` with seed 1 (its studies run in this process:
+    each point reuses the section's identification and plant runs, which a per-process cache
+    holds); also writes the identified UKF parameters to ESTIMATOR_FILE for the SSP package."""
+    md, params = section(out_dir, quick)
+    est = I.estimator_params(identification(1, quick), 2)
+    os.makedirs(RESULTS, exist_ok=True)
+    with open(ESTIMATOR_FILE, 'w') as fh:
+        json.dump({k: (float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v) for k, v in est.items()},
+                  fh, indent=1)
+    return md, params
+
+
+def estimator_file_params():
+    """The ScannerEstimator parameters of ESTIMATOR_FILE (None if this run has not written it)."""
+    if not os.path.exists(ESTIMATOR_FILE):
+        return None
+    with open(ESTIMATOR_FILE) as fh:
+        p = json.load(fh)
+    for k in ('filter', 'euler'):
+        if k in p:
+            p[k] = int(p[k])
+    return p
+
+
 def _jsonable(x):
     if isinstance(x, dict):
         return {str(k): _jsonable(v) for k, v in x.items()}
@@ -462,7 +493,7 @@ def _jsonable(x):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--quick', action='store_true')
-    ap.add_argument('--out', default=os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', '..', 'build', 'results'))
+    ap.add_argument('--out', default=RESULTS)
     ap.add_argument('--seed', type=int, default=1)
     a = ap.parse_args()
     lines, _ = section(a.out, a.quick, a.seed)

@@ -8,8 +8,9 @@ task graph can fan them out):
   kind 'fs_x0.1' | 'fs_x1' | 'fs_x10'  value = sampling rate [Hz]: the dissertation's §4.5
       simulation (sinusoidal 625 Hz motion of 0.15 rad through the identified Gaussian sensor,
       noise sigma_n times the factor), DOG width and sigma scaled with the rate (400 and 15 at
-      500 kHz), the offline detector (sampled DOG kernel = MATLAB nlfilter, non-maximum
-      suppression); returns var(e_theta,th), var(e_t,th), the Canny prediction (Eq. 65);
+      500 kHz), the crossings found by the detector of the co-simulation (the ThresholdEstimator
+      FMU, hybrid = false: the Rust streaming DOG and its non-maximum suppression); returns
+      var(e_theta,th), var(e_t,th), the Canny prediction (Eq. 65, for the detector's kernel);
   kind 'n_theta'  value = multiplier of the baseline N_theta: the logistic gain of Eq. 74 (N_g
       and the baseline N_theta matched to the identified Gaussian's peak gain and slope), same
       simulation at 500 kHz;
@@ -25,10 +26,10 @@ import os
 
 import numpy as np
 
-from . import RESULTS
-from . import case_b_cosim as C
-from . import case_b_ident as I
-from .output import pyplot, save_figure, write_rows
+from .. import RESULTS
+from . import cosim as C
+from . import ident as I
+from ..output import pyplot, save_figure, write_rows
 
 TABLE_4_3 = dict(EKF=[0.0050, 0.0029, 0.0026, 0.0025, 0.0034], HYB=[0.0047, 0.0023, 0.0019, 0.0018, 0.0029],
                  EKF_th=[0.0055, 0.0051, 0.0050, 0.0049, 0.0051], HYB_th=[0.0041, 0.0045, 0.0049, 0.0045, 0.0045],
@@ -44,7 +45,7 @@ PARAMS_FILE = os.path.join(RESULTS, 'case_b_params_report.json')
 def trial_errors(rec, est, events):
     """(squared-error sums and counts per segment + overall, the same for the TH_SAMPLES samples
     after each step in which a crossing became known, amplitude per segment). Estimates are
-    compared with the MuJoCo truth at the instant they describe (`case_b_cosim.aligned`)."""
+    compared with the MuJoCo truth at the instant they describe (`case_b.cosim.aligned`)."""
     truth, th = C.aligned(dict(rec, est=[est]), 0)
     e = th - truth
     n = len(e)
@@ -126,7 +127,7 @@ def run_experiment(n_test=10, n_train=3, names=None, log=print):
         seg = np.minimum(((e[:, 0] - rec['t_cut']) / (C.RECORD / C.SEGMENTS)).astype(int), C.SEGMENTS - 1)
         wn = ident['omega_n']
         amp = np.interp(e[:, 0], rec['t'], np.hypot(rec['truth_theta'], rec['truth_omega'] / wn))
-        kern = sampled_dog(400, ident['dog_sigma'])
+        kern = detector_kernel(C.TS, 400, ident['dog_sigma'])
         can = [canny_amplitude(a, kern, math.sqrt(ident['R_cap']), ident, wn) for a in amp]
         det.append(np.column_stack([e, seg, amp, can]))
         if first is None:
@@ -142,7 +143,7 @@ def run_experiment(n_test=10, n_train=3, names=None, log=print):
 
 
 def mismatch_experiment(n_test=10, n_train=3, log=print):
-    """SPEC §7's richer truth: CombSensor with the logistic gain (`case_b_cosim.SENSOR_LOGISTIC`),
+    """SPEC §7's richer truth: CombSensor with the logistic gain (`case_b.cosim.SENSOR_LOGISTIC`),
     the estimator identifies and uses its Gaussian as before. EKF vs HYB on the test trials."""
     sen = C.SENSOR_LOGISTIC
     state = C.hold_state(1)
@@ -197,25 +198,14 @@ def logistic_baseline(s):
     return ng, 4 * slope / ng
 
 
-def sampled_dog(width, sigma):
-    h = (int(width) - 1) // 2
-    o = np.arange(-h, h + 1, dtype=float)
-    g = -o * np.exp(-o * o / (2 * sigma * sigma))
-    return g / np.sum(o * o * np.exp(-o * o / (2 * sigma * sigma)))
-
-
-def offline_detect(y, kernel, behind, floor):
-    """Convolution (valid part) and non-maximum suppression (local maxima of R above the floor,
-    first of each window of `behind` samples on either side): (index + parabolic frac)."""
-    from scipy.signal import fftconvolve, find_peaks
-    r = fftconvolve(y, kernel, mode='valid')
-    h = len(kernel) // 2
-    pk, _ = find_peaks(r, height=floor, distance=max(1, behind))
-    pk = pk[(pk > 0) & (pk < len(r) - 1)]
-    a, b, c = r[pk - 1], r[pk], r[pk + 1]
-    den = (b - a) + (b - c)
-    frac = np.where(den > 0, 0.5 * ((b - a) - (b - c)) / np.where(den > 0, den, 1), 0.0)
-    return pk + h + frac, r
+@functools.lru_cache(maxsize=None)
+def detector_kernel(ts, width, sigma):
+    """The kernel of the FMU's detector at (ts, width, sigma) (`case_b.cosim.detector_kernel`),
+    read once per process: what the floor (sqrt(sum g^2) is the sd of its response to white noise
+    of unit variance) and Canny's prediction (Eq. 65) are computed for."""
+    g = C.detector_kernel(ts, width, sigma)
+    g.flags.writeable = False
+    return g
 
 
 def canny_rtheta(sigma_n, kernel, ydot, omega_c, Ts):
@@ -227,8 +217,11 @@ def canny_rtheta(sigma_n, kernel, ydot, omega_c, Ts):
 
 def sinusoid_detection(fs, sigma_n, seed, h_fn, dh_fn, theta_th, periods=40, amp=0.15, f=625.0,
                        width=None, sigma=None):
-    """The §4.5 simulation: theta = amp sin(2 pi f t + phase), y = h(theta) omega + noise, offline
-    DOG detection; returns (e_t [s], e_theta [rad], Canny R_theta [rad^2])."""
+    """The §4.5 simulation: theta = amp sin(2 pi f t + phase), y = h(theta) omega + noise, the
+    crossings found by the ThresholdEstimator FMU's DOG detector (`case_b.cosim.detect`: the Rust
+    detector of the co-simulation, at width and sigma scaled with the rate; floor FLOOR_K standard
+    deviations of its response to the noise); returns (e_t [s], e_theta [rad], Canny R_theta
+    [rad^2]: Eq. 65 for that detector's kernel)."""
     rng = np.random.default_rng(seed)
     scale = fs / 500e3
     width = width or max(5, int(round(400 * scale)))
@@ -241,14 +234,13 @@ def sinusoid_detection(fs, sigma_n, seed, h_fn, dh_fn, theta_th, periods=40, amp
     th = amp * np.sin(w * t + ph)
     om = amp * w * np.cos(w * t + ph)
     y = h_fn(th) * om + rng.normal(0, sigma_n, n)
-    g = sampled_dog(width, sigma)
-    r_noise = sigma_n * math.sqrt(np.sum(g * g))
-    idx, _ = offline_detect(y, g, max(1, width // 2), 5 * r_noise)
+    g = detector_kernel(Ts, width, sigma)
+    floor = I.FLOOR_K * sigma_n * math.sqrt(float(np.sum(g * g)))
+    times = C.detect(y, C.detector_params(Ts, width, sigma, floor))
     # true crossings of theta_th
     pc = math.asin(theta_th / amp)
     et, eth = [], []
-    for x in idx:
-        td = x * Ts
+    for td in times:
         phase = w * td + ph
         # nearest crossing (rising: phase = pc + 2 pi m; falling: pi - pc + 2 pi m)
         cands = []
@@ -345,7 +337,7 @@ def study_point(kind, value, seed):
 def run_studies(quick, scheduler=None, workers=None):
     """Every study point as one task of a Dask task graph (memscosim.sweeps: a local cluster by
     default, `scheduler` an address or 'serial'), then the per-figure aggregation."""
-    from .sweeps import run_sweep
+    from ..sweeps import run_sweep
     fs = [50e3, 125e3, 250e3, 500e3, 1.25e6, 2.5e6, 5e6] if not quick else [50e3, 500e3, 2.5e6]
     seeds = range(3) if not quick else range(1)
     nth = [0.2, 0.5, 1.0, 2.0, 5.0] if not quick else [0.2, 1.0, 5.0]

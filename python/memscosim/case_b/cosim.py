@@ -24,7 +24,8 @@ Record arrays: truth theta/omega[k] = x(t_k), y[k] = y(t_k), est[k] = estimate a
 estimate aligned with the truth is est[k - 1] vs truth[k] (`aligned`).
 
 The PSD reference (section 4.4.1, SPEC §5.5) is simulated from the truth with our documented
-choices: theta_PSD(t) = theta(t - 0.114 ms) + 0.2 mrad bias + white noise 0.1 mrad per sample.
+choices: theta_PSD(t) = theta(t - 0.114 ms) (linear interpolation) + 0.2 mrad bias + white noise
+0.1 mrad per sample (`PSD`, a memscosim.instruments.Reference).
 """
 import hashlib
 import math
@@ -32,8 +33,9 @@ import os
 
 import numpy as np
 
-from . import RESULTS, fmu_path
-from .slave import Slave
+from .. import RESULTS, fmu_path
+from ..instruments import Reference
+from ..slave import Slave
 
 TS = 2e-6
 FS = 1.0 / TS
@@ -49,7 +51,9 @@ PRE = 0.4e-3                   # recorded before the cut (the PSD delay needs th
 SENSOR = dict(profile=1, C0=1.7e-12, theta0=0.1, Cb=5e-12, theta_th=0.0037, R_s=10e6, V_bias=10.0,
               k_ft=0.0, noise_sigma=0.0435)
 PLANT = dict(model='scanner_ch4', V_bias=10.0, T_noise=300.0)
-PSD_DELAY, PSD_BIAS, PSD_NOISE = 0.114e-3, 2e-4, 1e-4
+#: the simulated PSD reference (module doc)
+PSD = Reference(delay=0.114e-3, bias=2e-4, noise=1e-4)
+PSD_DELAY, PSD_BIAS, PSD_NOISE = PSD.delay, PSD.bias, PSD.noise
 EST_OUT = ['theta', 'omega', 'P_theta', 'P_omega', 'threshold_time', 'threshold_angle', 'dog_response']
 
 
@@ -109,13 +113,6 @@ def trial_offset(trial):
     period pair (1.6 ms), so the cut phases are spread evenly."""
     frac = (trial * 0.6180339887498949) % 1.0
     return 0.5e-3 + frac * 2.0 / F_HOLD
-
-
-def psd_reference(t, theta, seed, delay=PSD_DELAY, bias=PSD_BIAS, noise=PSD_NOISE):
-    """theta_PSD at times t from the truth theta(t) on the same grid: theta(t - delay) (linear
-    interpolation) + bias + white noise."""
-    rng = np.random.default_rng(seed)
-    return np.interp(t - delay, t, theta) + bias + rng.normal(0.0, noise, len(t))
 
 
 def run_trial(trial, estimators=(), sensor_seed=None, state=None, record=RECORD, sensor=None, plant_seed=1):
@@ -199,7 +196,7 @@ def run_trial(trial, estimators=(), sensor_seed=None, state=None, record=RECORD,
     t = t_cut + (np.arange(N) - n_pre) * TS
     pad = lambda a: np.concatenate([np.full((n_pre,) + a.shape[1:], np.nan if a.dtype.kind == 'f' else 0, a.dtype), a])
     out = dict(t=t, t_cut=t_cut, n_pre=n_pre, v=v_rec, truth_theta=th, truth_omega=om, y=y,
-               psd=psd_reference(t, th, seed=5000 + trial), trial=trial, sensor_seed=sen_p['seed'],
+               psd=PSD.measure(t, th, 5000 + trial), trial=trial, sensor_seed=sen_p['seed'],
                est=[pad(a) for a in est_out if a is not None], events=[pad(a) for a in ev if a is not None],
                count=[pad(a) for a in cnt if a is not None])
     return out
@@ -245,29 +242,68 @@ def segment_snr(rec, sensor=None):
     return [float(np.mean(yc[s * q:(s + 1) * q] ** 2) / p['noise_sigma'] ** 2) for s in range(SEGMENTS)]
 
 
+def run_estimator(params, v, y, t0, name='replay', outputs=EST_OUT):
+    """One ThresholdEstimator through fmpy over the inputs v, y (sample k at t0 + k Ts, one
+    communication step each; Ts = params['Ts'], default TS). Returns (the Real `outputs` after
+    each step, N x len(outputs), at t_{k+1}; threshold_event; threshold_count)."""
+    ts = params.get('Ts', TS)
+    n = len(y)
+    out = np.empty((n, len(outputs)))
+    ev = np.zeros(n, bool)
+    cnt = np.zeros(n, int)
+    with Slave(fmu_path('ThresholdEstimator'), name, start_time=t0, **params) as e:
+        f = e.fmu
+        vin = [e.vr['v_drive'], e.vr['y_cap']]
+        vout = [e.vr[k] for k in outputs]
+        vev, vcnt = [e.vr['threshold_event']], [e.vr['threshold_count']]
+        for k in range(n):
+            f.setReal(vin, [float(v[k]), float(y[k])])
+            f.doStep(currentCommunicationPoint=t0 + k * ts, communicationStepSize=ts)
+            out[k] = f.getReal(vout)
+            ev[k] = f.getBoolean(vev)[0]
+            cnt[k] = f.getInteger(vcnt)[0]
+    return out, ev, cnt
+
+
 def replay(rec, params, name='replay'):
     """Runs one ThresholdEstimator over a recorded trial's inputs (v, y after the cut) through
     fmpy: the estimator has no feedback to the plant, so this is the same as running it in the
     chain (tested). Returns (est N x len(EST_OUT) at t_{k+1}, events, counts) laid out as the
     record (NaN / 0 before the cut)."""
-    v = after_cut(rec, 'v')
-    y = after_cut(rec, 'y')
-    n = len(y)
-    out = np.empty((n, len(EST_OUT)))
-    ev = np.zeros(n, bool)
-    cnt = np.zeros(n, int)
-    with Slave(fmu_path('ThresholdEstimator'), name, start_time=rec['t_cut'], **params) as e:
-        f = e.fmu
-        vin = [e.vr['v_drive'], e.vr['y_cap']]
-        vout = [e.vr[k] for k in EST_OUT]
-        vev, vcnt = [e.vr['threshold_event']], [e.vr['threshold_count']]
-        t0 = rec['t_cut']
-        for k in range(n):
-            f.setReal(vin, [float(v[k]), float(y[k])])
-            f.doStep(currentCommunicationPoint=t0 + k * TS, communicationStepSize=TS)
-            out[k] = f.getReal(vout)
-            ev[k] = f.getBoolean(vev)[0]
-            cnt[k] = f.getInteger(vcnt)[0]
+    out, ev, cnt = run_estimator(params, after_cut(rec, 'v'), after_cut(rec, 'y'), rec['t_cut'], name)
     n0 = rec['n_pre']
     return (np.concatenate([np.full((n0, len(EST_OUT)), np.nan), out]), np.concatenate([np.zeros(n0, bool), ev]),
             np.concatenate([np.zeros(n0, int), cnt]))
+
+
+def detector_params(ts, width, sigma, floor):
+    """ThresholdEstimator parameters that make it the DOG crossing detector alone (Rust,
+    fmu_estimator::estimation::dog: the streaming box-cascade kernel, non-maximum suppression with
+    look-behind w/2 and refractory time, detection floor, parabolic sub-sample refinement) at
+    sample period ts: hybrid = false fuses nothing, and the filter beside it (exact
+    discretisation, started at rest, measurement variance 1e12 V^2) stays at rest whatever y is,
+    so that no signal can make it fail; its outputs are not used."""
+    return dict(Ts=ts, dog_width=int(width), dog_sigma=float(sigma), dog_min_response=float(floor), hybrid=False,
+                discretisation=2, R_cap=1e12, Q_omega=0.0)
+
+
+def detector_kernel(ts, width, sigma):
+    """The kernel g of the detector of `detector_params(ts, width, sigma, .)` as the FMU realises
+    it (R[c] = sum_o g[o] y[c - o]): its dog_response to a unit impulse placed after the kernel
+    has filled (the input quantum is a power of two: the taps are exact)."""
+    n = 2 * int(width) + 1
+    y = np.zeros(n)
+    y[int(width)] = 1.0
+    out, _, _ = run_estimator(detector_params(ts, width, sigma, 1e300), np.zeros(n), y, 0.0, 'kernel',
+                              outputs=('dog_response',))
+    r = out[:, 0]
+    nz = np.nonzero(r)[0]
+    return r[nz[0]:nz[-1] + 1]
+
+
+def detect(y, params, name='detector'):
+    """The crossings the ThresholdEstimator's detector reports on a record y (sample k at k Ts, no
+    drive), e.g. with `detector_params`: their sub-sample instants [s] (threshold_time at each
+    threshold_event; one at most per sample), in order."""
+    out, ev, _ = run_estimator(params, np.zeros(len(y)), y, 0.0, name, outputs=('threshold_time',))
+    return out[ev, 0]
