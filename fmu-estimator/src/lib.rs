@@ -10,3 +10,5 @@
 pub mod estimation;
 pub mod fmus;
 pub mod sensing;
+#[cfg(test)]
+mod test_support;

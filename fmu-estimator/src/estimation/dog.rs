@@ -1087,96 +1087,12 @@ pub fn canny_sinusoid_variance(
 }
 
 // ---------------------------------------------------------------------------------------------
-// Synthetic records shared by the tests of this module and of the hybrid EKF
-// ---------------------------------------------------------------------------------------------
-
-#[cfg(test)]
-pub(crate) mod synthetic {
-    use mems_core::noise::Rng;
-    use crate::sensing::comb::{comb_readout, CombProfile};
-
-    pub const FS: f64 = 500e3;
-    pub const TS: f64 = 1.0 / FS;
-    pub const R_S: f64 = 10e6;
-    pub const V_BIAS: f64 = 10.0;
-    pub const SIGMA_N: f64 = 0.0435;
-    pub const THETA_TH: f64 = 0.0037;
-
-    /// Gaussian comb profile of the tests: C0 = 10 pF, θ0 = 0.1 rad, Cb = 5 pF, θ_th = 3.7 mrad
-    /// (|y_cap| ≈ 4.5 V ≈ 100·σ_n at 0.15 rad and 625 Hz).
-    pub fn profile() -> CombProfile {
-        CombProfile::Gaussian {
-            c0: 10e-12,
-            theta0: 0.1,
-            cb: 5e-12,
-            theta_th: THETA_TH,
-        }
-    }
-
-    /// y_cap of the truth (θ, ω) through `profile`, plus white noise σ_n.
-    pub fn readout(
-        p: &CombProfile,
-        theta: &[f64],
-        omega: &[f64],
-        sigma_n: f64,
-        rng: &mut Rng,
-    ) -> (Vec<f64>, Vec<f64>) {
-        let clean: Vec<f64> = theta
-            .iter()
-            .zip(omega)
-            .map(|(&t, &w)| comb_readout(p.eval(t).1, w, R_S, V_BIAS))
-            .collect();
-        let noisy = clean.iter().map(|&c| c + rng.gaussian(sigma_n)).collect();
-        (clean, noisy)
-    }
-
-    /// θ = A·sin(2π·f·t + φ) and ω at t = k·Ts.
-    pub fn sinusoid(n: usize, amp: f64, f: f64, phase: f64) -> (Vec<f64>, Vec<f64>) {
-        let w = 2.0 * std::f64::consts::PI * f;
-        let th = (0..n)
-            .map(|k| amp * (w * k as f64 * TS + phase).sin())
-            .collect();
-        let om = (0..n)
-            .map(|k| amp * w * (w * k as f64 * TS + phase).cos())
-            .collect();
-        (th, om)
-    }
-
-    /// Free decay θ = A·e^{−ζωn·t}·cos(ωd·t) at t = k·Ts (ωn = 2π·f) and ω.
-    pub fn decaying(n: usize, amp: f64, f: f64, zeta: f64) -> (Vec<f64>, Vec<f64>) {
-        let wn = 2.0 * std::f64::consts::PI * f;
-        let wd = wn * (1.0 - zeta * zeta).sqrt();
-        let (mut th, mut om) = (Vec::with_capacity(n), Vec::with_capacity(n));
-        for k in 0..n {
-            let t = k as f64 * TS;
-            let (s, c) = (wd * t).sin_cos();
-            let e = amp * (-zeta * wn * t).exp();
-            th.push(e * c);
-            om.push(e * (-zeta * wn * c - wd * s));
-        }
-        (th, om)
-    }
-
-    /// Crossings of θ_th in the truth: (sample before the crossing) + linear-interpolation fraction.
-    pub fn true_crossings(theta: &[f64], th: f64) -> Vec<f64> {
-        let mut out = Vec::new();
-        for k in 0..theta.len().saturating_sub(1) {
-            let (a, b) = (theta[k] - th, theta[k + 1] - th);
-            if (a < 0.0 && b >= 0.0) || (a > 0.0 && b <= 0.0) {
-                out.push(k as f64 + a / (a - b));
-            }
-        }
-        out
-    }
-}
-
-// ---------------------------------------------------------------------------------------------
 // Tests
 // ---------------------------------------------------------------------------------------------
 
 #[cfg(test)]
 mod tests {
-    use super::synthetic::*;
+    use crate::test_support::synthetic::*;
     use super::*;
     use mems_core::noise::Rng;
 

@@ -948,7 +948,7 @@ mod fault_serde {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::estimation::dog::synthetic::{self, R_S, SIGMA_N, THETA_TH, TS, V_BIAS};
+    use crate::test_support::synthetic::{self, R_S, SIGMA_N, THETA_TH, TS, V_BIAS};
     use crate::estimation::dog::{noise_gain, DogConfig};
     use mems_core::noise::Rng;
     use std::f64::consts::PI;

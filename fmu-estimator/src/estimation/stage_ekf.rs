@@ -575,40 +575,12 @@ impl StageEkf {
 #[allow(clippy::needless_range_loop)] // index loops over parallel records read like the math
 mod tests {
     use super::*;
+    use crate::test_support::alloc_count;
     use mems_core::noise::Rng;
     use nalgebra::{Matrix4, SMatrix, Vector4};
     use std::f64::consts::PI;
 
     const TS: f64 = 1.0 / 625e3;
-
-    // ---- allocation counter (this thread only): the filter step must not allocate ----------
-    mod alloc_count {
-        use std::alloc::{GlobalAlloc, Layout, System};
-        use std::cell::Cell;
-
-        thread_local!(static COUNT: Cell<u64> = const { Cell::new(0) });
-
-        pub struct Counting;
-        unsafe impl GlobalAlloc for Counting {
-            unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-                let _ = COUNT.try_with(|c| c.set(c.get() + 1));
-                unsafe { System.alloc(l) }
-            }
-            unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-                unsafe { System.dealloc(p, l) }
-            }
-            unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-                let _ = COUNT.try_with(|c| c.set(c.get() + 1));
-                unsafe { System.realloc(p, l, n) }
-            }
-        }
-        #[global_allocator]
-        static A: Counting = Counting;
-
-        pub fn allocations() -> u64 {
-            COUNT.with(|c| c.get())
-        }
-    }
 
     // ---- helpers -----------------------------------------------------------------------------
 

@@ -548,7 +548,7 @@ mod tests {
     /// models) and continue bit for bit; forged outputs, filters and times are refused by name.
     #[test]
     fn states_are_accepted_and_forgeries_named() {
-        use crate::estimation::dog::synthetic::{self, SIGMA_N};
+        use crate::test_support::synthetic::{self, SIGMA_N};
         let (th, om) = synthetic::sinusoid(4_000, 0.15, 625.0, 0.3);
         let (_, y) = synthetic::readout(&synthetic::profile(), &th, &om, SIGMA_N, &mut mems_core::noise::Rng::new(3));
         let start = 0.25;

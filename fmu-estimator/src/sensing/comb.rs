@@ -266,6 +266,7 @@ pub fn comb_readout(dc_dtheta: f64, omega: f64, r_s: f64, v_bias: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use mems_core::quadrature::integrate_rel;
 
     const R_S: f64 = 10e6;
     const V_BIAS: f64 = 10.0;
@@ -310,58 +311,6 @@ mod tests {
             logistic(N0),
             logistic(5.0 * N0),
         ]
-    }
-
-    /// Adaptive Gauss–Kronrod (7/15 points, QUADPACK qk15 nodes), relative tolerance `tol`.
-    #[allow(clippy::excessive_precision)] // the published QUADPACK tables, digit for digit
-    fn gk15<F: Fn(f64) -> f64>(f: &F, a: f64, b: f64, tol: f64, depth: u32) -> f64 {
-        const XGK: [f64; 8] = [
-            0.991455371120812639206854697526329,
-            0.949107912342758524526189684047851,
-            0.864864423359769072789712788640926,
-            0.741531185599394439863864773280788,
-            0.586087235467691130294144845693013,
-            0.405845151377397166906606412076961,
-            0.207784955007898467600689403773245,
-            0.0,
-        ];
-        const WGK: [f64; 8] = [
-            0.022935322010529224963732008058970,
-            0.063092092629978553290700663189204,
-            0.104790010322250183839876322541518,
-            0.140653259715525918745189590510238,
-            0.169004726639267902826583426598550,
-            0.190350578064785409913256402421014,
-            0.204432940075298892414161999234649,
-            0.209482141084727828012999174891714,
-        ];
-        const WG: [f64; 4] = [
-            0.129484966168869693270611432679082,
-            0.279705391489276667901467771423780,
-            0.381830050505118944950369775488975,
-            0.417959183673469387755102040816327,
-        ];
-        let c = 0.5 * (a + b);
-        let h = 0.5 * (b - a);
-        let fc = f(c);
-        let mut k = WGK[7] * fc;
-        let mut g = WG[3] * fc;
-        for j in 0..7 {
-            let s = f(c - h * XGK[j]) + f(c + h * XGK[j]);
-            k += WGK[j] * s;
-            if j % 2 == 1 {
-                g += WG[j / 2] * s;
-            }
-        }
-        let (k, g) = (k * h, g * h);
-        // |K15 − G7| over-estimates the K15 error by orders of magnitude for smooth
-        // integrands (the K15 error is ≈ (|K15 − G7|/|K15|)^1.5 relative, QUADPACK), so
-        // `tol` is applied to the G7 difference directly.
-        if (k - g).abs() <= tol * k.abs() || depth == 0 {
-            k
-        } else {
-            gk15(f, a, c, tol, depth - 1) + gk15(f, c, b, tol, depth - 1)
-        }
     }
 
     #[test]
@@ -469,7 +418,7 @@ mod tests {
                 if th == THETA_TH {
                     continue;
                 }
-                let q = gk15(&gain, THETA_TH, th, 1e-11, 30);
+                let q = integrate_rel(&gain, THETA_TH, th, 1e-11, 30);
                 let closed = logistic_gain_integral(N_G, n, th - THETA_TH);
                 let rel = ((closed - q) / q).abs();
                 worst = worst.max(rel);

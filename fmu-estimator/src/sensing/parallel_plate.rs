@@ -78,6 +78,8 @@
 //! Outside the physical domain (D ≤ 0 anywhere on the electrode, or non-finite input) every
 //! evaluation function returns NaN in all outputs.
 
+use mems_core::quadrature::{gk15, integrate_abs};
+
 /// Electric constant ε0 \[F/m\] (CODATA 2018).
 pub const EPS0: f64 = 8.8541878128e-12;
 
@@ -820,78 +822,16 @@ impl SingleAxisBank {
 // Reference quadrature of Eq. 40
 // ---------------------------------------------------------------------------------------------
 
-/// Kronrod 15-point abscissae (QUADPACK qk15); odd indices are the 7 Gauss nodes.
-#[allow(clippy::excessive_precision)] // QUADPACK's published digits
-const XGK: [f64; 8] = [
-    0.991455371120812639206854697526329,
-    0.949107912342758524526189684047851,
-    0.864864423359769072789712788640926,
-    0.741531185599394439863864773280788,
-    0.586087235467691130294144845693013,
-    0.405845151377397166906606412076961,
-    0.207784955007898467600689403773245,
-    0.000000000000000000000000000000000,
-];
-#[allow(clippy::excessive_precision)] // QUADPACK's published digits
-const WGK: [f64; 8] = [
-    0.022935322010529224963732008058970,
-    0.063092092629978553290700663189204,
-    0.104790010322250183839876322541518,
-    0.140653259715525918745189590510238,
-    0.169004726639267902826583426598550,
-    0.190350578064785409913256402421014,
-    0.204432940075298892414161999234649,
-    0.209482141084727828012999174891714,
-];
-#[allow(clippy::excessive_precision)] // QUADPACK's published digits
-const WG: [f64; 4] = [
-    0.129484966168869693270611432679082,
-    0.279705391489276667901467771423780,
-    0.381830050505118944950369775488975,
-    0.417959183673469387755102040816327,
-];
-
-/// One G7–K15 panel: (K15 result, |K15 − G7|, K15 of |f|).
-fn gk15<F: Fn(f64) -> f64>(f: &F, a: f64, b: f64) -> (f64, f64, f64) {
-    let c = 0.5 * (a + b);
-    let h = 0.5 * (b - a);
-    let fc = f(c);
-    let mut rk = WGK[7] * fc;
-    let mut rg = WG[3] * fc;
-    let mut ra = WGK[7] * fc.abs();
-    for i in 0..7 {
-        let dx = h * XGK[i];
-        let f1 = f(c - dx);
-        let f2 = f(c + dx);
-        rk += WGK[i] * (f1 + f2);
-        ra += WGK[i] * (f1.abs() + f2.abs());
-        if i % 2 == 1 {
-            rg += WG[i / 2] * (f1 + f2);
-        }
-    }
-    (rk * h, ((rk - rg) * h).abs(), ra * h.abs())
-}
-
-/// Adaptive bisection on G7–K15 until |K15 − G7| ≤ tol (or the round-off floor).
-fn adapt<F: Fn(f64) -> f64>(f: &F, a: f64, b: f64, tol: f64, depth: u32) -> f64 {
-    let (r, err, rabs) = gk15(f, a, b);
-    if err <= tol.max(50.0 * f64::EPSILON * rabs) || depth == 0 {
-        return r;
-    }
-    let m = 0.5 * (a + b);
-    adapt(f, a, m, 0.5 * tol, depth - 1) + adapt(f, m, b, 0.5 * tol, depth - 1)
-}
-
 /// ∬ f(w_X, w_Y) over the limits by nested adaptive Gauss–Kronrod, relative tolerance `rel`
 /// with respect to ∬|f| (which makes integrals that vanish by symmetry terminate).
 fn quad2<F: Fn(f64, f64) -> f64>(f: &F, lim: &Limits, rel: f64) -> f64 {
-    let inner_abs = |y: f64| gk15(&|x: f64| f(x, y), lim.w1, lim.w2).2;
-    let scale = gk15(&inner_abs, lim.w3, lim.w4).2;
+    let inner_abs = |y: f64| gk15(&|x: f64| f(x, y), lim.w1, lim.w2).abs;
+    let scale = gk15(&inner_abs, lim.w3, lim.w4).abs;
     let dy = (lim.w4 - lim.w3).abs();
     let tol = rel * scale;
     let inner_tol = 0.1 * tol / dy;
-    let outer = |y: f64| adapt(&|x: f64| f(x, y), lim.w1, lim.w2, inner_tol, 30);
-    adapt(&outer, lim.w3, lim.w4, tol, 30)
+    let outer = |y: f64| integrate_abs(&|x: f64| f(x, y), lim.w1, lim.w2, inner_tol, 30);
+    integrate_abs(&outer, lim.w3, lim.w4, tol, 30)
 }
 
 /// Reference: nested adaptive Gauss–Kronrod (G7–K15) quadrature of Eq. 40 and of its
@@ -1046,27 +986,6 @@ mod tests {
         };
         -EPS0 / (tx * ty)
             * (g(lim.w2, lim.w4) - g(lim.w2, lim.w3) - g(lim.w1, lim.w4) + g(lim.w1, lim.w3))
-    }
-
-    #[test]
-    fn gauss_kronrod_nodes_are_exact_on_polynomials() {
-        for deg in 0..=22 {
-            let f = |x: f64| x.powi(deg);
-            let (k, _, _) = gk15(&f, 0.0, 1.0);
-            let exact = 1.0 / (deg as f64 + 1.0);
-            assert!(rel(k, exact) < 1e-14, "K15 deg {deg}: {k} vs {exact}");
-            // G7 = K15 − (K15 − G7): recompute G7 directly
-            let mut g = WG[3] * f(0.5);
-            for i in (1..7).step_by(2) {
-                g += WG[i / 2] * (f(0.5 - 0.5 * XGK[i]) + f(0.5 + 0.5 * XGK[i]));
-            }
-            g *= 0.5;
-            if deg <= 13 {
-                assert!(rel(g, exact) < 1e-14, "G7 deg {deg}: {g} vs {exact}");
-            }
-        }
-        let sw: f64 = WGK[7] + 2.0 * WGK[..7].iter().sum::<f64>();
-        assert!((sw - 2.0).abs() < 1e-15);
     }
 
     #[test]

@@ -1,0 +1,124 @@
+//! What the unit tests of this crate share (compiled for `cargo test` only):
+//!
+//! - [`alloc_count`]: the test binary's global allocator, counting per thread, for the tests
+//!   that prove a hot path allocates nothing;
+//! - [`synthetic`]: synthetic case-B records (comb profile, y_cap of a motion, true crossings),
+//!   used by the tests of the DOG detector, of the hybrid EKF and of the ThresholdEstimator FMU.
+//!
+//! The reference quadrature the closed forms are checked against is `mems_core::quadrature`
+//! (the library's own reference `capacitance_quadrature` uses it too).
+
+/// Allocation counter of the test binary (this thread only, so that tests running in parallel do
+/// not disturb each other): a hot path that must not allocate is called between two readings of
+/// [`allocations`](alloc_count::allocations).
+pub mod alloc_count {
+    use std::alloc::{GlobalAlloc, Layout, System};
+    use std::cell::Cell;
+
+    thread_local!(static COUNT: Cell<u64> = const { Cell::new(0) });
+
+    /// The system allocator, counting allocations and reallocations of the calling thread.
+    pub struct Counting;
+    unsafe impl GlobalAlloc for Counting {
+        unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+            let _ = COUNT.try_with(|c| c.set(c.get() + 1));
+            unsafe { System.alloc(l) }
+        }
+        unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+            unsafe { System.dealloc(p, l) }
+        }
+        unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+            let _ = COUNT.try_with(|c| c.set(c.get() + 1));
+            unsafe { System.realloc(p, l, n) }
+        }
+    }
+    #[global_allocator]
+    static A: Counting = Counting;
+
+    /// Allocations (and reallocations) of this thread so far.
+    pub fn allocations() -> u64 {
+        COUNT.with(|c| c.get())
+    }
+}
+
+pub mod synthetic {
+    //! Synthetic case-B records: the comb profile of the tests, y_cap of a given motion, sinusoidal
+    //! and free-decay motions at 500 kHz, the true threshold crossings.
+    use mems_core::noise::Rng;
+    use crate::sensing::comb::{comb_readout, CombProfile};
+
+    pub const FS: f64 = 500e3;
+    pub const TS: f64 = 1.0 / FS;
+    pub const R_S: f64 = 10e6;
+    pub const V_BIAS: f64 = 10.0;
+    pub const SIGMA_N: f64 = 0.0435;
+    pub const THETA_TH: f64 = 0.0037;
+
+    /// Gaussian comb profile of the tests: C0 = 10 pF, θ0 = 0.1 rad, Cb = 5 pF, θ_th = 3.7 mrad
+    /// (|y_cap| ≈ 4.5 V ≈ 100·σ_n at 0.15 rad and 625 Hz).
+    pub fn profile() -> CombProfile {
+        CombProfile::Gaussian {
+            c0: 10e-12,
+            theta0: 0.1,
+            cb: 5e-12,
+            theta_th: THETA_TH,
+        }
+    }
+
+    /// y_cap of the truth (θ, ω) through `profile`, plus white noise σ_n.
+    pub fn readout(
+        p: &CombProfile,
+        theta: &[f64],
+        omega: &[f64],
+        sigma_n: f64,
+        rng: &mut Rng,
+    ) -> (Vec<f64>, Vec<f64>) {
+        let clean: Vec<f64> = theta
+            .iter()
+            .zip(omega)
+            .map(|(&t, &w)| comb_readout(p.eval(t).1, w, R_S, V_BIAS))
+            .collect();
+        let noisy = clean.iter().map(|&c| c + rng.gaussian(sigma_n)).collect();
+        (clean, noisy)
+    }
+
+    /// θ = A·sin(2π·f·t + φ) and ω at t = k·Ts.
+    pub fn sinusoid(n: usize, amp: f64, f: f64, phase: f64) -> (Vec<f64>, Vec<f64>) {
+        let w = 2.0 * std::f64::consts::PI * f;
+        let th = (0..n)
+            .map(|k| amp * (w * k as f64 * TS + phase).sin())
+            .collect();
+        let om = (0..n)
+            .map(|k| amp * w * (w * k as f64 * TS + phase).cos())
+            .collect();
+        (th, om)
+    }
+
+    /// Free decay θ = A·e^{−ζωn·t}·cos(ωd·t) at t = k·Ts (ωn = 2π·f) and ω.
+    pub fn decaying(n: usize, amp: f64, f: f64, zeta: f64) -> (Vec<f64>, Vec<f64>) {
+        let wn = 2.0 * std::f64::consts::PI * f;
+        let wd = wn * (1.0 - zeta * zeta).sqrt();
+        let (mut th, mut om) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        for k in 0..n {
+            let t = k as f64 * TS;
+            let (s, c) = (wd * t).sin_cos();
+            let e = amp * (-zeta * wn * t).exp();
+            th.push(e * c);
+            om.push(e * (-zeta * wn * c - wd * s));
+        }
+        (th, om)
+    }
+
+    /// Crossings of θ_th in the truth: (sample before the crossing) + linear-interpolation fraction.
+    pub fn true_crossings(theta: &[f64], th: f64) -> Vec<f64> {
+        let mut out = Vec::new();
+        for k in 0..theta.len().saturating_sub(1) {
+            let (a, b) = (theta[k] - th, theta[k + 1] - th);
+            if (a < 0.0 && b >= 0.0) || (a > 0.0 && b <= 0.0) {
+                out.push(k as f64 + a / (a - b));
+            }
+        }
+        out
+    }
+}
+
