@@ -1,0 +1,73 @@
+//! Scanner EKF/UKF of case C: eKF (Algorithm 1).
+//!
+//! One step j: `x⁻ = g(x̂_{j−1}, V_{j−1})`, `P⁻ = G·P·Gᵀ + Q`; then the scalar update with
+//! `H` above in Joseph form ([`crate::estimation::scalar_update_joseph`]).
+#![allow(non_snake_case)]
+
+use nalgebra::Vector2;
+
+use super::model::{check_measurement, exp_near_zero};
+use super::{Estimate, ScannerModel, UpdateInfo};
+use crate::estimation::{check_estimate, scalar_update_joseph, symmetrize, EkfError};
+
+impl ScannerModel {
+    /// EKF prediction over one sample with the drive V at its start (Algorithm 1, step 1).
+    #[inline]
+    pub fn ekf_predict(&self, est: &Estimate, v: f64) -> Estimate {
+        let (x, G) = self.transition_linearized(&est.x, v);
+        Estimate { x, P: symmetrize(&(G * est.P * G.transpose() + self.Q)) }
+    }
+
+    /// EKF update of the prior with y (Algorithm 1, steps 2–3), Joseph form. NaN y: the prior,
+    /// `skipped_nan`.
+    #[inline]
+    pub fn ekf_update(&self, prior: &Estimate, y: f64) -> Result<(Estimate, UpdateInfo), EkfError> {
+        let mut info = UpdateInfo::default();
+        if y.is_nan() {
+            info.skipped_nan = true;
+            return Ok((*prior, info));
+        }
+        let (yhat, H) = self.measure_linearized(&prior.x);
+        let (post, nis) = scalar_update_joseph(prior, &H, y - yhat, self.params.R, "y_cap")?;
+        check_estimate(&post, "the EKF update")?;
+        info.nis = nis;
+        info.fused = true;
+        Ok((post, info))
+    }
+
+    /// One EKF step from the posterior at t_{j−1}: predict with V_{j−1}, update with y (the
+    /// measurement that reflects t_j).
+    #[inline]
+    pub fn ekf_step(&self, post: &Estimate, v: f64, y: f64) -> Result<(Estimate, UpdateInfo), EkfError> {
+        let mut xi = Vector2::zeros();
+        self.ekf_step_xi(post, v, y, &mut xi)
+    }
+
+    /// [`ekf_step`](Self::ekf_step) that also writes the prior mean g(x⁺, V) into `xi`.
+    #[inline(always)]
+    pub(super) fn ekf_step_xi(&self, post: &Estimate, v: f64, y: f64, xi: &mut Vector2<f64>) -> Result<(Estimate, UpdateInfo), EkfError> {
+        check_measurement(y)?;
+        // = ekf_predict then ekf_update, sharing exp(−(θ/θ0)²) between them
+        let th = post.x[0];
+        let e = self.gauss(th);
+        let (x, G) = self.transition_linearized_with(&post.x, v, e);
+        *xi = x;
+        let prior = Estimate { x, P: symmetrize(&(G * post.P * G.transpose() + self.Q)) };
+        let mut info = UpdateInfo::default();
+        if y.is_nan() {
+            check_estimate(&prior, "the EKF prediction")?;
+            info.skipped_nan = true;
+            return Ok((prior, info));
+        }
+        // (with a measurement, a bad prior shows as S ≤ 0 or in the posterior's check)
+        let thb = (self.c_delay * x)[(0, 0)];
+        let eb = self.aC0 * e * exp_near_zero(-(thb - th) * (thb + th) * self.inv_t0sq);
+        let H = self.c_delay * (-2.0 * thb * self.inv_t0sq * eb);
+        let (post, nis) = scalar_update_joseph(&prior, &H, y - (eb + self.y_bias), self.params.R, "y_cap")?;
+        check_estimate(&post, "the EKF update")?;
+        info.nis = nis;
+        info.fused = true;
+        Ok((post, info))
+    }
+
+}

@@ -1,0 +1,510 @@
+//! Scanner EKF/UKF of case C: the streaming estimator over a record — the filter on the delayed
+//! time line, the drive ring, the present-time estimate and the period metrics (the delay
+//! handling is described in [`super`]).
+#![allow(non_snake_case)]
+
+use nalgebra::{Matrix2, Vector2};
+use serde::{Deserialize, Serialize};
+
+use super::model::check_measurement;
+use super::ukf::is_pd2;
+use super::{same_bits, same_encoding, Estimate, FilterKind, ScannerModel, ScannerParams, UpdateInfo};
+use crate::estimation::period_metrics::{Period, PeriodMetrics, PeriodMetricsConfig};
+use crate::estimation::{symmetrize, EkfError};
+use mems_core::state_check::{all_finite, ensure, finite, same};
+
+/// Counters over a run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct FilterStats {
+    /// samples consumed
+    pub samples: u64,
+    /// samples whose measurement refers to a time before the start (the first `lag`)
+    pub warmup: u64,
+    /// measurements fused
+    pub updates: u64,
+    /// NaN measurements skipped
+    pub skipped_nan: u64,
+    /// UKF guard events (module docs)
+    pub cholesky_repairs: u64,
+    pub joseph_repairs: u64,
+    pub ekf_fallbacks: u64,
+}
+
+/// What [`ScannerEstimator::step`] did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepReport {
+    /// the filter step (None during the warm-up)
+    pub info: Option<UpdateInfo>,
+    /// a motion period completed on the delayed time line at this sample
+    pub period: Option<Period>,
+}
+
+/// The streaming present-time estimate is recomputed exactly every this many windows (lag + 1
+/// samples): the amortised cost of the exact loop is 1/PRESENT_RESYNC model steps per sample,
+/// and the first-order error of the slide accumulates in between (`streaming_present_…` test).
+const PRESENT_RESYNC: u64 = 4;
+
+/// The streaming estimator: the model, the delayed posterior, the drive ring and the period
+/// metrics of the estimate. One call of [`step`](Self::step) per sample; allocation-free after
+/// `new`; serialisable (FMU state).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ScannerEstimator {
+    pub(super) model: ScannerModel,
+    /// posterior at the delayed sample `j_est()` (the initial estimate before the first update)
+    pub(super) est: Estimate,
+    /// samples consumed
+    pub(super) n: u64,
+    /// time of sample 0 [s]
+    pub(super) t_start: f64,
+    /// drive samples, sample i at index i mod len (len = lag + 2)
+    pub(super) drive: Vec<f64>,
+    /// n mod len: the slot of the next sample
+    pub(super) head: usize,
+    pub(super) stats: FilterStats,
+    pub(super) metrics: PeriodMetrics,
+    /// The present-time estimate at t_n (what [`predict_ahead`](Self::predict_ahead) computes),
+    /// maintained incrementally ([`present`](Self::present)).
+    pub(super) present: Estimate,
+    /// Jacobian of the window's propagation, ∂x_n/∂x_j, and its accumulated process noise W
+    /// (P_present = Φ·P_j·Φᵀ + W).
+    pub(super) phi: Matrix2<f64>,
+    pub(super) w: Matrix2<f64>,
+    /// G_i of the window's step with drive i, in the drive ring's slots.
+    pub(super) jac: Vec<Matrix2<f64>>,
+    /// incremental steps since the last exact recomputation
+    pub(super) since_sync: u64,
+}
+
+impl ScannerEstimator {
+    /// An estimator whose sample 0 is at `t_start`, with the default period metrics.
+    pub fn new(params: ScannerParams, t_start: f64) -> Result<Self, String> {
+        Self::with_metrics(params, t_start, PeriodMetricsConfig::for_sampling(params.Ts))
+    }
+
+    pub fn with_metrics(params: ScannerParams, t_start: f64, metrics: PeriodMetricsConfig) -> Result<Self, String> {
+        if !t_start.is_finite() {
+            return Err(format!("start time {t_start} must be finite"));
+        }
+        let model = ScannerModel::new(params)?;
+        Ok(ScannerEstimator {
+            est: params.initial_estimate(),
+            n: 0,
+            t_start,
+            drive: vec![f64::NAN; model.lag + 2],
+            head: 0,
+            stats: FilterStats::default(),
+            metrics: PeriodMetrics::new(metrics)?,
+            present: params.initial_estimate(),
+            phi: Matrix2::identity(),
+            w: Matrix2::zeros(),
+            jac: vec![Matrix2::identity(); model.lag + 2],
+            since_sync: 0,
+            model,
+        })
+    }
+
+    /// Becomes a copy of `src` (an estimator with the same parameters) without allocating:
+    /// the FMU keeps a copy to roll a multi-sample step back when one of its samples fails.
+    pub fn copy_from(&mut self, src: &ScannerEstimator) {
+        self.model = src.model;
+        self.est = src.est;
+        self.n = src.n;
+        self.t_start = src.t_start;
+        self.drive.clear();
+        self.drive.extend_from_slice(&src.drive);
+        self.head = src.head;
+        self.stats = src.stats;
+        self.metrics.copy_from(&src.metrics);
+        self.present = src.present;
+        self.phi = src.phi;
+        self.w = src.w;
+        self.jac.clear();
+        self.jac.extend_from_slice(&src.jac);
+        self.since_sync = src.since_sync;
+    }
+
+    /// Moves sample 0 to `t_start`; only before the first sample.
+    pub fn set_start_time(&mut self, t_start: f64) -> Result<(), String> {
+        if self.n != 0 {
+            return Err(format!("the start time cannot change after {} samples", self.n));
+        }
+        if !t_start.is_finite() {
+            return Err(format!("start time {t_start} must be finite"));
+        }
+        self.t_start = t_start;
+        Ok(())
+    }
+
+    /// Replaces the filter's posterior (tests of failure handling only).
+    #[cfg(test)]
+    pub fn force_estimate_for_tests(&mut self, e: Estimate) {
+        self.est = e;
+    }
+
+    /// Back to the initial state (allocations kept).
+    pub fn reset(&mut self) {
+        self.est = self.model.params.initial_estimate();
+        self.n = 0;
+        self.head = 0;
+        self.drive.iter_mut().for_each(|v| *v = f64::NAN);
+        self.stats = FilterStats::default();
+        self.metrics.reset();
+        self.present = self.est;
+        self.phi = Matrix2::identity();
+        self.w = Matrix2::zeros();
+        self.jac.iter_mut().for_each(|g| *g = Matrix2::identity());
+        self.since_sync = 0;
+    }
+
+    /// An estimator read back from untrusted bytes (an FMU state) is one that `fresh` (built
+    /// by [`with_metrics`](Self::with_metrics) from the same parameters and metrics
+    /// configuration) can have become through [`step`](Self::step)s from some start time:
+    /// - the model (every constant derived from the parameters) and the window lengths equal
+    ///   `fresh`'s;
+    /// - `head` is n mod the window length; the drive samples of the last lag + 2 samples are
+    ///   finite, slots not written yet NaN;
+    /// - the counters agree with n: samples = n, warmup = min(n, lag), updates + skipped_nan =
+    ///   n − warmup, no guard event beyond that (none for the EKF), since_sync at most the
+    ///   resync period 4·(lag + 1) and the samples since the warm-up;
+    /// - the posterior is finite, symmetric and positive definite (the initial estimate until
+    ///   the first update); the present estimate, Φ, W and the window's Jacobians finite
+    ///   unless `outputs_finite` is false (a state saved after an output went non-finite);
+    /// - the period metrics were fed the n − warmup delayed samples, the last at t_j;
+    /// - before the first sample, everything but the start time is `fresh`'s.
+    pub fn check_restored(&self, fresh: &Self, outputs_finite: bool) -> Result<(), String> {
+        let m = &self.model;
+        same("lag", &m.lag, &fresh.model.lag)?;
+        same_encoding("the model's constants", m, &fresh.model)?;
+        let (n, lag) = (self.n, m.lag as u64);
+        finite("t_start", self.t_start)?;
+        finite("the time of sample n", self.sample_time(n))?;
+        let len = self.drive.len();
+        same("drive window length", &len, &fresh.drive.len())?;
+        same("jac window length", &self.jac.len(), &fresh.jac.len())?;
+        ensure(self.head as u64 == n % len as u64, || format!("head = {} is not n mod the drive window length (n = {n}, length {len})", self.head))?;
+        for (s, v) in self.drive.iter().enumerate() {
+            let written = n >= len as u64 || (s as u64) < n;
+            ensure(if written { v.is_finite() } else { v.is_nan() }, || {
+                format!("drive[{s}] = {v} {} (n = {n})", if written { "is not finite" } else { "is written, but no sample went there yet" })
+            })?;
+        }
+        let st = &self.stats;
+        ensure(st.samples == n, || format!("stats.samples = {} is not n = {n}", st.samples))?;
+        let warmup = n.min(lag);
+        ensure(st.warmup == warmup, || format!("stats.warmup = {} is not min(n, lag) = {warmup}", st.warmup))?;
+        let filtered = n - warmup;
+        ensure(st.updates.checked_add(st.skipped_nan) == Some(filtered), || {
+            format!("stats.updates + stats.skipped_nan = {} + {} is not the {filtered} samples after the warm-up", st.updates, st.skipped_nan)
+        })?;
+        let ukf = m.params.filter == FilterKind::Ukf;
+        for (name, c) in [("cholesky_repairs", st.cholesky_repairs), ("joseph_repairs", st.joseph_repairs), ("ekf_fallbacks", st.ekf_fallbacks)] {
+            ensure(c <= filtered && (ukf || c == 0), || format!("stats.{name} = {c} exceeds the {} UKF samples after the warm-up", if ukf { filtered } else { 0 }))?;
+        }
+        self.est.check_restored("est")?;
+        ensure(is_pd2(&self.est.P), || format!("est: P = {:?} is not positive definite", self.est.P))?;
+        if n <= lag {
+            ensure(same_bits(&self.est, &fresh.est), || format!("est = {:?} differs from the initial estimate before the first update (n = {n}, lag {lag})", self.est))?;
+        }
+        if outputs_finite {
+            all_finite("present.x", self.present.x.iter())?;
+            all_finite("present.P", self.present.P.iter())?;
+            all_finite("phi", self.phi.iter())?;
+            all_finite("w", self.w.iter())?;
+            all_finite("jac", self.jac.iter().flat_map(|g| g.iter()))?;
+        }
+        let resync = (PRESENT_RESYNC * (lag + 1)).min(n.saturating_sub(lag + 2));
+        ensure(self.since_sync <= resync, || format!("since_sync = {} exceeds {resync} (resync period {}, n = {n})", self.since_sync, PRESENT_RESYNC * (lag + 1)))?;
+        // the metrics' sample i is the delayed sample j = i
+        self.metrics.check_restored(&fresh.metrics, filtered, &|i| self.sample_time(i)).map_err(|e| format!("period metrics: {e}"))?;
+        if n == 0 {
+            // nothing happened yet but (perhaps) the choice of the start time
+            let new = ScannerEstimator { t_start: self.t_start, ..fresh.clone() };
+            let enc = |x: &Self| bincode::serialize(x).map_err(|e| e.to_string());
+            ensure(enc(self)? == enc(&new)?, || {
+                format!("before the first sample the estimator is not a new one (present {:?}, phi {:?}, w {:?}, window Jacobians or metrics changed)", self.present, self.phi, self.w)
+            })?;
+        }
+        Ok(())
+    }
+
+    pub fn model(&self) -> &ScannerModel {
+        &self.model
+    }
+
+    pub fn params(&self) -> &ScannerParams {
+        &self.model.params
+    }
+
+    pub fn stats(&self) -> &FilterStats {
+        &self.stats
+    }
+
+    /// Samples consumed.
+    pub fn samples(&self) -> u64 {
+        self.n
+    }
+
+    /// Time of sample 0 [s].
+    pub fn t_start(&self) -> f64 {
+        self.t_start
+    }
+
+    /// The period metrics of the estimate (delayed time line).
+    pub fn metrics(&self) -> &PeriodMetrics {
+        &self.metrics
+    }
+
+    /// Time of sample i.
+    #[inline]
+    pub fn sample_time(&self, i: u64) -> f64 {
+        self.t_start + i as f64 * self.model.params.Ts
+    }
+
+    /// Delayed sample index of `est`: n − 1 − lag once the filter runs, else 0.
+    #[inline]
+    fn j_est(&self) -> u64 {
+        self.n.saturating_sub(self.model.lag as u64 + 1)
+    }
+
+    /// First sample of the window [j, n) that the present estimate propagates over: `j_est()`,
+    /// and never more than the drive ring holds (lag + 1 samples, also for a state whose
+    /// counters were not checked: the loops over the window are bounded by the ring's size).
+    #[inline]
+    fn window_start(&self) -> u64 {
+        self.j_est().max(self.n.saturating_sub(self.drive.len().saturating_sub(1) as u64))
+    }
+
+    /// Slot of sample i, n − len ≤ i < n (no division: one conditional subtraction).
+    #[inline]
+    fn slot(&self, i: u64) -> usize {
+        let len = self.drive.len();
+        let s = self.head + len - (self.n - i) as usize;
+        if s >= len {
+            s - len
+        } else {
+            s
+        }
+    }
+
+    #[inline]
+    fn drive_at(&self, i: u64) -> f64 {
+        self.drive[self.slot(i)]
+    }
+
+    /// Stores the drive of sample n and advances n.
+    #[inline]
+    fn push_drive(&mut self, v: f64) {
+        self.drive[self.head] = v;
+        self.head += 1;
+        if self.head == self.drive.len() {
+            self.head = 0;
+        }
+        self.n += 1;
+    }
+
+    /// The filter's posterior and its time t_j (delayed by the lag), None before the first
+    /// update (the first `lag` samples).
+    pub fn delayed_estimate(&self) -> Option<(f64, &Estimate)> {
+        if self.n > self.model.lag as u64 {
+            Some((self.sample_time(self.j_est()), &self.est))
+        } else {
+            None
+        }
+    }
+
+    /// The last complete motion period of the estimate (delayed time line).
+    pub fn last_period(&self) -> Option<&Period> {
+        self.metrics.last()
+    }
+
+    /// The estimate at the next sample instant t_n given every sample so far: the delayed
+    /// posterior propagated with the stored drive (EKF prediction: mean through g, covariance
+    /// through G·P·Gᵀ + Q, for both filters) — the FMU's output at t + h. Costs lag + 1 model
+    /// steps; before any update it is the initial state propagated open loop. The streaming
+    /// [`present`](Self::present) is the same estimate maintained at O(1) per sample.
+    pub fn predict_ahead(&self) -> Estimate {
+        let mut e = self.est;
+        for i in self.window_start()..self.n {
+            e = self.model.ekf_predict(&e, self.drive_at(i));
+        }
+        e
+    }
+
+    /// [`predict_ahead`](Self::predict_ahead), maintained incrementally by [`step`](Self::step):
+    /// when the window [j, n) slides by one sample and the filter moves the delayed estimate
+    /// from ξ_j = g(x_{j−1}⁺) to x_j⁺, the exact answer is F(x_j⁺) with F the window's
+    /// propagation, and F(ξ_j) is the previous present estimate propagated one more step; so
+    ///
+    /// ```text
+    /// x_n ≈ g(x_{n−1}, V_{n−1}) + Φ·(x_j⁺ − ξ_j),      Φ ← G_{n−1}·Φ·G_{j−1}⁻¹
+    /// P_n = Φ·P_j⁺·Φᵀ + W,                           W ← G_{n−1}·W·G_{n−1}ᵀ + Q − Φ·Q·Φᵀ
+    /// ```
+    ///
+    /// (first order in the correction x_j⁺ − ξ_j, which is one Kalman gain times an innovation;
+    /// Φ and W slide by one Jacobian in and one out). Every 4·(lag + 1) samples, during the warm-up,
+    /// and whenever an update is not a plain slide, it is recomputed exactly (the loop of
+    /// `predict_ahead`, which also refills the Jacobians). Cost: two model steps, a 2×2 inverse
+    /// and a few 2×2 products per sample, plus one amortised exact step; a test bounds its
+    /// distance to `predict_ahead`.
+    #[inline]
+    pub fn present(&self) -> &Estimate {
+        &self.present
+    }
+
+    /// The exact recomputation of [`present`](Self::present) (and of Φ, W and the window's
+    /// Jacobians).
+    fn resync_present(&mut self) {
+        let mut e = self.est;
+        let mut phi = Matrix2::identity();
+        let mut w = Matrix2::zeros();
+        let Q = self.model.Q;
+        for i in self.window_start()..self.n {
+            let (x, G) = self.model.transition_linearized(&e.x, self.drive_at(i));
+            e = Estimate { x, P: symmetrize(&(G * e.P * G.transpose() + Q)) };
+            phi = G * phi;
+            w = G * w * G.transpose() + Q;
+            let s = self.slot(i);
+            self.jac[s] = G;
+        }
+        self.present = e;
+        self.phi = phi;
+        self.w = symmetrize(&w);
+        self.since_sync = 0;
+    }
+
+    /// Advances `present` after a committed sample; `xi`: ξ_j = g(x_{j−1}⁺, V_{j−1}) when the
+    /// sample slid the window by one (None: recompute exactly).
+    #[inline]
+    fn advance_present(&mut self, xi: Option<Vector2<f64>>) {
+        let lag = self.model.lag as u64;
+        let Some(xi) = xi else { return self.resync_present() };
+        if self.since_sync >= PRESENT_RESYNC * (lag + 1) || self.n < lag + 3 {
+            return self.resync_present();
+        }
+        let j = self.j_est();
+        let g_out = self.jac[self.slot(j - 1)];
+        let det = g_out[(0, 0)] * g_out[(1, 1)] - g_out[(0, 1)] * g_out[(1, 0)];
+        if !(det.abs() > 1e-12) {
+            return self.resync_present();
+        }
+        let g_out_inv = Matrix2::new(g_out[(1, 1)], -g_out[(0, 1)], -g_out[(1, 0)], g_out[(0, 0)]) / det;
+        let v_front = self.drive_at(self.n - 1);
+        let (x_front, g_in) = self.model.transition_linearized(&self.present.x, v_front);
+        let s = self.slot(self.n - 1);
+        self.jac[s] = g_in;
+        self.phi = g_in * self.phi * g_out_inv;
+        // Q = Q_theta·b·bᵀ (Eq. 84, rank one): Φ·Q·Φᵀ = Q_theta·(Φb)(Φb)ᵀ
+        let Ts = self.model.params.Ts;
+        let pb = self.phi * Vector2::new(0.5 * Ts * Ts, Ts);
+        self.w = g_in * self.w * g_in.transpose() + self.model.Q - pb * pb.transpose() * self.model.params.Q_theta;
+        let x = x_front + self.phi * (self.est.x - xi);
+        let P = symmetrize(&(self.phi * self.est.P * self.phi.transpose() + self.w));
+        self.present = Estimate { x, P };
+        self.since_sync += 1;
+    }
+
+    /// One sample: the drive `v` [V] and the measurement `y` [V] at t_n (both as set at the
+    /// start of the communication step). An error (infinite y, non-finite v, or a filter step
+    /// that failed, [`EkfError`]) leaves the estimator unchanged.
+    #[inline]
+    pub fn step(&mut self, v: f64, y: f64) -> Result<StepReport, EkfError> {
+        if !v.is_finite() {
+            return Err(EkfError::InfiniteMeasurement { what: "v_drive", value: v });
+        }
+        check_measurement(y)?;
+        let lag = self.model.lag as u64;
+        let k = self.n;
+        if k < lag {
+            self.push_drive(v);
+            self.stats.samples += 1;
+            self.stats.warmup += 1;
+            self.resync_present();
+            return Ok(StepReport { info: None, period: None });
+        }
+        let j = k - lag;
+        let (est, info, xi) = if j == 0 {
+            // the initial estimate is at t_0: nothing to predict yet, only the update
+            let (e, i) = match self.model.params.filter {
+                FilterKind::Ekf => self.model.ekf_update(&self.est, y)?,
+                FilterKind::Ukf => self.ukf_update_only(y)?,
+            };
+            (e, i, None)
+        } else {
+            let v_prev = self.drive_at(j - 1);
+            let mut xi = Vector2::zeros();
+            let (e, i) = match self.model.params.filter {
+                FilterKind::Ekf => self.model.ekf_step_xi(&self.est, v_prev, y, &mut xi)?,
+                FilterKind::Ukf => self.model.ukf_step_xi(&self.est, v_prev, y, &mut xi)?,
+            };
+            (e, i, Some(xi))
+        };
+        // commit
+        self.push_drive(v);
+        self.est = est;
+        self.advance_present(xi);
+        let s = &mut self.stats;
+        s.samples += 1;
+        s.updates += info.fused as u64;
+        s.skipped_nan += info.skipped_nan as u64;
+        s.cholesky_repairs += info.cholesky_repair as u64;
+        s.joseph_repairs += info.joseph_repair as u64;
+        s.ekf_fallbacks += info.ekf_fallback as u64;
+        let period = self.metrics.push(self.sample_time(j), self.drive_at(j), est.x[0]);
+        Ok(StepReport { info: Some(info), period })
+    }
+
+    /// Unscented update of the initial estimate at the first delayed sample (nothing to predict
+    /// yet): sigma points drawn from the prior and measured directly; the EKF update if that
+    /// fails (counted as a fallback).
+    fn ukf_update_only(&self, y: f64) -> Result<(Estimate, UpdateInfo), EkfError> {
+        let m = &self.model;
+        let prior = &self.est;
+        let mut info = UpdateInfo::default();
+        if y.is_nan() {
+            info.skipped_nan = true;
+            return Ok((*prior, info));
+        }
+        let Some(((l00, l10, l11), repaired)) = m.sigma_factor(&prior.P) else {
+            let (e, mut i) = m.ekf_update(prior, y)?;
+            i.ekf_fallback = true;
+            return Ok((e, i));
+        };
+        info.cholesky_repair = repaired;
+        let w = &m.weights;
+        let x = prior.x;
+        let g = w.gamma;
+        let dX = [
+            Vector2::zeros(),
+            Vector2::new(g * l00, g * l10),
+            Vector2::new(0.0, g * l11),
+            Vector2::new(-g * l00, -g * l10),
+            Vector2::new(0.0, -g * l11),
+        ];
+        let mut Y = [0.0; 5];
+        for (Yi, d) in Y.iter_mut().zip(dX.iter()) {
+            *Yi = m.measure(&(x + d));
+        }
+        let ym = w.wm0 * Y[0] + w.wi * (Y[1] + Y[2] + Y[3] + Y[4]);
+        // the sample mean of the sigma points is x (symmetric set), so dx = dX
+        let (mut S, mut Pxy) = (m.params.R, Vector2::zeros());
+        for i in 0..5 {
+            let wc = if i == 0 { w.wc0 } else { w.wi };
+            let dy = Y[i] - ym;
+            S += wc * dy * dy;
+            Pxy += dX[i] * (wc * dy);
+        }
+        let K = Pxy / S;
+        let P = symmetrize(&(prior.P - K * K.transpose() * S));
+        let xp = x + K * (y - ym);
+        if S > 0.0 && is_pd2(&P) && xp.iter().all(|v| v.is_finite()) {
+            info.fused = true;
+            info.nis = (y - ym) * (y - ym) / S;
+            Ok((Estimate { x: xp, P }, info))
+        } else {
+            let (e, mut i) = m.ekf_update(prior, y)?;
+            i.cholesky_repair = repaired;
+            i.ekf_fallback = true;
+            Ok((e, i))
+        }
+    }
+}
