@@ -1,6 +1,6 @@
 //! Cost per sample of the case-C scanner estimators (`estimation::scanner`): EKF and UKF, as
 //! the bare filter step (`ScannerModel::{ekf,ukf}_step`: predict + update on an estimate
-//! value) and as the streaming `ScannerEstimator::step` (drive ring for the 17.58 µs delay,
+//! value) and as the streaming `ScannerFilter::step` (drive ring for the 17.58 µs delay,
 //! period metrics, the streaming present-time estimate — everything the FMU does per sample),
 //! plus the exact `predict_ahead` over the delay that the streaming one replaces. Real time at 10 MHz
 //! needs < 100 ns per sample on one core. A counting allocator checks that no timed loop
@@ -28,7 +28,7 @@ use std::hint::black_box;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
-use fmu_estimator::estimation::scanner::{FilterKind, ScannerEstimator, ScannerModel, ScannerParams};
+use fmu_estimator::estimation::scanner::{FilterKind, ScannerFilter, ScannerModel, ScannerFilterParams};
 use mems_core::noise::Rng;
 
 // ---- allocation counter -----------------------------------------------------------------------
@@ -62,7 +62,7 @@ fn allocations() -> u64 {
 struct Args {
     data: Option<String>,
     out: Option<String>,
-    params: ScannerParams,
+    params: ScannerFilterParams,
     rounds: usize,
 }
 
@@ -71,14 +71,14 @@ fn parse_args() -> Result<Args, String> {
     let (a, psi) = (0.0625f64, 0.9f64);
     let w = PI * F_DR;
     let wn = (1.10e-4f64 / 1.15e-14).sqrt();
-    let mut p = ScannerParams {
+    let mut p = ScannerFilterParams {
         delay: 17.58e-6,
         Q_theta: 1e14,
         theta_init: a * psi.sin(),
         omega_init: a * w * psi.cos(),
         P_theta_init: (0.1 * a).powi(2),
         P_omega_init: (0.1 * a * wn).powi(2),
-        ..ScannerParams::default()
+        ..ScannerFilterParams::default()
     };
     let mut args = Args { data: None, out: None, params: p, rounds: 5 };
     let argv: Vec<String> = std::env::args().skip(1).collect();
@@ -107,7 +107,7 @@ fn parse_args() -> Result<Args, String> {
 }
 
 /// (v_k, y_k) of the default record: 20 ms at 10 MHz.
-fn default_record(p: &ScannerParams) -> Result<Vec<(f64, f64)>, String> {
+fn default_record(p: &ScannerFilterParams) -> Result<Vec<(f64, f64)>, String> {
     const F_DR: f64 = 31.12e3;
     let m = ScannerModel::new(*p)?;
     let mut rng = Rng::new(2026);
@@ -196,7 +196,7 @@ fn main() {
     );
     let mut out_rows: Vec<[f64; 4]> = Vec::new();
     for kind in [FilterKind::Ekf, FilterKind::Ukf] {
-        let pk = ScannerParams { filter: kind, ..p };
+        let pk = ScannerFilterParams { filter: kind, ..p };
         let model = match ScannerModel::new(pk) {
             Ok(m) => m,
             Err(e) => {
@@ -230,7 +230,7 @@ fn main() {
         );
         black_box(e.get());
         // the streaming estimator (ring buffer, metrics), as the FMU will call it
-        let mut est = match ScannerEstimator::new(pk, 0.0) {
+        let mut est = match ScannerFilter::new(pk, 0.0) {
             Ok(s) => s,
             Err(e) => {
                 eprintln!("scanner bench: {e}");
@@ -257,7 +257,7 @@ fn main() {
         let amp = est.last_period().map_or(f64::NAN, |q| q.amplitude_deg());
         let phase = est.last_period().map_or(f64::NAN, |q| q.phase_deg);
         println!(
-            "rust {name}: filter step {ns_core:.1} ns/sample (mean {ns_core_mean:.1}), ScannerEstimator::step {ns_stream:.1} ns/sample (mean {ns_stream_mean:.1}; real time at 10 MHz: {}), predict_ahead over {} samples {:.2} us/call",
+            "rust {name}: filter step {ns_core:.1} ns/sample (mean {ns_core_mean:.1}), ScannerFilter::step {ns_stream:.1} ns/sample (mean {ns_stream_mean:.1}; real time at 10 MHz: {}), predict_ahead over {} samples {:.2} us/call",
             if ns_stream < 100.0 { "yes" } else { "NO" },
             lag + 1,
             ns_ahead * 1e-3

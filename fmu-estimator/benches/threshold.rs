@@ -29,7 +29,7 @@ use fmu_estimator::estimation::dog::{
 };
 use fmu_estimator::estimation::hybrid_ekf::{
     CombSensorModel, CrossingFusion, Discretisation, Estimate, HybridEkf, ProcessModel,
-    ScannerParams, ThresholdModel,
+    ScannerProcessParams, ThresholdModel,
 };
 use mems_core::noise::Rng;
 use fmu_estimator::sensing::comb::{comb_readout, CombProfile};
@@ -112,7 +112,7 @@ fn design(w: usize, sigma: f64) -> DogDesign {
 }
 
 fn model() -> ThresholdModel {
-    let p = ScannerParams {
+    let p = ScannerProcessParams {
         omega_n: WN,
         zeta: ZETA,
         J: 1e-12,

@@ -55,7 +55,7 @@ use serde::{Deserialize, Serialize};
 use std::sync::OnceLock;
 
 use crate::estimation::period_metrics::{Period, PeriodMetrics, PeriodMetricsConfig};
-use crate::estimation::scanner::{same_bits, same_encoding, Estimate, Euler, FilterKind, ScannerEstimator as Core, ScannerParams};
+use crate::estimation::scanner::{same_bits, same_encoding, Estimate, Euler, FilterKind, ScannerFilter as Core, ScannerFilterParams};
 use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Kind, Var, Variability};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
 use mems_core::state_check::{ensure, same_time};
@@ -101,7 +101,7 @@ pub struct ScannerEstimator {
     y_cap: f64,
     theta_ref: f64,
     // parameters (the core's, with the FMU's Integer codes)
-    p: ScannerParams,
+    p: ScannerFilterParams,
     filter: i32,
     euler: i32,
     score_reference: bool,
@@ -140,7 +140,7 @@ fn int_output(name: &'static str, description: &'static str, get: fn(&M) -> i32)
 }
 
 fn vars() -> Vec<Var<M>> {
-    let d = ScannerParams::default();
+    let d = ScannerFilterParams::default();
     vec![
         real_input("v_drive", 0.0, "V", "drive voltage on the shared electrodes (without the carrier), held over each sample", |m: &M| m.v_drive, |m, x| m.v_drive = x),
         real_input("y_cap", 0.0, "V", "AMDM circuit output", |m: &M| m.y_cap, |m, x| m.y_cap = x),
@@ -252,7 +252,7 @@ impl Model for ScannerEstimator {
 
     fn new(ctx: &Context) -> Result<Self, String> {
         let _ = ctx;
-        let p = ScannerParams::default();
+        let p = ScannerFilterParams::default();
         let mut m = ScannerEstimator {
             v_drive: 0.0,
             y_cap: 0.0,
@@ -632,7 +632,7 @@ mod tests {
             ("the parameters", |m| m.p.filter = FilterKind::Ekf),
             ("estimator: the model's constants", |m| {
                 if let Some(c) = m.core.as_mut() {
-                    *c = Core::new(ScannerParams { R: 2.0 * m.p.R, ..m.p }, 0.0).expect("core");
+                    *c = Core::new(ScannerFilterParams { R: 2.0 * m.p.R, ..m.p }, 0.0).expect("core");
                 }
             }),
             ("n = 3001 samples, but the estimator consumed 3000", |m| m.n += 1),

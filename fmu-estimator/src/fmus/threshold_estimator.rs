@@ -55,7 +55,7 @@ use nalgebra::{Matrix2, Vector2};
 
 use crate::estimation::dog::{DogConfig, DogDesign};
 use crate::estimation::hybrid_ekf::{
-    CombSensorModel, CrossingFusion, CrossingModel, Discretisation, Estimate, HybridEkf, ProcessModel, ScannerParams,
+    CombSensorModel, CrossingFusion, CrossingModel, Discretisation, Estimate, HybridEkf, ProcessModel, ScannerProcessParams,
     ThresholdModel,
 };
 use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Kind, Var, Variability};
@@ -160,7 +160,7 @@ impl ThresholdEstimator {
             return Err(format!("C0 = {:e} F must be positive (profile = 1: the capacitance maximum at theta_th)", self.c0));
         }
         let params =
-            ScannerParams { omega_n: self.omega_n, zeta: self.zeta, J: self.J, cdr0: self.cdr0, theta0_dr: self.theta0_dr };
+            ScannerProcessParams { omega_n: self.omega_n, zeta: self.zeta, J: self.J, cdr0: self.cdr0, theta0_dr: self.theta0_dr };
         let scheme = if self.discretisation == 2 { Discretisation::ExactLinear } else { Discretisation::ForwardEuler };
         let process = ProcessModel::new(params, self.Ts, self.Q_theta, self.Q_omega, scheme)?;
         let sensor = CombSensorModel::new(self.shape(), self.r_s, self.v_bias, self.R_cap, self.R_theta_th)?;

@@ -36,7 +36,7 @@ pub mod sensor;
 pub mod update;
 
 pub use late_fusion::{Counters, HybridEkf, StepOutput};
-pub use process::{Discretisation, ProcessModel, ScannerParams};
+pub use process::{Discretisation, ProcessModel, ScannerProcessParams};
 pub use sensor::CombSensorModel;
 pub use update::{filter_offline, CrossingFusion, CrossingModel, ThresholdModel, UpdateInfo};
 

@@ -30,7 +30,7 @@ use crate::estimation::stage_ekf::{zoh, StageParams};
 
 /// The scanner's tilt mode and its electrostatic drive (SPEC §3.5, §5.1). SI units.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ScannerParams {
+pub struct ScannerProcessParams {
     /// natural frequency ωn \[rad/s\] (2π·624.6 identified)
     pub omega_n: f64,
     /// damping ratio ζ (0.0066 identified)
@@ -43,7 +43,7 @@ pub struct ScannerParams {
     pub theta0_dr: f64,
 }
 
-impl ScannerParams {
+impl ScannerProcessParams {
     fn validate(&self) -> Result<(), String> {
         if !(self.omega_n > 0.0 && self.omega_n.is_finite()) {
             return Err(format!(
@@ -107,7 +107,7 @@ pub enum Discretisation {
 /// and Γ are computed from are fixed at construction; the process noise may be retuned (≥ 0).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ProcessModel {
-    pub(super) params: ScannerParams,
+    pub(super) params: ScannerProcessParams,
     pub(super) Ts: f64,
     pub(super) scheme: Discretisation,
     /// process noise variance of θ per sample \[rad²\] (≥ 0)
@@ -120,7 +120,7 @@ pub struct ProcessModel {
 
 impl ProcessModel {
     pub fn new(
-        params: ScannerParams,
+        params: ScannerProcessParams,
         Ts: f64,
         Q_theta: f64,
         Q_omega: f64,
@@ -164,7 +164,7 @@ impl ProcessModel {
         })
     }
 
-    pub fn params(&self) -> &ScannerParams {
+    pub fn params(&self) -> &ScannerProcessParams {
         &self.params
     }
     /// Sample period \[s\].

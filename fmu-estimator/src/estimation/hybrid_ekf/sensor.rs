@@ -32,9 +32,9 @@ use crate::sensing::comb::CombProfile;
 pub struct CombSensorModel {
     pub profile: CombProfile,
     /// feedback resistance R_s \[Ω\]
-    pub r_s: f64,
+    pub R_s: f64,
     /// electrode bias V_bias \[V\]
-    pub v_bias: f64,
+    pub V_bias: f64,
     /// variance of the y_cap noise \[V²\]
     pub R_cap: f64,
     /// variance of the threshold-angle measurement \[rad²\]
@@ -44,15 +44,15 @@ pub struct CombSensorModel {
 impl CombSensorModel {
     pub fn new(
         profile: CombProfile,
-        r_s: f64,
-        v_bias: f64,
+        R_s: f64,
+        V_bias: f64,
         R_cap: f64,
         R_theta_th: f64,
     ) -> Result<Self, String> {
         profile.validate()?;
-        if !((r_s * v_bias).is_finite() && r_s * v_bias != 0.0) {
+        if !((R_s * V_bias).is_finite() && R_s * V_bias != 0.0) {
             return Err(format!(
-                "R_s = {r_s:e} ohm and V_bias = {v_bias:e} V must be finite and non-zero"
+                "R_s = {R_s:e} ohm and V_bias = {V_bias:e} V must be finite and non-zero"
             ));
         }
         for (name, r) in [("R_cap", R_cap), ("R_theta_th", R_theta_th)] {
@@ -62,8 +62,8 @@ impl CombSensorModel {
         }
         Ok(CombSensorModel {
             profile,
-            r_s,
-            v_bias,
+            R_s,
+            V_bias,
             R_cap,
             R_theta_th,
         })
@@ -72,7 +72,7 @@ impl CombSensorModel {
     /// h_cap(θ) = −R_s·V_bias·dC_s/dθ \[V·s/rad\] (Eq. 71).
     #[inline]
     pub fn h_cap(&self, theta: f64) -> f64 {
-        -self.r_s * self.v_bias * self.profile.eval(theta).1
+        -self.R_s * self.V_bias * self.profile.eval(theta).1
     }
 
     /// The threshold angle θ_th \[rad\] (the value of the angle measurement).
@@ -91,7 +91,7 @@ impl CombSensorModel {
         if !(amp.is_finite() && amp > 2.0 * th.abs()) {
             return th;
         }
-        let k = -self.r_s * self.v_bias;
+        let k = -self.R_s * self.V_bias;
         let a2 = amp * amp;
         let d = 1e-7;
         let F = |t: f64| {

@@ -13,9 +13,9 @@ const ZETA: f64 = 0.0066;
 /// stationary state (σ_θ² = Q_ω/Ts/(4ζωn³)); the filters are told this value.
 const Q_OMEGA: f64 = 2.5e-3;
 
-fn params() -> ScannerParams {
+fn params() -> ScannerProcessParams {
     // SPEC §5.1 feasible point: J = 1e-12 kg·m², 30 pF, θ0_dr = 0.2 rad
-    ScannerParams {
+    ScannerProcessParams {
         omega_n: WN,
         zeta: ZETA,
         J: 1e-12,
@@ -669,7 +669,7 @@ fn errors_missing_samples_and_state() {
             .contains("Ts")
     );
     assert!(ProcessModel::new(
-        ScannerParams { J: 0.0, ..params() },
+        ScannerProcessParams { J: 0.0, ..params() },
         TS,
         0.0,
         0.0,

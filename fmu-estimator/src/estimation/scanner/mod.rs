@@ -2,12 +2,12 @@
 //! (SPEC §3.6, §6.1–6.4, §6.6; dissertation §5.3.2–5.3.4, Eq. 80–84, 105–107, Algorithms 1
 //! and 2). Pure math, static sizes, no allocation per step.
 //!
-//! - [`params`]: the parameters ([`ScannerParams`]) and the choice of filter and Euler step;
+//! - [`params`]: the parameters ([`ScannerFilterParams`]) and the choice of filter and Euler step;
 //! - [`model`]: the discrete process and measurement models ([`ScannerModel`], Eq. 80–84, 105);
 //! - [`ekf`]: the EKF step (Algorithm 1);
 //! - [`ukf`]: the UKF step (Algorithm 2) with its guard;
 //! - [`streaming`]: the estimator over a record with the calibrated delay, the present-time
-//!   estimate and the period metrics ([`ScannerEstimator`]).
+//!   estimate and the period metrics ([`ScannerFilter`]).
 //!
 //! # Measurement (Eq. 104–107) and the calibrated delay
 //!
@@ -30,7 +30,7 @@
 //!   torque's share of θ̈, ≈ 0.2 %): far below the noise.
 //! - The estimate at the present (what the FMU outputs as `theta` at t + h) is the delayed
 //!   posterior propagated over the last D + 1 drive samples with the model:
-//!   [`ScannerEstimator::predict_ahead`], O(D) on demand (once per communication step), not
+//!   [`ScannerFilter::predict_ahead`], O(D) on demand (once per communication step), not
 //!   per sample. Amplitude and phase ([`super::period_metrics`]) are computed on the delayed
 //!   time line, where estimate and drive are aligned exactly: they are reported D samples
 //!   later, not biased.
@@ -60,8 +60,8 @@ pub mod streaming;
 pub mod ukf;
 
 pub use model::{ScannerModel, UpdateInfo};
-pub use params::{Euler, FilterKind, ScannerParams};
-pub use streaming::{FilterStats, ScannerEstimator, StepReport};
+pub use params::{Euler, FilterKind, ScannerFilterParams};
+pub use streaming::{FilterStats, ScannerFilter, StepReport};
 pub use ukf::UkfWeights;
 
 /// State [θ rad, ω rad/s] and its covariance.

@@ -44,7 +44,7 @@
 use nalgebra::{Matrix2, RowVector2, Vector2};
 use serde::{Deserialize, Serialize};
 
-use super::{Estimate, Euler, FilterKind, ScannerParams, UkfWeights};
+use super::{Estimate, Euler, FilterKind, ScannerFilterParams, UkfWeights};
 use crate::estimation::EkfError;
 
 /// What one filter step did.
@@ -68,7 +68,7 @@ pub struct UpdateInfo {
 /// estimates go in, new estimates come out.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ScannerModel {
-    pub params: ScannerParams,
+    pub params: ScannerFilterParams,
     /// −Ts·k/J, 1 − Ts·b/J, Ts/(2J)
     pub(super) a21: f64,
     pub(super) a22: f64,
@@ -116,7 +116,7 @@ pub(super) fn check_measurement(y: f64) -> Result<(), EkfError> {
 }
 
 impl ScannerModel {
-    pub fn new(params: ScannerParams) -> Result<Self, String> {
+    pub fn new(params: ScannerFilterParams) -> Result<Self, String> {
         params.validate()?;
         let p = &params;
         let Ts = p.Ts;

@@ -53,9 +53,10 @@ impl Euler {
     }
 }
 
-/// Parameters of the ScannerEstimator (SPEC §3.6, §3 intro). SI units.
+/// Parameters of [`ScannerFilter`](super::ScannerFilter), the core of the ScannerEstimator FMU (SPEC §3.6, §3
+/// intro). SI units.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ScannerParams {
+pub struct ScannerFilterParams {
     /// sample period [s]
     pub Ts: f64,
     /// moment of inertia [kg·m²]
@@ -91,7 +92,7 @@ pub struct ScannerParams {
     pub P_omega_init: f64,
 }
 
-impl Default for ScannerParams {
+impl Default for ScannerFilterParams {
     /// SPEC §3.6 / Table 5.2: Ts 1e-7 s, J 1.15e-14 kg·m², k 1.10e-4 N·m, b 5.95e-12 N·m·s,
     /// C0 5.71 pF, θ0 0.2 rad, Cb 9.79 pF, a_cir −0.3574 V/pF, b_cir 6.3945 V,
     /// Q_θ 1e11 rad²/s⁴, R 1.92e-4 V², UKF, α 1, β 2, κ 0, no delay; initial state
@@ -99,7 +100,7 @@ impl Default for ScannerParams {
     /// standard deviations 0.02 rad and 0.02 rad·ωn.
     fn default() -> Self {
         let wn = (1.10e-4f64 / 1.15e-14).sqrt();
-        ScannerParams {
+        ScannerFilterParams {
             Ts: 1e-7,
             J: 1.15e-14,
             k: 1.10e-4,
@@ -125,7 +126,7 @@ impl Default for ScannerParams {
     }
 }
 
-impl ScannerParams {
+impl ScannerFilterParams {
     /// Checks every parameter; the message names the first bad one and its value.
     pub fn validate(&self) -> Result<(), String> {
         let pos = |name: &str, v: f64, unit: &str| {

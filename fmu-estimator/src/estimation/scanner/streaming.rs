@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use super::model::check_measurement;
 use super::ukf::is_pd2;
-use super::{same_bits, same_encoding, Estimate, FilterKind, ScannerModel, ScannerParams, UpdateInfo};
+use super::{same_bits, same_encoding, Estimate, FilterKind, ScannerModel, ScannerFilterParams, UpdateInfo};
 use crate::estimation::period_metrics::{Period, PeriodMetrics, PeriodMetricsConfig};
 use crate::estimation::{symmetrize, EkfError};
 use mems_core::state_check::{all_finite, ensure, finite, same};
@@ -30,7 +30,7 @@ pub struct FilterStats {
     pub ekf_fallbacks: u64,
 }
 
-/// What [`ScannerEstimator::step`] did.
+/// What [`ScannerFilter::step`] did.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepReport {
     /// the filter step (None during the warm-up)
@@ -48,7 +48,7 @@ const PRESENT_RESYNC: u64 = 4;
 /// metrics of the estimate. One call of [`step`](Self::step) per sample; allocation-free after
 /// `new`; serialisable (FMU state).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ScannerEstimator {
+pub struct ScannerFilter {
     pub(super) model: ScannerModel,
     /// posterior at the delayed sample `j_est()` (the initial estimate before the first update)
     pub(super) est: Estimate,
@@ -75,18 +75,18 @@ pub struct ScannerEstimator {
     pub(super) since_sync: u64,
 }
 
-impl ScannerEstimator {
+impl ScannerFilter {
     /// An estimator whose sample 0 is at `t_start`, with the default period metrics.
-    pub fn new(params: ScannerParams, t_start: f64) -> Result<Self, String> {
+    pub fn new(params: ScannerFilterParams, t_start: f64) -> Result<Self, String> {
         Self::with_metrics(params, t_start, PeriodMetricsConfig::for_sampling(params.Ts))
     }
 
-    pub fn with_metrics(params: ScannerParams, t_start: f64, metrics: PeriodMetricsConfig) -> Result<Self, String> {
+    pub fn with_metrics(params: ScannerFilterParams, t_start: f64, metrics: PeriodMetricsConfig) -> Result<Self, String> {
         if !t_start.is_finite() {
             return Err(format!("start time {t_start} must be finite"));
         }
         let model = ScannerModel::new(params)?;
-        Ok(ScannerEstimator {
+        Ok(ScannerFilter {
             est: params.initial_estimate(),
             n: 0,
             t_start,
@@ -105,7 +105,7 @@ impl ScannerEstimator {
 
     /// Becomes a copy of `src` (an estimator with the same parameters) without allocating:
     /// the FMU keeps a copy to roll a multi-sample step back when one of its samples fails.
-    pub fn copy_from(&mut self, src: &ScannerEstimator) {
+    pub fn copy_from(&mut self, src: &ScannerFilter) {
         self.model = src.model;
         self.est = src.est;
         self.n = src.n;
@@ -218,7 +218,7 @@ impl ScannerEstimator {
         self.metrics.check_restored(&fresh.metrics, filtered, &|i| self.sample_time(i)).map_err(|e| format!("period metrics: {e}"))?;
         if n == 0 {
             // nothing happened yet but (perhaps) the choice of the start time
-            let new = ScannerEstimator { t_start: self.t_start, ..fresh.clone() };
+            let new = ScannerFilter { t_start: self.t_start, ..fresh.clone() };
             let enc = |x: &Self| bincode::serialize(x).map_err(|e| e.to_string());
             ensure(enc(self)? == enc(&new)?, || {
                 format!("before the first sample the estimator is not a new one (present {:?}, phi {:?}, w {:?}, window Jacobians or metrics changed)", self.present, self.phi, self.w)
@@ -231,7 +231,7 @@ impl ScannerEstimator {
         &self.model
     }
 
-    pub fn params(&self) -> &ScannerParams {
+    pub fn params(&self) -> &ScannerFilterParams {
         &self.model.params
     }
 

@@ -39,7 +39,7 @@ struct Record {
     truth: Vec<Vector2<f64>>,
 }
 
-fn record(p: &ScannerParams, tr: Truth, delay: f64, secs: f64, seed: u64) -> Record {
+fn record(p: &ScannerFilterParams, tr: Truth, delay: f64, secs: f64, seed: u64) -> Record {
     let m = ScannerModel::new(*p).expect("params");
     let n = (secs / p.Ts).round() as usize;
     let mut rng = Rng::new(seed);
@@ -64,8 +64,8 @@ struct Run {
     ahead: Estimate,
 }
 
-fn run(p: &ScannerParams, r: &Record) -> Run {
-    let mut f = ScannerEstimator::new(*p, 0.0).expect("estimator");
+fn run(p: &ScannerFilterParams, r: &Record) -> Run {
+    let mut f = ScannerFilter::new(*p, 0.0).expect("estimator");
     let mut out = Run { est: Vec::with_capacity(r.v.len()), periods: Vec::new(), stats: FilterStats::default(), ahead: f.predict_ahead() };
     for k in 0..r.v.len() {
         let rep = f.step(r.v[k], r.y[k]).expect("step");
@@ -109,10 +109,10 @@ fn score(run: &Run, truth: &[Period], t_skip: f64) -> PeriodScore {
 /// (explicit Euler) against a steady motion: they lag by ≈ 21° (printed there).
 const Q_TEST: f64 = 1e14;
 
-fn params(filter: FilterKind, delay: f64, tr: Truth, err: f64) -> ScannerParams {
+fn params(filter: FilterKind, delay: f64, tr: Truth, err: f64) -> ScannerFilterParams {
     let x0 = tr.x(0.0);
     let wn = (1.10e-4f64 / 1.15e-14).sqrt();
-    ScannerParams {
+    ScannerFilterParams {
         filter,
         delay,
         // initialised from the reference at the start of the record (as the dissertation),
@@ -122,7 +122,7 @@ fn params(filter: FilterKind, delay: f64, tr: Truth, err: f64) -> ScannerParams 
         P_theta_init: (0.1 * tr.A).powi(2),
         P_omega_init: (0.1 * tr.A * wn).powi(2),
         Q_theta: Q_TEST,
-        ..ScannerParams::default()
+        ..ScannerFilterParams::default()
     }
 }
 
@@ -138,7 +138,7 @@ fn streaming_present_equals_predict_ahead() {
     for filter in [FilterKind::Ekf, FilterKind::Ukf] {
         let p = params(filter, DELAY, tr, 0.2);
         let r = record(&p, tr, DELAY, 3e-3, 11);
-        let mut f = ScannerEstimator::new(p, 0.0).expect("estimator");
+        let mut f = ScannerFilter::new(p, 0.0).expect("estimator");
         let mut backup = f.clone();
         let (mut dth, mut dom, mut dp) = (0.0f64, 0.0f64, 0.0f64);
         for k in 0..r.v.len() {
@@ -161,8 +161,8 @@ fn streaming_present_equals_predict_ahead() {
 }
 
 /// Mean NIS of the EKF over `r` after `t_skip`.
-fn mean_nis(p: &ScannerParams, r: &Record, t_skip: f64) -> f64 {
-    let mut f = ScannerEstimator::new(*p, 0.0).expect("estimator");
+fn mean_nis(p: &ScannerFilterParams, r: &Record, t_skip: f64) -> f64 {
+    let mut f = ScannerFilter::new(*p, 0.0).expect("estimator");
     let (mut s, mut n) = (0.0, 0u64);
     for k in 0..r.v.len() {
         let rep = f.step(r.v[k], r.y[k]).expect("step");
@@ -182,7 +182,7 @@ const TRUTH: Truth = Truth { A: 0.0625, psi: 0.9 };
 
 #[test]
 fn model_is_eq82_and_jacobians_match_finite_differences() {
-    let p = ScannerParams { delay: 17.58e-6, ..ScannerParams::default() };
+    let p = ScannerFilterParams { delay: 17.58e-6, ..ScannerFilterParams::default() };
     let m = ScannerModel::new(p).expect("model");
     let (Ts, J, k, b) = (p.Ts, p.J, p.k, p.b);
     let x = Vector2::new(0.043, -3100.0);
@@ -210,7 +210,7 @@ fn model_is_eq82_and_jacobians_match_finite_differences() {
         assert!((H[i] - dh).abs() < 1e-6 * dh.abs(), "H[{i}] = {} vs {dh}", H[i]);
     }
     // the semi-implicit step: ω first, θ with the new ω; its Jacobian by differences too
-    let ms = ScannerModel::new(ScannerParams { euler: Euler::SemiImplicit, ..p }).expect("model");
+    let ms = ScannerModel::new(ScannerFilterParams { euler: Euler::SemiImplicit, ..p }).expect("model");
     let gs = ms.transition(&x, v);
     assert_eq!(gs[1], g[1]);
     assert!((gs[0] - (x[0] + Ts * g[1])).abs() < 1e-18);
@@ -242,7 +242,7 @@ fn fused_steps_equal_the_reference_compositions() {
     // UKF evaluates its Gaussians the same way: both against the plain formulas
     for x in [Vector2::new(0.043, -3100.0), Vector2::new(-0.061, 200.0), Vector2::new(0.35, 9e4), Vector2::new(1e-4, 6000.0)] {
         for delay in [0.0, DELAY] {
-            let m = ScannerModel::new(ScannerParams { delay, ..ScannerParams::default() }).expect("model");
+            let m = ScannerModel::new(ScannerFilterParams { delay, ..ScannerFilterParams::default() }).expect("model");
             let post = Estimate::new(x, Matrix2::new(4e-8, 3e-4, 3e-4, 9.0));
             let y = m.measure(&m.transition(&x, 41.0)) - 0.02;
             let (a, ia) = m.ekf_step(&post, 41.0, y).expect("step");
@@ -258,7 +258,7 @@ fn fused_steps_equal_the_reference_compositions() {
     }
     // the UKF's measured sigma points against measure(): a sigma set with NaN y is the
     // unscented prediction, whose mean for a tiny spread is g(x)
-    let m = ScannerModel::new(ScannerParams { delay: DELAY, ..ScannerParams::default() }).expect("model");
+    let m = ScannerModel::new(ScannerFilterParams { delay: DELAY, ..ScannerFilterParams::default() }).expect("model");
     let post = Estimate::new(Vector2::new(0.043, -3100.0), Matrix2::new(1e-16, 0.0, 0.0, 1e-10));
     let (u, _) = m.ukf_step(&post, 41.0, f64::NAN).expect("ukf");
     let g = m.transition(&post.x, 41.0);
@@ -271,12 +271,12 @@ fn fused_steps_equal_the_reference_compositions() {
 
 #[test]
 fn delay_splits_into_lag_and_subsample_rest() {
-    let m = ScannerModel::new(ScannerParams { delay: DELAY, ..ScannerParams::default() }).expect("model");
+    let m = ScannerModel::new(ScannerFilterParams { delay: DELAY, ..ScannerFilterParams::default() }).expect("model");
     assert_eq!(m.lag, 175);
     assert!((m.frac - 0.8).abs() < 1e-6, "{}", m.frac);
     // an integer number of samples (up to rounding of delay/Ts) is exactly that lag
     for (d, lag) in [(0.0, 0usize), (3e-7, 3), (1.7e-5, 170)] {
-        let m = ScannerModel::new(ScannerParams { delay: d, ..ScannerParams::default() }).expect("model");
+        let m = ScannerModel::new(ScannerFilterParams { delay: d, ..ScannerFilterParams::default() }).expect("model");
         assert_eq!((m.lag, m.frac), (lag, 0.0), "delay {d}");
         assert_eq!(m.c_delay, RowVector2::new(1.0, 0.0));
     }
@@ -312,10 +312,10 @@ fn weights_are_van_der_merwe() {
 fn unscented_prediction_is_exact_for_linear_dynamics() {
     // V = 0: g is linear, so the UKF prior equals the EKF prior (the unscented transform is
     // exact for linear maps); NaN y: prediction only
-    let m = ScannerModel::new(ScannerParams::default()).expect("model");
+    let m = ScannerModel::new(ScannerFilterParams::default()).expect("model");
     let post = Estimate::new(Vector2::new(0.031, 2500.0), Matrix2::new(4e-8, 3e-4, 3e-4, 9.0));
     for (a, b, k) in [(1.0, 2.0, 0.0), (0.5, 2.0, 1.0), (0.1, 2.0, 1.0)] {
-        let m = ScannerModel::new(ScannerParams { ukf_alpha: a, ukf_beta: b, ukf_kappa: k, ..m.params }).expect("m");
+        let m = ScannerModel::new(ScannerFilterParams { ukf_alpha: a, ukf_beta: b, ukf_kappa: k, ..m.params }).expect("m");
         let (u, iu) = m.ukf_step(&post, 0.0, f64::NAN).expect("ukf");
         let (e, ie) = m.ekf_step(&post, 0.0, f64::NAN).expect("ekf");
         assert!(iu.skipped_nan && ie.skipped_nan && !iu.fused && !iu.ekf_fallback);
@@ -347,7 +347,7 @@ fn both_filters_track_and_are_compared() {
     let mut q_sel = f64::NAN;
     for e in 11..=17 {
         let q = 10f64.powi(e);
-        let nis = mean_nis(&ScannerParams { Q_theta: q, ..pt }, &rt, 2e-3);
+        let nis = mean_nis(&ScannerFilterParams { Q_theta: q, ..pt }, &rt, 2e-3);
         eprintln!("training: Q_theta = 1e{e}: EKF mean NIS {nis:.3}");
         if nis <= 1.05 {
             q_sel = q;
@@ -365,7 +365,7 @@ fn both_filters_track_and_are_compared() {
     let mut rows = Vec::new();
     for q in [1e11, q_sel] {
         for kind in [FilterKind::Ekf, FilterKind::Ukf] {
-            let p = ScannerParams { filter: kind, Q_theta: q, ..p0 };
+            let p = ScannerFilterParams { filter: kind, Q_theta: q, ..p0 };
             let out = run(&p, &r);
             let s = score(&out, &truth, t_skip);
             let th = theta_rmse(&out, &r, 1.0, skip);
@@ -411,7 +411,7 @@ fn both_filters_track_and_are_compared() {
     assert!(u.0 <= 1.02 * e.0 && u.1.phase_rmse_deg <= 1.02 * e.1.phase_rmse_deg);
     assert!(u.1.amplitude_rmse_deg <= 1.02 * e.1.amplitude_rmse_deg);
     // the delay matters: the same UKF told delay = 0 on the delayed data
-    let p = ScannerParams { filter: FilterKind::Ukf, delay: 0.0, ..p0 };
+    let p = ScannerFilterParams { filter: FilterKind::Ukf, delay: 0.0, ..p0 };
     let out = run(&p, &r);
     let s = score(&out, &truth, t_skip);
     let th = theta_rmse(&out, &r, 1.0, skip);
@@ -427,7 +427,7 @@ fn present_estimate_predicts_over_the_delay() {
     let tr = TRUTH;
     let p = params(FilterKind::Ukf, DELAY, tr, 0.05);
     let r = record(&p, tr, DELAY, 8e-3, 5);
-    let mut f = ScannerEstimator::new(p, 0.0).expect("estimator");
+    let mut f = ScannerFilter::new(p, 0.0).expect("estimator");
     let (mut e2_now, mut e2_del, mut n) = (0.0, 0.0, 0);
     for k in 0..r.v.len() {
         f.step(r.v[k], r.y[k]).expect("step");
@@ -453,9 +453,9 @@ fn sign_ambiguity_wrong_sign_converges_to_minus_theta() {
     let p = params(FilterKind::Ekf, DELAY, tr, 0.0);
     let r = record(&p, tr, DELAY, 10e-3, 77);
     for kind in [FilterKind::Ekf, FilterKind::Ukf] {
-        let pos = ScannerParams { filter: kind, ..p };
+        let pos = ScannerFilterParams { filter: kind, ..p };
         // the mirror start: −x̂₀ gives −x̂ (h even, g odd)
-        let neg = ScannerParams { theta_init: -pos.theta_init, omega_init: -pos.omega_init, ..pos };
+        let neg = ScannerFilterParams { theta_init: -pos.theta_init, omega_init: -pos.omega_init, ..pos };
         let a = run(&pos, &r);
         let b = run(&neg, &r);
         let mut worst: f64 = 0.0;
@@ -468,7 +468,7 @@ fn sign_ambiguity_wrong_sign_converges_to_minus_theta() {
         }
         assert!(worst < 1e-9, "{kind:?}: {worst:e}");
         // a wrong-sign start with a 30 % amplitude error and a wide prior still locks onto −θ
-        let wrong = ScannerParams {
+        let wrong = ScannerFilterParams {
             theta_init: -0.7 * pos.theta_init,
             omega_init: -0.7 * pos.omega_init,
             P_theta_init: (0.3 * tr.A).powi(2),
@@ -510,7 +510,7 @@ fn nan_is_skipped_and_counted_infinity_is_an_error_that_changes_nothing() {
         assert_eq!(st.warmup, 3);
         assert!(theta_rmse(&out, &r, 1.0, 10_000) < 0.02 * tr.A);
         // errors leave everything as it was
-        let mut f = ScannerEstimator::new(p, 0.0).expect("estimator");
+        let mut f = ScannerFilter::new(p, 0.0).expect("estimator");
         for k in 0..100 {
             f.step(r.v[k], r.y[k]).expect("step");
         }
@@ -523,7 +523,7 @@ fn nan_is_skipped_and_counted_infinity_is_an_error_that_changes_nothing() {
 
 #[test]
 fn ukf_guard_repairs_or_falls_back_and_never_panics() {
-    let m = ScannerModel::new(ScannerParams::default()).expect("model");
+    let m = ScannerModel::new(ScannerFilterParams::default()).expect("model");
     let x = Vector2::new(0.04, -3000.0);
     let y = m.measure(&x) + 0.01;
     // (1) numerically singular: the Schur complement is −1e-22 (rounding-level): repaired
@@ -562,7 +562,7 @@ fn ukf_guard_repairs_or_falls_back_and_never_panics() {
     assert!(m.joseph_posterior(&xm, &Matrix2::zeros(), &Pxy, 0.0).is_none());
     // (6) the fragile weights (W₀ᶜ ≈ −63) run a whole record, guarded
     let tr = TRUTH;
-    let p = ScannerParams { ukf_alpha: 0.1, ukf_kappa: 1.0, ..params(FilterKind::Ukf, 0.0, tr, 0.05) };
+    let p = ScannerFilterParams { ukf_alpha: 0.1, ukf_kappa: 1.0, ..params(FilterKind::Ukf, 0.0, tr, 0.05) };
     let r = record(&p, tr, 0.0, 5e-3, 3);
     let out = run(&p, &r);
     let st = out.stats;
@@ -576,20 +576,20 @@ fn ukf_guard_repairs_or_falls_back_and_never_panics() {
 
 #[test]
 fn bad_parameters_are_refused_with_their_names() {
-    let d = ScannerParams::default();
-    let cases: [(ScannerParams, &str); 12] = [
-        (ScannerParams { Ts: 0.0, ..d }, "Ts"),
-        (ScannerParams { Ts: 2.3e-17, ..d }, "smallest sample period"),
-        (ScannerParams { J: -1.0, ..d }, "J"),
-        (ScannerParams { theta0: f64::NAN, ..d }, "theta0"),
-        (ScannerParams { R: 0.0, ..d }, "R"),
-        (ScannerParams { b: -1e-12, ..d }, "b ="),
-        (ScannerParams { a_cir: 0.0, ..d }, "a_cir"),
-        (ScannerParams { Q_theta: -1.0, ..d }, "Q_theta"),
-        (ScannerParams { ukf_kappa: -2.0, ..d }, "ukf_alpha^2"),
-        (ScannerParams { delay: -1e-9, ..d }, "delay"),
-        (ScannerParams { delay: 1.0, ..d }, "delay/Ts"),
-        (ScannerParams { theta_init: 0.0, omega_init: 0.0, ..d }, "fixed point"),
+    let d = ScannerFilterParams::default();
+    let cases: [(ScannerFilterParams, &str); 12] = [
+        (ScannerFilterParams { Ts: 0.0, ..d }, "Ts"),
+        (ScannerFilterParams { Ts: 2.3e-17, ..d }, "smallest sample period"),
+        (ScannerFilterParams { J: -1.0, ..d }, "J"),
+        (ScannerFilterParams { theta0: f64::NAN, ..d }, "theta0"),
+        (ScannerFilterParams { R: 0.0, ..d }, "R"),
+        (ScannerFilterParams { b: -1e-12, ..d }, "b ="),
+        (ScannerFilterParams { a_cir: 0.0, ..d }, "a_cir"),
+        (ScannerFilterParams { Q_theta: -1.0, ..d }, "Q_theta"),
+        (ScannerFilterParams { ukf_kappa: -2.0, ..d }, "ukf_alpha^2"),
+        (ScannerFilterParams { delay: -1e-9, ..d }, "delay"),
+        (ScannerFilterParams { delay: 1.0, ..d }, "delay/Ts"),
+        (ScannerFilterParams { theta_init: 0.0, omega_init: 0.0, ..d }, "fixed point"),
     ];
     for (p, name) in cases {
         let e = ScannerModel::new(p).expect_err(name);
@@ -598,9 +598,9 @@ fn bad_parameters_are_refused_with_their_names() {
     assert_eq!(FilterKind::from_code(2), Ok(FilterKind::Ukf));
     assert_eq!(FilterKind::from_code(1).map(FilterKind::code), Ok(1));
     assert!(FilterKind::from_code(3).is_err());
-    assert!(ScannerEstimator::new(d, f64::NAN).is_err());
+    assert!(ScannerFilter::new(d, f64::NAN).is_err());
     // θ = 0 with ω ≠ 0 is a valid start (it leaves the fixed point)
-    assert!(ScannerModel::new(ScannerParams { theta_init: 0.0, omega_init: 100.0, ..d }).is_ok());
+    assert!(ScannerModel::new(ScannerFilterParams { theta_init: 0.0, omega_init: 100.0, ..d }).is_ok());
 }
 
 #[test]
@@ -609,9 +609,9 @@ fn restored_states_are_checked_field_by_field() {
     // lag 3 (drive window 5) with a sub-sample rest; 2000 samples: windows wrapped, periods
     let p = params(FilterKind::Ukf, 3.3e-7, tr, 0.05);
     let r = record(&p, tr, 3.3e-7, 2e-4, 4);
-    let fresh = ScannerEstimator::new(p, 0.0).expect("estimator");
+    let fresh = ScannerFilter::new(p, 0.0).expect("estimator");
     fresh.check_restored(&fresh, true).expect("a new estimator");
-    let mut f = ScannerEstimator::new(p, 1e-3).expect("estimator");
+    let mut f = ScannerFilter::new(p, 1e-3).expect("estimator");
     for k in 0..r.v.len() {
         f.step(r.v[k], r.y[k]).expect("step");
         if k < 8 || k % 331 == 0 {
@@ -619,7 +619,7 @@ fn restored_states_are_checked_field_by_field() {
         }
     }
     assert!(f.last_period().is_some() && f.stats.updates > 0);
-    type Forge = (&'static str, fn(&mut ScannerEstimator));
+    type Forge = (&'static str, fn(&mut ScannerFilter));
     let cases: [Forge; 12] = [
         ("head = 5 is not n mod", |f| f.head = f.drive.len()),
         ("drive window length", |f| f.drive.push(0.0)),
@@ -634,7 +634,7 @@ fn restored_states_are_checked_field_by_field() {
         ("since_sync = 1099511627776 exceeds", |f| f.since_sync = 1 << 40),
         ("period metrics: angle tracker: n =", |f| f.metrics = PeriodMetrics::new(PeriodMetricsConfig::for_sampling(f.model.params.Ts)).expect("metrics")),
     ];
-    let mut g = ScannerEstimator::new(p, 2.5).expect("estimator");
+    let mut g = ScannerFilter::new(p, 2.5).expect("estimator");
     g.check_restored(&fresh, true).expect("a new estimator with another start time");
     g.phi[(0, 1)] = 1e-9;
     let e = g.check_restored(&fresh, true).expect_err("phi before the first sample");
@@ -664,13 +664,13 @@ fn state_round_trips_mid_run_and_reset_restarts() {
     let tr = TRUTH;
     let p = params(FilterKind::Ukf, DELAY, tr, 0.05);
     let r = record(&p, tr, DELAY, 1e-3, 1);
-    let mut f = ScannerEstimator::new(p, 0.0).expect("estimator");
+    let mut f = ScannerFilter::new(p, 0.0).expect("estimator");
     let half = r.v.len() / 2;
     for k in 0..half {
         f.step(r.v[k], r.y[k]).expect("step");
     }
     let bytes = bincode::serialize(&f).expect("serialize");
-    let mut g: ScannerEstimator = bincode::deserialize(&bytes).expect("deserialize");
+    let mut g: ScannerFilter = bincode::deserialize(&bytes).expect("deserialize");
     // (compared as bytes: the learnt-mid-level NaN of the drive tracker is ≠ itself)
     assert_eq!(bincode::serialize(&g).expect("serialize"), bytes);
     for k in half..r.v.len() {
@@ -682,7 +682,7 @@ fn state_round_trips_mid_run_and_reset_restarts() {
     assert!(f.last_period().is_some());
     // reset: the same as new
     f.reset();
-    let fresh = ScannerEstimator::new(p, 0.0).expect("estimator");
+    let fresh = ScannerFilter::new(p, 0.0).expect("estimator");
     assert_eq!(bincode::serialize(&f).expect("s"), bincode::serialize(&fresh).expect("s"));
     assert_eq!(f.predict_ahead(), p.initial_estimate());
     assert!(f.delayed_estimate().is_none());
