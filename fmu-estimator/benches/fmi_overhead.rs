@@ -16,11 +16,12 @@ use std::time::Instant;
 use fmu_export::fmi2::types::*;
 use fmu_export::vars::value_reference;
 use fmu_export::fmi2::Model;
-use fmu_estimator::fmus::amdm_circuit::{AmdmCircuit, Profile};
+use fmu_estimator::fmus::amdm_circuit::{AmdmCircuit, ProfileParams};
 use fmu_estimator::fmus::comb_sensor::CombSensor;
 use fmu_estimator::fmus::parallel_plate_sensor::ParallelPlateSensor;
 use fmu_estimator::sensing::amdm::{AmdmChain, AmdmParams};
-use fmu_estimator::sensing::comb::{comb_readout, CombProfile};
+use fmu_estimator::sensing::comb::comb_readout;
+use mems_core::profile::CapacitanceProfile;
 use mems_core::noise::Rng;
 use fmu_estimator::sensing::parallel_plate::{capacitance_dual, Channel, Geometry};
 
@@ -119,7 +120,7 @@ fn main() {
         assert_eq!(exit(cc), Status::OK);
         let c_in = [cvr("theta"), cvr("omega")];
         let c_out = [cvr("y_cap")];
-        let profile = CombProfile::Gaussian { c0: 1e-12, theta0: 0.05, cb: 5e-12, theta_th: 0.0037 };
+        let profile = CapacitanceProfile::Gaussian { c0: 1e-12, theta0: 0.05, cb: 5e-12, theta_th: 0.0037 };
         let hc = 2e-6;
         let (mut best_cf, mut best_cb) = (f64::INFINITY, f64::INFINITY);
         let mut kc = 0u64;
@@ -186,7 +187,7 @@ fn main() {
         let params = AmdmParams::default();
         let mut chain = AmdmChain::new(&params).expect("default chain");
         // the FMU's default profile (Table 5.2's Gaussian), so both paths do the same work
-        let prof = Profile { kind: 1, c0: 5.71e-12, theta0: 0.2, c1: 0.0, theta1: 0.03, cb: 9.79e-12, a_s: 0.0, b_s: 0.0 };
+        let prof = ProfileParams { kind: 1, c0: 5.71e-12, theta0: 0.2, c1: 0.0, theta1: 0.03, cb: 9.79e-12, a_s: 0.0, b_s: 0.0 }.profile().expect("valid profile");
         let cap = |th: f64| prof.eval(th);
         let mut best_bare_chain = f64::INFINITY;
         let mut k = 0u64;

@@ -32,7 +32,8 @@ use fmu_estimator::estimation::hybrid_ekf::{
     ScannerProcessParams, ThresholdModel,
 };
 use mems_core::noise::Rng;
-use fmu_estimator::sensing::comb::{comb_readout, CombProfile};
+use fmu_estimator::sensing::comb::comb_readout;
+use mems_core::profile::CapacitanceProfile;
 use nalgebra::{Matrix2, Vector2};
 
 struct Counting;
@@ -65,8 +66,8 @@ const ROUNDS: usize = 7;
 /// R_θ,th of the library test's calibration at σ_n (detection-error mean square) \[rad²\]
 const R_THETA_TH: f64 = 7.7e-6;
 
-fn profile() -> CombProfile {
-    CombProfile::Gaussian {
+fn profile() -> CapacitanceProfile {
+    CapacitanceProfile::Gaussian {
         c0: 10e-12,
         theta0: 0.1,
         cb: 5e-12,
@@ -239,7 +240,7 @@ fn main() {
         let p = *m.process.params();
         let mut pf =
             std::fs::File::create(format!("{dir}/threshold_params.txt")).expect("params file");
-        let CombProfile::Gaussian {
+        let CapacitanceProfile::Gaussian {
             c0,
             theta0,
             cb,

@@ -45,7 +45,8 @@ pub mod synthetic {
     //! Synthetic case-B records: the comb profile of the tests, y_cap of a given motion, sinusoidal
     //! and free-decay motions at 500 kHz, the true threshold crossings.
     use mems_core::noise::Rng;
-    use crate::sensing::comb::{comb_readout, CombProfile};
+    use crate::sensing::comb::comb_readout;
+    use mems_core::profile::CapacitanceProfile;
 
     pub const FS: f64 = 500e3;
     pub const TS: f64 = 1.0 / FS;
@@ -56,8 +57,8 @@ pub mod synthetic {
 
     /// Gaussian comb profile of the tests: C0 = 10 pF, θ0 = 0.1 rad, Cb = 5 pF, θ_th = 3.7 mrad
     /// (|y_cap| ≈ 4.5 V ≈ 100·σ_n at 0.15 rad and 625 Hz).
-    pub fn profile() -> CombProfile {
-        CombProfile::Gaussian {
+    pub fn profile() -> CapacitanceProfile {
+        CapacitanceProfile::Gaussian {
             c0: 10e-12,
             theta0: 0.1,
             cb: 5e-12,
@@ -67,7 +68,7 @@ pub mod synthetic {
 
     /// y_cap of the truth (θ, ω) through `profile`, plus white noise σ_n.
     pub fn readout(
-        p: &CombProfile,
+        p: &CapacitanceProfile,
         theta: &[f64],
         omega: &[f64],
         sigma_n: f64,

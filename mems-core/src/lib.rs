@@ -1,10 +1,13 @@
 //! What the sensing circuits, the estimators and the MuJoCo plants share. Pure math, no FMI.
 //!
 //! - [`noise`]: seeded, serialisable noise (xoshiro256++, polar Gaussian);
+//! - [`profile`]: capacitance profiles C(θ) of comb electrodes with their derivatives (Gaussian,
+//!   logistic-gain comb, Gaussian sums, quadratic);
 //! - [`quadrature`]: adaptive Gauss–Kronrod (G7–K15) reference integrals;
 //! - [`state_check`]: one-line checks of values read back from untrusted bytes (FMU states).
 #![allow(non_snake_case)]
 
 pub mod noise;
+pub mod profile;
 pub mod quadrature;
 pub mod state_check;

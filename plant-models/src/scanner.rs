@@ -15,7 +15,7 @@ use mems_core::noise::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::mj::{substeps, Sim, SimState};
-use crate::profile::GaussianSum;
+use crate::profile::{self, GaussianSum};
 
 /// Boltzmann constant [J/K].
 pub const K_B: f64 = 1.380649e-23;
@@ -37,8 +37,8 @@ pub struct ScannerDevice {
 impl ScannerDevice {
     fn profile(sim: &Sim, p: &str) -> Result<GaussianSum, String> {
         let center = sim.numeric(&format!("{p}_center")).ok();
-        GaussianSum::new(p, sim.scalar(&format!("{p}_Cb"))?, &sim.numeric(&format!("{p}_C"))?,
-                         &sim.numeric(&format!("{p}_width"))?, center.as_deref())
+        profile::from_mjcf(p, sim.scalar(&format!("{p}_Cb"))?, &sim.numeric(&format!("{p}_C"))?,
+                           &sim.numeric(&format!("{p}_width"))?, center.as_deref())
     }
 
     fn read(sim: &mut Sim) -> Result<Self, String> {
@@ -135,16 +135,16 @@ impl Scanner {
     /// Electrostatic torque [N·m] at angle `theta` and drive voltage `v` (no thermal noise).
     pub fn torque(&self, theta: f64, v: f64) -> f64 {
         let v2 = v * v + 0.5 * self.cfg.v_carrier * self.cfg.v_carrier;
-        let mut t = 0.5 * self.dev.drive.dc(theta) * v2;
+        let mut t = 0.5 * self.dev.drive.slope(theta) * v2;
         if let Some(s) = &self.dev.sense {
-            t += 0.5 * s.dc(theta) * self.cfg.v_bias * self.cfg.v_bias;
+            t += 0.5 * s.slope(theta) * self.cfg.v_bias * self.cfg.v_bias;
         }
         t
     }
 
     /// Drive capacitance [F] at the current angle.
     pub fn c_drive(&self) -> f64 {
-        self.dev.drive.c(self.theta())
+        self.dev.drive.capacitance(self.theta())
     }
 
     pub fn checkpoint(&self) -> Checkpoint {
@@ -192,9 +192,9 @@ impl Scanner {
                 unsafe {
                     let theta = *d.qpos.add(dev.qadr);
                     let v2 = volts * volts + 0.5 * cfg.v_carrier * cfg.v_carrier;
-                    let mut tau = 0.5 * dev.drive.dc(theta) * v2;
+                    let mut tau = 0.5 * dev.drive.slope(theta) * v2;
                     if let Some(s) = &dev.sense {
-                        tau += 0.5 * s.dc(theta) * cfg.v_bias * cfg.v_bias;
+                        tau += 0.5 * s.slope(theta) * cfg.v_bias * cfg.v_bias;
                     }
                     *d.qfrc_applied.add(dev.dadr) = tau + noise;
                 }

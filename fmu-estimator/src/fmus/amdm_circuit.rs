@@ -19,10 +19,12 @@ use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, 
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
 use mems_core::noise::Rng;
 use crate::sensing::amdm::{AmdmChain, AmdmParams, Nodes};
+use mems_core::profile::{CapacitanceProfile, GaussianSum, GaussianTerm};
 
-/// The capacitance profile of the electrodes.
+/// The capacitance profile's parameters as the variables hold them (the math is
+/// [`CapacitanceProfile`]'s).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Profile {
+pub struct ProfileParams {
     pub kind: i32,
     pub c0: f64,
     pub theta0: f64,
@@ -33,23 +35,17 @@ pub struct Profile {
     pub b_s: f64,
 }
 
-impl Profile {
-    /// (C_s, dC_s/dθ).
-    #[inline]
-    pub fn eval(&self, th: f64) -> (f64, f64) {
+impl ProfileParams {
+    /// `profile = 2`: the quadratic a_s·θ² + b_s; otherwise the two centred Gaussians C0, θ0 and
+    /// C1, θ1 over Cb (the second is skipped while C1 = 0).
+    pub fn profile(&self) -> Result<CapacitanceProfile, String> {
         if self.kind == 2 {
-            return (self.a_s * th * th + self.b_s, 2.0 * self.a_s * th);
+            return Ok(CapacitanceProfile::Quadratic { a_s: self.a_s, b_s: self.b_s });
         }
-        let u0 = th / self.theta0;
-        let g0 = self.c0 * (-u0 * u0).exp();
-        let (g1, d1) = if self.c1 != 0.0 {
-            let u1 = th / self.theta1;
-            let g1 = self.c1 * (-u1 * u1).exp();
-            (g1, -2.0 * u1 * g1 / self.theta1)
-        } else {
-            (0.0, 0.0)
-        };
-        (g0 + g1 + self.cb, -2.0 * u0 * g0 / self.theta0 + d1)
+        let term = |amplitude, width| GaussianTerm { amplitude, center: 0.0, width };
+        GaussianSum::new(self.cb, &[term(self.c0, self.theta0), term(self.c1, self.theta1)])
+            .map(CapacitanceProfile::Sum)
+            .map_err(|e| format!("capacitance profile: {e}"))
     }
 }
 
@@ -60,7 +56,11 @@ pub struct AmdmCircuit {
     v_drive: f64,
     dv_drive: f64,
     p: AmdmParams,
-    profile: Profile,
+    profile: ProfileParams,
+    /// `profile.profile()`, built at initialisation (not part of a state: an accepted state takes
+    /// it from the instance initialised with the state's parameters)
+    #[serde(skip)]
+    capacitance: Option<CapacitanceProfile>,
     noise_sigma: f64,
     seed: i32,
     chain: Option<AmdmChain>,
@@ -130,7 +130,8 @@ impl Model for AmdmCircuit {
             v_drive: 0.0,
             dv_drive: 0.0,
             p: AmdmParams::default(),
-            profile: Profile { kind: 1, c0: 5.71e-12, theta0: 0.2, c1: 0.0, theta1: 0.03, cb: 9.79e-12, a_s: 0.0, b_s: 0.0 },
+            profile: ProfileParams { kind: 1, c0: 5.71e-12, theta0: 0.2, c1: 0.0, theta1: 0.03, cb: 9.79e-12, a_s: 0.0, b_s: 0.0 },
+            capacitance: None,
             noise_sigma: 0.0,
             seed: 1,
             chain: None,
@@ -141,6 +142,7 @@ impl Model for AmdmCircuit {
     }
 
     fn initialize(&mut self) -> Result<(), String> {
+        self.capacitance = Some(self.profile.profile()?);
         self.chain = Some(AmdmChain::new(&self.p)?);
         self.nodes = Nodes::default();
         self.rng = Rng::new(self.seed as u64);
@@ -156,8 +158,8 @@ impl Model for AmdmCircuit {
                 t + h, self.p.f_internal, 9.007_199_254_740_992e15 / self.p.f_internal
             ));
         }
-        let profile = self.profile;
-        let cap = move |th: f64| profile.eval(th);
+        let profile = self.capacitance.as_ref().ok_or("the capacitance profile is not initialised")?;
+        let cap = |th: f64| profile.eval(th);
         self.nodes = chain.advance(t, h, self.theta, self.omega, self.v_drive, self.dv_drive, &cap);
         self.noise = self.rng.gaussian(self.noise_sigma);
         Ok(())
@@ -171,6 +173,7 @@ impl Model for AmdmCircuit {
             return Err("a state saved after initialisation holds no AMDM chain".into());
         };
         chain.check_restored(built, info.time)?;
+        self.capacitance = fresh.capacitance;
         mems_core::state_check::same("the output nodes", &self.nodes, &chain.nodes())?;
         mems_core::state_check::finite("the held noise sample", self.noise)?;
         mems_core::state_check::ensure(self.noise_sigma > 0.0 || self.noise == 0.0, || {

@@ -7,7 +7,7 @@
 //!   and white Gaussian noise of `noise_sigma`, a new seeded sample per communication step);
 //! - `profile = 1`: Gaussian `C_s = C0·exp(−((θ − θ_th)/θ0)²) + Cb`;
 //!   `profile = 2`: logistic gain `ĥ = N_g·(σ(N_θ·(θ − θ_th)) − ½)` with C_s its integral
-//!   (Eq. 74–75), `C_s(θ_th) = C0 + Cb` (see `sensing::comb`).
+//!   (Eq. 74–75), `C_s(θ_th) = C0 + Cb` (see `mems_core::profile`).
 //!
 //! Memoryless: the outputs follow the inputs directly (a get after a set reflects it).
 //! The default C0, θ0 (and N_g, N_θ) are a plausible device; the case B issue identifies the
@@ -18,7 +18,8 @@ use std::sync::OnceLock;
 use fmu_export::vars::{int_param, real_input, real_output, real_param, Var};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
 use mems_core::noise::Rng;
-use crate::sensing::comb::{comb_readout, CombProfile};
+use crate::sensing::comb::comb_readout;
+use mems_core::profile::CapacitanceProfile;
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CombSensor {
@@ -40,17 +41,17 @@ pub struct CombSensor {
     seed: i32,
     y_cap: f64,
     c_s: f64,
-    shape: CombProfile,
+    shape: CapacitanceProfile,
     noise: f64,
     rng: Rng,
 }
 
 impl CombSensor {
-    fn shape_from_parameters(&self) -> CombProfile {
+    fn shape_from_parameters(&self) -> CapacitanceProfile {
         if self.profile == 1 {
-            CombProfile::Gaussian { c0: self.c0, theta0: self.theta0, cb: self.cb, theta_th: self.theta_th }
+            CapacitanceProfile::Gaussian { c0: self.c0, theta0: self.theta0, cb: self.cb, theta_th: self.theta_th }
         } else {
-            CombProfile::Logistic {
+            CapacitanceProfile::Logistic {
                 n_g: self.n_g,
                 n_theta: self.n_theta,
                 theta_th: self.theta_th,
@@ -101,7 +102,7 @@ impl Model for CombSensor {
     }
 
     fn new(_ctx: &Context) -> Result<Self, String> {
-        let shape = CombProfile::Gaussian { c0: 1e-12, theta0: 0.05, cb: 5e-12, theta_th: 0.0037 };
+        let shape = CapacitanceProfile::Gaussian { c0: 1e-12, theta0: 0.05, cb: 5e-12, theta_th: 0.0037 };
         Ok(CombSensor {
             theta: 0.0,
             omega: 0.0,

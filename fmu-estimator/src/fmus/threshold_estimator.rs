@@ -61,7 +61,7 @@ use crate::estimation::hybrid_ekf::{
 use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Kind, Var, Variability};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
 use mems_core::state_check::{ensure, finite, same_time};
-use crate::sensing::comb::CombProfile;
+use mems_core::profile::CapacitanceProfile;
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ThresholdEstimator {
@@ -120,11 +120,11 @@ impl ThresholdEstimator {
         )
     }
 
-    fn shape(&self) -> CombProfile {
+    fn shape(&self) -> CapacitanceProfile {
         if self.profile == 1 {
-            CombProfile::Gaussian { c0: self.c0, theta0: self.theta0, cb: self.cb, theta_th: self.theta_th }
+            CapacitanceProfile::Gaussian { c0: self.c0, theta0: self.theta0, cb: self.cb, theta_th: self.theta_th }
         } else {
-            CombProfile::Logistic {
+            CapacitanceProfile::Logistic {
                 n_g: self.n_g,
                 n_theta: self.n_theta,
                 theta_th: self.theta_th,

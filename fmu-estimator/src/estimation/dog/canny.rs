@@ -8,7 +8,7 @@
 //! noise (the Monte-Carlo test checks it).
 #![allow(non_snake_case)]
 
-use crate::sensing::comb::CombProfile;
+use mems_core::profile::CapacitanceProfile;
 
 /// Eq. 65 in samples: `R_t = σ_n²·Σ_o ḟ(o)² / (Σ_o ḟ(o)·ẏ(−o))²` \[samples²\].
 ///
@@ -66,7 +66,7 @@ pub fn canny_timing_variance(sigma_n: f64, kernel: &[f64], ydot: &[f64]) -> Resu
 pub fn canny_sinusoid_variance(
     sigma_n: f64,
     kernel: &[f64],
-    profile: &CombProfile,
+    profile: &CapacitanceProfile,
     r_s: f64,
     v_bias: f64,
     amplitude: f64,

@@ -1,6 +1,6 @@
 use crate::test_support::synthetic::*;
 use super::*;
-use crate::sensing::comb::CombProfile;
+use mems_core::profile::CapacitanceProfile;
 use mems_core::noise::Rng;
 
 fn design(w: usize, sigma: f64, floor: f64) -> DogDesign {
@@ -574,7 +574,7 @@ fn restored_detector_is_checked() {
 /// first-order formula over-predicts is printed, not asserted.
 #[test]
 fn canny_variance_matches_monte_carlo() {
-    let p = CombProfile::Gaussian {
+    let p = CapacitanceProfile::Gaussian {
         c0: 10e-12,
         theta0: 0.1,
         cb: 5e-12,

@@ -26,6 +26,7 @@ use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
 
 use super::Estimate;
+use mems_core::profile::GaussianTerm;
 use crate::estimation::stage_ekf::{zoh, StageParams};
 
 /// The scanner's tilt mode and its electrostatic drive (SPEC §3.5, §5.1). SI units.
@@ -75,6 +76,12 @@ impl ScannerProcessParams {
         Ok(())
     }
 
+    /// The drive capacitance C_dr(θ) = Cdr0·exp(−(θ/θ0_dr)²) (Eq. 67).
+    #[inline]
+    pub fn drive_capacitance(&self) -> GaussianTerm {
+        GaussianTerm { amplitude: self.cdr0, center: 0.0, width: self.theta0_dr }
+    }
+
     /// Drive acceleration a = τ/J = dC_dr/dθ·V²/(2J) \[rad/s²\] and ∂a/∂θ \[1/s²\] at (θ, V):
     /// with u = θ/θ0_dr, e = Cdr0·e^{−u²}: dC_dr/dθ = −2u·e/θ0_dr, d²C_dr/dθ² = (4u² − 2)·e/θ0_dr².
     #[inline]
@@ -82,14 +89,9 @@ impl ScannerProcessParams {
         if v == 0.0 {
             return (0.0, 0.0);
         }
-        let t0 = self.theta0_dr;
-        let u = theta / t0;
-        let e = self.cdr0 * (-u * u).exp();
+        let (_, c1, c2) = self.drive_capacitance().eval2(theta);
         let k = v * v / (2.0 * self.J);
-        (
-            k * (-2.0 * u * e / t0),
-            k * ((4.0 * u * u - 2.0) * e / (t0 * t0)),
-        )
+        (k * c1, k * c2)
     }
 }
 

@@ -25,12 +25,12 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::sensing::comb::CombProfile;
+use mems_core::profile::CapacitanceProfile;
 
 /// The comb sensor as the estimator models it (SPEC §3.5: same names as CombSensor).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CombSensorModel {
-    pub profile: CombProfile,
+    pub profile: CapacitanceProfile,
     /// feedback resistance R_s \[Ω\]
     pub R_s: f64,
     /// electrode bias V_bias \[V\]
@@ -43,13 +43,16 @@ pub struct CombSensorModel {
 
 impl CombSensorModel {
     pub fn new(
-        profile: CombProfile,
+        profile: CapacitanceProfile,
         R_s: f64,
         V_bias: f64,
         R_cap: f64,
         R_theta_th: f64,
     ) -> Result<Self, String> {
         profile.validate()?;
+        if !profile.theta_th().is_finite() {
+            return Err(format!("the comb sensor needs a profile with a threshold angle (Gaussian or logistic), not {profile:?}"));
+        }
         if !((R_s * V_bias).is_finite() && R_s * V_bias != 0.0) {
             return Err(format!(
                 "R_s = {R_s:e} ohm and V_bias = {V_bias:e} V must be finite and non-zero"

@@ -6,7 +6,7 @@
 
 use nalgebra::Vector2;
 
-use super::model::{check_measurement, exp_near_zero};
+use super::model::check_measurement;
 use super::{Estimate, ScannerModel, UpdateInfo};
 use crate::estimation::{check_estimate, scalar_update_joseph, symmetrize, EkfError};
 
@@ -61,9 +61,10 @@ impl ScannerModel {
         }
         // (with a measurement, a bad prior shows as S ≤ 0 or in the posterior's check)
         let thb = (self.c_delay * x)[(0, 0)];
-        let eb = self.aC0 * e * exp_near_zero(-(thb - th) * (thb + th) * self.inv_t0sq);
-        let H = self.c_delay * (-2.0 * thb * self.inv_t0sq * eb);
-        let (post, nis) = scalar_update_joseph(&prior, &H, y - (eb + self.y_bias), self.params.R, "y_cap")?;
+        let m = &self.measurement;
+        let eb = m.term_moved(e, th, thb);
+        let H = self.c_delay * m.slope_of_term(thb, eb);
+        let (post, nis) = scalar_update_joseph(&prior, &H, y - (eb + m.base), self.params.R, "y_cap")?;
         check_estimate(&post, "the EKF update")?;
         info.nis = nis;
         info.fused = true;

@@ -46,6 +46,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{Estimate, Euler, FilterKind, ScannerFilterParams, UkfWeights};
 use crate::estimation::EkfError;
+use mems_core::profile::CentredGaussian;
 
 /// What one filter step did.
 #[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
@@ -72,12 +73,10 @@ pub struct ScannerModel {
     /// −Ts·k/J, 1 − Ts·b/J, Ts/(2J)
     pub(super) a21: f64,
     pub(super) a22: f64,
-    pub(super) cT: f64,
-    /// 1/θ0²
-    pub(super) inv_t0sq: f64,
-    /// a_cir·C0 and a_cir·Cb + b_cir
-    pub(super) aC0: f64,
-    pub(super) y_bias: f64,
+    pub(super) Ts_over_2J: f64,
+    /// The measurement's profile ŷ(θ) = a_cir·C(θ) + b_cir: 1/θ0², a_cir·C0, a_cir·Cb + b_cir
+    /// ([`capacitance`](Self::capacitance) is C itself).
+    pub(super) measurement: CentredGaussian,
     /// process noise covariance (Eq. 84)
     pub Q: Matrix2<f64>,
     /// integer lag D and sub-sample rest f of the delay, d = (D + f)·Ts
@@ -86,23 +85,6 @@ pub struct ScannerModel {
     /// θ(t − f·Ts) ≈ c·x
     pub c_delay: RowVector2<f64>,
     pub weights: UkfWeights,
-}
-
-/// e^x for |x| ≤ 2⁻⁸ by a degree-6 Taylor polynomial in Estrin form (remainder
-/// |x|⁷/7! ≤ 3e-21, far below one ulp), else `x.exp()`. The filters evaluate the Gaussian at
-/// angles close to one whose exp(−(θ/θ0)²) they already have: exp(−(θ_b/θ0)²) =
-/// exp(−(θ/θ0)²)·e^{−(θ_b − θ)(θ_b + θ)/θ0²} with a tiny exponent, which this evaluates in a
-/// few multiply-adds instead of a libm call.
-#[inline(always)]
-pub(super) fn exp_near_zero(x: f64) -> f64 {
-    const C: [f64; 7] = [1.0, 1.0, 1.0 / 2.0, 1.0 / 6.0, 1.0 / 24.0, 1.0 / 120.0, 1.0 / 720.0];
-    if x.abs() <= 1.0 / 256.0 {
-        let x2 = x * x;
-        let x4 = x2 * x2;
-        (C[0] + C[1] * x) + x2 * (C[2] + C[3] * x) + x4 * ((C[4] + C[5] * x) + x2 * C[6])
-    } else {
-        x.exp()
-    }
 }
 
 /// NaN is missing (fine), ±∞ is a fault upstream.
@@ -138,10 +120,8 @@ impl ScannerModel {
             params,
             a21: -Ts * p.k / p.J,
             a22: 1.0 - Ts * p.b / p.J,
-            cT: Ts / (2.0 * p.J),
-            inv_t0sq: 1.0 / (p.theta0 * p.theta0),
-            aC0: p.a_cir * p.C0,
-            y_bias: p.a_cir * p.Cb + p.b_cir,
+            Ts_over_2J: Ts / (2.0 * p.J),
+            measurement: CentredGaussian::new(p.C0, p.theta0, p.Cb).scaled(p.a_cir, p.b_cir),
             Q,
             lag,
             frac,
@@ -159,36 +139,42 @@ impl ScannerModel {
         }
     }
 
+    /// The capacitance profile C(θ) = C0·exp(−(θ/θ0)²) + Cb of Eq. 105, with the 1/θ0² of the
+    /// measurement's.
+    #[inline(always)]
+    pub fn capacitance_profile(&self) -> CentredGaussian {
+        CentredGaussian { inv_w2: self.measurement.inv_w2, amplitude: self.params.C0, base: self.params.Cb }
+    }
+
     /// exp(−(θ/θ0)²)
     #[inline]
     pub(super) fn gauss(&self, theta: f64) -> f64 {
-        (-(theta * theta) * self.inv_t0sq).exp()
+        self.measurement.kernel(theta)
     }
 
     /// C(θ) [F] (Eq. 105).
     #[inline]
     pub fn capacitance(&self, theta: f64) -> f64 {
-        self.params.C0 * self.gauss(theta) + self.params.Cb
+        self.capacitance_profile().value(theta)
     }
 
     /// C′(θ) [F/rad].
     #[inline]
     pub fn dcapacitance(&self, theta: f64) -> f64 {
-        -2.0 * theta * self.inv_t0sq * self.params.C0 * self.gauss(theta)
+        self.capacitance_profile().slope(theta)
     }
 
     /// C″(θ) [F/rad²].
     #[inline]
     pub fn d2capacitance(&self, theta: f64) -> f64 {
-        let s = theta * theta * self.inv_t0sq;
-        -2.0 * self.inv_t0sq * self.params.C0 * (-s).exp() * (1.0 - 2.0 * s)
+        self.capacitance_profile().curvature(theta)
     }
 
     /// One Euler step g(x, V) (Eq. 82).
     #[inline]
     pub fn transition(&self, x: &Vector2<f64>, v: f64) -> Vector2<f64> {
         let (th, om) = (x[0], x[1]);
-        let torque = self.cT * v * v * self.dcapacitance(th);
+        let torque = self.Ts_over_2J * v * v * self.dcapacitance(th);
         let om1 = self.a21 * th + self.a22 * om + torque;
         Vector2::new(th + self.params.Ts * self.theta_rate(om, om1), om1)
     }
@@ -203,11 +189,8 @@ impl ScannerModel {
     #[inline]
     pub(super) fn transition_linearized_with(&self, x: &Vector2<f64>, v: f64, e: f64) -> (Vector2<f64>, Matrix2<f64>) {
         let (th, om) = (x[0], x[1]);
-        let s = th * th * self.inv_t0sq;
-        let ce = self.params.C0 * e;
-        let v2 = self.cT * v * v;
-        let c1 = -2.0 * th * self.inv_t0sq * ce;
-        let c2 = -2.0 * self.inv_t0sq * ce * (1.0 - 2.0 * s);
+        let v2 = self.Ts_over_2J * v * v;
+        let (c1, c2) = self.capacitance_profile().slope_curvature_from_kernel(th, e);
         let Ts = self.params.Ts;
         let om1 = self.a21 * th + self.a22 * om + v2 * c1;
         let g21 = self.a21 + v2 * c2;
@@ -222,16 +205,15 @@ impl ScannerModel {
     #[inline]
     pub fn measure(&self, x: &Vector2<f64>) -> f64 {
         let thb = (self.c_delay * x)[(0, 0)];
-        self.aC0 * self.gauss(thb) + self.y_bias
+        self.measurement.value(thb)
     }
 
     /// ŷ and its Jacobian row H = a_cir·C′(c·x)·c.
     #[inline]
     pub fn measure_linearized(&self, x: &Vector2<f64>) -> (f64, RowVector2<f64>) {
         let thb = (self.c_delay * x)[(0, 0)];
-        let e = self.aC0 * self.gauss(thb);
-        let dh = -2.0 * thb * self.inv_t0sq * e;
-        (e + self.y_bias, self.c_delay * dh)
+        let (yhat, dh) = self.measurement.value_and_slope(thb);
+        (yhat, self.c_delay * dh)
     }
 
     /// One step of the filter `kind`.

@@ -1,5 +1,4 @@
 use super::*;
-use super::model::exp_near_zero;
 use super::ukf::{chol2, is_pd2};
 use crate::estimation::period_metrics::{Period, PeriodMetrics, PeriodMetricsConfig};
 use crate::estimation::EkfError;
@@ -238,7 +237,7 @@ fn model_is_eq82_and_jacobians_match_finite_differences() {
 
 #[test]
 fn fused_steps_equal_the_reference_compositions() {
-    // ekf_step shares exp(−(θ/θ0)²) between prediction and update (exp_near_zero); the
+    // ekf_step shares exp(−(θ/θ0)²) between prediction and update (CentredGaussian::term_moved); the
     // UKF evaluates its Gaussians the same way: both against the plain formulas
     for x in [Vector2::new(0.043, -3100.0), Vector2::new(-0.061, 200.0), Vector2::new(0.35, 9e4), Vector2::new(1e-4, 6000.0)] {
         for delay in [0.0, DELAY] {
@@ -250,10 +249,6 @@ fn fused_steps_equal_the_reference_compositions() {
             assert!((a.x - b.x).abs().max() <= 1e-14 * b.x.abs().max(), "{} vs {}", a.x, b.x);
             assert!((a.P - b.P).abs().max() <= 1e-13 * b.P.abs().max(), "{} vs {}", a.P, b.P);
             assert!((ia.nis - ib.nis).abs() <= 1e-12 * ib.nis.max(1e-300));
-            // the polynomial branch and the libm branch of exp_near_zero meet at 2⁻⁸
-            for t in [0.0, 1e-6, -3e-3, 1.0 / 256.0, -1.0 / 256.0, 0.0039063, 0.1] {
-                assert!((exp_near_zero(t) - t.exp()).abs() <= 2.0 * f64::EPSILON * t.exp(), "{t}");
-            }
         }
     }
     // the UKF's measured sigma points against measure(): a sigma set with NaN y is the

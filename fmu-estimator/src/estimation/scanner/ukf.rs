@@ -32,7 +32,7 @@
 use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
 
-use super::model::{check_measurement, exp_near_zero};
+use super::model::check_measurement;
 use super::{Estimate, ScannerModel, UpdateInfo, N};
 use crate::estimation::{symmetrize, EkfError};
 
@@ -137,13 +137,13 @@ impl ScannerModel {
         // sigma points (θ, ω): 0 (θ, ω), 1 (θ+u, ω+d1), 2 (θ, ω+d2), 3 (θ−u, ω−d1), 4 (θ, ω−d2);
         // the torque term at the three distinct angles
         // exp(−(θ/θ0)²) once; at θ ± u through the factor e^{−(±2θu + u²)/θ0²}
-        let inv = self.inv_t0sq;
+        let (cap, meas) = (self.capacitance_profile(), &self.measurement);
         let e0 = self.gauss(th);
         let (tp, tm) = (th + u, th - u);
-        let ep = e0 * exp_near_zero(-(2.0 * th + u) * u * inv);
-        let em = e0 * exp_near_zero((2.0 * th - u) * u * inv);
+        let ep = cap.kernel_offset(e0, th, u);
+        let em = cap.kernel_offset(e0, th, -u);
         // torque: (Ts/2J)·V²·C′(θ), C′(θ) = −2θ/θ0²·C0·e
-        let kv = self.cT * v * v * (-2.0 * inv * self.params.C0);
+        let kv = self.Ts_over_2J * v * v * cap.slope_coefficient();
         let (f0, fp, fm) = (kv * th * e0, kv * tp * ep, kv * tm * em);
         let sig = [(th, om, f0, e0), (tp, om + d1, fp, ep), (th, om + d2, f0, e0), (tm, om - d1, fm, em), (th, om - d2, f0, e0)];
         let mut X = [Vector2::zeros(); 5];
@@ -153,7 +153,7 @@ impl ScannerModel {
             *Xi = Vector2::new(t + Ts * self.theta_rate(o, o1), o1);
             // measured angle and its Gaussian from the sigma point's own
             let tb = (self.c_delay * *Xi)[(0, 0)];
-            *Yi = self.aC0 * e * exp_near_zero(-(tb - t) * (tb + t) * inv) + self.y_bias;
+            *Yi = meas.term_moved(e, t, tb) + meas.base;
         }
         *xi = X[0];
         let xm = X[0] * w.wm0 + (X[1] + X[2] + X[3] + X[4]) * w.wi;
