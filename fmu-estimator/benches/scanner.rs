@@ -21,41 +21,19 @@
 //!
 //! run: `cargo bench -p fmu-estimator --bench scanner` (harness = false; other arguments,
 //! such as cargo's `--bench`, are ignored)
-use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::{Cell, RefCell};
 use std::f64::consts::PI;
 use std::hint::black_box;
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use fmu_estimator::estimation::scanner::{FilterKind, ScannerFilter, ScannerModel, ScannerFilterParams};
+use mems_core::alloc_count::{allocations, Counting};
 use mems_core::noise::Rng;
 
-// ---- allocation counter -----------------------------------------------------------------------
-
-struct Counting;
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(p, l, n) }
-    }
-}
+// ---- allocation counter (mems_core::alloc_count: the timed loops must make no allocation) -----
 
 #[global_allocator]
 static A: Counting = Counting;
-
-fn allocations() -> u64 {
-    ALLOCATIONS.load(Ordering::Relaxed)
-}
 
 // ---- arguments and data -----------------------------------------------------------------------
 

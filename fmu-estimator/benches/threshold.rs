@@ -18,10 +18,8 @@
 //! runs filterpy's EKF on the same data and model and prints the ratios.
 #![allow(non_snake_case)]
 
-use std::alloc::{GlobalAlloc, Layout, System};
 use std::hint::black_box;
 use std::io::Write;
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use fmu_estimator::estimation::dog::{
@@ -31,26 +29,13 @@ use fmu_estimator::estimation::hybrid_ekf::{
     CombSensorModel, CrossingFusion, Discretisation, Estimate, HybridEkf, ProcessModel,
     ScannerProcessParams, ThresholdModel,
 };
+use mems_core::alloc_count::{allocations, Counting};
 use mems_core::noise::Rng;
 use fmu_estimator::sensing::comb::comb_readout;
 use mems_core::profile::CapacitanceProfile;
 use nalgebra::{Matrix2, Vector2};
 
-struct Counting;
-static ALLOCS: AtomicU64 = AtomicU64::new(0);
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(p, l, n) }
-    }
-}
+/// Counts the allocations of the timed loops (they must make none).
 #[global_allocator]
 static A: Counting = Counting;
 
@@ -139,11 +124,11 @@ fn init(th: &[f64], om: &[f64]) -> Estimate {
 fn best_ns(per_round: usize, what: &str, mut f: impl FnMut()) -> f64 {
     let mut best = f64::INFINITY;
     for _ in 0..ROUNDS {
-        let a0 = ALLOCS.load(Ordering::Relaxed);
+        let a0 = allocations();
         let t = Instant::now();
         f();
         let dt = t.elapsed().as_secs_f64();
-        let a1 = ALLOCS.load(Ordering::Relaxed);
+        let a1 = allocations();
         assert_eq!(a1, a0, "{what}: {} allocations in the timed loop", a1 - a0);
         best = best.min(dt * 1e9 / per_round as f64);
     }

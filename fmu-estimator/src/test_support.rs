@@ -1,45 +1,20 @@
 //! What the unit tests of this crate share (compiled for `cargo test` only):
 //!
-//! - [`alloc_count`]: the test binary's global allocator, counting per thread, for the tests
-//!   that prove a hot path allocates nothing;
+//! - [`alloc_count`]: the test binary's global allocator (`mems_core::alloc_count`), counting per
+//!   thread, for the tests that prove a hot path allocates nothing;
 //! - [`synthetic`]: synthetic case-B records (comb profile, y_cap of a motion, true crossings),
 //!   used by the tests of the DOG detector, of the hybrid EKF and of the ThresholdEstimator FMU.
 //!
 //! The reference quadrature the closed forms are checked against is `mems_core::quadrature`
 //! (the library's own reference `capacitance_quadrature` uses it too).
 
-/// Allocation counter of the test binary (this thread only, so that tests running in parallel do
-/// not disturb each other): a hot path that must not allocate is called between two readings of
-/// [`allocations`](alloc_count::allocations).
-pub mod alloc_count {
-    use std::alloc::{GlobalAlloc, Layout, System};
-    use std::cell::Cell;
+/// The test binary's allocation counter (`mems_core::alloc_count`, this thread only, so that
+/// tests running in parallel do not disturb each other): a hot path that must not allocate is
+/// called between two readings of [`allocations`](alloc_count::allocations).
+pub use mems_core::alloc_count;
 
-    thread_local!(static COUNT: Cell<u64> = const { Cell::new(0) });
-
-    /// The system allocator, counting allocations and reallocations of the calling thread.
-    pub struct Counting;
-    unsafe impl GlobalAlloc for Counting {
-        unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-            let _ = COUNT.try_with(|c| c.set(c.get() + 1));
-            unsafe { System.alloc(l) }
-        }
-        unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-            unsafe { System.dealloc(p, l) }
-        }
-        unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-            let _ = COUNT.try_with(|c| c.set(c.get() + 1));
-            unsafe { System.realloc(p, l, n) }
-        }
-    }
-    #[global_allocator]
-    static A: Counting = Counting;
-
-    /// Allocations (and reallocations) of this thread so far.
-    pub fn allocations() -> u64 {
-        COUNT.with(|c| c.get())
-    }
-}
+#[global_allocator]
+static A: alloc_count::Counting = alloc_count::Counting;
 
 pub mod synthetic {
     //! Synthetic case-B records: the comb profile of the tests, y_cap of a given motion, sinusoidal
@@ -123,3 +98,15 @@ pub mod synthetic {
     }
 }
 
+
+mod tests {
+    use super::alloc_count::allocations;
+
+    /// The counter sees this thread's allocations (so that "0 allocations" proves something).
+    #[test]
+    fn the_allocation_counter_counts() {
+        let before = allocations();
+        let v = std::hint::black_box(vec![1u8; 100]);
+        assert!(allocations() > before && v.len() == 100);
+    }
+}

@@ -1,5 +1,7 @@
 //! What the sensing circuits, the estimators and the MuJoCo plants share. Pure math, no FMI.
 //!
+//! - `alloc_count` (feature `test-support`, for tests and benchmarks only): a per-thread
+//!   allocation counter to prove that hot paths allocate nothing;
 //! - [`noise`]: seeded, serialisable noise (xoshiro256++, polar Gaussian);
 //! - [`profile`]: capacitance profiles C(θ) of comb electrodes with their derivatives (Gaussian,
 //!   logistic-gain comb, Gaussian sums, quadratic);
@@ -7,6 +9,8 @@
 //! - [`state_check`]: one-line checks of values read back from untrusted bytes (FMU states).
 #![allow(non_snake_case)]
 
+#[cfg(feature = "test-support")]
+pub mod alloc_count;
 pub mod noise;
 pub mod profile;
 pub mod quadrature;
