@@ -159,28 +159,10 @@ fn bank_matches_quadrature() {
         0.0, 1e-9, -3e-12, 1e-4, -1e-3, 2e-3, -4.5e-3, 6e-3, -6e-3, 0.0132,
     ] {
         let out = bank.eval(ty);
-        let a = f64::tan(ty);
-        let sa = 1.0 + a * a;
         for (i, ch) in Channel::ALL.into_iter().enumerate() {
             let l = g.limits(ch);
             let r = capacitance_quadrature(&l, DN, 1.0, 0.0, ty);
-            let i2 = quad2(
-                &|x, _y| {
-                    let d = DN - x * a;
-                    x * x / (d * d * d)
-                },
-                &l,
-                1e-14,
-            );
-            let i1 = quad2(
-                &|x, _y| {
-                    let d = DN - x * a;
-                    x / (d * d)
-                },
-                &l,
-                1e-14,
-            );
-            let r2 = EPS0 * (sa * sa * 2.0 * i2 + 2.0 * a * sa * i1);
+            let r2 = curvature_quadrature(&l, ty);
             let (ec, e1, e2) = (
                 rel(out[i].0, r.c),
                 rel_d(out[i].1, r.dc_dthy, grad_scale(&l, DN)),

@@ -273,30 +273,11 @@ fn derivatives_match_central_differences() {
 
 #[test]
 fn second_derivative_matches_quadrature() {
-    // d²C/dθ² = sec⁴θ·2ε0∬w_X²/D³ + 2·tanθ·sec²θ·ε0∬w_X/D²
     let g = geo();
     for ch in Channel::ALL {
         let l = g.limits(ch);
         for ty in [0.0, -3e-12, 2e-3, -6e-3, 0.0132] {
-            let a = f64::tan(ty);
-            let sa = 1.0 + a * a;
-            let i2 = quad2(
-                &|x, _y| {
-                    let d = DN - x * a;
-                    x * x / (d * d * d)
-                },
-                &l,
-                1e-14,
-            );
-            let i1 = quad2(
-                &|x, _y| {
-                    let d = DN - x * a;
-                    x / (d * d)
-                },
-                &l,
-                1e-14,
-            );
-            let r = EPS0 * (sa * sa * 2.0 * i2 + 2.0 * a * sa * i1);
+            let r = curvature_quadrature(&l, ty);
             let (_, _, d2) = capacitance_single_d2(&l, DN, 1.0, ty);
             assert!(rel(d2, r) < 1e-11, "{} C″({ty}): {d2} vs {r}", ch.name());
         }

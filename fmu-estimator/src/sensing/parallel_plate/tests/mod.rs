@@ -49,6 +49,24 @@ const ANGLES: [f64; 19] = [
     -4.5e-3, 6e-3, -6e-3, 5.99e-3, -2.2e-3,
 ];
 
+/// Reference d²C/dθ² of a single-axis channel at θ_Y = `ty` (D_n = DN, εr = 1) by quadrature:
+/// `sec⁴θ·2ε0∬w_X²/D³ + 2·tanθ·sec²θ·ε0∬w_X/D²`.
+fn curvature_quadrature(l: &Limits, ty: f64) -> f64 {
+    let a = f64::tan(ty);
+    let sa = 1.0 + a * a;
+    let moment = |p: i32, q: i32| {
+        quad2(
+            &|x: f64, _y| {
+                let d = DN - x * a;
+                x.powi(p) / d.powi(q)
+            },
+            l,
+            1e-14,
+        )
+    };
+    EPS0 * (sa * sa * 2.0 * moment(2, 3) + 2.0 * a * sa * moment(1, 2))
+}
+
 /// Eq. 46 literally (SPEC sign), for θ not tiny.
 fn eq46_literal(lim: &Limits, d_n: f64, theta: f64) -> f64 {
     let t = theta.tan();
