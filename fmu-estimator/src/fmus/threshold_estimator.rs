@@ -54,14 +54,14 @@ use std::sync::OnceLock;
 
 use crate::estimation::dog::{DogConfig, DogDesign};
 use crate::estimation::hybrid_ekf::{
-    CombSensorModel, CrossingFusion, CrossingModel, Discretisation, HybridEkf, ProcessModel, ScannerParams,
+    CombSensorModel, CrossingFusion, CrossingModel, Discretisation, HybridEkf, ProcessModel, ScannerProcessParams,
     ThresholdModel,
 };
 use super::estimator::{estimate_rows, initial_state_rows, Estimate, EstimatorFmu, InitialState};
 use fmu_export::vars::{bool_output, bool_param, int_output, int_param, real_input, real_output, real_param, Var};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
 use mems_core::state_check::{ensure, finite, same_time};
-use crate::sensing::comb::CombProfile;
+use mems_core::profile::CapacitanceProfile;
 
 /// The parameters, with the documented start values (module doc; the variable table takes its
 /// start values from this `Default`, so they are written once).
@@ -163,11 +163,11 @@ impl EstimatorFmu for ThresholdEstimator {
 }
 
 impl ThresholdEstimator {
-    fn shape(&self) -> CombProfile {
+    fn shape(&self) -> CapacitanceProfile {
         if self.p.profile == 1 {
-            CombProfile::Gaussian { c0: self.p.c0, theta0: self.p.theta0, cb: self.p.cb, theta_th: self.p.theta_th }
+            CapacitanceProfile::Gaussian { c0: self.p.c0, theta0: self.p.theta0, cb: self.p.cb, theta_th: self.p.theta_th }
         } else {
-            CombProfile::Logistic {
+            CapacitanceProfile::Logistic {
                 n_g: self.p.n_g,
                 n_theta: self.p.n_theta,
                 theta_th: self.p.theta_th,
@@ -198,7 +198,7 @@ impl ThresholdEstimator {
             return Err(format!("C0 = {:e} F must be positive (profile = 1: the capacitance maximum at theta_th)", self.p.c0));
         }
         let params =
-            ScannerParams { omega_n: self.p.omega_n, zeta: self.p.zeta, J: self.p.J, cdr0: self.p.cdr0, theta0_dr: self.p.theta0_dr };
+            ScannerProcessParams { omega_n: self.p.omega_n, zeta: self.p.zeta, J: self.p.J, cdr0: self.p.cdr0, theta0_dr: self.p.theta0_dr };
         let scheme = if self.p.discretisation == 2 { Discretisation::ExactLinear } else { Discretisation::ForwardEuler };
         let process = ProcessModel::new(params, self.p.Ts, self.p.Q_theta, self.p.Q_omega, scheme)?;
         let sensor = CombSensorModel::new(self.shape(), self.p.r_s, self.p.v_bias, self.p.R_cap, self.p.R_theta_th)?;
@@ -545,7 +545,7 @@ mod tests {
     /// models) and continue bit for bit; forged outputs, filters and times are refused by name.
     #[test]
     fn states_are_accepted_and_forgeries_named() {
-        use crate::estimation::dog::synthetic::{self, SIGMA_N};
+        use crate::test_support::synthetic::{self, SIGMA_N};
         let (th, om) = synthetic::sinusoid(4_000, 0.15, 625.0, 0.3);
         let (_, y) = synthetic::readout(&synthetic::profile(), &th, &om, SIGMA_N, &mut mems_core::noise::Rng::new(3));
         let start = 0.25;
