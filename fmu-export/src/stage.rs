@@ -16,8 +16,8 @@ pub const PLATFORM: &str = "linux64";
 pub struct Contents {
     /// The shared object that exports the FMU's registry (copied as `<Id>.so`).
     pub library: PathBuf,
-    /// Libraries the shared object loads from its own folder (copied under their file names,
-    /// links resolved to the real file).
+    /// Libraries the shared object loads from its own folder (a link is resolved to its real
+    /// file, copied under the real file's name: the name the loader asks for, its SONAME).
     pub bundled: Vec<PathBuf>,
     /// `(source folder, name)`: copied to `resources/<name>/` (files only, in name order).
     pub resources: Vec<(PathBuf, String)>,
@@ -49,8 +49,8 @@ pub fn stage(entry: &Entry, out: &Path, contents: &Contents) -> Result<PathBuf, 
     let so = bin.join(format!("{}.so", entry.id));
     std::fs::copy(&contents.library, &so).map_err(|e| format!("{} -> {}: {e}", contents.library.display(), so.display()))?;
     for lib in &contents.bundled {
-        let name = lib.file_name().ok_or_else(|| format!("{}: no file name", lib.display()))?;
         let real = std::fs::canonicalize(lib).map_err(|e| format!("{}: {e}", lib.display()))?;
+        let name = real.file_name().ok_or_else(|| format!("{}: no file name", real.display()))?;
         std::fs::copy(&real, bin.join(name)).map_err(|e| format!("{} -> {}: {e}", real.display(), bin.display()))?;
     }
     for (src, name) in &contents.resources {

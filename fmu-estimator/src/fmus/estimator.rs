@@ -85,21 +85,26 @@ impl SampledCore for Estimate {
 
 /// The one sample loop (see the module doc for its rule): `sample(core, out, k)` takes sample
 /// k of `n`; on an `Err` at any sample, `core` and `out` are as they were before the step.
-pub fn run_samples<C: SampledCore, O: Copy>(
+/// `backup` is the copy a step of several samples makes first (made at the first such step,
+/// then reused: no allocation after it).
+pub fn run_samples<C: SampledCore + Clone, O: Copy>(
     core: &mut C,
-    backup: &mut C,
+    backup: &mut Option<C>,
     out: &mut O,
     n: u64,
     mut sample: impl FnMut(&mut C, &mut O, u64) -> Result<(), String>,
 ) -> Result<(), String> {
     if n > 1 {
-        backup.copy_from(core);
+        match backup {
+            Some(b) => b.copy_from(core),
+            None => *backup = Some(core.clone()),
+        }
     }
     let saved = *out;
     for k in 0..n {
         if let Err(e) = sample(core, out, k) {
-            if k > 0 {
-                core.copy_from(backup);
+            if let (true, Some(b)) = (k > 0, backup.as_ref()) {
+                core.copy_from(b);
             }
             *out = saved;
             return Err(e);
@@ -116,6 +121,7 @@ mod tests {
     /// asks).
     #[derive(Clone, Copy, Debug, PartialEq)]
     struct Counter(u64);
+    type Backup = Option<Counter>;
     impl SampledCore for Counter {
         fn copy_from(&mut self, src: &Self) {
             *self = *src;
@@ -126,7 +132,7 @@ mod tests {
     fn a_failed_sample_leaves_core_and_outputs_as_they_were() {
         for n in [1u64, 2, 5] {
             for fail_at in 0..n {
-                let (mut core, mut backup, mut out) = (Counter(10), Counter(0), 0.5f64);
+                let (mut core, mut backup, mut out): (_, Backup, _) = (Counter(10), None, 0.5f64);
                 let r = run_samples(&mut core, &mut backup, &mut out, n, |c, o, k| {
                     if k == fail_at {
                         return Err(format!("sample {k}"));
@@ -138,7 +144,7 @@ mod tests {
                 assert_eq!(r, Err(format!("sample {fail_at}")));
                 assert_eq!((core, out), (Counter(10), 0.5), "n {n}, failing at {fail_at}");
             }
-            let (mut core, mut backup, mut out) = (Counter(10), Counter(0), 0.0f64);
+            let (mut core, mut backup, mut out): (_, Backup, _) = (Counter(10), None, 0.0f64);
             run_samples(&mut core, &mut backup, &mut out, n, |c, o, _| {
                 c.0 += 1;
                 *o += 1.0;

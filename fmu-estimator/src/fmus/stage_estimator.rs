@@ -276,7 +276,7 @@ impl Model for StageEstimator {
         let ekf = self.ekf.as_ref().ok_or("the estimator is not initialised")?;
         // the EKF step is pure: a failed sample changes nothing (estimator::run_samples' rule)
         let (u, y, ts) = (self.u_drive, self.y, self.p.Ts);
-        let mut backup = self.est;
+        let mut backup = None;
         let mut out = (self.nis, self.nan_skipped);
         run_samples(&mut self.est, &mut backup, &mut out, n_samples, |est, out, k| {
             let (next, info) = ekf.step(est, u, &y).map_err(|e| {

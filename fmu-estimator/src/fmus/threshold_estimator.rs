@@ -36,9 +36,9 @@
 //! `dog_response` \[V per sample\] the latest DOG response (at sample `delay` before the
 //! newest input; 0 until the kernel has filled).
 //!
-//! A numerical failure of the filter (loss of positive definiteness, non-finite state) is
-//! terminal: the step returns fmi2Error naming the sample and every further step is refused
-//! until fmi2Reset.
+//! A numerical failure of the filter (loss of positive definiteness, non-finite state) at any
+//! sample refuses the step with fmi2Error naming the sample; nothing changes (the one rule of
+//! `fmus::estimator::run_samples`), so the importer can go on or restore a saved state.
 //!
 //! Defaults: Table 4.2 and SPEC §3.5 (`Ts`, `omega_n`, `zeta`, `R_s`, `V_bias`, `theta_th`,
 //! `dog_width`, `dog_sigma`); J, Cdr0, theta0_dr the SPEC §5.1 feasible point; C0, theta0, Cb the
@@ -57,7 +57,7 @@ use crate::estimation::hybrid_ekf::{
     CombSensorModel, CrossingFusion, CrossingModel, Discretisation, HybridEkf, ProcessModel, ScannerProcessParams,
     ThresholdModel,
 };
-use super::estimator::{estimate_rows, initial_state_rows, Estimate, EstimatorFmu, InitialState};
+use super::estimator::{estimate_rows, initial_state_rows, run_samples, Estimate, EstimatorFmu, InitialState, SampledCore};
 use fmu_export::vars::{bool_output, bool_param, int_output, int_param, real_input, real_output, real_param, Var};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
 use mems_core::state_check::{ensure, finite, same_time};
@@ -140,6 +140,10 @@ pub struct ThresholdEstimator {
     p: ThresholdEstimatorParams,
     // derived at initialisation: the filter and its state
     filter: Option<HybridEkf>,
+    /// the filter as it was before a step of several samples (estimator::run_samples; made at
+    /// the first such step, not part of a state)
+    #[serde(skip)]
+    backup: Option<HybridEkf>,
     start_time: Option<f64>,
     // outputs
     est: Estimate,
@@ -148,6 +152,23 @@ pub struct ThresholdEstimator {
     last_time: f64,
     last_angle: f64,
     response: f64,
+}
+
+/// What a step changes besides the filter (restored with it when a sample fails).
+#[derive(Clone, Copy)]
+struct StepOut {
+    start_time: Option<f64>,
+    est: Estimate,
+    event: bool,
+    count: i32,
+    last_time: f64,
+    last_angle: f64,
+}
+
+impl SampledCore for HybridEkf {
+    fn copy_from(&mut self, src: &Self) {
+        HybridEkf::copy_from(self, src);
+    }
 }
 
 impl EstimatorFmu for ThresholdEstimator {
@@ -288,6 +309,7 @@ impl Model for ThresholdEstimator {
             y_cap: 0.0,
             p,
             filter: None,
+            backup: None,
             start_time: None,
             est: p.initial.estimate(),
             event: false,
@@ -317,30 +339,37 @@ impl Model for ThresholdEstimator {
 
     fn do_step(&mut self, t: f64, h: f64, n_samples: u64) -> Result<(), String> {
         let f = self.filter.as_mut().ok_or("the estimator is not initialised")?;
-        let t0 = *self.start_time.get_or_insert(t - f.counters().samples as f64 * self.p.Ts);
-        let mut event = false;
-        for k in 0..n_samples {
-            match f.step(self.v_drive, self.y_cap) {
-                Ok(o) => {
-                    self.est = o.prior_next;
-                    if let Some(d) = o.detection {
-                        event = true;
-                        self.count = self.count.saturating_add(1);
-                        self.last_time = t0 + d.time_index() * self.p.Ts;
-                        let at = f.history_prior(d.index).map(|e| e.x).unwrap_or(o.posterior.x);
-                        self.last_angle = f.model().crossing_angle(&at);
-                    }
-                }
-                Err(e) => {
-                    return Err(format!(
-                        "hybrid EKF sample {} of {n_samples} at t = {:?} s (step from t = {t:?} s, h = {h:?} s): {e}; the filter is stopped until fmi2Reset",
-                        k + 1,
-                        t + k as f64 * self.p.Ts
-                    ))
-                }
+        let ts = self.p.Ts;
+        let (v, y) = (self.v_drive, self.y_cap);
+        let mut out = StepOut {
+            start_time: self.start_time,
+            est: self.est,
+            event: false,
+            count: self.count,
+            last_time: self.last_time,
+            last_angle: self.last_angle,
+        };
+        run_samples(f, &mut self.backup, &mut out, n_samples, |f, out, k| {
+            let t0 = *out.start_time.get_or_insert(t - f.counters().samples as f64 * ts);
+            let o = f.step(v, y).map_err(|e| {
+                format!(
+                    "hybrid EKF sample {} of {n_samples} at t = {:?} s (step from t = {t:?} s, h = {h:?} s): {e}; the step is refused, the estimate stays at t = {t:?} s",
+                    k + 1,
+                    t + k as f64 * ts
+                )
+            })?;
+            out.est = o.prior_next;
+            if let Some(d) = o.detection {
+                out.event = true;
+                out.count = out.count.saturating_add(1);
+                out.last_time = t0 + d.time_index() * ts;
+                let at = f.history_prior(d.index).map(|e| e.x).unwrap_or(o.posterior.x);
+                out.last_angle = f.model().crossing_angle(&at);
             }
-        }
-        self.event = event;
+            Ok(())
+        })?;
+        (self.start_time, self.est, self.event, self.count, self.last_time, self.last_angle) =
+            (out.start_time, out.est, out.event, out.count, out.last_time, out.last_angle);
         self.response = f.detector().response().unwrap_or(0.0);
         Ok(())
     }
@@ -348,17 +377,16 @@ impl Model for ThresholdEstimator {
     /// The filter as [`HybridEkf::check_restored`] requires (against the one the parameters
     /// give); the time it has run from `start_time` (which is the experiment's start, set at
     /// the first step) consistent with the instance time: `samples·Ts` after the start to the
-    /// rounding of the communication steps, or — with a numerical failure latched, part of the
-    /// failed step done — at most 2⁴⁰ samples more; no missing samples (the inputs are always
-    /// finite); the outputs those of the filter: the estimate its prior, the count its
-    /// detections, the time and angle of the last one where they are known, the DOG response
-    /// the detector's (unless a failure stopped the step before it was written).
+    /// rounding of the communication steps (a failed step changes nothing); no missing samples
+    /// (the inputs are always finite); the outputs those of the filter: the estimate its prior,
+    /// the count its detections, the time and angle of the last one where they are known, the
+    /// DOG response the detector's.
     fn accept_state(&mut self, fresh: &Self, info: &StateInfo) -> Result<(), String> {
         let (Some(f), Some(f0)) = (&self.filter, &fresh.filter) else {
             return Err("filter = None: a state saved after initialisation holds the filter".into());
         };
         f.check_restored(f0).map_err(|e| format!("filter: {e}"))?;
-        let (c, det, faulted) = (f.counters(), f.detector(), f.fault().is_some());
+        let (c, det) = (f.counters(), f.detector());
         let ts = self.p.Ts;
         // time: the layer's clock is start + Σh with |h − n·Ts| ≤ 1e-9·h per step
         let scale = 2.0 * (info.time - info.start).abs() + info.start.abs() + ts;
@@ -377,16 +405,8 @@ impl Model for ThresholdEstimator {
                 // start + 0·0 then)
                 ensure(t0 == info.start, || format!("start_time = {t0:?} s is not the experiment's start {:?} s", info.start))?;
                 let t = t0 + c.samples as f64 * ts;
-                if faulted {
-                    let tol = 1e-9 * info.time.abs().max(scale) + 1e-12;
-                    let (lo, hi) = (info.time - tol, info.time + (1u64 << 40) as f64 * ts + tol);
-                    ensure(t >= lo && t <= hi, || {
-                        format!("start_time + samples*Ts = {t:?} s (samples = {}) is not within the failed step from the instance time {:?} s", c.samples, info.time)
-                    })?;
-                } else {
-                    same_time("start_time + samples*Ts", t, info.time, scale)
-                        .map_err(|e| format!("{e} (samples = {}, Ts = {ts:e} s)", c.samples))?;
-                }
+                same_time("start_time + samples*Ts", t, info.time, scale)
+                    .map_err(|e| format!("{e} (samples = {}, Ts = {ts:e} s)", c.samples))?;
                 t0
             }
         };
@@ -425,11 +445,9 @@ impl Model for ThresholdEstimator {
             let th = f.model().sensor.theta_th();
             ensure(self.last_angle == th, || format!("threshold_angle = {:?} is not theta_th = {th:?} (crossing_model = 1)", self.last_angle))?;
         }
-        if !faulted {
-            let r = det.response().unwrap_or(0.0);
-            ensure(self.response == r, || format!("dog_response = {:e} is not the detector's latest response {r:e}", self.response))?;
-        }
-        Ok(())
+        let r = det.response().unwrap_or(0.0);
+        ensure(self.response == r, || format!("dog_response = {:e} is not the detector's latest response {r:e}", self.response))
+
     }
 }
 
@@ -576,17 +594,19 @@ mod tests {
             assert_eq!(enc(&a), enc(&r), "continues bit for bit");
             last = Some((m, t));
         }
-        // a latched numerical failure is kept, and refuses the next step alike
+        // a step that fails at any of its samples changes nothing (estimator::run_samples)
         let mut p = ThresholdEstimator::new(&ctx()).expect("new");
         p.p.R_cap = 1e-300;
         p.initialize().expect("init");
         let ts = p.p.Ts;
         p.y_cap = 0.0;
         p.do_step(start, 3.0 * ts, 3).expect("fine");
+        let before = enc(&p);
         p.y_cap = f64::MAX;
         p.do_step(start + 3.0 * ts, 5.0 * ts, 5).expect_err("overflow");
-        let mut q = restore(&p, start + 3.0 * ts, start).expect("a failed state");
-        assert!(q.filter.as_ref().and_then(|f| f.fault()).is_some());
+        p.y_cap = 0.0;
+        assert_eq!(enc(&p), before, "a refused step changed the estimator");
+        let mut q = restore(&p, start + 3.0 * ts, start).expect("the state after a refused step");
         assert_eq!(q.do_step(start + 3.0 * ts, ts, 1), p.do_step(start + 3.0 * ts, ts, 1));
         // forgeries (of the Threshold model's state after detections)
         let (m, t) = last.expect("ran");
@@ -624,8 +644,8 @@ mod tests {
 
     /// Every state of runs with other designs (w = 6 with a history of exactly L + 1, w = 8192,
     /// look-behind 1, σ = ½ without boxes, lag 1, plain EKF, exact discretisation, logistic
-    /// profile, saturating inputs, a numerical failure, steps of random length) is accepted and
-    /// continues bit for bit.
+    /// profile, saturating inputs, a numerical failure (the step refused, nothing changed),
+    /// steps of random length) is accepted and continues bit for bit.
     #[test]
     fn states_of_other_designs_are_accepted() {
         type Setup = fn(&mut M);
@@ -667,7 +687,7 @@ mod tests {
             }
             restore(&m, start + k as f64 * ts, start).unwrap_or_else(|e| panic!("case {case}, at the end: {e}"));
             let f = m.filter.as_ref().expect("filter");
-            assert!(f.counters().detections > 3 && f.fault().is_some() == (case == 5), "case {case}: {:?}", f.counters());
+            assert!(f.counters().detections > 3, "case {case}: {:?}", f.counters());
             assert!(f.detector().saturated() > 0 || case == 5, "case {case}");
         }
     }

@@ -56,6 +56,25 @@ fn pow2_at_least(n: usize) -> usize {
     n.next_power_of_two().max(2)
 }
 
+/// What one [`StreamingDog::push_undoable`] changed (a few words: the counters, the running
+/// sums, the ring, response and deque slots it wrote, with their old values).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PushUndo {
+    n: u64,
+    acc: [i128; MAX_BOXES],
+    last_q: i64,
+    missing: u64,
+    saturated: u64,
+    last_det: Option<u64>,
+    last_response: Option<f64>,
+    dq_head: u64,
+    dq_tail: u64,
+    ring: [(usize, i128); MAX_BOXES + 1],
+    n_ring: usize,
+    resp: Option<(usize, f64)>,
+    dq: Option<(usize, u64, f64)>,
+}
+
 /// The causal detector (module doc). State of fixed size, allocated once in [`StreamingDog::new`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StreamingDog {
@@ -125,6 +144,28 @@ impl StreamingDog {
             missing: 0,
             saturated: 0,
         }
+    }
+
+    /// Becomes a copy of `src` (a detector of the same design) without allocating.
+    pub fn copy_from(&mut self, src: &StreamingDog) {
+        self.design = src.design;
+        self.n = src.n;
+        self.acc = src.acc;
+        self.ring.copy_from_slice(&src.ring);
+        self.base = src.base;
+        self.mask = src.mask;
+        self.resp.copy_from_slice(&src.resp);
+        self.resp_mask = src.resp_mask;
+        self.dq_idx.copy_from_slice(&src.dq_idx);
+        self.dq_val.copy_from_slice(&src.dq_val);
+        self.dq_mask = src.dq_mask;
+        self.dq_head = src.dq_head;
+        self.dq_tail = src.dq_tail;
+        self.last_q = src.last_q;
+        self.last_det = src.last_det;
+        self.last_response = src.last_response;
+        self.missing = src.missing;
+        self.saturated = src.saturated;
     }
 
     /// Back to the initial state (the buffers are kept and cleared: equal to a new detector).
@@ -372,6 +413,56 @@ impl StreamingDog {
     /// sample n − latency, if there is one. O(1) amortised, no allocation.
     #[inline]
     pub fn push(&mut self, y: f64) -> Option<Detection> {
+        self.push_recorded::<false>(y, &mut PushUndo::default())
+    }
+
+    /// [`StreamingDog::push`], recording in `undo` what it changes, so that
+    /// [`StreamingDog::undo`] can take the sample back (the hybrid filter's sample is
+    /// transactional: a failed EKF update after the push leaves the detector as it was).
+    pub fn push_undoable(&mut self, y: f64, undo: &mut PushUndo) -> Option<Detection> {
+        self.push_recorded::<true>(y, undo)
+    }
+
+    /// Takes back the push that recorded `undo` (the last one): the detector is bit for bit
+    /// what it was before it.
+    pub fn undo(&mut self, undo: &PushUndo) {
+        for &(i, old) in undo.ring[..undo.n_ring].iter().rev() {
+            self.ring[i] = old;
+        }
+        if let Some((i, old)) = undo.resp {
+            self.resp[i] = old;
+        }
+        if let Some((i, j, v)) = undo.dq {
+            self.dq_idx[i] = j;
+            self.dq_val[i] = v;
+        }
+        self.n = undo.n;
+        self.acc = undo.acc;
+        self.last_q = undo.last_q;
+        self.missing = undo.missing;
+        self.saturated = undo.saturated;
+        self.last_det = undo.last_det;
+        self.last_response = undo.last_response;
+        self.dq_head = undo.dq_head;
+        self.dq_tail = undo.dq_tail;
+    }
+
+    #[inline(always)]
+    fn push_recorded<const RECORD: bool>(&mut self, y: f64, undo: &mut PushUndo) -> Option<Detection> {
+        if RECORD {
+            *undo = PushUndo {
+                n: self.n,
+                acc: self.acc,
+                last_q: self.last_q,
+                missing: self.missing,
+                saturated: self.saturated,
+                last_det: self.last_det,
+                last_response: self.last_response,
+                dq_head: self.dq_head,
+                dq_tail: self.dq_tail,
+                ..PushUndo::default()
+            };
+        }
         let n = self.n;
         self.n += 1;
         let mut v = self.quantise(y) as i128;
@@ -379,12 +470,22 @@ impl StreamingDog {
             let len = self.design.boxes[s] as u64;
             let (b, mk) = (self.base[s], self.mask[s]);
             let old = self.ring[b + (n.wrapping_sub(len) & mk) as usize];
+            if RECORD {
+                let at = b + (n & mk) as usize;
+                undo.ring[undo.n_ring] = (at, self.ring[at]);
+                undo.n_ring += 1;
+            }
             self.ring[b + (n & mk) as usize] = v;
             self.acc[s] += v - old;
             v = self.acc[s];
         }
         let b = self.base[MAX_BOXES];
         let old = self.ring[b + (n.wrapping_sub(self.design.lag as u64) & 3) as usize];
+        if RECORD {
+            let at = b + (n & 3) as usize;
+            undo.ring[undo.n_ring] = (at, self.ring[at]);
+            undo.n_ring += 1;
+        }
         self.ring[b + (n & 3) as usize] = v;
         let r = self.scale(v - old);
 
@@ -393,6 +494,10 @@ impl StreamingDog {
             return None; // the kernel reaches before the first sample: not valid
         }
         self.last_response = Some(r);
+        if RECORD {
+            let at = (n & self.resp_mask) as usize;
+            undo.resp = Some((at, self.resp[at]));
+        }
         self.resp[(n & self.resp_mask) as usize] = r;
         // monotonic deque: values non-increasing from the head (earliest maximum first). It never
         // holds more than a + b + 1 entries; should a corrupted state say otherwise it is emptied,
@@ -407,6 +512,9 @@ impl StreamingDog {
             self.dq_tail -= 1;
         }
         let slot = (self.dq_tail & self.dq_mask) as usize;
+        if RECORD {
+            undo.dq = Some((slot, self.dq_idx[slot], self.dq_val[slot]));
+        }
         self.dq_idx[slot] = n;
         self.dq_val[slot] = r;
         self.dq_tail += 1;

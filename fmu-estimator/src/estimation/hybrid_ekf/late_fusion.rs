@@ -11,14 +11,33 @@
 //! ≈ ½ extra step per sample on average); the ring and a scratch buffer of the same size are
 //! allocated once. `hybrid = false` runs the same detector (its detections are reported, not
 //! fused) and is the plain EKF on the same data.
+//!
+//! **A sample is transactional.** [`HybridEkf::step`] computes — the detector's push (recorded,
+//! [`StreamingDog::push_undoable`]), the re-filtering into the scratch buffer, the update at
+//! sample k — and only then commits to the history, the prior and the counters; a numerical
+//! failure anywhere takes the detector's push back, so an `Err` leaves the filter as it was
+//! (the importer may go on with other inputs, or restore a saved state). The scratch buffer
+//! holds nothing between samples: it is neither part of a saved state nor of equality.
 #![allow(non_snake_case)]
 
 use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
 
 use super::{Estimate, ThresholdModel, UpdateInfo};
-use crate::estimation::dog::{Detection, DogDesign, StreamingDog};
+use crate::estimation::dog::{Detection, DogDesign, PushUndo, StreamingDog};
 use crate::estimation::{check_estimate, EkfError};
+
+/// The re-filtering's work buffer (the module doc): its contents never outlive a sample, so it
+/// is not saved (a restored filter gets an empty one, sized at its first re-filtering) and two
+/// filters are equal whatever it holds.
+#[derive(Clone, Debug, Default)]
+pub(super) struct Scratch(pub(super) Box<[Estimate]>);
+
+impl PartialEq for Scratch {
+    fn eq(&self, _: &Scratch) -> bool {
+        true
+    }
+}
 
 /// What one [`HybridEkf::step`] produced.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -66,13 +85,10 @@ pub struct HybridEkf {
     pub(super) hist_y: Box<[f64]>,
     pub(super) hist_prior: Box<[Estimate]>,
     pub(super) mask: u64,
-    /// re-filtered a-priori estimates before they are committed
-    pub(super) scratch: Box<[Estimate]>,
+    /// re-filtered a-priori estimates before they are committed (work buffer)
+    #[serde(skip)]
+    pub(super) scratch: Scratch,
     pub(super) counters: Counters,
-    /// a numerical failure: further steps are refused until reset (part of a saved state: a
-    /// restored failed filter refuses them with the same error)
-    #[serde(with = "fault_serde")]
-    pub(super) fault: Option<EkfError>,
 }
 
 impl HybridEkf {
@@ -96,9 +112,8 @@ impl HybridEkf {
             hist_y: vec![0.0; cap].into_boxed_slice(),
             hist_prior: vec![zero; cap].into_boxed_slice(),
             mask: (cap - 1) as u64,
-            scratch: vec![zero; design.latency()].into_boxed_slice(),
+            scratch: Scratch(vec![zero; design.latency()].into_boxed_slice()),
             counters: Counters::default(),
-            fault: None,
         })
     }
 
@@ -115,10 +130,23 @@ impl HybridEkf {
         self.hist_v.fill(0.0);
         self.hist_y.fill(0.0);
         self.hist_prior.fill(zero);
-        self.scratch.fill(zero);
         self.counters = Counters::default();
-        self.fault = None;
         Ok(())
+    }
+
+    /// Becomes a copy of `src` (a filter of the same parameters) without allocating: the FMU's
+    /// backup for a step of several samples.
+    pub fn copy_from(&mut self, src: &HybridEkf) {
+        self.model = src.model;
+        self.hybrid = src.hybrid;
+        self.detector.copy_from(&src.detector);
+        self.init = src.init;
+        self.prior = src.prior;
+        self.hist_v.copy_from_slice(&src.hist_v);
+        self.hist_y.copy_from_slice(&src.hist_y);
+        self.hist_prior.copy_from_slice(&src.hist_prior);
+        self.mask = src.mask;
+        self.counters = src.counters;
     }
 
     pub fn model(&self) -> &ThresholdModel {
@@ -147,37 +175,23 @@ impl HybridEkf {
         (j < k && k - j <= self.mask).then(|| self.hist_prior[(j & self.mask) as usize])
     }
 
-    /// The latched numerical failure, if any (every further step is refused with it).
-    pub fn fault(&self) -> Option<EkfError> {
-        self.fault
-    }
-
-    /// Crossing sample of the last detection that [`HybridEkf::step`] reported, if there was one
-    /// and the detector still knows it (after a numerical failure at a sample with a detection,
-    /// the detector has moved on to the unreported one: `None`).
+    /// Crossing sample of the last detection that [`HybridEkf::step`] reported, if the detector
+    /// still knows it.
     pub fn last_reported_crossing(&self) -> Option<u64> {
-        self.detector.last_crossing().filter(|_| !self.unreported_detection())
-    }
-
-    /// A numerical failure happened at a sample at which the detector reported a crossing: the
-    /// detector counts it, the counters do not.
-    fn unreported_detection(&self) -> bool {
-        let newest = self.detector.samples().checked_sub(1 + self.latency() as u64);
-        self.fault.is_some() && newest.is_some() && self.detector.last_crossing() == newest
+        self.detector.last_crossing()
     }
 
     /// Accepts a filter read back from untrusted bytes (a serialized FMU state), or says which
     /// field is wrong. `fresh` is the filter the parameters give (just constructed): the model,
     /// `hybrid`, the initial estimate, the detector's design and every size and mask must equal
     /// its. What evolves must be what [`HybridEkf::step`] can have left: the detector as
-    /// [`StreamingDog::check_restored`] requires and one sample ahead of the counters exactly
-    /// when a fault is latched (it consumed the failing sample); the prior a finite positive
-    /// definite estimate; the history finite (y NaN only where counted as missing), zero where
-    /// nothing has been written yet, its a-priori estimates positive definite, its y the
-    /// detector's inputs where the detector still holds them; the scratch the estimates the
-    /// last fusion committed to the history (zero before the first); the counters consistent
-    /// with each other and with the detector (every detection fused if `hybrid`, `latency`
-    /// re-filtered steps each, no more detections than the refractory time allows).
+    /// [`StreamingDog::check_restored`] requires, at the counters' sample (a failed sample takes
+    /// its push back); the prior a finite positive definite estimate; the history finite (y NaN
+    /// only where counted as missing), zero where nothing has been written yet, its a-priori
+    /// estimates positive definite, its y the detector's inputs where the detector still holds
+    /// them; the counters consistent with each other and with the detector (every detection
+    /// fused if `hybrid`, `latency` re-filtered steps each, no more detections than the
+    /// refractory time allows).
     pub fn check_restored(&self, fresh: &HybridEkf) -> Result<(), String> {
         use mems_core::state_check::{all_finite, ensure, same};
         same("model", &self.model, &fresh.model)?;
@@ -187,16 +201,13 @@ impl HybridEkf {
         same("hist_y length", &self.hist_y.len(), &fresh.hist_y.len())?;
         same("hist_prior length", &self.hist_prior.len(), &fresh.hist_prior.len())?;
         same("mask", &self.mask, &fresh.mask)?;
-        same("scratch length", &self.scratch.len(), &fresh.scratch.len())?;
         self.detector.check_restored(&fresh.detector).map_err(|e| format!("detector: {e}"))?;
         self.prior.check_restored("prior")?;
         check_estimate(&self.prior, "restoring").map_err(|e| format!("prior: {e}"))?;
         let c = &self.counters;
-        let (k, faulted) = (c.samples, self.fault.is_some());
+        let k = c.samples;
         let n = self.detector.samples();
-        ensure(n.checked_sub(faulted as u64) == Some(k), || {
-            format!("counters.samples = {k} does not match the detector's {n} samples ({})", if faulted { "a fault is latched: one more" } else { "no fault: as many" })
-        })?;
+        ensure(n == k, || format!("counters.samples = {k} does not match the detector's {n} samples"))?;
         // history: slots of samples k − cap … k − 1, zero before the first cap samples
         let cap = self.hist_v.len() as u64;
         let zero = Estimate::new(Vector2::zeros(), Matrix2::zeros());
@@ -216,10 +227,10 @@ impl HybridEkf {
         }
         // counters
         let missing = self.detector.missing();
-        ensure(c.missing_y <= missing && missing - c.missing_y <= faulted as u64 && nan_y <= c.missing_y, || {
+        ensure(c.missing_y == missing && nan_y <= c.missing_y, || {
             format!("counters.missing_y = {} does not match the detector's {missing} missing samples or the {nan_y} NaN in the history", c.missing_y)
         })?;
-        let made = c.detections.checked_add(self.unreported_detection() as u64);
+        let made = Some(c.detections);
         ensure(made.is_some_and(|m| m <= self.detector.max_detections() && (m > 0) == self.detector.last_crossing().is_some()), || {
             format!("counters.detections = {} is not possible after {n} samples (at most {}; the detector's last crossing {:?})", c.detections, self.detector.max_detections(), self.detector.last_crossing())
         })?;
@@ -237,27 +248,12 @@ impl HybridEkf {
                 ensure(q == want, || format!("hist_y[{}] = {y:e} (sample {j}) is not the detector's input {q} (it quantises to {want})", j & self.mask))?;
             }
         }
-        // the scratch: the a-priori estimates the last fusion re-filtered (samples c + 1 … c + L),
-        // committed to the history, which still holds those of samples k − cap … (all zero
-        // before the first fusion; unknown after a failure in a re-filtering)
-        let refiltering_failed = self.hybrid && self.unreported_detection();
-        let last_fused = self.detector.last_crossing().filter(|_| c.fused > 0 && !refiltering_failed);
-        for (i, e) in self.scratch.iter().enumerate() {
-            e.check_restored(&format!("scratch[{i}]"))?;
-            let want = match last_fused {
-                Some(cf) => (cf + 1 + i as u64 + cap >= k).then(|| self.hist_prior[((cf + 1 + i as u64) & self.mask) as usize]),
-                None => (!refiltering_failed).then_some(zero),
-            };
-            ensure(want.is_none_or(|w| w == *e), || format!("scratch[{i}] (x {:?}) is not the re-filtered estimate the history holds ({:?})", e.x, want.map(|w| w.x)))?;
-        }
         Ok(())
     }
 
-    /// Consumes sample k (drive `v` \[V\], `y` = y_cap \[V\]; NaN y is missing). See the module doc.
+    /// Consumes sample k (drive `v` \[V\], `y` = y_cap \[V\]; NaN y is missing). See the module doc:
+    /// an `Err` leaves the filter as it was.
     pub fn step(&mut self, v: f64, y: f64) -> Result<StepOutput, EkfError> {
-        if let Some(e) = self.fault {
-            return Err(e);
-        }
         if !v.is_finite() {
             return Err(EkfError::InfiniteMeasurement {
                 what: "v_drive",
@@ -270,36 +266,43 @@ impl HybridEkf {
                 value: y,
             });
         }
-        let r = self.advance(v, y);
-        if let Err(e) = r {
-            self.fault = Some(e);
+        let mut undo = PushUndo::default();
+        let detection = self.detector.push_undoable(y, &mut undo);
+        let r = self.advance(v, y, detection);
+        if r.is_err() {
+            self.detector.undo(&undo);
         }
         r
     }
 
+    /// Sample k after the detector's push: computes, then commits (nothing before the commit
+    /// changes the filter but the scratch buffer).
     #[inline]
-    fn advance(&mut self, v: f64, y: f64) -> Result<StepOutput, EkfError> {
+    fn advance(&mut self, v: f64, y: f64, detection: Option<Detection>) -> Result<StepOutput, EkfError> {
         let k = self.counters.samples;
         let mask = self.mask;
-        let detection = self.detector.push(y);
+        let latency = self.latency();
         let mut prior_k = self.prior;
         let mut refiltered = 0;
         let mut from = 0;
         // d.index = k − L by construction of the detector (the ring holds k − L … k − 1; the
         // check only fails for a corrupted state, which `check_restored` rejects); the
         // re-filtering runs L < the history's capacity steps, whatever the state says
-        let late = detection.filter(|d| {
-            self.hybrid && k.checked_sub(d.index) == Some(self.scratch.len() as u64) && (self.scratch.len() as u64) <= mask
-        });
+        let late = detection.filter(|d| self.hybrid && k.checked_sub(d.index) == Some(latency as u64) && (latency as u64) <= mask);
         debug_assert!(!self.hybrid || detection.is_none() || late.is_some());
         if let Some(d) = late {
+            if self.scratch.0.len() != latency {
+                // a restored filter's first re-filtering (the buffer is not part of a state)
+                let zero = Estimate::new(Vector2::zeros(), Matrix2::zeros());
+                self.scratch = Scratch(vec![zero; latency].into_boxed_slice());
+            }
             let c = d.index;
             let mut e = self.hist_prior[(c & mask) as usize];
             for (i, j) in (c..k).enumerate() {
                 let at = (j & mask) as usize;
                 let fix = if j == c { Some(d.frac) } else { None };
                 let (_, next, _) = self.model.step(&e, self.hist_v[at], self.hist_y[at], fix)?;
-                self.scratch[i] = next;
+                self.scratch.0[i] = next;
                 e = next;
             }
             prior_k = e;
@@ -309,7 +312,7 @@ impl HybridEkf {
         let (post, next, info) = self.model.step(&prior_k, v, y, None)?;
         // commit
         for i in 0..refiltered {
-            self.hist_prior[((from + 1 + i as u64) & mask) as usize] = self.scratch[i];
+            self.hist_prior[((from + 1 + i as u64) & mask) as usize] = self.scratch.0[i];
         }
         let at = (k & mask) as usize;
         self.hist_v[at] = v;
@@ -330,53 +333,5 @@ impl HybridEkf {
             info,
             refiltered,
         })
-    }
-}
-
-/// The latched fault of a saved state ([`EkfError`] holds `&'static str`s: they are saved by
-/// name and read back as the names this module's steps use; any other name is refused).
-mod fault_serde {
-    use super::EkfError;
-    use serde::de::Error;
-    use serde::{Deserialize, Deserializer, Serialize, Serializer};
-
-    /// Every name the steps of this module put into an error.
-    const NAMES: [&str; 5] = ["v_drive", "y_cap", "threshold crossing", "the measurement update", "the prediction"];
-
-    #[derive(Serialize, Deserialize)]
-    enum Saved {
-        InnovationVariance(String, f64),
-        NonFinite(String),
-        NotPositiveDefinite(String, f64, f64),
-        OutsideMeasurementDomain(String, f64),
-        InfiniteMeasurement(String, f64),
-    }
-
-    pub fn serialize<S: Serializer>(f: &Option<EkfError>, s: S) -> Result<S::Ok, S::Error> {
-        f.map(|e| match e {
-            EkfError::InnovationVariance { what, S } => Saved::InnovationVariance(what.into(), S),
-            EkfError::NonFinite { after } => Saved::NonFinite(after.into()),
-            EkfError::NotPositiveDefinite { after, min_diag, det } => Saved::NotPositiveDefinite(after.into(), min_diag, det),
-            EkfError::OutsideMeasurementDomain { what, value } => Saved::OutsideMeasurementDomain(what.into(), value),
-            EkfError::InfiniteMeasurement { what, value } => Saved::InfiniteMeasurement(what.into(), value),
-        })
-        .serialize(s)
-    }
-
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<EkfError>, D::Error> {
-        let name = |s: String| {
-            NAMES.iter().copied().find(|n| *n == s).ok_or_else(|| D::Error::custom(format!("fault: unknown name {s:?}")))
-        };
-        Option::<Saved>::deserialize(d)?
-            .map(|f| {
-                Ok(match f {
-                    Saved::InnovationVariance(w, S) => EkfError::InnovationVariance { what: name(w)?, S },
-                    Saved::NonFinite(a) => EkfError::NonFinite { after: name(a)? },
-                    Saved::NotPositiveDefinite(a, min_diag, det) => EkfError::NotPositiveDefinite { after: name(a)?, min_diag, det },
-                    Saved::OutsideMeasurementDomain(w, value) => EkfError::OutsideMeasurementDomain { what: name(w)?, value },
-                    Saved::InfiniteMeasurement(w, value) => EkfError::InfiniteMeasurement { what: name(w)?, value },
-                })
-            })
-            .transpose()
     }
 }

@@ -22,11 +22,11 @@
 //!
 //! # Errors
 //!
-//! Constructors return `Err(String)` naming the value. A step returns [`EkfError`](super::EkfError): an invalid
-//! input (non-finite drive, infinite y_cap) changes nothing; a numerical failure (innovation
-//! variance, non-finite or non-positive-definite covariance) happens after the detector consumed
-//! the sample, so the filter then refuses every further step with the same error until
-//! [`HybridEkf::reset`] (the FMU treats it as terminal).
+//! Constructors return `Err(String)` naming the value. A step returns [`EkfError`](super::EkfError)
+//! and then changes nothing: an invalid input (non-finite drive, infinite y_cap) is refused
+//! before anything is computed; a numerical failure (innovation variance, non-finite or
+//! non-positive-definite covariance) takes the detector's push of the sample back
+//! ([`HybridEkf::step`] is transactional).
 
 use super::StateAndCovariance;
 

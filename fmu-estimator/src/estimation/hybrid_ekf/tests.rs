@@ -653,8 +653,11 @@ fn errors_missing_samples_and_state() {
     );
     let mut p = HybridEkf::new(ms, dog(SIGMA_N), init, true).expect("filter");
     p.step(0.0, 1.0).expect("fine");
+    let before = p.clone();
     let e = p.step(0.0, f64::MAX).expect_err("overflow");
-    assert_eq!(p.step(0.0, 0.0).expect_err("poisoned"), e);
+    assert_eq!(p.step(0.0, f64::MAX).expect_err("the same sample fails alike"), e);
+    assert_eq!(p, before, "a failed sample changes nothing");
+    p.step(0.0, 0.0).expect("a good sample after a failed one");
     p.reset(None).expect("reset");
     p.step(0.0, 0.0).expect("usable after reset");
     // constructors name the value
@@ -710,23 +713,39 @@ fn restored_filter_is_checked() {
             assert_eq!(f.step(0.0, rec.y[k]), g.step(0.0, rec.y[k]));
         }
     }
-    // a latched failure is part of the state
+    // a failed sample changes nothing (the detector's push taken back), with or without a
+    // fusion in it, and the filter goes on as if it had not been tried
     let mf = model(Discretisation::ForwardEuler, CrossingFusion::AtSample, 1e-150, 1e-6);
     let fresh = HybridEkf::new(mf, dog(SIGMA_N), init, true).expect("filter");
     let mut p = fresh.clone();
     p.step(0.0, 1.0).expect("fine");
-    let e = p.step(0.0, f64::MAX).expect_err("overflow");
-    p.check_restored(&fresh).expect("a failed filter");
-    let bytes = enc(&p);
-    let mut q: HybridEkf = bincode::deserialize(&bytes).expect("decode");
-    q.check_restored(&fresh).expect("a failed filter, restored");
-    assert_eq!((q.fault(), q.step(0.0, 0.0)), (Some(e), Err(e)));
-    let mut bad = bytes.clone();
-    let names = ["v_drive", "y_cap", "threshold crossing", "the measurement update", "the prediction"];
-    let at = names.iter().filter_map(|n| bytes.windows(n.len()).rposition(|w| w == n.as_bytes())).max();
-    bad[at.expect("the fault's name is saved")] ^= 0x20; // a lower-case letter to upper case
-    let err = bincode::deserialize::<HybridEkf>(&bad).expect_err("unknown name").to_string();
-    assert!(err.contains("fault: unknown name"), "{err}");
+    let before = p.clone();
+    let before_bytes = enc(&p);
+    p.step(0.0, f64::MAX).expect_err("overflow");
+    assert_eq!(p, before, "a failed sample changed the filter");
+    assert_eq!(enc(&p), before_bytes, "a failed sample changed the saved state");
+    p.check_restored(&fresh).expect("a filter after a failed sample");
+    let mut q = before.clone();
+    for k in 0..300 {
+        assert_eq!(p.step(rec.v[k], rec.y[k]), q.step(rec.v[k], rec.y[k]), "sample {k}");
+    }
+    let fresh = HybridEkf::new(m, dog(SIGMA_N), init, true).expect("filter");
+    let mut f = fresh.clone();
+    let mut failed_in_fusion = 0;
+    for k in 0..3_000 {
+        let mut g = f.clone();
+        let o = f.step(rec.v[k], rec.y[k]).expect("step");
+        if o.refiltered > 0 {
+            // the same sample with a drive that overflows the prediction: the detector reports,
+            // the re-filtering runs, the last prediction fails
+            let before = enc(&g);
+            if g.step(1e200, rec.y[k]).is_err() {
+                assert_eq!(enc(&g), before, "a failed sample with a fusion changed the filter (sample {k})");
+                failed_in_fusion += 1;
+            }
+        }
+    }
+    assert!(failed_in_fusion >= 2, "{failed_in_fusion} failed samples with a fusion tried");
     // forgeries
     let fresh = HybridEkf::new(m, dog(SIGMA_N), init, true).expect("filter");
     let mut f = fresh.clone();
@@ -734,7 +753,7 @@ fn restored_filter_is_checked() {
         f.step(rec.v[k], rec.y[k]).expect("step");
     }
     type Forge = (&'static str, fn(&mut HybridEkf));
-    let cases: [Forge; 16] = [
+    let cases: [Forge; 14] = [
         ("model", |f| f.model.process.Q_omega *= 2.0),
         ("hist_v length", |f| f.hist_v = vec![0.0; 3].into_boxed_slice()),
         ("mask", |f| f.mask = u64::MAX),
@@ -743,11 +762,9 @@ fn restored_filter_is_checked() {
         ("hist_y[9] = inf", |f| f.hist_y[9] = f64::INFINITY),
         ("hist_prior[3]: P is not symmetric", |f| f.hist_prior[3].P[(0, 1)] = 1.0),
         ("prior: covariance lost positive definiteness", |f| f.prior.P = Matrix2::new(1.0, 2.0, 2.0, 1.0)),
-        ("scratch[4].x[1] = NaN", |f| f.scratch[4].x[1] = f64::NAN),
-        ("scratch[199] (x", |f| f.scratch[199].x[0] += 1e-9),
         ("is not the detector's input", |f| f.hist_y[((f.counters.samples - 1) & f.mask) as usize] += 1e-3),
         ("counters.samples", |f| f.counters.samples += 1),
-        ("counters.samples", |f| f.fault = Some(EkfError::NonFinite { after: "the prediction" })),
+        ("counters.missing_y", |f| f.counters.missing_y += 1),
         ("counters.detections", |f| f.counters.detections += 100),
         ("counters.fused", |f| f.counters.fused -= 1),
         ("counters.refiltered_steps", |f| f.counters.refiltered_steps += 1),
