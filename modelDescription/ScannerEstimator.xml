@@ -86,16 +86,16 @@
     <ScalarVariable name="delay" valueReference="17" description="calibrated circuit delay: y_cap at t reflects theta(t - delay)" causality="parameter" variability="fixed" initial="exact">
       <Real start="0" unit="s" min="0"/>
     </ScalarVariable>
-    <ScalarVariable name="theta_init" valueReference="18" description="angle at the first sample; its sign is the estimate's (SPEC 6.6)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="theta_init" valueReference="18" description="a-priori angle at the start time" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.05" unit="rad"/>
     </ScalarVariable>
-    <ScalarVariable name="omega_init" valueReference="19" description="angular velocity at the first sample" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="omega_init" valueReference="19" description="a-priori angular velocity at the start time" causality="parameter" variability="fixed" initial="exact">
       <Real start="0" unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="P_theta_init" valueReference="20" description="variance of theta_init" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="P_theta_init" valueReference="20" description="a-priori variance of the angle at the start time" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.0004" unit="rad2" min="0"/>
     </ScalarVariable>
-    <ScalarVariable name="P_omega_init" valueReference="21" description="variance of omega_init" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="P_omega_init" valueReference="21" description="a-priori variance of the angular velocity at the start time" causality="parameter" variability="fixed" initial="exact">
       <Real start="3826086.9565217393" unit="rad2/s2" min="0"/>
     </ScalarVariable>
     <ScalarVariable name="score_reference" valueReference="0" description="run the period metrics on theta_ref too (ref_* outputs)" causality="parameter" variability="fixed" initial="exact">
@@ -107,10 +107,10 @@
     <ScalarVariable name="omega" valueReference="23" description="estimated angular velocity at t + h" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="P_theta" valueReference="24" description="variance of theta" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="P_theta" valueReference="24" description="variance of the angle estimate" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad2"/>
     </ScalarVariable>
-    <ScalarVariable name="P_omega" valueReference="25" description="variance of omega" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="P_omega" valueReference="25" description="variance of the angular-velocity estimate" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad2/s2"/>
     </ScalarVariable>
     <ScalarVariable name="amplitude_deg" valueReference="26" description="half peak-to-peak angle of the last complete motion period (0 before the first)" causality="output" variability="continuous" initial="calculated">

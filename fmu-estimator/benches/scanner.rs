@@ -27,6 +27,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use fmu_estimator::estimation::scanner::{FilterKind, ScannerFilter, ScannerModel, ScannerFilterParams};
+use fmu_estimator::estimation::InitialState;
 use mems_core::alloc_count::{allocations, Counting};
 use mems_core::noise::Rng;
 
@@ -52,10 +53,7 @@ fn parse_args() -> Result<Args, String> {
     let mut p = ScannerFilterParams {
         delay: 17.58e-6,
         Q_theta: 1e14,
-        theta_init: a * psi.sin(),
-        omega_init: a * w * psi.cos(),
-        P_theta_init: (0.1 * a).powi(2),
-        P_omega_init: (0.1 * a * wn).powi(2),
+        initial: InitialState { theta: a * psi.sin(), omega: a * w * psi.cos(), P_theta: (0.1 * a).powi(2), P_omega: (0.1 * a * wn).powi(2) },
         ..ScannerFilterParams::default()
     };
     let mut args = Args { data: None, out: None, params: p, rounds: 5 };
@@ -71,10 +69,10 @@ fn parse_args() -> Result<Args, String> {
             "--out" => args.out = Some(val()?),
             "--delay" => p.delay = num()?,
             "--q-theta" => p.Q_theta = num()?,
-            "--theta-init" => p.theta_init = num()?,
-            "--omega-init" => p.omega_init = num()?,
-            "--p-theta" => p.P_theta_init = num()?,
-            "--p-omega" => p.P_omega_init = num()?,
+            "--theta-init" => p.initial.theta = num()?,
+            "--omega-init" => p.initial.omega = num()?,
+            "--p-theta" => p.initial.P_theta = num()?,
+            "--p-omega" => p.initial.P_omega = num()?,
             "--rounds" => args.rounds = (num()? as usize).max(1),
             _ => used = false, // cargo's --bench and anything else
         }

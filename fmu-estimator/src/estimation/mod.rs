@@ -21,7 +21,7 @@
 
 use std::fmt;
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 use serde::{Deserialize, Serialize};
 
 pub mod dog;
@@ -73,6 +73,34 @@ impl<const N: usize> StateAndCovariance<N> {
             }
             None => f64::NAN,
         }
+    }
+}
+
+/// A two-state estimate: angle \[rad\] and angular velocity \[rad/s\] with their covariance.
+pub type Estimate = StateAndCovariance<2>;
+
+/// The a-priori state at the start time: the rows `theta_init`, `omega_init`, `P_theta_init`,
+/// `P_omega_init` (uncorrelated).
+/// The a-priori state of a two-state estimator at its first sample (uncorrelated), as the FMUs
+/// take it: `theta_init`, `omega_init`, `P_theta_init`, `P_omega_init`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct InitialState {
+    pub theta: f64,
+    pub omega: f64,
+    pub P_theta: f64,
+    pub P_omega: f64,
+}
+
+impl InitialState {
+    pub fn estimate(&self) -> Estimate {
+        Estimate::new(Vector2::new(self.theta, self.omega), Matrix2::new(self.P_theta, 0.0, 0.0, self.P_omega))
+    }
+
+    /// Both variances positive; the message names the variable and its value.
+    pub fn validate(&self) -> Result<(), String> {
+        use mems_core::state_check::ensure;
+        ensure(self.P_theta > 0.0, || format!("P_theta_init = {:e} rad2 must be positive", self.P_theta))?;
+        ensure(self.P_omega > 0.0, || format!("P_omega_init = {:e} rad2/s2 must be positive", self.P_omega))
     }
 }
 

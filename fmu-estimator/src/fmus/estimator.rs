@@ -9,37 +9,8 @@
 //! several samples first copies the core into a backup of the same sizes (no allocation) and
 //! restores it if a later sample fails. The FMU's outputs of the step (`O`, plain values) are
 //! restored alike.
-use mems_core::state_check::ensure;
-use nalgebra::{Matrix2, Vector2};
-use serde::{Deserialize, Serialize};
-
-use crate::estimation::StateAndCovariance;
+pub use crate::estimation::{Estimate, InitialState};
 use fmu_export::vars::{real_output, real_param, Var};
-
-/// A two-state estimate: angle \[rad\] and angular velocity \[rad/s\] with their covariance.
-pub type Estimate = StateAndCovariance<2>;
-
-/// The a-priori state at the start time: the rows `theta_init`, `omega_init`, `P_theta_init`,
-/// `P_omega_init` (uncorrelated).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct InitialState {
-    pub theta: f64,
-    pub omega: f64,
-    pub P_theta: f64,
-    pub P_omega: f64,
-}
-
-impl InitialState {
-    pub fn estimate(&self) -> Estimate {
-        Estimate::new(Vector2::new(self.theta, self.omega), Matrix2::new(self.P_theta, 0.0, 0.0, self.P_omega))
-    }
-
-    /// Both variances positive; the message names the variable and its value.
-    pub fn validate(&self) -> Result<(), String> {
-        ensure(self.P_theta > 0.0, || format!("P_theta_init = {:e} rad2 must be positive", self.P_theta))?;
-        ensure(self.P_omega > 0.0, || format!("P_omega_init = {:e} rad2/s2 must be positive", self.P_omega))
-    }
-}
 
 /// An estimator FMU, as the shared rows see it.
 pub trait EstimatorFmu: 'static {
@@ -116,6 +87,7 @@ pub fn run_samples<C: SampledCore + Clone, O: Copy>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Matrix2;
 
     /// A core that counts samples and fails at a given one (without changing, as the contract
     /// asks).

@@ -55,8 +55,9 @@ use serde::{Deserialize, Serialize};
 use std::sync::OnceLock;
 
 use crate::estimation::period_metrics::{Period, PeriodMetrics, PeriodMetricsConfig};
+use super::estimator::{estimate_rows, initial_state_rows, run_samples, EstimatorFmu, InitialState, SampledCore};
 use crate::estimation::scanner::{same_bits, same_encoding, Estimate, Euler, FilterKind, ScannerFilter as Core, ScannerFilterParams};
-use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Kind, Var, Variability};
+use fmu_export::vars::{bool_param, int_output, int_param, real_input, real_output, real_param, Var};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
 use mems_core::state_check::{ensure, same_time};
 
@@ -107,10 +108,11 @@ pub struct ScannerEstimator {
     score_reference: bool,
     // derived at initialisation
     core: Option<Core>,
-    /// the rollback copy of `core` for multi-sample steps (same allocation sizes)
-    backup: Option<Core>,
     reference: Option<PeriodMetrics>,
-    ref_backup: Option<PeriodMetrics>,
+    /// both as they were before a step of several samples (estimator::run_samples; made at
+    /// the first such step, not part of a state)
+    #[serde(skip)]
+    backup: Option<Cores>,
     /// samples consumed (the reference's time line)
     n: u64,
     t_start: f64,
@@ -125,23 +127,43 @@ pub struct ScannerEstimator {
 
 type M = ScannerEstimator;
 
+/// The estimator and the reference's metrics: what a step advances, as one
+/// [`SampledCore`] (each sample of the estimator is transactional: it computes, then commits).
+#[derive(Clone, Debug)]
+struct Cores {
+    filter: Core,
+    reference: Option<PeriodMetrics>,
+}
+
+impl SampledCore for Cores {
+    fn copy_from(&mut self, src: &Self) {
+        self.filter.copy_from(&src.filter);
+        match (&mut self.reference, &src.reference) {
+            (Some(a), Some(b)) => a.copy_from(b),
+            (a, b) => a.clone_from(b),
+        }
+    }
+}
+
+impl EstimatorFmu for ScannerEstimator {
+    fn initial(&self) -> &InitialState {
+        &self.p.initial
+    }
+    fn initial_mut(&mut self) -> &mut InitialState {
+        &mut self.p.initial
+    }
+    fn estimate(&self) -> &Estimate {
+        &self.present
+    }
+}
+
 fn guard_count(m: &M, f: fn(&crate::estimation::scanner::FilterStats) -> u64) -> i32 {
     m.core.as_ref().map_or(0, |c| i32::try_from(f(c.stats())).unwrap_or(i32::MAX))
 }
 
-fn int_output(name: &'static str, description: &'static str, get: fn(&M) -> i32) -> Var<M> {
-    Var {
-        name,
-        description,
-        causality: Causality::Output,
-        variability: Variability::Discrete,
-        kind: Kind::Integer { start: 0, min: None, max: None, get, set: |_, _| {} },
-    }
-}
-
 fn vars() -> Vec<Var<M>> {
     let d = ScannerFilterParams::default();
-    vec![
+    let mut v = vec![
         real_input("v_drive", 0.0, "V", "drive voltage on the shared electrodes (without the carrier), held over each sample", |m: &M| m.v_drive, |m, x| m.v_drive = x),
         real_input("y_cap", 0.0, "V", "AMDM circuit output", |m: &M| m.y_cap, |m, x| m.y_cap = x),
         real_input("theta_ref", 0.0, "rad", "reference angle for scoring (score_reference); never used by the filters", |m: &M| m.theta_ref, |m, x| m.theta_ref = x),
@@ -165,15 +187,13 @@ fn vars() -> Vec<Var<M>> {
         real_param("ukf_kappa", d.ukf_kappa, "1", "secondary scaling kappa (alpha^2*(2 + kappa) > 0)", |m: &M| m.p.ukf_kappa, |m, x| m.p.ukf_kappa = x),
         real_param("delay", d.delay, "s", "calibrated circuit delay: y_cap at t reflects theta(t - delay)", |m: &M| m.p.delay, |m, x| m.p.delay = x)
             .bounds(Some(0.0), None),
-        real_param("theta_init", d.theta_init, "rad", "angle at the first sample; its sign is the estimate's (SPEC 6.6)", |m: &M| m.p.theta_init, |m, x| m.p.theta_init = x),
-        real_param("omega_init", d.omega_init, "rad/s", "angular velocity at the first sample", |m: &M| m.p.omega_init, |m, x| m.p.omega_init = x),
-        real_param("P_theta_init", d.P_theta_init, "rad2", "variance of theta_init", |m: &M| m.p.P_theta_init, |m, x| m.p.P_theta_init = x).bounds(Some(0.0), None),
-        real_param("P_omega_init", d.P_omega_init, "rad2/s2", "variance of omega_init", |m: &M| m.p.P_omega_init, |m, x| m.p.P_omega_init = x).bounds(Some(0.0), None),
-        boolean("score_reference", Causality::Parameter, Variability::Fixed, false, "run the period metrics on theta_ref too (ref_* outputs)", |m: &M| m.score_reference, |m, x| m.score_reference = x),
-        real_output("theta", "rad", "estimated angle at t + h (delayed posterior predicted over the delay)", |m: &M| m.present.x[0]),
-        real_output("omega", "rad/s", "estimated angular velocity at t + h", |m: &M| m.present.x[1]),
-        real_output("P_theta", "rad2", "variance of theta", |m: &M| m.present.P[(0, 0)]),
-        real_output("P_omega", "rad2/s2", "variance of omega", |m: &M| m.present.P[(1, 1)]),
+    ];
+    v.extend(initial_state_rows(d.initial));
+    v.extend([
+        bool_param("score_reference", false, "run the period metrics on theta_ref too (ref_* outputs)", |m: &M| m.score_reference, |m, x| m.score_reference = x),
+    ]);
+    v.extend(estimate_rows("estimated angle at t + h (delayed posterior predicted over the delay)"));
+    v.extend([
         real_output("amplitude_deg", "deg", "half peak-to-peak angle of the last complete motion period (0 before the first)", |m: &M| m.est_periods.amplitude_deg),
         real_output("phase_deg", "deg", "phase from the prior drive peak to the angle peak of the last complete period, 360 deg per motion period (SPEC 6.4; -1 without a drive peak, 0 before the first period)", |m: &M| m.est_periods.phase_deg),
         int_output("period_count", "motion periods of the estimate completed so far", |m: &M| m.est_periods.count),
@@ -189,7 +209,8 @@ fn vars() -> Vec<Var<M>> {
         int_output("cholesky_repairs", "UKF samples whose covariance needed symmetrising and jitter", |m: &M| guard_count(m, |s| s.cholesky_repairs)),
         int_output("joseph_repairs", "UKF samples whose posterior was recomputed in Joseph form", |m: &M| guard_count(m, |s| s.joseph_repairs)),
         int_output("ekf_fallbacks", "UKF samples done by the EKF step", |m: &M| guard_count(m, |s| s.ekf_fallbacks)),
-    ]
+    ]);
+    v
 }
 
 impl ScannerEstimator {
@@ -203,39 +224,6 @@ impl ScannerEstimator {
         self.n = 0;
     }
 
-    /// All samples of one step on the working copies; Err: the message, nothing committed.
-    fn run_samples(&mut self, t: f64, h: f64, n_samples: u64) -> Result<(), String> {
-        let core = self.core.as_mut().ok_or("the estimator is not initialised")?;
-        let Ts = self.p.Ts;
-        for k in 0..n_samples {
-            let rep = core.step(self.v_drive, self.y_cap).map_err(|e| {
-                format!(
-                    "{} sample {} of {n_samples} at t = {:?} s (step from t = {t:?} s, h = {h:?} s, v_drive = {:?} V, y_cap = {:?} V): {e}; the step is refused, the estimate stays at t = {t:?} s",
-                    if self.p.filter == FilterKind::Ekf { "EKF" } else { "UKF" },
-                    k + 1,
-                    t + k as f64 * Ts,
-                    self.v_drive,
-                    self.y_cap
-                )
-            })?;
-            if let Some(info) = rep.info {
-                if info.fused {
-                    self.nis = info.nis;
-                }
-            }
-            if let Some(p) = rep.period {
-                self.est_periods.record(&p);
-            }
-            if let Some(r) = self.reference.as_mut() {
-                let ts = self.t_start + self.n as f64 * Ts;
-                if let Some(p) = r.push(ts, self.v_drive, self.theta_ref) {
-                    self.ref_periods.record(&p);
-                }
-            }
-            self.n += 1;
-        }
-        Ok(())
-    }
 }
 
 impl Model for ScannerEstimator {
@@ -263,9 +251,8 @@ impl Model for ScannerEstimator {
             euler: 1,
             score_reference: false,
             core: None,
-            backup: None,
             reference: None,
-            ref_backup: None,
+            backup: None,
             n: 0,
             t_start: 0.0,
             present: p.initial_estimate(),
@@ -287,17 +274,13 @@ impl Model for ScannerEstimator {
         }
         // the start time is the layer's: outputs before the first step describe it; the FMI
         // layer re-anchors time at t0, which the first do_step reports — sample 0 is at t0
-        let core = Core::new(self.p, 0.0)?;
-        self.backup = Some(core.clone());
-        self.core = Some(core);
-        if self.score_reference {
-            let r = PeriodMetrics::new(PeriodMetricsConfig::for_sampling(self.p.Ts))?;
-            self.ref_backup = Some(r.clone());
-            self.reference = Some(r);
+        self.core = Some(Core::new(self.p, 0.0)?);
+        self.backup = None;
+        self.reference = if self.score_reference {
+            Some(PeriodMetrics::new(PeriodMetricsConfig::for_sampling(self.p.Ts))?)
         } else {
-            self.reference = None;
-            self.ref_backup = None;
-        }
+            None
+        };
         self.t_start = 0.0;
         self.reset_outputs();
         Ok(())
@@ -309,21 +292,16 @@ impl Model for ScannerEstimator {
 
     /// A state saved after initialisation (see [`Model::accept_state`]): the parameters and
     /// the cores as `fresh`'s ([`Core::check_restored`], [`PeriodMetrics::check_restored`]),
-    /// the rollback copies as earlier states of the same run, the sample count and start time
-    /// consistent with the instance time, and the outputs what the cores give.
+    /// the sample count and start time consistent with the instance time, and the outputs
+    /// what the cores give.
     fn accept_state(&mut self, fresh: &Self, info: &StateInfo) -> Result<(), String> {
         let outputs_finite = !info.error;
         same_encoding("the parameters", &self.p, &fresh.p)?;
         let Some(fc) = fresh.core.as_ref() else { return Err("the rebuilt model has no estimator".into()) };
-        let (Some(core), Some(backup)) = (self.core.as_ref(), self.backup.as_ref()) else {
-            return Err(format!("estimator {:?} and its rollback copy {:?}: both must be present after initialisation", self.core.is_some(), self.backup.is_some()));
+        let Some(core) = self.core.as_ref() else {
+            return Err("a state saved after initialisation holds no estimator".into());
         };
         core.check_restored(fc, outputs_finite).map_err(|e| format!("estimator: {e}"))?;
-        backup.check_restored(fc, outputs_finite).map_err(|e| format!("rollback copy of the estimator: {e}"))?;
-        ensure(backup.samples() <= core.samples() && backup.t_start().to_bits() == core.t_start().to_bits(), || {
-            format!("the rollback copy (n = {}, t_start = {:?} s) is not an earlier state of the estimator (n = {}, t_start = {:?} s)",
-                backup.samples(), backup.t_start(), core.samples(), core.t_start())
-        })?;
         // the sample clock and the instance time
         let (n, Ts, t0) = (self.n, self.p.Ts, self.t_start);
         ensure(n == core.samples(), || format!("n = {n} samples, but the estimator consumed {}", core.samples()))?;
@@ -339,12 +317,11 @@ impl Model for ScannerEstimator {
         }
         // the reference's metrics, fed with every sample
         let time_of = |i: u64| t0 + i as f64 * Ts;
-        ensure(self.reference.is_some() == self.score_reference && self.ref_backup.is_some() == self.score_reference, || {
-            format!("reference metrics {:?} and their rollback copy {:?} with score_reference = {}", self.reference.is_some(), self.ref_backup.is_some(), self.score_reference)
+        ensure(self.reference.is_some() == self.score_reference, || {
+            format!("reference metrics {:?} with score_reference = {}", self.reference.is_some(), self.score_reference)
         })?;
-        if let (Some(r), Some(rb), Some(fr)) = (&self.reference, &self.ref_backup, &fresh.reference) {
+        if let (Some(r), Some(fr)) = (&self.reference, &fresh.reference) {
             r.check_restored(fr, n, &time_of).map_err(|e| format!("reference metrics: {e}"))?;
-            rb.check_restored(fr, backup.samples(), &time_of).map_err(|e| format!("rollback copy of the reference metrics: {e}"))?;
         }
         // the outputs are what the cores give
         ensure(same_bits(&self.present, core.present()), || format!("present = {:?} is not the estimator's present estimate {:?}", self.present, core.present()))?;
@@ -360,31 +337,50 @@ impl Model for ScannerEstimator {
     }
 
     fn do_step(&mut self, t: f64, h: f64, n_samples: u64) -> Result<(), String> {
-        if self.core.as_ref().is_some_and(|c| c.samples() == 0) && self.n == 0 {
+        let filter = self.core.take().ok_or("the estimator is not initialised")?;
+        let mut cores = Cores { filter, reference: self.reference.take() };
+        let t_start0 = self.t_start;
+        if cores.filter.samples() == 0 && self.n == 0 {
             // anchor the sample clock at the first communication point
             self.t_start = t;
-            if let Some(c) = self.core.as_mut() {
-                c.set_start_time(t)?;
+            if let Err(e) = cores.filter.set_start_time(t) {
+                (self.core, self.reference) = (Some(cores.filter), cores.reference);
+                return Err(e);
             }
         }
-        // save for rollback (no allocation: same sizes)
-        if let (Some(c), Some(b)) = (self.core.as_ref(), self.backup.as_mut()) {
-            b.copy_from(c);
-        }
-        if let (Some(r), Some(b)) = (self.reference.as_ref(), self.ref_backup.as_mut()) {
-            b.copy_from(r);
-        }
-        let (n0, nis0, e0, r0) = (self.n, self.nis, self.est_periods, self.ref_periods);
-        if let Err(e) = self.run_samples(t, h, n_samples) {
-            if let (Some(c), Some(b)) = (self.core.as_mut(), self.backup.as_ref()) {
-                c.copy_from(b);
+        let (v, y, theta_ref, ts, t_start) = (self.v_drive, self.y_cap, self.theta_ref, self.p.Ts, self.t_start);
+        let name = if self.p.filter == FilterKind::Ekf { "EKF" } else { "UKF" };
+        let mut out = (self.n, self.nis, self.est_periods, self.ref_periods);
+        let r = run_samples(&mut cores, &mut self.backup, &mut out, n_samples, |c, out, k| {
+            let rep = c.filter.step(v, y).map_err(|e| {
+                format!(
+                    "{name} sample {} of {n_samples} at t = {:?} s (step from t = {t:?} s, h = {h:?} s, v_drive = {v:?} V, y_cap = {y:?} V): {e}; the step is refused, the estimate stays at t = {t:?} s",
+                    k + 1,
+                    t + k as f64 * ts,
+                )
+            })?;
+            if let Some(info) = rep.info.filter(|i| i.fused) {
+                out.1 = info.nis;
             }
-            if let (Some(r), Some(b)) = (self.reference.as_mut(), self.ref_backup.as_ref()) {
-                r.copy_from(b);
+            if let Some(p) = rep.period {
+                out.2.record(&p);
             }
-            (self.n, self.nis, self.est_periods, self.ref_periods) = (n0, nis0, e0, r0);
-            return Err(e);
+            if let Some(r) = c.reference.as_mut() {
+                if let Some(p) = r.push(t_start + out.0 as f64 * ts, v, theta_ref) {
+                    out.3.record(&p);
+                }
+            }
+            out.0 += 1;
+            Ok(())
+        });
+        if r.is_err() && cores.filter.samples() == 0 {
+            // the anchor of a first step that failed goes too: nothing changed
+            self.t_start = t_start0;
+            let _ = cores.filter.set_start_time(t_start0);
         }
+        (self.core, self.reference) = (Some(cores.filter), cores.reference);
+        r?;
+        (self.n, self.nis, self.est_periods, self.ref_periods) = out;
         let core = self.core.as_ref().ok_or("the estimator is not initialised")?;
         self.present = *core.present();
         if let Some((tj, d)) = core.delayed_estimate() {
@@ -434,8 +430,8 @@ mod tests {
             ("theta0", |m| m.p.theta0 = 0.0),
             ("delay", |m| m.p.delay = -1e-6),
             ("fixed point", |m| {
-                m.p.theta_init = 0.0;
-                m.p.omega_init = 0.0
+                m.p.initial.theta = 0.0;
+                m.p.initial.omega = 0.0
             }),
         ];
         for (name, f) in cases {
@@ -478,8 +474,8 @@ mod tests {
             m.filter = filter;
             m.p.Q_theta = 1e14;
             m.p.delay = 3.3e-6;
-            m.p.theta_init = 0.04 * 0.4f64.sin();
-            m.p.omega_init = 0.04 * PI * 31.12e3 * 0.4f64.cos();
+            m.p.initial.theta = 0.04 * 0.4f64.sin();
+            m.p.initial.omega = 0.04 * PI * 31.12e3 * 0.4f64.cos();
             m.score_reference = true;
             m.initialize().expect("init");
             let out = feed(&mut m, 40_000, 1, 3.3e-6);
@@ -607,15 +603,16 @@ mod tests {
         assert!(!m.present.x[1].is_finite() || !m.present.P[(1, 1)].is_finite(), "{:?}", m.present);
         through_layer(&m, st::ERROR, m.n).expect("Error state");
         through_layer(&m, st::STEP_COMPLETE, m.n).expect_err("non-finite outputs");
-        // an experiment that starts at 2.5 s: the sample clock is anchored there by the first
-        // step, also by a refused one
+        // an experiment that starts at 2.5 s: a refused first step changes nothing, not even
+        // the anchor of the sample clock; the first good step anchors it there
         let mut m = configured(2, true, 3.3e-6);
+        let y0 = m.y_cap;
+        let before = bytes(&m);
         m.y_cap = f64::INFINITY;
         m.do_step(2.5, 1e-7, 1).expect_err("infinite y_cap");
+        m.y_cap = y0;
+        assert_eq!(bytes(&m), before, "a refused first step changed the estimator");
         m.y_cap = 6.0;
-        through_layer_at(&m, st::STEP_COMPLETE, 2.5, 0).expect("anchored, nothing consumed");
-        let e = through_layer_at(&m, st::STEP_COMPLETE, 0.0, 0).map(|_| ()).expect_err("another start");
-        assert!(e.contains("t_start = 2.5 s does not match"), "{e}");
         for k in 0..50 {
             m.do_step(2.5 + k as f64 * 1e-7, 1e-7, 1).expect("step");
         }
@@ -629,7 +626,7 @@ mod tests {
         feed(&mut m, 3000, 1, 3.3e-6);
         let n = m.n;
         type Forge = (&'static str, fn(&mut M));
-        let cases: [Forge; 10] = [
+        let cases: [Forge; 9] = [
             ("the parameters", |m| m.p.filter = FilterKind::Ekf),
             ("estimator: the model's constants", |m| {
                 if let Some(c) = m.core.as_mut() {
@@ -638,7 +635,6 @@ mod tests {
             }),
             ("n = 3001 samples, but the estimator consumed 3000", |m| m.n += 1),
             ("t_start = 1e-6 s, but the estimator's is 0.0 s", |m| m.t_start = 1e-6),
-            ("its rollback copy false", |m| m.backup = None),
             ("reference metrics: angle tracker: n = 0 samples, but 3000 were fed", |m| {
                 m.reference = PeriodMetrics::new(PeriodMetricsConfig::for_sampling(m.p.Ts)).ok();
             }),

@@ -28,7 +28,6 @@
 //! non-positive-definite covariance) takes the detector's push of the sample back
 //! ([`HybridEkf::step`] is transactional).
 
-use super::StateAndCovariance;
 
 pub mod late_fusion;
 pub mod process;
@@ -40,8 +39,7 @@ pub use process::{Discretisation, ProcessModel, ScannerProcessParams};
 pub use sensor::CombSensorModel;
 pub use update::{filter_offline, CrossingFusion, CrossingModel, ThresholdModel, UpdateInfo};
 
-/// State \[θ rad, ω rad/s\] and its covariance.
-pub type Estimate = StateAndCovariance<2>;
+pub use crate::estimation::Estimate;
 
 #[cfg(test)]
 mod tests;

@@ -50,7 +50,6 @@
 
 use serde::Serialize;
 
-use super::StateAndCovariance;
 use mems_core::state_check::ensure;
 
 pub mod ekf;
@@ -64,8 +63,7 @@ pub use params::{Euler, FilterKind, ScannerFilterParams};
 pub use streaming::{FilterStats, ScannerFilter, StepReport};
 pub use ukf::UkfWeights;
 
-/// State [θ rad, ω rad/s] and its covariance.
-pub type Estimate = StateAndCovariance<2>;
+pub use crate::estimation::Estimate;
 
 /// Largest lag ⌊delay/Ts⌋ accepted (the drive ring holds lag + 2 samples).
 pub const MAX_LAG: usize = 1 << 20;

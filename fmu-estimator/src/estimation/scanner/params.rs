@@ -1,10 +1,10 @@
 //! Scanner EKF/UKF of case C: the parameters (SPEC §3.6, Table 5.2), the filter and the Euler step.
 #![allow(non_snake_case)]
 
-use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
 
 use super::{Estimate, MAX_LAG, MIN_TS, N};
+use crate::estimation::InitialState;
 
 /// Which filter (the FMU's Integer `filter`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -86,10 +86,7 @@ pub struct ScannerFilterParams {
     /// calibrated circuit delay d ≥ 0 [s]: y at t reflects θ(t − d)
     pub delay: f64,
     /// initial state at the first sample and its variances
-    pub theta_init: f64,
-    pub omega_init: f64,
-    pub P_theta_init: f64,
-    pub P_omega_init: f64,
+    pub initial: InitialState,
 }
 
 impl Default for ScannerFilterParams {
@@ -118,10 +115,7 @@ impl Default for ScannerFilterParams {
             ukf_beta: 2.0,
             ukf_kappa: 0.0,
             delay: 0.0,
-            theta_init: 0.05,
-            omega_init: 0.0,
-            P_theta_init: 0.02 * 0.02,
-            P_omega_init: (0.02 * wn) * (0.02 * wn),
+            initial: InitialState { theta: 0.05, omega: 0.0, P_theta: 0.02 * 0.02, P_omega: (0.02 * wn) * (0.02 * wn) },
         }
     }
 }
@@ -146,8 +140,8 @@ impl ScannerFilterParams {
         pos("theta0", self.theta0, "rad")?;
         pos("R", self.R, "V2")?;
         pos("ukf_alpha", self.ukf_alpha, "")?;
-        pos("P_theta_init", self.P_theta_init, "rad2")?;
-        pos("P_omega_init", self.P_omega_init, "rad2/s2")?;
+        pos("P_theta_init", self.initial.P_theta, "rad2")?;
+        pos("P_omega_init", self.initial.P_omega, "rad2/s2")?;
         if !(self.b >= 0.0 && self.b.is_finite()) {
             return Err(format!("b = {:e} N.m.s/rad must be non-negative and finite", self.b));
         }
@@ -179,10 +173,10 @@ impl ScannerFilterParams {
         if self.delay / self.Ts > MAX_LAG as f64 {
             return Err(format!("delay/Ts = {:e} exceeds {MAX_LAG} samples", self.delay / self.Ts));
         }
-        if !(self.theta_init.is_finite() && self.omega_init.is_finite()) {
-            return Err(format!("theta_init = {}, omega_init = {} must be finite", self.theta_init, self.omega_init));
+        if !(self.initial.theta.is_finite() && self.initial.omega.is_finite()) {
+            return Err(format!("theta_init = {}, omega_init = {} must be finite", self.initial.theta, self.initial.omega));
         }
-        if self.theta_init == 0.0 && self.omega_init == 0.0 {
+        if self.initial.theta == 0.0 && self.initial.omega == 0.0 {
             return Err("theta_init = omega_init = 0 is a fixed point of both filters: the sign of theta is not \
                         observable (SPEC 6.6); start from the reference angle"
                 .to_owned());
@@ -192,9 +186,6 @@ impl ScannerFilterParams {
 
     /// The initial estimate (at the first sample).
     pub fn initial_estimate(&self) -> Estimate {
-        Estimate::new(
-            Vector2::new(self.theta_init, self.omega_init),
-            Matrix2::new(self.P_theta_init, 0.0, 0.0, self.P_omega_init),
-        )
+        self.initial.estimate()
     }
 }

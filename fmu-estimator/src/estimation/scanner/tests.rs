@@ -1,4 +1,5 @@
 use super::*;
+use crate::estimation::InitialState;
 use super::ukf::{chol2, is_pd2};
 use crate::estimation::period_metrics::{Period, PeriodMetrics, PeriodMetricsConfig};
 use crate::estimation::EkfError;
@@ -116,10 +117,12 @@ fn params(filter: FilterKind, delay: f64, tr: Truth, err: f64) -> ScannerFilterP
         delay,
         // initialised from the reference at the start of the record (as the dissertation),
         // with an error of `err` (relative) in both components
-        theta_init: x0[0] + err * tr.A,
-        omega_init: x0[1] - err * tr.A * wn,
-        P_theta_init: (0.1 * tr.A).powi(2),
-        P_omega_init: (0.1 * tr.A * wn).powi(2),
+        initial: InitialState {
+            theta: x0[0] + err * tr.A,
+            omega: x0[1] - err * tr.A * wn,
+            P_theta: (0.1 * tr.A).powi(2),
+            P_omega: (0.1 * tr.A * wn).powi(2),
+        },
         Q_theta: Q_TEST,
         ..ScannerFilterParams::default()
     }
@@ -450,7 +453,7 @@ fn sign_ambiguity_wrong_sign_converges_to_minus_theta() {
     for kind in [FilterKind::Ekf, FilterKind::Ukf] {
         let pos = ScannerFilterParams { filter: kind, ..p };
         // the mirror start: −x̂₀ gives −x̂ (h even, g odd)
-        let neg = ScannerFilterParams { theta_init: -pos.theta_init, omega_init: -pos.omega_init, ..pos };
+        let neg = ScannerFilterParams { initial: InitialState { theta: -pos.initial.theta, omega: -pos.initial.omega, ..pos.initial }, ..pos };
         let a = run(&pos, &r);
         let b = run(&neg, &r);
         let mut worst: f64 = 0.0;
@@ -464,9 +467,7 @@ fn sign_ambiguity_wrong_sign_converges_to_minus_theta() {
         assert!(worst < 1e-9, "{kind:?}: {worst:e}");
         // a wrong-sign start with a 30 % amplitude error and a wide prior still locks onto −θ
         let wrong = ScannerFilterParams {
-            theta_init: -0.7 * pos.theta_init,
-            omega_init: -0.7 * pos.omega_init,
-            P_theta_init: (0.3 * tr.A).powi(2),
+            initial: InitialState { theta: -0.7 * pos.initial.theta, omega: -0.7 * pos.initial.omega, P_theta: (0.3 * tr.A).powi(2), ..pos.initial },
             ..pos
         };
         let c = run(&wrong, &r);
@@ -584,7 +585,7 @@ fn bad_parameters_are_refused_with_their_names() {
         (ScannerFilterParams { ukf_kappa: -2.0, ..d }, "ukf_alpha^2"),
         (ScannerFilterParams { delay: -1e-9, ..d }, "delay"),
         (ScannerFilterParams { delay: 1.0, ..d }, "delay/Ts"),
-        (ScannerFilterParams { theta_init: 0.0, omega_init: 0.0, ..d }, "fixed point"),
+        (ScannerFilterParams { initial: InitialState { theta: 0.0, omega: 0.0, ..d.initial }, ..d }, "fixed point"),
     ];
     for (p, name) in cases {
         let e = ScannerModel::new(p).expect_err(name);
@@ -595,7 +596,7 @@ fn bad_parameters_are_refused_with_their_names() {
     assert!(FilterKind::from_code(3).is_err());
     assert!(ScannerFilter::new(d, f64::NAN).is_err());
     // θ = 0 with ω ≠ 0 is a valid start (it leaves the fixed point)
-    assert!(ScannerModel::new(ScannerFilterParams { theta_init: 0.0, omega_init: 100.0, ..d }).is_ok());
+    assert!(ScannerModel::new(ScannerFilterParams { initial: InitialState { theta: 0.0, omega: 100.0, ..d.initial }, ..d }).is_ok());
 }
 
 #[test]

@@ -23,7 +23,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{check_estimate, EkfError, StateAndCovariance};
+use super::{check_estimate, EkfError};
 
 pub mod information;
 pub mod process;
@@ -32,8 +32,7 @@ pub mod sensor;
 pub use process::{zoh, zoh_closed_form, StageModel, StageParams, Zoh};
 pub use sensor::{ChannelModel, Jacobian, StageSensor, UpdateForm, UpdateInfo};
 
-/// State \[θ rad, ω rad/s\] and its covariance.
-pub type Estimate = StateAndCovariance<2>;
+pub use crate::estimation::Estimate;
 
 /// Labels of the four channels in the order of [`Channel::ALL`](crate::sensing::parallel_plate::Channel::ALL) (for error messages).
 pub const CHANNEL_LABELS: [&str; 4] = ["channel 1A", "channel 1B", "channel 2A", "channel 2B"];
