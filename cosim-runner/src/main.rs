@@ -60,7 +60,8 @@ fn main_() -> Result<(), String> {
             "--master" => opt.algorithm = Some(Algorithm::parse(&val()?)?),
             "--set" => {
                 let v = val()?;
-                let (k, x) = v.split_once('=').ok_or_else(|| format!("--set {v}: expected component.variable=value"))?;
+                let (k, x) =
+                    v.split_once('=').ok_or_else(|| format!("--set {v}: expected component.variable=value"))?;
                 opt.overrides.push((k.to_owned(), x.to_owned()));
             }
             "--out" => out = Some(val()?),
@@ -83,8 +84,13 @@ fn main_() -> Result<(), String> {
                 println!("  component {} <- {}: {}", c.name, c.source, k.join(" "));
             }
             for x in &s.connections {
-                println!("  {}.{} -> {}.{}", x.start_element.as_deref().unwrap_or(""), x.start_connector,
-                         x.end_element.as_deref().unwrap_or(""), x.end_connector);
+                println!(
+                    "  {}.{} -> {}.{}",
+                    x.start_element.as_deref().unwrap_or(""),
+                    x.start_connector,
+                    x.end_element.as_deref().unwrap_or(""),
+                    x.end_connector
+                );
             }
             println!("  {} parameters", s.parameters.len());
             Ok(())
@@ -101,7 +107,13 @@ fn main_() -> Result<(), String> {
             }
             println!(
                 "{} {:?}: {} steps of {:?} s, {:.6} s simulated in {:.6} s wall: {:.6e} simulated s per wall s{}",
-                pkg.system.name, r.algorithm, r.steps, r.step_size, r.simulated, r.wall_seconds, r.throughput(),
+                pkg.system.name,
+                r.algorithm,
+                r.steps,
+                r.step_size,
+                r.simulated,
+                r.wall_seconds,
+                r.throughput(),
                 out.map(|p| format!(", {} rows to {p}", r.rows())).unwrap_or_default()
             );
             Ok(())

@@ -156,7 +156,8 @@ type VarMap = HashMap<String, (VarType, u32)>;
 
 fn load(pkg: &Package, name: &str, source: &str) -> Result<(Fmi2Import, InstanceCS, VarMap), String> {
     let bytes = pkg.file(source)?;
-    let import: Fmi2Import = fmi::import::new(Cursor::new(bytes.to_vec())).map_err(|e| format!("{name}: cannot import {source}: {e}"))?;
+    let import: Fmi2Import =
+        fmi::import::new(Cursor::new(bytes.to_vec())).map_err(|e| format!("{name}: cannot import {source}: {e}"))?;
     let md = import.model_description();
     if md.co_simulation.is_none() {
         return Err(format!("{name}: {source} is not a co-simulation FMU"));
@@ -175,7 +176,9 @@ fn load(pkg: &Package, name: &str, source: &str) -> Result<(Fmi2Import, Instance
         }
         vars.insert(v.name.clone(), (t, v.value_reference));
     }
-    let inst = import.instantiate_cs(name, false, false).map_err(|e| format!("{name}: fmi2Instantiate of {source} failed: {e}"))?;
+    let inst = import
+        .instantiate_cs(name, false, false)
+        .map_err(|e| format!("{name}: fmi2Instantiate of {source} failed: {e}"))?;
     Ok((import, inst, vars))
 }
 
@@ -218,12 +221,16 @@ pub fn run(pkg: &Package, opt: &Options) -> Result<Run, String> {
         Some(a) => a,
         None => Algorithm::parse(sys.master.algorithm.as_deref().unwrap_or("spec"))?,
     };
-    let h = opt.step_size.or(sys.master.step_size).ok_or("no step size: neither --step nor the master annotation's stepSize")?;
+    let h = opt
+        .step_size
+        .or(sys.master.step_size)
+        .ok_or("no step size: neither --step nor the master annotation's stepSize")?;
     if !(h.is_finite() && h > 0.0) {
         return Err(format!("step size {h} must be positive"));
     }
     let t0 = sys.start_time;
-    let stop = opt.stop_time.or(sys.stop_time).ok_or("no stop time: neither --stop-time nor DefaultExperiment/@stopTime")?;
+    let stop =
+        opt.stop_time.or(sys.stop_time).ok_or("no stop time: neither --stop-time nor DefaultExperiment/@stopTime")?;
     for f in &sys.master.feedthrough {
         if !sys.components.iter().any(|c| &c.name == f) {
             return Err(format!("mc:Feedthrough names {f}, which is not a component"));
@@ -259,7 +266,9 @@ pub fn run(pkg: &Package, opt: &Options) -> Result<Run, String> {
             });
             let (el, con) = other.ok_or_else(|| format!("input {}.{} is not connected", c.name, k.name))?;
             let el = el.ok_or_else(|| format!("input {}.{} is connected to the system boundary", c.name, k.name))?;
-            let s = *slot_of.get(&(el.to_owned(), con.to_owned())).ok_or_else(|| format!("connection to {}.{}: {el}.{con} is not a declared connector", c.name, k.name))?;
+            let s = *slot_of.get(&(el.to_owned(), con.to_owned())).ok_or_else(|| {
+                format!("connection to {}.{}: {el}.{con} is not a declared connector", c.name, k.name)
+            })?;
             if kind_of[s] != Kind::Output {
                 return Err(format!("input {}.{} is connected to {el}.{con}, which is not an output", c.name, k.name));
             }
@@ -286,7 +295,10 @@ pub fn run(pkg: &Package, opt: &Options) -> Result<Run, String> {
             out_buf: Vec::new(),
         };
         for k in &c.connectors {
-            let &(t, vr) = comp.vars.get(&k.name).ok_or_else(|| format!("{}: connector {} is not a variable of {}", c.name, k.name, c.source))?;
+            let &(t, vr) = comp
+                .vars
+                .get(&k.name)
+                .ok_or_else(|| format!("{}: connector {} is not a variable of {}", c.name, k.name, c.source))?;
             let slot = slot_of[&(c.name.clone(), k.name.clone())];
             match k.kind {
                 Kind::Input | Kind::Output if t != VarType::Real => {
@@ -301,7 +313,12 @@ pub fn run(pkg: &Package, opt: &Options) -> Result<Run, String> {
                     comp.out_vr.push(vr);
                     comp.out_slot.push(slot);
                 }
-                _ => return Err(format!("{}.{}: connector kind {:?} is not coupled by the runner", c.name, k.name, k.kind)),
+                _ => {
+                    return Err(format!(
+                        "{}.{}: connector kind {:?} is not coupled by the runner",
+                        c.name, k.name, k.kind
+                    ))
+                }
             }
         }
         comp.in_buf = vec![0.0; comp.in_vr.len()];
@@ -312,7 +329,8 @@ pub fn run(pkg: &Package, opt: &Options) -> Result<Run, String> {
     // parameters: the package's sets, then the overrides; before initialisation (as fmpy.ssp)
     let index: HashMap<String, usize> = comps.iter().enumerate().map(|(i, c)| (c.name.clone(), i)).collect();
     let split = |full: &str| -> Result<(usize, String), String> {
-        let (c, v) = full.split_once('.').ok_or_else(|| format!("parameter {full}: expected <component>.<variable>"))?;
+        let (c, v) =
+            full.split_once('.').ok_or_else(|| format!("parameter {full}: expected <component>.<variable>"))?;
         let i = *index.get(c).ok_or_else(|| format!("parameter {full}: no component {c}"))?;
         Ok((i, v.to_owned()))
     };
@@ -437,7 +455,8 @@ fn feedthrough_order(comps: &[Component]) -> Result<Vec<usize>, String> {
         match next {
             Some(i) => done.push(i),
             None => {
-                let names: Vec<&str> = ft.iter().filter(|i| !done.contains(i)).map(|&i| comps[i].name.as_str()).collect();
+                let names: Vec<&str> =
+                    ft.iter().filter(|i| !done.contains(i)).map(|&i| comps[i].name.as_str()).collect();
                 return Err(format!("algebraic loop between the feedthrough components {names:?}"));
             }
         }
@@ -445,7 +464,15 @@ fn feedthrough_order(comps: &[Component]) -> Result<Vec<usize>, String> {
     Ok(done)
 }
 
-fn run_spec(comps: &mut [Component], slots: &mut [f64], t0: f64, stop: f64, h: f64, decimate: usize, ncol: usize) -> Result<(Vec<f64>, u64, f64), String> {
+fn run_spec(
+    comps: &mut [Component],
+    slots: &mut [f64],
+    t0: f64,
+    stop: f64,
+    h: f64,
+    decimate: usize,
+    ncol: usize,
+) -> Result<(Vec<f64>, u64, f64), String> {
     let n = ((stop - t0) / h).round() as u64;
     let order = feedthrough_order(comps)?;
     let rest: Vec<usize> = (0..comps.len()).filter(|i| !comps[*i].feedthrough).collect();
@@ -475,11 +502,20 @@ fn run_spec(comps: &mut [Component], slots: &mut [f64], t0: f64, stop: f64, h: f
     Ok((data, n, n as f64 * h))
 }
 
-fn run_jacobi(comps: &mut [Component], slots: &mut [f64], t0: f64, stop: f64, h: f64, decimate: usize, ncol: usize) -> Result<(Vec<f64>, u64, f64), String> {
+fn run_jacobi(
+    comps: &mut [Component],
+    slots: &mut [f64],
+    t0: f64,
+    stop: f64,
+    h: f64,
+    decimate: usize,
+    ncol: usize,
+) -> Result<(Vec<f64>, u64, f64), String> {
     // fmpy.ssp.simulate_ssp: connector values start at 0.0, time is a running sum
     let est = ((stop - t0) / h).ceil().max(0.0) as usize + 1;
     let mut data = Vec::with_capacity(est.checked_div(decimate).map_or(0, |r| (r + 1) * ncol));
-    let links: Vec<(usize, usize)> = comps.iter().flat_map(|c| c.in_src.iter().copied().zip(c.in_slot.iter().copied())).collect();
+    let links: Vec<(usize, usize)> =
+        comps.iter().flat_map(|c| c.in_src.iter().copied().zip(c.in_slot.iter().copied())).collect();
     let mut time = t0;
     let mut k: u64 = 0;
     while time < stop {
@@ -500,10 +536,19 @@ fn run_jacobi(comps: &mut [Component], slots: &mut [f64], t0: f64, stop: f64, h:
     Ok((data, k, time - t0))
 }
 
-fn run_parallel(comps: &mut [Component], slots: &mut [f64], t0: f64, stop: f64, h: f64, decimate: usize, ncol: usize) -> Result<(Vec<f64>, u64, f64), String> {
+fn run_parallel(
+    comps: &mut [Component],
+    slots: &mut [f64],
+    t0: f64,
+    stop: f64,
+    h: f64,
+    decimate: usize,
+    ncol: usize,
+) -> Result<(Vec<f64>, u64, f64), String> {
     let n = ((stop - t0) / h).round() as u64;
     let mut data = Vec::with_capacity((n as usize).checked_div(decimate).map_or(0, |r| (r + 1) * ncol));
-    let links: Vec<(usize, usize)> = comps.iter().flat_map(|c| c.in_src.iter().copied().zip(c.in_slot.iter().copied())).collect();
+    let links: Vec<(usize, usize)> =
+        comps.iter().flat_map(|c| c.in_src.iter().copied().zip(c.in_slot.iter().copied())).collect();
     let copy = |slots: &mut [f64]| {
         for &(src, dst) in &links {
             slots[dst] = slots[src];

@@ -101,7 +101,8 @@ impl std::fmt::Debug for Package {
 impl Package {
     pub fn open(path: &Path) -> Result<Self, String> {
         let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let mut zip = zip::ZipArchive::new(Cursor::new(bytes)).map_err(|e| format!("{}: not a zip archive: {e}", path.display()))?;
+        let mut zip = zip::ZipArchive::new(Cursor::new(bytes))
+            .map_err(|e| format!("{}: not a zip archive: {e}", path.display()))?;
         let mut files = HashMap::new();
         for i in 0..zip.len() {
             let mut f = zip.by_index(i).map_err(|e| format!("{}: entry {i}: {e}", path.display()))?;
@@ -112,7 +113,8 @@ impl Package {
             f.read_to_end(&mut buf).map_err(|e| format!("{}: {}: {e}", path.display(), f.name()))?;
             files.insert(f.name().to_owned(), buf);
         }
-        let ssd = files.get("SystemStructure.ssd").ok_or_else(|| format!("{}: no SystemStructure.ssd", path.display()))?;
+        let ssd =
+            files.get("SystemStructure.ssd").ok_or_else(|| format!("{}: no SystemStructure.ssd", path.display()))?;
         let ssd = std::str::from_utf8(ssd).map_err(|e| format!("SystemStructure.ssd is not UTF-8: {e}"))?;
         let system = parse_ssd(ssd, &|src: &str| {
             let b = files.get(src).ok_or_else(|| format!("parameter set {src} is not in the package"))?;
@@ -212,7 +214,10 @@ pub fn parse_ssd(xml: &str, load: &dyn Fn(&str) -> Result<String, String>) -> Re
             inline_ssv.push('<');
             inline_ssv.push_str(&format!("ssv:{name}"));
             for (k, v) in &a {
-                inline_ssv.push_str(&format!(" {k}=\"{}\"", v.replace('&', "&amp;").replace('"', "&quot;").replace('<', "&lt;")));
+                inline_ssv.push_str(&format!(
+                    " {k}=\"{}\"",
+                    v.replace('&', "&amp;").replace('"', "&quot;").replace('<', "&lt;")
+                ));
             }
             inline_ssv.push_str(if empty { "/>" } else { ">" });
         }
@@ -248,7 +253,10 @@ pub fn parse_ssd(xml: &str, load: &dyn Fn(&str) -> Result<String, String>) -> Re
                 if in_component {
                     sys.components.last_mut().ok_or("connector outside a component")?.connectors.push(c);
                 } else {
-                    return Err(format!("system-level connector {:?}: the runner's systems are closed (the drive is a component)", c.name));
+                    return Err(format!(
+                        "system-level connector {:?}: the runner's systems are closed (the drive is a component)",
+                        c.name
+                    ));
                 }
             }
             "Connection" => sys.connections.push(Connection {
@@ -257,7 +265,9 @@ pub fn parse_ssd(xml: &str, load: &dyn Fn(&str) -> Result<String, String>) -> Re
                 end_element: a.get("endElement").cloned(),
                 end_connector: a.get("endConnector").cloned().ok_or("a Connection without endConnector")?,
             }),
-            "LinearTransformation" | "BooleanMappingTransformation" | "IntegerMappingTransformation"
+            "LinearTransformation"
+            | "BooleanMappingTransformation"
+            | "IntegerMappingTransformation"
             | "EnumerationMappingTransformation"
                 if stack.iter().any(|s| s == "Connection") =>
             {
@@ -281,7 +291,9 @@ pub fn parse_ssd(xml: &str, load: &dyn Fn(&str) -> Result<String, String>) -> Re
             }
             "ParameterSet" if parent == "ParameterValues" && !empty => {
                 inline_depth = Some(stack.len());
-                inline_ssv = String::from("<ssv:ParameterSet xmlns:ssv=\"http://ssp-standard.org/SSP1/SystemStructureParameterValues\">");
+                inline_ssv = String::from(
+                    "<ssv:ParameterSet xmlns:ssv=\"http://ssp-standard.org/SSP1/SystemStructureParameterValues\">",
+                );
             }
             "Annotation" if a.get("type").map(String::as_str) == Some(MASTER_ANNOTATION) => in_master = true,
             "Master" if in_master => {
@@ -321,7 +333,9 @@ pub fn parse_ssv(xml: &str, prefix: &str) -> Result<Vec<Parameter>, String> {
                         let s = a.get("value").cloned().ok_or_else(|| format!("parameter {p}: no value"))?;
                         let value = match name.as_str() {
                             "Real" => Value::Real(s.trim().parse().map_err(|e| format!("parameter {p} = {s:?}: {e}"))?),
-                            "Integer" => Value::Integer(s.trim().parse().map_err(|e| format!("parameter {p} = {s:?}: {e}"))?),
+                            "Integer" => {
+                                Value::Integer(s.trim().parse().map_err(|e| format!("parameter {p} = {s:?}: {e}"))?)
+                            }
                             "Boolean" => Value::Boolean(match s.trim() {
                                 "true" | "1" => true,
                                 "false" | "0" => false,
@@ -396,19 +410,25 @@ mod tests {
         assert_eq!(s.master.step_size, Some(1.6e-6));
         assert_eq!(s.master.feedthrough, vec!["sink".to_owned()]);
         let p: Vec<(String, Value)> = s.parameters.iter().map(|p| (p.name.clone(), p.value.clone())).collect();
-        assert_eq!(p, vec![
-            ("src.amplitude".to_owned(), Value::Real(1.5)),
-            ("src.seed".to_owned(), Value::Integer(7)),
-            ("sink.on".to_owned(), Value::Boolean(false)),
-            ("sink.model".to_owned(), Value::String("scanner_ch5".into())),
-        ]);
+        assert_eq!(
+            p,
+            vec![
+                ("src.amplitude".to_owned(), Value::Real(1.5)),
+                ("src.seed".to_owned(), Value::Integer(7)),
+                ("sink.on".to_owned(), Value::Boolean(false)),
+                ("sink.model".to_owned(), Value::String("scanner_ch5".into())),
+            ]
+        );
     }
 
     #[test]
     fn refuses_what_would_change_the_meaning() {
         let nested = SSD.replace("<ssd:Elements>", "<ssd:Elements><ssd:System name=\"inner\"/>");
         assert!(parse_ssd(&nested, &|_| Ok(SSV.to_owned())).expect_err("nested").contains("nested"));
-        let lt = SSD.replace("endConnector=\"x\"/>", "endConnector=\"x\"><ssc:LinearTransformation factor=\"2\"/></ssd:Connection>");
+        let lt = SSD.replace(
+            "endConnector=\"x\"/>",
+            "endConnector=\"x\"><ssc:LinearTransformation factor=\"2\"/></ssd:Connection>",
+        );
         assert!(parse_ssd(&lt, &|_| Ok(SSV.to_owned())).expect_err("transformation").contains("LinearTransformation"));
         let bad = SSV.replace("value=\"false\"", "value=\"maybe\"");
         assert!(parse_ssd(SSD, &|_| Ok(bad.clone())).expect_err("boolean").contains("sink.on"));

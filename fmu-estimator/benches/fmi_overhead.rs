@@ -13,19 +13,27 @@ use std::ffi::{c_void, CString};
 use std::hint::black_box;
 use std::time::Instant;
 
-use fmu_export::fmi2::types::*;
-use fmu_export::vars::value_reference;
-use fmu_export::fmi2::Model;
 use fmu_estimator::fmus::amdm_circuit::{AmdmCircuit, ProfileParams};
 use fmu_estimator::fmus::comb_sensor::CombSensor;
 use fmu_estimator::fmus::parallel_plate_sensor::ParallelPlateSensor;
 use fmu_estimator::sensing::amdm::{AmdmChain, AmdmParams};
 use fmu_estimator::sensing::comb::comb_readout;
-use mems_core::profile::CapacitanceProfile;
-use mems_core::noise::Rng;
 use fmu_estimator::sensing::parallel_plate::{capacitance_dual, Channel, Geometry};
+use fmu_export::fmi2::types::*;
+use fmu_export::fmi2::Model;
+use fmu_export::vars::value_reference;
+use mems_core::noise::Rng;
+use mems_core::profile::CapacitanceProfile;
 
-type Instantiate = unsafe extern "C" fn(fmi2String, i32, fmi2String, fmi2String, *const fmi2CallbackFunctions, fmi2Boolean, fmi2Boolean) -> fmi2Component;
+type Instantiate = unsafe extern "C" fn(
+    fmi2String,
+    i32,
+    fmi2String,
+    fmi2String,
+    *const fmi2CallbackFunctions,
+    fmi2Boolean,
+    fmi2Boolean,
+) -> fmi2Component;
 type Simple = unsafe extern "C" fn(fmi2Component) -> fmi2Status;
 type Setup = unsafe extern "C" fn(fmi2Component, fmi2Boolean, f64, f64, fmi2Boolean, f64) -> fmi2Status;
 type RealIo = unsafe extern "C" fn(fmi2Component, *const u32, usize, *mut f64) -> fmi2Status;
@@ -42,14 +50,22 @@ unsafe fn sym<T: Copy>(lib: *mut c_void, name: &str) -> T {
 const N: usize = 200_000;
 
 fn main() {
-    let path = std::env::var("FMU_FFI_LIB").unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../target/release/libfmu_estimator_ffi.so").to_owned());
+    let path = std::env::var("FMU_FFI_LIB").unwrap_or_else(|_| {
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../target/release/libfmu_estimator_ffi.so").to_owned()
+    });
     let cpath = CString::new(path.clone()).expect("path");
     let lib = unsafe { libc::dlopen(cpath.as_ptr(), libc::RTLD_NOW | libc::RTLD_LOCAL) };
     assert!(!lib.is_null(), "cannot dlopen {path} (run scripts/setup.sh first)");
     let entry = fmu_estimator::fmus::REGISTRY.iter().find(|e| e.id == "ParallelPlateSensor").expect("registered");
     let guid = CString::new((entry.guid)()).expect("guid");
     let name = CString::new("bench").expect("name");
-    let callbacks = fmi2CallbackFunctions { logger: None, allocateMemory: None, freeMemory: None, stepFinished: None, componentEnvironment: std::ptr::null_mut() };
+    let callbacks = fmi2CallbackFunctions {
+        logger: None,
+        allocateMemory: None,
+        freeMemory: None,
+        stepFinished: None,
+        componentEnvironment: std::ptr::null_mut(),
+    };
 
     unsafe {
         let instantiate: Instantiate = sym(lib, "fmi2Instantiate");
@@ -84,7 +100,14 @@ fn main() {
             for _ in 0..N {
                 let t = k as f64 * h;
                 let w = 2.0 * std::f64::consts::PI * 1700.0;
-                let inp = [3e-5 * (w * t).sin(), 3e-3 * (w * t).sin(), 3e-5 * w * (w * t).cos(), 3e-3 * w * (w * t).cos(), 1.0, 0.0];
+                let inp = [
+                    3e-5 * (w * t).sin(),
+                    3e-3 * (w * t).sin(),
+                    3e-5 * w * (w * t).cos(),
+                    3e-3 * w * (w * t).cos(),
+                    1.0,
+                    0.0,
+                ];
                 set_real(c, vr_in.as_ptr(), 6, inp.as_ptr() as *mut f64);
                 do_step(c, t, h, 1);
                 get_real(c, vr_out.as_ptr(), 8, out.as_mut_ptr());
@@ -97,7 +120,8 @@ fn main() {
             for i in 0..N {
                 let t = i as f64 * h;
                 let w = 2.0 * std::f64::consts::PI * 1700.0;
-                let (tx, ty, wx, wy) = (3e-5 * (w * t).sin(), 3e-3 * (w * t).sin(), 3e-5 * w * (w * t).cos(), 3e-3 * w * (w * t).cos());
+                let (tx, ty, wx, wy) =
+                    (3e-5 * (w * t).sin(), 3e-3 * (w * t).sin(), 3e-5 * w * (w * t).cos(), 3e-3 * w * (w * t).cos());
                 let mut y = [0.0f64; 4];
                 for (j, lim) in limits.iter().enumerate() {
                     let g = capacitance_dual(lim, black_box(19.2e-6), 1.0, tx, ty);
@@ -171,7 +195,12 @@ fn main() {
                 let mut y = [0.0f64];
                 for _ in 0..steps {
                     let t = k as f64 * ha;
-                    let inp = [0.06 * (wmo * t).sin(), 0.06 * wmo * (wmo * t).cos(), 30.0 + 30.0 * (wd * t).sin(), 30.0 * wd * (wd * t).cos()];
+                    let inp = [
+                        0.06 * (wmo * t).sin(),
+                        0.06 * wmo * (wmo * t).cos(),
+                        30.0 + 30.0 * (wd * t).sin(),
+                        30.0 * wd * (wd * t).cos(),
+                    ];
                     set_real(ca, a_in.as_ptr(), 4, inp.as_ptr() as *mut f64);
                     do_step(ca, t, ha, 1);
                     get_real(ca, a_out.as_ptr(), 1, y.as_mut_ptr());
@@ -187,7 +216,18 @@ fn main() {
         let params = AmdmParams::default();
         let mut chain = AmdmChain::new(&params).expect("default chain");
         // the FMU's default profile (Table 5.2's Gaussian), so both paths do the same work
-        let prof = ProfileParams { kind: 1, c0: 5.71e-12, theta0: 0.2, c1: 0.0, theta1: 0.03, cb: 9.79e-12, a_s: 0.0, b_s: 0.0 }.profile().expect("valid profile");
+        let prof = ProfileParams {
+            kind: 1,
+            c0: 5.71e-12,
+            theta0: 0.2,
+            c1: 0.0,
+            theta1: 0.03,
+            cb: 9.79e-12,
+            a_s: 0.0,
+            b_s: 0.0,
+        }
+        .profile()
+        .expect("valid profile");
         let cap = |th: f64| prof.eval(th);
         let mut best_bare_chain = f64::INFINITY;
         let mut k = 0u64;
@@ -196,7 +236,15 @@ fn main() {
             for _ in 0..1000 {
                 let t = k as f64 * 1e-6;
                 let (wd, wmo) = (2.0 * std::f64::consts::PI * 31.1e3, std::f64::consts::PI * 31.1e3);
-                let n = chain.advance(t, 1e-6, 0.06 * (wmo * t).sin(), 0.06 * wmo * (wmo * t).cos(), 30.0 + 30.0 * (wd * t).sin(), 30.0 * wd * (wd * t).cos(), &cap);
+                let n = chain.advance(
+                    t,
+                    1e-6,
+                    0.06 * (wmo * t).sin(),
+                    0.06 * wmo * (wmo * t).cos(),
+                    30.0 + 30.0 * (wd * t).sin(),
+                    30.0 * wd * (wd * t).cos(),
+                    &cap,
+                );
                 black_box(n);
                 k += 1;
             }
@@ -208,12 +256,31 @@ fn main() {
         println!("  bare library call (profile + readout + noise):          {:8.1} ns/sample", best_cb * 1e9);
         println!("AmdmCircuit chain at f_internal = 20 MHz (1 ms of simulated time, best of 3):");
         for (ha, rate) in &amdm_rates {
-            println!("  through the FMI layer, h = {:.1} us: {:6.3} simulated s per wall s ({:.1} ns per internal sample)", ha * 1e6, rate, 1e9 / (rate * 20e6));
+            println!(
+                "  through the FMI layer, h = {:.1} us: {:6.3} simulated s per wall s ({:.1} ns per internal sample)",
+                ha * 1e6,
+                rate,
+                1e9 / (rate * 20e6)
+            );
         }
-        println!("  bare AmdmChain::advance, h = 1.0 us:  {:6.3} simulated s per wall s ({:.1} ns per internal sample)", 1e-3 / best_bare_chain, best_bare_chain / 20e3 * 1e9);
+        println!(
+            "  bare AmdmChain::advance, h = 1.0 us:  {:6.3} simulated s per wall s ({:.1} ns per internal sample)",
+            1e-3 / best_bare_chain,
+            best_bare_chain / 20e3 * 1e9
+        );
         println!("ParallelPlateSensor, 4 channels dual axis, best of 5 rounds of {N} samples:");
-        println!("  through the FMI layer (dlopen'd .so: SetReal x6, DoStep, GetReal x8): {:8.1} ns/sample", best_fmi * 1e9);
-        println!("  bare library call (4 x capacitance_dual + readout + noise):        {:8.1} ns/sample", best_bare * 1e9);
-        println!("  layer overhead: {:.1} ns/sample ({:.2}x the bare call)", (best_fmi - best_bare) * 1e9, best_fmi / best_bare);
+        println!(
+            "  through the FMI layer (dlopen'd .so: SetReal x6, DoStep, GetReal x8): {:8.1} ns/sample",
+            best_fmi * 1e9
+        );
+        println!(
+            "  bare library call (4 x capacitance_dual + readout + noise):        {:8.1} ns/sample",
+            best_bare * 1e9
+        );
+        println!(
+            "  layer overhead: {:.1} ns/sample ({:.2}x the bare call)",
+            (best_fmi - best_bare) * 1e9,
+            best_fmi / best_bare
+        );
     }
 }

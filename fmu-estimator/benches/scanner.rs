@@ -26,7 +26,7 @@ use std::f64::consts::PI;
 use std::hint::black_box;
 use std::time::Instant;
 
-use fmu_estimator::estimation::scanner::{FilterKind, ScannerFilter, ScannerModel, ScannerFilterParams};
+use fmu_estimator::estimation::scanner::{FilterKind, ScannerFilter, ScannerFilterParams, ScannerModel};
 use fmu_estimator::estimation::InitialState;
 use mems_core::alloc_count::{allocations, Counting};
 use mems_core::noise::Rng;
@@ -53,7 +53,12 @@ fn parse_args() -> Result<Args, String> {
     let mut p = ScannerFilterParams {
         delay: 17.58e-6,
         Q_theta: 1e14,
-        initial: InitialState { theta: a * psi.sin(), omega: a * w * psi.cos(), P_theta: (0.1 * a).powi(2), P_omega: (0.1 * a * wn).powi(2) },
+        initial: InitialState {
+            theta: a * psi.sin(),
+            omega: a * w * psi.cos(),
+            P_theta: (0.1 * a).powi(2),
+            P_omega: (0.1 * a * wn).powi(2),
+        },
         ..ScannerFilterParams::default()
     };
     let mut args = Args { data: None, out: None, params: p, rounds: 5 };

@@ -28,9 +28,11 @@ use std::time::Instant;
 
 use nalgebra::{Matrix2, Vector2};
 
-use fmu_estimator::estimation::stage_ekf::{Estimate, Jacobian, StageEkf, StageModel, StageParams, StageSensor, UpdateForm};
-use mems_core::noise::Rng;
+use fmu_estimator::estimation::stage_ekf::{
+    Estimate, Jacobian, StageEkf, StageModel, StageParams, StageSensor, UpdateForm,
+};
 use fmu_estimator::sensing::parallel_plate::{Channel, Geometry, EPS0};
+use mems_core::noise::Rng;
 
 const N: usize = 5000;
 const PASSES: usize = 100;
@@ -120,13 +122,16 @@ fn main() {
         }
     }
     let mut json_configs = Vec::new();
-    println!("stage EKF step (update + ZOH prediction), {N} samples x {PASSES} passes, chunks of {CHUNK} dependent steps");
+    println!(
+        "stage EKF step (update + ZOH prediction), {N} samples x {PASSES} passes, chunks of {CHUNK} dependent steps"
+    );
     println!(
         "{:>9} {:>9} {:>7} {:>12} {:>9} {:>9} {:>13} {:>14}",
         "channels", "jacobian", "update", "median ns", "p10", "p90", "of it C', C''", "RMSE omega"
     );
     for c in &configs {
-        let sensor = StageSensor::new(&geometry, c.use_ch, D_n, eta, R, c.jacobian).expect("sensor").with_update_form(c.form);
+        let sensor =
+            StageSensor::new(&geometry, c.use_ch, D_n, eta, R, c.jacobian).expect("sensor").with_update_form(c.form);
         let ekf = StageEkf::new(model, sensor);
         let n_ch = sensor.n_channels();
         // the estimates (once, untimed) for the parity check and the RMSE

@@ -22,16 +22,14 @@ use std::hint::black_box;
 use std::io::Write;
 use std::time::Instant;
 
-use fmu_estimator::estimation::dog::{
-    convolve_valid, noise_gain, DogConfig, DogDesign, StreamingDog,
-};
+use fmu_estimator::estimation::dog::{convolve_valid, noise_gain, DogConfig, DogDesign, StreamingDog};
 use fmu_estimator::estimation::hybrid_ekf::{
-    CombSensorModel, CrossingFusion, Discretisation, Estimate, HybridEkf, ProcessModel,
-    ScannerProcessParams, ThresholdModel,
+    CombSensorModel, CrossingFusion, Discretisation, Estimate, HybridEkf, ProcessModel, ScannerProcessParams,
+    ThresholdModel,
 };
+use fmu_estimator::sensing::comb::comb_readout;
 use mems_core::alloc_count::{allocations, Counting};
 use mems_core::noise::Rng;
-use fmu_estimator::sensing::comb::comb_readout;
 use mems_core::profile::CapacitanceProfile;
 use nalgebra::{Matrix2, Vector2};
 
@@ -52,12 +50,7 @@ const ROUNDS: usize = 7;
 const R_THETA_TH: f64 = 7.7e-6;
 
 fn profile() -> CapacitanceProfile {
-    CapacitanceProfile::Gaussian {
-        c0: 10e-12,
-        theta0: 0.1,
-        cb: 5e-12,
-        theta_th: 0.0037,
-    }
+    CapacitanceProfile::Gaussian { c0: 10e-12, theta0: 0.1, cb: 5e-12, theta_th: 0.0037 }
 }
 
 /// Free decay: exact transition of the tilt mode plus a torque disturbance, y_cap with noise.
@@ -66,20 +59,11 @@ fn record(seed: u64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let wd = WN * (1.0 - ZETA * ZETA).sqrt();
     let e = (-s * TS).exp();
     let (sn, cs) = (wd * TS).sin_cos();
-    let F = Matrix2::new(
-        e * (cs + s * sn / wd),
-        e * sn / wd,
-        -WN * WN * e * sn / wd,
-        e * (cs - s * sn / wd),
-    );
+    let F = Matrix2::new(e * (cs + s * sn / wd), e * sn / wd, -WN * WN * e * sn / wd, e * (cs - s * sn / wd));
     let mut rng = Rng::new(seed);
     let p = profile();
     let mut x = Vector2::new(0.15, 0.0);
-    let (mut th, mut om, mut y) = (
-        Vec::with_capacity(N),
-        Vec::with_capacity(N),
-        Vec::with_capacity(N),
-    );
+    let (mut th, mut om, mut y) = (Vec::with_capacity(N), Vec::with_capacity(N), Vec::with_capacity(N));
     for _ in 0..N {
         th.push(x[0]);
         om.push(x[1]);
@@ -98,25 +82,14 @@ fn design(w: usize, sigma: f64) -> DogDesign {
 }
 
 fn model() -> ThresholdModel {
-    let p = ScannerProcessParams {
-        omega_n: WN,
-        zeta: ZETA,
-        J: 1e-12,
-        cdr0: 30e-12,
-        theta0_dr: 0.2,
-    };
-    let process =
-        ProcessModel::new(p, TS, 0.0, Q_OMEGA, Discretisation::ForwardEuler).expect("process");
-    let sensor = CombSensorModel::new(profile(), R_S, V_BIAS, SIGMA_N * SIGMA_N, R_THETA_TH)
-        .expect("sensor");
+    let p = ScannerProcessParams { omega_n: WN, zeta: ZETA, J: 1e-12, cdr0: 30e-12, theta0_dr: 0.2 };
+    let process = ProcessModel::new(p, TS, 0.0, Q_OMEGA, Discretisation::ForwardEuler).expect("process");
+    let sensor = CombSensorModel::new(profile(), R_S, V_BIAS, SIGMA_N * SIGMA_N, R_THETA_TH).expect("sensor");
     ThresholdModel::new(process, sensor, CrossingFusion::AtSample)
 }
 
 fn init(th: &[f64], om: &[f64]) -> Estimate {
-    Estimate::new(
-        Vector2::new(th[0], om[0]),
-        Matrix2::new(1e-6, 0.0, 0.0, 1.0),
-    )
+    Estimate::new(Vector2::new(th[0], om[0]), Matrix2::new(1e-6, 0.0, 0.0, 1.0))
 }
 
 /// Best of `ROUNDS` of `f` (which processes `per_round` items), in ns per item; asserts that
@@ -143,14 +116,7 @@ fn main() {
     // --- detector, streaming vs direct ------------------------------------------------------
     // σ = 15 as asked (w = 80 fits only 2 boxes, so it is cheaper), and σ = 5 (4 boxes at every
     // width: the same work per sample, only the window changes)
-    for (w, sigma) in [
-        (80usize, 15.0),
-        (400, 15.0),
-        (4000, 15.0),
-        (80, 5.0),
-        (400, 5.0),
-        (4000, 5.0),
-    ] {
+    for (w, sigma) in [(80usize, 15.0), (400, 15.0), (4000, 15.0), (80, 5.0), (400, 5.0), (4000, 5.0)] {
         let d = design(w, sigma);
         let mut s = StreamingDog::new(d);
         let mut count = 0u64;
@@ -223,17 +189,8 @@ fn main() {
     // --- data for the filterpy comparison ------------------------------------------------------
     if let Ok(dir) = std::env::var("THRESHOLD_BENCH_OUT") {
         let p = *m.process.params();
-        let mut pf =
-            std::fs::File::create(format!("{dir}/threshold_params.txt")).expect("params file");
-        let CapacitanceProfile::Gaussian {
-            c0,
-            theta0,
-            cb,
-            theta_th,
-        } = profile()
-        else {
-            unreachable!()
-        };
+        let mut pf = std::fs::File::create(format!("{dir}/threshold_params.txt")).expect("params file");
+        let CapacitanceProfile::Gaussian { c0, theta0, cb, theta_th } = profile() else { unreachable!() };
         writeln!(
             pf,
             "Ts={TS:e}\nomega_n={:e}\nzeta={:e}\nJ={:e}\ncdr0={:e}\ntheta0_dr={:e}\nQ_theta={:e}\nQ_omega={:e}\nC0={c0:e}\ntheta0={theta0:e}\nCb={cb:e}\ntheta_th={theta_th:e}\nR_s={R_S:e}\nV_bias={V_BIAS:e}\nR_cap={:e}\ntheta_init={:e}\nomega_init={:e}\nP_theta_init={:e}\nP_omega_init={:e}\nscheme=ForwardEuler",
@@ -241,14 +198,9 @@ fn main() {
             x0.x[0], x0.x[1], x0.P[(0, 0)], x0.P[(1, 1)]
         )
         .expect("write params");
-        let mut df = std::io::BufWriter::new(
-            std::fs::File::create(format!("{dir}/threshold_data.csv")).expect("data file"),
-        );
-        writeln!(
-            df,
-            "v_drive,y_cap,theta,omega,ekf_theta,ekf_omega,ekf_P00,ekf_P01,ekf_P11"
-        )
-        .expect("write");
+        let mut df =
+            std::io::BufWriter::new(std::fs::File::create(format!("{dir}/threshold_data.csv")).expect("data file"));
+        writeln!(df, "v_drive,y_cap,theta,omega,ekf_theta,ekf_omega,ekf_P00,ekf_P01,ekf_P11").expect("write");
         let mut e = x0;
         for k in 0..N {
             let (post, next, _) = m.step(&e, 0.0, y[k], None).expect("step");

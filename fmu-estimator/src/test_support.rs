@@ -19,8 +19,8 @@ static A: alloc_count::Counting = alloc_count::Counting;
 pub mod synthetic {
     //! Synthetic case-B records: the comb profile of the tests, y_cap of a given motion, sinusoidal
     //! and free-decay motions at 500 kHz, the true threshold crossings.
-    use mems_core::noise::Rng;
     use crate::sensing::comb::comb_readout;
+    use mems_core::noise::Rng;
     use mems_core::profile::CapacitanceProfile;
 
     pub const FS: f64 = 500e3;
@@ -33,12 +33,7 @@ pub mod synthetic {
     /// Gaussian comb profile of the tests: C0 = 10 pF, θ0 = 0.1 rad, Cb = 5 pF, θ_th = 3.7 mrad
     /// (|y_cap| ≈ 4.5 V ≈ 100·σ_n at 0.15 rad and 625 Hz).
     pub fn profile() -> CapacitanceProfile {
-        CapacitanceProfile::Gaussian {
-            c0: 10e-12,
-            theta0: 0.1,
-            cb: 5e-12,
-            theta_th: THETA_TH,
-        }
+        CapacitanceProfile::Gaussian { c0: 10e-12, theta0: 0.1, cb: 5e-12, theta_th: THETA_TH }
     }
 
     /// y_cap of the truth (θ, ω) through `profile`, plus white noise σ_n.
@@ -49,11 +44,8 @@ pub mod synthetic {
         sigma_n: f64,
         rng: &mut Rng,
     ) -> (Vec<f64>, Vec<f64>) {
-        let clean: Vec<f64> = theta
-            .iter()
-            .zip(omega)
-            .map(|(&t, &w)| comb_readout(p.eval(t).1, w, R_S, V_BIAS))
-            .collect();
+        let clean: Vec<f64> =
+            theta.iter().zip(omega).map(|(&t, &w)| comb_readout(p.eval(t).1, w, R_S, V_BIAS)).collect();
         let noisy = clean.iter().map(|&c| c + rng.gaussian(sigma_n)).collect();
         (clean, noisy)
     }
@@ -61,12 +53,8 @@ pub mod synthetic {
     /// θ = A·sin(2π·f·t + φ) and ω at t = k·Ts.
     pub fn sinusoid(n: usize, amp: f64, f: f64, phase: f64) -> (Vec<f64>, Vec<f64>) {
         let w = 2.0 * std::f64::consts::PI * f;
-        let th = (0..n)
-            .map(|k| amp * (w * k as f64 * TS + phase).sin())
-            .collect();
-        let om = (0..n)
-            .map(|k| amp * w * (w * k as f64 * TS + phase).cos())
-            .collect();
+        let th = (0..n).map(|k| amp * (w * k as f64 * TS + phase).sin()).collect();
+        let om = (0..n).map(|k| amp * w * (w * k as f64 * TS + phase).cos()).collect();
         (th, om)
     }
 
@@ -97,7 +85,6 @@ pub mod synthetic {
         out
     }
 }
-
 
 mod tests {
     use super::alloc_count::allocations;

@@ -25,7 +25,8 @@ pub struct Contents {
 
 fn copy_dir(src: &Path, dst: &Path) -> Result<(), String> {
     std::fs::create_dir_all(dst).map_err(|e| format!("{}: {e}", dst.display()))?;
-    let mut entries: Vec<_> = std::fs::read_dir(src).map_err(|e| format!("{}: {e}", src.display()))?.filter_map(Result::ok).collect();
+    let mut entries: Vec<_> =
+        std::fs::read_dir(src).map_err(|e| format!("{}: {e}", src.display()))?.filter_map(Result::ok).collect();
     entries.sort_by_key(|e| e.file_name());
     for e in entries {
         let p = e.path();
@@ -45,9 +46,11 @@ pub fn stage(entry: &Entry, out: &Path, contents: &Contents) -> Result<PathBuf, 
     std::fs::create_dir_all(root.join("resources")).map_err(|e| format!("{}: {e}", root.display()))?;
     std::fs::write(root.join("modelDescription.xml"), (entry.model_description)()).map_err(|e| e.to_string())?;
     std::fs::create_dir_all(root.join("documentation")).map_err(|e| format!("{}: {e}", root.display()))?;
-    std::fs::write(root.join("documentation").join("description.md"), entry.documentation).map_err(|e| e.to_string())?;
+    std::fs::write(root.join("documentation").join("description.md"), entry.documentation)
+        .map_err(|e| e.to_string())?;
     let so = bin.join(format!("{}.so", entry.id));
-    std::fs::copy(&contents.library, &so).map_err(|e| format!("{} -> {}: {e}", contents.library.display(), so.display()))?;
+    std::fs::copy(&contents.library, &so)
+        .map_err(|e| format!("{} -> {}: {e}", contents.library.display(), so.display()))?;
     for lib in &contents.bundled {
         let real = std::fs::canonicalize(lib).map_err(|e| format!("{}: {e}", lib.display()))?;
         let name = real.file_name().ok_or_else(|| format!("{}: no file name", real.display()))?;

@@ -48,10 +48,20 @@ pub fn all() -> impl Iterator<Item = (&'static Registry, &'static Entry)> {
 
 /// What the FMU folder of `entry` holds: the registry's shared object from `libdir`, libmujoco
 /// if it bundles it, its device folders from `mjcf`.
-pub fn contents(reg: &Registry, entry: &Entry, libdir: &Path, mjcf: &Path, libmujoco: Option<&Path>) -> Result<Contents, String> {
+pub fn contents(
+    reg: &Registry,
+    entry: &Entry,
+    libdir: &Path,
+    mjcf: &Path,
+    libmujoco: Option<&Path>,
+) -> Result<Contents, String> {
     let mut c = Contents { library: libdir.join(reg.library), ..Contents::default() };
     if reg.bundles_mujoco {
-        c.bundled.push(libmujoco.ok_or_else(|| format!("{}: --libmujoco is needed (it carries libmujoco)", entry.id))?.to_path_buf());
+        c.bundled.push(
+            libmujoco
+                .ok_or_else(|| format!("{}: --libmujoco is needed (it carries libmujoco)", entry.id))?
+                .to_path_buf(),
+        );
     }
     for d in (reg.devices)(entry.id) {
         c.resources.push((mjcf.join(d), (*d).to_owned()));

@@ -40,7 +40,10 @@ fn stage(args: &[&str]) -> Result<(), String> {
     let libdir = libdir.ok_or("stage needs --libdir (the folder of the built shared objects, target/release)")?;
     if let Some(o) = &only {
         if !REGISTRIES.iter().any(|r| r.crate_name == o) {
-            return Err(format!("--only {o}: no such registry (they are {:?})", REGISTRIES.iter().map(|r| r.crate_name).collect::<Vec<_>>()));
+            return Err(format!(
+                "--only {o}: no such registry (they are {:?})",
+                REGISTRIES.iter().map(|r| r.crate_name).collect::<Vec<_>>()
+            ));
         }
     }
     for (reg, e) in all().filter(|(r, _)| only.as_deref().is_none_or(|o| o == r.crate_name)) {

@@ -154,7 +154,9 @@ impl CapacitanceProfile {
                     ));
                 }
                 if r_s * v_bias == 0.0 {
-                    return Err(format!("logistic comb profile needs R_s·V_bias ≠ 0, got R_s = {r_s}, V_bias = {v_bias}"));
+                    return Err(format!(
+                        "logistic comb profile needs R_s·V_bias ≠ 0, got R_s = {r_s}, V_bias = {v_bias}"
+                    ));
                 }
                 Ok(())
             }

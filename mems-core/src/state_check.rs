@@ -58,7 +58,9 @@ pub fn ensure(ok: bool, msg: impl FnOnce() -> String) -> Result<(), String> {
 /// as a difference of absolute times carries their rounding).
 pub fn same_time(what: &str, t: f64, now: f64, scale: f64) -> Result<(), String> {
     let tol = 1e-8 * now.abs().max(scale.abs()) + 1e-12;
-    ensure(t.is_finite() && (t - now).abs() <= tol, || format!("{what} = {t:?} s does not match the instance time {now:?} s"))
+    ensure(t.is_finite() && (t - now).abs() <= tol, || {
+        format!("{what} = {t:?} s does not match the instance time {now:?} s")
+    })
 }
 
 #[cfg(test)]

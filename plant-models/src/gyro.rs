@@ -44,7 +44,8 @@ impl GyroParams {
         }
         if self.noise < 0.0 || self.full_scale < 0.0 || self.lsb < 0.0 {
             return Err(format!(
-                "gyro_noise = {}, gyro_full_scale = {}, gyro_lsb = {} must not be negative", self.noise, self.full_scale, self.lsb
+                "gyro_noise = {}, gyro_full_scale = {}, gyro_lsb = {} must not be negative",
+                self.noise, self.full_scale, self.lsb
             ));
         }
         Ok(())
@@ -124,7 +125,10 @@ impl Gyro {
         let period = 1.0 / self.p.rate;
         let tol = 1e-9 * t.abs().max(period);
         ensure(next_t > self.prev_t - tol && (self.next == 0 || next_t <= self.prev_t + period + tol), || {
-            format!("the gyro's next sample {} at {next_t:e} s is not the first after its last observation at {:e} s", self.next, self.prev_t)
+            format!(
+                "the gyro's next sample {} at {next_t:e} s is not the first after its last observation at {:e} s",
+                self.next, self.prev_t
+            )
         })?;
         ensure(self.samples <= self.next, || {
             format!("the gyro counts {} samples but its clock is at sample {}", self.samples, self.next)
@@ -170,8 +174,16 @@ mod tests {
 
     fn params() -> GyroParams {
         GyroParams {
-            rate: 8000.0, phase: 10e-6, sf: [1.0, 1.0, 1.0], sf_tc: -4.2414e-3, cross: [[0.0; 3]; 3],
-            bias: [0.0; 3], bias_tc: 0.0, noise: 0.0, full_scale: 0.0, lsb: 0.0,
+            rate: 8000.0,
+            phase: 10e-6,
+            sf: [1.0, 1.0, 1.0],
+            sf_tc: -4.2414e-3,
+            cross: [[0.0; 3]; 3],
+            bias: [0.0; 3],
+            bias_tc: 0.0,
+            noise: 0.0,
+            full_scale: 0.0,
+            lsb: 0.0,
         }
     }
 

@@ -93,8 +93,10 @@ pub fn install_handlers() {
         // "-unwind" ABI is what makes unwinding out of `on_error` defined. The two globals
         // are written once, before this process loads any model through this crate.
         unsafe {
-            mujoco_c::mju_user_error = std::mem::transmute::<unsafe extern "C-unwind" fn(*const c_char), Legacy>(on_error);
-            mujoco_c::mju_user_warning = std::mem::transmute::<unsafe extern "C-unwind" fn(*const c_char), Legacy>(on_warning);
+            mujoco_c::mju_user_error =
+                std::mem::transmute::<unsafe extern "C-unwind" fn(*const c_char), Legacy>(on_error);
+            mujoco_c::mju_user_warning =
+                std::mem::transmute::<unsafe extern "C-unwind" fn(*const c_char), Legacy>(on_warning);
         }
     });
 }
@@ -189,7 +191,11 @@ impl Clone for Sim {
 
 impl std::fmt::Debug for Sim {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Sim").field("device", &self.device).field("timestep", &self.timestep).field("time", &self.time()).finish()
+        f.debug_struct("Sim")
+            .field("device", &self.device)
+            .field("timestep", &self.timestep)
+            .field("time", &self.time())
+            .finish()
     }
 }
 
@@ -295,7 +301,12 @@ impl Sim {
 
     /// The state an FMU state holds (see [`Sim`]).
     pub fn save(&self) -> SimState {
-        SimState { device: self.device.to_string(), mjcf_hash: self.mjcf_hash, timestep: self.timestep, state: self.state() }
+        SimState {
+            device: self.device.to_string(),
+            mjcf_hash: self.mjcf_hash,
+            timestep: self.timestep,
+            state: self.state(),
+        }
     }
 
     /// Restores a saved state (untrusted bytes) into this simulation, which must have been
@@ -307,7 +318,10 @@ impl Sim {
     /// time is far off. Nothing is changed unless everything holds.
     pub fn restore(&mut self, s: &SimState, time: f64, scale: f64) -> Result<(), String> {
         if s.device != *self.device {
-            return Err(format!("the saved simulation is of device {:?}, this instance loaded {:?}", s.device, self.device));
+            return Err(format!(
+                "the saved simulation is of device {:?}, this instance loaded {:?}",
+                s.device, self.device
+            ));
         }
         if s.mjcf_hash != self.mjcf_hash {
             return Err(format!(
@@ -316,7 +330,10 @@ impl Sim {
             ));
         }
         if s.timestep.to_bits() != self.timestep.to_bits() {
-            return Err(format!("the saved simulation's timestep {:e} s is not this instance's {:e} s", s.timestep, self.timestep));
+            return Err(format!(
+                "the saved simulation's timestep {:e} s is not this instance's {:e} s",
+                s.timestep, self.timestep
+            ));
         }
         let need = self.data.model().state_size(STATE_INTEGRATION);
         if s.state.len() != need {
@@ -328,7 +345,9 @@ impl Sim {
         let t = s.state[0];
         let tol = 1e-6 * time.abs().max(scale.abs()).max(self.timestep);
         if (t - time).abs() > tol {
-            return Err(format!("the saved MuJoCo time {t:e} s does not match the instance's time since its start {time:e} s"));
+            return Err(format!(
+                "the saved MuJoCo time {t:e} s does not match the instance's time since its start {time:e} s"
+            ));
         }
         let backup = self.state();
         if let Err(e) = self.set_state(&s.state) {
@@ -388,7 +407,9 @@ impl Sim {
 
     /// The values of `<custom><numeric name=...>`.
     pub fn numeric(&self, name: &str) -> Result<Vec<f64>, String> {
-        let i = self.id(mjtObj::mjOBJ_NUMERIC, name).ok_or_else(|| format!("the MJCF has no <custom><numeric name={name:?}>"))?;
+        let i = self
+            .id(mjtObj::mjOBJ_NUMERIC, name)
+            .ok_or_else(|| format!("the MJCF has no <custom><numeric name={name:?}>"))?;
         // SAFETY: i < nnumeric; adr/size index numeric_data.
         unsafe {
             let m = self.model();

@@ -19,7 +19,9 @@ pub fn from_mjcf(name: &str, cb: f64, c: &[f64], width: &[f64], center: Option<&
     for i in 0..c.len() {
         let t = GaussianTerm { amplitude: c[i], center: center.map_or(0.0, |x| x[i]), width: width[i] };
         if t.validate().is_err() {
-            return Err(format!("capacitance profile {name}: term {i} ({t:?}) needs a positive width and finite values"));
+            return Err(format!(
+                "capacitance profile {name}: term {i} ({t:?}) needs a positive width and finite values"
+            ));
         }
         terms.push(t);
     }
@@ -39,7 +41,11 @@ mod tests {
         for &th in &[-0.3, -0.05, 0.0, 0.0037, 0.02, 0.1] {
             let h = 1e-6;
             let num = (p.capacitance(th + h) - p.capacitance(th - h)) / (2.0 * h);
-            assert!((p.slope(th) - num).abs() <= 1e-7 * p.slope(th).abs().max(1e-12), "theta {th}: {} vs {num}", p.slope(th));
+            assert!(
+                (p.slope(th) - num).abs() <= 1e-7 * p.slope(th).abs().max(1e-12),
+                "theta {th}: {} vs {num}",
+                p.slope(th)
+            );
         }
         // −½C''(0) for a centred Gaussian is C/w²
         let g = from_mjcf("g", 0.0, &[2e-12], &[0.1], None).expect("valid");

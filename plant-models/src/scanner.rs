@@ -37,14 +37,22 @@ pub struct ScannerDevice {
 impl ScannerDevice {
     fn profile(sim: &Sim, p: &str) -> Result<GaussianSum, String> {
         let center = sim.numeric(&format!("{p}_center")).ok();
-        profile::from_mjcf(p, sim.scalar(&format!("{p}_Cb"))?, &sim.numeric(&format!("{p}_C"))?,
-                           &sim.numeric(&format!("{p}_width"))?, center.as_deref())
+        profile::from_mjcf(
+            p,
+            sim.scalar(&format!("{p}_Cb"))?,
+            &sim.numeric(&format!("{p}_C"))?,
+            &sim.numeric(&format!("{p}_width"))?,
+            center.as_deref(),
+        )
     }
 
     fn read(sim: &mut Sim) -> Result<Self, String> {
         let (qadr, dadr) = sim.joint("tilt")?;
         if sim.model().nv != 1 {
-            return Err(format!("a scanner MJCF has one degree of freedom (the hinge \"tilt\"), this one has {}", sim.model().nv));
+            return Err(format!(
+                "a scanner MJCF has one degree of freedom (the hinge \"tilt\"), this one has {}",
+                sim.model().nv
+            ));
         }
         let drive = Self::profile(sim, "drive")?;
         let sense = if sim.numeric("sense_C").is_ok() { Some(Self::profile(sim, "sense")?) } else { None };
@@ -106,8 +114,13 @@ impl Scanner {
         let dev = ScannerDevice::read(&mut sim)?;
         let (wn, _) = dev.modal();
         check_resolution(sim.timestep(), wn, "the torsion mode")?;
-        for (name, x) in [("theta_start", cfg.theta_start), ("omega_start", cfg.omega_start), ("V_bias", cfg.v_bias),
-                          ("V_carrier", cfg.v_carrier), ("T_noise", cfg.t_noise)] {
+        for (name, x) in [
+            ("theta_start", cfg.theta_start),
+            ("omega_start", cfg.omega_start),
+            ("V_bias", cfg.v_bias),
+            ("V_carrier", cfg.v_carrier),
+            ("T_noise", cfg.t_noise),
+        ] {
             if !x.is_finite() {
                 return Err(format!("{name} = {x} is not finite"));
             }
@@ -224,7 +237,9 @@ pub fn check_resolution(dt: f64, w: f64, what: &str) -> Result<(), String> {
     if w * dt > 0.05 {
         return Err(format!(
             "timestep {dt:e} s does not resolve {what} ({:.1} Hz): omega*timestep = {:.3} > 0.05; use at most {:e} s",
-            w / (2.0 * std::f64::consts::PI), w * dt, 0.05 / w
+            w / (2.0 * std::f64::consts::PI),
+            w * dt,
+            0.05 / w
         ));
     }
     if (w * dt).is_nan() || w * dt < 1e-5 {

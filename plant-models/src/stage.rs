@@ -64,15 +64,25 @@ impl StageDevice {
         let inertia = dadr.map(|d| diag[d]);
         let gyro_adr = sim.sensor("imu_gyro", 3)?;
         let dev = StageDevice {
-            qadr, dadr, gyro_adr, inertia, stiffness, damping, extra_stiffness: [0.0; 6],
+            qadr,
+            dadr,
+            gyro_adr,
+            inertia,
+            stiffness,
+            damping,
+            extra_stiffness: [0.0; 6],
             gain: sim.scalar("pzt_gain")?,
             arm: sim.scalar("pzt_arm")?,
             misalignment: sim.scalar("pzt_misalignment")?,
             mismatch: sim.scalar("pzt_gain_mismatch")?,
             residual: sim.scalar("compensation_residual")?,
         };
-        if !(dev.gain.is_finite() && dev.arm > 0.0 && dev.misalignment.is_finite() && dev.mismatch.is_finite()
-             && (0.0..=1.0).contains(&dev.residual)) {
+        if !(dev.gain.is_finite()
+            && dev.arm > 0.0
+            && dev.misalignment.is_finite()
+            && dev.mismatch.is_finite()
+            && (0.0..=1.0).contains(&dev.residual))
+        {
             return Err(format!("stage drive constants out of range: {dev:?}"));
         }
         Ok(dev)

@@ -5,15 +5,40 @@ use plant_models::fmus::REGISTRY;
 #[test]
 fn the_catalogue_names_of_spec_3_7_and_3_8_are_there_with_their_causality() {
     let want: [(&str, &[(&str, &str)]); 2] = [
-        ("PiezoStagePlant", &[
-            ("u_tilt_x", "input"), ("u_tilt_y", "input"), ("u_z", "input"), ("temperature", "input"), ("timestep", "parameter"),
-            ("seed", "parameter"), ("theta_x", "output"), ("theta_y", "output"), ("omega_x", "output"), ("omega_y", "output"),
-            ("z", "output"), ("v_z", "output"), ("gyro_x", "output"), ("gyro_y", "output"), ("gyro_z", "output"),
-        ]),
-        ("MicroScannerPlant", &[
-            ("v_drive", "input"), ("model", "parameter"), ("theta_start", "parameter"), ("omega_start", "parameter"),
-            ("timestep", "parameter"), ("theta", "output"), ("omega", "output"), ("torque", "output"), ("C_drive", "output"),
-        ]),
+        (
+            "PiezoStagePlant",
+            &[
+                ("u_tilt_x", "input"),
+                ("u_tilt_y", "input"),
+                ("u_z", "input"),
+                ("temperature", "input"),
+                ("timestep", "parameter"),
+                ("seed", "parameter"),
+                ("theta_x", "output"),
+                ("theta_y", "output"),
+                ("omega_x", "output"),
+                ("omega_y", "output"),
+                ("z", "output"),
+                ("v_z", "output"),
+                ("gyro_x", "output"),
+                ("gyro_y", "output"),
+                ("gyro_z", "output"),
+            ],
+        ),
+        (
+            "MicroScannerPlant",
+            &[
+                ("v_drive", "input"),
+                ("model", "parameter"),
+                ("theta_start", "parameter"),
+                ("omega_start", "parameter"),
+                ("timestep", "parameter"),
+                ("theta", "output"),
+                ("omega", "output"),
+                ("torque", "output"),
+                ("C_drive", "output"),
+            ],
+        ),
     ];
     for (id, names) in want {
         let e = REGISTRY.iter().find(|e| e.id == id).expect("registered");
@@ -26,4 +51,3 @@ fn the_catalogue_names_of_spec_3_7_and_3_8_are_there_with_their_causality() {
         }
     }
 }
-

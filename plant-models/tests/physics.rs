@@ -16,13 +16,29 @@ fn mjcf(device: &str) -> PathBuf {
 }
 
 fn cfg() -> ScannerConfig {
-    ScannerConfig { timestep: None, theta_start: 0.01, omega_start: 0.0, v_bias: 10.0, v_carrier: 0.0, t_noise: 300.0, seed: 7 }
+    ScannerConfig {
+        timestep: None,
+        theta_start: 0.01,
+        omega_start: 0.0,
+        v_bias: 10.0,
+        v_carrier: 0.0,
+        t_noise: 300.0,
+        seed: 7,
+    }
 }
 
 fn gyro() -> GyroParams {
     GyroParams {
-        rate: 7994.0, phase: 37e-6, sf: [1.0, 1.0, 1.0], sf_tc: -4.2414e-3, cross: [[0.0, 0.01, 0.0], [0.0; 3], [0.0; 3]],
-        bias: [0.01, 0.0, 0.0], bias_tc: 0.0, noise: 1e-3, full_scale: 0.0, lsb: 0.0,
+        rate: 7994.0,
+        phase: 37e-6,
+        sf: [1.0, 1.0, 1.0],
+        sf_tc: -4.2414e-3,
+        cross: [[0.0, 0.01, 0.0], [0.0; 3], [0.0; 3]],
+        bias: [0.01, 0.0, 0.0],
+        bias_tc: 0.0,
+        noise: 1e-3,
+        full_scale: 0.0,
+        lsb: 0.0,
     }
 }
 
@@ -160,7 +176,11 @@ fn a_saved_simulation_is_restored_only_into_the_device_it_came_from() {
     std::fs::create_dir_all(&dir).expect("temp dir");
     for f in ["scene.xml", "scanner_ch4.xml"] {
         let text = std::fs::read_to_string(mjcf("scanner_ch4").join(f)).expect("read MJCF");
-        std::fs::write(dir.join(f), if f == "scene.xml" { text } else { text.replacen("<mujoco", "<!-- edited -->\n<mujoco", 1) }).expect("write");
+        std::fs::write(
+            dir.join(f),
+            if f == "scene.xml" { text } else { text.replacen("<mujoco", "<!-- edited -->\n<mujoco", 1) },
+        )
+        .expect("write");
     }
     refused(Scanner::load(&dir, cfg()).expect("loads"), &saved, 1e-5, "hash");
     let _ = std::fs::remove_dir_all(&root);
@@ -204,7 +224,10 @@ fn a_saved_simulation_is_restored_only_into_the_device_it_came_from() {
 fn the_devices_have_the_specified_constants() {
     let s = Scanner::load(&mjcf("scanner_ch4"), cfg()).expect("loads");
     let (wn, z) = s.dev.modal();
-    assert!((wn / (2.0 * std::f64::consts::PI) / 624.6 - 1.0).abs() < 1e-9 && (z / 0.0066 - 1.0).abs() < 1e-9, "{wn} {z}");
+    assert!(
+        (wn / (2.0 * std::f64::consts::PI) / 624.6 - 1.0).abs() < 1e-9 && (z / 0.0066 - 1.0).abs() < 1e-9,
+        "{wn} {z}"
+    );
     // scanner_ch5: J and b of Table 5.2; the joint carries the mechanical stiffness behind Table
     // 5.2's k, which the dissertation identified under a 23.76 V DC bias on the same electrodes:
     // k_mech = k_identified − V_bias²·Σ Cᵢ/wᵢ² (README), with Σ Cᵢ/wᵢ² = −½C''(0) of the MJCF's profile
@@ -216,8 +239,12 @@ fn the_devices_have_the_specified_constants() {
     let k_mech = k_id - v_id * v_id * s.dev.drive.stiffness_per_v2();
     assert!((s.dev.stiffness / k_mech - 1.0).abs() < 1e-12, "stiffness {:e} vs k_mech {k_mech:e}", s.dev.stiffness);
     assert!((s.dev.stiffness / 1.0807586768e-4 - 1.0).abs() < 1e-12, "{:e}", s.dev.stiffness);
-    let st = Stage::load(&mjcf("piezo_stage"), StageConfig { timestep: None, compensation: true, stiffness_scale: 1.0, gyro: gyro(), seed: 1 }, 0.0)
-        .expect("loads");
+    let st = Stage::load(
+        &mjcf("piezo_stage"),
+        StageConfig { timestep: None, compensation: true, stiffness_scale: 1.0, gyro: gyro(), seed: 1 },
+        0.0,
+    )
+    .expect("loads");
     assert!((st.dev.b_c() / 3782.5 - 1.0).abs() < 1e-12, "b_c {}", st.dev.b_c());
     let f: Vec<f64> = st.dev.modes().iter().map(|m| m.0 / (2.0 * std::f64::consts::PI)).collect();
     for (got, want) in f.iter().zip([3000.0, 3000.0, 1002.0, 1716.0, 1714.5, 2500.0]) {
@@ -248,8 +275,12 @@ fn ringdown_frequency(scale: f64) -> f64 {
 
 #[test]
 fn the_stiffness_scale_moves_the_tilt_modes_by_its_square_root() {
-    let st = Stage::load(&mjcf("piezo_stage"), StageConfig { timestep: None, compensation: true, stiffness_scale: 1.02, gyro: gyro(), seed: 1 }, 0.0)
-        .expect("loads");
+    let st = Stage::load(
+        &mjcf("piezo_stage"),
+        StageConfig { timestep: None, compensation: true, stiffness_scale: 1.02, gyro: gyro(), seed: 1 },
+        0.0,
+    )
+    .expect("loads");
     let f4 = st.dev.modes()[4].0 / (2.0 * std::f64::consts::PI);
     assert!((f4 / (1714.5 * 1.02f64.sqrt()) - 1.0).abs() < 1e-9, "{f4}");
     // and the simulated device really rings at it (the extra spring is applied as a force)

@@ -55,7 +55,11 @@ impl<const N: usize> StateAndCovariance<N> {
             for j in 0..i {
                 let tol = 1e-9 * (self.P[(i, i)] + self.P[(j, j)]);
                 if (self.P[(i, j)] - self.P[(j, i)]).abs() > tol {
-                    return Err(format!("{what}: P is not symmetric (P[{i}][{j}] = {:e}, P[{j}][{i}] = {:e})", self.P[(i, j)], self.P[(j, i)]));
+                    return Err(format!(
+                        "{what}: P is not symmetric (P[{i}][{j}] = {:e}, P[{j}][{i}] = {:e})",
+                        self.P[(i, j)],
+                        self.P[(j, i)]
+                    ));
                 }
             }
         }

@@ -15,10 +15,10 @@
 use serde::{Deserialize, Serialize};
 use std::sync::OnceLock;
 
+use crate::sensing::amdm::{AmdmChain, AmdmParams, Nodes};
 use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
 use mems_core::noise::Rng;
-use crate::sensing::amdm::{AmdmChain, AmdmParams, Nodes};
 use mems_core::profile::{CapacitanceProfile, GaussianSum, GaussianTerm};
 
 /// The capacitance profile's parameters as the variables hold them (the math is
@@ -131,7 +131,16 @@ impl Model for AmdmCircuit {
             v_drive: 0.0,
             dv_drive: 0.0,
             p: AmdmParams::default(),
-            profile: ProfileParams { kind: 1, c0: 5.71e-12, theta0: 0.2, c1: 0.0, theta1: 0.03, cb: 9.79e-12, a_s: 0.0, b_s: 0.0 },
+            profile: ProfileParams {
+                kind: 1,
+                c0: 5.71e-12,
+                theta0: 0.2,
+                c1: 0.0,
+                theta1: 0.03,
+                cb: 9.79e-12,
+                a_s: 0.0,
+                b_s: 0.0,
+            },
             capacitance: None,
             noise_sigma: 0.0,
             seed: 1,
@@ -253,7 +262,13 @@ mod tests {
         later.clock.n += 1000;
         needle(forged(s.as_ref(), &later, |_| {}), "grid index");
         needle(forged(s.as_ref(), &core, |m| m.nodes.y += 1.0), "output nodes");
-        needle(forged(s.as_ref(), &core, |m| { m.noise_sigma = 0.0; m.noise = 1.0 }), "without noise");
+        needle(
+            forged(s.as_ref(), &core, |m| {
+                m.noise_sigma = 0.0;
+                m.noise = 1.0
+            }),
+            "without noise",
+        );
     }
 
     /// A time beyond the grid's exact range (a forged clock of 1.2e225 s once made the grid

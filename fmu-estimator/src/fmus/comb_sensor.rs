@@ -15,10 +15,10 @@
 use serde::{Deserialize, Serialize};
 use std::sync::OnceLock;
 
+use crate::sensing::comb::comb_readout;
 use fmu_export::vars::{int_param, real_input, real_output, real_param, Var};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
 use mems_core::noise::Rng;
-use crate::sensing::comb::comb_readout;
 use mems_core::profile::CapacitanceProfile;
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -69,20 +69,86 @@ fn vars() -> Vec<Var<CombSensor>> {
     vec![
         real_input("theta", 0.0, "rad", "mirror tilt angle", |m: &M| m.theta, |m, x| m.theta = x),
         real_input("omega", 0.0, "rad/s", "mirror angular velocity", |m: &M| m.omega, |m, x| m.omega = x),
-        real_input("v_drive", 0.0, "V", "comb drive voltage (informational; the feedthrough uses dv_drive)", |m: &M| m.v_drive, |m, x| m.v_drive = x),
-        real_input("dv_drive", 0.0, "V/s", "rate of the drive voltage, source of the feedthrough k_ft*dv_drive", |m: &M| m.dv_drive, |m, x| m.dv_drive = x),
-        int_param("profile", 1, Some(1), Some(2), "capacitance profile: 1 Gaussian, 2 logistic gain (Eq. 74-75)", |m: &M| m.profile, |m, x| m.profile = x),
-        real_param("C0", 1e-12, "F", "peak capacitance above Cb (Gaussian amplitude; logistic: C(theta_th) = C0 + Cb)", |m: &M| m.c0, |m, x| m.c0 = x),
-        real_param("theta0", 0.05, "rad", "Gaussian width", |m: &M| m.theta0, |m, x| m.theta0 = x).bounds(Some(1e-9), None),
+        real_input(
+            "v_drive",
+            0.0,
+            "V",
+            "comb drive voltage (informational; the feedthrough uses dv_drive)",
+            |m: &M| m.v_drive,
+            |m, x| m.v_drive = x,
+        ),
+        real_input(
+            "dv_drive",
+            0.0,
+            "V/s",
+            "rate of the drive voltage, source of the feedthrough k_ft*dv_drive",
+            |m: &M| m.dv_drive,
+            |m, x| m.dv_drive = x,
+        ),
+        int_param(
+            "profile",
+            1,
+            Some(1),
+            Some(2),
+            "capacitance profile: 1 Gaussian, 2 logistic gain (Eq. 74-75)",
+            |m: &M| m.profile,
+            |m, x| m.profile = x,
+        ),
+        real_param(
+            "C0",
+            1e-12,
+            "F",
+            "peak capacitance above Cb (Gaussian amplitude; logistic: C(theta_th) = C0 + Cb)",
+            |m: &M| m.c0,
+            |m, x| m.c0 = x,
+        ),
+        real_param("theta0", 0.05, "rad", "Gaussian width", |m: &M| m.theta0, |m, x| m.theta0 = x)
+            .bounds(Some(1e-9), None),
         real_param("Cb", 5e-12, "F", "capacitance bias", |m: &M| m.cb, |m, x| m.cb = x),
-        real_param("theta_th", 0.0037, "rad", "threshold angle: maximum of C_s (0.0037 rad identified, section 4.4.2)", |m: &M| m.theta_th, |m, x| m.theta_th = x),
-        real_param("N_g", 3.4e-3, "V.s/rad", "logistic gain normalisation (gain saturates at +-N_g/2)", |m: &M| m.n_g, |m, x| m.n_g = x),
-        real_param("N_theta", 200.0, "1/rad", "logistic angle normalisation (slope at theta_th: N_g*N_theta/4)", |m: &M| m.n_theta, |m, x| m.n_theta = x),
-        real_param("R_s", 10e6, "Ohm", "transimpedance feedback resistance (Table 4.2)", |m: &M| m.r_s, |m, x| m.r_s = x).bounds(Some(0.0), None),
+        real_param(
+            "theta_th",
+            0.0037,
+            "rad",
+            "threshold angle: maximum of C_s (0.0037 rad identified, section 4.4.2)",
+            |m: &M| m.theta_th,
+            |m, x| m.theta_th = x,
+        ),
+        real_param(
+            "N_g",
+            3.4e-3,
+            "V.s/rad",
+            "logistic gain normalisation (gain saturates at +-N_g/2)",
+            |m: &M| m.n_g,
+            |m, x| m.n_g = x,
+        ),
+        real_param(
+            "N_theta",
+            200.0,
+            "1/rad",
+            "logistic angle normalisation (slope at theta_th: N_g*N_theta/4)",
+            |m: &M| m.n_theta,
+            |m, x| m.n_theta = x,
+        ),
+        real_param(
+            "R_s",
+            10e6,
+            "Ohm",
+            "transimpedance feedback resistance (Table 4.2)",
+            |m: &M| m.r_s,
+            |m, x| m.r_s = x,
+        )
+        .bounds(Some(0.0), None),
         real_param("V_bias", 10.0, "V", "sensing bias (Table 4.2)", |m: &M| m.v_bias, |m, x| m.v_bias = x),
         real_param("k_ft", 0.0, "s", "drive feedthrough gain: y_ft = k_ft*dv_drive", |m: &M| m.k_ft, |m, x| m.k_ft = x),
-        real_param("noise_sigma", 0.0435, "V", "standard deviation of the white output noise (Table 4.2)", |m: &M| m.noise_sigma, |m, x| m.noise_sigma = x)
-            .bounds(Some(0.0), None),
+        real_param(
+            "noise_sigma",
+            0.0435,
+            "V",
+            "standard deviation of the white output noise (Table 4.2)",
+            |m: &M| m.noise_sigma,
+            |m, x| m.noise_sigma = x,
+        )
+        .bounds(Some(0.0), None),
         int_param("seed", 1, Some(0), None, "seed of the noise generator", |m: &M| m.seed, |m, x| m.seed = x),
         real_output("y_cap", "V", "sensing voltage", |m: &M| m.y_cap),
         real_output("C_s", "F", "sensing capacitance", |m: &M| m.c_s),

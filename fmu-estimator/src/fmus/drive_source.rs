@@ -184,7 +184,8 @@ impl Model for DriveSource {
 
     fn initialize(&mut self) -> Result<(), String> {
         // bounds are checked on set; the schedule is parsed here (never in a step)
-        self.knots = if self.waveform == 2 { parse_schedule(&self.schedule)? } else { vec![(0.0, self.frequency, 0.0)] };
+        self.knots =
+            if self.waveform == 2 { parse_schedule(&self.schedule)? } else { vec![(0.0, self.frequency, 0.0)] };
         self.anchor = 0.0;
         self.h = 0.0;
         self.n = 0;
@@ -221,13 +222,26 @@ impl Model for DriveSource {
         ensure(self.anchor >= 0.0 && self.h >= 0.0 && self.n <= 1 << 53 && (self.n == 0 || self.h > 0.0), || {
             format!("the source clock (anchor {:e} s, {} steps of {:e} s) is impossible", self.anchor, self.n, self.h)
         })?;
-        same_time("the source time", self.now(), info.time - info.start, info.time.abs().max(info.start.abs()).max(self.h))?;
+        same_time(
+            "the source time",
+            self.now(),
+            info.time - info.start,
+            info.time.abs().max(info.start.abs()).max(self.h),
+        )?;
         finite("the held noise sample", self.noise)?;
-        ensure(self.noise_sigma > 0.0 || self.noise == 0.0, || format!("the held noise sample is {:e} V without noise", self.noise))?;
+        ensure(self.noise_sigma > 0.0 || self.noise == 0.0, || {
+            format!("the held noise sample is {:e} V without noise", self.noise)
+        })?;
         let mut check = self.clone();
         check.calculate()?;
         ensure([check.u, check.du, check.f].map(f64::to_bits) == [self.u, self.du, self.f].map(f64::to_bits), || {
-            format!("the outputs (u {:e}, du {:e}, f {:e}) are not the waveform at its time {:e} s", self.u, self.du, self.f, self.now())
+            format!(
+                "the outputs (u {:e}, du {:e}, f {:e}) are not the waveform at its time {:e} s",
+                self.u,
+                self.du,
+                self.f,
+                self.now()
+            )
         })
     }
 }
@@ -272,13 +286,16 @@ mod tests {
     fn a_schedule_of_many_knots_is_looked_up_in_log_time() {
         let mut m = source();
         m.waveform = 2;
-        m.schedule = (0..100_000).map(|i| format!("{}:{}", i as f64 * 1e-3, 1000 + i % 7)).collect::<Vec<_>>().join(",");
+        m.schedule =
+            (0..100_000).map(|i| format!("{}:{}", i as f64 * 1e-3, 1000 + i % 7)).collect::<Vec<_>>().join(",");
         m.initialize().expect("init");
         // the binary search finds the segment the linear scan found
         for t in [0.0, 0.0005, 1.2345, 99.9985, 150.0] {
             let j = m.knots.iter().position(|k| k.0 > t).unwrap_or(m.knots.len());
             let (f, _) = m.schedule_at(t);
-            let want = if j == m.knots.len() { m.knots[j - 1].1 } else {
+            let want = if j == m.knots.len() {
+                m.knots[j - 1].1
+            } else {
                 let (a, b) = (m.knots[j - 1], m.knots[j]);
                 a.1 + (b.1 - a.1) / (b.0 - a.0) * (t - a.0)
             };

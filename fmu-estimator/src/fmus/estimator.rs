@@ -23,12 +23,40 @@ pub trait EstimatorFmu: 'static {
 /// `theta_init`, `omega_init`, `P_theta_init`, `P_omega_init`, with start values `d`.
 pub fn initial_state_rows<M: EstimatorFmu>(d: InitialState) -> [Var<M>; 4] {
     [
-        real_param("theta_init", d.theta, "rad", "a-priori angle at the start time", |m: &M| m.initial().theta, |m, x| m.initial_mut().theta = x),
-        real_param("omega_init", d.omega, "rad/s", "a-priori angular velocity at the start time", |m: &M| m.initial().omega, |m, x| m.initial_mut().omega = x),
-        real_param("P_theta_init", d.P_theta, "rad2", "a-priori variance of the angle at the start time", |m: &M| m.initial().P_theta, |m, x| m.initial_mut().P_theta = x)
-            .bounds(Some(0.0), None),
-        real_param("P_omega_init", d.P_omega, "rad2/s2", "a-priori variance of the angular velocity at the start time", |m: &M| m.initial().P_omega, |m, x| m.initial_mut().P_omega = x)
-            .bounds(Some(0.0), None),
+        real_param(
+            "theta_init",
+            d.theta,
+            "rad",
+            "a-priori angle at the start time",
+            |m: &M| m.initial().theta,
+            |m, x| m.initial_mut().theta = x,
+        ),
+        real_param(
+            "omega_init",
+            d.omega,
+            "rad/s",
+            "a-priori angular velocity at the start time",
+            |m: &M| m.initial().omega,
+            |m, x| m.initial_mut().omega = x,
+        ),
+        real_param(
+            "P_theta_init",
+            d.P_theta,
+            "rad2",
+            "a-priori variance of the angle at the start time",
+            |m: &M| m.initial().P_theta,
+            |m, x| m.initial_mut().P_theta = x,
+        )
+        .bounds(Some(0.0), None),
+        real_param(
+            "P_omega_init",
+            d.P_omega,
+            "rad2/s2",
+            "a-priori variance of the angular velocity at the start time",
+            |m: &M| m.initial().P_omega,
+            |m, x| m.initial_mut().P_omega = x,
+        )
+        .bounds(Some(0.0), None),
     ]
 }
 

@@ -14,10 +14,10 @@
 use serde::{Deserialize, Serialize};
 use std::sync::OnceLock;
 
+use crate::sensing::parallel_plate::{capacitance_dual, capacitance_single, Channel, Geometry, Limits};
 use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
 use mems_core::noise::Rng;
-use crate::sensing::parallel_plate::{capacitance_dual, capacitance_single, Channel, Geometry, Limits};
 
 /// Temperature at which `D_n` is the gap (the dissertation's room-temperature experiment).
 pub const T_REF_DEGC: f64 = 22.9;
@@ -67,7 +67,8 @@ impl ParallelPlateSensor {
                 self.temperature
             ));
         }
-        let reach = self.geometry.W / 2.0 * self.theta_y.tan().abs() + self.geometry.S_A / 2.0 * self.theta_x.tan().abs();
+        let reach =
+            self.geometry.W / 2.0 * self.theta_y.tan().abs() + self.geometry.S_A / 2.0 * self.theta_x.tan().abs();
         if !(reach < d && self.theta_x.abs() < 1.0 && self.theta_y.abs() < 1.0) {
             return Err(format!(
                 "theta_x = {:e} rad, theta_y = {:e} rad close the gap ({d:e} m) at the electrode edge",
@@ -172,7 +173,8 @@ impl Model for ParallelPlateSensor {
         let inner = g.S_A + g.D_W + g.S_B;
         if 2.0 * inner > g.W {
             return Err(format!(
-                "geometry does not fit: S_A + D_W + S_B = {inner:e} m on each side exceeds W/2 = {:e} m", g.W / 2.0
+                "geometry does not fit: S_A + D_W + S_B = {inner:e} m on each side exceeds W/2 = {:e} m",
+                g.W / 2.0
             ));
         }
         self.limits = Channel::ALL.map(|ch| g.limits(ch));

@@ -54,9 +54,11 @@
 use serde::{Deserialize, Serialize};
 use std::sync::OnceLock;
 
-use crate::estimation::period_metrics::{Period, PeriodMetrics, PeriodMetricsConfig};
 use super::estimator::{estimate_rows, initial_state_rows, run_samples, EstimatorFmu, InitialState, SampledCore};
-use crate::estimation::scanner::{same_bits, same_encoding, Estimate, Euler, FilterKind, ScannerFilter as Core, ScannerFilterParams};
+use crate::estimation::period_metrics::{Period, PeriodMetrics, PeriodMetricsConfig};
+use crate::estimation::scanner::{
+    same_bits, same_encoding, Estimate, Euler, FilterKind, ScannerFilter as Core, ScannerFilterParams,
+};
 use fmu_export::vars::{bool_param, int_output, int_param, real_input, real_output, real_param, Var};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
 use mems_core::state_check::{ensure, same_time};
@@ -189,9 +191,13 @@ fn vars() -> Vec<Var<M>> {
             .bounds(Some(0.0), None),
     ];
     v.extend(initial_state_rows(d.initial));
-    v.extend([
-        bool_param("score_reference", false, "run the period metrics on theta_ref too (ref_* outputs)", |m: &M| m.score_reference, |m, x| m.score_reference = x),
-    ]);
+    v.extend([bool_param(
+        "score_reference",
+        false,
+        "run the period metrics on theta_ref too (ref_* outputs)",
+        |m: &M| m.score_reference,
+        |m, x| m.score_reference = x,
+    )]);
     v.extend(estimate_rows("estimated angle at t + h (delayed posterior predicted over the delay)"));
     v.extend([
         real_output("amplitude_deg", "deg", "half peak-to-peak angle of the last complete motion period (0 before the first)", |m: &M| m.est_periods.amplitude_deg),
@@ -223,7 +229,6 @@ impl ScannerEstimator {
         self.ref_periods = PeriodOut::default();
         self.n = 0;
     }
-
 }
 
 impl Model for ScannerEstimator {
@@ -305,7 +310,9 @@ impl Model for ScannerEstimator {
         // the sample clock and the instance time
         let (n, Ts, t0) = (self.n, self.p.Ts, self.t_start);
         ensure(n == core.samples(), || format!("n = {n} samples, but the estimator consumed {}", core.samples()))?;
-        ensure(t0.to_bits() == core.t_start().to_bits(), || format!("t_start = {t0:?} s, but the estimator's is {:?} s", core.t_start()))?;
+        ensure(t0.to_bits() == core.t_start().to_bits(), || {
+            format!("t_start = {t0:?} s, but the estimator's is {:?} s", core.t_start())
+        })?;
         if n == 0 {
             same_time("the instance time before the first sample", info.time, info.start, Ts)?;
             if t0.to_bits() != fresh.t_start.to_bits() {
@@ -313,7 +320,8 @@ impl Model for ScannerEstimator {
             }
         } else {
             same_time("t_start", t0, info.start, Ts)?;
-            same_time("t_start + n*Ts", t0 + n as f64 * Ts, info.time, Ts).map_err(|e| format!("{e} (n = {n}, Ts = {Ts:e} s)"))?;
+            same_time("t_start + n*Ts", t0 + n as f64 * Ts, info.time, Ts)
+                .map_err(|e| format!("{e} (n = {n}, Ts = {Ts:e} s)"))?;
         }
         // the reference's metrics, fed with every sample
         let time_of = |i: u64| t0 + i as f64 * Ts;
@@ -324,15 +332,26 @@ impl Model for ScannerEstimator {
             r.check_restored(fr, n, &time_of).map_err(|e| format!("reference metrics: {e}"))?;
         }
         // the outputs are what the cores give
-        ensure(same_bits(&self.present, core.present()), || format!("present = {:?} is not the estimator's present estimate {:?}", self.present, core.present()))?;
+        ensure(same_bits(&self.present, core.present()), || {
+            format!("present = {:?} is not the estimator's present estimate {:?}", self.present, core.present())
+        })?;
         let (td, d) = core.delayed_estimate().unwrap_or((fresh.t_delayed, &fresh.delayed));
         ensure(self.t_delayed.to_bits() == td.to_bits() && same_bits(&self.delayed, d), || {
-            format!("delayed = {:?} at t_delayed = {:?} s is not the estimator's posterior {d:?} at {td:?} s", self.delayed, self.t_delayed)
+            format!(
+                "delayed = {:?} at t_delayed = {:?} s is not the estimator's posterior {d:?} at {td:?} s",
+                self.delayed, self.t_delayed
+            )
         })?;
-        ensure(!(self.nis < 0.0) && (core.stats().updates > 0 || self.nis == 0.0), || format!("nis = {:e} after {} updates", self.nis, core.stats().updates))?;
+        ensure(!(self.nis < 0.0) && (core.stats().updates > 0 || self.nis == 0.0), || {
+            format!("nis = {:e} after {} updates", self.nis, core.stats().updates)
+        })?;
         let (e, r) = (PeriodOut::of(Some(core.metrics())), PeriodOut::of(self.reference.as_ref()));
-        ensure(self.est_periods.same_bits(&e), || format!("the period outputs {:?} are not the estimator's last period {e:?}", self.est_periods))?;
-        ensure(self.ref_periods.same_bits(&r), || format!("the reference period outputs {:?} are not the reference's last period {r:?}", self.ref_periods))?;
+        ensure(self.est_periods.same_bits(&e), || {
+            format!("the period outputs {:?} are not the estimator's last period {e:?}", self.est_periods)
+        })?;
+        ensure(self.ref_periods.same_bits(&r), || {
+            format!("the reference period outputs {:?} are not the reference's last period {r:?}", self.ref_periods)
+        })?;
         Ok(())
     }
 
@@ -484,8 +503,18 @@ mod tests {
             assert!(m.est_periods.count > 10 && m.ref_periods.count > 10, "{:?} {:?}", m.est_periods, m.ref_periods);
             // noise-free lumped data: the estimate's last period matches the reference's
             // (the explicit-Euler model lags by ≈ 1° at Q_theta = 1e14: scanner.rs module docs)
-            assert!((m.est_periods.amplitude_deg - m.ref_periods.amplitude_deg).abs() < 0.05, "{:?} {:?}", m.est_periods, m.ref_periods);
-            assert!((m.est_periods.phase_deg - m.ref_periods.phase_deg).abs() < 2.0, "{:?} {:?}", m.est_periods, m.ref_periods);
+            assert!(
+                (m.est_periods.amplitude_deg - m.ref_periods.amplitude_deg).abs() < 0.05,
+                "{:?} {:?}",
+                m.est_periods,
+                m.ref_periods
+            );
+            assert!(
+                (m.est_periods.phase_deg - m.ref_periods.phase_deg).abs() < 2.0,
+                "{:?} {:?}",
+                m.est_periods,
+                m.ref_periods
+            );
             assert!((m.t_delayed - (40_000 - 1 - 33) as f64 * 1e-7).abs() < 1e-12, "{}", m.t_delayed);
         }
     }
@@ -529,11 +558,16 @@ mod tests {
         m.filter = 1;
         m.initialize().expect("init");
         feed(&mut m, 300, 1, 0.0);
-        let snap = |m: &M| bincode::serialize(&(&m.core, &m.present, &m.delayed, m.n, m.nis, &m.est_periods)).expect("serialize");
+        let snap = |m: &M| {
+            bincode::serialize(&(&m.core, &m.present, &m.delayed, m.n, m.nis, &m.est_periods)).expect("serialize")
+        };
         let before = snap(&m);
         // an indefinite covariance makes the EKF update fail
         if let Some(c) = m.core.as_mut() {
-            c.force_estimate_for_tests(Estimate::new(c.delayed_estimate().expect("running").1.x, nalgebra::Matrix2::new(1e-8, 1e-3, 1e-3, 1.0)));
+            c.force_estimate_for_tests(Estimate::new(
+                c.delayed_estimate().expect("running").1.x,
+                nalgebra::Matrix2::new(1e-8, 1e-3, 1e-3, 1.0),
+            ));
         }
         let forced = snap(&m);
         assert!(forced != before);
@@ -547,7 +581,12 @@ mod tests {
     fn through_layer_at(m: &M, word: u32, start: f64, clock_n: u64) -> Result<(M, Vec<u8>), String> {
         use fmu_export::fmi2::core::{Clock, CoreSnapshot};
         let s = Adapter::<M>::create(&ctx())?;
-        let core = CoreSnapshot { state: word, clock: Clock { start, anchor: start, h: m.p.Ts, n: clock_n }, dirty: false, stop_time: None };
+        let core = CoreSnapshot {
+            state: word,
+            clock: Clock { start, anchor: start, h: m.p.Ts, n: clock_n },
+            dirty: false,
+            stop_time: None,
+        };
         let bytes = s.encode(m as &(dyn std::any::Any + Send), &core)?;
         let (_, b) = s.decode(&bytes)?;
         let b = b.downcast_ref::<M>().expect("a ScannerEstimator").clone();
@@ -585,12 +624,16 @@ mod tests {
             checkpoints.push(m.clone());
             for a in &checkpoints {
                 for word in [st::STEP_COMPLETE, st::TERMINATED] {
-                    let (b, _) = through_layer(a, word, a.n).unwrap_or_else(|e| panic!("filter {filter}, n = {}: {e}", a.n));
+                    let (b, _) =
+                        through_layer(a, word, a.n).unwrap_or_else(|e| panic!("filter {filter}, n = {}: {e}", a.n));
                     assert_eq!(bytes(&b), bytes(a));
                 }
                 let (mut a, mut b) = (a.clone(), through_layer(a, st::STEP_COMPLETE, a.n).expect("accepted").0);
                 let (ra, rb) = (feed(&mut a, 400, h, delay), feed(&mut b, 400, h, delay));
-                assert!(ra.iter().zip(&rb).all(|(p, q)| p.0.to_bits() == q.0.to_bits()), "filter {filter}: outputs differ");
+                assert!(
+                    ra.iter().zip(&rb).all(|(p, q)| p.0.to_bits() == q.0.to_bits()),
+                    "filter {filter}: outputs differ"
+                );
                 assert_eq!(bytes(&a), bytes(&b), "filter {filter}: the states differ after the continuation");
             }
         }

@@ -36,12 +36,11 @@
 use serde::{Deserialize, Serialize};
 use std::sync::OnceLock;
 
-
 use super::estimator::{estimate_rows, initial_state_rows, run_samples, Estimate, EstimatorFmu, InitialState};
 use crate::estimation::stage_ekf::{Jacobian, StageEkf, StageModel, StageParams, StageSensor, UpdateForm};
+use crate::sensing::parallel_plate::{capacitance_single_d2, Channel, Geometry};
 use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
-use crate::sensing::parallel_plate::{capacitance_single_d2, Channel, Geometry};
 
 const CH: [&str; 4] = ["1A", "1B", "2A", "2B"];
 
@@ -162,7 +161,10 @@ impl StageEstimator {
             }
         }
         if !(self.p.R > 0.0) {
-            return Err(format!("R = {:e} V2 must be positive (the measurement noise variance of each channel)", self.p.R));
+            return Err(format!(
+                "R = {:e} V2 must be positive (the measurement noise variance of each channel)",
+                self.p.R
+            ));
         }
         self.p.initial.validate()
     }
@@ -180,9 +182,15 @@ macro_rules! channel_vars {
             |m, x| m.p.use_ch[$i] = x,
         ));
         $v.push(
-            real_param(concat!("D_n_", $label), $d.D_n[$i], "m", concat!("neutral gap of channel ", $label, " (Table 3.3)"),
-                       |m: &M| m.p.D_n[$i], |m, x| m.p.D_n[$i] = x)
-                .bounds(Some(0.0), None),
+            real_param(
+                concat!("D_n_", $label),
+                $d.D_n[$i],
+                "m",
+                concat!("neutral gap of channel ", $label, " (Table 3.3)"),
+                |m: &M| m.p.D_n[$i],
+                |m, x| m.p.D_n[$i] = x,
+            )
+            .bounds(Some(0.0), None),
         );
         $v.push(real_param(
             concat!("eta_", $label),
@@ -230,9 +238,12 @@ fn vars() -> Vec<Var<M>> {
     ]);
     v.extend(initial_state_rows(d.initial));
     v.extend(estimate_rows("estimated tilt angle at t + h (a priori: all measurements up to t + h - Ts)"));
-    v.extend([
-        real_output("nis", "1", "normalised innovation squared of the last update, summed over the fused channels", |m: &M| m.nis),
-    ]);
+    v.extend([real_output(
+        "nis",
+        "1",
+        "normalised innovation squared of the last update, summed over the fused channels",
+        |m: &M| m.nis,
+    )]);
     v
 }
 
@@ -251,7 +262,15 @@ impl Model for StageEstimator {
 
     fn new(_ctx: &Context) -> Result<Self, String> {
         let p = StageEstimatorParams::default();
-        Ok(StageEstimator { u_drive: 0.0, y: [0.0; 4], p, ekf: None, est: p.initial.estimate(), nis: 0.0, nan_skipped: 0 })
+        Ok(StageEstimator {
+            u_drive: 0.0,
+            y: [0.0; 4],
+            p,
+            ekf: None,
+            est: p.initial.estimate(),
+            nis: 0.0,
+            nan_skipped: 0,
+        })
     }
 
     fn initialize(&mut self) -> Result<(), String> {
@@ -260,7 +279,8 @@ impl Model for StageEstimator {
         let model = StageModel::new(params, self.p.Ts, self.p.Q)?;
         let jacobian = if self.p.jacobian == 2 { Jacobian::Full } else { Jacobian::PseudoLinear };
         let form = if self.p.update_form == 2 { UpdateForm::Information } else { UpdateForm::SequentialJoseph };
-        let sensor = StageSensor::new(&self.p.geometry, self.p.use_ch, self.p.D_n, self.p.eta, self.p.R, jacobian)?.with_update_form(form);
+        let sensor = StageSensor::new(&self.p.geometry, self.p.use_ch, self.p.D_n, self.p.eta, self.p.R, jacobian)?
+            .with_update_form(form);
         self.ekf = Some(StageEkf::new(model, sensor));
         self.est = self.p.initial.estimate();
         self.nis = 0.0;
@@ -314,8 +334,8 @@ impl Model for StageEstimator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use fmu_export::vars::{value_reference, BaseType};
     use fmu_export::fmi2::model::{Adapter, Phase};
+    use fmu_export::vars::{value_reference, BaseType};
 
     fn ctx() -> Context {
         Context { instance_name: "t".into(), resource_dir: None }

@@ -51,17 +51,18 @@
 use serde::{Deserialize, Serialize};
 use std::sync::OnceLock;
 
-
+use super::estimator::{
+    estimate_rows, initial_state_rows, run_samples, Estimate, EstimatorFmu, InitialState, SampledCore,
+};
 use crate::estimation::dog::{DogConfig, DogDesign};
 use crate::estimation::hybrid_ekf::{
     CombSensorModel, CrossingFusion, CrossingModel, Discretisation, HybridEkf, ProcessModel, ScannerProcessParams,
     ThresholdModel,
 };
-use super::estimator::{estimate_rows, initial_state_rows, run_samples, Estimate, EstimatorFmu, InitialState, SampledCore};
 use fmu_export::vars::{bool_output, bool_param, int_output, int_param, real_input, real_output, real_param, Var};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
-use mems_core::state_check::{ensure, finite, same_time};
 use mems_core::profile::CapacitanceProfile;
+use mems_core::state_check::{ensure, finite, same_time};
 
 /// The parameters, with the documented start values (module doc; the variable table takes its
 /// start values from this `Default`, so they are written once).
@@ -186,7 +187,12 @@ impl EstimatorFmu for ThresholdEstimator {
 impl ThresholdEstimator {
     fn shape(&self) -> CapacitanceProfile {
         if self.p.profile == 1 {
-            CapacitanceProfile::Gaussian { c0: self.p.c0, theta0: self.p.theta0, cb: self.p.cb, theta_th: self.p.theta_th }
+            CapacitanceProfile::Gaussian {
+                c0: self.p.c0,
+                theta0: self.p.theta0,
+                cb: self.p.cb,
+                theta_th: self.p.theta_th,
+            }
         } else {
             CapacitanceProfile::Logistic {
                 n_g: self.p.n_g,
@@ -216,11 +222,20 @@ impl ThresholdEstimator {
             ));
         }
         if self.p.profile == 1 && !(self.p.c0 > 0.0) {
-            return Err(format!("C0 = {:e} F must be positive (profile = 1: the capacitance maximum at theta_th)", self.p.c0));
+            return Err(format!(
+                "C0 = {:e} F must be positive (profile = 1: the capacitance maximum at theta_th)",
+                self.p.c0
+            ));
         }
-        let params =
-            ScannerProcessParams { omega_n: self.p.omega_n, zeta: self.p.zeta, J: self.p.J, cdr0: self.p.cdr0, theta0_dr: self.p.theta0_dr };
-        let scheme = if self.p.discretisation == 2 { Discretisation::ExactLinear } else { Discretisation::ForwardEuler };
+        let params = ScannerProcessParams {
+            omega_n: self.p.omega_n,
+            zeta: self.p.zeta,
+            J: self.p.J,
+            cdr0: self.p.cdr0,
+            theta0_dr: self.p.theta0_dr,
+        };
+        let scheme =
+            if self.p.discretisation == 2 { Discretisation::ExactLinear } else { Discretisation::ForwardEuler };
         let process = ProcessModel::new(params, self.p.Ts, self.p.Q_theta, self.p.Q_omega, scheme)?;
         let sensor = CombSensorModel::new(self.shape(), self.p.r_s, self.p.v_bias, self.p.R_cap, self.p.R_theta_th)?;
         let fusion = if self.p.crossing_fusion == 2 { CrossingFusion::SubSample } else { CrossingFusion::AtSample };
@@ -280,11 +295,30 @@ fn vars() -> Vec<Var<M>> {
     v.extend(initial_state_rows(d.initial));
     v.extend(estimate_rows("estimated tilt angle at t + h (a priori: all measurements up to t + h - Ts)"));
     v.extend([
-        bool_output("threshold_event", "the detector reported a crossing in the last step (fused if hybrid)", |m: &M| m.event),
+        bool_output(
+            "threshold_event",
+            "the detector reported a crossing in the last step (fused if hybrid)",
+            |m: &M| m.event,
+        ),
         int_output("threshold_count", "crossings reported by the detector so far", |m: &M| m.count),
-        real_output("threshold_time", "s", "sub-sample instant of the last reported crossing (-1 before the first)", |m: &M| m.last_time),
-        real_output("threshold_angle", "rad", "angle the last crossing was fused as (theta_th or the peak-slope angle)", |m: &M| m.last_angle),
-        real_output("dog_response", "V", "latest DOG response [V per sample] (0 until the kernel has filled)", |m: &M| m.response),
+        real_output(
+            "threshold_time",
+            "s",
+            "sub-sample instant of the last reported crossing (-1 before the first)",
+            |m: &M| m.last_time,
+        ),
+        real_output(
+            "threshold_angle",
+            "rad",
+            "angle the last crossing was fused as (theta_th or the peak-slope angle)",
+            |m: &M| m.last_angle,
+        ),
+        real_output(
+            "dog_response",
+            "V",
+            "latest DOG response [V per sample] (0 until the kernel has filled)",
+            |m: &M| m.response,
+        ),
     ]);
     v
 }
@@ -396,14 +430,19 @@ impl Model for ThresholdEstimator {
                     format!("start_time = None (no step yet) but the filter has consumed {} samples", c.samples)
                 })?;
                 ensure(info.time == info.start, || {
-                    format!("start_time = None (no step yet), but the instance time {:?} s is not the start {:?} s", info.time, info.start)
+                    format!(
+                        "start_time = None (no step yet), but the instance time {:?} s is not the start {:?} s",
+                        info.time, info.start
+                    )
                 })?;
                 info.start
             }
             Some(t0) => {
                 // the time of the first step: exactly the experiment's start (its clock was at
                 // start + 0·0 then)
-                ensure(t0 == info.start, || format!("start_time = {t0:?} s is not the experiment's start {:?} s", info.start))?;
+                ensure(t0 == info.start, || {
+                    format!("start_time = {t0:?} s is not the experiment's start {:?} s", info.start)
+                })?;
                 let t = t0 + c.samples as f64 * ts;
                 same_time("start_time + samples*Ts", t, info.time, scale)
                     .map_err(|e| format!("{e} (samples = {}, Ts = {ts:e} s)", c.samples))?;
@@ -418,9 +457,16 @@ impl Model for ThresholdEstimator {
         finite("threshold_time", self.last_time)?;
         finite("threshold_angle", self.last_angle)?;
         finite("dog_response", self.response)?;
-        ensure(self.est == *f.prior(), || format!("theta, omega, P_theta, P_omega ({:?}, {:?}) are not the filter's prior estimate", self.est.x, self.est.P))?;
+        ensure(self.est == *f.prior(), || {
+            format!(
+                "theta, omega, P_theta, P_omega ({:?}, {:?}) are not the filter's prior estimate",
+                self.est.x, self.est.P
+            )
+        })?;
         let count = c.detections.min(i32::MAX as u64) as i32;
-        ensure(self.count == count, || format!("threshold_count = {} is not the filter's {} detections", self.count, c.detections))?;
+        ensure(self.count == count, || {
+            format!("threshold_count = {} is not the filter's {} detections", self.count, c.detections)
+        })?;
         if count == 0 {
             ensure(self.last_time == -1.0 && self.last_angle == 0.0 && !self.event, || {
                 format!("threshold_time = {:?}, threshold_angle = {:?}, threshold_event = {} before the first detection (must be -1, 0, false)", self.last_time, self.last_angle, self.event)
@@ -430,7 +476,10 @@ impl Model for ThresholdEstimator {
             let at = t0 + j as f64 * ts;
             let tol = ts * (0.5 + 1e-12 * j as f64) + 1e-12 * at.abs();
             ensure((self.last_time - at).abs() <= tol, || {
-                format!("threshold_time = {:?} s is not within half a sample of the last crossing (sample {j}, {at:?} s)", self.last_time)
+                format!(
+                    "threshold_time = {:?} s is not within half a sample of the last crossing (sample {j}, {at:?} s)",
+                    self.last_time
+                )
             })?;
             // the angle at the crossing's a-priori estimate, while the history still holds it
             // (then it held it when the crossing was reported, and nothing has rewritten it)
@@ -439,15 +488,23 @@ impl Model for ThresholdEstimator {
                 CrossingModel::PeakSlope => f.history_prior(j).map(|e| f.model().crossing_angle(&e.x)),
             };
             if let Some(a) = want {
-                ensure(self.last_angle == a, || format!("threshold_angle = {:?} is not the angle {a:?} of the last crossing (sample {j})", self.last_angle))?;
+                ensure(self.last_angle == a, || {
+                    format!(
+                        "threshold_angle = {:?} is not the angle {a:?} of the last crossing (sample {j})",
+                        self.last_angle
+                    )
+                })?;
             }
         } else if f.model().crossing == CrossingModel::Threshold {
             let th = f.model().sensor.theta_th();
-            ensure(self.last_angle == th, || format!("threshold_angle = {:?} is not theta_th = {th:?} (crossing_model = 1)", self.last_angle))?;
+            ensure(self.last_angle == th, || {
+                format!("threshold_angle = {:?} is not theta_th = {th:?} (crossing_model = 1)", self.last_angle)
+            })?;
         }
         let r = det.response().unwrap_or(0.0);
-        ensure(self.response == r, || format!("dog_response = {:e} is not the detector's latest response {r:e}", self.response))
-
+        ensure(self.response == r, || {
+            format!("dog_response = {:e} is not the detector's latest response {r:e}", self.response)
+        })
     }
 }
 
@@ -464,7 +521,8 @@ mod tests {
     #[test]
     fn table_matches_spec_3_5() {
         let names: Vec<&str> = ThresholdEstimator::variables().iter().map(|v| v.name).collect();
-        let spec = "v_drive y_cap Ts omega_n zeta J Cdr0 theta0_dr profile C0 theta0 Cb theta_th N_g N_theta R_s V_bias \
+        let spec =
+            "v_drive y_cap Ts omega_n zeta J Cdr0 theta0_dr profile C0 theta0 Cb theta_th N_g N_theta R_s V_bias \
                     R_cap R_theta_th Q_theta Q_omega dog_width dog_sigma dog_min_response hybrid theta_init omega_init \
                     P_theta_init P_omega_init theta omega P_theta P_omega threshold_event threshold_count";
         for n in spec.split_whitespace() {
@@ -624,8 +682,23 @@ mod tests {
             ("threshold_time = ", |m| m.last_time += 2.0 * m.p.Ts),
             ("threshold_angle = ", |m| m.last_angle *= 1.0 + 1e-12),
             ("dog_response = ", |m| m.response += 1e-3),
-            ("filter: model", |m| m.filter = Some(ThresholdEstimator { p: ThresholdEstimatorParams { Q_omega: 2.0 * m.p.Q_omega, ..m.p }, ..m.clone() }.build().expect("other"))),
-            ("filter: detector: design", |m| m.filter = Some(ThresholdEstimator { p: ThresholdEstimatorParams { dog_min_response: 1.0, ..m.p }, ..m.clone() }.build().expect("other"))),
+            ("filter: model", |m| {
+                m.filter = Some(
+                    ThresholdEstimator {
+                        p: ThresholdEstimatorParams { Q_omega: 2.0 * m.p.Q_omega, ..m.p },
+                        ..m.clone()
+                    }
+                    .build()
+                    .expect("other"),
+                )
+            }),
+            ("filter: detector: design", |m| {
+                m.filter = Some(
+                    ThresholdEstimator { p: ThresholdEstimatorParams { dog_min_response: 1.0, ..m.p }, ..m.clone() }
+                        .build()
+                        .expect("other"),
+                )
+            }),
         ];
         for (what, forge) in cases {
             let mut f = m.clone();
@@ -669,10 +742,21 @@ mod tests {
                 let n = 1 + (rng.next_u64() % if case == 1 { 800 } else { 40 }) * (rng.next_u64() % 2);
                 let t = start + k as f64 * ts;
                 let w = 2.0 * std::f64::consts::PI * 625.0 * k as f64 * ts;
-                m.y_cap = if step % 97 == 13 || rng.uniform() < 0.01 { 1e7 * rng.normal().signum() } else { 4.0 * w.sin() + 0.05 * rng.normal() };
+                m.y_cap = if step % 97 == 13 || rng.uniform() < 0.01 {
+                    1e7 * rng.normal().signum()
+                } else {
+                    4.0 * w.sin() + 0.05 * rng.normal()
+                };
                 // (a drive of 1e200 V overflows the prediction: a numerical failure)
-                m.v_drive = if case == 5 && step == 200 { 1e200 } else if rng.uniform() < 0.5 { 0.0 } else { 50.0 * rng.normal() };
-                let mut r = restore(&m, t, start).unwrap_or_else(|e| panic!("case {case}, step {step}, after {k} samples: {e}"));
+                m.v_drive = if case == 5 && step == 200 {
+                    1e200
+                } else if rng.uniform() < 0.5 {
+                    0.0
+                } else {
+                    50.0 * rng.normal()
+                };
+                let mut r = restore(&m, t, start)
+                    .unwrap_or_else(|e| panic!("case {case}, step {step}, after {k} samples: {e}"));
                 if step % 50 == 49 {
                     let mut a = m.clone();
                     for j in 0..20u64 {

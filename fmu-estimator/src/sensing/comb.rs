@@ -36,7 +36,15 @@ mod tests {
     #[test]
     fn readout_of_eq_71() {
         assert_eq!(comb_readout(-2e-11, 3.0, 10e6, 10.0), 6e-3);
-        let p = CapacitanceProfile::Logistic { n_g: 0.0125, n_theta: 200.0, theta_th: 0.0037, c0: 10e-12, cb: 10e-12, r_s: 10e6, v_bias: 10.0 };
+        let p = CapacitanceProfile::Logistic {
+            n_g: 0.0125,
+            n_theta: 200.0,
+            theta_th: 0.0037,
+            c0: 10e-12,
+            cb: 10e-12,
+            r_s: 10e6,
+            v_bias: 10.0,
+        };
         for th in [-0.1, 0.0, 0.0037, 0.01, 0.2] {
             let h = comb_readout(p.eval(th).1, 1.0, 10e6, 10.0);
             let gain = 0.5 * 0.0125 * (0.5 * 200.0 * (th - 0.0037)).tanh();

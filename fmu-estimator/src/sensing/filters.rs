@@ -105,23 +105,16 @@ pub struct Sos {
 /// Checks the design arguments shared by both designs.
 fn check_design(order: usize, fc: f64, fs: f64) -> Result<(), String> {
     if order == 0 || order > MAX_ORDER {
-        return Err(format!(
-            "Butterworth filter order must be 1..={MAX_ORDER}, got {order}"
-        ));
+        return Err(format!("Butterworth filter order must be 1..={MAX_ORDER}, got {order}"));
     }
     if !fs.is_finite() || fs <= 0.0 {
-        return Err(format!(
-            "sampling rate fs must be finite and positive, got {fs}"
-        ));
+        return Err(format!("sampling rate fs must be finite and positive, got {fs}"));
     }
     if !fc.is_finite() || fc <= 0.0 {
         return Err(format!("cut-off fc must be finite and positive, got {fc}"));
     }
     if fc >= 0.5 * fs {
-        return Err(format!(
-            "cut-off fc = {fc} Hz must lie below the Nyquist frequency fs/2 = {} Hz",
-            0.5 * fs
-        ));
+        return Err(format!("cut-off fc = {fc} Hz must lie below the Nyquist frequency fs/2 = {} Hz", 0.5 * fs));
     }
     Ok(())
 }
@@ -195,12 +188,7 @@ impl Sos {
     #[inline]
     pub fn process(&mut self, x: f64) -> f64 {
         let mut v = x;
-        for (c, s) in self
-            .coef
-            .iter()
-            .zip(self.state.iter_mut())
-            .take(self.n_sections)
-        {
+        for (c, s) in self.coef.iter().zip(self.state.iter_mut()).take(self.n_sections) {
             let y = c[0] * v + s[0];
             s[0] = c[1] * v - c[3] * y + s[1];
             s[1] = c[2] * v - c[4] * y;
@@ -266,12 +254,7 @@ impl Sos {
         let (s1, c1) = w.sin_cos();
         let (s2, c2) = (2.0 * w).sin_cos();
         let mut samples = 0.0;
-        for (c, m) in self
-            .coef
-            .iter()
-            .zip(self.sec_order.iter())
-            .take(self.n_sections)
-        {
+        for (c, m) in self.coef.iter().zip(self.sec_order.iter()).take(self.n_sections) {
             // A = 1 + a1·z⁻¹ + a2·z⁻²,  A_k = Σ k·a_k·z⁻ᵏ = a1·z⁻¹ + 2·a2·z⁻².
             let ar = 1.0 + c[3] * c1 + c[4] * c2;
             let ai = -(c[3] * s1 + c[4] * s2);
@@ -395,16 +378,10 @@ mod tests {
         for n in 1..=8 {
             let lp = design(FilterKind::Lowpass, n, 100.0, fs);
             let slope = db(lp.response(1e3, fs).0) - db(lp.response(1e4, fs).0);
-            assert!(
-                (slope - 20.0 * n as f64).abs() < 0.1,
-                "LP n={n}: {slope} dB/dec"
-            );
+            assert!((slope - 20.0 * n as f64).abs() < 0.1, "LP n={n}: {slope} dB/dec");
             let hp = design(FilterKind::Highpass, n, 1e4, fs);
             let slope = db(hp.response(1e3, fs).0) - db(hp.response(1e2, fs).0);
-            assert!(
-                (slope - 20.0 * n as f64).abs() < 0.1,
-                "HP n={n}: {slope} dB/dec"
-            );
+            assert!((slope - 20.0 * n as f64).abs() < 0.1, "HP n={n}: {slope} dB/dec");
         }
     }
 
@@ -430,10 +407,7 @@ mod tests {
                     }
                     let (m, p) = s.response(f, 1.0);
                     let (er, ei) = (m * p.cos(), m * p.sin());
-                    assert!(
-                        (re - er).hypot(im - ei) < 1e-12,
-                        "{kind:?} n={n} f={f}: DFT ({re},{im}) vs ({er},{ei})"
-                    );
+                    assert!((re - er).hypot(im - ei) < 1e-12, "{kind:?} n={n} f={f}: DFT ({re},{im}) vs ({er},{ei})");
                 }
             }
         }
@@ -470,10 +444,7 @@ mod tests {
         // fc/fs = 1e-4 the bilinear warping changes it by < 1e-7.
         let s = design(FilterKind::Lowpass, 4, 1e3, 1e7);
         let wc = 2.0 * PI * 1e3;
-        let tau0: f64 = (1..=4)
-            .map(|k| ((2 * k - 1) as f64 * PI / 8.0).sin())
-            .sum::<f64>()
-            / wc;
+        let tau0: f64 = (1..=4).map(|k| ((2 * k - 1) as f64 * PI / 8.0).sin()).sum::<f64>() / wc;
         assert!((tau0 * wc * (PI / 8.0).sin() - 1.0).abs() < 1e-14);
         assert!((s.group_delay(1e-3, 1e7) - tau0).abs() < 1e-6 * tau0);
     }
@@ -496,11 +467,7 @@ mod tests {
                     assert!(y.is_finite());
                 }
                 assert!(ymax < 1.5, "{kind:?} n={n}: peak {ymax}");
-                let target = if kind == FilterKind::Lowpass {
-                    1.0
-                } else {
-                    0.0
-                };
+                let target = if kind == FilterKind::Lowpass { 1.0 } else { 0.0 };
                 assert!((y - target).abs() < 1e-9, "{kind:?} n={n}: final {y}");
             }
         }

@@ -9,8 +9,6 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 use std::sync::Once;
 
-
-
 use super::core::{mask, st, Categories, Clock, Instance, Logger, SavedState, INSTANCE_MAGIC, STATE_MAGIC};
 use super::model::{Context, Phase, Slave};
 use super::types::*;
@@ -98,10 +96,14 @@ unsafe fn call(c: fmi2Component, fname: &str, allowed: u32, f: impl FnOnce(&mut 
         return Status::Fatal;
     }
     if inst.state & allowed == 0 {
-        return inst.error(fname, &format!(
-            "illegal call sequence: called in state {}, allowed in {}",
-            st::name(inst.state), st::names(allowed)
-        ));
+        return inst.error(
+            fname,
+            &format!(
+                "illegal call sequence: called in state {}, allowed in {}",
+                st::name(inst.state),
+                st::names(allowed)
+            ),
+        );
     }
     let p: *mut Instance = inst;
     match guarded(|| f(unsafe { &mut *p })) {
@@ -199,7 +201,10 @@ pub unsafe fn fmi2Instantiate(
         };
         let Some(entry) = registry.iter().find(|e| (e.guid)() == guid) else {
             let known: Vec<String> = registry.iter().map(|e| format!("{} {}", e.id, (e.guid)())).collect();
-            return Err((name, format!("fmi2Instantiate: unknown fmuGUID {guid}; this binary provides {}", known.join(", "))));
+            return Err((
+                name,
+                format!("fmi2Instantiate: unknown fmuGUID {guid}; this binary provides {}", known.join(", ")),
+            ));
         };
         let resource_dir = match unsafe { cstr(resource_location) } {
             Some(uri) if !uri.is_empty() => match resource_path(uri) {
@@ -233,7 +238,12 @@ pub unsafe fn fmi2Instantiate(
             std::ptr::null_mut()
         }
         Err(panic) => {
-            log_raw(functions, &CString::default(), Status::Fatal, &format!("fmi2Instantiate: internal error (panic: {panic})"));
+            log_raw(
+                functions,
+                &CString::default(),
+                Status::Fatal,
+                &format!("fmi2Instantiate: internal error (panic: {panic})"),
+            );
             std::ptr::null_mut()
         }
     }
@@ -256,7 +266,12 @@ pub unsafe fn fmi2FreeInstance(c: fmi2Component) {
     }
 }
 
-pub unsafe fn fmi2SetDebugLogging(c: fmi2Component, on: fmi2Boolean, n: usize, categories: *const fmi2String) -> Status {
+pub unsafe fn fmi2SetDebugLogging(
+    c: fmi2Component,
+    on: fmi2Boolean,
+    n: usize,
+    categories: *const fmi2String,
+) -> Status {
     unsafe {
         call(c, "fmi2SetDebugLogging", mask::SET_DEBUG_LOGGING, |inst| {
             let on = on != 0;
@@ -287,14 +302,24 @@ pub unsafe fn fmi2SetDebugLogging(c: fmi2Component, on: fmi2Boolean, n: usize, c
     }
 }
 
-pub unsafe fn fmi2SetupExperiment(c: fmi2Component, _tol_defined: fmi2Boolean, _tol: f64, start: f64, stop_defined: fmi2Boolean, stop: f64) -> Status {
+pub unsafe fn fmi2SetupExperiment(
+    c: fmi2Component,
+    _tol_defined: fmi2Boolean,
+    _tol: f64,
+    start: f64,
+    stop_defined: fmi2Boolean,
+    stop: f64,
+) -> Status {
     unsafe {
         call(c, "fmi2SetupExperiment", mask::SETUP_EXPERIMENT, |inst| {
             if !start.is_finite() {
                 return inst.error("fmi2SetupExperiment", &format!("startTime must be finite, got {start}"));
             }
             if stop_defined != 0 && !(stop.is_finite() && stop >= start) {
-                return inst.error("fmi2SetupExperiment", &format!("stopTime {stop} must be finite and not before startTime {start}"));
+                return inst.error(
+                    "fmi2SetupExperiment",
+                    &format!("stopTime {stop} must be finite and not before startTime {start}"),
+                );
             }
             inst.clock = Clock::new(start);
             inst.stop_time = (stop_defined != 0).then_some(stop);
@@ -353,7 +378,13 @@ pub unsafe fn fmi2Reset(c: fmi2Component) -> Status {
 }
 
 /// Shared argument checks of the get/set functions.
-unsafe fn arrays<'a, T>(inst: &Instance, f: &str, vr: *const fmi2ValueReference, nvr: usize, value: *const T) -> Result<(&'a [u32], *const T), Status> {
+unsafe fn arrays<'a, T>(
+    inst: &Instance,
+    f: &str,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const T,
+) -> Result<(&'a [u32], *const T), Status> {
     if nvr == 0 {
         return Ok((&[], value));
     }
@@ -412,7 +443,12 @@ get_fn!(fmi2GetReal, f64, f64, get_real, |x| x);
 get_fn!(fmi2GetInteger, fmi2Integer, i32, get_integer, |x| x);
 get_fn!(fmi2GetBoolean, fmi2Boolean, bool, get_boolean, |x| x as fmi2Boolean);
 
-pub unsafe fn fmi2GetString(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *mut fmi2String) -> Status {
+pub unsafe fn fmi2GetString(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2String,
+) -> Status {
     unsafe {
         call(c, "fmi2GetString", mask::GET, |inst| {
             let (vr, value) = match arrays(inst, "fmi2GetString", vr, nvr, value as *const fmi2String) {
@@ -461,7 +497,12 @@ set_fn!(fmi2SetReal, f64, set_real, mask::SET_REAL);
 set_fn!(fmi2SetInteger, fmi2Integer, set_integer, mask::SET_OTHER);
 set_fn!(fmi2SetBoolean, fmi2Boolean, set_boolean, mask::SET_OTHER);
 
-pub unsafe fn fmi2SetString(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *const fmi2String) -> Status {
+pub unsafe fn fmi2SetString(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2String,
+) -> Status {
     unsafe {
         call(c, "fmi2SetString", mask::SET_OTHER, |inst| {
             let (vr, value) = match arrays(inst, "fmi2SetString", vr, nvr, value) {
@@ -473,7 +514,9 @@ pub unsafe fn fmi2SetString(c: fmi2Component, vr: *const fmi2ValueReference, nvr
             for (i, &p) in raw.iter().enumerate() {
                 match cstr(p) {
                     Some(s) => vals.push(s),
-                    None => return inst.error("fmi2SetString", &format!("value[{i}] (vr {}) is NULL or not UTF-8", vr[i])),
+                    None => {
+                        return inst.error("fmi2SetString", &format!("value[{i}] (vr {}) is NULL or not UTF-8", vr[i]))
+                    }
                 }
             }
             match inst.slave.set_string(phase_of(inst.state), vr, &vals) {
@@ -503,7 +546,12 @@ pub unsafe fn fmi2GetFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> Sta
             if state.is_null() {
                 return inst.error("fmi2GetFMUstate", "FMUstate is NULL");
             }
-            let new = SavedState { magic: STATE_MAGIC, interface: inst.slave.interface_hash(), core: inst.snapshot(), model: inst.slave.save() };
+            let new = SavedState {
+                magic: STATE_MAGIC,
+                interface: inst.slave.interface_hash(),
+                core: inst.snapshot(),
+                model: inst.slave.save(),
+            };
             if (*state).is_null() {
                 *state = Box::into_raw(Box::new(new)) as fmi2FMUstate;
             } else {
@@ -524,7 +572,10 @@ pub unsafe fn fmi2SetFMUstate(c: fmi2Component, state: fmi2FMUstate) -> Status {
                 return inst.error("fmi2SetFMUstate", "FMUstate is NULL or not an FMU state");
             };
             if s.interface != inst.slave.interface_hash() || !inst.slave.restore(s.model.as_ref()) {
-                return inst.error("fmi2SetFMUstate", &format!("the FMU state belongs to another model, not {}", inst.slave.identifier()));
+                return inst.error(
+                    "fmi2SetFMUstate",
+                    &format!("the FMU state belongs to another model, not {}", inst.slave.identifier()),
+                );
             }
             inst.apply(&s.core);
             Status::OK
@@ -610,7 +661,10 @@ fn decode_state(inst: &Instance, b: &[u8]) -> Result<SavedState, String> {
     }
     let len = u64le(20..28);
     if len != (b.len() - HEADER) as u64 {
-        return Err(format!("the serialized state is truncated or padded: header says {len} payload bytes, {} given", b.len() - HEADER));
+        return Err(format!(
+            "the serialized state is truncated or padded: header says {len} payload bytes, {} given",
+            b.len() - HEADER
+        ));
     }
     let payload = &b[HEADER..];
     if fnv64(payload) != u64le(28..36) {
@@ -640,7 +694,12 @@ pub unsafe fn fmi2SerializedFMUstateSize(c: fmi2Component, state: fmi2FMUstate, 
     }
 }
 
-pub unsafe fn fmi2SerializeFMUstate(c: fmi2Component, state: fmi2FMUstate, bytes: *mut fmi2Byte, size: usize) -> Status {
+pub unsafe fn fmi2SerializeFMUstate(
+    c: fmi2Component,
+    state: fmi2FMUstate,
+    bytes: *mut fmi2Byte,
+    size: usize,
+) -> Status {
     unsafe {
         call(c, "fmi2SerializeFMUstate", mask::FMU_STATE, |inst| {
             let Some(s) = saved(state) else {
@@ -654,14 +713,25 @@ pub unsafe fn fmi2SerializeFMUstate(c: fmi2Component, state: fmi2FMUstate, bytes
                     std::ptr::copy_nonoverlapping(b.as_ptr(), bytes as *mut u8, b.len());
                     Status::OK
                 }
-                Ok(b) => inst.error("fmi2SerializeFMUstate", &format!("size {size} is smaller than the serialized state ({} bytes, see fmi2SerializedFMUstateSize)", b.len())),
+                Ok(b) => inst.error(
+                    "fmi2SerializeFMUstate",
+                    &format!(
+                        "size {size} is smaller than the serialized state ({} bytes, see fmi2SerializedFMUstateSize)",
+                        b.len()
+                    ),
+                ),
                 Err(e) => inst.error("fmi2SerializeFMUstate", &e),
             }
         })
     }
 }
 
-pub unsafe fn fmi2DeSerializeFMUstate(c: fmi2Component, bytes: *const fmi2Byte, size: usize, state: *mut fmi2FMUstate) -> Status {
+pub unsafe fn fmi2DeSerializeFMUstate(
+    c: fmi2Component,
+    bytes: *const fmi2Byte,
+    size: usize,
+    state: *mut fmi2FMUstate,
+) -> Status {
     unsafe {
         call(c, "fmi2DeSerializeFMUstate", mask::FMU_STATE, |inst| {
             if bytes.is_null() || state.is_null() {
@@ -687,20 +757,62 @@ pub unsafe fn fmi2DeSerializeFMUstate(c: fmi2Component, bytes: *const fmi2Byte, 
 
 // ---- unsupported optional functions ------------------------------------------------------
 
-pub unsafe fn fmi2GetDirectionalDerivative(c: fmi2Component, _u: *const fmi2ValueReference, _nu: usize, _k: *const fmi2ValueReference, _nk: usize, _dk: *const f64, _du: *mut f64) -> Status {
-    unsafe { call(c, "fmi2GetDirectionalDerivative", mask::DIRECTIONAL_DERIVATIVE, |inst| inst.error("fmi2GetDirectionalDerivative", "not supported (providesDirectionalDerivative=\"false\")")) }
+pub unsafe fn fmi2GetDirectionalDerivative(
+    c: fmi2Component,
+    _u: *const fmi2ValueReference,
+    _nu: usize,
+    _k: *const fmi2ValueReference,
+    _nk: usize,
+    _dk: *const f64,
+    _du: *mut f64,
+) -> Status {
+    unsafe {
+        call(c, "fmi2GetDirectionalDerivative", mask::DIRECTIONAL_DERIVATIVE, |inst| {
+            inst.error("fmi2GetDirectionalDerivative", "not supported (providesDirectionalDerivative=\"false\")")
+        })
+    }
 }
 
-pub unsafe fn fmi2SetRealInputDerivatives(c: fmi2Component, _vr: *const fmi2ValueReference, _n: usize, _o: *const fmi2Integer, _v: *const f64) -> Status {
-    unsafe { call(c, "fmi2SetRealInputDerivatives", mask::INPUT_DERIVATIVES, |inst| inst.error("fmi2SetRealInputDerivatives", "not supported (canInterpolateInputs=\"false\"); pass rates as the explicit inputs these FMUs declare")) }
+pub unsafe fn fmi2SetRealInputDerivatives(
+    c: fmi2Component,
+    _vr: *const fmi2ValueReference,
+    _n: usize,
+    _o: *const fmi2Integer,
+    _v: *const f64,
+) -> Status {
+    unsafe {
+        call(c, "fmi2SetRealInputDerivatives", mask::INPUT_DERIVATIVES, |inst| {
+            inst.error(
+                "fmi2SetRealInputDerivatives",
+                "not supported (canInterpolateInputs=\"false\"); pass rates as the explicit inputs these FMUs declare",
+            )
+        })
+    }
 }
 
-pub unsafe fn fmi2GetRealOutputDerivatives(c: fmi2Component, _vr: *const fmi2ValueReference, _n: usize, _o: *const fmi2Integer, _v: *mut f64) -> Status {
-    unsafe { call(c, "fmi2GetRealOutputDerivatives", mask::OUTPUT_DERIVATIVES, |inst| inst.error("fmi2GetRealOutputDerivatives", "not supported (maxOutputDerivativeOrder=\"0\")")) }
+pub unsafe fn fmi2GetRealOutputDerivatives(
+    c: fmi2Component,
+    _vr: *const fmi2ValueReference,
+    _n: usize,
+    _o: *const fmi2Integer,
+    _v: *mut f64,
+) -> Status {
+    unsafe {
+        call(c, "fmi2GetRealOutputDerivatives", mask::OUTPUT_DERIVATIVES, |inst| {
+            inst.error("fmi2GetRealOutputDerivatives", "not supported (maxOutputDerivativeOrder=\"0\")")
+        })
+    }
 }
 
 pub unsafe fn fmi2CancelStep(c: fmi2Component) -> Status {
-    unsafe { call(c, "fmi2CancelStep", mask::CANCEL_STEP, |inst| inst.error("fmi2CancelStep", "not supported: fmi2DoStep always completes synchronously (canRunAsynchronuously=\"false\")")) }
+    unsafe {
+        call(c, "fmi2CancelStep", mask::CANCEL_STEP, |inst| {
+            inst.error(
+                "fmi2CancelStep",
+                "not supported: fmi2DoStep always completes synchronously (canRunAsynchronuously=\"false\")",
+            )
+        })
+    }
 }
 
 // ---- stepping ----------------------------------------------------------------------------
@@ -713,7 +825,10 @@ pub unsafe fn fmi2DoStep(c: fmi2Component, t: f64, h: f64, _no_prior: fmi2Boolea
                 return inst.error(F, &format!("communicationStepSize must be positive and finite, got {h}"));
             }
             if !t.is_finite() || !inst.clock.matches(t, h) {
-                return inst.error(F, &format!("currentCommunicationPoint {t:?} does not match the instance time {:?}", inst.clock.now()));
+                return inst.error(
+                    F,
+                    &format!("currentCommunicationPoint {t:?} does not match the instance time {:?}", inst.clock.now()),
+                );
             }
             let n = match inst.slave.sample_time() {
                 Some(ts) if !(ts.is_finite() && ts > 0.0) => {

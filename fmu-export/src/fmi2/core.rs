@@ -152,7 +152,11 @@ impl Clock {
 
     /// A clock read from untrusted bytes is plausible: finite, non-negative step.
     pub fn is_valid(&self) -> bool {
-        self.start.is_finite() && self.anchor.is_finite() && self.h.is_finite() && self.h >= 0.0 && self.now().is_finite()
+        self.start.is_finite()
+            && self.anchor.is_finite()
+            && self.h.is_finite()
+            && self.h >= 0.0
+            && self.now().is_finite()
     }
 }
 
@@ -215,7 +219,11 @@ impl CoreSnapshot {
 
 fn core_options() -> impl bincode::Options {
     use bincode::Options;
-    bincode::DefaultOptions::new().with_fixint_encoding().with_little_endian().reject_trailing_bytes().with_limit(1 << 16)
+    bincode::DefaultOptions::new()
+        .with_fixint_encoding()
+        .with_little_endian()
+        .reject_trailing_bytes()
+        .with_limit(1 << 16)
 }
 
 /// The core snapshot's part of a serialized FMU state.

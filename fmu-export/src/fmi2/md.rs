@@ -273,7 +273,8 @@ pub fn model_description<M: Model>() -> String {
                         units.push((*u).to_owned());
                     }
                 }
-                sv.real = Some(RealXml { start: start.then(|| num(*s)), unit: *unit, min: min.map(num), max: max.map(num) });
+                sv.real =
+                    Some(RealXml { start: start.then(|| num(*s)), unit: *unit, min: min.map(num), max: max.map(num) });
             }
             Kind::Integer { start: s, min, max, .. } => {
                 sv.integer = Some(IntegerXml {
@@ -321,7 +322,10 @@ pub fn model_description<M: Model>() -> String {
             step: num(d.step_size),
         }),
         variables: ModelVariablesXml { vars: xml_vars },
-        structure: ModelStructureXml { outputs: UnknownsXml { unknowns: outputs }, initial: UnknownsXml { unknowns: initial } },
+        structure: ModelStructureXml {
+            outputs: UnknownsXml { unknowns: outputs },
+            initial: UnknownsXml { unknowns: initial },
+        },
     };
     let mut body = String::new();
     let mut ser = quick_xml::se::Serializer::new(&mut body);

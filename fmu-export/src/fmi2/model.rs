@@ -179,7 +179,11 @@ impl<M: Model> Adapter<M> {
             Some(&i) => Ok(&M::variables()[i]),
             None => Err(format!(
                 "unknown value reference {vr} for type {} ({} has {} {} variables, value references 0..{})",
-                t.as_str(), M::MODEL_IDENTIFIER, idx.len(), t.as_str(), idx.len().saturating_sub(1)
+                t.as_str(),
+                M::MODEL_IDENTIFIER,
+                idx.len(),
+                t.as_str(),
+                idx.len().saturating_sub(1)
             )),
         }
     }
@@ -188,8 +192,10 @@ impl<M: Model> Adapter<M> {
         let v = self.lookup(t, vr)?;
         match (v.causality, v.variability, phase) {
             (Causality::Output, ..) | (Causality::Local, ..) => Err(format!(
-                "variable {} (vr {vr}) is {} {}: it cannot be set", v.name,
-                if v.causality == Causality::Output { "an" } else { "a" }, v.causality.as_str()
+                "variable {} (vr {vr}) is {} {}: it cannot be set",
+                v.name,
+                if v.causality == Causality::Output { "an" } else { "a" },
+                v.causality.as_str()
             )),
             (Causality::Parameter, Variability::Fixed, Phase::Running) => Err(format!(
                 "variable {} (vr {vr}) is a fixed parameter: it can be set only before fmi2ExitInitializationMode",
@@ -241,12 +247,18 @@ fn check_real<M>(v: &Var<M>, vr: u32, x: &f64) -> Result<(), String> {
         let u = unit.unwrap_or("");
         if let Some(lo) = min {
             if *x < lo {
-                return Err(format!("variable {} (vr {vr}) cannot be set to {x:e} {u}: below its minimum {lo:e}", v.name));
+                return Err(format!(
+                    "variable {} (vr {vr}) cannot be set to {x:e} {u}: below its minimum {lo:e}",
+                    v.name
+                ));
             }
         }
         if let Some(hi) = max {
             if *x > hi {
-                return Err(format!("variable {} (vr {vr}) cannot be set to {x:e} {u}: above its maximum {hi:e}", v.name));
+                return Err(format!(
+                    "variable {} (vr {vr}) cannot be set to {x:e} {u}: above its maximum {hi:e}",
+                    v.name
+                ));
             }
         }
     }
@@ -349,9 +361,9 @@ impl<M: Model> Slave for Adapter<M> {
         bincode_options(usize::MAX).serialize(&(core, m)).map_err(|e| format!("cannot encode the FMU state: {e}"))
     }
     fn decode(&self, bytes: &[u8]) -> Result<(CoreSnapshot, Box<dyn Any + Send>), String> {
-        let (core, m): (Vec<u8>, M) =
-            bincode_options(bytes.len()).deserialize(bytes)
-                .map_err(|e| format!("the serialized FMU state cannot be decoded: {e}"))?;
+        let (core, m): (Vec<u8>, M) = bincode_options(bytes.len())
+            .deserialize(bytes)
+            .map_err(|e| format!("the serialized FMU state cannot be decoded: {e}"))?;
         let core = core_state::decode(&core)?;
         let m = self.accept(m, &core).map_err(|e| format!("the serialized FMU state is refused: {e}"))?;
         Ok((core, Box::new(m)))

@@ -44,14 +44,8 @@ pub const fmi2Terminated: fmi2StatusKind = 3;
 /// The logger is variadic in C. We always call it with a complete message (every `%` doubled)
 /// as the format and no further arguments: a printf-style logger (fmpy formats through its
 /// native logger proxy, rust-fmi through vsnprintf) prints the message verbatim.
-pub type fmi2CallbackLogger = unsafe extern "C" fn(
-    fmi2ComponentEnvironment,
-    fmi2String,
-    fmi2Status,
-    fmi2String,
-    fmi2String,
-    ...
-);
+pub type fmi2CallbackLogger =
+    unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
 pub type fmi2CallbackAllocateMemory = unsafe extern "C" fn(usize, usize) -> *mut c_void;
 pub type fmi2CallbackFreeMemory = unsafe extern "C" fn(*mut c_void);
 pub type fmi2StepFinished = unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2Status);

@@ -151,59 +151,119 @@ pub fn real<M>(
 }
 
 /// A Real input (continuous, with a start value).
-pub fn real_input<M>(name: &'static str, start: f64, unit: &'static str, description: &'static str,
-                     get: fn(&M) -> f64, set: fn(&mut M, f64)) -> Var<M> {
+pub fn real_input<M>(
+    name: &'static str,
+    start: f64,
+    unit: &'static str,
+    description: &'static str,
+    get: fn(&M) -> f64,
+    set: fn(&mut M, f64),
+) -> Var<M> {
     real(name, Causality::Input, Variability::Continuous, start, Some(unit), description, get, set)
 }
 
 /// A Real output (continuous, calculated).
-pub fn real_output<M>(name: &'static str, unit: &'static str, description: &'static str,
-                      get: fn(&M) -> f64) -> Var<M> {
+pub fn real_output<M>(name: &'static str, unit: &'static str, description: &'static str, get: fn(&M) -> f64) -> Var<M> {
     real(name, Causality::Output, Variability::Continuous, 0.0, Some(unit), description, get, |_, _| {})
 }
 
 /// A fixed Real parameter.
-pub fn real_param<M>(name: &'static str, start: f64, unit: &'static str, description: &'static str,
-                     get: fn(&M) -> f64, set: fn(&mut M, f64)) -> Var<M> {
+pub fn real_param<M>(
+    name: &'static str,
+    start: f64,
+    unit: &'static str,
+    description: &'static str,
+    get: fn(&M) -> f64,
+    set: fn(&mut M, f64),
+) -> Var<M> {
     real(name, Causality::Parameter, Variability::Fixed, start, Some(unit), description, get, set)
 }
 
 /// A fixed Integer parameter with bounds.
-pub fn int_param<M>(name: &'static str, start: i32, min: Option<i32>, max: Option<i32>,
-                    description: &'static str, get: fn(&M) -> i32, set: fn(&mut M, i32)) -> Var<M> {
-    Var { name, description, causality: Causality::Parameter, variability: Variability::Fixed,
-          kind: Kind::Integer { start, min, max, get, set } }
+pub fn int_param<M>(
+    name: &'static str,
+    start: i32,
+    min: Option<i32>,
+    max: Option<i32>,
+    description: &'static str,
+    get: fn(&M) -> i32,
+    set: fn(&mut M, i32),
+) -> Var<M> {
+    Var {
+        name,
+        description,
+        causality: Causality::Parameter,
+        variability: Variability::Fixed,
+        kind: Kind::Integer { start, min, max, get, set },
+    }
 }
 
 /// An Integer output (discrete, calculated: a count, an event index).
 pub fn int_output<M>(name: &'static str, description: &'static str, get: fn(&M) -> i32) -> Var<M> {
-    Var { name, description, causality: Causality::Output, variability: Variability::Discrete,
-          kind: Kind::Integer { start: 0, min: None, max: None, get, set: |_, _| {} } }
+    Var {
+        name,
+        description,
+        causality: Causality::Output,
+        variability: Variability::Discrete,
+        kind: Kind::Integer { start: 0, min: None, max: None, get, set: |_, _| {} },
+    }
 }
 
 /// A fixed String parameter.
-pub fn string_param<M>(name: &'static str, start: &'static str, description: &'static str,
-                       get: fn(&M) -> &str, set: fn(&mut M, &str)) -> Var<M> {
-    Var { name, description, causality: Causality::Parameter, variability: Variability::Fixed,
-          kind: Kind::String { start, get, set } }
+pub fn string_param<M>(
+    name: &'static str,
+    start: &'static str,
+    description: &'static str,
+    get: fn(&M) -> &str,
+    set: fn(&mut M, &str),
+) -> Var<M> {
+    Var {
+        name,
+        description,
+        causality: Causality::Parameter,
+        variability: Variability::Fixed,
+        kind: Kind::String { start, get, set },
+    }
 }
 
 /// A Boolean output (discrete, calculated: an event flag).
 pub fn bool_output<M>(name: &'static str, description: &'static str, get: fn(&M) -> bool) -> Var<M> {
-    Var { name, description, causality: Causality::Output, variability: Variability::Discrete,
-          kind: Kind::Boolean { start: false, get, set: |_, _| {} } }
+    Var {
+        name,
+        description,
+        causality: Causality::Output,
+        variability: Variability::Discrete,
+        kind: Kind::Boolean { start: false, get, set: |_, _| {} },
+    }
 }
 
 /// A fixed Boolean parameter.
-pub fn bool_param<M>(name: &'static str, start: bool, description: &'static str,
-                     get: fn(&M) -> bool, set: fn(&mut M, bool)) -> Var<M> {
-    Var { name, description, causality: Causality::Parameter, variability: Variability::Fixed,
-          kind: Kind::Boolean { start, get, set } }
+pub fn bool_param<M>(
+    name: &'static str,
+    start: bool,
+    description: &'static str,
+    get: fn(&M) -> bool,
+    set: fn(&mut M, bool),
+) -> Var<M> {
+    Var {
+        name,
+        description,
+        causality: Causality::Parameter,
+        variability: Variability::Fixed,
+        kind: Kind::Boolean { start, get, set },
+    }
 }
 
 /// A Boolean variable.
-pub fn boolean<M>(name: &'static str, causality: Causality, variability: Variability, start: bool,
-                  description: &'static str, get: fn(&M) -> bool, set: fn(&mut M, bool)) -> Var<M> {
+pub fn boolean<M>(
+    name: &'static str,
+    causality: Causality,
+    variability: Variability,
+    start: bool,
+    description: &'static str,
+    get: fn(&M) -> bool,
+    set: fn(&mut M, bool),
+) -> Var<M> {
     Var { name, description, causality, variability, kind: Kind::Boolean { start, get, set } }
 }
 

@@ -13,12 +13,7 @@ const N0: f64 = 200.0;
 const N_G: f64 = 0.0125;
 
 fn gaussian() -> CapacitanceProfile {
-    CapacitanceProfile::Gaussian {
-        c0: 10e-12,
-        theta0: 0.1,
-        cb: 5e-12,
-        theta_th: THETA_TH,
-    }
+    CapacitanceProfile::Gaussian { c0: 10e-12, theta0: 0.1, cb: 5e-12, theta_th: THETA_TH }
 }
 
 fn logistic(n_theta: f64) -> CapacitanceProfile {
@@ -36,12 +31,7 @@ fn logistic(n_theta: f64) -> CapacitanceProfile {
 fn profiles() -> Vec<CapacitanceProfile> {
     vec![
         gaussian(),
-        CapacitanceProfile::Gaussian {
-            c0: 5.71e-12,
-            theta0: 0.2,
-            cb: 9.79e-12,
-            theta_th: THETA_TH,
-        },
+        CapacitanceProfile::Gaussian { c0: 5.71e-12, theta0: 0.2, cb: 9.79e-12, theta_th: THETA_TH },
         logistic(0.2 * N0),
         logistic(N0),
         logistic(5.0 * N0),
@@ -58,9 +48,7 @@ fn ln_cosh_branches() {
     }
     let ser = |a: f64| {
         let u = a * a;
-        u * (0.5
-            + u * (-1.0 / 12.0
-                + u * (1.0 / 45.0 + u * (-17.0 / 2520.0 + u * (31.0 / 14175.0)))))
+        u * (0.5 + u * (-1.0 / 12.0 + u * (1.0 / 45.0 + u * (-17.0 / 2520.0 + u * (31.0 / 14175.0)))))
     };
     let mid = |a: f64| 0.5 * (a.sinh() * a.sinh()).ln_1p();
     let asy = |a: f64| a - LN_2 + (-2.0 * a).exp().ln_1p();
@@ -83,9 +71,7 @@ fn maximum_at_threshold() {
         let (c_th, d_th) = p.eval(THETA_TH);
         assert_eq!(d_th, 0.0, "{p:?}");
         let peak = match p {
-            CapacitanceProfile::Gaussian { c0, cb, .. } | CapacitanceProfile::Logistic { c0, cb, .. } => {
-                c0 + cb
-            }
+            CapacitanceProfile::Gaussian { c0, cb, .. } | CapacitanceProfile::Logistic { c0, cb, .. } => c0 + cb,
             _ => unreachable!("comb profiles only"),
         };
         assert_eq!(c_th, peak);
@@ -113,23 +99,15 @@ fn maximum_at_threshold() {
 fn derivatives_match_finite_differences() {
     let d = 1e-6;
     for p in profiles() {
-        let grid: Vec<f64> = (0..=2000)
-            .map(|i| THETA_TH - 0.2 + 0.4 * i as f64 / 2000.0)
-            .collect();
+        let grid: Vec<f64> = (0..=2000).map(|i| THETA_TH - 0.2 + 0.4 * i as f64 / 2000.0).collect();
         let dmax = grid.iter().map(|&t| p.eval(t).1.abs()).fold(0.0, f64::max);
         let d2max = grid.iter().map(|&t| p.eval2(t).2.abs()).fold(0.0, f64::max);
         for &t in &grid {
             let (_, c1, c2) = p.eval2(t);
             let fd1 = (p.eval(t + d).0 - p.eval(t - d).0) / (2.0 * d);
             let fd2 = (p.eval(t + d).1 - p.eval(t - d).1) / (2.0 * d);
-            assert!(
-                (fd1 - c1).abs() <= 2e-7 * dmax,
-                "{p:?} θ={t}: {c1} vs {fd1}"
-            );
-            assert!(
-                (fd2 - c2).abs() <= 2e-7 * d2max,
-                "{p:?} θ={t}: {c2} vs {fd2}"
-            );
+            assert!((fd1 - c1).abs() <= 2e-7 * dmax, "{p:?} θ={t}: {c1} vs {fd1}");
+            assert!((fd2 - c2).abs() <= 2e-7 * d2max, "{p:?} θ={t}: {c2} vs {fd2}");
         }
     }
 }
@@ -144,12 +122,7 @@ fn logistic_capacitance_is_integral_of_gain() {
         let gain = |s: f64| N_G * (1.0 / (1.0 + (-n * (s - THETA_TH)).exp()) - 0.5);
         let mut worst: f64 = 0.0;
         let mut thetas: Vec<f64> = (0..=400).map(|i| -0.2 + 0.4 * i as f64 / 400.0).collect();
-        thetas.extend([
-            THETA_TH + 1e-6,
-            THETA_TH - 1e-6,
-            THETA_TH + 1e-3,
-            THETA_TH - 1e-3,
-        ]);
+        thetas.extend([THETA_TH + 1e-6, THETA_TH - 1e-6, THETA_TH + 1e-3, THETA_TH - 1e-3]);
         for th in thetas {
             if th == THETA_TH {
                 continue;
@@ -158,10 +131,7 @@ fn logistic_capacitance_is_integral_of_gain() {
             let closed = logistic_gain_integral(N_G, n, th - THETA_TH);
             let rel = ((closed - q) / q).abs();
             worst = worst.max(rel);
-            assert!(
-                rel < 1e-9,
-                "N_θ={n} θ={th}: closed {closed} vs quadrature {q}"
-            );
+            assert!(rel < 1e-9, "N_θ={n} θ={th}: closed {closed} vs quadrature {q}");
             let c_q = 10e-12 + 10e-12 - q / (R_S * V_BIAS);
             let c = p.eval(th).0;
             assert!(((c - c_q) / c_q).abs() < 1e-12);
@@ -182,10 +152,7 @@ fn finite_for_extreme_slopes() {
         for i in 0..=400 {
             let th = THETA_TH - 0.2 + 0.4 * i as f64 / 400.0;
             let (c, d, d2) = p.eval2(th);
-            assert!(
-                c.is_finite() && d.is_finite() && d2.is_finite(),
-                "N={n} θ={th}"
-            );
+            assert!(c.is_finite() && d.is_finite() && d2.is_finite(), "N={n} θ={th}");
         }
     }
     // |N x| = 1e4: C = C0 + Cb − N_g·(|x|/2 − ln2/N)/(R_s V_bias), ĥ = ±N_g/2.
@@ -210,14 +177,7 @@ fn gaussian_closed_form_and_validation() {
     assert!((d2 - (2.0 / 0.01 * 10e-12 * e)).abs() < 1e-22);
     assert!(p.validate().is_ok());
     assert!(logistic(N0).validate().is_ok());
-    assert!(CapacitanceProfile::Gaussian {
-        c0: 1e-12,
-        theta0: 0.0,
-        cb: 0.0,
-        theta_th: 0.0
-    }
-    .validate()
-    .is_err());
+    assert!(CapacitanceProfile::Gaussian { c0: 1e-12, theta0: 0.0, cb: 0.0, theta_th: 0.0 }.validate().is_err());
     assert!(CapacitanceProfile::Logistic {
         n_g: 1.0,
         n_theta: 1.0,
@@ -279,7 +239,8 @@ fn sums_and_quadratic() {
 /// The angles the bit-for-bit comparisons run over: signed zeros, subnormals, tiny and huge
 /// values, and 20 000 pseudo-random angles over ±1 rad and ±50 rad.
 fn test_angles() -> Vec<f64> {
-    let mut v = vec![0.0, -0.0, 5e-324, -5e-324, 1e-300, -1e-300, 1e-12, -3e-9, 0.0037, 0.2, -0.2, 1.0, 30.0, -700.0, 1e10];
+    let mut v =
+        vec![0.0, -0.0, 5e-324, -5e-324, 1e-300, -1e-300, 1e-12, -3e-9, 0.0037, 0.2, -0.2, 1.0, 30.0, -700.0, 1e10];
     let mut rng = crate::noise::Rng::new(7);
     for i in 0..20_000 {
         let s = if i % 2 == 0 { 1.0 } else { 50.0 };
@@ -323,7 +284,12 @@ fn the_former_implementations_bit_for_bit() {
         let t = |a: f64, w: f64| GaussianTerm { amplitude: a, center: 0.0, width: w };
         CapacitanceProfile::Sum(GaussianSum::new(cb, &[t(c0, theta0), t(c1, theta1)]).expect("valid"))
     };
-    let amdm_cases = [(5.71e-12, 0.2, 0.0, 0.03, 9.79e-12), (3e-12, 0.2, 3e-12, 0.03, 9.79e-12), (3e-12, 0.2, -1e-12, 0.05, 0.0), (0.0, 0.2, 2e-12, 0.03, 0.0)];
+    let amdm_cases = [
+        (5.71e-12, 0.2, 0.0, 0.03, 9.79e-12),
+        (3e-12, 0.2, 3e-12, 0.03, 9.79e-12),
+        (3e-12, 0.2, -1e-12, 0.05, 0.0),
+        (0.0, 0.2, 2e-12, 0.03, 0.0),
+    ];
     let (a_s, b_s) = (-1.5e-9, 15.5e-12);
     let quad = CapacitanceProfile::Quadratic { a_s, b_s };
     // 3. estimation::hybrid_ekf::ScannerParams::drive_acceleration (v ≠ 0)
@@ -339,22 +305,33 @@ fn the_former_implementations_bit_for_bit() {
     let terms = [(3e-12, 0.0, 0.03), (3e-12, 0.01, 0.2), (1.5e-12, -0.02, 0.35)];
     let plant_cb = 9.79e-12;
     let old_c = |theta: f64| {
-        plant_cb + terms.iter().map(|&(c, center, width)| {
-            let u = (theta - center) / width;
-            c * (-u * u).exp()
-        }).sum::<f64>()
+        plant_cb
+            + terms
+                .iter()
+                .map(|&(c, center, width)| {
+                    let u = (theta - center) / width;
+                    c * (-u * u).exp()
+                })
+                .sum::<f64>()
     };
     let old_dc = |theta: f64| -> f64 {
-        terms.iter().map(|&(c, center, width)| {
-            let u = (theta - center) / width;
-            -2.0 * c * u / width * (-u * u).exp()
-        }).sum()
+        terms
+            .iter()
+            .map(|&(c, center, width)| {
+                let u = (theta - center) / width;
+                -2.0 * c * u / width * (-u * u).exp()
+            })
+            .sum()
     };
-    let old_stiffness: f64 = terms.iter().map(|&(c, center, width)| {
-        let u = -center / width;
-        -0.5 * c * (4.0 * u * u - 2.0) / (width * width) * (-u * u).exp()
-    }).sum();
-    let plant = GaussianSum::new(plant_cb, &terms.map(|(a, c, w)| GaussianTerm { amplitude: a, center: c, width: w })).expect("valid");
+    let old_stiffness: f64 = terms
+        .iter()
+        .map(|&(c, center, width)| {
+            let u = -center / width;
+            -0.5 * c * (4.0 * u * u - 2.0) / (width * width) * (-u * u).exp()
+        })
+        .sum();
+    let plant = GaussianSum::new(plant_cb, &terms.map(|(a, c, w)| GaussianTerm { amplitude: a, center: c, width: w }))
+        .expect("valid");
     assert!(same(plant.stiffness_per_v2(), old_stiffness));
     // 5. estimation::scanner::ScannerModel (C0, θ0, Cb, a_cir, b_cir of Table 5.2)
     let (C0, th0, Cb, a_cir, b_cir) = (5.71e-12, 0.2, 9.79e-12, -0.3574e12, 6.3945);
@@ -363,7 +340,12 @@ fn the_former_implementations_bit_for_bit() {
     let gauss = |theta: f64| (-(theta * theta) * inv_t0sq).exp();
     let cap = CentredGaussian::new(C0, th0, Cb);
     let meas = cap.scaled(a_cir, b_cir);
-    assert!(same(cap.inv_w2, inv_t0sq) && same(meas.inv_w2, inv_t0sq) && same(meas.amplitude, aC0) && same(meas.base, y_bias));
+    assert!(
+        same(cap.inv_w2, inv_t0sq)
+            && same(meas.inv_w2, inv_t0sq)
+            && same(meas.amplitude, aC0)
+            && same(meas.base, y_bias)
+    );
     assert!(same(cap.slope_coefficient(), -2.0 * inv_t0sq * C0));
     for &th in &angles {
         let (a, b) = (old_comb(th), comb.eval2(th));
@@ -387,7 +369,10 @@ fn the_former_implementations_bit_for_bit() {
         assert!(same(-2.0 * inv_t0sq * C0 * (-s).exp() * (1.0 - 2.0 * s), cap.curvature(th)), "scanner C″ θ={th:e}");
         let ce = C0 * e;
         let (c1, c2) = cap.slope_curvature_from_kernel(th, e);
-        assert!(same(-2.0 * th * inv_t0sq * ce, c1) && same(-2.0 * inv_t0sq * ce * (1.0 - 2.0 * s), c2), "scanner G θ={th:e}");
+        assert!(
+            same(-2.0 * th * inv_t0sq * ce, c1) && same(-2.0 * inv_t0sq * ce * (1.0 - 2.0 * s), c2),
+            "scanner G θ={th:e}"
+        );
         assert!(same(aC0 * gauss(th) + y_bias, meas.value(th)), "scanner ŷ θ={th:e}");
         let eh = aC0 * gauss(th);
         let (yh, dh) = meas.value_and_slope(th);
@@ -401,7 +386,10 @@ fn the_former_implementations_bit_for_bit() {
             let inv = inv_t0sq;
             let ep = e * exp_near_zero(-(2.0 * th + u) * u * inv);
             let em = e * exp_near_zero((2.0 * th - u) * u * inv);
-            assert!(same(ep, cap.kernel_offset(e, th, u)) && same(em, cap.kernel_offset(e, th, -u)), "scanner sigma points θ={th:e} u={u:e}");
+            assert!(
+                same(ep, cap.kernel_offset(e, th, u)) && same(em, cap.kernel_offset(e, th, -u)),
+                "scanner sigma points θ={th:e} u={u:e}"
+            );
         }
     }
 }

@@ -27,7 +27,10 @@ use fmu_export::{Context, Model};
 use plant_models::fmus::{MicroScannerPlant, PiezoStagePlant};
 
 fn set<M: Model>(m: &mut M, name: &str, value: &str) -> Result<(), String> {
-    let v = M::variables().iter().find(|v| v.name == name).ok_or_else(|| format!("{} has no variable {name}", M::MODEL_IDENTIFIER))?;
+    let v = M::variables()
+        .iter()
+        .find(|v| v.name == name)
+        .ok_or_else(|| format!("{} has no variable {name}", M::MODEL_IDENTIFIER))?;
     match &v.kind {
         Kind::Real { set, .. } => set(m, value.parse::<f64>().map_err(|e| format!("{name}={value}: {e}"))?),
         Kind::Integer { set, .. } => set(m, value.parse::<i32>().map_err(|e| format!("{name}={value}: {e}"))?),
@@ -66,7 +69,10 @@ impl Schedule {
         let mut pts = Vec::new();
         for p in s.split(',') {
             let (t, f) = p.split_once(':').ok_or_else(|| format!("schedule point {p:?} is not t:f"))?;
-            pts.push((t.parse::<f64>().map_err(|e| format!("{p}: {e}"))?, f.parse::<f64>().map_err(|e| format!("{p}: {e}"))?));
+            pts.push((
+                t.parse::<f64>().map_err(|e| format!("{p}: {e}"))?,
+                f.parse::<f64>().map_err(|e| format!("{p}: {e}"))?,
+            ));
         }
         if pts.len() < 2 || pts.windows(2).any(|w| w[1].0 <= w[0].0) || pts[0].0 != 0.0 {
             return Err("sched needs at least two points t:f starting at t = 0, times increasing".into());
@@ -130,7 +136,8 @@ fn sweep(device: &str, kv: &HashMap<String, String>) -> Result<(), String> {
     m.calculate()?;
 
     let mut w = std::io::BufWriter::new(std::fs::File::create(&out).map_err(|e| format!("{}: {e}", out.display()))?);
-    writeln!(w, "t_end_s,f_drive_hz,driven,theta_amp_rad,theta_max_rad,f_motion_hz,lock_ratio,crossings").map_err(|e| e.to_string())?;
+    writeln!(w, "t_end_s,f_drive_hz,driven,theta_amp_rad,theta_max_rad,f_motion_hz,lock_ratio,crossings")
+        .map_err(|e| e.to_string())?;
     let mut trace = match kv.get("trace") {
         Some(p) => {
             let mut f = std::io::BufWriter::new(std::fs::File::create(p).map_err(|e| format!("{p}: {e}"))?);
@@ -161,7 +168,8 @@ fn sweep(device: &str, kv: &HashMap<String, String>) -> Result<(), String> {
         prev_theta = th;
         if let Some(f) = trace.as_mut() {
             if t + h >= trace_from && (k + 1) % decimate == 0 {
-                writeln!(f, "{:.9e},{:.9e},{:.12e},{:.12e},{:.9e}", t + h, v, th, get(&m, "omega"), get(&m, "torque")).map_err(|e| e.to_string())?;
+                writeln!(f, "{:.9e},{:.9e},{:.12e},{:.12e},{:.9e}", t + h, v, th, get(&m, "omega"), get(&m, "torque"))
+                    .map_err(|e| e.to_string())?;
             }
         }
         if (k + 1) % per_window == 0 || k + 1 == n {
@@ -174,8 +182,16 @@ fn sweep(device: &str, kv: &HashMap<String, String>) -> Result<(), String> {
             } else {
                 f64::NAN
             };
-            writeln!(w, "{te:.9e},{f:.6},{},{:.9e},{:.9e},{fm:.6},{:.9},{}", driven as u8, 0.5 * (hi - lo), hi.max(-lo),
-                     fm / (0.5 * f), crossings.len()).map_err(|e| e.to_string())?;
+            writeln!(
+                w,
+                "{te:.9e},{f:.6},{},{:.9e},{:.9e},{fm:.6},{:.9},{}",
+                driven as u8,
+                0.5 * (hi - lo),
+                hi.max(-lo),
+                fm / (0.5 * f),
+                crossings.len()
+            )
+            .map_err(|e| e.to_string())?;
             lo = f64::INFINITY;
             hi = f64::NEG_INFINITY;
             crossings.clear();
@@ -183,7 +199,11 @@ fn sweep(device: &str, kv: &HashMap<String, String>) -> Result<(), String> {
     }
     w.flush().map_err(|e| e.to_string())?;
     let secs = wall.elapsed().as_secs_f64();
-    eprintln!("sweep {device}: {t_end} s simulated in {secs:.1} s wall ({:.3} sim s / wall s); wrote {}", t_end / secs, out.display());
+    eprintln!(
+        "sweep {device}: {t_end} s simulated in {secs:.1} s wall ({:.3} sim s / wall s); wrote {}",
+        t_end / secs,
+        out.display()
+    );
     Ok(())
 }
 
@@ -195,7 +215,13 @@ fn m_set_real<M: Model>(m: &mut M, name: &str, x: f64) {
 
 // ---- bench -------------------------------------------------------------------------------
 
-fn bench_one<M: Model>(label: &str, params: &[(&str, &str)], inputs: &[(&str, f64)], h: f64, seconds: f64) -> Result<(), String> {
+fn bench_one<M: Model>(
+    label: &str,
+    params: &[(&str, &str)],
+    inputs: &[(&str, f64)],
+    h: f64,
+    seconds: f64,
+) -> Result<(), String> {
     let mut m: M = instantiate(&plant_models::repo_mjcf())?;
     for (k, v) in params {
         set(&mut m, k, v)?;
@@ -210,8 +236,11 @@ fn bench_one<M: Model>(label: &str, params: &[(&str, &str)], inputs: &[(&str, f6
         m.do_step(k as f64 * h, h, 1)?;
     }
     let wall = start.elapsed().as_secs_f64();
-    println!("{label:<40} h = {h:.1e} s: {:.4} simulated s per wall s ({:.0} ns per MuJoCo step)", seconds / wall,
-             wall / (seconds / 1.0) * 1e9 * substep_of::<M>(&m));
+    println!(
+        "{label:<40} h = {h:.1e} s: {:.4} simulated s per wall s ({:.0} ns per MuJoCo step)",
+        seconds / wall,
+        wall / (seconds / 1.0) * 1e9 * substep_of::<M>(&m)
+    );
     Ok(())
 }
 
@@ -221,12 +250,48 @@ fn substep_of<M: Model>(m: &M) -> f64 {
 
 fn bench(seconds: f64) -> Result<(), String> {
     // at the MuJoCo timestep (one substep per communication step) and at the estimator's Ts
-    bench_one::<PiezoStagePlant>("PiezoStagePlant (dt 1.6e-7)", &[("timestep", "1.6e-7")], &[("u_tilt_y", 1.0)], 1.6e-7, seconds)?;
-    bench_one::<PiezoStagePlant>("PiezoStagePlant (dt 1.6e-7)", &[("timestep", "1.6e-7")], &[("u_tilt_y", 1.0)], 1.6e-6, seconds)?;
-    bench_one::<MicroScannerPlant>("MicroScannerPlant scanner_ch4 (dt 2e-7)", &[("model", "scanner_ch4"), ("timestep", "2e-7")], &[("v_drive", 30.0)], 2e-7, seconds)?;
-    bench_one::<MicroScannerPlant>("MicroScannerPlant scanner_ch4 (dt 2e-7)", &[("model", "scanner_ch4"), ("timestep", "2e-7")], &[("v_drive", 30.0)], 2e-6, seconds)?;
-    bench_one::<MicroScannerPlant>("MicroScannerPlant scanner_ch5 (dt 1e-8)", &[("model", "scanner_ch5"), ("timestep", "1e-8")], &[("v_drive", 30.0)], 1e-8, seconds / 10.0)?;
-    bench_one::<MicroScannerPlant>("MicroScannerPlant scanner_ch5 (dt 1e-8)", &[("model", "scanner_ch5"), ("timestep", "1e-8")], &[("v_drive", 30.0)], 1e-7, seconds / 10.0)?;
+    bench_one::<PiezoStagePlant>(
+        "PiezoStagePlant (dt 1.6e-7)",
+        &[("timestep", "1.6e-7")],
+        &[("u_tilt_y", 1.0)],
+        1.6e-7,
+        seconds,
+    )?;
+    bench_one::<PiezoStagePlant>(
+        "PiezoStagePlant (dt 1.6e-7)",
+        &[("timestep", "1.6e-7")],
+        &[("u_tilt_y", 1.0)],
+        1.6e-6,
+        seconds,
+    )?;
+    bench_one::<MicroScannerPlant>(
+        "MicroScannerPlant scanner_ch4 (dt 2e-7)",
+        &[("model", "scanner_ch4"), ("timestep", "2e-7")],
+        &[("v_drive", 30.0)],
+        2e-7,
+        seconds,
+    )?;
+    bench_one::<MicroScannerPlant>(
+        "MicroScannerPlant scanner_ch4 (dt 2e-7)",
+        &[("model", "scanner_ch4"), ("timestep", "2e-7")],
+        &[("v_drive", 30.0)],
+        2e-6,
+        seconds,
+    )?;
+    bench_one::<MicroScannerPlant>(
+        "MicroScannerPlant scanner_ch5 (dt 1e-8)",
+        &[("model", "scanner_ch5"), ("timestep", "1e-8")],
+        &[("v_drive", 30.0)],
+        1e-8,
+        seconds / 10.0,
+    )?;
+    bench_one::<MicroScannerPlant>(
+        "MicroScannerPlant scanner_ch5 (dt 1e-8)",
+        &[("model", "scanner_ch5"), ("timestep", "1e-8")],
+        &[("v_drive", 30.0)],
+        1e-7,
+        seconds / 10.0,
+    )?;
     Ok(())
 }
 

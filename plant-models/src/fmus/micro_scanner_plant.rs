@@ -172,7 +172,9 @@ impl Model for MicroScannerPlant {
         self.resources = fresh.resources.clone();
         self.sim.accept(&fresh.sim, info.time, info.time - info.start)?;
         let s = self.sim.live().ok_or("no simulation")?;
-        for (name, held, actual) in [("theta", self.theta, s.theta()), ("omega", self.omega, s.omega()), ("C_drive", self.c_drive, s.c_drive())] {
+        for (name, held, actual) in
+            [("theta", self.theta, s.theta()), ("omega", self.omega, s.omega()), ("C_drive", self.c_drive, s.c_drive())]
+        {
             if held.to_bits() != actual.to_bits() {
                 return Err(format!("output {name} = {held:e} is not the simulation's {actual:e}"));
             }

@@ -10,10 +10,7 @@ pub use micro_scanner_plant::MicroScannerPlant;
 pub use piezo_stage_plant::PiezoStagePlant;
 
 /// Every FMU of the plant shared object (selected by GUID).
-pub static REGISTRY: &[Entry] = &[
-    Entry::of::<PiezoStagePlant>(),
-    Entry::of::<MicroScannerPlant>(),
-];
+pub static REGISTRY: &[Entry] = &[Entry::of::<PiezoStagePlant>(), Entry::of::<MicroScannerPlant>()];
 
 /// The MJCF device folders each FMU carries under `resources/`.
 pub fn devices(id: &str) -> &'static [&'static str] {

@@ -88,13 +88,23 @@ fn vars() -> Vec<Var<PiezoStagePlant>> {
         real_param("gyro_sf_tc", -4.2414e-3, "1/K", "relative scale-factor change per kelvin (Table 3.6: -5.43 % for +12.8 K)", |m: &M| m.gyro.sf_tc, |m, x| m.gyro.sf_tc = x),
     ];
     let cross: [(&'static str, usize, usize, f64); 6] = [
-        ("gyro_cross_xy", 0, 1, 0.006), ("gyro_cross_xz", 0, 2, -0.004), ("gyro_cross_yx", 1, 0, 0.008),
-        ("gyro_cross_yz", 1, 2, 0.003), ("gyro_cross_zx", 2, 0, -0.005), ("gyro_cross_zy", 2, 1, 0.007),
+        ("gyro_cross_xy", 0, 1, 0.006),
+        ("gyro_cross_xz", 0, 2, -0.004),
+        ("gyro_cross_yx", 1, 0, 0.008),
+        ("gyro_cross_yz", 1, 2, 0.003),
+        ("gyro_cross_zx", 2, 0, -0.005),
+        ("gyro_cross_zy", 2, 1, 0.007),
     ];
     macro_rules! cross_var {
         ($name:expr, $i:expr, $j:expr, $start:expr) => {
-            real_param($name, $start, "1", "gyro cross-axis sensitivity (output axis, rate axis; datasheet +- 2 %)",
-                       |m: &M| m.gyro.cross[$i][$j], |m, x| m.gyro.cross[$i][$j] = x)
+            real_param(
+                $name,
+                $start,
+                "1",
+                "gyro cross-axis sensitivity (output axis, rate axis; datasheet +- 2 %)",
+                |m: &M| m.gyro.cross[$i][$j],
+                |m, x| m.gyro.cross[$i][$j] = x,
+            )
         };
     }
     v.push(cross_var!(cross[0].0, 0, 1, cross[0].3));
@@ -104,16 +114,65 @@ fn vars() -> Vec<Var<PiezoStagePlant>> {
     v.push(cross_var!(cross[4].0, 2, 0, cross[4].3));
     v.push(cross_var!(cross[5].0, 2, 1, cross[5].3));
     v.extend([
-        real_param("gyro_bias_x", 2.1 * DPS, "rad/s", "gyro bias of X at 22.9 degC (datasheet +- 5 dps)", |m: &M| m.gyro.bias[0], |m, x| m.gyro.bias[0] = x),
-        real_param("gyro_bias_y", -3.4 * DPS, "rad/s", "gyro bias of Y at 22.9 degC", |m: &M| m.gyro.bias[1], |m, x| m.gyro.bias[1] = x),
-        real_param("gyro_bias_z", 1.2 * DPS, "rad/s", "gyro bias of Z at 22.9 degC", |m: &M| m.gyro.bias[2], |m, x| m.gyro.bias[2] = x),
-        real_param("gyro_bias_tc", 0.02 * DPS, "rad/s/K", "gyro bias change per kelvin (all axes)", |m: &M| m.gyro.bias_tc, |m, x| m.gyro.bias_tc = x),
-        real_param("gyro_noise", 0.1 * DPS, "rad/s", "gyro white noise per sample and axis (Table 3.1: 0.1 dps RMS)", |m: &M| m.gyro.noise, |m, x| m.gyro.noise = x)
-            .bounds(Some(0.0), None),
-        real_param("gyro_full_scale", 2000.0 * DPS, "rad/s", "gyro saturation (+-2000 dps range); 0: none", |m: &M| m.gyro.full_scale, |m, x| m.gyro.full_scale = x)
-            .bounds(Some(0.0), None),
-        real_param("gyro_lsb", 2000.0 / 32768.0 * DPS, "rad/s", "gyro quantisation step (16 bit over +-2000 dps); 0: none", |m: &M| m.gyro.lsb, |m, x| m.gyro.lsb = x)
-            .bounds(Some(0.0), None),
+        real_param(
+            "gyro_bias_x",
+            2.1 * DPS,
+            "rad/s",
+            "gyro bias of X at 22.9 degC (datasheet +- 5 dps)",
+            |m: &M| m.gyro.bias[0],
+            |m, x| m.gyro.bias[0] = x,
+        ),
+        real_param(
+            "gyro_bias_y",
+            -3.4 * DPS,
+            "rad/s",
+            "gyro bias of Y at 22.9 degC",
+            |m: &M| m.gyro.bias[1],
+            |m, x| m.gyro.bias[1] = x,
+        ),
+        real_param(
+            "gyro_bias_z",
+            1.2 * DPS,
+            "rad/s",
+            "gyro bias of Z at 22.9 degC",
+            |m: &M| m.gyro.bias[2],
+            |m, x| m.gyro.bias[2] = x,
+        ),
+        real_param(
+            "gyro_bias_tc",
+            0.02 * DPS,
+            "rad/s/K",
+            "gyro bias change per kelvin (all axes)",
+            |m: &M| m.gyro.bias_tc,
+            |m, x| m.gyro.bias_tc = x,
+        ),
+        real_param(
+            "gyro_noise",
+            0.1 * DPS,
+            "rad/s",
+            "gyro white noise per sample and axis (Table 3.1: 0.1 dps RMS)",
+            |m: &M| m.gyro.noise,
+            |m, x| m.gyro.noise = x,
+        )
+        .bounds(Some(0.0), None),
+        real_param(
+            "gyro_full_scale",
+            2000.0 * DPS,
+            "rad/s",
+            "gyro saturation (+-2000 dps range); 0: none",
+            |m: &M| m.gyro.full_scale,
+            |m, x| m.gyro.full_scale = x,
+        )
+        .bounds(Some(0.0), None),
+        real_param(
+            "gyro_lsb",
+            2000.0 / 32768.0 * DPS,
+            "rad/s",
+            "gyro quantisation step (16 bit over +-2000 dps); 0: none",
+            |m: &M| m.gyro.lsb,
+            |m, x| m.gyro.lsb = x,
+        )
+        .bounds(Some(0.0), None),
         int_param("seed", 1, Some(0), None, "seed of the gyro noise", |m: &M| m.seed, |m, x| m.seed = x),
         real_output("theta_x", "rad", "stage tilt about X (off axis)", |m: &M| m.theta[0]),
         real_output("theta_y", "rad", "stage tilt about Y (main axis)", |m: &M| m.theta[1]),
@@ -149,8 +208,16 @@ impl Model for PiezoStagePlant {
             compensation: true,
             stiffness_scale: 1.0,
             gyro: GyroParams {
-                rate: 8000.0, phase: 0.0, sf: [1.0; 3], sf_tc: 0.0, cross: [[0.0; 3]; 3], bias: [0.0; 3],
-                bias_tc: 0.0, noise: 0.0, full_scale: 0.0, lsb: 0.0,
+                rate: 8000.0,
+                phase: 0.0,
+                sf: [1.0; 3],
+                sf_tc: 0.0,
+                cross: [[0.0; 3]; 3],
+                bias: [0.0; 3],
+                bias_tc: 0.0,
+                noise: 0.0,
+                full_scale: 0.0,
+                lsb: 0.0,
             },
             seed: 1,
             theta: [0.0; 2],
@@ -201,8 +268,28 @@ impl Model for PiezoStagePlant {
         self.sim.accept(&fresh.sim, info.time, info.time - info.start)?;
         let mut check = self.clone();
         check.outputs();
-        let held = [self.theta[0], self.theta[1], self.omega[0], self.omega[1], self.z, self.v_z, self.gyro_out[0], self.gyro_out[1], self.gyro_out[2]];
-        let actual = [check.theta[0], check.theta[1], check.omega[0], check.omega[1], check.z, check.v_z, check.gyro_out[0], check.gyro_out[1], check.gyro_out[2]];
+        let held = [
+            self.theta[0],
+            self.theta[1],
+            self.omega[0],
+            self.omega[1],
+            self.z,
+            self.v_z,
+            self.gyro_out[0],
+            self.gyro_out[1],
+            self.gyro_out[2],
+        ];
+        let actual = [
+            check.theta[0],
+            check.theta[1],
+            check.omega[0],
+            check.omega[1],
+            check.z,
+            check.v_z,
+            check.gyro_out[0],
+            check.gyro_out[1],
+            check.gyro_out[2],
+        ];
         if let Some(i) = (0..held.len()).find(|&i| held[i].to_bits() != actual[i].to_bits()) {
             return Err(format!("output {} = {:e} is not the simulation's {:e}", OUTPUTS[i], held[i], actual[i]));
         }

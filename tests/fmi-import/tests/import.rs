@@ -240,7 +240,8 @@ fn import_and_step(fmu: &Path) {
 
     // instantiate with logging on: the instantiation trace must reach our logger
     let name = format!("{id}-import");
-    let mut inst = import.instantiate_cs(&name, false, true).unwrap_or_else(|e| panic!("{id}: instantiate_cs failed: {e}"));
+    let mut inst =
+        import.instantiate_cs(&name, false, true).unwrap_or_else(|e| panic!("{id}: instantiate_cs failed: {e}"));
     let msgs = take_messages(&name);
     assert!(!msgs.is_empty(), "{id}: loggingOn=true but the logger received nothing from fmi2Instantiate");
     assert!(problems(&msgs).is_empty(), "{id}: instantiation logged problems: {msgs:?}");
@@ -283,12 +284,18 @@ fn import_and_step(fmu: &Path) {
         let again = run(&mut inst, &io, K_STATE, N_RERUN, &format!("{id} (restored state)"));
         assert_same(&format!("{id} (restored state)"), K_STATE, &rows[K_STATE..K_STATE + N_RERUN], &again, &io);
         if can_serialize {
-            let bytes = inst.serialize_fmu_state(state).unwrap_or_else(|e| panic!("{id}: fmi2SerializeFMUstate failed: {e:?}"));
-            let copy = inst.deserialize_fmu_state(&bytes).unwrap_or_else(|e| panic!("{id}: fmi2DeSerializeFMUstate failed: {e:?}"));
+            let bytes =
+                inst.serialize_fmu_state(state).unwrap_or_else(|e| panic!("{id}: fmi2SerializeFMUstate failed: {e:?}"));
+            let copy = inst
+                .deserialize_fmu_state(&bytes)
+                .unwrap_or_else(|e| panic!("{id}: fmi2DeSerializeFMUstate failed: {e:?}"));
             ok(&format!("{id}: fmi2SetFMUstate (deserialized)"), inst.set_fmu_state(&copy).into());
             let again = run(&mut inst, &io, K_STATE, N_RERUN, &format!("{id} (deserialized state)"));
             assert_same(&format!("{id} (deserialized state)"), K_STATE, &rows[K_STATE..K_STATE + N_RERUN], &again, &io);
-            println!("{id}: FMU state get/set and serialize ({} bytes)/deserialize: {N_RERUN} steps bit-identical", bytes.len());
+            println!(
+                "{id}: FMU state get/set and serialize ({} bytes)/deserialize: {N_RERUN} steps bit-identical",
+                bytes.len()
+            );
         } else {
             println!("{id}: NOTE canSerializeFMUstate is false: serialization check skipped");
             println!("{id}: FMU state get/set: {N_RERUN} steps bit-identical");
@@ -353,7 +360,8 @@ fn misuse(fmu: &Path) {
     let guid = import.model_description().guid.clone();
 
     // 1. wrong GUID: the same unpacked FMU, its model description with another GUID
-    let xml = std::fs::read_to_string(import.archive_path().join("modelDescription.xml")).expect("modelDescription.xml");
+    let xml =
+        std::fs::read_to_string(import.archive_path().join("modelDescription.xml")).expect("modelDescription.xml");
     assert!(xml.contains(&guid));
     let wrong_guid = "{00000000-0000-0000-0000-000000000000}";
     let dir = tempfile::Builder::new().prefix("fmi-import-wrong-guid").tempdir().expect("temp dir");
@@ -375,7 +383,8 @@ fn misuse(fmu: &Path) {
 
     // 2. wrong call order on a good instance, which must stay usable afterwards
     let name = format!("{id}-misuse");
-    let mut inst = import.instantiate_cs(&name, false, false).unwrap_or_else(|e| panic!("{id}: instantiate_cs failed: {e}"));
+    let mut inst =
+        import.instantiate_cs(&name, false, false).unwrap_or_else(|e| panic!("{id}: instantiate_cs failed: {e}"));
     let mut y = vec![0.0; io.outputs.len()];
     let vr_out: Vec<u32> = io.outputs.iter().map(|x| x.1).collect();
     match inst.do_step(0.0, H, true) {
@@ -395,8 +404,14 @@ fn misuse(fmu: &Path) {
         other => panic!("{id}: fmi2Terminate before initialization returned {other:?}, expected fmi2Error"),
     }
     let msgs = take_messages(&name);
-    assert!(has_error(&msgs, "fmi2DoStep: illegal call sequence"), "{id}: no call-sequence error for fmi2DoStep: {msgs:?}");
-    assert!(has_error(&msgs, "fmi2GetReal: illegal call sequence"), "{id}: no call-sequence error for fmi2GetReal: {msgs:?}");
+    assert!(
+        has_error(&msgs, "fmi2DoStep: illegal call sequence"),
+        "{id}: no call-sequence error for fmi2DoStep: {msgs:?}"
+    );
+    assert!(
+        has_error(&msgs, "fmi2GetReal: illegal call sequence"),
+        "{id}: no call-sequence error for fmi2GetReal: {msgs:?}"
+    );
     println!("{id}: doStep before init refused: {:?}", msgs[0].text);
 
     // the refused calls changed nothing: the normal sequence works

@@ -18,15 +18,10 @@ use mems_core::profile::CapacitanceProfile;
 pub fn canny_timing_variance(sigma_n: f64, kernel: &[f64], ydot: &[f64]) -> Result<f64, String> {
     let k = kernel.len();
     if k % 2 != 1 || ydot.len() != k {
-        return Err(format!(
-            "kernel (length {k}) must be odd and ydot (length {}) the same length",
-            ydot.len()
-        ));
+        return Err(format!("kernel (length {k}) must be odd and ydot (length {}) the same length", ydot.len()));
     }
     if !(sigma_n >= 0.0 && sigma_n.is_finite()) {
-        return Err(format!(
-            "sigma_n = {sigma_n:e} must be non-negative and finite"
-        ));
+        return Err(format!("sigma_n = {sigma_n:e} must be non-negative and finite"));
     }
     let g = |i: isize| {
         if i < 0 || i >= k as isize {
@@ -74,12 +69,7 @@ pub fn canny_sinusoid_variance(
     Ts: f64,
 ) -> Result<(f64, f64), String> {
     let th = profile.theta_th();
-    if !(Ts > 0.0
-        && Ts.is_finite()
-        && freq > 0.0
-        && freq.is_finite()
-        && amplitude.is_finite()
-        && amplitude > th.abs())
+    if !(Ts > 0.0 && Ts.is_finite() && freq > 0.0 && freq.is_finite() && amplitude.is_finite() && amplitude > th.abs())
     {
         return Err(format!(
             "need Ts = {Ts:e} > 0, freq = {freq:e} > 0 and amplitude = {amplitude:e} > |theta_th| = {:e}",

@@ -28,14 +28,7 @@ pub struct DogConfig {
 impl DogConfig {
     /// `width`, `sigma`, `min_response`; at most 4 boxes, quantum 2⁻⁴⁰, look-behind ⌊w/2⌋.
     pub fn new(width: usize, sigma: f64, min_response: f64) -> Self {
-        DogConfig {
-            width,
-            sigma,
-            min_response,
-            max_boxes: MAX_BOXES,
-            quantum: DEFAULT_QUANTUM,
-            look_behind: None,
-        }
+        DogConfig { width, sigma, min_response, max_boxes: MAX_BOXES, quantum: DEFAULT_QUANTUM, look_behind: None }
     }
 }
 
@@ -86,13 +79,7 @@ fn plan(lengths: &[usize]) -> Plan {
     if lag == 2 {
         variance += 0.25;
     }
-    Plan {
-        boxes,
-        n,
-        lag,
-        delay: (spread + lag) / 2,
-        variance,
-    }
+    Plan { boxes, n, lag, delay: (spread + lag) / 2, variance }
 }
 
 /// Best cascade of `n` boxes (two adjacent lengths) for the variance `v`.
@@ -122,40 +109,24 @@ impl DogDesign {
     pub fn new(cfg: &DogConfig) -> Result<Self, String> {
         let w = cfg.width;
         if !(4..=MAX_WIDTH).contains(&w) {
-            return Err(format!(
-                "dog_width = {w} samples must be in 4..={MAX_WIDTH}"
-            ));
+            return Err(format!("dog_width = {w} samples must be in 4..={MAX_WIDTH}"));
         }
         if !(cfg.sigma >= MIN_SIGMA && cfg.sigma.is_finite()) {
-            return Err(format!(
-                "dog_sigma = {} samples must be finite and >= {MIN_SIGMA}",
-                cfg.sigma
-            ));
+            return Err(format!("dog_sigma = {} samples must be finite and >= {MIN_SIGMA}", cfg.sigma));
         }
         if !cfg.min_response.is_finite() {
-            return Err(format!(
-                "dog_min_response = {} must be finite",
-                cfg.min_response
-            ));
+            return Err(format!("dog_min_response = {} must be finite", cfg.min_response));
         }
         if !(2..=MAX_BOXES).contains(&cfg.max_boxes) {
-            return Err(format!(
-                "max_boxes = {} must be in 2..={MAX_BOXES}",
-                cfg.max_boxes
-            ));
+            return Err(format!("max_boxes = {} must be in 2..={MAX_BOXES}", cfg.max_boxes));
         }
         if !(cfg.quantum > 0.0 && cfg.quantum.is_finite()) {
-            return Err(format!(
-                "quantum = {:e} must be positive and finite",
-                cfg.quantum
-            ));
+            return Err(format!("quantum = {:e} must be positive and finite", cfg.quantum));
         }
         let latency = w / 2;
         let behind = cfg.look_behind.unwrap_or(latency);
         if !(1..=MAX_WIDTH).contains(&behind) {
-            return Err(format!(
-                "look_behind = {behind} samples must be in 1..={MAX_WIDTH}"
-            ));
+            return Err(format!("look_behind = {behind} samples must be in 1..={MAX_WIDTH}"));
         }
         let max_delay = latency - 1; // look-ahead ≥ 1
         let v = cfg.sigma * cfg.sigma;
@@ -267,10 +238,7 @@ impl DogDesign {
     /// (length 2D + 1, odd, antisymmetric, `Σ(−o)·g[o] = 1`).
     pub fn effective_kernel(&self) -> Vec<f64> {
         let d = self.divisor();
-        self.kernel_int()
-            .into_iter()
-            .map(|k| k as f64 / d)
-            .collect()
+        self.kernel_int().into_iter().map(|k| k as f64 / d).collect()
     }
 
     /// [`sampled_dog_kernel`] of this width and σ (the `nlfilter` kernel).
@@ -286,14 +254,6 @@ impl DogDesign {
             OfflineKernel::SampledGaussian => self.sampled_kernel(),
         };
         // the kernel is odd by construction, so this cannot fail
-        detect_offline(
-            y,
-            &g,
-            self.behind,
-            self.ahead,
-            self.min_response,
-            self.quantum,
-        )
-        .unwrap_or_default()
+        detect_offline(y, &g, self.behind, self.ahead, self.min_response, self.quantum).unwrap_or_default()
     }
 }

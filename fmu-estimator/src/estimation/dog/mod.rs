@@ -75,7 +75,9 @@ pub mod streaming;
 
 pub use canny::{canny_sinusoid_variance, canny_timing_variance};
 pub use design::{DogConfig, DogDesign};
-pub use offline::{convolve_valid, detect_offline, noise_gain, non_maximum_suppression, sampled_dog_kernel, sanitize, OfflineKernel};
+pub use offline::{
+    convolve_valid, detect_offline, noise_gain, non_maximum_suppression, sampled_dog_kernel, sanitize, OfflineKernel,
+};
 pub use streaming::{PushUndo, StreamingDog};
 
 /// Largest width w accepted (window and ring sizes are allocated from it once).

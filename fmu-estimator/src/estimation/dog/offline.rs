@@ -96,13 +96,7 @@ pub(super) fn parabolic(rm: f64, r0: f64, rp: f64) -> f64 {
 /// NMS over a response whose sample i is R[`offset` + i\] (all valid), with the rule of the module
 /// doc (look-behind and refractory time `behind`, look-ahead `ahead`): a direct sequential scan,
 /// the reference for the streaming deque.
-pub fn non_maximum_suppression(
-    r: &[f64],
-    offset: u64,
-    behind: usize,
-    ahead: usize,
-    floor: f64,
-) -> Vec<Detection> {
+pub fn non_maximum_suppression(r: &[f64], offset: u64, behind: usize, ahead: usize, floor: f64) -> Vec<Detection> {
     let mut out: Vec<Detection> = Vec::new();
     let (b, a) = (behind.max(1), ahead.max(1));
     if r.len() < a + b + 1 {
@@ -118,11 +112,7 @@ pub fn non_maximum_suppression(
         let left = r[c - b..c].iter().all(|&x| v > x);
         let right = r[c + 1..=c + a].iter().all(|&x| v >= x);
         if left && right {
-            out.push(Detection {
-                index: offset + c as u64,
-                frac: parabolic(r[c - 1], v, r[c + 1]),
-                response: v,
-            });
+            out.push(Detection { index: offset + c as u64, frac: parabolic(r[c - 1], v, r[c + 1]), response: v });
             last = Some(c);
         }
     }
@@ -140,23 +130,12 @@ pub fn detect_offline(
     quantum: f64,
 ) -> Result<Vec<Detection>, String> {
     if kernel.len() % 2 != 1 {
-        return Err(format!(
-            "a centred kernel has odd length, got {}",
-            kernel.len()
-        ));
+        return Err(format!("a centred kernel has odd length, got {}", kernel.len()));
     }
     if behind == 0 || ahead == 0 {
-        return Err(format!(
-            "the NMS look-behind ({behind}) and look-ahead ({ahead}) must be at least 1"
-        ));
+        return Err(format!("the NMS look-behind ({behind}) and look-ahead ({ahead}) must be at least 1"));
     }
     let y = sanitize(y, quantum);
     let r = convolve_valid(&y, kernel);
-    Ok(non_maximum_suppression(
-        &r,
-        (kernel.len() / 2) as u64,
-        behind,
-        ahead,
-        floor,
-    ))
+    Ok(non_maximum_suppression(&r, (kernel.len() / 2) as u64, behind, ahead, floor))
 }

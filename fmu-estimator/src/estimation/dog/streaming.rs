@@ -236,9 +236,11 @@ impl StreamingDog {
     /// one per box, then the final difference (its ring of 4, the lag).
     fn stages(&self) -> impl Iterator<Item = (usize, usize, usize)> + '_ {
         let d = &self.design;
-        (0..d.n_boxes)
-            .map(|s| (self.base[s], (self.mask[s] + 1) as usize, d.boxes[s]))
-            .chain(std::iter::once((self.base[MAX_BOXES], 4, d.lag)))
+        (0..d.n_boxes).map(|s| (self.base[s], (self.mask[s] + 1) as usize, d.boxes[s])).chain(std::iter::once((
+            self.base[MAX_BOXES],
+            4,
+            d.lag,
+        )))
     }
 
     /// Accepts a detector read back from untrusted bytes (a serialized FMU state), or says which
@@ -286,11 +288,18 @@ impl StreamingDog {
             if n > 0 {
                 let x = ring[((n - 1) & m) as usize];
                 let from = if s == 0 { "last_q".to_owned() } else { format!("acc[{}]", s - 1) };
-                ensure(x == newest, || format!("ring[{}] = {x}, the newest input of stage {s}, is not {from} = {newest}", b + ((n - 1) & m) as usize))?;
+                ensure(x == newest, || {
+                    format!(
+                        "ring[{}] = {x}, the newest input of stage {s}, is not {from} = {newest}",
+                        b + ((n - 1) & m) as usize
+                    )
+                })?;
             }
             if s < d.n_boxes {
                 let sum: i128 = (1..=len as u64).map(|i| ring[(n.wrapping_sub(i) & m) as usize]).sum();
-                ensure(self.acc[s] == sum, || format!("acc[{s}] = {} is not the sum of its last {len} ring entries ({sum})", self.acc[s]))?;
+                ensure(self.acc[s] == sum, || {
+                    format!("acc[{s}] = {} is not the sum of its last {len} ring entries ({sum})", self.acc[s])
+                })?;
                 newest = sum;
                 bound *= len as u128;
             }
@@ -321,18 +330,24 @@ impl StreamingDog {
         let diff = &self.ring[self.base[MAX_BOXES]..];
         let r_at = |j: u64| self.scale(diff[(j & 3) as usize] - diff[(j.wrapping_sub(d.lag as u64) & 3) as usize]);
         let want = (n > d2).then(|| r_at(n - 1));
-        ensure(self.last_response == want, || format!("last_response = {:?} is not the response of the difference ring ({want:?})", self.last_response))?;
+        ensure(self.last_response == want, || {
+            format!("last_response = {:?} is not the response of the difference ring ({want:?})", self.last_response)
+        })?;
         let rm = self.resp_mask;
         let written = n.saturating_sub(d2); // responses stored so far
         for (i, &r) in self.resp.iter().enumerate() {
             let slot_written = written > rm || ((i as u64).wrapping_sub(d2) & rm) < written;
             ensure(r.is_finite() && r.abs() <= rmax && (slot_written || r == 0.0), || {
-                format!("resp[{i}] = {r:e} is not a response after {n} samples (finite, |r| <= {rmax:e}, 0 if unwritten)")
+                format!(
+                    "resp[{i}] = {r:e} is not a response after {n} samples (finite, |r| <= {rmax:e}, 0 if unwritten)"
+                )
             })?;
         }
         for j in (n.saturating_sub(2)..n).filter(|&j| j >= d2) {
             let (r, w) = (self.resp[(j & rm) as usize], r_at(j));
-            ensure(r == w, || format!("resp[{}] = {r:e} is not the response of the difference ring at sample {j} ({w:e})", j & rm))?;
+            ensure(r == w, || {
+                format!("resp[{}] = {r:e} is not the response of the difference ring at sample {j} ({w:e})", j & rm)
+            })?;
         }
         // the monotonic deque over the NMS window of the newest response
         let (a, b) = (d.ahead as u64, d.behind as u64);
@@ -343,7 +358,11 @@ impl StreamingDog {
         // every slot: never written (0, 0), or a response pushed (sample ≥ 2D) as resp holds it
         for (i, (&j, &v)) in self.dq_idx.iter().zip(self.dq_val.iter()).enumerate() {
             let unwritten = j == 0 && v.to_bits() == 0;
-            let pushed = j >= d2 && j < n && v.is_finite() && v.abs() <= rmax && (n - 1 - j > rm || self.resp[(j & rm) as usize] == v);
+            let pushed = j >= d2
+                && j < n
+                && v.is_finite()
+                && v.abs() <= rmax
+                && (n - 1 - j > rm || self.resp[(j & rm) as usize] == v);
             ensure(unwritten || pushed, || {
                 format!("dq slot {i} = (sample {j}, {v:e}) is not a response pushed in {n} samples (sample >= {d2}, finite, |r| <= {rmax:e}, as resp holds it)")
             })?;
@@ -360,10 +379,18 @@ impl StreamingDog {
             prev = Some((j, v));
         }
         if let Some((j, v)) = prev {
-            ensure(j == n - 1 && Some(v) == self.last_response, || format!("the deque ends at (sample {j}, {v:e}), not at the newest response"))?;
+            ensure(j == n - 1 && Some(v) == self.last_response, || {
+                format!("the deque ends at (sample {j}, {v:e}), not at the newest response")
+            })?;
         }
         if let Some(c) = self.last_det {
-            ensure(c >= d2 + b && n.checked_sub(a).is_some_and(|m| c < m), || format!("last_det = {c} is outside the samples that can hold a detection ({}..={})", d2 + b, n.saturating_sub(1 + a)))?;
+            ensure(c >= d2 + b && n.checked_sub(a).is_some_and(|m| c < m), || {
+                format!(
+                    "last_det = {c} is outside the samples that can hold a detection ({}..={})",
+                    d2 + b,
+                    n.saturating_sub(1 + a)
+                )
+            })?;
         }
         Ok(())
     }
@@ -388,11 +415,7 @@ impl StreamingDog {
         let x = y / self.design.quantum;
         // nearest integer (ties to even): adding 1.5·2⁵² rounds exactly for |x| < 2⁵¹ and avoids
         // a libm call; beyond, `round` (and from 2⁵² on x is an integer already)
-        let x = if x.abs() < 2251799813685248.0 {
-            (x + 6755399441055744.0) - 6755399441055744.0
-        } else {
-            x.round()
-        };
+        let x = if x.abs() < 2251799813685248.0 { (x + 6755399441055744.0) - 6755399441055744.0 } else { x.round() };
         if x >= CLIP as f64 {
             CLIP
         } else if x <= -(CLIP as f64) {
@@ -506,9 +529,7 @@ impl StreamingDog {
         if self.dq_tail.wrapping_sub(self.dq_head) > self.dq_mask {
             self.dq_head = self.dq_tail;
         }
-        while self.dq_tail > self.dq_head
-            && self.dq_val[((self.dq_tail - 1) & self.dq_mask) as usize] < r
-        {
+        while self.dq_tail > self.dq_head && self.dq_val[((self.dq_tail - 1) & self.dq_mask) as usize] < r {
             self.dq_tail -= 1;
         }
         let slot = (self.dq_tail & self.dq_mask) as usize;
@@ -536,11 +557,7 @@ impl StreamingDog {
             self.last_det = Some(c);
             let at = |j: u64| self.resp[(j & self.resp_mask) as usize];
             let frac = parabolic(at(c - 1), at(c), at(c + 1));
-            Some(Detection {
-                index: c - self.design.delay as u64,
-                frac,
-                response: self.dq_val[h],
-            })
+            Some(Detection { index: c - self.design.delay as u64, frac, response: self.dq_val[h] })
         } else {
             None
         }

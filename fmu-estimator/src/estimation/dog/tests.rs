@@ -1,7 +1,7 @@
-use crate::test_support::synthetic::*;
 use super::*;
-use mems_core::profile::CapacitanceProfile;
+use crate::test_support::synthetic::*;
 use mems_core::noise::Rng;
+use mems_core::profile::CapacitanceProfile;
 
 fn design(w: usize, sigma: f64, floor: f64) -> DogDesign {
     DogDesign::new(&DogConfig::new(w, sigma, floor)).expect("valid design")
@@ -30,23 +30,11 @@ fn floor_for(d: &DogDesign, sigma_n: f64) -> f64 {
 fn design_of_the_baseline_and_its_fallbacks() {
     let d = design(400, 15.0, 0.0);
     assert_eq!(d.boxes(), &[26, 26, 26, 26]);
-    assert_eq!(
-        (
-            d.lag(),
-            d.delay(),
-            d.look_ahead(),
-            d.look_behind(),
-            d.latency()
-        ),
-        (2, 51, 149, 200, 200)
-    );
+    assert_eq!((d.lag(), d.delay(), d.look_ahead(), d.look_behind(), d.latency()), (2, 51, 149, 200, 200));
     assert!((d.sigma_eff() - 225.25f64.sqrt()).abs() < 1e-15);
     // w = 80: 4 and 3 boxes do not fit (delay 51, 44 > 39), 2 do
     let d = design(80, 15.0, 0.0);
-    assert_eq!(
-        (d.boxes(), d.lag(), d.delay(), d.look_ahead()),
-        (&[37usize, 36][..], 1, 36, 4)
-    );
+    assert_eq!((d.boxes(), d.lag(), d.delay(), d.look_ahead()), (&[37usize, 36][..], 1, 36, 4));
     // σ = 1.5: three boxes of 3 and one of 2, variance exactly 2.25
     let d = design(400, 1.5, 0.0);
     assert_eq!(d.boxes(), &[3, 3, 3, 2]);
@@ -54,20 +42,9 @@ fn design_of_the_baseline_and_its_fallbacks() {
     // σ = ½: a bare central difference
     let d = design(8, 0.5, 0.0);
     assert_eq!((d.boxes().len(), d.lag(), d.delay()), (0, 2, 1));
-    for (w, s) in [
-        (400, 15.0),
-        (80, 15.0),
-        (400, 45.0),
-        (4000, 150.0),
-        (400, 1.5),
-        (100, 7.3),
-    ] {
+    for (w, s) in [(400, 15.0), (80, 15.0), (400, 45.0), (4000, 150.0), (400, 1.5), (100, 7.3)] {
         let d = design(w, s, 0.0);
-        assert!(
-            (d.sigma_eff() / s - 1.0).abs() < 0.02,
-            "w {w} σ {s}: σ_eff {}",
-            d.sigma_eff()
-        );
+        assert!((d.sigma_eff() / s - 1.0).abs() < 0.02, "w {w} σ {s}: σ_eff {}", d.sigma_eff());
         assert_eq!(d.delay() + d.look_ahead(), w / 2);
         assert_eq!(d.effective_kernel().len(), 2 * d.delay() + 1);
     }
@@ -79,27 +56,9 @@ fn design_of_the_baseline_and_its_fallbacks() {
         (DogConfig::new(400, f64::NAN, 0.0), "dog_sigma"),
         (DogConfig::new(400, 15.0, f64::INFINITY), "dog_min_response"),
         (DogConfig::new(60, 15.0, 0.0), "does not fit"),
-        (
-            DogConfig {
-                quantum: 0.0,
-                ..DogConfig::new(400, 15.0, 0.0)
-            },
-            "quantum",
-        ),
-        (
-            DogConfig {
-                max_boxes: 5,
-                ..DogConfig::new(400, 15.0, 0.0)
-            },
-            "max_boxes",
-        ),
-        (
-            DogConfig {
-                look_behind: Some(0),
-                ..DogConfig::new(400, 15.0, 0.0)
-            },
-            "look_behind",
-        ),
+        (DogConfig { quantum: 0.0, ..DogConfig::new(400, 15.0, 0.0) }, "quantum"),
+        (DogConfig { max_boxes: 5, ..DogConfig::new(400, 15.0, 0.0) }, "max_boxes"),
+        (DogConfig { look_behind: Some(0), ..DogConfig::new(400, 15.0, 0.0) }, "look_behind"),
     ] {
         let e = DogDesign::new(&cfg).expect_err("invalid");
         assert!(e.contains(what), "{e}");
@@ -115,23 +74,14 @@ fn design_of_the_baseline_and_its_fallbacks() {
 /// `streaming_and_offline_agree_on_ycap` and through Eq. 65 in the Monte-Carlo test.
 #[test]
 fn effective_kernel_is_a_dog() {
-    for (w, s, bound) in [
-        (400, 15.0, 0.05),
-        (400, 45.0, 0.05),
-        (80, 15.0, 0.10),
-        (400, 1.5, 0.25),
-    ] {
+    for (w, s, bound) in [(400, 15.0, 0.05), (400, 45.0, 0.05), (80, 15.0, 0.10), (400, 1.5, 0.25)] {
         let d = design(w, s, 0.0);
         let g = d.effective_kernel();
         let h = g.len() / 2;
         for i in 0..g.len() {
             assert_eq!(g[i], -g[g.len() - 1 - i]);
         }
-        let ramp: f64 = g
-            .iter()
-            .enumerate()
-            .map(|(i, &v)| -(i as f64 - h as f64) * v)
-            .sum();
+        let ramp: f64 = g.iter().enumerate().map(|(i, &v)| -(i as f64 - h as f64) * v).sum();
         assert!((ramp - 1.0).abs() < 1e-13, "{ramp}");
         // g = (S(o) − S(o − lag))/lag ⇒ S = lag·cumsum(g) … (for lag 2, the box2∗S kernel)
         let mut cs = 0.0;
@@ -143,46 +93,20 @@ fn effective_kernel_is_a_dog() {
             })
             .collect();
         let tot: f64 = sm.iter().sum();
-        let mean: f64 = sm
-            .iter()
-            .enumerate()
-            .map(|(i, &v)| i as f64 * v)
-            .sum::<f64>()
-            / tot;
-        let var: f64 = sm
-            .iter()
-            .enumerate()
-            .map(|(i, &v)| (i as f64 - mean).powi(2) * v)
-            .sum::<f64>()
-            / tot;
+        let mean: f64 = sm.iter().enumerate().map(|(i, &v)| i as f64 * v).sum::<f64>() / tot;
+        let var: f64 = sm.iter().enumerate().map(|(i, &v)| (i as f64 - mean).powi(2) * v).sum::<f64>() / tot;
         let var_expected = d.sigma_eff().powi(2);
-        assert!(
-            (var - var_expected).abs() < 1e-9 * var_expected,
-            "w {w} σ {s}: {var} vs {var_expected}"
-        );
+        assert!((var - var_expected).abs() < 1e-9 * var_expected, "w {w} σ {s}: {var} vs {var_expected}");
         // distances to the sampled Gaussian and its derivative (σ_eff, same support)
         let se = d.sigma_eff();
         let e = |o: f64| (-o * o / (2.0 * se * se)).exp();
         let gs: Vec<f64> = (0..g.len()).map(|i| e(i as f64 - h as f64)).collect();
         let gsum: f64 = gs.iter().sum();
-        let dist_s = sm
-            .iter()
-            .zip(&gs)
-            .map(|(a, b)| (a / tot - b / gsum).powi(2))
-            .sum::<f64>()
-            .sqrt()
+        let dist_s = sm.iter().zip(&gs).map(|(a, b)| (a / tot - b / gsum).powi(2)).sum::<f64>().sqrt()
             / gs.iter().map(|b| (b / gsum).powi(2)).sum::<f64>().sqrt();
         let nrm: f64 = (1..=h).map(|o| 2.0 * (o * o) as f64 * e(o as f64)).sum();
-        let sd: Vec<f64> = (0..g.len())
-            .map(|i| -(i as f64 - h as f64) * e(i as f64 - h as f64) / nrm)
-            .collect();
-        let dist_d = g
-            .iter()
-            .zip(&sd)
-            .map(|(a, b)| (a - b).powi(2))
-            .sum::<f64>()
-            .sqrt()
-            / noise_gain(&sd);
+        let sd: Vec<f64> = (0..g.len()).map(|i| -(i as f64 - h as f64) * e(i as f64 - h as f64) / nrm).collect();
+        let dist_d = g.iter().zip(&sd).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt() / noise_gain(&sd);
         println!(
             "w {w} σ {s}: boxes {:?} lag {} σ_eff {:.4}; smoothing kernel vs Gaussian {:.4}, g vs DOG {:.4} (relative L2)",
             d.boxes(),
@@ -207,13 +131,7 @@ fn streaming_response_matches_direct_convolution() {
     let noise: Vec<f64> = (0..n).map(|_| rng.gaussian(1.0)).collect();
     let huge: Vec<f64> = (0..n).map(|_| 1e5 * rng.gaussian(1.0)).collect();
     let eps = f64::EPSILON;
-    for (w, s) in [
-        (400, 15.0),
-        (80, 15.0),
-        (400, 45.0),
-        (400, 1.5),
-        (4000, 150.0),
-    ] {
+    for (w, s) in [(400, 15.0), (80, 15.0), (400, 45.0), (400, 1.5), (4000, 150.0)] {
         let d = design(w, s, 0.0);
         let g = d.effective_kernel();
         let kk = g.len() as f64;
@@ -227,17 +145,10 @@ fn streaming_response_matches_direct_convolution() {
             for (i, &rd) in direct.iter().enumerate() {
                 let c = h + i; // crossing index; known at input c + D
                 let rs = resp[c + h].expect("valid response");
-                let mag: f64 = g
-                    .iter()
-                    .enumerate()
-                    .map(|(j, gv)| gv.abs() * y[c + h - j].abs())
-                    .sum();
+                let mag: f64 = g.iter().enumerate().map(|(j, gv)| gv.abs() * y[c + h - j].abs()).sum();
                 let bound = 0.5 * d.quantum() * sum_abs + 2.0 * eps * rs.abs() + gamma * mag;
                 let err = (rs - rd).abs();
-                assert!(
-                    err <= bound,
-                    "w {w} σ {s} c {c}: {rs} vs {rd} (err {err:e} > bound {bound:e})"
-                );
+                assert!(err <= bound, "w {w} σ {s} c {c}: {rs} vs {rd} (err {err:e} > bound {bound:e})");
                 worst = worst.max(err / bound);
             }
         }
@@ -261,11 +172,7 @@ fn streaming_is_exact_and_drift_free() {
     for (i, &v) in y.iter().enumerate() {
         s.push(v);
         if i >= ki.len() && (i % 9973 == 0 || i + 1 == n) {
-            let exact: i128 = ki
-                .iter()
-                .enumerate()
-                .map(|(j, &k)| k * qs[i - j] as i128)
-                .sum();
+            let exact: i128 = ki.iter().enumerate().map(|(j, &k)| k * qs[i - j] as i128).sum();
             let expect = exact as f64 * (q / div);
             assert_eq!(s.response(), Some(expect), "sample {i}");
         }
@@ -280,22 +187,14 @@ fn streaming_is_exact_and_drift_free() {
 /// same crossings, displaced by less (rms) than the noise displaces either from the truth.
 #[test]
 fn streaming_and_offline_agree_on_ycap() {
-    for (w, s, lb) in [
-        (400usize, 15.0, None),
-        (80, 15.0, None),
-        (80, 15.0, Some(200)),
-        (400, 45.0, None),
-    ] {
+    for (w, s, lb) in [(400usize, 15.0, None), (80, 15.0, None), (80, 15.0, Some(200)), (400, 45.0, None)] {
         let mut rng = Rng::new(2024);
         let n = 50_000; // 100 ms, 125 crossings
         let (th, om) = sinusoid(n, 0.15, 625.0, 0.7);
         let (_, y) = readout(&profile(), &th, &om, SIGMA_N, &mut rng);
         let d0 = design(w, s, 0.0);
-        let d = DogDesign::new(&DogConfig {
-            look_behind: lb,
-            ..DogConfig::new(w, s, floor_for(&d0, SIGMA_N))
-        })
-        .expect("design");
+        let d = DogDesign::new(&DogConfig { look_behind: lb, ..DogConfig::new(w, s, floor_for(&d0, SIGMA_N)) })
+            .expect("design");
         let (_, sd) = stream(&d, &y);
         let off = d.detect_offline(&y, OfflineKernel::Effective);
         assert_eq!(sd.len(), off.len(), "w {w} σ {s}");
@@ -309,50 +208,25 @@ fn streaming_and_offline_agree_on_ycap() {
         let truth = true_crossings(&th, THETA_TH);
         let lo = (d.delay() + d.look_behind()) as f64;
         let hi = (n - 1 - d.delay() - d.look_ahead()) as f64;
-        let inside: Vec<f64> = truth
-            .iter()
-            .copied()
-            .filter(|&t| t > lo + 1.0 && t < hi - 1.0)
-            .collect();
+        let inside: Vec<f64> = truth.iter().copied().filter(|&t| t > lo + 1.0 && t < hi - 1.0).collect();
         let mut errs = Vec::new();
         for &t in &inside {
-            let near: Vec<&(u64, Detection)> = sd
-                .iter()
-                .filter(|(_, x)| (x.time_index() - t).abs() < 100.0)
-                .collect();
-            assert_eq!(
-                near.len(),
-                1,
-                "w {w} σ {s}: crossing at {t}: {} detections",
-                near.len()
-            );
+            let near: Vec<&(u64, Detection)> = sd.iter().filter(|(_, x)| (x.time_index() - t).abs() < 100.0).collect();
+            assert_eq!(near.len(), 1, "w {w} σ {s}: crossing at {t}: {} detections", near.len());
             errs.push(near[0].1.time_index() - t);
         }
         assert_eq!(sd.len(), inside.len(), "no detection away from a crossing");
         let mean = errs.iter().sum::<f64>() / errs.len() as f64;
-        let sdv = (errs.iter().map(|e| (e - mean).powi(2)).sum::<f64>()
-            / (errs.len() - 1) as f64)
-            .sqrt();
+        let sdv = (errs.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / (errs.len() - 1) as f64).sqrt();
         // the nlfilter-equivalent
         // (its kernel is longer, 2·⌊(w−1)/2⌋ + 1 taps: compare where both are valid)
         let h = (d.sampled_kernel().len() / 2) as u64;
-        let (lo_s, hi_s) = (
-            h + d.look_behind() as u64,
-            n as u64 - h - d.look_ahead() as u64,
-        );
+        let (lo_s, hi_s) = (h + d.look_behind() as u64, n as u64 - h - d.look_ahead() as u64);
         let nl = d.detect_offline(&y, OfflineKernel::SampledGaussian);
-        let common: Vec<&Detection> = sd
-            .iter()
-            .map(|(_, x)| x)
-            .filter(|x| x.index >= lo_s && x.index < hi_s)
-            .collect();
+        let common: Vec<&Detection> = sd.iter().map(|(_, x)| x).filter(|x| x.index >= lo_s && x.index < hi_s).collect();
         let mut dmax: f64 = 0.0;
         let mut dsq = 0.0;
-        assert_eq!(
-            nl.len(),
-            common.len(),
-            "w {w} σ {s}: sampled-DOG offline count"
-        );
+        assert_eq!(nl.len(), common.len(), "w {w} σ {s}: sampled-DOG offline count");
         for (a, b) in nl.iter().zip(&common) {
             let dd = a.time_index() - b.time_index();
             dmax = dmax.max(dd.abs());
@@ -364,10 +238,7 @@ fn streaming_and_offline_agree_on_ycap() {
             (dsq / nl.len() as f64).sqrt()
         );
         // the kernel approximation moves a detection by less than the noise does
-        assert!(
-            (dsq / nl.len() as f64).sqrt() < sdv,
-            "the two kernels disagree by more than the noise"
-        );
+        assert!((dsq / nl.len() as f64).sqrt() < sdv, "the two kernels disagree by more than the noise");
     }
 }
 
@@ -384,21 +255,11 @@ fn look_behind_gives_one_detection_per_crossing_on_free_decay() {
     let truth = true_crossings(&th, THETA_TH);
     for (w, lb) in [(80usize, None), (80, Some(200)), (400, None)] {
         let d0 = design(w, 15.0, 0.0);
-        let cfg = DogConfig {
-            look_behind: lb,
-            ..DogConfig::new(w, 15.0, floor_for(&d0, SIGMA_N))
-        };
+        let cfg = DogConfig { look_behind: lb, ..DogConfig::new(w, 15.0, floor_for(&d0, SIGMA_N)) };
         let d = DogDesign::new(&cfg).expect("design");
         let det = d.detect_offline(&y, OfflineKernel::Effective);
-        let (lo, hi) = (
-            (d.delay() + d.look_behind()) as f64 + 1.0,
-            (n - d.delay() - d.look_ahead()) as f64 - 2.0,
-        );
-        let inside: Vec<f64> = truth
-            .iter()
-            .copied()
-            .filter(|&t| t > lo && t < hi)
-            .collect();
+        let (lo, hi) = ((d.delay() + d.look_behind()) as f64 + 1.0, (n - d.delay() - d.look_ahead()) as f64 - 2.0);
+        let inside: Vec<f64> = truth.iter().copied().filter(|&t| t > lo && t < hi).collect();
         let mut per = vec![0usize; inside.len()];
         for x in &det {
             let (i, _) = inside
@@ -411,7 +272,12 @@ fn look_behind_gives_one_detection_per_crossing_on_free_decay() {
         }
         let doubles = per.iter().filter(|&&c| c > 1).count();
         let missed = per.iter().filter(|&&c| c == 0).count();
-        println!("w {w} look_behind {}: {} detections for {} crossings ({doubles} answered more than once, {missed} missed)", d.look_behind(), det.len(), inside.len());
+        println!(
+            "w {w} look_behind {}: {} detections for {} crossings ({doubles} answered more than once, {missed} missed)",
+            d.look_behind(),
+            det.len(),
+            inside.len()
+        );
         if lb.is_some() || w == 400 {
             assert_eq!((doubles, missed), (0, 0), "w {w}");
         }
@@ -423,9 +289,7 @@ fn look_behind_gives_one_detection_per_crossing_on_free_decay() {
 /// deque gives the same as the scan.
 #[test]
 fn nms_rules() {
-    let r = [
-        0.0, 1.0, 3.0, 2.0, 0.0, 0.0, 5.0, 5.0, 1.0, 0.0, 2.0, 0.0, 0.0,
-    ];
+    let r = [0.0, 1.0, 3.0, 2.0, 0.0, 0.0, 5.0, 5.0, 1.0, 0.0, 2.0, 0.0, 0.0];
     let det = non_maximum_suppression(&r, 100, 1, 1, 0.5);
     let idx: Vec<u64> = det.iter().map(|d| d.index).collect();
     assert_eq!(idx, vec![102, 106, 110]); // 107 equals 106 (not first); 102 > neighbours
@@ -447,25 +311,14 @@ fn nms_rules() {
     // detector with a record whose response we know — use random data and compare with the
     // scan of its own responses.
     for look_behind in [None, Some(7), Some(90)] {
-        let d = DogDesign::new(&DogConfig {
-            look_behind,
-            ..DogConfig::new(40, 2.0, 0.0)
-        })
-        .expect("design");
+        let d = DogDesign::new(&DogConfig { look_behind, ..DogConfig::new(40, 2.0, 0.0) }).expect("design");
         let mut rng = Rng::new(3);
-        let y: Vec<f64> = (0..20_000)
-            .map(|_| (rng.gaussian(1.0) * 4.0).round())
-            .collect();
+        let y: Vec<f64> = (0..20_000).map(|_| (rng.gaussian(1.0) * 4.0).round()).collect();
         let (resp, sd) = stream(&d, &y);
         let start = 2 * d.delay();
         let r: Vec<f64> = resp[start..].iter().map(|v| v.expect("valid")).collect();
-        let scan = non_maximum_suppression(
-            &r,
-            (start - d.delay()) as u64,
-            d.look_behind(),
-            d.look_ahead(),
-            d.min_response(),
-        );
+        let scan =
+            non_maximum_suppression(&r, (start - d.delay()) as u64, d.look_behind(), d.look_ahead(), d.min_response());
         assert_eq!(sd.len(), scan.len(), "look_behind {look_behind:?}");
         for ((_, a), b) in sd.iter().zip(&scan) {
             assert_eq!(a, b);
@@ -488,10 +341,7 @@ fn missing_samples_state_and_reset() {
     y[3000] = f64::INFINITY;
     let (_, sd) = stream(&d, &y);
     let off = d.detect_offline(&y, OfflineKernel::Effective);
-    assert_eq!(
-        sd.iter().map(|(_, x)| x.index).collect::<Vec<_>>(),
-        off.iter().map(|x| x.index).collect::<Vec<_>>()
-    );
+    assert_eq!(sd.iter().map(|(_, x)| x.index).collect::<Vec<_>>(), off.iter().map(|x| x.index).collect::<Vec<_>>());
     let mut s = StreamingDog::new(d);
     for &v in &y[..3100] {
         s.push(v);
@@ -574,12 +424,7 @@ fn restored_detector_is_checked() {
 /// first-order formula over-predicts is printed, not asserted.
 #[test]
 fn canny_variance_matches_monte_carlo() {
-    let p = CapacitanceProfile::Gaussian {
-        c0: 10e-12,
-        theta0: 0.1,
-        cb: 5e-12,
-        theta_th: 0.0,
-    };
+    let p = CapacitanceProfile::Gaussian { c0: 10e-12, theta0: 0.1, cb: 5e-12, theta_th: 0.0 };
     let d = design(200, 15.0, 0.0);
     let w0 = 2.0 * std::f64::consts::PI * 625.0;
     for (kernel_kind, sigma_n, amp, check) in [
@@ -593,20 +438,14 @@ fn canny_variance_matches_monte_carlo() {
             OfflineKernel::Effective => d.effective_kernel(),
             OfflineKernel::SampledGaussian => d.sampled_kernel(),
         };
-        let (rt, rth) = canny_sinusoid_variance(sigma_n, &g, &p, R_S, V_BIAS, amp, 625.0, TS)
-            .expect("prediction");
+        let (rt, rth) = canny_sinusoid_variance(sigma_n, &g, &p, R_S, V_BIAS, amp, 625.0, TS).expect("prediction");
         let h = g.len() / 2;
         let n = 2 * h + d.look_behind() + d.look_ahead() + 41;
         let c0 = (h + d.look_behind() + 20) as f64; // the middle of the candidate range
         let clean: Vec<f64> = (0..n)
             .map(|k| {
                 let ph = w0 * TS * (k as f64 - c0);
-                crate::sensing::comb::comb_readout(
-                    p.eval(amp * ph.sin()).1,
-                    amp * w0 * ph.cos(),
-                    R_S,
-                    V_BIAS,
-                )
+                crate::sensing::comb::comb_readout(p.eval(amp * ph.sin()).1, amp * w0 * ph.cos(), R_S, V_BIAS)
             })
             .collect();
         let mut rng = Rng::new(77);
@@ -614,15 +453,7 @@ fn canny_variance_matches_monte_carlo() {
         let mut errs = Vec::with_capacity(trials);
         for _ in 0..trials {
             let y: Vec<f64> = clean.iter().map(|&c| c + rng.gaussian(sigma_n)).collect();
-            let det = detect_offline(
-                &y,
-                &g,
-                d.look_behind(),
-                d.look_ahead(),
-                f64::MIN,
-                d.quantum(),
-            )
-            .expect("detect");
+            let det = detect_offline(&y, &g, d.look_behind(), d.look_ahead(), f64::MIN, d.quantum()).expect("detect");
             // the largest maximum; none if the peak left the candidate range (low SNR)
             if let Some(best) = det.iter().max_by(|a, b| a.response.total_cmp(&b.response)) {
                 errs.push(best.time_index() - c0);
@@ -638,23 +469,10 @@ fn canny_variance_matches_monte_carlo() {
         if check {
             assert_eq!(misses, 0);
             assert!((var / rt - 1.0).abs() < 0.12, "MC {var} vs Canny {rt}");
-            assert!(
-                mean.abs() < 4.0 * (var / trials as f64).sqrt(),
-                "mean {mean}"
-            );
+            assert!(mean.abs() < 4.0 * (var / trials as f64).sqrt(), "mean {mean}");
         }
     }
-    assert!(canny_sinusoid_variance(
-        SIGMA_N,
-        &d.effective_kernel(),
-        &profile(),
-        R_S,
-        V_BIAS,
-        0.001,
-        625.0,
-        TS
-    )
-    .is_err());
+    assert!(canny_sinusoid_variance(SIGMA_N, &d.effective_kernel(), &profile(), R_S, V_BIAS, 0.001, 625.0, TS).is_err());
     assert!(canny_timing_variance(1.0, &[0.0, 0.0, 0.0], &[1.0, 1.0, 1.0]).is_err());
     assert!(canny_timing_variance(1.0, &[1.0, 0.0], &[1.0, 1.0]).is_err());
 }

@@ -93,12 +93,7 @@ pub struct HybridEkf {
 
 impl HybridEkf {
     /// The filter from `init` (x̂⁻ at the first sample), with a detector of `design`.
-    pub fn new(
-        model: ThresholdModel,
-        design: DogDesign,
-        init: Estimate,
-        hybrid: bool,
-    ) -> Result<Self, String> {
+    pub fn new(model: ThresholdModel, design: DogDesign, init: Estimate, hybrid: bool) -> Result<Self, String> {
         check_estimate(&init, "initialisation").map_err(|e| format!("initial estimate: {e}"))?;
         let cap = (design.latency() + 1).next_power_of_two();
         let zero = Estimate::new(Vector2::zeros(), Matrix2::zeros());
@@ -231,21 +226,37 @@ impl HybridEkf {
             format!("counters.missing_y = {} does not match the detector's {missing} missing samples or the {nan_y} NaN in the history", c.missing_y)
         })?;
         let made = Some(c.detections);
-        ensure(made.is_some_and(|m| m <= self.detector.max_detections() && (m > 0) == self.detector.last_crossing().is_some()), || {
-            format!("counters.detections = {} is not possible after {n} samples (at most {}; the detector's last crossing {:?})", c.detections, self.detector.max_detections(), self.detector.last_crossing())
-        })?;
+        ensure(
+            made.is_some_and(|m| {
+                m <= self.detector.max_detections() && (m > 0) == self.detector.last_crossing().is_some()
+            }),
+            || {
+                format!("counters.detections = {} is not possible after {n} samples (at most {}; the detector's last crossing {:?})", c.detections, self.detector.max_detections(), self.detector.last_crossing())
+            },
+        )?;
         let fused = if self.hybrid { c.detections } else { 0 };
-        ensure(c.fused == fused, || format!("counters.fused = {} is not {fused} (hybrid = {}: every detection or none)", c.fused, self.hybrid))?;
+        ensure(c.fused == fused, || {
+            format!("counters.fused = {} is not {fused} (hybrid = {}: every detection or none)", c.fused, self.hybrid)
+        })?;
         let steps = fused.checked_mul(self.latency() as u64);
         ensure(Some(c.refiltered_steps) == steps, || {
-            format!("counters.refiltered_steps = {} is not the latency {} times counters.fused = {fused}", c.refiltered_steps, self.latency())
+            format!(
+                "counters.refiltered_steps = {} is not the latency {} times counters.fused = {fused}",
+                c.refiltered_steps,
+                self.latency()
+            )
         })?;
         // the y of the history as the detector quantised it, while its first ring holds them
         for j in k.saturating_sub(cap)..k {
             let (y, q) = (self.hist_y[(j & self.mask) as usize], self.detector.input(j));
             if let Some(q) = q.filter(|_| !y.is_nan()) {
                 let want = self.detector.quantised(y) as i128;
-                ensure(q == want, || format!("hist_y[{}] = {y:e} (sample {j}) is not the detector's input {q} (it quantises to {want})", j & self.mask))?;
+                ensure(q == want, || {
+                    format!(
+                        "hist_y[{}] = {y:e} (sample {j}) is not the detector's input {q} (it quantises to {want})",
+                        j & self.mask
+                    )
+                })?;
             }
         }
         Ok(())
@@ -255,16 +266,10 @@ impl HybridEkf {
     /// an `Err` leaves the filter as it was.
     pub fn step(&mut self, v: f64, y: f64) -> Result<StepOutput, EkfError> {
         if !v.is_finite() {
-            return Err(EkfError::InfiniteMeasurement {
-                what: "v_drive",
-                value: v,
-            });
+            return Err(EkfError::InfiniteMeasurement { what: "v_drive", value: v });
         }
         if y.is_infinite() {
-            return Err(EkfError::InfiniteMeasurement {
-                what: "y_cap",
-                value: y,
-            });
+            return Err(EkfError::InfiniteMeasurement { what: "y_cap", value: y });
         }
         let mut undo = PushUndo::default();
         let detection = self.detector.push_undoable(y, &mut undo);
@@ -288,7 +293,8 @@ impl HybridEkf {
         // d.index = k − L by construction of the detector (the ring holds k − L … k − 1; the
         // check only fails for a corrupted state, which `check_restored` rejects); the
         // re-filtering runs L < the history's capacity steps, whatever the state says
-        let late = detection.filter(|d| self.hybrid && k.checked_sub(d.index) == Some(latency as u64) && (latency as u64) <= mask);
+        let late = detection
+            .filter(|d| self.hybrid && k.checked_sub(d.index) == Some(latency as u64) && (latency as u64) <= mask);
         debug_assert!(!self.hybrid || detection.is_none() || late.is_some());
         if let Some(d) = late {
             if self.scratch.0.len() != latency {
@@ -325,13 +331,6 @@ impl HybridEkf {
         c.detections += detection.is_some() as u64;
         c.fused += (refiltered > 0) as u64;
         c.refiltered_steps += refiltered as u64;
-        Ok(StepOutput {
-            posterior: post,
-            prior_next: next,
-            detection,
-            fused: refiltered > 0,
-            info,
-            refiltered,
-        })
+        Ok(StepOutput { posterior: post, prior_next: next, detection, fused: refiltered > 0, info, refiltered })
     }
 }

@@ -28,7 +28,6 @@
 //! non-positive-definite covariance) takes the detector's push of the sample back
 //! ([`HybridEkf::step`] is transactional).
 
-
 pub mod late_fusion;
 pub mod process;
 pub mod sensor;

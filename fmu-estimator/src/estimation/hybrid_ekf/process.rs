@@ -26,8 +26,8 @@ use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
 
 use super::Estimate;
-use mems_core::profile::GaussianTerm;
 use crate::estimation::stage_ekf::{zoh, StageParams};
+use mems_core::profile::GaussianTerm;
 
 /// The scanner's tilt mode and its electrostatic drive (SPEC §3.5, §5.1). SI units.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -47,31 +47,19 @@ pub struct ScannerProcessParams {
 impl ScannerProcessParams {
     fn validate(&self) -> Result<(), String> {
         if !(self.omega_n > 0.0 && self.omega_n.is_finite()) {
-            return Err(format!(
-                "omega_n = {:e} rad/s must be positive and finite",
-                self.omega_n
-            ));
+            return Err(format!("omega_n = {:e} rad/s must be positive and finite", self.omega_n));
         }
         if !(self.zeta >= 0.0 && self.zeta.is_finite()) {
-            return Err(format!(
-                "zeta = {:e} must be non-negative and finite",
-                self.zeta
-            ));
+            return Err(format!("zeta = {:e} must be non-negative and finite", self.zeta));
         }
         if !(self.J > 0.0 && self.J.is_finite()) {
-            return Err(format!(
-                "J = {:e} kg.m2 must be positive and finite",
-                self.J
-            ));
+            return Err(format!("J = {:e} kg.m2 must be positive and finite", self.J));
         }
         if !self.cdr0.is_finite() {
             return Err(format!("Cdr0 = {:e} F must be finite", self.cdr0));
         }
         if !(self.theta0_dr > 0.0 && self.theta0_dr.is_finite()) {
-            return Err(format!(
-                "theta0_dr = {:e} rad must be positive and finite",
-                self.theta0_dr
-            ));
+            return Err(format!("theta0_dr = {:e} rad must be positive and finite", self.theta0_dr));
         }
         Ok(())
     }
@@ -139,31 +127,15 @@ impl ProcessModel {
         }
         let (w, z) = (params.omega_n, params.zeta);
         let (Phi, Gamma) = match scheme {
-            Discretisation::ForwardEuler => (
-                Matrix2::new(1.0, Ts, -w * w * Ts, 1.0 - 2.0 * z * w * Ts),
-                Vector2::new(0.0, Ts),
-            ),
+            Discretisation::ForwardEuler => {
+                (Matrix2::new(1.0, Ts, -w * w * Ts, 1.0 - 2.0 * z * w * Ts), Vector2::new(0.0, Ts))
+            }
             Discretisation::ExactLinear => {
-                let d = zoh(
-                    &StageParams {
-                        omega_n: w,
-                        zeta: z,
-                        b_c: 1.0,
-                    },
-                    Ts,
-                )?;
+                let d = zoh(&StageParams { omega_n: w, zeta: z, b_c: 1.0 }, Ts)?;
                 (d.Phi, d.Gamma)
             }
         };
-        Ok(ProcessModel {
-            params,
-            Ts,
-            Q_theta,
-            Q_omega,
-            scheme,
-            Phi,
-            Gamma,
-        })
+        Ok(ProcessModel { params, Ts, Q_theta, Q_omega, scheme, Phi, Gamma })
     }
 
     pub fn params(&self) -> &ScannerProcessParams {

@@ -51,25 +51,19 @@ impl CombSensorModel {
     ) -> Result<Self, String> {
         profile.validate()?;
         if !profile.theta_th().is_finite() {
-            return Err(format!("the comb sensor needs a profile with a threshold angle (Gaussian or logistic), not {profile:?}"));
+            return Err(format!(
+                "the comb sensor needs a profile with a threshold angle (Gaussian or logistic), not {profile:?}"
+            ));
         }
         if !((R_s * V_bias).is_finite() && R_s * V_bias != 0.0) {
-            return Err(format!(
-                "R_s = {R_s:e} ohm and V_bias = {V_bias:e} V must be finite and non-zero"
-            ));
+            return Err(format!("R_s = {R_s:e} ohm and V_bias = {V_bias:e} V must be finite and non-zero"));
         }
         for (name, r) in [("R_cap", R_cap), ("R_theta_th", R_theta_th)] {
             if !(r > 0.0 && r.is_finite()) {
                 return Err(format!("{name} = {r:e} must be positive and finite"));
             }
         }
-        Ok(CombSensorModel {
-            profile,
-            R_s,
-            V_bias,
-            R_cap,
-            R_theta_th,
-        })
+        Ok(CombSensorModel { profile, R_s, V_bias, R_cap, R_theta_th })
     }
 
     /// h_cap(θ) = −R_s·V_bias·dC_s/dθ \[V·s/rad\] (Eq. 71).

@@ -1,10 +1,10 @@
 use super::*;
-use nalgebra::{Matrix2, Vector2};
+use crate::estimation::dog::{noise_gain, DogConfig};
 use crate::estimation::dog::{Detection, DogDesign, StreamingDog};
 use crate::estimation::EkfError;
 use crate::test_support::synthetic::{self, R_S, SIGMA_N, THETA_TH, TS, V_BIAS};
-use crate::estimation::dog::{noise_gain, DogConfig};
 use mems_core::noise::Rng;
+use nalgebra::{Matrix2, Vector2};
 use std::f64::consts::PI;
 
 const WN: f64 = 2.0 * PI * 624.6;
@@ -15,24 +15,12 @@ const Q_OMEGA: f64 = 2.5e-3;
 
 fn params() -> ScannerProcessParams {
     // SPEC §5.1 feasible point: J = 1e-12 kg·m², 30 pF, θ0_dr = 0.2 rad
-    ScannerProcessParams {
-        omega_n: WN,
-        zeta: ZETA,
-        J: 1e-12,
-        cdr0: 30e-12,
-        theta0_dr: 0.2,
-    }
+    ScannerProcessParams { omega_n: WN, zeta: ZETA, J: 1e-12, cdr0: 30e-12, theta0_dr: 0.2 }
 }
 
-fn model(
-    scheme: Discretisation,
-    fusion: CrossingFusion,
-    sigma_n: f64,
-    R_th: f64,
-) -> ThresholdModel {
+fn model(scheme: Discretisation, fusion: CrossingFusion, sigma_n: f64, R_th: f64) -> ThresholdModel {
     let p = ProcessModel::new(params(), TS, 0.0, Q_OMEGA, scheme).expect("process");
-    let s = CombSensorModel::new(synthetic::profile(), R_S, V_BIAS, sigma_n * sigma_n, R_th)
-        .expect("sensor");
+    let s = CombSensorModel::new(synthetic::profile(), R_S, V_BIAS, sigma_n * sigma_n, R_th).expect("sensor");
     ThresholdModel::new(p, s, fusion)
 }
 
@@ -48,12 +36,7 @@ fn phi_exact(Ts: f64) -> Matrix2<f64> {
     let wd = WN * (1.0 - ZETA * ZETA).sqrt();
     let e = (-s * Ts).exp();
     let (sn, cs) = (wd * Ts).sin_cos();
-    Matrix2::new(
-        e * (cs + s * sn / wd),
-        e * sn / wd,
-        -WN * WN * e * sn / wd,
-        e * (cs - s * sn / wd),
-    )
+    Matrix2::new(e * (cs + s * sn / wd), e * sn / wd, -WN * WN * e * sn / wd, e * (cs - s * sn / wd))
 }
 
 /// Free oscillation after the cut-off: exact transition plus the torque disturbance.
@@ -75,53 +58,32 @@ fn free_decay(n: usize, theta0: f64, sigma_n: f64, seed: u64) -> Record {
         x = F * x + Vector2::new(0.0, rng.gaussian(Q_OMEGA.sqrt()));
     }
     let (_, y) = synthetic::readout(&synthetic::profile(), &th, &om, sigma_n, &mut rng);
-    Record {
-        theta: th,
-        omega: om,
-        v: vec![0.0; n],
-        y,
-    }
+    Record { theta: th, omega: om, v: vec![0.0; n], y }
 }
 
 fn initial(rec: &Record, seed: u64) -> Estimate {
     // from the reference at the start of the record (SPEC §6.6), with its uncertainty
     let mut rng = Rng::new(seed ^ 0x5EED);
     let P0 = Matrix2::new(1e-6, 0.0, 0.0, 1.0);
-    Estimate::new(
-        Vector2::new(
-            rec.theta[0] + 1e-3 * rng.normal(),
-            rec.omega[0] + rng.normal(),
-        ),
-        P0,
-    )
+    Estimate::new(Vector2::new(rec.theta[0] + 1e-3 * rng.normal(), rec.omega[0] + rng.normal()), P0)
 }
 
 fn run(f: &mut HybridEkf, rec: &Record) -> Vec<StepOutput> {
-    rec.v
-        .iter()
-        .zip(&rec.y)
-        .map(|(&v, &y)| f.step(v, y).expect("step"))
-        .collect()
+    rec.v.iter().zip(&rec.y).map(|(&v, &y)| f.step(v, y).expect("step")).collect()
 }
 
 #[test]
 fn jacobian_matches_finite_differences() {
     for scheme in [Discretisation::ForwardEuler, Discretisation::ExactLinear] {
         let p = ProcessModel::new(params(), TS, 0.0, 0.0, scheme).expect("process");
-        for &(th, om, v) in &[
-            (0.05, 100.0, 40.0),
-            (-0.13, -300.0, 60.0),
-            (0.0, 10.0, 0.0),
-            (0.3, 0.0, 25.0),
-        ] {
+        for &(th, om, v) in &[(0.05, 100.0, 40.0), (-0.13, -300.0, 60.0), (0.0, 10.0, 0.0), (0.3, 0.0, 25.0)] {
             let x = Vector2::new(th, om);
             let (_, G) = p.transition(&x, v);
             for j in 0..2 {
                 let h = if j == 0 { 1e-6 } else { 1e-3 };
                 let mut dx = Vector2::zeros();
                 dx[j] = h;
-                let fd =
-                    (p.transition(&(x + dx), v).0 - p.transition(&(x - dx), v).0) / (2.0 * h);
+                let fd = (p.transition(&(x + dx), v).0 - p.transition(&(x - dx), v).0) / (2.0 * h);
                 for i in 0..2 {
                     let scale = G.column(j).abs().max().max(1e-300);
                     assert!(
@@ -174,10 +136,7 @@ fn discretisation_decay() {
             }
             Discretisation::ForwardEuler => {
                 let predicted = (WN * WN * TS * t / 2.0).exp();
-                assert!(
-                    (ratio / predicted - 1.0).abs() < 0.01,
-                    "ratio {ratio} vs predicted {predicted}"
-                );
+                assert!((ratio / predicted - 1.0).abs() < 0.01, "ratio {ratio} vs predicted {predicted}");
             }
         }
     }
@@ -189,19 +148,12 @@ fn discretisation_decay() {
 fn sequential_update_is_table_4_1() {
     for fusion in [CrossingFusion::AtSample, CrossingFusion::SubSample] {
         let m = model(Discretisation::ForwardEuler, fusion, SIGMA_N, 2e-7);
-        let prior = Estimate::new(
-            Vector2::new(0.004, 350.0),
-            Matrix2::new(3e-6, 1e-4, 1e-4, 40.0),
-        );
+        let prior = Estimate::new(Vector2::new(0.004, 350.0), Matrix2::new(3e-6, 1e-4, 1e-4, 40.0));
         let (y, frac) = (0.31, -0.27);
         let (post, info) = m.update(&prior, y, Some(frac)).expect("update");
         assert!(info.fused_theta && info.fused_y);
         let h = m.sensor.h_cap(prior.x[0]);
-        let h01 = if fusion == CrossingFusion::SubSample {
-            frac * TS
-        } else {
-            0.0
-        };
+        let h01 = if fusion == CrossingFusion::SubSample { frac * TS } else { 0.0 };
         let H = Matrix2::new(1.0, h01, 0.0, h);
         let R = Matrix2::new(m.sensor.R_theta_th, 0.0, 0.0, m.sensor.R_cap);
         let Y = Vector2::new(THETA_TH, y);
@@ -210,9 +162,7 @@ fn sequential_update_is_table_4_1() {
         let x = prior.x + K * (Y - H * prior.x);
         let A = Matrix2::identity() - K * H;
         let P = A * prior.P * A.transpose() + K * R * K.transpose();
-        let nis = ((Y - H * prior.x).transpose()
-            * S.try_inverse().expect("inv")
-            * (Y - H * prior.x))[(0, 0)];
+        let nis = ((Y - H * prior.x).transpose() * S.try_inverse().expect("inv") * (Y - H * prior.x))[(0, 0)];
         for i in 0..2 {
             assert!(
                 (post.x[i] - x[i]).abs() <= 1e-12 * x[i].abs().max(1e-3),
@@ -222,10 +172,7 @@ fn sequential_update_is_table_4_1() {
             );
             for j in 0..2 {
                 let sc = (P[(i, i)] * P[(j, j)]).sqrt();
-                assert!(
-                    (post.P[(i, j)] - P[(i, j)]).abs() <= 1e-12 * sc,
-                    "{fusion:?} P{i}{j}"
-                );
+                assert!((post.P[(i, j)] - P[(i, j)]).abs() <= 1e-12 * sc, "{fusion:?} P{i}{j}");
             }
         }
         assert!((info.nis - nis).abs() <= 1e-10 * nis);
@@ -264,16 +211,9 @@ fn late_fusion_equals_filter_told_in_advance() {
         };
         let mut compared = 0;
         for (k, o) in out.iter().enumerate() {
-            let pending = dets
-                .iter()
-                .any(|c| c.index <= k as u64 && k as u64 - c.index < L);
+            let pending = dets.iter().any(|c| c.index <= k as u64 && k as u64 - c.index < L);
             if !pending {
-                assert!(
-                    close(&o.posterior, &off[k].0),
-                    "{scheme:?} k {k}: {:?} vs {:?}",
-                    o.posterior,
-                    off[k].0
-                );
+                assert!(close(&o.posterior, &off[k].0), "{scheme:?} k {k}: {:?} vs {:?}", o.posterior, off[k].0);
                 assert!(close(&o.prior_next, &off[k].1));
                 compared += 1;
             }
@@ -285,20 +225,11 @@ fn late_fusion_equals_filter_told_in_advance() {
             assert!(close(&hp, &off[j as usize - 1].1), "history {j}");
         }
         // the check has teeth: one sample late is far off, so is the plain filter
-        let late: Vec<Detection> = dets
-            .iter()
-            .map(|c| Detection {
-                index: c.index + 1,
-                ..*c
-            })
-            .collect();
+        let late: Vec<Detection> = dets.iter().map(|c| Detection { index: c.index + 1, ..*c }).collect();
         let off_late = filter_offline(&m, &init, &rec.v, &rec.y, &late).expect("offline");
         let plain = filter_offline(&m, &init, &rec.v, &rec.y, &[]).expect("offline");
         let dmax = |o: &[(Estimate, Estimate)]| {
-            o.iter()
-                .zip(&off)
-                .map(|(a, b)| (a.0.x[0] - b.0.x[0]).abs())
-                .fold(0.0, f64::max)
+            o.iter().zip(&off).map(|(a, b)| (a.0.x[0] - b.0.x[0]).abs()).fold(0.0, f64::max)
         };
         println!("{scheme:?} {fusion:?}: {compared} steps identical; max |Δθ| if fused one sample late {:.2e}, if never {:.2e}", dmax(&off_late), dmax(&plain));
         assert!(dmax(&off_late) > 1e-6 && dmax(&plain) > 1e-5);
@@ -309,13 +240,8 @@ fn late_fusion_equals_filter_told_in_advance() {
 /// noise-free DOG detector (σ = 15 kernel) actually fires on an undamped oscillation at ωn.
 #[test]
 fn detection_angle_predicts_the_noise_free_detector() {
-    let m = model(
-        Discretisation::ExactLinear,
-        CrossingFusion::SubSample,
-        SIGMA_N,
-        1e-6,
-    )
-    .with_crossing(CrossingModel::PeakSlope);
+    let m = model(Discretisation::ExactLinear, CrossingFusion::SubSample, SIGMA_N, 1e-6)
+        .with_crossing(CrossingModel::PeakSlope);
     let d = DogDesign::new(&DogConfig::new(400, 15.0, 0.0)).expect("design");
     for amp in [0.15, 0.05, 0.02] {
         let pred = m.sensor.detection_angle(amp);
@@ -329,20 +255,12 @@ fn detection_angle_predicts_the_noise_free_detector() {
                 (amp * p.sin(), amp * WN * p.cos())
             })
             .unzip();
-        let y: Vec<f64> = th
-            .iter()
-            .zip(&om)
-            .map(|(&t, &w)| m.sensor.h_cap(t) * w)
-            .collect();
+        let y: Vec<f64> = th.iter().zip(&om).map(|(&t, &w)| m.sensor.h_cap(t) * w).collect();
         let det = d.detect_offline(&y, crate::estimation::dog::OfflineKernel::Effective);
         assert!(det.len() >= 8, "{} detections", det.len());
         let mut worst: f64 = 0.0;
         for x in &det {
-            let (j, f) = if x.frac >= 0.0 {
-                (x.index as usize, x.frac)
-            } else {
-                (x.index as usize - 1, 1.0 + x.frac)
-            };
+            let (j, f) = if x.frac >= 0.0 { (x.index as usize, x.frac) } else { (x.index as usize - 1, 1.0 + x.frac) };
             let at = th[j] + f * (th[j + 1] - th[j]);
             worst = worst.max((at - pred).abs());
         }
@@ -366,12 +284,7 @@ fn detection_angle_predicts_the_noise_free_detector() {
 #[test]
 fn plain_mode_is_the_ekf_without_crossings() {
     let rec = free_decay(5_000, 0.15, SIGMA_N, 4);
-    let m = model(
-        Discretisation::ForwardEuler,
-        CrossingFusion::AtSample,
-        SIGMA_N,
-        1e-6,
-    );
+    let m = model(Discretisation::ForwardEuler, CrossingFusion::AtSample, SIGMA_N, 1e-6);
     let init = initial(&rec, 4);
     let mut f = HybridEkf::new(m, dog(SIGMA_N), init, false).expect("filter");
     let out = run(&mut f, &rec);
@@ -397,11 +310,7 @@ fn calibrate_R_theta_th(sigma_n: f64, fusion: CrossingFusion) -> (f64, f64, usiz
             let th = match fusion {
                 CrossingFusion::AtSample => cal.theta[c],
                 CrossingFusion::SubSample => {
-                    let (j, f) = if dd.frac >= 0.0 {
-                        (c, dd.frac)
-                    } else {
-                        (c - 1, 1.0 + dd.frac)
-                    };
+                    let (j, f) = if dd.frac >= 0.0 { (c, dd.frac) } else { (c - 1, 1.0 + dd.frac) };
                     cal.theta[j] + f * (cal.theta[j + 1] - cal.theta[j])
                 }
             };
@@ -409,11 +318,7 @@ fn calibrate_R_theta_th(sigma_n: f64, fusion: CrossingFusion) -> (f64, f64, usiz
         }
     }
     let n = e.len();
-    (
-        e.iter().map(|v| v * v).sum::<f64>() / n as f64,
-        e.iter().sum::<f64>() / n as f64,
-        n,
-    )
+    (e.iter().map(|v| v * v).sum::<f64>() / n as f64, e.iter().sum::<f64>() / n as f64, n)
 }
 
 /// θ RMSE per segment (4 × 20 ms) and overall, and θ_RMSE,th (50 samples from each fusion).
@@ -448,19 +353,11 @@ fn rmse_table(outs: &[Vec<(f64, bool)>; 2], theta: &[Vec<f64>]) -> ([[f64; 5]; 2
             r[i][s] = (se[i][s] / cnt[s] as f64).sqrt();
         }
     }
-    (
-        r,
-        [
-            (se_th[0] / n_th.max(1) as f64).sqrt(),
-            (se_th[1] / n_th.max(1) as f64).sqrt(),
-        ],
-    )
+    (r, [(se_th[0] / n_th.max(1) as f64).sqrt(), (se_th[1] / n_th.max(1) as f64).sqrt()])
 }
 
 fn print_table(title: &str, r: &[[f64; 5]; 2], th: &[f64; 2]) -> f64 {
-    let red: Vec<f64> = (0..5)
-        .map(|s| 100.0 * (r[0][s] - r[1][s]) / r[0][s])
-        .collect();
+    let red: Vec<f64> = (0..5).map(|s| 100.0 * (r[0][s] - r[1][s]) / r[0][s]).collect();
     println!(
         "{title}\n            seg 1    seg 2    seg 3    seg 4  | overall  | θ_RMSE,th\n  EKF     {:.5}  {:.5}  {:.5}  {:.5}  | {:.5}  | {:.5}\n  HYB     {:.5}  {:.5}  {:.5}  {:.5}  | {:.5}  | {:.5}\n  red. %  {:+6.1}   {:+6.1}   {:+6.1}   {:+6.1}   | {:+6.1}   | {:+6.1}",
         r[0][0], r[0][1], r[0][2], r[0][3], r[0][4], th[0],
@@ -500,11 +397,7 @@ fn hybrid_vs_plain_ekf_on_free_decay() {
                 let plain = filter_offline(&m, &init, &rec.v, &rec.y, &[]).expect("offline");
                 outs[0].extend(plain.iter().map(|o| (o.0.x[0], false)));
                 let mut f = HybridEkf::new(m, dog(sigma_n), init, true).expect("filter");
-                outs[1].extend(
-                    run(&mut f, &rec)
-                        .iter()
-                        .map(|o| (o.posterior.x[0], o.fused)),
-                );
+                outs[1].extend(run(&mut f, &rec).iter().map(|o| (o.posterior.x[0], o.fused)));
                 theta.push(rec.theta);
             }
             let (r, th) = rmse_table(&outs, &theta);
@@ -513,11 +406,7 @@ fn hybrid_vs_plain_ekf_on_free_decay() {
                 &r,
                 &th,
             );
-            assert!(
-                red > -1.0,
-                "{scheme:?} {label}: HYB costs {:.1} % of θ RMSE",
-                -red
-            );
+            assert!(red > -1.0, "{scheme:?} {label}: HYB costs {:.1} % of θ RMSE", -red);
         }
     }
 }
@@ -542,11 +431,7 @@ fn fusion_of_accurate_crossings_pays_more_at_low_snr() {
                     .into_iter()
                     .map(|tc| {
                         let i = tc.round();
-                        Detection {
-                            index: i as u64,
-                            frac: tc - i,
-                            response: f64::NAN,
-                        }
+                        Detection { index: i as u64, frac: tc - i, response: f64::NAN }
                     })
                     .collect();
                 for (i, c) in [&[][..], &oracle[..]].into_iter().enumerate() {
@@ -563,19 +448,10 @@ fn fusion_of_accurate_crossings_pays_more_at_low_snr() {
                 theta.push(rec.theta);
             }
             let (r, th) = rmse_table(&outs, &theta);
-            red.push(print_table(
-                &format!("oracle crossings, {scheme:?} {label}"),
-                &r,
-                &th,
-            ));
+            red.push(print_table(&format!("oracle crossings, {scheme:?} {label}"), &r, &th));
         }
         assert!(red[0] > 0.0 && red[1] > 0.0, "{scheme:?}: {red:?}");
-        assert!(
-            red[1] > red[0],
-            "{scheme:?}: reduction at 10·σ_n {} not above σ_n {}",
-            red[1],
-            red[0]
-        );
+        assert!(red[1] > red[0], "{scheme:?}: reduction at 10·σ_n {} not above σ_n {}", red[1], red[0]);
     }
 }
 
@@ -588,12 +464,7 @@ fn errors_missing_samples_and_state() {
     for k in (50..6_000).step_by(31) {
         rec.y[k] = f64::NAN;
     }
-    let m = model(
-        Discretisation::ForwardEuler,
-        CrossingFusion::AtSample,
-        SIGMA_N,
-        1e-6,
-    );
+    let m = model(Discretisation::ForwardEuler, CrossingFusion::AtSample, SIGMA_N, 1e-6);
     let init = initial(&rec, 8);
     let mut f = HybridEkf::new(m, dog(SIGMA_N), init, true).expect("filter");
     let mut g = f.clone();
@@ -601,17 +472,8 @@ fn errors_missing_samples_and_state() {
         f.step(rec.v[k], rec.y[k]).expect("step");
         if k == 1_000 {
             // invalid inputs: errors, nothing changed
-            assert!(matches!(
-                f.step(f64::NAN, 0.0),
-                Err(EkfError::InfiniteMeasurement {
-                    what: "v_drive",
-                    ..
-                })
-            ));
-            assert!(matches!(
-                f.step(0.0, f64::INFINITY),
-                Err(EkfError::InfiniteMeasurement { what: "y_cap", .. })
-            ));
+            assert!(matches!(f.step(f64::NAN, 0.0), Err(EkfError::InfiniteMeasurement { what: "v_drive", .. })));
+            assert!(matches!(f.step(0.0, f64::INFINITY), Err(EkfError::InfiniteMeasurement { what: "y_cap", .. })));
         }
     }
     for k in 0..3_000 {
@@ -620,37 +482,23 @@ fn errors_missing_samples_and_state() {
     // (== would fail on the NaN samples in the history: compare the encodings)
     let enc = |x: &HybridEkf| bincode::serialize(x).expect("serialize");
     assert_eq!(enc(&f), enc(&g));
-    assert_eq!(
-        f.counters().missing_y,
-        (50..3_000).step_by(31).count() as u64
-    );
+    assert_eq!(f.counters().missing_y, (50..3_000).step_by(31).count() as u64);
     assert_eq!(f.detector().missing(), f.counters().missing_y);
     // save and restore mid-run
     let bytes = bincode::serialize(&f).expect("serialize");
     let mut h: HybridEkf = bincode::deserialize(&bytes).expect("deserialize");
     h.check_restored(&HybridEkf::new(m, dog(SIGMA_N), init, true).expect("filter")).expect("consistent");
     for k in 3_000..6_000 {
-        assert_eq!(
-            f.step(rec.v[k], rec.y[k]).expect("f"),
-            h.step(rec.v[k], rec.y[k]).expect("h")
-        );
+        assert_eq!(f.step(rec.v[k], rec.y[k]).expect("f"), h.step(rec.v[k], rec.y[k]).expect("h"));
     }
     let dets: Vec<Detection> = {
         let mut t = HybridEkf::new(m, dog(SIGMA_N), init, true).expect("filter");
-        run(&mut t, &rec)
-            .iter()
-            .filter_map(|o| o.detection)
-            .collect()
+        run(&mut t, &rec).iter().filter_map(|o| o.detection).collect()
     };
     let off = filter_offline(&m, &init, &rec.v, &rec.y, &dets).expect("offline with NaN");
     assert!((off.last().expect("n > 0").1.x - f.prior().x).abs().max() <= 1e-12 * 600.0);
     // numerical failure: an absurd sample with a tiny R_cap overflows the state
-    let ms = model(
-        Discretisation::ForwardEuler,
-        CrossingFusion::AtSample,
-        1e-150,
-        1e-6,
-    );
+    let ms = model(Discretisation::ForwardEuler, CrossingFusion::AtSample, 1e-150, 1e-6);
     let mut p = HybridEkf::new(ms, dog(SIGMA_N), init, true).expect("filter");
     p.step(0.0, 1.0).expect("fine");
     let before = p.clone();
@@ -661,25 +509,13 @@ fn errors_missing_samples_and_state() {
     p.reset(None).expect("reset");
     p.step(0.0, 0.0).expect("usable after reset");
     // constructors name the value
-    assert!(
-        CombSensorModel::new(synthetic::profile(), R_S, V_BIAS, 0.0, 1e-6)
-            .expect_err("invalid")
-            .contains("R_cap")
-    );
-    assert!(
-        ProcessModel::new(params(), -1.0, 0.0, 0.0, Discretisation::ExactLinear)
-            .expect_err("invalid")
-            .contains("Ts")
-    );
-    assert!(ProcessModel::new(
-        ScannerProcessParams { J: 0.0, ..params() },
-        TS,
-        0.0,
-        0.0,
-        Discretisation::ForwardEuler
-    )
-    .expect_err("invalid")
-    .contains("J"));
+    assert!(CombSensorModel::new(synthetic::profile(), R_S, V_BIAS, 0.0, 1e-6).expect_err("invalid").contains("R_cap"));
+    assert!(ProcessModel::new(params(), -1.0, 0.0, 0.0, Discretisation::ExactLinear)
+        .expect_err("invalid")
+        .contains("Ts"));
+    assert!(ProcessModel::new(ScannerProcessParams { J: 0.0, ..params() }, TS, 0.0, 0.0, Discretisation::ForwardEuler)
+        .expect_err("invalid")
+        .contains("J"));
     let bad = Estimate::new(Vector2::zeros(), Matrix2::new(1.0, 0.0, 0.0, -1.0));
     assert!(HybridEkf::new(m, dog(SIGMA_N), bad, true).is_err());
 }
@@ -757,7 +593,9 @@ fn restored_filter_is_checked() {
         ("model", |f| f.model.process.Q_omega *= 2.0),
         ("hist_v length", |f| f.hist_v = vec![0.0; 3].into_boxed_slice()),
         ("mask", |f| f.mask = u64::MAX),
-        ("detector: design", |f| f.detector = StreamingDog::new(DogDesign::new(&DogConfig::new(400, 15.0, 0.5)).expect("design"))),
+        ("detector: design", |f| {
+            f.detector = StreamingDog::new(DogDesign::new(&DogConfig::new(400, 15.0, 0.5)).expect("design"))
+        }),
         ("hist_v[7] = NaN", |f| f.hist_v[7] = f64::NAN),
         ("hist_y[9] = inf", |f| f.hist_y[9] = f64::INFINITY),
         ("hist_prior[3]: P is not symmetric", |f| f.hist_prior[3].P[(0, 1)] = 1.0),

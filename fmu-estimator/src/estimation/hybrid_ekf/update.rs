@@ -72,12 +72,7 @@ pub struct ThresholdModel {
 impl ThresholdModel {
     /// The model with Table 4.1's crossing angle θ_th ([`CrossingModel::Threshold`]).
     pub fn new(process: ProcessModel, sensor: CombSensorModel, fusion: CrossingFusion) -> Self {
-        ThresholdModel {
-            process,
-            sensor,
-            fusion,
-            crossing: CrossingModel::Threshold,
-        }
+        ThresholdModel { process, sensor, fusion, crossing: CrossingModel::Threshold }
     }
 
     /// The same model with another crossing-angle model.
@@ -102,17 +97,9 @@ impl ThresholdModel {
     /// Table 4.1 steps 2–4 at one sample: `crossing = Some(frac)` if a threshold crossing is
     /// fused here (at `index + frac`). Returns the posterior, checked finite and positive definite.
     #[inline]
-    pub fn update(
-        &self,
-        prior: &Estimate,
-        y: f64,
-        crossing: Option<f64>,
-    ) -> Result<(Estimate, UpdateInfo), EkfError> {
+    pub fn update(&self, prior: &Estimate, y: f64, crossing: Option<f64>) -> Result<(Estimate, UpdateInfo), EkfError> {
         if y.is_infinite() {
-            return Err(EkfError::InfiniteMeasurement {
-                what: "y_cap",
-                value: y,
-            });
+            return Err(EkfError::InfiniteMeasurement { what: "y_cap", value: y });
         }
         let x0 = prior.x;
         let mut est = *prior;
@@ -123,8 +110,7 @@ impl ThresholdModel {
                 CrossingFusion::SubSample => RowVector2::new(1.0, frac * self.process.Ts),
             };
             let nu = self.crossing_angle(&x0) - (H * x0)[(0, 0)];
-            let (e, nis) =
-                scalar_update_joseph(&est, &H, nu, self.sensor.R_theta_th, "threshold crossing")?;
+            let (e, nis) = scalar_update_joseph(&est, &H, nu, self.sensor.R_theta_th, "threshold crossing")?;
             est = e;
             info.nis += nis;
             info.fused_theta = true;
@@ -134,10 +120,7 @@ impl ThresholdModel {
         } else {
             let h = self.sensor.h_cap(x0[0]);
             if !h.is_finite() {
-                return Err(EkfError::OutsideMeasurementDomain {
-                    what: "y_cap",
-                    value: x0[0],
-                });
+                return Err(EkfError::OutsideMeasurementDomain { what: "y_cap", value: x0[0] });
             }
             let H = RowVector2::new(0.0, h);
             // innovation of the row linearised at x̂⁻, evaluated at the running estimate
@@ -164,10 +147,7 @@ impl ThresholdModel {
         crossing: Option<f64>,
     ) -> Result<(Estimate, Estimate, UpdateInfo), EkfError> {
         if !v.is_finite() {
-            return Err(EkfError::InfiniteMeasurement {
-                what: "v_drive",
-                value: v,
-            });
+            return Err(EkfError::InfiniteMeasurement { what: "v_drive", value: v });
         }
         let (post, info) = self.update(prior, y, crossing)?;
         let next = self.process.predict(&post, v);

@@ -120,18 +120,27 @@ impl PeriodMetrics {
     /// trackers as [`PeakTracker::check_restored`] says, the drive peaks in time order,
     /// extrema of the right kind, the last period consistent with the count and with itself,
     /// every value finite (NaN only where it means "none") and no time after the last sample.
-    pub fn check_restored(&self, fresh: &PeriodMetrics, samples: u64, time_of: &dyn Fn(u64) -> f64) -> Result<(), String> {
+    pub fn check_restored(
+        &self,
+        fresh: &PeriodMetrics,
+        samples: u64,
+        time_of: &dyn Fn(u64) -> f64,
+    ) -> Result<(), String> {
         self.angle.check_restored(&fresh.angle, "angle tracker", samples, time_of)?;
         self.drive.check_restored(&fresh.drive, "drive tracker", samples, time_of)?;
         let t_last = if samples > 0 { time_of(samples - 1) } else { f64::NAN };
         let mut seen = false;
         for (i, &t) in self.drive_peaks.iter().enumerate() {
             if t.is_nan() {
-                ensure(!seen, || format!("drive_peaks[{i}] is none after a peak (oldest first): {:?}", self.drive_peaks))?;
+                ensure(!seen, || {
+                    format!("drive_peaks[{i}] is none after a peak (oldest first): {:?}", self.drive_peaks)
+                })?;
                 continue;
             }
             not_after(&format!("drive_peaks[{i}]"), t, t_last)?;
-            ensure(!seen || t >= self.drive_peaks[i - 1], || format!("drive_peaks[{i}] = {t:?} s is before the peak ahead of it: {:?}", self.drive_peaks))?;
+            ensure(!seen || t >= self.drive_peaks[i - 1], || {
+                format!("drive_peaks[{i}] = {t:?} s is before the peak ahead of it: {:?}", self.drive_peaks)
+            })?;
             seen = true;
         }
         if let Some(e) = &self.last_max {
@@ -143,14 +152,18 @@ impl PeriodMetrics {
         if let Some((max, min)) = &self.pending {
             check_extremum("pending maximum", max, true, t_last)?;
             check_extremum("pending minimum", min, false, t_last)?;
-            ensure(self.last_max.as_ref() == Some(max), || format!("the pending period's maximum {max:?} is not the last maximum {:?}", self.last_max))?;
+            ensure(self.last_max.as_ref() == Some(max), || {
+                format!("the pending period's maximum {max:?} is not the last maximum {:?}", self.last_max)
+            })?;
         }
         let count = self.count;
         ensure(count <= samples, || format!("count = {count} periods in {samples} samples"))?;
         match &self.last {
             None => ensure(count == 0, || format!("count = {count} periods, but no last period"))?,
             Some(p) => {
-                ensure(count > 0 && p.index == count - 1, || format!("the last period has index {} with count = {count}", p.index))?;
+                ensure(count > 0 && p.index == count - 1, || {
+                    format!("the last period has index {} with count = {count}", p.index)
+                })?;
                 for (name, x) in [("t_trough", p.t_trough), ("t_peak", p.t_peak)] {
                     not_after(&format!("last period: {name}"), x, t_last)?;
                 }
@@ -158,16 +171,25 @@ impl PeriodMetrics {
                     mems_core::state_check::finite(&format!("last period: {name}"), x)?;
                 }
                 ensure(p.amplitude.to_bits() == midpoint(-p.theta_min, p.theta_max).to_bits(), || {
-                    format!("last period: amplitude = {:e} is not half of theta_max - theta_min = {:e} - {:e}", p.amplitude, p.theta_max, p.theta_min)
+                    format!(
+                        "last period: amplitude = {:e} is not half of theta_max - theta_min = {:e} - {:e}",
+                        p.amplitude, p.theta_max, p.theta_min
+                    )
                 })?;
                 ensure(p.t_drive_peak.is_nan() || (p.t_drive_peak.is_finite() && p.t_drive_peak <= p.t_peak), || {
-                    format!("last period: t_drive_peak = {:?} s is not none or a time at or before t_peak = {:?} s", p.t_drive_peak, p.t_peak)
+                    format!(
+                        "last period: t_drive_peak = {:?} s is not none or a time at or before t_peak = {:?} s",
+                        p.t_drive_peak, p.t_peak
+                    )
                 })?;
                 // a phase exactly where a motion period (and so a prior drive peak) is known
                 let timed = !p.motion_period.is_nan();
                 let phase = 360.0 * (p.t_peak - p.t_drive_peak) / p.motion_period;
                 let ok = if timed {
-                    p.motion_period.is_finite() && p.motion_period > 0.0 && p.t_drive_peak.is_finite() && p.phase_deg.to_bits() == phase.to_bits()
+                    p.motion_period.is_finite()
+                        && p.motion_period > 0.0
+                        && p.t_drive_peak.is_finite()
+                        && p.phase_deg.to_bits() == phase.to_bits()
                 } else {
                     p.phase_deg.is_nan()
                 };

@@ -340,12 +340,16 @@ impl PeakTracker {
 /// fed (a fitted vertex may lie a rounding error beyond it).
 pub(super) fn not_after(what: &str, t: f64, t_last: f64) -> Result<(), String> {
     let tol = 1e-9 * t_last.abs() + 1e-12;
-    ensure(t.is_finite() && t <= t_last + tol, || format!("{what} = {t:?} s is not a time at or before the last sample ({t_last:?} s)"))
+    ensure(t.is_finite() && t <= t_last + tol, || {
+        format!("{what} = {t:?} s is not a time at or before the last sample ({t_last:?} s)")
+    })
 }
 
 /// An extremum read back from a state: finite, of the kind `is_max`, not after `t_last`.
 pub(super) fn check_extremum(what: &str, e: &Extremum, is_max: bool, t_last: f64) -> Result<(), String> {
-    ensure(e.is_max == is_max, || format!("{what}.is_max = {} where a {} is expected", e.is_max, if is_max { "maximum" } else { "minimum" }))?;
+    ensure(e.is_max == is_max, || {
+        format!("{what}.is_max = {} where a {} is expected", e.is_max, if is_max { "maximum" } else { "minimum" })
+    })?;
     mems_core::state_check::finite(&format!("{what}.value"), e.value)?;
     not_after(&format!("{what}.t"), e.t, t_last)
 }
@@ -356,7 +360,13 @@ impl PeakTracker {
     /// sample i at `time_of(i)`: configuration and ring length equal, ring index and lobe
     /// consistent with the count, the samples finite at their times, levels and extrema finite
     /// and not after the last sample.
-    pub fn check_restored(&self, fresh: &PeakTracker, what: &str, samples: u64, time_of: &dyn Fn(u64) -> f64) -> Result<(), String> {
+    pub fn check_restored(
+        &self,
+        fresh: &PeakTracker,
+        what: &str,
+        samples: u64,
+        time_of: &dyn Fn(u64) -> f64,
+    ) -> Result<(), String> {
         let (c, f) = (&self.cfg, &fresh.cfg);
         let same_cfg = c.half_width == f.half_width
             && c.hysteresis_frac.to_bits() == f.hysteresis_frac.to_bits()
@@ -364,21 +374,29 @@ impl PeakTracker {
             && c.mid_init.to_bits() == f.mid_init.to_bits();
         ensure(same_cfg, || format!("{what}: configuration {c:?} is not what the parameters give ({f:?})"))?;
         let len = self.ring.len();
-        ensure(len == fresh.ring.len(), || format!("{what}: ring length {len} is not what the parameters give ({})", fresh.ring.len()))?;
+        ensure(len == fresh.ring.len(), || {
+            format!("{what}: ring length {len} is not what the parameters give ({})", fresh.ring.len())
+        })?;
         let n = self.n;
         ensure(n == samples, || format!("{what}: n = {n} samples, but {samples} were fed"))?;
-        ensure(self.pos as u64 == n % len as u64, || format!("{what}: ring position pos = {} is not n mod {len} (n = {n})", self.pos))?;
+        ensure(self.pos as u64 == n % len as u64, || {
+            format!("{what}: ring position pos = {} is not n mod {len} (n = {n})", self.pos)
+        })?;
         // slots of the last min(n, len) samples hold them (finite, in time order), the others
         // have never been written
         let t_last = if n > 0 { time_of(n - 1) } else { f64::NAN };
         for i in n.saturating_sub(len as u64)..n {
             let (t, x) = self.ring[(i % len as u64) as usize];
             ensure(x.is_finite(), || format!("{what}: sample {i} = {x} in the ring is not finite"))?;
-            ensure(t.to_bits() == time_of(i).to_bits(), || format!("{what}: sample {i} in the ring is at t = {t:?} s, not at its time {:?} s", time_of(i)))?;
+            ensure(t.to_bits() == time_of(i).to_bits(), || {
+                format!("{what}: sample {i} in the ring is at t = {t:?} s, not at its time {:?} s", time_of(i))
+            })?;
         }
         for s in (n.min(len as u64) as usize)..len {
             let (t, x) = self.ring[s];
-            ensure(t.is_nan() && x.is_nan(), || format!("{what}: ring slot {s} = ({t}, {x}) is written, but only {n} samples were fed"))?;
+            ensure(t.is_nan() && x.is_nan(), || {
+                format!("{what}: ring slot {s} = ({t}, {x}) is written, but only {n} samples were fed")
+            })?;
         }
         // the learnt range: never (the mid-level was given) or the range of finite samples
         let (lo, hi) = (self.learn_lo, self.learn_hi);
@@ -395,7 +413,10 @@ impl PeakTracker {
         // (the range is finite here: checked above)
         let still_learning = learns && (n == 0 || hi - lo <= 4.0 * c.hysteresis_min);
         ensure((self.lobe == Lobe::Learning) == still_learning, || {
-            format!("{what}: lobe {:?} does not follow from the learnt range ({lo:e}, {hi:e}) after {n} samples", self.lobe)
+            format!(
+                "{what}: lobe {:?} does not follow from the learnt range ({lo:e}, {hi:e}) after {n} samples",
+                self.lobe
+            )
         })?;
         let h = c.half_width as u64;
         match self.lobe {
@@ -405,27 +426,55 @@ impl PeakTracker {
                     _ if learns => self.mid.to_bits() == midpoint(lo, hi).to_bits(),
                     _ => self.mid.to_bits() == c.mid_init.to_bits(),
                 };
-                ensure(mid_ok, || format!("{what}: mid-level {:e} in lobe {:?} is not the given or learnt one", self.mid, self.lobe))?;
-                ensure(self.hyst.to_bits() == c.hysteresis_min.to_bits(), || format!("{what}: hysteresis {:e} before the first lobe is not hysteresis_min {:e}", self.hyst, c.hysteresis_min))?;
-                let untouched = self.best_x.is_nan() && self.best_n == 0 && self.fitted.is_none() && self.last_max.is_none() && self.last_min.is_none();
-                ensure(untouched, || format!("{what}: in lobe {:?} (no lobe entered yet) it holds an extremum (best_n = {}, best_x = {:e}, fitted {:?}, last max {:?}, last min {:?})",
-                    self.lobe, self.best_n, self.best_x, self.fitted, self.last_max, self.last_min))?;
+                ensure(mid_ok, || {
+                    format!("{what}: mid-level {:e} in lobe {:?} is not the given or learnt one", self.mid, self.lobe)
+                })?;
+                ensure(self.hyst.to_bits() == c.hysteresis_min.to_bits(), || {
+                    format!(
+                        "{what}: hysteresis {:e} before the first lobe is not hysteresis_min {:e}",
+                        self.hyst, c.hysteresis_min
+                    )
+                })?;
+                let untouched = self.best_x.is_nan()
+                    && self.best_n == 0
+                    && self.fitted.is_none()
+                    && self.last_max.is_none()
+                    && self.last_min.is_none();
+                ensure(untouched, || {
+                    format!("{what}: in lobe {:?} (no lobe entered yet) it holds an extremum (best_n = {}, best_x = {:e}, fitted {:?}, last max {:?}, last min {:?})",
+                    self.lobe, self.best_n, self.best_x, self.fitted, self.last_max, self.last_min)
+                })?;
             }
             Lobe::High | Lobe::Low => {
                 mems_core::state_check::finite(&format!("{what}: mid-level"), self.mid)?;
-                ensure(self.hyst.is_finite() && self.hyst >= c.hysteresis_min, || format!("{what}: hysteresis {:e} is not finite and at least hysteresis_min {:e}", self.hyst, c.hysteresis_min))?;
+                ensure(self.hyst.is_finite() && self.hyst >= c.hysteresis_min, || {
+                    format!(
+                        "{what}: hysteresis {:e} is not finite and at least hysteresis_min {:e}",
+                        self.hyst, c.hysteresis_min
+                    )
+                })?;
                 mems_core::state_check::finite(&format!("{what}: best_x"), self.best_x)?;
                 ensure(self.best_n < n, || format!("{what}: best_n = {} is not a sample seen (n = {n})", self.best_n))?;
                 let due = n - self.best_n > h;
                 ensure(self.fitted.is_some() == due, || {
-                    format!("{what}: fitted = {:?} {} {h} samples after best_n = {} (n = {n})", self.fitted, if due { "missing" } else { "before" }, self.best_n)
+                    format!(
+                        "{what}: fitted = {:?} {} {h} samples after best_n = {} (n = {n})",
+                        self.fitted,
+                        if due { "missing" } else { "before" },
+                        self.best_n
+                    )
                 })?;
                 if let Some(e) = &self.fitted {
                     check_extremum(&format!("{what}: fitted"), e, self.lobe == Lobe::High, t_last)?;
                 }
                 if n - self.best_n <= len as u64 {
                     let (_, x) = self.ring[(self.best_n % len as u64) as usize];
-                    ensure(x.to_bits() == self.best_x.to_bits(), || format!("{what}: best_x = {:e} is not sample best_n = {} in the ring ({x:e})", self.best_x, self.best_n))?;
+                    ensure(x.to_bits() == self.best_x.to_bits(), || {
+                        format!(
+                            "{what}: best_x = {:e} is not sample best_n = {} in the ring ({x:e})",
+                            self.best_x, self.best_n
+                        )
+                    })?;
                 }
                 // the levels were adapted to the last extrema when the later of them was reported;
                 // before a maximum and a minimum were both reported, they are the initial ones

@@ -1,5 +1,5 @@
-use super::*;
 use super::peak_tracker::Lobe;
+use super::*;
 use mems_core::noise::Rng;
 use std::f64::consts::PI;
 
@@ -94,11 +94,9 @@ fn noise_averages_in_the_window_fit() {
         cfg.angle.half_width = h;
         cfg.angle.hysteresis_min = 2e-3;
         let p = run(10e6, 0.06, psi, 0.0, 10e-3, 1e-4, cfg);
-        let e2: f64 = p[1..]
-            .iter()
-            .map(|q| ((q.phase_deg - want + 90.0).rem_euclid(180.0) - 90.0).powi(2))
-            .sum::<f64>()
-            / (p.len() - 1) as f64;
+        let e2: f64 =
+            p[1..].iter().map(|q| ((q.phase_deg - want + 90.0).rem_euclid(180.0) - 90.0).powi(2)).sum::<f64>()
+                / (p.len() - 1) as f64;
         rmse[i] = e2.sqrt();
     }
     eprintln!("phase RMSE with 1e-4 rad noise: 3-point {:.3}°, 17-point {:.3}°", rmse[0], rmse[1]);

@@ -45,7 +45,13 @@ impl ScannerModel {
 
     /// [`ekf_step`](Self::ekf_step) that also writes the prior mean g(x⁺, V) into `xi`.
     #[inline(always)]
-    pub(super) fn ekf_step_xi(&self, post: &Estimate, v: f64, y: f64, xi: &mut Vector2<f64>) -> Result<(Estimate, UpdateInfo), EkfError> {
+    pub(super) fn ekf_step_xi(
+        &self,
+        post: &Estimate,
+        v: f64,
+        y: f64,
+        xi: &mut Vector2<f64>,
+    ) -> Result<(Estimate, UpdateInfo), EkfError> {
         check_measurement(y)?;
         // = ekf_predict then ekf_update, sharing exp(−(θ/θ0)²) between them
         let th = post.x[0];
@@ -70,5 +76,4 @@ impl ScannerModel {
         info.fused = true;
         Ok((post, info))
     }
-
 }

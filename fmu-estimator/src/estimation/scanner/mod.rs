@@ -86,7 +86,9 @@ pub fn same_bits(a: &Estimate, b: &Estimate) -> bool {
 /// −0.0 differ, and NaN equals NaN).
 pub fn same_encoding<T: Serialize + std::fmt::Debug>(what: &str, value: &T, expected: &T) -> Result<(), String> {
     let enc = |x: &T| bincode::serialize(x).map_err(|e| format!("{what}: {e}"));
-    ensure(enc(value)? == enc(expected)?, || format!("{what} ({value:?}) is not what the parameters give ({expected:?})"))
+    ensure(enc(value)? == enc(expected)?, || {
+        format!("{what} ({value:?}) is not what the parameters give ({expected:?})")
+    })
 }
 
 #[cfg(test)]

@@ -132,7 +132,10 @@ impl ScannerFilterParams {
         };
         pos("Ts", self.Ts, "s")?;
         if self.Ts < MIN_TS {
-            return Err(format!("Ts = {:e} s is below the smallest sample period {MIN_TS:e} s (a step of h costs h/Ts samples)", self.Ts));
+            return Err(format!(
+                "Ts = {:e} s is below the smallest sample period {MIN_TS:e} s (a step of h costs h/Ts samples)",
+                self.Ts
+            ));
         }
         pos("J", self.J, "kg.m2")?;
         pos("k", self.k, "N.m/rad")?;
@@ -174,7 +177,10 @@ impl ScannerFilterParams {
             return Err(format!("delay/Ts = {:e} exceeds {MAX_LAG} samples", self.delay / self.Ts));
         }
         if !(self.initial.theta.is_finite() && self.initial.omega.is_finite()) {
-            return Err(format!("theta_init = {}, omega_init = {} must be finite", self.initial.theta, self.initial.omega));
+            return Err(format!(
+                "theta_init = {}, omega_init = {} must be finite",
+                self.initial.theta, self.initial.omega
+            ));
         }
         if self.initial.theta == 0.0 && self.initial.omega == 0.0 {
             return Err("theta_init = omega_init = 0 is a fixed point of both filters: the sign of theta is not \

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use super::model::check_measurement;
 use super::ukf::is_pd2;
-use super::{same_bits, same_encoding, Estimate, FilterKind, ScannerModel, ScannerFilterParams, UpdateInfo};
+use super::{same_bits, same_encoding, Estimate, FilterKind, ScannerFilterParams, ScannerModel, UpdateInfo};
 use crate::estimation::period_metrics::{Period, PeriodMetrics, PeriodMetricsConfig};
 use crate::estimation::{symmetrize, EkfError};
 use mems_core::state_check::{all_finite, ensure, finite, same};
@@ -81,7 +81,11 @@ impl ScannerFilter {
         Self::with_metrics(params, t_start, PeriodMetricsConfig::for_sampling(params.Ts))
     }
 
-    pub fn with_metrics(params: ScannerFilterParams, t_start: f64, metrics: PeriodMetricsConfig) -> Result<Self, String> {
+    pub fn with_metrics(
+        params: ScannerFilterParams,
+        t_start: f64,
+        metrics: PeriodMetricsConfig,
+    ) -> Result<Self, String> {
         if !t_start.is_finite() {
             return Err(format!("start time {t_start} must be finite"));
         }
@@ -181,11 +185,16 @@ impl ScannerFilter {
         let len = self.drive.len();
         same("drive window length", &len, &fresh.drive.len())?;
         same("jac window length", &self.jac.len(), &fresh.jac.len())?;
-        ensure(self.head as u64 == n % len as u64, || format!("head = {} is not n mod the drive window length (n = {n}, length {len})", self.head))?;
+        ensure(self.head as u64 == n % len as u64, || {
+            format!("head = {} is not n mod the drive window length (n = {n}, length {len})", self.head)
+        })?;
         for (s, v) in self.drive.iter().enumerate() {
             let written = n >= len as u64 || (s as u64) < n;
             ensure(if written { v.is_finite() } else { v.is_nan() }, || {
-                format!("drive[{s}] = {v} {} (n = {n})", if written { "is not finite" } else { "is written, but no sample went there yet" })
+                format!(
+                    "drive[{s}] = {v} {} (n = {n})",
+                    if written { "is not finite" } else { "is written, but no sample went there yet" }
+                )
             })?;
         }
         let st = &self.stats;
@@ -194,16 +203,33 @@ impl ScannerFilter {
         ensure(st.warmup == warmup, || format!("stats.warmup = {} is not min(n, lag) = {warmup}", st.warmup))?;
         let filtered = n - warmup;
         ensure(st.updates.checked_add(st.skipped_nan) == Some(filtered), || {
-            format!("stats.updates + stats.skipped_nan = {} + {} is not the {filtered} samples after the warm-up", st.updates, st.skipped_nan)
+            format!(
+                "stats.updates + stats.skipped_nan = {} + {} is not the {filtered} samples after the warm-up",
+                st.updates, st.skipped_nan
+            )
         })?;
         let ukf = m.params.filter == FilterKind::Ukf;
-        for (name, c) in [("cholesky_repairs", st.cholesky_repairs), ("joseph_repairs", st.joseph_repairs), ("ekf_fallbacks", st.ekf_fallbacks)] {
-            ensure(c <= filtered && (ukf || c == 0), || format!("stats.{name} = {c} exceeds the {} UKF samples after the warm-up", if ukf { filtered } else { 0 }))?;
+        for (name, c) in [
+            ("cholesky_repairs", st.cholesky_repairs),
+            ("joseph_repairs", st.joseph_repairs),
+            ("ekf_fallbacks", st.ekf_fallbacks),
+        ] {
+            ensure(c <= filtered && (ukf || c == 0), || {
+                format!(
+                    "stats.{name} = {c} exceeds the {} UKF samples after the warm-up",
+                    if ukf { filtered } else { 0 }
+                )
+            })?;
         }
         self.est.check_restored("est")?;
         ensure(is_pd2(&self.est.P), || format!("est: P = {:?} is not positive definite", self.est.P))?;
         if n <= lag {
-            ensure(same_bits(&self.est, &fresh.est), || format!("est = {:?} differs from the initial estimate before the first update (n = {n}, lag {lag})", self.est))?;
+            ensure(same_bits(&self.est, &fresh.est), || {
+                format!(
+                    "est = {:?} differs from the initial estimate before the first update (n = {n}, lag {lag})",
+                    self.est
+                )
+            })?;
         }
         if outputs_finite {
             all_finite("present.x", self.present.x.iter())?;
@@ -213,9 +239,17 @@ impl ScannerFilter {
             all_finite("jac", self.jac.iter().flat_map(|g| g.iter()))?;
         }
         let resync = (PRESENT_RESYNC * (lag + 1)).min(n.saturating_sub(lag + 2));
-        ensure(self.since_sync <= resync, || format!("since_sync = {} exceeds {resync} (resync period {}, n = {n})", self.since_sync, PRESENT_RESYNC * (lag + 1)))?;
+        ensure(self.since_sync <= resync, || {
+            format!(
+                "since_sync = {} exceeds {resync} (resync period {}, n = {n})",
+                self.since_sync,
+                PRESENT_RESYNC * (lag + 1)
+            )
+        })?;
         // the metrics' sample i is the delayed sample j = i
-        self.metrics.check_restored(&fresh.metrics, filtered, &|i| self.sample_time(i)).map_err(|e| format!("period metrics: {e}"))?;
+        self.metrics
+            .check_restored(&fresh.metrics, filtered, &|i| self.sample_time(i))
+            .map_err(|e| format!("period metrics: {e}"))?;
         if n == 0 {
             // nothing happened yet but (perhaps) the choice of the start time
             let new = ScannerFilter { t_start: self.t_start, ..fresh.clone() };

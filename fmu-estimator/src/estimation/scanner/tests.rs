@@ -1,11 +1,11 @@
-use super::*;
-use crate::estimation::InitialState;
 use super::ukf::{chol2, is_pd2};
+use super::*;
+use crate::estimation::period_metrics::{score_periods, PeriodScore};
 use crate::estimation::period_metrics::{Period, PeriodMetrics, PeriodMetricsConfig};
 use crate::estimation::EkfError;
-use nalgebra::{Matrix2, RowVector2, Vector2};
-use crate::estimation::period_metrics::{score_periods, PeriodScore};
+use crate::estimation::InitialState;
 use mems_core::noise::Rng;
+use nalgebra::{Matrix2, RowVector2, Vector2};
 use std::f64::consts::PI;
 
 const F_DR: f64 = 31.12e3;
@@ -44,7 +44,12 @@ fn record(p: &ScannerFilterParams, tr: Truth, delay: f64, secs: f64, seed: u64) 
     let n = (secs / p.Ts).round() as usize;
     let mut rng = Rng::new(seed);
     let sr = p.R.sqrt();
-    let mut r = Record { t: Vec::with_capacity(n), v: Vec::with_capacity(n), y: Vec::with_capacity(n), truth: Vec::with_capacity(n) };
+    let mut r = Record {
+        t: Vec::with_capacity(n),
+        v: Vec::with_capacity(n),
+        y: Vec::with_capacity(n),
+        truth: Vec::with_capacity(n),
+    };
     for k in 0..n {
         let t = k as f64 * p.Ts;
         r.t.push(t);
@@ -66,7 +71,12 @@ struct Run {
 
 fn run(p: &ScannerFilterParams, r: &Record) -> Run {
     let mut f = ScannerFilter::new(*p, 0.0).expect("estimator");
-    let mut out = Run { est: Vec::with_capacity(r.v.len()), periods: Vec::new(), stats: FilterStats::default(), ahead: f.predict_ahead() };
+    let mut out = Run {
+        est: Vec::with_capacity(r.v.len()),
+        periods: Vec::new(),
+        stats: FilterStats::default(),
+        ahead: f.predict_ahead(),
+    };
     for k in 0..r.v.len() {
         let rep = f.step(r.v[k], r.y[k]).expect("step");
         if rep.info.is_some() {
@@ -84,11 +94,7 @@ fn run(p: &ScannerFilterParams, r: &Record) -> Run {
 /// The same metrics on the truth, sign-aligned: `sign` = −1 feeds −θ.
 fn truth_periods(r: &Record, Ts: f64, sign: f64) -> Vec<Period> {
     let mut m = PeriodMetrics::new(PeriodMetricsConfig::for_sampling(Ts)).expect("config");
-    r.t.iter()
-        .zip(r.v.iter())
-        .zip(r.truth.iter())
-        .filter_map(|((&t, &v), x)| m.push(t, v, sign * x[0]))
-        .collect()
+    r.t.iter().zip(r.v.iter()).zip(r.truth.iter()).filter_map(|((&t, &v), x)| m.push(t, v, sign * x[0])).collect()
 }
 
 /// θ RMSE of the delayed posteriors against sign·truth after `skip` samples.
@@ -190,7 +196,8 @@ fn model_is_eq82_and_jacobians_match_finite_differences() {
     let x = Vector2::new(0.043, -3100.0);
     let v = 47.0;
     let c1 = -2.0 * x[0] / (p.theta0 * p.theta0) * p.C0 * (-(x[0] / p.theta0).powi(2)).exp();
-    let want = Vector2::new(x[0] + Ts * x[1], -Ts * k / J * x[0] + (1.0 - Ts * b / J) * x[1] + Ts * c1 * v * v / (2.0 * J));
+    let want =
+        Vector2::new(x[0] + Ts * x[1], -Ts * k / J * x[0] + (1.0 - Ts * b / J) * x[1] + Ts * c1 * v * v / (2.0 * J));
     let g = m.transition(&x, v);
     assert!((g - want).abs().max() < 1e-15 * want.abs().max(), "{g} vs {want}");
     let (g2, G) = m.transition_linearized(&x, v);
@@ -230,11 +237,15 @@ fn model_is_eq82_and_jacobians_match_finite_differences() {
         assert!((a - b).abs() <= 1e-15 * b.abs(), "{Q} vs {Qw}");
     }
     assert!(Q.determinant().abs() <= 1e-12 * Q.norm_squared()); // rank one
-    // explicit Euler: det G = 1 − Ts·b/J + Ts²·k/J (> 1 here: the model's growth)
+                                                                // explicit Euler: det G = 1 − Ts·b/J + Ts²·k/J (> 1 here: the model's growth)
     let (_, G0) = m.transition_linearized(&x, 0.0);
     let det = 1.0 - Ts * b / J + Ts * Ts * k / J;
     assert!((G0.determinant() - det).abs() < 1e-15);
-    eprintln!("explicit Euler det G = 1 + {:.3e} per sample (free-oscillation growth {:.2e}/sample)", det - 1.0, det.sqrt() - 1.0);
+    eprintln!(
+        "explicit Euler det G = 1 + {:.3e} per sample (free-oscillation growth {:.2e}/sample)",
+        det - 1.0,
+        det.sqrt() - 1.0
+    );
     assert!(det > 1.0);
 }
 
@@ -242,7 +253,9 @@ fn model_is_eq82_and_jacobians_match_finite_differences() {
 fn fused_steps_equal_the_reference_compositions() {
     // ekf_step shares exp(−(θ/θ0)²) between prediction and update (CentredGaussian::term_moved); the
     // UKF evaluates its Gaussians the same way: both against the plain formulas
-    for x in [Vector2::new(0.043, -3100.0), Vector2::new(-0.061, 200.0), Vector2::new(0.35, 9e4), Vector2::new(1e-4, 6000.0)] {
+    for x in
+        [Vector2::new(0.043, -3100.0), Vector2::new(-0.061, 200.0), Vector2::new(0.35, 9e4), Vector2::new(1e-4, 6000.0)]
+    {
         for delay in [0.0, DELAY] {
             let m = ScannerModel::new(ScannerFilterParams { delay, ..ScannerFilterParams::default() }).expect("model");
             let post = Estimate::new(x, Matrix2::new(4e-8, 3e-4, 3e-4, 9.0));
@@ -313,14 +326,20 @@ fn unscented_prediction_is_exact_for_linear_dynamics() {
     let m = ScannerModel::new(ScannerFilterParams::default()).expect("model");
     let post = Estimate::new(Vector2::new(0.031, 2500.0), Matrix2::new(4e-8, 3e-4, 3e-4, 9.0));
     for (a, b, k) in [(1.0, 2.0, 0.0), (0.5, 2.0, 1.0), (0.1, 2.0, 1.0)] {
-        let m = ScannerModel::new(ScannerFilterParams { ukf_alpha: a, ukf_beta: b, ukf_kappa: k, ..m.params }).expect("m");
+        let m =
+            ScannerModel::new(ScannerFilterParams { ukf_alpha: a, ukf_beta: b, ukf_kappa: k, ..m.params }).expect("m");
         let (u, iu) = m.ukf_step(&post, 0.0, f64::NAN).expect("ukf");
         let (e, ie) = m.ekf_step(&post, 0.0, f64::NAN).expect("ekf");
         assert!(iu.skipped_nan && ie.skipped_nan && !iu.fused && !iu.ekf_fallback);
         assert!(((u.x - e.x).component_div(&e.x)).abs().max() < 1e-12, "{} vs {}", u.x, e.x);
         for (p, q) in u.P.iter().zip(e.P.iter()) {
             // the −63 centre weight of α = 0.1 costs digits (cancellation), still far below
-            assert!((p - q).abs() < 1e-9 * q.abs() + 1e-12 * (e.P[(0, 0)] * e.P[(1, 1)]).sqrt(), "α {a}: {} vs {}", u.P, e.P);
+            assert!(
+                (p - q).abs() < 1e-9 * q.abs() + 1e-12 * (e.P[(0, 0)] * e.P[(1, 1)]).sqrt(),
+                "α {a}: {} vs {}",
+                u.P,
+                e.P
+            );
         }
     }
     // with the drive the two differ only by the curvature of C′ across ±γ·σ_θ
@@ -453,7 +472,10 @@ fn sign_ambiguity_wrong_sign_converges_to_minus_theta() {
     for kind in [FilterKind::Ekf, FilterKind::Ukf] {
         let pos = ScannerFilterParams { filter: kind, ..p };
         // the mirror start: −x̂₀ gives −x̂ (h even, g odd)
-        let neg = ScannerFilterParams { initial: InitialState { theta: -pos.initial.theta, omega: -pos.initial.omega, ..pos.initial }, ..pos };
+        let neg = ScannerFilterParams {
+            initial: InitialState { theta: -pos.initial.theta, omega: -pos.initial.omega, ..pos.initial },
+            ..pos
+        };
         let a = run(&pos, &r);
         let b = run(&neg, &r);
         let mut worst: f64 = 0.0;
@@ -467,7 +489,12 @@ fn sign_ambiguity_wrong_sign_converges_to_minus_theta() {
         assert!(worst < 1e-9, "{kind:?}: {worst:e}");
         // a wrong-sign start with a 30 % amplitude error and a wide prior still locks onto −θ
         let wrong = ScannerFilterParams {
-            initial: InitialState { theta: -0.7 * pos.initial.theta, omega: -0.7 * pos.initial.omega, P_theta: (0.3 * tr.A).powi(2), ..pos.initial },
+            initial: InitialState {
+                theta: -0.7 * pos.initial.theta,
+                omega: -0.7 * pos.initial.omega,
+                P_theta: (0.3 * tr.A).powi(2),
+                ..pos.initial
+            },
             ..pos
         };
         let c = run(&wrong, &r);
@@ -596,7 +623,11 @@ fn bad_parameters_are_refused_with_their_names() {
     assert!(FilterKind::from_code(3).is_err());
     assert!(ScannerFilter::new(d, f64::NAN).is_err());
     // θ = 0 with ω ≠ 0 is a valid start (it leaves the fixed point)
-    assert!(ScannerModel::new(ScannerFilterParams { initial: InitialState { theta: 0.0, omega: 100.0, ..d.initial }, ..d }).is_ok());
+    assert!(ScannerModel::new(ScannerFilterParams {
+        initial: InitialState { theta: 0.0, omega: 100.0, ..d.initial },
+        ..d
+    })
+    .is_ok());
 }
 
 #[test]
@@ -628,7 +659,9 @@ fn restored_states_are_checked_field_by_field() {
         ("stats.samples", |f| f.stats.samples += 1),
         ("stats.updates + stats.skipped_nan", |f| f.stats.skipped_nan = u64::MAX),
         ("since_sync = 1099511627776 exceeds", |f| f.since_sync = 1 << 40),
-        ("period metrics: angle tracker: n =", |f| f.metrics = PeriodMetrics::new(PeriodMetricsConfig::for_sampling(f.model.params.Ts)).expect("metrics")),
+        ("period metrics: angle tracker: n =", |f| {
+            f.metrics = PeriodMetrics::new(PeriodMetricsConfig::for_sampling(f.model.params.Ts)).expect("metrics")
+        }),
     ];
     let mut g = ScannerFilter::new(p, 2.5).expect("estimator");
     g.check_restored(&fresh, true).expect("a new estimator with another start time");

@@ -110,7 +110,13 @@ impl ScannerModel {
     /// [`ukf_step`](Self::ukf_step) that also writes g(x⁺, V) (the central sigma point
     /// propagated) into `xi`.
     #[inline]
-    pub(super) fn ukf_step_xi(&self, post: &Estimate, v: f64, y: f64, xi: &mut Vector2<f64>) -> Result<(Estimate, UpdateInfo), EkfError> {
+    pub(super) fn ukf_step_xi(
+        &self,
+        post: &Estimate,
+        v: f64,
+        y: f64,
+        xi: &mut Vector2<f64>,
+    ) -> Result<(Estimate, UpdateInfo), EkfError> {
         check_measurement(y)?;
         let mut info = UpdateInfo::default();
         if let Some((l, repaired)) = self.sigma_factor(&post.P) {
@@ -129,7 +135,15 @@ impl ScannerModel {
     /// The unscented predict + update from mean x and Cholesky factor l of P. None: the result
     /// is unusable even after the Joseph repair (the caller falls back to the EKF).
     #[inline]
-    pub(super) fn ukf_core(&self, x: &Vector2<f64>, l: (f64, f64, f64), v: f64, y: f64, info: &mut UpdateInfo, xi: &mut Vector2<f64>) -> Option<Estimate> {
+    pub(super) fn ukf_core(
+        &self,
+        x: &Vector2<f64>,
+        l: (f64, f64, f64),
+        v: f64,
+        y: f64,
+        info: &mut UpdateInfo,
+        xi: &mut Vector2<f64>,
+    ) -> Option<Estimate> {
         let w = &self.weights;
         let Ts = self.params.Ts;
         let (th, om) = (x[0], x[1]);
@@ -145,7 +159,13 @@ impl ScannerModel {
         // torque: (Ts/2J)·V²·C′(θ), C′(θ) = −2θ/θ0²·C0·e
         let kv = self.Ts_over_2J * v * v * cap.slope_coefficient();
         let (f0, fp, fm) = (kv * th * e0, kv * tp * ep, kv * tm * em);
-        let sig = [(th, om, f0, e0), (tp, om + d1, fp, ep), (th, om + d2, f0, e0), (tm, om - d1, fm, em), (th, om - d2, f0, e0)];
+        let sig = [
+            (th, om, f0, e0),
+            (tp, om + d1, fp, ep),
+            (th, om + d2, f0, e0),
+            (tm, om - d1, fm, em),
+            (th, om - d2, f0, e0),
+        ];
         let mut X = [Vector2::zeros(); 5];
         let mut Y = [0.0; 5];
         for ((Xi, Yi), &(t, o, f, e)) in X.iter_mut().zip(Y.iter_mut()).zip(sig.iter()) {
@@ -200,7 +220,13 @@ impl ScannerModel {
     /// H = P_xyᵀ·(P⁻)⁻¹ (equal to P⁻ − K·S·Kᵀ in exact arithmetic for a consistent P_xy, and
     /// positive definite by construction for a positive definite P⁻). Returns it and its S;
     /// None if P⁻ is singular or the result is not positive definite and finite.
-    pub(super) fn joseph_posterior(&self, xm: &Vector2<f64>, Pm: &Matrix2<f64>, Pxy: &Vector2<f64>, nu: f64) -> Option<(Estimate, f64)> {
+    pub(super) fn joseph_posterior(
+        &self,
+        xm: &Vector2<f64>,
+        Pm: &Matrix2<f64>,
+        Pxy: &Vector2<f64>,
+        nu: f64,
+    ) -> Option<(Estimate, f64)> {
         let R = self.params.R;
         let H = Pxy.transpose() * Pm.try_inverse()?;
         let S = (H * Pm * H.transpose())[(0, 0)] + R;

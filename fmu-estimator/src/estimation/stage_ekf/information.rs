@@ -26,7 +26,12 @@ fn safe_det(a: f64, b: f64, d: f64) -> Option<f64> {
     let ad = a * d;
     let det = ad - b * b;
     let tr = a + d;
-    if a > 0.0 && d > 0.0 && det > INFO_MIN_DECORRELATION * ad && det > INFO_MIN_DET_PER_TRACE2 * tr * tr && det.is_finite() {
+    if a > 0.0
+        && d > 0.0
+        && det > INFO_MIN_DECORRELATION * ad
+        && det > INFO_MIN_DET_PER_TRACE2 * tr * tr
+        && det.is_finite()
+    {
         Some(det)
     } else {
         None

@@ -184,9 +184,6 @@ impl StageModel {
     #[inline]
     pub fn predict(&self, est: &Estimate, u: f64) -> Estimate {
         let Phi = &self.zoh.Phi;
-        Estimate {
-            x: Phi * est.x + self.zoh.Gamma * u,
-            P: symmetrize(&(Phi * est.P * Phi.transpose() + self.Qd)),
-        }
+        Estimate { x: Phi * est.x + self.zoh.Gamma * u, P: symmetrize(&(Phi * est.P * Phi.transpose() + self.Qd)) }
     }
 }

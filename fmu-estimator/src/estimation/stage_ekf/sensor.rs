@@ -177,7 +177,13 @@ impl StageSensor {
 
     /// Predicted measurement and Jacobian row of channel `c` from its C′, C″ at `x[0]`.
     #[inline(always)]
-    pub(super) fn linearize_with(&self, c: &ChannelModel, c1: f64, c2: f64, x: &Vector2<f64>) -> Option<(f64, RowVector2<f64>)> {
+    pub(super) fn linearize_with(
+        &self,
+        c: &ChannelModel,
+        c1: f64,
+        c2: f64,
+        x: &Vector2<f64>,
+    ) -> Option<(f64, RowVector2<f64>)> {
         if !(c1.is_finite() && c2.is_finite()) {
             return None;
         }

@@ -1,10 +1,10 @@
-use super::*;
 use super::information::information_update;
-use nalgebra::{Matrix2, RowVector2, Vector2};
+use super::*;
 use crate::estimation::scalar_update_joseph;
 use crate::sensing::parallel_plate::Geometry;
 use crate::test_support::alloc_count;
 use mems_core::noise::Rng;
+use nalgebra::{Matrix2, RowVector2, Vector2};
 use nalgebra::{Matrix4, SMatrix, Vector4};
 use std::f64::consts::PI;
 
@@ -286,7 +286,9 @@ fn update_from_the_bank_equals_the_update_from_capacitance_single_d2() {
     let model = StageModel::new(StageParams::default(), TS, 1e-2).expect("model");
     let amp = Vector2::new(omega_amplitude() / (2.0 * PI * 1700.0), omega_amplitude());
     let mut worst = [0.0f64; 2];
-    for (use_ch, jac) in [(ALL4, Jacobian::Full), (ONLY_1A, Jacobian::PseudoLinear), ([false, true, false, true], Jacobian::Full)] {
+    for (use_ch, jac) in
+        [(ALL4, Jacobian::Full), (ONLY_1A, Jacobian::PseudoLinear), ([false, true, false, true], Jacobian::Full)]
+    {
         let s = sensor(use_ch, 1e-8, jac);
         let mut rng = Rng::new(41);
         let rec = simulate(&model, &s, steady_state_x0(), 3000, &mut rng);
@@ -315,15 +317,16 @@ fn update_from_the_bank_equals_the_update_from_capacitance_single_d2() {
         worst[1] = worst[1].max(diff(&a, &b));
         assert!(diff(&a, &b) <= 1e-12, "{use_ch:?} {jac:?} after the run: {:e}", diff(&a, &b));
     }
-    eprintln!("bank vs capacitance_single_d2 in the update: one update {:.2e}, after 3000 samples {:.2e}", worst[0], worst[1]);
+    eprintln!(
+        "bank vs capacitance_single_d2 in the update: one update {:.2e}, after 3000 samples {:.2e}",
+        worst[0], worst[1]
+    );
 }
 
 /// Relative difference of two estimates: state entries relative to |x| + σ of `prior`,
 /// P₀₀ and P₁₁ relative to themselves, P₀₁ relative to √(P₀₀·P₁₁).
 fn rel_diff(p: &Estimate, q: &Estimate, prior: &Estimate) -> (f64, f64) {
-    let dx = (0..2)
-        .map(|i| (p.x[i] - q.x[i]).abs() / (q.x[i].abs() + prior.P[(i, i)].sqrt()))
-        .fold(0.0, f64::max);
+    let dx = (0..2).map(|i| (p.x[i] - q.x[i]).abs() / (q.x[i].abs() + prior.P[(i, i)].sqrt())).fold(0.0, f64::max);
     let sd = (q.P[(0, 0)] * q.P[(1, 1)]).sqrt();
     let dp = ((p.P[(0, 0)] - q.P[(0, 0)]) / q.P[(0, 0)])
         .abs()
@@ -411,7 +414,8 @@ fn information_and_sequential_filters_agree_over_a_long_run() {
         let init = Estimate::new(Vector2::zeros(), Matrix2::new(9e-6, 0.0, 0.0, 900.0));
         let (a, ia) = run(&seq, &rec, init);
         let (b, ib) = run(&inf, &rec, init);
-        let amp = Estimate::new(Vector2::new(omega_amplitude() / (2.0 * PI * 1700.0), omega_amplitude()), Matrix2::zeros());
+        let amp =
+            Estimate::new(Vector2::new(omega_amplitude() / (2.0 * PI * 1700.0), omega_amplitude()), Matrix2::zeros());
         for k in 0..a.len() {
             let sd = (a[k].P[(0, 0)] * a[k].P[(1, 1)]).sqrt();
             let dx = (a[k].x - b[k].x).component_div(&amp.x).abs().max();
@@ -511,9 +515,15 @@ fn faults_are_error_values() {
     // sensor configuration errors
     let g = Geometry::default();
     assert!(StageSensor::new(&g, [false; 4], [19.2e-6; 4], [-2.4e7; 4], 1e-8, Jacobian::Full).is_err());
-    assert!(StageSensor::new(&g, ALL4, [0.0; 4], [-2.4e7; 4], 1e-8, Jacobian::Full).expect_err("must fail").contains("D_n"));
-    assert!(StageSensor::new(&g, ALL4, [19.2e-6; 4], [0.0; 4], 1e-8, Jacobian::Full).expect_err("must fail").contains("eta"));
-    assert!(StageSensor::new(&g, ALL4, [19.2e-6; 4], [-2.4e7; 4], 0.0, Jacobian::Full).expect_err("must fail").contains("R"));
+    assert!(StageSensor::new(&g, ALL4, [0.0; 4], [-2.4e7; 4], 1e-8, Jacobian::Full)
+        .expect_err("must fail")
+        .contains("D_n"));
+    assert!(StageSensor::new(&g, ALL4, [19.2e-6; 4], [0.0; 4], 1e-8, Jacobian::Full)
+        .expect_err("must fail")
+        .contains("eta"));
+    assert!(StageSensor::new(&g, ALL4, [19.2e-6; 4], [-2.4e7; 4], 0.0, Jacobian::Full)
+        .expect_err("must fail")
+        .contains("R"));
 }
 
 #[test]

@@ -113,16 +113,8 @@ impl AmdmChain {
             prev_in: None,
             car: (0.0, 1.0),
             rot: (2.0 * PI * p.f_c / p.f_internal).sin_cos(),
-            fc_int: if whole_hz(p.f_internal) > 0 {
-                whole_hz(p.f_c)
-            } else {
-                0
-            },
-            fi_int: if whole_hz(p.f_c) > 0 {
-                whole_hz(p.f_internal)
-            } else {
-                0
-            },
+            fc_int: if whole_hz(p.f_internal) > 0 { whole_hz(p.f_c) } else { 0 },
+            fi_int: if whole_hz(p.f_c) > 0 { whole_hz(p.f_internal) } else { 0 },
         })
     }
 
@@ -176,7 +168,10 @@ impl AmdmChain {
         let fi = self.p.f_internal;
         let j_now = (now * fi + GRID_TOL).floor();
         ensure(j_now.abs() < 9e15 && (self.k as f64 - j_now).abs() <= 1.0, || {
-            format!("the AMDM grid index {} does not agree with the instance time {now:?} s (index {j_now} at {fi:e} Hz)", self.k)
+            format!(
+                "the AMDM grid index {} does not agree with the instance time {now:?} s (index {j_now} at {fi:e} Hz)",
+                self.k
+            )
         })?;
         let Some((t_e, q)) = self.q_end else {
             return Err("a stepped AMDM chain holds no end charge".into());
@@ -189,7 +184,9 @@ impl AmdmChain {
             return Err("a stepped AMDM chain holds no previous inputs".into());
         };
         all_finite("the previous inputs", &[w_p, dv_p])?;
-        ensure(t_p.is_finite() && t_p <= t_e, || format!("the previous step's start {t_p:?} s is after its end {t_e:?} s"))
+        ensure(t_p.is_finite() && t_p <= t_e, || {
+            format!("the previous step's start {t_p:?} s is after its end {t_e:?} s")
+        })
     }
 
     /// Index j and time j/f_internal of the last processed internal sample.
@@ -316,12 +313,7 @@ impl AmdmChain {
             let v_o2 = if bypass { v_o1 } else { self.hp.process(v_o1) }; // (99)
             let v_o3 = a_d * v_o2 + b_d * v_o2 * v_o2; // (100)
             let y = g * self.lp.process(v_o3) + off; // (103)
-            self.nodes = Nodes {
-                v_o1,
-                v_o2,
-                v_o3,
-                y,
-            };
+            self.nodes = Nodes { v_o1, v_o2, v_o3, y };
             self.k = j;
         }
         self.nodes

@@ -84,34 +84,19 @@ struct Cx {
 
 impl Cx {
     fn polar(m: f64, p: f64) -> Cx {
-        Cx {
-            re: m * p.cos(),
-            im: m * p.sin(),
-        }
+        Cx { re: m * p.cos(), im: m * p.sin() }
     }
     fn mul(self, o: Cx) -> Cx {
-        Cx {
-            re: self.re * o.re - self.im * o.im,
-            im: self.re * o.im + self.im * o.re,
-        }
+        Cx { re: self.re * o.re - self.im * o.im, im: self.re * o.im + self.im * o.re }
     }
     fn conj(self) -> Cx {
-        Cx {
-            re: self.re,
-            im: -self.im,
-        }
+        Cx { re: self.re, im: -self.im }
     }
     fn add(self, o: Cx) -> Cx {
-        Cx {
-            re: self.re + o.re,
-            im: self.im + o.im,
-        }
+        Cx { re: self.re + o.re, im: self.im + o.im }
     }
     fn scale(self, s: f64) -> Cx {
-        Cx {
-            re: self.re * s,
-            im: self.im * s,
-        }
+        Cx { re: self.re * s, im: self.im * s }
     }
     fn abs(self) -> f64 {
         self.re.hypot(self.im)
@@ -125,17 +110,10 @@ impl Cx {
 /// chain's actual discrete filter responses at f_c, f_c ± f_dr, 0, f_dr and 2·f_dr (module
 /// doc). `c_s_range` = (min, max) of C_s \[F\] over the motion, `f_dr` the frequency of C_s(t)
 /// (the drive frequency, twice the motion frequency).
-pub fn lumped_model(
-    p: &AmdmParams,
-    c_s_range: (f64, f64),
-    f_dr: f64,
-) -> Result<LumpedModel, String> {
+pub fn lumped_model(p: &AmdmParams, c_s_range: (f64, f64), f_dr: f64) -> Result<LumpedModel, String> {
     p.validate()?;
     if !(f_dr > 0.0 && f_dr < p.f_c) {
-        return Err(format!(
-            "f_dr = {f_dr} Hz must be positive and below the carrier f_c = {} Hz",
-            p.f_c
-        ));
+        return Err(format!("f_dr = {f_dr} Hz must be positive and below the carrier f_c = {} Hz", p.f_c));
     }
     let (hp, lp) = design_filters(p)?;
     let fi = p.f_internal;
@@ -152,30 +130,16 @@ pub fn lumped_model(
     let c_bar = 0.5 * (c_s_range.0 + c_s_range.1);
     let alpha = 0.5 * (c_s_range.1 - c_s_range.0);
     let b_t = c_bar + p.c_p;
-    let m = h_c
-        .conj()
-        .mul(h_p)
-        .scale(1.0 + r)
-        .add(h_c.mul(h_m.conj()).scale(1.0 - r))
-        .scale(0.5);
+    let m = h_c.conj().mul(h_p).scale(1.0 + r).add(h_c.mul(h_m.conj()).scale(1.0 - r)).scale(0.5);
     let k = 0.5 * p.lp_gain * p.b_d * a * a;
     let dc = b_t * b_t * h_c.abs().powi(2)
-        + 0.25
-            * alpha
-            * alpha
-            * ((1.0 + r).powi(2) * h_p.abs().powi(2) + (1.0 - r).powi(2) * h_m.abs().powi(2));
+        + 0.25 * alpha * alpha * ((1.0 + r).powi(2) * h_p.abs().powi(2) + (1.0 - r).powi(2) * h_m.abs().powi(2));
     let line_gain = m.abs() * l1;
     let a_cir = 2.0 * k * b_t * line_gain;
     let b_cir = k * l0 * dc - a_cir * c_bar + p.v_offset;
     let delay = -(m.arg() + phi1) / (2.0 * PI * f_dr);
     let ripple_2f = (k * 0.5 * alpha * alpha * (1.0 - r * r) * h_p.abs() * h_m.abs() * l2).abs();
-    Ok(LumpedModel {
-        a_cir,
-        b_cir,
-        delay,
-        ripple_2f,
-        line_gain,
-    })
+    Ok(LumpedModel { a_cir, b_cir, delay, ripple_2f, line_gain })
 }
 
 /// (a_cir \[V/F\], b_cir \[V\]) of the lumped model y = a_cir·C_s + b_cir (Eq. 104) for C_s

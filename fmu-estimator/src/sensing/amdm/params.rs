@@ -117,10 +117,7 @@ impl AmdmParams {
             ));
         }
         if self.f_internal <= 0.0 {
-            return Err(format!(
-                "f_internal must be positive, got {}",
-                self.f_internal
-            ));
+            return Err(format!("f_internal must be positive, got {}", self.f_internal));
         }
         if self.f_c <= 0.0 || 4.0 * self.f_c >= self.f_internal {
             return Err(format!(
@@ -150,10 +147,8 @@ pub(super) fn design_filters(p: &AmdmParams) -> Result<(Sos, Sos), String> {
     let hp = if p.hp_bypass {
         Sos::identity()
     } else {
-        Sos::butterworth_highpass(p.n_hp, p.f_hp, p.f_internal)
-            .map_err(|e| format!("AMDM high-pass: {e}"))?
+        Sos::butterworth_highpass(p.n_hp, p.f_hp, p.f_internal).map_err(|e| format!("AMDM high-pass: {e}"))?
     };
-    let lp = Sos::butterworth_lowpass(p.n_lp, p.f_lp, p.f_internal)
-        .map_err(|e| format!("AMDM low-pass: {e}"))?;
+    let lp = Sos::butterworth_lowpass(p.n_lp, p.f_lp, p.f_internal).map_err(|e| format!("AMDM low-pass: {e}"))?;
     Ok((hp, lp))
 }

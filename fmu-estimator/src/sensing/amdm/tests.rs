@@ -1,5 +1,5 @@
-use super::*;
 use super::params::design_filters;
+use super::*;
 use std::f64::consts::PI;
 
 const F_DR: f64 = 31.1e3;
@@ -66,15 +66,7 @@ fn line_amplitudes(t: &[f64], y: &[f64], f: f64) -> [f64; 3] {
     const N: usize = 7;
     let basis = |ti: f64| -> [f64; N] {
         let w = 2.0 * PI * f * ti;
-        [
-            1.0,
-            w.cos(),
-            w.sin(),
-            (2.0 * w).cos(),
-            (2.0 * w).sin(),
-            (3.0 * w).cos(),
-            (3.0 * w).sin(),
-        ]
+        [1.0, w.cos(), w.sin(), (2.0 * w).cos(), (2.0 * w).sin(), (3.0 * w).cos(), (3.0 * w).sin()]
     };
     let mut a = [[0.0f64; N + 1]; N];
     for (&ti, &yi) in t.iter().zip(y) {
@@ -88,9 +80,7 @@ fn line_amplitudes(t: &[f64], y: &[f64], f: f64) -> [f64; 3] {
     }
     // Gaussian elimination with partial pivoting.
     for col in 0..N {
-        let piv = (col..N)
-            .max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))
-            .expect("non-empty");
+        let piv = (col..N).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs())).expect("non-empty");
         a.swap(col, piv);
         let pivot_row = a[col];
         for (r, row) in a.iter_mut().enumerate() {
@@ -126,21 +116,10 @@ fn parameter_validation() {
     assert!(bad(|p| p.r_f = f64::NAN));
     assert!(bad(|p| p.f_internal = -20e6));
     // A bypassed high-pass ignores its (otherwise invalid) design.
-    let p = AmdmParams {
-        hp_bypass: true,
-        n_hp: 0,
-        ..AmdmParams::default()
-    };
+    let p = AmdmParams { hp_bypass: true, n_hp: 0, ..AmdmParams::default() };
     assert!(AmdmChain::new(&p).is_ok());
     assert!(lumped_model(&ok, (10e-12, 16e-12), 0.0).is_err());
-    assert!(chain_delay(
-        &AmdmParams {
-            n_lp: 0,
-            ..ok.clone()
-        },
-        F_DR
-    )
-    .is_nan());
+    assert!(chain_delay(&AmdmParams { n_lp: 0, ..ok.clone() }, F_DR).is_nan());
 }
 
 /// The default values reproduce the dissertation's lumped gain (a_cir = −0.3574 V/pF,
@@ -158,15 +137,7 @@ fn default_lumped_gain_near_dissertation() {
         m.ripple_2f * 1e3,
         m.line_gain
     );
-    let m0 = lumped_model(
-        &AmdmParams {
-            v_offset: 0.0,
-            ..p.clone()
-        },
-        (10e-12, 16e-12),
-        F_DR,
-    )
-    .expect("valid");
+    let m0 = lumped_model(&AmdmParams { v_offset: 0.0, ..p.clone() }, (10e-12, 16e-12), F_DR).expect("valid");
     println!("  without the output offset: b_cir = {:.5} V", m0.b_cir);
     for range in [(12.5e-12, 15.8e-12), (14.84e-12, 15.5e-12)] {
         let m = lumped_model(&p, range, F_DR).expect("valid");
@@ -205,15 +176,9 @@ fn v_o1_is_derivative_of_charge() {
     };
     let d = 1e-12;
     let fd = (q(tau + d) - q(tau - d)) / (2.0 * d);
-    assert!(
-        (fd - nodes.v_o1).abs() < 1e-6 * 10.0,
-        "{fd} vs {}",
-        nodes.v_o1
-    );
+    assert!((fd - nodes.v_o1).abs() < 1e-6 * 10.0, "{fd} vs {}", nodes.v_o1);
     // V_o3 is the square law of V_o2.
-    assert!(
-        (nodes.v_o3 - (p.a_d * nodes.v_o2 + p.b_d * nodes.v_o2 * nodes.v_o2)).abs() < 1e-12
-    );
+    assert!((nodes.v_o3 - (p.a_d * nodes.v_o2 + p.b_d * nodes.v_o2 * nodes.v_o2)).abs() < 1e-12);
 }
 
 /// Grid bookkeeping: steps of h = 0.1 µs process exactly two samples and end on t_k + h;
@@ -284,9 +249,7 @@ fn internal_grid_is_global() {
     let mut yf = 0.0;
     for i in 0..400 {
         let t = i as f64 * dt;
-        yf = f
-            .advance(t, dt, th0 + om0 * t, om0, v0 + dv0 * t, dv0, &quad)
-            .y;
+        yf = f.advance(t, dt, th0 + om0 * t, om0, v0 + dv0 * t, dv0, &quad).y;
     }
     assert!((ye - yf).abs() < 1e-12, "{ye} vs {yf}");
     let _ = ya;
@@ -380,11 +343,7 @@ fn step_size_agreement() {
     let t_end: f64 = 2e-3;
     let hs: [f64; 3] = [1e-7, 5e-7, 1e-6];
     let n_common = (t_end / 1e-6).round() as usize;
-    let mut recs = [
-        vec![0.0; n_common + 1],
-        vec![0.0; n_common + 1],
-        vec![0.0; n_common + 1],
-    ];
+    let mut recs = [vec![0.0; n_common + 1], vec![0.0; n_common + 1], vec![0.0; n_common + 1]];
     for (rec, &h) in recs.iter_mut().zip(hs.iter()) {
         let per = (1e-6 / h).round() as i64;
         let mut i = 0i64;
@@ -405,10 +364,7 @@ fn step_size_agreement() {
     };
     let start = 300; // 0.3 ms
     for (i1, i2) in [(0, 1), (0, 2), (1, 2)] {
-        let diff = recs[i1][start..]
-            .iter()
-            .zip(&recs[i2][start..])
-            .fold(0.0f64, |mx, (a, b)| mx.max((a - b).abs()));
+        let diff = recs[i1][start..].iter().zip(&recs[i2][start..]).fold(0.0f64, |mx, (a, b)| mx.max((a - b).abs()));
         let bound = e(hs[i1]) + e(hs[i2]);
         println!(
             "h = {:.1} µs vs {:.1} µs: max |Δy| = {:.4} mV, predicted bound e(h1)+e(h2) = {:.4} mV (ratio {:.2})",
@@ -441,10 +397,7 @@ fn drive_feedthrough() {
     let (t0, n_per) = (0.5e-3, 62.0);
     let t1 = t0 + n_per / F_DR;
     for bypass in [false, true] {
-        let p = AmdmParams {
-            hp_bypass: bypass,
-            ..AmdmParams::default()
-        };
+        let p = AmdmParams { hp_bypass: bypass, ..AmdmParams::default() };
         let mut ts = Vec::new();
         let mut ys = Vec::new();
         run(&p, 1e-7, t1 + 1e-6, &still, &cap, |t, nd| {
@@ -459,8 +412,7 @@ fn drive_feedthrough() {
         let i_dr = p.r_f * (c_const + p.c_p) * 30.0 * 2.0 * PI * F_DR;
         let p1 = (p.lp_gain * p.a_d * lp.response(F_DR, p.f_internal).0).abs() * g * i_dr;
         let l2 = (p.lp_gain * p.b_d * lp.response(2.0 * F_DR, p.f_internal).0).abs();
-        let hold =
-            p.r_f * (c_const + p.c_p) * 30.0 * (2.0 * PI * F_DR).powi(2) / p.f_internal / 2.0;
+        let hold = p.r_f * (c_const + p.c_p) * 30.0 * (2.0 * PI * F_DR).powi(2) / p.f_internal / 2.0;
         let p2 = l2 * ((g * i_dr).powi(2) + hold * hold) / 2.0;
         println!(
             "feedthrough ({}): |y(f_dr)| = {:.4e} V (predicted {:.4e}), |y(2 f_dr)| = {:.4e} V (predicted {:.4e})",
@@ -498,11 +450,7 @@ fn ringdown_readout_drift() {
     let w = 2.0 * PI * F_M;
     let predicted_order1 = 0.5 * h * A_S * w * w * THETA_A * THETA_A * (n as f64 * h);
     for order in [1usize, 2] {
-        let p = AmdmParams {
-            v_c0: 0.0,
-            input_order: order,
-            ..AmdmParams::default()
-        };
+        let p = AmdmParams { v_c0: 0.0, input_order: order, ..AmdmParams::default() };
         let mut chain = AmdmChain::new(&p).expect("valid");
         let (mut integral, mut prev_v, mut sum_v) = (0.0, None, 0.0);
         let (mut max_dev, mut dev_end) = (0.0f64, 0.0);
@@ -515,8 +463,7 @@ fn ringdown_readout_drift() {
             }
             prev_v = Some(v_o1);
             sum_v += v_o1;
-            let dev = integral / (p.r_f * v_bias)
-                - (quad(theta_of(t + h).0).0 - quad(theta_of(h).0).0);
+            let dev = integral / (p.r_f * v_bias) - (quad(theta_of(t + h).0).0 - quad(theta_of(h).0).0);
             max_dev = max_dev.max(dev.abs());
             dev_end = dev;
         }

@@ -132,12 +132,7 @@ impl SingleAxisBank {
     /// cost nothing in [`SingleAxisBank::eval`] (their outputs are NaN). Non-finite D_n or εr
     /// give NaN for that channel, like [`capacitance_single_d2`].
     pub fn new(channels: [Option<(Limits, f64)>; 4], eps_r: f64) -> Self {
-        let zero = Limits {
-            w1: 0.0,
-            w2: 0.0,
-            w3: 0.0,
-            w4: 0.0,
-        };
+        let zero = Limits { w1: 0.0, w2: 0.0, w3: 0.0, w4: 0.0 };
         let mut b = SingleAxisBank {
             n: 0,
             slot: [0; 4],
@@ -187,11 +182,7 @@ impl SingleAxisBank {
         };
         let mut out = [(f64::NAN, f64::NAN, f64::NAN); 4];
         for k in 0..self.n {
-            out[self.slot[k]] = if ok & (1 << k) != 0 {
-                packed[k]
-            } else {
-                self.fallback(k, theta)
-            };
+            out[self.slot[k]] = if ok & (1 << k) != 0 { packed[k] } else { self.fallback(k, theta) };
         }
         out
     }

@@ -64,9 +64,5 @@ pub fn capacitance_dual(lim: &Limits, d_n: f64, eps_r: f64, theta_x: f64, theta_
     // ∂C/∂b = pre/D_c² [k_Q (Δy/2)(D_n − a x_c)/D_c − (P k_P + k) y_c],  k_P = P·kp, k_Q = Q·kq
     let dc_da = f * (p * kk.kp * 0.5 * dx * (d_n + b * yc) * u + (q * q * kk.kq + kk.k) * xc);
     let dc_db = f * (q * kk.kq * 0.5 * dy * (d_n - a * xc) * u - (p * p * kk.kp + kk.k) * yc);
-    CapGrad {
-        c: pre * kk.k * u,
-        dc_dthx: (1.0 + b * b) * dc_db,
-        dc_dthy: (1.0 + a * a) * dc_da,
-    }
+    CapGrad { c: pre * kk.k * u, dc_dthx: (1.0 + b * b) * dc_db, dc_dthy: (1.0 + a * a) * dc_da }
 }

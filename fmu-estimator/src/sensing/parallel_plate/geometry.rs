@@ -64,13 +64,7 @@ pub struct Geometry {
 impl Default for Geometry {
     /// Table A.2: W = 2780 µm, S_A = 400 µm, S_B = 320 µm, D_W = 195 µm, εr = 1.
     fn default() -> Self {
-        Geometry {
-            W: 2780e-6,
-            S_A: 400e-6,
-            S_B: 320e-6,
-            D_W: 195e-6,
-            eps_r: 1.0,
-        }
+        Geometry { W: 2780e-6, S_A: 400e-6, S_B: 320e-6, D_W: 195e-6, eps_r: 1.0 }
     }
 }
 
@@ -102,19 +96,11 @@ impl Geometry {
         let h = 0.5 * self.W;
         let (w1, w2) = match ch {
             Channel::Ch1A => (-h, -h + self.S_A),
-            Channel::Ch2B => (
-                -h + self.S_A + self.D_W,
-                -h + self.S_A + self.D_W + self.S_B,
-            ),
+            Channel::Ch2B => (-h + self.S_A + self.D_W, -h + self.S_A + self.D_W + self.S_B),
             Channel::Ch1B => (h - self.S_A - self.D_W - self.S_B, h - self.S_A - self.D_W),
             Channel::Ch2A => (h - self.S_A, h),
         };
-        Limits {
-            w1,
-            w2,
-            w3: -0.5 * self.S_A,
-            w4: 0.5 * self.S_A,
-        }
+        Limits { w1, w2, w3: -0.5 * self.S_A, w4: 0.5 * self.S_A }
     }
 }
 
@@ -127,9 +113,5 @@ pub struct CapGrad {
 }
 
 impl CapGrad {
-    pub(super) const NAN: CapGrad = CapGrad {
-        c: f64::NAN,
-        dc_dthx: f64::NAN,
-        dc_dthy: f64::NAN,
-    };
+    pub(super) const NAN: CapGrad = CapGrad { c: f64::NAN, dc_dthx: f64::NAN, dc_dthy: f64::NAN };
 }

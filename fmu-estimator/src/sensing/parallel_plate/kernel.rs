@@ -41,7 +41,6 @@
 //! 94 % of the way to the contact angle (≈ 13.8 mrad), so the working range always runs the
 //! series. Tests in this file check both regimes against adaptive quadrature.
 
-
 /// Series regime: y = (|P| + |Q|)² ≤ this value (see the module docs for the choice).
 pub(super) const SERIES_Y_MAX: f64 = 0.5;
 /// Relative size of the last series term at which summation stops.
@@ -110,11 +109,7 @@ pub(super) fn kernel(p: f64, q: f64) -> Kern {
         kernel_divided(hi, lo)
     };
     if swapped {
-        Kern {
-            k: r.k,
-            kp: r.kq,
-            kq: r.kp,
-        }
+        Kern { k: r.k, kp: r.kq, kq: r.kp }
     } else {
         r
     }
@@ -149,11 +144,7 @@ pub(super) fn kernel_series(p: f64, q: f64) -> Kern {
         }
         n += 1;
     }
-    Kern {
-        k,
-        kp: 2.0 * (s + 4.0 * q * q * m),
-        kq: 2.0 * (s + 4.0 * p * p * m),
-    }
+    Kern { k, kp: 2.0 * (s + 4.0 * q * q * m), kq: 2.0 * (s + 4.0 * p * p * m) }
 }
 
 /// G(√w) = (1+z)ln(1+z) + (1−z)ln(1−z), z = √w.
@@ -185,11 +176,7 @@ pub(super) fn kernel_divided(p: f64, q: f64) -> Kern {
     let gpy = gp_of_w(y);
     let s = (gpy - gpx) / dw;
     let m = ((gpy - k) - (k - gpx)) / (dw * dw);
-    Kern {
-        k,
-        kp: 2.0 * (s + 4.0 * q * q * m),
-        kq: 2.0 * (s + 4.0 * p * p * m),
-    }
+    Kern { k, kp: 2.0 * (s + 4.0 * q * q * m), kq: 2.0 * (s + 4.0 * p * p * m) }
 }
 
 /// k = Σ_{j≥0} q^{2j} K_j(p), K_0 = artanh(p)/p,
@@ -241,11 +228,7 @@ pub(super) fn dphi(z: f64) -> f64 {
         let mut j = 18;
         while j >= 1 {
             let jf = j as f64;
-            let c = if j % 2 == 0 {
-                jf / (jf + 1.0)
-            } else {
-                -jf / (jf + 1.0)
-            };
+            let c = if j % 2 == 0 { jf / (jf + 1.0) } else { -jf / (jf + 1.0) };
             acc = c + z * acc;
             j -= 1;
         }
@@ -270,15 +253,10 @@ pub(super) fn kernel_log_form(p: f64, q: f64) -> Kern {
     let n = l + phi(z1) - phi(z2);
     let k = n / (2.0 * p);
     let n_p = 1.0 / e + 1.0 / d3 - dp1 * z1 / d1 - dp2 * z2 / d2;
-    let n_q =
-        -2.0 * p / (e * d3) + dp1 * 2.0 * (1.0 + p) / (d1 * d1) - dp2 * 2.0 * (1.0 - p) / (d2 * d2);
+    let n_q = -2.0 * p / (e * d3) + dp1 * 2.0 * (1.0 + p) / (d1 * d1) - dp2 * 2.0 * (1.0 - p) / (d2 * d2);
     let k_p = (n_p - 2.0 * k) / (2.0 * p);
     let k_q = n_q / (2.0 * p);
-    Kern {
-        k,
-        kp: k_p / p,
-        kq: k_q / q,
-    }
+    Kern { k, kp: k_p / p, kq: k_q / q }
 }
 
 /// Single-axis kernel A(P) = artanh(P)/P = Σ P^{2n}/(2n+1), with a1 = A′(P)/P and a2 = A″(P).
@@ -316,20 +294,12 @@ pub(super) fn kernel1(p: f64) -> Kern1 {
             }
             n += 1;
         }
-        Kern1 {
-            a,
-            a1: 2.0 * a_s,
-            a2: 2.0 * a_s + 4.0 * s * a_ss,
-        }
+        Kern1 { a, a1: 2.0 * a_s, a2: 2.0 * a_s + 4.0 * s * a_ss }
     } else {
         let a = p.atanh() / p;
         let om = 1.0 / ((1.0 - p) * (1.0 + p));
         let ap = (om - a) / p;
         let app = (2.0 * p * om * om - 2.0 * ap) / p;
-        Kern1 {
-            a,
-            a1: ap / p,
-            a2: app,
-        }
+        Kern1 { a, a1: ap / p, a2: app }
     }
 }

@@ -23,22 +23,11 @@ pub(super) fn quad2<F: Fn(f64, f64) -> f64>(f: &F, lim: &Limits, rel: f64) -> f6
 /// to ≈ 1e-14 relative (for ∂C/∂θ_X also when it is tiny, see the split below).
 /// Slow (thousands of integrand calls); for tests and cross-checks.
 /// NaN if the plates would touch.
-pub fn capacitance_quadrature(
-    lim: &Limits,
-    d_n: f64,
-    eps_r: f64,
-    theta_x: f64,
-    theta_y: f64,
-) -> CapGrad {
+pub fn capacitance_quadrature(lim: &Limits, d_n: f64, eps_r: f64, theta_x: f64, theta_y: f64) -> CapGrad {
     let a = theta_y.tan();
     let b = theta_x.tan();
     let gap = |x: f64, y: f64| d_n - x * a + y * b;
-    let corners = [
-        gap(lim.w1, lim.w3),
-        gap(lim.w1, lim.w4),
-        gap(lim.w2, lim.w3),
-        gap(lim.w2, lim.w4),
-    ];
+    let corners = [gap(lim.w1, lim.w3), gap(lim.w1, lim.w4), gap(lim.w2, lim.w3), gap(lim.w2, lim.w4)];
     if !(corners.iter().all(|&d| d > 0.0) && d_n.is_finite() && eps_r.is_finite()) {
         return CapGrad::NAN;
     }
@@ -57,8 +46,7 @@ pub fn capacitance_quadrature(
     // with D0 = D_n − w_X·a (elementary, zero for symmetric w_Y limits) and a sign-definite
     // remainder w_Y/D² − w_Y/D0² = −b·w_Y²·(D0 + D)/(D²·D0²): the quadrature then stays
     // *relatively* accurate for tiny θ_X instead of carrying ε·∬|w_Y/D²| of round-off.
-    let iy0 = 0.5 * (lim.w4 * lim.w4 - lim.w3 * lim.w3) * (lim.w2 - lim.w1)
-        / ((d_n - a * lim.w1) * (d_n - a * lim.w2));
+    let iy0 = 0.5 * (lim.w4 * lim.w4 - lim.w3 * lim.w3) * (lim.w2 - lim.w1) / ((d_n - a * lim.w1) * (d_n - a * lim.w2));
     let iy = iy0
         + quad2(
             &|x, y| {
@@ -69,9 +57,5 @@ pub fn capacitance_quadrature(
             lim,
             REL,
         );
-    CapGrad {
-        c: e * c,
-        dc_dthx: -e * (1.0 + b * b) * iy,
-        dc_dthy: e * (1.0 + a * a) * ix,
-    }
+    CapGrad { c: e * c, dc_dthx: -e * (1.0 + b * b) * iy, dc_dthy: e * (1.0 + a * a) * ix }
 }

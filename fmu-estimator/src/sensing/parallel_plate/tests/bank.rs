@@ -19,15 +19,7 @@ fn bank_of(g: &Geometry, use_ch: [bool; 4], d_n: [f64; 4]) -> SingleAxisBank {
 /// Dense grid of |θ| ≤ 6 mrad plus exact zero and tiny angles.
 fn bank_angles() -> Vec<f64> {
     let mut v: Vec<f64> = ANGLES.to_vec();
-    v.extend([
-        f64::MIN_POSITIVE,
-        -5e-324,
-        1e-300,
-        1e-15,
-        -2e-13,
-        6e-3,
-        -6e-3,
-    ]);
+    v.extend([f64::MIN_POSITIVE, -5e-324, 1e-300, 1e-15, -2e-13, 6e-3, -6e-3]);
     let n = 1200;
     for i in 0..=n {
         v.push(-6e-3 + 12e-3 * i as f64 / n as f64);
@@ -96,9 +88,7 @@ fn bank_falls_back_outside_the_series_region() {
                     ch.name()
                 );
             } else {
-                assert!(
-                    rel(b.0, r.0) < 1e-13 && rel(b.1, r.1) < 1e-12 && rel(b.2, r.2) < 1e-12
-                );
+                assert!(rel(b.0, r.0) < 1e-13 && rel(b.1, r.1) < 1e-12 && rel(b.2, r.2) < 1e-12);
             }
         }
         th += 1.3e-5;
@@ -110,18 +100,12 @@ fn bank_falls_back_outside_the_series_region() {
     assert!(o[2].0.is_nan() && o[2].1.is_nan() && o[2].2.is_nan());
     assert!(o[0].1.is_finite()); // 1A opens its gap at positive θ
     for t in [f64::NAN, f64::INFINITY, -f64::INFINITY] {
-        assert!(bank
-            .eval(t)
-            .iter()
-            .all(|v| v.0.is_nan() && v.1.is_nan() && v.2.is_nan()));
+        assert!(bank.eval(t).iter().all(|v| v.0.is_nan() && v.1.is_nan() && v.2.is_nan()));
     }
     let bad = bank_of(&g, [true; 4], [DN, f64::NAN, DN, f64::INFINITY]);
     let o = bad.eval(1e-3);
     assert!(o[1].1.is_nan() && o[3].1.is_nan() && o[0].1.is_finite() && o[2].1.is_finite());
-    let bad_eps = SingleAxisBank::new(
-        [Some((g.limits(Channel::Ch1A), DN)), None, None, None],
-        f64::NAN,
-    );
+    let bad_eps = SingleAxisBank::new([Some((g.limits(Channel::Ch1A), DN)), None, None, None], f64::NAN);
     assert!(bad_eps.eval(1e-3)[0].0.is_nan());
 }
 
@@ -155,9 +139,7 @@ fn bank_matches_quadrature() {
     let g = geo();
     let bank = bank_of(&g, [true; 4], [DN; 4]);
     let mut worst = (0.0f64, 0.0f64, 0.0f64);
-    for ty in [
-        0.0, 1e-9, -3e-12, 1e-4, -1e-3, 2e-3, -4.5e-3, 6e-3, -6e-3, 0.0132,
-    ] {
+    for ty in [0.0, 1e-9, -3e-12, 1e-4, -1e-3, 2e-3, -4.5e-3, 6e-3, -6e-3, 0.0132] {
         let out = bank.eval(ty);
         for (i, ch) in Channel::ALL.into_iter().enumerate() {
             let l = g.limits(ch);
@@ -168,18 +150,11 @@ fn bank_matches_quadrature() {
                 rel_d(out[i].1, r.dc_dthy, grad_scale(&l, DN)),
                 rel_d(out[i].2, r2, grad2_scale(&l, DN)),
             );
-            assert!(
-                ec < 1e-13 && e1 < 1e-12 && e2 < 1e-11,
-                "{} θ = {ty}: {ec:e} {e1:e} {e2:e}",
-                ch.name()
-            );
+            assert!(ec < 1e-13 && e1 < 1e-12 && e2 < 1e-11, "{} θ = {ty}: {ec:e} {e1:e} {e2:e}", ch.name());
             worst = (worst.0.max(ec), worst.1.max(e1), worst.2.max(e2));
         }
     }
-    eprintln!(
-        "SingleAxisBank vs quadrature: C {:.2e}, C′ {:.2e}, C″ {:.2e}",
-        worst.0, worst.1, worst.2
-    );
+    eprintln!("SingleAxisBank vs quadrature: C {:.2e}, C′ {:.2e}, C″ {:.2e}", worst.0, worst.1, worst.2);
 }
 
 #[test]
@@ -192,18 +167,12 @@ fn tan_small_matches_libm() {
             let (a, r) = (tan_small(th), th.tan());
             let e = rel(a, r);
             worst = worst.max(e);
-            assert!(
-                e <= 3.0 * f64::EPSILON,
-                "θ = {th:e}: {a:e} vs {r:e} ({e:e})"
-            );
+            assert!(e <= 3.0 * f64::EPSILON, "θ = {th:e}: {a:e} vs {r:e} ({e:e})");
         }
     }
     assert_eq!(tan_small(0.0), 0.0);
     assert!(tan_small(f64::NAN).is_nan() && tan_small(f64::INFINITY).is_nan());
-    eprintln!(
-        "tan_small vs f64::tan: worst {:.2} ulp-relative",
-        worst / f64::EPSILON
-    );
+    eprintln!("tan_small vs f64::tan: worst {:.2} ulp-relative", worst / f64::EPSILON);
 }
 
 /// The fixed degree is enough up to BANK_S_MAX: each series' tail past BANK_TERMS terms is
@@ -212,11 +181,10 @@ fn tan_small_matches_libm() {
 #[allow(clippy::needless_range_loop)]
 fn bank_series_truncation_bound() {
     let s = BANK_S_MAX;
-    let series: [&dyn Fn(usize) -> f64; 3] = [
-        &|n| 1.0 / (2 * n + 1) as f64,
-        &|n| (2 * (n + 1)) as f64 / (2 * n + 3) as f64,
-        &|n| ((2 * n + 1) * (2 * n + 2)) as f64 / (2 * n + 3) as f64,
-    ];
+    let series: [&dyn Fn(usize) -> f64; 3] =
+        [&|n| 1.0 / (2 * n + 1) as f64, &|n| (2 * (n + 1)) as f64 / (2 * n + 3) as f64, &|n| {
+            ((2 * n + 1) * (2 * n + 2)) as f64 / (2 * n + 3) as f64
+        }];
     let tabs = [&BANK_CA, &BANK_CA1, &BANK_CA2];
     for (c, tab) in series.iter().zip(tabs) {
         let (mut head, mut tail) = (0.0, 0.0);

@@ -4,29 +4,16 @@ use super::*;
 fn limits_match_spec_table() {
     let g = geo();
     let l = g.limits(Channel::Ch1A);
-    assert_eq!(
-        (l.w1, l.w2, l.w3, l.w4),
-        (-1390e-6, -1390e-6 + 400e-6, -200e-6, 200e-6)
-    );
+    assert_eq!((l.w1, l.w2, l.w3, l.w4), (-1390e-6, -1390e-6 + 400e-6, -200e-6, 200e-6));
     let l2 = g.limits(Channel::Ch2A);
     assert_eq!((l2.w1, l2.w2), (1390e-6 - 400e-6, 1390e-6));
     let b2 = g.limits(Channel::Ch2B);
-    assert!(
-        (b2.w1 - (-1390e-6 + 595e-6)).abs() < 1e-18
-            && (b2.w2 - (-1390e-6 + 915e-6)).abs() < 1e-18
-    );
+    assert!((b2.w1 - (-1390e-6 + 595e-6)).abs() < 1e-18 && (b2.w2 - (-1390e-6 + 915e-6)).abs() < 1e-18);
     let b1 = g.limits(Channel::Ch1B);
-    assert!(
-        (b1.w1 - (1390e-6 - 915e-6)).abs() < 1e-18
-            && (b1.w2 - (1390e-6 - 595e-6)).abs() < 1e-18
-    );
+    assert!((b1.w1 - (1390e-6 - 915e-6)).abs() < 1e-18 && (b1.w2 - (1390e-6 - 595e-6)).abs() < 1e-18);
     for ch in Channel::ALL {
         let (l, m) = (g.limits(ch), g.limits(ch.mirror()));
-        assert!(
-            (l.w1 + m.w2).abs() < 1e-18 && (l.w2 + m.w1).abs() < 1e-18,
-            "{}",
-            ch.name()
-        );
+        assert!((l.w1 + m.w2).abs() < 1e-18 && (l.w2 + m.w1).abs() < 1e-18, "{}", ch.name());
         assert_eq!(Channel::ALL[ch.index()], ch);
     }
     let names: Vec<_> = Channel::ALL.iter().map(|c| c.name()).collect();
@@ -79,22 +66,9 @@ fn closed_forms_match_quadrature_over_the_6mrad_box() {
                 let ey = rel_d(d.dc_dthy, r.dc_dthy, gs);
                 let at = format!("{} at (θX, θY) = ({tx:e}, {ty:e})", ch.name());
                 assert!(ec <= REQ_C, "{at}: C {} vs {} ({ec:e})", d.c, r.c);
-                assert!(
-                    ex <= REQ_D,
-                    "{at}: dC/dθX {} vs {} ({ex:e})",
-                    d.dc_dthx,
-                    r.dc_dthx
-                );
-                assert!(
-                    ey <= REQ_D,
-                    "{at}: dC/dθY {} vs {} ({ey:e})",
-                    d.dc_dthy,
-                    r.dc_dthy
-                );
-                assert!(
-                    ec <= DESIGN_C && ex <= DESIGN_D && ey <= DESIGN_D,
-                    "{at}: {ec:e} {ex:e} {ey:e}"
-                );
+                assert!(ex <= REQ_D, "{at}: dC/dθX {} vs {} ({ex:e})", d.dc_dthx, r.dc_dthx);
+                assert!(ey <= REQ_D, "{at}: dC/dθY {} vs {} ({ey:e})", d.dc_dthy, r.dc_dthy);
+                assert!(ec <= DESIGN_C && ex <= DESIGN_D && ey <= DESIGN_D, "{at}: {ec:e} {ex:e} {ey:e}");
                 worst_c = worst_c.max(ec);
                 worst_dx = worst_dx.max(ex);
                 worst_dy = worst_dy.max(ey);
@@ -103,10 +77,7 @@ fn closed_forms_match_quadrature_over_the_6mrad_box() {
                     let (cs, dcs) = capacitance_single(&l, DN, 1.0, ty);
                     let (e1, e2) = (rel(cs, r.c), rel_d(dcs, r.dc_dthy, gs));
                     assert!(e1 <= REQ_C && e2 <= REQ_D, "{at}: single {e1:e} {e2:e}");
-                    assert!(
-                        e1 <= DESIGN_C && e2 <= DESIGN_D,
-                        "{at}: single {e1:e} {e2:e}"
-                    );
+                    assert!(e1 <= DESIGN_C && e2 <= DESIGN_D, "{at}: single {e1:e} {e2:e}");
                     worst_single = (worst_single.0.max(e1), worst_single.1.max(e2));
                 } else {
                     let e = rel(d.dc_dthx, r.dc_dthx);
@@ -152,13 +123,7 @@ fn tiny_off_axis_gradient_is_relatively_accurate() {
                 let d = capacitance_dual(&l, DN, 1.0, tx, ty);
                 let e = rel(d.dc_dthx, slope * tx);
                 worst = worst.max(e);
-                assert!(
-                    e < 1e-9,
-                    "{} θY={ty} θX={tx}: {} vs {} ({e:e})",
-                    ch.name(),
-                    d.dc_dthx,
-                    slope * tx
-                );
+                assert!(e < 1e-9, "{} θY={ty} θX={tx}: {} vs {} ({e:e})", ch.name(), d.dc_dthx, slope * tx);
             }
         }
     }
@@ -177,11 +142,7 @@ fn single_axis_equals_dual_axis_at_zero_off_axis() {
             if cs.is_nan() {
                 assert!(d.c.is_nan());
             } else {
-                assert!(
-                    rel(cs, d.c) < 1e-14 && rel(ds, d.dc_dthy) < 1e-14,
-                    "{} θ={th}",
-                    ch.name()
-                );
+                assert!(rel(cs, d.c) < 1e-14 && rel(ds, d.dc_dthy) < 1e-14, "{} θ={th}", ch.name());
                 assert_eq!(d.dc_dthx, 0.0);
             }
             th += 1.7e-5;
@@ -197,21 +158,12 @@ fn literal_eq41_and_eq46_agree_at_moderate_angles() {
         for (tx, ty) in [(6e-3, 6e-3), (-4e-3, 5e-3), (3e-3, -6e-3), (-6e-3, -2e-3)] {
             let lit = eq41_literal(&l, DN, tx, ty);
             let d = capacitance_dual(&l, DN, 1.0, tx, ty);
-            assert!(
-                rel(d.c, lit) < 1e-8,
-                "{} Eq41 ({tx},{ty}): {} vs {lit}",
-                ch.name(),
-                d.c
-            );
+            assert!(rel(d.c, lit) < 1e-8, "{} Eq41 ({tx},{ty}): {} vs {lit}", ch.name(), d.c);
         }
         for ty in [6e-3, -6e-3, 1e-3, -3e-3, 0.012] {
             let lit = eq46_literal(&l, DN, ty);
             let (c, _) = capacitance_single(&l, DN, 1.0, ty);
-            assert!(
-                rel(c, lit) < 1e-11,
-                "{} Eq46 ({ty}): {c} vs {lit}",
-                ch.name()
-            );
+            assert!(rel(c, lit) < 1e-11, "{} Eq46 ({ty}): {c} vs {lit}", ch.name());
         }
     }
 }
@@ -231,23 +183,12 @@ fn derivatives_match_central_differences() {
     for ch in Channel::ALL {
         let l = g.limits(ch);
         let gs = grad_scale(&l, DN);
-        for (tx, ty) in [
-            (0.0, 0.0),
-            (0.0, 4e-3),
-            (3e-3, -5e-3),
-            (-6e-3, 6e-3),
-            (5e-3, 1e-9),
-            (2e-4, -6e-3),
-        ] {
+        for (tx, ty) in [(0.0, 0.0), (0.0, 4e-3), (3e-3, -5e-3), (-6e-3, 6e-3), (5e-3, 1e-9), (2e-4, -6e-3)] {
             let d = capacitance_dual(&l, DN, 1.0, tx, ty);
             let fdx = rich(&|t| capacitance_dual(&l, DN, 1.0, t, ty).c, tx, h);
             let fdy = rich(&|t| capacitance_dual(&l, DN, 1.0, tx, t).c, ty, h);
             let (ex, ey) = (rel_d(d.dc_dthx, fdx, gs), rel_d(d.dc_dthy, fdy, gs));
-            assert!(
-                ex < 1e-7 && ey < 1e-7,
-                "{} ({tx},{ty}): {ex:e} {ey:e}",
-                ch.name()
-            );
+            assert!(ex < 1e-7 && ey < 1e-7, "{} ({tx},{ty}): {ex:e} {ey:e}", ch.name());
             worst = worst.max(ex).max(ey);
         }
         for ty in [0.0, 1e-9, 3e-3, -6e-3, 0.0125, -0.013] {
@@ -255,16 +196,8 @@ fn derivatives_match_central_differences() {
             let fd1 = rich(&|t| capacitance_single_d2(&l, DN, 1.0, t).0, ty, h);
             let fd2 = rich(&|t| capacitance_single_d2(&l, DN, 1.0, t).1, ty, h);
             let (e1, e2) = (rel(d1, fd1), rel(d2, fd2));
-            assert!(
-                e1 < 1e-7,
-                "{} single C′({ty}): {d1} vs {fd1} ({e1:e})",
-                ch.name()
-            );
-            assert!(
-                e2 < 1e-7,
-                "{} single C″({ty}): {d2} vs {fd2} ({e2:e})",
-                ch.name()
-            );
+            assert!(e1 < 1e-7, "{} single C′({ty}): {d1} vs {fd1} ({e1:e})", ch.name());
+            assert!(e2 < 1e-7, "{} single C″({ty}): {d2} vs {fd2} ({e2:e})", ch.name());
             worst1 = worst1.max(e1).max(e2);
         }
     }
@@ -289,13 +222,7 @@ fn mirror_and_off_axis_symmetry() {
     let g = geo();
     for ch in Channel::ALL {
         let (l, m) = (g.limits(ch), g.limits(ch.mirror()));
-        for (tx, ty) in [
-            (0.0, 3e-3),
-            (1e-9, -6e-3),
-            (4e-3, 2e-3),
-            (-6e-3, 6e-3),
-            (2e-3, 0.0),
-        ] {
+        for (tx, ty) in [(0.0, 3e-3), (1e-9, -6e-3), (4e-3, 2e-3), (-6e-3, 6e-3), (2e-3, 0.0)] {
             let d = capacitance_dual(&l, DN, 1.0, tx, ty);
             let dm = capacitance_dual(&m, DN, 1.0, tx, -ty);
             let dn = capacitance_dual(&l, DN, 1.0, -tx, ty);
@@ -316,12 +243,7 @@ fn mirror_and_off_axis_symmetry() {
 /// q² series, log form), both argument orders.
 #[test]
 fn kernel_all_regimes_match_quadrature() {
-    let unit = Limits {
-        w1: -1.0,
-        w2: 1.0,
-        w3: -1.0,
-        w4: 1.0,
-    };
+    let unit = Limits { w1: -1.0, w2: 1.0, w3: -1.0, w4: 1.0 };
     let cases = [
         (0.0, 0.0),
         (1e-9, 0.0),
@@ -381,11 +303,7 @@ fn regime_boundaries_are_continuous() {
         let (p, q) = (y0 * (1.0 - split), y0 * split);
         let below = kernel_series(p * (1.0 - 1e-13), q * (1.0 - 1e-13));
         let above = kernel(p * (1.0 + 1e-13), q * (1.0 + 1e-13));
-        for (a, b) in [
-            (below.k, above.k),
-            (below.kp, above.kp),
-            (below.kq, above.kq),
-        ] {
+        for (a, b) in [(below.k, above.k), (below.kp, above.kp), (below.kq, above.kq)] {
             assert!(rel(a, b) < 1e-11, "split {split}: {a} vs {b}");
         }
     }
@@ -423,16 +341,8 @@ fn near_contact_closed_forms_match_quadrature() {
                 }
                 let r = capacitance_quadrature(&l, DN, 1.0, tx, ty);
                 assert!(rel(d.c, r.c) < 1e-11, "{} ({tx},{ty}) C", ch.name());
-                assert!(
-                    rel_d(d.dc_dthy, r.dc_dthy, gs) < 1e-9,
-                    "{} ({tx},{ty}) dy",
-                    ch.name()
-                );
-                assert!(
-                    rel_d(d.dc_dthx, r.dc_dthx, gs) < 1e-9,
-                    "{} ({tx},{ty}) dx",
-                    ch.name()
-                );
+                assert!(rel_d(d.dc_dthy, r.dc_dthy, gs) < 1e-9, "{} ({tx},{ty}) dy", ch.name());
+                assert!(rel_d(d.dc_dthx, r.dc_dthx, gs) < 1e-9, "{} ({tx},{ty}) dx", ch.name());
             }
         }
     }
@@ -446,24 +356,15 @@ fn contact_and_bad_input_give_nan() {
     assert!(capacitance_single(&l, DN, 1.0, th_c * 1.0001).0.is_nan());
     assert!(capacitance_single(&l, DN, 1.0, th_c * 0.999).0.is_finite());
     assert!(capacitance_dual(&l, -DN, 1.0, 0.0, 0.0).c.is_nan());
-    assert!(capacitance_dual(&l, DN, 1.0, f64::NAN, 0.0)
-        .dc_dthy
-        .is_nan());
+    assert!(capacitance_dual(&l, DN, 1.0, f64::NAN, 0.0).dc_dthy.is_nan());
     assert!(capacitance_single(&l, DN, 1.0, f64::NAN).1.is_nan());
-    assert!(capacitance_quadrature(&l, DN, 1.0, 0.0, th_c * 1.0001)
-        .c
-        .is_nan());
+    assert!(capacitance_quadrature(&l, DN, 1.0, 0.0, th_c * 1.0001).c.is_nan());
     // off-axis tilt shrinks the contact angle: |P| + |Q| < 1 is the exact criterion
     let tx = 0.004;
     for tyf in [0.95, 0.96, 0.97, 0.98] {
         let ty = th_c * tyf;
         let d = capacitance_dual(&l, DN, 1.0, tx, ty);
-        let min_gap = (DN - l.w2 * ty.tan() + l.w3 * tx.tan())
-            .min(DN - l.w2 * ty.tan() + l.w4 * tx.tan());
-        assert_eq!(
-            d.c.is_nan(),
-            min_gap <= 0.0,
-            "θY = {tyf}·θc: min gap {min_gap:e}"
-        );
+        let min_gap = (DN - l.w2 * ty.tan() + l.w3 * tx.tan()).min(DN - l.w2 * ty.tan() + l.w4 * tx.tan());
+        assert_eq!(d.c.is_nan(), min_gap <= 0.0, "θY = {tyf}·θc: min gap {min_gap:e}");
     }
 }

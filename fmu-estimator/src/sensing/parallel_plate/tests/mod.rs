@@ -1,7 +1,7 @@
-use super::*;
 use super::bank::*;
 use super::kernel::*;
 use super::quadrature::*;
+use super::*;
 use std::f64::consts::PI;
 
 mod bank;
@@ -17,12 +17,7 @@ fn geo() -> Geometry {
 
 /// Gradient scale G = ε0·εr·A·w_max/D_n²: |∂C/∂θ_Y| at θ = 0 is G·|x_c|/w_max.
 fn grad_scale(lim: &Limits, d_n: f64) -> f64 {
-    let wmax = lim
-        .w1
-        .abs()
-        .max(lim.w2.abs())
-        .max(lim.w3.abs())
-        .max(lim.w4.abs());
+    let wmax = lim.w1.abs().max(lim.w2.abs()).max(lim.w3.abs()).max(lim.w4.abs());
     EPS0 * lim.area().abs() * wmax / (d_n * d_n)
 }
 
@@ -45,8 +40,8 @@ fn rel_d(v: f64, r: f64, g: f64) -> f64 {
 
 /// Angles of the accuracy grid: exact zero, sub-1e-8 values, and up to the 6 mrad box.
 const ANGLES: [f64; 19] = [
-    0.0, 1e-9, -3e-12, 1e-8, -1e-8, 1e-6, -1e-6, 1e-4, -1e-4, 1e-3, -1e-3, 3e-3, -3e-3, 4.5e-3,
-    -4.5e-3, 6e-3, -6e-3, 5.99e-3, -2.2e-3,
+    0.0, 1e-9, -3e-12, 1e-8, -1e-8, 1e-6, -1e-6, 1e-4, -1e-4, 1e-3, -1e-3, 3e-3, -3e-3, 4.5e-3, -4.5e-3, 6e-3, -6e-3,
+    5.99e-3, -2.2e-3,
 ];
 
 /// Reference d²C/dθ² of a single-axis channel at θ_Y = `ty` (D_n = DN, εr = 1) by quadrature:
@@ -80,6 +75,5 @@ fn eq41_literal(lim: &Limits, d_n: f64, theta_x: f64, theta_y: f64) -> f64 {
         let d = d_n - wx * ty + wy * tx;
         d * d.ln() - d
     };
-    -EPS0 / (tx * ty)
-        * (g(lim.w2, lim.w4) - g(lim.w2, lim.w3) - g(lim.w1, lim.w4) + g(lim.w1, lim.w3))
+    -EPS0 / (tx * ty) * (g(lim.w2, lim.w4) - g(lim.w2, lim.w3) - g(lim.w1, lim.w4) + g(lim.w1, lim.w3))
 }

@@ -21,10 +21,7 @@ fn r_off(l: &Limits, ratio: f64, phase: f64) -> f64 {
     for i in 0..N {
         let t = i as f64 / (N as f64 * 1700.0);
         let (thy, wy) = (amp * (w * t).sin(), amp * w * (w * t).cos());
-        let (thx, wx) = (
-            ratio * amp * (w * t + phase).sin(),
-            ratio * amp * w * (w * t + phase).cos(),
-        );
+        let (thx, wx) = (ratio * amp * (w * t + phase).sin(), ratio * amp * w * (w * t + phase).cos());
         let d = capacitance_dual(l, DN, 1.0, thx, thy);
         let (_, dcs) = capacitance_single(l, DN, 1.0, thy);
         yd[i] = ETA * (d.dc_dthx * wx + d.dc_dthy * wy);
@@ -36,38 +33,17 @@ fn r_off(l: &Limits, ratio: f64, phase: f64) -> f64 {
 #[test]
 fn off_axis_rejection_reproduces_spec_4_5() {
     let g = geo();
-    let phases = [
-        (0.0, "0"),
-        (PI / 4.0, "π/4"),
-        (PI / 2.0, "π/2"),
-        (3.0 * PI / 4.0, "3π/4"),
-    ];
+    let phases = [(0.0, "0"), (PI / 4.0, "π/4"), (PI / 2.0, "π/2"), (3.0 * PI / 4.0, "3π/4")];
     let ratios = [0.01, 0.10, 0.50];
     eprintln!("R_off [%], θY = 3 mrad·sin(2π·1700t), θX = ratio·3 mrad·sin(2π·1700t + φ), D_n = 19.2 µm");
     for &(ph, name) in &phases {
         for ch in Channel::ALL {
             let l = g.limits(ch);
             let r: Vec<f64> = ratios.iter().map(|&k| 100.0 * r_off(&l, k, ph)).collect();
-            eprintln!(
-                "  φ = {name:>4}  {}:  1 %: {:.4}   10 %: {:.4}   50 %: {:.4}",
-                ch.name(),
-                r[0],
-                r[1],
-                r[2]
-            );
+            eprintln!("  φ = {name:>4}  {}:  1 %: {:.4}   10 %: {:.4}   50 %: {:.4}", ch.name(), r[0], r[1], r[2]);
             if matches!(ch, Channel::Ch1A | Channel::Ch2A) {
-                assert!(
-                    (r[1] - 99.98).abs() <= 0.03,
-                    "{} φ={name} 10 %: {}",
-                    ch.name(),
-                    r[1]
-                );
-                assert!(
-                    (r[2] - 99.90).abs() <= 0.03,
-                    "{} φ={name} 50 %: {}",
-                    ch.name(),
-                    r[2]
-                );
+                assert!((r[1] - 99.98).abs() <= 0.03, "{} φ={name} 10 %: {}", ch.name(), r[1]);
+                assert!((r[2] - 99.90).abs() <= 0.03, "{} φ={name} 50 %: {}", ch.name(), r[2]);
                 assert!(r[0] > r[1] && r[1] > r[2]);
             } else {
                 // inner channels reject less (SPEC §4.5: ≈ 99.97 % / 99.82 % at 10/50 %)
