@@ -2,6 +2,9 @@
 # The test suite; expects scripts/setup.sh to have run and build/env.sh to be sourced.
 set -euo pipefail
 cd "$PROJECT_ROOT"
+echo "== cargo fmt --check, cargo clippy -D warnings =="
+cargo fmt --all --check
+cargo clippy --release --workspace --all-targets --quiet -- -D warnings
 echo "== cargo test (release) =="
 cargo test --release --workspace --quiet
 echo "== pytest =="

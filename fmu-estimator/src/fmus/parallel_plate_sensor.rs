@@ -85,6 +85,9 @@ impl ParallelPlateSensor {
     }
 }
 
+/// (name, description, getter) of an output.
+type OutputRow = (&'static str, &'static str, fn(&ParallelPlateSensor) -> f64);
+
 fn vars() -> Vec<Var<ParallelPlateSensor>> {
     type M = ParallelPlateSensor;
     let mut v: Vec<Var<M>> = vec![
@@ -112,7 +115,7 @@ fn vars() -> Vec<Var<ParallelPlateSensor>> {
             .bounds(Some(0.0), None),
         int_param("seed", 1, Some(0), None, "seed of the noise generator", |m: &M| m.seed, |m, x| m.seed = x),
     ];
-    let outs: [(&'static str, &'static str, fn(&M) -> f64); 8] = [
+    let outs: [OutputRow; 8] = [
         ("y_1A", "sensing voltage of channel 1A", |m| m.y[0]),
         ("y_1B", "sensing voltage of channel 1B", |m| m.y[1]),
         ("y_2A", "sensing voltage of channel 2A", |m| m.y[2]),
