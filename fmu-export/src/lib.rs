@@ -14,6 +14,18 @@ pub mod fmi2;
 pub mod stage;
 
 pub use fmi2::api::Entry;
+
+/// `fn variables()` of a [`Model`] impl: the table `$build()` makes, built once per process.
+/// `fmu_export::variable_table!(MyModel, vars);` inside `impl Model for MyModel`.
+#[macro_export]
+macro_rules! variable_table {
+    ($model:ty, $build:expr) => {
+        fn variables() -> &'static [$crate::vars::Var<Self>] {
+            static VARS: std::sync::OnceLock<Vec<$crate::vars::Var<$model>>> = std::sync::OnceLock::new();
+            VARS.get_or_init($build)
+        }
+    };
+}
 pub use fmi2::model::{Context, DefaultExperiment, Model, StateInfo};
 pub use fmi2::types::Status;
 pub use fmi2::vars;

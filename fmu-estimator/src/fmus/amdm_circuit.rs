@@ -13,7 +13,6 @@
 //!   `C1 = 0`; a second, narrower component is what makes the ch. 5 plant self-excite, SPEC §6.1);
 //! - `profile = 2`: `C_s = a_s·θ² + b_s` (the quadratic of Eq. 85, for the circuit analysis).
 use serde::{Deserialize, Serialize};
-use std::sync::OnceLock;
 
 use crate::sensing::amdm::{AmdmChain, AmdmParams, Nodes};
 use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
@@ -119,10 +118,7 @@ impl Model for AmdmCircuit {
     const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
         Some(DefaultExperiment { start_time: 0.0, stop_time: 1e-3, step_size: 1e-7 });
 
-    fn variables() -> &'static [Var<Self>] {
-        static VARS: OnceLock<Vec<Var<AmdmCircuit>>> = OnceLock::new();
-        VARS.get_or_init(vars)
-    }
+    fmu_export::variable_table!(AmdmCircuit, vars);
 
     fn new(_ctx: &Context) -> Result<Self, String> {
         Ok(AmdmCircuit {

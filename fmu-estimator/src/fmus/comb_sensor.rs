@@ -13,7 +13,6 @@
 //! The default C0, θ0 (and N_g, N_θ) are a plausible device; the case B issue identifies the
 //! values its plant needs and passes them as parameters.
 use serde::{Deserialize, Serialize};
-use std::sync::OnceLock;
 
 use crate::sensing::comb::comb_readout;
 use fmu_export::vars::{int_param, real_input, real_output, real_param, Var};
@@ -163,10 +162,7 @@ impl Model for CombSensor {
     const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
         Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 2e-6 });
 
-    fn variables() -> &'static [Var<Self>] {
-        static VARS: OnceLock<Vec<Var<CombSensor>>> = OnceLock::new();
-        VARS.get_or_init(vars)
-    }
+    fmu_export::variable_table!(CombSensor, vars);
 
     fn new(_ctx: &Context) -> Result<Self, String> {
         let shape = CapacitanceProfile::Gaussian { c0: 1e-12, theta0: 0.05, cb: 5e-12, theta_th: 0.0037 };

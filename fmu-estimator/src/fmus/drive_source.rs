@@ -23,7 +23,6 @@
 //! like the layer's clock, so with startTime 0 `τ_k = k·h` exactly (no running sum).
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
-use std::sync::OnceLock;
 
 use fmu_export::vars::{int_param, real_output, real_param, string_param, Var};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
@@ -153,10 +152,7 @@ impl Model for DriveSource {
     const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
         Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 1.6e-6 });
 
-    fn variables() -> &'static [Var<Self>] {
-        static VARS: OnceLock<Vec<Var<DriveSource>>> = OnceLock::new();
-        VARS.get_or_init(vars)
-    }
+    fmu_export::variable_table!(DriveSource, vars);
 
     fn new(_ctx: &Context) -> Result<Self, String> {
         Ok(DriveSource {

@@ -20,6 +20,25 @@ pub trait EstimatorFmu: 'static {
     fn estimate(&self) -> &Estimate;
 }
 
+/// `impl EstimatorFmu for $fmu` with its initial state at `self.$($init).+` and the estimate it
+/// outputs at `self.$est`: `estimator_fmu!(StageEstimator, p.initial, est);`.
+macro_rules! estimator_fmu {
+    ($fmu:ty, $($init:ident).+, $est:ident) => {
+        impl $crate::fmus::estimator::EstimatorFmu for $fmu {
+            fn initial(&self) -> &$crate::estimation::InitialState {
+                &self.$($init).+
+            }
+            fn initial_mut(&mut self) -> &mut $crate::estimation::InitialState {
+                &mut self.$($init).+
+            }
+            fn estimate(&self) -> &$crate::estimation::Estimate {
+                &self.$est
+            }
+        }
+    };
+}
+pub(crate) use estimator_fmu;
+
 /// `theta_init`, `omega_init`, `P_theta_init`, `P_omega_init`, with start values `d`.
 pub fn initial_state_rows<M: EstimatorFmu>(d: InitialState) -> [Var<M>; 4] {
     [

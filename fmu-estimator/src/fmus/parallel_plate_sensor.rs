@@ -12,7 +12,6 @@
 //! `axes = 1` evaluates the single-axis model (θ_X ignored), `axes = 2` the dual-axis model.
 //! The outputs follow the inputs directly (no internal dynamics): a get after a set reflects it.
 use serde::{Deserialize, Serialize};
-use std::sync::OnceLock;
 
 use crate::sensing::parallel_plate::{capacitance_dual, capacitance_single, Channel, Geometry, Limits};
 use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
@@ -139,10 +138,7 @@ impl Model for ParallelPlateSensor {
     const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
         Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 1.6e-6 });
 
-    fn variables() -> &'static [Var<Self>] {
-        static VARS: OnceLock<Vec<Var<ParallelPlateSensor>>> = OnceLock::new();
-        VARS.get_or_init(vars)
-    }
+    fmu_export::variable_table!(ParallelPlateSensor, vars);
 
     fn new(_ctx: &Context) -> Result<Self, String> {
         let geometry = Geometry::default();

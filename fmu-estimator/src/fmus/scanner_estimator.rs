@@ -52,9 +52,8 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use serde::{Deserialize, Serialize};
-use std::sync::OnceLock;
 
-use super::estimator::{estimate_rows, initial_state_rows, run_samples, EstimatorFmu, InitialState, SampledCore};
+use super::estimator::{estimate_rows, estimator_fmu, initial_state_rows, run_samples, SampledCore};
 use crate::estimation::period_metrics::{Period, PeriodMetrics, PeriodMetricsConfig};
 use crate::estimation::scanner::{
     same_bits, same_encoding, Estimate, Euler, FilterKind, ScannerFilter as Core, ScannerFilterParams,
@@ -147,17 +146,7 @@ impl SampledCore for Cores {
     }
 }
 
-impl EstimatorFmu for ScannerEstimator {
-    fn initial(&self) -> &InitialState {
-        &self.p.initial
-    }
-    fn initial_mut(&mut self) -> &mut InitialState {
-        &mut self.p.initial
-    }
-    fn estimate(&self) -> &Estimate {
-        &self.present
-    }
-}
+estimator_fmu!(ScannerEstimator, p.initial, present);
 
 fn guard_count(m: &M, f: fn(&crate::estimation::scanner::FilterStats) -> u64) -> i32 {
     m.core.as_ref().map_or(0, |c| i32::try_from(f(c.stats())).unwrap_or(i32::MAX))
@@ -239,10 +228,7 @@ impl Model for ScannerEstimator {
     const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
         Some(DefaultExperiment { start_time: 0.0, stop_time: 1e-3, step_size: 1e-7 });
 
-    fn variables() -> &'static [Var<Self>] {
-        static VARS: OnceLock<Vec<Var<ScannerEstimator>>> = OnceLock::new();
-        VARS.get_or_init(vars)
-    }
+    fmu_export::variable_table!(ScannerEstimator, vars);
 
     fn new(ctx: &Context) -> Result<Self, String> {
         let _ = ctx;

@@ -34,9 +34,8 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use serde::{Deserialize, Serialize};
-use std::sync::OnceLock;
 
-use super::estimator::{estimate_rows, initial_state_rows, run_samples, Estimate, EstimatorFmu, InitialState};
+use super::estimator::{estimate_rows, estimator_fmu, initial_state_rows, run_samples, Estimate, InitialState};
 use crate::estimation::stage_ekf::{Jacobian, StageEkf, StageModel, StageParams, StageSensor, UpdateForm};
 use crate::sensing::parallel_plate::{capacitance_single_d2, Channel, Geometry};
 use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
@@ -101,17 +100,7 @@ pub struct StageEstimator {
     nan_skipped: u64,
 }
 
-impl EstimatorFmu for StageEstimator {
-    fn initial(&self) -> &InitialState {
-        &self.p.initial
-    }
-    fn initial_mut(&mut self) -> &mut InitialState {
-        &mut self.p.initial
-    }
-    fn estimate(&self) -> &Estimate {
-        &self.est
-    }
-}
+estimator_fmu!(StageEstimator, p.initial, est);
 
 impl StageEstimator {
     /// Checks the parameters; messages name the variable and its value.
@@ -255,10 +244,7 @@ impl Model for StageEstimator {
     const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
         Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 1.6e-6 });
 
-    fn variables() -> &'static [Var<Self>] {
-        static VARS: OnceLock<Vec<Var<StageEstimator>>> = OnceLock::new();
-        VARS.get_or_init(vars)
-    }
+    fmu_export::variable_table!(StageEstimator, vars);
 
     fn new(_ctx: &Context) -> Result<Self, String> {
         let p = StageEstimatorParams::default();

@@ -49,10 +49,9 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use serde::{Deserialize, Serialize};
-use std::sync::OnceLock;
 
 use super::estimator::{
-    estimate_rows, initial_state_rows, run_samples, Estimate, EstimatorFmu, InitialState, SampledCore,
+    estimate_rows, estimator_fmu, initial_state_rows, run_samples, Estimate, InitialState, SampledCore,
 };
 use crate::estimation::dog::{DogConfig, DogDesign};
 use crate::estimation::hybrid_ekf::{
@@ -172,17 +171,7 @@ impl SampledCore for HybridEkf {
     }
 }
 
-impl EstimatorFmu for ThresholdEstimator {
-    fn initial(&self) -> &InitialState {
-        &self.p.initial
-    }
-    fn initial_mut(&mut self) -> &mut InitialState {
-        &mut self.p.initial
-    }
-    fn estimate(&self) -> &Estimate {
-        &self.est
-    }
-}
+estimator_fmu!(ThresholdEstimator, p.initial, est);
 
 impl ThresholdEstimator {
     fn shape(&self) -> CapacitanceProfile {
@@ -331,10 +320,7 @@ impl Model for ThresholdEstimator {
     const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
         Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 2e-6 });
 
-    fn variables() -> &'static [Var<Self>] {
-        static VARS: OnceLock<Vec<Var<ThresholdEstimator>>> = OnceLock::new();
-        VARS.get_or_init(vars)
-    }
+    fmu_export::variable_table!(ThresholdEstimator, vars);
 
     fn new(_ctx: &Context) -> Result<Self, String> {
         let p = ThresholdEstimatorParams::default();

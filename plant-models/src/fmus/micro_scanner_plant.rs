@@ -10,7 +10,6 @@
 //! zero-order hold), evaluated at the start of each substep.
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
-use std::sync::OnceLock;
 
 use fmu_export::vars::{int_param, real_input, real_output, real_param, string_param, Var};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
@@ -110,10 +109,7 @@ impl Model for MicroScannerPlant {
     const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
         Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 2e-6 });
 
-    fn variables() -> &'static [Var<Self>] {
-        static VARS: OnceLock<Vec<Var<MicroScannerPlant>>> = OnceLock::new();
-        VARS.get_or_init(vars)
-    }
+    fmu_export::variable_table!(MicroScannerPlant, vars);
 
     fn new(ctx: &Context) -> Result<Self, String> {
         Ok(MicroScannerPlant {

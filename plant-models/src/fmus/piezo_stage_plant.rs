@@ -9,7 +9,6 @@
 //! 0 before its first sample.
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
-use std::sync::OnceLock;
 
 use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
@@ -195,10 +194,7 @@ impl Model for PiezoStagePlant {
     const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
         Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 1.6e-6 });
 
-    fn variables() -> &'static [Var<Self>] {
-        static VARS: OnceLock<Vec<Var<PiezoStagePlant>>> = OnceLock::new();
-        VARS.get_or_init(vars)
-    }
+    fmu_export::variable_table!(PiezoStagePlant, vars);
 
     fn new(ctx: &Context) -> Result<Self, String> {
         Ok(PiezoStagePlant {
