@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="CombSensor" guid="{3f962bc6-2300-4b08-322d-20165b122e73}" description="Case B sensing circuit: comb-finger capacitance with a maximum at the threshold angle (Gaussian or logistic-gain profile), DC transimpedance readout, feedthrough and seeded noise" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="CombSensor" guid="{a752d3a5-89be-ad06-dd42-4276392cfabe}" description="Case B sensing circuit: comb-finger capacitance with a maximum at the threshold angle (Gaussian or logistic-gain profile), DC transimpedance readout, feedthrough and seeded noise" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="CombSensor" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="1/rad"/>
@@ -68,6 +68,9 @@
     <ScalarVariable name="seed" valueReference="1" description="seed of the noise generator" causality="parameter" variability="fixed" initial="exact">
       <Integer start="1" min="0"/>
     </ScalarVariable>
+    <ScalarVariable name="device_seed" valueReference="2" description="fabricated device: 0 the parameters as given; any other value draws the comb's amplitude, width, threshold angle, base, asymmetry and feedthrough from the sense_* tolerances of mjcf/scanner_ch4/README.md (the same comb as MicroScannerPlant's of that seed)" causality="parameter" variability="fixed" initial="exact">
+      <Integer start="0" min="0"/>
+    </ScalarVariable>
     <ScalarVariable name="y_cap" valueReference="14" description="sensing voltage" causality="output" variability="continuous" initial="calculated">
       <Real unit="V"/>
     </ScalarVariable>
@@ -77,12 +80,12 @@
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="17"/>
       <Unknown index="18"/>
+      <Unknown index="19"/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="17"/>
       <Unknown index="18"/>
+      <Unknown index="19"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="MicroScannerPlant" guid="{bf756528-ad3c-5556-b561-bac769cb49fc}" description="Cases B and C plant: electrostatic parametric micro-scanner in MuJoCo (MJCF in resources/) with the comb torque 1/2 dC/dtheta V^2 applied between mj_step1 and mj_step2" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="MicroScannerPlant" guid="{0d47d2ac-5136-192f-6a51-5f5abac02b16}" description="Cases B and C plant: electrostatic parametric micro-scanner in MuJoCo (MJCF in resources/) with the comb torque 1/2 dC/dtheta V^2 applied between mj_step1 and mj_step2" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="MicroScannerPlant" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="F"/>
@@ -49,6 +49,9 @@
     <ScalarVariable name="seed" valueReference="0" description="seed of the thermal noise" causality="parameter" variability="fixed" initial="exact">
       <Integer start="1" min="0"/>
     </ScalarVariable>
+    <ScalarVariable name="device_seed" valueReference="1" description="fabricated device: 0 the MJCF's design; any other value draws one device from the design's tolerances (mjcf/&lt;model&gt;/README.md: stiffness, damping, inertia, both combs' amplitudes, widths, centres and bases, the sensing comb's asymmetry), the same device as the circuit FMU's of that seed" causality="parameter" variability="fixed" initial="exact">
+      <Integer start="0" min="0"/>
+    </ScalarVariable>
     <ScalarVariable name="theta" valueReference="8" description="tilt angle" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad"/>
     </ScalarVariable>
@@ -64,16 +67,16 @@
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="11"/>
       <Unknown index="12"/>
       <Unknown index="13"/>
       <Unknown index="14"/>
+      <Unknown index="15"/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="11"/>
       <Unknown index="12"/>
       <Unknown index="13"/>
       <Unknown index="14"/>
+      <Unknown index="15"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="PiezoStagePlant" guid="{7d88a5c7-e739-9dcd-b349-69c567ebd362}" description="Case A plant: 6-DOF piezo micro-stage in MuJoCo (MJCF in resources/) with PZT drive forces applied between mj_step1 and mj_step2, off-axis coupling and compensation, and the on-stage MEMS gyroscope with its error model" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="PiezoStagePlant" guid="{75f27eca-e5f3-40bc-e6c0-e8344a1d859c}" description="Case A plant: 6-DOF piezo micro-stage in MuJoCo (MJCF in resources/) with PZT drive forces applied between mj_step1 and mj_step2, off-axis coupling and compensation, and the on-stage MEMS gyroscope with its error model" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="PiezoStagePlant" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="1"/>
@@ -103,6 +103,9 @@
     <ScalarVariable name="seed" valueReference="0" description="seed of the gyro noise" causality="parameter" variability="fixed" initial="exact">
       <Integer start="1" min="0"/>
     </ScalarVariable>
+    <ScalarVariable name="device_seed" valueReference="1" description="fabricated device: 0 the MJCF's design; any other value draws one device from the design's tolerances (mjcf/piezo_stage/README.md: each joint's stiffness and damping, the inertia, the PZT gain, misalignment and leg mismatch); the same seed in ParallelPlateSensor gives that device's electrodes" causality="parameter" variability="fixed" initial="exact">
+      <Integer start="0" min="0"/>
+    </ScalarVariable>
     <ScalarVariable name="theta_x" valueReference="25" description="stage tilt about X (off axis)" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad"/>
     </ScalarVariable>
@@ -133,7 +136,6 @@
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="28"/>
       <Unknown index="29"/>
       <Unknown index="30"/>
       <Unknown index="31"/>
@@ -142,9 +144,9 @@
       <Unknown index="34"/>
       <Unknown index="35"/>
       <Unknown index="36"/>
+      <Unknown index="37"/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="28"/>
       <Unknown index="29"/>
       <Unknown index="30"/>
       <Unknown index="31"/>
@@ -153,6 +155,7 @@
       <Unknown index="34"/>
       <Unknown index="35"/>
       <Unknown index="36"/>
+      <Unknown index="37"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

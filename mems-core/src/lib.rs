@@ -2,6 +2,7 @@
 //!
 //! - `alloc_count` (feature `test-support`, for tests and benchmarks only): a per-thread
 //!   allocation counter to prove that hot paths allocate nothing;
+//! - [`device`]: fabricated devices, drawn from the tolerances of a design by `device_seed`;
 //! - [`noise`]: seeded, serialisable noise (xoshiro256++, polar Gaussian);
 //! - [`profile`]: capacitance profiles C(θ) of comb electrodes with their derivatives (Gaussian,
 //!   logistic-gain comb, Gaussian sums, quadratic);
@@ -11,6 +12,7 @@
 
 #[cfg(feature = "test-support")]
 pub mod alloc_count;
+pub mod device;
 pub mod noise;
 pub mod profile;
 pub mod quadrature;

@@ -114,6 +114,7 @@ mod unwinding {
         pub fn mj_step1(m: *const mjModel, d: *mut mjData);
         pub fn mj_step2(m: *const mjModel, d: *mut mjData);
         pub fn mj_forward(m: *const mjModel, d: *mut mjData);
+        pub fn mj_setConst(m: *mut mjModel, d: *mut mjData);
     }
 }
 
@@ -249,8 +250,8 @@ impl Sim {
     /// Raw pointers to the model (derived from a mutable borrow: the step writes the model's
     /// timestep) and the data, for MuJoCo calls.
     fn raw(&mut self) -> (*mut mjModel, *mut mjData) {
-        // SAFETY: only the timestep is written through the model pointer; sizes, tables and the
-        // model itself stay as they are. Both pointers are only handed to MuJoCo functions that
+        // SAFETY: only the timestep (and, at load, a fabricated device's inertia constants, by
+        // mj_setConst) are written through the model pointer; sizes and tables stay as they are. Both pointers are only handed to MuJoCo functions that
         // expect this model and this data.
         let m: *mut mjModel = unsafe { self.data.model_mut().ffi_mut() };
         let d: *mut mjData = unsafe { self.data.ffi_mut() };
@@ -434,6 +435,47 @@ impl Sim {
             let m = self.model();
             (*m.jnt_stiffness.add(joint), *m.dof_damping.add(dof))
         }
+    }
+
+    /// Sets a DOF's joint stiffness and damping in the model (a fabricated device's values,
+    /// before the first step; MuJoCo reads both at every step).
+    pub fn set_spring(&mut self, joint: usize, dof: usize, stiffness: f64, damping: f64) -> Result<(), String> {
+        let (nj, nv) = (self.model().njnt as usize, self.model().nv as usize);
+        if joint >= nj || dof >= nv || !(stiffness.is_finite() && damping.is_finite()) {
+            return Err(format!("joint {joint}/DOF {dof}: stiffness {stiffness:e}, damping {damping:e} cannot be set"));
+        }
+        // SAFETY: indices checked against the model's sizes; only two numbers of the model change.
+        unsafe {
+            let m = self.data.model_mut().ffi_mut();
+            *m.jnt_stiffness.add(joint) = stiffness;
+            *m.dof_damping.add(dof) = damping;
+        }
+        self.forward()
+    }
+
+    /// Scales the mass and the principal inertia of every body by `factor` (a fabricated
+    /// device's thickness), before the first step: MuJoCo builds the composite inertia from
+    /// `body_mass` and `body_inertia` at every step.
+    pub fn scale_inertia(&mut self, factor: f64) -> Result<(), String> {
+        if !(factor > 0.0 && factor.is_finite()) {
+            return Err(format!("inertia factor {factor:e} must be positive and finite"));
+        }
+        let nbody = self.model().nbody as usize;
+        // SAFETY: body_mass has nbody entries, body_inertia 3·nbody.
+        unsafe {
+            let m = self.data.model_mut().ffi_mut();
+            for b in 0..nbody {
+                *m.body_mass.add(b) *= factor;
+                for j in 0..3 {
+                    *m.body_inertia.add(3 * b + j) *= factor;
+                }
+            }
+        }
+        // the constants MuJoCo derives from the inertia at compile time (dof_M0 of simple
+        // bodies, subtree masses, inverse weights) follow the new values
+        let (m, d) = self.raw();
+        guard("mj_setConst", || unsafe { unwinding::mj_setConst(m, d) })?;
+        self.forward()
     }
 
     /// Joint id of a named joint.

@@ -16,6 +16,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::mj::{substeps, Sim, SimState};
 use crate::profile::{self, GaussianSum};
+use mems_core::device::Device;
 
 /// Boltzmann constant [J/K].
 pub const K_B: f64 = 1.380649e-23;
@@ -35,18 +36,28 @@ pub struct ScannerDevice {
 }
 
 impl ScannerDevice {
-    fn profile(sim: &Sim, p: &str) -> Result<GaussianSum, String> {
+    /// The profile `p` (`drive` or `sense`) of the MJCF as the device `dev` has it: every
+    /// amplitude, width and centre, and the base, drawn from the design's tolerances
+    /// (`mems_core::device`); the sensing comb's asymmetry adds a shoulder term.
+    /// The profile `p` (`drive` or `sense`) of the MJCF as the device `dev` has it
+    /// ([`Device::gaussian_sum`]: amplitudes, widths, centres, base and asymmetry drawn from the
+    /// design's tolerances).
+    fn profile(sim: &Sim, p: &str, dev: &Device) -> Result<GaussianSum, String> {
         let center = sim.numeric(&format!("{p}_center")).ok();
-        profile::from_mjcf(
+        let design = profile::from_mjcf(
             p,
             sim.scalar(&format!("{p}_Cb"))?,
             &sim.numeric(&format!("{p}_C"))?,
             &sim.numeric(&format!("{p}_width"))?,
             center.as_deref(),
-        )
+        )?;
+        if dev.is_nominal() {
+            return Ok(design);
+        }
+        dev.gaussian_sum(p, design.terms(), design.cb())
     }
 
-    fn read(sim: &mut Sim) -> Result<Self, String> {
+    fn read(sim: &mut Sim, dev: &Device) -> Result<Self, String> {
         let (qadr, dadr) = sim.joint("tilt")?;
         if sim.model().nv != 1 {
             return Err(format!(
@@ -54,9 +65,15 @@ impl ScannerDevice {
                 sim.model().nv
             ));
         }
-        let drive = Self::profile(sim, "drive")?;
-        let sense = if sim.numeric("sense_C").is_ok() { Some(Self::profile(sim, "sense")?) } else { None };
-        let (stiffness, damping) = sim.spring(sim.joint_id("tilt")?, dadr);
+        let drive = Self::profile(sim, "drive", dev)?;
+        let sense = if sim.numeric("sense_C").is_ok() { Some(Self::profile(sim, "sense", dev)?) } else { None };
+        let joint = sim.joint_id("tilt")?;
+        if !dev.is_nominal() {
+            let (k, b) = sim.spring(joint, dadr);
+            sim.set_spring(joint, dadr, dev.value("stiffness", k), dev.value("damping", b))?;
+            sim.scale_inertia(dev.value("inertia", 1.0))?;
+        }
+        let (stiffness, damping) = sim.spring(joint, dadr);
         let inertia = sim.inertia_diag()?[dadr];
         Ok(ScannerDevice { drive, sense, qadr, dadr, inertia, stiffness, damping })
     }
@@ -82,6 +99,8 @@ pub struct ScannerConfig {
     /// Temperature of the thermal torque noise [K]; 0 switches it off.
     pub t_noise: f64,
     pub seed: u64,
+    /// The fabricated device (`mems_core::device`): 0 the MJCF's design.
+    pub device_seed: i32,
 }
 
 /// A scanner simulation: MuJoCo state, device, settings and the noise generator.
@@ -111,7 +130,8 @@ impl Scanner {
     /// Loads `<dir>/scene.xml` and sets the initial state.
     pub fn load(dir: &Path, cfg: ScannerConfig) -> Result<Self, String> {
         let mut sim = Sim::load(dir, cfg.timestep)?;
-        let dev = ScannerDevice::read(&mut sim)?;
+        let device = Device::new(sim.device(), cfg.device_seed)?;
+        let dev = ScannerDevice::read(&mut sim, &device)?;
         let (wn, _) = dev.modal();
         check_resolution(sim.timestep(), wn, "the torsion mode")?;
         for (name, x) in [

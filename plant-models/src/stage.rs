@@ -16,6 +16,8 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use mems_core::device::Device;
+
 use crate::gyro::{Gyro, GyroParams};
 use crate::mj::{substeps, Sim, SimState};
 use crate::scanner::check_resolution;
@@ -44,9 +46,24 @@ pub struct StageDevice {
 }
 
 impl StageDevice {
-    fn read(sim: &mut Sim) -> Result<Self, String> {
+    /// The device `device` of the MJCF's design: each joint's stiffness and damping, the inertia
+    /// and the PZT constants drawn from the design's tolerances (`mems_core::device`).
+    fn read(sim: &mut Sim, device: &Device) -> Result<Self, String> {
         if sim.model().nv != 6 {
             return Err(format!("the stage MJCF has six degrees of freedom, this one has {}", sim.model().nv));
+        }
+        if !device.is_nominal() {
+            for name in JOINTS {
+                let (j, d) = (sim.joint_id(name)?, sim.joint(name)?.1);
+                let (k, b) = sim.spring(j, d);
+                sim.set_spring(
+                    j,
+                    d,
+                    device.value(&format!("stiffness.{name}"), k),
+                    device.value(&format!("damping.{name}"), b),
+                )?;
+            }
+            sim.scale_inertia(device.value("inertia", 1.0))?;
         }
         let mut qadr = [0; 6];
         let mut dadr = [0; 6];
@@ -71,10 +88,10 @@ impl StageDevice {
             stiffness,
             damping,
             extra_stiffness: [0.0; 6],
-            gain: sim.scalar("pzt_gain")?,
+            gain: device.value("pzt_gain", sim.scalar("pzt_gain")?),
             arm: sim.scalar("pzt_arm")?,
-            misalignment: sim.scalar("pzt_misalignment")?,
-            mismatch: sim.scalar("pzt_gain_mismatch")?,
+            misalignment: device.value("pzt_misalignment", sim.scalar("pzt_misalignment")?),
+            mismatch: device.value("pzt_gain_mismatch", sim.scalar("pzt_gain_mismatch")?),
             residual: sim.scalar("compensation_residual")?,
         };
         if !(dev.gain.is_finite()
@@ -127,6 +144,8 @@ pub struct StageConfig {
     pub stiffness_scale: f64,
     pub gyro: GyroParams,
     pub seed: u64,
+    /// The fabricated device (`mems_core::device`): 0 the MJCF's design.
+    pub device_seed: i32,
 }
 
 #[derive(Clone, Debug)]
@@ -160,7 +179,8 @@ impl Stage {
             return Err(format!("stiffness_scale {:e} must be positive and finite", cfg.stiffness_scale));
         }
         let mut sim = Sim::load(dir, cfg.timestep)?;
-        let mut dev = StageDevice::read(&mut sim)?;
+        let device = Device::new(sim.device(), cfg.device_seed)?;
+        let mut dev = StageDevice::read(&mut sim, &device)?;
         dev.extra_stiffness = dev.stiffness.map(|k| (cfg.stiffness_scale - 1.0) * k);
         let wmax = dev.modes().iter().map(|m| m.0).fold(0.0, f64::max);
         check_resolution(sim.timestep(), wmax, "the stiffest stage mode")?;

@@ -24,6 +24,7 @@ fn cfg() -> ScannerConfig {
         v_carrier: 0.0,
         t_noise: 300.0,
         seed: 7,
+        device_seed: 0,
     }
 }
 
@@ -134,7 +135,8 @@ fn clones_and_restored_copies_continue_bit_for_bit() {
         assert_eq!(x.omega().to_bits(), s.omega().to_bits());
     }
 
-    let scfg = StageConfig { timestep: None, compensation: true, stiffness_scale: 1.0, gyro: gyro(), seed: 3 };
+    let scfg =
+        StageConfig { timestep: None, compensation: true, stiffness_scale: 1.0, gyro: gyro(), seed: 3, device_seed: 0 };
     let mut st = Stage::load(&mjcf("piezo_stage"), scfg, 0.0).expect("loads");
     st.advance(0.0, 1e-4, [0.2, 1.0, 0.3], 30.0).expect("steps");
     let mut sc = st.clone();
@@ -200,7 +202,8 @@ fn a_saved_simulation_is_restored_only_into_the_device_it_came_from() {
     refused(fresh(), &s, 1e-5, "timestep");
 
     // the stage's gyro clock must agree with the FMU time
-    let scfg = StageConfig { timestep: None, compensation: true, stiffness_scale: 1.0, gyro: gyro(), seed: 3 };
+    let scfg =
+        StageConfig { timestep: None, compensation: true, stiffness_scale: 1.0, gyro: gyro(), seed: 3, device_seed: 0 };
     let mut st = Stage::load(&mjcf("piezo_stage"), scfg, 0.0).expect("loads");
     st.advance(0.0, 1e-3, [0.0, 1.0, 0.0], 30.0).expect("steps");
     let saved = st.save();
@@ -241,7 +244,7 @@ fn the_devices_have_the_specified_constants() {
     assert!((s.dev.stiffness / 1.0807586768e-4 - 1.0).abs() < 1e-12, "{:e}", s.dev.stiffness);
     let st = Stage::load(
         &mjcf("piezo_stage"),
-        StageConfig { timestep: None, compensation: true, stiffness_scale: 1.0, gyro: gyro(), seed: 1 },
+        StageConfig { timestep: None, compensation: true, stiffness_scale: 1.0, gyro: gyro(), seed: 1, device_seed: 0 },
         0.0,
     )
     .expect("loads");
@@ -255,7 +258,14 @@ fn the_devices_have_the_specified_constants() {
 /// Main-axis (Y tilt) ring-down frequency [Hz] measured from the MuJoCo trajectory: mean period
 /// between interpolated upward zero crossings over 20 ms after a 0.5 ms pulse.
 fn ringdown_frequency(scale: f64) -> f64 {
-    let cfg = StageConfig { timestep: None, compensation: true, stiffness_scale: scale, gyro: gyro(), seed: 1 };
+    let cfg = StageConfig {
+        timestep: None,
+        compensation: true,
+        stiffness_scale: scale,
+        gyro: gyro(),
+        seed: 1,
+        device_seed: 0,
+    };
     let mut st = Stage::load(&mjcf("piezo_stage"), cfg, 0.0).expect("loads");
     let h = 1.6e-6;
     let mut ups = Vec::new();
@@ -277,7 +287,14 @@ fn ringdown_frequency(scale: f64) -> f64 {
 fn the_stiffness_scale_moves_the_tilt_modes_by_its_square_root() {
     let st = Stage::load(
         &mjcf("piezo_stage"),
-        StageConfig { timestep: None, compensation: true, stiffness_scale: 1.02, gyro: gyro(), seed: 1 },
+        StageConfig {
+            timestep: None,
+            compensation: true,
+            stiffness_scale: 1.02,
+            gyro: gyro(),
+            seed: 1,
+            device_seed: 0,
+        },
         0.0,
     )
     .expect("loads");
@@ -288,7 +305,14 @@ fn the_stiffness_scale_moves_the_tilt_modes_by_its_square_root() {
     assert!((f0 / 1714.5 - 1.0).abs() < 2e-4, "nominal ring-down at {f0} Hz");
     assert!((f2 / f0 / 1.02f64.sqrt() - 1.0).abs() < 2e-4, "ring-down {f0} -> {f2} Hz");
     for bad in [0.0, -1.0, f64::NAN] {
-        let cfg = StageConfig { timestep: None, compensation: true, stiffness_scale: bad, gyro: gyro(), seed: 1 };
+        let cfg = StageConfig {
+            timestep: None,
+            compensation: true,
+            stiffness_scale: bad,
+            gyro: gyro(),
+            seed: 1,
+            device_seed: 0,
+        };
         assert!(Stage::load(&mjcf("piezo_stage"), cfg, 0.0).is_err());
     }
 }

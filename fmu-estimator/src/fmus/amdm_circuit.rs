@@ -8,6 +8,11 @@
 //! equations and the component values). `y_cap` also carries white Gaussian noise of
 //! `noise_sigma`, one seeded sample per communication step (the ADC's noise).
 //!
+//! `device_seed` (SPEC §3.9): 0 the parameters as given; any other value draws the electrodes
+//! of one fabricated device from `mems_core::device::SCANNER_CH5` (mjcf/scanner_ch5/README.md:
+//! each term's amplitude, width and centre, Cb — the same numbers as MicroScannerPlant's drive
+//! electrodes of that seed — and the parasitic C_p).
+//!
 //! Capacitance profile (the truth the plant's electrodes have):
 //! - `profile = 1`: `C_s = C0·exp(−(θ/θ0)²) + C1·exp(−(θ/θ1)²) + Cb` (Table 5.2's Gaussian with
 //!   `C1 = 0`; a second, narrower component is what makes the ch. 5 plant self-excite, SPEC §6.1);
@@ -17,6 +22,7 @@ use serde::{Deserialize, Serialize};
 use crate::sensing::amdm::{AmdmChain, AmdmParams, Nodes};
 use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
+use mems_core::device::Device;
 use mems_core::noise::Rng;
 use mems_core::profile::{CapacitanceProfile, GaussianSum, GaussianTerm};
 
@@ -38,6 +44,20 @@ impl ProfileParams {
     /// `profile = 2`: the quadratic a_s·θ² + b_s; otherwise the two centred Gaussians C0, θ0 and
     /// C1, θ1 over Cb (the second is skipped while C1 = 0).
     pub fn profile(&self) -> Result<CapacitanceProfile, String> {
+        self.device_profile(&Device::new("scanner_ch5", 0)?)
+    }
+
+    /// The profile of the fabricated device `dev` of the scanner_ch5 design
+    /// ([`Device::gaussian_sum`], the drawing MicroScannerPlant's electrodes take): C1, θ1 are its
+    /// MJCF term 0 (`drive_C[0]`, the narrow finger-tip term), C0, θ0 its term 1 (the broad
+    /// overlap term), as scanner_ch5.xml orders them. The quadratic has no tolerances.
+    pub fn device_profile(&self, dev: &Device) -> Result<CapacitanceProfile, String> {
+        if self.kind != 2 && !dev.is_nominal() {
+            let term = |amplitude, width| GaussianTerm { amplitude, center: 0.0, width };
+            return dev
+                .gaussian_sum("drive", &[term(self.c1, self.theta1), term(self.c0, self.theta0)], self.cb)
+                .map(CapacitanceProfile::Sum);
+        }
         if self.kind == 2 {
             return Ok(CapacitanceProfile::Quadratic { a_s: self.a_s, b_s: self.b_s });
         }
@@ -62,6 +82,7 @@ pub struct AmdmCircuit {
     capacitance: Option<CapacitanceProfile>,
     noise_sigma: f64,
     seed: i32,
+    device_seed: i32,
     chain: Option<AmdmChain>,
     nodes: Nodes,
     noise: f64,
@@ -103,6 +124,7 @@ fn vars() -> Vec<Var<AmdmCircuit>> {
         real_param("noise_sigma", 0.013856, "V", "standard deviation of the output noise (R = 1.92e-4 V^2, section 5.4)", |m: &M| m.noise_sigma, |m, x| m.noise_sigma = x)
             .bounds(Some(0.0), None),
         int_param("seed", 1, Some(0), None, "seed of the noise generator", |m: &M| m.seed, |m, x| m.seed = x),
+        int_param("device_seed", 0, Some(0), None, "fabricated device: 0 the parameters as given; any other value draws the electrodes' amplitudes, widths, centres and Cb (the same as MicroScannerPlant's of that seed) and C_p from the tolerances of mjcf/scanner_ch5/README.md", |m: &M| m.device_seed, |m, x| m.device_seed = x),
         real_output("y_cap", "V", "circuit output (low-pass), with noise", |m: &M| m.nodes.y + m.noise),
         real_output("v_o1", "V", "TIA output", |m: &M| m.nodes.v_o1),
         real_output("v_o2", "V", "high-pass output", |m: &M| m.nodes.v_o2),
@@ -140,6 +162,7 @@ impl Model for AmdmCircuit {
             capacitance: None,
             noise_sigma: 0.0,
             seed: 1,
+            device_seed: 0,
             chain: None,
             nodes: Nodes::default(),
             noise: 0.0,
@@ -148,8 +171,10 @@ impl Model for AmdmCircuit {
     }
 
     fn initialize(&mut self) -> Result<(), String> {
-        self.capacitance = Some(self.profile.profile()?);
-        self.chain = Some(AmdmChain::new(&self.p)?);
+        let dev = Device::new("scanner_ch5", self.device_seed)?;
+        self.capacitance = Some(self.profile.device_profile(&dev)?);
+        let p = AmdmParams { c_p: dev.value("C_p", self.p.c_p), ..self.p };
+        self.chain = Some(AmdmChain::new(&p)?);
         self.nodes = Nodes::default();
         self.rng = Rng::new(self.seed as u64);
         self.noise = self.rng.gaussian(self.noise_sigma);

@@ -9,6 +9,13 @@
 //!   `profile = 2`: logistic gain `ĥ = N_g·(σ(N_θ·(θ − θ_th)) − ½)` with C_s its integral
 //!   (Eq. 74–75), `C_s(θ_th) = C0 + Cb` (see `mems_core::profile`).
 //!
+//! `device_seed` (SPEC §3.9): 0 the parameters as given (the design); any other value draws one
+//! fabricated comb from `mems_core::device::SCANNER_CH4` (mjcf/scanner_ch4/README.md, the
+//! `sense_*` rows, the same numbers as MicroScannerPlant's sensing-comb torque of that seed):
+//! amplitude C0, width θ0 (the logistic's N_g·(C0 factor / θ0 factor) and N_θ / (θ0 factor)),
+//! threshold angle, base Cb, feedthrough k_ft, and for the Gaussian an asymmetry (a shoulder
+//! term, `GaussianSum::with_shoulder`).
+//!
 //! Memoryless: the outputs follow the inputs directly (a get after a set reflects it).
 //! The default C0, θ0 (and N_g, N_θ) are a plausible device; the case B issue identifies the
 //! values its plant needs and passes them as parameters.
@@ -17,8 +24,9 @@ use serde::{Deserialize, Serialize};
 use crate::sensing::comb::comb_readout;
 use fmu_export::vars::{int_param, real_input, real_output, real_param, Var};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
+use mems_core::device::Device;
 use mems_core::noise::Rng;
-use mems_core::profile::CapacitanceProfile;
+use mems_core::profile::{CapacitanceProfile, GaussianTerm};
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CombSensor {
@@ -38,28 +46,42 @@ pub struct CombSensor {
     k_ft: f64,
     noise_sigma: f64,
     seed: i32,
+    device_seed: i32,
     y_cap: f64,
     c_s: f64,
     shape: CapacitanceProfile,
+    /// The device's feedthrough gain [s] (`k_ft` at device_seed 0).
+    k_ft_device: f64,
     noise: f64,
     rng: Rng,
 }
 
 impl CombSensor {
-    fn shape_from_parameters(&self) -> CapacitanceProfile {
-        if self.profile == 1 {
-            CapacitanceProfile::Gaussian { c0: self.c0, theta0: self.theta0, cb: self.cb, theta_th: self.theta_th }
-        } else {
-            CapacitanceProfile::Logistic {
-                n_g: self.n_g,
-                n_theta: self.n_theta,
-                theta_th: self.theta_th,
-                c0: self.c0,
-                cb: self.cb,
-                r_s: self.r_s,
-                v_bias: self.v_bias,
+    /// The comb profile and feedthrough of the device `device_seed` of this design.
+    fn device_from_parameters(&self) -> Result<(CapacitanceProfile, f64), String> {
+        let dev = Device::new("scanner_ch4", self.device_seed)?;
+        let k_ft = dev.value("sense_k_ft", self.k_ft);
+        let (c0, theta0, cb, theta_th) = (self.c0, self.theta0, self.cb, self.theta_th);
+        let shape = match (self.profile, dev.is_nominal()) {
+            (1, true) => CapacitanceProfile::Gaussian { c0, theta0, cb, theta_th },
+            (1, false) => {
+                let design = GaussianTerm { amplitude: c0, center: theta_th, width: theta0 };
+                CapacitanceProfile::Sum(dev.gaussian_sum("sense", &[design], cb)?)
             }
-        }
+            _ => {
+                let (f_c, f_w) = (dev.value("sense_C[0]", 1.0), dev.value("sense_width[0]", 1.0));
+                CapacitanceProfile::Logistic {
+                    n_g: self.n_g * (f_c / f_w),
+                    n_theta: self.n_theta / f_w,
+                    theta_th: dev.value("sense_center[0]", theta_th),
+                    c0: c0 * f_c,
+                    cb: dev.value("sense_Cb", cb),
+                    r_s: self.r_s,
+                    v_bias: self.v_bias,
+                }
+            }
+        };
+        Ok((shape, k_ft))
     }
 }
 
@@ -149,6 +171,7 @@ fn vars() -> Vec<Var<CombSensor>> {
         )
         .bounds(Some(0.0), None),
         int_param("seed", 1, Some(0), None, "seed of the noise generator", |m: &M| m.seed, |m, x| m.seed = x),
+        int_param("device_seed", 0, Some(0), None, "fabricated device: 0 the parameters as given; any other value draws the comb's amplitude, width, threshold angle, base, asymmetry and feedthrough from the sense_* tolerances of mjcf/scanner_ch4/README.md (the same comb as MicroScannerPlant's of that seed)", |m: &M| m.device_seed, |m, x| m.device_seed = x),
         real_output("y_cap", "V", "sensing voltage", |m: &M| m.y_cap),
         real_output("C_s", "F", "sensing capacitance", |m: &M| m.c_s),
     ]
@@ -183,18 +206,21 @@ impl Model for CombSensor {
             k_ft: 0.0,
             noise_sigma: 0.0,
             seed: 1,
+            device_seed: 0,
             y_cap: 0.0,
             c_s: 0.0,
             shape,
+            k_ft_device: 0.0,
             noise: 0.0,
             rng: Rng::new(1),
         })
     }
 
     fn initialize(&mut self) -> Result<(), String> {
-        let shape = self.shape_from_parameters();
+        let (shape, k_ft) = self.device_from_parameters()?;
         shape.validate()?;
         self.shape = shape;
+        self.k_ft_device = k_ft;
         self.rng = Rng::new(self.seed as u64);
         self.noise = self.rng.gaussian(self.noise_sigma);
         Ok(())
@@ -203,7 +229,8 @@ impl Model for CombSensor {
     fn calculate(&mut self) -> Result<(), String> {
         let (c, dc) = self.shape.eval(self.theta);
         self.c_s = c;
-        self.y_cap = comb_readout(dc, self.omega, self.r_s, self.v_bias) + self.k_ft * self.dv_drive + self.noise;
+        self.y_cap =
+            comb_readout(dc, self.omega, self.r_s, self.v_bias) + self.k_ft_device * self.dv_drive + self.noise;
         Ok(())
     }
 
@@ -216,6 +243,7 @@ impl Model for CombSensor {
     /// finite (0 without noise).
     fn accept_state(&mut self, fresh: &Self, _info: &StateInfo) -> Result<(), String> {
         mems_core::state_check::same_bits("the comb profile", &self.shape, &fresh.shape)?;
+        mems_core::state_check::same_bits("the device's feedthrough", &self.k_ft_device, &fresh.k_ft_device)?;
         mems_core::state_check::finite("the held noise sample", self.noise)?;
         mems_core::state_check::ensure(self.noise_sigma > 0.0 || self.noise == 0.0, || {
             format!("the held noise sample is {:e} V without noise", self.noise)

@@ -9,6 +9,10 @@
 //!   with it off; plus the drive feedthrough `k_ft·du/dt` (present either way) and white
 //!   Gaussian noise of `noise_sigma`, a new seeded sample per communication step.
 //!
+//! `device_seed` (SPEC §3.9): 0 the design above; any other value draws one fabricated device
+//! from `mems_core::device::PIEZO_STAGE` (mjcf/piezo_stage/README.md): each channel's own gap
+//! `D_n + δ_c`, gain `η·(1 + ε_c)` and feedthrough `k_ft·(1 + φ_c)`.
+//!
 //! `axes = 1` evaluates the single-axis model (θ_X ignored), `axes = 2` the dual-axis model.
 //! The outputs follow the inputs directly (no internal dynamics): a get after a set reflects it.
 use serde::{Deserialize, Serialize};
@@ -16,7 +20,16 @@ use serde::{Deserialize, Serialize};
 use crate::sensing::parallel_plate::{capacitance_dual, capacitance_single, Channel, Geometry, Limits};
 use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
+use mems_core::device::Device;
 use mems_core::noise::Rng;
+
+/// One channel of a fabricated device: its gap offset [m], gain and feedthrough [s].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ChannelDevice {
+    pub gap_offset: f64,
+    pub eta: f64,
+    pub k_ft: f64,
+}
 
 /// Temperature at which `D_n` is the gap (the dissertation's room-temperature experiment).
 pub const T_REF_DEGC: f64 = 22.9;
@@ -41,11 +54,13 @@ pub struct ParallelPlateSensor {
     k_ft: f64,
     noise_sigma: f64,
     seed: i32,
+    device_seed: i32,
     // outputs
     y: [f64; 4],
     c: [f64; 4],
-    // state
+    // derived from the parameters at initialisation
     limits: [Limits; 4],
+    channels: [ChannelDevice; 4],
     noise: [f64; 4],
     rng: Rng,
 }
@@ -59,10 +74,10 @@ impl ParallelPlateSensor {
     /// The gap at the current temperature, if the inputs keep the plates apart everywhere
     /// over the electrodes (min gap = D − W/2·|tan θ_Y| − S_A/2·|tan θ_X| > 0).
     fn check_domain(&self) -> Result<f64, String> {
-        let d = self.gap();
+        let d = self.gap() + self.channels.iter().map(|c| c.gap_offset).fold(0.0, f64::min);
         if !(d > 0.0) {
             return Err(format!(
-                "the gap D_n + dDn_dT*(temperature - 22.9) = {d:e} m at temperature = {} degC is not positive",
+                "the gap D_n + dDn_dT*(temperature - 22.9) = {d:e} m (the device's narrowest channel) at temperature = {} degC is not positive",
                 self.temperature
             ));
         }
@@ -113,6 +128,7 @@ fn vars() -> Vec<Var<ParallelPlateSensor>> {
         real_param("noise_sigma", 0.0, "V", "standard deviation of the white output noise of each channel", |m: &M| m.noise_sigma, |m, x| m.noise_sigma = x)
             .bounds(Some(0.0), None),
         int_param("seed", 1, Some(0), None, "seed of the noise generator", |m: &M| m.seed, |m, x| m.seed = x),
+        int_param("device_seed", 0, Some(0), None, "fabricated device: 0 the design; any other value draws each channel's gap, gain eta and feedthrough k_ft from the tolerances of mjcf/piezo_stage/README.md (the same device as PiezoStagePlant's of that seed)", |m: &M| m.device_seed, |m, x| m.device_seed = x),
     ];
     let outs: [OutputRow; 8] = [
         ("y_1A", "sensing voltage of channel 1A", |m| m.y[0]),
@@ -159,9 +175,11 @@ impl Model for ParallelPlateSensor {
             k_ft: 0.0,
             noise_sigma: 0.0,
             seed: 1,
+            device_seed: 0,
             y: [0.0; 4],
             c: [0.0; 4],
             limits: Channel::ALL.map(|ch| geometry.limits(ch)),
+            channels: [ChannelDevice { gap_offset: 0.0, eta: 0.0, k_ft: 0.0 }; 4],
             noise: [0.0; 4],
             rng: Rng::new(1),
         })
@@ -177,16 +195,25 @@ impl Model for ParallelPlateSensor {
             ));
         }
         self.limits = Channel::ALL.map(|ch| g.limits(ch));
+        let device = Device::new("piezo_stage", self.device_seed)?;
+        self.channels = Channel::ALL.map(|ch| ChannelDevice {
+            gap_offset: device.value(&format!("gap.{}", ch.name()), 0.0),
+            eta: device.value(&format!("eta.{}", ch.name()), self.eta),
+            k_ft: device.value(&format!("k_ft.{}", ch.name()), self.k_ft),
+        });
         self.rng = Rng::new(self.seed as u64);
         self.draw_noise();
         Ok(())
     }
 
     fn calculate(&mut self) -> Result<(), String> {
-        let d = self.check_domain()?;
-        let eta = if self.bias_on { self.eta } else { 0.0 };
-        let ft = self.k_ft * self.du_drive;
+        self.check_domain()?;
+        let d_n = self.gap();
         for i in 0..4 {
+            let ch = self.channels[i];
+            let d = d_n + ch.gap_offset;
+            let eta = if self.bias_on { ch.eta } else { 0.0 };
+            let ft = ch.k_ft * self.du_drive;
             let lim = &self.limits[i];
             let (c, rate) = if self.axes == 1 {
                 let (c, dc) = capacitance_single(lim, d, self.geometry.eps_r, self.theta_y);
@@ -211,6 +238,7 @@ impl Model for ParallelPlateSensor {
     /// noise samples finite (0 without noise).
     fn accept_state(&mut self, fresh: &Self, _info: &StateInfo) -> Result<(), String> {
         mems_core::state_check::same_bits("the electrode limits", &self.limits, &fresh.limits)?;
+        mems_core::state_check::same_bits("the device's channels", &self.channels, &fresh.channels)?;
         mems_core::state_check::all_finite("the held noise samples", &self.noise)?;
         mems_core::state_check::ensure(self.noise_sigma > 0.0 || self.noise == [0.0; 4], || {
             format!("the held noise samples are {:?} V without noise", self.noise)

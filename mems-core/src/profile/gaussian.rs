@@ -110,6 +110,27 @@ impl GaussianSum {
         Ok(GaussianSum { cb, len: terms.len(), terms: all })
     }
 
+    /// This sum with the asymmetry `a` of a fabricated comb (`mems_core::device`): a shoulder
+    /// term of amplitude |a|·C₀ at c₀ + sign(a)·w₀ and width w₀, where (C₀, c₀, w₀) is the first
+    /// term — the fingers on one side of the comb overlapping longer than on the other. `a = 0`
+    /// gives the sum unchanged; a sum that is already full is refused.
+    pub fn with_shoulder(&self, a: f64) -> Result<Self, String> {
+        if !a.is_finite() {
+            return Err(format!("comb asymmetry {a} is not finite"));
+        }
+        if a == 0.0 {
+            return Ok(*self);
+        }
+        let t0 = self.terms[0];
+        let mut terms = self.terms().to_vec();
+        terms.push(GaussianTerm {
+            amplitude: a.abs() * t0.amplitude,
+            center: t0.center + a.signum() * t0.width,
+            width: t0.width,
+        });
+        GaussianSum::new(self.cb, &terms)
+    }
+
     /// The base value Cb \[F\].
     pub fn cb(&self) -> f64 {
         self.cb

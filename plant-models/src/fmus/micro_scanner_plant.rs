@@ -32,6 +32,7 @@ pub struct MicroScannerPlant {
     v_carrier: f64,
     t_noise: f64,
     seed: i32,
+    device_seed: i32,
     // outputs
     theta: f64,
     omega: f64,
@@ -54,6 +55,7 @@ impl MicroScannerPlant {
             v_carrier: self.v_carrier,
             t_noise: self.t_noise,
             seed: self.seed as u64,
+            device_seed: self.device_seed,
         }
     }
 
@@ -94,6 +96,7 @@ fn vars() -> Vec<Var<MicroScannerPlant>> {
         real_param("T_noise", 300.0, "K", "temperature of the thermal (Brownian) torque noise of the hinge damping; 0 switches it off", |m: &M| m.t_noise, |m, x| m.t_noise = x)
             .bounds(Some(0.0), Some(1e4)),
         int_param("seed", 1, Some(0), None, "seed of the thermal noise", |m: &M| m.seed, |m, x| m.seed = x),
+        int_param("device_seed", 0, Some(0), None, "fabricated device: 0 the MJCF's design; any other value draws one device from the design's tolerances (mjcf/<model>/README.md: stiffness, damping, inertia, both combs' amplitudes, widths, centres and bases, the sensing comb's asymmetry), the same device as the circuit FMU's of that seed", |m: &M| m.device_seed, |m, x| m.device_seed = x),
         real_output("theta", "rad", "tilt angle", |m: &M| m.theta),
         real_output("omega", "rad/s", "angular velocity", |m: &M| m.omega),
         real_output("torque", "N.m", "electrostatic torque at the current angle and v_drive (drive comb, sensing-comb bias, carrier; without the thermal noise)", |m: &M| m.torque),
@@ -123,6 +126,7 @@ impl Model for MicroScannerPlant {
             v_carrier: 0.0,
             t_noise: 0.0,
             seed: 1,
+            device_seed: 0,
             theta: 0.0,
             omega: 0.0,
             torque: 0.0,

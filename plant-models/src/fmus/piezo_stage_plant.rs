@@ -31,6 +31,7 @@ pub struct PiezoStagePlant {
     stiffness_scale: f64,
     gyro: GyroParams,
     seed: i32,
+    device_seed: i32,
     // outputs
     theta: [f64; 2],
     omega: [f64; 2],
@@ -173,6 +174,7 @@ fn vars() -> Vec<Var<PiezoStagePlant>> {
         )
         .bounds(Some(0.0), None),
         int_param("seed", 1, Some(0), None, "seed of the gyro noise", |m: &M| m.seed, |m, x| m.seed = x),
+        int_param("device_seed", 0, Some(0), None, "fabricated device: 0 the MJCF's design; any other value draws one device from the design's tolerances (mjcf/piezo_stage/README.md: each joint's stiffness and damping, the inertia, the PZT gain, misalignment and leg mismatch); the same seed in ParallelPlateSensor gives that device's electrodes", |m: &M| m.device_seed, |m, x| m.device_seed = x),
         real_output("theta_x", "rad", "stage tilt about X (off axis)", |m: &M| m.theta[0]),
         real_output("theta_y", "rad", "stage tilt about Y (main axis)", |m: &M| m.theta[1]),
         real_output("omega_x", "rad/s", "tilt rate about X", |m: &M| m.omega[0]),
@@ -216,6 +218,7 @@ impl Model for PiezoStagePlant {
                 lsb: 0.0,
             },
             seed: 1,
+            device_seed: 0,
             theta: [0.0; 2],
             omega: [0.0; 2],
             z: 0.0,
@@ -236,6 +239,7 @@ impl Model for PiezoStagePlant {
             stiffness_scale: self.stiffness_scale,
             gyro: self.gyro,
             seed: self.seed as u64,
+            device_seed: self.device_seed,
         };
         self.sim = SimSlot::Live(Stage::load(&root.join("piezo_stage"), cfg, 0.0)?);
         self.outputs();
