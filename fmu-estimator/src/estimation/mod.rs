@@ -83,6 +83,19 @@ impl<const N: usize> StateAndCovariance<N> {
 /// A two-state estimate: angle \[rad\] and angular velocity \[rad/s\] with their covariance.
 pub type Estimate = StateAndCovariance<2>;
 
+/// Which linearisation of a measurement `y = g(θ)·ω` — a state-dependent gain times the
+/// angular velocity, the capacitive readout of cases A (`g = η·C′`) and B (`g = h_cap`) — an
+/// update uses. Both linearise at the a-priori estimate x̂⁻ and predict `ŷ = g(θ̂⁻)·ω̂⁻` (the
+/// pseudo-linear row makes `H·x̂⁻` that prediction, so `y − H·x̂⁻` is the innovation either way).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Jacobian {
+    /// `H = [0, g(θ̂⁻)]`: the dissertation's form (Eq. 50 in case A, Table 4.1 in case B).
+    #[default]
+    PseudoLinear,
+    /// `H = [g′(θ̂⁻)·ω̂⁻, g(θ̂⁻)]`: the Jacobian of g(θ)·ω.
+    Full,
+}
+
 /// The a-priori state at the start time: the rows `theta_init`, `omega_init`, `P_theta_init`,
 /// `P_omega_init` (uncorrelated).
 /// The a-priori state of a two-state estimator at its first sample (uncorrelated), as the FMUs

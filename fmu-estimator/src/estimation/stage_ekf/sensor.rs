@@ -36,17 +36,11 @@ use serde::{Deserialize, Serialize};
 
 use super::information::information_update;
 use super::{Estimate, CHANNEL_LABELS};
+/// Which linearisation of `y = η·C′(θ)·ω` the update uses (SPEC §4.3): `H = [0, η·C′(θ̂⁻)]`
+/// (Eq. 50) or `H = [η·C″(θ̂⁻)·ω̂⁻, η·C′(θ̂⁻)]` — the one type of every `g(θ)·ω` readout.
+pub use crate::estimation::Jacobian;
 use crate::estimation::{check_estimate, scalar_update_joseph, EkfError};
 use crate::sensing::parallel_plate::{capacitance_single_d2, Channel, Geometry, Limits, SingleAxisBank};
-
-/// Which linearisation of `y = η·C′(θ)·ω` the update uses (SPEC §4.3).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Jacobian {
-    /// `H = [0, η·C′(θ̂⁻)]` (the dissertation's Eq. 50).
-    PseudoLinear,
-    /// `H = [η·C″(θ̂⁻)·ω̂⁻, η·C′(θ̂⁻)]`.
-    Full,
-}
 
 /// How [`StageSensor::update`] fuses the channels of one sample (all linearised at x̂⁻).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
