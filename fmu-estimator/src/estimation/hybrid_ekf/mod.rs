@@ -3,8 +3,9 @@
 //! sizes, no allocation per step.
 //!
 //! - [`process`]: the tilt dynamics and their discretisation ([`ProcessModel`]);
-//! - [`sensor`]: the comb sensor as the filter models it ([`CombSensorModel`]) and the angle a
-//!   detection measures;
+//! - [`sensor`]: the comb sensor as the filter models it ([`CombSensorModel`]): the y_cap row,
+//!   pseudo-linear (Table 4.1) or the full Jacobian ([`Jacobian`]), and the angle a detection
+//!   measures;
 //! - [`update`]: one sample of Table 4.1 ([`ThresholdModel`]) and the offline reference filter
 //!   told every crossing in advance ([`filter_offline`]);
 //! - [`late_fusion`]: the streaming filter with the DOG detector, fusing late detections at their
@@ -38,7 +39,7 @@ pub use process::{Discretisation, ProcessModel, ScannerProcessParams};
 pub use sensor::CombSensorModel;
 pub use update::{filter_offline, CrossingFusion, CrossingModel, ThresholdModel, UpdateInfo};
 
-pub use crate::estimation::Estimate;
+pub use crate::estimation::{Estimate, Jacobian};
 
 #[cfg(test)]
 mod tests;

@@ -1,4 +1,12 @@
-//! Hybrid EKF of case B, the comb sensor as the filter models it: the angle a detection measures ([`CrossingModel`](super::CrossingModel)).
+//! Hybrid EKF of case B, the comb sensor as the filter models it: the y_cap row and the angle a detection measures ([`CrossingModel`](super::CrossingModel)).
+//!
+//! The y_cap row (Eq. 71), `y_cap = h_cap(θ)·ω` with `h_cap = −R_s·V_bias·dC_s/dθ`, is
+//! linearised at x̂⁻ ([`CombSensorModel::y_cap_row`]) either as Table 4.1's pseudo-linear
+//! `H = [0, h_cap(θ̂⁻)]` or as its full Jacobian `H = [h_cap′(θ̂⁻)·ω̂⁻, h_cap(θ̂⁻)]`,
+//! `h_cap′ = −R_s·V_bias·d²C_s/dθ²` (the profile's curvature); both predict h_cap(θ̂⁻)·ω̂⁻. The
+//! pseudo-linear row ignores how the gain changes with the angle error: negligible where h_cap
+//! is nearly constant over the spread of θ̂, not near a sharp maximum of C_s (small θ0) with a
+//! large P_θ (the tests measure it).
 //!
 //! Table 4.1 takes the detected instant to be the instant θ = θ_th ([`CrossingModel::Threshold`](super::CrossingModel::Threshold)).
 //! The DOG detector finds the steepest rise of y_cap, which lies at θ_th only for a symmetric
@@ -26,6 +34,9 @@
 use serde::{Deserialize, Serialize};
 
 use mems_core::profile::CapacitanceProfile;
+use nalgebra::{RowVector2, Vector2};
+
+use crate::estimation::Jacobian;
 
 /// The comb sensor as the estimator models it (SPEC §3.5: same names as CombSensor).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -70,6 +81,31 @@ impl CombSensorModel {
     #[inline]
     pub fn h_cap(&self, theta: f64) -> f64 {
         -self.R_s * self.V_bias * self.profile.eval(theta).1
+    }
+
+    /// h_cap′(θ) = −R_s·V_bias·d²C_s/dθ² \[V·s/rad²\]: ∂y_cap/∂θ = h_cap′(θ)·ω.
+    #[inline]
+    pub fn h_cap_slope(&self, theta: f64) -> f64 {
+        -self.R_s * self.V_bias * self.profile.eval2(theta).2
+    }
+
+    /// The y_cap row linearised at the a-priori state `x` = (θ̂⁻, ω̂⁻): the predicted
+    /// measurement h_cap(θ̂⁻)·ω̂⁻ and its row H, `[0, h_cap(θ̂⁻)]` (Table 4.1, [`Jacobian::PseudoLinear`])
+    /// or the full Jacobian `[h_cap′(θ̂⁻)·ω̂⁻, h_cap(θ̂⁻)]` ([`Jacobian::Full`]; one profile
+    /// evaluation gives both). `None` where h_cap (or, for the full form, h_cap′) is not finite.
+    #[inline]
+    pub fn y_cap_row(&self, x: &Vector2<f64>, jacobian: Jacobian) -> Option<(f64, RowVector2<f64>)> {
+        match jacobian {
+            Jacobian::PseudoLinear => {
+                let h = self.h_cap(x[0]);
+                h.is_finite().then(|| (h * x[1], RowVector2::new(0.0, h)))
+            }
+            Jacobian::Full => {
+                let (_, c1, c2) = self.profile.eval2(x[0]);
+                let (h, dh) = (-self.R_s * self.V_bias * c1, -self.R_s * self.V_bias * c2);
+                (h.is_finite() && dh.is_finite()).then(|| (h * x[1], RowVector2::new(dh * x[1], h)))
+            }
+        }
     }
 
     /// The threshold angle θ_th \[rad\] (the value of the angle measurement).

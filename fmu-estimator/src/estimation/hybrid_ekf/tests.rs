@@ -4,7 +4,8 @@ use crate::estimation::dog::{Detection, DogDesign, StreamingDog};
 use crate::estimation::EkfError;
 use crate::test_support::synthetic::{self, R_S, SIGMA_N, THETA_TH, TS, V_BIAS};
 use mems_core::noise::Rng;
-use nalgebra::{Matrix2, Vector2};
+use mems_core::profile::CapacitanceProfile;
+use nalgebra::{Matrix2, RowVector2, Vector2};
 use std::f64::consts::PI;
 
 const WN: f64 = 2.0 * PI * 624.6;
@@ -19,8 +20,18 @@ fn params() -> ScannerProcessParams {
 }
 
 fn model(scheme: Discretisation, fusion: CrossingFusion, sigma_n: f64, R_th: f64) -> ThresholdModel {
+    model_with(synthetic::profile(), scheme, fusion, sigma_n, R_th)
+}
+
+fn model_with(
+    profile: CapacitanceProfile,
+    scheme: Discretisation,
+    fusion: CrossingFusion,
+    sigma_n: f64,
+    R_th: f64,
+) -> ThresholdModel {
     let p = ProcessModel::new(params(), TS, 0.0, Q_OMEGA, scheme).expect("process");
-    let s = CombSensorModel::new(synthetic::profile(), R_S, V_BIAS, sigma_n * sigma_n, R_th).expect("sensor");
+    let s = CombSensorModel::new(profile, R_S, V_BIAS, sigma_n * sigma_n, R_th).expect("sensor");
     ThresholdModel::new(p, s, fusion)
 }
 
@@ -48,6 +59,11 @@ struct Record {
 }
 
 fn free_decay(n: usize, theta0: f64, sigma_n: f64, seed: u64) -> Record {
+    free_decay_with(&synthetic::profile(), n, theta0, sigma_n, seed)
+}
+
+/// The same through another comb profile.
+fn free_decay_with(profile: &CapacitanceProfile, n: usize, theta0: f64, sigma_n: f64, seed: u64) -> Record {
     let mut rng = Rng::new(seed);
     let F = phi_exact(TS);
     let mut x = Vector2::new(theta0, 0.0);
@@ -57,7 +73,7 @@ fn free_decay(n: usize, theta0: f64, sigma_n: f64, seed: u64) -> Record {
         om.push(x[1]);
         x = F * x + Vector2::new(0.0, rng.gaussian(Q_OMEGA.sqrt()));
     }
-    let (_, y) = synthetic::readout(&synthetic::profile(), &th, &om, sigma_n, &mut rng);
+    let (_, y) = synthetic::readout(profile, &th, &om, sigma_n, &mut rng);
     Record { theta: th, omega: om, v: vec![0.0; n], y }
 }
 
@@ -143,48 +159,109 @@ fn discretisation_decay() {
 }
 
 /// The sequential scalar updates equal the joint update of Table 4.1 (K = P⁻Hᵀ(HP⁻Hᵀ + R)⁻¹,
-/// Joseph form) to 1e-12 relative, for both fusion modes; NaN y leaves only the angle row.
+/// Joseph form, innovation ν = Y − ŷ(x̂⁻)) to 1e-12 relative, for both fusion modes and both
+/// Jacobians (the full one's y_cap row is [h_cap′·ω̂⁻, h_cap], so `Y − H·x̂⁻` is not its
+/// innovation); NaN y leaves only the angle row.
 #[test]
 fn sequential_update_is_table_4_1() {
-    for fusion in [CrossingFusion::AtSample, CrossingFusion::SubSample] {
-        let m = model(Discretisation::ForwardEuler, fusion, SIGMA_N, 2e-7);
-        let prior = Estimate::new(Vector2::new(0.004, 350.0), Matrix2::new(3e-6, 1e-4, 1e-4, 40.0));
-        let (y, frac) = (0.31, -0.27);
-        let (post, info) = m.update(&prior, y, Some(frac)).expect("update");
-        assert!(info.fused_theta && info.fused_y);
-        let h = m.sensor.h_cap(prior.x[0]);
-        let h01 = if fusion == CrossingFusion::SubSample { frac * TS } else { 0.0 };
-        let H = Matrix2::new(1.0, h01, 0.0, h);
-        let R = Matrix2::new(m.sensor.R_theta_th, 0.0, 0.0, m.sensor.R_cap);
-        let Y = Vector2::new(THETA_TH, y);
-        let S = H * prior.P * H.transpose() + R;
-        let K = prior.P * H.transpose() * S.try_inverse().expect("S invertible");
-        let x = prior.x + K * (Y - H * prior.x);
-        let A = Matrix2::identity() - K * H;
-        let P = A * prior.P * A.transpose() + K * R * K.transpose();
-        let nis = ((Y - H * prior.x).transpose() * S.try_inverse().expect("inv") * (Y - H * prior.x))[(0, 0)];
-        for i in 0..2 {
-            assert!(
-                (post.x[i] - x[i]).abs() <= 1e-12 * x[i].abs().max(1e-3),
-                "{fusion:?} x{i}: {} vs {}",
-                post.x[i],
-                x[i]
-            );
-            for j in 0..2 {
-                let sc = (P[(i, i)] * P[(j, j)]).sqrt();
-                assert!((post.P[(i, j)] - P[(i, j)]).abs() <= 1e-12 * sc, "{fusion:?} P{i}{j}");
+    for jac in [Jacobian::PseudoLinear, Jacobian::Full] {
+        for fusion in [CrossingFusion::AtSample, CrossingFusion::SubSample] {
+            let m = model(Discretisation::ForwardEuler, fusion, SIGMA_N, 2e-7).with_jacobian(jac);
+            let prior = Estimate::new(Vector2::new(0.004, 350.0), Matrix2::new(3e-6, 1e-4, 1e-4, 40.0));
+            let (y, frac) = (0.31, -0.27);
+            let (post, info) = m.update(&prior, y, Some(frac)).expect("update");
+            assert!(info.fused_theta && info.fused_y);
+            let h = m.sensor.h_cap(prior.x[0]);
+            let h10 = if jac == Jacobian::Full { m.sensor.h_cap_slope(prior.x[0]) * prior.x[1] } else { 0.0 };
+            let h01 = if fusion == CrossingFusion::SubSample { frac * TS } else { 0.0 };
+            let H = Matrix2::new(1.0, h01, h10, h);
+            let R = Matrix2::new(m.sensor.R_theta_th, 0.0, 0.0, m.sensor.R_cap);
+            let Y = Vector2::new(THETA_TH, y);
+            let Y_pred = Vector2::new(prior.x[0] + h01 * prior.x[1], h * prior.x[1]);
+            let nu = Y - Y_pred;
+            let S = H * prior.P * H.transpose() + R;
+            let K = prior.P * H.transpose() * S.try_inverse().expect("S invertible");
+            let x = prior.x + K * nu;
+            let A = Matrix2::identity() - K * H;
+            let P = A * prior.P * A.transpose() + K * R * K.transpose();
+            let nis = (nu.transpose() * S.try_inverse().expect("inv") * nu)[(0, 0)];
+            for i in 0..2 {
+                assert!(
+                    (post.x[i] - x[i]).abs() <= 1e-12 * x[i].abs().max(1e-3),
+                    "{jac:?} {fusion:?} x{i}: {} vs {}",
+                    post.x[i],
+                    x[i]
+                );
+                for j in 0..2 {
+                    let sc = (P[(i, i)] * P[(j, j)]).sqrt();
+                    assert!((post.P[(i, j)] - P[(i, j)]).abs() <= 1e-12 * sc, "{jac:?} {fusion:?} P{i}{j}");
+                }
             }
+            assert!((info.nis - nis).abs() <= 1e-10 * nis);
+            let (p2, i2) = m.update(&prior, f64::NAN, Some(frac)).expect("update");
+            assert!(i2.skipped_nan && i2.fused_theta && !i2.fused_y);
+            assert!(p2.P[(0, 0)] < prior.P[(0, 0)]);
+            // the y_cap row alone
+            let (p3, i3) = m.update(&prior, y, None).expect("update");
+            let Hy = RowVector2::new(h10, h);
+            let s3 = (Hy * prior.P * Hy.transpose())[(0, 0)] + m.sensor.R_cap;
+            let x3 = prior.x + prior.P * Hy.transpose() * ((y - h * prior.x[1]) / s3);
+            assert!((p3.x - x3).abs().max() <= 1e-12 * 350.0 && i3.fused_y && !i3.fused_theta, "{jac:?}");
         }
-        assert!((info.nis - nis).abs() <= 1e-10 * nis);
-        let (p2, i2) = m.update(&prior, f64::NAN, Some(frac)).expect("update");
-        assert!(i2.skipped_nan && i2.fused_theta && !i2.fused_y);
-        assert!(p2.P[(0, 0)] < prior.P[(0, 0)]);
+    }
+}
+
+/// The y_cap row of each form: the full Jacobian is a central difference of h_cap(θ)·ω in both
+/// components (to 1e-6 relative in θ, step 1e-7 rad; 1e-9 in ω, where y is linear), for the
+/// Gaussian profile of the tests, a sharp one (θ0 = 0.02 rad) and the logistic gain, at angles
+/// on the flanks, near the maximum and far out; the pseudo-linear row is exactly
+/// [0, h_cap(θ̂⁻)] (Table 4.1); both predict h_cap(θ̂⁻)·ω̂⁻.
+#[test]
+fn y_cap_rows_match_finite_differences() {
+    let profiles = [
+        synthetic::profile(),
+        CapacitanceProfile::Gaussian { c0: 2e-12, theta0: 0.02, cb: 5e-12, theta_th: THETA_TH },
+        CapacitanceProfile::Logistic {
+            n_g: 3.4e-3,
+            n_theta: 200.0,
+            theta_th: THETA_TH,
+            c0: 1e-12,
+            cb: 5e-12,
+            r_s: R_S,
+            v_bias: V_BIAS,
+        },
+    ];
+    for prof in profiles {
+        let s = CombSensorModel::new(prof, R_S, V_BIAS, SIGMA_N * SIGMA_N, 1e-6).expect("sensor");
+        let g = |th: f64, om: f64| s.h_cap(th) * om;
+        for &(th, om) in
+            &[(0.05, 100.0), (-0.13, -300.0), (THETA_TH + 1e-4, 600.0), (0.004, -20.0), (0.012, 450.0), (0.3, 7.0)]
+        {
+            let x = Vector2::new(th, om);
+            let (yp, H) = s.y_cap_row(&x, Jacobian::Full).expect("finite");
+            let (yq, Hp) = s.y_cap_row(&x, Jacobian::PseudoLinear).expect("finite");
+            assert_eq!(yp.to_bits(), yq.to_bits());
+            assert_eq!(yp.to_bits(), (s.h_cap(th) * om).to_bits());
+            assert_eq!((Hp[0].to_bits(), Hp[1].to_bits()), (0.0f64.to_bits(), s.h_cap(th).to_bits()));
+            assert_eq!(H[1].to_bits(), Hp[1].to_bits());
+            let (dt, dw) = (1e-7, 1e-3);
+            let fd_th = (g(th + dt, om) - g(th - dt, om)) / (2.0 * dt);
+            let fd_om = (g(th, om + dw) - g(th, om - dw)) / (2.0 * dw);
+            // (the rounding of g itself, ε·|g|/δ, bounds what a difference can resolve)
+            let tol = 1e-6 * H[0].abs() + 100.0 * f64::EPSILON * g(th, om).abs() / dt;
+            assert!((H[0] - fd_th).abs() <= tol, "{prof:?} ({th}, {om}): ∂y/∂θ {} vs {fd_th}", H[0]);
+            assert!(
+                (H[1] - fd_om).abs() <= 1e-9 * H[1].abs().max(1e-300),
+                "{prof:?} ({th}, {om}): ∂y/∂ω {} vs {fd_om}",
+                H[1]
+            );
+        }
     }
 }
 
 /// The streaming filter, which learns each crossing `latency` samples late and re-filters, is
 /// exactly the offline filter told the same crossings at their samples in advance (to 1e-12
-/// of the scale, both discretisations and fusion modes): every step's output where no
+/// of the scale, both discretisations, fusion modes and Jacobians): every step's output where no
 /// crossing is pending, and the whole history ring at the end. Fusing one sample too late
 /// (what the check would catch) differs by far more.
 #[test]
@@ -192,11 +269,12 @@ fn late_fusion_equals_filter_told_in_advance() {
     let rec = free_decay(20_000, 0.15, SIGMA_N, 31);
     let d = dog(SIGMA_N);
     let L = d.latency() as u64;
-    for (scheme, fusion) in [
-        (Discretisation::ForwardEuler, CrossingFusion::AtSample),
-        (Discretisation::ExactLinear, CrossingFusion::SubSample),
+    for (scheme, fusion, jac) in [
+        (Discretisation::ForwardEuler, CrossingFusion::AtSample, Jacobian::PseudoLinear),
+        (Discretisation::ExactLinear, CrossingFusion::SubSample, Jacobian::PseudoLinear),
+        (Discretisation::ForwardEuler, CrossingFusion::SubSample, Jacobian::Full),
     ] {
-        let m = model(scheme, fusion, SIGMA_N, 1e-6);
+        let m = model(scheme, fusion, SIGMA_N, 1e-6).with_jacobian(jac);
         let init = initial(&rec, 31);
         let mut f = HybridEkf::new(m, d, init, true).expect("filter");
         let out = run(&mut f, &rec);
@@ -231,7 +309,7 @@ fn late_fusion_equals_filter_told_in_advance() {
         let dmax = |o: &[(Estimate, Estimate)]| {
             o.iter().zip(&off).map(|(a, b)| (a.0.x[0] - b.0.x[0]).abs()).fold(0.0, f64::max)
         };
-        println!("{scheme:?} {fusion:?}: {compared} steps identical; max |Δθ| if fused one sample late {:.2e}, if never {:.2e}", dmax(&off_late), dmax(&plain));
+        println!("{scheme:?} {fusion:?} {jac:?}: {compared} steps identical; max |Δθ| if fused one sample late {:.2e}, if never {:.2e}", dmax(&off_late), dmax(&plain));
         assert!(dmax(&off_late) > 1e-6 && dmax(&plain) > 1e-5);
     }
 }
@@ -617,4 +695,191 @@ fn restored_filter_is_checked() {
     g.hist_v[250] = 1.0;
     let e = g.check_restored(&HybridEkf::new(m, dog(SIGMA_N), init, false).expect("filter")).expect_err("slot");
     assert!(e.contains("history slot 250"), "{e}");
+}
+
+// ---- the pseudo-linear reference (bit for bit) -------------------------------------------
+
+/// Where the reference outputs of the pseudo-linear filter are committed (beside this file).
+const REFERENCE: &str = "pseudo_linear_reference.csv";
+
+/// The runs the reference holds: 20 000 samples of free decay from 0.15 rad at σ_n (seed 31),
+/// through the streaming filter in three configurations (Euler + Table 4.1 fusion, hybrid;
+/// exact discretisation + sub-sample fusion + peak-slope crossing angle, hybrid; the plain
+/// EKF), each `(name, model, hybrid)`; rows every 250th sample and the last.
+/// `jacobian`: None the model as [`ThresholdModel::new`] makes it (the API before the choice).
+fn reference_runs(jacobian: Option<Jacobian>) -> Vec<(&'static str, Vec<StepOutput>)> {
+    let rec = free_decay(20_000, 0.15, SIGMA_N, 31);
+    let init = initial(&rec, 31);
+    let configs = [
+        (
+            "euler_at_sample_threshold_hybrid",
+            model(Discretisation::ForwardEuler, CrossingFusion::AtSample, SIGMA_N, 1e-6),
+            true,
+        ),
+        (
+            "exact_sub_sample_peak_slope_hybrid",
+            model(Discretisation::ExactLinear, CrossingFusion::SubSample, SIGMA_N, 1e-6)
+                .with_crossing(CrossingModel::PeakSlope),
+            true,
+        ),
+        (
+            "euler_at_sample_threshold_plain",
+            model(Discretisation::ForwardEuler, CrossingFusion::AtSample, SIGMA_N, 1e-6),
+            false,
+        ),
+    ];
+    configs
+        .into_iter()
+        .map(|(name, m, hybrid)| {
+            let m = match jacobian {
+                Some(j) => m.with_jacobian(j),
+                None => m,
+            };
+            let mut f = HybridEkf::new(m, dog(SIGMA_N), init, hybrid).expect("filter");
+            (name, run(&mut f, &rec))
+        })
+        .collect()
+}
+
+/// The reference rows of `runs`: `name,k,theta,omega,P00,P01,P11` of x̂⁻(t_{k+1}), each f64 as
+/// the 16 hex digits of its bits.
+fn reference_rows(runs: &[(&'static str, Vec<StepOutput>)]) -> Vec<String> {
+    let mut rows = Vec::new();
+    for (name, out) in runs {
+        let n = out.len();
+        for k in (0..n).step_by(250).chain([n - 1]) {
+            let e = &out[k].prior_next;
+            let v = [e.x[0], e.x[1], e.P[(0, 0)], e.P[(0, 1)], e.P[(1, 1)]];
+            let hex: Vec<String> = v.iter().map(|x| format!("{:016x}", x.to_bits())).collect();
+            rows.push(format!("{name},{k},{}", hex.join(",")));
+        }
+    }
+    rows
+}
+
+/// Writes the reference from the filter as it is (`cargo test --release -p fmu-estimator --
+/// --ignored write_pseudo_linear_reference`): only after a change of the filter that is meant
+/// to change its numbers.
+#[test]
+#[ignore]
+fn write_pseudo_linear_reference() {
+    let path = format!("{}/src/estimation/hybrid_ekf/{REFERENCE}", env!("CARGO_MANIFEST_DIR"));
+    let mut text = String::from(
+        "# x^-(t_k+1) of the pseudo-linear hybrid EKF (hybrid_ekf/tests.rs, reference_runs): f64 bits in hex\nname,k,theta,omega,P00,P01,P11\n",
+    );
+    for r in reference_rows(&reference_runs(None)) {
+        text.push_str(&r);
+        text.push('\n');
+    }
+    std::fs::write(&path, text).expect("write the reference");
+}
+
+/// `jacobian = 1` (the default) is bit for bit the filter from before the choice of Jacobian
+/// existed: the reference was written by the filter of commit 9741c5c (branch arch) and is
+/// compared with tolerance 0 — the pseudo-linear row is the same arithmetic in the same order,
+/// so nothing may round differently (the bits assume the same libm `exp` as this build's;
+/// another platform's may round it differently and would need its own reference). The full
+/// Jacobian on the same runs is far from it (the check has teeth).
+#[test]
+fn pseudo_linear_is_the_reference_bit_for_bit() {
+    let want: Vec<&str> =
+        include_str!("pseudo_linear_reference.csv").lines().filter(|l| !l.starts_with('#')).skip(1).collect();
+    for jacobian in [None, Some(Jacobian::PseudoLinear)] {
+        let runs = reference_runs(jacobian);
+        assert!(runs.iter().all(|(name, o)| name.ends_with("plain") || o.iter().filter(|o| o.fused).count() > 40));
+        let got = reference_rows(&runs);
+        assert_eq!(got.len(), want.len());
+        for (g, w) in got.iter().zip(&want) {
+            assert_eq!(g, w, "{jacobian:?}: the first row that differs from {REFERENCE}");
+        }
+    }
+    let full = reference_rows(&reference_runs(Some(Jacobian::Full)));
+    assert!(full.iter().zip(&want).filter(|(g, w)| g != w).count() > want.len() * 9 / 10);
+}
+
+/// A sample of the streaming filter allocates nothing, with either Jacobian, with or without a
+/// late fusion (re-filtering) in it.
+#[test]
+fn steps_do_not_allocate() {
+    use crate::test_support::alloc_count::allocations;
+    let rec = free_decay(6_000, 0.15, SIGMA_N, 5);
+    let init = initial(&rec, 5);
+    for jac in [Jacobian::PseudoLinear, Jacobian::Full] {
+        let m = model(Discretisation::ForwardEuler, CrossingFusion::SubSample, SIGMA_N, 1e-6)
+            .with_jacobian(jac)
+            .with_crossing(CrossingModel::PeakSlope);
+        let mut f = HybridEkf::new(m, dog(SIGMA_N), init, true).expect("filter");
+        let before = allocations();
+        let mut fused = 0;
+        for k in 0..rec.y.len() {
+            fused += f.step(rec.v[k], rec.y[k]).expect("step").fused as u32;
+        }
+        assert_eq!(allocations(), before, "{jac:?}: the step allocated");
+        assert!(fused > 10, "{jac:?}: {fused} fusions");
+    }
+}
+
+/// θ RMSE (whole record, first 5 ms), mean NIS of the fused y_cap rows, mean NEES of x̂⁺ and
+/// the records that end more than 10 mrad off, of the streaming hybrid filter over `records`
+/// free decays from 0.15 rad at σ_n through `prof` (exact discretisation, the model known), the
+/// initial estimate drawn from N(truth, diag(p_theta, 1)).
+fn consistency(prof: CapacitanceProfile, p_theta: f64, jac: Jacobian, records: u64) -> [f64; 5] {
+    let m = model_with(prof, Discretisation::ExactLinear, CrossingFusion::AtSample, SIGMA_N, 1e-6).with_jacobian(jac);
+    let (mut se, mut se5, mut n, mut n5) = (0.0, 0.0, 0, 0);
+    let (mut nis, mut n_nis, mut nees, mut off) = (0.0, 0, 0.0, 0);
+    for seed in 0..records {
+        let rec = free_decay_with(&prof, 20_000, 0.15, SIGMA_N, 100 + seed);
+        let mut rng = Rng::new(900 + seed);
+        let x0 = Vector2::new(rec.theta[0] + p_theta.sqrt() * rng.normal(), rec.omega[0] + rng.normal());
+        let init = Estimate::new(x0, Matrix2::new(p_theta, 0.0, 0.0, 1.0));
+        let mut f = HybridEkf::new(m, dog(SIGMA_N), init, true).expect("filter");
+        let mut last = 0.0;
+        for k in 0..rec.y.len() {
+            let o = f.step(rec.v[k], rec.y[k]).expect("step");
+            let e = o.posterior.x[0] - rec.theta[k];
+            (se, n) = (se + e * e, n + 1);
+            if k < 2_500 {
+                (se5, n5) = (se5 + e * e, n5 + 1);
+            }
+            if o.info.fused_y {
+                (nis, n_nis) = (nis + o.info.nis, n_nis + 1);
+            }
+            nees += o.posterior.nees(&Vector2::new(rec.theta[k], rec.omega[k]));
+            last = e;
+        }
+        off += (last.abs() > 0.01) as u32;
+    }
+    [(se / n as f64).sqrt(), (se5 / n5 as f64).sqrt(), nis / n_nis as f64, nees / n as f64, off as f64]
+}
+
+/// What the full Jacobian changes (10 records of 40 ms each, the hybrid streaming filter;
+/// printed). Where Table 4.1's row is at its worst — a sharp comb peak (θ0 = 0.02 rad, C0 = 2
+/// pF: the tests' peak gain with 5× its curvature) and a large initial angle variance (P_θ =
+/// 1e-4 rad², the initial angle drawn from it) — the pseudo-linear filter is inconsistent and
+/// often does not recover within the record; the full form is consistent and converges.
+/// Measured (this build): pseudo-linear θ RMSE 55 mrad, mean NIS 188, 4 of 10 records end
+/// more than 10 mrad off; full 0.66 mrad, NIS 1.004, NEES 2.1, none off. On the tests' profile (θ0 =
+/// 0.1 rad) with the FMU's P_θ = 1e-6 rad² the full form is better too: θ RMSE 0.12 against
+/// 0.25 mrad, NIS 1.004 against 1.044, NEES 2.0 against 3.5.
+///
+/// Asserted (bounds with a wide margin to the measured values): with the full form mean NIS
+/// within 0.1 of 1, mean NEES below 3, no record off, θ RMSE at most half the pseudo-linear's
+/// on the sharp peak and not above it on the tests' profile.
+#[test]
+fn full_jacobian_on_a_sharp_comb_peak_with_a_large_P_theta() {
+    let sharp = CapacitanceProfile::Gaussian { c0: 2e-12, theta0: 0.02, cb: 5e-12, theta_th: THETA_TH };
+    for (label, prof, p_theta, ratio) in [
+        ("θ0 = 0.02 rad, P_θ = 1e-4 rad²", sharp, 1e-4, 0.5),
+        ("θ0 = 0.1 rad, P_θ = 1e-6 rad²", synthetic::profile(), 1e-6, 1.0),
+    ] {
+        let [pl, fu] = [Jacobian::PseudoLinear, Jacobian::Full].map(|j| consistency(prof, p_theta, j, 10));
+        for (name, r) in [("pseudo-linear", pl), ("full", fu)] {
+            println!(
+                "{label}, {name}: θ RMSE {:.3e} rad (first 5 ms {:.3e}), mean NIS {:.3}, mean NEES {:.3}, {} of 10 records end > 10 mrad off",
+                r[0], r[1], r[2], r[3], r[4]
+            );
+        }
+        assert!((fu[2] - 1.0).abs() < 0.1 && fu[3] < 3.0 && fu[4] == 0.0, "{label}: full form {fu:?}");
+        assert!(fu[0] <= ratio * pl[0], "{label}: full θ RMSE {} vs pseudo-linear {}", fu[0], pl[0]);
+    }
 }

@@ -6,9 +6,13 @@
 //! detection:     Y = [θ_th, y_cap],  H = [[1, 0], [0, h_cap(θ̂⁻)]],       R = diag(R_θ,th, R_cap)
 //! ```
 //!
-//! (the pseudo-linear H of Table 4.1: `H·x̂⁻` is the predicted measurement). The two rows are
+//! (the pseudo-linear H of Table 4.1: `H·x̂⁻` is the predicted measurement;
+//! [`Jacobian::PseudoLinear`], the default). [`Jacobian::Full`] replaces the y_cap row by the
+//! Jacobian of h_cap(θ)·ω, `[h_cap′(θ̂⁻)·ω̂⁻, h_cap(θ̂⁻)]` (in both cases, and in every sample the
+//! late fusion re-filters), with the same predicted measurement h_cap(θ̂⁻)·ω̂⁻. The two rows are
 //! fused as sequential scalar Joseph updates, both linearised at x̂⁻ — algebraically the joint
-//! update of Table 4.1 (tested). [`CrossingFusion::SubSample`] optionally uses the detector's
+//! update of Table 4.1 (tested, both forms): the y_cap row's innovation is
+//! `y − h_cap(θ̂⁻)·ω̂⁻ − H·(x̂ − x̂⁻)` at the running estimate x̂. [`CrossingFusion::SubSample`] optionally uses the detector's
 //! sub-sample fraction: the crossing is at t_c = (k + frac)·Ts, so θ(t_c) ≈ θ_k + ω_k·frac·Ts =
 //! θ_th, i.e. the angle row becomes H = \[1, frac·Ts\] (still linear and exact to first order).
 //!
@@ -23,7 +27,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{CombSensorModel, Estimate, ProcessModel};
 use crate::estimation::dog::Detection;
-use crate::estimation::{check_estimate, scalar_update_joseph, EkfError};
+use crate::estimation::{check_estimate, scalar_update_joseph, EkfError, Jacobian};
 
 /// Which angle row a detection contributes (module doc).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -67,17 +71,27 @@ pub struct ThresholdModel {
     pub fusion: CrossingFusion,
     #[serde(default)]
     pub crossing: CrossingModel,
+    /// the linearisation of the y_cap row (module doc)
+    #[serde(default)]
+    pub jacobian: Jacobian,
 }
 
 impl ThresholdModel {
-    /// The model with Table 4.1's crossing angle θ_th ([`CrossingModel::Threshold`]).
+    /// The model of Table 4.1: crossing angle θ_th ([`CrossingModel::Threshold`]), pseudo-linear
+    /// y_cap row ([`Jacobian::PseudoLinear`]).
     pub fn new(process: ProcessModel, sensor: CombSensorModel, fusion: CrossingFusion) -> Self {
-        ThresholdModel { process, sensor, fusion, crossing: CrossingModel::Threshold }
+        ThresholdModel { process, sensor, fusion, crossing: CrossingModel::Threshold, jacobian: Jacobian::PseudoLinear }
     }
 
     /// The same model with another crossing-angle model.
     pub fn with_crossing(mut self, crossing: CrossingModel) -> Self {
         self.crossing = crossing;
+        self
+    }
+
+    /// The same model with another linearisation of the y_cap row.
+    pub fn with_jacobian(mut self, jacobian: Jacobian) -> Self {
+        self.jacobian = jacobian;
         self
     }
 
@@ -118,13 +132,11 @@ impl ThresholdModel {
         if y.is_nan() {
             info.skipped_nan = true;
         } else {
-            let h = self.sensor.h_cap(x0[0]);
-            if !h.is_finite() {
+            let Some((y_pred, H)) = self.sensor.y_cap_row(&x0, self.jacobian) else {
                 return Err(EkfError::OutsideMeasurementDomain { what: "y_cap", value: x0[0] });
-            }
-            let H = RowVector2::new(0.0, h);
+            };
             // innovation of the row linearised at x̂⁻, evaluated at the running estimate
-            let nu = y - h * x0[1] - (H * (est.x - x0))[(0, 0)];
+            let nu = y - y_pred - (H * (est.x - x0))[(0, 0)];
             let (e, nis) = scalar_update_joseph(&est, &H, nu, self.sensor.R_cap, "y_cap")?;
             est = e;
             info.nis += nis;
