@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="ThresholdEstimator" guid="{bc37c083-4eb9-2590-f736-4ce06707f2a9}" description="Case B motion estimator: causal derivative-of-Gaussian threshold-crossing detector and hybrid EKF (Table 4.1) with late crossings fused at their instant" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="ThresholdEstimator" guid="{35534560-a53c-14f7-27bf-0b8fec0751a6}" description="Case B motion estimator: causal derivative-of-Gaussian threshold-crossing detector and hybrid EKF (Table 4.1) with late crossings fused at their instant" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="ThresholdEstimator" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="1"/>
@@ -111,6 +111,9 @@
     <ScalarVariable name="crossing_model" valueReference="5" description="angle a crossing measures: 1 theta_th (Table 4.1), 2 the angle of steepest rise of the noise-free y_cap at the a-priori amplitude" causality="parameter" variability="fixed" initial="exact">
       <Integer start="1" min="1" max="2"/>
     </ScalarVariable>
+    <ScalarVariable name="jacobian" valueReference="6" description="linearisation of the y_cap row: 1 pseudo-linear H = [0, h_cap(theta)] (Table 4.1), 2 the full Jacobian of h_cap(theta)*omega, H = [h_cap'(theta)*omega, h_cap(theta)]" causality="parameter" variability="fixed" initial="exact">
+      <Integer start="1" min="1" max="2"/>
+    </ScalarVariable>
     <ScalarVariable name="theta_init" valueReference="22" description="a-priori angle at the start time" causality="parameter" variability="fixed" initial="exact">
       <Real start="0" unit="rad"/>
     </ScalarVariable>
@@ -138,7 +141,7 @@
     <ScalarVariable name="threshold_event" valueReference="1" description="the detector reported a crossing in the last step (fused if hybrid)" causality="output" variability="discrete" initial="calculated">
       <Boolean/>
     </ScalarVariable>
-    <ScalarVariable name="threshold_count" valueReference="6" description="crossings reported by the detector so far" causality="output" variability="discrete" initial="calculated">
+    <ScalarVariable name="threshold_count" valueReference="7" description="crossings reported by the detector so far" causality="output" variability="discrete" initial="calculated">
       <Integer/>
     </ScalarVariable>
     <ScalarVariable name="threshold_time" valueReference="30" description="sub-sample instant of the last reported crossing (-1 before the first)" causality="output" variability="continuous" initial="calculated">
@@ -153,7 +156,6 @@
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="34"/>
       <Unknown index="35"/>
       <Unknown index="36"/>
       <Unknown index="37"/>
@@ -162,9 +164,9 @@
       <Unknown index="40"/>
       <Unknown index="41"/>
       <Unknown index="42"/>
+      <Unknown index="43"/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="34"/>
       <Unknown index="35"/>
       <Unknown index="36"/>
       <Unknown index="37"/>
@@ -173,6 +175,7 @@
       <Unknown index="40"/>
       <Unknown index="41"/>
       <Unknown index="42"/>
+      <Unknown index="43"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -17,6 +17,9 @@
 //!   detector's sub-sample fraction (H = \[1, frac·Ts\]); `crossing_model = 1` the crossing angle
 //!   is θ_th (Table 4.1), `2` the angle of steepest rise of the noise-free y_cap at the a-priori
 //!   amplitude (the detector's bias computed from the model; `hybrid_ekf` module doc);
+//! - `jacobian = 1` Table 4.1's pseudo-linear y_cap row H = \[0, h_cap(θ̂⁻)\], `2` the full
+//!   Jacobian of h_cap(θ)·ω, H = \[h_cap′(θ̂⁻)·ω̂⁻, h_cap(θ̂⁻)\] with h_cap′ = −R_s·V_bias·d²C_s/dθ²
+//!   (in every update, the re-filtered samples of a late fusion included);
 //! - `hybrid = false`: the same detector runs (its detections are counted and reported) but
 //!   nothing is fused — the plain EKF baseline on the same data.
 //!
@@ -44,7 +47,7 @@
 //! `dog_width`, `dog_sigma`); J, Cdr0, theta0_dr the SPEC §5.1 feasible point; C0, theta0, Cb the
 //! CombSensor defaults; `R_cap` = 0.0435² V² (Table 4.2's σ_n); `dog_min_response` ≈ 5 standard
 //! deviations of the DOG response to that noise at σ = 15; `R_theta_th` (1 mrad)², `Q_theta` 0,
-//! `Q_omega` 1e-3 (rad/s)². The case B identification (python/memscosim/case_b/ident.py) supplies
+//! `Q_omega` 1e-3 (rad/s)²; `jacobian` 1 (SPEC §3.5: Table 4.1's form). The case B identification (python/memscosim/case_b/ident.py) supplies
 //! the values of its plant.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
@@ -55,8 +58,8 @@ use super::estimator::{
 };
 use crate::estimation::dog::{DogConfig, DogDesign};
 use crate::estimation::hybrid_ekf::{
-    CombSensorModel, CrossingFusion, CrossingModel, Discretisation, HybridEkf, ProcessModel, ScannerProcessParams,
-    ThresholdModel,
+    CombSensorModel, CrossingFusion, CrossingModel, Discretisation, HybridEkf, Jacobian, ProcessModel,
+    ScannerProcessParams, ThresholdModel,
 };
 use fmu_export::vars::{bool_output, bool_param, int_output, int_param, real_input, real_output, real_param, Var};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
@@ -94,6 +97,7 @@ pub struct ThresholdEstimatorParams {
     pub discretisation: i32,
     pub crossing_fusion: i32,
     pub crossing_model: i32,
+    pub jacobian: i32,
     pub initial: InitialState,
 }
 
@@ -127,6 +131,7 @@ impl Default for ThresholdEstimatorParams {
             discretisation: 1,
             crossing_fusion: 1,
             crossing_model: 1,
+            jacobian: 1,
             initial: InitialState { theta: 0.0, omega: 0.0, P_theta: 1e-6, P_omega: 1.0 },
         }
     }
@@ -229,7 +234,8 @@ impl ThresholdEstimator {
         let sensor = CombSensorModel::new(self.shape(), self.p.r_s, self.p.v_bias, self.p.R_cap, self.p.R_theta_th)?;
         let fusion = if self.p.crossing_fusion == 2 { CrossingFusion::SubSample } else { CrossingFusion::AtSample };
         let crossing = if self.p.crossing_model == 2 { CrossingModel::PeakSlope } else { CrossingModel::Threshold };
-        let model = ThresholdModel::new(process, sensor, fusion).with_crossing(crossing);
+        let jacobian = if self.p.jacobian == 2 { Jacobian::Full } else { Jacobian::PseudoLinear };
+        let model = ThresholdModel::new(process, sensor, fusion).with_crossing(crossing).with_jacobian(jacobian);
         let cfg = DogConfig {
             look_behind: (self.p.dog_look_behind > 0).then_some(self.p.dog_look_behind as usize),
             ..DogConfig::new(self.p.dog_width.max(0) as usize, self.p.dog_sigma, self.p.dog_min_response)
@@ -280,6 +286,7 @@ fn vars() -> Vec<Var<M>> {
         int_param("discretisation", d.discretisation, Some(1), Some(2), "process discretisation: 1 forward Euler (Eq. 70), 2 exact exponential of the linear part", |m: &M| m.p.discretisation, |m, x| m.p.discretisation = x),
         int_param("crossing_fusion", d.crossing_fusion, Some(1), Some(2), "angle row of a crossing: 1 at its sample (Table 4.1), 2 with the sub-sample fraction (H = [1, frac*Ts])", |m: &M| m.p.crossing_fusion, |m, x| m.p.crossing_fusion = x),
         int_param("crossing_model", d.crossing_model, Some(1), Some(2), "angle a crossing measures: 1 theta_th (Table 4.1), 2 the angle of steepest rise of the noise-free y_cap at the a-priori amplitude", |m: &M| m.p.crossing_model, |m, x| m.p.crossing_model = x),
+        int_param("jacobian", d.jacobian, Some(1), Some(2), "linearisation of the y_cap row: 1 pseudo-linear H = [0, h_cap(theta)] (Table 4.1), 2 the full Jacobian of h_cap(theta)*omega, H = [h_cap'(theta)*omega, h_cap(theta)]", |m: &M| m.p.jacobian, |m, x| m.p.jacobian = x),
     ];
     v.extend(initial_state_rows(d.initial));
     v.extend(estimate_rows("estimated tilt angle at t + h (a priori: all measurements up to t + h - Ts)"));

@@ -11,8 +11,8 @@ fn ctx() -> Context {
 fn table_matches_spec_3_5() {
     let names: Vec<&str> = ThresholdEstimator::variables().iter().map(|v| v.name).collect();
     let spec = "v_drive y_cap Ts omega_n zeta J Cdr0 theta0_dr profile C0 theta0 Cb theta_th N_g N_theta R_s V_bias \
-                R_cap R_theta_th Q_theta Q_omega dog_width dog_sigma dog_min_response hybrid theta_init omega_init \
-                P_theta_init P_omega_init theta omega P_theta P_omega threshold_event threshold_count";
+                R_cap R_theta_th Q_theta Q_omega dog_width dog_sigma dog_min_response hybrid jacobian theta_init \
+                omega_init P_theta_init P_omega_init theta omega P_theta P_omega threshold_event threshold_count";
     for n in spec.split_whitespace() {
         assert!(names.contains(&n), "{n} missing");
     }
@@ -22,6 +22,45 @@ fn table_matches_spec_3_5() {
     assert_eq!(vr("threshold_event"), BaseType::Boolean);
     assert_eq!(vr("threshold_count"), BaseType::Integer);
     assert_eq!(vr("dog_width"), BaseType::Integer);
+    assert_eq!(vr("jacobian"), BaseType::Integer);
+}
+
+/// `jacobian` through the layer: 1 and 2 are accepted (1 the start value), anything else is
+/// refused naming the variable and the value, and changes nothing; 2 builds the full-Jacobian
+/// filter, 1 (or the start value) the pseudo-linear one, and the two differ on the same data.
+#[test]
+fn jacobian_is_validated_and_selects_the_y_cap_row() {
+    use crate::estimation::Jacobian;
+    let (_, vr_j) = value_reference(ThresholdEstimator::variables(), "jacobian").expect("jacobian");
+    let mut s = Adapter::<ThresholdEstimator>::create(&ctx()).expect("create");
+    let mut got = [0];
+    s.get_integer(&[vr_j], &mut got).expect("get");
+    assert_eq!(got, [1]);
+    for bad in [0, 3, -1, i32::MAX] {
+        let e = s.set_integer(Phase::Setup, &[vr_j], &[bad]).expect_err("out of range");
+        assert!(e.contains("jacobian") && e.contains(&format!("{bad}")), "{e}");
+        s.get_integer(&[vr_j], &mut got).expect("get");
+        assert_eq!(got, [1], "a refused set changed the value");
+    }
+    s.set_integer(Phase::Setup, &[vr_j], &[2]).expect("2 is valid");
+    s.initialize().expect("init");
+    // the filters the parameters build
+    let mut outs = Vec::new();
+    for j in [None, Some(1), Some(2)] {
+        let mut m = ThresholdEstimator::new(&ctx()).expect("new");
+        (m.p.c0, m.p.theta0, m.p.initial.omega) = (10e-12, 0.1, 500.0);
+        if let Some(j) = j {
+            m.p.jacobian = j;
+        }
+        m.initialize().expect("init");
+        let want = if j == Some(2) { Jacobian::Full } else { Jacobian::PseudoLinear };
+        assert_eq!(m.filter.as_ref().expect("filter").model().jacobian, want);
+        m.y_cap = 0.3;
+        m.do_step(0.0, 20.0 * m.p.Ts, 20).expect("step");
+        outs.push(m.est);
+    }
+    assert_eq!(outs[0], outs[1], "jacobian = 1 is the start value's filter");
+    assert_ne!(outs[1], outs[2], "jacobian = 2 changes the estimate");
 }
 
 #[test]
@@ -106,7 +145,7 @@ fn restore(m: &M, t: f64, start: f64) -> Result<M, String> {
 
 /// States the FMU produces are accepted at every point (just initialised, while the kernel
 /// fills, with wrapped rings, after detections, after a latched failure; both crossing
-/// models) and continue bit for bit; forged outputs, filters and times are refused by name.
+/// models, both Jacobians) and continue bit for bit; forged outputs, filters and times are refused by name.
 #[test]
 fn states_are_accepted_and_forgeries_named() {
     use crate::test_support::synthetic::{self, SIGMA_N};
@@ -117,7 +156,8 @@ fn states_are_accepted_and_forgeries_named() {
     for crossing in [2, 1] {
         let mut m = ThresholdEstimator::new(&ctx()).expect("new");
         (m.p.c0, m.p.theta0, m.p.initial.theta, m.p.initial.omega) = (10e-12, 0.1, th[0], om[0]);
-        (m.p.crossing_model, m.p.crossing_fusion) = (crossing, crossing);
+        // (the peak-slope run with the full Jacobian, the Table 4.1 run with the pseudo-linear row)
+        (m.p.crossing_model, m.p.crossing_fusion, m.p.jacobian) = (crossing, crossing, crossing);
         m.initialize().expect("init");
         let ts = m.p.Ts;
         let (mut k, mut i) = (0, 0);
@@ -162,7 +202,7 @@ fn states_are_accepted_and_forgeries_named() {
     };
     refuse(&m, t + 10.0 * ts, "start_time + samples*Ts");
     type Forge = (&'static str, fn(&mut M));
-    let cases: [Forge; 9] = [
+    let cases: [Forge; 10] = [
         ("filter = None", |m| m.filter = None),
         ("start_time = ", |m| m.start_time = Some(0.3)),
         ("theta, omega", |m| m.est.x[0] += 1e-9),
@@ -173,6 +213,13 @@ fn states_are_accepted_and_forgeries_named() {
         ("filter: model", |m| {
             m.filter = Some(
                 ThresholdEstimator { p: ThresholdEstimatorParams { Q_omega: 2.0 * m.p.Q_omega, ..m.p }, ..m.clone() }
+                    .build()
+                    .expect("other"),
+            )
+        }),
+        ("filter: model", |m| {
+            m.filter = Some(
+                ThresholdEstimator { p: ThresholdEstimatorParams { jacobian: 2, ..m.p }, ..m.clone() }
                     .build()
                     .expect("other"),
             )
@@ -202,7 +249,7 @@ fn states_are_accepted_and_forgeries_named() {
 
 /// Every state of runs with other designs (w = 6 with a history of exactly L + 1, w = 8192,
 /// look-behind 1, σ = ½ without boxes, lag 1, plain EKF, exact discretisation, logistic
-/// profile, saturating inputs, a numerical failure (the step refused, nothing changed),
+/// profile, the full Jacobian (with the plain EKF and with the logistic profile), saturating inputs, a numerical failure (the step refused, nothing changed),
 /// steps of random length) is accepted and continues bit for bit.
 #[test]
 fn states_of_other_designs_are_accepted() {
@@ -211,8 +258,8 @@ fn states_of_other_designs_are_accepted() {
         |m| (m.p.dog_width, m.p.dog_sigma) = (6, 0.5),
         |m| (m.p.dog_width, m.p.dog_sigma, m.p.dog_min_response) = (8192, 150.0, 1e-5),
         |m| (m.p.dog_width, m.p.dog_sigma, m.p.dog_look_behind, m.p.dog_min_response) = (80, 15.0, 1, 0.0),
-        |m| (m.p.dog_width, m.p.dog_sigma, m.p.hybrid, m.p.discretisation) = (100, 7.3, false, 2),
-        |m| (m.p.profile, m.p.crossing_model, m.p.dog_width, m.p.dog_sigma) = (2, 2, 40, 1.5),
+        |m| (m.p.dog_width, m.p.dog_sigma, m.p.hybrid, m.p.discretisation, m.p.jacobian) = (100, 7.3, false, 2, 2),
+        |m| (m.p.profile, m.p.crossing_model, m.p.dog_width, m.p.dog_sigma, m.p.jacobian) = (2, 2, 40, 1.5, 2),
         |m| (m.p.dog_width, m.p.dog_sigma) = (200, 8.0),
     ];
     let mut rng = mems_core::noise::Rng::new(17);
