@@ -79,15 +79,33 @@ def test_plain_ekf_runs_the_same_detector_without_fusing():
     assert np.max(np.abs(a[k0:, 0] - b[k0:, 0])) > 1e-6      # then the fused estimate differs
 
 
+def test_jacobian_parameter():
+    """`jacobian` (SPEC §3.5): 1 is the start value (the same outputs bit for bit as leaving it
+    unset), 2 the full Jacobian of the y_cap row, which changes the estimate (finite, and on this
+    noise-free record with a 1 mrad start error within a few mrad of the truth)."""
+    n = 4000
+    _, th, om, y = clean(n)
+    p = dict(GAUSS, theta_init=th[0] + 1e-3, omega_init=om[0], dog_min_response=1e-3)
+    unset, ev0, _ = run(p, y)
+    one, ev1, _ = run(dict(p, jacobian=1), y)
+    two, ev2, _ = run(dict(p, jacobian=2), y)
+    assert np.array_equal(unset, one) and np.array_equal(ev0, ev1)
+    assert np.array_equal(ev1, ev2)                          # the detector does not depend on it
+    assert np.all(np.isfinite(two)) and np.max(np.abs(two[:, 0] - one[:, 0])) > 1e-6
+    assert np.max(np.abs(two[n // 2:-1, 0] - th[n // 2 + 1:])) < 5e-3
+
+
 def test_refusals_name_the_variable(tmp_path):
-    """Through the ctypes binding with a recording logger: a kernel that does not fit the window,
-    a step that is not a multiple of Ts and a NaN input are refused with fmi2Error and messages
-    naming the variable and value; the instance goes on working."""
+    """Through the ctypes binding with a recording logger: a jacobian other than 1 or 2, a kernel
+    that does not fit the window, a step that is not a multiple of Ts and a NaN input are refused
+    with fmi2Error and messages naming the variable and value; the instance goes on working."""
     import fmi2_ctypes as F
     fmu = F.FMU(fmu_path('ThresholdEstimator'), tmp_path / 'x')
     inst = fmu.instantiate('bad')
     vr = {v.name: v.vr for v in fmu.vars}
     inst.setup(0.0)
+    assert inst.set('Integer', [vr['jacobian']], [3]) == F.ERROR
+    assert inst.logger.find('jacobian', 'cannot be set to 3'), inst.logger.dump()
     assert inst.set_real([vr['dog_sigma']], [150.0]) == F.OK
     inst.enter()
     assert inst.exit() == F.ERROR
