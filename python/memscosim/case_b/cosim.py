@@ -2,7 +2,8 @@
 
     drive V(t) -> MicroScannerPlant (model = scanner_ch4; v_drive, dv_drive)
                -> CombSensor (theta, omega, v_drive, dv_drive)  -> y_cap
-               -> ThresholdEstimator x N (v_drive, y_cap): e.g. hybrid = false (EKF) and true (HYB)
+               -> ThresholdEstimator x N (v_drive, y_cap): e.g. hybrid = false (EKF) and true (HYB),
+                  each with jacobian = 1 (Table 4.1's pseudo-linear y_cap row) or 2 (the full Jacobian)
 
 The power-cut-off experiment (section 4.4.1): 0-60 V, V = 30 + 30 sin(phi), phi = 2 pi int f dt,
 f swept 1600 -> 1258 Hz at 95 Hz/s, held 0.2 s at 1258 Hz (the stabilised motion, ~0.16 rad,

@@ -36,6 +36,8 @@ TABLE_4_3 = dict(EKF=[0.0050, 0.0029, 0.0026, 0.0025, 0.0034], HYB=[0.0047, 0.00
                  # the reductions as printed in Table 4.3 (computed there from unrounded RMSEs)
                  red=[6.9, 21.4, 27.6, 30.3, 15.1], red_th=[26.0, 11.6, 2.6, 8.1, 12.3])
 TEST_TRIALS = tuple(range(1, 11))
+#: the suffix of the Table 4.3 rows of the full-Jacobian estimator (ThresholdEstimator jacobian = 2)
+FULL_J = 'full Jacobian'
 TH_SAMPLES = 50
 PARAMS_FILE = os.path.join(RESULTS, 'case_b_params_report.json')
 
@@ -92,6 +94,10 @@ def variants(ident):
     v['EKF Eq.70 literal'] = dict(base, hybrid=False, zeta=ident['zeta'])
     v['HYB Eq.70 literal'] = dict(base, hybrid=True, zeta=ident['zeta'])
     v['HYB Table 4.1'] = dict(base, hybrid=True, crossing_model=1, crossing_fusion=1, R_theta_th=ident.get('R_theta_th_t41', base['R_theta_th']))
+    # the y_cap row's linearisation: the rows above use jacobian = 1 (Table 4.1's pseudo-linear
+    # H = [0, h_cap]); these the full Jacobian [h_cap' omega, h_cap], same identified parameters
+    for name in ('EKF', 'HYB'):
+        v[f'{name} {FULL_J}'] = dict(v[name], jacobian=2)
     return v
 
 
@@ -508,7 +514,7 @@ def section(out_dir, quick, scheduler=None, workers=None):
     """(markdown lines, params dict); writes PNG and CSV into out_dir."""
     os.makedirs(out_dir, exist_ok=True)
     n_test = 3 if quick else 10
-    names = ['EKF', 'HYB', 'HYB σ15 (Table 4.2)', 'EKF exact', 'HYB exact'] if quick else None
+    names = ['EKF', 'HYB', 'HYB σ15 (Table 4.2)', 'EKF exact', 'HYB exact', f'EKF {FULL_J}', f'HYB {FULL_J}'] if quick else None
     ex = run_experiment(n_test=n_test, names=names, log=lambda m: print('[case B]', m, flush=True))
     ident = ex['ident']
     with open(PARAMS_FILE, 'w') as fh:
@@ -560,10 +566,13 @@ def section(out_dir, quick, scheduler=None, workers=None):
     for name, v in tab.items():
         md.append(f'| {name} | ' + ' | '.join(f'{x:.5f}' for x in v['rmse']) + f' | {th[name][4]:.5f} |')
     for a, b in (('EKF', 'HYB'), ('EKF', 'HYB σ15 (Table 4.2)'), ('EKF exact', 'HYB exact'), ('EKF Eq.70 literal', 'HYB Eq.70 literal'),
-                 ('EKF', 'HYB Table 4.1')):
+                 ('EKF', 'HYB Table 4.1'), (f'EKF {FULL_J}', f'HYB {FULL_J}'), ('EKF', f'EKF {FULL_J}'), ('HYB', f'HYB {FULL_J}')):
         if a in tab and b in tab:
             md.append(f'| reduction {b} vs {a} | ' + ' | '.join(f'{x:+.1f} %' for x in reduction(tab[a]['rmse'], tab[b]['rmse']))
                       + f' | {reduction([th[a][4]], [th[b][4]])[0]:+.1f} % |')
+    md += ['', f'Rows without “{FULL_J}” use `jacobian = 1`, Table 4.1’s pseudo-linear y_cap row H = [0, h_cap(θ̂⁻)]; the '
+           f'“{FULL_J}” rows (`jacobian = 2`) the Jacobian of h_cap(θ)·ω, H = [h_cap′(θ̂⁻)·ω̂⁻, h_cap(θ̂⁻)], with the same '
+           'identified parameters (Q_ω and R_θ,th were identified with the pseudo-linear filter) and the same initial state.']
     md += ['', 'NRMSE (Eq. 77) per segment: ' + '; '.join(f"{k} " + ' / '.join(f'{x:.4f}' for x in v['nrmse']) for k, v in tab.items() if k in ('EKF', 'HYB')), '',
            '### Detection errors (HYB, test trials, against the truth; Fig. 4.9)', '',
            '| segment | n | mean e_t,th [µs] | var e_t,th [µs²] | mean e_θ,th [mrad] | var e_θ,th [rad²] | KS p (e_t) | KS p (e_θ) | Canny var e_θ,th (Eq. 65) [rad²] |',
