@@ -30,6 +30,7 @@ from fmpy import read_model_description
 from fmpy.ssp import simulation as _fmpy_ssp_simulation
 
 from . import FMU_DIR, RESULTS, ROOT
+from .identification import MissingIdentification
 
 _FMPY_SET_VALUE = _fmpy_ssp_simulation.set_value
 
@@ -55,13 +56,8 @@ MASTER_ANNOTATION = 'org.memscosim.master'
 FIXED = (2026, 1, 1, 0, 0, 0)
 OUT = os.path.join(ROOT, 'build', 'ssp')
 
-# the estimator keys an identification file provides (case A: case_a.ident.ESTIMATOR_KEYS)
-CASE_A_ESTIMATOR_KEYS = ['omega_n', 'zeta', 'b_c', 'Q', 'R'] + [
-    f'{p}_{c}' for c in ('1A', '1B', '2A', '2B') for p in ('D_n', 'eta')]
-
-
-class MissingParameters(RuntimeError):
-    pass
+class MissingParameters(MissingIdentification, RuntimeError):
+    """A system's estimator parameters are missing (an identification file, or a key of it)."""
 
 
 def _case_a(temperature=22.9, amp=1.2, freq=1700.0, sensor_noise=1e-4, sensor_seed=11, k_ft=2e-8,
@@ -70,6 +66,7 @@ def _case_a(temperature=22.9, amp=1.2, freq=1700.0, sensor_noise=1e-4, sensor_se
     calibration drive of case_a.calib (1700 Hz), the sensor's documented noise and feedthrough
     (case_a.ident: 1e-4 V, k_ft 2e-8 s), the estimator's parameters from the identification at
     `temperature`."""
+    from .case_a.cosim import ESTIMATOR_KEYS, estimator_fmu_parameters
     ts = 1.6e-6
     path = params_file or os.path.join(RESULTS, f'case_a_params_{temperature:g}.json')
     if not os.path.exists(path):
@@ -77,8 +74,11 @@ def _case_a(temperature=22.9, amp=1.2, freq=1700.0, sensor_noise=1e-4, sensor_se
                                 f'(python -m memscosim.report or case_a.ident.identify)')
     with open(path) as fh:
         ident = json.load(fh)
-    est = {k: ident[k] for k in CASE_A_ESTIMATOR_KEYS}
-    est['Ts'] = ts
+    missing = [k for k in ESTIMATOR_KEYS if k not in ident]
+    if missing:
+        raise MissingParameters(f'{path}: no {", ".join(missing)}')
+    # the identified values and the electrode geometry's design values (case_a.cosim)
+    est = estimator_fmu_parameters({k: ident[k] for k in ESTIMATOR_KEYS}, ts, path)
     ch = ['1A', '1B', '2A', '2B']
     return dict(
         name='case_a', step=ts, stop=0.02, feedthrough=['sensor'],

@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 from .. import fmu_path
+from ..identification import require
 from ..progress import Progress
 from ..slave import Slave
 
@@ -34,9 +35,32 @@ CH = ['1A', '1B', '2A', '2B']
 EST_OUT = ['theta', 'omega', 'P_theta', 'P_omega', 'nis']
 PLANT_OUT = ['theta_x', 'theta_y', 'omega_x', 'omega_y', 'gyro_x', 'gyro_y', 'gyro_z']
 
-# the dissertation's identified values (Table 3.3) and the sensor's nominal gain / gap
+#: the StageEstimator parameters an identification provides (case_a.ident.identify): the estimator
+#: gets them from there and from nowhere else. The FMU's start values are the dissertation's
+#: Table 3.3, which is also this plant's truth, so a key left out would be filled from the truth:
+#: `run` and `ident.run_estimator_offline` refuse parameters without every one of them.
+ESTIMATOR_KEYS = ['omega_n', 'zeta', 'b_c', 'Q', 'R'] + [f'{p}_{c}' for c in CH for p in ('D_n', 'eta')]
+#: design values: the electrode geometry of the sensing circuit (Table A.2; the sensor FMU's and
+#: the estimator FMU's start values). No experiment of case A identifies it (the gap D_n and the
+#: gain eta of each channel absorb what the geometry does to the signal), so the estimator is
+#: given it explicitly, as a named design value rather than an FMU default
+ELECTRODES_DESIGN = dict(W=2.78e-3, S_A=0.4e-3, S_B=0.32e-3, D_W=0.195e-3, eps_r=1.0)
+#: the dissertation's identified values (Table 3.3) and the sensor's nominal gain / gap - which
+#: are this plant's true values. A fixed parameter set for tests that must not depend on an
+#: identification having run (they pass it explicitly); never a default of `run`
 NOMINAL_ESTIMATOR = dict(omega_n=2 * math.pi * 1714.5, zeta=0.005, b_c=3782.5,
                          **{f'D_n_{c}': 19.2e-6 for c in CH}, **{f'eta_{c}': -2.40752e7 for c in CH})
+
+
+def estimator_fmu_parameters(estimator, ts, source='the estimator parameters'):
+    """The StageEstimator's FMU parameters: the design values (ELECTRODES_DESIGN), then
+    `estimator`, which must hold every ESTIMATOR_KEYS (MissingIdentification names the missing
+    ones and `source`), and the sample period ts."""
+    require(estimator or {}, ESTIMATOR_KEYS, source)
+    p = dict(ELECTRODES_DESIGN)
+    p.update(estimator)
+    p['Ts'] = ts
+    return p
 
 
 def sine_drive(amp, freq, phase=0.0, offset=0.0):
@@ -53,8 +77,10 @@ def run(duration, drive, temperature=22.9, bias_on=True, estimator=None, plant=N
     """Runs the coupled chain for `duration` seconds at communication step `ts`.
 
     drive: callable t -> (u, du/dt) [V, V/s], or an array of u_k (du then by central difference).
-    estimator / plant / sensor: FMU parameter dicts (estimator parameters are what the user gives:
-    identified or nominal values - never read from the plant).
+    estimator / plant / sensor: FMU parameter dicts. The estimator's must hold every
+    ESTIMATOR_KEYS (an identification's values, `ident.load_params`; MissingIdentification
+    otherwise - nothing is filled in from the plant or the FMU's start values), it may add
+    options (jacobian, use_*, the initial state); with_estimator=False needs none.
     bias_schedule: optional callable k -> bool overriding bias_on per step.
     Returns dict of numpy arrays: t (t_{k+1}), u, du, y (N x 4, at t_k), truth_theta, truth_omega
     (plant main axis Y at t_{k+1}), off_theta, off_omega (X axis), theta, omega, P_theta, P_omega,
@@ -67,9 +93,7 @@ def run(duration, drive, temperature=22.9, bias_on=True, estimator=None, plant=N
     else:
         u_arr = np.asarray(drive, float)[:n]
         du_arr = np.gradient(u_arr, ts)
-    est_p = dict(NOMINAL_ESTIMATOR)
-    est_p.update(estimator or {})
-    est_p['Ts'] = ts
+    est_p = estimator_fmu_parameters(estimator, ts, 'case_a.cosim.run(estimator=...)') if with_estimator else None
     sen_p = dict(sensor or {})
     pl_p = dict(plant or {})
 

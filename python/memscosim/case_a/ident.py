@@ -22,7 +22,8 @@ import numpy as np
 from .. import RESULTS, fmu_path
 from ..instruments import Reference
 from ..qsearch import log_bisect
-from .cosim import CH, TS, run
+from .cosim import CH, ESTIMATOR_KEYS, TS, estimator_fmu_parameters, run
+from .. import identification
 from ..slave import Slave
 
 #: the simulated LDV (velocity output; before a record starts the stage is at rest)
@@ -417,7 +418,8 @@ def run_estimator_offline(u, y, params):
     """The StageEstimator FMU alone on recorded u, y (rows at t_k); outputs describe t_{k+1}."""
     outs = ['theta', 'omega', 'P_theta', 'P_omega', 'nis']
     out = np.empty((len(u), len(outs)))
-    with Slave(fmu_path('StageEstimator'), 'offline', Ts=TS, **params) as e:
+    p = estimator_fmu_parameters(params, TS, 'case_a.ident.run_estimator_offline(params)')
+    with Slave(fmu_path('StageEstimator'), 'offline', **p) as e:
         vr_in = [e.vr[n] for n in ['u_drive'] + ['y_' + c for c in CH]]
         vr_out = [e.vr[n] for n in outs]
         for k in range(len(u)):
@@ -474,14 +476,13 @@ def write_params(params, temperature, path=None):
     return path
 
 
-ESTIMATOR_KEYS = ['omega_n', 'zeta', 'b_c', 'Q', 'R'] + [f'{p}_{c}' for c in CH for p in ('D_n', 'eta')]
-
-
 def load_params(path):
-    """The estimator's FMU parameters from a parameter file (pass to case_a.cosim.run(estimator=))."""
-    with open(path) as fh:
-        p = json.load(fh)
-    return {k: p[k] for k in ESTIMATOR_KEYS if k in p}
+    """The estimator's FMU parameters from a parameter file (pass to case_a.cosim.run(estimator=)):
+    every ESTIMATOR_KEYS; a missing file or key is a MissingIdentification naming it."""
+    p = identification.read(path, 'run the case A identification first (case_a.ident.identify, '
+                                  'or ./run report)')
+    identification.require(p, ESTIMATOR_KEYS, path)
+    return {k: p[k] for k in ESTIMATOR_KEYS}
 
 
 # ---------------------------------------------------------------------------------------------
