@@ -112,7 +112,7 @@ def test_detection_error_statistics(experiment):
               f'{d[:, 4].mean() * 1e3:+.4f} {d[:, 4].var():.3e} {ks:.3f}')
         assert len(d) >= 40
     # Canny (Eq. 65) at the baseline of Table 4.2 beside the simulated variance of the same setting
-    pt = R.study_point('fs_x1', 500e3, 0)
+    pt = R.study_point('fs_x1', 500e3, 0, params=experiment['ident'])   # this test's identification
     print(f"  Canny var(e_theta) at 500 kHz, 0.15 rad: predicted {pt['canny_theta']:.3e}, simulated {pt['var_theta']:.3e} rad^2 "
           f"({pt['n']} detections)")
     assert 0.5 < pt['var_theta'] / pt['canny_theta'] < 2.0

@@ -64,3 +64,35 @@ def start_values(fmu):
                 if t.tag == 'Integer' else t.get('start')
     return out
 
+
+# ---- case B ---------------------------------------------------------------------------------
+def test_case_b_studies_and_package_without_the_identification_file_name_it(tmp_path, monkeypatch):
+    """The parametric studies and the SSP package read this run's identification; before it has
+    been written they fail naming the file (they used to describe the sensor's true values)."""
+    from memscosim.case_b import CASE
+    from memscosim.case_b import report as RB
+    path = str(tmp_path / 'case_b_params_report.json')
+    monkeypatch.setattr(RB, 'PARAMS_FILE', path)
+    with pytest.raises(MissingIdentification, match=path):
+        RB.study_point('fs_x1', 500e3, 0)
+    with pytest.raises(MissingIdentification, match=path):
+        CASE.ssp_kwargs()
+
+
+def test_case_b_estimator_without_an_identified_key_is_refused():
+    from memscosim.case_b import ident as IB
+    ident = dict(omega_n=3927.0, zeta_model=0.0105, C0=1.7e-12, theta0=0.1, Cb=5e-12, theta_th=3.7e-3,
+                 R_cap=1.9e-3, R_theta_th=1.5e-6, Q_omega=1e-2, dog_sigma=45.0, dog_min_response=2.8e-4)
+    assert IB.estimator_params(ident)['theta_th'] == 3.7e-3
+    for k in ident:
+        with pytest.raises(MissingIdentification, match=k):
+            IB.estimator_params({j: v for j, v in ident.items() if j != k})
+
+
+def test_case_b_design_values_are_the_fmus_start_values():
+    """R_s, V_bias, Cb, J, Cdr0, theta0_dr are named design values given explicitly (no
+    experiment identifies them); they equal the FMU's start values, so giving them changes no result."""
+    from memscosim.case_b import ident as IB
+    sv = start_values('ThresholdEstimator')
+    assert {k: sv[k] for k in IB.DESIGN} == IB.DESIGN
+

@@ -9,7 +9,9 @@ subclass:
   row in the SSP table;
 - `sections`: its report sections, in report order (`Section`);
 - `ssp_kwargs()`: the keyword arguments of its SSP system from this run's identification (e.g.
-  the estimator's parameters; {} where the system finds them itself or none exist yet);
+  the estimator's parameters; {} where the system finds them itself); a missing identification
+  file is a `memscosim.identification.MissingIdentification` naming it, never an estimator-less
+  package or a fill-in from the truth;
 - `ssp_stop(quick)`: the stop time of its runner run (None: the package's own);
 - `ssp_note(res)`: one line on the estimate's accuracy in the runner's result columns `res`.
 """

@@ -21,6 +21,7 @@ import time
 
 from . import FMU_DIR, ROOT, case_a, case_b, case_c
 from .case import Section
+from .identification import MissingIdentification
 
 
 def versions():
@@ -116,11 +117,10 @@ def section_ssp(out_dir, quick=False, scheduler=None, workers=None):
     written = {}
     for case in CASES:
         c = case.name
-        kw = case.ssp_kwargs()
         try:
-            system = ssp.SYSTEMS[c](**kw)
+            system = ssp.SYSTEMS[c](**case.ssp_kwargs())
             path = ssp.write(system, os.path.join(ROOT, 'build', 'ssp'))
-        except ssp.MissingParameters as e:
+        except MissingIdentification as e:     # ssp.MissingParameters too
             md.append(f'| {c.upper()} | not written ({e}) | | | | | |')
             continue
         written[c] = path

@@ -6,9 +6,6 @@
     report   Table 4.3, the detection statistics, the parametric studies (Figs. 4.5-4.12)
 
 `CASE` is what the report asks of it (memscosim.case)."""
-import json
-import os
-
 import numpy as np
 
 from ..case import Case, Section
@@ -19,12 +16,10 @@ class CaseB(Case):
     sections = (Section('case_b', 'memscosim.case_b.report:section'),)
 
     def ssp_kwargs(self):
+        # this run's identification (a MissingIdentification naming the file if it is missing)
         from .ident import estimator_params
-        from .report import PARAMS_FILE
-        if not os.path.exists(PARAMS_FILE):
-            return {}
-        with open(PARAMS_FILE) as fh:
-            return {'estimator': estimator_params(json.load(fh))}
+        from .report import _params
+        return {'estimator': estimator_params(_params())}
 
     def ssp_note(self, res):
         e, tr = self.last_window(res, 0.08)

@@ -28,7 +28,7 @@ import os
 
 import numpy as np
 
-from .. import RESULTS
+from .. import RESULTS, identification
 from . import cosim as C
 from ..instruments import Reference
 from ..plants import fit_ringdown
@@ -39,6 +39,20 @@ Q_GRID = (1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1)
 #: sigma_DOG candidates [samples] (the dissertation's sweep reaches 45; w = 400 throughout)
 SIGMA_GRID = (15.0, 30.0, 45.0)
 FIT_WINDOW = 40e-3          # the high-SNR first half of the record is used for the profile
+#: design values: what the estimator takes from the device's design because no experiment of ours
+#: identifies it (named here, never read from the simulated sensor or plant, and never left to the
+#: FMU's start values):
+#:   R_s, V_bias    the sensing circuit's known components (Table 4.2: 10 MOhm, 10 V), the gain of
+#:                  Eq. 73 that turns the integrated y_cap into C_s;
+#:   Cb             the sensing capacitance's bias: Eq. 73 gives C_s only up to a constant, and the
+#:                  estimator uses dC_s/dtheta alone (y_cap = -R_s V_bias dC_s/dtheta omega);
+#:   J, Cdr0, theta0_dr  the inertia and the drive capacitance (SPEC 5.1's feasible point,
+#:                  mjcf/scanner_ch4/README.md): they enter only the drive torque, which is zero
+#:                  after the cut (V_dr = 0), where the estimator runs.
+DESIGN = dict(R_s=10e6, V_bias=10.0, Cb=5e-12, J=1e-12, Cdr0=3e-11, theta0_dr=0.2)
+#: sigma_DOG [samples] of Table 4.2: the detector's width while the Q_omega grid runs (hybrid =
+#: false there: no detection is fused), before `identify` chooses sigma_DOG from SIGMA_GRID
+DOG_SIGMA_TABLE_4_2 = 15.0
 TRUTH_FOR_REPORT = dict(f_n_free=625.0, zeta=0.0066, theta_th=C.SENSOR['theta_th'], C0=C.SENSOR['C0'],
                         theta0=C.SENSOR['theta0'], sigma_n=C.SENSOR['noise_sigma'], psd_delay=C.PSD_DELAY,
                         psd_bias=C.PSD_BIAS)
@@ -191,12 +205,21 @@ def init_from_reference(r, delay, offset, half=10):
                 P_theta_init=max(float(cov[0, 0]), 1e-10), P_omega_init=max(float(cov[1, 1]), 1e-2))
 
 
+#: what an identification (`identify`, or the file the report writes) must hold for the estimator
+IDENTIFIED_KEYS = ('omega_n', 'zeta_model', 'C0', 'theta0', 'Cb', 'theta_th', 'R_cap', 'R_theta_th', 'Q_omega',
+                   'dog_sigma', 'dog_min_response')
+
+
 def estimator_params(ident, **over):
-    """ThresholdEstimator parameters from an identification (nothing from the truth)."""
+    """ThresholdEstimator parameters from an identification and the named design values
+    (`DESIGN`; nothing from the truth, nothing left to the FMU's start values). A key missing from
+    `ident` is a MissingIdentification naming it."""
+    identification.require(ident, IDENTIFIED_KEYS, 'the case B identification')
     p = dict(Ts=C.TS, omega_n=ident['omega_n'], zeta=ident['zeta_model'], profile=1, C0=ident['C0'],
-             theta0=ident['theta0'], Cb=ident['Cb'], theta_th=ident['theta_th'], R_s=C.SENSOR['R_s'],
-             V_bias=C.SENSOR['V_bias'], R_cap=ident['R_cap'], R_theta_th=ident['R_theta_th'], Q_theta=0.0,
-             Q_omega=ident['Q_omega'], dog_width=400, dog_sigma=ident.get('dog_sigma', 15.0),
+             theta0=ident['theta0'], Cb=ident['Cb'], theta_th=ident['theta_th'], R_s=DESIGN['R_s'],
+             V_bias=DESIGN['V_bias'], J=DESIGN['J'], Cdr0=DESIGN['Cdr0'], theta0_dr=DESIGN['theta0_dr'],
+             R_cap=ident['R_cap'], R_theta_th=ident['R_theta_th'], Q_theta=0.0,
+             Q_omega=ident['Q_omega'], dog_width=400, dog_sigma=ident['dog_sigma'],
              dog_min_response=ident['dog_min_response'],
              discretisation=1, crossing_fusion=2, crossing_model=2)
     p.update(over)
@@ -272,8 +295,8 @@ def identify_Q(recs, params, delay, offset, grid=Q_GRID):
 
 def identify(train_recs, y0, euler_matched=True, log=print):
     """Runs (a)-(f); returns the identified parameters (JSON-serialisable) and diagnostics."""
-    gain = C.SENSOR['R_s'] * C.SENSOR['V_bias']   # the circuit's known components (10 MOhm, 10 V)
-    R_cap, floor = identify_noise(y0)
+    gain = DESIGN['R_s'] * DESIGN['V_bias']   # the circuit's known components (10 MOhm, 10 V)
+    R_cap, floor = identify_noise(y0, dog_sigma=DOG_SIGMA_TABLE_4_2)
     log(f'(a) R_cap = {R_cap:.4e} V^2 (sigma {math.sqrt(R_cap):.5f} V), DOG floor {floor:.3e} V/sample')
     rd = identify_ringdown(train_recs)
     log(f"(b) ring-down: f_n = {rd['f_n']:.4f} Hz, zeta = {rd['zeta']:.6f}, PSD offset {rd['psd_offset']:.3e} rad")
@@ -287,9 +310,11 @@ def identify(train_recs, y0, euler_matched=True, log=print):
     # the Euler model's damping fitted to the same decay: det(Phi) = 1 - 2 zeta wn Ts + wn^2 Ts^2
     zeta_model = rd['zeta'] + wn * C.TS / 2 if euler_matched else rd['zeta']
     ident = dict(omega_n=wn, f_n=rd['f_n'], zeta=rd['zeta'], zeta_model=zeta_model, psd_offset=offset, psd_delay=delay,
-                 C0=prof['C0'], theta0=prof['theta0'], Cb=C.SENSOR['Cb'], theta_center=prof['theta_center'],
+                 C0=prof['C0'], theta0=prof['theta0'], Cb=DESIGN['Cb'], theta_center=prof['theta_center'],
                  theta_th=prof['theta_th'], theta_th_sd=prof['theta_th_sd'], n_peaks=prof['n_peaks'],
-                 R_cap=R_cap, dog_min_response=floor, R_theta_th=1e-6, Q_omega=1e-3)
+                 R_cap=R_cap, dog_sigma=DOG_SIGMA_TABLE_4_2, dog_min_response=floor,
+                 # starting values of the two searches below, replaced by what they identify
+                 R_theta_th=1e-6, Q_omega=1e-3)
     p = estimator_params(ident)
     q, qcost = identify_Q(train_recs, p, delay, offset)
     ident['Q_omega'] = q

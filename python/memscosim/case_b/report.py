@@ -26,7 +26,7 @@ import os
 
 import numpy as np
 
-from .. import RESULTS
+from .. import RESULTS, identification
 from . import cosim as C
 from . import ident as I
 from ..output import pyplot, save_figure, write_rows
@@ -88,10 +88,10 @@ def variants(ident):
     v = {'EKF': dict(base, hybrid=False), 'HYB': dict(base, hybrid=True)}
     v['HYB σ15 (Table 4.2)'] = dict(base, hybrid=True, dog_sigma=15.0, dog_min_response=s15['floor'], R_theta_th=s15['R_theta_th'])
     v['EKF exact'] = dict(base, hybrid=False, discretisation=2, zeta=ident['zeta'])
-    v['HYB exact'] = dict(base, hybrid=True, discretisation=2, zeta=ident['zeta'], R_theta_th=ident.get('R_theta_th_exact', base['R_theta_th']))
+    v['HYB exact'] = dict(base, hybrid=True, discretisation=2, zeta=ident['zeta'], R_theta_th=ident['R_theta_th_exact'])
     v['EKF Eq.70 literal'] = dict(base, hybrid=False, zeta=ident['zeta'])
     v['HYB Eq.70 literal'] = dict(base, hybrid=True, zeta=ident['zeta'])
-    v['HYB Table 4.1'] = dict(base, hybrid=True, crossing_model=1, crossing_fusion=1, R_theta_th=ident.get('R_theta_th_t41', base['R_theta_th']))
+    v['HYB Table 4.1'] = dict(base, hybrid=True, crossing_model=1, crossing_fusion=1, R_theta_th=ident['R_theta_th_t41'])
     return v
 
 
@@ -172,29 +172,33 @@ def _sensor_gaussian(ident):
 
 
 def _params():
-    if os.path.exists(PARAMS_FILE):
-        return json.load(open(PARAMS_FILE))
-    # before a report run: the circuit's design values (the studies then describe the design)
-    return dict(C0=C.SENSOR['C0'], theta0=C.SENSOR['theta0'], theta_th=C.SENSOR['theta_th'],
-                R_cap=C.SENSOR['noise_sigma'] ** 2)
+    """This run's identification (PARAMS_FILE, written by `section`); a MissingIdentification
+    naming the file if it has not been written (the studies never fall back to the sensor's true
+    values)."""
+    return identification.read(PARAMS_FILE, 'written by the case B report section (case_b.report.section, '
+                                            'or ./run report)')
+
+
+#: the gain R_s V_bias of the identified Gaussian sensor (the circuit's design values, case_b.ident.DESIGN)
+GAIN = I.DESIGN['R_s'] * I.DESIGN['V_bias']
 
 
 def _h_gauss(th, s):
     u = (th - s['theta_th']) / s['theta0']
-    return -C.SENSOR['R_s'] * C.SENSOR['V_bias'] * (-2.0 * u / s['theta0'] * s['C0'] * np.exp(-u * u))
+    return -GAIN * (-2.0 * u / s['theta0'] * s['C0'] * np.exp(-u * u))
 
 
 def _dh_gauss(th, s):
     u = (th - s['theta_th']) / s['theta0']
-    return -C.SENSOR['R_s'] * C.SENSOR['V_bias'] * ((4 * u * u - 2) / s['theta0'] ** 2 * s['C0'] * np.exp(-u * u))
+    return -GAIN * ((4 * u * u - 2) / s['theta0'] ** 2 * s['C0'] * np.exp(-u * u))
 
 
 def logistic_baseline(s):
     """N_g, N_theta0 of Eq. 74 matched to the Gaussian: the same peak |h| (N_g/2 = max|h|) and the
     same slope at theta_th (N_g N_theta/4 = h'(theta_th))."""
-    hmax = C.SENSOR['R_s'] * C.SENSOR['V_bias'] * 2 * s['C0'] / s['theta0'] * math.exp(-0.5) / math.sqrt(2)
+    hmax = GAIN * 2 * s['C0'] / s['theta0'] * math.exp(-0.5) / math.sqrt(2)
     ng = 2 * hmax
-    slope = C.SENSOR['R_s'] * C.SENSOR['V_bias'] * 2 * s['C0'] / s['theta0'] ** 2
+    slope = GAIN * 2 * s['C0'] / s['theta0'] ** 2
     return ng, 4 * slope / ng
 
 
@@ -288,12 +292,13 @@ def canny_amplitude(amp, kernel, sigma_n, s, wn):
     return canny_rtheta(sigma_n, kernel, ydot, amp * wn * math.cos(pc), Ts)[1]
 
 
-def study_point(kind, value, seed):
+def study_point(kind, value, seed, params=None):
     """One point of a parametric study (module doc). Pure: depends only on its arguments and the
-    identified parameters file."""
-    s = _params()
-    sg = _sensor_gaussian(s) if 'theta0' in s else s
-    sigma_n = math.sqrt(s.get('R_cap', C.SENSOR['noise_sigma'] ** 2))
+    identified parameters (`params`, by default this run's file PARAMS_FILE: a
+    MissingIdentification naming it if it has not been written)."""
+    s = _params() if params is None else params
+    sg = _sensor_gaussian(s)
+    sigma_n = math.sqrt(s['R_cap'])
     if kind.startswith('fs_x'):
         factor = float(kind[4:])
         et, eth, rth = sinusoid_detection(value, sigma_n * factor, seed, lambda th: _h_gauss(th, sg),
@@ -392,11 +397,11 @@ def plots(out_dir, ex, st):
     ax[0].legend(fontsize=8)
     ax[0].set_title('Fig. 4.5a: free oscillation after the power cut-off')
     ref = I.reference(rec, ident['psd_delay'], ident['psd_offset'])[rec['n_pre']:]
-    cs = I.capacitance(rec, C.SENSOR['R_s'] * C.SENSOR['V_bias'])
+    cs = I.capacitance(rec, GAIN)
     dcs = np.gradient(cs, ref)
     n = int(I.FIT_WINDOW / C.TS)
     sel = np.isfinite(ref[:n]) & (np.abs(np.gradient(ref[:n])) > 1e-5)
-    h_data = -C.SENSOR['R_s'] * C.SENSOR['V_bias'] * dcs[:n][sel]
+    h_data = -GAIN * dcs[:n][sel]
     ax[1].plot(ref[:n][sel], h_data, ',', alpha=0.3, label='from ∫y_cap (Eq. 73) vs reference')
     g = np.linspace(-0.17, 0.17, 400)
     ax[1].plot(g, _h_gauss(g, ident), 'r', label='identified Gaussian')
@@ -550,8 +555,10 @@ def section(out_dir, quick, scheduler=None, workers=None):
            + ', '.join(f"{c['sigma']:g}: train RMSE {c['train_rmse']:.5f}, R_θ,th {c['R_theta_th']:.2e}" for c in ident['sigma_candidates'])
            + f"); R_θ,th = {ident['R_theta_th']:.3e} rad² "
            f"(peak-slope crossing model, sub-sample fusion), {ident['R_theta_th_t41']:.3e} rad² (Table 4.1 literal); "
-           f"DOG floor {ident['dog_min_response']:.3e} V/sample (5 σ of the response to the zero-input record). J, Cdr0, θ0_dr are unused "
-           'after the cut (V_dr = 0) and keep their SPEC values.', '',
+           f"DOG floor {ident['dog_min_response']:.3e} V/sample (5 σ of the response to the zero-input record). Design values, given "
+           'to the estimator as such (`case_b.ident.DESIGN`; no experiment identifies them): R_s, V_bias (the circuit\'s known '
+           'components), Cb (Eq. 73 fixes C_s only up to a constant; only dC_s/dθ enters y_cap), and J, Cdr0, θ0_dr '
+           '(SPEC §5.1\'s feasible point; they enter only the drive torque, zero after the cut).', '',
            '### Table 4.3 — θ RMSE [rad]', '',
            '| estimator | SNR 85 | SNR 22 | SNR 5 | SNR 1 | overall | θ_RMSE,th overall |', '|---|---|---|---|---|---|---|',
            '| dissertation EKF | ' + ' | '.join(f'{x:.4f}' for x in TABLE_4_3['EKF']) + f" | {TABLE_4_3['EKF_th'][4]:.4f} |",
