@@ -96,3 +96,23 @@ def test_case_b_design_values_are_the_fmus_start_values():
     sv = start_values('ThresholdEstimator')
     assert {k: sv[k] for k in IB.DESIGN} == IB.DESIGN
 
+
+# ---- case C ---------------------------------------------------------------------------------
+def test_case_c_package_without_the_estimator_file_names_it(tmp_path, monkeypatch):
+    from memscosim.case_c import CASE
+    from memscosim.case_c import report as RC
+    path = str(tmp_path / 'case_c_estimator_params.json')
+    monkeypatch.setattr(RC, 'ESTIMATOR_FILE', path)
+    with pytest.raises(MissingIdentification, match=path):
+        RC.estimator_file_params()
+    with pytest.raises(MissingIdentification, match=path):
+        CASE.ssp_kwargs()
+    with open(path, 'w') as fh:
+        json.dump(dict(J=1.15e-14, k=1.1e-4), fh)
+    with pytest.raises(MissingIdentification, match=f'{path}.*C0'):
+        RC.estimator_file_params()
+
+
+def test_case_c_inertia_is_a_named_design_value():
+    from memscosim.case_c import ident as IC
+    assert IC.J_DESIGN == IC.TABLE_5_2['J'] == start_values('ScannerEstimator')['J']

@@ -18,9 +18,9 @@ class CaseC(Case):
                 Section('amdm', 'memscosim.case_c.amdm:section'))
 
     def ssp_kwargs(self):
+        # this run's identified UKF (a MissingIdentification naming the file if it is missing)
         from .report import estimator_file_params
-        est = estimator_file_params()
-        return {} if est is None else {'estimator': est}
+        return {'estimator': estimator_file_params()}
 
     def ssp_stop(self, quick):
         return 0.02 if quick else 0.1

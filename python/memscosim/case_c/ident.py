@@ -49,8 +49,13 @@ DAQ_SIGMA_VO1 = 0.5e-3        # V, noise of the TIA record in the ring-down
 METER_SIGMA = 0.01e-12        # F, capacitance meter at rest
 RD_SMALL = 0.012              # rad: the ring-down's linear tail
 R_F = 17.86e3                 # Table 5.1 (the TIA's feedback resistor, a design value)
+#: design value: the mirror's inertia, 'calculated using the dimensions of design parameter'
+#: (Table 5.2). No experiment identifies J apart from k and b (a ring-down gives omega_n and zeta
+#: only), so it is the one mechanical parameter the estimator takes from the design, as in the
+#: dissertation; k and b are identified given it
+J_DESIGN = 1.15e-14
 #: Table 5.2 (the dissertation's identified values), printed beside ours
-TABLE_5_2 = dict(J=1.15e-14, k=1.10e-4, b=5.95e-12, Q_theta=1e11, theta0=0.2, C0=5.71e-12, Cb=9.79e-12,
+TABLE_5_2 = dict(J=J_DESIGN, k=1.10e-4, b=5.95e-12, Q_theta=1e11, theta0=0.2, C0=5.71e-12, Cb=9.79e-12,
                  a_cir=-0.3574e12, b_cir=6.3945, R=1.92e-4)
 
 
@@ -129,7 +134,7 @@ def steady_experiment(duration, plant_seed, seed, estimators=(), est_start=0.0, 
 
 
 # ---- identification steps --------------------------------------------------------------------
-def identify_ringdown(rd, J=TABLE_5_2['J'], skip=20e-6, cap_window=3e-3):
+def identify_ringdown(rd, J=J_DESIGN, skip=20e-6, cap_window=3e-3):
     """omega_n, zeta (linear tail), the reference's bias and delay, and the Gaussian profile."""
     t = rd['t'] - rd['t'][0]
     th = rd['theta_psd']

@@ -22,6 +22,7 @@ import time
 import numpy as np
 
 from .. import RESULTS
+from ..identification import read as read_identification, require
 from . import cosim as C
 from . import ident as I
 from ..output import pyplot, save_figure, write_rows
@@ -451,6 +452,8 @@ def section(out_dir, quick=False, seed=1):
 
 #: this run's identified ScannerEstimator (UKF) parameters, for the case C SSP package
 ESTIMATOR_FILE = os.path.join(RESULTS, 'case_c_estimator_params.json')
+#: what that file must hold (case_c.ident.estimator_params)
+ESTIMATOR_KEYS = ('J', 'k', 'b', 'C0', 'theta0', 'Cb', 'a_cir', 'b_cir', 'R', 'delay', 'Q_theta', 'filter', 'euler')
 
 
 def report_section(out_dir, quick=False, scheduler=None, workers=None):
@@ -467,14 +470,13 @@ def report_section(out_dir, quick=False, scheduler=None, workers=None):
 
 
 def estimator_file_params():
-    """The ScannerEstimator parameters of ESTIMATOR_FILE (None if this run has not written it)."""
-    if not os.path.exists(ESTIMATOR_FILE):
-        return None
-    with open(ESTIMATOR_FILE) as fh:
-        p = json.load(fh)
+    """The ScannerEstimator parameters of ESTIMATOR_FILE (a MissingIdentification naming the file
+    if this run has not written it)."""
+    p = read_identification(ESTIMATOR_FILE, 'written by the case C report section (case_c.report.report_section, '
+                                            'or ./run report)')
+    require(p, ESTIMATOR_KEYS, ESTIMATOR_FILE)
     for k in ('filter', 'euler'):
-        if k in p:
-            p[k] = int(p[k])
+        p[k] = int(p[k])
     return p
 
 
