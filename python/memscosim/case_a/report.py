@@ -170,7 +170,8 @@ def section(out_dir, quick, scheduler=None, workers=None):
           'Chain through fmpy: `PiezoStagePlant` (MuJoCo, on-stage gyro) → `ParallelPlateSensor` → `StageEstimator`. '
           'The estimator gets only identified parameters (ring-down, stepped sine with circle + output-error fit, '
           f'{1e3 * ft_record:.0f} ms bias on/off pair with waveform least squares for D_n and η, zero-input record for R, '
-          'covariance matching for Q). Instruments (our documented choices): sensor noise '
+          'covariance matching for Q; the Fig. 3.16 study below alone gives it true parameters, by design). '
+          'Instruments (our documented choices): sensor noise '
           f'{SENSOR_NOISE:g} V, feedthrough k_ft {K_FT:g} s, LDV {LDV_NOISE} rad/s noise + {LDV_BIAS} rad/s bias + '
           f'{LDV_DELAY * 1e6:.1f} µs delay.', '',
           '### Identified parameters beside the truth', '',
@@ -205,7 +206,9 @@ def section(out_dir, quick, scheduler=None, workers=None):
                f"R {noise2['p']['R']:.3e} V², Q {noise2['p']['Q']:.3e} V²; ω RMSE {noise2['ev']['rmse']:.4f} rad/s, "
                f"α {noise2['ev']['alpha']:.5f}; SF by stage − by LDV {noise2['cal']['ppm']:+.0f} ppm "
                f"(nominal noise: {ppm[0]:+.0f} ppm, ω RMSE {res[22.9]['ev']['rmse']:.4f} rad/s)."]
-    md += ['', f'### Fig. 3.16 — scale-factor error vs sensor noise ({len(sens_rows)} Monte-Carlo points on Dask)', '',
+    md += ['', f'### Fig. 3.16 — scale-factor error vs sensor noise, estimator given the plant\'s true parameters by design '
+           f'({len(sens_rows)} Monte-Carlo points on Dask)', '',
+           SENS.HONESTY, '',
            '| mechanism | σ [V] | sd [ppm] | mean [ppm] | n |', '|---|---|---|---|---|']
     for r in sens:
         md.append(f"| {r['mechanism']} | {r['sigma']:.0e} | {r['sd_ppm']:.1f} | {r['mean_ppm']:+.1f} | {r['n']} |")

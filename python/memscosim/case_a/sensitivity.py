@@ -36,6 +36,17 @@ SETTINGS = dict(temperature=22.9, ident_record=0.2, trial_record=0.08, amps=(1.0
                 skip=1250)
 FULL_SIGMAS = (3e-5, 1e-4, 3e-4, 1e-3)
 QUICK_SIGMAS = (1e-4, 1e-3)
+#: what the study gives the estimator, said where its figure is shown (case_a.report). The true
+#: parameters are the study's design, not a shortcut: identifying every point (case_a.ident.identify,
+#: ~35 s each, 96 points in the full variant) would cost more than the rest of the report, and would
+#: mix the identification errors of every parameter into each mechanism, which the figure separates
+HONESTY = ('The estimator is given the plant\'s true parameters, by design: this isolates the sensor-noise mechanism. '
+           'Every point gives the StageEstimator the plant\'s and the sensor\'s true ωn, ζ, b_c, D_n and η and the LDV\'s '
+           'true delay and bias, except the one quantity the D_n and η mechanisms identify from a noisy record (the '
+           'stochastic mechanism identifies nothing: the EKF runs on noisy data); Q is fixed at '
+           f'{SETTINGS["Q"]:g} V² (the order case A\'s covariance matching identifies), R = 2σ² from the true noise level. '
+           'A study of error mechanisms, as in the dissertation, not an estimate of what the identified estimator '
+           'achieves: that is Table 3.6 above.')
 
 
 def _key(settings):
@@ -157,7 +168,8 @@ def plot(summary, path):
     ax.axvline((1e-4) ** 2, color='0.6', ls=':', label='our documented noise (1e-4 V)')
     ax.set_xlabel('sensor noise variance [V²]')
     ax.set_ylabel('sd of scale-factor error [ppm]')
-    ax.set_title('Fig. 3.16 — scale-factor error vs sensor noise')
+    ax.set_title('Fig. 3.16 — scale-factor error vs sensor noise\n(estimator given the true parameters, by design)',
+                 fontsize=10)
     ax.grid(True, which='both', alpha=0.3)
     ax.legend(fontsize=8)
     save_figure(fig, path, dpi=120)
