@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from .. import RESULTS
+from .. import RESULTS, claims
 from ..identification import read as read_identification, require
 from . import cosim as C
 from . import ident as I
@@ -225,6 +225,199 @@ def study_point(kind, value, seed=1, quick=False):
     raise ValueError(f'unknown study kind {kind!r}')
 
 
+# ---- the section's conclusions, written from their numbers (memscosim.claims) ----------------
+#: sigma_theta / theta0 at and above which the filters' uncertainty counts as comparable to the
+#: Gaussian's width, and the second-order term / sqrt(R) at and above which it counts as not small
+COMPARABLE = 0.1
+#: the lumped model's residual counts as a mismatch beyond the circuit noise above this ratio
+MISMATCH_RATIO = 1.1
+
+
+def _pct(d):
+    return f'{100 * d:+.1f} %'
+
+
+def filter_verdict(e, u):
+    """The Table 5.3 verdict, UKF (u) against EKF (e) (score dicts): each of amplitude and phase
+    RMSE is a tie when the UKF's differs from the EKF's by at most the standard error of an RMSE
+    over the periods scored (claims.rmse_se). Returns (markdown sentence, verdict) with verdict
+    'tie', 'ukf' (the UKF lower in one metric at least, higher in none), 'ekf' or 'mixed'."""
+    parts, orders, tols = [], {}, []
+    for metric, key, n in (('amplitude', 'amplitude_rmse_deg', min(e['n_paired'], u['n_paired'])),
+                           ('phase', 'phase_rmse_deg', min(e['n_phase'], u['n_phase']))):
+        tol = claims.rmse_se(n)
+        orders[metric] = claims.order(u[key], e[key], tol)
+        parts.append(f'{metric} RMSE {_pct(claims.relative_difference(u[key], e[key]))}')
+        tols.append(f'{100 * tol:.1f} % ({n} periods)')
+    tols = tols[:1] if tols[0] == tols[1] else tols
+    diff = (f'UKF against EKF: {", ".join(parts)}; a tie is a difference within the standard error of an RMSE over '
+            f'the n periods scored, 1/√(2n) = {" and ".join(tols)}')
+    lower = [m for m, o in orders.items() if o == claims.LOWER]
+    higher = [m for m, o in orders.items() if o == claims.HIGHER]
+    if lower and higher:
+        return (f'**Neither filter beats the other here**: the UKF is lower in {claims.join(lower)} RMSE and higher in '
+                f'{claims.join(higher)} ({diff}).'), 'mixed'
+    if lower:
+        return f'**The UKF beats the EKF here** in {claims.join(lower)} RMSE ({diff}).', 'ukf'
+    if higher:
+        return f'**The EKF beats the UKF here** in {claims.join(higher)} RMSE ({diff}).', 'ekf'
+    return f'**The UKF does not beat the EKF here**: the two tie ({diff}).', 'tie'
+
+
+def linearity_explanation(verdict, lin, sqrt_r, lumped_rms, noise_rms, table=None):
+    """Why the filters tie or differ: the size of the unscented transform's second-order term
+    against the measurement noise (small below COMPARABLE of sqrt(R)), the lumped model's residual
+    against the circuit noise (a mismatch above MISMATCH_RATIO), sigma_theta against theta0
+    (comparable at and above COMPARABLE), and whether that explains `verdict` (filter_verdict)."""
+    table = table or TABLE_5_3
+    small = lin['curvature_over_sqrtR'] < COMPARABLE
+    L = [f'The filters\' angle uncertainty is sigma_theta = {lin["sigma_theta"]:.2e} rad (rms of sqrt(P_theta) over the '
+         f'scored window), {lin["sigma_over_theta0"]:.1e} of the identified theta0; the second-order term the unscented '
+         f'transform adds to the predicted measurement, (1/2)|h\'\'|P_theta <= {lin["curvature_term_V"]:.2e} V, is '
+         f'{lin["curvature_over_sqrtR"]:.1e} of the measurement noise sqrt(R) = {sqrt_r:.3f} V']
+    if small:
+        L.append(f'below {COMPARABLE:g} of it: the sigma points sit where the Gaussian is locally linear, so the unscented '
+                 'and the first-order linearisations give the same gain')
+    else:
+        L.append(f'not below {COMPARABLE:g} of it: the sigma points see the Gaussian\'s curvature, where the unscented '
+                 'and the first-order linearisations part')
+    ratio = lumped_rms / noise_rms
+    if ratio > MISMATCH_RATIO:
+        L.append(f'the errors are model mismatch (the lumped model\'s residual is {ratio:.1f}x the circuit noise) and noise, '
+                 'common to both')
+    else:
+        L.append(f'the lumped model\'s residual is {ratio:.2f}x the circuit noise: the errors are noise, common to both')
+    text = L[0] + ', ' + L[1] + '; ' + L[2] + '.'
+    if verdict == 'tie' and not small:
+        text += ' That term does not explain the tie.'
+    elif verdict in ('ukf', 'ekf', 'mixed') and small:
+        text += ' That term does not explain the difference: the filters differ although the measurement is locally linear.'
+    x = table['EKF']['amplitude'] / table['UKF']['amplitude']
+    if lin['sigma_over_theta0'] < COMPARABLE:
+        text += (f' The dissertation\'s EKF lost {x:.0f}x in amplitude to its linearisation; that needs sigma_theta '
+                 f'comparable to theta0 (during acquisition: see the prior study), which an identified model at 10 MHz '
+                 f'does not leave here (sigma_theta/theta0 below {COMPARABLE:g}).')
+    else:
+        text += (f' The dissertation\'s EKF lost {x:.0f}x in amplitude to its linearisation, which needs sigma_theta '
+                 f'comparable to theta0: here sigma_theta/theta0 is at least {COMPARABLE:g}.')
+    return text
+
+
+def mismatch_clause(lumped_rms, noise_rms):
+    """The lumped model's residual against the circuit noise: a mismatch above MISMATCH_RATIO."""
+    ratio = lumped_rms / noise_rms
+    if ratio > MISMATCH_RATIO:
+        return f'{ratio:.1f}x the noise: the mismatch the filters live with'
+    return f'{ratio:.2f}x the noise, within {100 * (MISMATCH_RATIO - 1):.0f} % of it: no mismatch beyond the noise'
+
+
+def phase_bias_sentence(sr, st, test_bias, psd_err, t_m):
+    """Where the phase bias comes from. sr / st: the EKF's period scores on the training sweep
+    against the corrected reference / the truth. The calibrated delay 'zeroes' the mean phase
+    against the reference when |bias| <= its standard error (per-period rms / sqrt(n)); the
+    reference lags (psd_err > 0) or leads the truth by its delay error; the bias against the
+    truth is inherited from that error and the calibration's noise when it is within the error
+    plus two standard errors."""
+    se = sr['phase_rmse_deg'] / math.sqrt(max(sr['n_phase'], 1))
+    zeroes = abs(sr['phase_bias_deg']) <= se
+    err_deg = 360 * psd_err / t_m
+    out = [('Phase bias: on the training sweep the calibrated delay zeroes the EKF\'s mean phase against the corrected '
+            'reference (' if zeroes else
+            'Phase bias: on the training sweep the calibrated delay leaves the EKF\'s mean phase against the corrected '
+            'reference off by more than its standard error (')
+           + f'{sr["phase_bias_deg"]:+.4f} deg; per period {sr["phase_rmse_deg"]:.3f} deg rms over {sr["n_phase"]} '
+           f'periods, the reference\'s noise: standard error of the mean {se:.3f} deg); against the truth it is '
+           f'{st["phase_bias_deg"]:+.4f} deg there (test {test_bias:+.4f} deg).']
+    out.append(f'The corrected reference {"lags" if psd_err > 0 else "leads"} the truth by the error of its identified '
+               f'delay, {abs(psd_err) * 1e9:.1f} ns = {abs(err_deg):.4f} deg of the motion period')
+    bound = abs(err_deg) + 2 * se
+    if abs(st['phase_bias_deg']) <= bound:
+        out[-1] += (': the phase calibration inherits that error and the standard error above (the bias against the '
+                    f'truth is within the delay error plus two standard errors, {bound:.3f} deg).')
+    else:
+        out[-1] += (f'; the bias against the truth exceeds that error plus two standard errors ({bound:.3f} deg): '
+                    'neither explains it.')
+    return ' '.join(out)
+
+
+def sign_sentence(sg):
+    """The sign study (start from minus the reference state): a filter 'converges to -theta' when
+    its theta RMSE against -theta_true is lower than against +theta_true beyond the standard error
+    of an RMSE over the periods scored."""
+    conv = []
+    for name in ('EKF', 'UKF'):
+        a, b = sg[name], sg[name + '_unaligned']
+        if claims.order(a['theta_rmse_rad'], b['theta_rmse_rad'], claims.rmse_se(max(b['n_periods'], 1))) == claims.LOWER:
+            conv.append(name)
+    if len(conv) == 2:
+        verb = 'both filters converge to -theta'
+    elif conv:
+        verb = f'only the {conv[0]} converges to -theta'
+    else:
+        verb = 'neither filter converges to -theta'
+    return ('Sign (SPEC 6.6): the estimators start from the reference state at the start of the test (theta_init, '
+            f'omega_init from the delay- and bias-corrected PSD); started from minus it {verb} (theta RMSE against '
+            '-theta_true below the one against +theta_true by more than its standard error). '
+            f'Scored against -theta_true with the truth periods computed by the FMU on -theta_true: EKF phase RMSE '
+            f'{sg["EKF"]["phase_rmse_deg"]:.4f} deg, theta RMSE {sg["EKF"]["theta_rmse_rad"]:.3e} rad; unaligned '
+            f'(against +theta_true) theta RMSE {sg["EKF_unaligned"]["theta_rmse_rad"]:.3e} rad and '
+            f'{sg["EKF_unaligned"]["n_paired"]} of {sg["EKF_unaligned"]["n_periods"]} periods paired. Every metric here '
+            'aligns by the sign of the start state (the sign the reference gives).')
+
+
+def convergence_sentence(prior, tab, converge=None):
+    """The prior study: per start, the UKF's theta RMSE over the convergence window against the
+    EKF's (a tie within the standard error of an RMSE over the window's periods), and after it
+    against the table's (Table 5.3's) theta RMSE of the same filter (the same rule)."""
+    converge = CONVERGE if converge is None else converge
+    rows, ukf_lower, ekf_lower = [], [], []
+    for pr in prior:
+        e, u = pr['EKF'], pr['UKF']
+        rows.append(f'start at {pr["value"]:g} x the reference state: theta RMSE EKF {e["theta_rmse_rad"]:.2e} / UKF '
+                    f'{u["theta_rmse_rad"]:.2e} rad, phase {e["phase_rmse_deg"]:.4f} / {u["phase_rmse_deg"]:.4f} deg, '
+                    f'amplitude {e["amplitude_rmse_deg"]:.4f} / {u["amplitude_rmse_deg"]:.4f} deg')
+        n = max(min(e['n_phase'], u['n_phase']), 1)
+        o = claims.order(u['theta_rmse_rad'], e['theta_rmse_rad'], claims.rmse_se(n))
+        d = f'{pr["value"]:g} x ({_pct(claims.relative_difference(u["theta_rmse_rad"], e["theta_rmse_rad"]))})'
+        if o == claims.LOWER:
+            ukf_lower.append(d)
+        elif o == claims.HIGHER:
+            ekf_lower.append(d)
+    last = prior[-1]
+    n_win = last['EKF']['n_phase']
+    text = (f'Convergence (study prior; the window of the first {converge * 1e3:.1f} ms, excluded from the table, '
+            f'{n_win} periods; the prior covers the start error): ' + '; '.join(rows) + '. ')
+    rule = f'beyond 1/√(2n) = {100 * claims.rmse_se(max(n_win, 1)):.0f} % of the EKF\'s, n the periods in the window'
+    if ukf_lower:
+        text += f'In the window the UKF\'s theta RMSE is lower than the EKF\'s from the start at {claims.join(ukf_lower)}'
+        text += f', higher from {claims.join(ekf_lower)}' if ekf_lower else ''
+        text += f' ({rule}; a tie elsewhere).'
+    elif ekf_lower:
+        text += f'In the window the UKF\'s theta RMSE is higher than the EKF\'s from the start at {claims.join(ekf_lower)} ({rule}; a tie elsewhere).'
+    else:
+        text += f'In the window the two filters\' theta RMSE tie from every start (no difference {rule}).'
+    off = []
+    for pr in prior:
+        for name in ('EKF', 'UKF'):
+            a, b = pr[name + '_after'], tab[name]
+            if claims.order(a['theta_rmse_rad'], b['theta_rmse_rad'], claims.rmse_se(max(b['n_phase'], 1))) != claims.TIE:
+                off.append(f'{name} from {pr["value"]:g} x')
+    after = (f'from {last["value"]:g}: theta RMSE {last["EKF_after"]["theta_rmse_rad"]:.3e} / '
+             f'{last["UKF_after"]["theta_rmse_rad"]:.3e} rad')
+    if off:
+        text += (f' Afterwards not every start gives the table\'s figures: {claims.join(off)} '
+                 f'{"differs" if len(off) == 1 else "differ"} from the table\'s theta RMSE by more than its standard error '
+                 f'({after}).')
+    else:
+        text += (f' Afterwards every start gives the table\'s figures (theta RMSE within the standard error; {after}).')
+    if ukf_lower:
+        text += (' This is where the UKF pays: while sigma_theta is comparable to theta0 its sigma points see the '
+                 'curvature of the Gaussian that the EKF\'s linearisation misses.')
+    else:
+        text += ' The UKF does not pay here: no start leaves it ahead of the EKF while it converges.'
+    return text
+
+
 # ---- the section -----------------------------------------------------------------------------
 def _fmt(x, f='.4g'):
     return format(x, f) if isinstance(x, (int, float, np.floating)) and math.isfinite(x) else str(x)
@@ -321,17 +514,12 @@ def section(out_dir, quick=False, seed=1):
           'phase_rmse_deg', 'phase_rmse_deg_dissertation', 'phase_bias_deg', 'periods', 'target_phase_deg'], rows)
     e, u = tab['EKF'], tab['UKF']
     lin = linearity(rec, ident)
+    verdict, kind = filter_verdict(e, u)
+    d = TABLE_5_3
     L += ['', f'UKF/EKF: amplitude {u["amplitude_rmse_deg"] / e["amplitude_rmse_deg"]:.5f}, phase '
-          f'{u["phase_rmse_deg"] / e["phase_rmse_deg"]:.5f} (dissertation 0.125, 0.214). **The UKF does not beat the EKF '
-          f'here**, and why: the filters\' angle uncertainty is sigma_theta = {lin["sigma_theta"]:.2e} rad (rms of '
-          f'sqrt(P_theta) over the scored window), {lin["sigma_over_theta0"]:.1e} of the identified theta0; the '
-          f'second-order term the unscented transform adds to the predicted measurement, (1/2)|h\'\'|P_theta '
-          f'<= {lin["curvature_term_V"]:.2e} V, is {lin["curvature_over_sqrtR"]:.1e} of the measurement noise '
-          f'sqrt(R) = {math.sqrt(ident["R"]):.3f} V. The sigma points sit where the Gaussian is locally linear, so '
-          'the unscented and the first-order linearisations give the same gain; the errors are model mismatch '
-          '(the lumped model\'s residual) and noise, common to both. The dissertation\'s EKF lost 8x in amplitude '
-          'to its linearisation; that needs sigma_theta comparable to theta0 (during acquisition: see the prior '
-          'study), which an identified model at 10 MHz does not leave.', '']
+          f'{u["phase_rmse_deg"] / e["phase_rmse_deg"]:.5f} (dissertation {d["UKF"]["amplitude"] / d["EKF"]["amplitude"]:.3f}, '
+          f'{d["UKF"]["phase"] / d["EKF"]["phase"]:.3f}). ' + verdict + ' '
+          + linearity_explanation(kind, lin, math.sqrt(ident['R']), ident['lumped_fit_rms'], math.sqrt(ident['R_noise'])), '']
     # parameters
     ptab = [('J [kg m2]', ident['J'], truth['J'], I.TABLE_5_2['J'], 'design value (not identified)'),
             ('k [N m/rad] (mechanical)', ident['k'], truth['k_mech'], I.TABLE_5_2['k'], 'ring-down k_eff - V_bias^2 C0/theta0^2'),
@@ -358,7 +546,8 @@ def section(out_dir, quick=False, seed=1):
           f'{mm["rms_shape"] * 1e12:.4f} pF, max {mm["max_shape"] * 1e12:.4f} pF (offset removed; with offset rms '
           f'{mm["rms_abs"] * 1e12:.4f} pF); fit residual on the ring-down data {ident["cap_fit_rms"] * 1e12:.4f} pF; '
           f'lumped-model residual on the training sweep {ident["lumped_fit_rms"] * 1e3:.2f} mV rms against the '
-          f'circuit noise {math.sqrt(ident["R_noise"]) * 1e3:.2f} mV — the mismatch the filters live with.', '']
+          f'circuit noise {math.sqrt(ident["R_noise"]) * 1e3:.2f} mV — '
+          f'{mismatch_clause(ident["lumped_fit_rms"], math.sqrt(ident["R_noise"]))}.', '']
     # where the phase bias comes from: the delay is calibrated against the corrected reference on
     # the training sweep; the same EKF scored against the truth there shows what the reference's
     # own calibration (its identified delay) leaves
@@ -370,14 +559,7 @@ def section(out_dir, quick=False, seed=1):
     rr = C.replay(train, I.estimator_params(ident, 1, theta_init=th0, omega_init=om0, **P_INIT), i0, theta_ref=thc)
     sr = C._score_periods(rr['periods'], rr['ref_periods'], train['t'][i0] + CONVERGE, train['t'][-1], math.nan, math.nan)
     t_m = 2.0 / C.BAND[0]
-    psd_err = I.PSD.delay - ident['psd_delay']
-    se = sr['phase_rmse_deg'] / math.sqrt(max(sr['n_phase'], 1))
-    L += [f'Phase bias: on the training sweep the calibrated delay zeroes the EKF\'s mean phase against the corrected '
-          f'reference ({sr["phase_bias_deg"]:+.4f} deg; per period {sr["phase_rmse_deg"]:.3f} deg rms over {sr["n_phase"]} '
-          f'periods, the reference\'s noise: standard error of the mean {se:.3f} deg); against the truth it is '
-          f'{st["phase_bias_deg"]:+.4f} deg there (test {tab["EKF"]["phase_bias_deg"]:+.4f} deg). The corrected reference '
-          f'lags the truth by the error of its identified delay, {psd_err * 1e9:+.1f} ns = {360 * psd_err / t_m:+.4f} deg '
-          'of the motion period: the phase calibration inherits that error and the standard error above.', '']
+    L += [phase_bias_sentence(sr, st, tab['EKF']['phase_bias_deg'], I.PSD.delay - ident['psd_delay'], t_m), '']
     params = dict(seed=seed, seeds=seeds(seed), quick=quick, sizes=SIZES[quick],
                   psd=dict(delay=I.PSD.delay, bias=I.PSD.bias, sigma=I.PSD.noise), settle=SETTLE,
                   converge=CONVERGE, identified={k: (float(v) if isinstance(v, (int, float, np.floating)) else v)
@@ -414,27 +596,8 @@ def section(out_dir, quick=False, seed=1):
                                  f'({s["n_phase"]} periods)')
                 label = kind + (' (semi-implicit Euler)' if suffix else '')
                 L.append(f'| {label} | {p["value"]:g} | {cells[0]} | {cells[1]} |')
-    sg = res['sign'][1]
-    L += ['', 'Sign (SPEC 6.6): the estimators start from the reference state at the start of the test (theta_init, '
-          'omega_init from the delay- and bias-corrected PSD); started from minus it they converge to -theta. '
-          f'Scored against -theta_true with the truth periods computed by the FMU on -theta_true: EKF phase RMSE '
-          f'{sg["EKF"]["phase_rmse_deg"]:.4f} deg, theta RMSE {sg["EKF"]["theta_rmse_rad"]:.3e} rad; unaligned '
-          f'(against +theta_true) theta RMSE {sg["EKF_unaligned"]["theta_rmse_rad"]:.3e} rad and '
-          f'{sg["EKF_unaligned"]["n_paired"]} of {sg["EKF_unaligned"]["n_periods"]} periods paired. Every metric here '
-          'aligns by the sign of the start state (the sign the reference gives).', '']
-    conv = []
-    for pr in res['prior']:
-        e, u = pr['EKF'], pr['UKF']
-        conv.append(f'start at {pr["value"]:g} x the reference state: theta RMSE EKF {e["theta_rmse_rad"]:.2e} / UKF '
-                    f'{u["theta_rmse_rad"]:.2e} rad, phase {e["phase_rmse_deg"]:.4f} / {u["phase_rmse_deg"]:.4f} deg, '
-                    f'amplitude {e["amplitude_rmse_deg"]:.4f} / {u["amplitude_rmse_deg"]:.4f} deg')
-    last = res['prior'][-1]
-    L += [f'Convergence (study prior; the window of the first {CONVERGE * 1e3:.1f} ms, excluded from the table, '
-          f'{last["EKF"]["n_phase"]} periods; the prior covers the start error): ' + '; '.join(conv) + '. '
-          f'Afterwards every start gives the table\'s figures (from {last["value"]:g}: theta RMSE '
-          f'{last["EKF_after"]["theta_rmse_rad"]:.3e} / {last["UKF_after"]["theta_rmse_rad"]:.3e} rad). This is where the '
-          'UKF pays: while sigma_theta is comparable to theta0 its sigma points see the curvature of the Gaussian '
-          'that the EKF\'s linearisation misses.', '']
+    L += ['', sign_sentence(res['sign'][1]), '']
+    L += [convergence_sentence(res['prior'], tab), '']
     bp = res['bypass'][1]
     L += [f'Bypass: a DC transimpedance readout of the same electrodes under the same drive carries a feedthrough '
           f'R_f dV/dt (C_s + C_p) of {bp["feedthrough_rms_V"]:.3f} V rms against a motion signal R_f V C_s\' omega of '
