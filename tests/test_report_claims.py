@@ -1,12 +1,14 @@
 """The report's conclusion sentences are functions of the numbers they rest on (issue 15, item 5):
 fed the numbers in one order and then in the other, each says the opposite; inside its stated
-tie threshold it says neither. No simulation runs here (case_c.report is imported for its
-sentence functions only)."""
+tie threshold it says neither. No simulation runs here (case_c.report, case_b.report and
+case_c.amdm are imported for their sentence functions only)."""
 import math
 
 import pytest
 
 from memscosim import claims
+from memscosim.case_b import report as RB
+from memscosim.case_c import amdm as AM
 from memscosim.case_c import report as RC
 
 
@@ -111,3 +113,24 @@ def test_convergence_sentence_flips():
     text = RC.convergence_sentence(_prior(ekf, ukf, after=3e-3), tab, converge=0.5e-3)
     assert 'not every start gives the table\'s figures' in text
 
+
+# ---- case B: the KS tests ---------------------------------------------------------------------
+def _ds(seg_p, pooled_t, pooled_th):
+    rows = [(s, 72, 0.0, 1.0, 0.0, 1.0, 0.5, p, 1.0) for s, p in enumerate(seg_p)]
+    return rows + [(None, 295, 0.0, 1.0, 0.0, 1.0, pooled_t, pooled_th, 1.0)]
+
+
+def test_ks_sentence_flips():
+    text = RB.ks_sentence(_ds((0.868, 0.993, 0.624, 0.460), 0.000, 0.002))        # our run
+    assert 'its KS tests reject normality' in text and 'in none of the 4 segments' in text
+    text = RB.ks_sentence(_ds((0.001, 0.993, 0.004, 0.460), 0.30, 0.40))
+    assert 'do not reject normality' in text and 'in segment 1 and 3 of 4' in text
+    text = RB.ks_sentence(_ds((0.5, 0.5, math.nan, math.nan), 0.000, 0.40))
+    assert 'rejects normality of e_t,th but not of e_θ,th' in text and 'none of the 2 segments' in text
+
+
+# ---- AMDM: the lumped model's residual --------------------------------------------------------
+def test_ripple_clause_flips():
+    assert AM.ripple_clause(3.15e-3, 3.13e-3).startswith('the 2·f_dr line Eq. 104 drops')
+    assert AM.ripple_clause(6.0e-3, 3.13e-3).startswith('more than the 2·f_dr line')
+    assert AM.ripple_clause(1.0e-3, 3.13e-3).startswith('less than the 2·f_dr line')

@@ -26,7 +26,7 @@ import os
 
 import numpy as np
 
-from .. import RESULTS, identification
+from .. import RESULTS, claims, identification
 from . import cosim as C
 from . import ident as I
 from ..output import pyplot, save_figure, write_rows
@@ -509,6 +509,39 @@ def detection_stats(det):
     return rows
 
 
+#: the significance level of the report's KS tests
+KS_ALPHA = 0.05
+
+
+def ks_sentence(ds, alpha=KS_ALPHA):
+    """The KS tests of `detection_stats` rows in words, at level `alpha`: whether the pooled row
+    rejects normality (which mixing segments of different variance should make it do) and in
+    which segments e_theta,th is rejected (the Fig. 4.9 test); NaN p-values are segments with
+    too few detections to test."""
+    pooled = next(r for r in ds if r[0] is None)
+    segs = [r for r in ds if r[0] is not None]
+    p_t, p_th = pooled[6], pooled[7]
+    rej = [name for name, p in (('e_t,th', p_t), ('e_θ,th', p_th)) if p < alpha]
+    keep = [name for name, p in (('e_t,th', p_t), ('e_θ,th', p_th)) if p >= alpha]
+    ps = f'p = {p_t:.3f} for e_t,th, {p_th:.3f} for e_θ,th, at the {100 * alpha:g} % level'
+    if rej and not keep:
+        out = f'The pooled row mixes segments of different variance: its KS tests reject normality ({ps}), as the mixture must.'
+    elif rej:
+        out = (f'The pooled row mixes segments of different variance: its KS test rejects normality of {claims.join(rej)} '
+               f'but not of {claims.join(keep)} ({ps}).')
+    else:
+        out = (f'The pooled row mixes segments of different variance, yet its KS tests do not reject normality ({ps}): '
+               'too few detections to see the mixture.')
+    tested = [r for r in segs if math.isfinite(r[7])]
+    bad = [str(r[0] + 1) for r in tested if r[7] < alpha]
+    if not tested:
+        return out + ' No segment has enough detections for the Fig. 4.9 test.'
+    if bad:
+        return out + (f' The per-segment rows are the Fig. 4.9 test: it rejects normality of e_θ,th in segment '
+                      f'{claims.join(bad)} of {len(tested)} (p < {alpha:g}).')
+    return out + f' The per-segment rows are the Fig. 4.9 test: it rejects normality of e_θ,th in none of the {len(tested)} segments.'
+
+
 def section(out_dir, quick, scheduler=None, workers=None):
     """(markdown lines, params dict); writes PNG and CSV into out_dir."""
     os.makedirs(out_dir, exist_ok=True)
@@ -578,8 +611,7 @@ def section(out_dir, quick, scheduler=None, workers=None):
     for r in ds:
         md.append(f"| {'all' if r[0] is None else r[0] + 1} | {r[1]} | {r[2] * 1e6:+.3f} | {r[3] * 1e12:.3f} | {r[4] * 1e3:+.4f} | {r[5]:.3e} | {r[6]:.3f} | {r[7]:.3f} | {r[8]:.3e} |")
     md += ['', 'e_t,th: detected instant − the truth’s crossing of the identified θ_th; e_θ,th: truth angle at the detected instant − '
-           'the angle fused (peak-slope model). The pooled row mixes segments of different variance, so its KS test rejects normality '
-           'by construction; the per-segment rows are the Fig. 4.9 test. e_t,th alternates its sign with the direction of motion '
+           'the angle fused (peak-slope model). ' + ks_sentence(ds) + ' e_t,th alternates its sign with the direction of motion '
            '(the peak-slope offset is an angle), which widens and flattens its distribution.']
     base = [r for r in st['fs'] if r['kind'] == 'fs_x1' and r['fs'] == 500e3]
     if base:

@@ -8,7 +8,7 @@ import subprocess
 
 import numpy as np
 
-from .. import ROOT, fmu_path
+from .. import ROOT, claims, fmu_path
 from ..output import pyplot, save_figure
 from ..slave import Slave
 
@@ -147,6 +147,24 @@ def plot_spectra(res, path):
     save_figure(fig, path, dpi=110)
 
 
+#: the lumped model's largest residual counts as the 2 f_dr line within this fraction of its
+#: predicted amplitude (the residual also holds the carrier's far lines, at a few % of it)
+RIPPLE_TOL = 0.1
+
+
+def ripple_clause(max_resid, predicted, tol=RIPPLE_TOL):
+    """What the lumped model's largest residual is: the 2 f_dr line Eq. 104 drops when it is
+    within `tol` of that line's predicted amplitude, else more or less than that line."""
+    d = claims.relative_difference(max_resid, predicted)
+    o = claims.order(max_resid, predicted, tol)
+    if o == claims.TIE:
+        return (f"the 2·f_dr line Eq. 104 drops (predicted {predicted * 1e3:.2f} mV; within {100 * tol:.0f} %: "
+                f"{100 * d:+.1f} %)")
+    word = 'more' if o == claims.HIGHER else 'less'
+    return (f"{word} than the 2·f_dr line Eq. 104 drops (predicted {predicted * 1e3:.2f} mV; {100 * d:+.1f} %, beyond "
+            f"{100 * tol:.0f} %): the residual is not that line alone")
+
+
 def section(out_dir, quick=False, scheduler=None, workers=None):
     """The report's AMDM section: the spectra plot into out_dir; (markdown lines, parameters)."""
     h = 1e-7
@@ -165,8 +183,8 @@ def section(out_dir, quick=False, scheduler=None, workers=None):
           '| dissertation | −0.3574 | 6.3945 | – |',
           f"| our components, analytic (Eq. 97–104) | {an['a_cir'] * 1e-12:.4f} | {an['b_cir']:.4f} | {an['delay'] * 1e6:.3f} |",
           f'| our components, fitted to the FMU output | {a * 1e-12:.4f} | {b:.4f} | {d * 1e6:.3f} |', '',
-          f'Residual of the lumped model: rms {rms * 1e3:.2f} mV, max {np.max(np.abs(resid)) * 1e3:.2f} mV — the 2·f_dr '
-          f"line Eq. 104 drops (predicted {an['ripple_2f'] * 1e3:.2f} mV).", '',
+          f'Residual of the lumped model: rms {rms * 1e3:.2f} mV, max {np.max(np.abs(resid)) * 1e3:.2f} mV — '
+          + ripple_clause(float(np.max(np.abs(resid))), an['ripple_2f']) + '.', '',
           '![AMDM spectra](amdm_spectra.png)', '',
           '| node | predicted band [kHz] | peak found [kHz] | amplitude [V] |', '|---|---|---|---|']
     for name, (_, _, _, _, matched) in res.items():
