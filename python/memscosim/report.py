@@ -11,6 +11,7 @@ Expected duration on 2 cores: full run about 25 minutes, --quick about 8 minutes
 import argparse
 import datetime
 import html
+import importlib
 import json
 import os
 import platform
@@ -50,10 +51,20 @@ def versions():
 IMG = re.compile(r'!\[([^\]]*)\]\(([^)\s]+)\)')
 
 
+LINK = re.compile(r'\[([^\]]+)\]\((#[^)\s]+)\)')
+
+
+def slug(heading):
+    """GitHub's anchor of a Markdown heading (lower case, punctuation dropped, spaces to '-')."""
+    return re.sub(r'[^\w\- ]', '', heading.strip().lower()).replace(' ', '-')
+
+
 def _inline(text):
-    """Escaped text with `code` spans."""
+    """Escaped text with `code` spans and [links](#anchor)."""
     parts = text.split('`')
-    return ''.join(f'<code>{html.escape(p)}</code>' if i % 2 else html.escape(p) for i, p in enumerate(parts))
+    return ''.join(f'<code>{html.escape(p)}</code>' if i % 2 else
+                   LINK.sub(lambda m: f'<a href="{m.group(2)}">{m.group(1)}</a>', html.escape(p))
+                   for i, p in enumerate(parts))
 
 
 def to_html(md_text):
@@ -89,7 +100,8 @@ def to_html(md_text):
         flush()
         if line.startswith('#'):
             level = len(line) - len(line.lstrip('#'))
-            out.append(f'<h{level}>{_inline(line.lstrip("#").strip())}</h{level}>')
+            text = line.lstrip('#').strip()
+            out.append(f'<h{level} id="{html.escape(slug(text))}">{_inline(text)}</h{level}>')
         elif IMG.search(line) and not IMG.sub('', line).strip():
             out.append('<p>' + ''.join(f'<img src="{html.escape(src)}" alt="{html.escape(alt)}" '
                                        f'style="max-width:48%;margin:.3em">' for alt, src in IMG.findall(line)) + '</p>')
@@ -145,10 +157,70 @@ def section_plants(out_dir, quick=False, scheduler=None, workers=None):
     return md, {'runs': {k: v[1] for k, v in S.RUNS.items()}, 'lock_tolerance': S.LOCK_TOL}
 
 
+#: fabricated devices per case of the population section (set by main: --population)
+POPULATION = {'devices': 0}
+
+
+def section_population(out_dir, quick=False, scheduler=None, workers=None):
+    """Every case's pipeline over `POPULATION['devices']` fabricated devices (`memscosim.population`,
+    a Dask sweep), beside the nominal device of the case sections."""
+    from . import population as P
+    n = POPULATION['devices']
+    if n <= 0:
+        return (['## Population of fabricated devices', '',
+                 'Not run in this variant (`--population N` runs every case over N fabricated devices; the full '
+                 'report runs 20).'], {'devices': 0})
+    t0 = time.perf_counter()
+    rows = P.sweep(P.CASES, n, quick, scheduler, workers)
+    summary = P.summarise(rows, NOMINAL)
+    P.write(out_dir, rows, summary)
+    dt = time.perf_counter() - t0
+    md = ['## Population of fabricated devices', ''] + P.markdown(rows, summary, n, quick, dt)
+    failed = [r for r in rows if r['error']]
+    if failed:
+        md += ['', 'Devices whose pipeline failed: ' + '; '.join(f"{r['case'].upper()} device {r['device_seed']}: "
+                                                                   f"`{r['error'][:160]}`" for r in failed)]
+    return md, {'devices': n, 'summary': summary, 'rows': rows, 'seconds': dt}
+
+
+#: the nominal device's METRICS per case, as the case sections found them (filled by main)
+NOMINAL = {}
+
+
+def headline(run, quick):
+    """The report's first table: every reproduced figure, the dissertation's, ours on the nominal
+    device, the population's median and p90, and the variant and records it comes from."""
+    pop = {(s['case'], s['metric']): s for s in run['sections'].get('population', {}).get('parameters', {}).get('summary', [])}
+    L = ['## Headline: every reproduced figure', '',
+         f'Variant: {"quick (CI size)" if quick else "full"}. Nominal: the design device (`device_seed` 0); median and p90 '
+         '(of the magnitude): the population of fabricated devices (section below), each identified and tested by the same '
+         'pipeline.', '',
+         '| case | figure | dissertation | ours, nominal | population median | population p90 | records |',
+         '|---|---|---|---|---|---|---|']
+    for case in CASES:
+        mod = importlib.import_module(f'memscosim.case_{case.name}.report')
+        hl = next((sec['parameters']['headline'] for name, sec in run['sections'].items()
+                   if name in {x.name for x in case.sections} and isinstance(sec.get('parameters'), dict)
+                   and 'headline' in sec['parameters']), None)
+        for key, what, diss in mod.METRICS:
+            nom = hl['metrics'][key] if hl else float('nan')
+            p = pop.get((case.name, key))
+            med, p90 = (f"{p['median']:.4g}", f"{p['p90_abs']:.4g}") if p else ('not run', 'not run')
+            L.append(f"| {case.name.upper()} | {what} | {diss:.4g} | {nom:.4g} | {med} | {p90} | "
+                     f"{hl['records'] if hl else 'section not run'} |")
+    return L
+
+
+def contents(body):
+    """A list linking every section heading of the body."""
+    return ['## Contents', ''] + [f'- [{h[3:].strip()}](#{slug(h[3:])})' for h in body if h.startswith('## ')]
+
+
 #: the cases, in report order: their sections come first, in this order (memscosim.case)
 CASES = (case_a.CASE, case_b.CASE, case_c.CASE)
 #: every section of the report: the cases', then the shared ones
-SECTIONS = [s for case in CASES for s in case.sections] + [Section('ssp', section_ssp),
+SECTIONS = [s for case in CASES for s in case.sections] + [Section('population', section_population),
+                                                            Section('ssp', section_ssp),
                                                             Section('plants', section_plants, quick=False)]
 
 
@@ -160,13 +232,17 @@ def main(argv=None):
                     'default: a local cluster started for each sweep')
     ap.add_argument('--workers', type=int, default=None, help='workers of the local cluster (default: the cores)')
     ap.add_argument('--only', nargs='*', default=None, help='run only these sections (names as in run.json)')
+    ap.add_argument('--population', type=int, default=None,
+                    help='fabricated devices per case in the population section (default: 20 in the full run, 0 with --quick)')
     args = ap.parse_args(argv)
+    POPULATION['devices'] = args.population if args.population is not None else (0 if args.quick else 20)
     os.makedirs(args.out, exist_ok=True)
     started = datetime.datetime.now(datetime.timezone.utc)
     run = {'started': started.isoformat(), 'quick': args.quick, 'fmu_dir': FMU_DIR, 'versions': versions(),
            'sections': {}}
-    body = ['# Reproduction report', '',
-            f'Generated {started:%Y-%m-%d %H:%M UTC}; versions, parameters and seeds in `run.json`.', '']
+    title = ['# Reproduction report', '',
+             f'Generated {started:%Y-%m-%d %H:%M UTC}; versions, parameters and seeds in `run.json`.', '']
+    body = []
     failed = []
     for i, section in enumerate(SECTIONS):
         name = section.name
@@ -188,10 +264,13 @@ def main(argv=None):
         print(f'[report] {name} done in {dt:.1f} s', flush=True)
         body += md + ['']
         run['sections'][name] = {'parameters': params, 'seconds': round(dt, 2)}
-        write_all(args.out, body, run)       # after every section: a late failure loses nothing
+        if isinstance(params, dict) and 'headline' in params:
+            NOMINAL[next(c.name for c in CASES if name in {x.name for x in c.sections})] = params['headline']['metrics']
+        write_all(args.out, title + headline(run, args.quick) + [''] + contents(body) + [''] + body, run)
+        # (after every section: a late failure loses nothing)
     run['finished'] = datetime.datetime.now(datetime.timezone.utc).isoformat()
     run['failed_sections'] = failed
-    write_all(args.out, body, run)
+    write_all(args.out, title + headline(run, args.quick) + [''] + contents(body) + [''] + body, run)
     print(f'[report] wrote {args.out}/summary.md, index.html, run.json' + (f'; FAILED: {failed}' if failed else ''))
     return 1 if failed else 0
 

@@ -2,6 +2,8 @@
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
+from .devices import with_device
+
 _EXTRACTED = {}
 
 
@@ -24,7 +26,7 @@ class Slave:
                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         self.fmu.instantiate()
         self.fmu.setupExperiment(startTime=start_time)
-        self.set(**params)
+        self.set(**with_device(params, self.types))
         self.fmu.enterInitializationMode()
         self.fmu.exitInitializationMode()
         self.t0 = start_time

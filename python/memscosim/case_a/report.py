@@ -11,7 +11,7 @@ from . import sensitivity as SENS
 from .calib import DISSERTATION, calibrate
 from .compare import compare
 from .cosim import CH
-from .ident import (ETA_NOM, LDV_BIAS, LDV_DELAY, LDV_NOISE, SENSOR_NOISE, K_FT, TRUE_FOR_REPORT, evaluate,
+from .ident import (ESTIMATOR_KEYS, ETA_NOM, LDV_BIAS, LDV_DELAY, LDV_NOISE, SENSOR_NOISE, K_FT, TRUE_FOR_REPORT, evaluate,
                     identify, load_params, sensor_model_cycle, true_dn)
 from ..output import pyplot, save_figure, write_csv
 
@@ -118,24 +118,62 @@ def plot_calibration(res, path):
     save_figure(fig, path, dpi=120)
 
 
-def section(out_dir, quick, scheduler=None, workers=None):
-    os.makedirs(out_dir, exist_ok=True)
-    # the identification's bias on/off pair is 400 ms in both variants: with 100 ms the gap and gain
-    # come out noisier, the covariance matching then raises Q to cover the mismatch, and the scale
-    # factor is off by ~1000 ppm instead of ~85 (measured; the Fig. 3.16 mechanism)
-    ft_record = 0.4
-    amps = (1.0, 1.15, 1.3) if quick else (1.0, 1.1, 1.2, 1.3)
-    cal_record = 0.16 if quick else 0.32
+# the identification's bias on/off pair is 400 ms in both variants: with 100 ms the gap and gain
+# come out noisier, the covariance matching then raises Q to cover the mismatch, and the scale
+# factor is off by ~1000 ppm instead of ~85 (measured; the Fig. 3.16 mechanism)
+FT_RECORD = 0.4
+AMPS = {True: (1.0, 1.15, 1.3), False: (1.0, 1.1, 1.2, 1.3)}
+CAL_RECORD = {True: 0.16, False: 0.32}
+
+
+def run_device(quick, write=True, log=lambda m: print(m, flush=True)):
+    """The case's pipeline on the device the FMUs carry (`memscosim.devices`): at each temperature
+    the identification on its training records, the test record (Table 3.5) and the gyro
+    calibration (Table 3.6). `write`: the parameter files of build/results (the report's; a
+    population sweep keeps them in memory). Returns {T: dict(p, rep, est, ev, cal)}."""
     res = {}
     for T in TEMPS:
-        print(f'[case A] identification at {T} C', flush=True)
-        p, rep = identify(T, ft_record=ft_record, verbose=False)
-        est = load_params(rep['path'])
-        print(f'[case A] test record and calibration at {T} C', flush=True)
+        log(f'[case A] identification at {T} C')
+        p, rep = identify(T, ft_record=FT_RECORD, verbose=False, write=write)
+        est = load_params(rep['path']) if write else {k: p[k] for k in ESTIMATOR_KEYS}
+        log(f'[case A] test record and calibration at {T} C')
         ev = evaluate(est, temperature=T)
-        cal = calibrate(dict(estimator=est, ldv_delay=rep['ldv_delay'], ldv_bias=rep['ldv_bias']), T, amps=amps,
-                        record=cal_record)
+        cal = calibrate(dict(estimator=est, ldv_delay=rep['ldv_delay'], ldv_bias=rep['ldv_bias']), T, amps=AMPS[quick],
+                        record=CAL_RECORD[quick])
         res[T] = dict(p=p, rep=rep, est=est, ev=ev, cal=cal)
+    return res
+
+
+#: the population's metrics (name, what, dissertation's value)
+METRICS = [('omega_rmse', 'Table 3.5 ω RMSE at 22.9 °C [rad/s]', 0.1140),
+           ('alpha', 'Table 3.5 α at 22.9 °C', 1.0008),
+           ('ppm_22_9', 'Table 3.6 SF stage − LDV at 22.9 °C [ppm]', DISSERTATION['ppm_22_9']),
+           ('ppm_35_7', 'Table 3.6 SF stage − LDV at 35.7 °C [ppm]', DISSERTATION['ppm_35_7']),
+           ('ppm_rms', 'Table 3.6 RMS of the two [ppm]', DISSERTATION['ppm_rms'])]
+
+
+def metrics(res):
+    """METRICS of a `run_device` result (the report's headline and a population point alike)."""
+    ev, ppm = res[TEMPS[0]]['ev'], [res[T]['cal']['ppm'] for T in TEMPS]
+    return dict(omega_rmse=ev['rmse'], alpha=ev['alpha'], ppm_22_9=ppm[0], ppm_35_7=ppm[1],
+                ppm_rms=math.sqrt(np.mean(np.square(ppm))))
+
+
+def records(quick):
+    """The variant's record lengths, for the headline table."""
+    return (f'test 40 ms at 1.2 V; calibration {len(AMPS[quick])} × {1e3 * CAL_RECORD[quick]:.0f} ms; '
+            f'identification bias on/off {1e3 * FT_RECORD:.0f} ms per temperature')
+
+
+def pipeline(quick):
+    """The population sweep's point: `run_device` without files, reduced to METRICS."""
+    return metrics(run_device(quick, write=False, log=lambda m: None))
+
+
+def section(out_dir, quick, scheduler=None, workers=None):
+    os.makedirs(out_dir, exist_ok=True)
+    ft_record, amps, cal_record = FT_RECORD, AMPS[quick], CAL_RECORD[quick]
+    res = run_device(quick)
     print('[case A] estimator variants', flush=True)
     variants, _ = compare(res[TEMPS[0]]['est'])
     noise2 = None
@@ -220,5 +258,6 @@ def section(out_dir, quick, scheduler=None, workers=None):
                   seeds=dict(identification='case_a.ident defaults (sensor 11/23, LDV 5/7/8/9)', test='101/102',
                              calibration='sensor 1000+i, LDV 2000+i', variants=301, fig3_16=f'0..{seeds - 1}'),
                   fig3_16=dict(sigmas=list(sig), seeds=seeds, settings=SENS.SETTINGS),
-                  parameter_files=[res[T]['rep']['path'] for T in TEMPS])
+                  parameter_files=[res[T]['rep']['path'] for T in TEMPS],
+                  headline=dict(metrics=metrics(res), records=records(quick)))
     return md, params

@@ -8,7 +8,9 @@
 The power-cut-off experiment (section 4.4.1): 0-60 V, V = 30 + 30 sin(phi), phi = 2 pi int f dt,
 f swept 1600 -> 1258 Hz at 95 Hz/s, held 0.2 s at 1258 Hz (the stabilised motion, ~0.16 rad,
 mjcf/scanner_ch4/README.md), then V = 0 with the sensing bias kept and 80 ms of free oscillation
-recorded at 500 kHz. The sweep is driven with communication steps of 20 us and a first-order hold
+recorded at 500 kHz. On a fabricated device (`memscosim.devices`) the sweep's frequencies are scaled
+by the device's free frequency over the design's, both measured by a short ring-down
+(`frequency_scale`): the schedule is the design's, found on the device as a lab would. The sweep is driven with communication steps of 20 us and a first-order hold
 of the drive (dv_drive; the plant integrates at its own 0.2 us inside); it is run once per plant
 seed and its end state is kept as a serialised FMU state (fmi2SerializeFMUstate), cached in
 build/results. Each trial restores that state, keeps driving for a trial-specific extra time
@@ -34,7 +36,7 @@ import os
 
 import numpy as np
 
-from .. import RESULTS, fmu_path
+from .. import RESULTS, devices, fmu_path
 from ..instruments import Reference
 from ..slave import Slave
 
@@ -58,18 +60,35 @@ PSD_DELAY, PSD_BIAS, PSD_NOISE = PSD.delay, PSD.bias, PSD.noise
 EST_OUT = ['theta', 'omega', 'P_theta', 'P_omega', 'threshold_time', 'threshold_angle', 'dog_response']
 
 
+def frequency_scale():
+    """The device's free frequency over the design's (`devices.frequency_scale`: a 1 mrad ring-down
+    of ~16 periods, sensing bias on, no drive, no thermal noise): the drive schedule of the
+    power-cut-off experiment, designed for the design device, is scaled by it so that the
+    parametric resonance is found on a fabricated device too (exactly 1 on the design)."""
+    return devices.frequency_scale(dict(PLANT, T_noise=0.0, theta_start=1e-3), 2e-6, 12500)
+
+
+def schedule():
+    """(f_start, f_hold, rate, hold) of this device's drive: the design's F_START, F_HOLD, RATE
+    scaled by `frequency_scale` (the sweep keeps its duration), HOLD as designed."""
+    s = frequency_scale()
+    return F_START * s, F_HOLD * s, RATE * s, HOLD
+
+
 def sweep_schedule():
     """(t_end_sweep, t_hold_end) of the drive schedule."""
-    t1 = (F_START - F_HOLD) / RATE
-    return t1, t1 + HOLD
+    f_start, f_hold, rate, hold = schedule()
+    t1 = (f_start - f_hold) / rate
+    return t1, t1 + hold
 
 
 def drive_phase(t):
-    """phi(t) = 2 pi int_0^t f: f falls linearly from F_START at RATE until F_HOLD, then holds."""
+    """phi(t) = 2 pi int_0^t f: f falls linearly from f_start at rate until f_hold, then holds."""
+    f_start, f_hold, rate, _ = schedule()
     t1, _ = sweep_schedule()
     if t <= t1:
-        return 2 * math.pi * (F_START * t - 0.5 * RATE * t * t)
-    return 2 * math.pi * (F_START * t1 - 0.5 * RATE * t1 * t1 + F_HOLD * (t - t1))
+        return 2 * math.pi * (f_start * t - 0.5 * rate * t * t)
+    return 2 * math.pi * (f_start * t1 - 0.5 * rate * t1 * t1 + f_hold * (t - t1))
 
 
 def drive(t):
@@ -78,14 +97,16 @@ def drive(t):
 
 
 def _state_path(seed):
-    key = f'{F_START},{F_HOLD},{RATE},{HOLD},{H_SWEEP},{PLANT},{seed}'
+    key = f'{F_START},{F_HOLD},{RATE},{HOLD},{H_SWEEP},{PLANT},{seed}' + (
+        f',device {devices.current()} scale {frequency_scale()!r}' if devices.current() else '')
     digest = hashlib.sha1((key + str(os.path.getmtime(fmu_path('MicroScannerPlant')))).encode()).hexdigest()[:12]
     return os.path.join(RESULTS, f'case_b_hold_state_{digest}.bin')
 
 
 def hold_state(seed=1, cache=True):
     """The plant driven through the sweep and the hold (to t_hold_end), as serialised FMU state
-    bytes; cached in build/results keyed by the schedule, the seed and the plant FMU's mtime."""
+    bytes; cached in build/results keyed by the schedule, the seed, the fabricated device
+    (`memscosim.devices`) and the plant FMU's mtime."""
     path = _state_path(seed)
     if cache and os.path.exists(path):
         return open(path, 'rb').read(), sweep_schedule()[1]
@@ -113,7 +134,7 @@ def trial_offset(trial):
     """Extra driven time before the cut of trial i [s]: a golden-ratio sequence over one drive
     period pair (1.6 ms), so the cut phases are spread evenly."""
     frac = (trial * 0.6180339887498949) % 1.0
-    return 0.5e-3 + frac * 2.0 / F_HOLD
+    return 0.5e-3 + frac * 2.0 / schedule()[1]
 
 
 def run_trial(trial, estimators=(), sensor_seed=None, state=None, record=RECORD, sensor=None, plant_seed=1):

@@ -548,6 +548,24 @@ def ks_sentence(ds, alpha=KS_ALPHA):
     return out + f' The per-segment rows are the Fig. 4.9 test: it rejects normality of e_θ,th in none of the {len(tested)} segments.'
 
 
+#: the population's metrics (name, what, dissertation's value)
+METRICS = [('ekf_rmse', 'Table 4.3 EKF θ RMSE overall [rad]', TABLE_4_3['EKF'][4]),
+           ('hyb_rmse', 'Table 4.3 HYB θ RMSE overall [rad]', TABLE_4_3['HYB'][4]),
+           ('reduction_pct', 'Table 4.3 HYB vs EKF reduction overall [%]', TABLE_4_3['red'][4])]
+
+
+def pipeline(quick):
+    """The population sweep's point: identification on the training trials, then the EKF and the
+    hybrid EKF on the test trials, on the device the FMUs carry (`memscosim.devices`)."""
+    return metrics(run_experiment(n_test=3 if quick else 10, names=['EKF', 'HYB'], log=lambda m: None))
+
+
+def metrics(ex):
+    """METRICS of a `run_experiment` result (the report's headline and a population point alike)."""
+    e, h = (float(ex['table'][k]['rmse'][4]) for k in ('EKF', 'HYB'))
+    return dict(ekf_rmse=e, hyb_rmse=h, reduction_pct=100.0 * (e - h) / e)
+
+
 def section(out_dir, quick, scheduler=None, workers=None):
     """(markdown lines, params dict); writes PNG and CSV into out_dir."""
     os.makedirs(out_dir, exist_ok=True)
@@ -658,5 +676,7 @@ def section(out_dir, quick, scheduler=None, workers=None):
                   test_trials=list(TEST_TRIALS[:n_test]), seeds='plant 1; sensor 1000 + trial; PSD 5000 + trial; zero-input 77',
                   variants={k: v for k, v in ex['variants'].items()}, studies=st, quick=quick,
                   mismatch=None if mm is None else dict(sensor=C.SENSOR_LOGISTIC, ident=mm['ident'],
-                                                        rmse={k: v['rmse'].tolist() for k, v in mm['table'].items()}))
+                                                        rmse={k: v['rmse'].tolist() for k, v in mm['table'].items()}),
+                  headline=dict(metrics=metrics(ex), records=f'{n_test} test trials of {1e3 * C.RECORD:.0f} ms after the '
+                                                             f'power cut; identification on 3 training trials'))
     return md, params

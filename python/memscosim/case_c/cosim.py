@@ -28,7 +28,7 @@ import math
 import numpy as np
 from fmpy.fmi1 import FMICallException  # noqa: F401 (re-exported: a refused fmi2DoStep)
 
-from .. import fmu_path
+from .. import devices, fmu_path
 from ..plants import Profile, load, numeric
 from ..slave import Slave
 
@@ -48,13 +48,28 @@ EST_INT = ('period_count', 'ref_period_count', 'cholesky_repairs', 'joseph_repai
 
 
 # ---- drive -----------------------------------------------------------------------------------
+def frequency_scale():
+    """The device's free frequency over the design's (`devices.frequency_scale`: a 1 mrad ring-down
+    of ~16 periods, no drive, no carrier, no thermal noise): every drive schedule of the case (the
+    climb, the band, the sweeps), designed for the design device, is scaled by it so that the
+    parametric lock is found on a fabricated device too (exactly 1 on the design)."""
+    return devices.frequency_scale(dict(model='scanner_ch5', theta_start=1e-3, T_noise=0.0), 1e-7, 10500)
+
+
+def band():
+    """Table 5.1's steady-state band on this device (`frequency_scale`)."""
+    s = frequency_scale()
+    return BAND[0] * s, BAND[1] * s
+
+
 class Schedule:
     """Drive frequency f(t), piecewise linear through the knots (t_i, f_i) (constant after the
-    last), and its exact phase phi(t) = 2 pi int_0^t f."""
+    last), and its exact phase phi(t) = 2 pi int_0^t f. The knots are the design device's: on a
+    fabricated device (`memscosim.devices`) every f_i is scaled by `frequency_scale`."""
 
     def __init__(self, knots, t_offset=0.0, phase0=0.0):
         self.t = np.array([k[0] for k in knots], float) + t_offset
-        self.f = np.array([k[1] for k in knots], float)
+        self.f = np.array([k[1] for k in knots], float) * frequency_scale()
         self.phase0 = phase0
         # phase at each knot
         ph = [phase0]
@@ -128,9 +143,9 @@ def plant_params(v_carrier, seed):
 
 
 def climb(v_carrier=V_CARRIER, seed=1):
-    """Runs the climb once per (carrier, seed) in this process; returns (serialised plant state,
+    """Runs the climb once per (carrier, seed, device) in this process; returns (serialised plant state,
     end time, drive phase at the end, (theta, omega) at the end, C_drive at the start (1 mrad))."""
-    key = (float(v_carrier), int(seed))
+    key = (float(v_carrier), int(seed), devices.current())
     if key in _CLIMBS:
         return _CLIMBS[key]
     sched = Schedule(CLIMB)
@@ -356,7 +371,7 @@ def score(rec, r, t_from, t_to=None, sign=1.0):
 
 
 def _score_periods(est, ref, t_from, t_to, th_rmse, thd_rmse):
-    f_m = BAND[0] / 2
+    f_m = band()[0] / 2
     est = est[(est[:, 0] >= t_from) & (est[:, 0] <= t_to)]
     pairs = pair_periods(est, ref, 0.25 / f_m)
     da = pairs[:, 0, 1] - pairs[:, 1, 1]

@@ -284,7 +284,7 @@ def calibrate_delay(rec, ident, i0, i1, step=0.2e-6, skip=0.5e-3, decimate=1, y=
     slope = (b1 - b0) / step
     d = d0 - b0 / slope if slope != 0 and math.isfinite(slope) else d0
     # a pure time shift of the estimate moves its phase by -360 deg per motion period of delay
-    follow = float(-slope * (2.0 / C.BAND[0]) / 360.0)
+    follow = float(-slope * (2.0 / C.band()[0]) / 360.0)
     return float(d), b0, b1, follow
 
 

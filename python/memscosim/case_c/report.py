@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from .. import RESULTS, claims
+from .. import RESULTS, claims, devices
 from ..identification import read as read_identification, require
 from . import cosim as C
 from . import ident as I
@@ -47,11 +47,11 @@ def seeds(seed):
 
 def experiments(seed=1, quick=False, v_carrier=C.V_CARRIER):
     """The identification experiments and the training sweep (cached per process)."""
-    key = ('exp', seed, quick, v_carrier)
+    key = ('exp', seed, quick, v_carrier, devices.current())
     if key not in _CACHE:
         s = seeds(seed)
-        rd = _CACHE.setdefault(('rd', seed), None) or I.ringdown_experiment(plant_seed=s['plant_ringdown'], seed=s['ringdown'])
-        _CACHE[('rd', seed)] = rd
+        rd = _CACHE.setdefault(('rd', seed, devices.current()), None) or I.ringdown_experiment(plant_seed=s['plant_ringdown'], seed=s['ringdown'])
+        _CACHE[('rd', seed, devices.current())] = rd
         ny = I.noise_record(seed=s['noise'], v_c0=v_carrier)
         train = I.steady_experiment(SIZES[quick]['train'], s['plant_train'], s['circuit_train'], v_carrier=v_carrier)
         _CACHE[key] = (rd, ny, train)
@@ -59,10 +59,10 @@ def experiments(seed=1, quick=False, v_carrier=C.V_CARRIER):
 
 
 def identification(seed=1, quick=False, v_carrier=C.V_CARRIER):
-    key = ('ident', seed, quick, v_carrier)
+    key = ('ident', seed, quick, v_carrier, devices.current())
     if key not in _CACHE:
         rd, ny, train = experiments(seed, quick, v_carrier)
-        rk = ('rdident', seed)
+        rk = ('rdident', seed, devices.current())
         if rk not in _CACHE:
             _CACHE[rk] = I.identify_ringdown(rd)
         _CACHE[key] = I.identify(train, rd, ny, ringdown=_CACHE[rk], settle=SETTLE)
@@ -72,7 +72,7 @@ def identification(seed=1, quick=False, v_carrier=C.V_CARRIER):
 def coupled_test(seed=1, quick=False, v_carrier=C.V_CARRIER):
     """The test sweep with the EKF and the UKF in the loop (MicroScannerPlant -> AmdmCircuit ->
     ScannerEstimator x 2 through fmpy), both started at SETTLE from the corrected reference."""
-    key = ('test', seed, quick, v_carrier)
+    key = ('test', seed, quick, v_carrier, devices.current())
     if key not in _CACHE:
         ident = identification(seed, quick, v_carrier)
         s = seeds(seed)
@@ -217,7 +217,7 @@ def study_point(kind, value, seed=1, quick=False):
             p = test_init(rec, ident)
             err = (1.0 - sc) * abs(p['theta_init']) + 5 * I.PSD.noise
             p.update(theta_init=sc * p['theta_init'], omega_init=sc * p['omega_init'], P_theta_init=err ** 2,
-                     P_omega_init=(err * 2 * math.pi * C.BAND[0] / 2) ** 2)
+                     P_omega_init=(err * 2 * math.pi * C.band()[0] / 2) ** 2)
             r = C.replay(rec, I.estimator_params(ident, fk, **p), k0)
             out[name] = C.score(rec, r, t0, t0 + CONVERGE)
             out[name + '_after'] = C.score(rec, r, t_score(rec))
@@ -482,6 +482,30 @@ def _plots(out_dir, ident, rd, rec, mm):
     return files
 
 
+#: the population's metrics (name, what, dissertation's value)
+METRICS = [('ekf_phase', 'Table 5.3 EKF phase RMSE [deg]', TABLE_5_3['EKF']['phase']),
+           ('ukf_phase', 'Table 5.3 UKF phase RMSE [deg]', TABLE_5_3['UKF']['phase']),
+           ('ekf_amplitude', 'Table 5.3 EKF amplitude RMSE [deg]', TABLE_5_3['EKF']['amplitude']),
+           ('ukf_amplitude', 'Table 5.3 UKF amplitude RMSE [deg]', TABLE_5_3['UKF']['amplitude'])]
+
+
+def metrics(tab):
+    """METRICS of a `table` (the report's headline and a population point alike)."""
+    return dict(ekf_phase=tab['EKF']['phase_rmse_deg'], ukf_phase=tab['UKF']['phase_rmse_deg'],
+                ekf_amplitude=tab['EKF']['amplitude_rmse_deg'], ukf_amplitude=tab['UKF']['amplitude_rmse_deg'])
+
+
+def pipeline(quick, seed=1):
+    """The population sweep's point: the identification experiments and training sweep, then the
+    test sweep with both filters in the loop, on the device the FMUs carry (`memscosim.devices`).
+    The process cache is keyed by the device too; a point clears its own entries after use."""
+    try:
+        return metrics(table(coupled_test(seed, quick)))
+    finally:
+        for k in [k for k in _CACHE if k[-1] == devices.current()]:
+            del _CACHE[k]
+
+
 def section(out_dir, quick=False, seed=1):
     """Runs case C and writes its plots and tables into out_dir; returns (markdown lines, params)."""
     os.makedirs(out_dir, exist_ok=True)
@@ -558,9 +582,14 @@ def section(out_dir, quick=False, seed=1):
     thc = I.corrected_ref(train['theta_psd'], ident['psd_delay'], ident['psd_bias'])
     rr = C.replay(train, I.estimator_params(ident, 1, theta_init=th0, omega_init=om0, **P_INIT), i0, theta_ref=thc)
     sr = C._score_periods(rr['periods'], rr['ref_periods'], train['t'][i0] + CONVERGE, train['t'][-1], math.nan, math.nan)
-    t_m = 2.0 / C.BAND[0]
+    t_m = 2.0 / C.band()[0]
     L += [phase_bias_sentence(sr, st, tab['EKF']['phase_bias_deg'], I.PSD.delay - ident['psd_delay'], t_m), '']
-    params = dict(seed=seed, seeds=seeds(seed), quick=quick, sizes=SIZES[quick],
+    se_cal = sr['phase_rmse_deg'] / math.sqrt(max(sr['n_phase'], 1))
+    headline = dict(metrics=metrics(tab), records=(
+        f"training sweep {SIZES[quick]['train'] * 1e3:.1f} ms ({sr['n_phase']} periods: the delay calibration's standard "
+        f"error {se_cal:.3f}°), test sweep {SIZES[quick]['test'] * 1e3:.1f} ms ({tab['EKF']['n_phase']} periods scored)"),
+        delay_calibration_se_deg=se_cal)
+    params = dict(headline=headline, seed=seed, seeds=seeds(seed), quick=quick, sizes=SIZES[quick],
                   psd=dict(delay=I.PSD.delay, bias=I.PSD.bias, sigma=I.PSD.noise), settle=SETTLE,
                   converge=CONVERGE, identified={k: (float(v) if isinstance(v, (int, float, np.floating)) else v)
                                                  for k, v in ident.items() if not k.startswith('_') and k != 'Q_trace'},
