@@ -31,7 +31,7 @@ def _fmus():
 def test_the_document_names_the_parts_this_test_checks():
     for part in ("<device>.xml", "scene.xml", "README.md", "## Equations", "## Parameters", "devices()", "REGISTRY",
                  "DOCUMENTATION", "modelDescription/<Id>.xml", "table of FMUs", "tests/test_<fmu>.py", "cosim.py",
-                 "ident.py", "report.py", "CASE", "SYSTEMS", "CASES"):
+                 "ident.py", "report.py", "CASE", "SYSTEMS", "CASES", "DEVICES", "METRICS", "pipeline(quick)"):
         assert part in DOC, f"docs/ADDING_A_DEVICE.md no longer mentions {part}: update this test with it"
 
 
@@ -45,6 +45,8 @@ def test_an_mjcf_folder_has_its_parts_and_a_plant_carries_it(folder):
     readme = (folder / "README.md").read_text(encoding="utf-8")
     for h in ("## Equations", "## Parameters"):
         assert re.search(r"^" + re.escape(h), readme, re.M), f"mjcf/{d}/README.md has no section {h}"
+    assert re.search(r"^## Fabrication tolerances", readme, re.M) and "<!-- tolerances: generated" in readme, \
+        f"mjcf/{d}/README.md has no generated fabrication-tolerance table (mems-core/src/device.rs, DEVICES)"
     carried = {line.split()[1] for line in _tool("devices") if line.strip()}
     assert d in carried, f"mjcf/{d}/ is carried by no plant FMU (devices() of plant-models/src/fmus/mod.rs)"
 
@@ -86,3 +88,6 @@ def test_a_case_has_its_parts_and_is_in_the_report_and_the_ssp_systems(folder):
     assert case in report.CASES, f"{folder.name} is not in report.CASES"
     assert case.name in ssp.SYSTEMS, f"{folder.name} has no entry in ssp.SYSTEMS"
     assert os.path.isfile(folder / "report.py")
+    rep = importlib.import_module(f"memscosim.{folder.name}.report")
+    assert callable(getattr(rep, "pipeline", None)), f"{folder.name}/report.py has no pipeline(quick)"
+    assert rep.METRICS and all(len(m) == 3 for m in rep.METRICS), f"{folder.name}/report.py: METRICS"

@@ -46,14 +46,22 @@ def device_point(case, device_seed, quick):
     return dict(case=case, device_seed=device_seed, seconds=time.time() - t0, error=error, **m)
 
 
-def points(cases, n_devices):
-    """Devices 1..n of every case (the nominal device 0 is the report's own run)."""
-    return [dict(case=c, device_seed=s) for c in cases for s in range(1, n_devices + 1)]
+def points(cases, n_devices, nominal=False):
+    """Devices 1..n of every case, and the nominal device 0 first if `nominal` (when the caller
+    has no run of it with the same records)."""
+    first = 0 if nominal else 1
+    return [dict(case=c, device_seed=s) for c in cases for s in range(first, n_devices + 1)]
 
 
-def sweep(cases=CASES, n_devices=20, quick=True, scheduler=None, workers=None):
-    pts = [dict(p, quick=quick) for p in points(cases, n_devices)]
+def sweep(cases=CASES, n_devices=20, quick=True, scheduler=None, workers=None, nominal=False):
+    pts = [dict(p, quick=quick) for p in points(cases, n_devices, nominal)]
     return run_sweep(device_point, pts, scheduler=scheduler, workers=workers, label='population')
+
+
+def split_nominal(rows):
+    """(rows of devices 1..n, {case: metrics of device 0}) of a sweep run with `nominal`."""
+    nominal = {r['case']: r for r in rows if r['device_seed'] == 0}
+    return [r for r in rows if r['device_seed'] != 0], nominal
 
 
 def quantiles(values):

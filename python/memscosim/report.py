@@ -1,12 +1,18 @@
 """The main job: every case's identification and co-simulation, written as a report folder.
 
 usage: python -m memscosim.report [--out DIR] [--quick] [--scheduler tcp://host:8786 | serial] [--workers N]
+                                 [--population N]
 
 Writes DIR/summary.md, DIR/index.html, DIR/run.json (versions, parameters and seeds of the run,
 seconds per section) and the PNG plots and CSV tables of every section; the SSP packages of the
 three coupled systems go to build/ssp/. The parameter sweeps (Fig. 3.16, the case B studies) run
 as Dask task graphs: on a local cluster by default, on a running scheduler with --scheduler.
-Expected duration on 2 cores: full run about 25 minutes, --quick about 8 minutes.
+The report opens with the headline table (every reproduced figure: the dissertation's, the nominal
+device's, the population's median and p90) and a contents list. The population section runs every
+case's pipeline over N fabricated devices (`memscosim.population`; --population, default 20 in the
+full run and 0 with --quick; always the quick variant's records).
+Expected duration on 2 cores: full run about 25 minutes plus the population (about 65 minutes),
+--quick about 10 minutes.
 """
 import argparse
 import datetime
@@ -171,11 +177,16 @@ def section_population(out_dir, quick=False, scheduler=None, workers=None):
                  'Not run in this variant (`--population N` runs every case over N fabricated devices; the full '
                  'report runs 20).'], {'devices': 0})
     t0 = time.perf_counter()
-    rows = P.sweep(P.CASES, n, quick, scheduler, workers)
-    summary = P.summarise(rows, NOMINAL)
+    # always the quick variant's records (the full variant's would take hours per case); in the
+    # full report the nominal device is run the same way too, so that nominal and population
+    # compare like with like (the headline's nominal column stays the full variant's)
+    rows, nominal = P.split_nominal(P.sweep(P.CASES, n, True, scheduler, workers, nominal=not quick))
+    summary = P.summarise(rows, NOMINAL if quick else nominal)
     P.write(out_dir, rows, summary)
     dt = time.perf_counter() - t0
-    md = ['## Population of fabricated devices', ''] + P.markdown(rows, summary, n, quick, dt)
+    md = ['## Population of fabricated devices', ''] + P.markdown(rows, summary, n, True, dt)
+    if not quick:
+        md += ['', "Nominal column above: device 0 with the quick variant's records, like the population."]
     failed = [r for r in rows if r['error']]
     if failed:
         md += ['', 'Devices whose pipeline failed: ' + '; '.join(f"{r['case'].upper()} device {r['device_seed']}: "
@@ -194,7 +205,8 @@ def headline(run, quick):
     L = ['## Headline: every reproduced figure', '',
          f'Variant: {"quick (CI size)" if quick else "full"}. Nominal: the design device (`device_seed` 0); median and p90 '
          '(of the magnitude): the population of fabricated devices (section below), each identified and tested by the same '
-         'pipeline.', '',
+         "pipeline, always with the quick variant's records." + ('' if quick else " The records column is the nominal "
+                                                                "device's (full variant)."), '',
          '| case | figure | dissertation | ours, nominal | population median | population p90 | records |',
          '|---|---|---|---|---|---|---|']
     for case in CASES:
