@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="AmdmCircuit" guid="{52d0c2f9-581a-3d21-8660-58fd5b3e3b3f}" description="Case C sensing circuit: AM/DM chain (carrier on the drive electrodes, TIA with parasitic capacitance, high-pass, square-law detector, low-pass) integrated at f_internal" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="AmdmCircuit" guid="{9efee48c-d4a7-447b-ba50-0456a0762791}" description="Case C sensing circuit: AM/DM chain (carrier on the drive electrodes, TIA with parasitic capacitance, high-pass, square-law detector, low-pass) integrated at f_internal" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="AmdmCircuit" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="1"/>
@@ -105,37 +105,51 @@
     <ScalarVariable name="noise_sigma" valueReference="22" description="standard deviation of the output noise (R = 1.92e-4 V^2, section 5.4)" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.013856" unit="V" min="0"/>
     </ScalarVariable>
-    <ScalarVariable name="seed" valueReference="4" description="seed of the noise generator" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="noise_corner" valueReference="23" description="1/f corner of the output noise: one-sided PSD 2*noise_sigma^2*h*(1 + noise_corner/f) (0: white only; default 10 Hz, our choice: the dissertation gives no noise spectrum)" causality="parameter" variability="fixed" initial="exact">
+      <Real start="10" unit="Hz" min="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="adc_bits" valueReference="4" description="DAQ resolution: y_cap is quantised to LSB = 2*adc_range/2^adc_bits (0: no converter; default 16, the NI PCIe-6251 of section 5.4.1)" causality="parameter" variability="fixed" initial="exact">
+      <Integer start="16" min="0" max="32"/>
+    </ScalarVariable>
+    <ScalarVariable name="adc_range" valueReference="24" description="DAQ full scale +-adc_range (default 5 V: the PCIe-6251's smallest range holding case C's y_cap, 0 ... 4.6 V)" causality="parameter" variability="fixed" initial="exact">
+      <Real start="5" unit="V" min="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="seed" valueReference="5" description="seed of the noise generator" causality="parameter" variability="fixed" initial="exact">
       <Integer start="1" min="0"/>
     </ScalarVariable>
-    <ScalarVariable name="device_seed" valueReference="5" description="fabricated device: 0 the parameters as given; any other value draws the electrodes' amplitudes, widths, centres and Cb (the same as MicroScannerPlant's of that seed) and C_p from the tolerances of mjcf/scanner_ch5/README.md" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="device_seed" valueReference="6" description="fabricated device: 0 the parameters as given; any other value draws the electrodes' amplitudes, widths, centres and Cb (the same as MicroScannerPlant's of that seed) and C_p from the tolerances of mjcf/scanner_ch5/README.md" causality="parameter" variability="fixed" initial="exact">
       <Integer start="0" min="0"/>
     </ScalarVariable>
-    <ScalarVariable name="y_cap" valueReference="23" description="circuit output (low-pass), with noise" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="y_cap" valueReference="25" description="circuit output (low-pass), with noise, as the DAQ records it" causality="output" variability="continuous" initial="calculated">
       <Real unit="V"/>
     </ScalarVariable>
-    <ScalarVariable name="v_o1" valueReference="24" description="TIA output" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="v_o1" valueReference="26" description="TIA output" causality="output" variability="continuous" initial="calculated">
       <Real unit="V"/>
     </ScalarVariable>
-    <ScalarVariable name="v_o2" valueReference="25" description="high-pass output" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="v_o2" valueReference="27" description="high-pass output" causality="output" variability="continuous" initial="calculated">
       <Real unit="V"/>
     </ScalarVariable>
-    <ScalarVariable name="v_o3" valueReference="26" description="square-law detector output" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="v_o3" valueReference="28" description="square-law detector output" causality="output" variability="continuous" initial="calculated">
       <Real unit="V"/>
+    </ScalarVariable>
+    <ScalarVariable name="adc_clipped" valueReference="7" description="samples the converter clipped so far (the first is logged as a warning)" causality="output" variability="discrete" initial="calculated">
+      <Integer/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="31"/>
-      <Unknown index="32"/>
-      <Unknown index="33"/>
       <Unknown index="34"/>
+      <Unknown index="35"/>
+      <Unknown index="36"/>
+      <Unknown index="37"/>
+      <Unknown index="38"/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="31"/>
-      <Unknown index="32"/>
-      <Unknown index="33"/>
       <Unknown index="34"/>
+      <Unknown index="35"/>
+      <Unknown index="36"/>
+      <Unknown index="37"/>
+      <Unknown index="38"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -1,9 +1,10 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="CombSensor" guid="{a752d3a5-89be-ad06-dd42-4276392cfabe}" description="Case B sensing circuit: comb-finger capacitance with a maximum at the threshold angle (Gaussian or logistic-gain profile), DC transimpedance readout, feedthrough and seeded noise" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="CombSensor" guid="{01160512-f656-c9e0-38e7-3b25abbb225a}" description="Case B sensing circuit: comb-finger capacitance with a maximum at the threshold angle (Gaussian or logistic-gain profile), DC transimpedance readout, feedthrough and seeded noise" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="CombSensor" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="1/rad"/>
     <Unit name="F"/>
+    <Unit name="Hz"/>
     <Unit name="Ohm"/>
     <Unit name="V"/>
     <Unit name="V.s/rad"/>
@@ -65,27 +66,41 @@
     <ScalarVariable name="noise_sigma" valueReference="13" description="standard deviation of the white output noise (Table 4.2)" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.0435" unit="V" min="0"/>
     </ScalarVariable>
-    <ScalarVariable name="seed" valueReference="1" description="seed of the noise generator" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="noise_corner" valueReference="14" description="1/f corner of the output noise: one-sided PSD 2*noise_sigma^2*h*(1 + noise_corner/f) (0: white only; default 10 Hz, our choice: the dissertation gives no noise spectrum)" causality="parameter" variability="fixed" initial="exact">
+      <Real start="10" unit="Hz" min="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="adc_bits" valueReference="1" description="DAQ resolution: y_cap is quantised to LSB = 2*adc_range/2^adc_bits (0: no converter; default 16, the NI PCIe-6251 of section 4.4.1)" causality="parameter" variability="fixed" initial="exact">
+      <Integer start="16" min="0" max="32"/>
+    </ScalarVariable>
+    <ScalarVariable name="adc_range" valueReference="15" description="DAQ full scale +-adc_range (default 2 V: the PCIe-6251's smallest range holding case B's y_cap, about +-1.1 V with noise)" causality="parameter" variability="fixed" initial="exact">
+      <Real start="2" unit="V" min="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="seed" valueReference="2" description="seed of the noise generator" causality="parameter" variability="fixed" initial="exact">
       <Integer start="1" min="0"/>
     </ScalarVariable>
-    <ScalarVariable name="device_seed" valueReference="2" description="fabricated device: 0 the parameters as given; any other value draws the comb's amplitude, width, threshold angle, base, asymmetry and feedthrough from the sense_* tolerances of mjcf/scanner_ch4/README.md (the same comb as MicroScannerPlant's of that seed)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="device_seed" valueReference="3" description="fabricated device: 0 the parameters as given; any other value draws the comb's amplitude, width, threshold angle, base, asymmetry and feedthrough from the sense_* tolerances of mjcf/scanner_ch4/README.md (the same comb as MicroScannerPlant's of that seed)" causality="parameter" variability="fixed" initial="exact">
       <Integer start="0" min="0"/>
     </ScalarVariable>
-    <ScalarVariable name="y_cap" valueReference="14" description="sensing voltage" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="y_cap" valueReference="16" description="sensing voltage" causality="output" variability="continuous" initial="calculated">
       <Real unit="V"/>
     </ScalarVariable>
-    <ScalarVariable name="C_s" valueReference="15" description="sensing capacitance" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="C_s" valueReference="17" description="sensing capacitance" causality="output" variability="continuous" initial="calculated">
       <Real unit="F"/>
+    </ScalarVariable>
+    <ScalarVariable name="adc_clipped" valueReference="4" description="samples the converter clipped so far (the first is logged as a warning)" causality="output" variability="discrete" initial="calculated">
+      <Integer/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="18"/>
-      <Unknown index="19"/>
+      <Unknown index="21"/>
+      <Unknown index="22"/>
+      <Unknown index="23"/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="18"/>
-      <Unknown index="19"/>
+      <Unknown index="21"/>
+      <Unknown index="22"/>
+      <Unknown index="23"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

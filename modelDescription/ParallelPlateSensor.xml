@@ -1,9 +1,10 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="ParallelPlateSensor" guid="{944d33ac-2235-69f6-3b93-c6656bbc0bfc}" description="Case A sensing circuit: rotational parallel-plate capacitors (4 channels, single or dual axis) with DC transimpedance readout, feedthrough, temperature-dependent gap and seeded noise" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="ParallelPlateSensor" guid="{5febe0a0-ae8b-247a-1d4b-a64389e09856}" description="Case A sensing circuit: rotational parallel-plate capacitors (4 channels, single or dual axis) with DC transimpedance readout, feedthrough, temperature-dependent gap and seeded noise" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="ParallelPlateSensor" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="1"/>
     <Unit name="F"/>
+    <Unit name="Hz"/>
     <Unit name="V"/>
     <Unit name="V.s/F"/>
     <Unit name="V/s"/>
@@ -79,57 +80,71 @@
     <ScalarVariable name="noise_sigma" valueReference="16" description="standard deviation of the white output noise of each channel" causality="parameter" variability="fixed" initial="exact">
       <Real start="0" unit="V" min="0"/>
     </ScalarVariable>
-    <ScalarVariable name="seed" valueReference="1" description="seed of the noise generator" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="noise_corner" valueReference="17" description="1/f corner of each channel's output noise: one-sided PSD 2*noise_sigma^2*h*(1 + noise_corner/f) (0: white only; default 10 Hz, our choice: the dissertation gives no noise spectrum)" causality="parameter" variability="fixed" initial="exact">
+      <Real start="10" unit="Hz" min="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="adc_bits" valueReference="1" description="recording resolution: each y is quantised to LSB = 2*adc_range/2^adc_bits (0: none; default 13, the MSO-X 3024A's 8-bit ADC with 1024-period averaging: 8 + log2(sqrt(1024)) effective bits, the noise dithering it)" causality="parameter" variability="fixed" initial="exact">
+      <Integer start="13" min="0" max="32"/>
+    </ScalarVariable>
+    <ScalarVariable name="adc_range" valueReference="18" description="recording full scale +-adc_range (default 8 mV: 2 mV/div over the scope's 8 divisions, holding case A's y of about +-4 mV)" causality="parameter" variability="fixed" initial="exact">
+      <Real start="0.008" unit="V" min="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="seed" valueReference="2" description="seed of the noise generator" causality="parameter" variability="fixed" initial="exact">
       <Integer start="1" min="0"/>
     </ScalarVariable>
-    <ScalarVariable name="device_seed" valueReference="2" description="fabricated device: 0 the design; any other value draws each channel's gap, gain eta and feedthrough k_ft from the tolerances of mjcf/piezo_stage/README.md (the same device as PiezoStagePlant's of that seed)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="device_seed" valueReference="3" description="fabricated device: 0 the design; any other value draws each channel's gap, gain eta and feedthrough k_ft from the tolerances of mjcf/piezo_stage/README.md (the same device as PiezoStagePlant's of that seed)" causality="parameter" variability="fixed" initial="exact">
       <Integer start="0" min="0"/>
     </ScalarVariable>
-    <ScalarVariable name="y_1A" valueReference="17" description="sensing voltage of channel 1A" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="y_1A" valueReference="19" description="sensing voltage of channel 1A" causality="output" variability="continuous" initial="calculated">
       <Real unit="V"/>
     </ScalarVariable>
-    <ScalarVariable name="y_1B" valueReference="18" description="sensing voltage of channel 1B" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="y_1B" valueReference="20" description="sensing voltage of channel 1B" causality="output" variability="continuous" initial="calculated">
       <Real unit="V"/>
     </ScalarVariable>
-    <ScalarVariable name="y_2A" valueReference="19" description="sensing voltage of channel 2A" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="y_2A" valueReference="21" description="sensing voltage of channel 2A" causality="output" variability="continuous" initial="calculated">
       <Real unit="V"/>
     </ScalarVariable>
-    <ScalarVariable name="y_2B" valueReference="20" description="sensing voltage of channel 2B" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="y_2B" valueReference="22" description="sensing voltage of channel 2B" causality="output" variability="continuous" initial="calculated">
       <Real unit="V"/>
     </ScalarVariable>
-    <ScalarVariable name="C_1A" valueReference="21" description="capacitance of channel 1A" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="C_1A" valueReference="23" description="capacitance of channel 1A" causality="output" variability="continuous" initial="calculated">
       <Real unit="F"/>
     </ScalarVariable>
-    <ScalarVariable name="C_1B" valueReference="22" description="capacitance of channel 1B" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="C_1B" valueReference="24" description="capacitance of channel 1B" causality="output" variability="continuous" initial="calculated">
       <Real unit="F"/>
     </ScalarVariable>
-    <ScalarVariable name="C_2A" valueReference="23" description="capacitance of channel 2A" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="C_2A" valueReference="25" description="capacitance of channel 2A" causality="output" variability="continuous" initial="calculated">
       <Real unit="F"/>
     </ScalarVariable>
-    <ScalarVariable name="C_2B" valueReference="24" description="capacitance of channel 2B" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="C_2B" valueReference="26" description="capacitance of channel 2B" causality="output" variability="continuous" initial="calculated">
       <Real unit="F"/>
+    </ScalarVariable>
+    <ScalarVariable name="adc_clipped" valueReference="4" description="samples the converter clipped so far, all channels (the first is logged as a warning)" causality="output" variability="discrete" initial="calculated">
+      <Integer/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="22"/>
-      <Unknown index="23"/>
-      <Unknown index="24"/>
       <Unknown index="25"/>
       <Unknown index="26"/>
       <Unknown index="27"/>
       <Unknown index="28"/>
       <Unknown index="29"/>
+      <Unknown index="30"/>
+      <Unknown index="31"/>
+      <Unknown index="32"/>
+      <Unknown index="33"/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="22"/>
-      <Unknown index="23"/>
-      <Unknown index="24"/>
       <Unknown index="25"/>
       <Unknown index="26"/>
       <Unknown index="27"/>
       <Unknown index="28"/>
       <Unknown index="29"/>
+      <Unknown index="30"/>
+      <Unknown index="31"/>
+      <Unknown index="32"/>
+      <Unknown index="33"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -18,7 +18,8 @@ PROFILES = {
 
 
 def sensor(**p):
-    return Slave(fmu_path('CombSensor'), 'comb', **p)
+    """The comb's analog readout (no converter unless asked: these tests are of the model)."""
+    return Slave(fmu_path('CombSensor'), 'comb', **dict(dict(adc_bits=0), **p))
 
 
 def c_and_slope(s, theta):

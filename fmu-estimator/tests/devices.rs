@@ -60,7 +60,7 @@ fn comb_sensor_is_the_plants_sensing_comb_of_the_same_seed() {
     let reals =
         [("C0", c[0]), ("theta0", w[0]), ("theta_th", center[0]), ("Cb", cb[0]), ("noise_sigma", 0.0), ("k_ft", 1e-8)];
     for seed in [0, 1, 4, 11] {
-        let mut s = slave::<CombSensor>(&reals, &[("device_seed", seed)]);
+        let mut s = slave::<CombSensor>(&reals, &[("device_seed", seed), ("adc_bits", 0)]);
         let dev = Device::new("scanner_ch4", seed).expect("device");
         let design = GaussianTerm { amplitude: c[0], center: center[0], width: w[0] };
         let plant = dev.gaussian_sum("sense", &[design], cb[0]).expect("profile");
@@ -117,8 +117,8 @@ fn amdm_profile_is_the_plants_drive_electrodes_of_the_same_seed() {
 #[test]
 fn parallel_plate_channels_take_their_own_gap_gain_and_feedthrough() {
     let reals = [("eta", -2.4e7), ("k_ft", 2e-8), ("noise_sigma", 0.0), ("D_n", 19.2e-6)];
-    let mut design = slave::<ParallelPlateSensor>(&reals, &[("device_seed", 0)]);
-    let mut fab = slave::<ParallelPlateSensor>(&reals, &[("device_seed", 6)]);
+    let mut design = slave::<ParallelPlateSensor>(&reals, &[("device_seed", 0), ("adc_bits", 0)]);
+    let mut fab = slave::<ParallelPlateSensor>(&reals, &[("device_seed", 6), ("adc_bits", 0)]);
     let dev = Device::new("piezo_stage", 6).expect("device");
     let chans = ["1A", "1B", "2A", "2B"];
     // feedthrough alone (no motion)

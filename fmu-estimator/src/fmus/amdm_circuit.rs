@@ -20,7 +20,10 @@
 use serde::{Deserialize, Serialize};
 
 use crate::sensing::amdm::{AmdmChain, AmdmParams, Nodes};
-use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
+use crate::sensing::recorder::Recorder;
+use fmu_export::vars::{
+    boolean, int_output, int_param, real_input, real_output, real_param, Causality, Var, Variability,
+};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
 use mems_core::device::Device;
 use mems_core::noise::Rng;
@@ -81,12 +84,18 @@ pub struct AmdmCircuit {
     #[serde(skip)]
     capacitance: Option<CapacitanceProfile>,
     noise_sigma: f64,
+    noise_corner: f64,
+    adc_bits: i32,
+    adc_range: f64,
     seed: i32,
     device_seed: i32,
     chain: Option<AmdmChain>,
     nodes: Nodes,
     noise: f64,
     rng: Rng,
+    /// the 1/f noise and the DAQ converter; `y_cap` is what it recorded of `nodes.y + noise`
+    recorder: Recorder,
+    y_cap: f64,
 }
 
 fn vars() -> Vec<Var<AmdmCircuit>> {
@@ -123,12 +132,18 @@ fn vars() -> Vec<Var<AmdmCircuit>> {
         int_param("input_order", d.input_order as i32, Some(1), Some(2), "input extrapolation inside a step: 1 first order (theta_k + omega_k*s, SPEC 3.3), 2 second order (theta and v_drive accelerations from the previous step's omega and dv_drive inputs: no h-lag in the motion current)", |m: &M| m.p.input_order as i32, |m, x| m.p.input_order = x as usize),
         real_param("noise_sigma", 0.013856, "V", "standard deviation of the output noise (R = 1.92e-4 V^2, section 5.4)", |m: &M| m.noise_sigma, |m, x| m.noise_sigma = x)
             .bounds(Some(0.0), None),
+        real_param("noise_corner", 10.0, "Hz", "1/f corner of the output noise: one-sided PSD 2*noise_sigma^2*h*(1 + noise_corner/f) (0: white only; default 10 Hz, our choice: the dissertation gives no noise spectrum)", |m: &M| m.noise_corner, |m, x| m.noise_corner = x)
+            .bounds(Some(0.0), None),
+        int_param("adc_bits", 16, Some(0), Some(32), "DAQ resolution: y_cap is quantised to LSB = 2*adc_range/2^adc_bits (0: no converter; default 16, the NI PCIe-6251 of section 5.4.1)", |m: &M| m.adc_bits, |m, x| m.adc_bits = x),
+        real_param("adc_range", 5.0, "V", "DAQ full scale +-adc_range (default 5 V: the PCIe-6251's smallest range holding case C's y_cap, 0 ... 4.6 V)", |m: &M| m.adc_range, |m, x| m.adc_range = x)
+            .bounds(Some(0.0), None),
         int_param("seed", 1, Some(0), None, "seed of the noise generator", |m: &M| m.seed, |m, x| m.seed = x),
         int_param("device_seed", 0, Some(0), None, "fabricated device: 0 the parameters as given; any other value draws the electrodes' amplitudes, widths, centres and Cb (the same as MicroScannerPlant's of that seed) and C_p from the tolerances of mjcf/scanner_ch5/README.md", |m: &M| m.device_seed, |m, x| m.device_seed = x),
-        real_output("y_cap", "V", "circuit output (low-pass), with noise", |m: &M| m.nodes.y + m.noise),
+        real_output("y_cap", "V", "circuit output (low-pass), with noise, as the DAQ records it", |m: &M| m.y_cap),
         real_output("v_o1", "V", "TIA output", |m: &M| m.nodes.v_o1),
         real_output("v_o2", "V", "high-pass output", |m: &M| m.nodes.v_o2),
         real_output("v_o3", "V", "square-law detector output", |m: &M| m.nodes.v_o3),
+        int_output("adc_clipped", "samples the converter clipped so far (the first is logged as a warning)", |m: &M| m.recorder.clipped()),
     ]
 }
 
@@ -161,12 +176,17 @@ impl Model for AmdmCircuit {
             },
             capacitance: None,
             noise_sigma: 0.0,
+            noise_corner: 0.0,
+            adc_bits: 0,
+            adc_range: 0.0,
             seed: 1,
             device_seed: 0,
             chain: None,
             nodes: Nodes::default(),
             noise: 0.0,
             rng: Rng::new(1),
+            recorder: Recorder::new(1, 0.0, 0.0, 0, 0.0, 1)?,
+            y_cap: 0.0,
         })
     }
 
@@ -176,8 +196,11 @@ impl Model for AmdmCircuit {
         let p = AmdmParams { c_p: dev.value("C_p", self.p.c_p), ..self.p };
         self.chain = Some(AmdmChain::new(&p)?);
         self.nodes = Nodes::default();
+        self.recorder =
+            Recorder::new(1, self.noise_sigma, self.noise_corner, self.adc_bits, self.adc_range, self.seed)?;
         self.rng = Rng::new(self.seed as u64);
         self.noise = self.rng.gaussian(self.noise_sigma);
+        self.y_cap = self.recorder.record(self.nodes.y + self.noise).0;
         Ok(())
     }
 
@@ -189,11 +212,20 @@ impl Model for AmdmCircuit {
                 t + h, self.p.f_internal, 9.007_199_254_740_992e15 / self.p.f_internal
             ));
         }
+        self.recorder.check_step(h)?;
         let profile = self.capacitance.as_ref().ok_or("the capacitance profile is not initialised")?;
         let cap = |th: f64| profile.eval(th);
         self.nodes = chain.advance(t, h, self.theta, self.omega, self.v_drive, self.dv_drive, &cap);
         self.noise = self.rng.gaussian(self.noise_sigma);
+        self.recorder.add_flicker(h, std::slice::from_mut(&mut self.noise))?;
+        let (y, clipped) = self.recorder.record(self.nodes.y + self.noise);
+        self.y_cap = y;
+        self.recorder.count_clipped(clipped as u64);
         Ok(())
+    }
+
+    fn take_warning(&mut self) -> Option<String> {
+        self.recorder.take_warning("y_cap")
     }
 
     /// The chain against the one the parameters build, its grid index against the instance
@@ -209,7 +241,10 @@ impl Model for AmdmCircuit {
         mems_core::state_check::finite("the held noise sample", self.noise)?;
         mems_core::state_check::ensure(self.noise_sigma > 0.0 || self.noise == 0.0, || {
             format!("the held noise sample is {:e} V without noise", self.noise)
-        })
+        })?;
+        self.recorder.check_restored(&fresh.recorder)?;
+        let recorded = self.recorder.record(self.nodes.y + self.noise).0;
+        mems_core::state_check::same_bits("y_cap", &self.y_cap, &recorded)
     }
 }
 

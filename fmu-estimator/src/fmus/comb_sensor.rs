@@ -22,7 +22,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::sensing::comb::comb_readout;
-use fmu_export::vars::{int_param, real_input, real_output, real_param, Var};
+use crate::sensing::recorder::Recorder;
+use fmu_export::vars::{int_output, int_param, real_input, real_output, real_param, Var};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
 use mems_core::device::Device;
 use mems_core::noise::Rng;
@@ -45,6 +46,9 @@ pub struct CombSensor {
     v_bias: f64,
     k_ft: f64,
     noise_sigma: f64,
+    noise_corner: f64,
+    adc_bits: i32,
+    adc_range: f64,
     seed: i32,
     device_seed: i32,
     y_cap: f64,
@@ -54,9 +58,21 @@ pub struct CombSensor {
     k_ft_device: f64,
     noise: f64,
     rng: Rng,
+    /// the 1/f noise and the DAQ converter
+    recorder: Recorder,
 }
 
 impl CombSensor {
+    /// y_cap as recorded, and whether the converter clipped it.
+    fn evaluate(&mut self) -> bool {
+        let (c, dc) = self.shape.eval(self.theta);
+        self.c_s = c;
+        let y = comb_readout(dc, self.omega, self.r_s, self.v_bias) + self.k_ft_device * self.dv_drive + self.noise;
+        let (q, clipped) = self.recorder.record(y);
+        self.y_cap = q;
+        clipped
+    }
+
     /// The comb profile and feedthrough of the device `device_seed` of this design.
     fn device_from_parameters(&self) -> Result<(CapacitanceProfile, f64), String> {
         let dev = Device::new("scanner_ch4", self.device_seed)?;
@@ -170,10 +186,38 @@ fn vars() -> Vec<Var<CombSensor>> {
             |m, x| m.noise_sigma = x,
         )
         .bounds(Some(0.0), None),
+        real_param(
+            "noise_corner",
+            10.0,
+            "Hz",
+            "1/f corner of the output noise: one-sided PSD 2*noise_sigma^2*h*(1 + noise_corner/f) (0: white only; default 10 Hz, our choice: the dissertation gives no noise spectrum)",
+            |m: &M| m.noise_corner,
+            |m, x| m.noise_corner = x,
+        )
+        .bounds(Some(0.0), None),
+        int_param(
+            "adc_bits",
+            16,
+            Some(0),
+            Some(32),
+            "DAQ resolution: y_cap is quantised to LSB = 2*adc_range/2^adc_bits (0: no converter; default 16, the NI PCIe-6251 of section 4.4.1)",
+            |m: &M| m.adc_bits,
+            |m, x| m.adc_bits = x,
+        ),
+        real_param(
+            "adc_range",
+            2.0,
+            "V",
+            "DAQ full scale +-adc_range (default 2 V: the PCIe-6251's smallest range holding case B's y_cap, about +-1.1 V with noise)",
+            |m: &M| m.adc_range,
+            |m, x| m.adc_range = x,
+        )
+        .bounds(Some(0.0), None),
         int_param("seed", 1, Some(0), None, "seed of the noise generator", |m: &M| m.seed, |m, x| m.seed = x),
         int_param("device_seed", 0, Some(0), None, "fabricated device: 0 the parameters as given; any other value draws the comb's amplitude, width, threshold angle, base, asymmetry and feedthrough from the sense_* tolerances of mjcf/scanner_ch4/README.md (the same comb as MicroScannerPlant's of that seed)", |m: &M| m.device_seed, |m, x| m.device_seed = x),
         real_output("y_cap", "V", "sensing voltage", |m: &M| m.y_cap),
         real_output("C_s", "F", "sensing capacitance", |m: &M| m.c_s),
+        int_output("adc_clipped", "samples the converter clipped so far (the first is logged as a warning)", |m: &M| m.recorder.clipped()),
     ]
 }
 
@@ -205,6 +249,9 @@ impl Model for CombSensor {
             v_bias: 0.0,
             k_ft: 0.0,
             noise_sigma: 0.0,
+            noise_corner: 0.0,
+            adc_bits: 0,
+            adc_range: 0.0,
             seed: 1,
             device_seed: 0,
             y_cap: 0.0,
@@ -213,6 +260,7 @@ impl Model for CombSensor {
             k_ft_device: 0.0,
             noise: 0.0,
             rng: Rng::new(1),
+            recorder: Recorder::new(1, 0.0, 0.0, 0, 0.0, 1)?,
         })
     }
 
@@ -221,22 +269,29 @@ impl Model for CombSensor {
         shape.validate()?;
         self.shape = shape;
         self.k_ft_device = k_ft;
+        self.recorder =
+            Recorder::new(1, self.noise_sigma, self.noise_corner, self.adc_bits, self.adc_range, self.seed)?;
         self.rng = Rng::new(self.seed as u64);
         self.noise = self.rng.gaussian(self.noise_sigma);
         Ok(())
     }
 
     fn calculate(&mut self) -> Result<(), String> {
-        let (c, dc) = self.shape.eval(self.theta);
-        self.c_s = c;
-        self.y_cap =
-            comb_readout(dc, self.omega, self.r_s, self.v_bias) + self.k_ft_device * self.dv_drive + self.noise;
+        self.evaluate();
         Ok(())
     }
 
-    fn do_step(&mut self, _t: f64, _h: f64, _n: u64) -> Result<(), String> {
+    fn do_step(&mut self, _t: f64, h: f64, _n: u64) -> Result<(), String> {
+        self.recorder.check_step(h)?; // before anything changes
         self.noise = self.rng.gaussian(self.noise_sigma);
-        self.calculate()
+        self.recorder.add_flicker(h, std::slice::from_mut(&mut self.noise))?;
+        let clipped = self.evaluate();
+        self.recorder.count_clipped(clipped as u64);
+        Ok(())
+    }
+
+    fn take_warning(&mut self) -> Option<String> {
+        self.recorder.take_warning("y_cap")
     }
 
     /// Memoryless but for the noise: the profile is the parameters' and the held noise sample
@@ -244,6 +299,7 @@ impl Model for CombSensor {
     fn accept_state(&mut self, fresh: &Self, _info: &StateInfo) -> Result<(), String> {
         mems_core::state_check::same_bits("the comb profile", &self.shape, &fresh.shape)?;
         mems_core::state_check::same_bits("the device's feedthrough", &self.k_ft_device, &fresh.k_ft_device)?;
+        self.recorder.check_restored(&fresh.recorder)?;
         mems_core::state_check::finite("the held noise sample", self.noise)?;
         mems_core::state_check::ensure(self.noise_sigma > 0.0 || self.noise == 0.0, || {
             format!("the held noise sample is {:e} V without noise", self.noise)

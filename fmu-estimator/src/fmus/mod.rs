@@ -11,6 +11,10 @@ pub mod scanner_estimator;
 pub mod stage_estimator;
 pub mod threshold_estimator;
 
+#[cfg(test)]
+#[path = "tests/instruments.rs"]
+mod instruments_tests;
+
 /// Every FMU the `fmu-estimator-ffi` shared object provides (selected by GUID).
 pub static REGISTRY: &[Entry] = &[
     Entry::of::<parallel_plate_sensor::ParallelPlateSensor>(),

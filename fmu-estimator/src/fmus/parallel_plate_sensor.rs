@@ -18,7 +18,10 @@
 use serde::{Deserialize, Serialize};
 
 use crate::sensing::parallel_plate::{capacitance_dual, capacitance_single, Channel, Geometry, Limits};
-use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
+use crate::sensing::recorder::Recorder;
+use fmu_export::vars::{
+    boolean, int_output, int_param, real_input, real_output, real_param, Causality, Var, Variability,
+};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
 use mems_core::device::Device;
 use mems_core::noise::Rng;
@@ -53,6 +56,9 @@ pub struct ParallelPlateSensor {
     axes: i32,
     k_ft: f64,
     noise_sigma: f64,
+    noise_corner: f64,
+    adc_bits: i32,
+    adc_range: f64,
     seed: i32,
     device_seed: i32,
     // outputs
@@ -63,6 +69,8 @@ pub struct ParallelPlateSensor {
     channels: [ChannelDevice; 4],
     noise: [f64; 4],
     rng: Rng,
+    /// the 1/f noise (one bank per channel) and the recording converter
+    recorder: Recorder,
 }
 
 impl ParallelPlateSensor {
@@ -97,6 +105,33 @@ impl ParallelPlateSensor {
             *n = self.rng.gaussian(self.noise_sigma);
         }
     }
+
+    /// The outputs of the current inputs as recorded, and how many channels the converter
+    /// clipped; `Err` (inputs outside the domain) leaves the outputs as they were.
+    fn evaluate(&mut self) -> Result<u64, String> {
+        self.check_domain()?;
+        let mut clipped = 0;
+        let d_n = self.gap();
+        for i in 0..4 {
+            let ch = self.channels[i];
+            let d = d_n + ch.gap_offset;
+            let eta = if self.bias_on { ch.eta } else { 0.0 };
+            let ft = ch.k_ft * self.du_drive;
+            let lim = &self.limits[i];
+            let (c, rate) = if self.axes == 1 {
+                let (c, dc) = capacitance_single(lim, d, self.geometry.eps_r, self.theta_y);
+                (c, dc * self.omega_y)
+            } else {
+                let g = capacitance_dual(lim, d, self.geometry.eps_r, self.theta_x, self.theta_y);
+                (g.c, g.dc_dthx * self.omega_x + g.dc_dthy * self.omega_y)
+            };
+            self.c[i] = c;
+            let (q, clip) = self.recorder.record(eta * rate + ft + self.noise[i]);
+            self.y[i] = q;
+            clipped += clip as u64;
+        }
+        Ok(clipped)
+    }
 }
 
 /// (name, description, getter) of an output.
@@ -127,6 +162,11 @@ fn vars() -> Vec<Var<ParallelPlateSensor>> {
         real_param("k_ft", 0.0, "s", "drive feedthrough gain: y_ft = k_ft*du_drive, independent of the bias", |m: &M| m.k_ft, |m, x| m.k_ft = x),
         real_param("noise_sigma", 0.0, "V", "standard deviation of the white output noise of each channel", |m: &M| m.noise_sigma, |m, x| m.noise_sigma = x)
             .bounds(Some(0.0), None),
+        real_param("noise_corner", 10.0, "Hz", "1/f corner of each channel's output noise: one-sided PSD 2*noise_sigma^2*h*(1 + noise_corner/f) (0: white only; default 10 Hz, our choice: the dissertation gives no noise spectrum)", |m: &M| m.noise_corner, |m, x| m.noise_corner = x)
+            .bounds(Some(0.0), None),
+        int_param("adc_bits", 13, Some(0), Some(32), "recording resolution: each y is quantised to LSB = 2*adc_range/2^adc_bits (0: none; default 13, the MSO-X 3024A's 8-bit ADC with 1024-period averaging: 8 + log2(sqrt(1024)) effective bits, the noise dithering it)", |m: &M| m.adc_bits, |m, x| m.adc_bits = x),
+        real_param("adc_range", 8e-3, "V", "recording full scale +-adc_range (default 8 mV: 2 mV/div over the scope's 8 divisions, holding case A's y of about +-4 mV)", |m: &M| m.adc_range, |m, x| m.adc_range = x)
+            .bounds(Some(0.0), None),
         int_param("seed", 1, Some(0), None, "seed of the noise generator", |m: &M| m.seed, |m, x| m.seed = x),
         int_param("device_seed", 0, Some(0), None, "fabricated device: 0 the design; any other value draws each channel's gap, gain eta and feedthrough k_ft from the tolerances of mjcf/piezo_stage/README.md (the same device as PiezoStagePlant's of that seed)", |m: &M| m.device_seed, |m, x| m.device_seed = x),
     ];
@@ -143,6 +183,11 @@ fn vars() -> Vec<Var<ParallelPlateSensor>> {
     for (i, (name, desc, get)) in outs.into_iter().enumerate() {
         v.push(real_output(name, if i < 4 { "V" } else { "F" }, desc, get));
     }
+    v.push(int_output(
+        "adc_clipped",
+        "samples the converter clipped so far, all channels (the first is logged as a warning)",
+        |m: &M| m.recorder.clipped(),
+    ));
     v
 }
 
@@ -174,6 +219,9 @@ impl Model for ParallelPlateSensor {
             axes: 2,
             k_ft: 0.0,
             noise_sigma: 0.0,
+            noise_corner: 0.0,
+            adc_bits: 0,
+            adc_range: 0.0,
             seed: 1,
             device_seed: 0,
             y: [0.0; 4],
@@ -182,6 +230,7 @@ impl Model for ParallelPlateSensor {
             channels: [ChannelDevice { gap_offset: 0.0, eta: 0.0, k_ft: 0.0 }; 4],
             noise: [0.0; 4],
             rng: Rng::new(1),
+            recorder: Recorder::new(4, 0.0, 0.0, 0, 0.0, 1)?,
         })
     }
 
@@ -201,37 +250,29 @@ impl Model for ParallelPlateSensor {
             eta: device.value(&format!("eta.{}", ch.name()), self.eta),
             k_ft: device.value(&format!("k_ft.{}", ch.name()), self.k_ft),
         });
+        self.recorder =
+            Recorder::new(4, self.noise_sigma, self.noise_corner, self.adc_bits, self.adc_range, self.seed)?;
         self.rng = Rng::new(self.seed as u64);
         self.draw_noise();
         Ok(())
     }
 
     fn calculate(&mut self) -> Result<(), String> {
-        self.check_domain()?;
-        let d_n = self.gap();
-        for i in 0..4 {
-            let ch = self.channels[i];
-            let d = d_n + ch.gap_offset;
-            let eta = if self.bias_on { ch.eta } else { 0.0 };
-            let ft = ch.k_ft * self.du_drive;
-            let lim = &self.limits[i];
-            let (c, rate) = if self.axes == 1 {
-                let (c, dc) = capacitance_single(lim, d, self.geometry.eps_r, self.theta_y);
-                (c, dc * self.omega_y)
-            } else {
-                let g = capacitance_dual(lim, d, self.geometry.eps_r, self.theta_x, self.theta_y);
-                (g.c, g.dc_dthx * self.omega_x + g.dc_dthy * self.omega_y)
-            };
-            self.c[i] = c;
-            self.y[i] = eta * rate + ft + self.noise[i];
-        }
+        self.evaluate().map(|_| ())
+    }
+
+    fn do_step(&mut self, _t: f64, h: f64, _n: u64) -> Result<(), String> {
+        self.check_domain()?; // before anything changes: a refused step loses nothing
+        self.recorder.check_step(h)?;
+        self.draw_noise(); // the sample of t + h
+        self.recorder.add_flicker(h, &mut self.noise)?;
+        let clipped = self.evaluate()?;
+        self.recorder.count_clipped(clipped);
         Ok(())
     }
 
-    fn do_step(&mut self, _t: f64, _h: f64, _n: u64) -> Result<(), String> {
-        self.check_domain()?; // before anything changes: a refused step loses nothing
-        self.draw_noise(); // the sample of t + h
-        self.calculate()
+    fn take_warning(&mut self) -> Option<String> {
+        self.recorder.take_warning("a channel's y")
     }
 
     /// Memoryless but for the noise: the electrode limits are the geometry's and the held
@@ -239,6 +280,7 @@ impl Model for ParallelPlateSensor {
     fn accept_state(&mut self, fresh: &Self, _info: &StateInfo) -> Result<(), String> {
         mems_core::state_check::same_bits("the electrode limits", &self.limits, &fresh.limits)?;
         mems_core::state_check::same_bits("the device's channels", &self.channels, &fresh.channels)?;
+        self.recorder.check_restored(&fresh.recorder)?;
         mems_core::state_check::all_finite("the held noise samples", &self.noise)?;
         mems_core::state_check::ensure(self.noise_sigma > 0.0 || self.noise == [0.0; 4], || {
             format!("the held noise samples are {:?} V without noise", self.noise)

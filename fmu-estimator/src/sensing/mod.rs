@@ -3,3 +3,4 @@ pub mod amdm;
 pub mod comb;
 pub mod filters;
 pub mod parallel_plate;
+pub mod recorder;

@@ -95,6 +95,12 @@ pub trait Model: Clone + Send + Serialize + DeserializeOwned + 'static {
     /// instance rather than the state (its resource folder) is taken from `fresh`. An `Err`
     /// leaves the instance as it was.
     fn accept_state(&mut self, fresh: &Self, info: &StateInfo) -> Result<(), String>;
+    /// A warning the last `do_step` raised, taken once: the layer logs it (category
+    /// `logStatusWarning`, prefixed with the function) and the step still returns fmi2OK. The
+    /// default has none.
+    fn take_warning(&mut self) -> Option<String> {
+        None
+    }
 }
 
 /// When a set happens, for the variability rules of FMI 2.0 (section 4.2.4 / 2.2.7).
@@ -133,6 +139,8 @@ pub trait Slave: Send {
     /// Decodes and accepts a serialized payload (untrusted bytes): the core snapshot and a
     /// model checked as [`Model`] describes.
     fn decode(&self, bytes: &[u8]) -> Result<(CoreSnapshot, Box<dyn Any + Send>), String>;
+    /// [`Model::take_warning`].
+    fn take_warning(&mut self) -> Option<String>;
 }
 
 /// Couples a [`Model`] to the layer: variable access by value reference with the checks of the
@@ -336,6 +344,9 @@ impl<M: Model> Slave for Adapter<M> {
     }
     fn do_step(&mut self, t: f64, h: f64, n: u64) -> Result<(), String> {
         self.model.do_step(t, h, n)
+    }
+    fn take_warning(&mut self) -> Option<String> {
+        self.model.take_warning()
     }
     fn nonfinite_output(&self) -> Option<(&'static str, f64)> {
         self.outputs.iter().map(|&(name, get)| (name, get(&self.model))).find(|(_, x)| !x.is_finite())

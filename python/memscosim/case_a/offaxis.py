@@ -23,7 +23,10 @@ def off_axis_run(ratio, phi, periods=10, per_period=200, f=1700.0, amp=3e-3):
     w = 2 * math.pi * f
     h = 1.0 / (f * per_period)
     ys, yd = [], []
-    with Slave(path, 'single', axes=1) as single, Slave(path, 'dual', axes=2) as dual:
+    # the electrodes' rejection, as Eq. 56-57 define it: noise-free and before any converter
+    # (an 8 mV, 13-bit recording quantises the 0.1 % off-axis residual to a few LSB)
+    analog = dict(adc_bits=0, noise_sigma=0.0)
+    with Slave(path, 'single', axes=1, **analog) as single, Slave(path, 'dual', axes=2, **analog) as dual:
         for k in range(periods * per_period):
             t = k * h
             u = dict(theta_y=amp * math.sin(w * t), omega_y=amp * w * math.cos(w * t),

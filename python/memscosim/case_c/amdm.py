@@ -39,7 +39,7 @@ def run(duration, h=1e-7, amp=THETA_AMP, outputs=('y_cap', 'v_o1', 'v_o2', 'v_o3
     """Steps the AmdmCircuit with the analytic θ(t), V_dr(t) set at the start of each step (V_dr
     held at v_bias instead when given: the ring-down's DC bias). Returns times t_k + h and the
     outputs there (N x len(outputs))."""
-    p = dict(profile=2, a_s=A_S, b_s=B_S, noise_sigma=0.0)
+    p = dict(profile=2, a_s=A_S, b_s=B_S, noise_sigma=0.0, adc_bits=0)   # the analog chain, no converter
     p.update(params)
     n = int(round(duration / h))
     ts = np.empty(n)

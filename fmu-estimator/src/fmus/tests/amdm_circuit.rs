@@ -112,3 +112,38 @@ fn a_state_from_before_initialisation_is_rebuilt_from_its_values() {
     moved.clock.h = H;
     assert!(s.decode(&s.encode(&m, &moved).expect("encode")).is_err());
 }
+
+#[test]
+fn forged_instrument_states_are_refused() {
+    let (s, core) = running(30);
+    let needle = |r: Result<(), String>, n: &str| {
+        let e = r.expect_err(n);
+        assert!(e.contains(n), "{n}: {e}");
+    };
+    needle(forged(s.as_ref(), &core, |m| m.y_cap += 1e-3), "y_cap");
+    needle(
+        forged(s.as_ref(), &core, |m| m.recorder = Recorder::new(1, 0.013856, 10.0, 0, 0.0, 1).expect("r")),
+        "the converter",
+    );
+    needle(
+        forged(s.as_ref(), &core, |m| m.recorder = Recorder::new(2, 0.013856, 10.0, 16, 5.0, 1).expect("r")),
+        "1/f banks",
+    );
+}
+
+#[test]
+fn y_cap_off_is_the_node_plus_the_noise_bit_for_bit() {
+    let ctx = Context { instance_name: "t".into(), resource_dir: None };
+    let mut m = AmdmCircuit::new(&ctx).expect("new");
+    for v in AmdmCircuit::variables() {
+        v.apply_start(&mut m);
+    }
+    m.noise_corner = 0.0;
+    m.adc_bits = 0;
+    m.omega = 3.0;
+    m.initialize().expect("init");
+    for k in 0..50 {
+        m.do_step(k as f64 * H, H, 1).expect("step");
+        assert_eq!(m.y_cap.to_bits(), (m.nodes.y + m.noise).to_bits());
+    }
+}

@@ -103,6 +103,9 @@ pub unsafe fn fmi2DoStep(c: fmi2Component, t: f64, h: f64, _no_prior: fmi2Boolea
             }
             inst.clock.advance(h);
             inst.dirty = false;
+            if let Some(w) = inst.slave.take_warning() {
+                inst.log(Status::Warning, &format!("{F}: {w}"));
+            }
             if let Some((name, x)) = inst.slave.nonfinite_output() {
                 inst.state = st::ERROR;
                 return inst.error(F, &format!("output {name} evaluated to {x} at t = {:?}", inst.clock.now()));
