@@ -1,11 +1,13 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="MicroScannerPlant" guid="{0d47d2ac-5136-192f-6a51-5f5abac02b16}" description="Cases B and C plant: electrostatic parametric micro-scanner in MuJoCo (MJCF in resources/) with the comb torque 1/2 dC/dtheta V^2 applied between mj_step1 and mj_step2" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="MicroScannerPlant" guid="{2a9ba90d-645e-28de-b48e-67077b419f6f}" description="Cases B and C plant: electrostatic parametric micro-scanner in MuJoCo (MJCF in resources/) with the comb torque 1/2 dC/dtheta V^2 applied between mj_step1 and mj_step2" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="MicroScannerPlant" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="F"/>
+    <Unit name="Hz"/>
     <Unit name="K"/>
     <Unit name="N.m"/>
     <Unit name="V"/>
+    <Unit name="V/Hz0.5"/>
     <Unit name="V/s"/>
     <Unit name="rad"/>
     <Unit name="rad/s"/>
@@ -52,31 +54,47 @@
     <ScalarVariable name="device_seed" valueReference="1" description="fabricated device: 0 the MJCF's design; any other value draws one device from the design's tolerances (mjcf/&lt;model&gt;/README.md: stiffness, damping, inertia, both combs' amplitudes, widths, centres and bases, the sensing comb's asymmetry), the same device as the circuit FMU's of that seed" causality="parameter" variability="fixed" initial="exact">
       <Integer start="0" min="0"/>
     </ScalarVariable>
-    <ScalarVariable name="theta" valueReference="8" description="tilt angle" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="amp_bandwidth" valueReference="8" description="drive amplifier's -3 dB bandwidth (first-order low-pass between the v_drive command and the electrodes; 0: an ideal amplifier)" causality="parameter" variability="fixed" initial="exact">
+      <Real start="0" unit="Hz" min="0" max="1000000000"/>
+    </ScalarVariable>
+    <ScalarVariable name="amp_noise" valueReference="9" description="drive amplifier's white noise density, referred to its output and filtered by its bandwidth (one sample per communication step at the input, sigma = amp_noise*sqrt(1/(2h)); 0: none)" causality="parameter" variability="fixed" initial="exact">
+      <Real start="0" unit="V/Hz0.5" min="0" max="1000"/>
+    </ScalarVariable>
+    <ScalarVariable name="theta" valueReference="10" description="tilt angle" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad"/>
     </ScalarVariable>
-    <ScalarVariable name="omega" valueReference="9" description="angular velocity" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="omega" valueReference="11" description="angular velocity" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="torque" valueReference="10" description="electrostatic torque at the current angle and v_drive (drive comb, sensing-comb bias, carrier; without the thermal noise)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="torque" valueReference="12" description="electrostatic torque at the current angle and v_drive (drive comb, sensing-comb bias, carrier; without the thermal noise)" causality="output" variability="continuous" initial="calculated">
       <Real unit="N.m"/>
     </ScalarVariable>
-    <ScalarVariable name="C_drive" valueReference="11" description="drive-electrode capacitance at the current angle" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="C_drive" valueReference="13" description="drive-electrode capacitance at the current angle" causality="output" variability="continuous" initial="calculated">
       <Real unit="F"/>
+    </ScalarVariable>
+    <ScalarVariable name="v_amp" valueReference="14" description="voltage on the drive electrodes now: the amplifier's output (v_drive itself when ideal), with its noise" causality="output" variability="continuous" initial="calculated">
+      <Real unit="V"/>
+    </ScalarVariable>
+    <ScalarVariable name="dv_amp" valueReference="15" description="rate of the electrode voltage now (dv_drive when ideal): the source of a sensing circuit's drive feedthrough" causality="output" variability="continuous" initial="calculated">
+      <Real unit="V/s"/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="12"/>
-      <Unknown index="13"/>
       <Unknown index="14"/>
       <Unknown index="15"/>
+      <Unknown index="16"/>
+      <Unknown index="17"/>
+      <Unknown index="18"/>
+      <Unknown index="19"/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="12"/>
-      <Unknown index="13"/>
       <Unknown index="14"/>
       <Unknown index="15"/>
+      <Unknown index="16"/>
+      <Unknown index="17"/>
+      <Unknown index="18"/>
+      <Unknown index="19"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

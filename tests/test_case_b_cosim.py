@@ -59,7 +59,6 @@ def test_identification_beside_truth(experiment):
     ident = experiment['ident']
     tr = I.TRUTH_FOR_REPORT
     rows = [('f_n [Hz]', ident['f_n'], tr['f_n_free'], 1e-3), ('zeta', ident['zeta'], tr['zeta'], 0.03),
-            ('C0 [F]', ident['C0'], tr['C0'], 0.05), ('theta0 [rad]', ident['theta0'], tr['theta0'], 0.05),
             ('theta_th [rad]', ident['theta_th'], tr['theta_th'], 0.15), ('sigma_n [V]', math.sqrt(ident['R_cap']), tr['sigma_n'], 0.05),
             ('PSD delay [s]', ident['psd_delay'], tr['psd_delay'], 0.03), ('PSD bias [rad]', ident['psd_offset'], tr['psd_bias'], 0.2)]
     print('\nidentified vs truth (tolerance of the check)')
@@ -68,6 +67,15 @@ def test_identification_beside_truth(experiment):
     for name, a, b, tol in rows:
         assert abs(a / b - 1) < tol, name
     print(f"  R_theta_th {ident['R_theta_th']:.3e} rad^2, Q_omega {ident['Q_omega']:g}, floor {ident['dog_min_response']:.3e}")
+    # the truth is the logistic gain, not the estimator's Gaussian: the best Gaussian misses its
+    # y_cap gain h(theta) by ~18 % RMS over the motion (measured; the family's error, which the
+    # filters live with), and it is the best the family gives: within 25 %, and not 0
+    err = I.gain_fit_error(ident)
+    slope = I.gain_slope(dict(profile=1, R_s=I.DESIGN['R_s'], V_bias=I.DESIGN['V_bias'], C0=ident['C0'], theta0=ident['theta0']))
+    print(f"  y_cap gain over +-0.16 rad: fit vs truth {100 * err:.1f} % RMS; slope at theta_th {slope:.4f} vs the truth's "
+          f"{tr['gain_slope']:.4f} V s/rad^2")
+    assert C.SENSOR['profile'] == 2 and C.SENSOR['k_ft'] > 0, 'Table 4.3 runs on a truth richer than the estimator'
+    assert 0.05 < err < 0.25, err
 
 
 def test_table_4_3_hyb_beats_ekf(experiment):
@@ -145,3 +153,22 @@ def test_studies_detect_with_the_estimators_detector():
     inside = z[(z > 300 * C.TS) & (z < t[-1] - 300 * C.TS)]
     assert len(times) == len(inside)
     assert np.max(np.abs(times - inside)) < 20 * C.TS
+
+
+def test_the_feedthrough_shows_while_the_drive_runs_and_not_after_the_cut():
+    """Table 4.3's truth carries a drive feedthrough (k_ft = 1e-8 s) behind the drive amplifier
+    (1 MHz): without noise, y_cap minus the comb's own signal is k_ft times the electrodes' dV/dt
+    before the cut (a few mV at the driven motion) and below the converter's LSB after it (the
+    amplifier's decay, tau = 0.16 us, is over within the first 2 us sample)."""
+    rec = C.run_trial(1, record=2e-3, sensor=dict(noise_sigma=0.0))
+    resid = rec['y'] - C.clean_y(rec['truth_theta'], rec['truth_omega'])
+    n0 = rec['n_pre']
+    dv = np.gradient(rec['v'][:n0], C.TS)        # the command's rate; the amplifier lags it by 0.16 us
+    ft = C.SENSOR['k_ft'] * dv
+    lsb = 2 * 2.0 / 2 ** 16
+    before, after = resid[5:n0 - 5], resid[n0 + 1:]
+    print(f"\nfeedthrough before the cut: rms {np.sqrt(np.mean(before ** 2)) * 1e3:.3f} mV (k_ft dV/dt rms "
+          f"{np.sqrt(np.mean(ft[5:-5] ** 2)) * 1e3:.3f} mV); after the cut max {np.max(np.abs(after)) * 1e6:.1f} uV")
+    assert np.sqrt(np.mean(ft[5:-5] ** 2)) > 1e-3
+    assert np.sqrt(np.mean((before - ft[5:-5]) ** 2)) < 0.05 * np.sqrt(np.mean(ft[5:-5] ** 2)) + lsb
+    assert np.max(np.abs(after)) < lsb

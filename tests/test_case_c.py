@@ -105,10 +105,11 @@ def test_bypassing_the_amdm_chain_degrades_the_estimate(base):
               f'{a["amplitude_rmse_deg"]:.4f} / {a["phase_rmse_deg"]:.4f} deg')
         print(f'{name}: bypass / AMDM = theta {b["theta_rmse_rad"] / a["theta_rmse_rad"]:.2f}, amplitude '
               f'{b["amplitude_rmse_deg"] / a["amplitude_rmse_deg"]:.2f}, phase {b["phase_rmse_deg"] / a["phase_rmse_deg"]:.2f}')
-        # measured (quick): 1.3x, 2.7x, 2.3x — it degrades, it does not fail: in the locked steady
-        # state the feedthrough is a periodic function of the drive phase, which the lumped fit
-        # partly absorbs (case_c.report)
-        assert b['phase_rmse_deg'] > 1.5 * a['phase_rmse_deg'] and b['amplitude_rmse_deg'] > 1.5 * a['amplitude_rmse_deg']
+        # measured (quick): 1.2x, 2.1x, 1.5x (1.3x, 2.7x, 2.3x before the drive amplifier, whose
+        # 1 MHz lag both readouts share: it raised the AMDM's phase error 0.28 -> 0.34 deg) — it
+        # degrades, it does not fail: in the locked steady state the feedthrough is a periodic
+        # function of the drive phase, which the lumped fit partly absorbs (case_c.report)
+        assert b['phase_rmse_deg'] > 1.3 * a['phase_rmse_deg'] and b['amplitude_rmse_deg'] > 1.5 * a['amplitude_rmse_deg']
     assert p['feedthrough_rms_V'] > 5 * p['motion_rms_V']
     assert p['ident']['lumped_fit_rms'] > 2 * R.identification(1, True)['lumped_fit_rms']
 

@@ -1,6 +1,7 @@
 //! What the sensing circuits, the estimators and the MuJoCo plants share. Pure math, no FMI.
 //!
 //! - [`adc`]: the data-acquisition converter (quantisation to its LSB, clipping at full scale);
+//! - [`amplifier`]: the drive amplifier (first-order low-pass with output noise, exact over a step);
 //! - `alloc_count` (feature `test-support`, for tests and benchmarks only): a per-thread
 //!   allocation counter to prove that hot paths allocate nothing;
 //! - [`device`]: fabricated devices, drawn from the tolerances of a design by `device_seed`;
@@ -16,6 +17,7 @@
 pub mod adc;
 #[cfg(feature = "test-support")]
 pub mod alloc_count;
+pub mod amplifier;
 pub mod device;
 pub mod flicker;
 pub mod noise;

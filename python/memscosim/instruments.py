@@ -4,8 +4,19 @@
 C) — what the laboratory measures the motion with beside the sensor under test. Each case gives
 it its documented delay, bias and noise; the identification finds and removes delay and bias
 from the records alone (`Reference.corrected`), never from these values.
+
+`DRIVE_AMPLIFIER`: the high-voltage drive amplifier of cases B and C (MicroScannerPlant's
+`amp_bandwidth`, `amp_noise`; the FMU's default is an ideal amplifier).
 """
 import numpy as np
+
+#: The TEGAM 2340 (gain 20) that drives the scanners of sections 4.4.1 and 5.4.1. The dissertation
+#: gives neither its bandwidth nor its noise; ours: a first-order 1 MHz bandwidth (the chain of
+#: section 5.4.1 passes case C's 500 kHz carrier through it, so its bandwidth is well above that;
+#: at case C's 31 kHz drive the lag is 1.8 deg) and a white noise density of 1 uV/sqrt(Hz) referred
+#: to its output (1.25 mV rms over its bandwidth, the order of a bench high-voltage amplifier's few
+#: mV rms). The electrodes get its output (`v_amp`, `dv_amp`), the estimators the command.
+DRIVE_AMPLIFIER = dict(amp_bandwidth=1e6, amp_noise=1e-6)
 
 
 class Reference:

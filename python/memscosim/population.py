@@ -145,14 +145,15 @@ def main(argv=None):
     ap.add_argument('--quick', action='store_true', help="the report's quick variant of each pipeline")
     ap.add_argument('--scheduler', default=None, help="'serial', a Dask scheduler address, or none (a LocalCluster)")
     ap.add_argument('--workers', type=int, default=None)
+    ap.add_argument('--nominal', action='store_true', help='also run the nominal device 0 (the "nominal" column)')
     ap.add_argument('--out', required=True)
     a = ap.parse_args(argv)
     t0 = time.time()
-    rows = sweep(tuple(a.cases), a.devices, a.quick, a.scheduler, a.workers)
-    summary = summarise(rows)
+    rows, nominal = split_nominal(sweep(tuple(a.cases), a.devices, a.quick, a.scheduler, a.workers, nominal=a.nominal))
+    summary = summarise(rows, nominal)
     write(a.out, rows, summary)
     with open(os.path.join(a.out, 'population.json'), 'w') as fh:
-        json.dump(dict(rows=rows, summary=summary, seconds=time.time() - t0), fh, indent=1)
+        json.dump(dict(rows=rows, nominal=nominal, summary=summary, seconds=time.time() - t0), fh, indent=1)
     print('\n'.join(markdown(rows, summary, a.devices, a.quick, time.time() - t0)))
 
 

@@ -141,7 +141,9 @@ def _case_b(seed=1, sensor_seed=11, estimator=None):
                      ('drive.u', 'sensor.v_drive'), ('drive.du', 'sensor.dv_drive')],
         record=dict(drive=['f'], plant=['torque', 'C_drive'], sensor=['y_cap', 'C_s']),
         sources={'drive': 'the case B master\'s schedule (1600 -> 1258 Hz at 95 Hz/s, 0.2 s hold, cut, 80 ms)',
-                 'plant, sensor': 'the case B master\'s documented device (CombSensor C0 1.7 pF, theta0 0.1 rad; Table 4.2)',
+                 'plant, sensor': 'the Gaussian comb of case_b.cosim.SENSOR_GAUSSIAN (C0 1.7 pF, theta0 0.1 rad; Table 4.2) '
+                                  'and an ideal drive amplifier; the report\'s Table 4.3 truth (logistic comb, feedthrough, '
+                                  'the amplifier of instruments.DRIVE_AMPLIFIER) is case_b.cosim.SENSOR / PLANT',
                  'estimator': 'not on this branch (ThresholdEstimator)'},
     )
     return _with_estimator(system, estimator, 'ThresholdEstimator', 'sensor',
@@ -182,7 +184,8 @@ def _case_c(seed=1, circuit_seed=7, v_carrier=6.0, estimator=None):
                      ('plant.theta', 'circuit.theta'), ('plant.omega', 'circuit.omega'),
                      ('drive.u', 'circuit.v_drive'), ('drive.du', 'circuit.dv_drive')],
         record=dict(drive=['f'], plant=['torque'], circuit=['y_cap', 'v_o1', 'v_o2', 'v_o3']),
-        sources={'drive, plant': 'the case C master\'s climb (31.75 -> 31.15 -> 31.10 kHz, 1 mrad start, 6 V carrier)',
+        sources={'drive, plant': 'the case C master\'s climb (31.75 -> 31.15 -> 31.10 kHz, 1 mrad start, 6 V carrier), '
+                                 'with an ideal drive amplifier (the case C master\'s has instruments.DRIVE_AMPLIFIER)',
                  'circuit': 'AmdmCircuit defaults with the scanner_ch5 MJCF truth profile (hardware)',
                  'estimator': 'not on this branch (ScannerEstimator)'},
     )

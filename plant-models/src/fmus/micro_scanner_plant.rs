@@ -7,12 +7,16 @@
 //! A communication step `[t, t+h]` of any length is integrated exactly to its end: substeps at
 //! the MuJoCo timestep, the last one shortened. The drive within the step is
 //! `v_drive + dv_drive·(τ − t)` (first-order hold; `dv_drive = 0`, its start value, gives a
-//! zero-order hold), evaluated at the start of each substep.
+//! zero-order hold), evaluated at the start of each substep, is the command of the drive
+//! amplifier (`mems_core::amplifier`: `amp_bandwidth`, `amp_noise`; ideal by default); the
+//! electrodes get the amplifier's output, reported as `v_amp` and `dv_amp` for the sensing
+//! circuit's feedthrough.
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
 use fmu_export::vars::{int_param, real_input, real_output, real_param, string_param, Var};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
+use mems_core::amplifier::Amplifier;
 
 use super::slot::SimSlot;
 use crate::mj::device_dir;
@@ -33,11 +37,17 @@ pub struct MicroScannerPlant {
     t_noise: f64,
     seed: i32,
     device_seed: i32,
+    amp_bandwidth: f64,
+    amp_noise: f64,
     // outputs
     theta: f64,
     omega: f64,
     torque: f64,
     c_drive: f64,
+    v_amp: f64,
+    dv_amp: f64,
+    /// the drive amplifier (after initialisation)
+    amp: Option<Amplifier>,
     // the FMU's resources/ folder (the instance's, never part of a state) and the simulation
     // (after initialisation; a state holds only its evolving part, see `fmus::slot`)
     #[serde(skip)]
@@ -59,13 +69,21 @@ impl MicroScannerPlant {
         }
     }
 
-    fn outputs(&mut self, v_now: f64) {
-        if let Some(s) = self.sim.live() {
+    /// The outputs now, for the command `u_now` (the input `v_drive` extrapolated to now).
+    fn outputs(&mut self, u_now: f64) {
+        if let (Some(s), Some(a)) = (self.sim.live(), self.amp.as_ref()) {
+            self.v_amp = a.voltage(u_now);
+            self.dv_amp = a.rate(u_now, self.dv_drive);
             self.theta = s.theta();
             self.omega = s.omega();
-            self.torque = s.torque(self.theta, v_now);
+            self.torque = s.torque(self.theta, self.v_amp);
             self.c_drive = s.c_drive();
         }
+    }
+
+    /// The amplifier's own noise stream for the plant `seed` (never a thermal-noise seed).
+    fn amp_seed(&self) -> u64 {
+        (self.seed as u64) | (1 << 62)
     }
 
     /// The simulation as the model runs it (after initialisation), for tools and tests.
@@ -97,10 +115,16 @@ fn vars() -> Vec<Var<MicroScannerPlant>> {
             .bounds(Some(0.0), Some(1e4)),
         int_param("seed", 1, Some(0), None, "seed of the thermal noise", |m: &M| m.seed, |m, x| m.seed = x),
         int_param("device_seed", 0, Some(0), None, "fabricated device: 0 the MJCF's design; any other value draws one device from the design's tolerances (mjcf/<model>/README.md: stiffness, damping, inertia, both combs' amplitudes, widths, centres and bases, the sensing comb's asymmetry), the same device as the circuit FMU's of that seed", |m: &M| m.device_seed, |m, x| m.device_seed = x),
+        real_param("amp_bandwidth", 0.0, "Hz", "drive amplifier's -3 dB bandwidth (first-order low-pass between the v_drive command and the electrodes; 0: an ideal amplifier)", |m: &M| m.amp_bandwidth, |m, x| m.amp_bandwidth = x)
+            .bounds(Some(0.0), Some(1e9)),
+        real_param("amp_noise", 0.0, "V/Hz0.5", "drive amplifier's white noise density, referred to its output and filtered by its bandwidth (one sample per communication step at the input, sigma = amp_noise*sqrt(1/(2h)); 0: none)", |m: &M| m.amp_noise, |m, x| m.amp_noise = x)
+            .bounds(Some(0.0), Some(1e3)),
         real_output("theta", "rad", "tilt angle", |m: &M| m.theta),
         real_output("omega", "rad/s", "angular velocity", |m: &M| m.omega),
         real_output("torque", "N.m", "electrostatic torque at the current angle and v_drive (drive comb, sensing-comb bias, carrier; without the thermal noise)", |m: &M| m.torque),
         real_output("C_drive", "F", "drive-electrode capacitance at the current angle", |m: &M| m.c_drive),
+        real_output("v_amp", "V", "voltage on the drive electrodes now: the amplifier's output (v_drive itself when ideal), with its noise", |m: &M| m.v_amp),
+        real_output("dv_amp", "V/s", "rate of the electrode voltage now (dv_drive when ideal): the source of a sensing circuit's drive feedthrough", |m: &M| m.dv_amp),
     ]
 }
 
@@ -131,6 +155,11 @@ impl Model for MicroScannerPlant {
             omega: 0.0,
             torque: 0.0,
             c_drive: 0.0,
+            amp_bandwidth: 0.0,
+            amp_noise: 0.0,
+            v_amp: 0.0,
+            dv_amp: 0.0,
+            amp: None,
             resources: ctx.resource_dir.clone(),
             sim: SimSlot::Empty,
         })
@@ -142,6 +171,7 @@ impl Model for MicroScannerPlant {
         )?;
         let dir = device_dir(root, &self.model)?;
         let sim = Scanner::load(&dir, self.config())?;
+        self.amp = Some(Amplifier::new(self.amp_bandwidth, self.amp_noise, self.amp_seed(), self.v_drive)?);
         self.sim = SimSlot::Live(sim);
         self.outputs(self.v_drive);
         Ok(())
@@ -156,11 +186,16 @@ impl Model for MicroScannerPlant {
         let Some(sim) = self.sim.live_mut() else {
             return Err("the simulation is not initialised".into());
         };
+        let amp = self.amp.as_mut().ok_or("the amplifier is not initialised")?;
+        let mut next = amp.clone(); // kept only when the step succeeds
+        let seg = next.begin(self.v_drive, self.dv_drive, h);
         let cp = sim.checkpoint();
-        if let Err(e) = sim.advance(t, h, self.v_drive, self.dv_drive) {
+        if let Err(e) = sim.advance_with(t, h, |tau| seg.at(tau - t)) {
             sim.rollback(cp)?;
             return Err(e);
         }
+        next.finish(&seg, h);
+        *amp = next;
         self.outputs(self.v_drive + self.dv_drive * h);
         Ok(())
     }
@@ -170,6 +205,12 @@ impl Model for MicroScannerPlant {
     /// `mj::Sim::restore`); the outputs that describe the simulation must be its own.
     fn accept_state(&mut self, fresh: &Self, info: &StateInfo) -> Result<(), String> {
         self.resources = fresh.resources.clone();
+        let (amp, fresh_amp) = (self.amp.as_ref(), fresh.amp.as_ref());
+        match (amp, fresh_amp) {
+            (Some(a), Some(f)) => a.check_restored(f)?,
+            (None, None) => {}
+            _ => return Err("the state's amplifier does not match its simulation".into()),
+        }
         self.sim.accept(&fresh.sim, info.time, info.time - info.start)?;
         let s = self.sim.live().ok_or("no simulation")?;
         for (name, held, actual) in

@@ -37,7 +37,7 @@ import os
 import numpy as np
 
 from .. import RESULTS, devices, fmu_path
-from ..instruments import Reference
+from ..instruments import DRIVE_AMPLIFIER, Reference
 from ..slave import Slave
 
 TS = 2e-6
@@ -48,12 +48,25 @@ F_START, F_HOLD, RATE, HOLD = 1600.0, 1258.0, 95.0, 0.2
 H_SWEEP = 2e-5
 PRE = 0.4e-3                   # recorded before the cut (the PSD delay needs the past)
 
-#: the comb sensing circuit of the truth (CombSensor FMU parameters). C0 and theta0 are our
-#: device: theta0 = 0.1 rad, C0 = 1.7 pF give a power SNR (mean y_clean^2 / sigma_n^2 per 20 ms
-#: segment) of about 85 / 24 / 4.5 / 0.7 after the cut from 0.16 rad (the dissertation: 85/22/5/1).
-SENSOR = dict(profile=1, C0=1.7e-12, theta0=0.1, Cb=5e-12, theta_th=0.0037, R_s=10e6, V_bias=10.0,
-              k_ft=0.0, noise_sigma=0.0435)
-PLANT = dict(model='scanner_ch4', V_bias=10.0, T_noise=300.0)
+#: the estimator's own family (CombSensor FMU parameters): a Gaussian comb without feedthrough.
+#: theta0 = 0.1 rad, C0 = 1.7 pF give a power SNR (mean y_clean^2 / sigma_n^2 per 20 ms segment)
+#: of about 85 / 24 / 4.5 / 0.7 after the cut from 0.16 rad (the dissertation: 85/22/5/1). The
+#: truth of Table 4.3 is SENSOR below, not this: this is the side study "the truth in the
+#: estimator's family" and the parametric studies' sensor.
+SENSOR_GAUSSIAN = dict(profile=1, C0=1.7e-12, theta0=0.1, Cb=5e-12, theta_th=0.0037, R_s=10e6, V_bias=10.0,
+                       k_ft=0.0, noise_sigma=0.0435)
+#: the truth of Table 4.3, richer than the estimator's Gaussian (SPEC §7): comb fingers with linear
+#: capacitance flanks and a rounded maximum, the logistic gain of Eq. 74 (profile 2), N_theta =
+#: 70 /rad (core ~57 mrad), N_g for a first-segment power SNR of 85 (85/21/4/0.7); and a drive
+#: feedthrough k_ft = R_s * C_ft with C_ft = 1 fF of stray capacitance between the drive and the
+#: sense lines (our choice): 2.4 mV at the driven motion's dV/dt (PLANT: the drive amplifier).
+SENSOR = dict(SENSOR_GAUSSIAN, profile=2, N_g=0.0026468576196322135, N_theta=70.0, k_ft=1e-8)
+#: the former name of the logistic truth (the mismatch study of earlier reports)
+SENSOR_LOGISTIC = SENSOR
+#: the plant, with the drive amplifier of section 4.4.1 (`instruments.DRIVE_AMPLIFIER`): the power
+#: cut decays with its tau = 0.16 us, shorter than one 2 us sample, so the feedthrough shows in
+#: y_cap while the drive runs and not after the cut (tests/test_case_b_cosim.py measures both)
+PLANT = dict(model='scanner_ch4', V_bias=10.0, T_noise=300.0, **DRIVE_AMPLIFIER)
 #: the simulated PSD reference (module doc)
 PSD = Reference(delay=0.114e-3, bias=2e-4, noise=1e-4)
 PSD_DELAY, PSD_BIAS, PSD_NOISE = PSD.delay, PSD.bias, PSD.noise
@@ -171,6 +184,7 @@ def run_trial(trial, estimators=(), sensor_seed=None, state=None, record=RECORD,
         vr_pl_in = [pl.vr['v_drive'], pl.vr['dv_drive']]
         vr_pl_out = [pl.vr['theta'], pl.vr['omega']]
         vr_se_in = [se.vr[k] for k in ('theta', 'omega', 'v_drive', 'dv_drive')]
+        vr_amp = [pl.vr['v_amp'], pl.vr['dv_amp']]
         vr_se_out = [se.vr['y_cap']]
         x = pf.getReal(vr_pl_out)
         est_out = [None] * len(estimators)
@@ -195,8 +209,12 @@ def run_trial(trial, estimators=(), sensor_seed=None, state=None, record=RECORD,
                 vr_ev = [[e.vr['threshold_event']] for e in ests]
                 vr_cnt = [[e.vr['threshold_count']] for e in ests]
             j = k - first
+            # the sensor's feedthrough sees the electrodes' voltage (the amplifier's output) and its
+            # rate at t_k as the previous step left them (read before the new command is set: the
+            # sample at t_k sees the electrodes before the command's update reaches them)
             if k >= first or k >= n_drive:
-                sf.setReal(vr_se_in, [x[0], x[1], v0, dv])
+                va, dva = pf.getReal(vr_amp)
+                sf.setReal(vr_se_in, [x[0], x[1], va, dva])
                 yk = sf.getReal(vr_se_out)[0]
                 sf.doStep(currentCommunicationPoint=t, communicationStepSize=TS)
                 th[j], om[j], y[j], v_rec[j] = x[0], x[1], yk, v0
@@ -234,12 +252,6 @@ def aligned(rec, i):
     (est[k-1] describes t_k; the first sample's estimate is the initial one, not recorded)."""
     n0 = rec['n_pre']
     return rec['truth_theta'][n0 + 1:], rec['est'][i][n0:-1, 0]
-
-
-#: a truth richer than the estimator's Gaussian (SPEC §7), for the mismatch study: comb fingers
-#: with linear capacitance flanks and a rounded maximum, i.e. the logistic gain of Eq. 74 (profile
-#: 2), N_theta = 70 /rad (core ~57 mrad), N_g for a first-segment power SNR of 85 (85/21/4/0.7)
-SENSOR_LOGISTIC = dict(SENSOR, profile=2, N_g=0.0026468576196322135, N_theta=70.0, C0=1.7e-12)
 
 
 def clean_y(theta, omega, sensor=None):

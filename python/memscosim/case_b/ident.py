@@ -53,9 +53,40 @@ DESIGN = dict(R_s=10e6, V_bias=10.0, Cb=5e-12, J=1e-12, Cdr0=3e-11, theta0_dr=0.
 #: sigma_DOG [samples] of Table 4.2: the detector's width while the Q_omega grid runs (hybrid =
 #: false there: no detection is fused), before `identify` chooses sigma_DOG from SIGMA_GRID
 DOG_SIGMA_TABLE_4_2 = 15.0
-TRUTH_FOR_REPORT = dict(f_n_free=625.0, zeta=0.0066, theta_th=C.SENSOR['theta_th'], C0=C.SENSOR['C0'],
-                        theta0=C.SENSOR['theta0'], sigma_n=C.SENSOR['noise_sigma'], psd_delay=C.PSD_DELAY,
-                        psd_bias=C.PSD_BIAS)
+def gain_slope(sensor):
+    """d(y_cap/omega)/dtheta at theta_th [V s/rad^2]: the one property of the comb that a Gaussian
+    fitted to any truth can be compared on (Gaussian 2 R_s V_bias C0/theta0^2; logistic gain of
+    Eq. 74 N_g N_theta/4)."""
+    if sensor['profile'] == 2:
+        return 0.25 * sensor['N_g'] * sensor['N_theta']
+    return 2.0 * sensor['R_s'] * sensor['V_bias'] * sensor['C0'] / sensor['theta0'] ** 2
+
+
+def truth_for_report(sensor=None):
+    """The truth beside the identified values (printed only, never given to the estimator); C0 and
+    theta0 only when the truth is the estimator's Gaussian (None otherwise)."""
+    s = C.SENSOR if sensor is None else sensor
+    gauss = s['profile'] == 1
+    return dict(f_n_free=625.0, zeta=0.0066, theta_th=s['theta_th'], C0=s['C0'] if gauss else None,
+                theta0=s['theta0'] if gauss else None, gain_slope=gain_slope(s), sigma_n=s['noise_sigma'],
+                psd_delay=C.PSD_DELAY, psd_bias=C.PSD_BIAS)
+
+
+TRUTH_FOR_REPORT = truth_for_report()
+
+
+def gain_fit_error(ident, sensor=None, theta_max=0.16):
+    """The identified Gaussian's y_cap gain h(theta) = y_cap/omega against the truth's over
+    |theta| <= theta_max (the motion after the cut): RMS of the difference over RMS of the truth's
+    (for the report and the tests only; the truth is never given to the estimator). For a truth in
+    the estimator's family it is the fit's error; for the logistic truth, mostly the family's."""
+    s = C.SENSOR if sensor is None else sensor
+    th = np.linspace(-theta_max, theta_max, 4001)
+    fit = dict(profile=1, C0=ident['C0'], theta0=ident['theta0'], theta_th=ident['theta_center'], R_s=DESIGN['R_s'],
+               V_bias=DESIGN['V_bias'])
+    h_fit = C.clean_y(th, np.ones_like(th), fit)
+    h_true = C.clean_y(th, np.ones_like(th), s)
+    return float(np.sqrt(np.mean((h_fit - h_true) ** 2) / np.mean(h_true ** 2)))
 
 
 def zero_input_record(duration=20e-3, seed=77, sensor=None):

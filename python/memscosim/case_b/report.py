@@ -148,10 +148,11 @@ def run_experiment(n_test=10, n_train=3, names=None, log=print):
                 first=first, train=train, variants=vs)
 
 
-def mismatch_experiment(n_test=10, n_train=3, log=print):
-    """SPEC §7's richer truth: CombSensor with the logistic gain (`case_b.cosim.SENSOR_LOGISTIC`),
-    the estimator identifies and uses its Gaussian as before. EKF vs HYB on the test trials."""
-    sen = C.SENSOR_LOGISTIC
+def own_family_experiment(n_test=10, n_train=3, log=print):
+    """The side study: the truth in the estimator's own family, CombSensor with the Gaussian
+    profile and no feedthrough (`case_b.cosim.SENSOR_GAUSSIAN`), identified and tested as Table 4.3
+    (whose truth is the logistic gain with feedthrough). EKF vs HYB on the test trials."""
+    sen = C.SENSOR_GAUSSIAN
     state = C.hold_state(1)
     train = [C.run_trial(t, state=state, sensor=sen) for t in I.TRAIN_TRIALS[:n_train]]
     ident, _ = I.identify(train, I.zero_input_record(sensor=sen), log=log)
@@ -591,7 +592,12 @@ def section(out_dir, quick, scheduler=None, workers=None):
               [[('all' if r[0] is None else r[0] + 1)] + list(r[1:]) for r in ds])
     snr = ex['snr']
     md = ['## Case B — threshold sensing on the micro-scanner (Table 4.3, Figs. 4.5–4.12)', '',
-          f'Chain through fmpy: `MicroScannerPlant` (scanner_ch4, MuJoCo) → `CombSensor` → `ThresholdEstimator`. '
+          f'Chain through fmpy: `MicroScannerPlant` (scanner_ch4, MuJoCo, its drive amplifier {C.PLANT["amp_bandwidth"] / 1e3:g} kHz '
+          f'with {1e3 * C.PLANT["amp_noise"]:g} mV noise) → `CombSensor` → `ThresholdEstimator`. The truth is richer than the '
+          f'estimator: the comb is the logistic gain of Eq. 74 (`profile = {C.SENSOR["profile"]}`, N_g {C.SENSOR["N_g"]:.4g} V·s/rad, '
+          f'N_θ {C.SENSOR["N_theta"]:g} /rad: linear capacitance flanks and a rounded maximum, not the estimator\'s Gaussian) '
+          f'with a drive feedthrough k_ft = {C.SENSOR["k_ft"]:g} s (1 fF between drive and sense lines), which turns the '
+          f'amplifier\'s decay at the cut into a spike on y_cap; the identification fits its Gaussian to it as it would to a lab record. '
           f'Power cut-off after 0–60 V swept {C.F_START:.0f} → {C.F_HOLD:.0f} Hz and held {C.HOLD} s; {n_test} test trials '
           f'(cut at different phases, sensor seeds 1001…), 80 ms at 500 kHz, 4 segments of 20 ms; power SNR '
           f'(mean y_clean²/σ_n²) of the segments {" / ".join(f"{x:.1f}" for x in snr)} (dissertation 85 / 22 / 5 / 1). '
@@ -600,13 +606,20 @@ def section(out_dir, quick, scheduler=None, workers=None):
           '### Identified parameters beside the truth', '',
           '| quantity | identified | truth | error |', '|---|---|---|---|']
     tr = I.TRUTH_FOR_REPORT
+    slope = I.gain_slope(dict(profile=1, C0=ident['C0'], theta0=ident['theta0'], R_s=I.DESIGN['R_s'], V_bias=I.DESIGN['V_bias']))
     for name, a, b, unit, sc in (('f_n (free decay)', ident['f_n'], tr['f_n_free'], 'Hz', 1), ('ζ', ident['zeta'], tr['zeta'], '', 1),
                                  ('C0', ident['C0'], tr['C0'], 'pF', 1e12), ('θ0', ident['theta0'], tr['theta0'], 'rad', 1),
+                                 ('gain slope d(y_cap/ω)/dθ at θ_th', slope, tr['gain_slope'], 'V·s/rad²', 1),
                                  ('θ_th (mean angle of peak C_s)', ident['theta_th'], tr['theta_th'], 'mrad', 1e3),
                                  ('θ_th (Gaussian centre)', ident['theta_center'], tr['theta_th'], 'mrad', 1e3),
                                  ('σ_n = √R_cap', math.sqrt(ident['R_cap']), tr['sigma_n'], 'V', 1),
                                  ('PSD delay', ident['psd_delay'], tr['psd_delay'], 'ms', 1e3), ('PSD bias', ident['psd_offset'], tr['psd_bias'], 'mrad', 1e3)):
-        md.append(f'| {name} | {a * sc:.5g} {unit} | {b * sc:.5g} {unit} | {100 * (a / b - 1):+.2f} % |')
+        if b is None:
+            md.append(f'| {name} | {a * sc:.5g} {unit} | — (the truth is not a Gaussian) | — |')
+        else:
+            md.append(f'| {name} | {a * sc:.5g} {unit} | {b * sc:.5g} {unit} | {100 * (a / b - 1):+.2f} % |')
+    md += ['', f"The identified Gaussian's y_cap gain h(θ) = y_cap/ω misses the truth's by {100 * I.gain_fit_error(ident):.1f} % RMS over "
+           '±0.16 rad (the motion after the cut): the error of the estimator\'s model family, which no identification removes.']
     md += ['', f"Estimator-only values: ζ of the Euler model (Eq. 70) matched to the decay ζ + ωn·Ts/2 = {ident['zeta_model']:.5f}; "
            f"Q_ω = {ident['Q_omega']:g} (rad/s)² (grid, plain EKF vs the reference); σ_DOG = {ident['dog_sigma']:g} samples (of "
            + ', '.join(f"{c['sigma']:g}: train RMSE {c['train_rmse']:.5f}, R_θ,th {c['R_theta_th']:.2e}" for c in ident['sigma_candidates'])
@@ -654,14 +667,14 @@ def section(out_dir, quick, scheduler=None, workers=None):
            ', '.join(f'σ_n × {k[4:]}: {v / 1e3:.0f} kHz' for k, v in best.items()) + ' (dissertation: ~1.25 MHz).', '']
     mm = None
     if not quick:
-        mm = mismatch_experiment(n_test=n_test, log=lambda m: print('[case B mismatch]', m, flush=True))
+        mm = own_family_experiment(n_test=n_test, log=lambda m: print('[case B own family]', m, flush=True))
         t2, i2 = mm['table'], mm['ident']
-        g = C.SENSOR_LOGISTIC
-        md += ['### Sensor-model mismatch (SPEC §7): logistic-gain truth, Gaussian estimator', '',
-               f"CombSensor `profile = 2` (N_g {g['N_g']:.4g} V·s/rad, N_θ {g['N_theta']:g} /rad: linear capacitance flanks, "
-               f"rounded maximum); segment SNR {' / '.join(f'{x:.1f}' for x in mm['snr'])}. Identified Gaussian C0 "
-               f"{i2['C0'] * 1e12:.3f} pF, θ0 {i2['theta0']:.4f} rad (slope at θ_th {2e8 * i2['C0'] / i2['theta0'] ** 2:.4f} V·s/rad² "
-               f"vs the truth's N_g·N_θ/4 = {g['N_g'] * g['N_theta'] / 4:.4f}), θ_th {i2['theta_th'] * 1e3:.4f} mrad (truth 3.7), "
+        g = C.SENSOR_GAUSSIAN
+        md += ['### The truth in the estimator\'s own family: Gaussian comb, no feedthrough', '',
+               f"Table 4.3's truth is not the estimator's model; for comparison, the same identification and test on a CombSensor "
+               f"with the estimator's own profile (`profile = 1`, C0 {g['C0'] * 1e12:g} pF, θ0 {g['theta0']:g} rad, `k_ft = 0`): "
+               f"segment SNR {' / '.join(f'{x:.1f}' for x in mm['snr'])}. Identified C0 "
+               f"{i2['C0'] * 1e12:.3f} pF, θ0 {i2['theta0']:.4f} rad, θ_th {i2['theta_th'] * 1e3:.4f} mrad (truth 3.7), "
                f"Q_ω {i2['Q_omega']:g}, σ_DOG {i2['dog_sigma']:g}, R_θ,th {i2['R_theta_th']:.3e} rad².", '',
                '| estimator | SNR 85 | SNR 22 | SNR 5 | SNR 1 | overall | θ_RMSE,th overall |', '|---|---|---|---|---|---|---|']
         for name, v in t2.items():
@@ -675,7 +688,7 @@ def section(out_dir, quick, scheduler=None, workers=None):
                   psd=dict(delay=C.PSD_DELAY, bias=C.PSD_BIAS, noise=C.PSD_NOISE), train_trials=list(I.TRAIN_TRIALS),
                   test_trials=list(TEST_TRIALS[:n_test]), seeds='plant 1; sensor 1000 + trial; PSD 5000 + trial; zero-input 77',
                   variants={k: v for k, v in ex['variants'].items()}, studies=st, quick=quick,
-                  mismatch=None if mm is None else dict(sensor=C.SENSOR_LOGISTIC, ident=mm['ident'],
+                  own_family=None if mm is None else dict(sensor=C.SENSOR_GAUSSIAN, ident=mm['ident'],
                                                         rmse={k: v['rmse'].tolist() for k, v in mm['table'].items()}),
                   headline=dict(metrics=metrics(ex), records=f'{n_test} test trials of {1e3 * C.RECORD:.0f} ms after the '
                                                              f'power cut; identification on 3 training trials'))

@@ -29,6 +29,7 @@ import numpy as np
 from fmpy.fmi1 import FMICallException  # noqa: F401 (re-exported: a refused fmi2DoStep)
 
 from .. import devices, fmu_path
+from ..instruments import DRIVE_AMPLIFIER
 from ..plants import Profile, load, numeric
 from ..slave import Slave
 
@@ -139,7 +140,9 @@ _CLIMBS = {}
 
 
 def plant_params(v_carrier, seed):
-    return dict(model='scanner_ch5', theta_start=1e-3, V_carrier=v_carrier, seed=seed)
+    """The plant: scanner_ch5 from 1 mrad, the carrier, and the drive amplifier of section 5.4.1
+    (`instruments.DRIVE_AMPLIFIER`: the electrodes, plant and circuit, get its output)."""
+    return dict(model='scanner_ch5', theta_start=1e-3, V_carrier=v_carrier, seed=seed, **DRIVE_AMPLIFIER)
 
 
 def climb(v_carrier=V_CARRIER, seed=1):
@@ -272,6 +275,7 @@ def run_chain(duration, knots=None, v_carrier=V_CARRIER, plant_seed=1, circuit=N
         pf, af = pl.fmu, am.fmu
         p_in = [pl.vr['v_drive'], pl.vr['dv_drive']]
         p_out = [pl.vr['theta'], pl.vr['omega']]
+        p_amp = [pl.vr['v_amp'], pl.vr['dv_amp']]
         a_in = [am.vr[k] for k in ('theta', 'omega', 'v_drive', 'dv_drive')]
         a_out = [am.vr['y_cap'], am.vr['v_o1']]
         x = pf.getReal(p_out)
@@ -287,7 +291,10 @@ def run_chain(duration, knots=None, v_carrier=V_CARRIER, plant_seed=1, circuit=N
                         for i, p in enumerate(estimators)]
             for e in ests:
                 e.step(k - k_est, vk, ya[0], x[0])
-            af.setReal(a_in, [x[0], x[1], vk, dvk])
+            # the circuit sees the electrodes' voltage and its rate at t_k as the previous step left
+            # them (read before the new command reaches the amplifier)
+            va, dva = pf.getReal(p_amp)
+            af.setReal(a_in, [x[0], x[1], va, dva])
             af.doStep(currentCommunicationPoint=tk, communicationStepSize=TS)
             ya = af.getReal(a_out)
             pf.setReal(p_in, [vk, dvk])
