@@ -61,8 +61,6 @@ SENSOR_GAUSSIAN = dict(profile=1, C0=1.7e-12, theta0=0.1, Cb=5e-12, theta_th=0.0
 #: feedthrough k_ft = R_s * C_ft with C_ft = 1 fF of stray capacitance between the drive and the
 #: sense lines (our choice): 2.4 mV at the driven motion's dV/dt (PLANT: the drive amplifier).
 SENSOR = dict(SENSOR_GAUSSIAN, profile=2, N_g=0.0026468576196322135, N_theta=70.0, k_ft=1e-8)
-#: the former name of the logistic truth (the mismatch study of earlier reports)
-SENSOR_LOGISTIC = SENSOR
 #: the plant, with the drive amplifier of section 4.4.1 (`instruments.DRIVE_AMPLIFIER`): the power
 #: cut decays with its tau = 0.16 us, shorter than one 2 us sample, so the feedthrough shows in
 #: y_cap while the drive runs and not after the cut (tests/test_case_b_cosim.py measures both)
