@@ -97,3 +97,25 @@ def test_the_report_opens_with_the_headline_and_a_contents_list():
     page = report.to_html('\n'.join(toc + body))
     assert 'id="case-c-shared-drivesense-electrodes-amdm-ekf-vs-ukf"' in page
     assert '<a href="#case-c-shared-drivesense-electrodes-amdm-ekf-vs-ukf">' in page
+
+
+def test_a_devices_ring_down_is_measured_once(monkeypatch):
+    """`devices.frequency_scale` is called for every drive sample of case B: the ring-down behind it
+    runs once per device and settings (a plant instance each), then comes from the cache."""
+    import memscosim.slave as S
+    made = []
+
+    class Counting(S.Slave):
+        def __init__(self, *a, **k):
+            made.append(a[0])
+            super().__init__(*a, **k)
+    monkeypatch.setattr(S, 'Slave', Counting)
+    p = dict(model='scanner_ch4', theta_start=1e-3, T_noise=0.0)
+    with devices.fabricated(5):
+        s1 = devices.frequency_scale(p, 2e-6, 3000)
+        s2 = devices.frequency_scale(p, 2e-6, 3000)
+    assert s1 == s2 and s1 != 1.0
+    assert len(made) == 2, made            # device 5 and the design, once each
+    with devices.fabricated(0):
+        assert devices.frequency_scale(p, 2e-6, 3000) == 1.0
+    assert len(made) == 2

@@ -8,6 +8,11 @@ RESULTS = os.path.join(ROOT, 'build', 'results')
 
 
 def fmu_path(ident: str) -> str:
+    """Our FMU `ident`, or the plant a user brought in its place (`devices.bring`)."""
+    from .devices import brought
+    b = brought()
+    if b is not None and b.stands_for == ident:
+        return b.path
     p = os.path.join(FMU_DIR, ident + '.fmu')
     if not os.path.exists(p):
         raise FileNotFoundError(f'{p} missing: run ./run setup')

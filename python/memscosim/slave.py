@@ -26,7 +26,7 @@ class Slave:
                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         self.fmu.instantiate()
         self.fmu.setupExperiment(startTime=start_time)
-        self.set(**with_device(params, self.types))
+        self.set(**with_device(params, self.types, path))
         self.fmu.enterInitializationMode()
         self.fmu.exitInitializationMode()
         self.t0 = start_time

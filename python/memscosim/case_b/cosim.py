@@ -109,7 +109,7 @@ def drive(t):
 
 def _state_path(seed):
     key = f'{F_START},{F_HOLD},{RATE},{HOLD},{H_SWEEP},{PLANT},{seed}' + (
-        f',device {devices.current()} scale {frequency_scale()!r}' if devices.current() else '')
+        f',device {devices.key()} scale {frequency_scale()!r}' if devices.key() else '')
     digest = hashlib.sha1((key + str(os.path.getmtime(fmu_path('MicroScannerPlant')))).encode()).hexdigest()[:12]
     return os.path.join(RESULTS, f'case_b_hold_state_{digest}.bin')
 
@@ -182,7 +182,8 @@ def run_trial(trial, estimators=(), sensor_seed=None, state=None, record=RECORD,
         vr_pl_in = [pl.vr['v_drive'], pl.vr['dv_drive']]
         vr_pl_out = [pl.vr['theta'], pl.vr['omega']]
         vr_se_in = [se.vr[k] for k in ('theta', 'omega', 'v_drive', 'dv_drive')]
-        vr_amp = [pl.vr['v_amp'], pl.vr['dv_amp']]
+        # a plant without our amplifier outputs (a brought FMU): its electrodes get the command
+        vr_amp = [pl.vr['v_amp'], pl.vr['dv_amp']] if 'dv_amp' in pl.vr else None
         vr_se_out = [se.vr['y_cap']]
         x = pf.getReal(vr_pl_out)
         est_out = [None] * len(estimators)
@@ -211,7 +212,7 @@ def run_trial(trial, estimators=(), sensor_seed=None, state=None, record=RECORD,
             # rate at t_k as the previous step left them (read before the new command is set: the
             # sample at t_k sees the electrodes before the command's update reaches them)
             if k >= first or k >= n_drive:
-                va, dva = pf.getReal(vr_amp)
+                va, dva = pf.getReal(vr_amp) if vr_amp else (v0, dv)
                 sf.setReal(vr_se_in, [x[0], x[1], va, dva])
                 yk = sf.getReal(vr_se_out)[0]
                 sf.doStep(currentCommunicationPoint=t, communicationStepSize=TS)

@@ -148,7 +148,7 @@ def plant_params(v_carrier, seed):
 def climb(v_carrier=V_CARRIER, seed=1):
     """Runs the climb once per (carrier, seed, device) in this process; returns (serialised plant state,
     end time, drive phase at the end, (theta, omega) at the end, C_drive at the start (1 mrad))."""
-    key = (float(v_carrier), int(seed), devices.current())
+    key = (float(v_carrier), int(seed), devices.key())
     if key in _CLIMBS:
         return _CLIMBS[key]
     sched = Schedule(CLIMB)
@@ -275,7 +275,8 @@ def run_chain(duration, knots=None, v_carrier=V_CARRIER, plant_seed=1, circuit=N
         pf, af = pl.fmu, am.fmu
         p_in = [pl.vr['v_drive'], pl.vr['dv_drive']]
         p_out = [pl.vr['theta'], pl.vr['omega']]
-        p_amp = [pl.vr['v_amp'], pl.vr['dv_amp']]
+        # a plant without our amplifier outputs (a brought FMU): its electrodes get the command
+        p_amp = [pl.vr['v_amp'], pl.vr['dv_amp']] if 'dv_amp' in pl.vr else None
         a_in = [am.vr[k] for k in ('theta', 'omega', 'v_drive', 'dv_drive')]
         a_out = [am.vr['y_cap'], am.vr['v_o1']]
         x = pf.getReal(p_out)
@@ -293,7 +294,7 @@ def run_chain(duration, knots=None, v_carrier=V_CARRIER, plant_seed=1, circuit=N
                 e.step(k - k_est, vk, ya[0], x[0])
             # the circuit sees the electrodes' voltage and its rate at t_k as the previous step left
             # them (read before the new command reaches the amplifier)
-            va, dva = pf.getReal(p_amp)
+            va, dva = pf.getReal(p_amp) if p_amp else (vk, dvk)
             af.setReal(a_in, [x[0], x[1], va, dva])
             af.doStep(currentCommunicationPoint=tk, communicationStepSize=TS)
             ya = af.getReal(a_out)

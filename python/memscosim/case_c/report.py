@@ -47,11 +47,11 @@ def seeds(seed):
 
 def experiments(seed=1, quick=False, v_carrier=C.V_CARRIER):
     """The identification experiments and the training sweep (cached per process)."""
-    key = ('exp', seed, quick, v_carrier, devices.current())
+    key = ('exp', seed, quick, v_carrier, devices.key())
     if key not in _CACHE:
         s = seeds(seed)
-        rd = _CACHE.setdefault(('rd', seed, devices.current()), None) or I.ringdown_experiment(plant_seed=s['plant_ringdown'], seed=s['ringdown'])
-        _CACHE[('rd', seed, devices.current())] = rd
+        rd = _CACHE.setdefault(('rd', seed, devices.key()), None) or I.ringdown_experiment(plant_seed=s['plant_ringdown'], seed=s['ringdown'])
+        _CACHE[('rd', seed, devices.key())] = rd
         ny = I.noise_record(seed=s['noise'], v_c0=v_carrier)
         train = I.steady_experiment(SIZES[quick]['train'], s['plant_train'], s['circuit_train'], v_carrier=v_carrier)
         _CACHE[key] = (rd, ny, train)
@@ -59,10 +59,10 @@ def experiments(seed=1, quick=False, v_carrier=C.V_CARRIER):
 
 
 def identification(seed=1, quick=False, v_carrier=C.V_CARRIER):
-    key = ('ident', seed, quick, v_carrier, devices.current())
+    key = ('ident', seed, quick, v_carrier, devices.key())
     if key not in _CACHE:
         rd, ny, train = experiments(seed, quick, v_carrier)
-        rk = ('rdident', seed, devices.current())
+        rk = ('rdident', seed, devices.key())
         if rk not in _CACHE:
             _CACHE[rk] = I.identify_ringdown(rd)
         _CACHE[key] = I.identify(train, rd, ny, ringdown=_CACHE[rk], settle=SETTLE)
@@ -72,7 +72,7 @@ def identification(seed=1, quick=False, v_carrier=C.V_CARRIER):
 def coupled_test(seed=1, quick=False, v_carrier=C.V_CARRIER):
     """The test sweep with the EKF and the UKF in the loop (MicroScannerPlant -> AmdmCircuit ->
     ScannerEstimator x 2 through fmpy), both started at SETTLE from the corrected reference."""
-    key = ('test', seed, quick, v_carrier, devices.current())
+    key = ('test', seed, quick, v_carrier, devices.key())
     if key not in _CACHE:
         ident = identification(seed, quick, v_carrier)
         s = seeds(seed)
@@ -502,7 +502,7 @@ def pipeline(quick, seed=1):
     try:
         return metrics(table(coupled_test(seed, quick)))
     finally:
-        for k in [k for k in _CACHE if k[-1] == devices.current()]:
+        for k in [k for k in _CACHE if k[-1] == devices.key()]:
             del _CACHE[k]
 
 
