@@ -592,8 +592,8 @@ def section(out_dir, quick, scheduler=None, workers=None):
               [[('all' if r[0] is None else r[0] + 1)] + list(r[1:]) for r in ds])
     snr = ex['snr']
     md = ['## Case B — threshold sensing on the micro-scanner (Table 4.3, Figs. 4.5–4.12)', '',
-          f'Chain through fmpy: `MicroScannerPlant` (scanner_ch4, MuJoCo, its drive amplifier {C.PLANT["amp_bandwidth"] / 1e3:g} kHz '
-          f'with {1e3 * C.PLANT["amp_noise"]:g} mV noise) → `CombSensor` → `ThresholdEstimator`. The truth is richer than the '
+          f'Chain through fmpy: `MicroScannerPlant` (scanner_ch4, MuJoCo, its drive amplifier {C.PLANT["amp_bandwidth"] / 1e6:g} MHz '
+          f'with {1e6 * C.PLANT["amp_noise"]:g} µV/√Hz of noise) → `CombSensor` → `ThresholdEstimator`. The truth is richer than the '
           f'estimator: the comb is the logistic gain of Eq. 74 (`profile = {C.SENSOR["profile"]}`, N_g {C.SENSOR["N_g"]:.4g} V·s/rad, '
           f'N_θ {C.SENSOR["N_theta"]:g} /rad: linear capacitance flanks and a rounded maximum, not the estimator\'s Gaussian) '
           f'with a drive feedthrough k_ft = {C.SENSOR["k_ft"]:g} s (1 fF between drive and sense lines), which turns the '
