@@ -1,5 +1,20 @@
-"""What every report section writes: CSV tables and matplotlib figures (headless)."""
+"""What every report section writes: CSV tables and matplotlib figures (headless), and JSON."""
 import csv
+
+
+def jsonable(x):
+    """x with numpy scalars and arrays turned into Python numbers and lists (dict keys as str), for
+    json.dump."""
+    import numpy as np
+    if isinstance(x, dict):
+        return {str(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [jsonable(v) for v in x]
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    return x
 
 
 def pyplot():

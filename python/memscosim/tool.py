@@ -27,6 +27,7 @@ import sys
 import time
 
 from . import devices, fmu_path
+from .output import jsonable
 
 #: per case: the plant interface it stands for and the variables the masters use, the estimator
 INTERFACES = {
@@ -134,8 +135,7 @@ def _identify_b(quick):
                Q_omega='identified: plain-EKF theta RMSE against the reference over a grid')
     for k in p:
         src.setdefault(k, 'setting of the procedure (case_b.ident.estimator_params)')
-    return p, src, dict(f_n_Hz=ident['f_n'], psd_delay_s=ident['psd_delay'], schedule_scale=BC.frequency_scale(),
-                        gain_fit_rms=None)
+    return p, src, dict(f_n_Hz=ident['f_n'], psd_delay_s=ident['psd_delay'], schedule_scale=BC.frequency_scale())
 
 
 def _identify_c(quick):
@@ -159,18 +159,6 @@ def _identify_c(quick):
 IDENTIFY = {'a': _identify_a, 'b': _identify_b, 'c': _identify_c}
 
 
-def _jsonable(v):
-    if isinstance(v, bool) or v is None or isinstance(v, str):
-        return v
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, int):
-        return int(v)
-    return float(v)
-
-
 def identify(case, plant, out, sets=(), quick=False, log=print):
     """The `identify` command; returns the written document."""
     if case not in INTERFACES:
@@ -192,10 +180,10 @@ def identify(case, plant, out, sets=(), quick=False, log=print):
     if unknown:
         raise ToolError(f'{want["estimator"]} declares no {unknown} (the identification and the FMU disagree)')
     doc = dict(case=case, estimator=want['estimator'],
-               parameters={k: _jsonable(v) for k, v in params.items()}, sources={k: sources[k] for k in params},
+               parameters=jsonable(params), sources={k: sources[k] for k in params},
                plant=dict(path=os.path.abspath(plant), sha256=b.digest, model=md.modelName, set=over,
                           not_declared=sorted(b.dropped)),
-               identification={k: _jsonable(v) for k, v in diag.items() if v is not None},
+               identification=jsonable(diag),
                seconds=time.time() - t0, quick=quick)
     from .ssp import ssv_xml
     ssv = ssv_xml(dict(name=f'case_{case}_estimator', components=[('estimator', want['estimator'], params)],

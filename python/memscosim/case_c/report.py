@@ -25,7 +25,7 @@ from .. import RESULTS, claims, devices
 from ..identification import read as read_identification, require
 from . import cosim as C
 from . import ident as I
-from ..output import pyplot, save_figure, write_rows
+from ..output import jsonable, pyplot, save_figure, write_rows
 
 SIZES = {False: dict(train=20.3e-3, test=20.3e-3), True: dict(train=2.3e-3, test=3.3e-3)}
 SETTLE = 0.3e-3        # AMDM filters' start-up, not used
@@ -636,9 +636,9 @@ def section(out_dir, quick=False, seed=1):
           f'amplitude RMSE {bp["EKF"]["amplitude_rmse_deg"]:.3f} / {bp["UKF"]["amplitude_rmse_deg"]:.3f} deg.', '']
     L += [f'Plots: {", ".join(files)}; tables: case_c_table5_3.csv, case_c_parameters.csv, case_c_studies.csv. '
           f'Wall time {time.time() - t_wall:.0f} s.', '']
-    params['studies'] = {k: [_jsonable(p) for p in v] for k, v in res.items()}
+    params['studies'] = {k: [jsonable(p) for p in v] for k, v in res.items()}
     with open(os.path.join(out_dir, 'case_c_params.json'), 'w') as fh:
-        json.dump(_jsonable(params), fh, indent=1)
+        json.dump(jsonable(params), fh, indent=1)
     return L, params
 
 
@@ -670,18 +670,6 @@ def estimator_file_params():
     for k in ('filter', 'euler'):
         p[k] = int(p[k])
     return p
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    return x
 
 
 def main():
