@@ -111,7 +111,7 @@ def _identify_a(quick):
                Ts='setting: the sample period of the DAQ (case_a.cosim.TS)')
     for c in AC.CH:
         src[f'D_n_{c}'] = src[f'eta_{c}'] = 'identified: gap and gain from the bias on/off record (feedthrough cancelled)'
-    return p, src, dict(f_ringdown_Hz=rep['f_ringdown'], sweep_Hz=rep['sweep_Hz'], ldv_delay_s=rep['ldv_delay'],
+    return p, src, dict(f_ringdown_Hz=rep['f_ringdown'], f_drive_Hz=rep['f_drive'], sweep_Hz=rep['sweep_Hz'], ldv_delay_s=rep['ldv_delay'],
                         output_error_rms=rep['output_error_rms'])
 
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from .cosim import TS
 from .ident import (F_DRIVE, _eval_fourier, _fourier, correct_ldv, feedthrough_cancel,
-                    feedthrough_experiment, run_estimator_offline)
+                    feedthrough_experiment, run_estimator_offline, steady_state_init)
 
 DISSERTATION = dict(ppm_22_9=-340.0, ppm_35_7=220.0, ppm_rms=286.0, sf_ldv=(1.00000, 0.94571))
 
@@ -42,30 +42,22 @@ def gyro_samples(t, g):
     return t[ch] - TS / 2, g[ch]
 
 
-def model_steady_state(est, amp, freq, t):
-    """theta, omega at t of the identified model's steady state under amp sin(2 pi f t): the
-    estimator's initial a-priori state (the record starts mid-motion; starting at rest can drive
-    the first updates beyond plate contact)."""
-    w = 2 * math.pi * freq
-    g = est['b_c'] / complex(est['omega_n'] ** 2 - w * w, 2 * est['zeta'] * est['omega_n'] * w)
-    z = amp * g * np.exp(1j * w * t)          # theta = Im(amp g e^{jwt})
-    return float(z.imag), float((1j * w * z).imag)
-
-
 def trial(params, amp, temperature, record=0.16, seed=0, skip=1250, plant=None, noise=1.0):
+    """One calibration trial at drive level `amp` and frequency params['f_drive'] (the
+    identification's; the design's F_DRIVE when absent)."""
     exp = feedthrough_experiment(temperature=temperature, amp=amp, record=record, seed=1000 + seed,
-                                 ldv_seed=2000 + seed, plant=plant, noise=noise)
+                                 ldv_seed=2000 + seed, plant=plant, noise=noise,
+                                 freq=params.get('f_drive', F_DRIVE))
     dsig = feedthrough_cancel(exp['y_on'], exp['y_off'])
     est = params['estimator']
-    th0, om0 = model_steady_state(est, amp, F_DRIVE, exp['t_y'][0])
-    out = run_estimator_offline(exp['u'], dsig, dict(est, R=2 * est['R'], theta_init=th0, omega_init=om0,
-                                                     P_theta_init=(0.02 * th0) ** 2 + 1e-12,
-                                                     P_omega_init=(0.02 * om0) ** 2 + 1e-6))
+    out = run_estimator_offline(exp['u'], dsig, dict(est, R=2 * est['R'], **steady_state_init(est, exp)))
     t_est = exp['t_y'][skip:] + TS
     tl, wl = correct_ldv(exp['t_ldv'], exp['ldv'], params['ldv_delay'], params['ldv_bias'])
     tg, g = gyro_samples(exp['t_ldv'][skip:], exp['gyro'][skip:, 1])
-    return dict(amp=amp, pp_stage=pp_averaged(t_est, out[skip:, 1]), pp_ldv=pp_averaged(tl[skip:], wl[skip:]),
-                pp_gyro=pp_averaged(tg, g), pp_truth=pp_averaged(exp['t_ldv'][skip:], exp['truth_omega'][skip:]))
+    f = exp['freq']
+    return dict(amp=amp, freq=f, pp_stage=pp_averaged(t_est, out[skip:, 1], f),
+                pp_ldv=pp_averaged(tl[skip:], wl[skip:], f), pp_gyro=pp_averaged(tg, g, f),
+                pp_truth=pp_averaged(exp['t_ldv'][skip:], exp['truth_omega'][skip:], f))
 
 
 def scale_factor(pp_ref, pp_imu):

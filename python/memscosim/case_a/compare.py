@@ -9,9 +9,9 @@ omega_est = alpha omega + beta, and the peak-to-peak error in ppm (the quantity 
 calibration reads, case_a.calib.pp_averaged)."""
 import numpy as np
 
-from .calib import model_steady_state, pp_averaged
+from .calib import pp_averaged
 from .cosim import CH, TS
-from .ident import F_DRIVE, feedthrough_cancel, feedthrough_experiment, run_estimator_offline
+from .ident import F_DRIVE, feedthrough_cancel, feedthrough_experiment, model_steady_state, run_estimator_offline
 
 VARIANTS = [
     ('pseudo-linear, 4 ch', 1, CH),

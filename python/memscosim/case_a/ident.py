@@ -31,7 +31,12 @@ LDV = Reference(delay=6.9e-6, bias=0.15, noise=0.02, interpolation='cubic', rest
 LDV_DELAY, LDV_BIAS, LDV_NOISE = LDV.delay, LDV.bias, LDV.noise
 SENSOR_NOISE, K_FT = 1e-4, 2e-8
 ETA_NOM, DN_NOM = -2.40752e7, 19.2e-6
+#: the design's drive frequency [Hz]: the dissertation's 1700 Hz, DETUNING below its 1714.5 Hz mode.
+#: On a device the drive goes DETUNING below the device's own ring-down frequency (drive_frequency):
+#: a fixed 1700 Hz would sit on the resonance of a device 1 % softer (the half-power band is
+#: +-8.6 Hz), its motion 2.4 times the design's and near plate contact (measured on device 2)
 F_DRIVE = 1700.0
+DETUNING = 14.5
 TRUE_FOR_REPORT = dict(omega_n=2 * math.pi * 1714.5, zeta=0.005, b_c=3782.5, D_n_ref=19.2e-6,
                        dDn_dT=10e-9, eta=-2.40752e7, ldv_delay=LDV_DELAY, ldv_bias=LDV_BIAS)
 
@@ -112,14 +117,31 @@ def correct_ldv(t_ldv, ldv, delay, bias):
 
 # ---------------------------------------------------------------------------------------------
 # (c) bias on/off feedthrough cancellation
+def drive_frequency(f_ring):
+    """The bias on/off, test and calibration records' drive frequency [Hz] on a device whose
+    ring-down shows f_ring: DETUNING below it, to the nearest hertz (1700 Hz on the design)."""
+    return float(round(f_ring - DETUNING))
+
+
+def whole_periods(freq, record):
+    """(frequency, samples) of a record of about `record` s at about `freq` whose samples hold a
+    whole number of drive periods: the bias-off record must repeat the bias-on record's drive
+    sample for sample. The frequency moves by at most freq*TS/(2 record) (0.03 Hz for 40 ms)."""
+    m = max(1, int(round(record * freq)))
+    n = int(round(m / (freq * TS)))
+    if abs(n * TS * freq - m) < 1e-9:
+        return float(freq), n
+    return m / (n * TS), n
+
+
 def feedthrough_experiment(temperature=22.9, amp=1.2, freq=F_DRIVE, settle=0.12, record=0.02,
                            seed=11, ldv_seed=5, sensor_noise=SENSOR_NOISE, plant=None, noise=1.0):
     """One drive, settle, then `record` s with the bias on followed by `record` s with it off
-    (record a whole number of drive periods: 20 ms = 34 periods at 1700 Hz). Returns the
-    on-record u, the raw y of both records, the LDV (raw) and their times."""
-    periods = record * freq
-    assert abs(periods - round(periods)) < 1e-9, 'the two records must hold whole drive periods'
-    n_settle, n_rec = int(round(settle / TS)), int(round(record / TS))
+    (each a whole number of drive periods, `whole_periods`: 20 ms = 34 periods at 1700 Hz; the
+    returned 'freq' is the one driven). Returns the on-record u, the raw y of both records, the
+    LDV (raw) and their times."""
+    freq, n_rec = whole_periods(freq, record)
+    n_settle = int(round(settle / TS))
     n = n_settle + 2 * n_rec
     w = 2 * math.pi * freq
     k = np.arange(n)
@@ -306,7 +328,10 @@ def sensor_model_cycle(theta, omega, d_n, eta=ETA_NOM, ch='1A'):
     """The single-axis sensor model (ParallelPlateSensor, axes = 1, no noise, no feedthrough) on
     one cycle of theta, omega; returns y of channel ch."""
     out = np.empty(len(theta))
-    with Slave(fmu_path('ParallelPlateSensor'), 'model', axes=1, D_n=d_n, eta=eta) as s:
+    # device_seed 0: this instance is the estimator's model of a channel, not the device on the
+    # bench (inside devices.fabricated it would otherwise carry the device's gap and gain offsets
+    # on top of d_n and eta, and the fit would return the design whatever the device)
+    with Slave(fmu_path('ParallelPlateSensor'), 'model', axes=1, D_n=d_n, eta=eta, device_seed=0) as s:
         vr_in = [s.vr['theta_y'], s.vr['omega_y']]
         vr_out = [s.vr['y_' + ch]]
         for i, (th, om) in enumerate(zip(theta, omega)):
@@ -414,6 +439,25 @@ def identify_R(zero):
     return float(np.mean(v)), v
 
 
+def model_steady_state(est, amp, freq, t):
+    """theta, omega at t of the identified model's steady state under amp sin(2 pi f t)."""
+    w = 2 * math.pi * freq
+    g = est['b_c'] / complex(est['omega_n'] ** 2 - w * w, 2 * est['zeta'] * est['omega_n'] * w)
+    z = amp * g * np.exp(1j * w * t)          # theta = Im(amp g e^{jwt})
+    return float(z.imag), float((1j * w * z).imag)
+
+
+def steady_state_init(est, exp, rel=0.02):
+    """The estimator's initial a-priori state for a record that starts mid-motion (every bias
+    on/off record does): the identified model's steady state under the record's drive, with a
+    standard deviation of `rel` of it. Starting at rest (theta 0 +- 3 mrad) the first updates can
+    overshoot beyond plate contact when the motion is larger than the design's (a device driven
+    near its resonance)."""
+    th0, om0 = model_steady_state(est, exp['amp'], exp['freq'], exp['t_y'][0])
+    return dict(theta_init=th0, omega_init=om0, P_theta_init=(rel * th0) ** 2 + 1e-12,
+                P_omega_init=(rel * om0) ** 2 + 1e-6)
+
+
 def run_estimator_offline(u, y, params):
     """The StageEstimator FMU alone on recorded u, y (rows at t_k); outputs describe t_{k+1}."""
     outs = ['theta', 'omega', 'P_theta', 'P_omega', 'nis']
@@ -450,8 +494,10 @@ def identify_Q(exp, params, R_eff, delay, bias, ldv_var, skip=1250, bounds=(-12.
     # (by 0.57 at the 0.31-sample fraction of a 6.9 us delay) and ldv_var would no longer apply
     ok = (tl >= t_est[skip]) & (tl <= t_est[-1])
 
+    init = steady_state_init(params, exp)
+
     def gap(lq):
-        out = run_estimator_offline(exp['u'], dsig, dict(params, Q=10 ** lq, R=R_eff))
+        out = run_estimator_offline(exp['u'], dsig, dict(params, Q=10 ** lq, R=R_eff, **init))
         est = CubicSpline(t_est, out[:, 1])(tl[ok])
         mse = float(np.mean((wl[ok] - est) ** 2)) - ldv_var
         return float(np.mean(out[skip:, 3])) - mse, mse, out
@@ -493,10 +539,11 @@ def identify(temperature=22.9, ft_record=0.4, sweep_kw=None, plant=None, write=T
     zero = zero_input_experiment(temperature=temperature, noise=noise)
     R, R_ch = identify_R(zero)
     ldv_bias, ldv_var = ldv_bias_at_rest(zero)
-    exp = feedthrough_experiment(temperature=temperature, record=ft_record, plant=plant, noise=noise)
+    f_ring = ringdown_frequency(ringdown_experiment(temperature=temperature, plant=plant, noise=noise), ldv_bias)
+    exp = feedthrough_experiment(temperature=temperature, record=ft_record, freq=drive_frequency(f_ring),
+                                 plant=plant, noise=noise)
     dsig = feedthrough_cancel(exp['y_on'], exp['y_off'])
     delay, bias_corr, _ = find_delay_bias(exp['t_ldv'], exp['ldv'], exp['t_y'], dsig[:, 0] - dsig[:, 2])
-    f_ring = ringdown_frequency(ringdown_experiment(temperature=temperature, plant=plant, noise=noise), ldv_bias)
     skw = dict(freqs=sweep_frequencies(f_ring), settle_first=0.1, settle=0.075, window=0.02)
     skw.update(sweep_kw or {})
     sw = sweep_experiment(temperature=temperature, plant=plant, noise=noise, **skw)
@@ -512,7 +559,7 @@ def identify(temperature=22.9, ft_record=0.4, sweep_kw=None, plant=None, write=T
     params['Q'] = Q
     rep = dict(temperature=temperature, circle_fit=dict(omega_n=wn_c, zeta=zeta_c, b_c=bc_c), output_error_rms=oe_rms,
                mobility=dict(Omega=list(map(float, Om)), re=list(map(float, Y.real)), im=list(map(float, Y.imag))),
-               f_ringdown=f_ring, sweep_Hz=list(skw['freqs']), ldv_delay=delay, ldv_bias=ldv_bias, ldv_bias_corr=bias_corr,
+               f_ringdown=f_ring, f_drive=exp['freq'], sweep_Hz=list(skw['freqs']), ldv_delay=delay, ldv_bias=ldv_bias, ldv_bias_corr=bias_corr,
                ldv_noise_var=ldv_var, R_per_channel=list(map(float, R_ch)),
                lambda_meas={c: gg[c]['lam_meas'] for c in CH}, harmonics={c: gg[c]['harmonics'] for c in CH},
                Q_prior_error_rms=e_rms, Q_filter_rms=p_rms, Q_at_bound=q_bound)
@@ -523,14 +570,17 @@ def identify(temperature=22.9, ft_record=0.4, sweep_kw=None, plant=None, write=T
     return params, rep
 
 
-def evaluate(params, temperature=22.9, record=0.04, seed=101, ldv_seed=102, skip=1250, plant=None, noise=1.0):
-    """Test set: a fresh bias on/off record (other noise seeds), the estimator offline on the
-    feedthrough-cancelled signal (R_eff = 2 R), compared with the plant's true omega. Returns
-    dict(rmse, alpha, beta, amp) over the record after `skip` samples of convergence."""
+def evaluate(params, temperature=22.9, record=0.04, seed=101, ldv_seed=102, skip=1250, plant=None, noise=1.0,
+             freq=F_DRIVE):
+    """Test set: a fresh bias on/off record (other noise seeds) at the drive frequency `freq` (the
+    identification's 'f_drive' on a device), the estimator offline on the feedthrough-cancelled
+    signal (R_eff = 2 R) from the identified model's steady state (steady_state_init), compared
+    with the plant's true omega. Returns dict(rmse, alpha, beta, amp) over the record after `skip`
+    samples of convergence."""
     exp = feedthrough_experiment(temperature=temperature, record=record, seed=seed, ldv_seed=ldv_seed,
-                                 plant=plant, noise=noise)
+                                 plant=plant, noise=noise, freq=freq)
     dsig = feedthrough_cancel(exp['y_on'], exp['y_off'])
-    out = run_estimator_offline(exp['u'], dsig, dict(params, R=2 * params['R']))
+    out = run_estimator_offline(exp['u'], dsig, dict(params, R=2 * params['R'], **steady_state_init(params, exp)))
     truth = exp['truth_omega'][skip:]          # x(t_{k+1}), what output k describes
     est = out[skip:, 1]
     A = np.column_stack([truth, np.ones(len(truth))])

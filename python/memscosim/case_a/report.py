@@ -137,8 +137,9 @@ def run_device(quick, write=True, log=lambda m: print(m, flush=True)):
         p, rep = identify(T, ft_record=FT_RECORD, verbose=False, write=write)
         est = load_params(rep['path']) if write else {k: p[k] for k in ESTIMATOR_KEYS}
         log(f'[case A] test record and calibration at {T} C')
-        ev = evaluate(est, temperature=T)
-        cal = calibrate(dict(estimator=est, ldv_delay=rep['ldv_delay'], ldv_bias=rep['ldv_bias']), T, amps=AMPS[quick],
+        ev = evaluate(est, temperature=T, freq=rep['f_drive'])
+        cal = calibrate(dict(estimator=est, ldv_delay=rep['ldv_delay'], ldv_bias=rep['ldv_bias'], f_drive=rep['f_drive']), T,
+                        amps=AMPS[quick],
                         record=CAL_RECORD[quick])
         res[T] = dict(p=p, rep=rep, est=est, ev=ev, cal=cal)
     return res

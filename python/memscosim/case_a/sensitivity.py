@@ -25,9 +25,9 @@ import os
 import numpy as np
 
 from .. import RESULTS
-from .calib import gyro_samples, model_steady_state, pp_averaged, scale_factor
+from .calib import gyro_samples, pp_averaged, scale_factor
 from .cosim import CH, TS
-from .ident import (ETA_NOM, F_DRIVE, LDV_BIAS, LDV_DELAY, LDV_NOISE, TRUE_FOR_REPORT, feedthrough_cancel,
+from .ident import (ETA_NOM, F_DRIVE, LDV_BIAS, LDV_DELAY, LDV_NOISE, TRUE_FOR_REPORT, feedthrough_cancel, model_steady_state,
                     feedthrough_experiment, identify_gap_gain, run_estimator_offline, true_dn)
 from ..output import pyplot, save_figure
 
