@@ -108,30 +108,32 @@ def _check_experiment(e, fname):
         raise RecordError(f'{fname}: {d.shape} samples for t and {len(e.columns)} columns')
     if not (math.isfinite(e.sample_rate) and e.sample_rate > 0):
         raise RecordError(f'{fname}: sample_rate = {e.sample_rate!r} Hz must be positive')
-    _check_samples(fname, ['t'] + list(e.columns), d, e.sample_rate)
+    check_samples(fname, ['t'] + list(e.columns), d, e.sample_rate)
 
 
-def _check_samples(fname, names, d, rate):
+def check_samples(fname, names, d, rate, said='the manifest says sample_rate ='):
+    """RecordError naming the row and column of the first bad sample of d (time first) at `rate`."""
     bad = ~np.isfinite(d)
     if bad.any():
         r, c = np.argwhere(bad)[0]
-        raise RecordError(f'{fname}: row {r + 1} (t = {d[r, 0]!r}) column {names[c]!r}: {d[r, c]!r} is not a number')
+        raise RecordError(f'{fname}: row {r + 1} (t = {float(d[r, 0])!r} s) column {names[c]!r}: {float(d[r, c])!r} is not a number')
     if len(d) < 2:
         raise RecordError(f'{fname}: {len(d)} sample(s): a record needs at least 2')
     dt = np.diff(d[:, 0])
     if (dt <= 0).any():
         r = int(np.argmax(dt <= 0)) + 1
-        raise RecordError(f'{fname}: time does not increase at row {r + 1}: t = {d[r, 0]!r} s after {d[r - 1, 0]!r} s')
+        raise RecordError(f'{fname}: time does not increase at row {r + 1}: t = {float(d[r, 0])!r} s after {float(d[r - 1, 0])!r} s')
     got = (len(d) - 1) / (d[-1, 0] - d[0, 0])
     if abs(got / rate - 1) > RATE_TOLERANCE:
-        raise RecordError(f'{fname}: its samples are at {got:.9g} Hz, the manifest says sample_rate = {rate:.9g} Hz')
+        raise RecordError(f'{fname}: its samples are at {got:.9g} Hz, {said} {rate:.9g} Hz')
     steps = dt * rate
     if np.max(np.abs(steps - 1)) > 1e-3:
         r = int(np.argmax(np.abs(steps - 1))) + 1
-        raise RecordError(f'{fname}: uneven sampling at row {r + 1}: a step of {dt[r - 1]!r} s at sample_rate = {rate:.9g} Hz')
+        raise RecordError(f'{fname}: uneven sampling at row {r + 1}: a step of {float(dt[r - 1])!r} s at {rate:.9g} Hz')
 
 
-def _read_csv(path, fname):
+def read_csv(path, fname):
+    """The header's (name, unit) cells and the samples of a record CSV; RecordError if malformed."""
     with open(path) as fh:
         header = fh.readline()
         if not header.strip():
@@ -185,14 +187,14 @@ def read(folder, needs=None):
         path = os.path.join(folder, fname)
         if not os.path.isfile(path):
             raise RecordError(f'{path}: missing (listed in the manifest as experiment {name!r})')
-        cols, data = _read_csv(path, fname)
+        cols, data = read_csv(path, fname)
         if cols[0] != ('t', 's'):
             raise RecordError(f'{fname}: the first column is {cols[0][0]!r} [{cols[0][1]}]; it must be t [s]')
         listed = dict(ent['columns'])
         in_file = dict(cols[1:])
         if listed != in_file:
             raise RecordError(f'{fname}: its columns {in_file} differ from the manifest\'s {listed}')
-        _check_samples(fname, [c for c, _ in cols], data, float(rate))
+        check_samples(fname, [c for c, _ in cols], data, float(rate))
         files[name] = fname
         out[name] = Experiment(name=name, columns=in_file, data=data, sample_rate=float(rate),
                                temperature=float(ent.get('temperature', 25.0)), instrument=ent.get('instrument', {}),

@@ -211,11 +211,19 @@ def main(argv=None):
     i.add_argument('--out', required=True, help='FILE.json (FILE.ssv is written beside it)')
     i.add_argument('--set', action='append', default=[], metavar='name=value', help='a parameter of the plant FMU')
     i.add_argument('--quick', action='store_true', help="the report's quick variant of the experiments (case C)")
+    e = sub.add_parser('estimate', help="a case's estimator FMU over a recorded input file")
+    e.add_argument('case', choices=sorted(INTERFACES))
+    e.add_argument('--params', required=True, help='FILE.json written by identify')
+    e.add_argument('--data', required=True, help='the input CSV (t [s] and the estimator inputs by name)')
+    e.add_argument('--out', required=True, help='OUT.csv (events beside it as OUT.<counter>.csv)')
     a = ap.parse_args(argv)
+    from .estimate import EstimateError, estimate
     try:
         if a.cmd == 'identify':
             identify(a.case, a.plant, a.out, a.set, a.quick)
-    except ToolError as e:
+        elif a.cmd == 'estimate':
+            estimate(a.case, a.params, a.data, a.out)
+    except (ToolError, EstimateError) as e:
         print(f'error: {e}', file=sys.stderr)
         return 2
     return 0
