@@ -1,7 +1,9 @@
-"""Identification as a command, on a plant a user brings (issue 16):
+"""Identification as a command, on a plant a user brings or on recorded experiments (issue 16):
 
     ./run identify {a,b,c} --plant FMU --out FILE.json [--set name=value ...] [--quick]
-    python -m memscosim identify ...
+    ./run record a --plant FMU --out DIR [--set name=value ...]
+    ./run identify a --data DIR --out FILE.json
+    python -m memscosim identify ... (record, estimate: memscosim.estimate)
 
 runs the case's identification experiments (the ones the report runs: ring-down, stepped sine,
 bias on/off, zero-input, training sweeps) on the given plant FMU through the case's circuit FMU
@@ -16,8 +18,15 @@ The plant must have the interface of our plant FMU for the case (`PiezoStagePlan
 `MicroScannerPlant` for cases B and C: the inputs and outputs the masters use); it may be a copy
 of ours with another MJCF, or an FMU from another tool. `--set name=value` sets its parameters
 (a name it does not declare is an error). The experiment settings follow what the device shows:
-case A centres its stepped sine on the ring-down's frequency; cases B and C scale their drive
-schedules by the measured free frequency over our design's (`devices.frequency_scale`).
+case A centres its stepped sine on the ring-down's frequency and drives its bias on/off record
+DETUNING below it; cases B and C scale their drive schedules by the measured free frequency over
+our design's (`devices.frequency_scale`).
+
+`record` writes the experiments `identify --plant` runs as a record folder (`memscosim.records`;
+case A's files: `case_a.recorded`), and `identify --data` identifies from such a folder — ours or a
+laboratory's export in that format — with the same steps: from `record`'s folder the parameters
+equal those `identify --plant` finds on the same plant, bit for bit. Cases B and C have no record
+format yet (their identification reads the reference and sensing records inside their masters).
 """
 import argparse
 import json
@@ -98,10 +107,12 @@ def parse_sets(md, sets):
     return out
 
 
-def _identify_a(quick):
+def _identify_a(quick, ex=None):
     from .case_a import cosim as AC
     from .case_a import ident as AI
-    params, rep = AI.identify(22.9, write=False, verbose=False)
+    if ex is None:
+        ex = AI.experiments(22.9)
+    params, rep = AI.identify_from(ex, write=False, verbose=False)
     p = AC.estimator_fmu_parameters(params, AC.TS, 'the case A identification')
     src = {k: 'design value (case_a.cosim.ELECTRODES_DESIGN: lithographic electrode dimensions no experiment here '
               'identifies)' for k in AC.ELECTRODES_DESIGN}
@@ -115,7 +126,7 @@ def _identify_a(quick):
                         output_error_rms=rep['output_error_rms'])
 
 
-def _identify_b(quick):
+def _identify_b(quick, ex=None):
     from .case_b import cosim as BC
     from .case_b import ident as BI
     state = BC.hold_state(1)
@@ -138,7 +149,7 @@ def _identify_b(quick):
     return p, src, dict(f_n_Hz=ident['f_n'], psd_delay_s=ident['psd_delay'], schedule_scale=BC.frequency_scale())
 
 
-def _identify_c(quick):
+def _identify_c(quick, ex=None):
     from .case_c import cosim as CC
     from .case_c import ident as CI
     from .case_c import report as CR
@@ -159,20 +170,91 @@ def _identify_c(quick):
 IDENTIFY = {'a': _identify_a, 'b': _identify_b, 'c': _identify_c}
 
 
-def identify(case, plant, out, sets=(), quick=False, log=print):
-    """The `identify` command; returns the written document."""
-    if case not in INTERFACES:
-        raise ToolError(f'case {case!r}: one of a, b, c')
+def _recorders():
+    """Per case: (run the experiments, write them to a folder, read a folder back), where a
+    case has its experiments as a record folder (memscosim.records)."""
+    from .case_a import ident as AI
+    from .case_a import recorded as AR
+    return {'a': (lambda quick: AI.experiments(22.9), AR.write, AR.from_records)}
+
+
+def _bring(case, plant, sets):
     md = check_plant(case, plant)
     over = parse_sets(md, sets)
-    want = INTERFACES[case]
-    b = devices.BroughtPlant(want['plant'], os.path.abspath(plant), over)
+    return md, devices.BroughtPlant(INTERFACES[case]['plant'], os.path.abspath(plant), over)
+
+
+def record(case, plant, out, sets=(), quick=False, log=print):
+    """The `record` command: the case's identification experiments on the plant, written as a
+    record folder `out` (all or nothing). Returns the experiments (what the folder holds)."""
+    if case not in INTERFACES:
+        raise ToolError(f'case {case!r}: one of a, b, c')
+    rec = _recorders()
+    if case not in rec:
+        raise ToolError(f'record {case}: case {case} has no record format yet (only {sorted(rec)}); '
+                        f'./run identify {case} --plant works on the plant directly')
+    md, b = _bring(case, plant, sets)
     t0 = time.time()
+    run_exp, write, _ = rec[case]
     with devices.bring(b):
         try:
-            params, sources, diag = IDENTIFY[case](quick)
+            ex = run_exp(quick)
         except Exception as e:
-            raise ToolError(f'case {case} identification on {plant} failed: {type(e).__name__}: {e}') from e
+            raise ToolError(f'case {case} experiments on {plant} failed: {type(e).__name__}: {e}') from e
+    write(out, ex, meta=dict(plant=dict(path=os.path.abspath(plant), sha256=b.digest, model=md.modelName, set=b.params,
+                                        not_declared=sorted(b.dropped)), seconds=time.time() - t0,
+                             command=f'./run record {case}'))
+    log(f'record {case}: the identification experiments of {plant} in {out} ({time.time() - t0:.0f} s)')
+    return ex
+
+
+def _folder_digest(folder):
+    import hashlib
+    h = hashlib.sha256()
+    for name in sorted(os.listdir(folder)):
+        with open(os.path.join(folder, name), 'rb') as fh:
+            h.update(name.encode() + b'\0' + hashlib.sha256(fh.read()).digest())
+    return h.hexdigest()
+
+
+def identify(case, plant=None, out=None, sets=(), quick=False, log=print, data=None):
+    """The `identify` command, on a plant FMU (`plant`) or on a record folder (`data`); returns the
+    written document."""
+    if case not in INTERFACES:
+        raise ToolError(f'case {case!r}: one of a, b, c')
+    if (plant is None) == (data is None):
+        raise ToolError('identify: give either --plant FMU or --data DIR')
+    want = INTERFACES[case]
+    t0 = time.time()
+    if data is not None:
+        from .records import RecordError
+        rec = _recorders()
+        if case not in rec:
+            raise ToolError(f'identify {case} --data: case {case} has no record format yet (only {sorted(rec)})')
+        if sets:
+            raise ToolError('--set sets parameters of a plant FMU; with --data there is none')
+        if not os.path.isdir(data):
+            raise ToolError(f'--data {data}: no such folder')
+        try:
+            ex = rec[case][2](data)
+        except RecordError as e:
+            raise ToolError(str(e)) from None
+        try:
+            params, sources, diag = IDENTIFY[case](quick, ex)
+        except Exception as e:
+            raise ToolError(f'case {case} identification from {data} failed: {type(e).__name__}: {e}') from e
+        origin = dict(data=dict(path=os.path.abspath(data), sha256=_folder_digest(data)))
+        what = f'{os.path.basename(os.path.abspath(data))} (records, sha256 {origin["data"]["sha256"][:12]})'
+    else:
+        md, b = _bring(case, plant, sets)
+        with devices.bring(b):
+            try:
+                params, sources, diag = IDENTIFY[case](quick)
+            except Exception as e:
+                raise ToolError(f'case {case} identification on {plant} failed: {type(e).__name__}: {e}') from e
+        origin = dict(plant=dict(path=os.path.abspath(plant), sha256=b.digest, model=md.modelName, set=b.params,
+                                 not_declared=sorted(b.dropped)))
+        what = f'{os.path.basename(plant)} (sha256 {b.digest[:12]})'
     from fmpy import read_model_description
     est_md = read_model_description(fmu_path(want['estimator']))
     declared = {v.name for v in est_md.modelVariables}
@@ -180,14 +262,12 @@ def identify(case, plant, out, sets=(), quick=False, log=print):
     if unknown:
         raise ToolError(f'{want["estimator"]} declares no {unknown} (the identification and the FMU disagree)')
     doc = dict(case=case, estimator=want['estimator'],
-               parameters=jsonable(params), sources={k: sources[k] for k in params},
-               plant=dict(path=os.path.abspath(plant), sha256=b.digest, model=md.modelName, set=over,
-                          not_declared=sorted(b.dropped)),
+               parameters=jsonable(params), sources={k: sources[k] for k in params}, **origin,
                identification=jsonable(diag),
                seconds=time.time() - t0, quick=quick)
     from .ssp import ssv_xml
     ssv = ssv_xml(dict(name=f'case_{case}_estimator', components=[('estimator', want['estimator'], params)],
-                       sources={'estimator': f'identified on {os.path.basename(plant)} (sha256 {b.digest[:12]}) by ./run identify {case}'}),
+                       sources={'estimator': f'identified on {what} by ./run identify {case}'}),
                   {want['estimator']: est_md})
     os.makedirs(os.path.dirname(os.path.abspath(out)) or '.', exist_ok=True)
     ssv_path = os.path.splitext(out)[0] + '.ssv'
@@ -207,10 +287,16 @@ def main(argv=None):
     sub = ap.add_subparsers(dest='cmd', required=True)
     i = sub.add_parser('identify', help="identify a case's estimator parameters on a plant FMU")
     i.add_argument('case', choices=sorted(INTERFACES))
-    i.add_argument('--plant', required=True, help='the plant FMU (the interface of PiezoStagePlant / MicroScannerPlant)')
+    i.add_argument('--plant', help='the plant FMU (the interface of PiezoStagePlant / MicroScannerPlant)')
+    i.add_argument('--data', help='a record folder (./run record, or a laboratory export in that format) instead of a plant')
     i.add_argument('--out', required=True, help='FILE.json (FILE.ssv is written beside it)')
     i.add_argument('--set', action='append', default=[], metavar='name=value', help='a parameter of the plant FMU')
     i.add_argument('--quick', action='store_true', help="the report's quick variant of the experiments (case C)")
+    r = sub.add_parser('record', help="a case's identification experiments on a plant FMU, as a record folder")
+    r.add_argument('case', choices=sorted(INTERFACES))
+    r.add_argument('--plant', required=True, help='the plant FMU')
+    r.add_argument('--out', required=True, help='the record folder to write (replaced whole)')
+    r.add_argument('--set', action='append', default=[], metavar='name=value', help='a parameter of the plant FMU')
     e = sub.add_parser('estimate', help="a case's estimator FMU over a recorded input file")
     e.add_argument('case', choices=sorted(INTERFACES))
     e.add_argument('--params', required=True, help='FILE.json written by identify')
@@ -220,7 +306,9 @@ def main(argv=None):
     from .estimate import EstimateError, estimate
     try:
         if a.cmd == 'identify':
-            identify(a.case, a.plant, a.out, a.set, a.quick)
+            identify(a.case, a.plant, a.out, a.set, a.quick, data=a.data)
+        elif a.cmd == 'record':
+            record(a.case, a.plant, a.out, a.set)
         elif a.cmd == 'estimate':
             estimate(a.case, a.params, a.data, a.out)
     except (ToolError, EstimateError) as e:

@@ -157,7 +157,7 @@ def feedthrough_experiment(temperature=22.9, amp=1.2, freq=F_DRIVE, settle=0.12,
     return dict(t_y=k[on] * TS, u=u[on], du=du[on], y_on=r['y'][on], y_off=r['y'][off],
                 t_ldv=r['t'][on], ldv=ldv[on], truth_omega=r['truth_omega'][on],
                 truth_theta=r['truth_theta'][on], gyro=r['gyro'][on], temperature=temperature, amp=amp,
-                freq=freq)
+                freq=freq, settle=settle, record_s=n_rec * TS)
 
 
 def feedthrough_cancel(y_on, y_off):
@@ -171,6 +171,16 @@ def sweep_experiment(freqs=tuple(range(1711, 1720)), amp=0.8, settle_first=0.06,
                      window=0.015, temperature=22.9, ldv_seed=7, plant=None, noise=1.0):
     """Phase-continuous stepped sine through the plant; the LDV records omega. Returns per
     frequency the LDV samples and times of its measurement window, plus the drive phase model."""
+    segs, u = sweep_plan(freqs, amp, settle_first, settle, window)
+    r = run(len(u) * TS, u, temperature=temperature, with_estimator=False, plant=plant)
+    ldv = LDV.measure(r['t'], r['truth_omega'], ldv_seed, noise=noise * LDV_NOISE)
+    settings = dict(freqs=list(freqs), amp=amp, settle_first=settle_first, settle=settle, window=window)
+    return dict(sweep_segments(segs, r['t'], ldv, truth=r['truth_omega'], amp=amp), settings=settings, u=u)
+
+
+def sweep_plan(freqs, amp, settle_first, settle, window):
+    """The phase-continuous stepped sine: per step (freq, start time, start phase, samples,
+    window samples) and the drive samples u."""
     segs, phase, t0 = [], 0.0, 0.0
     u_parts = []
     for i, f in enumerate(freqs):
@@ -181,16 +191,20 @@ def sweep_experiment(freqs=tuple(range(1711, 1720)), amp=0.8, settle_first=0.06,
         segs.append((f, t0, phase, n, int(round(window / TS))))
         phase = (phase + 2 * math.pi * f * n * TS) % (2 * math.pi)
         t0 += n * TS
-    u = np.concatenate(u_parts)
-    r = run(len(u) * TS, u, temperature=temperature, with_estimator=False, plant=plant)
-    ldv = LDV.measure(r['t'], r['truth_omega'], ldv_seed, noise=noise * LDV_NOISE)
+    return segs, np.concatenate(u_parts)
+
+
+def sweep_segments(segs, t_ldv, ldv, truth=None, amp=None):
+    """The analysis's view of a stepped-sine record: each step's LDV window with its phase model."""
     out, start = [], 0
     for f, ts0, ph0, n, nw in segs:
         sl = slice(start + n - nw, start + n)
-        out.append(dict(freq=f, t_seg0=ts0, phase0=ph0, t_ldv=r['t'][sl], ldv=ldv[sl],
-                        truth=r['truth_omega'][sl]))
+        seg = dict(freq=f, t_seg0=ts0, phase0=ph0, t_ldv=t_ldv[sl], ldv=ldv[sl])
+        if truth is not None:
+            seg['truth'] = truth[sl]
+        out.append(seg)
         start += n
-    return dict(segments=out, amp=amp, u=u, t_ldv=r['t'], ldv=ldv)
+    return dict(segments=out, t_ldv=t_ldv, ldv=ldv, **({} if amp is None else dict(amp=amp)))
 
 
 def ringdown_experiment(amp=1.0, pulse=2.5e-4, record=0.015, temperature=22.9, ldv_seed=8, plant=None, noise=1.0):
@@ -201,7 +215,8 @@ def ringdown_experiment(amp=1.0, pulse=2.5e-4, record=0.015, temperature=22.9, l
     u = np.where(np.arange(n) < n_p, amp, 0.0)
     r = run(n * TS, u, temperature=temperature, with_estimator=False, plant=plant)
     ldv = LDV.measure(r['t'], r['truth_omega'], ldv_seed, noise=noise * LDV_NOISE)
-    return dict(t_ldv=r['t'][n_p:], ldv=ldv[n_p:])
+    return dict(t_ldv=r['t'][n_p:], ldv=ldv[n_p:], u=u, t_all=r['t'], ldv_all=ldv,
+                settings=dict(amp=amp, pulse=pulse, record=record))
 
 
 def ringdown_frequency(ring, bias, lo=1000.0, hi=3000.0):
@@ -532,21 +547,44 @@ def load_params(path):
 
 
 # ---------------------------------------------------------------------------------------------
-def identify(temperature=22.9, ft_record=0.4, sweep_kw=None, plant=None, write=True, verbose=True, noise=1.0):
-    """The whole procedure at one temperature (training records only; the seeds of the test
-    records used elsewhere differ). `noise` scales every noise of the simulated instruments
-    (sensor and LDV) against the documented levels. Returns (estimator parameters, report dict)."""
+def experiments(temperature=22.9, ft_record=0.4, sweep_kw=None, plant=None, noise=1.0):
+    """The identification's experiments at one temperature, run on the plant as a laboratory runs
+    them (training records only; the seeds of the test records used elsewhere differ): the zero-
+    input record, the ring-down, then the bias on/off pair DETUNING below the ring-down's
+    frequency and the stepped sine about it (the settings each chose are in its 'settings').
+    `noise` scales every noise of the simulated instruments (sensor and LDV) against the
+    documented levels. Returns dict(zero, ring, ft, sweep) of experiment dicts."""
     zero = zero_input_experiment(temperature=temperature, noise=noise)
-    R, R_ch = identify_R(zero)
-    ldv_bias, ldv_var = ldv_bias_at_rest(zero)
-    f_ring = ringdown_frequency(ringdown_experiment(temperature=temperature, plant=plant, noise=noise), ldv_bias)
+    ldv_bias, _ = ldv_bias_at_rest(zero)
+    ring = ringdown_experiment(temperature=temperature, plant=plant, noise=noise)
+    f_ring = ringdown_frequency(ring, ldv_bias)
     exp = feedthrough_experiment(temperature=temperature, record=ft_record, freq=drive_frequency(f_ring),
                                  plant=plant, noise=noise)
-    dsig = feedthrough_cancel(exp['y_on'], exp['y_off'])
-    delay, bias_corr, _ = find_delay_bias(exp['t_ldv'], exp['ldv'], exp['t_y'], dsig[:, 0] - dsig[:, 2])
     skw = dict(freqs=sweep_frequencies(f_ring), settle_first=0.1, settle=0.075, window=0.02)
     skw.update(sweep_kw or {})
     sw = sweep_experiment(temperature=temperature, plant=plant, noise=noise, **skw)
+    return dict(zero=zero, ring=ring, ft=exp, sweep=sw, temperature=temperature)
+
+
+def identify(temperature=22.9, ft_record=0.4, sweep_kw=None, plant=None, write=True, verbose=True, noise=1.0):
+    """The whole procedure at one temperature: `experiments`, then `identify_from` them.
+    Returns (estimator parameters, report dict)."""
+    ex = experiments(temperature, ft_record=ft_record, sweep_kw=sweep_kw, plant=plant, noise=noise)
+    return identify_from(ex, write=write, verbose=verbose)
+
+
+def identify_from(ex, write=True, verbose=True):
+    """The identification from the records of `experiments` (or of a record folder,
+    case_a.recorded.from_records): every step reads only measured channels and the experiments'
+    settings. Returns (estimator parameters, report dict)."""
+    temperature = ex['temperature']
+    zero, exp, sw = ex['zero'], ex['ft'], ex['sweep']
+    R, R_ch = identify_R(zero)
+    ldv_bias, ldv_var = ldv_bias_at_rest(zero)
+    f_ring = ringdown_frequency(ex['ring'], ldv_bias)
+    dsig = feedthrough_cancel(exp['y_on'], exp['y_off'])
+    delay, bias_corr, _ = find_delay_bias(exp['t_ldv'], exp['ldv'], exp['t_y'], dsig[:, 0] - dsig[:, 2])
+    skw = sw['settings']
     Om, Y = mobility_points(sw, delay, ldv_bias)
     wn_c, zeta_c, bc_c, _, _ = circle_fit(Om, Y)
     wn, zeta, bc, oe_rms = refine_output_error(sw, delay, ldv_bias, wn_c, zeta_c)
