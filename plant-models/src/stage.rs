@@ -10,8 +10,10 @@
 //!   pair, leaving the fraction r of the coupling.
 //!
 //! Generalized forces: `τ_ry = 2ag·cos ψ·u_y`, `τ_rx = 2ag·(u_x + sin ψ·u_y·(r or 1))`,
-//! `F_z = g·(4u_z + 2δ·u_y)`. The IMU is a body with a site and a MuJoCo `gyro` sensor; its
-//! reading goes through the error model of [`crate::gyro`].
+//! `F_z = g·(4u_z + 2δ·u_y)`, from the legs' voltages: the held commands, or a drive amplifier's
+//! output evaluated at the start of each substep ([`Stage::advance_with`]). The IMU is a body
+//! with a site and a MuJoCo `gyro` sensor; its reading goes through the error model of
+//! [`crate::gyro`].
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -244,13 +246,27 @@ impl Stage {
     /// Integrates from `t0` to `t0 + h` with the drive voltages held; the gyro samples on its
     /// clock at `temperature`.
     pub fn advance(&mut self, t0: f64, h: f64, u: [f64; 3], temperature: f64) -> Result<(), String> {
+        self.advance_with(t0, h, temperature, |_| u)
+    }
+
+    /// Integrates from `t0` to `t0 + h` with the drive voltages `u(s)` (u_tilt_x, u_tilt_y, u_z)
+    /// evaluated at the start `s = i·dt` (time since `t0`) of each substep and held over it, like
+    /// MuJoCo's own forces: a drive amplifier's lagged output changes within the step.
+    /// [`Stage::advance`] is this with `|_| u`: the same forces at every substep, bit for bit the
+    /// ones it computed once per step before.
+    pub fn advance_with(
+        &mut self,
+        t0: f64,
+        h: f64,
+        temperature: f64,
+        mut u: impl FnMut(f64) -> [f64; 3],
+    ) -> Result<(), String> {
         if !self.started {
             self.gyro.anchor(t0, self.true_rate());
             self.started = true;
         }
         let dt = self.sim.timestep();
         let (n, last) = substeps(h, dt);
-        let f = self.dev.forces(u, self.cfg.compensation);
         let warnings = self.sim.warning_count();
         let dadr = self.dev.dadr;
         let qadr = self.dev.qadr;
@@ -259,6 +275,7 @@ impl Stage {
         for i in 0..n {
             let step = if i + 1 == n { last } else { dt };
             let t = t0 + i as f64 * dt;
+            let f = self.dev.forces(u(i as f64 * dt), self.cfg.compensation);
             let mut w = [0.0; 3];
             self.sim.step(step, |_m, d| {
                 // SAFETY: addresses checked at load.
