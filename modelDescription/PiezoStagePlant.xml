@@ -1,11 +1,13 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="PiezoStagePlant" guid="{75f27eca-e5f3-40bc-e6c0-e8344a1d859c}" description="Case A plant: 6-DOF piezo micro-stage in MuJoCo (MJCF in resources/) with PZT drive forces applied between mj_step1 and mj_step2, off-axis coupling and compensation, and the on-stage MEMS gyroscope with its error model" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="PiezoStagePlant" guid="{581b3b99-521d-48f5-b802-16c5234e9593}" description="Case A plant: 6-DOF piezo micro-stage in MuJoCo (MJCF in resources/) with PZT drive forces applied between mj_step1 and mj_step2, off-axis coupling and compensation, and the on-stage MEMS gyroscope with its error model" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="PiezoStagePlant" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="1"/>
     <Unit name="1/K"/>
     <Unit name="Hz"/>
     <Unit name="V"/>
+    <Unit name="V/Hz0.5"/>
+    <Unit name="V/s"/>
     <Unit name="degC"/>
     <Unit name="m"/>
     <Unit name="m/s"/>
@@ -106,38 +108,48 @@
     <ScalarVariable name="device_seed" valueReference="1" description="fabricated device: 0 the MJCF's design; any other value draws one device from the design's tolerances (mjcf/piezo_stage/README.md: each joint's stiffness and damping, the inertia, the PZT gain, misalignment and leg mismatch); the same seed in ParallelPlateSensor gives that device's electrodes" causality="parameter" variability="fixed" initial="exact">
       <Integer start="0" min="0"/>
     </ScalarVariable>
-    <ScalarVariable name="theta_x" valueReference="25" description="stage tilt about X (off axis)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="amp_bandwidth" valueReference="25" description="PZT drive amplifier's -3 dB bandwidth, each of the three channels (first-order low-pass between the u_* command and the legs, with the stack's capacitive load; 0: an ideal amplifier)" causality="parameter" variability="fixed" initial="exact">
+      <Real start="0" unit="Hz" min="0" max="1000000000"/>
+    </ScalarVariable>
+    <ScalarVariable name="amp_noise" valueReference="26" description="PZT drive amplifier's white noise density, each channel on its own stream, referred to its output and filtered by its bandwidth (one sample per communication step at the input, sigma = amp_noise*sqrt(1/(2h)); 0: none)" causality="parameter" variability="fixed" initial="exact">
+      <Real start="0" unit="V/Hz0.5" min="0" max="1000"/>
+    </ScalarVariable>
+    <ScalarVariable name="theta_x" valueReference="27" description="stage tilt about X (off axis)" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad"/>
     </ScalarVariable>
-    <ScalarVariable name="theta_y" valueReference="26" description="stage tilt about Y (main axis)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="theta_y" valueReference="28" description="stage tilt about Y (main axis)" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad"/>
     </ScalarVariable>
-    <ScalarVariable name="omega_x" valueReference="27" description="tilt rate about X" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="omega_x" valueReference="29" description="tilt rate about X" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="omega_y" valueReference="28" description="tilt rate about Y" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="omega_y" valueReference="30" description="tilt rate about Y" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="z" valueReference="29" description="vertical displacement" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="z" valueReference="31" description="vertical displacement" causality="output" variability="continuous" initial="calculated">
       <Real unit="m"/>
     </ScalarVariable>
-    <ScalarVariable name="v_z" valueReference="30" description="vertical velocity" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="v_z" valueReference="32" description="vertical velocity" causality="output" variability="continuous" initial="calculated">
       <Real unit="m/s"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_x" valueReference="31" description="on-stage gyroscope, X axis (held sample)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="gyro_x" valueReference="33" description="on-stage gyroscope, X axis (held sample)" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_y" valueReference="32" description="on-stage gyroscope, Y axis (held sample)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="gyro_y" valueReference="34" description="on-stage gyroscope, Y axis (held sample)" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="gyro_z" valueReference="33" description="on-stage gyroscope, Z axis (held sample)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="gyro_z" valueReference="35" description="on-stage gyroscope, Z axis (held sample)" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad/s"/>
+    </ScalarVariable>
+    <ScalarVariable name="v_amp" valueReference="36" description="voltage on the main tilt (u_tilt_y) legs now: its amplifier's output (u_tilt_y itself when ideal), with its noise" causality="output" variability="continuous" initial="calculated">
+      <Real unit="V"/>
+    </ScalarVariable>
+    <ScalarVariable name="dv_amp" valueReference="37" description="rate of the main tilt legs' voltage now (0 when ideal: the command is held): the source of the sensing circuit's drive feedthrough" causality="output" variability="continuous" initial="calculated">
+      <Real unit="V/s"/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="29"/>
-      <Unknown index="30"/>
       <Unknown index="31"/>
       <Unknown index="32"/>
       <Unknown index="33"/>
@@ -145,10 +157,12 @@
       <Unknown index="35"/>
       <Unknown index="36"/>
       <Unknown index="37"/>
+      <Unknown index="38"/>
+      <Unknown index="39"/>
+      <Unknown index="40"/>
+      <Unknown index="41"/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="29"/>
-      <Unknown index="30"/>
       <Unknown index="31"/>
       <Unknown index="32"/>
       <Unknown index="33"/>
@@ -156,6 +170,10 @@
       <Unknown index="35"/>
       <Unknown index="36"/>
       <Unknown index="37"/>
+      <Unknown index="38"/>
+      <Unknown index="39"/>
+      <Unknown index="40"/>
+      <Unknown index="41"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -4,14 +4,20 @@
 //! The MJCF is read from the FMU's `resources/piezo_stage/`.
 //!
 //! A communication step of any length is integrated exactly to its end (substeps at the MuJoCo
-//! timestep, the last one shortened); the drive voltages and the temperature are held over the
-//! step. The gyro outputs hold the most recent sample of the gyro's own (asynchronous) clock,
-//! 0 before its first sample.
+//! timestep, the last one shortened); the drive commands and the temperature are held over the
+//! step (zero-order hold). Each drive channel has a PZT drive amplifier (`mems_core::amplifier`:
+//! `amp_bandwidth`, `amp_noise`; ideal by default, and then the legs get the held commands, the
+//! plant bit for bit as before the amplifier): with a bandwidth the legs get its lagged output,
+//! evaluated at the start of each MuJoCo substep, so the voltage moves within the step. The main
+//! tilt channel's electrode voltage and its rate are the outputs `v_amp`, `dv_amp` (the source of
+//! the sensing circuit's drive feedthrough). The gyro outputs hold the most recent sample of the
+//! gyro's own (asynchronous) clock, 0 before its first sample.
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
 use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
+use mems_core::amplifier::Amplifier;
 
 use super::slot::SimSlot;
 
@@ -32,12 +38,18 @@ pub struct PiezoStagePlant {
     gyro: GyroParams,
     seed: i32,
     device_seed: i32,
+    amp_bandwidth: f64,
+    amp_noise: f64,
     // outputs
     theta: [f64; 2],
     omega: [f64; 2],
     z: f64,
     v_z: f64,
     gyro_out: [f64; 3],
+    v_amp: f64,
+    dv_amp: f64,
+    /// the drive amplifiers of (u_tilt_x, u_tilt_y, u_z) (after initialisation)
+    amps: Option<[Amplifier; 3]>,
     // the instance's resources/ folder (never part of a state) and the simulation (a state
     // holds only its evolving part, see `fmus::slot`)
     #[serde(skip)]
@@ -45,15 +57,33 @@ pub struct PiezoStagePlant {
     sim: SimSlot<Stage>,
 }
 
+/// The drive channel whose amplifier output is `v_amp`, `dv_amp`: u_tilt_y (the main tilt axis).
+const MAIN: usize = 1;
+
 impl PiezoStagePlant {
+    /// The outputs now, for the commands `u` as they stand (held: their rate is 0).
     fn outputs(&mut self) {
-        if let Some(s) = self.sim.live() {
+        if let (Some(s), Some(a)) = (self.sim.live(), self.amps.as_ref()) {
             self.theta = [s.q(3), s.q(4)];
             self.omega = [s.v(3), s.v(4)];
             self.z = s.q(2);
             self.v_z = s.v(2);
             self.gyro_out = s.gyro.output;
+            self.v_amp = a[MAIN].voltage(self.u[MAIN]);
+            self.dv_amp = a[MAIN].rate(self.u[MAIN], 0.0);
         }
+    }
+
+    /// The amplifier of drive channel `c` (0 u_tilt_x, 1 u_tilt_y, 2 u_z) has its own noise
+    /// stream for the plant `seed`: bit 62 and the channel number above bit 40 set, never the
+    /// gyro's seed (`seed` itself, below 2^31) nor another channel's.
+    fn amp_seed(&self, c: usize) -> u64 {
+        (self.seed as u64) | (1 << 62) | ((c as u64 + 1) << 40)
+    }
+
+    /// The amplifiers are ideal and noiseless: the legs get the held commands themselves.
+    fn amps_ideal(&self) -> bool {
+        self.amp_bandwidth == 0.0 && self.amp_noise == 0.0
     }
 
     pub fn stage(&self) -> Option<&Stage> {
@@ -175,6 +205,10 @@ fn vars() -> Vec<Var<PiezoStagePlant>> {
         .bounds(Some(0.0), None),
         int_param("seed", 1, Some(0), None, "seed of the gyro noise", |m: &M| m.seed, |m, x| m.seed = x),
         int_param("device_seed", 0, Some(0), None, "fabricated device: 0 the MJCF's design; any other value draws one device from the design's tolerances (mjcf/piezo_stage/README.md: each joint's stiffness and damping, the inertia, the PZT gain, misalignment and leg mismatch); the same seed in ParallelPlateSensor gives that device's electrodes", |m: &M| m.device_seed, |m, x| m.device_seed = x),
+        real_param("amp_bandwidth", 0.0, "Hz", "PZT drive amplifier's -3 dB bandwidth, each of the three channels (first-order low-pass between the u_* command and the legs, with the stack's capacitive load; 0: an ideal amplifier)", |m: &M| m.amp_bandwidth, |m, x| m.amp_bandwidth = x)
+            .bounds(Some(0.0), Some(1e9)),
+        real_param("amp_noise", 0.0, "V/Hz0.5", "PZT drive amplifier's white noise density, each channel on its own stream, referred to its output and filtered by its bandwidth (one sample per communication step at the input, sigma = amp_noise*sqrt(1/(2h)); 0: none)", |m: &M| m.amp_noise, |m, x| m.amp_noise = x)
+            .bounds(Some(0.0), Some(1e3)),
         real_output("theta_x", "rad", "stage tilt about X (off axis)", |m: &M| m.theta[0]),
         real_output("theta_y", "rad", "stage tilt about Y (main axis)", |m: &M| m.theta[1]),
         real_output("omega_x", "rad/s", "tilt rate about X", |m: &M| m.omega[0]),
@@ -184,6 +218,8 @@ fn vars() -> Vec<Var<PiezoStagePlant>> {
         real_output("gyro_x", "rad/s", "on-stage gyroscope, X axis (held sample)", |m: &M| m.gyro_out[0]),
         real_output("gyro_y", "rad/s", "on-stage gyroscope, Y axis (held sample)", |m: &M| m.gyro_out[1]),
         real_output("gyro_z", "rad/s", "on-stage gyroscope, Z axis (held sample)", |m: &M| m.gyro_out[2]),
+        real_output("v_amp", "V", "voltage on the main tilt (u_tilt_y) legs now: its amplifier's output (u_tilt_y itself when ideal), with its noise", |m: &M| m.v_amp),
+        real_output("dv_amp", "V/s", "rate of the main tilt legs' voltage now (0 when ideal: the command is held): the source of the sensing circuit's drive feedthrough", |m: &M| m.dv_amp),
     ]);
     v
 }
@@ -224,6 +260,11 @@ impl Model for PiezoStagePlant {
             z: 0.0,
             v_z: 0.0,
             gyro_out: [0.0; 3],
+            amp_bandwidth: 0.0,
+            amp_noise: 0.0,
+            v_amp: 0.0,
+            dv_amp: 0.0,
+            amps: None,
             resources: ctx.resource_dir.clone(),
             sim: SimSlot::Empty,
         })
@@ -241,30 +282,64 @@ impl Model for PiezoStagePlant {
             seed: self.seed as u64,
             device_seed: self.device_seed,
         };
-        self.sim = SimSlot::Live(Stage::load(&root.join("piezo_stage"), cfg, 0.0)?);
+        let stage = Stage::load(&root.join("piezo_stage"), cfg, 0.0)?;
+        let amp = |c: usize| Amplifier::new(self.amp_bandwidth, self.amp_noise, self.amp_seed(c), self.u[c]);
+        self.amps = Some([amp(0)?, amp(1)?, amp(2)?]);
+        self.sim = SimSlot::Live(stage);
+        self.outputs();
+        Ok(())
+    }
+
+    fn calculate(&mut self) -> Result<(), String> {
         self.outputs();
         Ok(())
     }
 
     fn do_step(&mut self, t: f64, h: f64, _n: u64) -> Result<(), String> {
-        let Some(sim) = self.sim.live_mut() else {
+        let ideal = self.amps_ideal();
+        let (Some(sim), Some(amps)) = (self.sim.live_mut(), self.amps.as_mut()) else {
             return Err("the simulation is not initialised".into());
         };
+        // kept only when the step succeeds; the commands are held over the step (zero-order
+        // hold: no rate)
+        let mut next = amps.clone();
+        let segs = [0, 1, 2].map(|c| next[c].begin(self.u[c], 0.0, h));
         let cp = sim.checkpoint();
-        if let Err(e) = sim.advance(t, h, self.u, self.temperature) {
+        let r = if ideal {
+            sim.advance(t, h, self.u, self.temperature)
+        } else {
+            sim.advance_with(t, h, self.temperature, |s| segs.map(|g| g.at(s)))
+        };
+        if let Err(e) = r {
             sim.rollback(cp)?;
             return Err(e);
         }
+        for (a, g) in next.iter_mut().zip(&segs) {
+            a.finish(g, h);
+        }
+        *amps = next;
         self.outputs();
         Ok(())
     }
 
     /// The simulation is restored into the one `fresh` loaded from this instance's resources
     /// (device, MJCF hash, timestep, state size and MuJoCo time checked, see `mj::Sim::restore`;
-    /// the gyro clock against the instance time, see `gyro::Gyro::check_restored`); the outputs
-    /// must be the simulation's own.
+    /// the gyro clock against the instance time, see `gyro::Gyro::check_restored`); each
+    /// amplifier is checked against `fresh`'s (`Amplifier::check_restored`: the same parameters,
+    /// a finite output and no noise sample without noise); the outputs must be the simulation's
+    /// own. `v_amp`, `dv_amp` are recomputed from the restored amplifier and the inputs (what a
+    /// get would give: a state saved after an input was set holds them from before the set).
     fn accept_state(&mut self, fresh: &Self, info: &StateInfo) -> Result<(), String> {
         self.resources = fresh.resources.clone();
+        match (self.amps.as_ref(), fresh.amps.as_ref()) {
+            (Some(a), Some(f)) => {
+                for (c, (a, f)) in a.iter().zip(f).enumerate() {
+                    a.check_restored(f).map_err(|e| format!("drive channel {}: {e}", DRIVES[c]))?;
+                }
+            }
+            (None, None) => {}
+            _ => return Err("the state's amplifiers do not match its simulation".into()),
+        }
         self.sim.accept(&fresh.sim, info.time, info.time - info.start)?;
         let mut check = self.clone();
         check.outputs();
@@ -293,8 +368,29 @@ impl Model for PiezoStagePlant {
         if let Some(i) = (0..held.len()).find(|&i| held[i].to_bits() != actual[i].to_bits()) {
             return Err(format!("output {} = {:e} is not the simulation's {:e}", OUTPUTS[i], held[i], actual[i]));
         }
+        (self.v_amp, self.dv_amp) = (check.v_amp, check.dv_amp);
         Ok(())
     }
 }
 
+const DRIVES: [&str; 3] = ["u_tilt_x", "u_tilt_y", "u_z"];
 const OUTPUTS: [&str; 9] = ["theta_x", "theta_y", "omega_x", "omega_y", "z", "v_z", "gyro_x", "gyro_y", "gyro_z"];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_drive_channel_has_its_own_noise_stream_never_the_gyros() {
+        let ctx = Context { instance_name: "t".into(), resource_dir: None };
+        let mut m = PiezoStagePlant::new(&ctx).expect("new");
+        let mut seen = std::collections::HashSet::new();
+        for seed in [0, 1, 2, 12345, i32::MAX] {
+            m.seed = seed;
+            assert!(seen.insert(seed as u64), "the gyro's seed");
+            for c in 0..3 {
+                assert!(seen.insert(m.amp_seed(c)), "seed {seed}, channel {c}: a stream already used");
+            }
+        }
+    }
+}
