@@ -7,6 +7,10 @@ from the records alone (`Reference.corrected`), never from these values.
 
 `DRIVE_AMPLIFIER`: the high-voltage drive amplifier of cases B and C (MicroScannerPlant's
 `amp_bandwidth`, `amp_noise`; the FMU's default is an ideal amplifier).
+
+`PZT_AMPLIFIER`: a piezo stack driver for case A's stage (PiezoStagePlant's `amp_bandwidth`,
+`amp_noise`, one amplifier per drive channel; the FMU's default is an ideal amplifier). Not yet
+used by case A's pipelines: `case_a.cosim.run(plant=PZT_AMPLIFIER)` runs the chain with it.
 """
 import numpy as np
 
@@ -17,6 +21,16 @@ import numpy as np
 #: to its output (1.25 mV rms over its bandwidth, the order of a bench high-voltage amplifier's few
 #: mV rms). The electrodes get its output (`v_amp`, `dv_amp`), the estimators the command.
 DRIVE_AMPLIFIER = dict(amp_bandwidth=1e6, amp_noise=1e-6)
+
+#: The PZT drive of case A's stage. The dissertation gives no amplifier for it; ours (our choice):
+#: a piezo stack driver's small-signal bandwidth with the stack's capacitive load, first order at
+#: 25 kHz (such drivers reach some tens of kHz into a stack of tens of nF; at the 1700 Hz tilt
+#: mode the lag is atan(1700/25e3) = 3.9 deg and the gain 0.23 % low), and a white noise density
+#: of 5 uV/sqrt(Hz) referred to its output (0.99 mV rms over its bandwidth, amp_noise*sqrt(pi
+#: f_b/2): the order of the mV rms a stack driver states, 0.1 % of case A's 1 V drive). The legs
+#: get its output; the sensor's drive feedthrough sees it through the plant's `v_amp`, `dv_amp`;
+#: the estimator keeps the command.
+PZT_AMPLIFIER = dict(amp_bandwidth=25e3, amp_noise=5e-6)
 
 
 class Reference:

@@ -11,12 +11,17 @@ Timing convention at communication point t_k = k*Ts (all three FMUs see the same
 over [t_k, t_k+1) - the estimator's zero-order-hold model):
   1. u_k, du_k evaluated at t_k;
   2. the plant's outputs describe x(t_k) (its state after the previous step);
-  3. the sensor is set with x(t_k), u_k, du_k and read: y(t_k) (algebraic; noise is drawn per step);
+  3. the sensor is set with x(t_k) and the drive voltage on the electrodes and its rate, and read:
+     y(t_k) (algebraic; noise is drawn per step). The drive is u_k, du_k, unless the plant's PZT
+     drive amplifier has a bandwidth (PiezoStagePlant's amp_bandwidth > 0, e.g.
+     instruments.PZT_AMPLIFIER): then the sensor's feedthrough sees the electrodes, the plant's
+     v_amp, dv_amp at t_k as the previous step left them (read before the new command is set, like
+     case B's master); the estimator always gets the command u_k (it models the ideal drive);
   4. the estimator is given u_k, y(t_k) and stepped; its outputs then describe t_{k+1}
      (the a-priori estimate, SPEC §3.4 / stage_estimator.rs);
   5. the plant is given u_k and stepped: its outputs describe x(t_{k+1}).
 Row k of the returned arrays therefore holds quantities at t_{k+1} for the truth, estimate and
-gyro, and at t_k for u and y (the inputs of step k).
+gyro, and at t_k for u, y and the sensor's drive (the inputs of step k).
 """
 import math
 
@@ -24,6 +29,7 @@ import numpy as np
 
 from .. import fmu_path
 from ..identification import require
+from ..instruments import PZT_AMPLIFIER  # noqa: F401 - the switch of PLANT_DEFAULTS below
 from ..progress import Progress
 from ..slave import Slave
 
@@ -31,6 +37,11 @@ from ..slave import Slave
 PROGRESS_MIN_STEPS = 200_000
 
 TS = 1.6e-6
+#: the plant parameters every run starts from, before its `plant=`: none, the FMU's defaults (an
+#: ideal PZT drive amplifier). `PLANT_DEFAULTS = dict(PZT_AMPLIFIER)` would give every case A
+#: pipeline the stage's drive amplifier (instruments.PZT_AMPLIFIER); not done yet, as it changes
+#: case A's results (and the sensitivity study's cache, keyed on its SETTINGS only, would be stale)
+PLANT_DEFAULTS = {}
 CH = ['1A', '1B', '2A', '2B']
 EST_OUT = ['theta', 'omega', 'P_theta', 'P_omega', 'nis']
 PLANT_OUT = ['theta_x', 'theta_y', 'omega_x', 'omega_y', 'gyro_x', 'gyro_y', 'gyro_z']
@@ -63,6 +74,21 @@ def estimator_fmu_parameters(estimator, ts, source='the estimator parameters'):
     return p
 
 
+def electrode_vrs(pl):
+    """The value references of the plant's electrode voltage and rate (v_amp, dv_amp) for the
+    sensor's drive feedthrough, or None: the sensor then gets the drive itself (u_k, du_k). None
+    when the plant declares no such outputs (a brought plant), and when its amplifier is ideal
+    (amp_bandwidth = 0, PiezoStagePlant's default): its legs then get the command held over the
+    step, whose rate within the step (dv_amp) is 0, where the chain's sensor has always seen the
+    drive's own du/dt - case A as it was. A plant with dv_amp and no amp_bandwidth has its own
+    amplifier: its outputs are used."""
+    if 'dv_amp' not in pl.vr or 'v_amp' not in pl.vr:
+        return None
+    if 'amp_bandwidth' in pl.vr and pl.fmu.getReal([pl.vr['amp_bandwidth']])[0] == 0.0:
+        return None
+    return [pl.vr['v_amp'], pl.vr['dv_amp']]
+
+
 def sine_drive(amp, freq, phase=0.0, offset=0.0):
     """u(t) = offset + amp sin(2 pi f t + phase) and its derivative."""
     w = 2 * math.pi * freq
@@ -77,14 +103,16 @@ def run(duration, drive, temperature=22.9, bias_on=True, estimator=None, plant=N
     """Runs the coupled chain for `duration` seconds at communication step `ts`.
 
     drive: callable t -> (u, du/dt) [V, V/s], or an array of u_k (du then by central difference).
-    estimator / plant / sensor: FMU parameter dicts. The estimator's must hold every
+    estimator / plant / sensor: FMU parameter dicts (plant=instruments.PZT_AMPLIFIER: the stage's
+    drive amplifier, whose output the sensor's feedthrough then sees). The estimator's must hold every
     ESTIMATOR_KEYS (an identification's values, `ident.load_params`; MissingIdentification
     otherwise - nothing is filled in from the plant or the FMU's start values), it may add
     options (jacobian, use_*, the initial state); with_estimator=False needs none.
     bias_schedule: optional callable k -> bool overriding bias_on per step.
     Returns dict of numpy arrays: t (t_{k+1}), u, du, y (N x 4, at t_k), truth_theta, truth_omega
     (plant main axis Y at t_{k+1}), off_theta, off_omega (X axis), theta, omega, P_theta, P_omega,
-    nis (estimate at t_{k+1}), gyro (N x 3).
+    nis (estimate at t_{k+1}), gyro (N x 3), u_drive, du_drive (what the sensor was given as the
+    drive at t_k: u and du, or the plant's v_amp and dv_amp, see `electrode_vrs`).
     """
     n = int(round(duration / ts))
     if callable(drive):
@@ -95,9 +123,10 @@ def run(duration, drive, temperature=22.9, bias_on=True, estimator=None, plant=N
         du_arr = np.gradient(u_arr, ts)
     est_p = estimator_fmu_parameters(estimator, ts, 'case_a.cosim.run(estimator=...)') if with_estimator else None
     sen_p = dict(sensor or {})
-    pl_p = dict(plant or {})
+    pl_p = dict(PLANT_DEFAULTS, **(plant or {}))
 
     y = np.empty((n, 4))
+    drv = np.empty((n, 2))
     po = np.empty((n, len(PLANT_OUT)))
     eo = np.full((n, len(EST_OUT)), np.nan)
     pl = Slave(fmu_path('PiezoStagePlant'), 'plant', **pl_p)
@@ -112,6 +141,7 @@ def run(duration, drive, temperature=22.9, bias_on=True, estimator=None, plant=N
         vr_se_in = [se.vr[k] for k in ('theta_x', 'theta_y', 'omega_x', 'omega_y', 'u_drive', 'du_drive')]
         vr_se_out = [se.vr['y_' + c] for c in CH]
         vr_bias = [se.vr['bias_on']]
+        vr_amp = electrode_vrs(pl)
         if es is not None:
             ef = es.fmu
             vr_es_in = [es.vr[k] for k in ['u_drive'] + ['y_' + c for c in CH]]
@@ -129,7 +159,10 @@ def run(duration, drive, temperature=22.9, bias_on=True, estimator=None, plant=N
                 if b != bias_state:
                     sf.setBoolean(vr_bias, [b])
                     bias_state = b
-            sf.setReal(vr_se_in, [x[0], x[1], x[2], x[3], uk, duk])
+            # the electrodes at t_k as the previous step left them (before the new command is set)
+            va, dva = pf.getReal(vr_amp) if vr_amp else (uk, duk)
+            drv[k] = va, dva
+            sf.setReal(vr_se_in, [x[0], x[1], x[2], x[3], va, dva])
             yk = sf.getReal(vr_se_out)
             y[k] = yk
             sf.doStep(currentCommunicationPoint=t, communicationStepSize=ts)
@@ -150,4 +183,4 @@ def run(duration, drive, temperature=22.9, bias_on=True, estimator=None, plant=N
     return dict(t=(np.arange(n) + 1) * ts, u=u_arr, du=du_arr, y=y,
                 truth_theta=po[:, 1], truth_omega=po[:, 3], off_theta=po[:, 0], off_omega=po[:, 2],
                 gyro=po[:, 4:7], theta=eo[:, 0], omega=eo[:, 1], P_theta=eo[:, 2], P_omega=eo[:, 3],
-                nis=eo[:, 4])
+                nis=eo[:, 4], u_drive=drv[:, 0], du_drive=drv[:, 1])
