@@ -119,13 +119,16 @@ def instances():
 def case_a_identified():
     """`case_a_identified(T)` -> (parameters, report) of case A's identification at temperature T
     (memscosim.case_a.ident.identify, ~35 s), run once per session and temperature and shared by
-    the case A test modules (it also writes build/results/case_a_params_<T>.json)."""
+    the case A test modules (it also writes build/results/case_a_params_<T>.json). On the stage
+    with the ideal drive (case_a.cosim.IDEAL_DRIVE: the world the estimator's model describes);
+    tests/test_case_a_amplifier.py runs the pipeline's default, the PZT drive amplifier."""
+    from memscosim.case_a.cosim import IDEAL_DRIVE
     from memscosim.case_a.ident import identify
     cache = {}
 
     def get(T):
         if T not in cache:
-            cache[T] = identify(T)
+            cache[T] = identify(T, plant=IDEAL_DRIVE)
         return cache[T]
     return get
 

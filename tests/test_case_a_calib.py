@@ -13,6 +13,8 @@ pair, zero-input record); then, on the test seeds,
 Noise levels (documented in case_a.ident): sensor 1e-4 V per channel and sample, feedthrough
 k_ft 2e-8 s, LDV 0.02 rad/s + 0.15 rad/s bias + 6.9 us delay, gyro 0.1 dps + 16-bit quantisation.
 
+On the stage with the ideal drive (case_a.cosim.IDEAL_DRIVE, the estimator's model holds; the
+pipeline's default PZT amplifier: tests/test_case_a_amplifier.py).
 Asserted (the issue's thresholds, ours, not the dissertation's): |alpha - 1| <= 1e-3; the RMS over
 both temperatures of (SF by stage - SF by LDV) <= 286 ppm; the LDV-based SF is the plant gyro's
 (1.00000 at 22.9 C, the -5.43 % shift at 35.7 C) to 1e-3 (the pp procedure itself is sound); the
@@ -28,6 +30,7 @@ import numpy as np
 import pytest
 
 from memscosim.case_a.calib import DISSERTATION, calibrate, format_calibration
+from memscosim.case_a.cosim import IDEAL_DRIVE
 from memscosim.case_a.ident import CH, TRUE_FOR_REPORT, evaluate, load_params
 
 SF_TRUE = {22.9: 1.0, 35.7: 1.0 * (1 - 4.2414e-3 * 12.8)}  # README gyro table, for the assertions only
@@ -40,9 +43,9 @@ def results(case_a_identified):
     for T in (22.9, 35.7):
         p, rep = case_a_identified(T)
         est = load_params(rep['path'])
-        ev = evaluate(est, temperature=T)
+        ev = evaluate(est, temperature=T, plant=IDEAL_DRIVE)
         params = dict(estimator=est, ldv_delay=rep['ldv_delay'], ldv_bias=rep['ldv_bias'])
-        cal = calibrate(params, T, amps=AMPS)
+        cal = calibrate(params, T, amps=AMPS, plant=IDEAL_DRIVE)
         res[T] = dict(p=p, rep=rep, ev=ev, cal=cal)
         print(f"\n{T} C test set (40 ms, 1.2 V): omega RMSE {ev['rmse']:.4f} rad/s of {ev['amp']:.2f}, alpha "
               f"{ev['alpha']:.5f}, beta {ev['beta']:+.4f} rad/s (dissertation 0.1140 rad/s, 1.0008, -0.0207 rad/s)")

@@ -15,13 +15,14 @@ pseudo-linear H = [0, h] leaves to the process model. (Our prior guess, that bot
 import pytest
 
 from memscosim.case_a.compare import compare, format_rows
+from memscosim.case_a.cosim import IDEAL_DRIVE
 from memscosim.case_a.ident import load_params
 
 
 @pytest.fixture(scope='module')
 def rows(case_a_identified):
     _, rep = case_a_identified(22.9)
-    rows, exp = compare(load_params(rep['path']))
+    rows, exp = compare(load_params(rep['path']), plant=IDEAL_DRIVE)
     amp = float(abs(exp['truth_omega']).max())
     print(f'\ncase A variants on one test record (omega amplitude {amp:.2f} rad/s, 22.9 C):\n' + format_rows(rows))
     return {r['label']: r for r in rows}, amp

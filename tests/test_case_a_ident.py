@@ -33,6 +33,7 @@ import math
 import numpy as np
 import pytest
 
+from memscosim.case_a.cosim import IDEAL_DRIVE
 from memscosim.case_a.ident import (CH, TRUE_FOR_REPORT, circle_fit, evaluate, identify,
                                     load_params, true_dn)
 
@@ -87,7 +88,7 @@ def test_R_Q_and_parameter_file(ident):
 
 def test_identified_estimator_on_test_set(ident):
     p, rep = ident
-    ev = evaluate(load_params(rep['path']))
+    ev = evaluate(load_params(rep['path']), plant=IDEAL_DRIVE)
     print(f"\ntest set (22.9 C, 40 ms, 1.2 V): omega RMSE {ev['rmse']:.4f} rad/s of {ev['amp']:.2f}, "
           f"alpha {ev['alpha']:.5f}, beta {ev['beta']:.4f} rad/s "
           f"(dissertation 0.1140 rad/s, 1.0008, -0.0207 rad/s)")

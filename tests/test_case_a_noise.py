@@ -11,22 +11,23 @@ printed, not asserted (one temperature, three trials). ~100 s.
 import pytest
 
 from memscosim.case_a.calib import calibrate
+from memscosim.case_a.cosim import IDEAL_DRIVE
 from memscosim.case_a.ident import evaluate, identify, load_params
 
 AMPS = (1.0, 1.15, 1.3)
 
 
 def figures(est, rep, noise):
-    ev = evaluate(est, temperature=22.9, noise=noise)
+    ev = evaluate(est, temperature=22.9, noise=noise, plant=IDEAL_DRIVE)
     cal = calibrate(dict(estimator=est, ldv_delay=rep['ldv_delay'], ldv_bias=rep['ldv_bias']), 22.9, amps=AMPS,
-                    noise=noise)
+                    noise=noise, plant=IDEAL_DRIVE)
     return ev, cal
 
 
 @pytest.fixture(scope='module')
 def both(case_a_identified):
     _, rep1 = case_a_identified(22.9)
-    p2, rep2 = identify(22.9, noise=2.0, write=False, verbose=False)
+    p2, rep2 = identify(22.9, noise=2.0, write=False, verbose=False, plant=IDEAL_DRIVE)
     one = figures(load_params(rep1['path']), rep1, 1.0)
     two = figures(p2, rep2, 2.0)
     p1 = load_params(rep1['path'])

@@ -9,8 +9,8 @@ from the records alone (`Reference.corrected`), never from these values.
 `amp_bandwidth`, `amp_noise`; the FMU's default is an ideal amplifier).
 
 `PZT_AMPLIFIER`: a piezo stack driver for case A's stage (PiezoStagePlant's `amp_bandwidth`,
-`amp_noise`, one amplifier per drive channel; the FMU's default is an ideal amplifier). Not yet
-used by case A's pipelines: `case_a.cosim.run(plant=PZT_AMPLIFIER)` runs the chain with it.
+`amp_noise`, one amplifier per drive channel; the FMU's default is an ideal amplifier), used by
+every case A pipeline (`case_a.cosim.PLANT_DEFAULTS`).
 """
 import numpy as np
 

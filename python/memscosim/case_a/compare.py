@@ -30,9 +30,10 @@ def score(truth, est, t):
                 pp_ppm=1e6 * (pp_e / pp_t - 1))
 
 
-def compare(params, temperature=22.9, amp=1.2, record=0.08, seed=301, skip=1250, variants=VARIANTS, noise=1.0):
+def compare(params, temperature=22.9, amp=1.2, record=0.08, seed=301, skip=1250, variants=VARIANTS, noise=1.0,
+            plant=None):
     """Returns (rows, experiment): one row per variant with its label, jacobian, channels and scores."""
-    exp = feedthrough_experiment(temperature=temperature, amp=amp, record=record, seed=seed, ldv_seed=seed + 1,
+    exp = feedthrough_experiment(temperature=temperature, amp=amp, record=record, seed=seed, ldv_seed=seed + 1, plant=plant,
                                  noise=noise)
     dsig = feedthrough_cancel(exp['y_on'], exp['y_off'])
     th0, om0 = model_steady_state(params, amp, F_DRIVE, exp['t_y'][0])

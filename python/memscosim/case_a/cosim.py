@@ -16,8 +16,10 @@ over [t_k, t_k+1) - the estimator's zero-order-hold model):
      drive amplifier has a bandwidth (PiezoStagePlant's amp_bandwidth > 0, e.g.
      instruments.PZT_AMPLIFIER): then the sensor's feedthrough sees the electrodes, the plant's
      v_amp, dv_amp at t_k as the previous step left them (read before the new command is set, like
-     case B's master); the estimator always gets the command u_k (it models the ideal drive);
-  4. the estimator is given u_k, y(t_k) and stepped; its outputs then describe t_{k+1}
+     case B's master), its rate averaged over the sample period;
+  4. the estimator is given the drive voltage at t_k (v_amp: the amplified driving voltage the
+     dissertation's scope recorded beside the sensing signals, section 3.6.1; the command u_k
+     behind an ideal amplifier) and y(t_k), and stepped; its outputs then describe t_{k+1}
      (the a-priori estimate, SPEC §3.4 / stage_estimator.rs);
   5. the plant is given u_k and stepped: its outputs describe x(t_{k+1}).
 Row k of the returned arrays therefore holds quantities at t_{k+1} for the truth, estimate and
@@ -29,7 +31,7 @@ import numpy as np
 
 from .. import fmu_path
 from ..identification import require
-from ..instruments import PZT_AMPLIFIER  # noqa: F401 - the switch of PLANT_DEFAULTS below
+from ..instruments import PZT_AMPLIFIER
 from ..progress import Progress
 from ..slave import Slave
 
@@ -37,11 +39,13 @@ from ..slave import Slave
 PROGRESS_MIN_STEPS = 200_000
 
 TS = 1.6e-6
-#: the plant parameters every run starts from, before its `plant=`: none, the FMU's defaults (an
-#: ideal PZT drive amplifier). `PLANT_DEFAULTS = dict(PZT_AMPLIFIER)` would give every case A
-#: pipeline the stage's drive amplifier (instruments.PZT_AMPLIFIER); not done yet, as it changes
-#: case A's results (and the sensitivity study's cache, keyed on its SETTINGS only, would be stale)
-PLANT_DEFAULTS = {}
+#: the plant parameters every run starts from, before its `plant=`: the stage's PZT drive amplifier
+#: (instruments.PZT_AMPLIFIER: 25 kHz, 5 uV/sqrt(Hz)), which the dissertation's stage had and the
+#: estimator does not model; `plant=dict(amp_bandwidth=0, amp_noise=0)` gives the ideal drive
+PLANT_DEFAULTS = dict(PZT_AMPLIFIER)
+#: `plant=IDEAL_DRIVE`: the stage driven by the command itself (no amplifier lag, no amplifier
+#: noise) - the world the estimator's model describes, for tests of the estimator where it holds
+IDEAL_DRIVE = dict(amp_bandwidth=0.0, amp_noise=0.0)
 CH = ['1A', '1B', '2A', '2B']
 EST_OUT = ['theta', 'omega', 'P_theta', 'P_omega', 'nis']
 PLANT_OUT = ['theta_x', 'theta_y', 'omega_x', 'omega_y', 'gyro_x', 'gyro_y', 'gyro_z']
@@ -149,6 +153,7 @@ def run(duration, drive, temperature=22.9, bias_on=True, estimator=None, plant=N
         x = pf.getReal(vr_pl_out)  # x(t_0)
         bias_state = bool(bias_on)
         bar = Progress(n, 'case A chain', unit='step') if n >= PROGRESS_MIN_STEPS else None
+        va_prev = 0.0
         for k in range(n):
             if bar is not None and k % 25000 == 0 and k:
                 bar.update(25000)
@@ -159,15 +164,25 @@ def run(duration, drive, temperature=22.9, bias_on=True, estimator=None, plant=N
                 if b != bias_state:
                     sf.setBoolean(vr_bias, [b])
                     bias_state = b
-            # the electrodes at t_k as the previous step left them (before the new command is set)
-            va, dva = pf.getReal(vr_amp) if vr_amp else (uk, duk)
+            # the electrodes at t_k as the previous step left them (before the new command is set);
+            # their rate averaged over the sample period that ends at t_k: the readout's
+            # anti-aliasing does not pass the current spike of each DAC step through the
+            # feedthrough (the instantaneous rate at t_k is the low point of a sawtooth: 0.88 of
+            # the drive's du/dt at 1700 Hz and 25 kHz)
+            if vr_amp:
+                va, dva = pf.getReal(vr_amp)
+                if k:
+                    dva = (va - va_prev) / ts
+                va_prev = va
+            else:
+                va, dva = uk, duk
             drv[k] = va, dva
             sf.setReal(vr_se_in, [x[0], x[1], x[2], x[3], va, dva])
             yk = sf.getReal(vr_se_out)
             y[k] = yk
             sf.doStep(currentCommunicationPoint=t, communicationStepSize=ts)
             if es is not None:
-                ef.setReal(vr_es_in, [uk, *yk])
+                ef.setReal(vr_es_in, [va, *yk])
                 ef.doStep(currentCommunicationPoint=t, communicationStepSize=ts)
                 eo[k] = ef.getReal(vr_es_out)
             pf.setReal(vr_pl_in, [uk])

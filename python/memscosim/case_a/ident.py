@@ -37,6 +37,8 @@ ETA_NOM, DN_NOM = -2.40752e7, 19.2e-6
 #: +-8.6 Hz), its motion 2.4 times the design's and near plate contact (measured on device 2)
 F_DRIVE = 1700.0
 DETUNING = 14.5
+#: offset of the plant's noise seed from an experiment's seed (plant_with_seed)
+PLANT_SEED = 50_000
 TRUE_FOR_REPORT = dict(omega_n=2 * math.pi * 1714.5, zeta=0.005, b_c=3782.5, D_n_ref=19.2e-6,
                        dDn_dT=10e-9, eta=-2.40752e7, ldv_delay=LDV_DELAY, ldv_bias=LDV_BIAS)
 
@@ -117,6 +119,16 @@ def correct_ldv(t_ldv, ldv, delay, bias):
 
 # ---------------------------------------------------------------------------------------------
 # (c) bias on/off feedthrough cancellation
+def plant_with_seed(plant, seed):
+    """The plant parameters of an experiment whose noise seed is `seed`: the stage's own noise
+    (its gyro, its drive amplifier) gets a stream of its own per experiment (seed + PLANT_SEED),
+    unless the caller set one: records that are independent in their sensor noise are so in the
+    plant's too (a calibration trial does not repeat another's gyro noise)."""
+    p = dict(plant or {})
+    p.setdefault('seed', PLANT_SEED + int(seed))
+    return p
+
+
 def drive_frequency(f_ring):
     """The bias on/off, test and calibration records' drive frequency [Hz] on a device whose
     ring-down shows f_ring: DETUNING below it, to the nearest hertz (1700 Hz on the design)."""
@@ -150,11 +162,14 @@ def feedthrough_experiment(temperature=22.9, amp=1.2, freq=F_DRIVE, settle=0.12,
     on_end = n_settle + n_rec
     r = run(n * TS, lambda t: (amp * math.sin(w * t), amp * w * math.cos(w * t)), temperature=temperature,
             with_estimator=False, sensor=dict(noise_sigma=noise * sensor_noise, seed=seed, k_ft=K_FT),
-            plant=plant, bias_schedule=lambda i: i < on_end)
+            plant=plant_with_seed(plant, seed), bias_schedule=lambda i: i < on_end)
     ldv = LDV.measure(r['t'], r['truth_omega'], ldv_seed, noise=noise * LDV_NOISE)
     on = slice(n_settle, on_end)
     off = slice(on_end, n)
-    return dict(t_y=k[on] * TS, u=u[on], du=du[on], y_on=r['y'][on], y_off=r['y'][off],
+    # u: the amplified driving voltage at t_k as the DAQ records it (dissertation section 3.6.1: the
+    # scope acquired the sensing circuits, the LDV and the amplified driving voltage) - the
+    # estimator's input; the command itself behind an ideal amplifier
+    return dict(t_y=k[on] * TS, u=r['u_drive'][on], u_command=u[on], du=du[on], y_on=r['y'][on], y_off=r['y'][off],
                 t_ldv=r['t'][on], ldv=ldv[on], truth_omega=r['truth_omega'][on],
                 truth_theta=r['truth_theta'][on], gyro=r['gyro'][on], temperature=temperature, amp=amp,
                 freq=freq, settle=settle, record_s=n_rec * TS)
@@ -172,10 +187,11 @@ def sweep_experiment(freqs=tuple(range(1711, 1720)), amp=0.8, settle_first=0.06,
     """Phase-continuous stepped sine through the plant; the LDV records omega. Returns per
     frequency the LDV samples and times of its measurement window, plus the drive phase model."""
     segs, u = sweep_plan(freqs, amp, settle_first, settle, window)
-    r = run(len(u) * TS, u, temperature=temperature, with_estimator=False, plant=plant)
+    r = run(len(u) * TS, u, temperature=temperature, with_estimator=False, plant=plant_with_seed(plant, ldv_seed))
     ldv = LDV.measure(r['t'], r['truth_omega'], ldv_seed, noise=noise * LDV_NOISE)
     settings = dict(freqs=list(freqs), amp=amp, settle_first=settle_first, settle=settle, window=window)
-    return dict(sweep_segments(segs, r['t'], ldv, truth=r['truth_omega'], amp=amp), settings=settings, u=u)
+    # u: the amplified driving voltage the DAQ records (the command itself behind an ideal amplifier)
+    return dict(sweep_segments(segs, r['t'], ldv, truth=r['truth_omega'], amp=amp), settings=settings, u=r['u_drive'])
 
 
 def sweep_plan(freqs, amp, settle_first, settle, window):
@@ -199,7 +215,7 @@ def sweep_segments(segs, t_ldv, ldv, truth=None, amp=None):
     out, start = [], 0
     for f, ts0, ph0, n, nw in segs:
         sl = slice(start + n - nw, start + n)
-        seg = dict(freq=f, t_seg0=ts0, phase0=ph0, t_ldv=t_ldv[sl], ldv=ldv[sl])
+        seg = dict(freq=f, t_seg0=ts0, phase0=ph0, t_ldv=t_ldv[sl], ldv=ldv[sl], k0=sl.start)
         if truth is not None:
             seg['truth'] = truth[sl]
         out.append(seg)
@@ -213,9 +229,9 @@ def ringdown_experiment(amp=1.0, pulse=2.5e-4, record=0.015, temperature=22.9, l
     from the last one's has its resonance elsewhere)."""
     n_p, n = int(round(pulse / TS)), int(round((pulse + record) / TS))
     u = np.where(np.arange(n) < n_p, amp, 0.0)
-    r = run(n * TS, u, temperature=temperature, with_estimator=False, plant=plant)
+    r = run(n * TS, u, temperature=temperature, with_estimator=False, plant=plant_with_seed(plant, ldv_seed))
     ldv = LDV.measure(r['t'], r['truth_omega'], ldv_seed, noise=noise * LDV_NOISE)
-    return dict(t_ldv=r['t'][n_p:], ldv=ldv[n_p:], u=u, t_all=r['t'], ldv_all=ldv,
+    return dict(t_ldv=r['t'][n_p:], ldv=ldv[n_p:], u=r['u_drive'], t_all=r['t'], ldv_all=ldv,
                 settings=dict(amp=amp, pulse=pulse, record=record))
 
 
@@ -240,9 +256,12 @@ def sweep_frequencies(f_ring):
 
 
 def mobility_points(sweep, delay, bias):
-    """Complex mobility omega/u per frequency from the corrected LDV; u is held over each step
-    (the DAC's zero-order hold: factor sinc(x) e^{-jx}, x = Omega Ts / 2)."""
+    """Complex mobility omega/u per frequency from the corrected LDV and the recorded drive u
+    (the amplified driving voltage at t_k, sweep['u']), as the estimator's model sees it: u held
+    over each step (zero-order hold: factor sinc(x) e^{-jx}, x = Omega Ts / 2). Behind an
+    ideal amplifier the recorded drive is the command amp sin(phi), whose phasor is -j amp."""
     pts = []
+    u = sweep['u']
     for s in sweep['segments']:
         W = 2 * math.pi * s['freq']
         t, w = correct_ldv(s['t_ldv'], s['ldv'], delay, bias)
@@ -250,8 +269,12 @@ def mobility_points(sweep, delay, bias):
         A = np.column_stack([np.cos(ph), np.sin(ph), np.ones_like(ph)])
         (a, b, _), *_ = np.linalg.lstsq(A, w, rcond=None)
         Wph = complex(a, -b)                       # omega = Re(Wph e^{j phi})
+        ku = np.arange(s['k0'], s['k0'] + len(t))
+        phu = s['phase0'] + W * (ku * TS - s['t_seg0'])
+        Au = np.column_stack([np.cos(phu), np.sin(phu), np.ones_like(phu)])
+        (au, bu, _), *_ = np.linalg.lstsq(Au, u[ku], rcond=None)
         x = W * TS / 2
-        U = -1j * sweep['amp'] * (math.sin(x) / x) * np.exp(-1j * x)
+        U = complex(au, -bu) * (math.sin(x) / x) * np.exp(-1j * x)
         pts.append((W, Wph / U))
     return np.array([p[0] for p in pts]), np.array([p[1] for p in pts])
 
@@ -436,9 +459,9 @@ def lambda_vs_dn(exp, delay, bias, dns, ch='1A', harmonics=None, grid=720):
 # ---------------------------------------------------------------------------------------------
 # (e) R, (f) Q
 def zero_input_experiment(duration=0.005, temperature=22.9, seed=23, ldv_seed=9,
-                          sensor_noise=SENSOR_NOISE, noise=1.0):
+                          sensor_noise=SENSOR_NOISE, noise=1.0, plant=None):
     r = run(duration, np.zeros(int(round(duration / TS))), temperature=temperature, with_estimator=False,
-            sensor=dict(noise_sigma=noise * sensor_noise, seed=seed, k_ft=K_FT))
+            sensor=dict(noise_sigma=noise * sensor_noise, seed=seed, k_ft=K_FT), plant=plant_with_seed(plant, seed))
     ldv = LDV.measure(r['t'], r['truth_omega'], ldv_seed, noise=noise * LDV_NOISE)
     return dict(y=r['y'], ldv=ldv)
 
@@ -554,7 +577,7 @@ def experiments(temperature=22.9, ft_record=0.4, sweep_kw=None, plant=None, nois
     frequency and the stepped sine about it (the settings each chose are in its 'settings').
     `noise` scales every noise of the simulated instruments (sensor and LDV) against the
     documented levels. Returns dict(zero, ring, ft, sweep) of experiment dicts."""
-    zero = zero_input_experiment(temperature=temperature, noise=noise)
+    zero = zero_input_experiment(temperature=temperature, noise=noise, plant=plant)
     ldv_bias, _ = ldv_bias_at_rest(zero)
     ring = ringdown_experiment(temperature=temperature, plant=plant, noise=noise)
     f_ring = ringdown_frequency(ring, ldv_bias)

@@ -5,8 +5,10 @@ bit (the CSV numbers are written with 17 significant digits).
 
 Two instruments, each with its own file and time base, as a laboratory records them:
 
-- the DAQ (625 kHz, the estimator's sample period): the drive command `u_drive` [V] and the four
-  sensing channels `y_1A` … `y_2B` [V], sample k at t_k = k·Ts;
+- the DAQ (625 kHz, the estimator's sample period): the amplified driving voltage `u_drive` [V]
+  (the PZT amplifier's output, which the dissertation's scope recorded beside the sensing
+  signals; the estimator's input) and the four sensing channels `y_1A` … `y_2B` [V], sample k at
+  t_k = k·Ts;
 - the LDV (its velocity output on the scope, same clock): `ldv` [rad/s], sample k at t_{k+1}
   (the instant the plant's state after step k describes; the LDV's own 6.9 µs delay is in the
   signal and is identified, not corrected here).

@@ -50,7 +50,14 @@ HONESTY = ('The estimator is given the plant\'s true parameters, by design: this
 
 
 def _key(settings):
-    return hashlib.sha1(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:12]
+    """The cache key: the settings, the chain's plant defaults and the FMUs' builds."""
+    from .. import fmu_path
+    from .cosim import PLANT_DEFAULTS
+    h = hashlib.sha1(json.dumps(dict(settings, plant=PLANT_DEFAULTS), sort_keys=True).encode())
+    for ident in ('PiezoStagePlant', 'ParallelPlateSensor'):
+        with open(fmu_path(ident), 'rb') as fh:
+            h.update(hashlib.sha256(fh.read()).digest())
+    return h.hexdigest()[:12]
 
 
 def records(settings=SETTINGS, cache_dir=None):
