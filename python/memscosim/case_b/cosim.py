@@ -79,10 +79,25 @@ def frequency_scale():
     return devices.frequency_scale(dict(PLANT, T_noise=0.0, theta_start=1e-3), 2e-6, 12500)
 
 
+#: the hold frequency's trims an operator tries, in this order, when the scanner does not stay
+#: locked in the parametric resonance at the end of the hold (the scaled schedule follows the
+#: device's small-amplitude frequency; its large-amplitude tongue can sit a percent off:
+#: device 13 of the population locks only 1 % higher), and the amplitude that counts as locked
+LOCK_TRIMS = (1.0, 1.005, 1.01, 1.015, 1.02, 0.995, 0.99)
+LOCK_MIN = 0.05
+_TRIM = {}
+
+
+def lock_trim():
+    """The trim `hold_state` found for this device (1 until it ran; exactly 1 on the design)."""
+    return _TRIM.get(devices.key(), 1.0)
+
+
 def schedule():
     """(f_start, f_hold, rate, hold) of this device's drive: the design's F_START, F_HOLD, RATE
-    scaled by `frequency_scale` (the sweep keeps its duration), HOLD as designed."""
-    s = frequency_scale()
+    scaled by `frequency_scale` and the device's `lock_trim` (the sweep keeps its duration), HOLD
+    as designed."""
+    s = frequency_scale() * lock_trim()
     return F_START * s, F_HOLD * s, RATE * s, HOLD
 
 
@@ -108,36 +123,66 @@ def drive(t):
 
 
 def _state_path(seed):
-    key = f'{F_START},{F_HOLD},{RATE},{HOLD},{H_SWEEP},{PLANT},{seed}' + (
+    key = f'lock {LOCK_TRIMS} {LOCK_MIN},{F_START},{F_HOLD},{RATE},{HOLD},{H_SWEEP},{PLANT},{seed}' + (
         f',device {devices.key()} scale {frequency_scale()!r}' if devices.key() else '')
     digest = hashlib.sha1((key + str(os.path.getmtime(fmu_path('MicroScannerPlant')))).encode()).hexdigest()[:12]
     return os.path.join(RESULTS, f'case_b_hold_state_{digest}.bin')
 
 
-def hold_state(seed=1, cache=True):
-    """The plant driven through the sweep and the hold (to t_hold_end), as serialised FMU state
-    bytes; cached in build/results keyed by the schedule, the seed, the fabricated device
-    (`memscosim.devices`) and the plant FMU's mtime."""
-    path = _state_path(seed)
-    if cache and os.path.exists(path):
-        return open(path, 'rb').read(), sweep_schedule()[1]
+def _sweep_and_hold(seed):
+    """The plant through this schedule's sweep and hold: (state bytes, t_hold_end, the largest
+    |theta| over the hold's last 10 ms - what the operator sees on the reference)."""
     _, t_end = sweep_schedule()
     n = int(round(t_end / H_SWEEP))
+    tail = n - int(round(0.01 / H_SWEEP))
+    peak = 0.0
     with Slave(fmu_path('MicroScannerPlant'), 'plant', seed=seed, **PLANT) as pl:
         f = pl.fmu
         vr_in = [pl.vr['v_drive'], pl.vr['dv_drive']]
+        vr_th = [pl.vr['theta']]
         v0 = drive(0.0)
         for k in range(n):
             v1 = drive((k + 1) * H_SWEEP)
             f.setReal(vr_in, [v0, (v1 - v0) / H_SWEEP])
             f.doStep(currentCommunicationPoint=k * H_SWEEP, communicationStepSize=H_SWEEP)
+            if k >= tail:
+                peak = max(peak, abs(f.getReal(vr_th)[0]))
             v0 = v1
         data = bytes(f.serializeFMUstate(f.getFMUstate()))
-    t_end = n * H_SWEEP
+    return data, n * H_SWEEP, peak
+
+
+def hold_state(seed=1, cache=True):
+    """The plant driven through the sweep and the hold (to t_hold_end), as serialised FMU state
+    bytes, and t_hold_end. If the scanner is not locked at the end of the hold (|theta| below
+    LOCK_MIN over its last 10 ms), the hold frequency is trimmed by LOCK_TRIMS in turn, as an
+    operator does; the trim found is the device's `lock_trim` from then on (a RuntimeError names
+    the amplitudes if none locks). Cached in build/results keyed by the schedule, the seed, the
+    fabricated device (`memscosim.devices`) and the plant FMU's mtime (the file holds the trim)."""
+    path = _state_path(seed)
+    key = devices.key()
+    if cache and os.path.exists(path):
+        blob = open(path, 'rb').read()
+        _TRIM[key] = float(np.frombuffer(blob[:8], '<f8')[0])
+        return blob[8:], sweep_schedule()[1]
+    seen = []
+    for trim in LOCK_TRIMS:
+        _TRIM[key] = trim
+        data, t_end, peak = _sweep_and_hold(seed)
+        seen.append((trim, peak))
+        if peak >= LOCK_MIN:
+            break
+    else:
+        _TRIM.pop(key, None)
+        raise RuntimeError('the drive does not lock the parametric resonance on this device: |theta| at the end of the '
+                           'hold ' + ', '.join(f'{p:.3g} rad (hold frequency x{t})' for t, p in seen) +
+                           f', below {LOCK_MIN} rad')
     if cache:
         os.makedirs(RESULTS, exist_ok=True)
-        with open(path, 'wb') as fh:
-            fh.write(data)
+        tmp = path + '.tmp'
+        with open(tmp, 'wb') as fh:
+            fh.write(np.array([trim], '<f8').tobytes() + data)
+        os.replace(tmp, path)
     return data, t_end
 
 

@@ -182,6 +182,7 @@ def identify_profile(recs, delay, offset, sensor_gain):
     """Gaussian fit of C_s(t) vs theta_ref(t) (plus Cb and a drift per record) over the first
     FIT_WINDOW of each record, jointly; theta_th from the peaks of C_s(t)."""
     from scipy.optimize import least_squares
+    from scipy.signal import find_peaks
     n = int(round(FIT_WINDOW / C.TS))
     data = []
     for r in recs:
@@ -199,8 +200,21 @@ def identify_profile(recs, delay, offset, sensor_gain):
             cb, drift = p[3 + 2 * j], p[4 + 2 * j]
             out.append((c0 * np.exp(-((th - thc) / th0) ** 2) + cb + drift * t - cs) * 1e12)
         return np.concatenate(out)
-    p0 = [float(np.ptp(data[0][0])), 0.1, 0.0] + [float(-np.ptp(data[0][0])), 0.0] * m
-    fit = least_squares(res, p0, x_scale='jac')
+    # the start and the bounds: the centre from where C_s(t) peaks (the median reference angle of
+    # its smoothed local maxima), the width between 1 mrad and 1 rad. Unbounded, from a centre of
+    # 0, a device whose comb peaks off the start can run to a degenerate fit (device 13 of the
+    # population: a 111 rad wide Gaussian 0.57 rad off the motion, a constant plus a parabola)
+    cand = []
+    for cs, th, t in data:
+        k = np.convolve(cs, np.ones(9) / 9, mode='same')
+        pk, _ = find_peaks(k[60:-60], distance=60)
+        cand.extend(th[pk + 60])
+    lo = min(float(th.min()) for _, th, _ in data)
+    hi = max(float(th.max()) for _, th, _ in data)
+    thc0 = float(np.clip(np.median(cand), lo, hi)) if cand else 0.0
+    p0 = [float(np.ptp(data[0][0])), 0.1, thc0] + [float(-np.ptp(data[0][0])), 0.0] * m
+    bounds = ([0.0, 1e-3, lo] + [-np.inf, -np.inf] * m, [np.inf, 1.0, hi] + [np.inf, np.inf] * m)
+    fit = least_squares(res, p0, x_scale='jac', bounds=bounds)
     c0, th0, thc = fit.x[:3]
     # theta_th: the reference angle at each local maximum of the drift-corrected C_s(t)
     peaks = []
@@ -209,7 +223,6 @@ def identify_profile(recs, delay, offset, sensor_gain):
         c = cs - drift * t
         k = np.convolve(c, np.ones(9) / 9, mode='same')       # 18 us smoothing
         w = 60                                                   # +-120 us: a sixth of a period
-        from scipy.signal import find_peaks
         pk, _ = find_peaks(k[w:-w], distance=w)
         for i in pk + w:
             if k[i] == k[i - w:i + w + 1].max() and abs(th[i] - thc) < 0.02:
@@ -324,11 +337,21 @@ def identify_Q(recs, params, delay, offset, grid=Q_GRID):
     return float(grid[int(np.argmin(costs))]), list(zip(grid, costs))
 
 
+#: the smallest reference amplitude at the cut that the identification accepts [rad]: the
+#: design's trials reach 0.16 rad; a drive that misses the parametric resonance leaves ~1 mrad
+MIN_CUT_AMPLITUDE = 0.02
+
+
 def identify(train_recs, y0, euler_matched=True, log=print):
     """Runs (a)-(f); returns the identified parameters (JSON-serialisable) and diagnostics."""
     gain = DESIGN['R_s'] * DESIGN['V_bias']   # the circuit's known components (10 MOhm, 10 V)
     R_cap, floor = identify_noise(y0, dog_sigma=DOG_SIGMA_TABLE_4_2)
     log(f'(a) R_cap = {R_cap:.4e} V^2 (sigma {math.sqrt(R_cap):.5f} V), DOG floor {floor:.3e} V/sample')
+    amps = [float(np.max(np.abs(C.after_cut(r, 'psd')))) for r in train_recs]
+    if min(amps) < MIN_CUT_AMPLITUDE:
+        raise RuntimeError(f'(b) the power-cut trials reached {min(amps):.3g} rad at the cut (< {MIN_CUT_AMPLITUDE} rad on '
+                           f'the reference): the drive schedule did not lock the parametric resonance on this device, '
+                           f'there is no free decay to identify from')
     rd = identify_ringdown(train_recs)
     log(f"(b) ring-down: f_n = {rd['f_n']:.4f} Hz, zeta = {rd['zeta']:.6f}, PSD offset {rd['psd_offset']:.3e} rad")
     offset = rd['psd_offset']
