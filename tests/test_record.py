@@ -1,9 +1,10 @@
-"""`./run record a` and `./run identify a --data` (issue 16 items 2, 4, 5) on a stage a user brings:
+"""`./run record` and `./run identify --data` (issue 16 items 2, 4, 5). Case A on a stage a user brings:
 a copy of our PiezoStagePlant whose MJCF main-axis hinge (ry) is 5 % stiffer and 30 % more
 damped. Its identification experiments, written as a record folder, give the parameters the same
 experiments give in memory (what `identify --plant` computes) bit for bit; the device is found as
 it is (its frequency and damping, not the nominal's); a folder with a bad file, column or setting
-is refused naming it, and nothing is written."""
+is refused naming it, and nothing is written. Case B on the foreign scanner of test_tool.py: the
+folder gives the in-memory parameters bit for bit."""
 import json
 import math
 import os
@@ -147,10 +148,44 @@ def test_cli(recorded, tmp_path):
     both = subprocess.run([sys.executable, '-m', 'memscosim', 'identify', 'a', '--plant', plant, '--data', folder,
                            '--out', str(tmp_path / 'x.json')], env=env, capture_output=True, text=True, timeout=600)
     assert both.returncode == 2 and 'either --plant FMU or --data DIR' in both.stderr
-    nob = subprocess.run([sys.executable, '-m', 'memscosim', 'record', 'b', '--plant', plant, '--out',
+    nob = subprocess.run([sys.executable, '-m', 'memscosim', 'record', 'c', '--plant', plant, '--out',
                           str(tmp_path / 'r')], env=env, capture_output=True, text=True, timeout=600)
     assert nob.returncode == 2 and 'no record format yet' in nob.stderr and not (tmp_path / 'r').exists()
     none = subprocess.run([sys.executable, '-m', 'memscosim', 'identify', 'a', '--data', str(tmp_path / 'nothing'),
                            '--out', str(tmp_path / 'x.json')], env=env, capture_output=True, text=True, timeout=600)
     assert none.returncode == 2 and 'no such folder' in none.stderr
     assert not (tmp_path / 'x.json').exists()
+
+
+@pytest.fixture(scope='module')
+def recorded_b(tmp_path_factory):
+    from test_tool import foreign_scanner
+    d = tmp_path_factory.mktemp('record_b')
+    plant = foreign_scanner(d)
+    folder = str(d / 'rec')
+    ex = tool.record('b', plant, folder, log=lambda m: None)
+    return d, plant, folder, ex
+
+
+def test_case_b_record_then_identify_equals_identify_on_the_plant(recorded_b):
+    """Case B's training trials and zero-input record as a folder (v_drive, y_cap, psd; the cut
+    in the manifest) give the parameters the same records give in memory, bit for bit, and no
+    truth is in the files."""
+    d, plant, folder, ex = recorded_b
+    p_mem, _, diag_mem = tool._identify_b(False, ex)
+    doc = tool.identify('b', out=str(d / 'b.json'), data=folder, log=lambda m: None)
+    assert doc['parameters'] == json.loads(json.dumps(p_mem))
+    assert doc['identification']['schedule_scale'] == diag_mem['schedule_scale'] > 1.04
+    man = json.load(open(os.path.join(folder, 'manifest.json')))
+    cols = {c for e in man['experiments'] for c in e['columns']}
+    assert cols == {'v_drive', 'y_cap', 'psd'}
+
+
+def test_case_b_bad_cut_is_named(recorded_b, tmp_path):
+    d, plant, folder, ex = recorded_b
+    bad = _copy(folder, str(tmp_path / 'cut'))
+    name = f"trial_{ex['train'][0]['trial']}"
+    _manifest(bad, lambda m: _exp(m, name)['settings'].update(t_cut=0.5))
+    with pytest.raises(tool.ToolError, match=rf'{name}.csv: setting t_cut = 0.5 s is not the time of sample n_pre'):
+        tool.identify('b', out=str(tmp_path / 'p.json'), data=bad, log=lambda m: None)
+    assert not (tmp_path / 'p.json').exists()

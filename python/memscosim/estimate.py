@@ -98,7 +98,7 @@ def read_data(path, md, case, ts):
         if not cols or cols[0] != ('t', 's'):
             first = f'{cols[0][0]} [{cols[0][1]}]' if cols else 'nothing'
             raise RecordError(f'{fname}: the first column is {first}; it must be t [s]')
-        check_samples(fname, [c for c, _ in cols], data, 1.0 / ts, said=f'the estimator samples at 1/Ts =')
+        check_samples(fname, [c for c, _ in cols], data, 1.0 / ts, said='the estimator samples at 1/Ts =')
     except RecordError as e:
         raise EstimateError(str(e)) from None
     have = dict(cols[1:])

@@ -1,8 +1,8 @@
 """Identification as a command, on a plant a user brings or on recorded experiments (issue 16):
 
     ./run identify {a,b,c} --plant FMU --out FILE.json [--set name=value ...] [--quick]
-    ./run record a --plant FMU --out DIR [--set name=value ...]
-    ./run identify a --data DIR --out FILE.json
+    ./run record {a,b} --plant FMU --out DIR [--set name=value ...]
+    ./run identify {a,b} --data DIR --out FILE.json
     python -m memscosim identify ... (record, estimate: memscosim.estimate)
 
 runs the case's identification experiments (the ones the report runs: ring-down, stepped sine,
@@ -25,8 +25,8 @@ our design's (`devices.frequency_scale`).
 `record` writes the experiments `identify --plant` runs as a record folder (`memscosim.records`;
 case A's files: `case_a.recorded`), and `identify --data` identifies from such a folder — ours or a
 laboratory's export in that format — with the same steps: from `record`'s folder the parameters
-equal those `identify --plant` finds on the same plant, bit for bit. Cases B and C have no record
-format yet (their identification reads the reference and sensing records inside their masters).
+equal those `identify --plant` finds on the same plant, bit for bit (case A's files:
+`case_a.recorded`, case B's: `case_b.recorded`). Case C has no record format yet.
 """
 import argparse
 import json
@@ -126,12 +126,21 @@ def _identify_a(quick, ex=None):
                         output_error_rms=rep['output_error_rms'])
 
 
-def _identify_b(quick, ex=None):
+def _experiments_b(quick):
+    """Case B's identification experiments on the plant: the training power-cut trials (the drive
+    found for this device: its schedule scale and hold trim) and the zero-input record."""
     from .case_b import cosim as BC
     from .case_b import ident as BI
     state = BC.hold_state(1)
-    train = [BC.run_trial(t, state=state) for t in BI.TRAIN_TRIALS]
-    ident, _ = BI.identify(train, BI.zero_input_record(), log=lambda m: None)
+    return dict(train=[BC.run_trial(t, state=state) for t in BI.TRAIN_TRIALS], y0=BI.zero_input_record(),
+                schedule_scale=BC.frequency_scale(), hold_trim=BC.lock_trim())
+
+
+def _identify_b(quick, ex=None):
+    from .case_b import ident as BI
+    if ex is None:
+        ex = _experiments_b(quick)
+    ident, _ = BI.identify(ex['train'], ex['y0'], log=lambda m: None)
     p = BI.estimator_params(ident)
     src = {k: f'design value (case_b.ident.DESIGN): {why}' for k, why in (
         ('R_s', "the circuit's known feedback resistor"), ('V_bias', "the circuit's known bias"),
@@ -146,7 +155,8 @@ def _identify_b(quick, ex=None):
                Q_omega='identified: plain-EKF theta RMSE against the reference over a grid')
     for k in p:
         src.setdefault(k, 'setting of the procedure (case_b.ident.estimator_params)')
-    return p, src, dict(f_n_Hz=ident['f_n'], psd_delay_s=ident['psd_delay'], schedule_scale=BC.frequency_scale())
+    return p, src, dict(f_n_Hz=ident['f_n'], psd_delay_s=ident['psd_delay'], schedule_scale=ex.get('schedule_scale'),
+                        hold_trim=ex.get('hold_trim'))
 
 
 def _identify_c(quick, ex=None):
@@ -175,7 +185,9 @@ def _recorders():
     case has its experiments as a record folder (memscosim.records)."""
     from .case_a import ident as AI
     from .case_a import recorded as AR
-    return {'a': (lambda quick: AI.experiments(22.9), AR.write, AR.from_records)}
+    from .case_b import recorded as BR
+    return {'a': (lambda quick: AI.experiments(22.9), AR.write, AR.from_records),
+            'b': (_experiments_b, BR.write, BR.from_records)}
 
 
 def _bring(case, plant, sets):
