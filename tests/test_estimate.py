@@ -43,7 +43,7 @@ def case_a_record(tmp_path_factory):
     n = len(r['u'])
     t = np.arange(n) * TS
     data = _csv(d / 'in.csv', ['t [s]', 'u_drive [V]'] + [f'y_{c} [V]' for c in AC.CH],
-                np.column_stack([t, r['u'], r['y']]))
+                np.column_stack([t, r['u_drive'], r['y']]))  # u_drive: the drive the estimator took
     params = _params_file(d / 'p.json', 'StageEstimator', AC.estimator_fmu_parameters(est, TS))
     return d, r, data, params
 
