@@ -3,8 +3,8 @@ a copy of our PiezoStagePlant whose MJCF main-axis hinge (ry) is 5 % stiffer and
 damped. Its identification experiments, written as a record folder, give the parameters the same
 experiments give in memory (what `identify --plant` computes) bit for bit; the device is found as
 it is (its frequency and damping, not the nominal's); a folder with a bad file, column or setting
-is refused naming it, and nothing is written. Case B on the foreign scanner of test_tool.py: the
-folder gives the in-memory parameters bit for bit."""
+is refused naming it, and nothing is written. Case B on the foreign scanner of test_tool.py and
+case C on our scanner: the folder gives the in-memory parameters bit for bit."""
 import json
 import math
 import os
@@ -148,9 +148,9 @@ def test_cli(recorded, tmp_path):
     both = subprocess.run([sys.executable, '-m', 'memscosim', 'identify', 'a', '--plant', plant, '--data', folder,
                            '--out', str(tmp_path / 'x.json')], env=env, capture_output=True, text=True, timeout=600)
     assert both.returncode == 2 and 'either --plant FMU or --data DIR' in both.stderr
-    nob = subprocess.run([sys.executable, '-m', 'memscosim', 'record', 'c', '--plant', plant, '--out',
-                          str(tmp_path / 'r')], env=env, capture_output=True, text=True, timeout=600)
-    assert nob.returncode == 2 and 'no record format yet' in nob.stderr and not (tmp_path / 'r').exists()
+    nob = subprocess.run([sys.executable, '-m', 'memscosim', 'record', 'a', '--plant', plant, '--set', 'nothing=1',
+                          '--out', str(tmp_path / 'r')], env=env, capture_output=True, text=True, timeout=600)
+    assert nob.returncode == 2 and "declares no variable 'nothing'" in nob.stderr and not (tmp_path / 'r').exists()
     none = subprocess.run([sys.executable, '-m', 'memscosim', 'identify', 'a', '--data', str(tmp_path / 'nothing'),
                            '--out', str(tmp_path / 'x.json')], env=env, capture_output=True, text=True, timeout=600)
     assert none.returncode == 2 and 'no such folder' in none.stderr
@@ -188,4 +188,20 @@ def test_case_b_bad_cut_is_named(recorded_b, tmp_path):
     _manifest(bad, lambda m: _exp(m, name)['settings'].update(t_cut=0.5))
     with pytest.raises(tool.ToolError, match=rf'{name}.csv: setting t_cut = 0.5 s is not the time of sample n_pre'):
         tool.identify('b', out=str(tmp_path / 'p.json'), data=bad, log=lambda m: None)
+    assert not (tmp_path / 'p.json').exists()
+
+
+def test_case_c_record_then_identify_equals_identify_on_the_plant(tmp_path):
+    """Case C's ring-down (v_o1, theta_psd, the meter's C at rest), noise record and training
+    sweep (quick variant) as a folder give the in-memory parameters bit for bit; a folder whose
+    ring-down lacks the meter's reading is refused naming it."""
+    folder = str(tmp_path / 'rec')
+    ex = tool.record('c', fmu_path('MicroScannerPlant'), folder, quick=True, log=lambda m: None)
+    p_mem, _, _ = tool._identify_c(True, ex)
+    doc = tool.identify('c', out=str(tmp_path / 'c.json'), data=folder, quick=True, log=lambda m: None)
+    assert doc['parameters'] == json.loads(json.dumps(p_mem))
+    bad = _copy(folder, str(tmp_path / 'bad'))
+    _manifest(bad, lambda m: _exp(m, 'ringdown')['settings'].pop('c_meter'))
+    with pytest.raises(tool.ToolError, match=r'ringdown.csv: setting c_meter = None F'):
+        tool.identify('c', out=str(tmp_path / 'p.json'), data=bad, log=lambda m: None)
     assert not (tmp_path / 'p.json').exists()

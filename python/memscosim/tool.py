@@ -1,8 +1,8 @@
 """Identification as a command, on a plant a user brings or on recorded experiments (issue 16):
 
     ./run identify {a,b,c} --plant FMU --out FILE.json [--set name=value ...] [--quick]
-    ./run record {a,b} --plant FMU --out DIR [--set name=value ...]
-    ./run identify {a,b} --data DIR --out FILE.json
+    ./run record {a,b,c} --plant FMU --out DIR [--set name=value ...] [--quick]
+    ./run identify {a,b,c} --data DIR --out FILE.json
     python -m memscosim identify ... (record, estimate: memscosim.estimate)
 
 runs the case's identification experiments (the ones the report runs: ring-down, stepped sine,
@@ -25,8 +25,8 @@ our design's (`devices.frequency_scale`).
 `record` writes the experiments `identify --plant` runs as a record folder (`memscosim.records`;
 case A's files: `case_a.recorded`), and `identify --data` identifies from such a folder — ours or a
 laboratory's export in that format — with the same steps: from `record`'s folder the parameters
-equal those `identify --plant` finds on the same plant, bit for bit (case A's files:
-`case_a.recorded`, case B's: `case_b.recorded`). Case C has no record format yet.
+equal those `identify --plant` finds on the same plant, bit for bit (each case's files:
+`case_a.recorded`, `case_b.recorded`, `case_c.recorded`).
 """
 import argparse
 import json
@@ -159,11 +159,21 @@ def _identify_b(quick, ex=None):
                         hold_trim=ex.get('hold_trim'))
 
 
-def _identify_c(quick, ex=None):
+def _experiments_c(quick):
+    """Case C's identification experiments on the plant (the report's, seed 1): the ring-down, the
+    zero-motion noise record and the training sweep, with the drive's schedule scale."""
     from .case_c import cosim as CC
+    from .case_c import report as CR
+    rd, ny, train = CR.experiments(1, quick)
+    return dict(rd=rd, ny=ny, train=train, schedule_scale=CC.frequency_scale())
+
+
+def _identify_c(quick, ex=None):
     from .case_c import ident as CI
     from .case_c import report as CR
-    ident = CR.identification(1, quick)
+    if ex is None:
+        ex = _experiments_c(quick)
+    ident = CI.identify(ex['train'], ex['rd'], ex['ny'], ringdown=CI.identify_ringdown(ex['rd']), settle=CR.SETTLE)
     p = CI.estimator_params(ident, 2)
     src = dict(J='design value (case_c.ident.J_DESIGN: no experiment of ours separates J from k and b)',
                k='identified: ring-down under the DC bias (with the design J)', b='identified: ring-down (with the design J)',
@@ -174,7 +184,7 @@ def _identify_c(quick, ex=None):
                filter='setting: 2 = UKF', euler='setting: the Euler form the identification used')
     for k in p:
         src.setdefault(k, 'setting of the procedure (case_c.ident.estimator_params)')
-    return p, src, dict(schedule_scale=CC.frequency_scale())
+    return p, src, dict(schedule_scale=ex.get('schedule_scale'))
 
 
 IDENTIFY = {'a': _identify_a, 'b': _identify_b, 'c': _identify_c}
@@ -186,8 +196,10 @@ def _recorders():
     from .case_a import ident as AI
     from .case_a import recorded as AR
     from .case_b import recorded as BR
+    from .case_c import recorded as CR
     return {'a': (lambda quick: AI.experiments(22.9), AR.write, AR.from_records),
-            'b': (_experiments_b, BR.write, BR.from_records)}
+            'b': (_experiments_b, BR.write, BR.from_records),
+            'c': (_experiments_c, CR.write, CR.from_records)}
 
 
 def _bring(case, plant, sets):
@@ -309,6 +321,7 @@ def main(argv=None):
     r.add_argument('--plant', required=True, help='the plant FMU')
     r.add_argument('--out', required=True, help='the record folder to write (replaced whole)')
     r.add_argument('--set', action='append', default=[], metavar='name=value', help='a parameter of the plant FMU')
+    r.add_argument('--quick', action='store_true', help="the report's quick variant of the experiments (case C)")
     e = sub.add_parser('estimate', help="a case's estimator FMU over a recorded input file")
     e.add_argument('case', choices=sorted(INTERFACES))
     e.add_argument('--params', required=True, help='FILE.json written by identify')
@@ -320,7 +333,7 @@ def main(argv=None):
         if a.cmd == 'identify':
             identify(a.case, a.plant, a.out, a.set, a.quick, data=a.data)
         elif a.cmd == 'record':
-            record(a.case, a.plant, a.out, a.set)
+            record(a.case, a.plant, a.out, a.set, a.quick)
         elif a.cmd == 'estimate':
             estimate(a.case, a.params, a.data, a.out)
     except (ToolError, EstimateError) as e:

@@ -252,10 +252,13 @@ def identify_Q(rec, ident, i0, i1, bounds=(9.0, 17.0), iters=8, decimate=1, y=No
     """Q_theta with mean NIS = 1 for the EKF over the second half of the training rows i0:i1."""
     th0, om0 = initial_state(rec, i0, ident['psd_delay'], ident['psd_bias'])
     P0 = dict(theta_init=th0, omega_init=om0, **P_INIT)
+    # the estimator's theta_ref input (its reference period metrics, not read here) is the
+    # corrected reference, never the plant's truth
+    thc = corrected_ref(rec['theta_psd'], ident['psd_delay'], ident['psd_bias'])
 
     def mean_nis(lq):
         try:
-            r = C.replay(rec, estimator_params(ident, 1, 10 ** lq, **P0), i0, i1, decimate=decimate, y=y)
+            r = C.replay(rec, estimator_params(ident, 1, 10 ** lq, **P0), i0, i1, theta_ref=thc, decimate=decimate, y=y)
         except C.FMICallException:
             return (math.inf,)  # the filter diverged (a refused step): not consistent at this Q
         nis = r['nis'][len(r['nis']) // 2:]
