@@ -205,3 +205,13 @@ def test_case_c_record_then_identify_equals_identify_on_the_plant(tmp_path):
     with pytest.raises(tool.ToolError, match=r'ringdown.csv: setting c_meter = None F'):
         tool.identify('c', out=str(tmp_path / 'p.json'), data=bad, log=lambda m: None)
     assert not (tmp_path / 'p.json').exists()
+
+
+def test_no_resonance_is_named(tmp_path):
+    """A stage four times stiffer (its tilt mode at 3429 Hz, above the 1000-3000 Hz the
+    ring-down looks in): the identification stops at the ring-down and says so; nothing is written."""
+    plant = foreign_stage(tmp_path, stiff=4.0, damp=1.0)
+    out = tmp_path / 'stiff.json'
+    with pytest.raises(tool.ToolError, match=r'\(ring-down\) no resonance found between 1000 and 3000 Hz'):
+        tool.identify('a', plant, str(out), log=lambda m: None)
+    assert not out.exists()

@@ -235,6 +235,10 @@ def ringdown_experiment(amp=1.0, pulse=2.5e-4, record=0.015, temperature=22.9, l
                 settings=dict(amp=amp, pulse=pulse, record=record))
 
 
+#: how far above the periodogram's median power the ring-down's peak must stand to be a resonance
+RING_PROMINENCE = 100.0
+
+
 def ringdown_frequency(ring, bias, lo=1000.0, hi=3000.0):
     """Frequency [Hz] of the free oscillation: the peak of the periodogram of the bias-corrected
     LDV (1 Hz grid, then parabolic interpolation of the log power; the slow decay broadens the
@@ -243,7 +247,11 @@ def ringdown_frequency(ring, bias, lo=1000.0, hi=3000.0):
     x = (ring['ldv'] - bias) * np.hanning(len(t))
     f = np.arange(lo, hi + 1.0)
     pw = np.abs(np.exp(-2j * math.pi * np.outer(f, t)) @ x) ** 2
-    i = int(np.clip(np.argmax(pw), 1, len(f) - 2))
+    i = int(np.argmax(pw))
+    if i in (0, len(f) - 1) or pw[i] < RING_PROMINENCE * float(np.median(pw)):
+        raise RuntimeError(f'(ring-down) no resonance found between {lo:g} and {hi:g} Hz: the periodogram of the free '
+                           f'oscillation peaks at {f[i]:g} Hz with {pw[i] / float(np.median(pw)):.3g} times its median power '
+                           f'(a resonance stands {RING_PROMINENCE:g} times above it, inside the band)')
     a, b, c = np.log(pw[i - 1:i + 2])
     return float(f[i] + 0.5 * (a - c) / (a - 2 * b + c))
 
