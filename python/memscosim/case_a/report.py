@@ -10,7 +10,7 @@ import numpy as np
 from . import sensitivity as SENS
 from .calib import DISSERTATION, calibrate
 from .compare import compare
-from .cosim import CH
+from .cosim import CH, PLANT_DEFAULTS
 from .ident import (ESTIMATOR_KEYS, ETA_NOM, LDV_BIAS, LDV_DELAY, LDV_NOISE, SENSOR_NOISE, K_FT, TRUE_FOR_REPORT, evaluate,
                     identify, load_params, sensor_model_cycle, true_dn)
 from ..output import pyplot, save_figure, write_csv
@@ -212,7 +212,11 @@ def section(out_dir, quick, scheduler=None, workers=None):
           'covariance matching for Q; the Fig. 3.16 study below alone gives it true parameters, by design). '
           'Instruments (our documented choices): sensor noise '
           f'{SENSOR_NOISE:g} V, feedthrough k_ft {K_FT:g} s, LDV {LDV_NOISE} rad/s noise + {LDV_BIAS} rad/s bias + '
-          f'{LDV_DELAY * 1e6:.1f} µs delay.', '',
+          f'{LDV_DELAY * 1e6:.1f} µs delay; the stage behind a PZT drive amplifier of {PLANT_DEFAULTS["amp_bandwidth"] / 1e3:g} kHz '
+          f'and {PLANT_DEFAULTS["amp_noise"] * 1e6:g} µV/√Hz, which the estimator does not model: it takes the amplified '
+          'driving voltage the DAQ records (as the dissertation\'s scope did), whose zero-order hold trails the continuous '
+          'voltage by half a sample. The records drive 14.5 Hz below the ring-down frequency of the device (1700 Hz on '
+          'the design).', '',
           '### Identified parameters beside the truth', '',
           '| T [°C] | parameter | identified | truth | error |', '|---|---|---|---|---|']
     for r in ident_rows:
