@@ -116,3 +116,53 @@ def test_bad_arguments_are_named_and_write_nothing(tmp_path):
                        env=dict(os.environ, PYTHONPATH=os.path.join(os.path.dirname(__file__), '..', 'python')))
     assert r.returncode == 2 and "declares no variable 'stifness'" in r.stderr, r.stderr
     assert not out.exists()
+
+
+def foreign_scanner_c(tmp_path, stiff=1.05, damp=1.30):
+    """MicroScannerPlant.fmu with scanner_ch5's (case C's) hinge stiffness and damping scaled."""
+    src, dst = fmu_path('MicroScannerPlant'), tmp_path / 'MyScannerC.fmu'
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, 'w', zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename.endswith('scanner_ch5/scanner_ch5.xml'):
+                text = data.decode()
+                m = re.search(r'stiffness="([0-9.e+-]+)" damping="([0-9.e+-]+)"', text)
+                k, b = float(m.group(1)), float(m.group(2))
+                text = text.replace(m.group(0), f'stiffness="{k * stiff!r}" damping="{b * damp!r}"')
+                data = text.encode()
+            zout.writestr(item, data)
+    return str(dst)
+
+
+def bias_decay(path, amp=1e-3, v=23.76, h=1e-6, n=40000):
+    """Frequency [Hz] and zeta of scanner_ch5's noise-free ring-down from `amp` under the DC bias of
+    section 5.4.2 (23.76 V, the electrostatic stiffening included): what case C's ring-down measures."""
+    with Slave(path, 'truth', model='scanner_ch5', theta_start=amp, T_noise=0.0) as pl:
+        th = np.empty(n)
+        for k in range(n):
+            pl.set(v_drive=v, dv_drive=0.0)
+            pl.step(h)
+            th[k] = pl.get('theta')[0]
+    up = np.nonzero((th[:-1] < 0) & (th[1:] >= 0))[0]
+    tc = (up + 1 - th[up + 1] / (th[up + 1] - th[up])) * h
+    peaks = np.array([th[a:b].max() for a, b in zip(up[:-1], up[1:])])
+    delta = np.polyfit(np.arange(len(peaks)), np.log(peaks), 1)[0]
+    return (len(tc) - 1) / (tc[-1] - tc[0]), -delta / (2 * math.pi)
+
+
+def test_a_foreign_case_c_scanner_is_identified_as_it_is(tmp_path):
+    """Case C (quick variant) on a scanner_ch5 5 % stiffer and 30 % more damped: the ring-down under
+    the DC bias is found as the device's own (README: f within 0.1 %, zeta within 5 %), and the
+    drive schedule is scaled by what it shows."""
+    plant = foreign_scanner_c(tmp_path)
+    doc = tool.identify('c', plant, str(tmp_path / 'my_c.json'), quick=True, log=lambda m: None)
+    d = doc['identification']
+    f_true, z_true = bias_decay(plant)
+    f_nom, _ = bias_decay(fmu_path('MicroScannerPlant'))
+    print(f"\nforeign case C scanner: ring-down under bias {d['f_n_bias_Hz']:.2f} Hz (truth {f_true:.2f}, nominal "
+          f"{f_nom:.2f}), zeta {d['zeta_bias']:.6f} (truth {z_true:.6f}); schedule scale {d['schedule_scale']:.5f}; "
+          f"{doc['seconds']:.0f} s")
+    assert f_true / f_nom - 1 > 0.02
+    assert abs(d['f_n_bias_Hz'] / f_true - 1) < 1e-3
+    assert abs(d['zeta_bias'] / z_true - 1) < 0.05
+    assert abs(d['schedule_scale'] - f_true / f_nom) < 5e-3

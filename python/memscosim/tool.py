@@ -184,7 +184,8 @@ def _identify_c(quick, ex=None):
                filter='setting: 2 = UKF', euler='setting: the Euler form the identification used')
     for k in p:
         src.setdefault(k, 'setting of the procedure (case_c.ident.estimator_params)')
-    return p, src, dict(schedule_scale=ex.get('schedule_scale'))
+    return p, src, dict(schedule_scale=ex.get('schedule_scale'), f_n_bias_Hz=ident['f_n_bias'], zeta_bias=ident['zeta_bias'],
+                        k_eff=ident['k_eff'])
 
 
 IDENTIFY = {'a': _identify_a, 'b': _identify_b, 'c': _identify_c}
