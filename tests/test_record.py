@@ -8,13 +8,12 @@ case C on our scanner: the folder gives the in-memory parameters bit for bit."""
 import json
 import math
 import os
-import re
 import subprocess
 import sys
-import zipfile
 
 import pytest
 
+from foreign import scaled_joint
 from memscosim import ROOT, fmu_path, tool
 from memscosim.case_a import ident as AI
 
@@ -23,20 +22,8 @@ F_DESIGN, ZETA_DESIGN = 1714.5, 0.005
 
 
 def foreign_stage(tmp_path, stiff=STIFF, damp=DAMP):
-    """PiezoStagePlant.fmu with piezo_stage's ry hinge stiffness and damping scaled."""
-    src, dst = fmu_path('PiezoStagePlant'), tmp_path / 'MyStage.fmu'
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, 'w', zipfile.ZIP_DEFLATED) as zout:
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename.endswith('piezo_stage/piezo_stage.xml'):
-                text = data.decode()
-                m = re.search(r'name="ry" type="hinge" axis="0 1 0" stiffness="([0-9.e+-]+)" damping="([0-9.e+-]+)"', text)
-                k, b = float(m.group(1)), float(m.group(2))
-                text = text.replace(m.group(0), m.group(0).replace(f'stiffness="{m.group(1)}" damping="{m.group(2)}"',
-                                                                   f'stiffness="{k * stiff!r}" damping="{b * damp!r}"'))
-                data = text.encode()
-            zout.writestr(item, data)
-    return str(dst)
+    """PiezoStagePlant.fmu with piezo_stage's ry (main tilt) hinge stiffness and damping scaled."""
+    return scaled_joint('PiezoStagePlant', 'piezo_stage.xml', tmp_path / 'MyStage.fmu', stiff, damp, joint='ry')
 
 
 @pytest.fixture(scope='module')

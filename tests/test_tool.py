@@ -6,16 +6,15 @@ bad arguments are refused with a message naming them and write nothing."""
 import json
 import math
 import os
-import re
 import subprocess
 import sys
-import zipfile
 
 import numpy as np
 import pytest
 
 from memscosim import devices, fmu_path, tool
 from memscosim.slave import Slave
+from foreign import scaled_joint
 
 STIFF, DAMP = 1.10, 1.30
 
@@ -23,18 +22,7 @@ STIFF, DAMP = 1.10, 1.30
 def foreign_scanner(tmp_path, stiff=STIFF, damp=DAMP):
     """MicroScannerPlant.fmu with scanner_ch4's hinge stiffness and damping scaled (a user's own
     MJCF inside our FMU)."""
-    src, dst = fmu_path('MicroScannerPlant'), tmp_path / 'MyScanner.fmu'
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, 'w', zipfile.ZIP_DEFLATED) as zout:
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename.endswith('scanner_ch4/scanner_ch4.xml'):
-                text = data.decode()
-                m = re.search(r'stiffness="([0-9.e+-]+)" damping="([0-9.e+-]+)"', text)
-                k, b = float(m.group(1)), float(m.group(2))
-                text = text.replace(m.group(0), f'stiffness="{k * stiff!r}" damping="{b * damp!r}"')
-                data = text.encode()
-            zout.writestr(item, data)
-    return str(dst)
+    return scaled_joint('MicroScannerPlant', 'scanner_ch4.xml', tmp_path / 'MyScanner.fmu', stiff, damp)
 
 
 def free_decay(path, n=40000, h=2e-6):
@@ -120,18 +108,7 @@ def test_bad_arguments_are_named_and_write_nothing(tmp_path):
 
 def foreign_scanner_c(tmp_path, stiff=1.05, damp=1.30):
     """MicroScannerPlant.fmu with scanner_ch5's (case C's) hinge stiffness and damping scaled."""
-    src, dst = fmu_path('MicroScannerPlant'), tmp_path / 'MyScannerC.fmu'
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, 'w', zipfile.ZIP_DEFLATED) as zout:
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename.endswith('scanner_ch5/scanner_ch5.xml'):
-                text = data.decode()
-                m = re.search(r'stiffness="([0-9.e+-]+)" damping="([0-9.e+-]+)"', text)
-                k, b = float(m.group(1)), float(m.group(2))
-                text = text.replace(m.group(0), f'stiffness="{k * stiff!r}" damping="{b * damp!r}"')
-                data = text.encode()
-            zout.writestr(item, data)
-    return str(dst)
+    return scaled_joint('MicroScannerPlant', 'scanner_ch5.xml', tmp_path / 'MyScannerC.fmu', stiff, damp)
 
 
 def bias_decay(path, amp=1e-3, v=23.76, h=1e-6, n=40000):
