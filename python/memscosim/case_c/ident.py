@@ -142,7 +142,14 @@ def identify_ringdown(rd, J=J_DESIGN, skip=20e-6, cap_window=3e-3):
     # the linear tail: from where a running max of |theta| stays below RD_SMALL
     w = int(round(1.0 / 15.4e3 / C.TS))
     runmax = np.array([env[i:i + w].max() for i in range(0, len(env) - w, w)])
+    if not (runmax < RD_SMALL).any():
+        raise RuntimeError(f'(ring-down) the oscillation never decays below {RD_SMALL} rad in the {t[-1] * 1e3:.1f} ms '
+                           f'record (its smallest period maximum {runmax.min():.3g} rad): no linear tail to fit the '
+                           'resonance and damping on')
     first = int(np.argmax(runmax < RD_SMALL)) * w
+    if len(t) - first < 20 * w:
+        raise RuntimeError(f'(ring-down) only {(len(t) - first) // w} periods below {RD_SMALL} rad at the end of the '
+                           f'record: too few to fit the resonance and damping on')
     fit = fit_ringdown(t[first:], th[first:])
     bias = fit['c']
     wn = 2 * math.pi * fit['f_n']
