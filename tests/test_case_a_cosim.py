@@ -22,7 +22,7 @@ import numpy as np
 import scipy.linalg as sl
 
 from memscosim import fmu_path
-from memscosim.case_a.cosim import CH, NOMINAL_ESTIMATOR, TS, run, sine_drive
+from memscosim.case_a.cosim import CH, IDEAL_DRIVE, NOMINAL_ESTIMATOR, TS, run, sine_drive
 from memscosim.slave import Slave
 
 Q, SIGMA_Y = 1e-2, 1e-4
@@ -45,8 +45,9 @@ def sigma_ss():
 
 
 def test_coupled_estimate_tracks_plant():
+    # the ideal drive: the estimator has the plant's exact parameters and model (the Riccati bound)
     r = run(0.02, sine_drive(1.2, 1700.0), sensor=dict(noise_sigma=SIGMA_Y, seed=3),
-            estimator=dict(NOMINAL_ESTIMATOR, Q=Q, R=SIGMA_Y ** 2, jacobian=1))
+            estimator=dict(NOMINAL_ESTIMATOR, Q=Q, R=SIGMA_Y ** 2, jacobian=1), plant=IDEAL_DRIVE)
     truth, est = r['truth_omega'], r['omega']
     assert np.all(np.isfinite(est))
     amp = float(np.max(np.abs(truth[-625:])))  # last two periods

@@ -35,8 +35,10 @@ def _fmpy_master(pkg, stop):
     assert drv['waveform'] == 1
     temperature = sub['plant'].pop('temperature')
     assert sub['sensor'].pop('temperature') == temperature
+    # the package's plant has the FMU's ideal PZT amplifier (the SSP systems keep the ideal drive):
+    # the fmpy master, which starts from the pipelines' PZT_AMPLIFIER, is given the same
     return cc.run(stop, cc.sine_drive(drv['amplitude'], drv['frequency']), temperature=temperature,
-                  estimator=sub['estimator'], sensor=sub['sensor'], plant=sub['plant'] or None)
+                  estimator=sub['estimator'], sensor=sub['sensor'], plant=dict(cc.IDEAL_DRIVE, **sub['plant']))
 
 
 def test_runner_equals_the_fmpy_master_bit_for_bit(case_a):
