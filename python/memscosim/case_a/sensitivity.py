@@ -26,7 +26,7 @@ import numpy as np
 
 from .. import RESULTS
 from .calib import gyro_samples, pp_averaged, scale_factor
-from .cosim import CH, TS
+from .cosim import CH, IDEAL_DRIVE, TS
 from .ident import (ETA_NOM, F_DRIVE, LDV_BIAS, LDV_DELAY, LDV_NOISE, TRUE_FOR_REPORT, feedthrough_cancel, model_steady_state,
                     feedthrough_experiment, identify_gap_gain, run_estimator_offline, true_dn)
 from ..output import pyplot, save_figure
@@ -44,7 +44,8 @@ HONESTY = ('The estimator is given the plant\'s true parameters, by design: this
            'Every point gives the StageEstimator the plant\'s and the sensor\'s true ωn, ζ, b_c, D_n and η and the LDV\'s '
            'true delay and bias, except the one quantity the D_n and η mechanisms identify from a noisy record (the '
            'stochastic mechanism identifies nothing: the EKF runs on noisy data); Q is fixed at '
-           f'{SETTINGS["Q"]:g} V² (the order case A\'s covariance matching identifies), R = 2σ² from the true noise level. '
+           f'{SETTINGS["Q"]:g} V² (the order case A\'s covariance matching identifies), R = 2σ² from the true noise level; '
+           'the stage is driven without its PZT amplifier (the estimator\'s model of the drive holds). '
            'A study of error mechanisms, as in the dissertation, not an estimate of what the identified estimator '
            'achieves: that is Table 3.6 above.')
 
@@ -53,7 +54,7 @@ def _key(settings):
     """The cache key: the settings, the chain's plant defaults and the FMUs' builds."""
     from .. import fmu_path
     from .cosim import PLANT_DEFAULTS
-    h = hashlib.sha1(json.dumps(dict(settings, plant=PLANT_DEFAULTS), sort_keys=True).encode())
+    h = hashlib.sha1(json.dumps(dict(settings, plant=dict(PLANT_DEFAULTS, **IDEAL_DRIVE)), sort_keys=True).encode())
     for ident in ('PiezoStagePlant', 'ParallelPlateSensor'):
         with open(fmu_path(ident), 'rb') as fh:
             h.update(hashlib.sha256(fh.read()).digest())
@@ -68,10 +69,12 @@ def records(settings=SETTINGS, cache_dir=None):
     if not os.path.exists(path):
         T = settings['temperature']
         arrays = {}
-        exps = [('ident', feedthrough_experiment(temperature=T, record=settings['ident_record'], noise=0.0))]
+        # the ideal drive: a study of the estimator's parameter errors, on the model it has
+        exps = [('ident', feedthrough_experiment(temperature=T, record=settings['ident_record'], noise=0.0,
+                                                 plant=IDEAL_DRIVE))]
         for i, a in enumerate(settings['amps']):
             exps.append((f'trial{i}', feedthrough_experiment(temperature=T, amp=a, record=settings['trial_record'],
-                                                             noise=0.0)))
+                                                             noise=0.0, plant=IDEAL_DRIVE)))
         for name, e in exps:
             for k in ('t_y', 'u', 'y_on', 'y_off', 't_ldv', 'ldv', 'truth_omega', 'gyro'):
                 arrays[f'{name}.{k}'] = e[k]
