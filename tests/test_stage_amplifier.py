@@ -86,19 +86,20 @@ def _chain(plant, k_ft=2e-8, n=1500):
 
 
 def test_case_a_master_gives_the_sensor_the_electrodes_when_the_plant_has_a_bandwidth():
-    r = _chain(None)
+    r = _chain(dict(C.IDEAL_DRIVE))
     assert r['u_drive'].tobytes() == r['u'].tobytes() and r['du_drive'].tobytes() == r['du'].tobytes()
     on = dict(PZT_AMPLIFIER, amp_noise=0.0)
     a = _chain(on)
-    # the left limit at t_k of the lag behind the held command: x_k = u_{k-1} + (x_{k-1} - u_{k-1}) e^{-h/tau},
-    # rate (u_{k-1} - x_k)/tau (a read after the new command was set would give (u_k - x_k)/tau)
+    # the left limit at t_k of the lag behind the held command: x_k = u_{k-1} + (x_{k-1} - u_{k-1}) e^{-h/tau};
+    # the rate the sensor gets: its average over the sample period that ends at t_k, (x_k - x_{k-1})/h
+    # (the master's choice; the instantaneous left-limit rate would be (u_{k-1} - x_k)/tau)
     tau = 1 / (2 * math.pi * on['amp_bandwidth'])
     e = math.exp(-C.TS / tau)
     u = a['u']
     x = np.zeros(len(u))
     for k in range(1, len(u)):
         x[k] = u[k - 1] + (x[k - 1] - u[k - 1]) * e
-    rate = np.concatenate([[0.0], (u[:-1] - x[1:]) / tau])
+    rate = np.concatenate([[0.0], np.diff(x) / C.TS])
     assert np.allclose(a['u_drive'], x, rtol=0, atol=1e-12)
     assert np.allclose(a['du_drive'], rate, rtol=1e-9, atol=1e-6)
     # the sensor's feedthrough uses them: the same plant run without the feedthrough differs by
@@ -106,14 +107,15 @@ def test_case_a_master_gives_the_sensor_the_electrodes_when_the_plant_has_a_band
     b = _chain(on, k_ft=0.0)
     assert np.array_equal(a['truth_theta'], b['truth_theta'])
     assert np.allclose(a['y'] - b['y'], 2e-8 * a['du_drive'][:, None], rtol=1e-9, atol=1e-15)
-    # in steady state the sampled left-limit rate is the drive's du/dt times the discrete lag
-    # (a/tau) z^-1 (1 - z^-1) / ((1 - a z^-1) j w) at z = e^{j w h}: 0.88 in magnitude at 1700 Hz
+    # in steady state the step-averaged rate is the drive's du/dt times the discrete lag and difference
+    # (1 - a) z^-1 (1 - z^-1) / ((1 - a z^-1) h j w) at z = e^{j w h}, a = e^{-h/tau}: 1.00 in magnitude at
+    # 1700 Hz, behind by the lag's atan(f/f_b) and a sample
     w = 2 * math.pi * 1700.0
     z1 = np.exp(-1j * w * C.TS)
-    g = (e / tau) * z1 * (1 - z1) / ((1 - e * z1) * 1j * w)
+    g = (1 - e) * z1 * (1 - z1) / ((1 - e * z1) * C.TS * 1j * w)
     tail = slice(500, None)
     # du_drive = Re(g DU e^{jwt}) = g.real du + g.imag (d du/dt)/w, and (d du/dt)/w = -w u
     fit = np.linalg.lstsq(np.c_[a['du'][tail], -w * u[tail]], a['du_drive'][tail], rcond=None)[0]
-    print(f'\nleft-limit rate of the lag / du at 1700 Hz: {abs(g):.4f}, {-math.degrees(np.angle(g)):.2f} deg behind '
+    print(f'\nstep-averaged rate of the lag / du at 1700 Hz: {abs(g):.4f}, {-math.degrees(np.angle(g)):.2f} deg behind '
           f'(fitted {abs(fit[0] + 1j * fit[1]):.4f}, {-math.degrees(np.angle(fit[0] + 1j * fit[1])):.2f} deg)')
     assert abs(fit[0] - g.real) < 1e-4 and abs(fit[1] - g.imag) < 1e-4, (fit, g)
