@@ -42,7 +42,6 @@ CASES = {
 }
 #: records of at least this many samples show a progress bar
 PROGRESS_MIN = 100_000
-RATE_TOLERANCE = 1e-6
 
 
 class EstimateError(ValueError):

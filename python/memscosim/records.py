@@ -50,6 +50,8 @@ class Experiment:
     temperature: float = 25.0
     instrument: dict = field(default_factory=dict)
     settings: dict = field(default_factory=dict)
+    #: the CSV it was read from (read); written as '<name>.csv'
+    file: str = ''
 
     def column(self, name):
         """The samples of column `name` (or 't')."""
@@ -172,7 +174,7 @@ def read(folder, needs=None):
     if not isinstance(man, dict) or man.get('format') != FORMAT or man.get('version') != VERSION:
         raise RecordError(f'{mpath}: format {man.get("format") if isinstance(man, dict) else None!r} version '
                           f'{man.get("version") if isinstance(man, dict) else None!r}; expected {FORMAT!r} {VERSION}')
-    out, files = {}, {}
+    out = {}
     for i, ent in enumerate(man.get('experiments', [])):
         where = f'{mpath}: experiments[{i}]'
         for key in ('name', 'file', 'sample_rate', 'columns'):
@@ -195,14 +197,22 @@ def read(folder, needs=None):
         if listed != in_file:
             raise RecordError(f'{fname}: its columns {in_file} differ from the manifest\'s {listed}')
         check_samples(fname, [c for c, _ in cols], data, float(rate))
-        files[name] = fname
         out[name] = Experiment(name=name, columns=in_file, data=data, sample_rate=float(rate),
                                temperature=float(ent.get('temperature', 25.0)), instrument=ent.get('instrument', {}),
-                               settings=ent.get('settings', {}))
+                               settings=ent.get('settings', {}), file=fname)
+    check_needs(folder, out, needs)
+    return out
+
+
+def check_needs(folder, out, needs):
+    """RecordError naming the file and column of the first experiment of `out` (read from
+    `folder`) that does not hold what `needs` ({name: Need}) asks for."""
+    mpath = os.path.join(folder, MANIFEST)
     for name, need in (needs or {}).items():
         if name not in out:
             raise RecordError(f'{mpath}: no experiment {name!r} (the folder has {sorted(out)})')
-        e, fname = out[name], files[name]
+        e = out[name]
+        fname = e.file or f'{name}.csv'
         for col, unit in need.columns.items():
             if col not in e.columns:
                 raise RecordError(f'{fname}: no column {col!r} [{unit}] (it has {", ".join(f"{c} [{u}]" for c, u in e.columns.items())})')
@@ -211,4 +221,3 @@ def read(folder, needs=None):
         if e.duration < need.min_duration:
             raise RecordError(f'{fname}: {e.duration:.6g} s recorded, the experiment {name!r} needs at least '
                               f'{need.min_duration:.6g} s')
-    return out

@@ -56,7 +56,7 @@ def from_records(folder):
     if not trials:
         raise RecordError(f'{folder}: no trial_<i> experiment (case B identifies from its power-cut trials)')
     needs.update({n: Need(dict(TRIAL_COLS), TRIAL_MIN) for n in trials})
-    got = records.read(folder, needs)
+    records.check_needs(folder, got, needs)
     for n, e in got.items():
         if abs(e.sample_rate * C.TS - 1) > records.RATE_TOLERANCE:
             raise RecordError(f'{n}.csv: sample_rate = {e.sample_rate:.9g} Hz; case B identifies and estimates at '
