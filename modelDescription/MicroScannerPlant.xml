@@ -36,7 +36,7 @@
     <ScalarVariable name="omega_start" valueReference="3" description="initial angular velocity" causality="parameter" variability="fixed" initial="exact">
       <Real start="0" unit="rad/s" min="-100000" max="100000"/>
     </ScalarVariable>
-    <ScalarVariable name="timestep" valueReference="4" description="MuJoCo timestep; 0 uses the MJCF's &lt;option timestep&gt; (scanner_ch4 2e-7 s, scanner_ch5 1e-8 s)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="timestep" valueReference="4" description="MuJoCo timestep; 0 uses the MJCF's &lt;option timestep&gt; (scanner_ch4 1e-5 s, scanner_ch5 1e-7 s, RK4); a communication step shorter than it is one step of its own length" causality="parameter" variability="fixed" initial="exact">
       <Real start="0" unit="s" min="0" max="1e-5"/>
     </ScalarVariable>
     <ScalarVariable name="V_bias" valueReference="5" description="DC bias of the separate sensing comb (scanner_ch4); scanner_ch5 senses through the drive electrodes and has none, the value is not used" causality="parameter" variability="fixed" initial="exact">

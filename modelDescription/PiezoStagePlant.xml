@@ -36,7 +36,7 @@
     <ScalarVariable name="temperature" valueReference="3" description="temperature of the IMU (changes the gyro scale factor and bias)" causality="input" variability="continuous">
       <Real start="22.9" unit="degC" min="-273.15" max="1000"/>
     </ScalarVariable>
-    <ScalarVariable name="timestep" valueReference="4" description="MuJoCo timestep; 0 uses the MJCF's &lt;option timestep&gt; (1.6e-7 s)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="timestep" valueReference="4" description="MuJoCo timestep; 0 uses the MJCF's &lt;option timestep&gt; (1.6e-6 s, RK4); a communication step shorter than it is one step of its own length" causality="parameter" variability="fixed" initial="exact">
       <Real start="0" unit="s" min="0" max="1e-5"/>
     </ScalarVariable>
     <ScalarVariable name="offaxis_compensation" valueReference="0" description="the stage's active off-axis compensation (leaves compensation_residual of the coupling)" causality="parameter" variability="fixed" initial="exact">

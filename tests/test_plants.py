@@ -315,37 +315,33 @@ def test_cross_validation_against_python_mujoco(fmus):
 
 
 # ---- cross-validation (b): the README's equations through scipy --------------------------------
-def _ode_check(device, fmu, V, t_end, dt, theta0, params, label):
-    """FMU at communication step = MuJoCo timestep (the drive sampled at each step's start) vs
-    solve_ivp (DOP853, rtol 1e-12) of the README equation. MuJoCo's semi-implicit Euler is the
-    leapfrog scheme with its velocity half a step behind (q_n at t_n, v_n at t_n − dt/2), so the ODE
-    starts from v(0) = v_0 + dt/2·a(0) and omega is compared at t_n − dt/2. What is left is derived
-    from the scheme: the leapfrog phase error (ω dt)²/24 per radian, the implicit damping (the
-    damper acts on the newer half-step velocity: ζ ω dt/2 per radian), the O((ω dt)²) distortion
-    within a cycle:
-        tol_θ(t) = 2·A·[ω t·((ω dt)²/24 + ζ ω dt/2) + (ω dt)²/8],   tol_ω = ω_max·tol_θ,
+def _ode_check(device, fmu, V, t_end, dt, theta0, params, label, fv):
+    """FMU at communication step = MuJoCo timestep (RK4, the forcing evaluated at every stage;
+    the drive held over each step at its value at the step's midpoint) vs solve_ivp (DOP853,
+    rtol 1e-12) of the README equation with the continuous drive. What is left is derived from
+    the scheme and the input: RK4's phase error (ω dt)⁴/120 per radian, and the midpoint hold of
+    a drive at f_v, whose mean square (what the comb's torque sees) is off by (ω_v dt)²/24
+    relative — an error of the pumping itself, which the parametric response integrates over
+    the ω t radians:
+        tol_θ(t) = 2·A·ω t·[(ω dt)⁴/120 + (ω_v dt)²/24],   tol_ω = ω_max·tol_θ,
     with ω the highest small-signal frequency the drive can produce (ω² = (k + k_e,max)/J)."""
     c = P.scanner_constants(device)
-    J, k, b = c['J'], c['k'], c['b']
+    J, k = c['J'], c['k']
     ke = max(V(t) ** 2 for t in np.linspace(0, t_end, 2001)) * sum(C / w ** 2 for C, _, w in c['drive'].terms)
     if c['sense'] is not None:
         ke += params.get('V_bias', 10.0) ** 2 * sum(C / w ** 2 for C, _, w in c['sense'].terms)
     w = math.sqrt((k + ke) / J)
-    zeta = b / (2 * math.sqrt(k * J))
     n = int(round(t_end / dt))
     p = Plant(fmu, label, model=device, theta_start=theta0, T_noise=0.0, timestep=dt, **params)
-    out = p.run(n, dt, ['v_drive'], ['theta', 'omega'], lambda i: (V(i * dt),))
+    out = p.run(n, dt, ['v_drive'], ['theta', 'omega'], lambda i: (V((i + 0.5) * dt),))
     p.free()
-    th0 = theta0
     vb = params.get('V_bias', 10.0)
-    tau0 = 0.5 * c['drive'].dc(th0) * V(0.0) ** 2 + (0.5 * c['sense'].dc(th0) * vb * vb if c['sense'] else 0.0)
-    a0 = (tau0 - k * th0) / J
-    sol = P.scanner_ode(device, V, t_end + dt, theta0=th0, omega0=0.5 * dt * a0, V_bias=vb)
+    sol = P.scanner_ode(device, V, t_end + dt, theta0=theta0, omega0=0.0, V_bias=vb)
     tn = (np.arange(n) + 1) * dt
-    th_ode = sol.sol(tn)[0]
-    om_ode = sol.sol(tn - 0.5 * dt)[1]
+    th_ode, om_ode = sol.sol(tn)
     A = np.abs(th_ode).max()
-    tol = 2 * A * (w * t_end * ((w * dt) ** 2 / 24 + zeta * w * dt / 2) + (w * dt) ** 2 / 8)
+    wv = TWO_PI * fv
+    tol = 2 * A * w * t_end * ((w * dt) ** 4 / 120 + (wv * dt) ** 2 / 24)
     e_th = np.abs(out[:, 0] - th_ode).max()
     e_om = np.abs(out[:, 1] - om_ode).max()
     return e_th, e_om, tol, w * tol, A
@@ -353,24 +349,28 @@ def _ode_check(device, fmu, V, t_end, dt, theta0, params, label):
 
 def test_cross_validation_against_scipy(fmus):
     """Both scanners, driven parametrically (0–60 V inside the tongue) from 20 mrad / 2 mrad:
-    the FMU within the derived tolerance of solve_ivp, and the error halves with the timestep
-    (the first-order implicit-damping term dominates, as derived)."""
+    the FMU within the derived tolerance of solve_ivp, and the error falls about fourfold when
+    the timestep halves (the drive's midpoint hold, second order, dominates RK4's fourth)."""
     print('\ncross-validation against solve_ivp of the README equations:')
-    cases = [('scanner_ch4', lambda t: 30 + 30 * math.sin(TWO_PI * 1290 * t), 10e-3, 2e-7, 0.02),
-             ('scanner_ch5', lambda t: 30 + 30 * math.sin(TWO_PI * 31600 * t), 0.4e-3, 1e-8, 2e-3)]
-    for dev, V, t_end, dt, th0 in cases:
-        e1 = _ode_check(dev, fmus[SCANNER], V, t_end, dt, th0, {}, 'ode')
-        e2 = _ode_check(dev, fmus[SCANNER], V, t_end, dt / 2, th0, {}, 'ode2')
+    cases = [('scanner_ch4', 1290.0, 10e-3, 2e-6, 0.02),
+             ('scanner_ch5', 31600.0, 0.4e-3, 1e-7, 2e-3)]
+    for dev, fv, t_end, dt, th0 in cases:
+        def V(t, fv=fv):
+            return 30 + 30 * math.sin(TWO_PI * fv * t)
+        e1 = _ode_check(dev, fmus[SCANNER], V, t_end, dt, th0, {}, 'ode', fv)
+        e2 = _ode_check(dev, fmus[SCANNER], V, t_end, dt / 2, th0, {}, 'ode2', fv)
         print(f'  {dev}: dt = {dt:g} s: |dtheta| = {e1[0]:.3e} rad (tol {e1[2]:.3e}), |domega| = {e1[1]:.3e} rad/s '
               f'(tol {e1[3]:.3e}), amplitude {e1[4]:.3e} rad; dt/2: |dtheta| = {e2[0]:.3e} (ratio {e1[0] / e2[0]:.2f})')
         assert e1[0] <= e1[2] and e1[1] <= e1[3]
         assert e2[0] <= e2[2] and e2[1] <= e2[3]
-        assert 1.5 < e1[0] / e2[0] < 4.5
+        assert 3.0 < e1[0] / e2[0] < 5.0
 
 
 def test_stage_against_scipy(fmus):
     """The main tilt mode driven at 1700 Hz from rest: θ̈ = −ω²θ − 2ζωθ̇ + b_c·u (README) vs the
-    FMU, within the tolerance derived as for the scanners."""
+    FMU at its default timestep (RK4), the drive held at each step's midpoint; tolerance derived
+    as for the scanners (a directly forced mode: the hold's (ω_v dt)²/24 amplitude error of the
+    drive, not integrated over time)."""
     from scipy.integrate import solve_ivp
     m, _ = P.load('piezo_stage')
     wn, z, dt = TWO_PI * 1714.5, 0.005, float(m.opt.timestep)
@@ -378,14 +378,14 @@ def test_stage_against_scipy(fmus):
     t_end = 5e-3
     n = int(round(t_end / dt))
     p = Plant(fmus[STAGE], 'ode', gyro_noise=0.0)
-    out = p.run(n, dt, ['u_tilt_y'], ['theta_y', 'omega_y'], lambda i: (math.sin(TWO_PI * f * i * dt),))
+    out = p.run(n, dt, ['u_tilt_y'], ['theta_y', 'omega_y'], lambda i: (math.sin(TWO_PI * f * (i + 0.5) * dt),))
     p.free()
     sol = solve_ivp(lambda t, x: [x[1], -wn * wn * x[0] - 2 * z * wn * x[1] + B_C * math.sin(TWO_PI * f * t)],
                     (0, t_end + dt), [0.0, 0.0], method='DOP853', rtol=1e-12, atol=1e-16, dense_output=True)
     tn = (np.arange(n) + 1) * dt
-    th, om = sol.sol(tn)[0], sol.sol(tn - dt / 2)[1]
+    th, om = sol.sol(tn)
     A = np.abs(th).max()
-    tol = 2 * A * (wn * t_end * ((wn * dt) ** 2 / 24 + z * wn * dt / 2) + (wn * dt) ** 2 / 8)
+    tol = 2 * A * (wn * t_end * (wn * dt) ** 4 / 120 + (TWO_PI * f * dt) ** 2 / 24)
     e_th, e_om = np.abs(out[:, 0] - th).max(), np.abs(out[:, 1] - om).max()
     print(f'\n  PiezoStagePlant theta_y: |dtheta| = {e_th:.3e} rad (tol {tol:.3e}), |domega| = {e_om:.3e} rad/s '
           f'(tol {wn * tol:.3e}), amplitude {A:.3e} rad')

@@ -2,8 +2,9 @@
      Equations, parameters and their sources: README.md in this folder. -->
 <mujoco model="piezo_stage">
   <compiler angle="radian" autolimits="true"/>
-  <!-- 1.6e-7 s = 1/10 of the estimator's sample period 1/625 kHz (SPEC 7) -->
-  <option timestep="1.6e-7" integrator="Euler" gravity="0 0 0">
+  <!-- RK4 at the estimator's sample period 1/625 kHz: the step the convergence test
+       (plant-models/tests/convergence.rs) accepts; the PZT forcing enters at every RK4 stage -->
+  <option timestep="1.6e-6" integrator="RK4" gravity="0 0 0">
     <flag contact="disable" autoreset="disable"/>
   </option>
   <size memory="64K"/>

@@ -2,10 +2,9 @@
      Equations, parameters and their sources: README.md in this folder. -->
 <mujoco model="scanner_ch4">
   <compiler angle="radian" autolimits="true"/>
-  <!-- semi-implicit Euler with implicit joint damping; the custom comb torque is written between
-       mj_step1 and mj_step2. No gravity (the hinge axis passes through the centre of mass), no
+  <!-- RK4; the custom comb torque enters at every stage (the passive-force callback). No gravity (the hinge axis passes through the centre of mass), no
        contacts, and no automatic reset: a bad number must surface, not restart the run. -->
-  <option timestep="2e-7" integrator="Euler" gravity="0 0 0">
+  <option timestep="1e-5" integrator="RK4" gravity="0 0 0">
     <flag contact="disable" autoreset="disable"/>
   </option>
   <size memory="64K"/>

@@ -2,7 +2,7 @@
      the electrodes. Equations, parameters and the truth-profile choice: README.md here. -->
 <mujoco model="scanner_ch5">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="1e-8" integrator="Euler" gravity="0 0 0">
+  <option timestep="1e-7" integrator="RK4" gravity="0 0 0">
     <flag contact="disable" autoreset="disable"/>
   </option>
   <size memory="64K"/>

@@ -88,6 +88,11 @@ pub struct Gyro {
     pub output: [f64; 3],
     prev_t: f64,
     prev_w: [f64; 3],
+    /// The two observations before the previous one (oldest first) and how many of them are
+    /// known (0 to 2): the interpolation between observations is cubic through four.
+    older_t: [f64; 2],
+    older_w: [[f64; 3]; 2],
+    known: u8,
     rng: Rng,
     samples: u64,
 }
@@ -97,7 +102,18 @@ impl Gyro {
         p.check()?;
         // first sample at or after t0
         let k = ((t0 - p.phase) * p.rate).ceil().max(0.0) as u64;
-        Ok(Gyro { p, next: k, output: [0.0; 3], prev_t: t0, prev_w: w0, rng: Rng::new(seed), samples: 0 })
+        Ok(Gyro {
+            p,
+            next: k,
+            output: [0.0; 3],
+            prev_t: t0,
+            prev_w: w0,
+            older_t: [t0; 2],
+            older_w: [w0; 2],
+            known: 0,
+            rng: Rng::new(seed),
+            samples: 0,
+        })
     }
 
     /// Restarts the clock bookkeeping at time `t` with true rate `w`: the next sample is the
@@ -106,6 +122,7 @@ impl Gyro {
         self.next = ((t - self.p.phase) * self.p.rate).ceil().max(0.0) as u64;
         self.prev_t = t;
         self.prev_w = w;
+        self.known = 0;
     }
 
     fn sample_time(&self, k: u64) -> f64 {
@@ -134,12 +151,61 @@ impl Gyro {
             format!("the gyro counts {} samples but its clock is at sample {}", self.samples, self.next)
         })?;
         all_finite("gyro output", &self.output)?;
-        all_finite("gyro last rate", &self.prev_w)
+        all_finite("gyro last rate", &self.prev_w)?;
+        ensure(self.known <= 2, || format!("the gyro claims {} earlier observations, it keeps 2", self.known))?;
+        let k = self.known as usize;
+        for i in 2 - k..2 {
+            all_finite("gyro earlier rate", &self.older_w[i])?;
+            let later = if i == 1 { self.prev_t } else { self.older_t[1] };
+            ensure(self.older_t[i].is_finite() && self.older_t[i] < later, || {
+                format!("the gyro's earlier observation times {:?} do not precede {:e} s", self.older_t, self.prev_t)
+            })?;
+        }
+        Ok(())
+    }
+
+    /// The true rate at `ts` in (previous t, t] from the observations: cubic (Lagrange) through
+    /// the two earlier ones, the previous one and `(t, w)`; quadratic or linear while fewer are
+    /// known (after the first steps). Linear interpolation between MuJoCo steps of 1.6 µs
+    /// would lower a 1700 Hz rate's amplitude by (ωΔt)²/12 = 25 ppm — a scale-factor error of
+    /// the truth itself; the cubic's error is of order (ωΔt)⁴/24, below 1e-8.
+    fn interpolate(&self, ts: f64, t: f64, w: [f64; 3]) -> [f64; 3] {
+        let span = t - self.prev_t;
+        if !(span > 0.0) {
+            return w;
+        }
+        let k = self.known as usize;
+        let mut xs = [0.0; 4];
+        let mut ys = [[0.0; 3]; 4];
+        let mut n = 0;
+        for i in 2 - k..2 {
+            xs[n] = self.older_t[i];
+            ys[n] = self.older_w[i];
+            n += 1;
+        }
+        xs[n] = self.prev_t;
+        ys[n] = self.prev_w;
+        xs[n + 1] = t;
+        ys[n + 1] = w;
+        n += 2;
+        let mut out = [0.0; 3];
+        for j in 0..n {
+            let mut l = 1.0;
+            for m in 0..n {
+                if m != j {
+                    l *= (ts - xs[m]) / (xs[j] - xs[m]);
+                }
+            }
+            for (o, y) in out.iter_mut().zip(ys[j]) {
+                *o += l * y;
+            }
+        }
+        out
     }
 
     /// The true rate is `w` at time `t` (≥ the previous call's time): take every sample in
-    /// (previous t, t], interpolating the true rate linearly in between. At most as many as the
-    /// clock has in that interval (plus one for rounding), whatever the state.
+    /// (previous t, t], interpolating the true rate in between ([`Gyro::interpolate`]). At most
+    /// as many as the clock has in that interval (plus one for rounding), whatever the state.
     pub fn observe(&mut self, t: f64, w: [f64; 3], temperature: f64) {
         let most = ((t - self.prev_t) * self.p.rate).ceil().clamp(0.0, 1e15) as u64 + 1;
         for _ in 0..most {
@@ -147,9 +213,7 @@ impl Gyro {
             if ts > t {
                 break;
             }
-            let span = t - self.prev_t;
-            let a = if span > 0.0 { ((ts - self.prev_t) / span).clamp(0.0, 1.0) } else { 1.0 };
-            let wi = [0, 1, 2].map(|i| self.prev_w[i] + a * (w[i] - self.prev_w[i]));
+            let wi = self.interpolate(ts.max(self.prev_t), t, w);
             let ideal = self.p.ideal(wi, temperature);
             for (o, x) in self.output.iter_mut().zip(ideal) {
                 let n = self.rng.gaussian(self.p.noise);
@@ -157,6 +221,11 @@ impl Gyro {
             }
             self.next += 1;
             self.samples += 1;
+        }
+        if t > self.prev_t {
+            self.older_t = [self.older_t[1], self.prev_t];
+            self.older_w = [self.older_w[1], self.prev_w];
+            self.known = (self.known + 1).min(2);
         }
         self.prev_t = t;
         self.prev_w = w;

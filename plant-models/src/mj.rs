@@ -113,6 +113,7 @@ mod unwinding {
     extern "C-unwind" {
         pub fn mj_step1(m: *const mjModel, d: *mut mjData);
         pub fn mj_step2(m: *const mjModel, d: *mut mjData);
+        pub fn mj_step(m: *const mjModel, d: *mut mjData);
         pub fn mj_forward(m: *const mjModel, d: *mut mjData);
         pub fn mj_setConst(m: *mut mjModel, d: *mut mjData);
     }
@@ -266,26 +267,65 @@ impl Sim {
         self.data().time
     }
 
-    /// One step of length `dt` (the nominal substep, or a shorter last one): `mj_step1`
-    /// (positions, velocities, sensors at the current state), then `force(model, data)` writes
-    /// the custom generalized forces (`qfrc_applied`), then `mj_step2` (actuation,
-    /// acceleration, semi-implicit Euler with implicit damping). Forces so written are
-    /// evaluated at the same state as MuJoCo's own spring and damper forces.
-    pub fn step(&mut self, dt: f64, force: impl FnOnce(&mjModel, &mut mjData)) -> Result<(), String> {
+    /// The integrator of the model: `true` for MuJoCo's semi-implicit Euler (the custom forces
+    /// are written between `mj_step1` and `mj_step2`), `false` for RK4 and the implicit ones
+    /// (the custom forces are added by the passive-force callback at every evaluation).
+    pub fn is_euler(&self) -> bool {
+        self.model().opt.integrator == mujoco_c::mjtIntegrator::mjINT_EULER as i32
+    }
+
+    /// One step of length `dt` (the nominal substep, or a shorter last one) with the custom
+    /// generalized forces `force(s, qpos, qvel, out)`: `s` the time since the start of this
+    /// step, `qpos`/`qvel` the state at which MuJoCo evaluates the dynamics, `out` (nv numbers,
+    /// zeroed before the call) the forces.
+    ///
+    /// - Euler (the MJCF's `integrator="Euler"`): `mj_step1` (positions, velocities, sensors at
+    ///   the current state), the forces into `qfrc_applied` (at `s = 0`), `mj_step2`
+    ///   (actuation, acceleration, semi-implicit Euler with implicit damping): the forces are
+    ///   held over the step and evaluated at the same state as MuJoCo's own spring and damper.
+    /// - any other integrator (RK4): `mj_step`, with the forces added to `qfrc_passive` by the
+    ///   passive-force callback ([`passive_callback`]) at each of the integrator's evaluations,
+    ///   at that evaluation's state and time: the forcing is as exact within the step as
+    ///   MuJoCo's own forces. The callback finds this step's forces through the `mjData`
+    ///   pointer it is called with ([`FORCINGS`]), never through a global "current instance".
+    ///
+    /// Either way `sensordata` holds the sensors of the state at the step's start afterwards.
+    pub fn step(&mut self, dt: f64, mut force: impl FnMut(f64, &[f64], &[f64], &mut [f64])) -> Result<(), String> {
+        let euler = self.is_euler();
         let (m, d) = self.raw();
         let nominal = self.timestep;
-        guard("mj_step", || {
+        let r = guard("mj_step", || {
             // SAFETY: m and d are this simulation's model and data; the timestep is restored
             // before the closure returns (also if MuJoCo unwinds: `Restore` is dropped then).
             unsafe {
                 (*m).opt.timestep = dt;
                 let restore = Restore(m, nominal);
-                unwinding::mj_step1(m, d);
-                force(&*m, &mut *d);
-                unwinding::mj_step2(m, d);
+                if euler {
+                    unwinding::mj_step1(m, d);
+                    let (nq, nv) = ((*m).nq as usize, (*m).nv as usize);
+                    let out = std::slice::from_raw_parts_mut((*d).qfrc_applied, nv);
+                    out.fill(0.0);
+                    force(
+                        0.0,
+                        std::slice::from_raw_parts((*d).qpos, nq),
+                        std::slice::from_raw_parts((*d).qvel, nv),
+                        out,
+                    );
+                    unwinding::mj_step2(m, d);
+                } else {
+                    let t0 = (*d).time;
+                    let mut at = |t: f64, q: &[f64], v: &[f64], out: &mut [f64]| force(t - t0, q, v, out);
+                    let registered = Registered::new(d, &mut at);
+                    unwinding::mj_step(m, d);
+                    drop(registered);
+                }
                 drop(restore);
             }
-        })
+        });
+        if FORCE_PANICKED.with(|p| p.replace(false)) {
+            return Err("the custom forcing failed inside a MuJoCo step".into());
+        }
+        r.map(|_| ())
     }
 
     /// `mj_forward`: sensors and derived quantities of the current state (no time advance).
@@ -295,9 +335,68 @@ impl Sim {
         guard("mj_forward", || unsafe { unwinding::mj_forward(m, d) })
     }
 
+    /// The constants `(J, k, b)` of a one-degree-of-freedom model that MuJoCo itself reports as
+    /// the linear oscillator `J·q̈ + b·q̇ + k·q = f` — one hinge or slide, nothing else acting
+    /// (no actuators, equality constraints, contacts, gravity or velocity-dependent bias
+    /// forces), checked by evaluating MuJoCo's own dynamics (`mj_forward`: mass matrix, bias
+    /// and passive forces) at states across `±range` and speeds up to `speed`, each to 1e-12
+    /// relative — or `None`. The state is left as it was.
+    pub fn linear_oscillator(&mut self, range: f64, speed: f64) -> Result<Option<(f64, f64, f64)>, String> {
+        let m = self.model();
+        if m.nv != 1 || m.nq != 1 || m.nu != 0 || m.neq != 0 || m.na != 0 || m.nmocap != 0 {
+            return Ok(None);
+        }
+        let saved = self.state();
+        let mut probe = |q: f64, v: f64| -> Result<(f64, f64, f64), String> {
+            self.set_qpos_qvel(&[(0, q)], &[(0, v)])?;
+            let diag = self.inertia_diag()?[0];
+            // SAFETY: nv = 1: one entry each
+            let (bias, passive, applied) =
+                unsafe { (*self.data().qfrc_bias, *self.data().qfrc_passive, *self.data().qfrc_applied) };
+            Ok((diag, bias + applied, passive))
+        };
+        let (j0, b0, p0) = probe(0.0, 0.0)?;
+        let (_, _, pk) = probe(range, 0.0)?;
+        let (_, _, pb) = probe(0.0, speed)?;
+        let k = -(pk - p0) / range;
+        let b = -(pb - p0) / speed;
+        let mut linear = j0 > 0.0 && b0 == 0.0 && p0 == 0.0 && k > 0.0 && b >= 0.0;
+        for &(q, v) in &[(-range, 0.3 * speed), (0.5 * range, -speed), (range, speed), (-0.1 * range, 0.0)] {
+            let (jq, bq, pq) = probe(q, v)?;
+            let scale = (k * q).abs() + (b * v).abs();
+            linear &= (jq - j0).abs() <= 1e-12 * j0
+                && bq.abs() <= 1e-12 * scale
+                && (pq + k * q + b * v).abs() <= 1e-12 * scale;
+        }
+        self.set_state(&saved)?;
+        Ok(linear.then_some((j0, k, b)))
+    }
+
+    /// Writes a one-DOF model's position, velocity and time after an integration done outside
+    /// MuJoCo ([`crate::scanner`]'s path for a linear oscillator): what MuJoCo's own step would
+    /// have left in the integration state, without recomputing derived quantities.
+    pub fn put_state(&mut self, qadr: usize, q: f64, dadr: usize, v: f64, time: f64) {
+        let (_, d) = self.raw();
+        // SAFETY: addresses from joint(); one f64 each.
+        unsafe {
+            *(*d).qpos.add(qadr) = q;
+            *(*d).qvel.add(dadr) = v;
+            (*d).time = time;
+        }
+    }
+
     /// The integration state (`mjSTATE_INTEGRATION`).
     pub fn state(&self) -> Vec<f64> {
         self.data.state(STATE_INTEGRATION).into_vec()
+    }
+
+    /// The integration state into `buf` (resized once; no allocation after the first call):
+    /// the checkpoint a communication step takes before it starts.
+    pub fn state_into(&self, buf: &mut Vec<f64>) {
+        let need = self.data.model().state_size(STATE_INTEGRATION);
+        buf.resize(need, 0.0);
+        // SAFETY: buf holds mj_stateSize numbers; model and data are this simulation's.
+        unsafe { mujoco_c::mj_getState(self.model(), self.data(), buf.as_mut_ptr(), STATE_INTEGRATION as i32) };
     }
 
     /// The state an FMU state holds (see [`Sim`]).
@@ -536,6 +635,102 @@ impl Drop for Restore {
         unsafe { (*self.0).opt.timestep = self.1 };
     }
 }
+
+/// The custom forces of one [`Sim::step`]: `(time, qpos, qvel, out)`.
+type Forcing<'a> = dyn FnMut(f64, &[f64], &[f64], &mut [f64]) + 'a;
+
+thread_local! {
+    /// The forcings of the steps running on this thread, by the `mjData` they step: the
+    /// passive-force callback dispatches through the pointer MuJoCo hands it. A step runs on
+    /// one thread and MuJoCo calls the callback on the thread of `mj_step` (our models are far
+    /// too small for its thread pool), so a per-thread table is the whole registry; nested
+    /// steps of different instances (none today) would simply have two entries.
+    static FORCINGS: RefCell<Vec<(usize, *mut Forcing<'static>)>> = const { RefCell::new(Vec::new()) };
+    /// A forcing panicked inside the callback (it cannot unwind through MuJoCo's C frames).
+    static FORCE_PANICKED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// A forcing registered for the `mjData` `d` while it lives (removed when dropped, also while
+/// unwinding from an `mju_error`).
+struct Registered(usize);
+
+impl Registered {
+    /// # Safety
+    /// `f` must outlive the returned value (it is removed from the table when that is dropped).
+    unsafe fn new(d: *mut mjData, f: &mut Forcing<'_>) -> Registered {
+        // SAFETY: the lifetime is erased only for the table; the entry is removed before `f`
+        // goes out of scope (the caller drops the `Registered` first).
+        let f: *mut Forcing<'static> = unsafe { std::mem::transmute::<*mut Forcing<'_>, *mut Forcing<'static>>(f) };
+        install_passive_callback();
+        FORCINGS.with(|t| t.borrow_mut().push((d as usize, f)));
+        Registered(d as usize)
+    }
+}
+
+impl Drop for Registered {
+    fn drop(&mut self) {
+        FORCINGS.with(|t| {
+            let mut t = t.borrow_mut();
+            if let Some(i) = t.iter().rposition(|e| e.0 == self.0) {
+                t.swap_remove(i);
+            }
+        });
+    }
+}
+
+/// Makes [`passive_callback`] MuJoCo's passive-force hook. Done before every RK4 step, not
+/// once: the hook is one pointer of the process's `libmujoco`, which other code of the process
+/// may share (Python's `mujoco` package loads the same library and sets the hook from
+/// `mujoco.set_mjcb_passive`); ours is put back before each of our steps. It does nothing for
+/// a model it has no forcing registered for, so another user's models see no forces from it
+/// — but while a step of ours runs, a callback set by other code is not called for theirs.
+fn install_passive_callback() {
+    type Generic = Option<unsafe extern "C" fn(*const mjModel, *mut mjData)>;
+    let ours: Generic = Some(passive_callback);
+    // SAFETY: the hook is a pointer-sized global; it is read and written atomically here
+    // (other threads of ours store the same value).
+    unsafe {
+        let slot = &*(std::ptr::addr_of_mut!(mujoco_c::mjcb_passive) as *const std::sync::atomic::AtomicUsize);
+        let want = std::mem::transmute::<Generic, usize>(ours);
+        if slot.load(std::sync::atomic::Ordering::Relaxed) != want {
+            slot.store(want, std::sync::atomic::Ordering::Relaxed);
+        }
+    }
+}
+
+/// `mjcb_passive`: MuJoCo calls it at the end of `mj_passive`, inside every evaluation of the
+/// dynamics (each RK4 stage), with that evaluation's state and time. Adds the forcing
+/// registered for this `mjData` to `qfrc_passive` (nothing if none is: another model of the
+/// process). A panicking forcing (none of ours can) writes NaN, which MuJoCo's acceleration
+/// check reports as a warning, and flags the step as failed.
+unsafe extern "C" fn passive_callback(m: *const mjModel, d: *mut mjData) {
+    let Some(f) = FORCINGS.with(|t| t.borrow().iter().rev().find(|e| e.0 == d as usize).map(|e| e.1)) else {
+        return;
+    };
+    // SAFETY: MuJoCo passes its model and data; the arrays have nq/nv entries; `f` is alive
+    // (registered by the step running on this thread).
+    unsafe {
+        let (nq, nv) = ((*m).nq as usize, (*m).nv as usize);
+        let mut buf = [0.0f64; MAX_NV];
+        let out = &mut buf[..nv.min(MAX_NV)];
+        let q = std::slice::from_raw_parts((*d).qpos, nq);
+        let v = std::slice::from_raw_parts((*d).qvel, nv);
+        let time = (*d).time;
+        let ok = catch_unwind(AssertUnwindSafe(|| (*f)(time, q, v, out))).is_ok();
+        let passive = std::slice::from_raw_parts_mut((*d).qfrc_passive, nv);
+        if ok && nv <= MAX_NV {
+            for (p, x) in passive.iter_mut().zip(out.iter()) {
+                *p += *x;
+            }
+        } else {
+            FORCE_PANICKED.with(|p| p.set(true));
+            passive.fill(f64::NAN);
+        }
+    }
+}
+
+/// Most degrees of freedom a plant with custom forcing may have (the stage has 6).
+pub const MAX_NV: usize = 32;
 
 /// Substeps of a communication step of length `h` with nominal substep `dt`: `n − 1` full
 /// steps and a last one of `h − (n − 1)·dt ∈ (0, dt·(1 + 1e-9)]`, so the integration ends

@@ -110,6 +110,11 @@ pub struct Scanner {
     pub dev: ScannerDevice,
     pub cfg: ScannerConfig,
     rng: Rng,
+    /// `(J, k, b)` when MuJoCo reports the mechanism as a linear oscillator and integrates it
+    /// with RK4: the plant then takes MuJoCo's RK4 steps itself ([`Scanner::advance_with`]).
+    oscillator: Option<(f64, f64, f64)>,
+    /// The integration state at the last checkpoint.
+    kept: Vec<f64>,
 }
 
 /// What an FMU state holds of a scanner: the MuJoCo state and the noise generator. Device and
@@ -120,9 +125,9 @@ pub struct ScannerState {
     pub rng: Rng,
 }
 
-/// What a failed call restores (a refused step changes nothing).
+/// What a failed call restores (a refused step changes nothing), with the integration state
+/// kept in the scanner ([`Scanner::checkpoint`]).
 pub struct Checkpoint {
-    state: Vec<f64>,
     rng: Rng,
 }
 
@@ -133,7 +138,7 @@ impl Scanner {
         let device = Device::new(sim.device(), cfg.device_seed)?;
         let dev = ScannerDevice::read(&mut sim, &device)?;
         let (wn, _) = dev.modal();
-        check_resolution(sim.timestep(), wn, "the torsion mode")?;
+        check_resolution(sim.timestep(), wn, "the torsion mode", sim.is_euler())?;
         for (name, x) in [
             ("theta_start", cfg.theta_start),
             ("omega_start", cfg.omega_start),
@@ -148,13 +153,27 @@ impl Scanner {
         if cfg.t_noise < 0.0 {
             return Err(format!("T_noise = {} K must not be negative", cfg.t_noise));
         }
+        let oscillator = if sim.is_euler() { None } else { sim.linear_oscillator(0.3, 1e3)? };
         sim.set_qpos_qvel(&[(dev.qadr, cfg.theta_start)], &[(dev.dadr, cfg.omega_start)])?;
-        Ok(Scanner { sim, dev, cfg, rng: Rng::new(cfg.seed) })
+        Ok(Scanner { sim, dev, cfg, rng: Rng::new(cfg.seed), oscillator, kept: Vec::new() })
     }
 
     pub fn sim(&self) -> &Sim {
         &self.sim
     }
+
+    /// Whether the steps are MuJoCo's RK4 taken by the plant for a linear oscillator (`true`),
+    /// or `mj_step` with the forcing from the passive-force callback.
+    pub fn steps_itself(&self) -> bool {
+        self.oscillator.is_some()
+    }
+
+    /// Makes every step an `mj_step` (the path the plant's own RK4 replaces; for the tests
+    /// comparing the two).
+    pub fn use_mj_step(&mut self) {
+        self.oscillator = None;
+    }
+
     pub fn theta(&self) -> f64 {
         self.sim.qpos(self.dev.qadr)
     }
@@ -180,8 +199,14 @@ impl Scanner {
         self.dev.drive.capacitance(self.theta())
     }
 
-    pub fn checkpoint(&self) -> Checkpoint {
-        Checkpoint { state: self.sim.state(), rng: self.rng.clone() }
+    /// What a failed step restores. The plant's own RK4 writes MuJoCo's state only when a step
+    /// has succeeded, so then only the noise generator is kept; otherwise the integration state
+    /// too, into a buffer reused from step to step (nothing is allocated).
+    pub fn checkpoint(&mut self) -> Checkpoint {
+        if self.oscillator.is_none() {
+            self.sim.state_into(&mut self.kept);
+        }
+        Checkpoint { rng: self.rng.clone() }
     }
 
     /// The part of an FMU state (see [`ScannerState`]).
@@ -200,18 +225,26 @@ impl Scanner {
 
     pub fn rollback(&mut self, c: Checkpoint) -> Result<(), String> {
         self.rng = c.rng;
-        self.sim.set_state(&c.state)
+        if self.oscillator.is_none() {
+            self.sim.set_state(&self.kept)?;
+        }
+        Ok(())
     }
 
-    /// Integrates from `t0` to `t0 + h` with the drive `v(t)` evaluated at the start of each
-    /// substep (the forcing is held over a substep, like MuJoCo's own forces).
+    /// Integrates from `t0` to `t0 + h` with the drive `v(t)`: with Euler evaluated at the start
+    /// of each substep and held over it (like MuJoCo's own forces), with RK4 at each of the
+    /// integrator's evaluations (its state and time). The thermal torque is one sample per
+    /// substep, held over it.
     pub fn advance_with(&mut self, t0: f64, h: f64, mut v: impl FnMut(f64) -> f64) -> Result<(), String> {
+        if let Some(c) = self.oscillator {
+            return self.advance_rk4(c, t0, h, v);
+        }
         let dt = self.sim.timestep();
         let (n, last) = substeps(h, dt);
         let warnings = self.sim.warning_count();
         for i in 0..n {
             let step = if i + 1 == n { last } else { dt };
-            let volts = v(t0 + i as f64 * dt);
+            let start = t0 + i as f64 * dt;
             let noise_sigma = if self.cfg.t_noise > 0.0 {
                 (2.0 * K_B * self.cfg.t_noise * self.dev.damping / step).sqrt()
             } else {
@@ -220,17 +253,15 @@ impl Scanner {
             let noise = self.rng.gaussian(noise_sigma);
             let dev = &self.dev;
             let cfg = self.cfg;
-            self.sim.step(step, |_m, d| {
-                // SAFETY: qadr < nq, dadr < nv (checked at load).
-                unsafe {
-                    let theta = *d.qpos.add(dev.qadr);
-                    let v2 = volts * volts + 0.5 * cfg.v_carrier * cfg.v_carrier;
-                    let mut tau = 0.5 * dev.drive.slope(theta) * v2;
-                    if let Some(s) = &dev.sense {
-                        tau += 0.5 * s.slope(theta) * cfg.v_bias * cfg.v_bias;
-                    }
-                    *d.qfrc_applied.add(dev.dadr) = tau + noise;
+            self.sim.step(step, |s, q, _v, out| {
+                let volts = v(start + s);
+                let theta = q[dev.qadr];
+                let v2 = volts * volts + 0.5 * cfg.v_carrier * cfg.v_carrier;
+                let mut tau = 0.5 * dev.drive.slope(theta) * v2;
+                if let Some(s) = &dev.sense {
+                    tau += 0.5 * s.slope(theta) * cfg.v_bias * cfg.v_bias;
                 }
+                out[dev.dadr] = tau + noise;
             })?;
         }
         if self.sim.warning_count() != warnings {
@@ -242,24 +273,86 @@ impl Scanner {
         Ok(())
     }
 
+    /// [`Scanner::advance_with`] for a mechanism MuJoCo reports as the linear oscillator
+    /// `J θ̈ + b θ̇ + k θ = τ` ([`Sim::linear_oscillator`], checked at load against MuJoCo's own
+    /// mass matrix, bias and passive forces): the same classical RK4 that `mj_step` would take
+    /// (MuJoCo's `mj_RungeKutta`, the forcing at each stage's state and time, the thermal
+    /// sample held over the step), without the cost of four `mj_forward` passes through the
+    /// engine's whole pipeline for one degree of freedom. The result is written into MuJoCo's
+    /// integration state (position, velocity, time), so saving, restoring and every reader see
+    /// MuJoCo's data; it agrees with `mj_step` to rounding (plant-models/tests/convergence.rs).
+    fn advance_rk4(
+        &mut self,
+        (j, k, b): (f64, f64, f64),
+        t0: f64,
+        h: f64,
+        mut v: impl FnMut(f64) -> f64,
+    ) -> Result<(), String> {
+        let dt = self.sim.timestep();
+        let (n, last) = substeps(h, dt);
+        let dev = &self.dev;
+        let cfg = self.cfg;
+        let vc2 = 0.5 * cfg.v_carrier * cfg.v_carrier;
+        let sense = dev.sense.as_ref().map(|s| (s, 0.5 * cfg.v_bias * cfg.v_bias));
+        let inv_j = 1.0 / j;
+        let mut time = self.sim.time();
+        let (mut q, mut w) = (self.theta(), self.omega());
+        for i in 0..n {
+            let step = if i + 1 == n { last } else { dt };
+            let start = t0 + i as f64 * dt;
+            let noise_sigma =
+                if cfg.t_noise > 0.0 { (2.0 * K_B * cfg.t_noise * dev.damping / step).sqrt() } else { 0.0 };
+            let noise = self.rng.gaussian(noise_sigma);
+            let mut acc = |s: f64, q: f64, w: f64| {
+                let volts = v(start + s);
+                let mut tau = 0.5 * dev.drive.slope(q) * (volts * volts + vc2);
+                if let Some((c, half_vb2)) = sense {
+                    tau += c.slope(q) * half_vb2;
+                }
+                (tau + noise - k * q - b * w) * inv_j
+            };
+            let hh = 0.5 * step;
+            let a1 = acc(0.0, q, w);
+            let (q2, w2) = (q + hh * w, w + hh * a1);
+            let a2 = acc(hh, q2, w2);
+            let (q3, w3) = (q + hh * w2, w + hh * a2);
+            let a3 = acc(hh, q3, w3);
+            let (q4, w4) = (q + step * w3, w + step * a3);
+            let a4 = acc(step, q4, w4);
+            q += step / 6.0 * (w + 2.0 * w2 + 2.0 * w3 + w4);
+            w += step / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
+            time += step;
+        }
+        if !(q.is_finite() && w.is_finite()) {
+            return Err(format!("the state is no longer finite at t = {:e} s", t0 + h));
+        }
+        self.sim.put_state(dev.qadr, q, dev.dadr, w, time);
+        Ok(())
+    }
+
     /// Integrates from `t0` to `t0 + h` with `v(t) = v0 + dv·(t − t0)` (first-order hold).
     pub fn advance(&mut self, t0: f64, h: f64, v0: f64, dv: f64) -> Result<(), String> {
         self.advance_with(t0, h, |t| v0 + dv * (t - t0))
     }
 }
 
-/// The substep must resolve the fastest mode: `ω·Δt ≤ 0.05` keeps the semi-implicit Euler
-/// frequency error below 1e-4 and the method far from its stability limit `ω·Δt = 2`. It must
-/// not be absurdly fine either: `ω·Δt ≥ 1e-5` (at most 6.3e5 substeps per period of the mode)
-/// bounds the work of a communication step by its length and the model's own rate, whatever a
-/// `timestep` parameter asks for.
-pub fn check_resolution(dt: f64, w: f64, what: &str) -> Result<(), String> {
-    if w * dt > 0.05 {
+/// The substep must resolve the fastest mode. Semi-implicit Euler (`euler`): `ω·Δt ≤ 0.05`
+/// keeps its frequency error below 1e-4 and the method far from its stability limit
+/// `ω·Δt = 2`. RK4: `ω·Δt ≤ 0.2` (its frequency error `(ω·Δt)⁴/120` is then 1.3e-5, its
+/// numerical damping `(ω·Δt)⁶/144` per step far below the devices' own; the stability limit is
+/// 2.8); the MJCF timesteps themselves are chosen finer by the convergence test
+/// (plant-models/tests/convergence.rs). It must not be absurdly fine either: `ω·Δt ≥ 1e-5` (at
+/// most 6.3e5 substeps per period of the mode) bounds the work of a communication step by its
+/// length and the model's own rate, whatever a `timestep` parameter asks for.
+pub fn check_resolution(dt: f64, w: f64, what: &str, euler: bool) -> Result<(), String> {
+    let most = if euler { 0.05 } else { 0.2 };
+    if w * dt > most {
         return Err(format!(
-            "timestep {dt:e} s does not resolve {what} ({:.1} Hz): omega*timestep = {:.3} > 0.05; use at most {:e} s",
+            "timestep {dt:e} s does not resolve {what} ({:.1} Hz) with the {} integrator: omega*timestep = {:.3} > {most}; use at most {:e} s",
             w / (2.0 * std::f64::consts::PI),
+            if euler { "Euler" } else { "RK4" },
             w * dt,
-            0.05 / w
+            most / w
         ));
     }
     if (w * dt).is_nan() || w * dt < 1e-5 {

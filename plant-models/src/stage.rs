@@ -157,10 +157,11 @@ pub struct Stage {
     pub cfg: StageConfig,
     pub gyro: Gyro,
     started: bool,
+    /// The integration state at the last checkpoint.
+    kept: Vec<f64>,
 }
 
 pub struct Checkpoint {
-    state: Vec<f64>,
     gyro: Gyro,
     started: bool,
 }
@@ -185,10 +186,10 @@ impl Stage {
         let mut dev = StageDevice::read(&mut sim, &device)?;
         dev.extra_stiffness = dev.stiffness.map(|k| (cfg.stiffness_scale - 1.0) * k);
         let wmax = dev.modes().iter().map(|m| m.0).fold(0.0, f64::max);
-        check_resolution(sim.timestep(), wmax, "the stiffest stage mode")?;
+        check_resolution(sim.timestep(), wmax, "the stiffest stage mode", sim.is_euler())?;
         let w0 = [0, 1, 2].map(|i| sim.sensordata(dev.gyro_adr + i));
         let gyro = Gyro::new(cfg.gyro, cfg.seed, t0, w0)?;
-        Ok(Stage { sim, dev, cfg, gyro, started: false })
+        Ok(Stage { sim, dev, cfg, gyro, started: false, kept: Vec::new() })
     }
 
     pub fn sim(&self) -> &Sim {
@@ -209,14 +210,17 @@ impl Stage {
         [0, 1, 2].map(|i| self.sim.sensordata(self.dev.gyro_adr + i))
     }
 
-    pub fn checkpoint(&self) -> Checkpoint {
-        Checkpoint { state: self.sim.state(), gyro: self.gyro.clone(), started: self.started }
+    /// What a failed step restores; the integration state goes into a buffer reused from step
+    /// to step (nothing is allocated).
+    pub fn checkpoint(&mut self) -> Checkpoint {
+        self.sim.state_into(&mut self.kept);
+        Checkpoint { gyro: self.gyro.clone(), started: self.started }
     }
 
     pub fn rollback(&mut self, c: Checkpoint) -> Result<(), String> {
         self.gyro = c.gyro;
         self.started = c.started;
-        self.sim.set_state(&c.state)
+        self.sim.set_state(&self.kept)
     }
 
     /// The part of an FMU state (see [`StageState`]).
@@ -241,6 +245,16 @@ impl Stage {
         self.gyro = s.gyro.clone();
         self.started = true;
         Ok(())
+    }
+
+    /// Sets joint positions (by index into [`JOINTS`]) before the first step: an initial
+    /// deflection for a ring-down.
+    pub fn set_initial(&mut self, q: &[(usize, f64)]) -> Result<(), String> {
+        if self.started {
+            return Err("the initial state can only be set before the first step".into());
+        }
+        let q: Vec<(usize, f64)> = q.iter().filter(|(i, _)| *i < 6).map(|&(i, x)| (self.dev.qadr[i], x)).collect();
+        self.sim.set_qpos_qvel(&q, &[])
     }
 
     /// Integrates from `t0` to `t0 + h` with the drive voltages held; the gyro samples on its
@@ -272,24 +286,21 @@ impl Stage {
         let qadr = self.dev.qadr;
         let dk = self.dev.extra_stiffness;
         let gadr = self.dev.gyro_adr;
+        let compensation = self.cfg.compensation;
         for i in 0..n {
             let step = if i + 1 == n { last } else { dt };
             let t = t0 + i as f64 * dt;
-            let f = self.dev.forces(u(i as f64 * dt), self.cfg.compensation);
-            let mut w = [0.0; 3];
-            self.sim.step(step, |_m, d| {
-                // SAFETY: addresses checked at load.
-                unsafe {
-                    for (k, wk) in w.iter_mut().enumerate() {
-                        *wk = *d.sensordata.add(gadr + k);
-                    }
-                    for (j, &a) in dadr.iter().enumerate() {
-                        *d.qfrc_applied.add(a) = f[j] - dk[j] * *d.qpos.add(qadr[j]);
-                    }
+            let start = i as f64 * dt;
+            let dev = &self.dev;
+            self.sim.step(step, |s, q, _v, out| {
+                let f = dev.forces(u(start + s), compensation);
+                for (j, &a) in dadr.iter().enumerate() {
+                    out[a] = f[j] - dk[j] * q[qadr[j]];
                 }
             })?;
             if i > 0 {
-                // w is the rate at t (computed by mj_step1 from the state at t)
+                // the rate at t (the sensors of the state at the step's start)
+                let w = [0, 1, 2].map(|k| self.sim.sensordata(gadr + k));
                 self.gyro.observe(t, w, temperature);
             }
         }

@@ -90,17 +90,18 @@ fn an_mju_error_inside_a_guarded_call_becomes_an_err_and_mujoco_keeps_working() 
     let e = r.expect_err("mju_error must come back as Err");
     assert!(e.contains("MuJoCo error during mj_stateSize"), "{e}");
     assert!(e.to_lowercase().contains("signature"), "{e}");
-    sim.step(1e-8, |_, _| {}).expect("the same model still steps");
+    sim.step(1e-8, |_, _, _, _| {}).expect("the same model still steps");
 }
 
 #[test]
 fn a_step_of_any_length_ends_exactly_at_t_plus_h_and_equals_its_substeps() {
-    let dt = 2e-7;
     let mut a = Scanner::load(&mjcf("scanner_ch4"), ScannerConfig { t_noise: 0.0, ..cfg() }).expect("loads");
+    let dt = a.timestep();
     let mut b = a.clone();
     // 2.5 substeps in one call vs. dt, dt, dt/2 in three calls
     a.advance(0.0, 2.5 * dt, 40.0, 0.0).expect("steps");
-    for (t0, h) in [(0.0, dt), (dt, dt), (2.0 * dt, 0.5 * dt)] {
+    // (the last substep is what `substeps` leaves, 2.5·dt − 2·dt, which need not be 0.5·dt's bits)
+    for (t0, h) in [(0.0, dt), (dt, dt), (2.0 * dt, 2.5 * dt - 2.0 * dt)] {
         b.advance(t0, h, 40.0, 0.0).expect("steps");
     }
     assert_eq!(a.theta().to_bits(), b.theta().to_bits());

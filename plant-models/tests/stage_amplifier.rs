@@ -107,7 +107,8 @@ fn write_record(runs: &[Vec<[u64; 9]>]) -> String {
     text
 }
 
-/// Set `WRITE_STAGE_RECORD=1` to write the record (done once, by the build before the amplifier).
+/// Set `WRITE_STAGE_RECORD=1` to write the record (written by the build before the amplifier; again
+/// when the stage moved from Euler at 1.6e-7 s to RK4 at 1.6e-6 s, issue 17).
 #[test]
 fn the_plant_with_its_defaults_is_bit_for_bit_the_recorded_one() {
     let got = write_record(&recorded_runs());
@@ -190,7 +191,8 @@ fn phasor(t: &[f64], y: &[f64], w: f64) -> (f64, f64) {
     (solve(0), -solve(1))
 }
 
-const DT: f64 = 1.6e-7;
+/// The MJCF's timestep (RK4): one step per communication step.
+const DT: f64 = 1.6e-6;
 const F_DRIVE: f64 = 1700.0;
 
 /// theta_y's phasor in steady state for the command u_tilt_y = sin(2π·1700 t) (ramped in over
@@ -219,10 +221,11 @@ fn tilt_phasor(bandwidth: f64) -> (f64, f64) {
 #[test]
 fn a_bandwidth_turns_the_1700_hz_mobility_by_the_lags_phase() {
     // The stage and the amplifier are linear and time-invariant, so the mobility with the
-    // amplifier is the ideal one times the amplifier's response L = 1/(1 + j f/f_b), times the
-    // hold of its (continuous) output over each MuJoCo substep: sinc(ω dt/2)·e^{-jω dt/2}, i.e. a
-    // further π f dt = 0.049 deg (the ideal run's held command has no such hold: it changes only
-    // at the steps' starts, which are substep boundaries). What is left of the start transient in
+    // amplifier is the ideal one times the amplifier's response L = 1/(1 + j f/f_b): MuJoCo's RK4
+    // evaluates the legs' forces at every stage from the amplifier's continuous output (its
+    // closed form within the step), so nothing is held over a step. (With Euler at 1.6e-7 s the
+    // output was held over each substep, a further sinc(ω dt/2)·e^{-jω dt/2}: 0.049 deg; that
+    // term is gone, and the prediction below holds without it.) What is left of the start transient in
     // the fit window (~1e-3 of the forced response, see tilt_phasor) leaks into the fitted
     // phasor, but passes through the amplifier like the forced response (at 1714.5 Hz instead of
     // 1700 Hz: L differs by 6e-4 rad between the two), so it cancels in the ratio to 6e-4 of
@@ -239,14 +242,10 @@ fn a_bandwidth_turns_the_1700_hz_mobility_by_the_lags_phase() {
         let im = (lag.1 * ideal.0 - lag.0 * ideal.1) / (mag0 * mag0);
         let phase = -im.atan2(re).to_degrees();
         let gain = re.hypot(im);
-        let x = PI * F_DRIVE * DT;
-        let want_phase = (F_DRIVE / fb).atan().to_degrees() + x.to_degrees();
-        let want_gain = 1.0 / (1.0 + (F_DRIVE / fb).powi(2)).sqrt() * x.sin() / x;
+        let want_phase = (F_DRIVE / fb).atan().to_degrees();
+        let want_gain = 1.0 / (1.0 + (F_DRIVE / fb).powi(2)).sqrt();
         println!(
-            "f_b {fb:.0} Hz: phase lag {phase:.5} deg (predicted atan(f/f_b) {:.5} + substep hold {:.5} = {want_phase:.5}), \
-             gain {gain:.7} (predicted {want_gain:.7})",
-            (F_DRIVE / fb).atan().to_degrees(),
-            x.to_degrees()
+            "f_b {fb:.0} Hz: phase lag {phase:.5} deg (predicted atan(f/f_b) {want_phase:.5}), gain {gain:.7} (predicted {want_gain:.7})"
         );
         assert!((phase - want_phase).abs() < 5e-4, "f_b {fb}: lag {phase} deg, predicted {want_phase}");
         assert!((gain / want_gain - 1.0).abs() < 1e-5, "f_b {fb}: gain {gain}, predicted {want_gain}");

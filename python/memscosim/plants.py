@@ -78,6 +78,37 @@ class Rng:
         return 0.0 if sigma == 0.0 else sigma * self.normal()
 
 
+# ---- one MuJoCo step with custom forcing (plant_models::mj::Sim::step) ---------------------
+def mj_step_forced(m, d, step, force):
+    """One MuJoCo step of length `step` with the custom generalized forces `force(s, qpos, qvel)`
+    (`s` the time since the step's start; returns nv numbers): with Euler written into
+    qfrc_applied between mj_step1 and mj_step2 at the step's start, with any other integrator
+    (RK4) added to qfrc_passive by the passive-force callback at each of the integrator's
+    evaluations. `m.opt.timestep` is the nominal one again afterwards."""
+    import mujoco
+    dt = m.opt.timestep
+    m.opt.timestep = step
+    try:
+        if m.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER:
+            mujoco.mj_step1(m, d)
+            d.qfrc_applied[:] = force(0.0, d.qpos, d.qvel)
+            mujoco.mj_step2(m, d)
+        else:
+            t0 = d.time
+
+            def cb(m_, d_):
+                f = force(d_.time - t0, d_.qpos, d_.qvel)
+                for i in range(m_.nv):
+                    d_.qfrc_passive[i] += f[i]
+            mujoco.set_mjcb_passive(cb)
+            try:
+                mujoco.mj_step(m, d)
+            finally:
+                mujoco.set_mjcb_passive(None)
+    finally:
+        m.opt.timestep = dt
+
+
 # ---- MJCF access -----------------------------------------------------------------------------
 def load(device, timestep=None):
     """(model, data) of mjcf/<device>/scene.xml, optionally with another timestep."""
@@ -172,32 +203,32 @@ class PyScanner:
         return float(self.d.qvel[0])
 
     def advance(self, t0, h, v0, dv):
-        m, d, mj = self.m, self.d, self.mj
+        m, d = self.m, self.d
         dt = m.opt.timestep
         n, last = substeps(h, dt)
         vc = self.V_carrier
         for i in range(n):
             step = last if i + 1 == n else dt
-            t = t0 + i * dt
-            volts = v0 + dv * (t - t0)
+            start = t0 + i * dt
             sigma = math.sqrt(2.0 * K_B * self.T * self.b / step) if self.T > 0.0 else 0.0
             noise = self.rng.gaussian(sigma)
-            m.opt.timestep = step
-            mj.mj_step1(m, d)
-            th = float(d.qpos[0])
-            v2 = volts * volts + 0.5 * vc * vc
-            tau = 0.5 * self.drive.dc(th) * v2
-            if self.sense is not None:
-                tau += 0.5 * self.sense.dc(th) * self.V_bias * self.V_bias
-            d.qfrc_applied[0] = tau + noise
-            mj.mj_step2(m, d)
-            m.opt.timestep = dt
+
+            def force(s, q, v, start=start, noise=noise):
+                volts = v0 + dv * (start + s - t0)
+                th = float(q[0])
+                v2 = volts * volts + 0.5 * vc * vc
+                tau = 0.5 * self.drive.dc(th) * v2
+                if self.sense is not None:
+                    tau += 0.5 * self.sense.dc(th) * self.V_bias * self.V_bias
+                return [tau + noise]
+            mj_step_forced(m, d, step, force)
 
 
 # ---- stage -----------------------------------------------------------------------------------
 class PyStage:
     """PiezoStagePlant's physics in Python: PZT leg forces into qfrc_applied between mj_step1 and
-    mj_step2, and the gyro error model sampled on its own clock with linear interpolation."""
+    mj_step2 (Euler) or by the passive-force callback (RK4), and the gyro error model sampled on its
+    own clock with cubic interpolation between steps."""
 
     JOINTS = ['x', 'y', 'z', 'rx', 'ry', 'rz']
 
@@ -258,6 +289,22 @@ class PyStage:
         self.next = max(0.0, math.ceil((t - g['phase']) * g['rate']))
         self.next = int(self.next)
         self.prev_t, self.prev_w = t, w
+        self.older = []  # up to two (t, w) before the previous observation, oldest first
+
+    def _interpolate(self, ts, t, w):
+        span = t - self.prev_t
+        if not span > 0.0:
+            return list(w)
+        pts = self.older + [(self.prev_t, self.prev_w), (t, w)]
+        out = [0.0, 0.0, 0.0]
+        for j, (xj, yj) in enumerate(pts):
+            lj = 1.0
+            for k, (xk, _) in enumerate(pts):
+                if k != j:
+                    lj *= (ts - xk) / (xj - xk)
+            for i in range(3):
+                out[i] += lj * yj[i]
+        return out
 
     def _observe(self, t, w, T):
         g = self.g
@@ -265,14 +312,14 @@ class PyStage:
             ts = g['phase'] + self.next / g['rate']
             if ts > t:
                 break
-            span = t - self.prev_t
-            a = min(max((ts - self.prev_t) / span, 0.0), 1.0) if span > 0.0 else 1.0
-            wi = [self.prev_w[i] + a * (w[i] - self.prev_w[i]) for i in range(3)]
+            wi = self._interpolate(max(ts, self.prev_t), t, w)
             ideal = self._ideal(wi, T)
             for i in range(3):
                 n = self.rng.gaussian(g['noise'])
                 self.output[i] = self._finish(ideal[i] + n)
             self.next += 1
+        if t > self.prev_t:
+            self.older = (self.older + [(self.prev_t, self.prev_w)])[-2:]
         self.prev_t, self.prev_w = t, w
 
     def advance(self, t0, h, u, T):
@@ -282,19 +329,20 @@ class PyStage:
             self.started = True
         dt = m.opt.timestep
         n, last = substeps(h, dt)
-        f = self.forces(u)
+        dof = self.dof
         for i in range(n):
             step = last if i + 1 == n else dt
             t = t0 + i * dt
-            m.opt.timestep = step
-            mj.mj_step1(m, d)
-            w = self.rate()
-            for j, a in enumerate(self.dof):
-                d.qfrc_applied[a] = f[j]
-            mj.mj_step2(m, d)
-            m.opt.timestep = dt
+
+            def force(s, q, v):
+                f = self.forces(u)
+                out = [0.0] * m.nv
+                for j, a in enumerate(dof):
+                    out[a] = f[j]
+                return out
+            mj_step_forced(m, d, step, force)
             if i > 0:
-                self._observe(t, w, T)
+                self._observe(t, self.rate(), T)
         mj.mj_forward(m, d)
         self._observe(t0 + h, self.rate(), T)
 

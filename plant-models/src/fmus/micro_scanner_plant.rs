@@ -7,7 +7,7 @@
 //! A communication step `[t, t+h]` of any length is integrated exactly to its end: substeps at
 //! the MuJoCo timestep, the last one shortened. The drive within the step is
 //! `v_drive + dv_drive·(τ − t)` (first-order hold; `dv_drive = 0`, its start value, gives a
-//! zero-order hold), evaluated at the start of each substep, is the command of the drive
+//! zero-order hold), evaluated at every RK4 stage (each substep's start with Euler), is the command of the drive
 //! amplifier (`mems_core::amplifier`: `amp_bandwidth`, `amp_noise`; ideal by default); the
 //! electrodes get the amplifier's output, reported as `v_amp` and `dv_amp` for the sensing
 //! circuit's feedthrough.
@@ -105,7 +105,7 @@ fn vars() -> Vec<Var<MicroScannerPlant>> {
             .bounds(Some(-1.0), Some(1.0)),
         real_param("omega_start", 0.0, "rad/s", "initial angular velocity", |m: &M| m.omega_start, |m, x| m.omega_start = x)
             .bounds(Some(-1e5), Some(1e5)),
-        real_param("timestep", 0.0, "s", "MuJoCo timestep; 0 uses the MJCF's <option timestep> (scanner_ch4 2e-7 s, scanner_ch5 1e-8 s)", |m: &M| m.timestep, |m, x| m.timestep = x)
+        real_param("timestep", 0.0, "s", "MuJoCo timestep; 0 uses the MJCF's <option timestep> (scanner_ch4 1e-5 s, scanner_ch5 1e-7 s, RK4); a communication step shorter than it is one step of its own length", |m: &M| m.timestep, |m, x| m.timestep = x)
             .bounds(Some(0.0), Some(1e-5)),
         real_param("V_bias", 10.0, "V", "DC bias of the separate sensing comb (scanner_ch4); scanner_ch5 senses through the drive electrodes and has none, the value is not used", |m: &M| m.v_bias, |m, x| m.v_bias = x)
             .bounds(Some(-1e3), Some(1e3)),

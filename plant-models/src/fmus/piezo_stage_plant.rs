@@ -8,7 +8,8 @@
 //! step (zero-order hold). Each drive channel has a PZT drive amplifier (`mems_core::amplifier`:
 //! `amp_bandwidth`, `amp_noise`; ideal by default, and then the legs get the held commands, the
 //! plant bit for bit as before the amplifier): with a bandwidth the legs get its lagged output,
-//! evaluated at the start of each MuJoCo substep, so the voltage moves within the step. The main
+//! evaluated at every RK4 stage (at the start of each substep with Euler), so the voltage moves
+//! within the step. The main
 //! tilt channel's electrode voltage and its rate are the outputs `v_amp`, `dv_amp` (the source of
 //! the sensing circuit's drive feedthrough). The gyro outputs hold the most recent sample of the
 //! gyro's own (asynchronous) clock, 0 before its first sample.
@@ -102,7 +103,7 @@ fn vars() -> Vec<Var<PiezoStagePlant>> {
             .bounds(Some(-1e3), Some(1e3)),
         real_input("temperature", T_REF_DEGC, "degC", "temperature of the IMU (changes the gyro scale factor and bias)", |m: &M| m.temperature, |m, x| m.temperature = x)
             .bounds(Some(-273.15), Some(1000.0)),
-        real_param("timestep", 0.0, "s", "MuJoCo timestep; 0 uses the MJCF's <option timestep> (1.6e-7 s)", |m: &M| m.timestep, |m, x| m.timestep = x)
+        real_param("timestep", 0.0, "s", "MuJoCo timestep; 0 uses the MJCF's <option timestep> (1.6e-6 s, RK4); a communication step shorter than it is one step of its own length", |m: &M| m.timestep, |m, x| m.timestep = x)
             .bounds(Some(0.0), Some(1e-5)),
         boolean("offaxis_compensation", Causality::Parameter, Variability::Fixed, true,
                 "the stage's active off-axis compensation (leaves compensation_residual of the coupling)", |m: &M| m.compensation, |m, x| m.compensation = x),
