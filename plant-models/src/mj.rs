@@ -116,6 +116,9 @@ mod unwinding {
         pub fn mj_step(m: *const mjModel, d: *mut mjData);
         pub fn mj_forward(m: *const mjModel, d: *mut mjData);
         pub fn mj_setConst(m: *mut mjModel, d: *mut mjData);
+        pub fn mj_kinematics(m: *const mjModel, d: *mut mjData);
+        pub fn mj_comPos(m: *const mjModel, d: *mut mjData);
+        pub fn mj_comVel(m: *const mjModel, d: *mut mjData);
     }
 }
 
@@ -383,6 +386,31 @@ impl Sim {
             *(*d).qvel.add(dadr) = v;
             (*d).time = time;
         }
+    }
+
+    /// What a `gyro` sensor on site `site` reads at the current state — the site's angular
+    /// velocity in its own frame, by MuJoCo's own functions (`mj_kinematics`, `mj_comPos`,
+    /// `mj_comVel`, `mj_objectVelocity`, the same calls `mj_forward` makes for the sensor, so the
+    /// same bits) — without the rest of `mj_forward` (mass matrix, forces, acceleration): the
+    /// rate at the end of a step, which the next step's own `mj_forward` recomputes anyway.
+    pub fn site_rate(&mut self, site: usize) -> Result<[f64; 3], String> {
+        let (m, d) = self.raw();
+        // SAFETY: this simulation's model and data; `site` from the sensor table (< nsite).
+        guard("the gyro's kinematics", || unsafe {
+            unwinding::mj_kinematics(m, d);
+            unwinding::mj_comPos(m, d);
+            unwinding::mj_comVel(m, d);
+            let mut v = [0.0f64; 6];
+            mujoco_c::mj_objectVelocity(m, d, mjtObj::mjOBJ_SITE as i32, site as i32, &mut v, 1);
+            [v[0], v[1], v[2]]
+        })
+    }
+
+    /// The object id of a named sensor (its site, body, joint...).
+    pub fn sensor_object(&self, name: &str) -> Result<usize, String> {
+        let s = self.id(mjtObj::mjOBJ_SENSOR, name).ok_or_else(|| format!("the MJCF has no sensor named {name:?}"))?;
+        // SAFETY: s < nsensor.
+        Ok(unsafe { *self.model().sensor_objid.add(s) } as usize)
     }
 
     /// The integration state (`mjSTATE_INTEGRATION`).

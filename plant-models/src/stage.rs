@@ -32,6 +32,8 @@ pub struct StageDevice {
     qadr: [usize; 6],
     dadr: [usize; 6],
     gyro_adr: usize,
+    /// The site the gyro sensor is on.
+    gyro_site: usize,
     /// Leg force per volt [N/V], lever arm [m], misalignment ψ [rad], gain mismatch δ,
     /// compensation residual r.
     pub gain: f64,
@@ -86,6 +88,7 @@ impl StageDevice {
             qadr,
             dadr,
             gyro_adr,
+            gyro_site: sim.sensor_object("imu_gyro")?,
             inertia,
             stiffness,
             damping,
@@ -205,9 +208,10 @@ impl Stage {
     pub fn timestep(&self) -> f64 {
         self.sim.timestep()
     }
-    /// The true body rate at the IMU site (MuJoCo's gyro sensor) of the current state.
-    pub fn true_rate(&self) -> [f64; 3] {
-        [0, 1, 2].map(|i| self.sim.sensordata(self.dev.gyro_adr + i))
+    /// The true body rate at the IMU site (what MuJoCo's gyro sensor reads) of the current
+    /// state ([`Sim::site_rate`]).
+    pub fn true_rate(&mut self) -> Result<[f64; 3], String> {
+        self.sim.site_rate(self.dev.gyro_site)
     }
 
     /// What a failed step restores; the integration state goes into a buffer reused from step
@@ -276,7 +280,8 @@ impl Stage {
         mut u: impl FnMut(f64) -> [f64; 3],
     ) -> Result<(), String> {
         if !self.started {
-            self.gyro.anchor(t0, self.true_rate());
+            let w = self.true_rate()?;
+            self.gyro.anchor(t0, w);
             self.started = true;
         }
         let dt = self.sim.timestep();
@@ -304,9 +309,10 @@ impl Stage {
                 self.gyro.observe(t, w, temperature);
             }
         }
-        // the rate at the end of the step
-        self.sim.forward()?;
-        self.gyro.observe(t0 + h, self.true_rate(), temperature);
+        // the rate at the end of the step (the kinematics only: the next step's mj_forward does
+        // the rest)
+        let w = self.true_rate()?;
+        self.gyro.observe(t0 + h, w, temperature);
         if self.sim.warning_count() != warnings {
             return Err(format!("MuJoCo flagged a numerical problem (bad qpos/qvel/qacc) before t = {:e} s", t0 + h));
         }

@@ -311,3 +311,30 @@ fn the_scanners_own_rk4_is_mujocos() {
         assert!(worst <= 1e-12 * amp, "{device}: {worst:e} of {amp:e}");
     }
 }
+
+/// The stage reads the gyro's true rate at the end of a step from MuJoCo's kinematics alone
+/// (`Sim::site_rate`): the same bits as the gyro sensor after a full `mj_forward`.
+#[test]
+fn the_end_of_step_rate_is_the_gyro_sensors() {
+    let cfg = StageConfig {
+        timestep: None,
+        compensation: false,
+        stiffness_scale: 1.0,
+        gyro: gyro(),
+        seed: 1,
+        device_seed: 0,
+    };
+    let mut s = Stage::load(&mjcf("piezo_stage"), cfg, 0.0).expect("loads");
+    let h = 1.6e-6;
+    for k in 0..2000 {
+        let t = k as f64 * h;
+        s.advance(t, h, [0.3 * (5000.0 * t).cos(), (2.0 * PI * 1700.0 * t).sin(), 0.2], 22.9).expect("steps");
+    }
+    let fast = s.true_rate().expect("kinematics");
+    let mut sim = s.sim().clone();
+    sim.forward().expect("forward");
+    let adr = sim.sensor("imu_gyro", 3).expect("sensor");
+    let full = [0, 1, 2].map(|i| sim.sensordata(adr + i));
+    assert!(full.iter().any(|w| w.abs() > 1e-3), "the stage should be moving: {full:?}");
+    assert_eq!(fast.map(f64::to_bits), full.map(f64::to_bits), "{fast:?} vs {full:?}");
+}
