@@ -4,6 +4,10 @@
 //! ```text
 //! plant-tool sweep <device> [key=value ...]           a drive schedule through MicroScannerPlant
 //! plant-tool bench [seconds]                          simulated seconds per wall second
+//! plant-tool bench --at plant=h[,plant=h...] [seconds] [rounds]
+//!                                                     the same at given communication steps h,
+//!                                                     each plant at its MJCF's own timestep,
+//!                                                     with machine-readable RESULT lines
 //! plant-tool version                                  the MuJoCo version linked at run time
 //! ```
 //!
@@ -215,13 +219,14 @@ fn m_set_real<M: Model>(m: &mut M, name: &str, x: f64) {
 
 // ---- bench -------------------------------------------------------------------------------
 
-fn bench_one<M: Model>(
-    label: &str,
+/// Wall time of `seconds` simulated at communication step `h` (a fresh instance, `params` set,
+/// the `inputs` driven as amp·sin(2π·1700 Hz·t) per step); returns (wall s, the timestep parameter).
+fn time_steps<M: Model>(
     params: &[(&str, &str)],
     inputs: &[(&str, f64)],
     h: f64,
     seconds: f64,
-) -> Result<(), String> {
+) -> Result<(f64, f64), String> {
     let mut m: M = instantiate(&plant_models::repo_mjcf())?;
     for (k, v) in params {
         set(&mut m, k, v)?;
@@ -235,12 +240,62 @@ fn bench_one<M: Model>(
         }
         m.do_step(k as f64 * h, h, 1)?;
     }
-    let wall = start.elapsed().as_secs_f64();
+    Ok((start.elapsed().as_secs_f64(), substep_of::<M>(&m)))
+}
+
+fn bench_one<M: Model>(
+    label: &str,
+    params: &[(&str, &str)],
+    inputs: &[(&str, f64)],
+    h: f64,
+    seconds: f64,
+) -> Result<(), String> {
+    let (wall, substep) = time_steps::<M>(params, inputs, h, seconds)?;
     println!(
         "{label:<40} h = {h:.1e} s: {:.4} simulated s per wall s ({:.0} ns per MuJoCo step)",
         seconds / wall,
-        wall / (seconds / 1.0) * 1e9 * substep_of::<M>(&m)
+        wall / (seconds / 1.0) * 1e9 * substep
     );
+    Ok(())
+}
+
+/// `bench --at`: each listed plant (piezo_stage, scanner_ch4, scanner_ch5) at communication step
+/// h, its `timestep` parameter left at its start value (0: the MJCF's own `<option timestep>`),
+/// best and median of `rounds` fresh instances; one human line and one RESULT line each.
+fn bench_at(spec: &str, seconds: f64, rounds: usize) -> Result<(), String> {
+    for item in spec.split(',') {
+        let (plant, h) = item.split_once('=').ok_or_else(|| format!("{item:?} is not plant=h"))?;
+        let h = h.parse::<f64>().map_err(|e| format!("{item}: {e}"))?;
+        if !(h > 0.0 && seconds >= h) {
+            return Err(format!("{item}: need 0 < h <= seconds ({seconds})"));
+        }
+        let mut walls = Vec::with_capacity(rounds);
+        let mut substep = 0.0;
+        for _ in 0..rounds.max(1) {
+            let (wall, s) = match plant {
+                "piezo_stage" => time_steps::<PiezoStagePlant>(&[], &[("u_tilt_y", 1.0)], h, seconds)?,
+                "scanner_ch4" | "scanner_ch5" => {
+                    time_steps::<MicroScannerPlant>(&[("model", plant)], &[("v_drive", 30.0)], h, seconds)?
+                }
+                _ => return Err(format!("unknown plant {plant:?} (piezo_stage, scanner_ch4, scanner_ch5)")),
+            };
+            walls.push(wall);
+            substep = s;
+        }
+        walls.sort_by(f64::total_cmp);
+        let sim = (seconds / h).round() * h;
+        let (best, median) = (sim / walls[0], sim / walls[walls.len() / 2]);
+        println!(
+            "{plant:<12} h = {h:.1e} s, timestep {}: {best:.4} simulated s per wall s (median {median:.4} of {})",
+            if substep > 0.0 { format!("{substep:e} s") } else { "of the MJCF".into() },
+            walls.len()
+        );
+        println!(
+            "RESULT plant={plant} h={h:e} timestep_param={substep:e} simulated_s={sim:e} rounds={} best_wall_s={:e} sim_per_wall={best:e} sim_per_wall_median={median:e}",
+            walls.len(),
+            walls[0]
+        );
+    }
     Ok(())
 }
 
@@ -308,12 +363,20 @@ fn run() -> Result<(), String> {
             sweep(device, &kv)
         }
         ["bench"] => bench(0.01),
+        ["bench", "--at", spec, rest @ ..] if rest.len() <= 2 => {
+            let seconds = rest.first().map_or(Ok(0.01), |s| s.parse::<f64>().map_err(|e| format!("{s}: {e}")))?;
+            let rounds = rest.get(1).map_or(Ok(3), |s| s.parse::<usize>().map_err(|e| format!("{s}: {e}")))?;
+            bench_at(spec, seconds, rounds)
+        }
         ["bench", s] => bench(s.parse::<f64>().map_err(|e| format!("{s}: {e}"))?),
         ["version"] => {
             println!("MuJoCo {}", plant_models::mujoco_version());
             Ok(())
         }
-        _ => Err("usage: plant-tool sweep <device> key=value... | bench [s] | version".into()),
+        _ => Err(
+            "usage: plant-tool sweep <device> key=value... | bench [s] | bench --at plant=h,... [s] [rounds] | version"
+                .into(),
+        ),
     }
 }
 
