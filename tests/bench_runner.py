@@ -94,9 +94,11 @@ def bench_case(case, system, tmp, stop):
                for c in ('drive', 'plant', 'sensor', 'estimator')}
         T = sub['plant'].pop('temperature')
         sub['sensor'].pop('temperature')
+        # the package's plant has the FMU's default drive (ideal, amp_bandwidth 0); the master's default
+        # is the PZT amplifier (case_a.cosim.PLANT_DEFAULTS), so it is given the package's drive
         t = time.perf_counter()
         py = cc.run(stop, cc.sine_drive(sub['drive']['amplitude'], sub['drive']['frequency']), temperature=T,
-                    estimator=sub['estimator'], sensor=sub['sensor'], plant=sub['plant'] or None)
+                    estimator=sub['estimator'], sensor=sub['sensor'], plant=dict(cc.IDEAL_DRIVE, **sub['plant']))
         out['fmpy_master'] = stop / (time.perf_counter() - t)
         res, _ = runner.run(path, stop_time=stop)
         out['master_identical'] = all(same(res[a], py[b]) for a, b in [
