@@ -2,7 +2,10 @@
 beside the fmpy-driven masters, for each case's SSP package, in one run. Not a test (pytest does
 not collect this file).
 
-    source build/env.sh && python tests/bench_runner.py [--a 0.02] [--b 0.02] [--c 0.001]
+    source build/env.sh && python tests/bench_runner.py [--a 0.02] [--b 0.02] [--c 0.001] [--quick]
+
+(--quick: a tenth of the default lengths; `measure()` returns the figures as a dict, for
+tests/bench_all.py.)
 
 Per case (the packages of python/memscosim/ssp.py, written to a temporary folder; case A with
 the identified estimator of build/results/case_a_params_22.9.json when it exists, else the
@@ -108,12 +111,15 @@ def bench_case(case, system, tmp, stop):
     return out
 
 
-def main():
-    ap = argparse.ArgumentParser(description='runner vs fmpy throughput')
-    ap.add_argument('--a', type=float, default=0.02, help='case A simulated seconds (Ts 1.6 us)')
-    ap.add_argument('--b', type=float, default=0.02, help='case B simulated seconds (2 us)')
-    ap.add_argument('--c', type=float, default=0.001, help='case C simulated seconds (0.1 us)')
-    a = ap.parse_args()
+#: --quick: simulated seconds per case (a tenth of the defaults)
+QUICK = dict(a=0.002, b=0.002, c=0.0001)
+
+
+def measure(quick=False, a=0.02, b=0.02, c=0.001):
+    """Runs every case and returns {'note': which case A estimator, 'cases': {case: its figures}}
+    (bench_case's: simulated s per wall s of each master, and whether the records are identical).
+    quick: QUICK's lengths instead of a, b, c."""
+    stops = dict(QUICK) if quick else dict(a=a, b=b, c=c)
     ident = os.path.join(RESULTS, 'case_a_params_22.9.json')
     with tempfile.TemporaryDirectory() as tmp:
         if os.path.exists(ident):
@@ -126,7 +132,19 @@ def main():
             sa = ssp.SYSTEMS['a'](params_file=pf)
             note = 'case A estimator: Table 3.3 values (no identification file; run the report first)'
         systems = {'a': sa, 'b': ssp.SYSTEMS['b'](), 'c': ssp.SYSTEMS['c']()}
-        rows = [bench_case(c, systems[c], tmp, getattr(a, c)) for c in 'abc']
+        cases = {k: bench_case(k, systems[k], tmp, stops[k]) for k in 'abc'}
+    return dict(note=note, cases=cases)
+
+
+def main():
+    ap = argparse.ArgumentParser(description='runner vs fmpy throughput')
+    ap.add_argument('--a', type=float, default=0.02, help='case A simulated seconds (Ts 1.6 us)')
+    ap.add_argument('--b', type=float, default=0.02, help='case B simulated seconds (2 us)')
+    ap.add_argument('--c', type=float, default=0.001, help='case C simulated seconds (0.1 us)')
+    ap.add_argument('--quick', action='store_true', help=f'short runs: {QUICK} simulated seconds')
+    a = ap.parse_args()
+    res = measure(a.quick, a.a, a.b, a.c)
+    note, rows = res['note'], list(res['cases'].values())
     print(note)
     print('simulated seconds per wall second (higher is faster); ratios against fmpy in the same run')
     hdr = f'{"case":<5}{"steps":>7}{"runner":>11}{"(process)":>11}{"jacobi":>11}{"plant only":>11}' \

@@ -13,6 +13,9 @@ Not collected by pytest (its name does not start with test_); run it:
     python tests/bench_scanner.py                 # builds the bench with cargo in this workspace
     python tests/bench_scanner.py --binary PATH   # or runs a bench binary built elsewhere
     python tests/bench_scanner.py --py-steps 20000 --seconds 0.02
+    python tests/bench_scanner.py --quick         # 2 ms record, 1500 filterpy steps, 2 rounds
+
+`measure()` returns the figures as a dict (tests/bench_all.py).
 """
 
 import argparse
@@ -141,9 +144,9 @@ def run_filterpy_ukf(v, y, steps, lag, c):
     return dt / steps * 1e9, out
 
 
-def bench_binary(args):
-    if args.binary:
-        return args.binary
+def bench_binary(binary=None):
+    if binary:
+        return binary
     cmd = ["cargo", "bench", "-p", "fmu-estimator", "--bench", "scanner", "--no-run", "--message-format=json"]
     res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
     if res.returncode != 0:
@@ -158,6 +161,61 @@ def bench_binary(args):
     sys.exit("cargo built no 'scanner' bench executable")
 
 
+#: --quick: record length [s], filterpy steps, timing rounds
+QUICK = dict(seconds=0.002, py_steps=1500, rounds=2)
+
+
+def measure(quick=False, binary=None, seconds=0.02, py_steps=10000, rounds=5, seed=2026, log=print):
+    """Runs the benchmark and returns its figures: per filter ("EKF", "UKF") the filterpy ns per
+    step, the Rust bare filter step (`core_ns`) and ScannerFilter::step (`step_ns`, everything the
+    FMU does per sample), predict_ahead (`ahead_us`), both ratios, and how far the estimates are
+    apart (`max_dtheta`, `agree`); plus the record's and filterpy's lengths and the Rust output.
+    quick: QUICK's lengths instead of the arguments'."""
+    if quick:
+        seconds, py_steps, rounds = QUICK["seconds"], QUICK["py_steps"], QUICK["rounds"]
+    lag, c = model_constants(DELAY)
+    v, y = make_record(seconds, seed)
+    steps = min(py_steps, len(v) - lag - 1)
+    x0, P0 = initial_state()
+    log(f"record: {len(v)} samples at {1e-6 / TS:.0f} MHz, delay {DELAY * 1e6:.2f} us (lag {lag}, c = {c}), "
+        f"Q_theta {Q_THETA:.0e}, R {R:.3e}; filterpy times {steps} steps")
+
+    ns_ekf_py, est_ekf_py = run_filterpy_ekf(v, y, steps, lag, c)
+    ns_ukf_py, est_ukf_py = run_filterpy_ukf(v, y, steps, lag, c)
+
+    binary = bench_binary(binary)
+    with tempfile.TemporaryDirectory() as tmp:
+        data, out = os.path.join(tmp, "rec.f64"), os.path.join(tmp, "est.f64")
+        np.column_stack([v, y]).astype("<f8").tofile(data)
+        cmd = [binary, "--data", data, "--out", out, "--delay", repr(DELAY), "--q-theta", repr(Q_THETA),
+               "--theta-init", repr(float(x0[0])), "--omega-init", repr(float(x0[1])), "--p-theta", repr(float(P0[0, 0])),
+               "--p-omega", repr(float(P0[1, 1])), "--rounds", str(rounds)]
+        res = subprocess.run(cmd, capture_output=True, text=True)
+        if res.returncode != 0:
+            sys.exit(f"bench binary failed ({res.returncode}):\n{res.stdout}{res.stderr}")
+        est_rust = np.fromfile(out, dtype="<f8").reshape(-1, 4)
+
+    out = dict(samples=len(v), filterpy_steps=steps, rounds=rounds, rust_out=res.stdout)
+    for line in res.stdout.splitlines():
+        if line.startswith("RESULT "):
+            kv = dict(item.split("=") for item in line.split()[1:])
+            out[kv["filter"]] = dict(core_ns=float(kv["core_ns"]), step_ns=float(kv["step_ns"]),
+                                     ahead_us=float(kv["ahead_us"]))
+    # same model, same data: the estimates agree to rounding (the EKF's Joseph form and the UKF's
+    # sigma points, weights and reuse of the propagated points are the same algorithms)
+    n = min(steps, len(est_rust))
+    for name, ns_py, py, cols in (("EKF", ns_ekf_py, est_ekf_py, (0, 1)), ("UKF", ns_ukf_py, est_ukf_py, (2, 3))):
+        r = out[name]
+        r["filterpy_ns"] = ns_py
+        r["ratio_core"] = ns_py / r["core_ns"]
+        r["ratio_step"] = ns_py / r["step_ns"]
+        r["max_dtheta"] = float(np.max(np.abs(py[:n, 0] - est_rust[:n, cols[0]])))
+        r["max_domega"] = float(np.max(np.abs(py[:n, 1] - est_rust[:n, cols[1]])))
+        r["compared_steps"] = n
+        r["agree"] = bool(r["max_dtheta"] < 1e-5 * AMP)
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--binary", help="path of a built `scanner` bench binary (default: build it with cargo)")
@@ -165,57 +223,29 @@ def main():
     ap.add_argument("--py-steps", type=int, default=10000, help="filter steps timed in filterpy (default 10000)")
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--quick", action="store_true",
+                    help=f"short run: {QUICK['seconds']} s record, {QUICK['py_steps']} filterpy steps, {QUICK['rounds']} rounds")
     args = ap.parse_args()
-
-    lag, c = model_constants(DELAY)
-    v, y = make_record(args.seconds, args.seed)
-    steps = min(args.py_steps, len(v) - lag - 1)
-    x0, P0 = initial_state()
-    print(f"record: {len(v)} samples at {1e-6 / TS:.0f} MHz, delay {DELAY * 1e6:.2f} us (lag {lag}, c = {c}), "
-          f"Q_theta {Q_THETA:.0e}, R {R:.3e}; filterpy times {steps} steps")
-
-    ns_ekf_py, est_ekf_py = run_filterpy_ekf(v, y, steps, lag, c)
-    ns_ukf_py, est_ukf_py = run_filterpy_ukf(v, y, steps, lag, c)
-    print(f"filterpy ExtendedKalmanFilter: {ns_ekf_py / 1e3:.1f} us/step")
-    print(f"filterpy UnscentedKalmanFilter (Merwe 1, 2, 0): {ns_ukf_py / 1e3:.1f} us/step")
-
-    binary = bench_binary(args)
-    with tempfile.TemporaryDirectory() as tmp:
-        data, out = os.path.join(tmp, "rec.f64"), os.path.join(tmp, "est.f64")
-        np.column_stack([v, y]).astype("<f8").tofile(data)
-        cmd = [binary, "--data", data, "--out", out, "--delay", repr(DELAY), "--q-theta", repr(Q_THETA),
-               "--theta-init", repr(float(x0[0])), "--omega-init", repr(float(x0[1])), "--p-theta", repr(float(P0[0, 0])),
-               "--p-omega", repr(float(P0[1, 1])), "--rounds", str(args.rounds)]
-        res = subprocess.run(cmd, capture_output=True, text=True)
-        print(res.stdout, end="")
-        if res.returncode != 0:
-            sys.exit(f"bench binary failed ({res.returncode}):\n{res.stderr}")
-        est_rust = np.fromfile(out, dtype="<f8").reshape(-1, 4)
-
-    rust = {}
-    for line in res.stdout.splitlines():
-        if line.startswith("RESULT "):
-            kv = dict(item.split("=") for item in line.split()[1:])
-            rust[kv["filter"]] = (float(kv["core_ns"]), float(kv["step_ns"]))
+    r = measure(args.quick, args.binary, args.seconds, args.py_steps, args.rounds, args.seed)
+    print(f"filterpy ExtendedKalmanFilter: {r['EKF']['filterpy_ns'] / 1e3:.1f} us/step")
+    print(f"filterpy UnscentedKalmanFilter (Merwe 1, 2, 0): {r['UKF']['filterpy_ns'] / 1e3:.1f} us/step")
+    print(r["rust_out"], end="")
 
     print()
     print(f"{'filter':<6} {'filterpy':>12} {'Rust step':>11} {'Rust est.':>11} {'ratio':>9} {'ratio est.':>11} {'real time':>10}")
-    for name, ns_py in (("EKF", ns_ekf_py), ("UKF", ns_ukf_py)):
-        core, step = rust[name]
+    for name in ("EKF", "UKF"):
+        f = r[name]
+        ns_py, core, step = f["filterpy_ns"], f["core_ns"], f["step_ns"]
         print(f"{name:<6} {ns_py / 1e3:>9.1f} us {core:>8.1f} ns {step:>8.1f} ns {ns_py / core:>8.0f}x {ns_py / step:>10.0f}x "
               f"{'yes' if step < 100.0 else 'NO':>10}")
     print("(Rust step: ScannerModel::{ekf,ukf}_step, the work filterpy does; Rust est.: ScannerEstimator::step with "
           "the delay ring, the period metrics and the streaming present-time estimate, all the FMU does per sample; goal >= 1000x, real time at 10 MHz < 100 ns)")
-
-    # same model, same data: the estimates agree to rounding (the EKF's Joseph form and the UKF's
-    # sigma points, weights and reuse of the propagated points are the same algorithms)
-    n = min(steps, len(est_rust))
-    for name, py, cols in (("EKF", est_ekf_py, (0, 1)), ("UKF", est_ukf_py, (2, 3))):
-        d_th = np.max(np.abs(py[:n, 0] - est_rust[:n, cols[0]]))
-        d_om = np.max(np.abs(py[:n, 1] - est_rust[:n, cols[1]]))
+    for name in ("EKF", "UKF"):
+        f = r[name]
+        d_th, d_om = f["max_dtheta"], f["max_domega"]
         print(f"{name}: max |theta_filterpy - theta_rust| = {d_th:.2e} rad ({d_th / AMP:.1e} of the amplitude), "
-              f"max |omega diff| = {d_om:.2e} rad/s over {n} steps")
-        if not d_th < 1e-5 * AMP:
+              f"max |omega diff| = {d_om:.2e} rad/s over {f['compared_steps']} steps")
+        if not f["agree"]:
             sys.exit(f"{name}: filterpy and Rust disagree ({d_th:e} rad): not the same model")
 
 

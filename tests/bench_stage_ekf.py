@@ -1,7 +1,10 @@
 """Benchmark: the stage EKF step in Rust against filterpy 2.0's ExtendedKalmanFilter, on the same
 data and the same model, in the same run. Not a test (pytest does not collect this file).
 
-    source build/env.sh && python tests/bench_stage_ekf.py
+    source build/env.sh && python tests/bench_stage_ekf.py [--quick]
+
+(--quick: filterpy on the first 1000 samples; `measure()` returns the figures as a dict, for
+tests/bench_all.py.)
 
 1. Runs the Rust benchmark binary (`cargo bench -p fmu-estimator --bench stage_ekf -- --dump F`),
    which simulates 5000 samples from the exact discrete model with noise, times
@@ -32,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+QUICK_SAMPLES = 1000  # --quick: filterpy on this many samples
 CHUNK = 10  # short chunks (~0.5 ms): the median is then robust to preemption on a busy machine
 
 
@@ -77,7 +81,8 @@ class SingleAxisSensor:
         return self.eta * c1, self.eta * c2
 
 
-def run_filterpy(d, cfg, timed):
+def run_filterpy(d, cfg, timed, n=None):
+    """filterpy on the first n samples (default all)."""
     from filterpy.kalman import ExtendedKalmanFilter
     idx = [i for i, on in enumerate(cfg['use_ch']) if on]
     m = len(idx)
@@ -103,8 +108,8 @@ def run_filterpy(d, cfg, timed):
         h, _ = sensor.gains(x[0, 0])
         return (h * x[1, 0]).reshape(m, 1)
 
-    u = np.array(d['u'])
-    z = np.array(d['y'])[:, idx].reshape(-1, m, 1)
+    u = np.array(d['u'])[:n]
+    z = np.array(d['y'])[:n, idx].reshape(-1, m, 1)
     n = len(u)
     xs = np.empty((n, 2))
     ps = np.empty((n, 3))
@@ -121,38 +126,56 @@ def run_filterpy(d, cfg, timed):
     return xs, ps, float(np.median(per_step))
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    ap.add_argument('--keep', help='keep the dumped data in this file')
-    args = ap.parse_args()
+def measure(quick=False, keep=None):
+    """Runs the benchmark and returns its figures: `rows` (per configuration: channels, jacobian,
+    update form, Rust and filterpy ns per step, the ratio, the Rust linearisation ns, the estimates'
+    largest relative differences), `same_estimates`, `max_rel_diff`, `samples` (filterpy's),
+    `filterpy`, `rust_out`. quick: filterpy on the first 1000 of the 5000 samples (the Rust
+    binary always times all of them)."""
     with tempfile.TemporaryDirectory() as tmp:
-        dump = args.keep or os.path.join(tmp, 'stage_ekf.json')
+        dump = keep or os.path.join(tmp, 'stage_ekf.json')
         rust, rust_out = run_rust(dump)
         with open(dump) as f:
             d = json.load(f)
-    print(rust_out.rstrip())
-    truth = np.array(d['truth'])
+    n = min(len(d['u']), QUICK_SAMPLES) if quick else len(d['u'])
+    truth = np.array(d['truth'])[:n]
     scale = np.sqrt(np.mean(truth ** 2, axis=0))  # RMS of theta and omega
     rows, worst = [], 0.0
     for cfg in d['configs']:
         m = sum(cfg['use_ch'])
-        xs, ps, _ = run_filterpy(d, cfg, timed=False)
-        dx = float(np.max(np.abs(xs - np.array(cfg['x'])) / scale))
-        p_rs = np.array(cfg['P'])
+        xs, ps, _ = run_filterpy(d, cfg, timed=False, n=n)
+        dx = float(np.max(np.abs(xs - np.array(cfg['x'])[:n]) / scale))
+        p_rs = np.array(cfg['P'])[:n]
         dp = float(np.max(np.abs(ps - p_rs) / np.abs(p_rs[:, [0, 0, 2]]).max(axis=1, keepdims=True)))
         worst = max(worst, dx, dp)
-        _, _, py_ns = run_filterpy(d, cfg, timed=True)
+        _, _, py_ns = run_filterpy(d, cfg, timed=True, n=n)
         form = cfg.get('form', 'joseph')
-        rs_ns = rust[(m, cfg['jacobian'], form)]['median_ns']
-        rows.append((m, cfg['jacobian'], form, rs_ns, py_ns, dx, dp))
-    print(f'\nfilterpy {__import__("filterpy").__version__} ExtendedKalmanFilter vs Rust StageEkf::step, '
-          f'{len(d["u"])} samples, same data and model (medians per step)')
+        r = rust[(m, cfg['jacobian'], form)]
+        rows.append(dict(channels=m, jacobian=cfg['jacobian'], form=form, rust_ns=r['median_ns'], filterpy_ns=py_ns,
+                         ratio=py_ns / r['median_ns'], rust_linearisation_ns=r.get('linearisation_ns'),
+                         rust_p10_ns=r.get('p10_ns'), rust_p90_ns=r.get('p90_ns'), max_dx=dx, max_dp=dp))
+    return dict(rows=rows, same_estimates=worst <= 1e-8, max_rel_diff=worst, samples=n,
+                rust_samples=len(d['u']), filterpy=__import__('filterpy').__version__, rust_out=rust_out)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--keep', help='keep the dumped data in this file')
+    ap.add_argument('--quick', action='store_true', help=f'filterpy on the first {QUICK_SAMPLES} samples only')
+    args = ap.parse_args()
+    res = measure(args.quick, args.keep)
+    print(res['rust_out'].rstrip())
+    print(f'\nfilterpy {res["filterpy"]} ExtendedKalmanFilter vs Rust StageEkf::step, '
+          f'{res["samples"]} samples, same data and model (medians per step)')
     print(f'{"channels":>8} {"jacobian":>8} {"update":>7} {"Rust ns":>9} {"filterpy ns":>12} {"ratio":>8} '
           f'{"Rust<100ns":>10} {"ratio>=1000":>11} {"max |dx|/rms":>13} {"max |dP|/P":>11}')
-    for m, jac, form, rs, py, dx, dp in rows:
-        print(f'{m:>8} {jac:>8} {form:>7} {rs:>9.1f} {py:>12.0f} {py / rs:>8.0f} {"yes" if rs < 100 else "no":>10} '
-              f'{"yes" if py / rs >= 1000 else "no":>11} {dx:>13.1e} {dp:>11.1e}')
-    if worst > 1e-8:
+    for r in res['rows']:
+        rs, py = r['rust_ns'], r['filterpy_ns']
+        print(f'{r["channels"]:>8} {r["jacobian"]:>8} {r["form"]:>7} {rs:>9.1f} {py:>12.0f} {py / rs:>8.0f} '
+              f'{"yes" if rs < 100 else "no":>10} {"yes" if py / rs >= 1000 else "no":>11} {r["max_dx"]:>13.1e} '
+              f'{r["max_dp"]:>11.1e}')
+    worst = res['max_rel_diff']
+    if not res['same_estimates']:
         sys.exit(f'the estimates of filterpy and Rust differ by {worst:.2e} (relative): not the same filter')
     print('same estimates: filterpy and Rust agree to %.1e relative' % worst)
 

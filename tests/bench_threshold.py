@@ -24,7 +24,8 @@ same run. Not a test (pytest does not collect this file: no test_ prefix, logic 
    between widths with the same number of boxes).
 
 Options: --manifest-path (another Cargo.toml whose package `fmu-estimator` carries the bench),
---keep DIR (keep the dumped record).
+--keep DIR (keep the dumped record), --quick (filterpy on the first 4000 samples). `measure()`
+returns the figures as a dict (tests/bench_all.py).
 """
 import argparse
 import math
@@ -39,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+QUICK_SAMPLES = 4000  # --quick: filterpy on this many samples
 CHUNK = 10  # short chunks (~0.3 ms): the median is robust to preemption on a busy machine
 
 
@@ -139,19 +141,21 @@ def run_filterpy(model, v, y, p, record):
     return xs, ps, float(np.median(per_step))
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    ap.add_argument('--manifest-path', help='Cargo.toml of the package carrying the bench')
-    ap.add_argument('--keep', help='keep the dumped record in this directory')
-    args = ap.parse_args()
+def measure(quick=False, manifest=None, keep=None):
+    """Runs the benchmark and returns its figures: `filterpy_ns` and `ekf_step_ns` (the bare Rust
+    EKF step) with their `ratio`; `hybrid` (per w and late fusion on/off, HybridEkf::step ns and
+    the ratio filterpy/this), `dog` (per sigma and w: streaming and direct ns per sample, boxes,
+    detections), `flatness` (max/min of the streaming cost over widths with the same boxes), the
+    estimates' differences and `problems` (what main reports as failures). quick: filterpy on
+    the first QUICK_SAMPLES samples (the Rust binary's work is fixed)."""
     with tempfile.TemporaryDirectory() as tmp:
-        out = args.keep or tmp
+        out = keep or tmp
         os.makedirs(out, exist_ok=True)
-        rust, rust_out = run_rust(out, args.manifest_path)
+        rust, rust_out = run_rust(out, manifest)
         p = read_params(os.path.join(out, 'threshold_params.txt'))
         d = np.genfromtxt(os.path.join(out, 'threshold_data.csv'), delimiter=',', names=True)
-    print(rust_out.rstrip())
-
+    if quick:
+        d = d[:QUICK_SAMPLES]
     model = Model(p)
     v, y = d['v_drive'], d['y_cap']
     xs, ps, _ = run_filterpy(model, v, y, p, record=True)
@@ -163,38 +167,56 @@ def main():
     dp = float(np.max(np.abs(ps - rs_p) / np.abs(rs_p[:, [0, 0, 2]]).max(axis=1, keepdims=True)))
     _, _, py_ns = run_filterpy(model, v, y, p, record=False)
 
-    dog = {(float(kv['sigma']), int(kv['w'])): (float(kv['ns_per_sample']), float(kv['direct_ns_per_sample']),
-                                                 int(kv['n_boxes']), int(kv['detections_per_pass']))
-           for name, kv in rust if name == 'dog_stream'}
+    dog = [dict(sigma=float(kv['sigma']), w=int(kv['w']), ns_per_sample=float(kv['ns_per_sample']),
+                direct_ns_per_sample=float(kv['direct_ns_per_sample']), n_boxes=int(kv['n_boxes']),
+                detections_per_pass=int(kv['detections_per_pass']))
+           for name, kv in rust if name == 'dog_stream']
     ekf_ns = next(float(kv['ns_per_step']) for name, kv in rust if name == 'ekf_step')
-    hyb = {(int(kv['w']), int(kv['hybrid'])): float(kv['ns_per_step']) for name, kv in rust if name == 'hybrid_step'}
-
+    hyb = [dict(w=int(kv['w']), hybrid=bool(int(kv['hybrid'])), ns_per_step=float(kv['ns_per_step']),
+                fused_per_pass=int(kv['fused_per_pass']), ratio=py_ns / float(kv['ns_per_step']))
+           for name, kv in rust if name == 'hybrid_step']
+    groups = {}
+    for r in dog:
+        groups.setdefault((r['sigma'], r['n_boxes']), []).append(r['ns_per_sample'])
+    flatness = [dict(sigma=sigma, n_boxes=nb, widths=len(ns), max_over_min=max(ns) / min(ns))
+                for (sigma, nb), ns in sorted(groups.items()) if len(ns) > 1]
+    problems = [f'the streaming detector cost grows with w (sigma {f["sigma"]:g}: max/min {f["max_over_min"]:.2f})'
+                for f in flatness if f['max_over_min'] > 1.5]
+    if dx > 1e-8 or dp > 1e-8:
+        problems.append(f'the estimates of filterpy and Rust differ (dx {dx:.2e}, dP {dp:.2e}): not the same filter')
     import filterpy
-    print(f'\nfilterpy {filterpy.__version__} ExtendedKalmanFilter vs Rust, {len(y)} samples, same data and model')
+    return dict(filterpy_ns=py_ns, ekf_step_ns=ekf_ns, ratio=py_ns / ekf_ns, hybrid=hyb, dog=dog, flatness=flatness,
+                max_dx=dx, max_dp=dp, same_estimates=dx <= 1e-8 and dp <= 1e-8, problems=problems, samples=len(y),
+                filterpy=filterpy.__version__, rust_out=rust_out)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--manifest-path', help='Cargo.toml of the package carrying the bench')
+    ap.add_argument('--keep', help='keep the dumped record in this directory')
+    ap.add_argument('--quick', action='store_true', help=f'filterpy on the first {QUICK_SAMPLES} samples only')
+    args = ap.parse_args()
+    r = measure(args.quick, args.manifest_path, args.keep)
+    print(r['rust_out'].rstrip())
+    py_ns, ekf_ns = r['filterpy_ns'], r['ekf_step_ns']
+    print(f'\nfilterpy {r["filterpy"]} ExtendedKalmanFilter vs Rust, {r["samples"]} samples, same data and model')
     print(f'  filterpy EKF predict+update (median of chunks of {CHUNK}): {py_ns:10.0f} ns per step')
     print(f'  Rust ThresholdModel::step (update + predict):           {ekf_ns:10.1f} ns per step'
           f'   ratio {py_ns / ekf_ns:8.0f}')
-    for (w, h), ns in sorted(hyb.items()):
-        print(f'  Rust HybridEkf::step w={w:<5} hybrid={h}: {ns:8.1f} ns per step'
-              f'   ratio filterpy/this {py_ns / ns:8.0f}')
+    for h in sorted(r['hybrid'], key=lambda h: (h['w'], h['hybrid'])):
+        print(f'  Rust HybridEkf::step w={h["w"]:<5} hybrid={int(h["hybrid"])}: {h["ns_per_step"]:8.1f} ns per step'
+              f'   ratio filterpy/this {h["ratio"]:8.0f}')
     print('  streaming DOG detector, ns per sample, beside the direct convolution of the offline form:')
-    flat = {}
-    for (sigma, w), (ns, dn, nb, det) in sorted(dog.items()):
-        print(f'    sigma={sigma:<4g} w={w:<5} boxes={nb}  streaming {ns:7.2f}   direct {dn:9.1f}'
-              f'   direct/streaming {dn / ns:7.1f}   detections per 80 ms {det}')
-        flat.setdefault((sigma, nb), []).append(ns)
-    bad = []
-    for (sigma, nb), v in sorted(flat.items()):
-        if len(v) > 1:
-            r = max(v) / min(v)
-            print(f'  flatness, sigma={sigma:g} with {nb} boxes over {len(v)} widths: max/min = {r:.2f}')
-            if r > 1.5:
-                bad.append(f'the streaming detector cost grows with w (sigma {sigma:g}: max/min {r:.2f})')
-    print(f'  same estimates: max |dx|/rms = {dx:.1e}, max |dP|/P = {dp:.1e}')
-    if dx > 1e-8 or dp > 1e-8:
-        bad.append(f'the estimates of filterpy and Rust differ (dx {dx:.2e}, dP {dp:.2e}): not the same filter')
-    if bad:
-        sys.exit('\n'.join(bad))
+    for g in sorted(r['dog'], key=lambda g: (g['sigma'], g['w'])):
+        ns, dn = g['ns_per_sample'], g['direct_ns_per_sample']
+        print(f'    sigma={g["sigma"]:<4g} w={g["w"]:<5} boxes={g["n_boxes"]}  streaming {ns:7.2f}   direct {dn:9.1f}'
+              f'   direct/streaming {dn / ns:7.1f}   detections per 80 ms {g["detections_per_pass"]}')
+    for f in r['flatness']:
+        print(f'  flatness, sigma={f["sigma"]:g} with {f["n_boxes"]} boxes over {f["widths"]} widths: '
+              f'max/min = {f["max_over_min"]:.2f}')
+    print(f'  same estimates: max |dx|/rms = {r["max_dx"]:.1e}, max |dP|/P = {r["max_dp"]:.1e}')
+    if r['problems']:
+        sys.exit('\n'.join(r['problems']))
 
 
 if __name__ == '__main__':
