@@ -3,8 +3,8 @@ object; writes README.md's performance table from such a file. Not a test (pytes
 collect this file; tests/test_bench_all.py runs it with --quick).
 
     source build/env.sh
-    python tests/bench_all.py --json build/bench.json              # every benchmark, about 2 min
-    python tests/bench_all.py --quick --json /tmp/bench_quick.json  # short durations, about 30 s
+    python tests/bench_all.py --json build/bench.json              # every benchmark, about 1 min
+    python tests/bench_all.py --quick --json /tmp/bench_quick.json  # short durations, about 20 s
     python tests/bench_all.py --markdown build/bench.json          # README.md's table from the file
     python tests/bench_all.py --json build/bench.json --markdown   # run, then the table
     python tests/bench_all.py --json F --sweeps                    # also the Dask sweep (minutes)
