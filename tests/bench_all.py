@@ -35,6 +35,7 @@ import math
 import os
 import platform
 import re
+import shlex
 import subprocess
 import sys
 import time
@@ -54,6 +55,9 @@ REQUIRED = ['stage_ekf_default_ratio_4ch', 'stage_ekf_default_ns_4ch', 'scanner_
             'threshold_hybrid_step_ns', 'dog_ns_per_sample', 'plant_rtf.piezo_stage', 'plant_rtf.scanner_ch4',
             'plant_rtf.scanner_ch5', 'runner_vs_fmpy_ssp.a', 'runner_vs_fmpy_ssp.b', 'runner_vs_fmpy_ssp.c',
             'runner_vs_fmpy_master.a']
+
+#: the keys only a run with --sweeps writes (README's table may name them, a quick run lacks them)
+OPTIONAL = {'sweep_speedup_2_vs_1'}
 
 #: plant-tool bench --at: communication steps per plant run, and rounds (best is reported)
 PLANT_STEPS = dict(full=(20000, 5), quick=(1000, 3))
@@ -228,7 +232,8 @@ def sweeps(out, quick):
     out['sweep_speedup_2_vs_1'] = r['speedup_2_vs_1']
     ratio(out, 'sweep_speedup_2_vs_1', r['speedup_2_vs_1'], 'wall s of the sweep on 1 local Dask worker',
           r['wall_s']['1 worker'], 'wall s on 2 local Dask workers', r['wall_s']['2 workers'])
-    out['checks'].update({f'sweep_{k.replace(" ", "_")}_equals_serial': v for k, v in r['identical'].items()})
+    out['checks'].update({f'sweep_{k.replace(" ", "_")}_equals_serial': v for k, v in r['identical'].items()
+                          if k != 'serial'})
     out['details']['sweeps'] = r
 
 
@@ -255,7 +260,7 @@ def git_commit():
 
 def run_all(quick=False, with_sweeps=False, note=None, log=print):
     out = dict(date=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec='seconds'), git=git_commit(),
-               machine=machine(), quick=quick, note=note, command=' '.join(['python', 'tests/bench_all.py'] + sys.argv[1:]),
+               machine=machine(), quick=quick, note=note, command=shlex.join(['python', 'tests/bench_all.py'] + sys.argv[1:]),
                ratios={}, checks={}, details={}, errors={}, wall_s={})
     out['git_commit'] = out['git']['commit']
     for name, fn in BENCHES:

@@ -1,7 +1,8 @@
 """tests/bench_all.py: the quick run in a child process writes every key of REQUIRED, finite and
 positive (plant_rtf, runner_vs_fmpy_ssp and runner_vs_fmpy_master: objects by plant / case),
 every ratio with both sides' raw figures, the run's date, commit and cores; and the table in
-README.md names the keys such a run gives. No timing is asserted: the speeds are reported.
+README.md names the keys such a run gives (and those only --sweeps adds, bench_all.OPTIONAL).
+No timing is asserted: the speeds are reported.
 
 About 20-40 s on 2 cores once the bench binaries are built (scripts/setup.sh builds them; on a
 checkout without them the child process builds them first, about 2 min more, inside the
@@ -54,7 +55,7 @@ def test_quick_run_writes_every_key_and_the_readme_table_names_them(tmp_path):
     named = bench_all.readme_keys((ROOT / 'README.md').read_text())
     assert named, 'README.md has no bench_all table between its markers'
     assert len(named) == len(set(named))
-    assert set(named) == {row[0] for row in bench_all.table_rows(j)}
+    assert set(named) - bench_all.OPTIONAL == {row[0] for row in bench_all.table_rows(j)} - bench_all.OPTIONAL
     assert set(bench_all.REQUIRED) <= set(named)
-    for k in named:
+    for k in set(named) - bench_all.OPTIONAL:
         assert positive(bench_all.lookup(j, k)), k
