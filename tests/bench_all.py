@@ -23,7 +23,8 @@ In one run, each ratio's two sides measured side by side:
 
 The JSON: the keys of REQUIRED (plant_rtf, runner_vs_fmpy_ssp and runner_vs_fmpy_master are
 objects by plant / case), more figures of each benchmark, `ratios` (every ratio with both
-sides' raw figures), `checks` (each benchmark's same-result checks), `details` (each benchmark's
+sides' raw figures), `checks` (each benchmark's same-result checks), `goals` (timing goals a
+benchmark reports, never failing the run), `details` (each benchmark's
 full figures), `errors`, `date`, `git_commit`, `machine` (cores, CPU, load average before and
 after), `wall_s` per benchmark. Exit status 2 if a benchmark failed to run, 1 if a check failed.
 The speed goals are reported, never asserted.
@@ -145,7 +146,8 @@ def threshold(out, quick):
     out['dog_ns_per_sample_w4000'] = dog[(15.0, 4000)]['ns_per_sample']
     out['dog_flatness_max_over_min'] = max(f['max_over_min'] for f in r['flatness'])
     out['checks']['threshold_same_estimates'] = r['same_estimates']
-    out['checks']['threshold_dog_flat_in_w'] = not any('grows with w' in p for p in r['problems'])
+    # a timing (max/min <= 1.5 between widths of the same boxes): a goal, reported, not a check
+    out['goals']['threshold_dog_flat_in_w'] = not any('grows with w' in p for p in r['problems'])
     out['details']['threshold'] = {k: v for k, v in r.items() if k != 'rust_out'}
 
 
@@ -261,7 +263,7 @@ def git_commit():
 def run_all(quick=False, with_sweeps=False, note=None, log=print):
     out = dict(date=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec='seconds'), git=git_commit(),
                machine=machine(), quick=quick, note=note, command=shlex.join(['python', 'tests/bench_all.py'] + sys.argv[1:]),
-               ratios={}, checks={}, details={}, errors={}, wall_s={})
+               ratios={}, checks={}, goals={}, details={}, errors={}, wall_s={})
     out['git_commit'] = out['git']['commit']
     for name, fn in BENCHES:
         if name == 'sweeps' and not with_sweeps:
@@ -276,7 +278,25 @@ def run_all(quick=False, with_sweeps=False, note=None, log=print):
         out['wall_s'][name] = time.perf_counter() - t0
         log(f'bench_all: {name} done in {out["wall_s"][name]:.1f} s', flush=True)
     out['machine']['loadavg_end'] = list(os.getloadavg())
+    out['goals'].update(goals(out))
     return out
+
+
+def goals(j):
+    """{'key >= x' or 'key < x': met} of GOALS for the keys the run j has."""
+    out = {}
+    for key, (op, x) in GOALS:
+        v = _get(j, key)
+        if v is not None:
+            out[f'{key} {op} {x:g}'] = bool(v >= x if op == '>=' else v < x)
+    return out
+
+
+#: the speed goals of the benchmarks' docs (reported in `goals`, never enforced): filterpy / Rust
+#: >= 1000x, and < 100 ns per sample for real time at 10 MHz
+GOALS = [('stage_ekf_default_ratio_4ch', ('>=', 1000)), ('stage_ekf_default_ns_4ch', ('<', 100)),
+         ('stage_ekf_default_ns_1ch', ('<', 100)), ('scanner_ekf_ratio', ('>=', 1000)), ('scanner_ukf_ratio', ('>=', 1000)),
+         ('scanner_ekf_step_ns', ('<', 100)), ('scanner_ukf_step_ns', ('<', 100)), ('threshold_ekf_ratio', ('>=', 1000))]
 
 
 # ---- README table --------------------------------------------------------------------------
@@ -358,6 +378,10 @@ def markdown(j):
         '|---|---|---|---|',
     ]
     lines += [f'| `{k}` | {v} | {w} | {s} |' for k, v, w, s in table_rows(j)]
+    met = dict(goals(j), **j.get('goals', {}))
+    if met:
+        lines += ['', 'Goals (reported, not enforced): ' + '; '.join(
+            f'`{k}` {"met" if ok else "not met"}' for k, ok in met.items()) + '.']
     failed = [k for k, ok in j['checks'].items() if not ok]
     if failed or j['errors']:
         lines += ['', 'In that run ' + '; '.join(
