@@ -68,7 +68,7 @@ say "cargo build --release"
 cargo build --release --quiet -p fmu-estimator-ffi -p plant-models-ffi -p fmu-tool -p plant-models -p cosim-runner
 # the bench binaries too (tests/bench_all.py; tests/test_bench_all.py would otherwise build them
 # within its time, about 2 min on 2 cores)
-cargo bench --no-run --quiet -p fmu-estimator 2>/dev/null
+cargo bench --no-run --quiet -p fmu-estimator
 rm -rf "$BUILD/staging"
 target/release/fmu-tool stage "$BUILD/staging" --libdir target/release --mjcf mjcf --libmujoco "$MJ_LIB" >/dev/null
 .venv/bin/python scripts/package_fmus.py "$BUILD/staging" "$BUILD/fmus" >/dev/null
