@@ -55,10 +55,15 @@ END = '<!-- bench_all table end -->'
 REQUIRED = ['stage_ekf_default_ratio_4ch', 'stage_ekf_default_ns_4ch', 'scanner_ekf_step_ns', 'scanner_ukf_step_ns',
             'threshold_hybrid_step_ns', 'dog_ns_per_sample', 'plant_rtf.piezo_stage', 'plant_rtf.scanner_ch4',
             'plant_rtf.scanner_ch5', 'runner_vs_fmpy_ssp.a', 'runner_vs_fmpy_ssp.b', 'runner_vs_fmpy_ssp.c',
-            'runner_vs_fmpy_master.a']
+            'runner_vs_fmpy_master.a', 'runner_vs_fmpy_master.b', 'runner_vs_fmpy_master.c',
+            'plant_speedup_vs_euler.piezo_stage', 'plant_speedup_vs_euler.scanner_ch4',
+            'plant_speedup_vs_euler.scanner_ch5']
 
 #: the keys only a run with --sweeps writes (README's table may name them, a quick run lacks them)
 OPTIONAL = {'sweep_speedup_2_vs_1'}
+
+#: keys whose values are differences of two timings, which noise can make zero or negative
+SIGNED_PREFIXES = ('runner_profile_us.',)
 
 #: plant-tool bench --at: communication steps per plant run, and rounds (best is reported)
 PLANT_STEPS = dict(full=(20000, 5), quick=(1000, 3))
@@ -167,7 +172,7 @@ def plants(out, quick):
     if b.returncode:
         raise RuntimeError(f'cargo build plant-tool failed:\n{b.stderr[-3000:]}')
     n, rounds = PLANT_STEPS['quick' if quick else 'full']
-    out['plant_rtf'], detail = {}, {}
+    out['plant_rtf'], out['plant_speedup_vs_euler'], detail = {}, {}, {}
     for plant, h in steps.items():
         cmd = [str(ROOT / 'target' / 'release' / 'plant-tool'), 'bench', '--at', f'{plant}={h!r}', repr(n * h), str(rounds)]
         p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
@@ -175,6 +180,12 @@ def plants(out, quick):
             raise RuntimeError(f'{" ".join(cmd)} failed:\n{p.stdout}{p.stderr}')
         kv = next(dict(re.findall(r'(\w+)=(\S+)', line)) for line in p.stdout.splitlines() if line.startswith('RESULT '))
         out['plant_rtf'][plant] = float(kv['sim_per_wall'])
+        # the path the RK4 MJCFs replaced, timed in alternate rounds of the same command
+        out['plant_speedup_vs_euler'][plant] = float(kv['speedup'])
+        ratio(out, f'plant_speedup_vs_euler.{plant}', float(kv['speedup']),
+              f'{plant} at its MJCF timestep (RK4), simulated s per wall s', float(kv['sim_per_wall']),
+              f'{plant} on semi-implicit Euler at {kv["euler_timestep"]} s (the replaced MJCF), simulated s per wall s',
+              float(kv['euler_sim_per_wall']))
         detail[plant] = dict(h=float(kv['h']), mjcf_timestep=mjcf_timestep(plant), timestep_param=float(kv['timestep_param']),
                              simulated_s=float(kv['simulated_s']), rounds=int(kv['rounds']),
                              best_wall_s=float(kv['best_wall_s']), sim_per_wall=float(kv['sim_per_wall']),
@@ -212,8 +223,11 @@ def runner(out, quick):
     import bench_runner
     r = bench_runner.measure(quick)
     out['runner_vs_fmpy_ssp'], out['runner_vs_fmpy_master'], out['runner_rtf'] = {}, {}, {}
+    out['runner_profile_us'] = {}
     for case, x in r['cases'].items():
         out['runner_rtf'][case] = x['runner_spec']
+        for comp, us in x['profile_us_per_step'].items():
+            out['runner_profile_us'][f'{case}_{comp}'] = us
         v = x['runner_jacobi'] / x['fmpy_ssp']
         out['runner_vs_fmpy_ssp'][case] = v
         ratio(out, f'runner_vs_fmpy_ssp.{case}', v, f'cosim-runner --master jacobi, simulated s per wall s (case {case})',
@@ -330,7 +344,12 @@ ROWS = [
     ('plant_rtf.scanner_ch4', 'sim s/s', 'MicroScannerPlant scanner_ch4 at case B\'s communication step'),
     ('plant_rtf.scanner_ch5', 'sim s/s', 'MicroScannerPlant scanner_ch5 at 1e-7 s (case C)'),
     ('runner_vs_fmpy_ssp.*', 'x', 'cosim-runner --master jacobi / fmpy.ssp on the same SSP package'),
-    ('runner_vs_fmpy_master.*', 'x', 'cosim-runner (SPEC order) / the project\'s fmpy master'),
+    ('runner_vs_fmpy_master.*', 'x', 'cosim-runner (SPEC order) / the fmpy master (case A: case_a.cosim.run; B, C: '
+     'memscosim.fmpy_master, the same ordering on the package), bit-identical records'),
+    ('plant_speedup_vs_euler.*', 'x', 'the plant at its MJCF timestep (RK4) / on the replaced MJCF (semi-implicit '
+     'Euler at 1/10 of the estimator\'s step), same communication step'),
+    ('runner_profile_us.*', 'us', 'microseconds per communication step this component adds in the runner (the '
+     'package cut after it; the drive row holds the master loop)'),
     ('sweep_speedup_2_vs_1', 'x', 'the Dask sweep on 2 local workers / on 1 (only with --sweeps)'),
 ]
 
@@ -354,6 +373,11 @@ def table_rows(j):
             if k.startswith('plant_rtf.'):
                 d = j['details']['plant_rtf'][k.split('.')[1]]
                 label = f'{what}, h = {d["h"]:g} s, MJCF timestep {d["mjcf_timestep"]:g} s'
+            elif k.startswith('runner_profile_us.'):
+                case, comp = k.split('.')[1].split('_', 1)
+                label = f'case {case.upper()}, {comp}: {what}'
+            elif k.startswith('plant_speedup_vs_euler.'):
+                label = f'{k.split(".")[1]}: {what}'
             elif key.endswith('.*'):
                 label = f'{what}, case {k.split(".")[1].upper()}'
             r = j['ratios'].get(k)

@@ -15,9 +15,14 @@ dissertation's Table 3.3 values, as the note says):
   runner jacobi    cosim-runner --master jacobi (fmpy.ssp's algorithm)
   runner plant     the same package reduced to drive + plant: what the plant alone costs, so
                    the rest (circuit, estimator, the master) is the difference
-  fmpy master      case A only: memscosim.case_a.cosim.run, the project's fmpy master
+  fmpy master      case A: memscosim.case_a.cosim.run, the project's fmpy master; cases B and C:
+                   memscosim.fmpy_master.run, the same SPEC ordering on the package (their
+                   project masters run trial-specific experiments with no package of their own)
+  profile          the package cut after each component in document order (drive; + plant;
+                   + circuit; + estimator), run by the runner: microseconds per step that each
+                   component adds (what remains of the first is the drive and the master loop)
   fmpy.ssp         fmpy.ssp.simulate_ssp on the package (wall time of the call)
-Checks, at the benchmark's length, that runner spec == fmpy master (case A) and runner jacobi ==
+Checks, at the benchmark's length, that runner spec == fmpy master (every case) and runner jacobi ==
 fmpy.ssp, bit for bit, on every recorded column; exit status 1 otherwise. The ratios are printed,
 not enforced.
 """
@@ -39,7 +44,7 @@ sys.path.insert(0, str(ROOT / 'python'))
 from fmpy.ssp import simulation as fmpy_ssp  # noqa: E402
 from fmpy.ssp.ssd import read_ssv  # noqa: E402
 
-from memscosim import RESULTS, runner, ssp  # noqa: E402
+from memscosim import RESULTS, fmpy_master, runner, ssp  # noqa: E402
 from memscosim.case_a import cosim as cc  # noqa: E402
 
 fmpy_ssp.set_value = ssp.fmpy_set_value  # Strings and Boolean literals (memscosim.ssp)
@@ -47,9 +52,13 @@ fmpy_ssp.set_value = ssp.fmpy_set_value  # Strings and Boolean literals (memscos
 
 def plant_only(system):
     """The system reduced to drive and plant."""
+    return subsystem(system, {'drive', 'plant'}, 'plant')
+
+
+def subsystem(system, keep, tag):
+    """The system reduced to the components `keep` (and the connections between them)."""
     s = copy.deepcopy(system)
-    keep = {'drive', 'plant'}
-    s['name'] = system['name'] + '_plant'
+    s['name'] = system['name'] + '_' + tag
     s['components'] = [c for c in s['components'] if c[0] in keep]
     s['connections'] = [(a, b) for a, b in s['connections'] if a.split('.')[0] in keep and b.split('.')[0] in keep]
     s['record'] = {k: v for k, v in s['record'].items() if k in keep}
@@ -91,6 +100,22 @@ def bench_case(case, system, tmp, stop):
     out['fmpy_ssp'] = stop / (time.perf_counter() - t)
     res, _ = runner.run(path, stop_time=stop, master='jacobi')
     out['ssp_identical'] = len(ref) == len(res['time']) and all(same(res[n], ref[n]) for n in ref.dtype.names)
+    # where the time goes: the package cut after each component, microseconds per step added
+    names = [c[0] for c in system['components']]
+    prof, before = {}, 0.0
+    for i, name in enumerate(names):
+        cut = ssp.write(subsystem(system, set(names[:i + 1]), f'cut{i + 1}'), out_dir=tmp)
+        _, s = runner.run(cut, stop_time=stop, record=False)
+        us = h / s['throughput'] * 1e6
+        prof[name] = us - before
+        before = us
+    out['profile_us_per_step'] = prof
+    if case != 'a':
+        cols, rows, wall = fmpy_master.run(system, path, stop)
+        out['fmpy_master'] = stop / wall
+        res, _ = runner.run(path, stop_time=stop)
+        out['master_identical'] = len(res['time']) == len(rows) and all(
+            same(res[c], rows[:, i]) for i, c in enumerate(cols))
     if case == 'a':
         p = ssp.parameters(path)
         sub = {c: {k.split('.', 1)[1]: v for k, v in p.items() if k.startswith(c + '.')}
@@ -163,6 +188,10 @@ def main():
               f'{r["runner_jacobi"] / r["fmpy_ssp"]:>8.1f}x  {ident_s}')
     print('runner = the stepping loop only; (process) = the whole cosim-runner process incl. unpacking and '
           'instantiation; plant only = drive + plant through the runner; vs ssp = runner jacobi / fmpy.ssp')
+    print('where the runner\'s time goes (microseconds per communication step each component adds; the first '
+          'holds the master loop):')
+    for r in rows:
+        print(f'  case {r["case"]}: ' + ', '.join(f'{k} {v:.3f}' for k, v in r['profile_us_per_step'].items()))
     return 0 if ok else 1
 
 

@@ -41,7 +41,8 @@ def test_quick_run_writes_every_key_and_the_readme_table_names_them(tmp_path):
         assert j[obj] and all(positive(v) for v in j[obj].values()), (obj, j[obj])
     # every ratio of the required keys (and every other) with both sides' raw figures
     for k in ('stage_ekf_default_ratio_4ch', 'runner_vs_fmpy_ssp.a', 'runner_vs_fmpy_ssp.b', 'runner_vs_fmpy_ssp.c',
-              'runner_vs_fmpy_master.a'):
+              'runner_vs_fmpy_master.a', 'runner_vs_fmpy_master.b', 'runner_vs_fmpy_master.c',
+              'plant_speedup_vs_euler.scanner_ch5'):
         assert k in j['ratios'], k
     for k, r in j['ratios'].items():
         num, den = r['numerator']['value'], r['denominator']['value']
@@ -58,4 +59,7 @@ def test_quick_run_writes_every_key_and_the_readme_table_names_them(tmp_path):
     assert set(named) - bench_all.OPTIONAL == {row[0] for row in bench_all.table_rows(j)} - bench_all.OPTIONAL
     assert set(bench_all.REQUIRED) <= set(named)
     for k in set(named) - bench_all.OPTIONAL:
-        assert positive(bench_all.lookup(j, k)), k
+        v = bench_all.lookup(j, k)
+        assert (math.isfinite(v) if k.startswith(bench_all.SIGNED_PREFIXES) else positive(v)), (k, v)
+    # where the runner's time goes: every component of every case's package
+    assert {k.split('_')[0] for k in j['runner_profile_us']} == {'a', 'b', 'c'}

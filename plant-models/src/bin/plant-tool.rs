@@ -227,7 +227,18 @@ fn time_steps<M: Model>(
     h: f64,
     seconds: f64,
 ) -> Result<(f64, f64), String> {
-    let mut m: M = instantiate(&plant_models::repo_mjcf())?;
+    time_steps_in::<M>(&plant_models::repo_mjcf(), params, inputs, h, seconds)
+}
+
+/// [`time_steps`] with the MJCF folders of `resources`.
+fn time_steps_in<M: Model>(
+    resources: &Path,
+    params: &[(&str, &str)],
+    inputs: &[(&str, f64)],
+    h: f64,
+    seconds: f64,
+) -> Result<(f64, f64), String> {
+    let mut m: M = instantiate(resources)?;
     for (k, v) in params {
         set(&mut m, k, v)?;
     }
@@ -259,41 +270,84 @@ fn bench_one<M: Model>(
     Ok(())
 }
 
+/// The path the RK4 MJCFs replaced (issue 17): each device folder copied with
+/// `integrator="Euler"` and its old timestep, into a temporary resources folder.
+const EULER_BASELINE: [(&str, &str); 3] = [("piezo_stage", "1.6e-7"), ("scanner_ch4", "2e-7"), ("scanner_ch5", "1e-8")];
+
+fn euler_resources() -> Result<PathBuf, String> {
+    let root = std::env::temp_dir().join(format!("plant-tool-euler-{}", std::process::id()));
+    for (device, dt) in EULER_BASELINE {
+        let (src, dst) = (plant_models::repo_mjcf().join(device), root.join(device));
+        std::fs::create_dir_all(&dst).map_err(|e| format!("{}: {e}", dst.display()))?;
+        for f in ["scene.xml".to_owned(), format!("{device}.xml")] {
+            let mut text = std::fs::read_to_string(src.join(&f)).map_err(|e| format!("{f}: {e}"))?;
+            if f != "scene.xml" {
+                let i = text.find("<option timestep=\"").ok_or(format!("{f}: no <option timestep>"))?;
+                let j = i + text[i..].find("gravity").ok_or(format!("{f}: no gravity attribute"))?;
+                text.replace_range(i..j, &format!("<option timestep=\"{dt}\" integrator=\"Euler\" "));
+            }
+            std::fs::write(dst.join(&f), text).map_err(|e| format!("{f}: {e}"))?;
+        }
+    }
+    Ok(root)
+}
+
 /// `bench --at`: each listed plant (piezo_stage, scanner_ch4, scanner_ch5) at communication step
 /// h, its `timestep` parameter left at its start value (0: the MJCF's own `<option timestep>`),
-/// best and median of `rounds` fresh instances; one human line and one RESULT line each.
+/// best and median of `rounds` fresh instances; and, in alternate rounds, the same plant on the
+/// path it replaced (`EULER_BASELINE`: semi-implicit Euler at the old timestep), so the speed-up
+/// is measured side by side. One human line and one RESULT line each.
 fn bench_at(spec: &str, seconds: f64, rounds: usize) -> Result<(), String> {
+    let euler = euler_resources()?;
+    let r = bench_at_in(spec, seconds, rounds, &euler);
+    let _ = std::fs::remove_dir_all(&euler);
+    r
+}
+
+fn bench_at_in(spec: &str, seconds: f64, rounds: usize, euler: &Path) -> Result<(), String> {
     for item in spec.split(',') {
         let (plant, h) = item.split_once('=').ok_or_else(|| format!("{item:?} is not plant=h"))?;
         let h = h.parse::<f64>().map_err(|e| format!("{item}: {e}"))?;
         if !(h > 0.0 && seconds >= h) {
             return Err(format!("{item}: need 0 < h <= seconds ({seconds})"));
         }
+        let repo = plant_models::repo_mjcf();
+        let run = |res: &Path| -> Result<(f64, f64), String> {
+            match plant {
+                "piezo_stage" => time_steps_in::<PiezoStagePlant>(res, &[], &[("u_tilt_y", 1.0)], h, seconds),
+                "scanner_ch4" | "scanner_ch5" => {
+                    time_steps_in::<MicroScannerPlant>(res, &[("model", plant)], &[("v_drive", 30.0)], h, seconds)
+                }
+                _ => Err(format!("unknown plant {plant:?} (piezo_stage, scanner_ch4, scanner_ch5)")),
+            }
+        };
         let mut walls = Vec::with_capacity(rounds);
+        let mut base = Vec::with_capacity(rounds);
         let mut substep = 0.0;
         for _ in 0..rounds.max(1) {
-            let (wall, s) = match plant {
-                "piezo_stage" => time_steps::<PiezoStagePlant>(&[], &[("u_tilt_y", 1.0)], h, seconds)?,
-                "scanner_ch4" | "scanner_ch5" => {
-                    time_steps::<MicroScannerPlant>(&[("model", plant)], &[("v_drive", 30.0)], h, seconds)?
-                }
-                _ => return Err(format!("unknown plant {plant:?} (piezo_stage, scanner_ch4, scanner_ch5)")),
-            };
+            let (wall, s) = run(&repo)?;
             walls.push(wall);
             substep = s;
+            base.push(run(euler)?.0);
         }
         walls.sort_by(f64::total_cmp);
+        base.sort_by(f64::total_cmp);
         let sim = (seconds / h).round() * h;
         let (best, median) = (sim / walls[0], sim / walls[walls.len() / 2]);
+        let base_best = sim / base[0];
+        let old = EULER_BASELINE.iter().find(|(d, _)| *d == plant).map_or("?", |(_, dt)| dt);
         println!(
-            "{plant:<12} h = {h:.1e} s, timestep {}: {best:.4} simulated s per wall s (median {median:.4} of {})",
+            "{plant:<12} h = {h:.1e} s, timestep {}: {best:.4} simulated s per wall s (median {median:.4} of {}); \
+             Euler at {old} s (the path it replaced): {base_best:.4}, {:.1}x",
             if substep > 0.0 { format!("{substep:e} s") } else { "of the MJCF".into() },
-            walls.len()
+            walls.len(),
+            best / base_best
         );
         println!(
-            "RESULT plant={plant} h={h:e} timestep_param={substep:e} simulated_s={sim:e} rounds={} best_wall_s={:e} sim_per_wall={best:e} sim_per_wall_median={median:e}",
+            "RESULT plant={plant} h={h:e} timestep_param={substep:e} simulated_s={sim:e} rounds={} best_wall_s={:e} sim_per_wall={best:e} sim_per_wall_median={median:e} euler_timestep={old} euler_sim_per_wall={base_best:e} speedup={:e}",
             walls.len(),
-            walls[0]
+            walls[0],
+            best / base_best
         );
     }
     Ok(())
