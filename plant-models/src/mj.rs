@@ -119,6 +119,10 @@ mod unwinding {
         pub fn mj_kinematics(m: *const mjModel, d: *mut mjData);
         pub fn mj_comPos(m: *const mjModel, d: *mut mjData);
         pub fn mj_comVel(m: *const mjModel, d: *mut mjData);
+        pub fn mj_crb(m: *const mjModel, d: *mut mjData);
+        pub fn mj_factorM(m: *const mjModel, d: *mut mjData);
+        pub fn mj_passive(m: *const mjModel, d: *mut mjData);
+        pub fn mj_rne(m: *const mjModel, d: *mut mjData, flg_acc: std::ffi::c_int, result: *mut f64);
     }
 }
 
@@ -404,6 +408,98 @@ impl Sim {
             mujoco_c::mj_objectVelocity(m, d, mjtObj::mjOBJ_SITE as i32, site as i32, &mut v, 1);
             [v[0], v[1], v[2]]
         })
+    }
+
+    /// Whether the model's dynamics are exactly what [`Sim::evaluate`] computes: joints that are
+    /// slides and hinges only (`nq = nv`, positions integrate as `q + h·v`), no actuators,
+    /// tendons, equality constraints, flexes, plugins or activations, no joint limits, friction
+    /// loss or contacts: then MuJoCo's acceleration is `M⁻¹·(passive − bias + applied)`.
+    pub fn is_unconstrained_chain(&self) -> bool {
+        let m = self.model();
+        let contacts_off = m.opt.disableflags & (mujoco_c::mjtDisableBit::mjDSBL_CONTACT as i32) != 0
+            || m.opt.disableflags & (mujoco_c::mjtDisableBit::mjDSBL_CONSTRAINT as i32) != 0;
+        if m.nq != m.nv || m.nu != 0 || m.ntendon != 0 || m.neq != 0 || m.nflex != 0 || m.nplugin != 0 || m.na != 0 {
+            return false;
+        }
+        if !contacts_off {
+            return false;
+        }
+        // SAFETY: the arrays have njnt / nv entries.
+        unsafe {
+            (0..m.njnt as usize).all(|j| {
+                let t = *m.jnt_type.add(j);
+                (t == mujoco_c::mjtJoint::mjJNT_SLIDE as i32 || t == mujoco_c::mjtJoint::mjJNT_HINGE as i32)
+                    && !*m.jnt_limited.add(j)
+            }) && (0..m.nv as usize).all(|i| *m.dof_frictionloss.add(i) == 0.0)
+        }
+    }
+
+    /// The position- and velocity-dependent quantities of the current state that the dynamics
+    /// need — MuJoCo's own `mj_kinematics`, `mj_comPos`, `mj_crb`, `mj_factorM` (the mass
+    /// matrix and its factor), `mj_comVel`, `mj_passive`, `mj_rne` (the bias forces) — without
+    /// the rest of `mj_forward` (collision, constraints, actuation, sensors, energy): for a model
+    /// [`Sim::is_unconstrained_chain`] accepts, what `mj_forward` would compute for them.
+    pub fn evaluate(&mut self) -> Result<(), String> {
+        let (m, d) = self.raw();
+        // SAFETY: this simulation's model and data.
+        guard("the dynamics", || unsafe {
+            unwinding::mj_kinematics(m, d);
+            unwinding::mj_comPos(m, d);
+            unwinding::mj_crb(m, d);
+            unwinding::mj_factorM(m, d);
+            unwinding::mj_comVel(m, d);
+            unwinding::mj_passive(m, d);
+            unwinding::mj_rne(m, d, 0, (*d).qfrc_bias);
+        })
+    }
+
+    /// The acceleration `M⁻¹·(qfrc_passive − qfrc_bias + f)` of the state last evaluated
+    /// ([`Sim::evaluate`] or `mj_forward`) under the generalized forces `f` (nv numbers) into
+    /// `out`.
+    pub fn acceleration(&self, f: &[f64], out: &mut [f64]) {
+        let nv = self.model().nv as usize;
+        assert!(f.len() == nv && out.len() == nv, "force and acceleration need nv = {nv} entries");
+        assert!(nv <= MAX_NV);
+        let mut rhs = [0.0f64; MAX_NV];
+        // SAFETY: qfrc_passive, qfrc_bias have nv entries; mj_solveM reads the factor of qM and
+        // writes only x (out).
+        unsafe {
+            let d = self.data();
+            for i in 0..nv {
+                rhs[i] = *d.qfrc_passive.add(i) - *d.qfrc_bias.add(i) + f[i];
+            }
+            mujoco_c::mj_solveM(
+                self.model(),
+                self.data() as *const mjData as *mut mjData,
+                out.as_mut_ptr(),
+                rhs.as_ptr(),
+                1,
+            );
+        }
+    }
+
+    /// Sets positions, velocities and the time (no recomputation; [`Sim::evaluate`] follows).
+    pub fn put_qv(&mut self, q: &[(usize, f64)], v: &[(usize, f64)], time: f64) {
+        let (_, d) = self.raw();
+        // SAFETY: addresses from joint() (< nq, < nv).
+        unsafe {
+            for &(a, x) in q {
+                *(*d).qpos.add(a) = x;
+            }
+            for &(a, x) in v {
+                *(*d).qvel.add(a) = x;
+            }
+            (*d).time = time;
+        }
+    }
+
+    /// The gyro reading on site `site` from the kinematics last evaluated (no recomputation).
+    pub fn site_rate_evaluated(&mut self, site: usize) -> [f64; 3] {
+        let (m, d) = self.raw();
+        let mut v = [0.0f64; 6];
+        // SAFETY: this simulation's model and data, `site` < nsite.
+        unsafe { mujoco_c::mj_objectVelocity(m, d, mjtObj::mjOBJ_SITE as i32, site as i32, &mut v, 1) };
+        [v[0], v[1], v[2]]
     }
 
     /// The object id of a named sensor (its site, body, joint...).

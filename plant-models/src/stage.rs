@@ -162,6 +162,8 @@ pub struct Stage {
     started: bool,
     /// The integration state at the last checkpoint.
     kept: Vec<f64>,
+    /// The plant takes MuJoCo's RK4 steps itself ([`Stage::advance_own`]).
+    own: bool,
 }
 
 pub struct Checkpoint {
@@ -192,12 +194,26 @@ impl Stage {
         check_resolution(sim.timestep(), wmax, "the stiffest stage mode", sim.is_euler())?;
         let w0 = [0, 1, 2].map(|i| sim.sensordata(dev.gyro_adr + i));
         let gyro = Gyro::new(cfg.gyro, cfg.seed, t0, w0)?;
-        Ok(Stage { sim, dev, cfg, gyro, started: false, kept: Vec::new() })
+        let own = !sim.is_euler() && sim.is_unconstrained_chain();
+        Ok(Stage { sim, dev, cfg, gyro, started: false, kept: Vec::new(), own })
     }
 
     pub fn sim(&self) -> &Sim {
         &self.sim
     }
+
+    /// Whether the plant takes MuJoCo's RK4 steps itself ([`Stage::advance_own`]) or each is an
+    /// `mj_step` with the forcing from the passive-force callback.
+    pub fn steps_itself(&self) -> bool {
+        self.own
+    }
+
+    /// Makes every step an `mj_step` (the path the plant's own steps replace; for the tests
+    /// comparing the two and the benchmarks).
+    pub fn use_mj_step(&mut self) {
+        self.own = false;
+    }
+
     /// Joint position / velocity by index into [`JOINTS`].
     pub fn q(&self, i: usize) -> f64 {
         self.sim.qpos(self.dev.qadr[i])
@@ -261,6 +277,83 @@ impl Stage {
         self.sim.set_qpos_qvel(&q, &[])
     }
 
+    /// [`Stage::advance_with`] as MuJoCo's RK4 taken by the plant itself: the classical four
+    /// stages of `mj_RungeKutta`, each stage's acceleration `M⁻¹·(passive − bias + Q)` from
+    /// MuJoCo's own functions at that stage's state ([`Sim::evaluate`]: kinematics, mass matrix
+    /// and its factor, velocities, the joints' springs and dampers, the rigid body's bias
+    /// forces), `Q` the PZT forces at the stage's time — what `mj_step` computes, without the
+    /// parts of `mj_forward` this model has no use for (collision, constraints, actuation,
+    /// sensors) and with the first stage's evaluation shared with the previous step's end (the
+    /// gyro's rate there). Equal to `mj_step` to rounding (plant-models/tests/convergence.rs);
+    /// for models [`Sim::is_unconstrained_chain`] accepts. The data's derived quantities
+    /// describe the current state whenever a step starts: `mj_forward` at load and after every
+    /// state write, [`Sim::evaluate`] at the end of each step.
+    fn advance_own(
+        &mut self,
+        t0: f64,
+        h: f64,
+        temperature: f64,
+        mut u: impl FnMut(f64) -> [f64; 3],
+    ) -> Result<(), String> {
+        const N: usize = 6;
+        let dt = self.sim.timestep();
+        let (n, last) = substeps(h, dt);
+        let (qadr, dadr) = (self.dev.qadr, self.dev.dadr);
+        let dk = self.dev.extra_stiffness;
+        let compensation = self.cfg.compensation;
+        let site = self.dev.gyro_site;
+        let mut time = self.sim.time();
+        let mut q: [f64; N] = std::array::from_fn(|j| self.sim.qpos(qadr[j]));
+        let mut v: [f64; N] = std::array::from_fn(|j| self.sim.qvel(dadr[j]));
+        // generalized forces in DOF order, accelerations back in joint order
+        let mut f = [0.0; N];
+        let mut a = [0.0; N];
+        for i in 0..n {
+            let step = if i + 1 == n { last } else { dt };
+            let start = i as f64 * dt;
+            let hh = 0.5 * step;
+            let mut stage =
+                |sim: &mut Sim, s: f64, qs: &[f64; N], vs: &[f64; N], first: bool| -> Result<[f64; N], String> {
+                    if !first {
+                        let qp: [(usize, f64); N] = std::array::from_fn(|j| (qadr[j], qs[j]));
+                        let vp: [(usize, f64); N] = std::array::from_fn(|j| (dadr[j], vs[j]));
+                        sim.put_qv(&qp, &vp, time + s);
+                        sim.evaluate()?;
+                    }
+                    let legs = self.dev.forces(u(start + s), compensation);
+                    for j in 0..N {
+                        f[dadr[j]] = legs[j] - dk[j] * qs[j];
+                    }
+                    sim.acceleration(&f, &mut a);
+                    Ok(std::array::from_fn(|j| a[dadr[j]]))
+                };
+            let add = |x: &[f64; N], y: &[f64; N], c: f64| -> [f64; N] { std::array::from_fn(|j| x[j] + c * y[j]) };
+            let a1 = stage(&mut self.sim, 0.0, &q, &v, true)?;
+            let (q2, v2) = (add(&q, &v, hh), add(&v, &a1, hh));
+            let a2 = stage(&mut self.sim, hh, &q2, &v2, false)?;
+            let (q3, v3) = (add(&q, &v2, hh), add(&v, &a2, hh));
+            let a3 = stage(&mut self.sim, hh, &q3, &v3, false)?;
+            let (q4, v4) = (add(&q, &v3, step), add(&v, &a3, step));
+            let a4 = stage(&mut self.sim, step, &q4, &v4, false)?;
+            for j in 0..N {
+                q[j] += step / 6.0 * (v[j] + 2.0 * v2[j] + 2.0 * v3[j] + v4[j]);
+                v[j] += step / 6.0 * (a1[j] + 2.0 * a2[j] + 2.0 * a3[j] + a4[j]);
+            }
+            time += step;
+            if !(q.iter().all(|x| x.is_finite()) && v.iter().all(|x| x.is_finite())) {
+                return Err(format!("the state is no longer finite at t = {time:e} s"));
+            }
+            let qp: [(usize, f64); N] = std::array::from_fn(|j| (qadr[j], q[j]));
+            let vp: [(usize, f64); N] = std::array::from_fn(|j| (dadr[j], v[j]));
+            self.sim.put_qv(&qp, &vp, time);
+            // the end state's dynamics: the next step's first stage, and the gyro's rate here
+            self.sim.evaluate()?;
+            let w = self.sim.site_rate_evaluated(site);
+            self.gyro.observe(if i + 1 == n { t0 + h } else { t0 + (i + 1) as f64 * dt }, w, temperature);
+        }
+        Ok(())
+    }
+
     /// Integrates from `t0` to `t0 + h` with the drive voltages held; the gyro samples on its
     /// clock at `temperature`.
     pub fn advance(&mut self, t0: f64, h: f64, u: [f64; 3], temperature: f64) -> Result<(), String> {
@@ -283,6 +376,9 @@ impl Stage {
             let w = self.true_rate()?;
             self.gyro.anchor(t0, w);
             self.started = true;
+        }
+        if self.own {
+            return self.advance_own(t0, h, temperature, u);
         }
         let dt = self.sim.timestep();
         let (n, last) = substeps(h, dt);

@@ -108,7 +108,8 @@ fn write_record(runs: &[Vec<[u64; 9]>]) -> String {
 }
 
 /// Set `WRITE_STAGE_RECORD=1` to write the record (written by the build before the amplifier; again
-/// when the stage moved from Euler at 1.6e-7 s to RK4 at 1.6e-6 s, issue 17).
+/// when the stage moved from Euler at 1.6e-7 s to RK4 at 1.6e-6 s, and when it took its RK4 steps itself,
+/// issue 17).
 #[test]
 fn the_plant_with_its_defaults_is_bit_for_bit_the_recorded_one() {
     let got = write_record(&recorded_runs());
