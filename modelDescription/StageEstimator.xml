@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="StageEstimator" guid="{92996be0-7d8d-eb63-51a1-e73e3eee106f}" description="Case A motion estimator: EKF of the micro-stage tilt (exact ZOH linear 2nd-order model, state-dependent capacitive measurement gain, 1 to 4 channels, pseudo-linear or full Jacobian, Joseph form)" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="StageEstimator" guid="{92996be0-7d8d-eb63-51a1-e73e3eee106f}" description="Case A motion estimator: EKF of the micro-stage tilt (exact ZOH linear 2nd-order model, state-dependent capacitive measurement gain, 1 to 4 channels, pseudo-linear or full Jacobian, information or Joseph form)" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="StageEstimator" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="1"/>
@@ -109,8 +109,8 @@
     <ScalarVariable name="jacobian" valueReference="0" description="measurement Jacobian: 1 pseudo-linear H = [0, h(theta)] (Eq. 50), 2 full" causality="parameter" variability="fixed" initial="exact">
       <Integer start="1" min="1" max="2"/>
     </ScalarVariable>
-    <ScalarVariable name="update_form" valueReference="1" description="measurement update: 1 sequential scalar Joseph updates (default), 2 the joint update in information form (the same estimate to rounding, faster with several channels)" causality="parameter" variability="fixed" initial="exact">
-      <Integer start="1" min="1" max="2"/>
+    <ScalarVariable name="update_form" valueReference="1" description="measurement update: 1 sequential scalar Joseph updates, 2 the joint update in information form (default; the same estimate to rounding, faster with several channels)" causality="parameter" variability="fixed" initial="exact">
+      <Integer start="2" min="1" max="2"/>
     </ScalarVariable>
     <ScalarVariable name="theta_init" valueReference="24" description="a-priori angle at the start time" causality="parameter" variability="fixed" initial="exact">
       <Real start="0" unit="rad"/>

@@ -196,12 +196,12 @@ def test_one_step_of_n_samples_equals_n_steps_of_one():
 
 @pytest.mark.parametrize('jacobian', [1, 2])
 def test_information_form_update_gives_the_same_estimate(record, results, jacobian):
-    """update_form = 2 (the joint update of the fused channels in information form, the faster one
-    with 4 channels) against the default sequential Joseph updates on the same record: the same
-    estimate to rounding (relative to the motion's amplitude)."""
+    """The default update_form = 2 (the joint update of the fused channels in information form,
+    the faster one with 4 channels) against update_form = 1, the sequential Joseph updates, on the
+    same record: the same estimate to rounding (relative to the motion's amplitude)."""
     name = 'pseudo-linear, 4 channels' if jacobian == 1 else 'full Jacobian, 4 channels'
-    ref = results[name]
-    inf = run_estimator(record, f'inf{jacobian}', jacobian=jacobian, update_form=2)
+    inf = results[name]
+    ref = run_estimator(record, f'jos{jacobian}', jacobian=jacobian, update_form=1)
     for j in (0, 1):
         scale = np.max(np.abs(ref[:, j]))
         assert np.max(np.abs(inf[:, j] - ref[:, j])) <= 1e-9 * scale

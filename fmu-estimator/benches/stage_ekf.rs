@@ -15,10 +15,17 @@
 //! `ExtendedKalmanFilter` on the same data and model and checks it gives the same estimates.
 //! Result lines (`RESULT channels=.. jacobian=.. form=.. median_ns=..`) are for that script.
 //!
-//! A second column times the measurement linearisation alone (`SingleAxisBank::eval` of
-//! `sensing::parallel_plate`, C, C′, C″ of all enabled channels, as the filter's update calls it,
-//! at the same a-priori angles, each call fed by the previous result so the calls form a chain
+//! A second column times the measurement linearisation alone (`StageSensor::derivatives`: C′
+//! of all enabled channels, and C″ for the full Jacobian, as the filter's update takes them, at
+//! the same a-priori angles, each call fed by the previous result so the calls form a chain
 //! like the filter's): the part of the step that is the sensor model rather than the filter.
+//!
+//! Every configuration runs with the default linearisation (C′, C″ from the table fitted once,
+//! `Linearisation::Fitted`; `linearisation=fitted` in its RESULT line) and again with the
+//! reference series bank (`Linearisation::Series`, the path it replaced), timed in the same run
+//! and printed as `REFERENCE …` lines (same fields; not RESULT lines, so that parsers keyed on
+//! channels/jacobian/form see one row each). `default=yes` marks the StageEstimator FMU's default
+//! configuration (4 channels, pseudo-linear Jacobian, information form, fitted table).
 //!
 //! run: `cargo bench -p fmu-estimator --bench stage_ekf [-- --dump PATH]`
 #![allow(non_snake_case)]
@@ -29,7 +36,7 @@ use std::time::Instant;
 use nalgebra::{Matrix2, Vector2};
 
 use fmu_estimator::estimation::stage_ekf::{
-    Estimate, Jacobian, StageEkf, StageModel, StageParams, StageSensor, UpdateForm,
+    Estimate, Jacobian, Linearisation, StageEkf, StageModel, StageParams, StageSensor, UpdateForm,
 };
 use fmu_estimator::sensing::parallel_plate::{Channel, Geometry, EPS0};
 use mems_core::noise::Rng;
@@ -44,6 +51,7 @@ struct Config {
     use_ch: [bool; 4],
     jacobian: Jacobian,
     form: UpdateForm,
+    lin: Linearisation,
 }
 
 fn form_name(f: UpdateForm) -> &'static str {
@@ -117,7 +125,9 @@ fn main() {
     for form in [UpdateForm::SequentialJoseph, UpdateForm::Information] {
         for use_ch in [[true, false, false, false], [true; 4]] {
             for jacobian in [Jacobian::PseudoLinear, Jacobian::Full] {
-                configs.push(Config { use_ch, jacobian, form });
+                for lin in [Linearisation::Fitted, Linearisation::Series] {
+                    configs.push(Config { use_ch, jacobian, form, lin });
+                }
             }
         }
     }
@@ -126,13 +136,15 @@ fn main() {
         "stage EKF step (update + ZOH prediction), {N} samples x {PASSES} passes, chunks of {CHUNK} dependent steps"
     );
     println!(
-        "{:>9} {:>9} {:>7} {:>12} {:>9} {:>9} {:>13} {:>14}",
-        "channels", "jacobian", "update", "median ns", "p10", "p90", "of it C', C''", "RMSE omega"
+        "{:>9} {:>9} {:>7} {:>7} {:>12} {:>9} {:>9} {:>13} {:>14}",
+        "channels", "jacobian", "update", "C', C''", "median ns", "p10", "p90", "of it C', C''", "RMSE omega"
     );
     for c in &configs {
-        let sensor =
-            StageSensor::new(&geometry, c.use_ch, D_n, eta, R, c.jacobian).expect("sensor").with_update_form(c.form);
-        let ekf = StageEkf::new(model, sensor);
+        let sensor = StageSensor::new(&geometry, c.use_ch, D_n, eta, R, c.jacobian)
+            .expect("sensor")
+            .with_update_form(c.form)
+            .with_linearisation(c.lin);
+        let ekf = StageEkf::new(model, sensor.clone());
         let n_ch = sensor.n_channels();
         // the estimates (once, untimed) for the parity check and the RMSE
         let mut est = init;
@@ -165,23 +177,33 @@ fn main() {
                 let t0 = Instant::now();
                 for th in &prior_theta[chunk * CHUNK..(chunk + 1) * CHUNK] {
                     let th = th + carry; // carry is 0 but the compiler cannot know: a chain
-                    let cap = black_box(sensor.bank()).eval(th);
-                    carry = (cap[first].1 + cap[first].2) * 0.0;
+                    let cap = black_box(&sensor).derivatives(th);
+                    carry = (cap[first].0 + cap[first].1) * 0.0;
                 }
                 out.push(t0.elapsed().as_nanos() as f64 / CHUNK as f64);
             }
             black_box(carry);
         });
+        let fitted = c.lin == Linearisation::Fitted;
+        let is_default = fitted && n_ch == 4 && c.jacobian == Jacobian::default() && c.form == UpdateForm::default();
         println!(
-            "{n_ch:>9} {:>9} {:>7} {median:>12.1} {p10:>9.1} {p90:>9.1} {lin:>13.1} {rmse:>14.4e}",
+            "{n_ch:>9} {:>9} {:>7} {:>7} {median:>12.1} {p10:>9.1} {p90:>9.1} {lin:>13.1} {rmse:>14.4e}{}",
             jac_name(c.jacobian),
-            form_name(c.form)
+            form_name(c.form),
+            if fitted { "fitted" } else { "series" },
+            if is_default { "  (default)" } else { "" }
         );
         println!(
-            "RESULT channels={n_ch} jacobian={} form={} median_ns={median:.3} p10_ns={p10:.3} p90_ns={p90:.3} linearisation_ns={lin:.3}",
+            "{} channels={n_ch} jacobian={} form={} median_ns={median:.3} p10_ns={p10:.3} p90_ns={p90:.3} linearisation_ns={lin:.3} linearisation={} default={}",
+            if fitted { "RESULT" } else { "REFERENCE" },
             jac_name(c.jacobian),
-            form_name(c.form)
+            form_name(c.form),
+            if fitted { "fitted" } else { "series" },
+            if is_default { "yes" } else { "no" }
         );
+        if !fitted {
+            continue;
+        }
         let mut s = String::new();
         let _ = write!(
             s,

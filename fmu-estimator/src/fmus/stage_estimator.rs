@@ -6,6 +6,9 @@
 //! - measurement per enabled channel (`use_<ch>`): `y_<ch> = eta_<ch>·∂C/∂θ(θ; D_n_<ch>)·ω`,
 //!   single-axis capacitance of the electrode geometry `W, S_A, S_B, D_W, eps_r`, noise variance
 //!   `R` per channel; `jacobian = 1` the dissertation's H = [0, h(θ̂⁻)], `2` the full Jacobian;
+//!   `update_form = 2` (default) the joint update in information form, `1` sequential Joseph
+//!   updates (the same estimate to ≈ 1e-12); C′ (C″) from the table fitted at initialisation
+//!   ([`crate::sensing::parallel_plate::FittedBank`]);
 //! - outputs `theta`, `omega`, their variances `P_theta`, `P_omega`, and `nis`, the normalised
 //!   innovation squared of the last update summed over the fused channels (χ² with as many
 //!   degrees of freedom as channels for a consistent filter).
@@ -78,7 +81,7 @@ impl Default for StageEstimatorParams {
             Q: 1e-2,
             R: 1e-8,
             jacobian: 1,
-            update_form: 1,
+            update_form: 2,
             initial: InitialState { theta: 0.0, omega: 0.0, P_theta: 9e-6, P_omega: 900.0 },
         }
     }
@@ -223,7 +226,7 @@ fn vars() -> Vec<Var<M>> {
             .bounds(Some(0.0), None),
         real_param("R", d.R, "V2", "measurement noise variance of each channel", |m: &M| m.p.R, |m, x| m.p.R = x).bounds(Some(0.0), None),
         int_param("jacobian", d.jacobian, Some(1), Some(2), "measurement Jacobian: 1 pseudo-linear H = [0, h(theta)] (Eq. 50), 2 full", |m: &M| m.p.jacobian, |m, x| m.p.jacobian = x),
-        int_param("update_form", d.update_form, Some(1), Some(2), "measurement update: 1 sequential scalar Joseph updates (default), 2 the joint update in information form (the same estimate to rounding, faster with several channels)", |m: &M| m.p.update_form, |m, x| m.p.update_form = x),
+        int_param("update_form", d.update_form, Some(1), Some(2), "measurement update: 1 sequential scalar Joseph updates, 2 the joint update in information form (default; the same estimate to rounding, faster with several channels)", |m: &M| m.p.update_form, |m, x| m.p.update_form = x),
     ]);
     v.extend(initial_state_rows(d.initial));
     v.extend(estimate_rows("estimated tilt angle at t + h (a priori: all measurements up to t + h - Ts)"));
@@ -239,7 +242,7 @@ fn vars() -> Vec<Var<M>> {
 impl Model for StageEstimator {
     const MODEL_IDENTIFIER: &'static str = "StageEstimator";
     const DESCRIPTION: &'static str =
-        "Case A motion estimator: EKF of the micro-stage tilt (exact ZOH linear 2nd-order model, state-dependent capacitive measurement gain, 1 to 4 channels, pseudo-linear or full Jacobian, Joseph form)";
+        "Case A motion estimator: EKF of the micro-stage tilt (exact ZOH linear 2nd-order model, state-dependent capacitive measurement gain, 1 to 4 channels, pseudo-linear or full Jacobian, information or Joseph form)";
     const DOCUMENTATION: &'static str = include_str!("stage_estimator.md");
     const DEFAULT_EXPERIMENT: Option<DefaultExperiment> =
         Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 1.6e-6 });

@@ -30,7 +30,7 @@ pub mod process;
 pub mod sensor;
 
 pub use process::{zoh, zoh_closed_form, StageModel, StageParams, Zoh};
-pub use sensor::{ChannelModel, Jacobian, StageSensor, UpdateForm, UpdateInfo};
+pub use sensor::{ChannelModel, Jacobian, Linearisation, StageSensor, UpdateForm, UpdateInfo};
 
 pub use crate::estimation::Estimate;
 
@@ -38,7 +38,7 @@ pub use crate::estimation::Estimate;
 pub const CHANNEL_LABELS: [&str; 4] = ["channel 1A", "channel 1B", "channel 2A", "channel 2B"];
 
 /// The stage EKF: process model and measurement model; no state of its own.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StageEkf {
     pub model: StageModel,
     pub sensor: StageSensor,

@@ -59,7 +59,7 @@ fn outputs_describe_t_plus_h_and_failed_steps_change_nothing() {
     m.u_drive = 0.8;
     m.y = [1e-4, 4e-5, -1e-4, -4e-5];
     // one step of 3 samples = three single-sample EKF steps with the same inputs
-    let ekf = m.ekf.expect("initialised");
+    let ekf = m.ekf.clone().expect("initialised");
     let mut want = init;
     for _ in 0..3 {
         want = ekf.step(&want, 0.8, &m.y).expect("step").0;

@@ -39,12 +39,16 @@
 //! - [`kernel`]: the normalised kernel of Eq. 40 in its numerically stable forms (below);
 //! - [`closed_form`]: C and its derivatives, single- and dual-axis ([`capacitance_single_d2`],
 //!   [`capacitance_dual`]);
-//! - [`bank`]: the four channels of one axis at once ([`SingleAxisBank`], the EKF's hot path);
+//! - [`bank`]: the four channels of one axis at once by a fixed-degree series
+//!   ([`SingleAxisBank`], the EKF's reference linearisation);
+//! - [`fitted`]: C′, C″ of the channels from piecewise polynomials fitted once to the closed
+//!   form ([`FittedBank`], the EKF's default linearisation);
 //! - [`quadrature`]: the nested Gauss–Kronrod reference ([`capacitance_quadrature`]);
 //! - [`off_axis`]: the off-axis rejection metric of Eq. 56–57.
 
 pub mod bank;
 pub mod closed_form;
+pub mod fitted;
 pub mod geometry;
 pub mod kernel;
 pub mod off_axis;
@@ -52,6 +56,7 @@ pub mod quadrature;
 
 pub use bank::SingleAxisBank;
 pub use closed_form::{capacitance_dual, capacitance_single, capacitance_single_d2};
+pub use fitted::FittedBank;
 pub use geometry::{CapGrad, Channel, Geometry, Limits};
 pub use off_axis::off_axis_rejection;
 pub use quadrature::capacitance_quadrature;

@@ -6,6 +6,7 @@ use std::f64::consts::PI;
 
 mod bank;
 mod closed_form;
+mod fitted;
 mod off_axis;
 
 const DN: f64 = 19.2e-6;
