@@ -288,8 +288,9 @@ impl StageSensor {
             && self.linearisation == Linearisation::Fitted
             && self.jacobian == Jacobian::PseudoLinear
         {
-            if let Some(r) = self.update_pseudo_fitted(prior, y) {
-                return r;
+            if let Some((est, nis, fused)) = self.update_pseudo_fitted(prior, y) {
+                check_estimate(&est, "the measurement update")?;
+                return Ok((est, UpdateInfo { nis, fused, skipped_nan: 0 }));
             }
         }
         self.update_general(prior, y)
@@ -299,14 +300,11 @@ impl StageSensor {
     /// Jacobian) without the general path's per-channel branches: C′ of the packed lanes, the
     /// gains and innovations scattered to their slots, [`rank_one_update`] — the same function,
     /// on the same numbers, as [`StageSensor::update_general`] calls, so the result is bit for
-    /// bit that path's (tested). None (the general path decides) if a measurement is NaN or
-    /// infinite, a gain is not finite, or the rank-one form declines.
+    /// bit that path's (tested). Returns the posterior (not yet checked), the NIS and the
+    /// channels fused; None (the general path decides) if a measurement is NaN or infinite, a
+    /// gain is not finite, or the rank-one form declines.
     #[inline(always)]
-    pub(super) fn update_pseudo_fitted(
-        &self,
-        prior: &Estimate,
-        y: &[f64; 4],
-    ) -> Option<Result<(Estimate, UpdateInfo), EkfError>> {
+    pub(super) fn update_pseudo_fitted(&self, prior: &Estimate, y: &[f64; 4]) -> Option<(Estimate, f64, u8)> {
         let c1 = self.fitted.eval_d1(prior.x[0]);
         let om = prior.x[1];
         let (mut h, mut nu) = ([0.0; 4], [0.0; 4]);
@@ -325,7 +323,7 @@ impl StageSensor {
             return None;
         }
         let (est, nis) = rank_one_update(prior, &h, &nu, self.R)?;
-        Some(check_estimate(&est, "the measurement update").map(|()| (est, UpdateInfo { nis, fused, skipped_nan: 0 })))
+        Some((est, nis, fused))
     }
 
     /// [`StageSensor::update`] by the general path: every linearisation, update form and
