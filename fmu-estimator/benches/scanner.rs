@@ -230,6 +230,27 @@ fn main() {
                 }
             },
         );
+        // the same, with the reference paths the faster ones replaced (same run, for the ratio)
+        let mut est_ref = match ScannerFilter::new(pk, 0.0) {
+            Ok(s) => s.with_reference_slide(true),
+            Err(e) => {
+                eprintln!("scanner bench: {e}");
+                std::process::exit(2);
+            }
+        };
+        let ref_cell = RefCell::new(&mut est_ref);
+        let (ns_ref, _, a_ref) = time(
+            args.rounds,
+            n,
+            || ref_cell.borrow_mut().reset(),
+            |i| {
+                let (v, y) = rec[i];
+                if ref_cell.borrow_mut().step(black_box(v), black_box(y)).is_err() {
+                    failed.set(failed.get() + 1);
+                }
+            },
+        );
+        bad_alloc |= a_ref > 0;
         let st = *est.stats();
         // predict_ahead (lag + 1 model steps), once per call
         let mut acc = 0.0;
@@ -250,7 +271,13 @@ fn main() {
             st.warmup,
             st.skipped_nan, st.cholesky_repairs, st.joseph_repairs, st.ekf_fallbacks
         );
-        println!("RESULT filter={name} core_ns={ns_core:.3} step_ns={ns_stream:.3} ahead_us={:.4}", ns_ahead * 1e-3);
+        println!(
+            "rust {name}: ScannerFilter::step by the reference paths (generic present slide) {ns_ref:.1} ns/sample"
+        );
+        println!(
+            "RESULT filter={name} core_ns={ns_core:.3} step_ns={ns_stream:.3} ahead_us={:.4} step_ref_ns={ns_ref:.3}",
+            ns_ahead * 1e-3
+        );
         bad_alloc |= a_core + a_stream + a_ahead > 0;
         if args.out.is_some() {
             // the delayed posteriors of one more (untimed) run, for the comparison

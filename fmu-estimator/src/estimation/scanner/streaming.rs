@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use super::model::check_measurement;
 use super::ukf::is_pd2;
-use super::{same_bits, same_encoding, Estimate, FilterKind, ScannerFilterParams, ScannerModel, UpdateInfo};
+use super::{same_bits, same_encoding, Estimate, Euler, FilterKind, ScannerFilterParams, ScannerModel, UpdateInfo};
 use crate::estimation::period_metrics::{Period, PeriodMetrics, PeriodMetricsConfig};
 use crate::estimation::{symmetrize, EkfError};
 use mems_core::state_check::{all_finite, ensure, finite, same};
@@ -73,6 +73,10 @@ pub struct ScannerFilter {
     pub(super) jac: Vec<Matrix2<f64>>,
     /// incremental steps since the last exact recomputation
     pub(super) since_sync: u64,
+    /// slide the present estimate by the generic 2×2 products (the reference of the
+    /// structured slide; tests only, not part of a state)
+    #[serde(skip)]
+    pub(super) reference_slide: bool,
 }
 
 impl ScannerFilter {
@@ -103,8 +107,16 @@ impl ScannerFilter {
             w: Matrix2::zeros(),
             jac: vec![Matrix2::identity(); model.lag + 2],
             since_sync: 0,
+            reference_slide: false,
             model,
         })
+    }
+
+    /// The same estimator sliding its present estimate by the generic 2×2 products (the
+    /// reference path of the structured slide; for tests and benchmarks).
+    pub fn with_reference_slide(mut self, on: bool) -> Self {
+        self.reference_slide = on;
+        self
     }
 
     /// Becomes a copy of `src` (an estimator with the same parameters) without allocating:
@@ -125,6 +137,7 @@ impl ScannerFilter {
         self.jac.clear();
         self.jac.extend_from_slice(&src.jac);
         self.since_sync = src.since_sync;
+        self.reference_slide = src.reference_slide;
     }
 
     /// Moves sample 0 to `t_start`; only before the first sample.
@@ -388,6 +401,59 @@ impl ScannerFilter {
     /// The exact recomputation of [`present`](Self::present) (and of Φ, W and the window's
     /// Jacobians).
     fn resync_present(&mut self) {
+        if self.model.params.euler == Euler::Explicit && !self.reference_slide {
+            return self.resync_present_explicit();
+        }
+        self.resync_present_generic();
+    }
+
+    /// [`resync_present`](Self::resync_present) for explicit Euler: the same recursion with
+    /// G = [[1, Ts], [g, a]] written out (as in
+    /// [`advance_present_explicit`](Self::advance_present_explicit)), and the Gaussian kernel
+    /// e^{−θ²/θ0²} of each step moved from the previous step's (θ advances by Ts·ω, so the
+    /// factor's exponent is tiny: [`mems_core::profile::exp_near_zero`]) instead of one libm
+    /// `exp` per step; the first step's kernel, and any step whose exponent is not tiny, by
+    /// `exp`. Equal to the generic recursion to ≤ 1e-12 relative (tests).
+    fn resync_present_explicit(&mut self) {
+        let m = self.model;
+        let (Ts, a) = (m.params.Ts, m.a22);
+        let (q00, q01, q11) = (m.Q[(0, 0)], m.Q[(0, 1)], m.Q[(1, 1)]);
+        let cap = m.capacitance_profile();
+        let mut x = self.est.x;
+        let P = &self.est.P;
+        let (mut p00, mut p01, mut p11) = (P[(0, 0)], 0.5 * (P[(0, 1)] + P[(1, 0)]), P[(1, 1)]);
+        let (mut f00, mut f01, mut f10, mut f11) = (1.0, 0.0, 0.0, 1.0);
+        let (mut w00, mut w01, mut w11) = (0.0, 0.0, 0.0);
+        let mut e = m.gauss(x[0]);
+        let start = self.window_start();
+        for i in start..self.n {
+            let (xn, G) = m.transition_linearized_with(&x, self.drive_at(i), e);
+            let g = G[(1, 0)];
+            // P ← G·P·Gᵀ + Q
+            let (n00, n01) = (p00 + Ts * p01, p01 + Ts * p11);
+            let (n10, n11) = (g * p00 + a * p01, g * p01 + a * p11);
+            (p00, p01, p11) = (n00 + Ts * n01 + q00, n10 + Ts * n11 + q01, g * n10 + a * n11 + q11);
+            // Φ ← G·Φ
+            (f00, f01, f10, f11) = (f00 + Ts * f10, f01 + Ts * f11, g * f00 + a * f10, g * f01 + a * f11);
+            // W ← G·W·Gᵀ + Q
+            let (n00, n01) = (w00 + Ts * w01, w01 + Ts * w11);
+            let (n10, n11) = (g * w00 + a * w01, g * w01 + a * w11);
+            (w00, w01, w11) = (n00 + Ts * n01 + q00, n10 + Ts * n11 + q01, g * n10 + a * n11 + q11);
+            let s = self.slot(i);
+            self.jac[s] = G;
+            // the kernel at the next step's angle, moved from this one's
+            e = cap.kernel_offset(e, x[0], xn[0] - x[0]);
+            x = xn;
+        }
+        self.present = Estimate { x, P: Matrix2::new(p00, p01, p01, p11) };
+        self.phi = Matrix2::new(f00, f01, f10, f11);
+        self.w = Matrix2::new(w00, w01, w01, w11);
+        self.since_sync = 0;
+    }
+
+    /// [`resync_present`](Self::resync_present) by generic 2×2 products and one `exp` per step
+    /// (any Euler form; the reference of the explicit one).
+    fn resync_present_generic(&mut self) {
         let mut e = self.est;
         let mut phi = Matrix2::identity();
         let mut w = Matrix2::zeros();
@@ -415,6 +481,79 @@ impl ScannerFilter {
         if self.since_sync >= PRESENT_RESYNC * (lag + 1) || self.n < lag + 3 {
             return self.resync_present();
         }
+        if self.model.params.euler == Euler::Explicit && !self.reference_slide {
+            return self.advance_present_explicit(xi);
+        }
+        self.advance_present_generic(xi);
+    }
+
+    /// The slide for explicit Euler (Eq. 82), whose Jacobians are G = [[1, Ts], [g, a]] with
+    /// a = 1 − Ts·b/J the same for every sample: the products of
+    /// [`advance_present_generic`](Self::advance_present_generic) written out with that
+    /// structure (G·M and M·G⁻¹ by 6 multiplications instead of 8, G·W·Gᵀ and Φ·P·Φᵀ as the
+    /// three entries of symmetric matrices, G⁻¹ by one reciprocal). The same formulas; the
+    /// rounding differs by a few ulps (tests: ≤ 1e-12 relative to the generic slide).
+    #[inline(always)]
+    fn advance_present_explicit(&mut self, xi: Vector2<f64>) {
+        let m = &self.model;
+        let (Ts, a) = (m.params.Ts, m.a22);
+        let j = self.j_est();
+        let gp = self.jac[self.slot(j - 1)][(1, 0)];
+        let det = a - Ts * gp;
+        if !(det.abs() > 1e-12) {
+            return self.resync_present();
+        }
+        let r = 1.0 / det;
+        let v_front = self.drive_at(self.n - 1);
+        let (x_front, g_in) = m.transition_linearized(&self.present.x, v_front);
+        let s = self.slot(self.n - 1);
+        self.jac[s] = g_in;
+        let g = g_in[(1, 0)];
+        // M = G_in·Φ
+        let f = &self.phi;
+        let (m00, m01) = (f[(0, 0)] + Ts * f[(1, 0)], f[(0, 1)] + Ts * f[(1, 1)]);
+        let (m10, m11) = (g * f[(0, 0)] + a * f[(1, 0)], g * f[(0, 1)] + a * f[(1, 1)]);
+        // Φ = M·G_out⁻¹, G_out⁻¹ = [[a, −Ts], [−g′, 1]]/det
+        let phi = Matrix2::new(
+            (m00 * a - m01 * gp) * r,
+            (m01 - m00 * Ts) * r,
+            (m10 * a - m11 * gp) * r,
+            (m11 - m10 * Ts) * r,
+        );
+        // W = G_in·W·G_inᵀ + Q − Q_θ·(Φb)(Φb)ᵀ, b = [Ts²/2, Ts] (Eq. 84, rank one)
+        let w = &self.w;
+        let (w00, w01, w11) = (w[(0, 0)], 0.5 * (w[(0, 1)] + w[(1, 0)]), w[(1, 1)]);
+        let (n00, n01) = (w00 + Ts * w01, w01 + Ts * w11);
+        let (n10, n11) = (g * w00 + a * w01, g * w01 + a * w11);
+        let (gw00, gw01, gw11) = (n00 + Ts * n01, n10 + Ts * n11, g * n10 + a * n11);
+        let (pb0, pb1) =
+            (phi[(0, 0)] * (0.5 * Ts * Ts) + phi[(0, 1)] * Ts, phi[(1, 0)] * (0.5 * Ts * Ts) + phi[(1, 1)] * Ts);
+        let (q, qt) = (&m.Q, m.params.Q_theta);
+        let w00 = gw00 + q[(0, 0)] - pb0 * pb0 * qt;
+        let w01 = gw01 + q[(0, 1)] - pb0 * pb1 * qt;
+        let w11 = gw11 + q[(1, 1)] - pb1 * pb1 * qt;
+        self.w = Matrix2::new(w00, w01, w01, w11);
+        let dx = self.est.x - xi;
+        let x = Vector2::new(
+            x_front[0] + (phi[(0, 0)] * dx[0] + phi[(0, 1)] * dx[1]),
+            x_front[1] + (phi[(1, 0)] * dx[0] + phi[(1, 1)] * dx[1]),
+        );
+        // P = Φ·P_j·Φᵀ + W
+        let pj = &self.est.P;
+        let (p00, p01, p11) = (pj[(0, 0)], 0.5 * (pj[(0, 1)] + pj[(1, 0)]), pj[(1, 1)]);
+        let (a00, a01) = (phi[(0, 0)] * p00 + phi[(0, 1)] * p01, phi[(0, 0)] * p01 + phi[(0, 1)] * p11);
+        let (a10, a11) = (phi[(1, 0)] * p00 + phi[(1, 1)] * p01, phi[(1, 0)] * p01 + phi[(1, 1)] * p11);
+        let P00 = a00 * phi[(0, 0)] + a01 * phi[(0, 1)] + w00;
+        let P01 = a00 * phi[(1, 0)] + a01 * phi[(1, 1)] + w01;
+        let P11 = a10 * phi[(1, 0)] + a11 * phi[(1, 1)] + w11;
+        self.phi = phi;
+        self.present = Estimate { x, P: Matrix2::new(P00, P01, P01, P11) };
+        self.since_sync += 1;
+    }
+
+    /// The slide with generic 2×2 products (any Euler form; the reference of
+    /// [`advance_present_explicit`](Self::advance_present_explicit)).
+    fn advance_present_generic(&mut self, xi: Vector2<f64>) {
         let j = self.j_est();
         let g_out = self.jac[self.slot(j - 1)];
         let det = g_out[(0, 0)] * g_out[(1, 1)] - g_out[(0, 1)] * g_out[(1, 0)];

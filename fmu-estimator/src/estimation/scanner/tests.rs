@@ -134,6 +134,41 @@ fn params(filter: FilterKind, delay: f64, tr: Truth, err: f64) -> ScannerFilterP
     }
 }
 
+/// The structured slide of the present estimate (explicit Euler's Jacobians written out) equals
+/// the generic 2×2 slide it replaces: both filters over 3 ms from a start 20 % off, at every
+/// sample, x within 1e-12 of |x| + σ and P within 1e-12 relative (entry-wise, P₀₁ to
+/// √(P₀₀·P₁₁)); the delayed posteriors bit for bit (the slide does not feed back).
+#[test]
+fn structured_present_slide_equals_the_generic_slide() {
+    let tr = Truth { A: 0.0625, psi: 0.9 };
+    for filter in [FilterKind::Ekf, FilterKind::Ukf] {
+        let p = params(filter, DELAY, tr, 0.2);
+        let r = record(&p, tr, DELAY, 3e-3, 12);
+        let mut a = ScannerFilter::new(p, 0.0).expect("estimator");
+        let mut b = a.clone();
+        b.reference_slide = true;
+        let (mut dx, mut dp) = (0.0f64, 0.0f64);
+        for k in 0..r.v.len() {
+            a.step(r.v[k], r.y[k]).expect("step");
+            b.step(r.v[k], r.y[k]).expect("step");
+            assert!(same_bits(&a.est, &b.est), "{filter:?} sample {k}");
+            let (pa, pb) = (a.present(), b.present());
+            for i in 0..2 {
+                let scale = pb.x[i].abs() + pb.P[(i, i)].sqrt();
+                dx = dx.max((pa.x[i] - pb.x[i]).abs() / scale);
+            }
+            let sd = (pb.P[(0, 0)] * pb.P[(1, 1)]).sqrt();
+            dp = dp
+                .max(((pa.P[(0, 0)] - pb.P[(0, 0)]) / pb.P[(0, 0)]).abs())
+                .max(((pa.P[(1, 1)] - pb.P[(1, 1)]) / pb.P[(1, 1)]).abs())
+                .max(((pa.P[(0, 1)] - pb.P[(0, 1)]) / sd).abs());
+            assert_eq!(pa.P[(0, 1)], pa.P[(1, 0)]);
+        }
+        eprintln!("{filter:?}: structured vs generic present slide: x {dx:.2e}, P {dp:.2e}");
+        assert!(dx <= 1e-12 && dp <= 1e-12, "{filter:?}: x {dx:e} P {dp:e}");
+    }
+}
+
 /// The streaming present-time estimate equals `predict_ahead` (the exact propagation of the
 /// delayed posterior over the window) at every sample, for both filters, from a start 20 %
 /// off (large corrections while converging) through 3 ms of tracking: |Δθ| and |Δω| within
