@@ -107,6 +107,27 @@ pub struct StreamingDog {
     pub(super) saturated: u64,
 }
 
+/// `x as f64` (round to nearest, ties to even) without the compiler's software i128 conversion
+/// (`__floattidf`, a library call taken whenever the last stage's difference leaves i64, i.e.
+/// |y_cap| beyond a few volts at the default quantum): for |x| < 2¹⁰⁶ (every value the cascade
+/// holds, module docs) x = h·2⁵³ + l with 0 ≤ l < 2⁵³ and |h| < 2⁵³, both terms are exact in
+/// f64, and their sum is rounded once — to the f64 nearest x, the same as `as f64`. Outside
+/// that range, `as f64` itself. Bit for bit `as f64` (tested on the boundaries and at random).
+#[inline(always)]
+pub(super) fn i128_to_f64(x: i128) -> f64 {
+    if let Ok(v) = i64::try_from(x) {
+        return v as f64;
+    }
+    const LIM: i128 = 1 << 106;
+    if x > -LIM && x < LIM {
+        let h = x >> 53;
+        let l = x - (h << 53);
+        (h as i64 as f64) * 9007199254740992.0 + (l as i64 as f64)
+    } else {
+        x as f64
+    }
+}
+
 impl StreamingDog {
     /// A detector for `design`, in its initial state (no samples seen).
     pub fn new(design: DogDesign) -> Self {
@@ -225,11 +246,7 @@ impl StreamingDog {
     /// `lag·ΠLᵢ·R/Δ` (an integer difference of the last stage) in units of y per sample.
     #[inline]
     fn scale(&self, ri: i128) -> f64 {
-        let rf = match i64::try_from(ri) {
-            Ok(x) => x as f64,
-            Err(_) => ri as f64,
-        };
-        rf * (self.design.quantum / self.design.divisor())
+        i128_to_f64(ri) * (self.design.quantum / self.design.divisor())
     }
 
     /// The stages of the cascade as (first ring slot, ring size, length of the running sum):

@@ -476,3 +476,34 @@ fn canny_variance_matches_monte_carlo() {
     assert!(canny_timing_variance(1.0, &[0.0, 0.0, 0.0], &[1.0, 1.0, 1.0]).is_err());
     assert!(canny_timing_variance(1.0, &[1.0, 0.0], &[1.0, 1.0]).is_err());
 }
+
+/// The cascade's i128 → f64 conversion is bit for bit `as f64`: at the i64 and 2¹⁰⁶ boundaries,
+/// at powers of two and their neighbours (ties to even included), and at random values of every
+/// magnitude up to 2¹²⁷.
+#[test]
+fn i128_conversion_is_as_f64() {
+    use super::streaming::i128_to_f64;
+    let mut cases: Vec<i128> = vec![0, 1, -1, i128::MAX, i128::MIN, i128::MIN + 1];
+    for k in 0..127 {
+        let p = 1i128 << k;
+        for d in [-3i128, -2, -1, 0, 1, 2, 3] {
+            cases.extend([p + d, -(p + d), p.saturating_add(p >> 1).saturating_add(d)]);
+        }
+        // ties: p + 2^(k-53) is halfway between two f64 when k > 53
+        if k > 53 {
+            let half = 1i128 << (k - 53);
+            cases.extend([p + half, p + 3 * half, -(p + half), p + half - 1, p + half + 1]);
+        }
+    }
+    let mut rng = Rng::new(17);
+    for _ in 0..200_000 {
+        let bits = 1 + (rng.uniform() * 126.0) as u32;
+        let hi = (rng.uniform() * 18446744073709551616.0) as u128;
+        let lo = (rng.uniform() * 18446744073709551616.0) as u128;
+        let v = (((hi << 64) | lo) >> (128 - bits)) as i128;
+        cases.extend([v, -v]);
+    }
+    for x in cases {
+        assert_eq!(i128_to_f64(x).to_bits(), (x as f64).to_bits(), "{x}");
+    }
+}
