@@ -1,10 +1,13 @@
 //! Stage EKF (case A): the joint update of the channels of one sample in information form.
 //!
-//! Optionally ([`UpdateForm::Information`](super::UpdateForm::Information), set by [`StageSensor::with_update_form`](super::StageSensor::with_update_form)) the same
-//! joint update is done in information form, `P⁺ = (P⁻⁻¹ + Σ Hᵢᵀ·Hᵢ/R)⁻¹`,
-//! `x̂⁺ = x̂⁻ + P⁺·Σ Hᵢᵀ·νᵢ/R` (2×2 inverses analytic, ≈ 50 ns less per 4-channel step), with
-//! the same joint NIS; a sample whose prior or information matrix is nearly singular goes the
-//! sequential way. Agreement with the sequential form: ≈ 1e-15 per update (tests).
+//! By default ([`UpdateForm::Information`](super::UpdateForm::Information); the sequential
+//! Joseph form is chosen by [`StageSensor::with_update_form`](super::StageSensor::with_update_form))
+//! the joint update is done in information form, `P⁺ = (P⁻⁻¹ + Σ Hᵢᵀ·Hᵢ/R)⁻¹`,
+//! `x̂⁺ = x̂⁻ + P⁺·Σ Hᵢᵀ·νᵢ/R` (2×2 inverses analytic; for pseudo-linear rows the rank-one
+//! Sherman–Morrison form with one division, `rank_one_update`), with the same joint NIS; a
+//! sample whose prior or information matrix is nearly singular goes the sequential way.
+//! Agreement with the sequential form: ≈ 1e-15 per update, ≤ 1e-12 over a 20 000-sample record
+//! (tests).
 #![allow(non_snake_case)]
 
 use nalgebra::{Matrix2, RowVector2, Vector2};

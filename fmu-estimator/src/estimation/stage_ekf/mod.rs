@@ -2,9 +2,10 @@
 //! 48–53, Fig. 3.8). Pure math, static sizes, no allocation per step.
 //!
 //! - [`process`]: the tilt dynamics and their exact discretisation ([`zoh`], [`StageModel`]);
-//! - [`sensor`]: the parallel-plate channels as the filter models them and the sequential
-//!   Joseph-form update ([`StageSensor`]);
-//! - [`information`]: the same joint update in information form ([`UpdateForm::Information`]);
+//! - [`sensor`]: the parallel-plate channels as the filter models them (C′, C″ from the table
+//!   fitted once, [`Linearisation`]) and the sequential Joseph-form update ([`StageSensor`]);
+//! - [`information`]: the same joint update in information form ([`UpdateForm::Information`],
+//!   the default);
 //! - here: the filter ([`StageEkf`]), one sample as below.
 //!
 //! # One sample (what [`StageEkf::step`] does)

@@ -14,7 +14,8 @@
 //!
 //! # Update
 //!
-//! Sequential scalar updates, one per enabled channel in the order 1A, 1B, 2A, 2B, all
+//! By default the joint update in information form ([`super::information`]); the reference,
+//! [`UpdateForm::SequentialJoseph`]: sequential scalar updates, one per enabled channel in the order 1A, 1B, 2A, 2B, all
 //! linearised once at x̂⁻: channel i uses the innovation `ν_i = y_i − ŷ_i(x̂⁻) − H_i·(x̂ − x̂⁻)` at
 //! the running estimate x̂. With R diagonal this is algebraically the joint update of the stacked
 //! measurement (Eq. 51–53) — checked against it in the tests — and the summed scalar NIS equals the

@@ -56,7 +56,7 @@ pub const OUTER_OCTAVES: usize = 7;
 pub const OUTER_PER_OCTAVE: usize = 4;
 /// Degree of the outer pieces.
 pub const OUTER_DEGREE: usize = 11;
-/// Largest θ_s of the table [rad].
+/// Largest θ_s of the table \[rad\].
 pub const THETA_S_MAX: f64 = 0.25;
 
 const NC: usize = CENTRAL_DEGREE + 1;
