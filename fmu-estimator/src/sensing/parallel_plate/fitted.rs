@@ -278,6 +278,10 @@ impl FittedBank {
     /// non-finite input).
     #[inline(always)]
     pub fn eval_d1(&self, theta: f64) -> [f64; 4] {
+        if self.n == 4 {
+            // all four enabled: the packed lanes are the positions (no scatter through memory)
+            return self.lanes_d1::<4>(theta);
+        }
         let mut out = [f64::NAN; 4];
         let packed = match self.n {
             1 => self.lanes_d1::<1>(theta),
