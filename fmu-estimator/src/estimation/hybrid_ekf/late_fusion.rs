@@ -307,7 +307,7 @@ impl HybridEkf {
             for (i, j) in (c..k).enumerate() {
                 let at = (j & mask) as usize;
                 let fix = if j == c { Some(d.frac) } else { None };
-                let (_, next, _) = self.model.step(&e, self.hist_v[at], self.hist_y[at], fix)?;
+                let (_, next, _) = self.model.step_inlined(&e, self.hist_v[at], self.hist_y[at], fix)?;
                 self.scratch.0[i] = next;
                 e = next;
             }
@@ -315,7 +315,7 @@ impl HybridEkf {
             refiltered = (k - c) as usize;
             from = c;
         }
-        let (post, next, info) = self.model.step(&prior_k, v, y, None)?;
+        let (post, next, info) = self.model.step_inlined(&prior_k, v, y, None)?;
         // commit
         for i in 0..refiltered {
             self.hist_prior[((from + 1 + i as u64) & mask) as usize] = self.scratch.0[i];

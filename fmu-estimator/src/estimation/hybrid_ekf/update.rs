@@ -166,6 +166,29 @@ impl ThresholdModel {
         check_estimate(&next, "the prediction")?;
         Ok((post, next, info))
     }
+
+    /// [`step`](Self::step) (the same three lines), always inlined: the hybrid filter's sample
+    /// loop calls it so that the result stays in registers (returned through memory, its
+    /// 16-byte reloads of fields the callee had stored piecewise missed the store forwarding on
+    /// the filter's dependency chain: ≈ 20 % of `HybridEkf::step`'s perf samples). `step`
+    /// itself stays as it was: inlined into a caller's loop it ran slower (the threshold
+    /// bench's bare `ekf_step`, 76 → 83 ns).
+    #[inline(always)]
+    pub(crate) fn step_inlined(
+        &self,
+        prior: &Estimate,
+        v: f64,
+        y: f64,
+        crossing: Option<f64>,
+    ) -> Result<(Estimate, Estimate, UpdateInfo), EkfError> {
+        if !v.is_finite() {
+            return Err(EkfError::InfiniteMeasurement { what: "v_drive", value: v });
+        }
+        let (post, info) = self.update(prior, y, crossing)?;
+        let next = self.process.predict(&post, v);
+        check_estimate(&next, "the prediction")?;
+        Ok((post, next, info))
+    }
 }
 
 /// The reference: the filter run over a whole record, told every crossing (sorted by index) at
