@@ -2,9 +2,10 @@
 //! 48–53, Fig. 3.8). Pure math, static sizes, no allocation per step.
 //!
 //! - [`process`]: the tilt dynamics and their exact discretisation ([`zoh`], [`StageModel`]);
-//! - [`sensor`]: the parallel-plate channels as the filter models them and the sequential
-//!   Joseph-form update ([`StageSensor`]);
-//! - [`information`]: the same joint update in information form ([`UpdateForm::Information`]);
+//! - [`sensor`]: the parallel-plate channels as the filter models them (C′, C″ from the table
+//!   fitted once, [`Linearisation`]) and the sequential Joseph-form update ([`StageSensor`]);
+//! - [`information`]: the same joint update in information form ([`UpdateForm::Information`],
+//!   the default);
 //! - here: the filter ([`StageEkf`]), one sample as below.
 //!
 //! # One sample (what [`StageEkf::step`] does)
@@ -30,7 +31,7 @@ pub mod process;
 pub mod sensor;
 
 pub use process::{zoh, zoh_closed_form, StageModel, StageParams, Zoh};
-pub use sensor::{ChannelModel, Jacobian, StageSensor, UpdateForm, UpdateInfo};
+pub use sensor::{ChannelModel, Jacobian, Linearisation, StageSensor, UpdateForm, UpdateInfo};
 
 pub use crate::estimation::Estimate;
 
@@ -38,7 +39,7 @@ pub use crate::estimation::Estimate;
 pub const CHANNEL_LABELS: [&str; 4] = ["channel 1A", "channel 1B", "channel 2A", "channel 2B"];
 
 /// The stage EKF: process model and measurement model; no state of its own.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StageEkf {
     pub model: StageModel,
     pub sensor: StageSensor,
