@@ -92,7 +92,11 @@ def stage_ekf(out, quick):
     import bench_stage_ekf
     r = bench_stage_ekf.measure(quick)
     rows = {(x['channels'], x['jacobian'], x['form']): x for x in r['rows']}
-    names = {'default': ('pseudo', 'joseph'), 'full': ('full', 'joseph'), 'info': ('pseudo', 'info'),
+    # the StageEstimator FMU's default: pseudo-linear, information form, the fitted table
+    # (`default=yes` in the bench's RESULT line); 'joseph' the update it replaced as the default
+    default = next((k[1], k[2]) for k, x in rows.items() if x['default'])
+    assert default == ('pseudo', 'info'), f'the bench marks {default} as the default; bench_all names it'
+    names = {'default': ('pseudo', 'info'), 'joseph': ('pseudo', 'joseph'), 'full': ('full', 'joseph'),
              'full_info': ('full', 'info')}
     for name, (jac, form) in names.items():
         for m in (1, 4):
@@ -102,7 +106,15 @@ def stage_ekf(out, quick):
             ratio(out, f'stage_ekf_{name}_ratio_{m}ch', x['ratio'],
                   f'filterpy ExtendedKalmanFilter update+predict, ns per step ({jac}, {m} ch)', x['filterpy_ns'],
                   f'Rust StageEkf::step, ns per step ({jac} Jacobian, {form} update, {m} ch)', x['rust_ns'])
-    out['stage_ekf_linearisation_ns_4ch'] = rows[(4, 'pseudo', 'joseph')]['rust_linearisation_ns']
+    out['stage_ekf_linearisation_ns_4ch'] = rows[(4, 'pseudo', 'info')]['rust_linearisation_ns']
+    # the path the default replaced (Joseph form, the series bank), timed in the same run
+    old = rows[(4, 'pseudo', 'joseph')]
+    out['stage_ekf_replaced_ns_4ch'] = old['series_ns']
+    out['stage_ekf_default_speedup_4ch'] = old['series_ns'] / out['stage_ekf_default_ns_4ch']
+    ratio(out, 'stage_ekf_default_speedup_4ch', out['stage_ekf_default_speedup_4ch'],
+          'Rust StageEkf::step, the replaced default (Joseph form, series bank), ns per step (4 ch)', old['series_ns'],
+          'Rust StageEkf::step, the default (information form, fitted table), ns per step (4 ch)',
+          out['stage_ekf_default_ns_4ch'])
     out['checks']['stage_ekf_same_estimates'] = r['same_estimates']
     out['details']['stage_ekf'] = {k: v for k, v in r.items() if k != 'rust_out'}
 
@@ -306,11 +318,17 @@ def goals(j):
     return out
 
 
-#: the speed goals of the benchmarks' docs (reported in `goals`, never enforced): filterpy / Rust
-#: >= 1000x, and < 100 ns per sample for real time at 10 MHz
-GOALS = [('stage_ekf_default_ratio_4ch', ('>=', 1000)), ('stage_ekf_default_ns_4ch', ('<', 100)),
-         ('stage_ekf_default_ns_1ch', ('<', 100)), ('scanner_ekf_ratio', ('>=', 1000)), ('scanner_ukf_ratio', ('>=', 1000)),
-         ('scanner_ekf_step_ns', ('<', 100)), ('scanner_ukf_step_ns', ('<', 100)), ('threshold_ekf_ratio', ('>=', 1000))]
+#: issue 17's speed goals (reported in `goals`, never enforced): the stage filter >= 1000x
+#: filterpy, the scanner filters' full step < 60 ns and the hybrid step < 80 ns (real time at
+#: 10 MHz with margin), every plant >= 10x the path it replaced and scanner_ch5 >= 0.2 simulated s
+#: per wall s, the runner >= 30x fmpy.ssp and >= 10x the fmpy master on every case
+GOALS = [('stage_ekf_default_ratio_4ch', ('>=', 1000)), ('scanner_ekf_step_ns', ('<', 60)),
+         ('scanner_ukf_step_ns', ('<', 60)), ('threshold_hybrid_step_ns', ('<', 80)),
+         ('plant_speedup_vs_euler.piezo_stage', ('>=', 10)), ('plant_speedup_vs_euler.scanner_ch4', ('>=', 10)),
+         ('plant_speedup_vs_euler.scanner_ch5', ('>=', 10)), ('plant_rtf.scanner_ch5', ('>=', 0.2)),
+         ('runner_vs_fmpy_ssp.a', ('>=', 30)), ('runner_vs_fmpy_ssp.b', ('>=', 30)), ('runner_vs_fmpy_ssp.c', ('>=', 30)),
+         ('runner_vs_fmpy_master.a', ('>=', 10)), ('runner_vs_fmpy_master.b', ('>=', 10)),
+         ('runner_vs_fmpy_master.c', ('>=', 10))]
 
 
 # ---- README table --------------------------------------------------------------------------
@@ -321,14 +339,17 @@ def _n(x):
 
 #: (key, unit, what); the rows of README.md's table, in order (by-case keys: those of the run)
 ROWS = [
-    ('stage_ekf_default_ns_4ch', 'ns', 'case A StageEkf::step, 4 channels, the FMU\'s default (pseudo-linear, Joseph)'),
+    ('stage_ekf_default_ns_4ch', 'ns', 'case A StageEkf::step, 4 channels, the FMU\'s default (pseudo-linear, '
+     'information form, fitted C\' table)'),
+    ('stage_ekf_replaced_ns_4ch', 'ns', 'the default it replaced (pseudo-linear, Joseph form, series bank), same run'),
+    ('stage_ekf_default_speedup_4ch', 'x', 'the replaced default / the default, 4 channels'),
     ('stage_ekf_default_ratio_4ch', 'x', 'filterpy EKF / StageEkf::step, 4 channels, default'),
     ('stage_ekf_default_ns_1ch', 'ns', 'StageEkf::step, 1 channel, default'),
     ('stage_ekf_default_ratio_1ch', 'x', 'filterpy / StageEkf::step, 1 channel, default'),
-    ('stage_ekf_info_ns_4ch', 'ns', 'StageEkf::step, 4 channels, information-form update'),
-    ('stage_ekf_info_ratio_4ch', 'x', 'filterpy / StageEkf::step, 4 channels, information form'),
+    ('stage_ekf_joseph_ns_4ch', 'ns', 'StageEkf::step, 4 channels, Joseph-form update (fitted table)'),
+    ('stage_ekf_joseph_ratio_4ch', 'x', 'filterpy / StageEkf::step, 4 channels, Joseph form'),
     ('stage_ekf_full_ns_4ch', 'ns', 'StageEkf::step, 4 channels, full Jacobian (Joseph)'),
-    ('stage_ekf_linearisation_ns_4ch', 'ns', 'of which the sensor linearisation C, C\', C\'\' of 4 channels'),
+    ('stage_ekf_linearisation_ns_4ch', 'ns', 'of which the sensor linearisation (C\' of 4 channels from the fitted table)'),
     ('scanner_ekf_step_ns', 'ns', 'case C ScannerFilter::step, EKF (all the FMU does per sample)'),
     ('scanner_ukf_step_ns', 'ns', 'case C ScannerFilter::step, UKF'),
     ('scanner_ekf_ratio', 'x', 'filterpy EKF / ScannerModel::ekf_step (the same work)'),

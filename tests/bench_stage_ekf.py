@@ -44,13 +44,15 @@ def run_rust(dump):
     r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
     if r.returncode != 0:
         sys.exit(f'{" ".join(cmd)} failed ({r.returncode}):\n{r.stdout}\n{r.stderr}')
-    results = {}
+    results, reference = {}, {}
     for line in r.stdout.splitlines():
-        if line.startswith('RESULT '):
-            kv = dict(re.findall(r'(\w+)=(\S+)', line))
-            results[(int(kv['channels']), kv['jacobian'], kv.get('form', 'joseph'))] = {k: float(v) for k, v in kv.items()
-                                                              if k.endswith('_ns')}
-    return results, r.stdout
+        for tag, into in (('RESULT ', results), ('REFERENCE ', reference)):
+            if line.startswith(tag):
+                kv = dict(re.findall(r'(\w+)=(\S+)', line))
+                row = {k: float(v) for k, v in kv.items() if k.endswith('_ns')}
+                row['default'] = kv.get('default') == 'yes'
+                into[(int(kv['channels']), kv['jacobian'], kv.get('form', 'joseph'))] = row
+    return results, reference, r.stdout
 
 
 class SingleAxisSensor:
@@ -134,7 +136,7 @@ def measure(quick=False, keep=None):
     binary always times all of them)."""
     with tempfile.TemporaryDirectory() as tmp:
         dump = keep or os.path.join(tmp, 'stage_ekf.json')
-        rust, rust_out = run_rust(dump)
+        rust, reference, rust_out = run_rust(dump)
         with open(dump) as f:
             d = json.load(f)
     n = min(len(d['u']), QUICK_SAMPLES) if quick else len(d['u'])
@@ -151,9 +153,12 @@ def measure(quick=False, keep=None):
         _, _, py_ns = run_filterpy(d, cfg, timed=True, n=n)
         form = cfg.get('form', 'joseph')
         r = rust[(m, cfg['jacobian'], form)]
+        ref = reference.get((m, cfg['jacobian'], form), {})
         rows.append(dict(channels=m, jacobian=cfg['jacobian'], form=form, rust_ns=r['median_ns'], filterpy_ns=py_ns,
                          ratio=py_ns / r['median_ns'], rust_linearisation_ns=r.get('linearisation_ns'),
-                         rust_p10_ns=r.get('p10_ns'), rust_p90_ns=r.get('p90_ns'), max_dx=dx, max_dp=dp))
+                         rust_p10_ns=r.get('p10_ns'), rust_p90_ns=r.get('p90_ns'), max_dx=dx, max_dp=dp,
+                         default=r['default'], series_ns=ref.get('median_ns'),
+                         series_linearisation_ns=ref.get('linearisation_ns')))
     return dict(rows=rows, same_estimates=worst <= 1e-8, max_rel_diff=worst, samples=n,
                 rust_samples=len(d['u']), filterpy=__import__('filterpy').__version__, rust_out=rust_out)
 
