@@ -2,7 +2,10 @@
 //! plant FMUs.
 //!
 //! - [`mj`]: the MuJoCo glue (error/warning handlers installed before any load, loading a device
-//!   folder, one step with custom forcing between `mj_step1` and `mj_step2`, save/restore);
+//!   folder, one step with custom forcing (RK4: MuJoCo's passive-force callback at every stage;
+//!   Euler: between `mj_step1` and `mj_step2`), save/restore);
+//! - [`rigid`]: one rigid body on three slides and three hinges in closed form, checked against
+//!   MuJoCo's own dynamics at load (the stage's own RK4 steps);
 //! - [`profile`], [`scanner`]: the electrostatic micro-scanner (comb torque ½·dC/dθ·V²);
 //! - [`stage`], [`gyro`]: the piezo micro-stage (PZT drive, off-axis coupling) and the IMU error
 //!   model;
@@ -17,6 +20,7 @@ pub mod fmus;
 pub mod gyro;
 pub mod mj;
 pub mod profile;
+pub mod rigid;
 pub mod scanner;
 pub mod stage;
 

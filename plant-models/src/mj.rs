@@ -502,6 +502,49 @@ impl Sim {
         [v[0], v[1], v[2]]
     }
 
+    /// A named joint's axis (in its body's frame as the joints before it left it).
+    pub fn joint_axis(&self, name: &str) -> Result<[f64; 3], String> {
+        let j = self.joint_id(name)?;
+        // SAFETY: j < njnt; jnt_axis has 3 entries per joint.
+        Ok(unsafe { [0, 1, 2].map(|i| *self.model().jnt_axis.add(3 * j + i)) })
+    }
+
+    /// Whether a named joint is a slide (else hinge, ball or free).
+    pub fn joint_is_slide(&self, name: &str) -> Result<bool, String> {
+        let j = self.joint_id(name)?;
+        // SAFETY: j < njnt.
+        Ok(unsafe { *self.model().jnt_type.add(j) } == mujoco_c::mjtJoint::mjJNT_SLIDE as i32)
+    }
+
+    /// A named joint's stiffness and damping (its first DOF's).
+    pub fn joint_spring(&self, name: &str) -> Result<(f64, f64), String> {
+        let (_, dof) = self.joint(name)?;
+        Ok(self.spring(self.joint_id(name)?, dof))
+    }
+
+    /// The full joint-space inertia matrix (row-major, nv × nv) of the state last forwarded.
+    pub fn mass_matrix(&mut self) -> Result<Vec<f64>, String> {
+        let nv = self.model().nv as usize;
+        let mut full = vec![0.0; nv * nv];
+        let (m, d) = self.raw();
+        // SAFETY: full has nv*nv entries; qM was computed by the last mj_forward.
+        unsafe { mujoco_c::mj_fullM(m, d, full.as_mut_ptr()) };
+        Ok(full)
+    }
+
+    /// `qfrc_bias` and `qfrc_passive` of the state last forwarded.
+    pub fn bias_and_passive(&self) -> (Vec<f64>, Vec<f64>) {
+        let nv = self.model().nv as usize;
+        // SAFETY: both arrays have nv entries.
+        unsafe {
+            let d = self.data();
+            (
+                std::slice::from_raw_parts(d.qfrc_bias, nv).to_vec(),
+                std::slice::from_raw_parts(d.qfrc_passive, nv).to_vec(),
+            )
+        }
+    }
+
     /// The object id of a named sensor (its site, body, joint...).
     pub fn sensor_object(&self, name: &str) -> Result<usize, String> {
         let s = self.id(mjtObj::mjOBJ_SENSOR, name).ok_or_else(|| format!("the MJCF has no sensor named {name:?}"))?;

@@ -22,6 +22,7 @@ use mems_core::device::Device;
 
 use crate::gyro::{Gyro, GyroParams};
 use crate::mj::{substeps, Sim, SimState};
+use crate::rigid::RigidBody;
 use crate::scanner::check_resolution;
 
 /// Joint names in MJCF order and their role.
@@ -164,6 +165,9 @@ pub struct Stage {
     kept: Vec<f64>,
     /// The plant takes MuJoCo's RK4 steps itself ([`Stage::advance_own`]).
     own: bool,
+    /// The rigid body's equations in closed form, when they are MuJoCo's
+    /// ([`RigidBody::from_mujoco`]): the stages evaluated without MuJoCo ([`Stage::advance_rigid`]).
+    rigid: Option<RigidBody>,
 }
 
 pub struct Checkpoint {
@@ -195,23 +199,37 @@ impl Stage {
         let w0 = [0, 1, 2].map(|i| sim.sensordata(dev.gyro_adr + i));
         let gyro = Gyro::new(cfg.gyro, cfg.seed, t0, w0)?;
         let own = !sim.is_euler() && sim.is_unconstrained_chain();
-        Ok(Stage { sim, dev, cfg, gyro, started: false, kept: Vec::new(), own })
+        let rigid = if own { RigidBody::from_mujoco(&mut sim, &JOINTS, "imu_gyro")? } else { None };
+        Ok(Stage { sim, dev, cfg, gyro, started: false, kept: Vec::new(), own, rigid })
     }
 
     pub fn sim(&self) -> &Sim {
         &self.sim
     }
 
-    /// Whether the plant takes MuJoCo's RK4 steps itself ([`Stage::advance_own`]) or each is an
-    /// `mj_step` with the forcing from the passive-force callback.
+    /// Whether the plant takes MuJoCo's RK4 steps itself ([`Stage::advance_own`],
+    /// [`Stage::advance_rigid`]) or each is an `mj_step` with the forcing from the passive-force
+    /// callback.
     pub fn steps_itself(&self) -> bool {
         self.own
+    }
+
+    /// Whether the stages are evaluated from the rigid body's closed form ([`Stage::advance_rigid`]).
+    pub fn closed_form(&self) -> bool {
+        self.rigid.is_some()
     }
 
     /// Makes every step an `mj_step` (the path the plant's own steps replace; for the tests
     /// comparing the two and the benchmarks).
     pub fn use_mj_step(&mut self) {
         self.own = false;
+        self.rigid = None;
+    }
+
+    /// Evaluates every stage with MuJoCo's functions ([`Stage::advance_own`]) instead of the
+    /// closed form (for the tests comparing the two).
+    pub fn use_mujoco_dynamics(&mut self) {
+        self.rigid = None;
     }
 
     /// Joint position / velocity by index into [`JOINTS`].
@@ -354,6 +372,65 @@ impl Stage {
         Ok(())
     }
 
+    /// [`Stage::advance_own`] with every stage's acceleration from the rigid body's closed form
+    /// ([`RigidBody`], checked against MuJoCo's mass matrix, bias and passive forces and gyro at
+    /// load): the same classical RK4, about a tenth of the cost of MuJoCo's functions per stage.
+    /// Equal to `mj_step` to 1e-13 of the motion and the gyro (plant-models/tests/convergence.rs).
+    /// The end state is written into MuJoCo's data (position, velocity, time) and the gyro's
+    /// rate is the closed form's; the data's derived quantities are recomputed when read
+    /// (`mj_forward` after every state write, [`Stage::true_rate`]).
+    fn advance_rigid(
+        &mut self,
+        rb: RigidBody,
+        t0: f64,
+        h: f64,
+        temperature: f64,
+        mut u: impl FnMut(f64) -> [f64; 3],
+    ) -> Result<(), String> {
+        const N: usize = 6;
+        let dt = self.sim.timestep();
+        let (n, last) = substeps(h, dt);
+        let dk = self.dev.extra_stiffness;
+        let compensation = self.cfg.compensation;
+        let dev = &self.dev;
+        let mut time = self.sim.time();
+        // RigidBody::from_mujoco checked that qpos/qvel 0…5 are the joints in JOINTS order
+        let mut q: [f64; N] = std::array::from_fn(|j| self.sim.qpos(j));
+        let mut v: [f64; N] = std::array::from_fn(|j| self.sim.qvel(j));
+        for i in 0..n {
+            let step = if i + 1 == n { last } else { dt };
+            let start = i as f64 * dt;
+            let hh = 0.5 * step;
+            let mut acc = |s: f64, q: &[f64; N], v: &[f64; N]| -> [f64; N] {
+                let legs = dev.forces(u(start + s), compensation);
+                let f: [f64; N] = std::array::from_fn(|j| legs[j] - dk[j] * q[j]);
+                rb.acceleration(q, v, &f)
+            };
+            let add = |x: &[f64; N], y: &[f64; N], c: f64| -> [f64; N] { std::array::from_fn(|j| x[j] + c * y[j]) };
+            let a1 = acc(0.0, &q, &v);
+            let (q2, v2) = (add(&q, &v, hh), add(&v, &a1, hh));
+            let a2 = acc(hh, &q2, &v2);
+            let (q3, v3) = (add(&q, &v2, hh), add(&v, &a2, hh));
+            let a3 = acc(hh, &q3, &v3);
+            let (q4, v4) = (add(&q, &v3, step), add(&v, &a3, step));
+            let a4 = acc(step, &q4, &v4);
+            for j in 0..N {
+                q[j] += step / 6.0 * (v[j] + 2.0 * v2[j] + 2.0 * v3[j] + v4[j]);
+                v[j] += step / 6.0 * (a1[j] + 2.0 * a2[j] + 2.0 * a3[j] + a4[j]);
+            }
+            time += step;
+            if !(q.iter().all(|x| x.is_finite()) && v.iter().all(|x| x.is_finite())) {
+                return Err(format!("the state is no longer finite at t = {time:e} s"));
+            }
+            let w = rb.rate(&q, &v);
+            self.gyro.observe(if i + 1 == n { t0 + h } else { t0 + (i + 1) as f64 * dt }, w, temperature);
+        }
+        let qp: [(usize, f64); N] = std::array::from_fn(|j| (j, q[j]));
+        let vp: [(usize, f64); N] = std::array::from_fn(|j| (j, v[j]));
+        self.sim.put_qv(&qp, &vp, time);
+        Ok(())
+    }
+
     /// Integrates from `t0` to `t0 + h` with the drive voltages held; the gyro samples on its
     /// clock at `temperature`.
     pub fn advance(&mut self, t0: f64, h: f64, u: [f64; 3], temperature: f64) -> Result<(), String> {
@@ -376,6 +453,9 @@ impl Stage {
             let w = self.true_rate()?;
             self.gyro.anchor(t0, w);
             self.started = true;
+        }
+        if let Some(rb) = self.rigid {
+            return self.advance_rigid(rb, t0, h, temperature, u);
         }
         if self.own {
             return self.advance_own(t0, h, temperature, u);

@@ -339,11 +339,13 @@ fn the_end_of_step_rate_is_the_gyro_sensors() {
     assert_eq!(fast.map(f64::to_bits), full.map(f64::to_bits), "{fast:?} vs {full:?}");
 }
 
-/// The stage's own RK4 steps (MuJoCo's functions at every stage: mass matrix, bias and passive
-/// forces) against `mj_step`'s RK4 with the forcing from the passive-force callback: both
-/// tilt axes and the vertical driven at once (so the gyroscopic coupling acts), a fabricated
-/// device, 20 ms through `advance_with` (the forces at every stage's time): the trajectories
-/// and the gyro's samples agree to rounding (1e-12 of their amplitudes).
+/// The stage's own RK4 steps against `mj_step`'s RK4 with the forcing from the passive-force
+/// callback: each stage's acceleration from MuJoCo's functions (mass matrix, bias and passive
+/// forces: `advance_own`), and from the rigid body's closed form (`advance_rigid`, the default:
+/// MuJoCo's dynamics checked at load). Both tilt axes and the vertical driven at once (so the
+/// gyroscopic coupling acts), a fabricated device, 20 ms through `advance_with` (the forces at
+/// every stage's time): the trajectories and the gyro's samples agree to rounding (1e-12 of
+/// their amplitudes).
 #[test]
 fn the_stages_own_rk4_is_mujocos() {
     let cfg = StageConfig {
@@ -355,13 +357,19 @@ fn the_stages_own_rk4_is_mujocos() {
         device_seed: 3,
     };
     let dir = mjcf("piezo_stage");
+    let mut closed = Stage::load(&dir, cfg, 0.0).expect("loads");
+    assert!(closed.closed_form(), "MuJoCo's dynamics of the stage should be the rigid body's closed form");
     let mut fast = Stage::load(&dir, cfg, 0.0).expect("loads");
+    fast.use_mujoco_dynamics();
+    assert!(
+        fast.steps_itself() && !fast.closed_form(),
+        "the stage MJCF is an unconstrained chain of slides and hinges"
+    );
     let mut slow = Stage::load(&dir, cfg, 0.0).expect("loads");
-    assert!(fast.steps_itself(), "the stage MJCF is an unconstrained chain of slides and hinges");
     slow.use_mj_step();
     let h = 1.6e-6;
-    let (mut worst, mut amp) = ([0.0f64; 6], [0.0f64; 6]);
-    let (mut gworst, mut gamp) = (0.0f64, 0.0f64);
+    let (mut worst, mut cworst, mut amp) = ([0.0f64; 6], [0.0f64; 6], [0.0f64; 6]);
+    let (mut gworst, mut cgworst, mut gamp) = (0.0f64, 0.0f64, 0.0f64);
     for k in 0..12_500 {
         let t = k as f64 * h;
         let u = move |s: f64| {
@@ -372,26 +380,33 @@ fn the_stages_own_rk4_is_mujocos() {
                 2.0 * (2.0 * PI * 1002.0 * t).sin(),
             ]
         };
+        closed.advance_with(t, h, 22.9, u).expect("steps");
         fast.advance_with(t, h, 22.9, u).expect("steps");
         slow.advance_with(t, h, 22.9, u).expect("steps");
         for j in 0..6 {
             worst[j] = worst[j].max((fast.q(j) - slow.q(j)).abs());
+            cworst[j] = cworst[j].max((closed.q(j) - slow.q(j)).abs());
             amp[j] = amp[j].max(slow.q(j).abs());
         }
         for a in 0..3 {
             gworst = gworst.max((fast.gyro.output[a] - slow.gyro.output[a]).abs());
+            cgworst = cgworst.max((closed.gyro.output[a] - slow.gyro.output[a]).abs());
             gamp = gamp.max(slow.gyro.output[a].abs());
         }
         assert_eq!(fast.sim().time().to_bits(), slow.sim().time().to_bits());
+        assert_eq!(closed.sim().time().to_bits(), slow.sim().time().to_bits());
     }
     let e = |x: [f64; 6]| x.map(|v| format!("{v:.2e}")).join(" ");
     println!(
-        "stage own RK4 vs mj_step, 20 ms: max |dq| [{}] of [{}]; gyro {gworst:.3e} of {gamp:.3e}",
+        "stage own RK4 (MuJoCo's functions) vs mj_step, 20 ms: max |dq| [{}] of [{}]; gyro {gworst:.3e} of {gamp:.3e}",
         e(worst),
         e(amp)
     );
+    println!("stage own RK4 (closed form) vs mj_step, 20 ms: max |dq| [{}]; gyro {cgworst:.3e}", e(cworst));
     for j in [2, 3, 4, 5] {
         assert!(worst[j] <= 1e-12 * amp[j], "joint {j}: {:e} of {:e}", worst[j], amp[j]);
+        assert!(cworst[j] <= 1e-12 * amp[j], "closed form, joint {j}: {:e} of {:e}", cworst[j], amp[j]);
     }
     assert!(gworst <= 1e-12 * gamp, "gyro {gworst:e} of {gamp:e}");
+    assert!(cgworst <= 1e-12 * gamp, "closed form, gyro {cgworst:e} of {gamp:e}");
 }
