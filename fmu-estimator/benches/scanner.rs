@@ -232,7 +232,7 @@ fn main() {
         );
         // the same, with the reference paths the faster ones replaced (same run, for the ratio)
         let mut est_ref = match ScannerFilter::new(pk, 0.0) {
-            Ok(s) => s.with_reference_slide(true),
+            Ok(s) => s.with_reference_slide(true).with_reference_kernels(true),
             Err(e) => {
                 eprintln!("scanner bench: {e}");
                 std::process::exit(2);
@@ -272,7 +272,7 @@ fn main() {
             st.skipped_nan, st.cholesky_repairs, st.joseph_repairs, st.ekf_fallbacks
         );
         println!(
-            "rust {name}: ScannerFilter::step by the reference paths (generic present slide) {ns_ref:.1} ns/sample"
+            "rust {name}: ScannerFilter::step by the reference paths (generic present slide, exp per filter step) {ns_ref:.1} ns/sample"
         );
         println!(
             "RESULT filter={name} core_ns={ns_core:.3} step_ns={ns_stream:.3} ahead_us={:.4} step_ref_ns={ns_ref:.3}",

@@ -9,6 +9,7 @@ use nalgebra::Vector2;
 use super::model::check_measurement;
 use super::{Estimate, ScannerModel, UpdateInfo};
 use crate::estimation::{check_estimate, scalar_update_joseph, symmetrize, EkfError};
+use mems_core::profile::exp_near_zero;
 
 impl ScannerModel {
     /// EKF prediction over one sample with the drive V at its start (Algorithm 1, step 1).
@@ -52,10 +53,29 @@ impl ScannerModel {
         y: f64,
         xi: &mut Vector2<f64>,
     ) -> Result<(Estimate, UpdateInfo), EkfError> {
+        let (est, info, _) = self.ekf_step_from_kernel(post, self.gauss(post.x[0]), v, y, xi)?;
+        Ok((est, info))
+    }
+
+    /// [`ekf_step_xi`](Self::ekf_step_xi) given the kernel `e` = exp(−(θ/θ0)²) at the
+    /// posterior's angle θ = post.x[0] (the streaming filter carries it from sample to sample
+    /// instead of calling `exp`). Also returns an anchor (θ_a, e_a): the kernel e_a at an angle
+    /// θ_a near the new posterior's (the measured angle c·x⁻, whose kernel the update computes
+    /// anyway), from which the next sample's kernel is moved by
+    /// [`CentredGaussian::kernel_offset`](mems_core::profile::CentredGaussian::kernel_offset).
+    /// With e = `gauss(θ)` the estimate is bit for bit `ekf_step_xi`'s.
+    #[inline(always)]
+    pub(super) fn ekf_step_from_kernel(
+        &self,
+        post: &Estimate,
+        e: f64,
+        v: f64,
+        y: f64,
+        xi: &mut Vector2<f64>,
+    ) -> Result<(Estimate, UpdateInfo, (f64, f64)), EkfError> {
         check_measurement(y)?;
         // = ekf_predict then ekf_update, sharing exp(−(θ/θ0)²) between them
         let th = post.x[0];
-        let e = self.gauss(th);
         let (x, G) = self.transition_linearized_with(&post.x, v, e);
         *xi = x;
         let prior = Estimate { x, P: symmetrize(&(G * post.P * G.transpose() + self.Q)) };
@@ -63,17 +83,19 @@ impl ScannerModel {
         if y.is_nan() {
             check_estimate(&prior, "the EKF prediction")?;
             info.skipped_nan = true;
-            return Ok((prior, info));
+            return Ok((prior, info, (th, e)));
         }
         // (with a measurement, a bad prior shows as S ≤ 0 or in the posterior's check)
         let thb = (self.c_delay * x)[(0, 0)];
         let m = &self.measurement;
-        let eb = m.term_moved(e, th, thb);
+        // the kernel at θ_b moved from θ's: e·z, and the term a·e·z (term_moved's arithmetic)
+        let z = exp_near_zero(-(thb - th) * (thb + th) * m.inv_w2);
+        let eb = m.amplitude * e * z;
         let H = self.c_delay * m.slope_of_term(thb, eb);
         let (post, nis) = scalar_update_joseph(&prior, &H, y - (eb + m.base), self.params.R, "y_cap")?;
         check_estimate(&post, "the EKF update")?;
         info.nis = nis;
         info.fused = true;
-        Ok((post, info))
+        Ok((post, info, (thb, e * z)))
     }
 }

@@ -73,10 +73,24 @@ pub struct ScannerFilter {
     pub(super) jac: Vec<Matrix2<f64>>,
     /// incremental steps since the last exact recomputation
     pub(super) since_sync: u64,
+    /// The Gaussian kernel exp(−(θ/θ0)²) at the posterior's angle est.x[0] and at the present
+    /// estimate's present.x[0], carried from sample to sample (each moved from a kernel at a
+    /// nearby angle by
+    /// [`CentredGaussian::kernel_offset`](mems_core::profile::CentredGaussian::kernel_offset): one short series instead of a libm
+    /// `exp` on the filter's and the slide's chains); recomputed by `exp` at every exact
+    /// recomputation of the present estimate, so the rounding of the moves accumulates over at
+    /// most 4·(lag + 1) samples (tests: estimates within 1e-12 relative of `exp` per step).
+    pub(super) e_est: f64,
+    pub(super) e_present: f64,
     /// slide the present estimate by the generic 2×2 products (the reference of the
     /// structured slide; tests only, not part of a state)
     #[serde(skip)]
     pub(super) reference_slide: bool,
+    /// the filter step computes its kernel by `exp` (`ScannerModel::{ekf,ukf}_step_xi`, the
+    /// reference of the carried kernels; tests only, not part of a state; `e_est` is then not
+    /// maintained between the exact recomputations)
+    #[serde(skip)]
+    pub(super) reference_kernels: bool,
 }
 
 impl ScannerFilter {
@@ -94,6 +108,7 @@ impl ScannerFilter {
             return Err(format!("start time {t_start} must be finite"));
         }
         let model = ScannerModel::new(params)?;
+        let e0 = model.gauss(params.initial_estimate().x[0]);
         Ok(ScannerFilter {
             est: params.initial_estimate(),
             n: 0,
@@ -107,7 +122,10 @@ impl ScannerFilter {
             w: Matrix2::zeros(),
             jac: vec![Matrix2::identity(); model.lag + 2],
             since_sync: 0,
+            e_est: e0,
+            e_present: e0,
             reference_slide: false,
+            reference_kernels: false,
             model,
         })
     }
@@ -116,6 +134,13 @@ impl ScannerFilter {
     /// reference path of the structured slide; for tests and benchmarks).
     pub fn with_reference_slide(mut self, on: bool) -> Self {
         self.reference_slide = on;
+        self
+    }
+
+    /// The same estimator computing the filter step's Gaussian kernel by `exp` every sample
+    /// (the reference path of the carried kernels; for tests and benchmarks).
+    pub fn with_reference_kernels(mut self, on: bool) -> Self {
+        self.reference_kernels = on;
         self
     }
 
@@ -137,7 +162,10 @@ impl ScannerFilter {
         self.jac.clear();
         self.jac.extend_from_slice(&src.jac);
         self.since_sync = src.since_sync;
+        self.e_est = src.e_est;
+        self.e_present = src.e_present;
         self.reference_slide = src.reference_slide;
+        self.reference_kernels = src.reference_kernels;
     }
 
     /// Moves sample 0 to `t_start`; only before the first sample.
@@ -171,6 +199,8 @@ impl ScannerFilter {
         self.w = Matrix2::zeros();
         self.jac.iter_mut().for_each(|g| *g = Matrix2::identity());
         self.since_sync = 0;
+        self.e_est = self.model.gauss(self.est.x[0]);
+        self.e_present = self.e_est;
     }
 
     /// An estimator read back from untrusted bytes (an FMU state) is one that `fresh` (built
@@ -250,6 +280,17 @@ impl ScannerFilter {
             all_finite("phi", self.phi.iter())?;
             all_finite("w", self.w.iter())?;
             all_finite("jac", self.jac.iter().flat_map(|g| g.iter()))?;
+        }
+        // the carried kernels are the kernels of their angles (to the rounding of the moves)
+        let kernel_ok = |what: &str, e: f64, theta: f64| {
+            let g = m.gauss(theta);
+            ensure((e - g).abs() <= 1e-9 * g + 1e-300, || {
+                format!("{what} = {e:e} is not exp(-(theta/theta0)^2) = {g:e} at theta = {theta:e} rad")
+            })
+        };
+        kernel_ok("e_est", self.e_est, self.est.x[0])?;
+        if outputs_finite {
+            kernel_ok("e_present", self.e_present, self.present.x[0])?;
         }
         let resync = (PRESENT_RESYNC * (lag + 1)).min(n.saturating_sub(lag + 2));
         ensure(self.since_sync <= resync, || {
@@ -425,6 +466,7 @@ impl ScannerFilter {
         let (mut f00, mut f01, mut f10, mut f11) = (1.0, 0.0, 0.0, 1.0);
         let (mut w00, mut w01, mut w11) = (0.0, 0.0, 0.0);
         let mut e = m.gauss(x[0]);
+        self.e_est = e;
         let start = self.window_start();
         for i in start..self.n {
             let (xn, G) = m.transition_linearized_with(&x, self.drive_at(i), e);
@@ -446,6 +488,7 @@ impl ScannerFilter {
             x = xn;
         }
         self.present = Estimate { x, P: Matrix2::new(p00, p01, p01, p11) };
+        self.e_present = e;
         self.phi = Matrix2::new(f00, f01, f10, f11);
         self.w = Matrix2::new(w00, w01, w01, w11);
         self.since_sync = 0;
@@ -467,6 +510,8 @@ impl ScannerFilter {
             self.jac[s] = G;
         }
         self.present = e;
+        self.e_est = self.model.gauss(self.est.x[0]);
+        self.e_present = self.model.gauss(self.present.x[0]);
         self.phi = phi;
         self.w = symmetrize(&w);
         self.since_sync = 0;
@@ -505,7 +550,8 @@ impl ScannerFilter {
         }
         let r = 1.0 / det;
         let v_front = self.drive_at(self.n - 1);
-        let (x_front, g_in) = m.transition_linearized(&self.present.x, v_front);
+        let th_old = self.present.x[0];
+        let (x_front, g_in) = m.transition_linearized_with(&self.present.x, v_front, self.e_present);
         let s = self.slot(self.n - 1);
         self.jac[s] = g_in;
         let g = g_in[(1, 0)];
@@ -547,6 +593,7 @@ impl ScannerFilter {
         let P01 = a00 * phi[(1, 0)] + a01 * phi[(1, 1)] + w01;
         let P11 = a10 * phi[(1, 0)] + a11 * phi[(1, 1)] + w11;
         self.phi = phi;
+        self.e_present = m.capacitance_profile().kernel_offset(self.e_present, th_old, x[0] - th_old);
         self.present = Estimate { x, P: Matrix2::new(P00, P01, P01, P11) };
         self.since_sync += 1;
     }
@@ -573,6 +620,10 @@ impl ScannerFilter {
         let x = x_front + self.phi * (self.est.x - xi);
         let P = symmetrize(&(self.phi * self.est.P * self.phi.transpose() + self.w));
         self.present = Estimate { x, P };
+        if !self.reference_slide {
+            // (the production slide of semi-implicit Euler keeps the kernel of its state)
+            self.e_present = self.model.gauss(x[0]);
+        }
         self.since_sync += 1;
     }
 
@@ -595,25 +646,36 @@ impl ScannerFilter {
             return Ok(StepReport { info: None, period: None });
         }
         let j = k - lag;
-        let (est, info, xi) = if j == 0 {
+        let (est, info, xi, e_est) = if j == 0 {
             // the initial estimate is at t_0: nothing to predict yet, only the update
             let (e, i) = match self.model.params.filter {
                 FilterKind::Ekf => self.model.ekf_update(&self.est, y)?,
                 FilterKind::Ukf => self.ukf_update_only(y)?,
             };
-            (e, i, None)
+            // (the resync that follows sets the kernel)
+            (e, i, None, self.e_est)
         } else {
             let v_prev = self.drive_at(j - 1);
             let mut xi = Vector2::zeros();
-            let (e, i) = match self.model.params.filter {
-                FilterKind::Ekf => self.model.ekf_step_xi(&self.est, v_prev, y, &mut xi)?,
-                FilterKind::Ukf => self.model.ukf_step_xi(&self.est, v_prev, y, &mut xi)?,
-            };
-            (e, i, Some(xi))
+            let m = &self.model;
+            if self.reference_kernels {
+                let (e, i) = match m.params.filter {
+                    FilterKind::Ekf => m.ekf_step_xi(&self.est, v_prev, y, &mut xi)?,
+                    FilterKind::Ukf => m.ukf_step_xi(&self.est, v_prev, y, &mut xi)?,
+                };
+                (e, i, Some(xi), self.e_est)
+            } else {
+                let (e, i, (ta, ea)) = match m.params.filter {
+                    FilterKind::Ekf => m.ekf_step_from_kernel(&self.est, self.e_est, v_prev, y, &mut xi)?,
+                    FilterKind::Ukf => m.ukf_step_from_kernel(&self.est, self.e_est, v_prev, y, &mut xi)?,
+                };
+                (e, i, Some(xi), m.capacitance_profile().kernel_offset(ea, ta, e.x[0] - ta))
+            }
         };
         // commit
         self.push_drive(v);
         self.est = est;
+        self.e_est = e_est;
         self.advance_present(xi);
         let s = &mut self.stats;
         s.samples += 1;

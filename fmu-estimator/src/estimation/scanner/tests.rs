@@ -169,6 +169,83 @@ fn structured_present_slide_equals_the_generic_slide() {
     }
 }
 
+/// The carried Gaussian kernels (ScannerFilter::e_est, e_present: each moved from a nearby
+/// angle's by a short series instead of a libm `exp`) give the estimates of the reference
+/// path (`reference_kernels`: `exp` in every filter step) to ≤ 1e-12 relative — delayed
+/// posterior and present estimate, x scaled by the amplitude so far + σ (|x| + σ, as the
+/// slide's test scales, is ~1e-5 rad at a zero crossing of θ, where the paths differ by
+/// ~1e-15 rad: 1e-14 of the amplitude), P entrywise (UKF: 2e-12) — over 20 ms (about 280
+/// exact recomputations, between which the moves' rounding accumulates), from a start 20 % off,
+/// with a NaN measurement; and the kernels stay within 1e-12 of `exp` at their angles.
+#[test]
+fn carried_kernels_equal_exp_per_step() {
+    let tr = Truth { A: 0.0625, psi: 0.9 };
+    for filter in [FilterKind::Ekf, FilterKind::Ukf] {
+        let p = params(filter, DELAY, tr, 0.2);
+        let r = record(&p, tr, DELAY, 20e-3, 13);
+        let mut a = ScannerFilter::new(p, 0.0).expect("estimator");
+        let mut b = ScannerFilter::new(p, 0.0).expect("estimator").with_reference_kernels(true);
+        let (mut dx, mut dp, mut de) = (0.0f64, 0.0f64, 0.0f64);
+        let mut amp = [0.0f64; 2];
+        let rel = |pa: &Estimate, pb: &Estimate, amp: &[f64; 2], dx: &mut f64, dp: &mut f64| {
+            for (i, a) in amp.iter().enumerate() {
+                let scale = a + pb.P[(i, i)].sqrt();
+                *dx = dx.max((pa.x[i] - pb.x[i]).abs() / scale);
+            }
+            let sd = (pb.P[(0, 0)] * pb.P[(1, 1)]).sqrt();
+            *dp = dp
+                .max(((pa.P[(0, 0)] - pb.P[(0, 0)]) / pb.P[(0, 0)]).abs())
+                .max(((pa.P[(1, 1)] - pb.P[(1, 1)]) / pb.P[(1, 1)]).abs())
+                .max(((pa.P[(0, 1)] - pb.P[(0, 1)]) / sd).abs());
+        };
+        for k in 0..r.v.len() {
+            let y = if k == 50_000 { f64::NAN } else { r.y[k] };
+            a.step(r.v[k], y).expect("step");
+            b.step(r.v[k], y).expect("step");
+            for (a, x) in amp.iter_mut().zip(b.est.x.iter()) {
+                *a = a.max(x.abs());
+            }
+            rel(&a.est, &b.est, &amp, &mut dx, &mut dp);
+            rel(a.present(), b.present(), &amp, &mut dx, &mut dp);
+            let m = a.model();
+            de = de
+                .max((a.e_est / m.gauss(a.est.x[0]) - 1.0).abs())
+                .max((a.e_present / m.gauss(a.present.x[0]) - 1.0).abs());
+        }
+        assert_eq!(a.stats(), b.stats());
+        eprintln!("{filter:?}: carried kernels vs exp per step: x {dx:.2e}, P {dp:.2e}, kernels {de:.2e}");
+        // (the UKF's posterior P = P⁻ − K·S·Kᵀ loses about a digit to cancellation: measured
+        // 1.2e-12 against the EKF's 7e-14)
+        let p_tol = if filter == FilterKind::Ukf { 2e-12 } else { 1e-12 };
+        assert!(dx <= 1e-12 && dp <= p_tol && de <= 1e-12, "{filter:?}: x {dx:e} P {dp:e} kernels {de:e}");
+    }
+}
+
+/// The reference path of the carried kernels is the filter step with `exp`: its delayed
+/// posteriors are bit for bit `ScannerModel::step`'s on the delayed pairs.
+#[test]
+fn reference_kernels_are_the_model_step() {
+    let tr = Truth { A: 0.0625, psi: 0.9 };
+    for filter in [FilterKind::Ekf, FilterKind::Ukf] {
+        let p = params(filter, DELAY, tr, 0.2);
+        let r = record(&p, tr, DELAY, 2e-3, 14);
+        let mut b = ScannerFilter::new(p, 0.0).expect("estimator").with_reference_kernels(true);
+        let m = *b.model();
+        let lag = m.lag;
+        let mut e = p.initial_estimate();
+        for k in 0..r.v.len() {
+            b.step(r.v[k], r.y[k]).expect("step");
+            if k == lag {
+                e = *b.delayed_estimate().expect("posterior").1;
+            } else if k > lag {
+                let j = k - lag;
+                e = m.step(filter, &e, r.v[j - 1], r.y[k]).expect("step").0;
+                assert!(same_bits(&e, b.delayed_estimate().expect("posterior").1), "{filter:?} sample {k}");
+            }
+        }
+    }
+}
+
 /// The streaming present-time estimate equals `predict_ahead` (the exact propagation of the
 /// delayed posterior over the window) at every sample, for both filters, from a start 20 %
 /// off (large corrections while converging) through 3 ms of tracking: |Δθ| and |Δω| within
@@ -682,7 +759,7 @@ fn restored_states_are_checked_field_by_field() {
     }
     assert!(f.last_period().is_some() && f.stats.updates > 0);
     type Forge = (&'static str, fn(&mut ScannerFilter));
-    let cases: [Forge; 12] = [
+    let cases: [Forge; 14] = [
         ("head = 5 is not n mod", |f| f.head = f.drive.len()),
         ("drive window length", |f| f.drive.push(0.0)),
         ("lag", |f| f.model.lag += 1),
@@ -694,6 +771,8 @@ fn restored_states_are_checked_field_by_field() {
         ("stats.samples", |f| f.stats.samples += 1),
         ("stats.updates + stats.skipped_nan", |f| f.stats.skipped_nan = u64::MAX),
         ("since_sync = 1099511627776 exceeds", |f| f.since_sync = 1 << 40),
+        ("e_est = ", |f| f.e_est *= 1.0 + 1e-6),
+        ("e_present = ", |f| f.e_present = f.model.gauss(f.present.x[0] + 1e-3)),
         ("period metrics: angle tracker: n =", |f| {
             f.metrics = PeriodMetrics::new(PeriodMetricsConfig::for_sampling(f.model.params.Ts)).expect("metrics")
         }),

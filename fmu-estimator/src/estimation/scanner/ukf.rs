@@ -35,6 +35,7 @@ use serde::{Deserialize, Serialize};
 use super::model::check_measurement;
 use super::{Estimate, ScannerModel, UpdateInfo, N};
 use crate::estimation::{symmetrize, EkfError};
+use mems_core::profile::exp_near_zero;
 
 /// Scaled sigma-point weights (module docs).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -117,33 +118,55 @@ impl ScannerModel {
         y: f64,
         xi: &mut Vector2<f64>,
     ) -> Result<(Estimate, UpdateInfo), EkfError> {
+        let (est, info, _) = self.ukf_step_from_kernel(post, self.gauss(post.x[0]), v, y, xi)?;
+        Ok((est, info))
+    }
+
+    /// [`ukf_step_xi`](Self::ukf_step_xi) given the kernel `e` = exp(−(θ/θ0)²) at post.x[0],
+    /// returning an anchor (θ_a, e_a) for the next sample's kernel as
+    /// [`ekf_step_from_kernel`](Self::ekf_step_from_kernel) does (here the measured angle of
+    /// the central sigma point). With e = `gauss(θ)` the estimate is bit for bit
+    /// `ukf_step_xi`'s.
+    #[inline]
+    pub(super) fn ukf_step_from_kernel(
+        &self,
+        post: &Estimate,
+        e: f64,
+        v: f64,
+        y: f64,
+        xi: &mut Vector2<f64>,
+    ) -> Result<(Estimate, UpdateInfo, (f64, f64)), EkfError> {
         check_measurement(y)?;
         let mut info = UpdateInfo::default();
         if let Some((l, repaired)) = self.sigma_factor(&post.P) {
             info.cholesky_repair = repaired;
-            if let Some(est) = self.ukf_core(&post.x, l, v, y, &mut info, xi) {
-                return Ok((est, info));
+            if let Some((est, anchor)) = self.ukf_core(&post.x, e, l, v, y, &mut info, xi) {
+                return Ok((est, info, anchor));
             }
         }
-        let (est, mut fb) = self.ekf_step_xi(post, v, y, xi)?;
+        let (est, mut fb, anchor) = self.ekf_step_from_kernel(post, e, v, y, xi)?;
         fb.cholesky_repair = info.cholesky_repair;
         fb.joseph_repair = info.joseph_repair;
         fb.ekf_fallback = true;
-        Ok((est, fb))
+        Ok((est, fb, anchor))
     }
 
-    /// The unscented predict + update from mean x and Cholesky factor l of P. None: the result
-    /// is unusable even after the Joseph repair (the caller falls back to the EKF).
+    /// The unscented predict + update from mean x, the kernel e0 = exp(−(θ/θ0)²) at x[0] and
+    /// the Cholesky factor l of P; with the anchor of
+    /// [`ukf_step_from_kernel`](Self::ukf_step_from_kernel). None: the result is unusable even
+    /// after the Joseph repair (the caller falls back to the EKF).
     #[inline]
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn ukf_core(
         &self,
         x: &Vector2<f64>,
+        e0: f64,
         l: (f64, f64, f64),
         v: f64,
         y: f64,
         info: &mut UpdateInfo,
         xi: &mut Vector2<f64>,
-    ) -> Option<Estimate> {
+    ) -> Option<(Estimate, (f64, f64))> {
         let w = &self.weights;
         let Ts = self.params.Ts;
         let (th, om) = (x[0], x[1]);
@@ -152,7 +175,6 @@ impl ScannerModel {
         // the torque term at the three distinct angles
         // exp(−(θ/θ0)²) once; at θ ± u through the factor e^{−(±2θu + u²)/θ0²}
         let (cap, meas) = (self.capacitance_profile(), &self.measurement);
-        let e0 = self.gauss(th);
         let (tp, tm) = (th + u, th - u);
         let ep = cap.kernel_offset(e0, th, u);
         let em = cap.kernel_offset(e0, th, -u);
@@ -176,6 +198,9 @@ impl ScannerModel {
             *Yi = meas.term_moved(e, t, tb) + meas.base;
         }
         *xi = X[0];
+        // the kernel at the central point's measured angle (term_moved's factor, shared)
+        let tb0 = (self.c_delay * X[0])[(0, 0)];
+        let anchor = (tb0, e0 * exp_near_zero(-(tb0 - th) * (tb0 + th) * meas.inv_w2));
         let xm = X[0] * w.wm0 + (X[1] + X[2] + X[3] + X[4]) * w.wi;
         let ym = w.wm0 * Y[0] + w.wi * (Y[1] + Y[2] + Y[3] + Y[4]);
         let mut Pm = self.Q;
@@ -193,7 +218,7 @@ impl ScannerModel {
         if y.is_nan() {
             info.skipped_nan = true;
             let prior = Estimate { x: xm, P: Pm };
-            return if is_pd2(&Pm) && xm.iter().all(|v| v.is_finite()) { Some(prior) } else { None };
+            return if is_pd2(&Pm) && xm.iter().all(|v| v.is_finite()) { Some((prior, anchor)) } else { None };
         }
         let nu = y - ym;
         let mut est = None;
@@ -213,7 +238,7 @@ impl ScannerModel {
         }
         info.fused = true;
         info.nis = nu * nu / S;
-        est
+        est.map(|e| (e, anchor))
     }
 
     /// Guard 2: the posterior in Joseph form with the statistical linearisation
