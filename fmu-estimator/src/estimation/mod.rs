@@ -168,8 +168,29 @@ pub fn symmetrize<const N: usize>(P: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> 
 
 /// `Ok` if every entry of `est` is finite and `P` is positive definite (2×2: Sylvester's
 /// criterion `P₀₀ > 0, det P > 0`; larger: a Cholesky factorisation exists).
-#[inline]
+///
+/// Up to 2×2 the test is always inlined and the error built out of line: called out of line
+/// on every filter step, it made the caller spill and reload every live register around the
+/// call (no callee-saved floating-point registers in the x86-64 SysV ABI).
+#[inline(always)]
 pub fn check_estimate<const N: usize>(est: &StateAndCovariance<N>, after: &'static str) -> Result<(), EkfError> {
+    if N > 2 {
+        return check_estimate_general(est, after);
+    }
+    let P = &est.P;
+    let finite = est.x.iter().all(|v| v.is_finite()) && P.iter().all(|v| v.is_finite());
+    let det = if N == 1 { P[(0, 0)] } else { P[(0, 0)] * P[(1, 1)] - P[(0, 1)] * P[(1, 0)] };
+    if finite && P[(0, 0)] > 0.0 && det > 0.0 {
+        Ok(())
+    } else {
+        check_estimate_general(est, after)
+    }
+}
+
+/// [`check_estimate`] in full (any size; the error with its details).
+#[cold]
+#[inline(never)]
+fn check_estimate_general<const N: usize>(est: &StateAndCovariance<N>, after: &'static str) -> Result<(), EkfError> {
     if !(est.x.iter().all(|v| v.is_finite()) && est.P.iter().all(|v| v.is_finite())) {
         return Err(EkfError::NonFinite { after });
     }

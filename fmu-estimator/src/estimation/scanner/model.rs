@@ -185,8 +185,11 @@ impl ScannerModel {
         self.transition_linearized_with(x, v, self.gauss(x[0]))
     }
 
-    /// The same, given e = exp(−(θ/θ0)²) at x.
-    #[inline]
+    /// The same, given e = exp(−(θ/θ0)²) at x. Always inlined: called out of line, its
+    /// result came back through memory, stored piecewise and reloaded by 16-byte loads that
+    /// miss the store forwarding, on the dependency chains of the filter step and of the
+    /// present slide.
+    #[inline(always)]
     pub(super) fn transition_linearized_with(&self, x: &Vector2<f64>, v: f64, e: f64) -> (Vector2<f64>, Matrix2<f64>) {
         let (th, om) = (x[0], x[1]);
         let v2 = self.Ts_over_2J * v * v;
