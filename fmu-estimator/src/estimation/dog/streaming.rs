@@ -459,6 +459,7 @@ impl StreamingDog {
     /// [`StreamingDog::push`], recording in `undo` what it changes, so that
     /// [`StreamingDog::undo`] can take the sample back (the hybrid filter's sample is
     /// transactional: a failed EKF update after the push leaves the detector as it was).
+    #[inline(always)]
     pub fn push_undoable(&mut self, y: f64, undo: &mut PushUndo) -> Option<Detection> {
         self.push_recorded::<true>(y, undo)
     }

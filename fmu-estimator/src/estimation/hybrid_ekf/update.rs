@@ -112,6 +112,19 @@ impl ThresholdModel {
     /// fused here (at `index + frac`). Returns the posterior, checked finite and positive definite.
     #[inline]
     pub fn update(&self, prior: &Estimate, y: f64, crossing: Option<f64>) -> Result<(Estimate, UpdateInfo), EkfError> {
+        self.update_inlined(prior, y, crossing)
+    }
+
+    /// [`update`](Self::update), always inlined, with the rare crossing fusion out of line
+    /// ([`fuse_crossing`](Self::fuse_crossing)): [`step_inlined`](Self::step_inlined) calls
+    /// it so that the posterior does not come back through memory (the same arithmetic).
+    #[inline(always)]
+    fn update_inlined(
+        &self,
+        prior: &Estimate,
+        y: f64,
+        crossing: Option<f64>,
+    ) -> Result<(Estimate, UpdateInfo), EkfError> {
         if y.is_infinite() {
             return Err(EkfError::InfiniteMeasurement { what: "y_cap", value: y });
         }
@@ -119,12 +132,7 @@ impl ThresholdModel {
         let mut est = *prior;
         let mut info = UpdateInfo::default();
         if let Some(frac) = crossing {
-            let H = match self.fusion {
-                CrossingFusion::AtSample => RowVector2::new(1.0, 0.0),
-                CrossingFusion::SubSample => RowVector2::new(1.0, frac * self.process.Ts),
-            };
-            let nu = self.crossing_angle(&x0) - (H * x0)[(0, 0)];
-            let (e, nis) = scalar_update_joseph(&est, &H, nu, self.sensor.R_theta_th, "threshold crossing")?;
+            let (e, nis) = self.fuse_crossing(prior, frac)?;
             est = e;
             info.nis += nis;
             info.fused_theta = true;
@@ -146,6 +154,20 @@ impl ThresholdModel {
             check_estimate(&est, "the measurement update")?;
         }
         Ok((est, info))
+    }
+
+    /// The crossing's angle measurement fused into the prior (Table 4.1 step 3): the posterior
+    /// and its NIS.
+    #[cold]
+    #[inline(never)]
+    fn fuse_crossing(&self, prior: &Estimate, frac: f64) -> Result<(Estimate, f64), EkfError> {
+        let x0 = prior.x;
+        let H = match self.fusion {
+            CrossingFusion::AtSample => RowVector2::new(1.0, 0.0),
+            CrossingFusion::SubSample => RowVector2::new(1.0, frac * self.process.Ts),
+        };
+        let nu = self.crossing_angle(&x0) - (H * x0)[(0, 0)];
+        scalar_update_joseph(prior, &H, nu, self.sensor.R_theta_th, "threshold crossing")
     }
 
     /// One sample: update at t_k, then predict to t_{k+1} with the drive `v` held. Returns
@@ -184,7 +206,7 @@ impl ThresholdModel {
         if !v.is_finite() {
             return Err(EkfError::InfiniteMeasurement { what: "v_drive", value: v });
         }
-        let (post, info) = self.update(prior, y, crossing)?;
+        let (post, info) = self.update_inlined(prior, y, crossing)?;
         let next = self.process.predict(&post, v);
         check_estimate(&next, "the prediction")?;
         Ok((post, next, info))
