@@ -16,7 +16,8 @@
 //! advanced by its exact discretisation `x ← a_j·x + √(v·(1 − a_j²))·N(0,1)`,
 //! `a_j = exp(−2π·f_j·h)`. The processes are drawn from their stationary distribution N(0, v)
 //! when the bank is built (at the first step), so the record is stationary from its start.
-//! The output is their sum: one Gaussian per process per step, no allocation.
+//! The output is their sum: one Gaussian per process per step (the ziggurat sampler,
+//! [`Rng::normal_ziggurat`]: ≈ 4 ns a sample against the polar method's ≈ 20), no allocation.
 //!
 //! # Accuracy (the sampled spectrum, computed in closed form from the AR(1) spectra)
 //! Relative to `S_w·f_c/f`: within −0.6 % … +0 % from `8·F_LOW` to `f_N/100`, within −20 % … +0 %
@@ -32,7 +33,7 @@
 //! σ = 0) accepts any step and draws no random numbers.
 use serde::{Deserialize, Serialize};
 
-use crate::noise::Rng;
+use crate::noise::{Rng, Ziggurat};
 
 /// Low cut-off of the 1/f part [Hz]: the lowest pole is at or above it.
 pub const F_LOW: f64 = 0.01;
@@ -158,9 +159,9 @@ impl Flicker {
                 self.x.push(s * rng.normal());
             }
         }
-        let mut sum = 0.0;
+        let (mut sum, z) = (0.0, Ziggurat::get());
         for ((x, a), b) in self.x.iter_mut().zip(&self.a).zip(&self.b) {
-            *x = a * *x + b * rng.normal();
+            *x = a * *x + b * rng.normal_ziggurat(z);
             sum += *x;
         }
         Ok(sum)
