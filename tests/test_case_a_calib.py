@@ -20,7 +20,11 @@ both temperatures of (SF by stage - SF by LDV) <= 286 ppm; the LDV-based SF is t
 (1.00000 at 22.9 C, the -5.43 % shift at 35.7 C) to 1e-3 (the pp procedure itself is sound); the
 stage-calibrated SF removes the -5.43 % shift to within 286 ppm of the gyro's true-rate SF; the
 gap change of the sensor (dDn_dT = 10 nm/K: +0.128 um over 12.8 K) shows in the identified D_n of
-every channel (within 25 % of it) and shortens the crest-to-trough spacing lambda.
+every channel and shortens the crest-to-trough spacing lambda. How well one identification resolves
+the change, measured on two noise realisations of the 1/f banks (the polar and the ziggurat sampler,
+the same seeds; channels 1A 1B 2A 2B): +106 +154 +120 +137 nm and +143 +152 +128 +51 nm, a scatter
+of 32 nm (25 % of the change) per channel. Asserted at three times that: every channel's change
+within 75 % of the plant's, the four channels' mean within 40 % (3 x 32 nm / sqrt 4).
 The trials and identification records use the same noise seeds at both temperatures, so the two
 temperatures' figures are correlated: they are not two independent looks.
 """
@@ -84,10 +88,13 @@ def test_ldv_procedure_and_the_temperature_shift_removed(results):
 
 def test_gap_change_shows_in_identified_D_n_and_lambda(results):
     expect = TRUE_FOR_REPORT['dDn_dT'] * (35.7 - 22.9)
+    changes = []
     for c in CH:
         d = results[35.7]['p'][f'D_n_{c}'] - results[22.9]['p'][f'D_n_{c}']
         lam0, lam1 = results[22.9]['rep']['lambda_meas'][c], results[35.7]['rep']['lambda_meas'][c]
         print(f"  {c}: D_n {1e6 * results[22.9]['p'][f'D_n_{c}']:.4f} -> {1e6 * results[35.7]['p'][f'D_n_{c}']:.4f} um "
               f"(change {1e9 * d:+.1f} nm, plant {1e9 * expect:+.1f} nm); lambda {1e6 * lam0:.3f} -> {1e6 * lam1:.3f} us")
-        assert abs(d / expect - 1) < 0.25, c
+        assert abs(d / expect - 1) < 0.75, c
         assert lam1 < lam0, c
+        changes.append(d)
+    assert abs(np.mean(changes) / expect - 1) < 0.40, changes
