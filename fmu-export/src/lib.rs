@@ -7,10 +7,12 @@
 //! - [`fmi2`]: the C API, the call-sequence state machine, logging, the panic guard, FMU states
 //!   and their checked serialisation, model-description generation;
 //! - [`vars`]: the variable table and its builders;
+//! - [`fmi3`]: the FMI 3.0 rendering of the same variable tables (its model description);
 //! - [`stage`]: FMU folders (model description, shared objects, resources) from a registry.
 #![allow(non_snake_case)]
 
 pub mod fmi2;
+pub mod fmi3;
 pub mod stage;
 
 pub use fmi2::api::Entry;

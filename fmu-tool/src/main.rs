@@ -2,7 +2,7 @@
 //! [`fmu_tool::REGISTRIES`]).
 //!
 //! ```text
-//! fmu-tool md <dir>                  write <dir>/<Id>.xml for every FMU
+//! fmu-tool md <dir>                  write <dir>/<Id>.xml (FMI 2.0) and <dir>/fmi3/<Id>.xml (FMI 3.0) for every FMU
 //! fmu-tool stage <out> --libdir <dir> [--mjcf <dir>] [--libmujoco <file>] [--only <crate>]
 //!                                    write <out>/<Id>/{modelDescription.xml, binaries/linux64/
 //!                                    <Id>.so (+ libmujoco for the plants), resources/<device>/}
@@ -60,6 +60,9 @@ fn run() -> Result<(), String> {
         ["md", dir] => {
             for reg in REGISTRIES {
                 for p in write_descriptions(reg.entries, Path::new(dir))? {
+                    println!("wrote {}", p.display());
+                }
+                for p in fmu_export::fmi3::md::write_descriptions(reg.entries, &Path::new(dir).join("fmi3"))? {
                     println!("wrote {}", p.display());
                 }
             }

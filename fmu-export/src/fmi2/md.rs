@@ -20,6 +20,13 @@ pub const LOG_CATEGORIES: [(&str, &str); 4] = [
 /// reference, causality, variability and unit (start values and descriptions are not part of
 /// the interface).
 pub fn interface_hash<M: Model>() -> u128 {
+    let map = VrMap::new(M::variables());
+    interface_hash_with::<M>(GENERATOR_VERSION, |t, i| map.vr_of(t, i))
+}
+
+/// [`interface_hash`] for a layer `version` and its value references `vr(type, index)` (the
+/// FMI 3.0 layer's are the table's indices: [`crate::fmi3::md`]).
+pub(crate) fn interface_hash_with<M: Model>(version: &str, vr: impl Fn(BaseType, usize) -> u32) -> u128 {
     const PRIME: u128 = 0x0000000001000000000000000000013B;
     let mut h: u128 = 0x6c62272e07bb014262b821756295c58d;
     let mut eat = |s: &str| {
@@ -28,15 +35,14 @@ pub fn interface_hash<M: Model>() -> u128 {
             h = h.wrapping_mul(PRIME);
         }
     };
-    eat(GENERATOR_VERSION);
+    eat(version);
     eat(M::MODEL_IDENTIFIER);
     let vars = M::variables();
-    let map = VrMap::new(vars);
     for (i, v) in vars.iter().enumerate() {
         let t = v.base_type();
         eat(v.name);
         eat(t.as_str());
-        eat(&map.vr_of(t, i).to_string());
+        eat(&vr(t, i).to_string());
         eat(v.causality.as_str());
         eat(v.variability.as_str());
         if let Kind::Real { unit: Some(u), .. } = v.kind {
@@ -48,7 +54,11 @@ pub fn interface_hash<M: Model>() -> u128 {
 
 /// The GUID, `{8-4-4-4-12}` hex digits of the interface hash.
 pub fn guid<M: Model>() -> String {
-    let h = interface_hash::<M>();
+    guid_text(interface_hash::<M>())
+}
+
+/// `{8-4-4-4-12}` hex digits of a 128-bit hash.
+pub(crate) fn guid_text(h: u128) -> String {
     let x = format!("{h:032x}");
     format!("{{{}-{}-{}-{}-{}}}", &x[0..8], &x[8..12], &x[12..16], &x[16..20], &x[20..32])
 }
@@ -230,7 +240,7 @@ struct UnknownXml {
 }
 
 /// Shortest text that parses back to the same f64 (Rust's `{:?}` is round-trip exact).
-fn num(x: f64) -> String {
+pub(crate) fn num(x: f64) -> String {
     let s = format!("{x:?}");
     s.strip_suffix(".0").map(str::to_owned).unwrap_or(s)
 }
@@ -341,11 +351,20 @@ pub fn model_description<M: Model>() -> String {
 /// Writes `<dir>/<Id>.xml` for every FMU of a registry (the committed copies under
 /// `modelDescription/`); returns the files written.
 pub fn write_descriptions(registry: &[super::Entry], dir: &std::path::Path) -> Result<Vec<std::path::PathBuf>, String> {
+    write_generated(registry, dir, |e| (e.model_description)())
+}
+
+/// Writes `<dir>/<Id>.xml` = `text(entry)` for every FMU of a registry.
+pub(crate) fn write_generated(
+    registry: &[super::Entry],
+    dir: &std::path::Path,
+    text: impl Fn(&super::Entry) -> String,
+) -> Result<Vec<std::path::PathBuf>, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut written = Vec::new();
     for e in registry {
         let p = dir.join(format!("{}.xml", e.id));
-        std::fs::write(&p, (e.model_description)()).map_err(|err| format!("{}: {err}", p.display()))?;
+        std::fs::write(&p, text(e)).map_err(|err| format!("{}: {err}", p.display()))?;
         written.push(p);
     }
     Ok(written)
@@ -354,10 +373,19 @@ pub fn write_descriptions(registry: &[super::Entry], dir: &std::path::Path) -> R
 /// The FMUs of a registry whose committed `<dir>/<Id>.xml` is missing or differs from the text
 /// generated from their variable tables (the drift check), with the reason.
 pub fn stale_descriptions(registry: &[super::Entry], dir: &std::path::Path) -> Vec<String> {
+    stale_generated(registry, dir, |e| (e.model_description)())
+}
+
+/// The FMUs of a registry whose `<dir>/<Id>.xml` is missing or differs from `text(entry)`.
+pub(crate) fn stale_generated(
+    registry: &[super::Entry],
+    dir: &std::path::Path,
+    text: impl Fn(&super::Entry) -> String,
+) -> Vec<String> {
     registry
         .iter()
         .filter_map(|e| match std::fs::read_to_string(dir.join(format!("{}.xml", e.id))) {
-            Ok(text) if text == (e.model_description)() => None,
+            Ok(t) if t == text(e) => None,
             Ok(_) => Some(format!("{} differs", e.id)),
             Err(err) => Some(format!("{} missing ({err})", e.id)),
         })

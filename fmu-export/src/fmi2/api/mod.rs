@@ -25,6 +25,8 @@ pub struct Entry {
     pub guid: fn() -> String,
     pub create: fn(&Context) -> Result<Box<dyn Slave>, String>,
     pub model_description: fn() -> String,
+    /// The FMI 3.0 model description of the same variable table ([`crate::fmi3::md`]).
+    pub model_description_fmi3: fn() -> String,
     /// [`super::Model::DOCUMENTATION`].
     pub documentation: &'static str,
 }
@@ -36,6 +38,7 @@ impl Entry {
             guid: super::md::guid::<M>,
             create: super::model::Adapter::<M>::create,
             model_description: super::md::model_description::<M>,
+            model_description_fmi3: crate::fmi3::md::model_description::<M>,
             documentation: M::DOCUMENTATION,
         }
     }

@@ -1,0 +1,358 @@
+//! The FMI 3.0 `modelDescription.xml` of a model, generated from the same variable table as the
+//! FMI 2.0 one ([`crate::fmi2::md`]): one source of truth, two renderings.
+//!
+//! What differs from the 2.0 rendering, as the 3.0 standard requires:
+//! - a variable is an element of its type (`Float64`, `Int32`, `Boolean`, `String`; FMI 2.0's
+//!   Real is a C double, its Integer a 32-bit int), with its attributes on it (a String's start
+//!   as a `<Start value=…>` child);
+//! - value references are unique across all types: a variable's is its index in the table plus
+//!   one (the 2.0 layer numbers each type from 0); 0 is the independent variable `time` [s]
+//!   that 3.0 requires (exactly one, causality `independent`), listed first;
+//! - `instantiationToken` instead of `guid`: the same 128-bit interface hash, taken over the 3.0
+//!   value references and this generator's version, so the 3.0 token changes with the 3.0
+//!   interface and the 2.0 GUID stays what it was;
+//! - the model structure lists outputs and initial unknowns by value reference;
+//! - the co-simulation capabilities name 3.0's flags: no intermediate update, no early return,
+//!   no event mode (the estimators sample on the communication grid; SPEC's fixed-step
+//!   coupling).
+use serde::Serialize;
+
+use crate::fmi2::md::{guid_text, interface_hash_with, num, LOG_CATEGORIES};
+use crate::fmi2::model::Model;
+use crate::fmi2::vars::{Causality, Kind};
+
+/// Version of the generator; part of the instantiation token.
+const GENERATOR_VERSION: &str = "mems-fmi3-layer-1";
+
+/// The value reference of the independent variable `time`.
+pub const TIME_VR: u32 = 0;
+
+/// The value reference of table entry `index` in the FMI 3.0 rendering.
+#[inline]
+pub fn vr_of_index(index: usize) -> u32 {
+    index as u32 + 1
+}
+
+/// The table entry of an FMI 3.0 value reference (None for `time` or a reference with no
+/// variable).
+#[inline]
+pub fn index_of_vr(vr: u32, len: usize) -> Option<usize> {
+    let i = (vr as usize).checked_sub(1)?;
+    (i < len).then_some(i)
+}
+
+/// The instantiation token, `{8-4-4-4-12}` hex digits of the 3.0 interface hash.
+pub fn instantiation_token<M: Model>() -> String {
+    guid_text(interface_hash_with::<M>(GENERATOR_VERSION, |_, i| vr_of_index(i)))
+}
+
+#[derive(Serialize)]
+#[serde(rename = "fmiModelDescription")]
+struct ModelDescriptionXml {
+    #[serde(rename = "@fmiVersion")]
+    fmi_version: &'static str,
+    #[serde(rename = "@modelName")]
+    model_name: &'static str,
+    #[serde(rename = "@instantiationToken")]
+    token: String,
+    #[serde(rename = "@description")]
+    description: &'static str,
+    #[serde(rename = "@generationTool")]
+    generation_tool: String,
+    #[serde(rename = "@variableNamingConvention")]
+    naming: &'static str,
+    #[serde(rename = "CoSimulation")]
+    co_simulation: CoSimulationXml,
+    #[serde(rename = "UnitDefinitions", skip_serializing_if = "UnitDefinitionsXml::is_empty")]
+    units: UnitDefinitionsXml,
+    #[serde(rename = "LogCategories")]
+    log_categories: LogCategoriesXml,
+    #[serde(rename = "DefaultExperiment", skip_serializing_if = "Option::is_none")]
+    default_experiment: Option<DefaultExperimentXml>,
+    #[serde(rename = "ModelVariables")]
+    variables: ModelVariablesXml,
+    #[serde(rename = "ModelStructure")]
+    structure: ModelStructureXml,
+}
+
+#[derive(Serialize)]
+struct CoSimulationXml {
+    #[serde(rename = "@modelIdentifier")]
+    model_identifier: &'static str,
+    #[serde(rename = "@needsExecutionTool")]
+    needs_execution_tool: bool,
+    #[serde(rename = "@canBeInstantiatedOnlyOncePerProcess")]
+    once_per_process: bool,
+    #[serde(rename = "@canGetAndSetFMUState")]
+    get_set_state: bool,
+    #[serde(rename = "@canSerializeFMUState")]
+    serialize_state: bool,
+    #[serde(rename = "@providesDirectionalDerivatives")]
+    directional_derivatives: bool,
+    #[serde(rename = "@providesAdjointDerivatives")]
+    adjoint_derivatives: bool,
+    #[serde(rename = "@canHandleVariableCommunicationStepSize")]
+    variable_step: bool,
+    #[serde(rename = "@maxOutputDerivativeOrder")]
+    max_output_derivative_order: u32,
+    #[serde(rename = "@providesIntermediateUpdate")]
+    intermediate_update: bool,
+    #[serde(rename = "@mightReturnEarlyFromDoStep")]
+    early_return: bool,
+    #[serde(rename = "@canReturnEarlyAfterIntermediateUpdate")]
+    early_return_after_update: bool,
+    #[serde(rename = "@hasEventMode")]
+    event_mode: bool,
+}
+
+#[derive(Serialize)]
+struct UnitDefinitionsXml {
+    #[serde(rename = "Unit")]
+    units: Vec<UnitXml>,
+}
+impl UnitDefinitionsXml {
+    fn is_empty(&self) -> bool {
+        self.units.is_empty()
+    }
+}
+
+#[derive(Serialize)]
+struct UnitXml {
+    #[serde(rename = "@name")]
+    name: String,
+}
+
+#[derive(Serialize)]
+struct LogCategoriesXml {
+    #[serde(rename = "Category")]
+    categories: Vec<CategoryXml>,
+}
+
+#[derive(Serialize)]
+struct CategoryXml {
+    #[serde(rename = "@name")]
+    name: &'static str,
+    #[serde(rename = "@description")]
+    description: String,
+}
+
+#[derive(Serialize)]
+struct DefaultExperimentXml {
+    #[serde(rename = "@startTime")]
+    start: String,
+    #[serde(rename = "@stopTime")]
+    stop: String,
+    #[serde(rename = "@stepSize")]
+    step: String,
+}
+
+#[derive(Serialize)]
+struct ModelVariablesXml {
+    #[serde(rename = "$value")]
+    vars: Vec<VariableXml>,
+}
+
+/// The attributes every variable element carries.
+#[derive(Serialize)]
+struct CommonXml {
+    #[serde(rename = "@name")]
+    name: &'static str,
+    #[serde(rename = "@valueReference")]
+    vr: u32,
+    #[serde(rename = "@description")]
+    description: &'static str,
+    #[serde(rename = "@causality")]
+    causality: &'static str,
+    #[serde(rename = "@variability")]
+    variability: &'static str,
+    #[serde(rename = "@initial", skip_serializing_if = "Option::is_none")]
+    initial: Option<&'static str>,
+}
+
+#[derive(Serialize)]
+enum VariableXml {
+    Float64 {
+        #[serde(flatten)]
+        common: CommonXml,
+        #[serde(rename = "@unit", skip_serializing_if = "Option::is_none")]
+        unit: Option<&'static str>,
+        #[serde(rename = "@min", skip_serializing_if = "Option::is_none")]
+        min: Option<String>,
+        #[serde(rename = "@max", skip_serializing_if = "Option::is_none")]
+        max: Option<String>,
+        #[serde(rename = "@start", skip_serializing_if = "Option::is_none")]
+        start: Option<String>,
+    },
+    Int32 {
+        #[serde(flatten)]
+        common: CommonXml,
+        #[serde(rename = "@min", skip_serializing_if = "Option::is_none")]
+        min: Option<String>,
+        #[serde(rename = "@max", skip_serializing_if = "Option::is_none")]
+        max: Option<String>,
+        #[serde(rename = "@start", skip_serializing_if = "Option::is_none")]
+        start: Option<String>,
+    },
+    Boolean {
+        #[serde(flatten)]
+        common: CommonXml,
+        #[serde(rename = "@start", skip_serializing_if = "Option::is_none")]
+        start: Option<String>,
+    },
+    String {
+        #[serde(flatten)]
+        common: CommonXml,
+        #[serde(rename = "Start", skip_serializing_if = "Option::is_none")]
+        start: Option<StringStartXml>,
+    },
+}
+
+#[derive(Serialize)]
+struct StringStartXml {
+    #[serde(rename = "@value")]
+    value: String,
+}
+
+#[derive(Serialize)]
+struct ModelStructureXml {
+    #[serde(rename = "Output")]
+    outputs: Vec<UnknownXml>,
+    #[serde(rename = "InitialUnknown")]
+    initial: Vec<UnknownXml>,
+}
+
+#[derive(Serialize)]
+struct UnknownXml {
+    #[serde(rename = "@valueReference")]
+    vr: u32,
+}
+
+/// The complete FMI 3.0 `modelDescription.xml` of model `M`.
+pub fn model_description<M: Model>() -> String {
+    let vars = M::variables();
+    let mut xml_vars = vec![VariableXml::Float64 {
+        common: CommonXml {
+            name: "time",
+            vr: TIME_VR,
+            description: "simulation time",
+            causality: "independent",
+            variability: "continuous",
+            initial: None,
+        },
+        unit: Some("s"),
+        min: None,
+        max: None,
+        start: None,
+    }];
+    let mut units: Vec<String> = vec!["s".to_owned()];
+    let mut outputs = Vec::new();
+    for (i, v) in vars.iter().enumerate() {
+        let vr = vr_of_index(i);
+        let start = v.has_start();
+        let initial = match v.causality {
+            Causality::Output => Some("calculated"),
+            Causality::Parameter | Causality::Local => Some("exact"),
+            Causality::Input => None,
+        };
+        if v.causality == Causality::Output {
+            outputs.push(vr);
+        }
+        let common = CommonXml {
+            name: v.name,
+            vr,
+            description: v.description,
+            causality: v.causality.as_str(),
+            variability: v.variability.as_str(),
+            initial,
+        };
+        xml_vars.push(match &v.kind {
+            Kind::Real { start: s, unit, min, max, .. } => {
+                if let Some(u) = unit {
+                    if !units.iter().any(|x| x == u) {
+                        units.push((*u).to_owned());
+                    }
+                }
+                VariableXml::Float64 {
+                    common,
+                    unit: *unit,
+                    min: min.map(num),
+                    max: max.map(num),
+                    start: start.then(|| num(*s)),
+                }
+            }
+            Kind::Integer { start: s, min, max, .. } => VariableXml::Int32 {
+                common,
+                min: min.map(|x| x.to_string()),
+                max: max.map(|x| x.to_string()),
+                start: start.then(|| s.to_string()),
+            },
+            Kind::Boolean { start: s, .. } => VariableXml::Boolean { common, start: start.then(|| s.to_string()) },
+            Kind::String { start: s, .. } => {
+                VariableXml::String { common, start: start.then(|| StringStartXml { value: (*s).to_owned() }) }
+            }
+        });
+    }
+    units.sort();
+    let md = ModelDescriptionXml {
+        fmi_version: "3.0",
+        model_name: M::MODEL_IDENTIFIER,
+        token: instantiation_token::<M>(),
+        description: M::DESCRIPTION,
+        generation_tool: format!("fmu-estimator {}", env!("CARGO_PKG_VERSION")),
+        naming: "flat",
+        co_simulation: CoSimulationXml {
+            model_identifier: M::MODEL_IDENTIFIER,
+            needs_execution_tool: false,
+            once_per_process: false,
+            get_set_state: true,
+            serialize_state: true,
+            directional_derivatives: false,
+            adjoint_derivatives: false,
+            variable_step: true,
+            max_output_derivative_order: 0,
+            intermediate_update: false,
+            early_return: false,
+            early_return_after_update: false,
+            event_mode: false,
+        },
+        units: UnitDefinitionsXml { units: units.into_iter().map(|name| UnitXml { name }).collect() },
+        log_categories: LogCategoriesXml {
+            // the 2.0 layer's categories, their statuses named as 3.0 names them
+            categories: LOG_CATEGORIES
+                .iter()
+                .map(|&(name, description)| CategoryXml { name, description: description.replace("fmi2", "fmi3") })
+                .collect(),
+        },
+        default_experiment: M::DEFAULT_EXPERIMENT.map(|d| DefaultExperimentXml {
+            start: num(d.start_time),
+            stop: num(d.stop_time),
+            step: num(d.step_size),
+        }),
+        variables: ModelVariablesXml { vars: xml_vars },
+        structure: ModelStructureXml {
+            outputs: outputs.iter().map(|&vr| UnknownXml { vr }).collect(),
+            initial: outputs.iter().map(|&vr| UnknownXml { vr }).collect(),
+        },
+    };
+    let mut body = String::new();
+    let mut ser = quick_xml::se::Serializer::new(&mut body);
+    ser.indent(' ', 2);
+    // as in the 2.0 generator: plain structs cannot fail to serialise; if one ever did, the
+    // text says so and the drift test fails
+    if let Err(e) = md.serialize(ser) {
+        return format!("<!-- model description generation failed: {e} -->\n");
+    }
+    format!("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n{body}\n")
+}
+
+/// Writes `<dir>/<Id>.xml`, the FMI 3.0 model description, for every FMU of a registry (the
+/// committed copies under `modelDescription/fmi3/`); returns the files written.
+pub fn write_descriptions(registry: &[crate::Entry], dir: &std::path::Path) -> Result<Vec<std::path::PathBuf>, String> {
+    crate::fmi2::md::write_generated(registry, dir, |e| (e.model_description_fmi3)())
+}
+
+/// The FMUs of a registry whose committed FMI 3.0 `<dir>/<Id>.xml` is missing or differs from
+/// the text generated from their variable tables (the drift check).
+pub fn stale_descriptions(registry: &[crate::Entry], dir: &std::path::Path) -> Vec<String> {
+    crate::fmi2::md::stale_generated(registry, dir, |e| (e.model_description_fmi3)())
+}
