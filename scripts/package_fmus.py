@@ -1,7 +1,8 @@
 """Zips staged FMU folders (from `fmu-tool stage`) into <out>/<Id>.fmu, with their documentation.
 
 usage: package_fmus.py <staging dir> <out dir>
-Each archive holds modelDescription.xml, binaries/linux64/<Id>.so, whatever the staging folder
+The FMI 2.0 FMUs of <staging>/<Id>/ become <out>/<Id>.fmu, the FMI 3.0 ones of <staging>/fmi3/<Id>/
+<out>/fmi3/<Id>.fmu. Each archive holds modelDescription.xml, binaries/linux64/<Id>.so, whatever the staging folder
 has besides (resources/, documentation/description.md) and documentation/index.html, generated
 here - never hand-written - from two sources of truth: the FMU's documentation file beside its
 code (staged as documentation/description.md by `fmu-tool stage`, first line `# <Id> (<role>)`:
@@ -146,8 +147,10 @@ def documentation(md_xml: bytes, src: str, resource_docs=()) -> str:
          '<p><em>From the documentation file beside this FMU\'s code.</em></p>',
          markdown_to_html(body),
          '<h2>Identification and capabilities</h2><table>']
+    is3 = root.get('fmiVersion', '').startswith('3')
+    token = ('instantiationToken', root.get('instantiationToken')) if is3 else ('guid', root.get('guid'))
     facts = [('fmiVersion', root.get('fmiVersion')), ('modelName', root.get('modelName')),
-             ('modelIdentifier', ident), ('guid', root.get('guid')),
+             ('modelIdentifier', ident), token,
              ('generationTool', root.get('generationTool')),
              ('variableNamingConvention', root.get('variableNamingConvention'))]
     facts += [(k, v) for k, v in cs.attrib.items() if k != 'modelIdentifier']
@@ -164,18 +167,31 @@ def documentation(md_xml: bytes, src: str, resource_docs=()) -> str:
         h += [f'<li><a href="../{html.escape(r)}">{html.escape(r)}</a></li>' for r in resource_docs]
         h.append('</ul>')
     h.append('<h2>Variables</h2><p><em>Every variable of modelDescription.xml, in value-reference '
-             'order per type.</em></p>')
+             + ('order (FMI 3.0: one sequence over all types).' if is3 else 'order per type.') + '</em></p>')
     h.append('<table><tr><th>name</th><th>causality</th><th>variability</th><th>type</th><th>vr</th>'
              '<th>unit</th><th>start</th><th>min</th><th>max</th><th>description</th></tr>')
-    for sv in root.iter('ScalarVariable'):
-        t = next(iter(sv))
+    for sv, t, start in variables(root, is3):
         cells = [sv.get('name'), sv.get('causality', 'local'), sv.get('variability', 'continuous'), t.tag,
-                 sv.get('valueReference'), t.get('unit', ''), t.get('start', ''), t.get('min', ''),
+                 sv.get('valueReference'), t.get('unit', ''), start, t.get('min', ''),
                  t.get('max', ''), sv.get('description', '')]
         h.append('<tr>' + ''.join(f'<td class="n">{html.escape(c)}</td>' for c in cells[:9])
                  + f'<td>{html.escape(cells[9])}</td></tr>')
     h.append('</table></body></html>')
     return '\n'.join(h) + '\n'
+
+
+def variables(root, is3):
+    """(variable element, element with the type's attributes, start text) of every variable: FMI
+    2.0's ScalarVariable holds a type element; FMI 3.0's variable is its type element (a String's
+    start a <Start value> child)."""
+    if not is3:
+        for sv in root.iter('ScalarVariable'):
+            t = next(iter(sv))
+            yield sv, t, t.get('start', '')
+        return
+    for v in root.find('ModelVariables'):
+        st = v.find('Start')
+        yield v, v, v.get('start', '') if st is None else st.get('value', '')
 
 
 def write_documentation(src: str) -> str:
@@ -199,12 +215,18 @@ def main() -> int:
         return 2
     staging, out = args
     os.makedirs(out, exist_ok=True)
-    for ident in sorted(os.listdir(staging)):
-        src = os.path.join(staging, ident)
-        if os.path.isfile(os.path.join(src, 'modelDescription.xml')):
-            write_documentation(src)
-            pack(src, os.path.join(out, ident + '.fmu'))
-            print(f'packaged {os.path.join(out, ident + ".fmu")}')
+    # the FMI 2.0 FMUs in <staging>/<Id>/, the FMI 3.0 ones in <staging>/fmi3/<Id>/
+    for sub in ('', 'fmi3'):
+        folder, dst = os.path.join(staging, sub), os.path.join(out, sub)
+        if not os.path.isdir(folder):
+            continue
+        os.makedirs(dst, exist_ok=True)
+        for ident in sorted(os.listdir(folder)):
+            src = os.path.join(folder, ident)
+            if os.path.isfile(os.path.join(src, 'modelDescription.xml')):
+                write_documentation(src)
+                pack(src, os.path.join(dst, ident + '.fmu'))
+                print(f'packaged {os.path.join(dst, ident + ".fmu")}')
     return 0
 
 

@@ -30,7 +30,7 @@ def _fmus():
 
 def test_the_document_names_the_parts_this_test_checks():
     for part in ("<device>.xml", "scene.xml", "README.md", "## Equations", "## Parameters", "devices()", "REGISTRY",
-                 "DOCUMENTATION", "modelDescription/<Id>.xml", "table of FMUs", "tests/test_<fmu>.py", "cosim.py",
+                 "DOCUMENTATION", "modelDescription/<Id>.xml", "modelDescription/fmi3/<Id>.xml", "table of FMUs", "tests/test_<fmu>.py", "cosim.py",
                  "ident.py", "report.py", "CASE", "SYSTEMS", "CASES", "DEVICES", "METRICS", "pipeline(quick)"):
         assert part in DOC, f"docs/ADDING_A_DEVICE.md no longer mentions {part}: update this test with it"
 
@@ -61,6 +61,8 @@ def _fmu_ids():
 @pytest.mark.parametrize("ident, crate", _fmu_ids(), ids=[i for i, _ in _fmu_ids()])
 def test_a_registered_fmu_has_its_parts(ident, crate):
     assert (ROOT / "modelDescription" / f"{ident}.xml").is_file(), f"modelDescription/{ident}.xml missing (fmu-tool md)"
+    assert (ROOT / "modelDescription" / "fmi3" / f"{ident}.xml").is_file(), \
+        f"modelDescription/fmi3/{ident}.xml missing (fmu-tool md)"
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     row = re.search(r"^\| `" + re.escape(ident) + r"` \|.*\]\(([^)]+\.md)\) \| \[[^]]+\]\(([^)]+\.rs)\) \|$", readme, re.M)
     assert row, f"the README's table of FMUs has no row for {ident}"

@@ -37,14 +37,29 @@ fn copy_dir(src: &Path, dst: &Path) -> Result<(), String> {
     Ok(())
 }
 
-/// Writes `<out>/<Id>/` for `entry`; returns the folder. An existing folder is replaced.
+/// The FMI 3.0 platform tuple of the binaries (FMI 3.0 §2.5.1.1: `<arch>-<sys>`).
+pub const PLATFORM_FMI3: &str = "x86_64-linux";
+
+/// Writes `<out>/<Id>/` for `entry`, the FMI 2.0 FMU; returns the folder. An existing folder is
+/// replaced.
 pub fn stage(entry: &Entry, out: &Path, contents: &Contents) -> Result<PathBuf, String> {
+    stage_as(entry, out, contents, PLATFORM, &(entry.model_description)())
+}
+
+/// Writes `<out>/<Id>/` for `entry`, the FMI 3.0 FMU: the same shared object (it exports both
+/// versions' functions), resources and documentation file, the FMI 3.0 model description and
+/// platform folder.
+pub fn stage_fmi3(entry: &Entry, out: &Path, contents: &Contents) -> Result<PathBuf, String> {
+    stage_as(entry, out, contents, PLATFORM_FMI3, &(entry.model_description_fmi3)())
+}
+
+fn stage_as(entry: &Entry, out: &Path, contents: &Contents, platform: &str, md: &str) -> Result<PathBuf, String> {
     let root = out.join(entry.id);
     let _ = std::fs::remove_dir_all(&root);
-    let bin = root.join("binaries").join(PLATFORM);
+    let bin = root.join("binaries").join(platform);
     std::fs::create_dir_all(&bin).map_err(|e| format!("{}: {e}", bin.display()))?;
     std::fs::create_dir_all(root.join("resources")).map_err(|e| format!("{}: {e}", root.display()))?;
-    std::fs::write(root.join("modelDescription.xml"), (entry.model_description)()).map_err(|e| e.to_string())?;
+    std::fs::write(root.join("modelDescription.xml"), md).map_err(|e| e.to_string())?;
     std::fs::create_dir_all(root.join("documentation")).map_err(|e| format!("{}: {e}", root.display()))?;
     std::fs::write(root.join("documentation").join("description.md"), entry.documentation)
         .map_err(|e| e.to_string())?;

@@ -6,6 +6,7 @@
 //! fmu-tool stage <out> --libdir <dir> [--mjcf <dir>] [--libmujoco <file>] [--only <crate>]
 //!                                    write <out>/<Id>/{modelDescription.xml, binaries/linux64/
 //!                                    <Id>.so (+ libmujoco for the plants), resources/<device>/}
+//!                                    and the FMI 3.0 FMU <out>/fmi3/<Id>/ (binaries/x86_64-linux/)
 //! fmu-tool list                      print "<Id> <GUID> <crate>" per FMU
 //! fmu-tool devices                   print "<Id> <device>" per MJCF device folder an FMU carries
 //! fmu-tool amdm-lumped [c_lo c_hi f_dr [name=value ...]]
@@ -49,6 +50,8 @@ fn stage(args: &[&str]) -> Result<(), String> {
     for (reg, e) in all().filter(|(r, _)| only.as_deref().is_none_or(|o| o == r.crate_name)) {
         let c = contents(reg, e, &libdir, &mjcf, libmujoco.as_deref())?;
         let root = fmu_export::stage::stage(e, Path::new(out), &c)?;
+        println!("staged {}", root.display());
+        let root = fmu_export::stage::stage_fmi3(e, &Path::new(out).join("fmi3"), &c)?;
         println!("staged {}", root.display());
     }
     Ok(())

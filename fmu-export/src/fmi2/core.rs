@@ -88,9 +88,20 @@ impl Categories {
     }
 }
 
-/// The importer's logger, with its environment.
+/// An FMI 3.0 importer's `fmi3LogMessageCallback` (instance environment, status, category,
+/// message: a plain string, not a format).
+pub type Fmi3LogMessage = unsafe extern "C" fn(
+    env: *mut c_void,
+    status: Status,
+    category: *const std::os::raw::c_char,
+    message: *const std::os::raw::c_char,
+);
+
+/// The importer's logger, with its environment: an FMI 2.0 `fmi2CallbackLogger` (instance
+/// name, printf-style format) or an FMI 3.0 `fmi3LogMessageCallback`.
 pub struct Logger {
     pub callback: Option<fmi2CallbackLogger>,
+    pub fmi3: Option<Fmi3LogMessage>,
     pub env: *mut c_void,
 }
 
@@ -107,6 +118,14 @@ impl Logger {
     /// Sends one message. The message is passed as a complete format string with every `%`
     /// doubled, so printf-style loggers print it verbatim, as do loggers that do not format.
     pub fn send(&self, instance: &CString, status: Status, category: &str, msg: &str) {
+        if let Some(cb) = self.fmi3 {
+            let cat = CString::new(category.replace('\0', "")).unwrap_or_default();
+            let m = CString::new(msg.replace('\0', "")).unwrap_or_default();
+            // SAFETY: the callback comes from fmi3InstantiateCoSimulation; both strings are
+            // valid NUL-terminated strings for the duration of the call.
+            unsafe { cb(self.env, status, cat.as_ptr(), m.as_ptr()) };
+            return;
+        }
         if let Some(cb) = self.callback {
             let cat = CString::new(category.replace('\0', "")).unwrap_or_default();
             let m = printf_safe(msg);

@@ -117,6 +117,9 @@ pub trait Slave: Send {
     fn identifier(&self) -> &'static str;
     fn interface_hash(&self) -> u64;
     fn count(&self, t: BaseType) -> usize;
+    /// The variable behind an FMI 3.0 value reference ([`crate::fmi3::md::index_of_vr`]): its
+    /// type, its FMI 2.0 value reference (what the calls below take) and its name.
+    fn fmi3_ref(&self, vr: u32) -> Option<(BaseType, u32, &'static str)>;
     fn set_real(&mut self, phase: Phase, vr: &[u32], v: &[f64]) -> Result<(), String>;
     fn set_integer(&mut self, phase: Phase, vr: &[u32], v: &[i32]) -> Result<(), String>;
     /// FMI Booleans: any non-zero integer is true.
@@ -149,6 +152,8 @@ pub struct Adapter<M: Model> {
     model: M,
     pristine: M,
     map: VrMap,
+    /// the FMI 2.0 value reference of each table entry
+    vr2: Vec<u32>,
     hash: u64,
     /// every Real output, for the finiteness check after each step
     outputs: Vec<RealOutput<M>>,
@@ -176,6 +181,10 @@ impl<M: Model> Adapter<M> {
             pristine: model.clone(),
             model,
             map: VrMap::new(vars),
+            vr2: {
+                let map = VrMap::new(vars);
+                vars.iter().enumerate().map(|(i, v)| map.vr_of(v.base_type(), i)).collect()
+            },
             hash: super::md::interface_hash::<M>() as u64,
             outputs,
         }))
@@ -296,6 +305,12 @@ impl<M: Model> Slave for Adapter<M> {
     }
     fn count(&self, t: BaseType) -> usize {
         self.map.of(t).len()
+    }
+
+    fn fmi3_ref(&self, vr: u32) -> Option<(BaseType, u32, &'static str)> {
+        let vars = M::variables();
+        let i = crate::fmi3::md::index_of_vr(vr, vars.len())?;
+        Some((vars[i].base_type(), self.vr2[i], vars[i].name))
     }
 
     setter!(set_real, f64, BaseType::Real, Real, check_real::<M>, |x| *x);

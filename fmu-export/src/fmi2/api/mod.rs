@@ -27,6 +27,8 @@ pub struct Entry {
     pub model_description: fn() -> String,
     /// The FMI 3.0 model description of the same variable table ([`crate::fmi3::md`]).
     pub model_description_fmi3: fn() -> String,
+    /// The FMI 3.0 instantiation token ([`crate::fmi3::md::instantiation_token`]).
+    pub instantiation_token: fn() -> String,
     /// [`super::Model::DOCUMENTATION`].
     pub documentation: &'static str,
 }
@@ -39,6 +41,7 @@ impl Entry {
             create: super::model::Adapter::<M>::create,
             model_description: super::md::model_description::<M>,
             model_description_fmi3: crate::fmi3::md::model_description::<M>,
+            instantiation_token: crate::fmi3::md::instantiation_token::<M>,
             documentation: M::DOCUMENTATION,
         }
     }
@@ -94,24 +97,39 @@ unsafe fn instance<'a>(c: fmi2Component) -> Option<&'a mut Instance> {
     (inst.magic == INSTANCE_MAGIC).then_some(inst)
 }
 
+/// The communication time of the instance behind a handle (None for null and foreign pointers).
+pub(crate) unsafe fn instance_time(c: fmi2Component) -> Option<f64> {
+    unsafe { instance(c) }.map(|i| i.clock.now())
+}
+
 /// Runs `f` on the instance if the call is allowed in its state; panics become fmi2Fatal.
-unsafe fn call(c: fmi2Component, fname: &str, allowed: u32, f: impl FnOnce(&mut Instance) -> Status) -> Status {
+pub(crate) unsafe fn call(
+    c: fmi2Component,
+    fname: &str,
+    allowed: u32,
+    f: impl FnOnce(&mut Instance) -> Status,
+) -> Status {
     let Some(inst) = (unsafe { instance(c) }) else {
         return Status::Error;
     };
     if inst.state == st::FATAL && allowed & st::FATAL == 0 {
-        inst.log(Status::Fatal, &format!("{fname}: the instance had a fatal error; only fmi2FreeInstance is allowed"));
+        let free = if fname.starts_with("fmi3") { "fmi3FreeInstance" } else { "fmi2FreeInstance" };
+        inst.log(Status::Fatal, &format!("{fname}: the instance had a fatal error; only {free} is allowed"));
         return Status::Fatal;
     }
     if inst.state & allowed == 0 {
-        return inst.error(
-            fname,
-            &format!(
-                "illegal call sequence: called in state {}, allowed in {}",
-                st::name(inst.state),
-                st::names(allowed)
-            ),
+        let msg = format!(
+            "illegal call sequence: called in state {}, allowed in {}",
+            st::name(inst.state),
+            st::names(allowed)
         );
+        // (FMI 3.0 names the state between steps StepMode and has no StepFailed)
+        let msg = if fname.starts_with("fmi3") {
+            msg.replace("StepComplete", "StepMode").replace(", StepFailed", "")
+        } else {
+            msg
+        };
+        return inst.error(fname, &msg);
     }
     let p: *mut Instance = inst;
     match guarded(|| f(unsafe { &mut *p })) {
@@ -126,7 +144,7 @@ unsafe fn call(c: fmi2Component, fname: &str, allowed: u32, f: impl FnOnce(&mut 
     }
 }
 
-unsafe fn cstr<'a>(p: *const c_char) -> Option<&'a str> {
+pub(crate) unsafe fn cstr<'a>(p: *const c_char) -> Option<&'a str> {
     if p.is_null() {
         None
     } else {
@@ -164,17 +182,86 @@ pub fn resource_path(uri: &str) -> Option<PathBuf> {
     Some(PathBuf::from(String::from_utf8(out).ok()?))
 }
 
-fn log_raw(functions: &fmi2CallbackFunctions, name: &CString, status: Status, msg: &str) {
-    let logger = Logger { callback: functions.logger, env: functions.componentEnvironment };
-    logger.send(name, status, if status == Status::Error { "logStatusError" } else { "logAll" }, msg);
-}
-
 pub unsafe fn fmi2GetTypesPlatform() -> *const c_char {
     TYPES_PLATFORM.as_ptr() as *const c_char
 }
 
 pub unsafe fn fmi2GetVersion() -> *const c_char {
     VERSION.as_ptr() as *const c_char
+}
+
+/// What an instantiation function was given, decoded (FMI 2.0 and 3.0 differ in the
+/// arguments, not in what is done with them).
+pub(crate) struct InstantiateArgs<'a> {
+    /// the function, for messages
+    pub f: &'static str,
+    pub instance_name: Option<&'a str>,
+    /// the GUID (2.0) or instantiation token (3.0) and the registry's function that gives it
+    pub token: Option<&'a str>,
+    pub token_of: fn(&Entry) -> String,
+    pub token_name: &'static str,
+    /// the resource folder, already decoded (None: not given); Err: the undecodable argument
+    pub resource_dir: Result<Option<PathBuf>, String>,
+    pub logger: Logger,
+    pub logging_on: bool,
+}
+
+/// Creates an instance of the registry entry whose token matches (the shared half of
+/// fmi2Instantiate and fmi3InstantiateCoSimulation): null after logging the reason.
+pub(crate) fn instantiate(registry: &[Entry], a: InstantiateArgs) -> *mut std::os::raw::c_void {
+    let f = a.f;
+    let r = guarded(|| -> Result<Box<Instance>, (CString, String)> {
+        let name_s = a.instance_name.unwrap_or("").to_owned();
+        // the instance name is passed to the logger as a plain string (not a format): NULs only
+        let name = CString::new(name_s.replace('\0', "")).unwrap_or_default();
+        if name_s.is_empty() {
+            return Err((name, format!("{f}: instanceName must be a non-empty string")));
+        }
+        let Some(token) = a.token else {
+            return Err((name, format!("{f}: {} is NULL", a.token_name)));
+        };
+        let Some(entry) = registry.iter().find(|e| (a.token_of)(e) == token) else {
+            let known: Vec<String> = registry.iter().map(|e| format!("{} {}", e.id, (a.token_of)(e))).collect();
+            return Err((
+                name,
+                format!("{f}: unknown {} {token}; this binary provides {}", a.token_name, known.join(", ")),
+            ));
+        };
+        let resource_dir = a.resource_dir.clone().map_err(|e| (name.clone(), format!("{f}: {e}")))?;
+        let ctx = Context { instance_name: name_s.clone(), resource_dir };
+        let slave = (entry.create)(&ctx).map_err(|e| (name.clone(), format!("{f}: {e}")))?;
+        Ok(Box::new(Instance {
+            magic: INSTANCE_MAGIC,
+            name,
+            logger: Logger { callback: a.logger.callback, fmi3: a.logger.fmi3, env: a.logger.env },
+            categories: Categories::new(a.logging_on),
+            state: st::INSTANTIATED,
+            clock: Clock::new(0.0),
+            dirty: true,
+            stop_time: None,
+            slave,
+            strings: Vec::new(),
+        }))
+    });
+    match r {
+        Ok(Ok(inst)) => {
+            inst.trace(f, || format!("{} instantiated", inst.slave.identifier()));
+            Box::into_raw(inst) as *mut std::os::raw::c_void
+        }
+        Ok(Err((name, msg))) => {
+            a.logger.send(&name, Status::Error, "logStatusError", &msg);
+            std::ptr::null_mut()
+        }
+        Err(panic) => {
+            a.logger.send(
+                &CString::default(),
+                Status::Fatal,
+                "logStatusFatal",
+                &format!("{f}: internal error (panic: {panic})"),
+            );
+            std::ptr::null_mut()
+        }
+    }
 }
 
 // the seven arguments of the standard's fmi2Instantiate, plus the registry
@@ -194,74 +281,38 @@ pub unsafe fn fmi2Instantiate(
     }
     // SAFETY: non-null callback struct from the importer.
     let functions = unsafe { &*functions };
-    let r = guarded(|| -> Result<Box<Instance>, (CString, String)> {
-        let name_s = unsafe { cstr(instance_name) }.unwrap_or("").to_owned();
-        // the instance name is passed to the logger as a plain string (not a format): NULs only
-        let name = CString::new(name_s.replace('\0', "")).unwrap_or_default();
-        if name_s.is_empty() {
-            return Err((name, "fmi2Instantiate: instanceName must be a non-empty string".into()));
-        }
-        if fmu_type != fmi2CoSimulation {
-            return Err((name, format!("fmi2Instantiate: fmuType {fmu_type} is not supported; these FMUs are co-simulation only (fmi2CoSimulation = 1)")));
-        }
-        let Some(guid) = (unsafe { cstr(guid) }) else {
-            return Err((name, "fmi2Instantiate: fmuGUID is NULL".into()));
-        };
-        let Some(entry) = registry.iter().find(|e| (e.guid)() == guid) else {
-            let known: Vec<String> = registry.iter().map(|e| format!("{} {}", e.id, (e.guid)())).collect();
-            return Err((
-                name,
-                format!("fmi2Instantiate: unknown fmuGUID {guid}; this binary provides {}", known.join(", ")),
-            ));
-        };
-        let resource_dir = match unsafe { cstr(resource_location) } {
-            Some(uri) if !uri.is_empty() => match resource_path(uri) {
-                Some(p) => Some(p),
-                None => return Err((name, format!("fmi2Instantiate: fmuResourceLocation {uri} is not a file URI"))),
-            },
-            _ => None,
-        };
-        let ctx = Context { instance_name: name_s.clone(), resource_dir };
-        let slave = (entry.create)(&ctx).map_err(|e| (name.clone(), format!("fmi2Instantiate: {e}")))?;
-        Ok(Box::new(Instance {
-            magic: INSTANCE_MAGIC,
-            name,
-            logger: Logger { callback: functions.logger, env: functions.componentEnvironment },
-            categories: Categories::new(logging_on != 0),
-            state: st::INSTANTIATED,
-            clock: Clock::new(0.0),
-            dirty: true,
-            stop_time: None,
-            slave,
-            strings: Vec::new(),
-        }))
-    });
-    match r {
-        Ok(Ok(inst)) => {
-            inst.trace("fmi2Instantiate", || format!("{} instantiated", inst.slave.identifier()));
-            Box::into_raw(inst) as fmi2Component
-        }
-        Ok(Err((name, msg))) => {
-            log_raw(functions, &name, Status::Error, &msg);
-            std::ptr::null_mut()
-        }
-        Err(panic) => {
-            log_raw(
-                functions,
-                &CString::default(),
-                Status::Fatal,
-                &format!("fmi2Instantiate: internal error (panic: {panic})"),
-            );
-            std::ptr::null_mut()
-        }
+    let logger = Logger { callback: functions.logger, fmi3: None, env: functions.componentEnvironment };
+    if fmu_type != fmi2CoSimulation {
+        let name = CString::new(unsafe { cstr(instance_name) }.unwrap_or("").replace('\0', "")).unwrap_or_default();
+        logger.send(&name, Status::Error, "logStatusError", &format!("fmi2Instantiate: fmuType {fmu_type} is not supported; these FMUs are co-simulation only (fmi2CoSimulation = 1)"));
+        return std::ptr::null_mut();
     }
+    let resource_dir = match unsafe { cstr(resource_location) } {
+        Some(uri) if !uri.is_empty() => {
+            resource_path(uri).map(Some).ok_or_else(|| format!("fmuResourceLocation {uri} is not a file URI"))
+        }
+        _ => Ok(None),
+    };
+    instantiate(
+        registry,
+        InstantiateArgs {
+            f: "fmi2Instantiate",
+            instance_name: unsafe { cstr(instance_name) },
+            token: unsafe { cstr(guid) },
+            token_of: |e| (e.guid)(),
+            token_name: "fmuGUID",
+            resource_dir,
+            logger,
+            logging_on: logging_on != 0,
+        },
+    ) as fmi2Component
 }
 
-pub unsafe fn fmi2FreeInstance(c: fmi2Component) {
+pub(crate) unsafe fn fmi2FreeInstance_as(f: &'static str, c: fmi2Component) {
     let mut ours = false;
     unsafe {
-        call(c, "fmi2FreeInstance", mask::FREE_INSTANCE, |inst| {
-            inst.trace("fmi2FreeInstance", || "freed".into());
+        call(c, f, mask::FREE_INSTANCE, |inst| {
+            inst.trace(f, || "freed".into());
             inst.magic = 0;
             ours = true;
             Status::OK
@@ -274,14 +325,20 @@ pub unsafe fn fmi2FreeInstance(c: fmi2Component) {
     }
 }
 
-pub unsafe fn fmi2SetDebugLogging(
+pub unsafe fn fmi2FreeInstance(c: fmi2Component) {
+    unsafe { fmi2FreeInstance_as("fmi2FreeInstance", c) }
+}
+
+pub(crate) unsafe fn fmi2SetDebugLogging_as(
+    f: &'static str,
+
     c: fmi2Component,
     on: fmi2Boolean,
     n: usize,
     categories: *const fmi2String,
 ) -> Status {
     unsafe {
-        call(c, "fmi2SetDebugLogging", mask::SET_DEBUG_LOGGING, |inst| {
+        call(c, f, mask::SET_DEBUG_LOGGING, |inst| {
             let on = on != 0;
             if n == 0 {
                 let keep = inst.categories;
@@ -289,7 +346,7 @@ pub unsafe fn fmi2SetDebugLogging(
                 return Status::OK;
             }
             if categories.is_null() {
-                return inst.error("fmi2SetDebugLogging", &format!("categories is NULL but nCategories is {n}"));
+                return inst.error(f, &format!("categories is NULL but nCategories is {n}"));
             }
             let cats = std::slice::from_raw_parts(categories, n);
             let mut next = inst.categories;
@@ -297,7 +354,7 @@ pub unsafe fn fmi2SetDebugLogging(
                 match cstr(p) {
                     Some(name) if next.set(name, on) => {}
                     other => {
-                        return inst.error("fmi2SetDebugLogging", &format!(
+                        return inst.error(f, &format!(
                             "unknown log category {:?}; known: logStatusWarning, logStatusError, logStatusFatal, logAll",
                             other.unwrap_or("NULL")
                         ))
@@ -310,6 +367,28 @@ pub unsafe fn fmi2SetDebugLogging(
     }
 }
 
+pub unsafe fn fmi2SetDebugLogging(
+    c: fmi2Component,
+    on: fmi2Boolean,
+    n: usize,
+    categories: *const fmi2String,
+) -> Status {
+    unsafe { fmi2SetDebugLogging_as("fmi2SetDebugLogging", c, on, n, categories) }
+}
+
+/// fmi2SetupExperiment's work (also the first half of fmi3EnterInitializationMode).
+pub(crate) fn setup_experiment(inst: &mut Instance, f: &str, start: f64, stop_defined: bool, stop: f64) -> Status {
+    if !start.is_finite() {
+        return inst.error(f, &format!("startTime must be finite, got {start}"));
+    }
+    if stop_defined && !(stop.is_finite() && stop >= start) {
+        return inst.error(f, &format!("stopTime {stop} must be finite and not before startTime {start}"));
+    }
+    inst.clock = Clock::new(start);
+    inst.stop_time = stop_defined.then_some(stop);
+    Status::OK
+}
+
 pub unsafe fn fmi2SetupExperiment(
     c: fmi2Component,
     _tol_defined: fmi2Boolean,
@@ -320,25 +399,14 @@ pub unsafe fn fmi2SetupExperiment(
 ) -> Status {
     unsafe {
         call(c, "fmi2SetupExperiment", mask::SETUP_EXPERIMENT, |inst| {
-            if !start.is_finite() {
-                return inst.error("fmi2SetupExperiment", &format!("startTime must be finite, got {start}"));
-            }
-            if stop_defined != 0 && !(stop.is_finite() && stop >= start) {
-                return inst.error(
-                    "fmi2SetupExperiment",
-                    &format!("stopTime {stop} must be finite and not before startTime {start}"),
-                );
-            }
-            inst.clock = Clock::new(start);
-            inst.stop_time = (stop_defined != 0).then_some(stop);
-            Status::OK
+            setup_experiment(inst, "fmi2SetupExperiment", start, stop_defined != 0, stop)
         })
     }
 }
 
-pub unsafe fn fmi2EnterInitializationMode(c: fmi2Component) -> Status {
+pub(crate) unsafe fn fmi2EnterInitializationMode_as(f: &'static str, c: fmi2Component) -> Status {
     unsafe {
-        call(c, "fmi2EnterInitializationMode", mask::ENTER_INIT, |inst| {
+        call(c, f, mask::ENTER_INIT, |inst| {
             inst.state = st::INIT_MODE;
             inst.dirty = true;
             Status::OK
@@ -346,15 +414,19 @@ pub unsafe fn fmi2EnterInitializationMode(c: fmi2Component) -> Status {
     }
 }
 
-pub unsafe fn fmi2ExitInitializationMode(c: fmi2Component) -> Status {
+pub unsafe fn fmi2EnterInitializationMode(c: fmi2Component) -> Status {
+    unsafe { fmi2EnterInitializationMode_as("fmi2EnterInitializationMode", c) }
+}
+
+pub(crate) unsafe fn fmi2ExitInitializationMode_as(f: &'static str, c: fmi2Component) -> Status {
     unsafe {
-        call(c, "fmi2ExitInitializationMode", mask::EXIT_INIT, |inst| {
+        call(c, f, mask::EXIT_INIT, |inst| {
             if let Err(e) = inst.slave.initialize() {
-                return inst.error("fmi2ExitInitializationMode", &e);
+                return inst.error(f, &e);
             }
             inst.dirty = true;
             if let Err(e) = inst.refresh() {
-                return inst.error("fmi2ExitInitializationMode", &e);
+                return inst.error(f, &e);
             }
             inst.state = st::STEP_COMPLETE;
             Status::OK
@@ -362,18 +434,26 @@ pub unsafe fn fmi2ExitInitializationMode(c: fmi2Component) -> Status {
     }
 }
 
-pub unsafe fn fmi2Terminate(c: fmi2Component) -> Status {
+pub unsafe fn fmi2ExitInitializationMode(c: fmi2Component) -> Status {
+    unsafe { fmi2ExitInitializationMode_as("fmi2ExitInitializationMode", c) }
+}
+
+pub(crate) unsafe fn fmi2Terminate_as(f: &'static str, c: fmi2Component) -> Status {
     unsafe {
-        call(c, "fmi2Terminate", mask::TERMINATE, |inst| {
+        call(c, f, mask::TERMINATE, |inst| {
             inst.state = st::TERMINATED;
             Status::OK
         })
     }
 }
 
-pub unsafe fn fmi2Reset(c: fmi2Component) -> Status {
+pub unsafe fn fmi2Terminate(c: fmi2Component) -> Status {
+    unsafe { fmi2Terminate_as("fmi2Terminate", c) }
+}
+
+pub(crate) unsafe fn fmi2Reset_as(f: &'static str, c: fmi2Component) -> Status {
     unsafe {
-        call(c, "fmi2Reset", mask::RESET, |inst| {
+        call(c, f, mask::RESET, |inst| {
             inst.slave.reset();
             inst.state = st::INSTANTIATED;
             inst.clock = Clock::new(0.0);
@@ -385,8 +465,12 @@ pub unsafe fn fmi2Reset(c: fmi2Component) -> Status {
     }
 }
 
+pub unsafe fn fmi2Reset(c: fmi2Component) -> Status {
+    unsafe { fmi2Reset_as("fmi2Reset", c) }
+}
+
 /// Shared argument checks of the get/set functions.
-unsafe fn arrays<'a, T>(
+pub(crate) unsafe fn arrays<'a, T>(
     inst: &Instance,
     f: &str,
     vr: *const fmi2ValueReference,
@@ -409,7 +493,7 @@ unsafe fn arrays<'a, T>(
     Ok((unsafe { std::slice::from_raw_parts(vr, nvr) }, value))
 }
 
-fn phase_of(state: u32) -> Phase {
+pub(crate) fn phase_of(state: u32) -> Phase {
     if state == st::STEP_COMPLETE {
         Phase::Running
     } else {

@@ -14,11 +14,11 @@ unsafe fn saved<'a>(p: fmi2FMUstate) -> Option<&'a mut SavedState> {
     (s.magic == STATE_MAGIC).then_some(s)
 }
 
-pub unsafe fn fmi2GetFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> Status {
+pub(crate) unsafe fn fmi2GetFMUstate_as(f: &'static str, c: fmi2Component, state: *mut fmi2FMUstate) -> Status {
     unsafe {
-        call(c, "fmi2GetFMUstate", mask::FMU_STATE, |inst| {
+        call(c, f, mask::FMU_STATE, |inst| {
             if state.is_null() {
-                return inst.error("fmi2GetFMUstate", "FMUstate is NULL");
+                return inst.error(f, "FMUstate is NULL");
             }
             let new = SavedState {
                 magic: STATE_MAGIC,
@@ -31,7 +31,7 @@ pub unsafe fn fmi2GetFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> Sta
             } else {
                 match saved(*state) {
                     Some(old) => *old = new,
-                    None => return inst.error("fmi2GetFMUstate", "*FMUstate is neither NULL nor a state of this FMU"),
+                    None => return inst.error(f, "*FMUstate is neither NULL nor a state of this FMU"),
                 }
             }
             Status::OK
@@ -39,17 +39,19 @@ pub unsafe fn fmi2GetFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> Sta
     }
 }
 
-pub unsafe fn fmi2SetFMUstate(c: fmi2Component, state: fmi2FMUstate) -> Status {
+pub unsafe fn fmi2GetFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> Status {
+    unsafe { fmi2GetFMUstate_as("fmi2GetFMUstate", c, state) }
+}
+
+pub(crate) unsafe fn fmi2SetFMUstate_as(f: &'static str, c: fmi2Component, state: fmi2FMUstate) -> Status {
     unsafe {
-        call(c, "fmi2SetFMUstate", mask::FMU_STATE, |inst| {
+        call(c, f, mask::FMU_STATE, |inst| {
             let Some(s) = saved(state) else {
-                return inst.error("fmi2SetFMUstate", "FMUstate is NULL or not an FMU state");
+                return inst.error(f, "FMUstate is NULL or not an FMU state");
             };
             if s.interface != inst.slave.interface_hash() || !inst.slave.restore(s.model.as_ref()) {
-                return inst.error(
-                    "fmi2SetFMUstate",
-                    &format!("the FMU state belongs to another model, not {}", inst.slave.identifier()),
-                );
+                return inst
+                    .error(f, &format!("the FMU state belongs to another model, not {}", inst.slave.identifier()));
             }
             inst.apply(&s.core);
             Status::OK
@@ -57,11 +59,15 @@ pub unsafe fn fmi2SetFMUstate(c: fmi2Component, state: fmi2FMUstate) -> Status {
     }
 }
 
-pub unsafe fn fmi2FreeFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> Status {
+pub unsafe fn fmi2SetFMUstate(c: fmi2Component, state: fmi2FMUstate) -> Status {
+    unsafe { fmi2SetFMUstate_as("fmi2SetFMUstate", c, state) }
+}
+
+pub(crate) unsafe fn fmi2FreeFMUstate_as(f: &'static str, c: fmi2Component, state: *mut fmi2FMUstate) -> Status {
     unsafe {
-        call(c, "fmi2FreeFMUstate", mask::FMU_STATE, |inst| {
+        call(c, f, mask::FMU_STATE, |inst| {
             if state.is_null() {
-                return inst.error("fmi2FreeFMUstate", "FMUstate is NULL");
+                return inst.error(f, "FMUstate is NULL");
             }
             if (*state).is_null() {
                 return Status::OK;
@@ -73,10 +79,14 @@ pub unsafe fn fmi2FreeFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> St
                     *state = std::ptr::null_mut();
                     Status::OK
                 }
-                None => inst.error("fmi2FreeFMUstate", "*FMUstate is not an FMU state"),
+                None => inst.error(f, "*FMUstate is not an FMU state"),
             }
         })
     }
+}
+
+pub unsafe fn fmi2FreeFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> Status {
+    unsafe { fmi2FreeFMUstate_as("fmi2FreeFMUstate", c, state) }
 }
 
 /// Serialized FMU state: a fixed header, then the payload.
@@ -148,21 +158,65 @@ fn decode_state(inst: &Instance, b: &[u8]) -> Result<SavedState, String> {
     Ok(SavedState { magic: STATE_MAGIC, interface: iface, core, model })
 }
 
-pub unsafe fn fmi2SerializedFMUstateSize(c: fmi2Component, state: fmi2FMUstate, size: *mut usize) -> Status {
+pub(crate) unsafe fn fmi2SerializedFMUstateSize_as(
+    f: &'static str,
+    c: fmi2Component,
+    state: fmi2FMUstate,
+    size: *mut usize,
+) -> Status {
     unsafe {
-        call(c, "fmi2SerializedFMUstateSize", mask::FMU_STATE, |inst| {
+        call(c, f, mask::FMU_STATE, |inst| {
             let Some(s) = saved(state) else {
-                return inst.error("fmi2SerializedFMUstateSize", "FMUstate is NULL or not an FMU state");
+                return inst.error(f, "FMUstate is NULL or not an FMU state");
             };
             if size.is_null() {
-                return inst.error("fmi2SerializedFMUstateSize", "size is NULL");
+                return inst.error(f, "size is NULL");
             }
             match encode_state(inst, s) {
                 Ok(b) => {
                     *size = b.len();
                     Status::OK
                 }
-                Err(e) => inst.error("fmi2SerializedFMUstateSize", &e),
+                Err(e) => inst.error(f, &e),
+            }
+        })
+    }
+}
+
+pub unsafe fn fmi2SerializedFMUstateSize(c: fmi2Component, state: fmi2FMUstate, size: *mut usize) -> Status {
+    unsafe { fmi2SerializedFMUstateSize_as("fmi2SerializedFMUstateSize", c, state, size) }
+}
+
+pub(crate) unsafe fn fmi2SerializeFMUstate_as(
+    f: &'static str,
+
+    c: fmi2Component,
+    state: fmi2FMUstate,
+    bytes: *mut fmi2Byte,
+    size: usize,
+) -> Status {
+    unsafe {
+        call(c, f, mask::FMU_STATE, |inst| {
+            let Some(s) = saved(state) else {
+                return inst.error(f, "FMUstate is NULL or not an FMU state");
+            };
+            if bytes.is_null() {
+                return inst.error(f, "serializedState is NULL");
+            }
+            match encode_state(inst, s) {
+                Ok(b) if b.len() <= size => {
+                    std::ptr::copy_nonoverlapping(b.as_ptr(), bytes as *mut u8, b.len());
+                    Status::OK
+                }
+                Ok(b) => inst.error(
+                    f,
+                    &format!(
+                        "size {size} is smaller than the serialized state ({} bytes, see {})",
+                        b.len(),
+                        if f.starts_with("fmi3") { "fmi3SerializedFMUStateSize" } else { "fmi2SerializedFMUstateSize" }
+                    ),
+                ),
+                Err(e) => inst.error(f, &e),
             }
         })
     }
@@ -174,28 +228,36 @@ pub unsafe fn fmi2SerializeFMUstate(
     bytes: *mut fmi2Byte,
     size: usize,
 ) -> Status {
+    unsafe { fmi2SerializeFMUstate_as("fmi2SerializeFMUstate", c, state, bytes, size) }
+}
+
+pub(crate) unsafe fn fmi2DeSerializeFMUstate_as(
+    f: &'static str,
+
+    c: fmi2Component,
+    bytes: *const fmi2Byte,
+    size: usize,
+    state: *mut fmi2FMUstate,
+) -> Status {
     unsafe {
-        call(c, "fmi2SerializeFMUstate", mask::FMU_STATE, |inst| {
-            let Some(s) = saved(state) else {
-                return inst.error("fmi2SerializeFMUstate", "FMUstate is NULL or not an FMU state");
+        call(c, f, mask::FMU_STATE, |inst| {
+            if bytes.is_null() || state.is_null() {
+                return inst.error(f, "serializedState or FMUstate is NULL");
+            }
+            let b = std::slice::from_raw_parts(bytes as *const u8, size);
+            let new = match decode_state(inst, b) {
+                Ok(s) => s,
+                Err(e) => return inst.error(f, &e),
             };
-            if bytes.is_null() {
-                return inst.error("fmi2SerializeFMUstate", "serializedState is NULL");
-            }
-            match encode_state(inst, s) {
-                Ok(b) if b.len() <= size => {
-                    std::ptr::copy_nonoverlapping(b.as_ptr(), bytes as *mut u8, b.len());
-                    Status::OK
+            if (*state).is_null() {
+                *state = Box::into_raw(Box::new(new)) as fmi2FMUstate;
+            } else {
+                match saved(*state) {
+                    Some(old) => *old = new,
+                    None => return inst.error(f, "*FMUstate is neither NULL nor an FMU state"),
                 }
-                Ok(b) => inst.error(
-                    "fmi2SerializeFMUstate",
-                    &format!(
-                        "size {size} is smaller than the serialized state ({} bytes, see fmi2SerializedFMUstateSize)",
-                        b.len()
-                    ),
-                ),
-                Err(e) => inst.error("fmi2SerializeFMUstate", &e),
             }
+            Status::OK
         })
     }
 }
@@ -206,27 +268,7 @@ pub unsafe fn fmi2DeSerializeFMUstate(
     size: usize,
     state: *mut fmi2FMUstate,
 ) -> Status {
-    unsafe {
-        call(c, "fmi2DeSerializeFMUstate", mask::FMU_STATE, |inst| {
-            if bytes.is_null() || state.is_null() {
-                return inst.error("fmi2DeSerializeFMUstate", "serializedState or FMUstate is NULL");
-            }
-            let b = std::slice::from_raw_parts(bytes as *const u8, size);
-            let new = match decode_state(inst, b) {
-                Ok(s) => s,
-                Err(e) => return inst.error("fmi2DeSerializeFMUstate", &e),
-            };
-            if (*state).is_null() {
-                *state = Box::into_raw(Box::new(new)) as fmi2FMUstate;
-            } else {
-                match saved(*state) {
-                    Some(old) => *old = new,
-                    None => return inst.error("fmi2DeSerializeFMUstate", "*FMUstate is neither NULL nor an FMU state"),
-                }
-            }
-            Status::OK
-        })
-    }
+    unsafe { fmi2DeSerializeFMUstate_as("fmi2DeSerializeFMUstate", c, bytes, size, state) }
 }
 
 #[cfg(test)]

@@ -67,10 +67,16 @@ pub unsafe fn fmi2CancelStep(c: fmi2Component) -> Status {
 
 // ---- stepping ----------------------------------------------------------------------------
 
-pub unsafe fn fmi2DoStep(c: fmi2Component, t: f64, h: f64, _no_prior: fmi2Boolean) -> Status {
+pub(crate) unsafe fn fmi2DoStep_as(
+    f: &'static str,
+    c: fmi2Component,
+    t: f64,
+    h: f64,
+    _no_prior: fmi2Boolean,
+) -> Status {
     unsafe {
-        call(c, "fmi2DoStep", mask::DO_STEP, |inst| {
-            const F: &str = "fmi2DoStep";
+        call(c, f, mask::DO_STEP, |inst| {
+            let F = f;
             if !(h.is_finite() && h > 0.0) {
                 return inst.error(F, &format!("communicationStepSize must be positive and finite, got {h}"));
             }
@@ -113,6 +119,10 @@ pub unsafe fn fmi2DoStep(c: fmi2Component, t: f64, h: f64, _no_prior: fmi2Boolea
             Status::OK
         })
     }
+}
+
+pub unsafe fn fmi2DoStep(c: fmi2Component, t: f64, h: f64, _no_prior: fmi2Boolean) -> Status {
+    unsafe { fmi2DoStep_as("fmi2DoStep", c, t, h, _no_prior) }
 }
 
 pub unsafe fn fmi2GetStatus(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Status) -> Status {
