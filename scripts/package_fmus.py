@@ -215,8 +215,10 @@ def main() -> int:
         return 2
     staging, out = args
     os.makedirs(out, exist_ok=True)
-    # the FMI 2.0 FMUs in <staging>/<Id>/, the FMI 3.0 ones in <staging>/fmi3/<Id>/
-    for sub in ('', 'fmi3'):
+    # the FMI 3.0 FMUs in <staging>/fmi3/<Id>/, then the FMI 2.0 ones in <staging>/<Id>/: last, so that
+    # a tool that looks for <Id>.fmu below <out> and takes the newest (the SPEC's check_catalogue.py)
+    # finds the FMI 2.0 FMU the catalogue describes
+    for sub in ('fmi3', ''):
         folder, dst = os.path.join(staging, sub), os.path.join(out, sub)
         if not os.path.isdir(folder):
             continue

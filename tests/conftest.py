@@ -5,8 +5,9 @@
 - `fmu_path`: parametrizes a test over every FMU (ids = model identifiers);
   `sampled_fmu_path`: over the sampled FMUs (a parameter named `Ts`), skipped with a reason
   when there is none;
-- `fmu` / `sampled_fmu` / `all_fmus`: `fmi2_ctypes.FMU` objects, each extracted once per
-  session into a temporary folder and its binaries/linux64/<Id>.so loaded with ctypes;
+- `fmu` / `sampled_fmu` / `all_fmus`: `fmi2_ctypes.FMU` objects (`fmi3_ctypes.FMU` for the FMI 3.0
+  FMUs in FMU_DIR/fmi3, ids `fmi3-<Id>`, in modules that declare `FMI_VERSIONS = (2, 3)`), each
+  extracted once per session into a temporary folder and its shared object loaded with ctypes;
 - `extract_fmu(path)`: a fresh extraction (its own copy of the shared object);
 - `instances`: a factory `instances(fmu, name=..., **kw)` of `fmi2_ctypes.Instance`s (each with
   its own recording logger) that frees what the test left alive;
@@ -20,14 +21,23 @@ import pytest
 
 sys.path.insert(0, os.path.dirname(__file__))
 import fmi2_ctypes as F  # noqa: E402
+import fmi3_ctypes as F3  # noqa: E402
 
 FMU_DIR = F.default_fmu_dir()
 FMU_PATHS = F.discover(FMU_DIR)
+FMU3_PATHS = F3.discover(FMU_DIR)
 _SAMPLED = [p for p in FMU_PATHS if F.sample_time(F.model_description(p)) is not None]
+_SAMPLED3 = [p for p in FMU3_PATHS if F.sample_time(F.model_description(p)) is not None]
+
+
+def is_fmi3(p) -> bool:
+    return p is not None and Path(p).parent.name == "fmi3"
 
 
 def _id(p):
-    return Path(p).stem if p is not None else "none"
+    if p is None:
+        return "none"
+    return f"fmi3-{Path(p).stem}" if is_fmi3(p) else Path(p).stem
 
 
 def pytest_addoption(parser):
@@ -41,11 +51,14 @@ def fuzz_scale(request) -> int:
 
 
 def pytest_generate_tests(metafunc):
+    """`fmu_path` / `sampled_fmu_path` over the FMI 2.0 FMUs, and over the FMI 3.0 ones (FMU_DIR/fmi3)
+    too in a module that declares `FMI_VERSIONS = (2, 3)` (the conformance suite)."""
+    v3 = 3 in getattr(metafunc.module, "FMI_VERSIONS", (2,))
     if "fmu_path" in metafunc.fixturenames:
-        params = FMU_PATHS or [pytest.param(None, id="no-fmus")]
+        params = (FMU_PATHS + (FMU3_PATHS if v3 else [])) or [pytest.param(None, id="no-fmus")]
         metafunc.parametrize("fmu_path", params, ids=_id, scope="session")
     if "sampled_fmu_path" in metafunc.fixturenames:
-        params = _SAMPLED or [pytest.param(None, id="no-sampled-fmu", marks=pytest.mark.skip(
+        params = (_SAMPLED + (_SAMPLED3 if v3 else [])) or [pytest.param(None, id="no-sampled-fmu", marks=pytest.mark.skip(
             reason=f"no sampled FMU (one with a parameter named Ts) in {FMU_DIR} yet"))]
         metafunc.parametrize("sampled_fmu_path", params, ids=_id, scope="session")
 
@@ -68,7 +81,8 @@ def _fmu_cache(tmp_path_factory):
 
     def get(path):
         if path not in cache:
-            cache[path] = F.FMU(path, tmp_path_factory.mktemp(Path(path).stem))
+            cls = F3.FMU if is_fmi3(path) else F.FMU
+            cache[path] = cls(path, tmp_path_factory.mktemp(_id(path)))
         return cache[path]
     return get
 
@@ -87,7 +101,8 @@ def sampled_fmu(sampled_fmu_path, _fmu_cache) -> F.FMU:
 
 @pytest.fixture(scope="session")
 def all_fmus(fmu_paths, _fmu_cache) -> list:
-    return [_fmu_cache(p) for p in fmu_paths]
+    """Every FMI 2.0 FMU, then every FMI 3.0 one."""
+    return [_fmu_cache(p) for p in fmu_paths + FMU3_PATHS]
 
 
 @pytest.fixture
@@ -144,7 +159,7 @@ def pytest_collection_modifyitems(config, items):
             group = "case_a"
         elif mod in ("test_fmu_common", "test_fuzz_states") and hasattr(item, "callspec"):
             ids = [str(v) for v in item.callspec.params.values()]
-            group = f"{mod}:{Path(ids[0]).stem if ids else ''}"
+            group = f"{mod}:{_id(ids[0]) if ids else ''}"
         else:
             group = mod
         item.add_marker(pytest.mark.xdist_group(group))

@@ -303,6 +303,17 @@ class Instance:
         s = self.lib.fmi2GetRealStatus(self.c, LAST_SUCCESSFUL_TIME, byref(v))
         return s, v.value
 
+    def step_ops(self):
+        """The raw calls of a Runner's loop: set_real(vr, n, values), do_step(t, h) and, per
+        output type, (get(vr, n, out), its C type, its numpy type)."""
+        lib, c = self.lib, self.c
+        set_real, do_step = lib.fmi2SetReal, lib.fmi2DoStep
+        get_r, get_i, get_b = lib.fmi2GetReal, lib.fmi2GetInteger, lib.fmi2GetBoolean
+        return (lambda vr, n, x: set_real(c, vr, n, x), lambda t, h: do_step(c, t, h, 1),
+                {"Real": (lambda vr, n, out: get_r(c, vr, n, out), c_double, np.float64),
+                 "Integer": (lambda vr, n, out: get_i(c, vr, n, out), c_int, np.int32),
+                 "Boolean": (lambda vr, n, out: get_b(c, vr, n, out), c_int, np.int32)})
+
     # FMU states
     def get_state(self, state=None):
         p = fmi2FMUstate(state)
@@ -397,9 +408,17 @@ class FMU:
         res.mkdir(exist_ok=True)
         self.resource_uri = res.as_uri()
         self.lib = load_library(self.so_path) if load else None
-        self.vars = [Var(v.name, int(v.valueReference), v.type, v.causality, v.variability or "continuous",
-                         _parse(v.type, v.start), _parse(v.type, v.min), _parse(v.type, v.max))
-                     for v in self.md.modelVariables]
+        self._index(self.md.modelVariables)
+
+    version = 2
+
+    def _index(self, variables, type_of=lambda t: t):
+        """The variables (their type named as in FMI 2.0 by `type_of`) and what is derived from them."""
+        self.vars = []
+        for v in variables:
+            t = type_of(v.type)
+            self.vars.append(Var(v.name, int(v.valueReference), t, v.causality, v.variability or "continuous",
+                                 _parse(t, v.start), _parse(t, v.min), _parse(t, v.max)))
         self.by_name = {v.name: v for v in self.vars}
         self.Ts = sample_time(self.md)
         self.h = self.Ts if self.Ts else 1e-5  # the communication step of the tests
@@ -497,24 +516,22 @@ class Runner:
         self.n_bool_out = len(fmu.outputs["Boolean"])
 
     def run(self, inst: Instance, k0: int, k1: int) -> np.ndarray:
-        lib, c, h, t0 = inst.lib, inst.c, self.h, self.t0
+        h, t0 = self.h, self.t0
         n = k1 - k0
-        set_real, do_step = lib.fmi2SetReal, lib.fmi2DoStep
-        gets = [(lib.fmi2GetReal, self.out_vr["Real"], self.n_real_out, c_double, np.float64),
-                (lib.fmi2GetInteger, self.out_vr["Integer"], self.n_int_out, c_int, np.int32),
-                (lib.fmi2GetBoolean, self.out_vr["Boolean"], self.n_bool_out, c_int, np.int32)]
-        gets = [g for g in gets if g[2]]
+        set_real, do_step, getters = inst.step_ops()
+        counts = {"Real": self.n_real_out, "Integer": self.n_int_out, "Boolean": self.n_bool_out}
+        gets = [(getters[t][0], self.out_vr[t], counts[t], getters[t][1], getters[t][2]) for t in counts if counts[t]]
         bufs = [(g[3] * max(1, n * g[2]))() for g in gets]
         views = [[(g[3] * g[2]).from_buffer(b, ctypes.sizeof(g[3]) * i * g[2]) for i in range(n)]
                  for g, b in zip(gets, bufs)]
         in_vr, nin, rows = self.in_vr, self.n_in, self.rows
         for k in range(k0, k1):
             i = k - k0
-            s1 = set_real(c, in_vr, nin, rows[k]) if nin else 0
-            s2 = do_step(c, t0 + k * h, h, 1)
+            s1 = set_real(in_vr, nin, rows[k]) if nin else 0
+            s2 = do_step(t0 + k * h, h)
             s3 = 0
             for (get, vr, m, _, _), v in zip(gets, views):
-                s3 |= get(c, vr, m, v[i])
+                s3 |= get(vr, m, v[i])
             if s1 or s2 or s3:
                 raise StepError(f"{self.fmu.identifier}: step {k} (t = {t0 + k * h!r}): statuses "
                                 f"set {s1}, doStep {s2}, get {s3}\n{inst.logger.dump()}")

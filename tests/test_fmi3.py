@@ -4,6 +4,7 @@ variable tables as the FMI 2.0 ones (fmu-export/src/fmi3/), driven by fmpy's FMI
 - every FMU passes fmpy's validation and simulates its default experiment (500 steps) through
   fmpy.simulate_fmu with the same bits, output by output, as the FMI 2.0 FMU;
 - the 3.0 value references (one sequence over all types, 0 = time) reach the variables the names say;
+  `time` is read by fmi3GetFloat64 (set by nothing but fmi3DoStep);
 - bad input is refused with fmi3Error and a log message naming what was wrong, and loses nothing:
   a wrong instantiation token (NULL), a value reference of another type or of no variable, nValues that
   differ from the references, a non-finite input, a parameter out of its range, a call out of sequence,
@@ -96,7 +97,7 @@ def test_value_references_reach_the_named_variables(scanner):
         s.exitInitializationMode()
         assert s.getFloat64([vr['theta']])[0] == pytest.approx(0.04)
         _, _, _, last = s.doStep(0.0, 2e-7)
-        assert last == 2e-7
+        assert last == 2e-7 and s.getFloat64([0]) == [2e-7]
         s.terminate()
     finally:
         s.freeInstance()
@@ -146,7 +147,8 @@ def test_bad_input_is_refused_naming_it_and_loses_nothing(scanner):
         s.enterInitializationMode(startTime=0.0)
         assert s.getFloat64([vr['R'], vr['Ts']]) == [1.92e-4, 1e-7]
         bad_call(s, log, s.getInt32, [9999], expect=['value reference 9999', 'not a variable'])
-        bad_call(s, log, s.getFloat64, [0], expect=['independent variable time'])
+        assert s.getFloat64([0, vr['Ts'], 0]) == [0.0, 1e-7, 0.0]  # time is read among the others
+        bad_call(s, log, s.getInt32, [0], expect=['independent variable time', 'fmi3GetFloat64'])
         bad_call(s, log, s.getFloat32, [vr['Ts']], expect=['Ts', 'Float64', 'no Float32 variables'])
         s.exitInitializationMode()
         bad_call(s, log, s.doStep, 5e-7, 1e-7, expect=['currentCommunicationPoint', 'does not match'])

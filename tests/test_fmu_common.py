@@ -1,4 +1,10 @@
-"""Tests of the shared FMI 2.0 layer (fmu-export), run on every FMU in FMU_DIR.
+"""Tests of the shared FMI layer (fmu-export), run on every FMU in FMU_DIR in both versions: the
+FMI 2.0 FMUs (FMU_DIR/*.fmu, through tests/fmi2_ctypes.py) and the FMI 3.0 ones (FMU_DIR/fmi3/*.fmu,
+through tests/fmi3_ctypes.py, the same wrapper interface over the 3.0 functions; ids `fmi3-<Id>`).
+The assertions are written once in 2.0 terms; fmi3_ctypes.Logger.find reads their needles in 3.0
+terms (fmi2DoStep → fmi3DoStep, fmi2SetReal → fmi3SetFloat64, GUID → instantiationToken, ...).
+The few tests of a 2.0-only function (fmi2SetupExperiment, the status functions, the printf-style
+logger, the 2.0 call fuzzer) skip on 3.0 with the reason; those of a 3.0-only rule are branched.
 
 Everything is derived from each FMU's modelDescription.xml: value references, causalities, start
 values and bounds. Valid values are generic: Real inputs between 0 and 1e-4, a per-instance
@@ -26,12 +32,34 @@ import numpy as np
 import pytest
 
 import fmi2_ctypes as F
+import fmi3_ctypes as F3
 from fuzz_calls import safe_args
 from fmi2_ctypes import DISCARD, ERROR, FATAL, OK, bits
 
 NAN, INF = float("nan"), float("inf")
 INT_MIN, INT_MAX = -2**31, 2**31 - 1
 CATEGORY_OF = {ERROR: "logStatusError", DISCARD: "logStatusWarning", FATAL: "logStatusFatal"}
+FMI_VERSIONS = (2, 3)  # conftest: `fmu` runs over the FMI 2.0 and the FMI 3.0 FMUs
+
+
+def only_fmi2(fmu, why):
+    if fmu.version != 2:
+        pytest.skip(f"FMI 2.0 only: {why}")
+
+
+def raw_args(fmu, name, first=None):
+    """Arguments for a raw call of `name` after the instance: fuzz_calls.safe_args for 2.0, and for
+    3.0 a neutral value of each C type of fmpy's signature (NULL pointers, zeros, false)."""
+    if fmu.version == 2:
+        return safe_args(name)
+    out = []
+    for t in F3.SIGNATURES[name][1][1:]:
+        if hasattr(t, "_argtypes_"):
+            out.append(t())  # a NULL function pointer
+            continue
+        pointer = t in (c_void_p, c_char_p) or not isinstance(getattr(t, "_type_", ""), str)
+        out.append(None if pointer else 0.0 if t in (c_double, ctypes.c_float) else False if t is ctypes.c_bool else 0)
+    return out
 
 
 # ---- helpers ------------------------------------------------------------------------------------
@@ -128,6 +156,8 @@ def test_every_catalogue_fmu_is_built(fmu_paths, fmu_dir):
 
 
 def test_check_catalogue(fmu, fmu_dir):
+    only_fmi2(fmu, "the SPEC's checker reads the 2.0 FMUs; tests/test_fmi3_descriptions.py holds each 3.0 "
+              "description to its 2.0 one")
     if fmu.identifier not in _catalogue_ids():
         pytest.skip(f"{fmu.identifier} is not in SPEC §3's catalogue (a component of our own, e.g. the "
                     "drive source of the SSP packages): its interface is its model description")
@@ -153,15 +183,19 @@ def test_simulate_fmu_outputs_finite(fmu):
 
 
 # ---- exports -------------------------------------------------------------------------------------
-def test_all_34_symbols_exported(fmu):
+def test_all_symbols_exported(fmu):
+    """All 34 functions of FMI 2.0 (and, in the 3.0 FMU, all 75 of 3.0: one shared object has both)."""
     raw = ctypes.CDLL(str(fmu.so_path))
     missing = []
-    for name in F.ALL_FUNCTIONS:
+    for name in F.ALL_FUNCTIONS + (F3.ALL_FUNCTIONS if fmu.version == 3 else ()):
         try:
             getattr(raw, name)
         except AttributeError:
             missing.append(name)
     assert not missing, f"{fmu.so_path.name} does not export {missing}"
+    if fmu.version == 3:
+        assert fmu.lib.fmi3GetVersion() == b"3.0"
+        return
     assert fmu.lib.fmi2GetVersion() == b"2.0"
     assert fmu.lib.fmi2GetTypesPlatform() == b"default"
 
@@ -184,6 +218,7 @@ def test_wrong_call_order(fmu, instances, case):
         expect(inst, s, "fmi2GetReal", "Instantiated")
         F.initialize(inst, fmu)
     elif case == "setupExperiment_after_init":
+        only_fmi2(fmu, "3.0 has no fmi3SetupExperiment (fmi3EnterInitializationMode takes the experiment)")
         inst = ready(instances, fmu)
         expect(inst, inst.setup(0.0), "fmi2SetupExperiment", "StepComplete")
     elif case == "exitInitializationMode_twice":
@@ -238,7 +273,15 @@ def test_rejected_set_changes_nothing(fmu, instances):
 
 
 GET_SET = [f"fmi2{d}{t}" for d in ("Get", "Set") for t in ACCESS]
-_CTYPE = {"Real": c_double, "Integer": c_int, "Boolean": c_int, "String": c_char_p}
+_CTYPE = {2: {"Real": c_double, "Integer": c_int, "Boolean": c_int, "String": c_char_p},
+          3: {"Real": c_double, "Integer": ctypes.c_int32, "Boolean": ctypes.c_bool, "String": c_char_p}}
+
+
+def raw_get_set(fmu, inst, func, vr, n, val):
+    """fmi2{Get,Set}{type}(c, vr, n, val), or its 3.0 function with nValues = n."""
+    if fmu.version == 2:
+        return getattr(fmu.lib, func)(inst.c, vr, n, val)
+    return getattr(fmu.lib, F3.translate(func))(inst.c, vr, n, val, n)
 
 
 @pytest.mark.parametrize("null", ["vr", "value"])
@@ -248,8 +291,8 @@ def test_null_arrays_with_nvr_positive(fmu, instances, func, null):
     t = func[7:]
     vrs = fmu.select(t)
     vr = None if null == "vr" else (c_uint * 1)(vrs[0].vr if vrs else 0)
-    val = None if null == "value" else (_CTYPE[t] * 1)()
-    msg = expect(inst, getattr(fmu.lib, func)(inst.c, vr, 1, val), func, "NULL")
+    val = None if null == "value" else (_CTYPE[fmu.version][t] * 1)()
+    msg = expect(inst, raw_get_set(fmu, inst, func, vr, 1, val), func, "NULL")
     assert ("vr" in msg) if null == "vr" else ("value" in msg), msg
     still_works(inst, fmu)
 
@@ -257,7 +300,7 @@ def test_null_arrays_with_nvr_positive(fmu, instances, func, null):
 @pytest.mark.parametrize("func", GET_SET)
 def test_zero_length_arrays_may_be_null(fmu, instances, func):
     inst = ready(instances, fmu)
-    assert getattr(fmu.lib, func)(inst.c, None, 0, None) == OK, inst.logger.dump()
+    assert raw_get_set(fmu, inst, func, None, 0, None) == OK, inst.logger.dump()
     still_works(inst, fmu)
 
 
@@ -441,7 +484,10 @@ def test_instantiate_wrong_guid(fmu, instances, guid):
 
 def test_instantiate_model_exchange_refused(fmu, instances):
     inst = instances(fmu, fmu_type=F.MODEL_EXCHANGE)
-    assert inst.c is None, "fmi2Instantiate accepted fmuType fmi2ModelExchange"
+    assert inst.c is None, "the FMU accepted a model-exchange instance"
+    if fmu.version == 3:
+        assert inst.logger.find("fmi3InstantiateModelExchange", "co-simulation only", status=ERROR), inst.logger.dump()
+        return
     recs = inst.logger.find("fmi2Instantiate", "fmuType", status=ERROR)
     assert recs and F.mentions_value(recs[-1].message, 0), inst.logger.dump()
 
@@ -454,14 +500,25 @@ def test_instantiate_without_name_refused(fmu, instances, name):
 
 
 def test_instantiate_without_callbacks_returns_null(fmu):
+    """2.0: no fmi2CallbackFunctions, no instance. 3.0 allows a NULL logMessage: an instance that
+    works and logs nothing."""
     inst = fmu.instantiate("nocb", callbacks=False)
-    assert inst.c is None
+    if fmu.version == 2:
+        assert inst.c is None
+        return
+    try:
+        assert inst.c is not None
+        F.initialize(inst, fmu)
+        assert inst.do_step(1.0, fmu.h) == ERROR  # an error with nobody to tell
+        still_works(inst, fmu)
+    finally:
+        inst.free()
 
 
 def test_null_component_every_function(fmu, instances):
-    for name in F.COMPONENT_FUNCTIONS:
-        r = getattr(fmu.lib, name)(None, *safe_args(name))
-        if name == "fmi2FreeInstance":
+    for name in (F.COMPONENT_FUNCTIONS if fmu.version == 2 else F3.INSTANCE_FUNCTIONS):
+        r = getattr(fmu.lib, name)(None, *raw_args(fmu, name))
+        if name in ("fmi2FreeInstance", "fmi3FreeInstance"):
             assert r is None
         else:
             assert r == ERROR, f"{name}(NULL, ...) returned {r}"
@@ -488,15 +545,23 @@ def test_errors_logged_without_debug_logging(fmu, instances):
     assert not [r for r in inst.logger.records if r.status == OK]
 
 
+UNSUPPORTED = {2: ("fmi2GetDirectionalDerivative", "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives",
+                    "fmi2CancelStep"),
+               3: ("fmi3GetDirectionalDerivative", "fmi3GetAdjointDerivative", "fmi3GetOutputDerivatives",
+                   "fmi3EnterEventMode", "fmi3EnterConfigurationMode", "fmi3GetClock", "fmi3SetClock",
+                   "fmi3UpdateDiscreteStates", "fmi3GetNumberOfContinuousStates", "fmi3SetIntervalDecimal",
+                   "fmi3EnterStepMode")}  # the getters of types these FMUs lack: tests/test_fmi3.py
+
+
 def test_unsupported_functions_refused_with_message(fmu, instances):
     inst = ready(instances, fmu)
-    for name in ("fmi2GetDirectionalDerivative", "fmi2SetRealInputDerivatives",
-                 "fmi2GetRealOutputDerivatives", "fmi2CancelStep"):
-        expect(inst, getattr(fmu.lib, name)(inst.c, *safe_args(name)[0:]), name)
+    for name in UNSUPPORTED[fmu.version]:
+        expect(inst, getattr(fmu.lib, name)(inst.c, *raw_args(fmu, name)), name)
     still_works(inst, fmu)
 
 
 def test_status_functions(fmu, instances):
+    only_fmi2(fmu, "3.0 has no status functions (fmi3DoStep returns lastSuccessfulTime; time is a variable)")
     inst = ready(instances, fmu, logging_on=True)
     assert inst.do_step(0.0, fmu.h) == OK
     st, r, i, b, sp = c_int(7), c_double(-1), c_int(7), c_int(7), c_char_p()
@@ -520,6 +585,12 @@ def test_percent_in_logged_text(fmu, instances):
     inst = instances(fmu, name=PERCENT_NAME, logging_on=True)
     assert inst, f"instantiate with name {PERCENT_NAME!r} failed\n{inst.logger.dump()}"
     cat = "%s%n%d%%"
+    if fmu.version == 3:  # fmi3LogMessageCallback's message is text, not a format: verbatim
+        msg = expect(inst, inst.set_debug_logging(1, [cat]), "fmi3SetDebugLogging", cat)
+        assert "%%" not in msg.replace(cat, ""), msg
+        F.initialize(inst, fmu)
+        still_works(inst, fmu)
+        return
     expect(inst, inst.set_debug_logging(1, [cat]), "fmi2SetDebugLogging", cat.replace("%", "%%"))
     expect(inst, inst.do_step(0.0, fmu.h), "fmi2DoStep")  # an error with this instance name
     assert inst.logger.records
@@ -540,6 +611,7 @@ def test_percent_through_printf_style_logger(fmu):
     """fmpy's native logger proxy formats the message with vsnprintf (like a C importer): with
     '%s%n%d' not escaped this would read missing arguments or write through %n. The layer's
     doubling makes the formatted text equal the original."""
+    only_fmi2(fmu, "fmi3LogMessageCallback passes text, not a format (test_percent_in_logged_text)")
     from fmpy import calloc, free
     from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
                            fmi2CallbackLoggerTYPE, printLogMessage)
@@ -577,6 +649,7 @@ FUZZ_CALLS = 100_000
 def test_fuzz_random_call_sequences(fmu, instances, fuzz_scale, tmp_path):
     """tests/fuzz_calls.py in a child process (a crash or a hang fails this test, not the run):
     random calls with random arguments, serialized states valid, corrupt and forged among them."""
+    only_fmi2(fmu, "the call fuzzer drives the 2.0 functions (the 3.0 ones are shims over the same bodies)")
     calls = FUZZ_CALLS * fuzz_scale
     out = tmp_path / "calls.json"
     cmd = [sys.executable, str(Path(__file__).with_name("fuzz_calls.py")), "--fmu", str(fmu.path),
@@ -740,7 +813,7 @@ def _mutate(data, kind):
                                   "empty", "other_fmu"])
 def test_corrupt_serialized_state_rejected(fmu, all_fmus, instances, kind):
     if kind == "other_fmu":
-        others = [o for o in all_fmus if o.guid != fmu.guid]
+        others = [o for o in all_fmus if o.identifier != fmu.identifier]
         if not others:
             pytest.skip("needs a second FMU in FMU_DIR")
         bad = _serialized(instances, others[0])
@@ -836,8 +909,12 @@ def _rss_kib():
 
 def test_load_free_2000_times_through_fmpy(fmu, extract_fmu):
     from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
     d = str(extract_fmu(fmu.path))  # its own copy of the .so: nothing else holds it open
-    so = os.path.join(d, "binaries", "linux64", fmu.identifier + ".so")
+    so = os.path.join(d, "binaries", "linux64" if fmu.version == 2 else F3.PLATFORM, fmu.identifier + ".so")
+    v3 = fmu.version == 3
+    fn = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"} if v3 else \
+        {t: t for t in ("Real", "Integer", "Boolean", "String")}
     settings = fmu.parameter_settings(3)
     block = fmu.input_block(3, 5)
     in_vrs = [v.vr for v in fmu.real_inputs]
@@ -845,22 +922,27 @@ def test_load_free_2000_times_through_fmpy(fmu, extract_fmu):
     h = fmu.h
 
     def once(i):
-        s = FMU2Slave(guid=fmu.guid, unzipDirectory=d, modelIdentifier=fmu.identifier, instanceName=f"load{i}")
+        s = (FMU3Slave if v3 else FMU2Slave)(guid=fmu.guid, unzipDirectory=d, modelIdentifier=fmu.identifier,
+                                             instanceName=f"load{i}")
         s.instantiate()
-        s.setupExperiment(startTime=0.0)
-        s.enterInitializationMode()
+        if v3:
+            s.enterInitializationMode(startTime=0.0)
+        else:
+            s.setupExperiment(startTime=0.0)
+            s.enterInitializationMode()
         for var, val in settings:
-            getattr(s, "set" + var.access)([var.vr], [val])
+            getattr(s, "set" + fn[var.access])([var.vr], [val])
         if in_vrs:
-            s.setReal(in_vrs, list(block[0]))
+            getattr(s, "set" + fn["Real"])(in_vrs, list(block[0]))
         s.exitInitializationMode()
         for k in range(5):
             if in_vrs:
-                s.setReal(in_vrs, list(block[k]))
+                getattr(s, "set" + fn["Real"])(in_vrs, list(block[k]))
             s.doStep(k * h, h)
-        y = s.getReal([v.vr for v in outs["Real"]]) if outs["Real"] else []
-        y += [float(x) for x in s.getInteger([v.vr for v in outs["Integer"]])] if outs["Integer"] else []
-        y += [float(x) for x in s.getBoolean([v.vr for v in outs["Boolean"]])] if outs["Boolean"] else []
+        y = []
+        for t in ("Real", "Integer", "Boolean"):
+            if outs[t]:
+                y += [float(x) for x in getattr(s, "get" + fn[t])([v.vr for v in outs[t]])]
         s.terminate()
         s.freeInstance()  # fmi2FreeInstance, then dlclose
         return bits(np.array(y, dtype=np.float64))

@@ -37,6 +37,10 @@ pub type fmi3IntermediateUpdateCallback = Option<unsafe extern "C" fn()>;
 
 pub const VERSION: &[u8] = b"3.0\0";
 
+/// Stands for the independent variable `time` among the translated references of
+/// fmi3GetFloat64 (no table has 2^32 - 1 variables).
+const TIME_MARK: u32 = u32::MAX;
+
 /// The 3.0 function `f` for a variable of `want` type: the table's (type, 2.0 value reference)
 /// of each 3.0 value reference, or the error naming the first that is not a `want` variable.
 fn translate(inst: &Instance, f: &str, want: BaseType, vr: &[u32], out: &mut [u32]) -> Result<(), Status> {
@@ -47,10 +51,12 @@ fn translate(inst: &Instance, f: &str, want: BaseType, vr: &[u32], out: &mut [u3
                 return Err(inst
                     .error(f, &format!("value reference {v} is {name}, a {} variable, not {}", type3(t), type3(want))))
             }
+            // the independent variable: read by fmi3GetFloat64 (marked for it), set by nothing
+            None if v == crate::fmi3::md::TIME_VR && f == "fmi3GetFloat64" => *o = TIME_MARK,
             None if v == crate::fmi3::md::TIME_VR => {
                 return Err(inst.error(
                     f,
-                    &format!("value reference {v} is the independent variable time, which is not set or got"),
+                    &format!("value reference {v} is the independent variable time, which is only got by fmi3GetFloat64 and set by fmi3DoStep"),
                 ))
             }
             None => {
@@ -61,6 +67,26 @@ fn translate(inst: &Instance, f: &str, want: BaseType, vr: &[u32], out: &mut [u3
         }
     }
     Ok(())
+}
+
+/// The value a getter writes for [`TIME_MARK`]: only fmi3GetFloat64 translates `time` to it.
+trait TimeValue {
+    fn time(t: f64) -> Self;
+}
+impl TimeValue for f64 {
+    fn time(t: f64) -> f64 {
+        t
+    }
+}
+impl TimeValue for i32 {
+    fn time(_: f64) -> i32 {
+        unreachable!("time is translated for fmi3GetFloat64 only")
+    }
+}
+impl TimeValue for bool {
+    fn time(_: f64) -> bool {
+        unreachable!("time is translated for fmi3GetFloat64 only")
+    }
 }
 
 fn type3(t: BaseType) -> &'static str {
@@ -287,7 +313,18 @@ macro_rules! get3 {
                     let value = value as *mut $cty;
                     chunks(inst, F, $want, vr, |inst, at, vr2| {
                         let mut tmp: [$rty; 64] = [Default::default(); 64];
-                        inst.slave.$method(vr2, &mut tmp[..vr2.len()])?;
+                        if vr2.contains(&TIME_MARK) {
+                            // `time` among them: the variables one by one (a rare call)
+                            for (x, &r) in tmp.iter_mut().zip(vr2) {
+                                if r == TIME_MARK {
+                                    *x = <$rty as TimeValue>::time(inst.clock.now());
+                                } else {
+                                    inst.slave.$method(&[r], std::slice::from_mut(x))?;
+                                }
+                            }
+                        } else {
+                            inst.slave.$method(vr2, &mut tmp[..vr2.len()])?;
+                        }
                         let out = std::slice::from_raw_parts_mut(value.add(at), vr2.len());
                         let conv: fn($rty) -> $cty = $conv;
                         for (o, x) in out.iter_mut().zip(&tmp[..vr2.len()]) {
