@@ -6,7 +6,8 @@
 //!                  [--log]
 //! cosim-runner info <package.ssp>
 //! ```
-//! `run` prints one summary line on stdout: steps, simulated time, wall time of the stepping
+//! The package's FMUs may be FMI 2.0 or FMI 3.0 co-simulation FMUs, mixed (each one's
+//! `fmiVersion` decides). `run` prints one summary line on stdout: steps, simulated time, wall time of the stepping
 //! loop and the throughput (simulated seconds per wall second). FMU messages (warnings and
 //! errors; with `--log` all) go to stderr.
 use std::path::Path;
@@ -23,8 +24,11 @@ impl log::Log for StderrLog {
         self.all || m.level() <= log::Level::Warn
     }
     fn log(&self, r: &log::Record) {
-        // the fmi crate forwards the FMU's logger with target = instance name, module "logger"
-        if r.module_path() == Some("logger") && self.enabled(r.metadata()) {
+        // the fmi crate forwards an FMI 2.0 FMU's logger with target = instance name, module
+        // "logger"; an FMI 3.0 FMU's with target = the log category, module "fmu" (the crate
+        // passes no instanceEnvironment, so the message does not say which instance sent it)
+        let from_fmu = matches!(r.module_path(), Some("logger" | "fmu"));
+        if from_fmu && self.enabled(r.metadata()) {
             eprintln!("[{}] {}: {}", r.level(), r.target(), r.args());
         }
     }

@@ -36,15 +36,10 @@
 //! preallocated vector.
 use std::collections::HashMap;
 use std::ffi::CString;
-use std::io::{Cursor, Write};
+use std::io::Write;
 use std::time::Instant;
 
-use fmi::fmi2::import::Fmi2Import;
-use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
-use fmi::fmi2::schema::{Causality, ScalarVariableElement};
-use fmi::fmi2::{Fmi2Error, Fmi2Res};
-use fmi::traits::FmiImport;
-
+use crate::fmu::{Failed, Fmu, VarType};
 use crate::ssp::{Kind, Package, Value};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -77,20 +72,10 @@ pub struct Options {
     pub decimate: usize,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum VarType {
-    Real,
-    Integer,
-    Boolean,
-    String,
-}
-
 struct Component {
-    // field order matters: the instance is dropped (fmi2FreeInstance) before its extraction
-    inst: InstanceCS,
-    _import: Fmi2Import,
+    /// the FMU, FMI 2.0 or 3.0 (crate::fmu); its variables in `fmu.vars`
+    fmu: Fmu,
     name: String,
-    vars: VarMap,
     feedthrough: bool,
     in_vr: Vec<u32>,
     /// slot of each input connector
@@ -142,57 +127,22 @@ impl Run {
     }
 }
 
-/// fmi2OK and fmi2Warning go on (a warning reached the log already); anything else stops the run.
-fn status(what: impl FnOnce() -> String, r: Result<Fmi2Res, Fmi2Error>) -> Result<(), String> {
-    match r {
-        Ok(Fmi2Res::OK | Fmi2Res::Warning) => Ok(()),
-        Ok(other) => Err(format!("{} returned {other:?}", what())),
-        Err(e) => Err(format!("{} failed: {e:?} (the FMU's log above names the cause)", what())),
-    }
-}
-
-/// Variable name -> (type, value reference).
-type VarMap = HashMap<String, (VarType, u32)>;
-
-fn load(pkg: &Package, name: &str, source: &str) -> Result<(Fmi2Import, InstanceCS, VarMap), String> {
-    let bytes = pkg.file(source)?;
-    let import: Fmi2Import =
-        fmi::import::new(Cursor::new(bytes.to_vec())).map_err(|e| format!("{name}: cannot import {source}: {e}"))?;
-    let md = import.model_description();
-    if md.co_simulation.is_none() {
-        return Err(format!("{name}: {source} is not a co-simulation FMU"));
-    }
-    let mut vars = HashMap::new();
-    for v in &md.model_variables.variables {
-        let t = match v.elem {
-            ScalarVariableElement::Real(_) => VarType::Real,
-            ScalarVariableElement::Integer(_) => VarType::Integer,
-            ScalarVariableElement::Boolean(_) => VarType::Boolean,
-            ScalarVariableElement::String => VarType::String,
-            ScalarVariableElement::Enumeration => VarType::Integer,
-        };
-        if v.causality == Causality::Independent {
-            continue;
-        }
-        vars.insert(v.name.clone(), (t, v.value_reference));
-    }
-    let inst = import
-        .instantiate_cs(name, false, false)
-        .map_err(|e| format!("{name}: fmi2Instantiate of {source} failed: {e}"))?;
-    Ok((import, inst, vars))
+/// OK and Warning go on (a warning reached the log already); anything else stops the run.
+fn status(what: impl FnOnce() -> String, r: Result<(), Failed>) -> Result<(), String> {
+    r.map_err(|e| format!("{} failed: {e} (the FMU's log above names the cause)", what()))
 }
 
 fn set_value(c: &mut Component, var: &str, value: &Value) -> Result<(), String> {
-    let &(t, vr) = c.vars.get(var).ok_or_else(|| format!("{}: the FMU has no variable {var}", c.name))?;
+    let &(t, vr) = c.fmu.vars.get(var).ok_or_else(|| format!("{}: the FMU has no variable {var}", c.name))?;
     let what = || format!("{}: setting {var} = {value:?}", c.name);
     match (t, value) {
-        (VarType::Real, Value::Real(x)) => status(what, c.inst.set_real(&[vr], &[*x])),
-        (VarType::Real, Value::Integer(x)) => status(what, c.inst.set_real(&[vr], &[*x as f64])),
-        (VarType::Integer, Value::Integer(x)) => status(what, c.inst.set_integer(&[vr], &[*x])),
-        (VarType::Boolean, Value::Boolean(x)) => status(what, c.inst.set_boolean(&[vr], &[*x as i32])),
+        (VarType::Real, Value::Real(x)) => status(what, c.fmu.set_real(&[vr], &[*x])),
+        (VarType::Real, Value::Integer(x)) => status(what, c.fmu.set_real(&[vr], &[*x as f64])),
+        (VarType::Integer, Value::Integer(x)) => status(what, c.fmu.set_integer(&[vr], &[*x])),
+        (VarType::Boolean, Value::Boolean(x)) => status(what, c.fmu.set_boolean(&[vr], &[*x])),
         (VarType::String, Value::String(s)) => {
             let cs = CString::new(s.as_str()).map_err(|_| format!("{}: {var}: a string with a NUL byte", c.name))?;
-            c.inst.set_string(&[vr], &[cs]).map_err(|e| format!("{} failed: {e:?}", what()))
+            status(what, c.fmu.set_string(&[vr], &[cs]))
         }
         _ => Err(format!("{}: {var} is {t:?} but the parameter set gives {value:?}", c.name)),
     }
@@ -200,7 +150,7 @@ fn set_value(c: &mut Component, var: &str, value: &Value) -> Result<(), String> 
 
 /// Parses a command-line value for variable `var` of component `c`.
 fn parse_override(c: &Component, var: &str, s: &str) -> Result<Value, String> {
-    let &(t, _) = c.vars.get(var).ok_or_else(|| format!("{}: the FMU has no variable {var}", c.name))?;
+    let &(t, _) = c.fmu.vars.get(var).ok_or_else(|| format!("{}: the FMU has no variable {var}", c.name))?;
     let bad = |e: &dyn std::fmt::Display| format!("{}.{var}={s}: {e}", c.name);
     Ok(match t {
         VarType::Real => Value::Real(s.parse().map_err(|e| bad(&e))?),
@@ -279,12 +229,10 @@ pub fn run(pkg: &Package, opt: &Options) -> Result<Run, String> {
     // load and instantiate
     let mut comps: Vec<Component> = Vec::new();
     for c in &sys.components {
-        let (import, inst, vars) = load(pkg, &c.name, &c.source)?;
+        let fmu = Fmu::load(&c.name, &c.source, pkg.file(&c.source)?)?;
         let mut comp = Component {
-            inst,
-            _import: import,
+            fmu,
             name: c.name.clone(),
-            vars,
             feedthrough: sys.master.feedthrough.contains(&c.name),
             in_vr: Vec::new(),
             in_slot: Vec::new(),
@@ -296,6 +244,7 @@ pub fn run(pkg: &Package, opt: &Options) -> Result<Run, String> {
         };
         for k in &c.connectors {
             let &(t, vr) = comp
+                .fmu
                 .vars
                 .get(&k.name)
                 .ok_or_else(|| format!("{}: connector {} is not a variable of {}", c.name, k.name, c.source))?;
@@ -346,7 +295,8 @@ pub fn run(pkg: &Package, opt: &Options) -> Result<Run, String> {
     }
     for c in comps.iter_mut() {
         let name = c.name.clone();
-        status(|| format!("{name}: fmi2SetupExperiment"), Common::setup_experiment(&mut c.inst, None, t0, None))?;
+        let f = c.fmu.function("SetupExperiment");
+        status(|| format!("{name}: {f}"), c.fmu.setup_experiment(t0))?;
     }
     for (i, v, val) in &settings {
         set_value(&mut comps[*i], v, val)?;
@@ -356,7 +306,8 @@ pub fn run(pkg: &Package, opt: &Options) -> Result<Run, String> {
         // read there copied along the connections into the inputs, then every one leaves it
         for c in comps.iter_mut() {
             let name = c.name.clone();
-            status(|| format!("{name}: fmi2EnterInitializationMode"), Common::enter_initialization_mode(&mut c.inst))?;
+            let f = c.fmu.function("EnterInitializationMode");
+            status(|| format!("{name}: {f}"), c.fmu.enter_initialization_mode())?;
         }
         let mut init = vec![0.0f64; kind_of.len()];
         for c in comps.iter_mut() {
@@ -370,13 +321,16 @@ pub fn run(pkg: &Package, opt: &Options) -> Result<Run, String> {
         }
         for c in comps.iter_mut() {
             let name = c.name.clone();
-            status(|| format!("{name}: fmi2ExitInitializationMode"), Common::exit_initialization_mode(&mut c.inst))?;
+            let f = c.fmu.function("ExitInitializationMode");
+            status(|| format!("{name}: {f}"), c.fmu.exit_initialization_mode())?;
         }
     } else {
         for c in comps.iter_mut() {
             let name = c.name.clone();
-            status(|| format!("{name}: fmi2EnterInitializationMode"), Common::enter_initialization_mode(&mut c.inst))?;
-            status(|| format!("{name}: fmi2ExitInitializationMode"), Common::exit_initialization_mode(&mut c.inst))?;
+            let f = c.fmu.function("EnterInitializationMode");
+            status(|| format!("{name}: {f}"), c.fmu.enter_initialization_mode())?;
+            let f = c.fmu.function("ExitInitializationMode");
+            status(|| format!("{name}: {f}"), c.fmu.exit_initialization_mode())?;
         }
     }
 
@@ -391,7 +345,8 @@ pub fn run(pkg: &Package, opt: &Options) -> Result<Run, String> {
     let wall_seconds = wall.elapsed().as_secs_f64();
     for c in comps.iter_mut() {
         let name = c.name.clone();
-        status(|| format!("{name}: fmi2Terminate"), Common::terminate(&mut c.inst))?;
+        let f = c.fmu.function("Terminate");
+        status(|| format!("{name}: {f}"), c.fmu.terminate())?;
     }
     Ok(Run { columns, data, steps, simulated, wall_seconds, algorithm, step_size: h })
 }
@@ -400,9 +355,8 @@ fn read_outputs(c: &mut Component, slots: &mut [f64], t: f64) -> Result<(), Stri
     if c.out_vr.is_empty() {
         return Ok(());
     }
-    match c.inst.get_real(&c.out_vr, &mut c.out_buf) {
-        Ok(Fmi2Res::OK | Fmi2Res::Warning) => {}
-        other => return Err(format!("{}: fmi2GetReal at t = {t:?} returned {other:?}", c.name)),
+    if let Err(e) = c.fmu.get_real(&c.out_vr, &mut c.out_buf) {
+        return Err(format!("{}: {} at t = {t:?} returned {e}", c.name, c.fmu.function("GetReal")));
     }
     for (s, x) in c.out_slot.iter().zip(&c.out_buf) {
         slots[*s] = *x;
@@ -420,17 +374,13 @@ fn write_inputs(c: &mut Component, slots: &mut [f64], from_source: bool, t: f64)
         c.in_buf[i] = x;
         slots[c.in_slot[i]] = x;
     }
-    match c.inst.set_real(&c.in_vr, &c.in_buf) {
-        Ok(Fmi2Res::OK | Fmi2Res::Warning) => Ok(()),
-        other => Err(format!("{}: fmi2SetReal at t = {t:?} returned {other:?}", c.name)),
-    }
+    c.fmu
+        .set_real(&c.in_vr, &c.in_buf)
+        .map_err(|e| format!("{}: {} at t = {t:?} returned {e}", c.name, c.fmu.function("SetReal")))
 }
 
 fn step(c: &mut Component, t: f64, h: f64) -> Result<(), String> {
-    match c.inst.do_step(t, h, true) {
-        Ok(Fmi2Res::OK | Fmi2Res::Warning) => Ok(()),
-        other => Err(format!("{}: fmi2DoStep({t:?}, {h:?}) returned {other:?}", c.name)),
-    }
+    c.fmu.do_step(t, h).map_err(|e| format!("{}: {}({t:?}, {h:?}) returned {e}", c.name, c.fmu.function("DoStep")))
 }
 
 fn record(data: &mut Vec<f64>, t: f64, slots: &[f64]) {

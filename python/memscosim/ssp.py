@@ -1,11 +1,14 @@
 """SSP 1.0 packages of the three coupled systems (SPEC §2), for other SSP tools, fmpy.ssp and the
 Rust runner (`cosim-runner`).
 
-    python -m memscosim.ssp [a b c] [--out build/ssp]    ->  build/ssp/case_<x>.ssp
+    python -m memscosim.ssp [a b c] [--out build/ssp]            ->  build/ssp/case_<x>.ssp
+    python -m memscosim.ssp [a b c] --fmi 3 [--out build/ssp/fmi3] ->  build/ssp/fmi3/case_<x>.ssp
 
 Each package holds `SystemStructure.ssd` (SSP 1.0: the components, their connectors and the
 connections), `resources/<Id>.fmu` (the FMUs of build/fmus, the drive `DriveSource` included, so the
-package is self-contained) and `resources/case_<x>.ssv` (the parameter set, bound at system level;
+package is self-contained; with `fmi=3` / `--fmi 3` the FMI 3.0 FMUs of build/fmus/fmi3 under the same
+names: the same system, parameters and connectors, and the Rust runner gives the same bits; fmpy.ssp
+0.3.32 runs FMI 2.0 components only) and `resources/case_<x>.ssv` (the parameter set, bound at system level;
 names are `<component>.<variable>`). The master's settings are the system annotation
 `org.memscosim.master`: the algorithm (`spec`, the ordering of SPEC §2 / case_a/cosim.py), the
 communication step and the components with direct feedthrough (algebraic sensing circuits).
@@ -206,6 +209,15 @@ def _fmt(v):
     return str(v)
 
 
+# SSP 1.0 connector / parameter types of the FMI 3.0 types our FMUs use (2.0's are SSP's own)
+_SSP_TYPE = {'Float64': 'Real', 'Int32': 'Integer', 'Boolean': 'Boolean', 'String': 'String'}
+
+
+def _ssp_type(v):
+    """The SSP 1.0 type of a variable of fmpy's model description (FMI 2.0 or 3.0)."""
+    return _SSP_TYPE.get(v.type, v.type)
+
+
 def _connectors(system, models):
     """Per component: (name, kind) in model-description order - every connected input and
     output, and the recorded outputs."""
@@ -224,7 +236,7 @@ def _connectors(system, models):
             if v.name in used.get(comp, ()):
                 if v.causality not in ('input', 'output'):
                     raise ValueError(f'{comp}.{v.name} is a {v.causality}: only inputs and outputs are connectors')
-                cons.append((v.name, v.causality, v.type))
+                cons.append((v.name, v.causality, _ssp_type(v)))
         missing = used.get(comp, set()) - {c[0] for c in cons}
         if missing:
             raise ValueError(f'{comp} ({ident}) has no variables {sorted(missing)}')
@@ -285,7 +297,7 @@ def ssv_xml(system, models):
     e = ['<?xml version="1.0" encoding="UTF-8"?>',
          f'<ssv:ParameterSet {SSV_NS} version="1.0" name={quoteattr(system["name"])}>', '  <ssv:Parameters>']
     for comp, ident, params in system['components']:
-        types = {v.name: v.type for v in models[ident].modelVariables}
+        types = {v.name: _ssp_type(v) for v in models[ident].modelVariables}
         for k, v in params.items():
             ty = types[k]
             if ty == 'Real':
@@ -300,13 +312,26 @@ def ssv_xml(system, models):
     return '\n'.join(e) + '\n'
 
 
-def write(system, out_dir=OUT, fmu_dir=FMU_DIR):
-    """Writes <out_dir>/<name>.ssp; returns its path. Byte-identical for identical inputs."""
+def fmu_dir_of(fmi):
+    """The folder of the packaged FMUs of FMI version `fmi` (2: build/fmus, 3: build/fmus/fmi3)."""
+    if fmi not in (2, 3):
+        raise ValueError(f'fmi={fmi!r}: the FMUs are packaged as FMI 2.0 and FMI 3.0 (2 or 3)')
+    return FMU_DIR if fmi == 2 else os.path.join(FMU_DIR, 'fmi3')
+
+
+def write(system, out_dir=OUT, fmu_dir=None, fmi=2):
+    """Writes <out_dir>/<name>.ssp; returns its path. Byte-identical for identical inputs.
+    `fmi`: 2 (default) packages the FMI 2.0 FMUs, 3 the FMI 3.0 ones (of `fmu_dir`, default
+    fmu_dir_of(fmi)); every FMU's fmiVersion is checked against it."""
+    fmu_dir = fmu_dir_of(fmi) if fmu_dir is None else fmu_dir
     fmus = {ident: os.path.join(fmu_dir, ident + '.fmu') for _, ident, _ in system['components']}
     for ident, p in fmus.items():
         if not os.path.exists(p):
             raise FileNotFoundError(f'{p} missing: run ./run setup')
     models = {ident: read_model_description(p) for ident, p in fmus.items()}
+    for ident, md in models.items():
+        if not md.fmiVersion.startswith(f'{fmi}.'):
+            raise ValueError(f'{fmus[ident]} is an FMI {md.fmiVersion} FMU, not FMI {fmi}.0 (fmi={fmi})')
     _check_parameters(system, models)
     os.makedirs(out_dir, exist_ok=True)
     dst = os.path.join(out_dir, system['name'] + '.ssp')
@@ -342,12 +367,15 @@ def parameters(ssp_path):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('cases', nargs='*', default=['a', 'b', 'c'])
-    ap.add_argument('--out', default=OUT)
+    ap.add_argument('--fmi', type=int, choices=(2, 3), default=2,
+                    help='FMI version of the packaged FMUs: 2 (build/fmus) or 3 (build/fmus/fmi3)')
+    ap.add_argument('--out', default=None, help='default build/ssp (--fmi 2), build/ssp/fmi3 (--fmi 3)')
     a = ap.parse_args(argv)
+    out = a.out or (OUT if a.fmi == 2 else os.path.join(OUT, 'fmi3'))
     rc = 0
     for c in a.cases:
         try:
-            print('wrote', write(SYSTEMS[c](), a.out))
+            print('wrote', write(SYSTEMS[c](), out, fmi=a.fmi))
         except MissingParameters as e:
             print(f'case {c}: not written: {e}', file=sys.stderr)
             rc = 1
