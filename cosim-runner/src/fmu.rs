@@ -273,7 +273,11 @@ impl Fmu {
                 }
                 let vars = vars3(&import);
                 let inst = import.instantiate_cs(name, false, false, false, false, &[]).map_err(|e| {
-                    format!("{name}: fmi3InstantiateCoSimulation of {source} failed: {e} (the FMU's log above names the cause)")
+                    let why = match e {
+                        fmi::Error::Instantiation => " (the FMU returned NULL; its log above names the cause)",
+                        _ => "",
+                    };
+                    format!("{name}: fmi3InstantiateCoSimulation of {source} failed: {e}{why}")
                 })?;
                 Ok(Fmu { inst: Instance::V3(Box::new(inst), 0.0), _import: Import::V3(import), version, vars })
             }
