@@ -1,8 +1,19 @@
-//! A second, independent FMI 2.0 importer: the `fmi` crate (rust-fmi 0.8) loads and steps every
-//! FMU of `$FMU_DIR` (default `<workspace>/build/fmus`).
+//! A second, independent importer: the `fmi` crate (rust-fmi 0.8) loads and steps every FMU of
+//! `$FMU_DIR` (default `<workspace>/build/fmus`, FMI 2.0) and of `$FMU_DIR/fmi3` (FMI 3.0).
 //!
 //! For each `<Id>.fmu` the run writes `<Id>.csv` to `$FMU_IMPORT_OUT` (default
-//! `<workspace>/build/import`), which `tests/test_second_importer.py` replays through fmpy.
+//! `<workspace>/build/import`), and for each FMI 3.0 `fmi3/<Id>.fmu` `fmi3/<Id>.csv` there, which
+//! `tests/test_second_importer.py` replays through fmpy. Every FMI 3.0 FMU's run must equal its
+//! FMI 2.0 twin's (the same inputs) bit for bit; this test asserts it.
+//!
+//! The crate's FMI 3.0 import needs two allowances, both the crate's (0.8.0), not the FMUs':
+//! its model-description parser refuses the standard `unit` attribute of Float64 variables
+//! (`cosim_runner::fmu::fmi3_import` gives it the description without it, the FMU unchanged;
+//! `fmi3_model_descriptions_need_the_workaround` checks the refusal is still there), and its FMI 3.0
+//! FMU-state functions are compiled out (`#[cfg(false)]`), so the 3.0 runs check reset but not
+//! get/set/serialize state (tests/test_fmi3.py does, through fmpy). Its FMI 3.0 logger passes no
+//! instance environment (messages carry the category, not the instance name), so the 3.0 parts
+//! run one at a time (`FMI3`) and own every 3.0 message while they run.
 //!
 //! CSV layout: header `time,<Real inputs>,<Real outputs>` (model-description order); row n holds
 //! the communication point t_n = n·h, the inputs set before `fmi2DoStep(t_n, h)` and the outputs
@@ -18,6 +29,10 @@ use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
 use fmi::fmi2::schema::{Causality, ScalarVariableElement};
 use fmi::fmi2::{Fmi2Error, Fmi2Res};
+use fmi::fmi3::import::Fmi3Import;
+use fmi::fmi3::instance::InstanceCS as InstanceCS3;
+use fmi::fmi3::schema::{AbstractVariableTrait, Causality as Causality3, Variable};
+use fmi::fmi3::{CoSimulation as _, Common as Common3, Fmi3Error, Fmi3Model, Fmi3Res, GetSet};
 use fmi::traits::FmiImport;
 
 /// Number of steps, step size (a sampled FMU, one with a parameter `Ts`, steps with the
@@ -47,16 +62,24 @@ struct Collector;
 
 static MESSAGES: Mutex<Vec<Msg>> = Mutex::new(Vec::new());
 static COLLECTOR: Collector = Collector;
+/// Held by each FMI 3.0 part for its whole run; its instance name is the one FMI 3.0 messages
+/// are filed under (the crate's 3.0 logger does not say which instance sent a message).
+static FMI3: Mutex<String> = Mutex::new(String::new());
+static FMI3_OWNER: Mutex<String> = Mutex::new(String::new());
 
 impl log::Log for Collector {
     fn enabled(&self, _: &log::Metadata) -> bool {
         true
     }
     fn log(&self, r: &log::Record) {
-        if r.module_path() == Some("logger") {
-            let msg = Msg { instance: r.target().to_owned(), level: r.level(), text: r.args().to_string() };
-            MESSAGES.lock().unwrap_or_else(|e| e.into_inner()).push(msg);
-        }
+        // FMI 2.0: target = instance name, module "logger"; FMI 3.0: target = category, module "fmu"
+        let instance = match r.module_path() {
+            Some("logger") => r.target().to_owned(),
+            Some("fmu") => FMI3_OWNER.lock().unwrap_or_else(|e| e.into_inner()).clone(),
+            _ => return,
+        };
+        let msg = Msg { instance, level: r.level(), text: r.args().to_string() };
+        MESSAGES.lock().unwrap_or_else(|e| e.into_inner()).push(msg);
     }
     fn flush(&self) {}
 }
@@ -96,8 +119,16 @@ fn out_dir() -> PathBuf {
 }
 
 fn fmus() -> Vec<PathBuf> {
-    let dir = fmu_dir();
-    let mut v: Vec<PathBuf> = std::fs::read_dir(&dir)
+    fmus_in(&fmu_dir())
+}
+
+/// The FMI 3.0 FMUs: `$FMU_DIR/fmi3`.
+fn fmus3() -> Vec<PathBuf> {
+    fmus_in(&fmu_dir().join("fmi3"))
+}
+
+fn fmus_in(dir: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
         .unwrap_or_else(|e| panic!("FMU folder {} cannot be read ({e}); run scripts/setup.sh", dir.display()))
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "fmu") && p.is_file())
@@ -151,21 +182,71 @@ fn ok(what: &str, r: Result<Fmi2Res, Fmi2Error>) {
     }
 }
 
+fn ok3(what: &str, r: Result<Fmi3Res, Fmi3Error>) {
+    match r {
+        Ok(Fmi3Res::OK) => {}
+        other => panic!("{what} returned {other:?}, expected fmi3OK"),
+    }
+}
+
+/// The three calls of a step, in either version (each panics unless the status is OK).
+trait Stepper {
+    /// the C functions' names: set, step, get
+    const NAMES: [&'static str; 3];
+    fn set(&mut self, what: &str, vr: &[u32], u: &[f64]);
+    fn step(&mut self, what: &str, t: f64, h: f64);
+    fn get(&mut self, what: &str, vr: &[u32], y: &mut [f64]);
+}
+
+impl Stepper for InstanceCS {
+    const NAMES: [&'static str; 3] = ["fmi2SetReal", "fmi2DoStep", "fmi2GetReal"];
+    fn set(&mut self, what: &str, vr: &[u32], u: &[f64]) {
+        ok(what, self.set_real(vr, u));
+    }
+    fn step(&mut self, what: &str, t: f64, h: f64) {
+        ok(what, self.do_step(t, h, true));
+    }
+    fn get(&mut self, what: &str, vr: &[u32], y: &mut [f64]) {
+        ok(what, self.get_real(vr, y));
+    }
+}
+
+impl Stepper for InstanceCS3 {
+    const NAMES: [&'static str; 3] = ["fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64"];
+    fn set(&mut self, what: &str, vr: &[u32], u: &[f64]) {
+        ok3(what, self.set_float64(vr, u));
+    }
+    fn step(&mut self, what: &str, t: f64, h: f64) {
+        let (mut event, mut terminate, mut early, mut last) = (true, true, true, f64::NAN);
+        ok3(what, self.do_step(t, h, true, &mut event, &mut terminate, &mut early, &mut last));
+        assert!(
+            !event && !terminate && !early,
+            "{what}: eventHandlingNeeded {event}, terminateSimulation {terminate}, earlyReturn {early}"
+        );
+        // the FMU's time is start + n·h, which may differ from t + h in the last bit
+        assert!((last - (t + h)).abs() <= 1e-12 * (t + h).abs(), "{what}: lastSuccessfulTime {last:?}, expected t + h");
+    }
+    fn get(&mut self, what: &str, vr: &[u32], y: &mut [f64]) {
+        ok3(what, self.get_float64(vr, y));
+    }
+}
+
 /// `n` steps from step `first` on: per step the inputs, then the outputs after the step.
-fn run(inst: &mut InstanceCS, io: &Io, first: usize, n: usize, label: &str) -> Vec<(Vec<f64>, Vec<f64>)> {
+fn run<I: Stepper>(inst: &mut I, io: &Io, first: usize, n: usize, label: &str) -> Vec<(Vec<f64>, Vec<f64>)> {
     let vr_in: Vec<u32> = io.inputs.iter().map(|x| x.1).collect();
     let vr_out: Vec<u32> = io.outputs.iter().map(|x| x.1).collect();
     let mut rows = Vec::with_capacity(n);
     for k in first..first + n {
         let t = k as f64 * io.h;
         let u: Vec<f64> = (0..vr_in.len()).map(|i| input_signal(i, t)).collect();
+        let [set, step, get] = I::NAMES;
         if !u.is_empty() {
-            ok(&format!("{label}: fmi2SetReal at step {k}"), inst.set_real(&vr_in, &u));
+            inst.set(&format!("{label}: {set} at step {k}"), &vr_in, &u);
         }
-        ok(&format!("{label}: fmi2DoStep({t:?}, {:?}) at step {k}", io.h), inst.do_step(t, io.h, true));
+        inst.step(&format!("{label}: {step}({t:?}, {:?}) at step {k}", io.h), t, io.h);
         let mut y = vec![0.0; vr_out.len()];
         if !y.is_empty() {
-            ok(&format!("{label}: fmi2GetReal at step {k}"), inst.get_real(&vr_out, &mut y));
+            inst.get(&format!("{label}: {get} at step {k}"), &vr_out, &mut y);
         }
         for (j, v) in y.iter().enumerate() {
             assert!(v.is_finite(), "{label}: output {} = {v} at step {k} is not finite", io.outputs[j].0);
@@ -334,6 +415,169 @@ fn every_fmu_imports_and_steps() {
     }
 }
 
+// ---- test 1b: every FMI 3.0 FMU, bit for bit its FMI 2.0 twin -------------------------------
+
+/// Runs `f` as the only FMI 3.0 part: every FMI 3.0 message meanwhile is filed under `owner`.
+fn fmi3_part<R>(owner: &str, f: impl FnOnce() -> R) -> R {
+    let _one_at_a_time = FMI3.lock().unwrap_or_else(|e| e.into_inner());
+    *FMI3_OWNER.lock().unwrap_or_else(|e| e.into_inner()) = owner.to_owned();
+    let r = f();
+    FMI3_OWNER.lock().unwrap_or_else(|e| e.into_inner()).clear();
+    r
+}
+
+fn import3(fmu: &Path) -> Fmi3Import {
+    let bytes = std::fs::read(fmu).unwrap_or_else(|e| panic!("{}: {e}", fmu.display()));
+    cosim_runner::fmu::fmi3_import(&bytes).unwrap_or_else(|e| panic!("{}: FMI 3.0 import failed: {e}", fmu.display()))
+}
+
+/// The Float64 inputs and outputs (model-description order) and the step, as `io_of` for 2.0.
+fn io3_of(import: &Fmi3Import) -> Io {
+    let md = import.model_description();
+    let pick = |c: Causality3| -> Vec<(String, u32)> {
+        md.model_variables
+            .variables
+            .iter()
+            .filter_map(|v| match v {
+                Variable::Float64(x) if x.causality() == c => Some((x.name().to_owned(), x.value_reference())),
+                _ => None,
+            })
+            .collect()
+    };
+    let ts = md.model_variables.variables.iter().find_map(|v| match v {
+        Variable::Float64(x) if x.name() == "Ts" && x.causality() == Causality3::Parameter => {
+            x.start.as_ref().and_then(|s| s.0.first().copied())
+        }
+        _ => None,
+    });
+    let h = ts.map_or(H, |ts| ts * (H / ts).round().max(1.0));
+    Io { inputs: pick(Causality3::Input), outputs: pick(Causality3::Output), h }
+}
+
+fn initialize3(inst: &mut InstanceCS3, label: &str) {
+    ok3(&format!("{label}: fmi3EnterInitializationMode"), Common3::enter_initialization_mode(inst, None, 0.0, None));
+    ok3(&format!("{label}: fmi3ExitInitializationMode"), Common3::exit_initialization_mode(inst));
+}
+
+fn import_and_step3(fmu: &Path) {
+    let id = stem(fmu);
+    let import = import3(fmu);
+    let md = import.model_description();
+    assert_eq!(md.fmi_version, "3.0", "{id}: fmiVersion");
+    let cs = md.co_simulation.as_ref().unwrap_or_else(|| panic!("{id}: no <CoSimulation> element"));
+    assert_eq!(cs.model_identifier, id, "{id}: modelIdentifier differs from the file name");
+    assert!(!md.instantiation_token.is_empty(), "{id}: no instantiationToken");
+    let io = io3_of(&import);
+
+    // the FMI 2.0 twin: the same variables in the same order, the same step
+    let twin = fmu_dir().join(format!("{id}.fmu"));
+    let import2: Fmi2Import =
+        fmi::import::from_path(&twin).unwrap_or_else(|e| panic!("{id}: import of its FMI 2.0 twin failed: {e}"));
+    let io2 = io_of(&import2);
+    assert_eq!(io.inputs.iter().map(|x| &x.0).collect::<Vec<_>>(), io2.inputs.iter().map(|x| &x.0).collect::<Vec<_>>());
+    assert_eq!(
+        io.outputs.iter().map(|x| &x.0).collect::<Vec<_>>(),
+        io2.outputs.iter().map(|x| &x.0).collect::<Vec<_>>()
+    );
+    assert_eq!(io.h.to_bits(), io2.h.to_bits(), "{id}: step");
+    let name2 = format!("{id}-twin");
+    let mut inst2 = import2.instantiate_cs(&name2, false, false).unwrap_or_else(|e| panic!("{id}: twin: {e}"));
+    initialize(&mut inst2, &format!("{id} (FMI 2.0 twin)"));
+    let rows2 = run(&mut inst2, &io2, 0, N, &format!("{id} (FMI 2.0 twin)"));
+    drop(inst2);
+    assert!(problems(&take_messages(&name2)).is_empty(), "{id}: the FMI 2.0 twin logged problems");
+
+    let name = format!("{id}-import3");
+    fmi3_part(&name, || {
+        let mut inst = import
+            .instantiate_cs(&name, false, true, false, false, &[])
+            .unwrap_or_else(|e| panic!("{id}: fmi3InstantiateCoSimulation failed: {e}"));
+        let msgs = take_messages(&name);
+        assert!(
+            !msgs.is_empty(),
+            "{id}: loggingOn=true but the logger received nothing from fmi3InstantiateCoSimulation"
+        );
+        assert!(problems(&msgs).is_empty(), "{id}: instantiation logged problems: {msgs:?}");
+        assert_eq!(Common3::get_version(&inst), "3.0");
+        ok3(&format!("{id}: fmi3SetDebugLogging(false)"), Common3::set_debug_logging(&mut inst, false, &[]));
+
+        initialize3(&mut inst, &id);
+        let rows = run(&mut inst, &io, 0, N, &format!("{id} (FMI 3.0)"));
+        let msgs = take_messages(&name);
+        assert!(problems(&msgs).is_empty(), "{id}: the FMI 3.0 run logged problems: {msgs:?}");
+        for (k, (r3, r2)) in rows.iter().zip(&rows2).enumerate() {
+            assert_eq!(bits(&r3.0), bits(&r2.0), "{id}: inputs of step {k} differ");
+        }
+        assert_same(&format!("{id} (FMI 3.0 against FMI 2.0)"), 0, &rows2, &rows, &io);
+        let dir = out_dir().join("fmi3");
+        std::fs::create_dir_all(&dir).expect("create the FMI 3.0 CSV folder");
+        let csv = dir.join(format!("{id}.csv"));
+        write_csv(&csv, &io, &rows);
+        println!("{id}: FMI 3.0, {N} steps of {:?} s bit-identical to FMI 2.0, CSV {}", io.h, csv.display());
+        if cs.can_get_and_set_fmu_state == Some(true) {
+            println!(
+                "{id}: NOTE the fmi crate 0.8.0 has no FMI 3.0 FMU-state calls (compiled out): state checks skipped"
+            );
+        }
+
+        ok3(&format!("{id}: fmi3Terminate"), Common3::terminate(&mut inst));
+        ok3(&format!("{id}: fmi3Reset"), Common3::reset(&mut inst));
+        initialize3(&mut inst, &format!("{id} (FMI 3.0, after reset)"));
+        let again = run(&mut inst, &io, 0, N_RERUN, &format!("{id} (FMI 3.0, after reset)"));
+        assert_same(&format!("{id} (FMI 3.0, after reset)"), 0, &rows[..N_RERUN], &again, &io);
+        ok3(&format!("{id}: fmi3Terminate"), Common3::terminate(&mut inst));
+        drop(inst);
+        let msgs = take_messages(&name);
+        assert!(problems(&msgs).is_empty(), "{id}: FMI 3.0 reset checks logged problems: {msgs:?}");
+    });
+}
+
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+#[test]
+fn every_fmi3_fmu_imports_and_steps_as_its_fmi2_twin() {
+    install_logger();
+    let fmus3 = fmus3();
+    let ids: HashSet<String> = fmus3.iter().map(|p| stem(p)).collect();
+    if let Ok(entries) = std::fs::read_dir(out_dir().join("fmi3")) {
+        for p in entries.filter_map(|e| e.ok().map(|e| e.path())) {
+            if p.extension().is_some_and(|x| x == "csv") && !ids.contains(&stem(&p)) {
+                println!("removing stale {}", p.display());
+                std::fs::remove_file(&p).unwrap_or_else(|e| panic!("cannot remove {}: {e}", p.display()));
+            }
+        }
+    }
+    let twins: HashSet<String> = fmus().iter().map(|p| stem(p)).collect();
+    assert_eq!(ids, twins, "the FMI 3.0 FMUs and the FMI 2.0 ones differ");
+    for fmu in &fmus3 {
+        import_and_step3(fmu);
+    }
+}
+
+/// The crate's own FMI 3.0 import refuses our model descriptions for the `unit` attribute of
+/// Float64 (fmi-schema 0.8.0 does not declare it). Our descriptions are valid FMI 3.0 (fmpy's
+/// schema validation, tests/test_fmi3_descriptions.py): when an update of the crate reads them,
+/// this test fails and the workaround (cosim_runner::fmu::fmi3_import) can go.
+#[test]
+fn fmi3_model_descriptions_need_the_workaround() {
+    for fmu in fmus3() {
+        let id = stem(&fmu);
+        match fmi::import::from_path::<Fmi3Import>(&fmu) {
+            Err(e) => {
+                let msg = format!("{e:?}");
+                assert!(
+                    msg.contains("FmiFloat64") && msg.contains("unit"),
+                    "{id}: the crate refuses it for another reason: {msg}"
+                );
+                println!("{id}: the fmi crate's own FMI 3.0 import refuses it: {e}");
+            }
+            Ok(_) => panic!("{id}: the fmi crate now reads our FMI 3.0 model description: drop the workaround"),
+        }
+    }
+}
+
 // ---- test 2: wrong GUID and wrong call order are errors, not crashes ------------------------
 
 fn copy_dir(from: &Path, to: &Path) {
@@ -440,5 +684,92 @@ fn wrong_guid_and_wrong_call_order_are_errors() {
     install_logger();
     for fmu in fmus() {
         misuse(&fmu);
+    }
+}
+
+// ---- test 2b: the same for FMI 3.0: wrong instantiation token, wrong call order ---------------
+
+fn misuse3(fmu: &Path) {
+    let id = stem(fmu);
+    let import = import3(fmu);
+    let io = io3_of(&import);
+    let token = import.model_description().instantiation_token.clone();
+
+    // 1. wrong instantiation token: the same unpacked FMU, its description with another token
+    let xml =
+        std::fs::read_to_string(import.archive_path().join("modelDescription.xml")).expect("modelDescription.xml");
+    assert!(xml.contains(&token));
+    let wrong_token = "{00000000-0000-0000-0000-000000000000}";
+    let dir = tempfile::Builder::new().prefix("fmi-import-wrong-token").tempdir().expect("temp dir");
+    copy_dir(import.archive_path(), dir.path());
+    let xml = xml.replace(&token, wrong_token);
+    std::fs::write(dir.path().join("modelDescription.xml"), &xml).expect("write modelDescription.xml");
+    let for_crate = cosim_runner::fmu::fmi3_description_for_the_crate(&xml).expect("rewrite");
+    let wrong =
+        Fmi3Import::new(dir, &for_crate).unwrap_or_else(|e| panic!("{id}: import with another token failed: {e}"));
+    let name = format!("{id}-wrong-token");
+    fmi3_part(&name, || {
+        match wrong.instantiate_cs(&name, false, false, false, false, &[]) {
+            Err(fmi::Error::Instantiation) => {}
+            Err(e) => panic!("{id}: wrong token: expected Error::Instantiation, got {e}"),
+            Ok(_) => panic!("{id}: an instance with a wrong instantiation token was created"),
+        }
+        let msgs = take_messages(&name);
+        assert!(
+            has_error(&msgs, &format!("unknown instantiationToken {wrong_token}")),
+            "{id}: wrong token: no error message naming it: {msgs:?}"
+        );
+        println!("{id}: wrong instantiation token refused: {:?}", msgs[0].text);
+    });
+    drop(wrong);
+
+    // 2. wrong call order on a good instance, which must stay usable afterwards
+    let name = format!("{id}-misuse3");
+    fmi3_part(&name, || {
+        let mut inst = import
+            .instantiate_cs(&name, false, false, false, false, &[])
+            .unwrap_or_else(|e| panic!("{id}: fmi3InstantiateCoSimulation failed: {e}"));
+        let (mut ev, mut term, mut early, mut last) = (false, false, false, 0.0);
+        match inst.do_step(0.0, H, true, &mut ev, &mut term, &mut early, &mut last) {
+            Err(Fmi3Error::Error) => {}
+            other => panic!("{id}: fmi3DoStep before initialization returned {other:?}, expected fmi3Error"),
+        }
+        match Common3::exit_initialization_mode(&mut inst) {
+            Err(Fmi3Error::Error) => {}
+            other => panic!("{id}: fmi3ExitInitializationMode before Enter returned {other:?}, expected fmi3Error"),
+        }
+        let msgs = take_messages(&name);
+        assert!(
+            has_error(&msgs, "fmi3DoStep: illegal call sequence"),
+            "{id}: no call-sequence error for fmi3DoStep: {msgs:?}"
+        );
+        assert!(
+            has_error(&msgs, "fmi3ExitInitializationMode: illegal call sequence"),
+            "{id}: no call-sequence error for fmi3ExitInitializationMode: {msgs:?}"
+        );
+        initialize3(&mut inst, &format!("{id} (FMI 3.0, after misuse)"));
+        match Common3::enter_initialization_mode(&mut inst, None, 0.0, None) {
+            Err(Fmi3Error::Error) => {}
+            other => panic!("{id}: a second fmi3EnterInitializationMode returned {other:?}, expected fmi3Error"),
+        }
+        match inst.do_step(0.5, H, true, &mut ev, &mut term, &mut early, &mut last) {
+            Err(Fmi3Error::Error) => {}
+            other => panic!("{id}: fmi3DoStep at a wrong communication point returned {other:?}, expected fmi3Error"),
+        }
+        let rows = run(&mut inst, &io, 0, 3, &format!("{id} (FMI 3.0, after misuse)"));
+        assert_eq!(rows.len(), 3);
+        let msgs = take_messages(&name);
+        assert!(has_error(&msgs, "fmi3EnterInitializationMode: illegal call sequence"), "{id}: {msgs:?}");
+        assert!(has_error(&msgs, "does not match the instance time"), "{id}: {msgs:?}");
+        assert_eq!(problems(&msgs).len(), 2, "{id}: unexpected messages: {msgs:?}");
+        ok3(&format!("{id}: fmi3Terminate"), Common3::terminate(&mut inst));
+    });
+}
+
+#[test]
+fn fmi3_wrong_token_and_wrong_call_order_are_errors() {
+    install_logger();
+    for fmu in fmus3() {
+        misuse3(&fmu);
     }
 }
