@@ -13,6 +13,11 @@ Here fmpy's FMU2Slave runs the same sequence (instantiate, setupExperiment(t0 = 
 enter/exitInitializationMode, then per row setReal / doStep / getReal) and every output must
 equal the CSV exactly. scripts/test.sh runs cargo before pytest; this module skips only if the
 CSV folder does not exist.
+
+FMI 3.0: the Rust test also imports every FMU of $FMU_DIR/fmi3 and writes fmi3/<Id>.csv (the
+same layout; it asserts that the run equals the FMI 2.0 twin's). Here fmpy's FMU3Slave replays
+it (enterInitializationMode(startTime = 0), then per row setFloat64 / doStep / getFloat64), and
+the file must be the FMI 2.0 CSV byte for byte: two importers, two FMI versions, one set of bits.
 """
 
 import math
@@ -22,6 +27,7 @@ from pathlib import Path
 
 import pytest
 from fmpy import extract, read_model_description
+from fmpy.fmi3 import FMU3Slave, fmi3OK
 from fmpy.fmi2 import (
     FMU2Slave,
     calloc,
@@ -36,6 +42,8 @@ from fmpy.fmi2 import (
 ROOT = Path(__file__).resolve().parent.parent
 CSV_DIR = Path(os.environ.get("FMU_IMPORT_OUT", ROOT / "build" / "import"))
 FMU_DIR = Path(os.environ.get("FMU_DIR", ROOT / "build" / "fmus"))
+CSV3_DIR = CSV_DIR / "fmi3"
+FMU3_DIR = FMU_DIR / "fmi3"
 
 # the same constants as tests/fmi-import/tests/import.rs
 N = 2000
@@ -55,10 +63,10 @@ def input_signal(i, t):
     return A * math.sin(2.0 * math.pi * f * t)
 
 
-def _params():
-    if not CSV_DIR.is_dir():
+def _params(folder=CSV_DIR):
+    if not folder.is_dir():
         return [pytest.param(None, id="no-csv-folder")]
-    csvs = sorted(CSV_DIR.glob("*.csv"))
+    csvs = sorted(folder.glob("*.csv"))
     return [pytest.param(p, id=p.stem) for p in csvs] or [pytest.param("empty", id="empty-csv-folder")]
 
 
@@ -165,3 +173,59 @@ def test_fmpy_reproduces_rust_fmi_run(csv_path, tmp_path):
     finally:
         slave.freeInstance()
     assert not msgs.problems(), f"{model_id}: the FMU logged problems under fmpy: {msgs.problems()}"
+
+
+@pytest.mark.parametrize("csv_path", _params(CSV3_DIR))
+def test_fmpy_reproduces_rust_fmi_run_of_the_fmi3_fmu(csv_path, tmp_path):
+    if csv_path is None:
+        pytest.skip(f"CSV folder {CSV3_DIR} does not exist: run `cargo test --release -p fmi-import` first")
+    assert csv_path != "empty", f"{CSV3_DIR} exists but holds no CSV: the Rust importer test wrote nothing"
+
+    model_id = csv_path.stem
+    fmu = FMU3_DIR / f"{model_id}.fmu"
+    assert fmu.is_file(), f"{csv_path} has no FMU {fmu}"
+    twin = CSV_DIR / csv_path.name
+    assert twin.is_file(), f"{csv_path} has no FMI 2.0 CSV {twin}"
+    # the FMI 3.0 run of the Rust importer is the FMI 2.0 one, byte for byte (inputs, outputs, header)
+    assert csv_path.read_bytes() == twin.read_bytes(), f"{model_id}: the FMI 3.0 and FMI 2.0 runs differ"
+
+    header, rows = read_csv(csv_path)
+    assert len(rows) == N, f"{csv_path.name}: {len(rows)} rows, expected {N}"
+    md = read_model_description(str(fmu))
+    assert md.fmiVersion == "3.0"
+    f_in = [v for v in md.modelVariables if v.type == "Float64" and v.causality == "input"]
+    f_out = [v for v in md.modelVariables if v.type == "Float64" and v.causality == "output"]
+    assert header == ["time"] + [v.name for v in f_in] + [v.name for v in f_out]
+    n_in = len(f_in)
+    h = step_size(md)
+    vr_in = [v.valueReference for v in f_in]
+    vr_out = [v.valueReference for v in f_out]
+
+    problems = []
+
+    def log(env, status, category, message):
+        if status != fmi3OK:
+            problems.append((status, (category or b"").decode(), (message or b"").decode()))
+
+    unzipdir = extract(str(fmu), unzipdir=str(tmp_path / "fmu"))
+    slave = FMU3Slave(guid=md.instantiationToken, unzipDirectory=unzipdir,
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=f"{model_id}-fmpy3")
+    slave.instantiate(loggingOn=False, logMessage=log)
+    try:
+        slave.enterInitializationMode(startTime=0.0)
+        slave.exitInitializationMode()
+        mismatches = []
+        for n, row in enumerate(rows):
+            t = row[0]
+            if n_in:
+                slave.setFloat64(vr_in, row[1 : 1 + n_in])
+            slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+            y = slave.getFloat64(vr_out)
+            for j, (a, b) in enumerate(zip(y, row[1 + n_in :])):
+                if a.hex() != b.hex() and len(mismatches) < 10:
+                    mismatches.append(f"step {n} (t = {t!r}) {f_out[j].name}: fmpy {a!r}, rust-fmi {b!r}")
+        assert not mismatches, f"{model_id} (FMI 3.0): fmpy and rust-fmi disagree:\n" + "\n".join(mismatches)
+        slave.terminate()
+    finally:
+        slave.freeInstance()
+    assert not problems, f"{model_id}: the FMI 3.0 FMU logged problems under fmpy: {problems}"
