@@ -18,8 +18,9 @@ import pytest
 from memscosim import runner, ssp
 from memscosim.case_a import cosim as cc
 
-# (case, stop time): 60-300 communication steps each
-RUNS = {'a': 1e-4, 'b': 4e-4, 'c': 6e-6}
+# (case, stop time): 60-300 communication steps each; 'b+e', 'c+e': cases B and C with their
+# estimator FMUs (on the FMUs' start values: the coupling is under test, not the identification)
+RUNS = {'a': 1e-4, 'b': 4e-4, 'c': 6e-6, 'b+e': 4e-4, 'c+e': 6e-6}
 
 
 @pytest.fixture(scope='module')
@@ -28,8 +29,9 @@ def packages(tmp_path_factory):
     d = tmp_path_factory.mktemp('ssp3')
     pf = d / 'case_a_params_test.json'
     pf.write_text(json.dumps(dict(cc.NOMINAL_ESTIMATOR, Q=0.5, R=1e-8)))
-    systems = {'a': lambda: ssp.SYSTEMS['a'](params_file=str(pf)), 'b': ssp.SYSTEMS['b'], 'c': ssp.SYSTEMS['c']}
-    return {c: {v: ssp.write(make(), out_dir=str(d / f'fmi{v}'), fmi=v) for v in (2, 3)}
+    systems = {'a': lambda: ssp.SYSTEMS['a'](params_file=str(pf)), 'b': ssp.SYSTEMS['b'], 'c': ssp.SYSTEMS['c'],
+               'b+e': lambda: ssp.SYSTEMS['b'](estimator={}), 'c+e': lambda: ssp.SYSTEMS['c'](estimator={})}
+    return {c: {v: ssp.write(make(), out_dir=str(d / c / f'fmi{v}'), fmi=v) for v in (2, 3)}
             for c, make in systems.items()}
 
 
@@ -73,6 +75,8 @@ def test_fmi3_package_gives_the_fmi2_bits(packages, case, master):
     assert not s3['stderr'], f'the FMI 3.0 FMUs logged: {s3["stderr"]}'
     moving = 'plant.theta_y' if case == 'a' else 'plant.theta'
     assert abs(r3[moving]).max() > 0.0
+    if 'estimator.P_theta' in r3:
+        assert (r3['estimator.P_theta'] != r3['estimator.P_theta'][0]).any()
 
 
 def _rewrite(src, dst, member, edit):
