@@ -14,7 +14,8 @@ runs unchanged on both versions of every FMU.
   reads the needles of the suite in 3.0 terms (`translate`: fmi2DoStep → fmi3DoStep, fmi2SetReal
   → fmi3SetFloat64, GUID → instantiationToken, StepComplete → StepMode, ...), so one assertion
   serves both versions;
-- `FMU`: an extracted 3.0 FMU (binaries/x86_64-linux/), its variables typed with the 2.0 names;
+- `FMU`: an extracted 3.0 FMU (binaries/x86_64-linux/), its scalar variables typed with the 2.0
+  names (its array outputs apart, in `arrays`: tests/test_fmi3.py tests them);
   the `Runner` and `initialize` of fmi2_ctypes drive it through `Instance.step_ops`.
 """
 from __future__ import annotations
@@ -266,15 +267,17 @@ class FMU(F2.FMU):
         res.mkdir(exist_ok=True)
         self.resource_uri = str(res) + "/"
         self.lib = load_library(self.so_path) if load else None
-        self._index([v for v in self.md.modelVariables if v.causality != "independent"],
+        # the scalars the suite's rules are about: not `time`, not the array outputs (tests/test_fmi3.py)
+        self._index([v for v in self.md.modelVariables if v.causality != "independent" and not v.dimensions],
                     lambda t: _TYPE_2.get(t, t))
+        self.arrays = [v for v in self.md.modelVariables if v.dimensions]
 
     def __repr__(self):
         return f"FMU3({self.identifier})"
 
     def unknown_vr(self, access: str) -> int:
         """3.0 numbers all variables in one sequence: the first reference of no variable."""
-        return max(v.vr for v in self.vars) + 1
+        return max(int(v.valueReference) for v in self.md.modelVariables) + 1
 
     def instantiate(self, name="instance", **kw) -> Instance:
         kw.setdefault("resource_uri", self.resource_uri)

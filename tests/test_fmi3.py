@@ -3,6 +3,8 @@ variable tables as the FMI 2.0 ones (fmu-export/src/fmi3/), driven by fmpy's FMI
 
 - every FMU passes fmpy's validation and simulates its default experiment (500 steps) through
   fmpy.simulate_fmu with the same bits, output by output, as the FMI 2.0 FMU;
+- the array outputs (an estimate's x and full covariance P, the sensor's channels y and C, the
+  gyroscope) hold the bits of the 2.0 scalars they gather, and are read, and refused, as arrays;
 - the 3.0 value references (one sequence over all types, 0 = time) reach the variables the names say;
   `time` is read by fmi3GetFloat64 (set by nothing but fmi3DoStep);
 - bad input is refused with fmi3Error and a log message naming what was wrong, and loses nothing:
@@ -49,9 +51,61 @@ def test_validates_and_simulates_as_the_fmi2_fmu(ident):
     stop = min(float(de.stopTime), 500 * h)
     r3 = simulate_fmu(fmu3(ident), stop_time=stop, step_size=h, output_interval=h)
     r2 = simulate_fmu(os.path.join(FMU_DIR, ident + '.fmu'), stop_time=stop, step_size=h, output_interval=h)
-    assert r3.dtype.names == r2.dtype.names and len(r3) == len(r2) == 501
+    assert len(r3) == len(r2) == 501
+    # the 2.0 outputs and the array outputs 3.0 adds (fmpy records by type: Float64 first)
+    assert set(r2.dtype.names) <= set(r3.dtype.names)
     for n in r2.dtype.names:
         assert np.array_equal(r3[n], r2[n]), n
+    arrays = [n for n in r3.dtype.names if n not in r2.dtype.names]
+    assert sorted(arrays) == sorted(ARRAYS.get(ident, {}))
+    for name, elements in ARRAYS.get(ident, {}).items():
+        a = np.asarray(r3[name]).reshape(len(r3), -1)
+        for j, e in enumerate(elements):
+            if e is not None:  # an element that is a 2.0 scalar: the same bits
+                assert np.array_equal(a[:, j], r2[e]), (name, j, e)
+        if name == 'P':  # the full covariance: symmetric, its off-diagonal not all zero
+            assert np.array_equal(a[:, 1], a[:, 2]) and np.any(a[:, 1] != 0)
+
+
+# the array outputs of each FMU and the 2.0 scalar of each element (None: no 2.0 scalar)
+_ESTIMATE = {'x': ['theta', 'omega'], 'P': ['P_theta', None, None, 'P_omega']}
+ARRAYS = {'StageEstimator': _ESTIMATE, 'ScannerEstimator': _ESTIMATE, 'ThresholdEstimator': _ESTIMATE,
+          'ParallelPlateSensor': {'y': ['y_1A', 'y_1B', 'y_2A', 'y_2B'], 'C': ['C_1A', 'C_1B', 'C_2A', 'C_2B']},
+          'PiezoStagePlant': {'gyro': ['gyro_x', 'gyro_y', 'gyro_z']}}
+
+
+def test_array_outputs_read_with_the_scalars_and_refused_where_they_are_not_theirs(scanner):
+    """fmi3GetFloat64 reads arrays (their elements, nValues counting them), time and scalars in one
+    call; an array is an output (not set) and Float64 (not got as another type)."""
+    d, md, vr = scanner
+    log = Log()
+    s = slave(d, md, log)
+    try:
+        s.setFloat64([vr['P_theta_init'], vr['P_omega_init'], vr['theta_init'], vr['omega_init']], [1e-4, 4.0, 0.02, -3.0])
+        s.enterInitializationMode(startTime=0.0)
+        s.exitInitializationMode()
+        V = ctypes.c_uint32
+        refs = [vr['P'], 0, vr['theta'], vr['x']]
+        out = (ctypes.c_double * 8)()
+        assert s.fmi3GetFloat64(s.component, (V * 4)(*refs), 4, out, 8) == 0
+        assert list(out) == [1e-4, 0.0, 0.0, 4.0, 0.0, 0.02, 0.02, -3.0]
+        for k in range(30):
+            s.setFloat64([vr['v_drive'], vr['y_cap']], [30 + 30 * np.sin(2e5 * k * 1e-7), 6.39])
+            s.doStep(k * 1e-7, 1e-7)
+        assert s.fmi3GetFloat64(s.component, (V * 4)(*refs), 4, out, 8) == 0
+        P, t, theta, x = list(out[:4]), out[4], out[5], list(out[6:])
+        assert t == pytest.approx(30e-7, rel=1e-12) and x[0] == theta
+        assert (P[0], P[3], x[1]) == tuple(s.getFloat64([vr['P_theta'], vr['P_omega'], vr['omega']]))
+        assert P[1] == P[2] != 0.0
+        bad_call(s, log, s.fmi3GetFloat64, s.component, (V * 2)(vr['P'], vr['theta']), 2, out, 2,
+                 expect=['nValues 2', 'the 5 values'])
+        bad_call(s, log, s.setFloat64, [vr['x']], [0.0, 0.0], expect=['nValues 2', 'nValueReferences 1'])
+        bad_call(s, log, s.fmi3SetFloat64, s.component, (V * 1)(vr['x']), 1, (ctypes.c_double * 1)(0.0), 1,
+                 expect=['x', 'output', 'cannot be set'])
+        bad_call(s, log, s.getInt32, [vr['P']], expect=['P', 'array of 4 Float64 values', 'not Int32'])
+        assert s.getFloat64([vr['theta']]) == [theta]  # nothing lost
+    finally:
+        s.freeInstance()
 
 
 class Log:

@@ -29,6 +29,11 @@ def test_fmi3_description_is_valid_and_matches_the_fmi2_one(ident):
     assert md3.instantiationToken != md2.guid
     time, *rest = md3.modelVariables
     assert (time.name, time.causality, time.valueReference, time.type) == ('time', 'independent', 0, 'Float64')
+    # the 2.0 scalars, then the array outputs 3.0 adds (Float64 outputs with dimensions)
+    arrays = rest[len(md2.modelVariables):]
+    rest = rest[:len(md2.modelVariables)]
+    assert all(not v.dimensions for v in rest)
+    assert all(v.type == 'Float64' and v.causality == 'output' and v.dimensions and v.start is None for v in arrays)
     assert [v.name for v in rest] == [v.name for v in md2.modelVariables]
     assert len({v.valueReference for v in md3.modelVariables}) == len(md3.modelVariables)
     for v3, v2 in zip(rest, md2.modelVariables):
@@ -36,4 +41,5 @@ def test_fmi3_description_is_valid_and_matches_the_fmi2_one(ident):
         for a in ('causality', 'variability', 'initial', 'start', 'unit', 'min', 'max', 'description'):
             assert getattr(v3, a) == getattr(v2, a), (v2.name, a)
     outs3 = [u.variable.name for u in md3.outputs]
-    assert outs3 == [u.variable.name for u in md2.outputs] == [v.name for v in rest if v.causality == 'output']
+    assert outs3 == [u.variable.name for u in md2.outputs] + [v.name for v in arrays]
+    assert [u.variable.name for u in md2.outputs] == [v.name for v in rest if v.causality == 'output']

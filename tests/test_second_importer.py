@@ -194,7 +194,8 @@ def test_fmpy_reproduces_rust_fmi_run_of_the_fmi3_fmu(csv_path, tmp_path):
     md = read_model_description(str(fmu))
     assert md.fmiVersion == "3.0"
     f_in = [v for v in md.modelVariables if v.type == "Float64" and v.causality == "input"]
-    f_out = [v for v in md.modelVariables if v.type == "Float64" and v.causality == "output"]
+    # the scalar outputs: the array outputs 3.0 adds have no column (tests/test_fmi3.py checks them)
+    f_out = [v for v in md.modelVariables if v.type == "Float64" and v.causality == "output" and not v.dimensions]
     assert header == ["time"] + [v.name for v in f_in] + [v.name for v in f_out]
     n_in = len(f_in)
     h = step_size(md)

@@ -38,7 +38,7 @@ use fmi::fmi2::schema::{Causality as Causality2, ScalarVariableElement};
 use fmi::fmi2::{Fmi2Error, Fmi2Res};
 use fmi::fmi3::import::Fmi3Import;
 use fmi::fmi3::instance::InstanceCS as Instance3;
-use fmi::fmi3::schema::{AbstractVariableTrait, Causality as Causality3, Variable};
+use fmi::fmi3::schema::{AbstractVariableTrait, ArrayableVariableTrait, Causality as Causality3, Variable};
 use fmi::fmi3::{CoSimulation as _, Common as Common3, Fmi3Error, Fmi3Model as _, Fmi3Res, GetSet as _};
 use fmi::traits::FmiImport;
 use quick_xml::events::{BytesStart, Event};
@@ -227,12 +227,15 @@ fn vars2(import: &Fmi2Import) -> VarMap {
     vars
 }
 
-/// The variables of the four types our FMUs use; others (Float32, the other integer types,
+/// The scalar variables of the four types our FMUs use; others (Float32, the other integer types,
 /// Binary, Clock) are not in the map, so a connector or parameter naming one is refused.
 fn vars3(import: &Fmi3Import) -> VarMap {
     let mut vars = HashMap::new();
     for v in &import.model_description().model_variables.variables {
         let (t, a): (VarType, &dyn AbstractVariableTrait) = match v {
+            // an array output (a covariance, a sensor's channels) is not an SSP connector: the
+            // packages connect the scalars, and a name of an array is refused as unknown
+            Variable::Float64(x) if !x.dimensions().is_empty() => continue,
             Variable::Float64(x) => (VarType::Real, x),
             Variable::Int32(x) => (VarType::Integer, x),
             Variable::Boolean(x) => (VarType::Boolean, x),

@@ -28,6 +28,17 @@ macro_rules! variable_table {
         }
     };
 }
+/// `fn arrays()` of a [`Model`] impl (its FMI 3.0 array outputs, [`vars::ArrayVar`]): the list
+/// `$build()` makes, built once per process. `fmu_export::array_table!(MyModel, arrays);`.
+#[macro_export]
+macro_rules! array_table {
+    ($model:ty, $build:expr) => {
+        fn arrays() -> &'static [$crate::vars::ArrayVar<Self>] {
+            static ARRAYS: std::sync::OnceLock<Vec<$crate::vars::ArrayVar<$model>>> = std::sync::OnceLock::new();
+            ARRAYS.get_or_init($build)
+        }
+    };
+}
 pub use fmi2::model::{Context, DefaultExperiment, Model, StateInfo};
 pub use fmi2::types::Status;
 pub use fmi2::vars;

@@ -36,7 +36,11 @@ fn no_stray_committed_descriptions() {
 
 /// (name, value reference, element) of every variable of an FMI 3.0 description, and the value
 /// references its model structure lists as outputs.
-fn fmi3_variables(xml: &str) -> (Vec<(String, u32, String)>, Vec<u32>) {
+/// (name, value reference, element, number of `<Dimension>`s) of a variable.
+type Var3 = (String, u32, String, usize);
+
+/// The variables of an FMI 3.0 description, and its outputs' value references.
+fn fmi3_variables(xml: &str) -> (Vec<Var3>, Vec<u32>) {
     let mut reader = quick_xml::Reader::from_str(xml);
     let (mut vars, mut outputs) = (Vec::new(), Vec::new());
     let mut in_variables = false;
@@ -56,7 +60,9 @@ fn fmi3_variables(xml: &str) -> (Vec<(String, u32, String)>, Vec<u32>) {
                     in_variables = true;
                 } else if in_variables && ["Float64", "Int32", "Boolean", "String"].contains(&tag.as_str()) {
                     let vr = attr(b"valueReference").expect("valueReference").parse().expect("integer vr");
-                    vars.push((attr(b"name").expect("name"), vr, tag));
+                    vars.push((attr(b"name").expect("name"), vr, tag, 0));
+                } else if in_variables && tag == "Dimension" {
+                    vars.last_mut().expect("a Dimension inside a variable").3 += 1;
                 } else if tag == "Output" {
                     outputs.push(attr(b"valueReference").expect("valueReference").parse().expect("integer vr"));
                 }
@@ -79,9 +85,13 @@ fn fmi3_descriptions_list_the_same_variables_with_unique_value_references() {
             .map(|r| r.split('"').next().expect("name").to_owned())
             .collect();
         // the independent variable first (value reference 0), then the table's variables
-        assert_eq!(vars[0], ("time".to_owned(), 0, "Float64".to_owned()), "{}", e.id);
-        let names3: Vec<String> = vars[1..].iter().map(|v| v.0.clone()).collect();
+        assert_eq!(vars[0], ("time".to_owned(), 0, "Float64".to_owned(), 0), "{}", e.id);
+        let names3: Vec<String> = vars[1..=names2.len()].iter().map(|v| v.0.clone()).collect();
         assert_eq!(names3, names2, "{}: FMI 3.0 variables differ from the 2.0 ones", e.id);
+        // the scalars are scalars; after them only the array outputs (Float64 with dimensions)
+        assert!(vars[..=names2.len()].iter().all(|v| v.3 == 0), "{}", e.id);
+        let arrays = &vars[names2.len() + 1..];
+        assert!(arrays.iter().all(|v| v.2 == "Float64" && v.3 > 0 && outputs.contains(&v.1)), "{}: {arrays:?}", e.id);
         let vrs: Vec<u32> = vars.iter().map(|v| v.1).collect();
         assert_eq!(vrs, (0..vars.len() as u32).collect::<Vec<_>>(), "{}: FMI 3.0 value references", e.id);
         assert!(

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="3.0" modelName="ParallelPlateSensor" instantiationToken="{92755a33-91b7-35b1-705c-464c6e4ea755}" description="Case A sensing circuit: rotational parallel-plate capacitors (4 channels, single or dual axis) with DC transimpedance readout, feedthrough, temperature-dependent gap and seeded noise" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat">
+<fmiModelDescription fmiVersion="3.0" modelName="ParallelPlateSensor" instantiationToken="{dbac6bba-b366-fda9-0abe-d9e69623c656}" description="Case A sensing circuit: rotational parallel-plate capacitors (4 channels, single or dual axis) with DC transimpedance readout, feedthrough, temperature-dependent gap and seeded noise" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat">
   <CoSimulation modelIdentifier="ParallelPlateSensor" needsExecutionTool="false" canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="false" providesAdjointDerivatives="false" canHandleVariableCommunicationStepSize="true" maxOutputDerivativeOrder="0" providesIntermediateUpdate="false" mightReturnEarlyFromDoStep="false" canReturnEarlyAfterIntermediateUpdate="false" hasEventMode="false"/>
   <UnitDefinitions>
     <Unit name="1"/>
@@ -57,6 +57,12 @@
     <Float64 name="C_2A" valueReference="31" description="capacitance of channel 2A" causality="output" variability="continuous" initial="calculated" unit="F"/>
     <Float64 name="C_2B" valueReference="32" description="capacitance of channel 2B" causality="output" variability="continuous" initial="calculated" unit="F"/>
     <Int32 name="adc_clipped" valueReference="33" description="samples the converter clipped so far, all channels (the first is logged as a warning)" causality="output" variability="discrete" initial="calculated"/>
+    <Float64 name="y" valueReference="34" description="sensing voltages of the four channels (y_1A, y_1B, y_2A, y_2B) as one array" causality="output" variability="continuous" initial="calculated" unit="V">
+      <Dimension start="4"/>
+    </Float64>
+    <Float64 name="C" valueReference="35" description="capacitances of the four channels (C_1A, C_1B, C_2A, C_2B) as one array" causality="output" variability="continuous" initial="calculated" unit="F">
+      <Dimension start="4"/>
+    </Float64>
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="25"/>
@@ -68,6 +74,8 @@
     <Output valueReference="31"/>
     <Output valueReference="32"/>
     <Output valueReference="33"/>
+    <Output valueReference="34"/>
+    <Output valueReference="35"/>
     <InitialUnknown valueReference="25"/>
     <InitialUnknown valueReference="26"/>
     <InitialUnknown valueReference="27"/>
@@ -77,5 +85,7 @@
     <InitialUnknown valueReference="31"/>
     <InitialUnknown valueReference="32"/>
     <InitialUnknown valueReference="33"/>
+    <InitialUnknown valueReference="34"/>
+    <InitialUnknown valueReference="35"/>
   </ModelStructure>
 </fmiModelDescription>

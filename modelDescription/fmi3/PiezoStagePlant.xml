@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="3.0" modelName="PiezoStagePlant" instantiationToken="{61decc1e-b312-89d4-46e2-8f47e47e4e2f}" description="Case A plant: 6-DOF piezo micro-stage in MuJoCo (MJCF in resources/) with PZT drive forces applied between mj_step1 and mj_step2, off-axis coupling and compensation, and the on-stage MEMS gyroscope with its error model" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat">
+<fmiModelDescription fmiVersion="3.0" modelName="PiezoStagePlant" instantiationToken="{8e3263bb-bd27-3989-63ab-e37eb3c467cd}" description="Case A plant: 6-DOF piezo micro-stage in MuJoCo (MJCF in resources/) with PZT drive forces applied between mj_step1 and mj_step2, off-axis coupling and compensation, and the on-stage MEMS gyroscope with its error model" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat">
   <CoSimulation modelIdentifier="PiezoStagePlant" needsExecutionTool="false" canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="false" providesAdjointDerivatives="false" canHandleVariableCommunicationStepSize="true" maxOutputDerivativeOrder="0" providesIntermediateUpdate="false" mightReturnEarlyFromDoStep="false" canReturnEarlyAfterIntermediateUpdate="false" hasEventMode="false"/>
   <UnitDefinitions>
     <Unit name="1"/>
@@ -66,6 +66,9 @@
     <Float64 name="gyro_z" valueReference="39" description="on-stage gyroscope, Z axis (held sample)" causality="output" variability="continuous" initial="calculated" unit="rad/s"/>
     <Float64 name="v_amp" valueReference="40" description="voltage on the main tilt (u_tilt_y) legs now: its amplifier's output (u_tilt_y itself when ideal), with its noise" causality="output" variability="continuous" initial="calculated" unit="V"/>
     <Float64 name="dv_amp" valueReference="41" description="rate of the main tilt legs' voltage now (0 when ideal: the command is held): the source of the sensing circuit's drive feedthrough" causality="output" variability="continuous" initial="calculated" unit="V/s"/>
+    <Float64 name="gyro" valueReference="42" description="on-stage gyroscope, X, Y and Z axes (gyro_x, gyro_y, gyro_z) as one array" causality="output" variability="continuous" initial="calculated" unit="rad/s">
+      <Dimension start="3"/>
+    </Float64>
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="31"/>
@@ -79,6 +82,7 @@
     <Output valueReference="39"/>
     <Output valueReference="40"/>
     <Output valueReference="41"/>
+    <Output valueReference="42"/>
     <InitialUnknown valueReference="31"/>
     <InitialUnknown valueReference="32"/>
     <InitialUnknown valueReference="33"/>
@@ -90,5 +94,6 @@
     <InitialUnknown valueReference="39"/>
     <InitialUnknown valueReference="40"/>
     <InitialUnknown valueReference="41"/>
+    <InitialUnknown valueReference="42"/>
   </ModelStructure>
 </fmiModelDescription>

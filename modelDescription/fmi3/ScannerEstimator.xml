@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="3.0" modelName="ScannerEstimator" instantiationToken="{b7eba5c8-d5da-bc39-cb42-084034f99468}" description="Case C motion estimator: EKF or UKF of the shared-electrode scanner (Euler parametric-resonance model, lumped AMDM measurement with calibrated delay, guarded covariance) with causal per-period amplitude and phase" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat">
+<fmiModelDescription fmiVersion="3.0" modelName="ScannerEstimator" instantiationToken="{5cef431d-67fc-5290-ec26-5363016474e5}" description="Case C motion estimator: EKF or UKF of the shared-electrode scanner (Euler parametric-resonance model, lumped AMDM measurement with calibrated delay, guarded covariance) with causal per-period amplitude and phase" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat">
   <CoSimulation modelIdentifier="ScannerEstimator" needsExecutionTool="false" canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="false" providesAdjointDerivatives="false" canHandleVariableCommunicationStepSize="true" maxOutputDerivativeOrder="0" providesIntermediateUpdate="false" mightReturnEarlyFromDoStep="false" canReturnEarlyAfterIntermediateUpdate="false" hasEventMode="false"/>
   <UnitDefinitions>
     <Unit name="1"/>
@@ -71,6 +71,13 @@
     <Int32 name="cholesky_repairs" valueReference="42" description="UKF samples whose covariance needed symmetrising and jitter" causality="output" variability="discrete" initial="calculated"/>
     <Int32 name="joseph_repairs" valueReference="43" description="UKF samples whose posterior was recomputed in Joseph form" causality="output" variability="discrete" initial="calculated"/>
     <Int32 name="ekf_fallbacks" valueReference="44" description="UKF samples done by the EKF step" causality="output" variability="discrete" initial="calculated"/>
+    <Float64 name="x" valueReference="45" description="the estimate (theta [rad], omega [rad/s]) at t + h: the outputs theta, omega as one array" causality="output" variability="continuous" initial="calculated">
+      <Dimension start="2"/>
+    </Float64>
+    <Float64 name="P" valueReference="46" description="covariance of (theta, omega) at t + h, row-major: P_theta [rad2], the angle-rate covariance [rad2/s] twice, P_omega [rad2/s2]" causality="output" variability="continuous" initial="calculated">
+      <Dimension start="2"/>
+      <Dimension start="2"/>
+    </Float64>
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="26"/>
@@ -92,6 +99,8 @@
     <Output valueReference="42"/>
     <Output valueReference="43"/>
     <Output valueReference="44"/>
+    <Output valueReference="45"/>
+    <Output valueReference="46"/>
     <InitialUnknown valueReference="26"/>
     <InitialUnknown valueReference="27"/>
     <InitialUnknown valueReference="28"/>
@@ -111,5 +120,7 @@
     <InitialUnknown valueReference="42"/>
     <InitialUnknown valueReference="43"/>
     <InitialUnknown valueReference="44"/>
+    <InitialUnknown valueReference="45"/>
+    <InitialUnknown valueReference="46"/>
   </ModelStructure>
 </fmiModelDescription>

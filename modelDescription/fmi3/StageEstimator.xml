@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="3.0" modelName="StageEstimator" instantiationToken="{5cc6c90d-adaf-6922-05b3-d2a99e6701ce}" description="Case A motion estimator: EKF of the micro-stage tilt (exact ZOH linear 2nd-order model, state-dependent capacitive measurement gain, 1 to 4 channels, pseudo-linear or full Jacobian, information or Joseph form)" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat">
+<fmiModelDescription fmiVersion="3.0" modelName="StageEstimator" instantiationToken="{5fd5d7d8-95be-16d3-7ab3-b784406d95d7}" description="Case A motion estimator: EKF of the micro-stage tilt (exact ZOH linear 2nd-order model, state-dependent capacitive measurement gain, 1 to 4 channels, pseudo-linear or full Jacobian, information or Joseph form)" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat">
   <CoSimulation modelIdentifier="StageEstimator" needsExecutionTool="false" canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="false" providesAdjointDerivatives="false" canHandleVariableCommunicationStepSize="true" maxOutputDerivativeOrder="0" providesIntermediateUpdate="false" mightReturnEarlyFromDoStep="false" canReturnEarlyAfterIntermediateUpdate="false" hasEventMode="false"/>
   <UnitDefinitions>
     <Unit name="1"/>
@@ -62,6 +62,13 @@
     <Float64 name="P_theta" valueReference="37" description="variance of the angle estimate" causality="output" variability="continuous" initial="calculated" unit="rad2"/>
     <Float64 name="P_omega" valueReference="38" description="variance of the angular-velocity estimate" causality="output" variability="continuous" initial="calculated" unit="rad2/s2"/>
     <Float64 name="nis" valueReference="39" description="normalised innovation squared of the last update, summed over the fused channels" causality="output" variability="continuous" initial="calculated" unit="1"/>
+    <Float64 name="x" valueReference="40" description="the estimate (theta [rad], omega [rad/s]) at t + h: the outputs theta, omega as one array" causality="output" variability="continuous" initial="calculated">
+      <Dimension start="2"/>
+    </Float64>
+    <Float64 name="P" valueReference="41" description="covariance of (theta, omega) at t + h, row-major: P_theta [rad2], the angle-rate covariance [rad2/s] twice, P_omega [rad2/s2]" causality="output" variability="continuous" initial="calculated">
+      <Dimension start="2"/>
+      <Dimension start="2"/>
+    </Float64>
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="35"/>
@@ -69,10 +76,14 @@
     <Output valueReference="37"/>
     <Output valueReference="38"/>
     <Output valueReference="39"/>
+    <Output valueReference="40"/>
+    <Output valueReference="41"/>
     <InitialUnknown valueReference="35"/>
     <InitialUnknown valueReference="36"/>
     <InitialUnknown valueReference="37"/>
     <InitialUnknown valueReference="38"/>
     <InitialUnknown valueReference="39"/>
+    <InitialUnknown valueReference="40"/>
+    <InitialUnknown valueReference="41"/>
   </ModelStructure>
 </fmiModelDescription>

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="3.0" modelName="ThresholdEstimator" instantiationToken="{562859f1-eed3-7fd4-3ab5-9dd537ff8a1b}" description="Case B motion estimator: causal derivative-of-Gaussian threshold-crossing detector and hybrid EKF (Table 4.1) with late crossings fused at their instant" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat">
+<fmiModelDescription fmiVersion="3.0" modelName="ThresholdEstimator" instantiationToken="{f88eae94-20c3-3944-41ac-367ebc2efd16}" description="Case B motion estimator: causal derivative-of-Gaussian threshold-crossing detector and hybrid EKF (Table 4.1) with late crossings fused at their instant" generationTool="fmu-estimator 0.1.0" variableNamingConvention="flat">
   <CoSimulation modelIdentifier="ThresholdEstimator" needsExecutionTool="false" canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="false" providesAdjointDerivatives="false" canHandleVariableCommunicationStepSize="true" maxOutputDerivativeOrder="0" providesIntermediateUpdate="false" mightReturnEarlyFromDoStep="false" canReturnEarlyAfterIntermediateUpdate="false" hasEventMode="false"/>
   <UnitDefinitions>
     <Unit name="1"/>
@@ -68,6 +68,13 @@
     <Float64 name="threshold_time" valueReference="41" description="sub-sample instant of the last reported crossing (-1 before the first)" causality="output" variability="continuous" initial="calculated" unit="s"/>
     <Float64 name="threshold_angle" valueReference="42" description="angle the last crossing was fused as (theta_th or the peak-slope angle)" causality="output" variability="continuous" initial="calculated" unit="rad"/>
     <Float64 name="dog_response" valueReference="43" description="latest DOG response [V per sample] (0 until the kernel has filled)" causality="output" variability="continuous" initial="calculated" unit="V"/>
+    <Float64 name="x" valueReference="44" description="the estimate (theta [rad], omega [rad/s]) at t + h: the outputs theta, omega as one array" causality="output" variability="continuous" initial="calculated">
+      <Dimension start="2"/>
+    </Float64>
+    <Float64 name="P" valueReference="45" description="covariance of (theta, omega) at t + h, row-major: P_theta [rad2], the angle-rate covariance [rad2/s] twice, P_omega [rad2/s2]" causality="output" variability="continuous" initial="calculated">
+      <Dimension start="2"/>
+      <Dimension start="2"/>
+    </Float64>
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="35"/>
@@ -79,6 +86,8 @@
     <Output valueReference="41"/>
     <Output valueReference="42"/>
     <Output valueReference="43"/>
+    <Output valueReference="44"/>
+    <Output valueReference="45"/>
     <InitialUnknown valueReference="35"/>
     <InitialUnknown valueReference="36"/>
     <InitialUnknown valueReference="37"/>
@@ -88,5 +97,7 @@
     <InitialUnknown valueReference="41"/>
     <InitialUnknown valueReference="42"/>
     <InitialUnknown valueReference="43"/>
+    <InitialUnknown valueReference="44"/>
+    <InitialUnknown valueReference="45"/>
   </ModelStructure>
 </fmiModelDescription>

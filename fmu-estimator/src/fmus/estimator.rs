@@ -10,7 +10,7 @@
 //! restores it if a later sample fails. The FMU's outputs of the step (`O`, plain values) are
 //! restored alike.
 pub use crate::estimation::{Estimate, InitialState};
-use fmu_export::vars::{real_output, real_param, Var};
+use fmu_export::vars::{real_output, real_output_array, real_param, ArrayVar, Var};
 
 /// An estimator FMU, as the shared rows see it.
 pub trait EstimatorFmu: 'static {
@@ -86,6 +86,26 @@ pub fn estimate_rows<M: EstimatorFmu>(what: &'static str) -> [Var<M>; 4] {
         real_output("omega", "rad/s", "estimated angular velocity at t + h", |m: &M| m.estimate().x[1]),
         real_output("P_theta", "rad2", "variance of the angle estimate", |m: &M| m.estimate().P[(0, 0)]),
         real_output("P_omega", "rad2/s2", "variance of the angular-velocity estimate", |m: &M| m.estimate().P[(1, 1)]),
+    ]
+}
+
+/// The FMI 3.0 array outputs of an estimate: `x` = (theta, omega) and `P`, its full 2x2
+/// covariance (row-major; the off-diagonal, the angle-rate covariance, has no FMI 2.0 scalar).
+pub fn estimate_arrays<M: EstimatorFmu>() -> Vec<ArrayVar<M>> {
+    vec![
+        real_output_array("x", None, &[2], "the estimate (theta [rad], omega [rad/s]) at t + h: the outputs theta, omega as one array", |m: &M, out| {
+            out.copy_from_slice(m.estimate().x.as_slice())
+        }),
+        real_output_array(
+            "P",
+            None,
+            &[2, 2],
+            "covariance of (theta, omega) at t + h, row-major: P_theta [rad2], the angle-rate covariance [rad2/s] twice, P_omega [rad2/s2]",
+            |m: &M, out| {
+                let p = &m.estimate().P;
+                out.copy_from_slice(&[p[(0, 0)], p[(0, 1)], p[(1, 0)], p[(1, 1)]])
+            },
+        ),
     ]
 }
 

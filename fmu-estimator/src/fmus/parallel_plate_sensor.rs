@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use crate::sensing::parallel_plate::{capacitance_dual, capacitance_single, Channel, Geometry, Limits};
 use crate::sensing::recorder::Recorder;
 use fmu_export::vars::{
-    boolean, int_output, int_param, real_input, real_output, real_param, Causality, Var, Variability,
+    boolean, int_output, int_param, real_input, real_output, real_output_array, real_param, Causality, Var, Variability,
 };
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
 use mems_core::device::Device;
@@ -200,6 +200,24 @@ impl Model for ParallelPlateSensor {
         Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 1.6e-6 });
 
     fmu_export::variable_table!(ParallelPlateSensor, vars);
+    fmu_export::array_table!(ParallelPlateSensor, || {
+        vec![
+            real_output_array(
+                "y",
+                Some("V"),
+                &[4],
+                "sensing voltages of the four channels (y_1A, y_1B, y_2A, y_2B) as one array",
+                |m: &ParallelPlateSensor, out| out.copy_from_slice(&m.y),
+            ),
+            real_output_array(
+                "C",
+                Some("F"),
+                &[4],
+                "capacitances of the four channels (C_1A, C_1B, C_2A, C_2B) as one array",
+                |m: &ParallelPlateSensor, out| out.copy_from_slice(&m.c),
+            ),
+        ]
+    });
 
     fn new(_ctx: &Context) -> Result<Self, String> {
         let geometry = Geometry::default();

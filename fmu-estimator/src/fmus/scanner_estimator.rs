@@ -229,6 +229,7 @@ impl Model for ScannerEstimator {
         Some(DefaultExperiment { start_time: 0.0, stop_time: 1e-3, step_size: 1e-7 });
 
     fmu_export::variable_table!(ScannerEstimator, vars);
+    fmu_export::array_table!(ScannerEstimator, crate::fmus::estimator::estimate_arrays::<ScannerEstimator>);
 
     fn new(ctx: &Context) -> Result<Self, String> {
         let _ = ctx;

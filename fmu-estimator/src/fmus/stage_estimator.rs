@@ -248,6 +248,7 @@ impl Model for StageEstimator {
         Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 1.6e-6 });
 
     fmu_export::variable_table!(StageEstimator, vars);
+    fmu_export::array_table!(StageEstimator, crate::fmus::estimator::estimate_arrays::<StageEstimator>);
 
     fn new(_ctx: &Context) -> Result<Self, String> {
         let p = StageEstimatorParams::default();

@@ -328,6 +328,7 @@ impl Model for ThresholdEstimator {
         Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 2e-6 });
 
     fmu_export::variable_table!(ThresholdEstimator, vars);
+    fmu_export::array_table!(ThresholdEstimator, crate::fmus::estimator::estimate_arrays::<ThresholdEstimator>);
 
     fn new(_ctx: &Context) -> Result<Self, String> {
         let p = ThresholdEstimatorParams::default();

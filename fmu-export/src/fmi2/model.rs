@@ -7,7 +7,7 @@ use serde::de::DeserializeOwned;
 use serde::Serialize;
 
 use super::core::{self as core_state, CoreSnapshot};
-use super::vars::{BaseType, Causality, Kind, Var, Variability, VrMap};
+use super::vars::{ArrayVar, BaseType, Causality, Kind, Var, Variability, VrMap};
 
 /// What `fmi2Instantiate` passes on to a model.
 #[derive(Clone, Debug)]
@@ -67,6 +67,12 @@ pub trait Model: Clone + Send + Serialize + DeserializeOwned + 'static {
 
     /// The variable table (the one source of truth of the interface).
     fn variables() -> &'static [Var<Self>];
+    /// The FMI 3.0 array outputs, part of the same table (FMI 2.0 has no arrays: its interface
+    /// is [`Model::variables`] alone); their 3.0 value references follow the scalars'. None by
+    /// default; `fmu_export::array_table!` declares them.
+    fn arrays() -> &'static [ArrayVar<Self>] {
+        &[]
+    }
     /// A new model at instantiation; the layer then applies every start value of the table.
     fn new(ctx: &Context) -> Result<Self, String>;
     /// `fmi2ExitInitializationMode`: check the parameters, derive what depends on them.
@@ -120,6 +126,10 @@ pub trait Slave: Send {
     /// The variable behind an FMI 3.0 value reference ([`crate::fmi3::md::index_of_vr`]): its
     /// type, its FMI 2.0 value reference (what the calls below take) and its name.
     fn fmi3_ref(&self, vr: u32) -> Option<(BaseType, u32, &'static str)>;
+    /// The FMI 3.0 array output of a value reference: (its index, its length, its name).
+    fn fmi3_array(&self, vr: u32) -> Option<(usize, usize, &'static str)>;
+    /// Writes array output `k`'s elements (row-major) into `out` (its length).
+    fn get_array(&self, k: usize, out: &mut [f64]);
     fn set_real(&mut self, phase: Phase, vr: &[u32], v: &[f64]) -> Result<(), String>;
     fn set_integer(&mut self, phase: Phase, vr: &[u32], v: &[i32]) -> Result<(), String>;
     /// FMI Booleans: any non-zero integer is true.
@@ -165,6 +175,14 @@ type RealOutput<M> = (&'static str, fn(&M) -> f64);
 impl<M: Model> Adapter<M> {
     pub fn create(ctx: &Context) -> Result<Box<dyn Slave>, String> {
         let vars = M::variables();
+        if let Some(a) = M::arrays().iter().find(|a| a.is_empty() || a.len() > crate::fmi3::md::MAX_ARRAY_LEN) {
+            return Err(format!(
+                "array output {} has {} elements: 1 to {} are supported",
+                a.name,
+                a.len(),
+                crate::fmi3::md::MAX_ARRAY_LEN
+            ));
+        }
         let mut model = M::new(ctx)?;
         for v in vars {
             v.apply_start(&mut model);
@@ -311,6 +329,16 @@ impl<M: Model> Slave for Adapter<M> {
         let vars = M::variables();
         let i = crate::fmi3::md::index_of_vr(vr, vars.len())?;
         Some((vars[i].base_type(), self.vr2[i], vars[i].name))
+    }
+
+    fn fmi3_array(&self, vr: u32) -> Option<(usize, usize, &'static str)> {
+        let k = crate::fmi3::md::array_of_vr(vr, M::variables().len(), M::arrays().len())?;
+        let a = &M::arrays()[k];
+        Some((k, a.len(), a.name))
+    }
+
+    fn get_array(&self, k: usize, out: &mut [f64]) {
+        (M::arrays()[k].get)(&self.model, out)
     }
 
     setter!(set_real, f64, BaseType::Real, Real, check_real::<M>, |x| *x);

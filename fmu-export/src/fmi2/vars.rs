@@ -95,6 +95,40 @@ impl BaseType {
     }
 }
 
+/// An FMI 3.0 array output: a Float64 array (row-major, `dims` its dimensions) that the model
+/// computes, e.g. the full 2x2 covariance of an estimate or the four channels of a sensor. FMI
+/// 2.0 has no arrays: there the same quantities are the table's scalars (where they exist).
+pub struct ArrayVar<M> {
+    pub name: &'static str,
+    /// one unit for every element (None: the elements' units differ, as a state's covariance)
+    pub unit: Option<&'static str>,
+    pub description: &'static str,
+    pub dims: &'static [usize],
+    /// writes the elements, row-major, into a slice of `len()` values
+    pub get: fn(&M, &mut [f64]),
+}
+
+impl<M> ArrayVar<M> {
+    /// The number of elements.
+    pub fn len(&self) -> usize {
+        self.dims.iter().product()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// An FMI 3.0 array output (see [`ArrayVar`]).
+pub fn real_output_array<M>(
+    name: &'static str,
+    unit: Option<&'static str>,
+    dims: &'static [usize],
+    description: &'static str,
+    get: fn(&M, &mut [f64]),
+) -> ArrayVar<M> {
+    ArrayVar { name, unit, description, dims, get }
+}
+
 /// One row of the variable table.
 pub struct Var<M> {
     pub name: &'static str,

@@ -37,10 +37,6 @@ pub type fmi3IntermediateUpdateCallback = Option<unsafe extern "C" fn()>;
 
 pub const VERSION: &[u8] = b"3.0\0";
 
-/// Stands for the independent variable `time` among the translated references of
-/// fmi3GetFloat64 (no table has 2^32 - 1 variables).
-const TIME_MARK: u32 = u32::MAX;
-
 /// The 3.0 function `f` for a variable of `want` type: the table's (type, 2.0 value reference)
 /// of each 3.0 value reference, or the error naming the first that is not a `want` variable.
 fn translate(inst: &Instance, f: &str, want: BaseType, vr: &[u32], out: &mut [u32]) -> Result<(), Status> {
@@ -51,8 +47,8 @@ fn translate(inst: &Instance, f: &str, want: BaseType, vr: &[u32], out: &mut [u3
                 return Err(inst
                     .error(f, &format!("value reference {v} is {name}, a {} variable, not {}", type3(t), type3(want))))
             }
-            // the independent variable: read by fmi3GetFloat64 (marked for it), set by nothing
-            None if v == crate::fmi3::md::TIME_VR && f == "fmi3GetFloat64" => *o = TIME_MARK,
+            // fmi3GetFloat64 reads time and the arrays itself (`get_float64`): any other function
+            // that meets them is not theirs
             None if v == crate::fmi3::md::TIME_VR => {
                 return Err(inst.error(
                     f,
@@ -60,33 +56,23 @@ fn translate(inst: &Instance, f: &str, want: BaseType, vr: &[u32], out: &mut [u3
                 ))
             }
             None => {
-                return Err(
-                    inst.error(f, &format!("value reference {v} is not a variable of {}", inst.slave.identifier()))
-                )
+                return Err(match inst.slave.fmi3_array(v) {
+                    Some((_, n, name)) if f.starts_with("fmi3Set") => inst.error(
+                        f,
+                        &format!("value reference {v} is {name}, an output (an array of {n} Float64 values): it cannot be set"),
+                    ),
+                    Some((_, n, name)) => inst.error(
+                        f,
+                        &format!("value reference {v} is {name}, an array of {n} Float64 values, not {}", type3(want)),
+                    ),
+                    None => {
+                        inst.error(f, &format!("value reference {v} is not a variable of {}", inst.slave.identifier()))
+                    }
+                })
             }
         }
     }
     Ok(())
-}
-
-/// The value a getter writes for [`TIME_MARK`]: only fmi3GetFloat64 translates `time` to it.
-trait TimeValue {
-    fn time(t: f64) -> Self;
-}
-impl TimeValue for f64 {
-    fn time(t: f64) -> f64 {
-        t
-    }
-}
-impl TimeValue for i32 {
-    fn time(_: f64) -> i32 {
-        unreachable!("time is translated for fmi3GetFloat64 only")
-    }
-}
-impl TimeValue for bool {
-    fn time(_: f64) -> bool {
-        unreachable!("time is translated for fmi3GetFloat64 only")
-    }
 }
 
 fn type3(t: BaseType) -> &'static str {
@@ -105,7 +91,7 @@ fn scalars(inst: &Instance, f: &str, nvr: usize, nvalues: usize) -> Result<(), S
     } else {
         Err(inst.error(
             f,
-            &format!("nValues {nvalues} differs from nValueReferences {nvr}: every variable of this FMU is a scalar"),
+            &format!("nValues {nvalues} differs from nValueReferences {nvr}: the variables this function sets or gets are scalars"),
         ))
     }
 }
@@ -313,18 +299,7 @@ macro_rules! get3 {
                     let value = value as *mut $cty;
                     chunks(inst, F, $want, vr, |inst, at, vr2| {
                         let mut tmp: [$rty; 64] = [Default::default(); 64];
-                        if vr2.contains(&TIME_MARK) {
-                            // `time` among them: the variables one by one (a rare call)
-                            for (x, &r) in tmp.iter_mut().zip(vr2) {
-                                if r == TIME_MARK {
-                                    *x = <$rty as TimeValue>::time(inst.clock.now());
-                                } else {
-                                    inst.slave.$method(&[r], std::slice::from_mut(x))?;
-                                }
-                            }
-                        } else {
-                            inst.slave.$method(vr2, &mut tmp[..vr2.len()])?;
-                        }
+                        inst.slave.$method(vr2, &mut tmp[..vr2.len()])?;
                         let out = std::slice::from_raw_parts_mut(value.add(at), vr2.len());
                         let conv: fn($rty) -> $cty = $conv;
                         for (o, x) in out.iter_mut().zip(&tmp[..vr2.len()]) {
@@ -338,7 +313,73 @@ macro_rules! get3 {
     };
 }
 
-get3!(fmi3GetFloat64, f64, f64, BaseType::Real, get_real, |x| x);
+/// fmi3GetFloat64: the table's Float64 scalars, the independent variable `time` (value
+/// reference 0, as the Reference FMUs read it) and the array outputs (an array's elements,
+/// row-major; nValues counts them).
+pub unsafe fn fmi3GetFloat64(
+    c: fmi3Instance,
+    vr: *const fmi3ValueReference,
+    nvr: usize,
+    value: *mut f64,
+    nvalues: usize,
+) -> Status {
+    const F: &str = "fmi3GetFloat64";
+    unsafe {
+        call(c, F, mask::GET, |inst| {
+            let (vr, _) = match arrays(inst, F, vr, nvr, value as *const f64) {
+                Ok(x) => x,
+                Err(s) => return s,
+            };
+            // the values the references hold: one a scalar (or time), its elements an array
+            let (mut need, mut plain) = (0usize, true);
+            for &v in vr {
+                match inst.slave.fmi3_array(v) {
+                    Some((_, n, _)) => (need, plain) = (need + n, false),
+                    None => (need, plain) = (need + 1, plain && v != crate::fmi3::md::TIME_VR),
+                }
+            }
+            if need != nvalues {
+                return inst.error(
+                    F,
+                    &format!(
+                        "nValues {nvalues} differs from the {need} values of the nValueReferences {nvr} references (one per scalar, an array's elements)"
+                    ),
+                );
+            }
+            if let Err(e) = inst.refresh() {
+                return inst.error(F, &e);
+            }
+            if plain {
+                // scalars only: straight through, 64 at a time
+                return chunks(inst, F, BaseType::Real, vr, |inst, at, vr2| {
+                    inst.slave.get_real(vr2, std::slice::from_raw_parts_mut(value.add(at), vr2.len()))
+                });
+            }
+            // SAFETY: checked non-null (nvr > 0); the importer passes nValues values
+            let out = std::slice::from_raw_parts_mut(value, nvalues);
+            let mut at = 0;
+            for &v in vr {
+                if v == crate::fmi3::md::TIME_VR {
+                    out[at] = inst.clock.now();
+                    at += 1;
+                } else if let Some((k, n, _)) = inst.slave.fmi3_array(v) {
+                    inst.slave.get_array(k, &mut out[at..at + n]);
+                    at += n;
+                } else {
+                    let mut r = [0u32];
+                    if let Err(s) = translate(inst, F, BaseType::Real, &[v], &mut r) {
+                        return s;
+                    }
+                    if let Err(e) = inst.slave.get_real(&r, &mut out[at..at + 1]) {
+                        return inst.error(F, &e);
+                    }
+                    at += 1;
+                }
+            }
+            Status::OK
+        })
+    }
+}
 get3!(fmi3GetInt32, i32, i32, BaseType::Integer, get_integer, |x| x);
 get3!(fmi3GetBoolean, bool, bool, BaseType::Boolean, get_boolean, |x| x);
 

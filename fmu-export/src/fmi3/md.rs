@@ -12,6 +12,9 @@
 //!   value references and this generator's version, so the 3.0 token changes with the 3.0
 //!   interface and the 2.0 GUID stays what it was;
 //! - the model structure lists outputs and initial unknowns by value reference;
+//! - the table's array outputs ([`crate::vars::ArrayVar`]: an estimate's full covariance, a
+//!   sensor's channels) are Float64 arrays with their `<Dimension start=…>`s, value references
+//!   after the scalars' (FMI 2.0 has no arrays; the 2.0 rendering leaves them out);
 //! - the co-simulation capabilities name 3.0's flags: no intermediate update, no early return,
 //!   no event mode (the estimators sample on the communication grid; SPEC's fixed-step
 //!   coupling).
@@ -41,9 +44,32 @@ pub fn index_of_vr(vr: u32, len: usize) -> Option<usize> {
     (i < len).then_some(i)
 }
 
+/// The most elements an array output may have (the layer copies them through a stack buffer).
+pub const MAX_ARRAY_LEN: usize = 64;
+
+/// The value reference of array output `k` of a table of `n_vars` scalars: after them.
+#[inline]
+pub fn array_vr(n_vars: usize, k: usize) -> u32 {
+    (n_vars + 1 + k) as u32
+}
+
+/// The array output of an FMI 3.0 value reference (None if it is not one).
+#[inline]
+pub fn array_of_vr(vr: u32, n_vars: usize, n_arrays: usize) -> Option<usize> {
+    let k = (vr as usize).checked_sub(n_vars + 1)?;
+    (k < n_arrays).then_some(k)
+}
+
 /// The instantiation token, `{8-4-4-4-12}` hex digits of the 3.0 interface hash.
 pub fn instantiation_token<M: Model>() -> String {
-    guid_text(interface_hash_with::<M>(GENERATOR_VERSION, |_, i| vr_of_index(i)))
+    // the array outputs join the hash through the version text (none: the text, and the token,
+    // of a table without arrays stay what they were)
+    let mut version = GENERATOR_VERSION.to_owned();
+    let n = M::variables().len();
+    for (k, a) in M::arrays().iter().enumerate() {
+        version += &format!(";{}{:?}@{}:{}", a.name, a.dims, array_vr(n, k), a.unit.unwrap_or(""));
+    }
+    guid_text(interface_hash_with::<M>(&version, |_, i| vr_of_index(i)))
 }
 
 #[derive(Serialize)]
@@ -182,6 +208,8 @@ enum VariableXml {
         max: Option<String>,
         #[serde(rename = "@start", skip_serializing_if = "Option::is_none")]
         start: Option<String>,
+        #[serde(rename = "Dimension", skip_serializing_if = "Vec::is_empty")]
+        dims: Vec<DimensionXml>,
     },
     Int32 {
         #[serde(flatten)]
@@ -205,6 +233,12 @@ enum VariableXml {
         #[serde(rename = "Start", skip_serializing_if = "Option::is_none")]
         start: Option<StringStartXml>,
     },
+}
+
+#[derive(Serialize)]
+struct DimensionXml {
+    #[serde(rename = "@start")]
+    start: usize,
 }
 
 #[derive(Serialize)]
@@ -243,6 +277,7 @@ pub fn model_description<M: Model>() -> String {
         min: None,
         max: None,
         start: None,
+        dims: Vec::new(),
     }];
     let mut units: Vec<String> = vec!["s".to_owned()];
     let mut outputs = Vec::new();
@@ -278,6 +313,7 @@ pub fn model_description<M: Model>() -> String {
                     min: min.map(num),
                     max: max.map(num),
                     start: start.then(|| num(*s)),
+                    dims: Vec::new(),
                 }
             }
             Kind::Integer { start: s, min, max, .. } => VariableXml::Int32 {
@@ -290,6 +326,31 @@ pub fn model_description<M: Model>() -> String {
             Kind::String { start: s, .. } => {
                 VariableXml::String { common, start: start.then(|| StringStartXml { value: (*s).to_owned() }) }
             }
+        });
+    }
+    // the array outputs, after the scalars
+    for (k, a) in M::arrays().iter().enumerate() {
+        let vr = array_vr(vars.len(), k);
+        outputs.push(vr);
+        if let Some(u) = a.unit {
+            if !units.iter().any(|x| x == u) {
+                units.push(u.to_owned());
+            }
+        }
+        xml_vars.push(VariableXml::Float64 {
+            common: CommonXml {
+                name: a.name,
+                vr,
+                description: a.description,
+                causality: "output",
+                variability: "continuous",
+                initial: Some("calculated"),
+            },
+            unit: a.unit,
+            min: None,
+            max: None,
+            start: None,
+            dims: a.dims.iter().map(|&start| DimensionXml { start }).collect(),
         });
     }
     units.sort();

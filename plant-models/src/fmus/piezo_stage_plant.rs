@@ -16,7 +16,9 @@
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
-use fmu_export::vars::{boolean, int_param, real_input, real_output, real_param, Causality, Var, Variability};
+use fmu_export::vars::{
+    boolean, int_param, real_input, real_output, real_output_array, real_param, Causality, Var, Variability,
+};
 use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
 use mems_core::amplifier::Amplifier;
 
@@ -234,6 +236,15 @@ impl Model for PiezoStagePlant {
         Some(DefaultExperiment { start_time: 0.0, stop_time: 0.01, step_size: 1.6e-6 });
 
     fmu_export::variable_table!(PiezoStagePlant, vars);
+    fmu_export::array_table!(PiezoStagePlant, || {
+        vec![real_output_array(
+            "gyro",
+            Some("rad/s"),
+            &[3],
+            "on-stage gyroscope, X, Y and Z axes (gyro_x, gyro_y, gyro_z) as one array",
+            |m: &PiezoStagePlant, out| out.copy_from_slice(&m.gyro_out),
+        )]
+    });
 
     fn new(ctx: &Context) -> Result<Self, String> {
         Ok(PiezoStagePlant {

@@ -31,7 +31,7 @@ use fmi::fmi2::schema::{Causality, ScalarVariableElement};
 use fmi::fmi2::{Fmi2Error, Fmi2Res};
 use fmi::fmi3::import::Fmi3Import;
 use fmi::fmi3::instance::InstanceCS as InstanceCS3;
-use fmi::fmi3::schema::{AbstractVariableTrait, Causality as Causality3, Variable};
+use fmi::fmi3::schema::{AbstractVariableTrait, ArrayableVariableTrait, Causality as Causality3, Variable};
 use fmi::fmi3::{CoSimulation as _, Common as Common3, Fmi3Error, Fmi3Model, Fmi3Res, GetSet};
 use fmi::traits::FmiImport;
 
@@ -439,7 +439,10 @@ fn io3_of(import: &Fmi3Import) -> Io {
             .variables
             .iter()
             .filter_map(|v| match v {
-                Variable::Float64(x) if x.causality() == c => Some((x.name().to_owned(), x.value_reference())),
+                // the scalars (the array outputs 3.0 adds have no 2.0 twin column; tests/test_fmi3.py)
+                Variable::Float64(x) if x.causality() == c && x.dimensions().is_empty() => {
+                    Some((x.name().to_owned(), x.value_reference()))
+                }
                 _ => None,
             })
             .collect()
