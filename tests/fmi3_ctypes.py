@@ -62,6 +62,19 @@ INSTANCE_FUNCTIONS = tuple(f for f in ALL_FUNCTIONS if SIGNATURES[f][1][:1] == [
                            and not f.startswith("fmi3Instantiate"))
 
 
+def neutral_args(name):
+    """Arguments after the instance for a raw call of `name`: a neutral value of each C type of
+    its signature (NULL pointers and callbacks, zeros, false)."""
+    out = []
+    for t in SIGNATURES[name][1][1:]:
+        if hasattr(t, "_argtypes_"):
+            out.append(t())  # a NULL function pointer
+            continue
+        pointer = t in (c_void_p, c_char_p) or not isinstance(getattr(t, "_type_", ""), str)
+        out.append(None if pointer else 0.0 if t in (c_double, ctypes.c_float) else False if t is c_bool else 0)
+    return out
+
+
 def load_library(so_path) -> ctypes.CDLL:
     lib = ctypes.CDLL(str(so_path))
     for name, (restype, argtypes) in SIGNATURES.items():
@@ -290,4 +303,4 @@ def discover(fmu_dir) -> list[Path]:
 
 
 __all__ = ["FMU", "Instance", "Logger", "Runner", "initialize", "bits", "translate", "SIGNATURES",
-           "ALL_FUNCTIONS", "INSTANCE_FUNCTIONS", "load_library", "discover"]
+           "ALL_FUNCTIONS", "INSTANCE_FUNCTIONS", "load_library", "discover", "neutral_args"]

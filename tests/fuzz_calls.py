@@ -26,6 +26,7 @@ from pathlib import Path
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import fmi2_ctypes as F  # noqa: E402
+import fmi3_ctypes as F3  # noqa: E402
 import fuzz_states  # noqa: E402
 from fmi2_ctypes import ERROR, FATAL, OK  # noqa: E402
 
@@ -144,10 +145,15 @@ class Fuzzer:
         self.longest_step = 0.0
 
     # -- plumbing
+    fn = staticmethod(lambda name: name)  # the name of a 2.0 function in this fuzzer's version
+
     def call(self, slot, name, *args):
         self.calls += 1
+        name = self.fn(name)
         r = getattr(self.lib, name)(*args)
-        if name in ("fmi2Instantiate", "fmi2FreeInstance", "fmi2GetTypesPlatform", "fmi2GetVersion"):
+        if name in ("fmi2Instantiate", "fmi2FreeInstance", "fmi2GetTypesPlatform", "fmi2GetVersion",
+                    "fmi3InstantiateCoSimulation", "fmi3InstantiateModelExchange",
+                    "fmi3InstantiateScheduledExecution", "fmi3FreeInstance", "fmi3GetVersion"):
             return r
         assert r in F.VALID_STATUSES, f"{name} returned {r}, not an fmi2Status"
         self.status[r] += 1
@@ -427,13 +433,13 @@ class Fuzzer:
         if slot.fatal:
             return
         L = rng.choice([size, size, size, size + 7, max(0, size - 1), 0, 1])
-        buf = ctypes.create_string_buffer(max(1, L))
+        buf = (c_char * max(1, L))()
         use_buf = None if rng.random() < 0.04 else buf
         r = self.call(slot, "fmi2SerializeFMUstate", slot.c, p, use_buf, L)
         if p is None or use_buf is None or (L < size and p is not None and n.value == size):
             assert r in (ERROR, FATAL), (r, L, size)
         if r == OK and p is not None:
-            data = buf.raw[:size]
+            data = bytes(buf)[:size]
             assert data[:8] == b"MEMSFMUS"
             entry = (data, self.state_t.get(p, (0.0, "step")))
             if len(self.pool) < 32:
@@ -571,10 +577,188 @@ class Fuzzer:
             self.free_slot(slot)
 
 
+class Fuzzer3(Fuzzer):
+    """The same fuzz on the FMI 3.0 functions of an FMI 3.0 FMU (fmi3_ctypes): the state
+    functions, Exit/Terminate/Reset and SetDebugLogging are the 2.0 fuzzer's under their 3.0 names
+    (`fn`); what 3.0 calls differently is here: instantiation (co-simulation, and the model-exchange
+    and scheduled-execution interfaces, which must return NULL), fmi3EnterInitializationMode with
+    the experiment, get/set with nValues (sometimes not the values the references hold) over
+    references of every type, the array outputs and `time`, fmi3DoStep's out-arguments, and every
+    other function with neutral arguments (those of features these FMUs lack must refuse).
+    Buffers always hold 64 values, more than any nValues passed (at most 32 here)."""
+
+    fn = staticmethod(F3.translate)
+    TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String"}
+
+    def __init__(self, fmu, seed, n_slots=4):
+        super().__init__(fmu, seed, n_slots)
+        self.cb3 = F3.LOGGER(lambda env, status, cat, msg: self.logger._log(env, None, status, cat, msg))
+        self.names = list(F3.ALL_FUNCTIONS)
+        weights = {F3.translate(k): v for k, v in self.WEIGHTS.items() if k != "fmi2SetupExperiment"}
+        weights.update({"fmi3SetFloat64": 5, "fmi3GetFloat64": 5, "fmi3InstantiateModelExchange": 0.2,
+                        "fmi3InstantiateScheduledExecution": 0.2})
+        self.weights = [weights.get(n, 1) for n in self.names]
+        self.vr = (c_uint * 8)()
+        self.bufs = {"Real": (c_double * 64)(), "Integer": (ctypes.c_int32 * 64)(),
+                     "Boolean": (ctypes.c_bool * 64)(), "String": (c_char_p * 64)()}
+        self.sizes = {int(v.valueReference): (int(np_prod(v)) if v.dimensions else 1)
+                      for v in fmu.md.modelVariables}
+        self.vars["Real"].update({int(v.valueReference): None for v in fmu.arrays})
+        self.vars["Real"][F3.TIME_VR] = None
+        # the byte buffers of the 2.0 fuzzer's state methods (c_char arrays) for fmi3Byte*
+        self.lib.fmi3SerializeFMUState.argtypes = [c_void_p, c_void_p, c_void_p, c_size_t]
+        self.lib.fmi3DeserializeFMUState.argtypes = [c_void_p, c_void_p, c_size_t, c_void_p]
+        self.out = (ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), c_double())
+
+    def instantiate(self):
+        rng = self.rng
+        if None not in self.slots:
+            self.free_slot(rng.choice(self.live()))
+        i = self.slots.index(None)
+        name = rng.choice([b"fz", b"fz%s%n%d", "\u00e9t\u00e9".encode(), b"x" * 300])
+        token, res = self.fmu.guid.encode(), self.fmu.resource_uri.encode()
+        log = self.cb3 if rng.random() < 0.9 else F3.LOGGER()  # NULL: allowed, logs nothing
+        expect = "ok"
+        r = rng.random()
+        if r < 0.1:
+            res, expect = rng.choice([None, b"", b"/no/such/folder/"]), "maybe"
+        elif r < 0.25:
+            expect = "null"
+            if rng.random() < 0.6:
+                token = rng.choice([b"{00000000-0000-0000-0000-000000000000}", None, b"", token[:-1]])
+            else:
+                name = rng.choice([None, b"", b"\xff\xfe"])
+        req, n_req = None, 0
+        if rng.random() < 0.05:  # intermediate variables asked for: these FMUs have no intermediate update
+            req, n_req, expect = (c_uint * 2)(self.rvr("Real"), 2**32 - 1), rng.randrange(1, 3), "null"
+        event_mode = rng.random() < 0.05  # asked for: these FMUs have none
+        if event_mode:
+            expect = "null"
+        c = self.call(None, "fmi3InstantiateCoSimulation", name, token, res, bool(rng.randrange(2)),
+                      bool(rng.randrange(2)), event_mode, rng.random() < 0.05, req, n_req,
+                      None, log, F3.SIGNATURES["fmi3InstantiateCoSimulation"][1][11]())
+        if expect == "ok":
+            assert c, f"valid fmi3InstantiateCoSimulation returned NULL\n{self.logger.dump()}"
+        elif expect == "null":
+            assert c is None, f"invalid fmi3InstantiateCoSimulation ({name}, {token}) returned an instance"
+        if c:
+            self.slots[i] = _Slot(c, has_resources=res not in (None, b"", b"/no/such/folder/"))
+
+    def step(self):
+        rng = self.rng
+        name = rng.choices(self.names, self.weights)[0]
+        if name == "fmi3InstantiateCoSimulation":
+            return self.instantiate()
+        if name in ("fmi3InstantiateModelExchange", "fmi3InstantiateScheduledExecution"):
+            args = [self.fmu.identifier.encode(), self.fmu.guid.encode(), None] + F3.neutral_args(name)[2:]
+            args[6] = self.cb3  # the logMessage callback
+            assert self.call(None, name, *args) is None, f"{name} returned an instance"
+            return
+        if name == "fmi3GetVersion":
+            assert self.call(None, name) == b"3.0"
+            return
+        if rng.random() < 0.03:  # a NULL instance: an error (a no-op for fmi3FreeInstance)
+            r = self.call(None, name, None, *F3.neutral_args(name))
+            assert r == (None if name == "fmi3FreeInstance" else ERROR), (name, r)
+            return
+        live = self.live()
+        if not live:
+            return self.instantiate()
+        slot = rng.choice(live)
+        if slot.fatal:
+            return self.free_slot(slot)
+        if rng.random() < 0.3:
+            name = {"inst": "fmi3EnterInitializationMode", "init": "fmi3ExitInitializationMode",
+                    "step": "fmi3DoStep", "term": "fmi3Reset"}[slot.phase]
+        base = name[4:].replace("FMUState", "FMUstate").replace("Deserialize", "DeSerialize")
+        t = next((t for t in self.TYPES if base in ("Get" + t, "Set" + t)), None)
+        if t is not None:
+            return (self._get3 if base.startswith("Get") else self._set3)(slot, t)
+        if hasattr(self, "do_" + base) and base not in ("GetDirectionalDerivative",):
+            return getattr(self, "do_" + base)(slot)
+        # the rest with neutral arguments: no-ops (a type with no references) or refusals
+        r = self.call(slot, name, slot.c, *F3.neutral_args(name))
+        if name.startswith(("fmi3Enter", "fmi3Update", "fmi3GetNumberOf", "fmi3Completed", "fmi3Activate")):
+            assert r == ERROR, (name, r)
+
+    def arrays3(self, t, setting):
+        rng = self.rng
+        n = rng.randrange(0, 9)
+        vrs = [self.rvr(self.TYPES[t]) for _ in range(n)]
+        for i, v in enumerate(vrs):
+            self.vr[i] = v
+        need = sum(self.sizes.get(v, 1) for v in vrs)
+        nvalues = need if rng.random() < 0.85 else rng.randrange(0, 17)
+        buf = self.bufs[self.TYPES[t]]
+        if setting:
+            for i in range(nvalues):
+                var = self.vars[self.TYPES[t]].get(vrs[i]) if i < n else None
+                if t == "Float64":
+                    buf[i] = self.real_value(var)
+                elif t == "Int32":
+                    buf[i] = self.int_value(var)
+                elif t == "Boolean":
+                    buf[i] = rng.random() < 0.5
+                else:
+                    buf[i] = rng.choice([b"", b"abc", b"%s%n%d", None, b"x" * 100])
+        vr = None if rng.random() < 0.04 else self.vr
+        val = None if rng.random() < 0.04 else buf
+        return vr, n, val, nvalues
+
+    def _get3(self, slot, t):
+        vr, n, val, nv = self.arrays3(t, False)
+        r = self.call(slot, f"fmi3Get{t}", slot.c, vr, n, val, nv)
+        if r == OK and t == "String" and val is not None:
+            for i in range(nv):
+                assert isinstance(val[i], bytes)
+
+    def _set3(self, slot, t):
+        vr, n, val, nv = self.arrays3(t, True)
+        self.call(slot, f"fmi3Set{t}", slot.c, vr, n, val, nv)
+
+    def do_EnterInitializationMode(self, slot):
+        rng = self.rng
+        start = rng.choice([0.0, 0.0, 0.0, 1.0, -1.0, 1e-3, NAN, INF, 1e6])
+        stop = rng.choice([start + 1.0, start - 1.0, NAN, INF, start])
+        if self.call(slot, "fmi3EnterInitializationMode", slot.c, rng.random() < 0.5,
+                     rng.choice([1e-6, 0.0, NAN, -1.0]), start, rng.random() < 0.5, stop) == OK:
+            slot.t, slot.phase = start, "init"
+
+    def do_DoStep(self, slot):
+        rng = self.rng
+        r = rng.random()
+        t = slot.t if r < 0.8 else rng.choice([slot.t + self.h, slot.t - self.h, NAN, INF, -1.0, 0.0, 1e9])
+        r = rng.random()
+        h = self.h * rng.randrange(1, 4) if r < 0.7 else self.h * rng.uniform(0.1, 10) if r < 0.8 else \
+            rng.choice([0.0, -self.h, NAN, INF, -INF, 5e-324, 1e-300])
+        e, term, early, last = self.out
+        outs = [byref(x) for x in self.out]
+        if rng.random() < 0.03:
+            outs[rng.randrange(4)] = None
+        t0 = time.perf_counter()
+        r = self.call(slot, "fmi3DoStep", slot.c, t, h, rng.random() < 0.5, *outs)
+        self.longest_step = max(self.longest_step, time.perf_counter() - t0)
+        if None in outs:
+            assert r == ERROR, r
+        elif r == OK:
+            assert not (e.value or term.value or early.value), (e.value, term.value, early.value)
+            assert abs(last.value - (t + h)) <= 1e-9 * max(1.0, abs(t + h)), (t, h, last.value)
+            slot.t = last.value
+
+
+def np_prod(v):
+    n = 1
+    for d in v.dimensions:
+        n *= int(d.start)
+    return n
+
+
 def run(fmu_path, seed, calls, workdir):
-    """Runs the fuzzer; returns a JSON-able summary (raises AssertionError on a violation)."""
-    fmu = F.FMU(fmu_path, workdir)
-    fz = Fuzzer(fmu, seed=seed)
+    """Runs the fuzzer (the FMI 3.0 one for an FMI 3.0 FMU); returns a JSON-able summary (raises
+    AssertionError on a violation)."""
+    v3 = F.model_description(fmu_path).fmiVersion.startswith("3.")
+    fmu = (F3.FMU if v3 else F.FMU)(fmu_path, workdir)
+    fz = (Fuzzer3 if v3 else Fuzzer)(fmu, seed=seed)
     t0 = time.perf_counter()
     fz.run(calls)
     assert fz.calls >= calls

@@ -52,14 +52,7 @@ def raw_args(fmu, name, first=None):
     3.0 a neutral value of each C type of fmpy's signature (NULL pointers, zeros, false)."""
     if fmu.version == 2:
         return safe_args(name)
-    out = []
-    for t in F3.SIGNATURES[name][1][1:]:
-        if hasattr(t, "_argtypes_"):
-            out.append(t())  # a NULL function pointer
-            continue
-        pointer = t in (c_void_p, c_char_p) or not isinstance(getattr(t, "_type_", ""), str)
-        out.append(None if pointer else 0.0 if t in (c_double, ctypes.c_float) else False if t is ctypes.c_bool else 0)
-    return out
+    return F3.neutral_args(name)
 
 
 # ---- helpers ------------------------------------------------------------------------------------
@@ -649,7 +642,6 @@ FUZZ_CALLS = 100_000
 def test_fuzz_random_call_sequences(fmu, instances, fuzz_scale, tmp_path):
     """tests/fuzz_calls.py in a child process (a crash or a hang fails this test, not the run):
     random calls with random arguments, serialized states valid, corrupt and forged among them."""
-    only_fmi2(fmu, "the call fuzzer drives the 2.0 functions (the 3.0 ones are shims over the same bodies)")
     calls = FUZZ_CALLS * fuzz_scale
     out = tmp_path / "calls.json"
     cmd = [sys.executable, str(Path(__file__).with_name("fuzz_calls.py")), "--fmu", str(fmu.path),
@@ -662,9 +654,11 @@ def test_fuzz_random_call_sequences(fmu, instances, fuzz_scale, tmp_path):
     fz = json.loads(out.read_text())
     # the fuzz got deep into the state machine, not just bounced off the first check
     ok = fz["ok"]
-    assert ok.get("fmi2DoStep", 0) > 5000 * fuzz_scale, ok
-    assert ok.get("fmi2SetFMUstate", 0) > 500 and ok.get("fmi2DeSerializeFMUstate", 0) > 500, ok
-    assert ok.get("fmi2ExitInitializationMode", 0) > 500 and ok.get("fmi2Reset", 0) > 500, ok
+    def n(name):  # the OK count of a 2.0 function or its 3.0 counterpart
+        return ok.get(name if fmu.version == 2 else F3.translate(name), 0)
+    assert n("fmi2DoStep") > 5000 * fuzz_scale, ok
+    assert n("fmi2SetFMUstate") > 500 and n("fmi2DeSerializeFMUstate") > 500, ok
+    assert n("fmi2ExitInitializationMode") > 500 and n("fmi2Reset") > 500, ok
     assert fz["forged"].get("tried", 0) > 300 * fuzz_scale, fz["forged"]
     print(f"\n{fmu.identifier}: {fz['calls']} calls in {fz['wall_s']:.1f} s, forged states {fz['forged']}, "
           f"longest fmi2DoStep {fz['longest_step_s'] * 1e3:.2f} ms")

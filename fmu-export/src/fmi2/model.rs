@@ -227,13 +227,13 @@ impl<M: Model> Adapter<M> {
         let v = self.lookup(t, vr)?;
         match (v.causality, v.variability, phase) {
             (Causality::Output, ..) | (Causality::Local, ..) => Err(format!(
-                "variable {} (vr {vr}) is {} {}: it cannot be set",
+                "variable {} is {} {}: it cannot be set",
                 v.name,
                 if v.causality == Causality::Output { "an" } else { "a" },
                 v.causality.as_str()
             )),
             (Causality::Parameter, Variability::Fixed, Phase::Running) => Err(format!(
-                "variable {} (vr {vr}) is a fixed parameter: it can be set only before fmi2ExitInitializationMode",
+                "variable {} is a fixed parameter: it can be set only before ExitInitializationMode",
                 v.name
             )),
             _ => Ok(v),
@@ -247,8 +247,8 @@ macro_rules! setter {
             // validate everything first: a rejected call changes nothing
             for (r, x) in vr.iter().zip(v) {
                 let var = self.settable($bt, *r, phase)?;
-                let check: fn(&Var<M>, u32, &$ty) -> Result<(), String> = $check;
-                check(var, *r, x)?;
+                let check: fn(&Var<M>, &$ty) -> Result<(), String> = $check;
+                check(var, x)?;
             }
             for (r, x) in vr.iter().zip(v) {
                 if let Kind::$variant { set, .. } = &self.lookup($bt, *r)?.kind {
@@ -274,16 +274,16 @@ macro_rules! getter {
     };
 }
 
-fn check_real<M>(v: &Var<M>, vr: u32, x: &f64) -> Result<(), String> {
+fn check_real<M>(v: &Var<M>, x: &f64) -> Result<(), String> {
     if !x.is_finite() {
-        return Err(format!("variable {} (vr {vr}) cannot be set to {x}: values must be finite", v.name));
+        return Err(format!("variable {} cannot be set to {x}: values must be finite", v.name));
     }
     if let Kind::Real { min, max, unit, .. } = v.kind {
         let u = unit.unwrap_or("");
         if let Some(lo) = min {
             if *x < lo {
                 return Err(format!(
-                    "variable {} (vr {vr}) cannot be set to {x:e} {u}: below its minimum {lo:e}",
+                    "variable {} cannot be set to {x:e} {u}: below its minimum {lo:e}",
                     v.name
                 ));
             }
@@ -291,7 +291,7 @@ fn check_real<M>(v: &Var<M>, vr: u32, x: &f64) -> Result<(), String> {
         if let Some(hi) = max {
             if *x > hi {
                 return Err(format!(
-                    "variable {} (vr {vr}) cannot be set to {x:e} {u}: above its maximum {hi:e}",
+                    "variable {} cannot be set to {x:e} {u}: above its maximum {hi:e}",
                     v.name
                 ));
             }
@@ -300,11 +300,11 @@ fn check_real<M>(v: &Var<M>, vr: u32, x: &f64) -> Result<(), String> {
     Ok(())
 }
 
-fn check_integer<M>(v: &Var<M>, vr: u32, x: &i32) -> Result<(), String> {
+fn check_integer<M>(v: &Var<M>, x: &i32) -> Result<(), String> {
     if let Kind::Integer { min, max, .. } = v.kind {
         if min.is_some_and(|lo| *x < lo) || max.is_some_and(|hi| *x > hi) {
             return Err(format!(
-                "variable {} (vr {vr}) cannot be set to {x}: allowed range {}..{}",
+                "variable {} cannot be set to {x}: allowed range {}..{}",
                 v.name,
                 min.map(|m| m.to_string()).unwrap_or_default(),
                 max.map(|m| m.to_string()).unwrap_or_default()
@@ -343,7 +343,7 @@ impl<M: Model> Slave for Adapter<M> {
 
     setter!(set_real, f64, BaseType::Real, Real, check_real::<M>, |x| *x);
     setter!(set_integer, i32, BaseType::Integer, Integer, check_integer::<M>, |x| *x);
-    setter!(set_boolean, i32, BaseType::Boolean, Boolean, |_, _, _| Ok(()), |x| *x != 0);
+    setter!(set_boolean, i32, BaseType::Boolean, Boolean, |_, _| Ok(()), |x| *x != 0);
 
     fn set_string(&mut self, phase: Phase, vr: &[u32], v: &[&str]) -> Result<(), String> {
         for r in vr {

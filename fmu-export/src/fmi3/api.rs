@@ -490,23 +490,7 @@ pub unsafe fn fmi3SetString(
             if let Err(s) = translate(inst, F, BaseType::String, vr, &mut vr2) {
                 return s;
             }
-            let raw = std::slice::from_raw_parts(value, vr.len());
-            let mut vals = Vec::with_capacity(raw.len());
-            for (i, &p) in raw.iter().enumerate() {
-                match cstr(p) {
-                    Some(s) => vals.push(s),
-                    None => {
-                        return inst.error(F, &format!("value[{i}] (value reference {}) is NULL or not UTF-8", vr[i]))
-                    }
-                }
-            }
-            match inst.slave.set_string(phase_of(inst.state), &vr2, &vals) {
-                Ok(()) => {
-                    inst.dirty = true;
-                    Status::OK
-                }
-                Err(e) => inst.error(F, &e),
-            }
+            a2::set_strings(inst, F, vr, &vr2, value)
         })
     }
 }

@@ -167,7 +167,7 @@ impl Model for MicroScannerPlant {
 
     fn initialize(&mut self) -> Result<(), String> {
         let root = self.resources.as_ref().ok_or(
-            "no fmuResourceLocation was given to fmi2Instantiate: the MJCF is read from the FMU's resources/ folder",
+            "no resource location (fmuResourceLocation, resourcePath) was given at instantiation: the MJCF is read from the FMU's resources/ folder",
         )?;
         let dir = device_dir(root, &self.model)?;
         let sim = Scanner::load(&dir, self.config())?;

@@ -284,7 +284,7 @@ impl Model for PiezoStagePlant {
 
     fn initialize(&mut self) -> Result<(), String> {
         let root = self.resources.as_ref().ok_or(
-            "no fmuResourceLocation was given to fmi2Instantiate: the MJCF is read from the FMU's resources/ folder",
+            "no resource location (fmuResourceLocation, resourcePath) was given at instantiation: the MJCF is read from the FMU's resources/ folder",
         )?;
         let cfg = StageConfig {
             timestep: (self.timestep > 0.0).then_some(self.timestep),

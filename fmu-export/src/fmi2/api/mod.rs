@@ -601,24 +601,37 @@ pub unsafe fn fmi2SetString(
                 Ok(x) => x,
                 Err(s) => return s,
             };
-            let raw = std::slice::from_raw_parts(value, vr.len());
-            let mut vals = Vec::with_capacity(raw.len());
-            for (i, &p) in raw.iter().enumerate() {
-                match cstr(p) {
-                    Some(s) => vals.push(s),
-                    None => {
-                        return inst.error("fmi2SetString", &format!("value[{i}] (vr {}) is NULL or not UTF-8", vr[i]))
-                    }
-                }
-            }
-            match inst.slave.set_string(phase_of(inst.state), vr, &vals) {
-                Ok(()) => {
-                    inst.dirty = true;
-                    Status::OK
-                }
-                Err(e) => inst.error("fmi2SetString", &e),
-            }
+            set_strings(inst, "fmi2SetString", vr, vr, value)
         })
+    }
+}
+
+/// The body of fmi2SetString and fmi3SetString once the references are checked: the strings
+/// decoded (each named by the caller's reference `vr[i]` if NULL or not UTF-8), then set on
+/// the table's references `vr2`.
+pub(crate) unsafe fn set_strings(
+    inst: &mut Instance,
+    f: &str,
+    vr: &[u32],
+    vr2: &[u32],
+    value: *const fmi2String,
+) -> Status {
+    // SAFETY: the caller checked `value` non-null for a non-empty `vr`; the importer passes
+    // vr.len() strings
+    let raw = if vr.is_empty() { &[][..] } else { unsafe { std::slice::from_raw_parts(value, vr.len()) } };
+    let mut vals = Vec::with_capacity(raw.len());
+    for (i, &p) in raw.iter().enumerate() {
+        match unsafe { cstr(p) } {
+            Some(s) => vals.push(s),
+            None => return inst.error(f, &format!("value[{i}] (value reference {}) is NULL or not UTF-8", vr[i])),
+        }
+    }
+    match inst.slave.set_string(phase_of(inst.state), vr2, &vals) {
+        Ok(()) => {
+            inst.dirty = true;
+            Status::OK
+        }
+        Err(e) => inst.error(f, &e),
     }
 }
 
