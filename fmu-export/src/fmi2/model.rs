@@ -282,18 +282,12 @@ fn check_real<M>(v: &Var<M>, x: &f64) -> Result<(), String> {
         let u = unit.unwrap_or("");
         if let Some(lo) = min {
             if *x < lo {
-                return Err(format!(
-                    "variable {} cannot be set to {x:e} {u}: below its minimum {lo:e}",
-                    v.name
-                ));
+                return Err(format!("variable {} cannot be set to {x:e} {u}: below its minimum {lo:e}", v.name));
             }
         }
         if let Some(hi) = max {
             if *x > hi {
-                return Err(format!(
-                    "variable {} cannot be set to {x:e} {u}: above its maximum {hi:e}",
-                    v.name
-                ));
+                return Err(format!("variable {} cannot be set to {x:e} {u}: above its maximum {hi:e}", v.name));
             }
         }
     }
