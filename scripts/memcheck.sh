@@ -4,7 +4,7 @@
 # reset, free (tests/memcheck_run.py). Suppressions: scripts/valgrind.supp (each with its reason).
 # Output: build/memcheck/memcheck.xml (valgrind's), build/memcheck/run.txt (the run's output);
 # the verdict is printed and is the exit status (tests/memcheck_run.py --report).
-#   scripts/memcheck.sh                 every FMU in build/fmus
+#   scripts/memcheck.sh                 every FMU in build/fmus, FMI 2.0 and FMI 3.0 (fmi3/)
 #   scripts/memcheck.sh build/fmus/AmdmCircuit.fmu
 #   scripts/memcheck.sh --selftest     a deliberate importer bug (an overstated buffer size):
 #                                      must FAIL, naming an invalid write in our frame
@@ -26,7 +26,7 @@ mkdir -p "$OUT"
 RUN=()
 if [[ "${1:-}" == "--selftest" ]]; then RUN=(--selftest build/fmus/DriveSource.fmu); OUT="$OUT/selftest"; mkdir -p "$OUT"
 elif [[ $# -gt 0 ]]; then RUN=("$@")
-else RUN=(build/fmus/*.fmu); fi
+else RUN=(build/fmus/*.fmu build/fmus/fmi3/*.fmu); fi
 # PYTHONMALLOC=malloc: CPython's small-object allocator hands out memory valgrind cannot track
 PYTHONMALLOC=malloc valgrind --tool=memcheck --suppressions=scripts/valgrind.supp \
     --leak-check=full --show-leak-kinds=definite --num-callers=40 \

@@ -1,6 +1,6 @@
 """The short fmpy run of every FMU that scripts/memcheck.sh runs under valgrind memcheck.
 
-For each FMU (fmpy's FMU2Slave, so the calls come from the importer our users run): instantiate,
+For each FMU (fmpy's FMU2Slave, or FMU3Slave for an FMI 3.0 one, so the calls come from the importer our users run): instantiate,
 setup, parameters (a seed and a small noise where the FMU has them), exit initialisation, steps
 with inputs, fmi2GetFMUstate / SerializedFMUstateSize / SerializeFMUstate / DeSerializeFMUstate /
 SetFMUstate / FreeFMUstate, a forged serialized state (refused), a refused set, fmi2Reset,
@@ -19,6 +19,7 @@ listed, not failed.
 """
 import collections
 import ctypes
+import math
 import os
 import shutil
 import sys
@@ -27,6 +28,7 @@ import tempfile
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import fuzz_states  # noqa: E402
@@ -35,68 +37,93 @@ STEPS = 20
 
 
 def run(path, log):
+    """The run of one FMU, FMI 2.0 (FMU2Slave) or FMI 3.0 (FMU3Slave: the 3.0 names of the same
+    calls, and the array outputs read with the scalars)."""
     md = read_model_description(path)
+    v3 = md.fmiVersion.startswith("3.")
     d = extract(path)
+    # the get/set family of each 2.0 type name in this version
+    T = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"} if v3 else \
+        {t: t for t in ("Real", "Integer", "Boolean", "String")}
     try:
         Ts = next((float(v.start) for v in md.modelVariables if v.name == "Ts"), None)
         h = Ts or 1e-5
-        s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
-                      instanceName="memcheck")
-        s.instantiate(loggingOn=False, callbacks=None)
+        if v3:
+            s = FMU3Slave(guid=md.instantiationToken, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
+                          instanceName="memcheck")
+            s.instantiate(loggingOn=False)
+        else:
+            s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
+                          instanceName="memcheck")
+            s.instantiate(loggingOn=False, callbacks=None)
+        get = {t: getattr(s, "get" + T[t]) for t in T}
+        set_ = {t: getattr(s, "set" + T[t]) for t in T}
         by = {v.name: v for v in md.modelVariables}
-        inputs = [v.valueReference for v in md.modelVariables if v.causality == "input" and v.type == "Real"]
-        outputs = {t: [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == t]
-                   for t in ("Real", "Integer", "Boolean")}
+        inputs = [v.valueReference for v in md.modelVariables if v.causality == "input" and v.type == T["Real"]]
+        outputs = {t: [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == T[t]
+                       and not getattr(v, "dimensions", None)] for t in ("Real", "Integer", "Boolean")}
+        # FMI 3.0's array outputs, read in one call with nValues their elements
+        arrays = [v for v in md.modelVariables if getattr(v, "dimensions", None)]
+        n_array = sum(int(math.prod(int(x.start) for x in v.dimensions)) for v in arrays)
 
         def init():
-            s.setupExperiment(startTime=0.0)
-            s.enterInitializationMode()
+            if v3:
+                s.enterInitializationMode(startTime=0.0)
+            else:
+                s.setupExperiment(startTime=0.0)
+                s.enterInitializationMode()
             if "seed" in by:
-                s.setInteger([by["seed"].valueReference], [3])
+                set_["Integer"]([by["seed"].valueReference], [3])
             if "noise_sigma" in by:
-                s.setReal([by["noise_sigma"].valueReference], [1e-4])
+                set_["Real"]([by["noise_sigma"].valueReference], [1e-4])
             if "model" in by and by["model"].type == "String":
-                s.setString([by["model"].valueReference], [by["model"].start])
+                set_["String"]([by["model"].valueReference], [by["model"].start])
             s.exitInitializationMode()
 
         def steps(t0, n):
             t = t0
             for k in range(n):
                 if inputs:
-                    s.setReal(inputs, [1e-5 * (1 + k % 3)] * len(inputs))
+                    set_["Real"](inputs, [1e-5 * (1 + k % 3)] * len(inputs))
                 s.doStep(t, h)
                 t += h
                 for typ, vrs in outputs.items():
                     if vrs:
-                        getattr(s, "get" + typ)(vrs)
+                        get[typ](vrs)
+                if arrays:
+                    s.getFloat64([v.valueReference for v in arrays] + [0], n_array + 1)
             return t
 
+        names = ("getFMUState", "serializeFMUState", "freeFMUState", "deserializeFMUState", "setFMUState") if v3 \
+            else ("getFMUstate", "serializeFMUstate", "freeFMUstate", "deSerializeFMUstate", "setFMUstate")
+        get_state, serialize, free_state, deserialize, set_state = (getattr(s, n) for n in names)
         init()
         t = steps(0.0, STEPS)
-        state = s.getFMUstate()
-        data = s.serializeFMUstate(state)
-        s.freeFMUstate(state)
+        state = get_state()
+        data = serialize(state)
+        free_state(state)
         t_saved = t
         t = steps(t, STEPS)
-        state = s.deSerializeFMUstate(data)
-        s.setFMUstate(state)
-        s.freeFMUstate(state)
+        state = deserialize(data)
+        set_state(state)
+        free_state(state)
         steps(t_saved, STEPS)
         # a forged state (correct length and checksum, wrong payload) is refused
         payload = bytearray(data[fuzz_states.HEADER:])
         payload[len(payload) // 2] ^= 0xFF
         forged = fuzz_states.seal(data, bytes(payload))
-        buf = (ctypes.c_char * len(forged)).from_buffer_copy(forged)
+        buf = ((ctypes.c_uint8 if v3 else ctypes.c_char) * len(forged)).from_buffer_copy(forged)
         st = ctypes.c_void_p()
         r = "OK"
         try:
-            s.fmi2DeSerializeFMUstate(s.component, buf, len(forged), ctypes.byref(st))
-            s.freeFMUstate(st)
+            raw = s.fmi3DeserializeFMUState if v3 else s.fmi2DeSerializeFMUstate
+            raw(s.component, buf, len(forged), ctypes.byref(st))
+            free_state(st)
         except FMICallException as e:
             r = e.status
         # a refused set (an unknown value reference)
         try:
-            s.setReal([10 ** 6], [0.0])
+            set_["Real"]([10 ** 6], [0.0])
         except FMICallException:
             pass
         s.reset()
@@ -104,7 +131,8 @@ def run(path, log):
         steps(0.0, STEPS)
         s.terminate()
         s.freeInstance()
-        log.write(f"{md.coSimulation.modelIdentifier}: ok (forged state returned {r})\n")
+        name = ("fmi3/" if v3 else "") + md.coSimulation.modelIdentifier
+        log.write(f"{name}: ok (forged state returned {r})\n")
     finally:
         shutil.rmtree(d, ignore_errors=True)
 

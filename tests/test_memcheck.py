@@ -1,4 +1,4 @@
-"""valgrind memcheck of every FMU driven by fmpy (scripts/memcheck.sh, tests/memcheck_run.py):
+"""valgrind memcheck of every FMU, FMI 2.0 and FMI 3.0, driven by fmpy (scripts/memcheck.sh, tests/memcheck_run.py):
 no invalid read, write or free anywhere and no error with a frame of ours (an FMU's shared object,
 libmujoco) in a short run of each FMU that exercises instantiation, steps, values, FMU state
 get/set/serialize/deserialize, a forged state, a refused set, reset and free. The self-test shows
@@ -25,7 +25,8 @@ def test_every_fmu_is_clean_under_memcheck(fmu_paths):
     print("\n" + p.stdout)
     assert p.returncode == 0, p.stdout + p.stderr
     for path in fmu_paths:
-        assert f"ran {Path(path).stem}: ok" in p.stdout, f"{Path(path).stem} was not run under memcheck\n{p.stdout}"
+        for name in (Path(path).stem, f"fmi3/{Path(path).stem}"):  # both versions of every FMU
+            assert f"ran {name}: ok" in p.stdout, f"{name} was not run under memcheck\n{p.stdout}"
     assert "0 error(s) in our code" in p.stdout
 
 
