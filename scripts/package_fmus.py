@@ -171,7 +171,10 @@ def documentation(md_xml: bytes, src: str, resource_docs=()) -> str:
     h.append('<table><tr><th>name</th><th>causality</th><th>variability</th><th>type</th><th>vr</th>'
              '<th>unit</th><th>start</th><th>min</th><th>max</th><th>description</th></tr>')
     for sv, t, start in variables(root, is3):
-        cells = [sv.get('name'), sv.get('causality', 'local'), sv.get('variability', 'continuous'), t.tag,
+        # an FMI 3.0 array's type with its dimensions, e.g. Float64[2×2]
+        dims = [d.get('start', '?') for d in t.findall('Dimension')]
+        typ = t.tag + (f"[{'×'.join(dims)}]" if dims else '')
+        cells = [sv.get('name'), sv.get('causality', 'local'), sv.get('variability', 'continuous'), typ,
                  sv.get('valueReference'), t.get('unit', ''), start, t.get('min', ''),
                  t.get('max', ''), sv.get('description', '')]
         h.append('<tr>' + ''.join(f'<td class="n">{html.escape(c)}</td>' for c in cells[:9])

@@ -86,6 +86,26 @@ def test_documentation_lists_every_variable_as_the_model_description(path):
             assert r[attr] == (html.unescape(m.group(1)) if m else ''), f'{path.stem}.{v.name}: {attr}'
 
 
+FMUS3 = sorted((default_fmu_dir() / 'fmi3').glob('*.fmu'))
+
+
+@pytest.mark.parametrize('path', FMUS3, ids=[p.stem for p in FMUS3])
+def test_fmi3_documentation_lists_every_variable_as_the_model_description(path):
+    """The FMI 3.0 FMU's page: one value-reference sequence, `time` and the arrays (their type with
+    their dimensions, e.g. Float64[2×2]) included."""
+    p = Tables()
+    p.feed(_page(path))
+    md = read_model_description(str(path))
+    var_table = next(t for t in p.tables if t and t[0][:2] == ['name', 'causality'])
+    head, rows = var_table[0], var_table[1:]
+    assert [r[0] for r in rows] == [v.name for v in md.modelVariables], path.stem
+    for r, v in zip(rows, md.modelVariables):
+        r = dict(zip(head, r))
+        dims = '×'.join(str(d.start) for d in v.dimensions)
+        assert r['type'] == v.type + (f'[{dims}]' if dims else ''), (v.name, r['type'])
+        assert (r['causality'], r['vr'], r['unit']) == (v.causality, str(v.valueReference), _fmt(v.unit)), v.name
+
+
 def _catalogue():
     """{Id: (documentation file, code file)} from the README's table of FMUs."""
     readme = (ROOT / 'README.md').read_text(encoding='utf-8')

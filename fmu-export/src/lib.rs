@@ -1,13 +1,14 @@
-//! The FMI 2.0 co-simulation export layer, written once and shared by every FMU of the
-//! workspace. It knows nothing of MEMS: an FMU is a struct implementing [`Model`] (a variable
-//! table and four calls) plus one [`Entry`] line in a registry; [`export_fmi2!`] turns a
-//! registry into the complete set of FMI 2.0 functions of a shared object; [`stage`] lays out an
-//! FMU folder for packaging.
+//! The FMI co-simulation export layer (FMI 2.0 and FMI 3.0), written once and shared by every FMU
+//! of the workspace. It knows nothing of MEMS: an FMU is a struct implementing [`Model`] (a
+//! variable table and four calls) plus one [`Entry`] line in a registry; [`export_fmi2!`] and
+//! [`export_fmi3!`] turn a registry into the complete sets of FMI 2.0 and FMI 3.0 functions of a
+//! shared object; [`stage`] lays out the FMU folders of both versions for packaging.
 //!
 //! - [`fmi2`]: the C API, the call-sequence state machine, logging, the panic guard, FMU states
 //!   and their checked serialisation, model-description generation;
 //! - [`vars`]: the variable table and its builders;
-//! - [`fmi3`]: the FMI 3.0 rendering of the same variable tables (its model description);
+//! - [`fmi3`]: the FMI 3.0 rendering of the same variable tables: its model description (with
+//!   the array outputs, [`vars::ArrayVar`]) and its C API over the 2.0 layer's bodies;
 //! - [`stage`]: FMU folders (model description, shared objects, resources) from a registry.
 #![allow(non_snake_case)]
 
