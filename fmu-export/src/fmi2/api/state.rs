@@ -20,6 +20,19 @@ pub(crate) unsafe fn fmi2GetFMUstate_as(f: &'static str, c: fmi2Component, state
             if state.is_null() {
                 return inst.error(f, "FMUstate is NULL");
             }
+            // every state this FMU hands out, it takes back: in the Error state (a step gave a
+            // non-finite value) the state is saved only if it would be restored
+            if inst.state == crate::fmi2::core::st::ERROR {
+                let model = inst.slave.save();
+                if let Err(e) = inst.slave.encode(&*model, &inst.snapshot()).and_then(|b| inst.slave.decode(&b)) {
+                    return inst.error(
+                        f,
+                        &format!(
+                            "in the Error state this instance's state cannot be saved, it could not be restored ({e}); set a state saved before the error, or reset"
+                        ),
+                    );
+                }
+            }
             let new = SavedState {
                 magic: STATE_MAGIC,
                 interface: inst.slave.interface_hash(),
