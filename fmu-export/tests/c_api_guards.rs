@@ -74,13 +74,13 @@ static LOG3: Mutex<Vec<(Status, String)>> = Mutex::new(Vec::new());
 unsafe extern "C" fn log3(_env: *mut c_void, status: Status, _category: *const c_char, message: *const c_char) {
     // SAFETY: the layer passes a valid NUL-terminated message
     let m = unsafe { CStr::from_ptr(message) }.to_string_lossy().into_owned();
-    LOG3.lock().unwrap().push((status, m));
+    LOG3.lock().expect("the log").push((status, m));
 }
 
 #[test]
 fn a_panic_in_fmi2_do_step_is_fatal_and_only_free_is_allowed() {
-    let name = CString::new("p2").unwrap();
-    let guid = CString::new((REGISTRY[0].guid)()).unwrap();
+    let name = CString::new("p2").expect("no NUL");
+    let guid = CString::new((REGISTRY[0].guid)()).expect("no NUL");
     let cb = fmi2CallbackFunctions {
         logger: None,
         allocateMemory: None,
@@ -116,8 +116,8 @@ fn a_panic_in_fmi2_do_step_is_fatal_and_only_free_is_allowed() {
 
 #[test]
 fn a_panic_in_fmi3_do_step_is_fatal_logged_and_only_free_is_allowed() {
-    let name = CString::new("p3").unwrap();
-    let token = CString::new((REGISTRY[0].instantiation_token)()).unwrap();
+    let name = CString::new("p3").expect("no NUL");
+    let token = CString::new((REGISTRY[0].instantiation_token)()).expect("no NUL");
     let (u, y) = (1u32, 2u32); // FMI 3.0 references: table index + 1
     let (mut e, mut term, mut early, mut last) = (false, false, false, 0.0);
     unsafe {
@@ -143,7 +143,7 @@ fn a_panic_in_fmi3_do_step_is_fatal_logged_and_only_free_is_allowed() {
         let s = a3::fmi3DoStep(c, 0.0, 1e-3, true, &mut e, &mut term, &mut early, &mut last);
         assert_eq!(s, Status::Fatal, "the panic must come back as fmi3Fatal");
         {
-            let log = LOG3.lock().unwrap();
+            let log = LOG3.lock().expect("the log");
             assert!(
                 log.iter().any(|(st, m)| *st == Status::Fatal
                     && m.contains("fmi3DoStep")
@@ -154,15 +154,15 @@ fn a_panic_in_fmi3_do_step_is_fatal_logged_and_only_free_is_allowed() {
         let mut v = [0.0];
         assert_eq!(a3::fmi3GetFloat64(c, [y].as_ptr(), 1, v.as_mut_ptr(), 1), Status::Fatal);
         assert_eq!(a3::fmi3Reset(c), Status::Fatal);
-        assert!(LOG3.lock().unwrap().iter().any(|(_, m)| m.contains("only fmi3FreeInstance is allowed")));
+        assert!(LOG3.lock().expect("the log").iter().any(|(_, m)| m.contains("only fmi3FreeInstance is allowed")));
         a3::fmi3FreeInstance(c);
     }
 }
 
 #[test]
 fn in_the_error_state_a_state_that_would_not_be_restored_is_not_saved() {
-    let name = CString::new("e3").unwrap();
-    let token = CString::new((REGISTRY[0].instantiation_token)()).unwrap();
+    let name = CString::new("e3").expect("no NUL");
+    let token = CString::new((REGISTRY[0].instantiation_token)()).expect("no NUL");
     let (mut e, mut term, mut early, mut last) = (false, false, false, 0.0);
     unsafe {
         let c = a3::fmi3InstantiateCoSimulation(
@@ -192,7 +192,7 @@ fn in_the_error_state_a_state_that_would_not_be_restored_is_not_saved() {
         let mut st: *mut c_void = std::ptr::null_mut();
         assert_eq!(a3::fmi3GetFMUState(c, &mut st), Status::Error, "a state it would refuse was saved");
         assert!(st.is_null());
-        assert!(LOG3.lock().unwrap().iter().any(|(_, m)| m.contains("fmi3GetFMUState")
+        assert!(LOG3.lock().expect("the log").iter().any(|(_, m)| m.contains("fmi3GetFMUState")
             && m.contains("in the Error state")
             && m.contains("y = NaN is not finite")));
         // the state saved before the error brings the instance back
@@ -203,8 +203,8 @@ fn in_the_error_state_a_state_that_would_not_be_restored_is_not_saved() {
         a3::fmi3FreeInstance(c);
     }
     // the same rule under the 2.0 names
-    let name = CString::new("e2").unwrap();
-    let guid = CString::new((REGISTRY[0].guid)()).unwrap();
+    let name = CString::new("e2").expect("no NUL");
+    let guid = CString::new((REGISTRY[0].guid)()).expect("no NUL");
     let cb = fmi2CallbackFunctions {
         logger: None,
         allocateMemory: None,
