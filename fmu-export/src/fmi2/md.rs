@@ -120,13 +120,21 @@ struct CoSimulationXml {
     directional_derivative: bool,
 }
 
+// ---- the pieces both versions' descriptions share (crate::fmi3::md uses them) ----------------
+
 #[derive(Serialize)]
-struct UnitDefinitionsXml {
+pub(crate) struct UnitDefinitionsXml {
     #[serde(rename = "Unit")]
     units: Vec<UnitXml>,
 }
 impl UnitDefinitionsXml {
-    fn is_empty(&self) -> bool {
+    /// The unit definitions of these unit names: each once, sorted.
+    pub(crate) fn of(mut names: Vec<String>) -> Self {
+        names.sort();
+        names.dedup();
+        UnitDefinitionsXml { units: names.into_iter().map(|name| UnitXml { name }).collect() }
+    }
+    pub(crate) fn is_empty(&self) -> bool {
         self.units.is_empty()
     }
 }
@@ -138,9 +146,20 @@ struct UnitXml {
 }
 
 #[derive(Serialize)]
-struct LogCategoriesXml {
+pub(crate) struct LogCategoriesXml {
     #[serde(rename = "Category")]
     categories: Vec<CategoryXml>,
+}
+impl LogCategoriesXml {
+    /// [`LOG_CATEGORIES`], each description as `describe` renders it for the version.
+    pub(crate) fn of(describe: impl Fn(&str) -> String) -> Self {
+        LogCategoriesXml {
+            categories: LOG_CATEGORIES
+                .iter()
+                .map(|&(name, description)| CategoryXml { name, description: describe(description) })
+                .collect(),
+        }
+    }
 }
 
 #[derive(Serialize)]
@@ -148,17 +167,39 @@ struct CategoryXml {
     #[serde(rename = "@name")]
     name: &'static str,
     #[serde(rename = "@description")]
-    description: &'static str,
+    description: String,
 }
 
 #[derive(Serialize)]
-struct DefaultExperimentXml {
+pub(crate) struct DefaultExperimentXml {
     #[serde(rename = "@startTime")]
     start: String,
     #[serde(rename = "@stopTime")]
     stop: String,
     #[serde(rename = "@stepSize")]
     step: String,
+}
+impl DefaultExperimentXml {
+    pub(crate) fn of<M: Model>() -> Option<Self> {
+        M::DEFAULT_EXPERIMENT.map(|d| DefaultExperimentXml {
+            start: num(d.start_time),
+            stop: num(d.stop_time),
+            step: num(d.step_size),
+        })
+    }
+}
+
+/// The text of a model description: the XML declaration and `md` serialised, indented by two.
+pub(crate) fn render(md: &impl Serialize) -> String {
+    let mut body = String::new();
+    let mut ser = quick_xml::se::Serializer::new(&mut body);
+    ser.indent(' ', 2);
+    // Serialising plain structs of strings and numbers cannot fail; if it ever did, the
+    // generator (a build-time tool) reports it in the text and the drift test fails.
+    if let Err(e) = md.serialize(ser) {
+        return format!("<!-- model description generation failed: {e} -->\n");
+    }
+    format!("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n{body}\n")
 }
 
 #[derive(Serialize)]
@@ -278,11 +319,7 @@ pub fn model_description<M: Model>() -> String {
         };
         match &v.kind {
             Kind::Real { start: s, unit, min, max, .. } => {
-                if let Some(u) = unit {
-                    if !units.iter().any(|x| x == u) {
-                        units.push((*u).to_owned());
-                    }
-                }
+                units.extend(unit.map(str::to_owned));
                 sv.real =
                     Some(RealXml { start: start.then(|| num(*s)), unit: *unit, min: min.map(num), max: max.map(num) });
             }
@@ -296,10 +333,8 @@ pub fn model_description<M: Model>() -> String {
             Kind::Boolean { start: s, .. } => sv.boolean = Some(StartXml { start: start.then(|| s.to_string()) }),
             Kind::String { start: s, .. } => sv.string = Some(StartXml { start: start.then(|| (*s).to_owned()) }),
         }
-        let _ = t == BaseType::Real;
         xml_vars.push(sv);
     }
-    units.sort();
     let initial = outputs.iter().map(|u| UnknownXml { index: u.index }).collect();
     let md = ModelDescriptionXml {
         fmi_version: "2.0",
@@ -322,30 +357,16 @@ pub fn model_description<M: Model>() -> String {
             serialize_state: true,
             directional_derivative: false,
         },
-        units: UnitDefinitionsXml { units: units.into_iter().map(|name| UnitXml { name }).collect() },
-        log_categories: LogCategoriesXml {
-            categories: LOG_CATEGORIES.iter().map(|&(name, description)| CategoryXml { name, description }).collect(),
-        },
-        default_experiment: M::DEFAULT_EXPERIMENT.map(|d| DefaultExperimentXml {
-            start: num(d.start_time),
-            stop: num(d.stop_time),
-            step: num(d.step_size),
-        }),
+        units: UnitDefinitionsXml::of(units),
+        log_categories: LogCategoriesXml::of(str::to_owned),
+        default_experiment: DefaultExperimentXml::of::<M>(),
         variables: ModelVariablesXml { vars: xml_vars },
         structure: ModelStructureXml {
             outputs: UnknownsXml { unknowns: outputs },
             initial: UnknownsXml { unknowns: initial },
         },
     };
-    let mut body = String::new();
-    let mut ser = quick_xml::se::Serializer::new(&mut body);
-    ser.indent(' ', 2);
-    // Serialising plain structs of strings and numbers cannot fail; if it ever did, the
-    // generator (a build-time tool) reports it in the text and the drift test fails.
-    if let Err(e) = md.serialize(ser) {
-        return format!("<!-- model description generation failed: {e} -->\n");
-    }
-    format!("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n{body}\n")
+    render(&md)
 }
 
 /// Writes `<dir>/<Id>.xml` for every FMU of a registry (the committed copies under

@@ -20,7 +20,9 @@
 //!   coupling).
 use serde::Serialize;
 
-use crate::fmi2::md::{guid_text, interface_hash_with, num, LOG_CATEGORIES};
+use crate::fmi2::md::{
+    guid_text, interface_hash_with, num, render, DefaultExperimentXml, LogCategoriesXml, UnitDefinitionsXml,
+};
 use crate::fmi2::model::Model;
 use crate::fmi2::vars::{Causality, Kind};
 
@@ -129,47 +131,6 @@ struct CoSimulationXml {
     early_return_after_update: bool,
     #[serde(rename = "@hasEventMode")]
     event_mode: bool,
-}
-
-#[derive(Serialize)]
-struct UnitDefinitionsXml {
-    #[serde(rename = "Unit")]
-    units: Vec<UnitXml>,
-}
-impl UnitDefinitionsXml {
-    fn is_empty(&self) -> bool {
-        self.units.is_empty()
-    }
-}
-
-#[derive(Serialize)]
-struct UnitXml {
-    #[serde(rename = "@name")]
-    name: String,
-}
-
-#[derive(Serialize)]
-struct LogCategoriesXml {
-    #[serde(rename = "Category")]
-    categories: Vec<CategoryXml>,
-}
-
-#[derive(Serialize)]
-struct CategoryXml {
-    #[serde(rename = "@name")]
-    name: &'static str,
-    #[serde(rename = "@description")]
-    description: String,
-}
-
-#[derive(Serialize)]
-struct DefaultExperimentXml {
-    #[serde(rename = "@startTime")]
-    start: String,
-    #[serde(rename = "@stopTime")]
-    stop: String,
-    #[serde(rename = "@stepSize")]
-    step: String,
 }
 
 #[derive(Serialize)]
@@ -302,11 +263,7 @@ pub fn model_description<M: Model>() -> String {
         };
         xml_vars.push(match &v.kind {
             Kind::Real { start: s, unit, min, max, .. } => {
-                if let Some(u) = unit {
-                    if !units.iter().any(|x| x == u) {
-                        units.push((*u).to_owned());
-                    }
-                }
+                units.extend(unit.map(str::to_owned));
                 VariableXml::Float64 {
                     common,
                     unit: *unit,
@@ -332,11 +289,7 @@ pub fn model_description<M: Model>() -> String {
     for (k, a) in M::arrays().iter().enumerate() {
         let vr = array_vr(vars.len(), k);
         outputs.push(vr);
-        if let Some(u) = a.unit {
-            if !units.iter().any(|x| x == u) {
-                units.push(u.to_owned());
-            }
-        }
+        units.extend(a.unit.map(str::to_owned));
         xml_vars.push(VariableXml::Float64 {
             common: CommonXml {
                 name: a.name,
@@ -353,7 +306,6 @@ pub fn model_description<M: Model>() -> String {
             dims: a.dims.iter().map(|&start| DimensionXml { start }).collect(),
         });
     }
-    units.sort();
     let md = ModelDescriptionXml {
         fmi_version: "3.0",
         model_name: M::MODEL_IDENTIFIER,
@@ -376,34 +328,17 @@ pub fn model_description<M: Model>() -> String {
             early_return_after_update: false,
             event_mode: false,
         },
-        units: UnitDefinitionsXml { units: units.into_iter().map(|name| UnitXml { name }).collect() },
-        log_categories: LogCategoriesXml {
-            // the 2.0 layer's categories, their statuses named as 3.0 names them
-            categories: LOG_CATEGORIES
-                .iter()
-                .map(|&(name, description)| CategoryXml { name, description: description.replace("fmi2", "fmi3") })
-                .collect(),
-        },
-        default_experiment: M::DEFAULT_EXPERIMENT.map(|d| DefaultExperimentXml {
-            start: num(d.start_time),
-            stop: num(d.stop_time),
-            step: num(d.step_size),
-        }),
+        units: UnitDefinitionsXml::of(units),
+        // the 2.0 layer's categories, their statuses named as 3.0 names them
+        log_categories: LogCategoriesXml::of(|d| d.replace("fmi2", "fmi3")),
+        default_experiment: DefaultExperimentXml::of::<M>(),
         variables: ModelVariablesXml { vars: xml_vars },
         structure: ModelStructureXml {
             outputs: outputs.iter().map(|&vr| UnknownXml { vr }).collect(),
             initial: outputs.iter().map(|&vr| UnknownXml { vr }).collect(),
         },
     };
-    let mut body = String::new();
-    let mut ser = quick_xml::se::Serializer::new(&mut body);
-    ser.indent(' ', 2);
-    // as in the 2.0 generator: plain structs cannot fail to serialise; if one ever did, the
-    // text says so and the drift test fails
-    if let Err(e) = md.serialize(ser) {
-        return format!("<!-- model description generation failed: {e} -->\n");
-    }
-    format!("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n{body}\n")
+    render(&md)
 }
 
 /// Writes `<dir>/<Id>.xml`, the FMI 3.0 model description, for every FMU of a registry (the
