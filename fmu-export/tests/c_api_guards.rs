@@ -77,9 +77,9 @@ unsafe extern "C" fn log3(_env: *mut c_void, status: Status, _category: *const c
     LOG3.lock().expect("the log").push((status, m));
 }
 
-#[test]
-fn a_panic_in_fmi2_do_step_is_fatal_and_only_free_is_allowed() {
-    let name = CString::new("p2").expect("no NUL");
+/// A co-simulation instance of the test model through fmi2Instantiate, no logger, initialised.
+unsafe fn ready2(name: &str) -> *mut c_void {
+    let name = CString::new(name).expect("no NUL");
     let guid = CString::new((REGISTRY[0].guid)()).expect("no NUL");
     let cb = fmi2CallbackFunctions {
         logger: None,
@@ -88,38 +88,20 @@ fn a_panic_in_fmi2_do_step_is_fatal_and_only_free_is_allowed() {
         stepFinished: None,
         componentEnvironment: std::ptr::null_mut(),
     };
-    let vr = [0u32];
     unsafe {
-        let new = || a2::fmi2Instantiate(REGISTRY, name.as_ptr(), 1, guid.as_ptr(), std::ptr::null(), &cb, 0, 0);
-        let (c, other) = (new(), new());
-        assert!(!c.is_null() && !other.is_null());
-        for i in [c, other] {
-            assert_eq!(a2::fmi2SetupExperiment(i, 0, 0.0, 0.0, 0, 0.0), Status::OK);
-            assert_eq!(a2::fmi2EnterInitializationMode(i), Status::OK);
-            assert_eq!(a2::fmi2ExitInitializationMode(i), Status::OK);
-        }
-        assert_eq!(a2::fmi2DoStep(c, 0.0, 1e-3, 1), Status::OK);
-        assert_eq!(a2::fmi2SetReal(c, vr.as_ptr(), 1, [13.0].as_ptr()), Status::OK);
-        assert_eq!(a2::fmi2DoStep(c, 1e-3, 1e-3, 1), Status::Fatal, "the panic must come back as fmi2Fatal");
-        let mut y = [0.0];
-        assert_eq!(a2::fmi2GetReal(c, [1u32].as_ptr(), 1, y.as_mut_ptr()), Status::Fatal);
-        assert_eq!(a2::fmi2DoStep(c, 1e-3, 1e-3, 1), Status::Fatal);
-        assert_eq!(a2::fmi2Reset(c), Status::Fatal);
-        // the other instance goes on
-        assert_eq!(a2::fmi2SetReal(other, vr.as_ptr(), 1, [2.0].as_ptr()), Status::OK);
-        assert_eq!(a2::fmi2DoStep(other, 0.0, 1e-3, 1), Status::OK);
-        assert_eq!(a2::fmi2GetReal(other, [0u32].as_ptr(), 1, y.as_mut_ptr()), Status::OK);
-        a2::fmi2FreeInstance(c);
-        a2::fmi2FreeInstance(other);
+        let c = a2::fmi2Instantiate(REGISTRY, name.as_ptr(), 1, guid.as_ptr(), std::ptr::null(), &cb, 0, 0);
+        assert!(!c.is_null());
+        assert_eq!(a2::fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), Status::OK);
+        assert_eq!(a2::fmi2EnterInitializationMode(c), Status::OK);
+        assert_eq!(a2::fmi2ExitInitializationMode(c), Status::OK);
+        c
     }
 }
 
-#[test]
-fn a_panic_in_fmi3_do_step_is_fatal_logged_and_only_free_is_allowed() {
-    let name = CString::new("p3").expect("no NUL");
+/// The same through fmi3InstantiateCoSimulation, logging to [`LOG3`].
+unsafe fn ready3(name: &str) -> *mut c_void {
+    let name = CString::new(name).expect("no NUL");
     let token = CString::new((REGISTRY[0].instantiation_token)()).expect("no NUL");
-    let (u, y) = (1u32, 2u32); // FMI 3.0 references: table index + 1
-    let (mut e, mut term, mut early, mut last) = (false, false, false, 0.0);
     unsafe {
         let c = a3::fmi3InstantiateCoSimulation(
             REGISTRY,
@@ -139,6 +121,37 @@ fn a_panic_in_fmi3_do_step_is_fatal_logged_and_only_free_is_allowed() {
         assert!(!c.is_null());
         assert_eq!(a3::fmi3EnterInitializationMode(c, false, 0.0, 0.0, false, 0.0), Status::OK);
         assert_eq!(a3::fmi3ExitInitializationMode(c), Status::OK);
+        c
+    }
+}
+
+#[test]
+fn a_panic_in_fmi2_do_step_is_fatal_and_only_free_is_allowed() {
+    let vr = [0u32];
+    unsafe {
+        let (c, other) = (ready2("p2"), ready2("p2-other"));
+        assert_eq!(a2::fmi2DoStep(c, 0.0, 1e-3, 1), Status::OK);
+        assert_eq!(a2::fmi2SetReal(c, vr.as_ptr(), 1, [13.0].as_ptr()), Status::OK);
+        assert_eq!(a2::fmi2DoStep(c, 1e-3, 1e-3, 1), Status::Fatal, "the panic must come back as fmi2Fatal");
+        let mut y = [0.0];
+        assert_eq!(a2::fmi2GetReal(c, [1u32].as_ptr(), 1, y.as_mut_ptr()), Status::Fatal);
+        assert_eq!(a2::fmi2DoStep(c, 1e-3, 1e-3, 1), Status::Fatal);
+        assert_eq!(a2::fmi2Reset(c), Status::Fatal);
+        // the other instance goes on
+        assert_eq!(a2::fmi2SetReal(other, vr.as_ptr(), 1, [2.0].as_ptr()), Status::OK);
+        assert_eq!(a2::fmi2DoStep(other, 0.0, 1e-3, 1), Status::OK);
+        assert_eq!(a2::fmi2GetReal(other, [0u32].as_ptr(), 1, y.as_mut_ptr()), Status::OK);
+        a2::fmi2FreeInstance(c);
+        a2::fmi2FreeInstance(other);
+    }
+}
+
+#[test]
+fn a_panic_in_fmi3_do_step_is_fatal_logged_and_only_free_is_allowed() {
+    let (u, y) = (1u32, 2u32); // FMI 3.0 references: table index + 1
+    let (mut e, mut term, mut early, mut last) = (false, false, false, 0.0);
+    unsafe {
+        let c = ready3("p3");
         assert_eq!(a3::fmi3SetFloat64(c, [u].as_ptr(), 1, [13.0].as_ptr(), 1), Status::OK);
         let s = a3::fmi3DoStep(c, 0.0, 1e-3, true, &mut e, &mut term, &mut early, &mut last);
         assert_eq!(s, Status::Fatal, "the panic must come back as fmi3Fatal");
@@ -161,28 +174,9 @@ fn a_panic_in_fmi3_do_step_is_fatal_logged_and_only_free_is_allowed() {
 
 #[test]
 fn in_the_error_state_a_state_that_would_not_be_restored_is_not_saved() {
-    let name = CString::new("e3").expect("no NUL");
-    let token = CString::new((REGISTRY[0].instantiation_token)()).expect("no NUL");
     let (mut e, mut term, mut early, mut last) = (false, false, false, 0.0);
     unsafe {
-        let c = a3::fmi3InstantiateCoSimulation(
-            REGISTRY,
-            name.as_ptr(),
-            token.as_ptr(),
-            std::ptr::null(),
-            false,
-            false,
-            false,
-            false,
-            std::ptr::null(),
-            0,
-            std::ptr::null_mut(),
-            Some(log3),
-            None,
-        );
-        assert!(!c.is_null());
-        assert_eq!(a3::fmi3EnterInitializationMode(c, false, 0.0, 0.0, false, 0.0), Status::OK);
-        assert_eq!(a3::fmi3ExitInitializationMode(c), Status::OK);
+        let c = ready3("e3");
         // a state saved before the error
         let mut before: *mut c_void = std::ptr::null_mut();
         assert_eq!(a3::fmi3GetFMUState(c, &mut before), Status::OK);
@@ -203,20 +197,8 @@ fn in_the_error_state_a_state_that_would_not_be_restored_is_not_saved() {
         a3::fmi3FreeInstance(c);
     }
     // the same rule under the 2.0 names
-    let name = CString::new("e2").expect("no NUL");
-    let guid = CString::new((REGISTRY[0].guid)()).expect("no NUL");
-    let cb = fmi2CallbackFunctions {
-        logger: None,
-        allocateMemory: None,
-        freeMemory: None,
-        stepFinished: None,
-        componentEnvironment: std::ptr::null_mut(),
-    };
     unsafe {
-        let c = a2::fmi2Instantiate(REGISTRY, name.as_ptr(), 1, guid.as_ptr(), std::ptr::null(), &cb, 0, 0);
-        assert_eq!(a2::fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), Status::OK);
-        assert_eq!(a2::fmi2EnterInitializationMode(c), Status::OK);
-        assert_eq!(a2::fmi2ExitInitializationMode(c), Status::OK);
+        let c = ready2("e2");
         assert_eq!(a2::fmi2SetReal(c, [0u32].as_ptr(), 1, [7.0].as_ptr()), Status::OK);
         assert_eq!(a2::fmi2DoStep(c, 0.0, 1e-3, 1), Status::Error);
         let mut st: *mut c_void = std::ptr::null_mut();
