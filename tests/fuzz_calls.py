@@ -299,15 +299,11 @@ class Fuzzer:
     def step(self):
         rng = self.rng
         name = rng.choices(self.names, self.weights)[0]
-        if name == "fmi2Instantiate":
-            return self.instantiate()
-        if name in ("fmi2GetTypesPlatform", "fmi2GetVersion"):
-            r = self.call(None, name)
-            assert r in (b"default", b"2.0")
+        if self.without_instance(name):
             return
-        if rng.random() < 0.03:  # a NULL component: an error (a no-op for fmi2FreeInstance)
-            r = self.call(None, name, None, *safe_args(name))
-            assert r == (None if name == "fmi2FreeInstance" else ERROR), (name, r)
+        if rng.random() < 0.03:  # a NULL component: an error (a no-op for FreeInstance)
+            r = self.call(None, name, None, *self.null_args(name))
+            assert r == (None if name.endswith("FreeInstance") else ERROR), (name, r)
             return
         live = self.live()
         if not live:
@@ -316,8 +312,24 @@ class Fuzzer:
         if slot.fatal:
             return self.free_slot(slot)
         if rng.random() < 0.3:  # now and then the call the tracked state machine expects next
-            name = {"inst": "fmi2EnterInitializationMode", "init": "fmi2ExitInitializationMode",
-                    "step": "fmi2DoStep", "term": "fmi2Reset"}[slot.phase]
+            name = self.fn({"inst": "fmi2EnterInitializationMode", "init": "fmi2ExitInitializationMode",
+                            "step": "fmi2DoStep", "term": "fmi2Reset"}[slot.phase])
+        self.dispatch(slot, name)
+
+    def without_instance(self, name):
+        """The calls that take no instance (instantiation, the version): made here, True."""
+        if name == "fmi2Instantiate":
+            self.instantiate()
+            return True
+        if name in ("fmi2GetTypesPlatform", "fmi2GetVersion"):
+            r = self.call(None, name)
+            assert r in (b"default", b"2.0")
+            return True
+        return False
+
+    null_args = staticmethod(safe_args)  # arguments after a NULL instance
+
+    def dispatch(self, slot, name):
         getattr(self, "do_" + name[4:])(slot)
 
     def do_FreeInstance(self, slot):
@@ -644,32 +656,23 @@ class Fuzzer3(Fuzzer):
         if c:
             self.slots[i] = _Slot(c, has_resources=res not in (None, b"", b"/no/such/folder/"))
 
-    def step(self):
-        rng = self.rng
-        name = rng.choices(self.names, self.weights)[0]
+    null_args = staticmethod(F3.neutral_args)
+
+    def without_instance(self, name):
         if name == "fmi3InstantiateCoSimulation":
-            return self.instantiate()
+            self.instantiate()
+            return True
         if name in ("fmi3InstantiateModelExchange", "fmi3InstantiateScheduledExecution"):
             args = [self.fmu.identifier.encode(), self.fmu.guid.encode(), None] + F3.neutral_args(name)[2:]
             args[6] = self.cb3  # the logMessage callback
             assert self.call(None, name, *args) is None, f"{name} returned an instance"
-            return
+            return True
         if name == "fmi3GetVersion":
             assert self.call(None, name) == b"3.0"
-            return
-        if rng.random() < 0.03:  # a NULL instance: an error (a no-op for fmi3FreeInstance)
-            r = self.call(None, name, None, *F3.neutral_args(name))
-            assert r == (None if name == "fmi3FreeInstance" else ERROR), (name, r)
-            return
-        live = self.live()
-        if not live:
-            return self.instantiate()
-        slot = rng.choice(live)
-        if slot.fatal:
-            return self.free_slot(slot)
-        if rng.random() < 0.3:
-            name = {"inst": "fmi3EnterInitializationMode", "init": "fmi3ExitInitializationMode",
-                    "step": "fmi3DoStep", "term": "fmi3Reset"}[slot.phase]
+            return True
+        return False
+
+    def dispatch(self, slot, name):
         base = name[4:].replace("FMUState", "FMUstate").replace("Deserialize", "DeSerialize")
         t = next((t for t in self.TYPES if base in ("Get" + t, "Set" + t)), None)
         if t is not None:
