@@ -220,7 +220,17 @@ def access_type(t: str) -> str:
 
 
 class Instance:
-    """An fmi2Component with non-raising wrappers; `c` is None if instantiation failed."""
+    """An fmi2Component with non-raising wrappers; `c` is None if instantiation failed.
+
+    The calls that are the same in FMI 3.0 but for their names go through `_f` (the function of
+    this version for a 2.0 name): fmi3_ctypes.Instance inherits them."""
+
+    version = 2
+    fn = staticmethod(lambda name: name)  # the name of a 2.0 function in this version
+    BYTE = c_char  # the element of a serialized state's buffer
+
+    def _f(self, name):
+        return getattr(self.lib, self.fn(name))
 
     def __init__(self, lib, guid, name="instance", fmu_type=CO_SIMULATION, resource_uri=None,
                  logging_on=False, logger: Optional[Logger] = None, visible=False, callbacks=True):
@@ -245,17 +255,17 @@ class Instance:
         return self.lib.fmi2EnterInitializationMode(self.c)
 
     def exit(self):
-        return self.lib.fmi2ExitInitializationMode(self.c)
+        return self._f("fmi2ExitInitializationMode")(self.c)
 
     def terminate(self):
-        return self.lib.fmi2Terminate(self.c)
+        return self._f("fmi2Terminate")(self.c)
 
     def reset(self):
-        return self.lib.fmi2Reset(self.c)
+        return self._f("fmi2Reset")(self.c)
 
     def free(self):
         if self.c is not None and not self.freed:
-            self.lib.fmi2FreeInstance(self.c)
+            self._f("fmi2FreeInstance")(self.c)
             self.freed = True
 
     def set_debug_logging(self, on, categories: Optional[Sequence[Optional[str]]] = None, n=None):
@@ -264,7 +274,7 @@ class Instance:
         else:
             arr = (fmi2String * max(1, len(categories)))(*[None if c is None else c.encode() for c in categories])
             count = len(categories) if n is None else n
-        return self.lib.fmi2SetDebugLogging(self.c, int(on), count, arr)
+        return self._f("fmi2SetDebugLogging")(self.c, int(on), count, arr)
 
     def do_step(self, t, h, no_prior=True):
         return self.lib.fmi2DoStep(self.c, t, h, int(no_prior))
@@ -317,30 +327,30 @@ class Instance:
     # FMU states
     def get_state(self, state=None):
         p = fmi2FMUstate(state)
-        s = self.lib.fmi2GetFMUstate(self.c, byref(p))
+        s = self._f("fmi2GetFMUstate")(self.c, byref(p))
         return s, p.value
 
     def set_state(self, state):
-        return self.lib.fmi2SetFMUstate(self.c, state)
+        return self._f("fmi2SetFMUstate")(self.c, state)
 
     def free_state(self, state):
         p = fmi2FMUstate(state)
-        s = self.lib.fmi2FreeFMUstate(self.c, byref(p))
+        s = self._f("fmi2FreeFMUstate")(self.c, byref(p))
         return s, p.value
 
     def serialize(self, state):
         n = c_size_t()
-        s = self.lib.fmi2SerializedFMUstateSize(self.c, state, byref(n))
+        s = self._f("fmi2SerializedFMUstateSize")(self.c, state, byref(n))
         if s != OK:
             return s, None
-        buf = ctypes.create_string_buffer(max(1, n.value))
-        s = self.lib.fmi2SerializeFMUstate(self.c, state, buf, n.value)
-        return s, (buf.raw[: n.value] if s == OK else None)
+        buf = (self.BYTE * max(1, n.value))()
+        s = self._f("fmi2SerializeFMUstate")(self.c, state, buf, n.value)
+        return s, (bytes(buf)[: n.value] if s == OK else None)
 
     def deserialize(self, data: bytes, state=None):
-        buf = (c_char * max(1, len(data))).from_buffer_copy(data if data else b"\0")
+        buf = (self.BYTE * max(1, len(data))).from_buffer_copy(data if data else b"\0")
         p = fmi2FMUstate(state)
-        s = self.lib.fmi2DeSerializeFMUstate(self.c, buf, len(data), byref(p))
+        s = self._f("fmi2DeSerializeFMUstate")(self.c, buf, len(data), byref(p))
         return s, p.value
 
 

@@ -24,7 +24,7 @@ import ctypes
 import inspect
 import types
 import typing
-from ctypes import byref, c_bool, c_char_p, c_double, c_int32, c_size_t, c_uint32, c_void_p
+from ctypes import byref, c_bool, c_char_p, c_uint8, c_double, c_int32, c_size_t, c_uint32, c_void_p
 from pathlib import Path
 from typing import Optional, Sequence
 
@@ -119,10 +119,13 @@ _ARRAY_TYPES = {"Real": c_double, "Integer": c_int32, "Boolean": c_bool, "String
 _NAMES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
 
 
-class Instance:
-    """An fmi3Instance with the non-raising wrappers of fmi2_ctypes.Instance."""
+class Instance(F2.Instance):
+    """An fmi3Instance with the non-raising wrappers of fmi2_ctypes.Instance: what is the same but
+    for the names is inherited (`fn` = translate); what 3.0 calls differently is here."""
 
     version = 3
+    fn = staticmethod(translate)
+    BYTE = c_uint8
 
     def __init__(self, lib, token, name="instance", fmu_type=CO_SIMULATION, resource_uri=None,
                  logging_on=False, logger: Optional[Logger] = None, visible=False, callbacks=True):
@@ -142,9 +145,6 @@ class Instance:
         self._out = (c_bool(), c_bool(), c_bool(), c_double())
         _KEEPALIVE.append((self.logger, cb))
 
-    def __bool__(self):
-        return self.c is not None and not self.freed
-
     def setup(self, start=0.0, stop=None, tolerance=None):
         """3.0 has no setupExperiment: the values go to fmi3EnterInitializationMode."""
         self.experiment = (start, stop, tolerance)
@@ -154,28 +154,6 @@ class Instance:
         start, stop, tol = self.experiment
         return self.lib.fmi3EnterInitializationMode(self.c, tol is not None, tol or 0.0, start,
                                                     stop is not None, stop if stop is not None else 0.0)
-
-    def exit(self):
-        return self.lib.fmi3ExitInitializationMode(self.c)
-
-    def terminate(self):
-        return self.lib.fmi3Terminate(self.c)
-
-    def reset(self):
-        return self.lib.fmi3Reset(self.c)
-
-    def free(self):
-        if self.c is not None and not self.freed:
-            self.lib.fmi3FreeInstance(self.c)
-            self.freed = True
-
-    def set_debug_logging(self, on, categories: Optional[Sequence[Optional[str]]] = None, n=None):
-        if categories is None:
-            arr, count = None, 0 if n is None else n
-        else:
-            arr = (c_char_p * max(1, len(categories)))(*[None if c is None else c.encode() for c in categories])
-            count = len(categories) if n is None else n
-        return self.lib.fmi3SetDebugLogging(self.c, bool(on), count, arr)
 
     def do_step(self, t, h, no_prior=True):
         e, term, early, last = self._out
@@ -207,12 +185,6 @@ class Instance:
         arr = (_ARRAY_TYPES[t] * max(1, n))(*values)
         return getattr(self.lib, f"fmi3Set{_NAMES[t]}")(self.c, vr, n, arr, n)
 
-    def get_real(self, vrs):
-        return self.get("Real", vrs)
-
-    def set_real(self, vrs, values):
-        return self.set("Real", vrs, values)
-
     def time(self):
         s, v = self.get_real([TIME_VR])
         return s, v[0]
@@ -226,36 +198,6 @@ class Instance:
                 {"Real": (lambda vr, n, out: get_f(c, vr, n, out, n), c_double, np.float64),
                  "Integer": (lambda vr, n, out: get_i(c, vr, n, out, n), c_int32, np.int32),
                  "Boolean": (lambda vr, n, out: get_b(c, vr, n, out, n), c_bool, np.bool_)})
-
-    # FMU states
-    def get_state(self, state=None):
-        p = c_void_p(state)
-        s = self.lib.fmi3GetFMUState(self.c, byref(p))
-        return s, p.value
-
-    def set_state(self, state):
-        return self.lib.fmi3SetFMUState(self.c, state)
-
-    def free_state(self, state):
-        p = c_void_p(state)
-        s = self.lib.fmi3FreeFMUState(self.c, byref(p))
-        return s, p.value
-
-    def serialize(self, state):
-        n = c_size_t()
-        s = self.lib.fmi3SerializedFMUStateSize(self.c, state, byref(n))
-        if s != OK:
-            return s, None
-        buf = (ctypes.c_uint8 * max(1, n.value))()
-        s = self.lib.fmi3SerializeFMUState(self.c, state, buf, n.value)
-        return s, (bytes(buf)[: n.value] if s == OK else None)
-
-    def deserialize(self, data: bytes, state=None):
-        buf = (ctypes.c_uint8 * max(1, len(data))).from_buffer_copy(data if data else b"\0")
-        p = c_void_p(state)
-        s = self.lib.fmi3DeserializeFMUState(self.c, buf, len(data), byref(p))
-        return s, p.value
-
 
 # ---- an extracted FMU ---------------------------------------------------------------------------
 _TYPE_2 = {"Float64": "Real", "Int32": "Integer"}
