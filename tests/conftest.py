@@ -151,13 +151,13 @@ def case_a_identified():
 def pytest_collection_modifyitems(config, items):
     """Groups for `pytest -n 2 --dist loadgroup` (scripts/test.sh): the case A modules share the
     session's identification (`case_a_identified`), so they run in one worker; the conformance
-    suite and the state fuzz are split by FMU (each worker extracts the FMUs it tests); every other module stays whole
+    suite (test_fmu_common, test_fmu_states) and the state fuzz are split by FMU (each worker extracts the FMUs it tests); every other module stays whole
     in one worker, so its module-scoped experiment fixtures run once."""
     for item in items:
         mod = Path(str(item.fspath)).stem
         if mod.startswith("test_case_a_"):
             group = "case_a"
-        elif mod in ("test_fmu_common", "test_fuzz_states") and hasattr(item, "callspec"):
+        elif mod in ("test_fmu_common", "test_fmu_states", "test_fuzz_states") and hasattr(item, "callspec"):
             ids = [str(v) for v in item.callspec.params.values()]
             group = f"{mod}:{_id(ids[0]) if ids else ''}"
         else:
