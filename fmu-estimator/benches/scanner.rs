@@ -1,7 +1,9 @@
 //! Cost per sample of the case-C scanner estimators (`estimation::scanner`): EKF and UKF, as
 //! the bare filter step (`ScannerModel::{ekf,ukf}_step`: predict + update on an estimate
 //! value) and as the streaming `ScannerFilter::step` (drive ring for the 17.58 µs delay,
-//! period metrics, the streaming present-time estimate — everything the FMU does per sample),
+//! period metrics, the streaming present-time estimate — everything the FMU does per sample;
+//! its fast path, in the AVX2 + FMA build where the processor has them), beside the same step
+//! by the reference paths (the general step) and in the SSE2 build,
 //! plus the exact `predict_ahead` over the delay that the streaming one replaces. Real time at 10 MHz
 //! needs < 100 ns per sample on one core. A counting allocator checks that no timed loop
 //! allocates (the binary exits with status 1 if one does).
@@ -251,6 +253,27 @@ fn main() {
             },
         );
         bad_alloc |= a_ref > 0;
+        // the SSE2 build of the step on this processor (the reference of the AVX2 + FMA build)
+        let mut est_sse2 = match ScannerFilter::new(pk, 0.0) {
+            Ok(s) => s.with_baseline_isa(true),
+            Err(e) => {
+                eprintln!("scanner bench: {e}");
+                std::process::exit(2);
+            }
+        };
+        let sse2_cell = RefCell::new(&mut est_sse2);
+        let (ns_sse2, _, a_sse2) = time(
+            args.rounds,
+            n,
+            || sse2_cell.borrow_mut().reset(),
+            |i| {
+                let (v, y) = rec[i];
+                if sse2_cell.borrow_mut().step(black_box(v), black_box(y)).is_err() {
+                    failed.set(failed.get() + 1);
+                }
+            },
+        );
+        bad_alloc |= a_sse2 > 0;
         let st = *est.stats();
         // predict_ahead (lag + 1 model steps), once per call
         let mut acc = 0.0;
@@ -272,10 +295,10 @@ fn main() {
             st.skipped_nan, st.cholesky_repairs, st.joseph_repairs, st.ekf_fallbacks
         );
         println!(
-            "rust {name}: ScannerFilter::step by the reference paths (generic present slide, exp per filter step) {ns_ref:.1} ns/sample"
+            "rust {name}: ScannerFilter::step by the reference paths (the general step, generic present slide, exp per filter step) {ns_ref:.1} ns/sample; the SSE2 build {ns_sse2:.1} ns/sample"
         );
         println!(
-            "RESULT filter={name} core_ns={ns_core:.3} step_ns={ns_stream:.3} ahead_us={:.4} step_ref_ns={ns_ref:.3}",
+            "RESULT filter={name} core_ns={ns_core:.3} step_ns={ns_stream:.3} ahead_us={:.4} step_ref_ns={ns_ref:.3} step_sse2_ns={ns_sse2:.3}",
             ns_ahead * 1e-3
         );
         bad_alloc |= a_core + a_stream + a_ahead > 0;

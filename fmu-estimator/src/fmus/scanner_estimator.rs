@@ -368,8 +368,8 @@ impl Model for ScannerEstimator {
             if let Some(info) = rep.info.filter(|i| i.fused) {
                 out.1 = info.nis;
             }
-            if let Some(p) = rep.period {
-                out.2.record(&p);
+            if let Some(p) = c.filter.last_period().filter(|_| rep.period) {
+                out.2.record(p);
             }
             if let Some(r) = c.reference.as_mut() {
                 if let Some(p) = r.push(t_start + out.0 as f64 * ts, v, theta_ref) {

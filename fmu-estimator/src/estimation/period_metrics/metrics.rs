@@ -211,6 +211,8 @@ impl PeriodMetrics {
         self.count
     }
 
+    #[cold]
+    #[inline(never)]
     fn complete(&mut self, max: Extremum, min: Extremum) -> Period {
         // prior drive peak: the latest at or before t_peak, and the one before it
         let mut t_d = f64::NAN;
@@ -243,8 +245,8 @@ impl PeriodMetrics {
 
     /// One sample at time t: drive voltage `v` [V] and angle `theta` [rad]. Returns the motion
     /// period completed at this sample, if any. Non-finite values are ignored by the tracker
-    /// they feed.
-    #[inline]
+    /// they feed. Always inlined, as [`PeakTracker::push`] is.
+    #[inline(always)]
     pub fn push(&mut self, t: f64, v: f64, theta: f64) -> Option<Period> {
         if let Some(e) = self.drive.push(t, v) {
             if e.is_max {

@@ -180,6 +180,8 @@ impl PeakTracker {
     /// Least-squares parabola through the samples best_n − h ..= hi (those still in the ring
     /// and not before the first sample); its vertex if it has the right curvature and lies
     /// inside the window, else the extreme sample itself.
+    #[cold]
+    #[inline(never)]
     fn fit(&self, hi: u64, is_max: bool) -> Extremum {
         let h = self.cfg.half_width as u64;
         let oldest = self.n.saturating_sub(self.ring.len() as u64);
@@ -254,6 +256,8 @@ impl PeakTracker {
     /// Ends the current lobe at sample `self.n` (the sample that left it): its extremum, if
     /// its extreme sample is a true local extremum (it has a neighbour before it, i.e. it is not
     /// the first sample of the record).
+    #[cold]
+    #[inline(never)]
     fn close(&mut self, is_max: bool) -> Option<Extremum> {
         if self.best_n == 0 {
             return None;
@@ -276,9 +280,15 @@ impl PeakTracker {
 
     /// One sample (t, x), times increasing. Returns the extremum of a lobe that ended at this
     /// sample. A non-finite sample is ignored (it does not count as a sample).
-    #[inline]
+    ///
+    /// Always inlined (into the estimators' per-sample steps: the common sample is a store and
+    /// three comparisons); the lobe's fit and close are out of line.
+    #[inline(always)]
     pub fn push(&mut self, t: f64, x: f64) -> Option<Extremum> {
-        if !(t.is_finite() && x.is_finite()) {
+        // (t − t) + (x − x) is 0 exactly when both are finite: one comparison
+        #[allow(clippy::eq_op)]
+        let finite = (t - t) + (x - x) == 0.0;
+        if !finite {
             return None;
         }
         self.ring[self.pos] = (t, x);

@@ -7,7 +7,9 @@
 //! - [`ekf`]: the EKF step (Algorithm 1);
 //! - [`ukf`]: the UKF step (Algorithm 2) with its guard;
 //! - [`streaming`]: the estimator over a record with the calibrated delay, the present-time
-//!   estimate and the period metrics ([`ScannerFilter`]).
+//!   estimate and the period metrics ([`ScannerFilter`]);
+//! - `hot`: the streaming step's fast path for the common sample (explicit Euler, a finite
+//!   measurement, no guard needed), tested against the general step it stands in for.
 //!
 //! # Measurement (Eq. 104–107) and the calibrated delay
 //!
@@ -53,6 +55,7 @@ use serde::Serialize;
 use mems_core::state_check::ensure;
 
 pub mod ekf;
+mod hot;
 pub mod model;
 pub mod params;
 pub mod streaming;

@@ -197,11 +197,18 @@ impl ScannerModel {
         let Ts = self.params.Ts;
         let om1 = self.a21 * th + self.a22 * om + v2 * c1;
         let g21 = self.a21 + v2 * c2;
-        let G = match self.params.euler {
+        (Vector2::new(th + Ts * self.theta_rate(om, om1), om1), self.jacobian_of(g21))
+    }
+
+    /// The Jacobian G of an Euler step whose ∂ω⁺/∂θ is `g21` (the rest of G is constant:
+    /// explicit [[1, Ts], [g21, a]], semi-implicit [[1 + Ts·g21, Ts·a], [g21, a]], a = 1 − Ts·b/J).
+    #[inline(always)]
+    pub(super) fn jacobian_of(&self, g21: f64) -> Matrix2<f64> {
+        let Ts = self.params.Ts;
+        match self.params.euler {
             Euler::Explicit => Matrix2::new(1.0, Ts, g21, self.a22),
             Euler::SemiImplicit => Matrix2::new(1.0 + Ts * g21, Ts * self.a22, g21, self.a22),
-        };
-        (Vector2::new(th + Ts * self.theta_rate(om, om1), om1), G)
+        }
     }
 
     /// Predicted measurement ŷ = a_cir·C(c·x) + b_cir of the state x at the filter's time.

@@ -6,6 +6,7 @@
 use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
 
+use super::hot::{Fused, MulAdd, Separate};
 use super::model::check_measurement;
 use super::ukf::is_pd2;
 use super::{same_bits, same_encoding, Estimate, Euler, FilterKind, ScannerFilterParams, ScannerModel, UpdateInfo};
@@ -35,14 +36,15 @@ pub struct FilterStats {
 pub struct StepReport {
     /// the filter step (None during the warm-up)
     pub info: Option<UpdateInfo>,
-    /// a motion period completed on the delayed time line at this sample
-    pub period: Option<Period>,
+    /// a motion period completed on the delayed time line at this sample: it is
+    /// [`ScannerFilter::last_period`] (a flag, not a copy: the report is returned every sample)
+    pub period: bool,
 }
 
 /// The streaming present-time estimate is recomputed exactly every this many windows (lag + 1
 /// samples): the amortised cost of the exact loop is 1/PRESENT_RESYNC model steps per sample,
 /// and the first-order error of the slide accumulates in between (`streaming_present_…` test).
-const PRESENT_RESYNC: u64 = 4;
+pub(super) const PRESENT_RESYNC: u64 = 4;
 
 /// The streaming estimator: the model, the delayed posterior, the drive ring and the period
 /// metrics of the estimate. One call of [`step`](Self::step) per sample; allocation-free after
@@ -69,8 +71,9 @@ pub struct ScannerFilter {
     /// (P_present = Φ·P_j·Φᵀ + W).
     pub(super) phi: Matrix2<f64>,
     pub(super) w: Matrix2<f64>,
-    /// G_i of the window's step with drive i, in the drive ring's slots.
-    pub(super) jac: Vec<Matrix2<f64>>,
+    /// g_i = ∂ω⁺/∂θ of the window's step with drive i, in the drive ring's slots: its Jacobian
+    /// G_i is [`ScannerModel::jacobian_of`] it (the rest of G is constant).
+    pub(super) jac: Vec<f64>,
     /// incremental steps since the last exact recomputation
     pub(super) since_sync: u64,
     /// The Gaussian kernel exp(−(θ/θ0)²) at the posterior's angle est.x[0] and at the present
@@ -91,6 +94,14 @@ pub struct ScannerFilter {
     /// maintained between the exact recomputations)
     #[serde(skip)]
     pub(super) reference_kernels: bool,
+    /// every sample by the general step, none by the fast path ([`super::hot`], whose
+    /// reference it is; tests only, not part of a state)
+    #[serde(skip)]
+    pub(super) reference_step: bool,
+    /// run the SSE2 build of the step on a processor with AVX2 too (the reference of the AVX2
+    /// build; tests and benchmarks only, not part of a state)
+    #[serde(skip)]
+    pub(super) baseline_isa: bool,
 }
 
 impl ScannerFilter {
@@ -120,12 +131,14 @@ impl ScannerFilter {
             present: params.initial_estimate(),
             phi: Matrix2::identity(),
             w: Matrix2::zeros(),
-            jac: vec![Matrix2::identity(); model.lag + 2],
+            jac: vec![0.0; model.lag + 2],
             since_sync: 0,
             e_est: e0,
             e_present: e0,
             reference_slide: false,
             reference_kernels: false,
+            reference_step: false,
+            baseline_isa: false,
             model,
         })
     }
@@ -141,6 +154,20 @@ impl ScannerFilter {
     /// (the reference path of the carried kernels; for tests and benchmarks).
     pub fn with_reference_kernels(mut self, on: bool) -> Self {
         self.reference_kernels = on;
+        self
+    }
+
+    /// The same estimator doing every sample by the general step (the reference of the fast
+    /// path, [`super::hot`]; for tests and benchmarks).
+    pub fn with_reference_step(mut self, on: bool) -> Self {
+        self.reference_step = on;
+        self
+    }
+
+    /// The same estimator running the SSE2 build of [`step`](Self::step) on every processor
+    /// (the reference of the AVX2 build; for tests and benchmarks).
+    pub fn with_baseline_isa(mut self, on: bool) -> Self {
+        self.baseline_isa = on;
         self
     }
 
@@ -166,6 +193,8 @@ impl ScannerFilter {
         self.e_present = src.e_present;
         self.reference_slide = src.reference_slide;
         self.reference_kernels = src.reference_kernels;
+        self.reference_step = src.reference_step;
+        self.baseline_isa = src.baseline_isa;
     }
 
     /// Moves sample 0 to `t_start`; only before the first sample.
@@ -197,7 +226,7 @@ impl ScannerFilter {
         self.present = self.est;
         self.phi = Matrix2::identity();
         self.w = Matrix2::zeros();
-        self.jac.iter_mut().for_each(|g| *g = Matrix2::identity());
+        self.jac.iter_mut().for_each(|g| *g = 0.0);
         self.since_sync = 0;
         self.e_est = self.model.gauss(self.est.x[0]);
         self.e_present = self.e_est;
@@ -279,7 +308,7 @@ impl ScannerFilter {
             all_finite("present.P", self.present.P.iter())?;
             all_finite("phi", self.phi.iter())?;
             all_finite("w", self.w.iter())?;
-            all_finite("jac", self.jac.iter().flat_map(|g| g.iter()))?;
+            all_finite("jac", self.jac.iter())?;
         }
         // the carried kernels are the kernels of their angles (to the rounding of the moves)
         let kernel_ok = |what: &str, e: f64, theta: f64| {
@@ -358,13 +387,13 @@ impl ScannerFilter {
     /// and never more than the drive ring holds (lag + 1 samples, also for a state whose
     /// counters were not checked: the loops over the window are bounded by the ring's size).
     #[inline]
-    fn window_start(&self) -> u64 {
+    pub(super) fn window_start(&self) -> u64 {
         self.j_est().max(self.n.saturating_sub(self.drive.len().saturating_sub(1) as u64))
     }
 
     /// Slot of sample i, n − len ≤ i < n (no division: one conditional subtraction).
     #[inline]
-    fn slot(&self, i: u64) -> usize {
+    pub(super) fn slot(&self, i: u64) -> usize {
         let len = self.drive.len();
         let s = self.head + len - (self.n - i) as usize;
         if s >= len {
@@ -375,13 +404,13 @@ impl ScannerFilter {
     }
 
     #[inline]
-    fn drive_at(&self, i: u64) -> f64 {
+    pub(super) fn drive_at(&self, i: u64) -> f64 {
         self.drive[self.slot(i)]
     }
 
     /// Stores the drive of sample n and advances n.
     #[inline]
-    fn push_drive(&mut self, v: f64) {
+    pub(super) fn push_drive(&mut self, v: f64) {
         self.drive[self.head] = v;
         self.head += 1;
         if self.head == self.drive.len() {
@@ -441,7 +470,26 @@ impl ScannerFilter {
 
     /// The exact recomputation of [`present`](Self::present) (and of Φ, W and the window's
     /// Jacobians).
+    ///
+    /// Compiled for AVX2 where the processor has it, as [`step`](Self::step) is (the same bits).
     fn resync_present(&mut self) {
+        #[cfg(target_arch = "x86_64")]
+        if !self.baseline_isa && std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2 (checked on the line above).
+            return unsafe { self.resync_present_avx2() };
+        }
+        self.resync_present_any();
+    }
+
+    /// [`resync_present`](Self::resync_present) compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn resync_present_avx2(&mut self) {
+        self.resync_present_any();
+    }
+
+    #[inline(always)]
+    fn resync_present_any(&mut self) {
         if self.model.params.euler == Euler::Explicit && !self.reference_slide {
             return self.resync_present_explicit();
         }
@@ -455,7 +503,8 @@ impl ScannerFilter {
     /// factor's exponent is tiny: [`mems_core::profile::exp_near_zero`]) instead of one libm
     /// `exp` per step; the first step's kernel, and any step whose exponent is not tiny, by
     /// `exp`. Equal to the generic recursion to ≤ 1e-12 relative (tests).
-    fn resync_present_explicit(&mut self) {
+    #[inline(always)]
+    pub(super) fn resync_present_explicit(&mut self) {
         let m = self.model;
         let (Ts, a) = (m.params.Ts, m.a22);
         let (q00, q01, q11) = (m.Q[(0, 0)], m.Q[(0, 1)], m.Q[(1, 1)]);
@@ -482,7 +531,7 @@ impl ScannerFilter {
             let (n10, n11) = (g * w00 + a * w01, g * w01 + a * w11);
             (w00, w01, w11) = (n00 + Ts * n01 + q00, n10 + Ts * n11 + q01, g * n10 + a * n11 + q11);
             let s = self.slot(i);
-            self.jac[s] = G;
+            self.jac[s] = g;
             // the kernel at the next step's angle, moved from this one's
             e = cap.kernel_offset(e, x[0], xn[0] - x[0]);
             x = xn;
@@ -507,7 +556,7 @@ impl ScannerFilter {
             phi = G * phi;
             w = G * w * G.transpose() + Q;
             let s = self.slot(i);
-            self.jac[s] = G;
+            self.jac[s] = G[(1, 0)];
         }
         self.present = e;
         self.e_est = self.model.gauss(self.est.x[0]);
@@ -543,7 +592,7 @@ impl ScannerFilter {
         let m = &self.model;
         let (Ts, a) = (m.params.Ts, m.a22);
         let j = self.j_est();
-        let gp = self.jac[self.slot(j - 1)][(1, 0)];
+        let gp = self.jac[self.slot(j - 1)];
         let det = a - Ts * gp;
         if !(det.abs() > 1e-12) {
             return self.resync_present();
@@ -553,8 +602,8 @@ impl ScannerFilter {
         let th_old = self.present.x[0];
         let (x_front, g_in) = m.transition_linearized_with(&self.present.x, v_front, self.e_present);
         let s = self.slot(self.n - 1);
-        self.jac[s] = g_in;
         let g = g_in[(1, 0)];
+        self.jac[s] = g;
         // M = G_in·Φ
         let f = &self.phi;
         let (m00, m01) = (f[(0, 0)] + Ts * f[(1, 0)], f[(0, 1)] + Ts * f[(1, 1)]);
@@ -602,7 +651,7 @@ impl ScannerFilter {
     /// [`advance_present_explicit`](Self::advance_present_explicit)).
     fn advance_present_generic(&mut self, xi: Vector2<f64>) {
         let j = self.j_est();
-        let g_out = self.jac[self.slot(j - 1)];
+        let g_out = self.model.jacobian_of(self.jac[self.slot(j - 1)]);
         let det = g_out[(0, 0)] * g_out[(1, 1)] - g_out[(0, 1)] * g_out[(1, 0)];
         if !(det.abs() > 1e-12) {
             return self.resync_present();
@@ -611,7 +660,7 @@ impl ScannerFilter {
         let v_front = self.drive_at(self.n - 1);
         let (x_front, g_in) = self.model.transition_linearized(&self.present.x, v_front);
         let s = self.slot(self.n - 1);
-        self.jac[s] = g_in;
+        self.jac[s] = g_in[(1, 0)];
         self.phi = g_in * self.phi * g_out_inv;
         // Q = Q_theta·b·bᵀ (Eq. 84, rank one): Φ·Q·Φᵀ = Q_theta·(Φb)(Φb)ᵀ
         let Ts = self.model.params.Ts;
@@ -630,8 +679,44 @@ impl ScannerFilter {
     /// One sample: the drive `v` [V] and the measurement `y` [V] at t_n (both as set at the
     /// start of the communication step). An error (infinite y, non-finite v, or a filter step
     /// that failed, [`EkfError`]) leaves the estimator unchanged.
+    ///
+    /// On an x86-64 processor with AVX2 the step runs as code compiled for it (three-operand
+    /// instructions: about a fifth fewer instructions than SSE2 needs for the same arithmetic).
+    /// The arithmetic is the same, and so are the bits: no multiply-add is fused (tests compare
+    /// the two builds bit for bit; [`with_baseline_isa`](Self::with_baseline_isa)).
     #[inline]
     pub fn step(&mut self, v: f64, y: f64) -> Result<StepReport, EkfError> {
+        #[cfg(target_arch = "x86_64")]
+        if !self.baseline_isa
+            && std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the processor has AVX2 and FMA (checked on the line above).
+            return unsafe { self.step_avx2(v, y) };
+        }
+        self.step_sse2(v, y)
+    }
+
+    /// [`step`](Self::step) in the baseline build (out of line, so that `step` is a small
+    /// dispatch that saves no registers).
+    #[inline(never)]
+    fn step_sse2(&mut self, v: f64, y: f64) -> Result<StepReport, EkfError> {
+        self.step_any::<Separate>(v, y)
+    }
+
+    /// [`step`](Self::step) compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn step_avx2(&mut self, v: f64, y: f64) -> Result<StepReport, EkfError> {
+        self.step_any::<Fused>(v, y)
+    }
+
+    /// [`step`](Self::step) for the instruction set it is compiled for.
+    #[inline(always)]
+    fn step_any<A: MulAdd>(&mut self, v: f64, y: f64) -> Result<StepReport, EkfError> {
+        if let Some(r) = self.try_step_hot::<A>(v, y) {
+            return Ok(r);
+        }
         if !v.is_finite() {
             return Err(EkfError::InfiniteMeasurement { what: "v_drive", value: v });
         }
@@ -643,7 +728,7 @@ impl ScannerFilter {
             self.stats.samples += 1;
             self.stats.warmup += 1;
             self.resync_present();
-            return Ok(StepReport { info: None, period: None });
+            return Ok(StepReport { info: None, period: false });
         }
         let j = k - lag;
         let (est, info, xi, e_est) = if j == 0 {
@@ -684,7 +769,7 @@ impl ScannerFilter {
         s.cholesky_repairs += info.cholesky_repair as u64;
         s.joseph_repairs += info.joseph_repair as u64;
         s.ekf_fallbacks += info.ekf_fallback as u64;
-        let period = self.metrics.push(self.sample_time(j), self.drive_at(j), est.x[0]);
+        let period = self.metrics.push(self.sample_time(j), self.drive_at(j), est.x[0]).is_some();
         Ok(StepReport { info: Some(info), period })
     }
 

@@ -1,3 +1,4 @@
+use super::hot::Separate;
 use super::ukf::{chol2, is_pd2};
 use super::*;
 use crate::estimation::period_metrics::{score_periods, PeriodScore};
@@ -82,7 +83,7 @@ fn run(p: &ScannerFilterParams, r: &Record) -> Run {
         if rep.info.is_some() {
             out.est.push(*f.delayed_estimate().expect("running").1);
         }
-        if let Some(q) = rep.period {
+        if let Some(&q) = f.last_period().filter(|_| rep.period) {
             out.periods.push(q);
         }
     }
@@ -144,7 +145,8 @@ fn structured_present_slide_equals_the_generic_slide() {
     for filter in [FilterKind::Ekf, FilterKind::Ukf] {
         let p = params(filter, DELAY, tr, 0.2);
         let r = record(&p, tr, DELAY, 3e-3, 12);
-        let mut a = ScannerFilter::new(p, 0.0).expect("estimator");
+        // (both by the general step: the fast path has its own test, tests/hot.rs)
+        let mut a = ScannerFilter::new(p, 0.0).expect("estimator").with_reference_step(true);
         let mut b = a.clone();
         b.reference_slide = true;
         let (mut dx, mut dp) = (0.0f64, 0.0f64);
@@ -183,7 +185,8 @@ fn carried_kernels_equal_exp_per_step() {
     for filter in [FilterKind::Ekf, FilterKind::Ukf] {
         let p = params(filter, DELAY, tr, 0.2);
         let r = record(&p, tr, DELAY, 20e-3, 13);
-        let mut a = ScannerFilter::new(p, 0.0).expect("estimator");
+        // (both by the general step: the fast path has its own test, tests/hot.rs)
+        let mut a = ScannerFilter::new(p, 0.0).expect("estimator").with_reference_step(true);
         let mut b = ScannerFilter::new(p, 0.0).expect("estimator").with_reference_kernels(true);
         let (mut dx, mut dp, mut de) = (0.0f64, 0.0f64, 0.0f64);
         let mut amp = [0.0f64; 2];
@@ -830,3 +833,5 @@ fn state_round_trips_mid_run_and_reset_restarts() {
     assert_eq!(f.predict_ahead(), p.initial_estimate());
     assert!(f.delayed_estimate().is_none());
 }
+
+mod hot;

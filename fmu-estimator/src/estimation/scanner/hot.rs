@@ -1,0 +1,411 @@
+//! Scanner EKF/UKF of case C: the streaming step's fast path (issue 17: real time at 10 MHz
+//! with margin).
+//!
+//! [`ScannerFilter::step`] spends its time on the common sample: explicit Euler (Eq. 82), a
+//! finite measurement, a plain slide of the present estimate, a filter step that needs no
+//! guard. [`ScannerFilter::try_step_hot`] does that sample as one straight-line computation in
+//! scalars on the symmetric covariances' three entries, with every check folded into one test
+//! at the end, and commits only if the test passes; otherwise nothing has changed and the
+//! general step (the reference, [`ScannerFilter::with_reference_step`]) does the sample. The
+//! same filters, in forms that cost less:
+//!
+//! - **EKF**: the prediction and the measurement Jacobian as in
+//!   [`ScannerModel::ekf_step_from_kernel`]; the posterior covariance in the simple form
+//!   `P⁻ − K·(P⁻Hᵀ)ᵀ` (symmetric by construction, three entries) instead of the Joseph form,
+//!   which is the same matrix for the optimal gain; a posterior that is not positive definite
+//!   goes to the general step (Joseph form).
+//! - **UKF**: the unscented step of [`ScannerModel::ukf_core`] with the structure of the
+//!   explicit-Euler model used: the sigma points 2 and 4 share the angle of 0, so their
+//!   propagated points are X₀ ± d₂·(Ts, a) exactly, and the points 1 and 3 are X₀ ± L plus their
+//!   own torque terms; the weighted mean is X₀ plus the torque's curvature term; the
+//!   deviations from it are formed directly (no sums of five points that cancel). A Cholesky
+//!   factor that needs repair, a non-positive S or a posterior that is not positive definite
+//!   (the guard's cases) go to the general step.
+//! - **Slide**: [`ScannerFilter::advance_present_explicit`]'s formulas.
+//!
+//! The tests (`tests.rs`) run both paths over long records with missing samples, both filters,
+//! and bound their distance; the estimate of one path is not the bits of the other's.
+#![allow(non_snake_case)]
+
+use nalgebra::{Matrix2, Vector2};
+
+use super::streaming::{ScannerFilter, StepReport, PRESENT_RESYNC};
+use super::{Estimate, Euler, FilterKind, ScannerModel, UpdateInfo};
+
+/// How the fast path evaluates a·b + c: [`Separate`] (a multiplication, then an addition: the
+/// bits of every other path) or [`Fused`] (one fused multiply-add, one rounding: the AVX2 + FMA
+/// build of [`ScannerFilter::step`]).
+pub(super) trait MulAdd {
+    fn ma(a: f64, b: f64, c: f64) -> f64;
+    /// [`ScannerFilter::resync_hot`] in this build, out of line (inlined into the step, its loop
+    /// kept the step's values in registers and spilled its own).
+    fn resync(f: &mut ScannerFilter);
+}
+
+/// a·b + c rounded twice.
+pub(super) enum Separate {}
+
+/// a·b + c rounded once (`f64::mul_add`; only where the processor fuses it, else it is a libm
+/// call).
+pub(super) enum Fused {}
+
+impl MulAdd for Separate {
+    #[inline(always)]
+    fn ma(a: f64, b: f64, c: f64) -> f64 {
+        a * b + c
+    }
+
+    #[inline(never)]
+    fn resync(f: &mut ScannerFilter) {
+        f.resync_hot::<Separate>()
+    }
+}
+
+impl MulAdd for Fused {
+    #[inline(always)]
+    fn ma(a: f64, b: f64, c: f64) -> f64 {
+        a.mul_add(b, c)
+    }
+
+    fn resync(f: &mut ScannerFilter) {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `Fused` is the arithmetic of the AVX2 + FMA build only, which runs on a
+        // processor with both (ScannerFilter::step checks).
+        unsafe {
+            f.resync_fused()
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        f.resync_hot::<Fused>()
+    }
+}
+
+/// [`mems_core::profile::exp_near_zero`] with the multiply-adds of `A` (the same polynomial).
+#[inline(always)]
+fn exp_near_zero<A: MulAdd>(x: f64) -> f64 {
+    if x.abs() <= 1.0 / 256.0 {
+        let x2 = x * x;
+        let x4 = x2 * x2;
+        let lo = A::ma(x2, A::ma(x, 1.0 / 6.0, 0.5), 1.0 + x);
+        let hi = A::ma(x2, 1.0 / 720.0, A::ma(x, 1.0 / 120.0, 1.0 / 24.0));
+        A::ma(x4, hi, lo)
+    } else {
+        x.exp()
+    }
+}
+
+/// What a fast filter step hands the streaming step: posterior (θ, ω) and the covariance's
+/// entries (0,0), (0,1), (1,1), the NIS, the prior mean ξ = g(x⁺, V) (the slide's), and an
+/// anchor (θ_a, e_a) for the next sample's kernel.
+struct HotStep {
+    x: (f64, f64),
+    p: (f64, f64, f64),
+    nis: f64,
+    xi: (f64, f64),
+    anchor: (f64, f64),
+}
+
+/// Every value is finite: v − v is 0 for a finite v and NaN for ±∞ and NaN, so the sum is 0
+/// exactly when all are finite (one comparison; `is_finite` per value made the compiler test
+/// the bit patterns of each in integer registers).
+#[inline(always)]
+#[allow(clippy::eq_op)]
+fn all_finite<const N: usize>(v: [f64; N]) -> bool {
+    v.iter().fold(0.0, |s, &x| s + (x - x)) == 0.0
+}
+
+/// The posterior of a fast step is usable: S > 0, the mean and the symmetric covariance
+/// (p00, p01, p11) finite, the covariance positive definite.
+#[inline(always)]
+fn usable(S: f64, x: (f64, f64), p: (f64, f64, f64)) -> bool {
+    let det = p.0 * p.2 - p.1 * p.1;
+    all_finite([S, x.0, x.1, p.0, p.1, p.2, det]) && S > 0.0 && p.0 > 0.0 && det > 0.0
+}
+
+/// G·P·Gᵀ + Q for G = [[1, Ts], [g, a]] and symmetric P, Q (three entries each).
+#[inline(always)]
+fn propagate<A: MulAdd>(p: (f64, f64, f64), Ts: f64, g: f64, a: f64, q: (f64, f64, f64)) -> (f64, f64, f64) {
+    let (p00, p01, p11) = p;
+    let (n00, n01) = (A::ma(Ts, p01, p00), A::ma(Ts, p11, p01));
+    let (n10, n11) = (A::ma(g, p00, a * p01), A::ma(g, p01, a * p11));
+    (A::ma(Ts, n01, n00) + q.0, A::ma(Ts, n11, n10) + q.1, A::ma(g, n10, A::ma(a, n11, q.2)))
+}
+
+impl ScannerModel {
+    /// The Gaussian kernel at θ + d from the kernel `e` at θ ([`mems_core::profile::CentredGaussian::kernel_offset`]).
+    #[inline(always)]
+    fn kernel_moved<A: MulAdd>(&self, e: f64, theta: f64, d: f64) -> f64 {
+        e * exp_near_zero::<A>(-(2.0 * theta + d) * d * self.measurement.inv_w2)
+    }
+
+    /// The prediction of explicit Euler from (θ, ω) with the kernel e at θ:
+    /// (θ + Ts·ω, ω⁺, g = ∂ω⁺/∂θ) ([`ScannerModel::transition_linearized_with`]).
+    #[inline(always)]
+    fn predict_explicit<A: MulAdd>(&self, th: f64, om: f64, e: f64, v: f64) -> (f64, f64, f64) {
+        let v2 = self.Ts_over_2J * v * v;
+        let cap = self.capacitance_profile();
+        let kap = cap.inv_w2;
+        let s = th * th * kap;
+        let ae = cap.amplitude * e;
+        let c1 = -2.0 * th * kap * ae;
+        let c2 = -2.0 * kap * ae * A::ma(-2.0, s, 1.0);
+        let om1 = A::ma(v2, c1, A::ma(self.a21, th, self.a22 * om));
+        (A::ma(self.params.Ts, om, th), om1, A::ma(v2, c2, self.a21))
+    }
+
+    /// The EKF step of [`ekf_step_from_kernel`](Self::ekf_step_from_kernel) for explicit Euler
+    /// and a finite measurement, with the simple-form covariance (module docs). None: the
+    /// general step is needed.
+    #[inline(always)]
+    fn ekf_hot<A: MulAdd>(&self, x: (f64, f64), p: (f64, f64, f64), e: f64, v: f64, y: f64) -> Option<HotStep> {
+        let Ts = self.params.Ts;
+        let (th, om) = x;
+        let (th1, om1, g) = self.predict_explicit::<A>(th, om, e, v);
+        let q = &self.Q;
+        let (m00, m01, m11) = propagate::<A>(p, Ts, g, self.a22, (q[(0, 0)], q[(0, 1)], q[(1, 1)]));
+        // measurement at the delayed angle θ_b = c·x⁻, its kernel moved from θ's
+        let (cd0, cd1) = (self.c_delay[0], self.c_delay[1]);
+        let thb = A::ma(cd0, th1, cd1 * om1);
+        let m = &self.measurement;
+        let z = exp_near_zero::<A>(-(thb - th) * (thb + th) * m.inv_w2);
+        let eb = m.amplitude * e * z;
+        let dh = m.slope_of_term(thb, eb);
+        let (h0, h1) = (cd0 * dh, cd1 * dh);
+        let (ph0, ph1) = (A::ma(m00, h0, m01 * h1), A::ma(m01, h0, m11 * h1));
+        let S = A::ma(h0, ph0, A::ma(h1, ph1, self.params.R));
+        let r = 1.0 / S;
+        let nu = y - (eb + m.base);
+        let (k0, k1) = (ph0 * r, ph1 * r);
+        let xp = (A::ma(k0, nu, th1), A::ma(k1, nu, om1));
+        let pp = (A::ma(-k0, ph0, m00), A::ma(-k0, ph1, m01), A::ma(-k1, ph1, m11));
+        usable(S, xp, pp).then_some(HotStep { x: xp, p: pp, nis: nu * nu * r, xi: (th1, om1), anchor: (thb, e * z) })
+    }
+
+    /// The unscented step of [`ukf_core`](Self::ukf_core) for explicit Euler and a finite
+    /// measurement, by the model's structure (module docs). None: the general step is needed
+    /// (a Cholesky factor to repair, the guard).
+    #[inline(always)]
+    fn ukf_hot<A: MulAdd>(&self, x: (f64, f64), p: (f64, f64, f64), e0: f64, v: f64, y: f64) -> Option<HotStep> {
+        let Ts = self.params.Ts;
+        let (a21, a) = (self.a21, self.a22);
+        let (th, om) = x;
+        let (p00, p01, p11) = p;
+        // Cholesky factor (chol2), no repair here
+        let l00 = p00.sqrt();
+        let l10 = p01 / l00;
+        let s = A::ma(-l10, l10, p11);
+        if !(all_finite([p00, s]) && p00 > 0.0 && s > 0.0) {
+            return None;
+        }
+        let l11 = s.sqrt();
+        let w = &self.weights;
+        let (u, d1, d2) = (w.gamma * l00, w.gamma * l10, w.gamma * l11);
+        let cap = self.capacitance_profile();
+        let (tp, tm) = (th + u, th - u);
+        let ep = self.kernel_moved::<A>(e0, th, u);
+        let em = self.kernel_moved::<A>(e0, th, -u);
+        let kv = self.Ts_over_2J * v * v * cap.slope_coefficient();
+        let (f0, fp, fm) = (kv * th * e0, kv * tp * ep, kv * tm * em);
+        // X₀ = g(x); X₂,₄ = X₀ ± d₂·(Ts, a); X₁,₃ = X₀ ± L + (0, f± − f₀)
+        let x0 = (A::ma(Ts, om, th), A::ma(a21, th, A::ma(a, om, f0)));
+        let (dp, dm) = (fp - f0, fm - f0);
+        let L = (A::ma(Ts, d1, u), A::ma(a21, u, a * d1));
+        let D2 = (d2 * Ts, d2 * a);
+        // mean: X₀ + W_i·(0, δ₊ + δ₋) (the weights sum to one and D₂ + D₄ = 0)
+        let mo = w.wi * (dp + dm);
+        let xm = (x0.0, x0.1 + mo);
+        // measured angles c·X_i and predicted measurements (term_moved from each point's own
+        // angle and kernel: points 0, 2, 4 from (θ, e₀), 1 from (θ + u, e₊), 3 from (θ − u, e₋))
+        let (cd0, cd1) = (self.c_delay[0], self.c_delay[1]);
+        let meas = &self.measurement;
+        let kap = meas.inv_w2;
+        let tb0 = A::ma(cd0, x0.0, cd1 * x0.1);
+        let cl = A::ma(cd0, L.0, cd1 * L.1);
+        let c2 = A::ma(cd0, D2.0, cd1 * D2.1);
+        let tb1 = A::ma(cd1, dp, tb0 + cl);
+        let tb3 = A::ma(cd1, dm, tb0 - cl);
+        let (tb2, tb4) = (tb0 + c2, tb0 - c2);
+        let moved =
+            |e: f64, from: f64, to: f64| meas.amplitude * e * exp_near_zero::<A>(-(to - from) * (to + from) * kap);
+        let z0 = exp_near_zero::<A>(-(tb0 - th) * (tb0 + th) * kap);
+        let b = meas.base;
+        let Y0 = A::ma(meas.amplitude * e0, z0, b);
+        let Y1 = moved(ep, tp, tb1) + b;
+        let Y2 = moved(e0, th, tb2) + b;
+        let Y3 = moved(em, tm, tb3) + b;
+        let Y4 = moved(e0, th, tb4) + b;
+        let ym = A::ma(w.wm0, Y0, w.wi * ((Y1 + Y2) + (Y3 + Y4)));
+        // deviations from the mean: dx₀ = (0, −m), dx₁ = L + (0, δ₊ − m), dx₃ = −L + (0, δ₋ − m),
+        // dx₂,₄ = ±D₂ − (0, m)
+        let (dy0, dy1, dy2, dy3, dy4) = (Y0 - ym, Y1 - ym, Y2 - ym, Y3 - ym, Y4 - ym);
+        let x1 = (L.0, L.1 + (dp - mo));
+        let x3 = (-L.0, (dm - mo) - L.1);
+        let x2 = (D2.0, D2.1 - mo);
+        let x4 = (-D2.0, -D2.1 - mo);
+        let (wc0, wi) = (w.wc0, w.wi);
+        // Σ over the points 1..4 of u_i·v_i
+        let sum4 = |u: [f64; 4], v: [f64; 4]| A::ma(u[0], v[0], u[1] * v[1]) + A::ma(u[2], v[2], u[3] * v[3]);
+        let (t0, t1) = ([x1.0, x3.0, x2.0, x4.0], [x1.1, x3.1, x2.1, x4.1]);
+        let dy = [dy1, dy3, dy2, dy4];
+        let q = &self.Q;
+        let m00 = A::ma(wi, sum4(t0, t0), q[(0, 0)]);
+        let m01 = A::ma(wi, sum4(t0, t1), q[(0, 1)]);
+        let m11 = A::ma(wi, sum4(t1, t1), A::ma(wc0, mo * mo, q[(1, 1)]));
+        let pxy0 = wi * sum4(t0, dy);
+        let pxy1 = A::ma(wi, sum4(t1, dy), wc0 * (-mo * dy0));
+        let S = A::ma(wi, sum4(dy, dy), A::ma(wc0, dy0 * dy0, self.params.R));
+        let r = 1.0 / S;
+        let nu = y - ym;
+        let (k0, k1) = (pxy0 * r, pxy1 * r);
+        let xp = (A::ma(k0, nu, xm.0), A::ma(k1, nu, xm.1));
+        let pp = (A::ma(-k0, pxy0, m00), A::ma(-k0, pxy1, m01), A::ma(-k1, pxy1, m11));
+        usable(S, xp, pp).then_some(HotStep { x: xp, p: pp, nis: nu * nu * r, xi: x0, anchor: (tb0, e0 * z0) })
+    }
+}
+
+impl ScannerFilter {
+    /// The common sample by the fast path (module docs): Some with the step's report, the
+    /// sample consumed; None if this sample is not one the fast path does, nothing changed.
+    #[inline(always)]
+    pub(super) fn try_step_hot<A: MulAdd>(&mut self, v: f64, y: f64) -> Option<StepReport> {
+        let m = &self.model;
+        let lag = m.lag as u64;
+        let k = self.n;
+        // the conditions of a plain explicit slide after this sample (advance_present), a
+        // finite sample, the production paths
+        if self.reference_step
+            || self.reference_slide
+            || self.reference_kernels
+            || m.params.euler != Euler::Explicit
+            || !all_finite([v, y])
+            || k < lag + 2
+        {
+            return None;
+        }
+        // the present estimate is recomputed exactly after this sample instead of slid
+        let resync = self.since_sync >= PRESENT_RESYNC * (lag + 1);
+        let (Ts, a) = (m.params.Ts, m.a22);
+        let j = k - lag;
+        // the ring's slots (len = lag + 2, head = n mod len): the new sample goes to head,
+        // sample j − 1 = n − len + 1 is at head + 1, sample j at head + 2 (mod len)
+        let len = self.drive.len();
+        let wrap = |s: usize| if s >= len { s - len } else { s };
+        let (s_new, s_prev) = (self.head, wrap(self.head + 1));
+        let s_j = wrap(s_prev + 1);
+        // the slide's outgoing Jacobian, of sample j − 1
+        let gp = self.jac[s_prev];
+        let det = A::ma(-Ts, gp, a);
+        if !(det.abs() > 1e-12 || resync) {
+            return None;
+        }
+        let P = &self.est.P;
+        let est = (self.est.x[0], self.est.x[1]);
+        let pe = (P[(0, 0)], 0.5 * (P[(0, 1)] + P[(1, 0)]), P[(1, 1)]);
+        let v_prev = self.drive[s_prev];
+        let st = match m.params.filter {
+            FilterKind::Ekf => m.ekf_hot::<A>(est, pe, self.e_est, v_prev, y),
+            FilterKind::Ukf => m.ukf_hot::<A>(est, pe, self.e_est, v_prev, y),
+        }?;
+        let (ta, ea) = st.anchor;
+        let e_est = m.kernel_moved::<A>(ea, ta, st.x.0 - ta);
+        // commit the filter's part (nothing can fail from here on; committed early, the values
+        // are not kept in registers through the slide)
+        let (p00, p01, p11) = st.p;
+        let dx = (st.x.0 - st.xi.0, st.x.1 - st.xi.1);
+        self.push_drive(v);
+        self.est = Estimate { x: Vector2::new(st.x.0, st.x.1), P: Matrix2::new(p00, p01, p01, p11) };
+        self.e_est = e_est;
+        self.stats.samples += 1;
+        self.stats.updates += 1;
+        let info = UpdateInfo { nis: st.nis, fused: true, ..UpdateInfo::default() };
+        let period = self.metrics.push(self.sample_time(j), self.drive[s_j], st.x.0).is_some();
+        if resync {
+            A::resync(self);
+            return Some(StepReport { info: Some(info), period });
+        }
+        // the slide (advance_present_explicit's formulas)
+        let m = &self.model;
+        let r = 1.0 / det;
+        let (th_old, om_old) = (self.present.x[0], self.present.x[1]);
+        let (xf0, xf1, g) = m.predict_explicit::<A>(th_old, om_old, self.e_present, v);
+        let f = &self.phi;
+        // M = G_in·Φ, Φ = M·G_out⁻¹ (G_out⁻¹ = [[a, −Ts], [−g′, 1]]/det)
+        let (m00, m01) = (A::ma(Ts, f[(1, 0)], f[(0, 0)]), A::ma(Ts, f[(1, 1)], f[(0, 1)]));
+        let (m10, m11) = (A::ma(g, f[(0, 0)], a * f[(1, 0)]), A::ma(g, f[(0, 1)], a * f[(1, 1)]));
+        let f00 = A::ma(m00, a, -(m01 * gp)) * r;
+        let f01 = A::ma(-m00, Ts, m01) * r;
+        let f10 = A::ma(m10, a, -(m11 * gp)) * r;
+        let f11 = A::ma(-m10, Ts, m11) * r;
+        self.phi = Matrix2::new(f00, f01, f10, f11);
+        // W = G_in·W·G_inᵀ + Q − Q_θ·(Φb)(Φb)ᵀ, b = [Ts²/2, Ts] (Eq. 84)
+        let w = &self.w;
+        let q = &m.Q;
+        let (gw00, gw01, gw11) = propagate::<A>(
+            (w[(0, 0)], 0.5 * (w[(0, 1)] + w[(1, 0)]), w[(1, 1)]),
+            Ts,
+            g,
+            a,
+            (q[(0, 0)], q[(0, 1)], q[(1, 1)]),
+        );
+        let hts = 0.5 * Ts * Ts;
+        let (pb0, pb1) = (A::ma(f00, hts, f01 * Ts), A::ma(f10, hts, f11 * Ts));
+        let qt = m.params.Q_theta;
+        let (qb0, qb1) = (pb0 * qt, pb1 * qt);
+        let w00 = A::ma(-qb0, pb0, gw00);
+        let w01 = A::ma(-qb0, pb1, gw01);
+        let w11 = A::ma(-qb1, pb1, gw11);
+        self.w = Matrix2::new(w00, w01, w01, w11);
+        // x = x_front + Φ·(x_j⁺ − ξ_j), P = Φ·P_j·Φᵀ + W
+        let x = (xf0 + A::ma(f00, dx.0, f01 * dx.1), xf1 + A::ma(f10, dx.0, f11 * dx.1));
+        let (a00, a01) = (A::ma(f00, p00, f01 * p01), A::ma(f00, p01, f01 * p11));
+        let (a10, a11) = (A::ma(f10, p00, f11 * p01), A::ma(f10, p01, f11 * p11));
+        let P00 = A::ma(a00, f00, A::ma(a01, f01, w00));
+        let P01 = A::ma(a00, f10, A::ma(a01, f11, w01));
+        let P11 = A::ma(a10, f10, A::ma(a11, f11, w11));
+        self.e_present = m.kernel_moved::<A>(self.e_present, th_old, x.0 - th_old);
+        self.present = Estimate { x: Vector2::new(x.0, x.1), P: Matrix2::new(P00, P01, P01, P11) };
+        self.jac[s_new] = g;
+        self.since_sync += 1;
+        Some(StepReport { info: Some(info), period })
+    }
+
+    /// [`resync_hot`](Self::resync_hot) with fused multiply-adds, compiled for AVX2 + FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn resync_fused(&mut self) {
+        self.resync_hot::<Fused>()
+    }
+
+    /// [`ScannerFilter::resync_present_explicit`] (the exact recomputation of the present
+    /// estimate, Φ, W and the window's Jacobians) with the multiply-adds of `A`.
+    #[inline(always)]
+    fn resync_hot<A: MulAdd>(&mut self) {
+        let m = self.model;
+        let (Ts, a) = (m.params.Ts, m.a22);
+        let q = (m.Q[(0, 0)], m.Q[(0, 1)], m.Q[(1, 1)]);
+        let (mut th, mut om) = (self.est.x[0], self.est.x[1]);
+        let P = &self.est.P;
+        let mut p = (P[(0, 0)], 0.5 * (P[(0, 1)] + P[(1, 0)]), P[(1, 1)]);
+        let mut f = (1.0, 0.0, 0.0, 1.0);
+        let mut w = (0.0, 0.0, 0.0);
+        let mut e = m.gauss(th);
+        self.e_est = e;
+        let start = self.window_start();
+        let len = self.drive.len();
+        let mut s = self.slot(start);
+        for _ in start..self.n {
+            let (th1, om1, g) = m.predict_explicit::<A>(th, om, e, self.drive[s]);
+            p = propagate::<A>(p, Ts, g, a, q);
+            f = (A::ma(Ts, f.2, f.0), A::ma(Ts, f.3, f.1), A::ma(g, f.0, a * f.2), A::ma(g, f.1, a * f.3));
+            w = propagate::<A>(w, Ts, g, a, q);
+            self.jac[s] = g;
+            e = m.kernel_moved::<A>(e, th, th1 - th);
+            (th, om) = (th1, om1);
+            s = if s + 1 == len { 0 } else { s + 1 };
+        }
+        self.present = Estimate { x: Vector2::new(th, om), P: Matrix2::new(p.0, p.1, p.1, p.2) };
+        self.e_present = e;
+        self.phi = Matrix2::new(f.0, f.1, f.2, f.3);
+        self.w = Matrix2::new(w.0, w.1, w.1, w.2);
+        self.since_sync = 0;
+    }
+}
