@@ -82,15 +82,45 @@ impl MulAdd for Fused {
 /// [`mems_core::profile::exp_near_zero`] with the multiply-adds of `A` (the same polynomial).
 #[inline(always)]
 fn exp_near_zero<A: MulAdd>(x: f64) -> f64 {
-    if x.abs() <= 1.0 / 256.0 {
-        let x2 = x * x;
-        let x4 = x2 * x2;
-        let lo = A::ma(x2, A::ma(x, 1.0 / 6.0, 0.5), 1.0 + x);
-        let hi = A::ma(x2, 1.0 / 720.0, A::ma(x, 1.0 / 120.0, 1.0 / 24.0));
-        A::ma(x4, hi, lo)
+    if x.abs() <= SERIES_RANGE {
+        exp_series::<A>(x)
     } else {
         x.exp()
     }
+}
+
+/// The range of [`exp_series`]: |x| ≤ 2⁻⁸ (exp_near_zero's).
+const SERIES_RANGE: f64 = 1.0 / 256.0;
+
+/// e^x for |x| ≤ [`SERIES_RANGE`] by [`exp_near_zero`]'s polynomial, without its range test
+/// (the caller tests the range of all its arguments at once): branch-free, so that the
+/// compiler evaluates the four sigma points' in one vector.
+#[inline(always)]
+fn exp_series<A: MulAdd>(x: f64) -> f64 {
+    let x2 = x * x;
+    let x4 = x2 * x2;
+    let lo = A::ma(x2, A::ma(x, 1.0 / 6.0, 0.5), 1.0 + x);
+    let hi = A::ma(x2, 1.0 / 720.0, A::ma(x, 1.0 / 120.0, 1.0 / 24.0));
+    A::ma(x4, hi, lo)
+}
+
+/// Four lanes (the UKF's sigma points 1..4), element by element: written so that the compiler
+/// keeps them in one vector register where the build has them (AVX2).
+#[inline(always)]
+fn lanes(f: impl Fn(usize) -> f64) -> [f64; 4] {
+    [f(0), f(1), f(2), f(3)]
+}
+
+/// (a₀ + a₁) + (a₂ + a₃)
+#[inline(always)]
+fn sum(a: [f64; 4]) -> f64 {
+    (a[0] + a[1]) + (a[2] + a[3])
+}
+
+/// Σ aᵢ·bᵢ as (a₀b₀ + a₁b₁) + (a₂b₂ + a₃b₃)
+#[inline(always)]
+fn dot<A: MulAdd>(a: [f64; 4], b: [f64; 4]) -> f64 {
+    A::ma(a[0], b[0], a[1] * b[1]) + A::ma(a[2], b[2], a[3] * b[3])
 }
 
 /// What a fast filter step hands the streaming step: posterior (θ, ω) and the covariance's
@@ -199,60 +229,51 @@ impl ScannerModel {
         let l11 = s.sqrt();
         let w = &self.weights;
         let (u, d1, d2) = (w.gamma * l00, w.gamma * l10, w.gamma * l11);
-        let cap = self.capacitance_profile();
-        let (tp, tm) = (th + u, th - u);
-        let ep = self.kernel_moved::<A>(e0, th, u);
-        let em = self.kernel_moved::<A>(e0, th, -u);
-        let kv = self.Ts_over_2J * v * v * cap.slope_coefficient();
-        let (f0, fp, fm) = (kv * th * e0, kv * tp * ep, kv * tm * em);
-        // X₀ = g(x); X₂,₄ = X₀ ± d₂·(Ts, a); X₁,₃ = X₀ ± L + (0, f± − f₀)
-        let x0 = (A::ma(Ts, om, th), A::ma(a21, th, A::ma(a, om, f0)));
-        let (dp, dm) = (fp - f0, fm - f0);
-        let L = (A::ma(Ts, d1, u), A::ma(a21, u, a * d1));
-        let D2 = (d2 * Ts, d2 * a);
-        // mean: X₀ + W_i·(0, δ₊ + δ₋) (the weights sum to one and D₂ + D₄ = 0)
-        let mo = w.wi * (dp + dm);
-        let xm = (x0.0, x0.1 + mo);
-        // measured angles c·X_i and predicted measurements (term_moved from each point's own
-        // angle and kernel: points 0, 2, 4 from (θ, e₀), 1 from (θ + u, e₊), 3 from (θ − u, e₋))
-        let (cd0, cd1) = (self.c_delay[0], self.c_delay[1]);
         let meas = &self.measurement;
         let kap = meas.inv_w2;
+        // the kernels at θ ± u, moved from θ's (CentredGaussian::kernel_offset)
+        let xe = [-(2.0 * th + u) * u * kap, (2.0 * th - u) * u * kap];
+        // the sigma points 1..4 as lanes [1, 3, 2, 4] (the angles θ + u, θ − u, θ, θ): their
+        // kernels, rates, torque terms (Ts/2J)·V²·C′(θ) = kv·θ·e
+        let t = [th + u, th - u, th, th];
+        let o = [om + d1, om - d1, om + d2, om - d2];
+        let kv = self.Ts_over_2J * v * v * self.capacitance_profile().slope_coefficient();
+        let e = [e0 * exp_series::<A>(xe[0]), e0 * exp_series::<A>(xe[1]), e0, e0];
+        // propagated points X_i = g(sigma point i) and the centre X₀
+        let xt = lanes(|i| A::ma(Ts, o[i], t[i]));
+        let xo = lanes(|i| A::ma(a21, t[i], A::ma(a, o[i], kv * t[i] * e[i])));
+        let x0 = (A::ma(Ts, om, th), A::ma(a21, th, A::ma(a, om, kv * th * e0)));
+        // measured angles c·X_i, their kernels moved from each point's own (term_moved)
+        let (cd0, cd1) = (self.c_delay[0], self.c_delay[1]);
+        let tb = lanes(|i| A::ma(cd0, xt[i], cd1 * xo[i]));
         let tb0 = A::ma(cd0, x0.0, cd1 * x0.1);
-        let cl = A::ma(cd0, L.0, cd1 * L.1);
-        let c2 = A::ma(cd0, D2.0, cd1 * D2.1);
-        let tb1 = A::ma(cd1, dp, tb0 + cl);
-        let tb3 = A::ma(cd1, dm, tb0 - cl);
-        let (tb2, tb4) = (tb0 + c2, tb0 - c2);
-        let moved =
-            |e: f64, from: f64, to: f64| meas.amplitude * e * exp_near_zero::<A>(-(to - from) * (to + from) * kap);
-        let z0 = exp_near_zero::<A>(-(tb0 - th) * (tb0 + th) * kap);
+        let ex = lanes(|i| -(tb[i] - t[i]) * (tb[i] + t[i]) * kap);
+        let ex0 = -(tb0 - th) * (tb0 + th) * kap;
+        // one range test for every exponent of the step (a wider one: the general step)
+        let small = |x: f64| x.abs() <= SERIES_RANGE;
+        if !(small(ex0) & small(ex[0]) & small(ex[1]) & small(ex[2]) & small(ex[3]) & small(xe[0]) & small(xe[1])) {
+            return None;
+        }
         let b = meas.base;
+        let z = lanes(|i| exp_series::<A>(ex[i]));
+        let Y = lanes(|i| A::ma(meas.amplitude * e[i], z[i], b));
+        let z0 = exp_series::<A>(ex0);
         let Y0 = A::ma(meas.amplitude * e0, z0, b);
-        let Y1 = moved(ep, tp, tb1) + b;
-        let Y2 = moved(e0, th, tb2) + b;
-        let Y3 = moved(em, tm, tb3) + b;
-        let Y4 = moved(e0, th, tb4) + b;
-        let ym = A::ma(w.wm0, Y0, w.wi * ((Y1 + Y2) + (Y3 + Y4)));
-        // deviations from the mean: dx₀ = (0, −m), dx₁ = L + (0, δ₊ − m), dx₃ = −L + (0, δ₋ − m),
-        // dx₂,₄ = ±D₂ − (0, m)
-        let (dy0, dy1, dy2, dy3, dy4) = (Y0 - ym, Y1 - ym, Y2 - ym, Y3 - ym, Y4 - ym);
-        let x1 = (L.0, L.1 + (dp - mo));
-        let x3 = (-L.0, (dm - mo) - L.1);
-        let x2 = (D2.0, D2.1 - mo);
-        let x4 = (-D2.0, -D2.1 - mo);
-        let (wc0, wi) = (w.wc0, w.wi);
-        // Σ over the points 1..4 of u_i·v_i
-        let sum4 = |u: [f64; 4], v: [f64; 4]| A::ma(u[0], v[0], u[1] * v[1]) + A::ma(u[2], v[2], u[3] * v[3]);
-        let (t0, t1) = ([x1.0, x3.0, x2.0, x4.0], [x1.1, x3.1, x2.1, x4.1]);
-        let dy = [dy1, dy3, dy2, dy4];
+        // unscented statistics (ukf_core's sums, the points 1..4 in lanes)
+        let (wm0, wc0, wi) = (w.wm0, w.wc0, w.wi);
+        let xm = (A::ma(wm0, x0.0, wi * sum(xt)), A::ma(wm0, x0.1, wi * sum(xo)));
+        let ym = A::ma(wm0, Y0, wi * sum(Y));
+        let dt = lanes(|i| xt[i] - xm.0);
+        let dw = lanes(|i| xo[i] - xm.1);
+        let dy = lanes(|i| Y[i] - ym);
+        let (dt0, dw0, dy0) = (x0.0 - xm.0, x0.1 - xm.1, Y0 - ym);
         let q = &self.Q;
-        let m00 = A::ma(wi, sum4(t0, t0), q[(0, 0)]);
-        let m01 = A::ma(wi, sum4(t0, t1), q[(0, 1)]);
-        let m11 = A::ma(wi, sum4(t1, t1), A::ma(wc0, mo * mo, q[(1, 1)]));
-        let pxy0 = wi * sum4(t0, dy);
-        let pxy1 = A::ma(wi, sum4(t1, dy), wc0 * (-mo * dy0));
-        let S = A::ma(wi, sum4(dy, dy), A::ma(wc0, dy0 * dy0, self.params.R));
+        let m00 = A::ma(wi, dot::<A>(dt, dt), A::ma(wc0, dt0 * dt0, q[(0, 0)]));
+        let m01 = A::ma(wi, dot::<A>(dt, dw), A::ma(wc0, dt0 * dw0, q[(0, 1)]));
+        let m11 = A::ma(wi, dot::<A>(dw, dw), A::ma(wc0, dw0 * dw0, q[(1, 1)]));
+        let pxy0 = A::ma(wi, dot::<A>(dt, dy), wc0 * (dt0 * dy0));
+        let pxy1 = A::ma(wi, dot::<A>(dw, dy), wc0 * (dw0 * dy0));
+        let S = A::ma(wi, dot::<A>(dy, dy), A::ma(wc0, dy0 * dy0, self.params.R));
         let r = 1.0 / S;
         let nu = y - ym;
         let (k0, k1) = (pxy0 * r, pxy1 * r);
