@@ -31,6 +31,45 @@ pub struct FilterStats {
     pub ekf_fallbacks: u64,
 }
 
+/// The exact recomputation's recursion over the window (explicit Euler): the propagated mean,
+/// P, Φ = ∂x_n/∂x_j, W (three entries of the symmetric ones) and the Gaussian kernel at the mean.
+struct Recursion {
+    x: Vector2<f64>,
+    p: (f64, f64, f64),
+    f: (f64, f64, f64, f64),
+    w: (f64, f64, f64),
+    e: f64,
+}
+
+impl Recursion {
+    /// One step with the drive `v`; returns its g = ∂ω⁺/∂θ.
+    #[inline(always)]
+    fn step(&mut self, m: &ScannerModel, v: f64) -> f64 {
+        let (Ts, a) = (m.params.Ts, m.a22);
+        let (q00, q01, q11) = (m.Q[(0, 0)], m.Q[(0, 1)], m.Q[(1, 1)]);
+        let x = self.x;
+        let (xn, G) = m.transition_linearized_with(&x, v, self.e);
+        let g = G[(1, 0)];
+        // P ← G·P·Gᵀ + Q
+        let (p00, p01, p11) = self.p;
+        let (n00, n01) = (p00 + Ts * p01, p01 + Ts * p11);
+        let (n10, n11) = (g * p00 + a * p01, g * p01 + a * p11);
+        self.p = (n00 + Ts * n01 + q00, n10 + Ts * n11 + q01, g * n10 + a * n11 + q11);
+        // Φ ← G·Φ
+        let (f00, f01, f10, f11) = self.f;
+        self.f = (f00 + Ts * f10, f01 + Ts * f11, g * f00 + a * f10, g * f01 + a * f11);
+        // W ← G·W·Gᵀ + Q
+        let (w00, w01, w11) = self.w;
+        let (n00, n01) = (w00 + Ts * w01, w01 + Ts * w11);
+        let (n10, n11) = (g * w00 + a * w01, g * w01 + a * w11);
+        self.w = (n00 + Ts * n01 + q00, n10 + Ts * n11 + q01, g * n10 + a * n11 + q11);
+        // the kernel at the next step's angle, moved from this one's
+        self.e = m.capacitance_profile().kernel_offset(self.e, x[0], xn[0] - x[0]);
+        self.x = xn;
+        g
+    }
+}
+
 /// What [`ScannerFilter::step`] did.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepReport {
@@ -472,7 +511,7 @@ impl ScannerFilter {
     /// Jacobians).
     ///
     /// Compiled for AVX2 where the processor has it, as [`step`](Self::step) is (the same bits).
-    fn resync_present(&mut self) {
+    pub(super) fn resync_present(&mut self) {
         #[cfg(target_arch = "x86_64")]
         if !self.baseline_isa && std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the processor has AVX2 (checked on the line above).
@@ -506,40 +545,52 @@ impl ScannerFilter {
     #[inline(always)]
     pub(super) fn resync_present_explicit(&mut self) {
         let m = self.model;
-        let (Ts, a) = (m.params.Ts, m.a22);
-        let (q00, q01, q11) = (m.Q[(0, 0)], m.Q[(0, 1)], m.Q[(1, 1)]);
-        let cap = m.capacitance_profile();
-        let mut x = self.est.x;
         let P = &self.est.P;
-        let (mut p00, mut p01, mut p11) = (P[(0, 0)], 0.5 * (P[(0, 1)] + P[(1, 0)]), P[(1, 1)]);
-        let (mut f00, mut f01, mut f10, mut f11) = (1.0, 0.0, 0.0, 1.0);
-        let (mut w00, mut w01, mut w11) = (0.0, 0.0, 0.0);
-        let mut e = m.gauss(x[0]);
-        self.e_est = e;
+        let mut r = Recursion {
+            x: self.est.x,
+            p: (P[(0, 0)], 0.5 * (P[(0, 1)] + P[(1, 0)]), P[(1, 1)]),
+            f: (1.0, 0.0, 0.0, 1.0),
+            w: (0.0, 0.0, 0.0),
+            e: m.gauss(self.est.x[0]),
+        };
+        self.e_est = r.e;
         let start = self.window_start();
         for i in start..self.n {
-            let (xn, G) = m.transition_linearized_with(&x, self.drive_at(i), e);
-            let g = G[(1, 0)];
-            // P ← G·P·Gᵀ + Q
-            let (n00, n01) = (p00 + Ts * p01, p01 + Ts * p11);
-            let (n10, n11) = (g * p00 + a * p01, g * p01 + a * p11);
-            (p00, p01, p11) = (n00 + Ts * n01 + q00, n10 + Ts * n11 + q01, g * n10 + a * n11 + q11);
-            // Φ ← G·Φ
-            (f00, f01, f10, f11) = (f00 + Ts * f10, f01 + Ts * f11, g * f00 + a * f10, g * f01 + a * f11);
-            // W ← G·W·Gᵀ + Q
-            let (n00, n01) = (w00 + Ts * w01, w01 + Ts * w11);
-            let (n10, n11) = (g * w00 + a * w01, g * w01 + a * w11);
-            (w00, w01, w11) = (n00 + Ts * n01 + q00, n10 + Ts * n11 + q01, g * n10 + a * n11 + q11);
+            let g = r.step(&m, self.drive_at(i));
             let s = self.slot(i);
             self.jac[s] = g;
-            // the kernel at the next step's angle, moved from this one's
-            e = cap.kernel_offset(e, x[0], xn[0] - x[0]);
-            x = xn;
         }
-        self.present = Estimate { x, P: Matrix2::new(p00, p01, p01, p11) };
-        self.e_present = e;
-        self.phi = Matrix2::new(f00, f01, f10, f11);
-        self.w = Matrix2::new(w00, w01, w01, w11);
+        self.store_recursion(&r);
+    }
+
+    /// The warm-up's present estimate one sample further: the first `lag` samples carry no
+    /// measurement, so the exact recomputation over [0, n) is the one over [0, n − 1) (stored)
+    /// and one more step of the same recursion: the same bits at O(1) per sample instead of
+    /// O(n) (explicit Euler; tests).
+    fn extend_present_explicit(&mut self) {
+        let m = self.model;
+        let P = &self.present.P;
+        let (f, w) = (&self.phi, &self.w);
+        let mut r = Recursion {
+            x: self.present.x,
+            p: (P[(0, 0)], P[(0, 1)], P[(1, 1)]),
+            f: (f[(0, 0)], f[(0, 1)], f[(1, 0)], f[(1, 1)]),
+            w: (w[(0, 0)], w[(0, 1)], w[(1, 1)]),
+            e: self.e_present,
+        };
+        let i = self.n - 1;
+        let g = r.step(&m, self.drive_at(i));
+        let s = self.slot(i);
+        self.jac[s] = g;
+        self.store_recursion(&r);
+    }
+
+    fn store_recursion(&mut self, r: &Recursion) {
+        let (p, f, w) = (r.p, r.f, r.w);
+        self.present = Estimate { x: r.x, P: Matrix2::new(p.0, p.1, p.1, p.2) };
+        self.e_present = r.e;
+        self.phi = Matrix2::new(f.0, f.1, f.2, f.3);
+        self.w = Matrix2::new(w.0, w.1, w.1, w.2);
         self.since_sync = 0;
     }
 
@@ -727,7 +778,11 @@ impl ScannerFilter {
             self.push_drive(v);
             self.stats.samples += 1;
             self.stats.warmup += 1;
-            self.resync_present();
+            if k > 0 && self.model.params.euler == Euler::Explicit && !self.reference_slide {
+                self.extend_present_explicit();
+            } else {
+                self.resync_present();
+            }
             return Ok(StepReport { info: None, period: false });
         }
         let j = k - lag;

@@ -283,6 +283,28 @@ fn streaming_present_equals_predict_ahead() {
     }
 }
 
+/// During the warm-up (the first lag samples, no measurement yet) the present estimate is
+/// extended by one step per sample: bit for bit the exact recomputation over the whole window
+/// (P, Φ, W and the kernel too), for both filters.
+#[test]
+fn warm_up_extension_is_the_exact_recomputation() {
+    let tr = Truth { A: 0.0625, psi: 0.9 };
+    for filter in [FilterKind::Ekf, FilterKind::Ukf] {
+        let p = params(filter, DELAY, tr, 0.2);
+        let r = record(&p, tr, DELAY, 1e-4, 15);
+        let mut f = ScannerFilter::new(p, 0.0).expect("estimator");
+        for k in 0..f.model().lag {
+            f.step(r.v[k], r.y[k]).expect("step");
+            let mut g = f.clone();
+            g.resync_present();
+            assert!(same_bits(f.present(), g.present()), "{filter:?} sample {k}");
+            let bits = |m: &Matrix2<f64>| m.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!((bits(&f.phi), bits(&f.w)), (bits(&g.phi), bits(&g.w)), "{filter:?} sample {k}");
+            assert_eq!(f.e_present.to_bits(), g.e_present.to_bits(), "{filter:?} sample {k}");
+        }
+    }
+}
+
 /// Mean NIS of the EKF over `r` after `t_skip`.
 fn mean_nis(p: &ScannerFilterParams, r: &Record, t_skip: f64) -> f64 {
     let mut f = ScannerFilter::new(*p, 0.0).expect("estimator");
