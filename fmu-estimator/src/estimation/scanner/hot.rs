@@ -320,7 +320,8 @@ impl ScannerFilter {
         }
         let P = &self.est.P;
         let est = (self.est.x[0], self.est.x[1]);
-        let pe = (P[(0, 0)], 0.5 * (P[(0, 1)] + P[(1, 0)]), P[(1, 1)]);
+        // (P and W are stored symmetric: (P₀₁ + P₁₀)/2 is P₀₁, bit for bit)
+        let pe = (P[(0, 0)], P[(0, 1)], P[(1, 1)]);
         let v_prev = self.drive[s_prev];
         let st = match m.params.filter {
             FilterKind::Ekf => m.ekf_hot::<A>(est, pe, self.e_est, v_prev, y),
@@ -338,7 +339,9 @@ impl ScannerFilter {
         self.stats.samples += 1;
         self.stats.updates += 1;
         let info = UpdateInfo { nis: st.nis, fused: true, ..UpdateInfo::default() };
-        let period = self.metrics.push(self.sample_time(j), self.drive[s_j], st.x.0).is_some();
+        // sample_time(j) by a signed conversion (one instruction; n < 2⁶², check_restored)
+        let t_j = self.t_start + (j as i64) as f64 * Ts;
+        let period = self.metrics.push(t_j, self.drive[s_j], st.x.0).is_some();
         if resync {
             A::resync(self);
             return Some(StepReport { info: Some(info), period });
@@ -360,13 +363,8 @@ impl ScannerFilter {
         // W = G_in·W·G_inᵀ + Q − Q_θ·(Φb)(Φb)ᵀ, b = [Ts²/2, Ts] (Eq. 84)
         let w = &self.w;
         let q = &m.Q;
-        let (gw00, gw01, gw11) = propagate::<A>(
-            (w[(0, 0)], 0.5 * (w[(0, 1)] + w[(1, 0)]), w[(1, 1)]),
-            Ts,
-            g,
-            a,
-            (q[(0, 0)], q[(0, 1)], q[(1, 1)]),
-        );
+        let (gw00, gw01, gw11) =
+            propagate::<A>((w[(0, 0)], w[(0, 1)], w[(1, 1)]), Ts, g, a, (q[(0, 0)], q[(0, 1)], q[(1, 1)]));
         let hts = 0.5 * Ts * Ts;
         let (pb0, pb1) = (A::ma(f00, hts, f01 * Ts), A::ma(f10, hts, f11 * Ts));
         let qt = m.params.Q_theta;

@@ -291,6 +291,8 @@ impl ScannerFilter {
         same("lag", &m.lag, &fresh.model.lag)?;
         same_encoding("the model's constants", m, &fresh.model)?;
         let (n, lag) = (self.n, m.lag as u64);
+        // (4.6e18 samples: 14 600 years at 10 MHz; the fast path converts sample indices signed)
+        ensure(n < 1 << 62, || format!("n = {n} samples is beyond 2^62"))?;
         finite("t_start", self.t_start)?;
         finite("the time of sample n", self.sample_time(n))?;
         let len = self.drive.len();
