@@ -21,7 +21,8 @@
 //!   the delayed time line (t + h − Ts − lag·Ts, lag = ⌊delay/Ts⌋) propagated with the stored
 //!   drive over the last lag + 1 samples, maintained per sample at O(1) (`present`: a first-order
 //!   slide of that propagation, recomputed exactly every 4·(lag + 1) samples; within 4e-3 σ of
-//!   the exact `predict_ahead`, which costs 2.1 µs at lag 175);
+//!   the exact `predict_ahead`, which costs 2.6 µs at lag 175); the common sample by a fast path
+//!   (`estimation::scanner` `hot`), compiled for AVX2 + FMA where the processor has them;
 //! - `theta_delayed`, `omega_delayed` are that posterior itself and `t_delayed` its time;
 //! - `amplitude_deg`, `phase_deg` describe the last complete motion period of the estimate
 //!   (half peak-to-peak; phase from the prior drive peak to the angle peak, 360° per motion

@@ -206,14 +206,24 @@ impl GaussianSum {
 /// few multiply-adds instead of a libm call.
 #[inline(always)]
 pub fn exp_near_zero(x: f64) -> f64 {
-    const C: [f64; 7] = [1.0, 1.0, 1.0 / 2.0, 1.0 / 6.0, 1.0 / 24.0, 1.0 / 120.0, 1.0 / 720.0];
-    if x.abs() <= 1.0 / 256.0 {
-        let x2 = x * x;
-        let x4 = x2 * x2;
-        (C[0] + C[1] * x) + x2 * (C[2] + C[3] * x) + x4 * ((C[4] + C[5] * x) + x2 * C[6])
+    if x.abs() <= EXP_SERIES_RANGE {
+        exp_series(x)
     } else {
         x.exp()
     }
+}
+
+/// The range |x| ≤ 2⁻⁸ of [`exp_series`].
+pub const EXP_SERIES_RANGE: f64 = 1.0 / 256.0;
+
+/// [`exp_near_zero`]'s polynomial without its range test (|x| ≤ [`EXP_SERIES_RANGE`] is the
+/// caller's to check).
+#[inline(always)]
+pub fn exp_series(x: f64) -> f64 {
+    const C: [f64; 7] = [1.0, 1.0, 1.0 / 2.0, 1.0 / 6.0, 1.0 / 24.0, 1.0 / 120.0, 1.0 / 720.0];
+    let x2 = x * x;
+    let x4 = x2 * x2;
+    (C[0] + C[1] * x) + x2 * (C[2] + C[3] * x) + x4 * ((C[4] + C[5] * x) + x2 * C[6])
 }
 
 /// A centred Gaussian `C(θ) = a·e^{−θ²·κ} + b` with κ = 1/w² precomputed: the form the case-C
@@ -249,17 +259,41 @@ impl CentredGaussian {
         (-(theta * theta) * self.inv_w2).exp()
     }
 
-    /// The kernel at θ + d from the kernel `e` at θ: `e·exp_near_zero(−(2θ + d)·d·κ)`.
+    /// The kernel at θ + d from the kernel `e` at θ: `e·exp_series(−(2θ + d)·d·κ)` for an
+    /// exponent within the series' range; beyond it (a jump) the kernel at θ + d itself, by
+    /// `exp`: the carried kernel times a large factor can be 0·∞ (NaN) or keep no digit.
     #[inline(always)]
     pub fn kernel_offset(&self, e: f64, theta: f64, d: f64) -> f64 {
-        e * exp_near_zero(-(2.0 * theta + d) * d * self.inv_w2)
+        let x = -(2.0 * theta + d) * d * self.inv_w2;
+        if x.abs() <= EXP_SERIES_RANGE {
+            e * exp_series(x)
+        } else {
+            self.kernel(theta + d)
+        }
+    }
+
+    /// The kernel at `to` from the kernel `e` at `from`: `e·exp_series(−(to − from)·(to + from)·κ)`,
+    /// or (beyond the series' range, as [`kernel_offset`](Self::kernel_offset)) the kernel at `to`.
+    #[inline(always)]
+    pub fn kernel_moved(&self, e: f64, from: f64, to: f64) -> f64 {
+        let x = -(to - from) * (to + from) * self.inv_w2;
+        if x.abs() <= EXP_SERIES_RANGE {
+            e * exp_series(x)
+        } else {
+            self.kernel(to)
+        }
     }
 
     /// The term a·e^{−θ²κ} at `to` from the kernel `e` at `from`:
-    /// `(a·e)·exp_near_zero(−(to − from)·(to + from)·κ)`.
+    /// `(a·e)·exp_series(−(to − from)·(to + from)·κ)`, or (beyond the series' range) `a·kernel(to)`.
     #[inline(always)]
     pub fn term_moved(&self, e: f64, from: f64, to: f64) -> f64 {
-        self.amplitude * e * exp_near_zero(-(to - from) * (to + from) * self.inv_w2)
+        let x = -(to - from) * (to + from) * self.inv_w2;
+        if x.abs() <= EXP_SERIES_RANGE {
+            self.amplitude * e * exp_series(x)
+        } else {
+            self.amplitude * self.kernel(to)
+        }
     }
 
     /// C(θ) = `a·kernel + b`.

@@ -377,15 +377,21 @@ fn the_former_implementations_bit_for_bit() {
         let eh = aC0 * gauss(th);
         let (yh, dh) = meas.value_and_slope(th);
         assert!(same(eh + y_bias, yh) && same(-2.0 * th * inv_t0sq * eh, dh), "scanner H θ={th:e}");
+        // (a move whose exponent is beyond the series' range gives the kernel at the target by
+        // exp: the former e·exp(x) could be 0·∞ after a jump, found by the FMI 3.0 call fuzzer)
+        let moved =
+            |e: f64, x: f64, to: f64| if x.abs() <= EXP_SERIES_RANGE { e * exp_near_zero(x) } else { gauss(to) };
         for thb in [th * (1.0 - 1e-4), th + 1e-5, th - 3e-4, -th] {
-            let eb = aC0 * e * exp_near_zero(-(thb - th) * (thb + th) * inv_t0sq);
+            let x = -(thb - th) * (thb + th) * inv_t0sq;
+            let eb = if x.abs() <= EXP_SERIES_RANGE { aC0 * e * exp_near_zero(x) } else { aC0 * gauss(thb) };
             assert!(same(eb, meas.term_moved(e, th, thb)), "scanner ŷ moved θ={th:e} → {thb:e}");
+            assert!(same(moved(e, x, thb), meas.kernel_moved(e, th, thb)), "scanner kernel moved θ={th:e} → {thb:e}");
             assert!(same(-2.0 * thb * inv_t0sq * eb, meas.slope_of_term(thb, eb)));
         }
         for u in [1e-4, 3.7e-3, 0.0, 1e-9] {
             let inv = inv_t0sq;
-            let ep = e * exp_near_zero(-(2.0 * th + u) * u * inv);
-            let em = e * exp_near_zero((2.0 * th - u) * u * inv);
+            let ep = moved(e, -(2.0 * th + u) * u * inv, th + u);
+            let em = moved(e, (2.0 * th - u) * u * inv, th + -u);
             assert!(
                 same(ep, cap.kernel_offset(e, th, u)) && same(em, cap.kernel_offset(e, th, -u)),
                 "scanner sigma points θ={th:e} u={u:e}"
@@ -402,4 +408,23 @@ fn exp_near_zero_matches_libm() {
         assert!((exp_near_zero(t) - t.exp()).abs() <= 2.0 * f64::EPSILON * t.exp(), "{t}");
     }
     assert_eq!(exp_near_zero(0.01), 0.01f64.exp());
+}
+
+/// A kernel moved across a jump (an exponent beyond the series' range) is the kernel at the
+/// target, not the carried kernel times a huge factor: from θ = 3.9e11 rad (kernel 0) back to
+/// 0.06 rad it is exp(−(0.06/θ0)²), where e·exp(x) was 0·∞ = NaN (the FMI 3.0 call fuzzer: a
+/// serialized state of a diverged ScannerEstimator was refused on restore).
+#[test]
+fn kernel_moves_survive_jumps() {
+    let g = CentredGaussian::new(5.71e-12, 0.2, 9.79e-12);
+    let (far, near) = (3.851579110523552e11, 0.06);
+    let e_far = g.kernel(far);
+    assert_eq!(e_far, 0.0);
+    assert_eq!(g.kernel_moved(e_far, far, near), g.kernel(near));
+    // (θ + d with d = near − far is near only to the rounding of far)
+    assert_eq!(g.kernel_offset(e_far, far, near - far), g.kernel(far + (near - far)));
+    assert_eq!(g.term_moved(e_far, far, near), g.amplitude * g.kernel(near));
+    // within the range, the move is the series (no exp)
+    let e = g.kernel(near);
+    assert_eq!(g.kernel_moved(e, near, near + 1e-4), e * exp_series(-(1e-4) * (2.0 * near + 1e-4) * g.inv_w2));
 }

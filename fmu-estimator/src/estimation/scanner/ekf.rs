@@ -9,7 +9,7 @@ use nalgebra::Vector2;
 use super::model::check_measurement;
 use super::{Estimate, ScannerModel, UpdateInfo};
 use crate::estimation::{check_estimate, scalar_update_joseph, symmetrize, EkfError};
-use mems_core::profile::exp_near_zero;
+use mems_core::profile::{exp_series, EXP_SERIES_RANGE};
 
 impl ScannerModel {
     /// EKF prediction over one sample with the drive V at its start (Algorithm 1, step 1).
@@ -62,7 +62,7 @@ impl ScannerModel {
     /// instead of calling `exp`). Also returns an anchor (θ_a, e_a): the kernel e_a at an angle
     /// θ_a near the new posterior's (the measured angle c·x⁻, whose kernel the update computes
     /// anyway), from which the next sample's kernel is moved by
-    /// [`CentredGaussian::kernel_offset`](mems_core::profile::CentredGaussian::kernel_offset).
+    /// [`CentredGaussian::kernel_moved`](mems_core::profile::CentredGaussian::kernel_moved).
     /// With e = `gauss(θ)` the estimate is bit for bit `ekf_step_xi`'s.
     #[inline(always)]
     pub(super) fn ekf_step_from_kernel(
@@ -88,14 +88,21 @@ impl ScannerModel {
         // (with a measurement, a bad prior shows as S ≤ 0 or in the posterior's check)
         let thb = (self.c_delay * x)[(0, 0)];
         let m = &self.measurement;
-        // the kernel at θ_b moved from θ's: e·z, and the term a·e·z (term_moved's arithmetic)
-        let z = exp_near_zero(-(thb - th) * (thb + th) * m.inv_w2);
-        let eb = m.amplitude * e * z;
+        // the kernel at θ_b moved from θ's: e·z, and the term a·e·z (term_moved's arithmetic;
+        // beyond the series' range the kernel at θ_b by exp, as CentredGaussian::kernel_moved)
+        let x = -(thb - th) * (thb + th) * m.inv_w2;
+        let (eb, ez) = if x.abs() <= EXP_SERIES_RANGE {
+            let z = exp_series(x);
+            (m.amplitude * e * z, e * z)
+        } else {
+            let k = m.kernel(thb);
+            (m.amplitude * k, k)
+        };
         let H = self.c_delay * m.slope_of_term(thb, eb);
         let (post, nis) = scalar_update_joseph(&prior, &H, y - (eb + m.base), self.params.R, "y_cap")?;
         check_estimate(&post, "the EKF update")?;
         info.nis = nis;
         info.fused = true;
-        Ok((post, info, (thb, e * z)))
+        Ok((post, info, (thb, ez)))
     }
 }

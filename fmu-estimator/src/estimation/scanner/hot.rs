@@ -79,22 +79,12 @@ impl MulAdd for Fused {
     }
 }
 
-/// [`mems_core::profile::exp_near_zero`] with the multiply-adds of `A` (the same polynomial).
-#[inline(always)]
-fn exp_near_zero<A: MulAdd>(x: f64) -> f64 {
-    if x.abs() <= SERIES_RANGE {
-        exp_series::<A>(x)
-    } else {
-        x.exp()
-    }
-}
+/// The range |x| ≤ 2⁻⁸ of [`exp_series`] (mems-core's).
+const SERIES_RANGE: f64 = mems_core::profile::EXP_SERIES_RANGE;
 
-/// The range of [`exp_series`]: |x| ≤ 2⁻⁸ (exp_near_zero's).
-const SERIES_RANGE: f64 = 1.0 / 256.0;
-
-/// e^x for |x| ≤ [`SERIES_RANGE`] by [`exp_near_zero`]'s polynomial, without its range test
-/// (the caller tests the range of all its arguments at once): branch-free, so that the
-/// compiler evaluates the four sigma points' in one vector.
+/// e^x for |x| ≤ [`SERIES_RANGE`] by [`mems_core::profile::exp_series`]'s polynomial with the
+/// multiply-adds of `A`, without a range test (the caller tests the range of its arguments, the
+/// UKF all at once): branch-free, so that the compiler evaluates the sigma points' in vectors.
 #[inline(always)]
 fn exp_series<A: MulAdd>(x: f64) -> f64 {
     let x2 = x * x;
@@ -161,10 +151,17 @@ fn propagate<A: MulAdd>(p: (f64, f64, f64), Ts: f64, g: f64, a: f64, q: (f64, f6
 }
 
 impl ScannerModel {
-    /// The Gaussian kernel at θ + d from the kernel `e` at θ ([`mems_core::profile::CentredGaussian::kernel_offset`]).
+    /// The Gaussian kernel at `to` from the kernel `e` at `from`
+    /// ([`mems_core::profile::CentredGaussian::kernel_moved`]; beyond the series' range, a jump,
+    /// the kernel at `to` by `exp`, as there).
     #[inline(always)]
-    fn kernel_moved<A: MulAdd>(&self, e: f64, theta: f64, d: f64) -> f64 {
-        e * exp_near_zero::<A>(-(2.0 * theta + d) * d * self.measurement.inv_w2)
+    fn kernel_moved<A: MulAdd>(&self, e: f64, from: f64, to: f64) -> f64 {
+        let x = -(to - from) * (to + from) * self.measurement.inv_w2;
+        if x.abs() <= SERIES_RANGE {
+            e * exp_series::<A>(x)
+        } else {
+            self.gauss(to)
+        }
     }
 
     /// The prediction of explicit Euler from (θ, ω) with the kernel e at θ:
@@ -196,8 +193,10 @@ impl ScannerModel {
         let (cd0, cd1) = (self.c_delay[0], self.c_delay[1]);
         let thb = A::ma(cd0, th1, cd1 * om1);
         let m = &self.measurement;
-        let z = exp_near_zero::<A>(-(thb - th) * (thb + th) * m.inv_w2);
-        let eb = m.amplitude * e * z;
+        // the kernel at θ_b moved from θ's (beyond the series' range, by exp: kernel_moved)
+        let xz = -(thb - th) * (thb + th) * m.inv_w2;
+        let ez = if xz.abs() <= SERIES_RANGE { e * exp_series::<A>(xz) } else { m.kernel(thb) };
+        let eb = m.amplitude * ez;
         let dh = m.slope_of_term(thb, eb);
         let (h0, h1) = (cd0 * dh, cd1 * dh);
         let (ph0, ph1) = (A::ma(m00, h0, m01 * h1), A::ma(m01, h0, m11 * h1));
@@ -207,7 +206,7 @@ impl ScannerModel {
         let (k0, k1) = (ph0 * r, ph1 * r);
         let xp = (A::ma(k0, nu, th1), A::ma(k1, nu, om1));
         let pp = (A::ma(-k0, ph0, m00), A::ma(-k0, ph1, m01), A::ma(-k1, ph1, m11));
-        usable(S, xp, pp).then_some(HotStep { x: xp, p: pp, nis: nu * nu * r, xi: (th1, om1), anchor: (thb, e * z) })
+        usable(S, xp, pp).then_some(HotStep { x: xp, p: pp, nis: nu * nu * r, xi: (th1, om1), anchor: (thb, ez) })
     }
 
     /// The unscented step of [`ukf_core`](Self::ukf_core) for explicit Euler and a finite
@@ -328,7 +327,7 @@ impl ScannerFilter {
             FilterKind::Ukf => m.ukf_hot::<A>(est, pe, self.e_est, v_prev, y),
         }?;
         let (ta, ea) = st.anchor;
-        let e_est = m.kernel_moved::<A>(ea, ta, st.x.0 - ta);
+        let e_est = m.kernel_moved::<A>(ea, ta, st.x.0);
         // commit the filter's part (nothing can fail from here on; committed early, the values
         // are not kept in registers through the slide)
         let (p00, p01, p11) = st.p;
@@ -380,7 +379,7 @@ impl ScannerFilter {
         let P00 = A::ma(a00, f00, A::ma(a01, f01, w00));
         let P01 = A::ma(a00, f10, A::ma(a01, f11, w01));
         let P11 = A::ma(a10, f10, A::ma(a11, f11, w11));
-        self.e_present = m.kernel_moved::<A>(self.e_present, th_old, x.0 - th_old);
+        self.e_present = m.kernel_moved::<A>(self.e_present, th_old, x.0);
         self.present = Estimate { x: Vector2::new(x.0, x.1), P: Matrix2::new(P00, P01, P01, P11) };
         self.jac[s_new] = g;
         self.since_sync += 1;
@@ -417,7 +416,7 @@ impl ScannerFilter {
             f = (A::ma(Ts, f.2, f.0), A::ma(Ts, f.3, f.1), A::ma(g, f.0, a * f.2), A::ma(g, f.1, a * f.3));
             w = propagate::<A>(w, Ts, g, a, q);
             self.jac[s] = g;
-            e = m.kernel_moved::<A>(e, th, th1 - th);
+            e = m.kernel_moved::<A>(e, th, th1);
             (th, om) = (th1, om1);
             s = if s + 1 == len { 0 } else { s + 1 };
         }

@@ -64,7 +64,7 @@ impl Recursion {
         let (n10, n11) = (g * w00 + a * w01, g * w01 + a * w11);
         self.w = (n00 + Ts * n01 + q00, n10 + Ts * n11 + q01, g * n10 + a * n11 + q11);
         // the kernel at the next step's angle, moved from this one's
-        self.e = m.capacitance_profile().kernel_offset(self.e, x[0], xn[0] - x[0]);
+        self.e = m.capacitance_profile().kernel_moved(self.e, x[0], xn[0]);
         self.x = xn;
         g
     }
@@ -118,7 +118,7 @@ pub struct ScannerFilter {
     /// The Gaussian kernel exp(−(θ/θ0)²) at the posterior's angle est.x[0] and at the present
     /// estimate's present.x[0], carried from sample to sample (each moved from a kernel at a
     /// nearby angle by
-    /// [`CentredGaussian::kernel_offset`](mems_core::profile::CentredGaussian::kernel_offset): one short series instead of a libm
+    /// [`CentredGaussian::kernel_moved`](mems_core::profile::CentredGaussian::kernel_moved): one short series instead of a libm
     /// `exp` on the filter's and the slide's chains); recomputed by `exp` at every exact
     /// recomputation of the present estimate, so the rounding of the moves accumulates over at
     /// most 4·(lag + 1) samples (tests: estimates within 1e-12 relative of `exp` per step).
@@ -695,7 +695,7 @@ impl ScannerFilter {
         let P01 = a00 * phi[(1, 0)] + a01 * phi[(1, 1)] + w01;
         let P11 = a10 * phi[(1, 0)] + a11 * phi[(1, 1)] + w11;
         self.phi = phi;
-        self.e_present = m.capacitance_profile().kernel_offset(self.e_present, th_old, x[0] - th_old);
+        self.e_present = m.capacitance_profile().kernel_moved(self.e_present, th_old, x[0]);
         self.present = Estimate { x, P: Matrix2::new(P00, P01, P01, P11) };
         self.since_sync += 1;
     }
@@ -811,7 +811,7 @@ impl ScannerFilter {
                     FilterKind::Ekf => m.ekf_step_from_kernel(&self.est, self.e_est, v_prev, y, &mut xi)?,
                     FilterKind::Ukf => m.ukf_step_from_kernel(&self.est, self.e_est, v_prev, y, &mut xi)?,
                 };
-                (e, i, Some(xi), m.capacitance_profile().kernel_offset(ea, ta, e.x[0] - ta))
+                (e, i, Some(xi), m.capacitance_profile().kernel_moved(ea, ta, e.x[0]))
             }
         };
         // commit

@@ -35,7 +35,6 @@ use serde::{Deserialize, Serialize};
 use super::model::check_measurement;
 use super::{Estimate, ScannerModel, UpdateInfo, N};
 use crate::estimation::{symmetrize, EkfError};
-use mems_core::profile::exp_near_zero;
 
 /// Scaled sigma-point weights (module docs).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -200,7 +199,7 @@ impl ScannerModel {
         *xi = X[0];
         // the kernel at the central point's measured angle (term_moved's factor, shared)
         let tb0 = (self.c_delay * X[0])[(0, 0)];
-        let anchor = (tb0, e0 * exp_near_zero(-(tb0 - th) * (tb0 + th) * meas.inv_w2));
+        let anchor = (tb0, meas.kernel_moved(e0, th, tb0));
         let xm = X[0] * w.wm0 + (X[1] + X[2] + X[3] + X[4]) * w.wi;
         let ym = w.wm0 * Y[0] + w.wi * (Y[1] + Y[2] + Y[3] + Y[4]);
         let mut Pm = self.Q;

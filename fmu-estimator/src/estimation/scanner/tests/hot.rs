@@ -175,3 +175,45 @@ fn avx2_build_equals_the_baseline_build() {
         }
     }
 }
+
+/// Every state the estimator reaches, it takes back: after the estimate jumps far away and back
+/// (a diverged filter, forced here), the carried kernels are those of their angles (a kernel
+/// moved across such a jump is the kernel at the target, not 0·∞), and the state passes
+/// `check_restored` — the FMI 3.0 call fuzzer found a ScannerEstimator state with e_present = NaN
+/// at a finite present estimate, refused on restore. Both paths, both filters.
+#[test]
+fn states_after_a_jump_are_restorable() {
+    let tr = Truth { A: 0.0625, psi: 0.9 };
+    for filter in [FilterKind::Ekf, FilterKind::Ukf] {
+        for general in [false, true] {
+            let p = params(filter, DELAY, tr, 0.2);
+            let r = record(&p, tr, DELAY, 1e-3, 24);
+            let mut f = ScannerFilter::new(p, 0.0).expect("estimator").with_reference_step(general);
+            let fresh = f.clone();
+            for k in 0..r.v.len() {
+                if k == 3000 || k == 3100 {
+                    let far = if k == 3000 { 3.851579110523552e11 } else { 0.05 };
+                    f.force_estimate_for_tests(Estimate { x: Vector2::new(far, 0.0), P: f.est.P });
+                    f.e_est = f.model().gauss(far);
+                }
+                if f.step(r.v[k], r.y[k]).is_err() {
+                    continue;
+                }
+                let m = f.model();
+                for (e, th) in [(f.e_est, f.est.x[0]), (f.e_present, f.present().x[0])] {
+                    let g = m.gauss(th);
+                    assert!(
+                        (e - g).abs() <= 1e-9 * g + 1e-300,
+                        "{filter:?} general {general} sample {k}: {e:e} vs {g:e}"
+                    );
+                }
+                if k % 50 == 0 || (3000..3300).contains(&k) {
+                    let finite = f.present().x.iter().chain(f.present().P.iter()).all(|v| v.is_finite());
+                    let back: ScannerFilter = bincode::deserialize(&bincode::serialize(&f).expect("ser")).expect("de");
+                    back.check_restored(&fresh, finite)
+                        .unwrap_or_else(|e| panic!("{filter:?} general {general} sample {k}: {e}"));
+                }
+            }
+        }
+    }
+}
