@@ -126,6 +126,13 @@ def scanner(out, quick):
         x, low = r[f], f.lower()
         out[f'scanner_{low}_step_ns'] = x['step_ns']
         out[f'scanner_{low}_core_ns'] = x['core_ns']
+        # the general step the fast path stands in for, and the SSE2 build (same run)
+        out[f'scanner_{low}_general_step_ns'] = x['general_step_ns']
+        out[f'scanner_{low}_sse2_step_ns'] = x['sse2_step_ns']
+        out[f'scanner_{low}_fast_path_speedup'] = x['general_step_ns'] / x['step_ns']
+        ratio(out, f'scanner_{low}_fast_path_speedup', out[f'scanner_{low}_fast_path_speedup'],
+              'ScannerFilter::step by the general step (the reference paths), ns per sample', x['general_step_ns'],
+              'ScannerFilter::step (fast path, the build for this processor), ns per sample', x['step_ns'])
         out[f'scanner_{low}_ratio'] = x['ratio_core']
         out[f'scanner_{low}_step_ratio'] = x['ratio_step']
         ratio(out, f'scanner_{low}_ratio', x['ratio_core'], f'filterpy {f} predict+update, ns per step', x['filterpy_ns'],
@@ -352,6 +359,10 @@ ROWS = [
     ('stage_ekf_linearisation_ns_4ch', 'ns', 'of which the sensor linearisation (C\' of 4 channels from the fitted table)'),
     ('scanner_ekf_step_ns', 'ns', 'case C ScannerFilter::step, EKF (all the FMU does per sample)'),
     ('scanner_ukf_step_ns', 'ns', 'case C ScannerFilter::step, UKF'),
+    ('scanner_ekf_general_step_ns', 'ns', 'EKF: the general step the fast path stands in for (reference paths), same run'),
+    ('scanner_ukf_general_step_ns', 'ns', 'UKF: the general step, same run'),
+    ('scanner_ekf_sse2_step_ns', 'ns', 'EKF: ScannerFilter::step in the SSE2 build (no AVX2/FMA), same run'),
+    ('scanner_ukf_sse2_step_ns', 'ns', 'UKF: the SSE2 build, same run'),
     ('scanner_ekf_ratio', 'x', 'filterpy EKF / ScannerModel::ekf_step (the same work)'),
     ('scanner_ukf_ratio', 'x', 'filterpy UKF / ScannerModel::ukf_step'),
     ('threshold_hybrid_step_ns', 'ns', 'case B HybridEkf::step, the FMU\'s default (w 400, sigma 15, late fusion)'),

@@ -200,7 +200,8 @@ def measure(quick=False, binary=None, seconds=0.02, py_steps=10000, rounds=5, se
         if line.startswith("RESULT "):
             kv = dict(item.split("=") for item in line.split()[1:])
             out[kv["filter"]] = dict(core_ns=float(kv["core_ns"]), step_ns=float(kv["step_ns"]),
-                                     ahead_us=float(kv["ahead_us"]))
+                                     ahead_us=float(kv["ahead_us"]), general_step_ns=float(kv["step_ref_ns"]),
+                                     sse2_step_ns=float(kv["step_sse2_ns"]))
     # same model, same data: the estimates agree to rounding (the EKF's Joseph form and the UKF's
     # sigma points, weights and reuse of the propagated points are the same algorithms)
     n = min(steps, len(est_rust))
