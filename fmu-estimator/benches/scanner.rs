@@ -212,68 +212,35 @@ fn main() {
             },
         );
         black_box(e.get());
-        // the streaming estimator (ring buffer, metrics), as the FMU will call it
-        let mut est = match ScannerFilter::new(pk, 0.0) {
-            Ok(s) => s,
+        // the streaming estimator (ring buffer, metrics), as the FMU will call it; the same with
+        // the reference paths the faster ones replaced (the general step), and in the SSE2 build
+        // (the reference of the AVX2 + FMA build): same run, for the ratios
+        let stream = |f: &mut ScannerFilter| {
+            let cell = RefCell::new(f);
+            time(
+                args.rounds,
+                n,
+                || cell.borrow_mut().reset(),
+                |i| {
+                    let (v, y) = rec[i];
+                    if cell.borrow_mut().step(black_box(v), black_box(y)).is_err() {
+                        failed.set(failed.get() + 1);
+                    }
+                },
+            )
+        };
+        let new_filter = |reference: bool, sse2: bool| match ScannerFilter::new(pk, 0.0) {
+            Ok(s) => s.with_reference_slide(reference).with_reference_kernels(reference).with_baseline_isa(sse2),
             Err(e) => {
                 eprintln!("scanner bench: {e}");
                 std::process::exit(2);
             }
         };
-        let est_cell = RefCell::new(&mut est);
-        let (ns_stream, ns_stream_mean, a_stream) = time(
-            args.rounds,
-            n,
-            || est_cell.borrow_mut().reset(),
-            |i| {
-                let (v, y) = rec[i];
-                if est_cell.borrow_mut().step(black_box(v), black_box(y)).is_err() {
-                    failed.set(failed.get() + 1);
-                }
-            },
-        );
-        // the same, with the reference paths the faster ones replaced (same run, for the ratio)
-        let mut est_ref = match ScannerFilter::new(pk, 0.0) {
-            Ok(s) => s.with_reference_slide(true).with_reference_kernels(true),
-            Err(e) => {
-                eprintln!("scanner bench: {e}");
-                std::process::exit(2);
-            }
-        };
-        let ref_cell = RefCell::new(&mut est_ref);
-        let (ns_ref, _, a_ref) = time(
-            args.rounds,
-            n,
-            || ref_cell.borrow_mut().reset(),
-            |i| {
-                let (v, y) = rec[i];
-                if ref_cell.borrow_mut().step(black_box(v), black_box(y)).is_err() {
-                    failed.set(failed.get() + 1);
-                }
-            },
-        );
-        bad_alloc |= a_ref > 0;
-        // the SSE2 build of the step on this processor (the reference of the AVX2 + FMA build)
-        let mut est_sse2 = match ScannerFilter::new(pk, 0.0) {
-            Ok(s) => s.with_baseline_isa(true),
-            Err(e) => {
-                eprintln!("scanner bench: {e}");
-                std::process::exit(2);
-            }
-        };
-        let sse2_cell = RefCell::new(&mut est_sse2);
-        let (ns_sse2, _, a_sse2) = time(
-            args.rounds,
-            n,
-            || sse2_cell.borrow_mut().reset(),
-            |i| {
-                let (v, y) = rec[i];
-                if sse2_cell.borrow_mut().step(black_box(v), black_box(y)).is_err() {
-                    failed.set(failed.get() + 1);
-                }
-            },
-        );
-        bad_alloc |= a_sse2 > 0;
+        let mut est = new_filter(false, false);
+        let (ns_stream, ns_stream_mean, a_stream) = stream(&mut est);
+        let (ns_ref, _, a_ref) = stream(&mut new_filter(true, false));
+        let (ns_sse2, _, a_sse2) = stream(&mut new_filter(false, true));
+        bad_alloc |= a_ref + a_sse2 > 0;
         let st = *est.stats();
         // predict_ahead (lag + 1 model steps), once per call
         let mut acc = 0.0;
