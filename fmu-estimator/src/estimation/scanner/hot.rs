@@ -124,13 +124,16 @@ struct HotStep {
     anchor: (f64, f64),
 }
 
-/// Every value is finite: v − v is 0 for a finite v and NaN for ±∞ and NaN, so the sum is 0
-/// exactly when all are finite (one comparison; `is_finite` per value made the compiler test
-/// the bit patterns of each in integer registers).
+/// Every value is finite, or (conservatively) false: the sum s of finite values is finite
+/// unless it overflows, and s − s is 0 exactly for a finite s (NaN for ±∞ and NaN), so this is
+/// one sum and one comparison (`is_finite` per value made the compiler test the bit patterns of
+/// each in integer registers). A false "not finite" from an overflowing sum only sends the
+/// sample to the general step.
 #[inline(always)]
 #[allow(clippy::eq_op)]
 fn all_finite<const N: usize>(v: [f64; N]) -> bool {
-    v.iter().fold(0.0, |s, &x| s + (x - x)) == 0.0
+    let s = v.iter().fold(0.0, |s, &x| s + x);
+    s - s == 0.0
 }
 
 /// The posterior of a fast step is usable: S > 0, the mean and the symmetric covariance
@@ -138,7 +141,7 @@ fn all_finite<const N: usize>(v: [f64; N]) -> bool {
 #[inline(always)]
 fn usable(S: f64, x: (f64, f64), p: (f64, f64, f64)) -> bool {
     let det = p.0 * p.2 - p.1 * p.1;
-    all_finite([S, x.0, x.1, p.0, p.1, p.2, det]) && S > 0.0 && p.0 > 0.0 && det > 0.0
+    all_finite([S, x.0, x.1, p.0, p.1, p.2]) && S > 0.0 && p.0 > 0.0 && det > 0.0
 }
 
 /// G·P·Gᵀ + Q for G = [[1, Ts], [g, a]] and symmetric P, Q (three entries each).
