@@ -145,6 +145,16 @@ impl ScannerFilterParams {
         pos("ukf_alpha", self.ukf_alpha, "")?;
         pos("P_theta_init", self.initial.P_theta, "rad2")?;
         pos("P_omega_init", self.initial.P_omega, "rad2/s2")?;
+        // the initial covariance is tested as every posterior is (P₀₀ > 0, det P > 0 in double
+        // precision): variances whose product underflows would be refused as a restored state
+        let det = self.initial.P_theta * self.initial.P_omega;
+        if !(det > 0.0 && det.is_finite()) {
+            return Err(format!(
+                "P_theta_init * P_omega_init = {:e} * {:e} = {det:e} is not a positive finite number: the initial \
+                 covariance is not positive definite in double precision",
+                self.initial.P_theta, self.initial.P_omega
+            ));
+        }
         if !(self.b >= 0.0 && self.b.is_finite()) {
             return Err(format!("b = {:e} N.m.s/rad must be non-negative and finite", self.b));
         }

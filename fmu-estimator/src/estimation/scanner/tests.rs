@@ -737,7 +737,7 @@ fn ukf_guard_repairs_or_falls_back_and_never_panics() {
 #[test]
 fn bad_parameters_are_refused_with_their_names() {
     let d = ScannerFilterParams::default();
-    let cases: [(ScannerFilterParams, &str); 12] = [
+    let cases: [(ScannerFilterParams, &str); 13] = [
         (ScannerFilterParams { Ts: 0.0, ..d }, "Ts"),
         (ScannerFilterParams { Ts: 2.3e-17, ..d }, "smallest sample period"),
         (ScannerFilterParams { J: -1.0, ..d }, "J"),
@@ -750,6 +750,12 @@ fn bad_parameters_are_refused_with_their_names() {
         (ScannerFilterParams { delay: -1e-9, ..d }, "delay"),
         (ScannerFilterParams { delay: 1.0, ..d }, "delay/Ts"),
         (ScannerFilterParams { initial: InitialState { theta: 0.0, omega: 0.0, ..d.initial }, ..d }, "fixed point"),
+        // (the long FMI 3.0 call fuzzer: a subnormal P_omega_init made an initial estimate that its
+        // own state check refused as not positive definite)
+        (
+            ScannerFilterParams { initial: InitialState { P_omega: 3.5e-323, ..d.initial }, ..d },
+            "P_theta_init * P_omega_init",
+        ),
     ];
     for (p, name) in cases {
         let e = ScannerModel::new(p).expect_err(name);
