@@ -59,13 +59,7 @@ fn main() {
     let entry = fmu_estimator::fmus::REGISTRY.iter().find(|e| e.id == "ParallelPlateSensor").expect("registered");
     let guid = CString::new((entry.guid)()).expect("guid");
     let name = CString::new("bench").expect("name");
-    let callbacks = fmi2CallbackFunctions {
-        logger: None,
-        allocateMemory: None,
-        freeMemory: None,
-        stepFinished: None,
-        componentEnvironment: std::ptr::null_mut(),
-    };
+    let callbacks = fmi2CallbackFunctions::default();
 
     unsafe {
         let instantiate: Instantiate = sym(lib, "fmi2Instantiate");

@@ -81,13 +81,7 @@ unsafe extern "C" fn log3(_env: *mut c_void, status: Status, _category: *const c
 unsafe fn ready2(name: &str) -> *mut c_void {
     let name = CString::new(name).expect("no NUL");
     let guid = CString::new((REGISTRY[0].guid)()).expect("no NUL");
-    let cb = fmi2CallbackFunctions {
-        logger: None,
-        allocateMemory: None,
-        freeMemory: None,
-        stepFinished: None,
-        componentEnvironment: std::ptr::null_mut(),
-    };
+    let cb = fmi2CallbackFunctions::default();
     unsafe {
         let c = a2::fmi2Instantiate(REGISTRY, name.as_ptr(), 1, guid.as_ptr(), std::ptr::null(), &cb, 0, 0);
         assert!(!c.is_null());

@@ -59,5 +59,19 @@ pub struct fmi2CallbackFunctions {
     pub componentEnvironment: fmi2ComponentEnvironment,
 }
 
+impl Default for fmi2CallbackFunctions {
+    /// No callbacks and a null environment: what a host that wants no messages passes (the
+    /// layer allocates for itself and logs nowhere).
+    fn default() -> Self {
+        fmi2CallbackFunctions {
+            logger: None,
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: std::ptr::null_mut(),
+        }
+    }
+}
+
 pub const TYPES_PLATFORM: &[u8] = b"default\0";
 pub const VERSION: &[u8] = b"2.0\0";
