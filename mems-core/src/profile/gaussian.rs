@@ -199,25 +199,14 @@ impl GaussianSum {
     }
 }
 
-/// e^x for |x| ≤ 2⁻⁸ by a degree-6 Taylor polynomial in Estrin form (remainder
-/// |x|⁷/7! ≤ 3e-21, far below one ulp), else `x.exp()`. The filters evaluate the Gaussian at
-/// angles close to one whose exp(−(θ/θ0)²) they already have: exp(−(θ_b/θ0)²) =
-/// exp(−(θ/θ0)²)·e^{−(θ_b − θ)(θ_b + θ)/θ0²} with a tiny exponent, which this evaluates in a
-/// few multiply-adds instead of a libm call.
-#[inline(always)]
-pub fn exp_near_zero(x: f64) -> f64 {
-    if x.abs() <= EXP_SERIES_RANGE {
-        exp_series(x)
-    } else {
-        x.exp()
-    }
-}
-
 /// The range |x| ≤ 2⁻⁸ of [`exp_series`].
 pub const EXP_SERIES_RANGE: f64 = 1.0 / 256.0;
 
-/// [`exp_near_zero`]'s polynomial without its range test (|x| ≤ [`EXP_SERIES_RANGE`] is the
-/// caller's to check).
+/// e^x for |x| ≤ [`EXP_SERIES_RANGE`] (the caller's to check) by a degree-6 Taylor polynomial in
+/// Estrin form (remainder |x|⁷/7! ≤ 3e-21, far below one ulp). The filters evaluate the
+/// Gaussian at angles close to one whose exp(−(θ/θ0)²) they already have: exp(−(θ_b/θ0)²) =
+/// exp(−(θ/θ0)²)·e^{−(θ_b − θ)(θ_b + θ)/θ0²} with a tiny exponent, which this evaluates in a
+/// few multiply-adds instead of a libm call ([`CentredGaussian::kernel_moved`]).
 #[inline(always)]
 pub fn exp_series(x: f64) -> f64 {
     const C: [f64; 7] = [1.0, 1.0, 1.0 / 2.0, 1.0 / 6.0, 1.0 / 24.0, 1.0 / 120.0, 1.0 / 720.0];
@@ -228,7 +217,7 @@ pub fn exp_series(x: f64) -> f64 {
 
 /// A centred Gaussian `C(θ) = a·e^{−θ²·κ} + b` with κ = 1/w² precomputed: the form the case-C
 /// scanner filters evaluate several times per sample (1e7 samples/s). Besides value, slope and
-/// curvature it moves a known kernel e^{−θ²κ} to a nearby angle with [`exp_near_zero`] instead
+/// curvature it moves a known kernel e^{−θ²κ} to a nearby angle with [`exp_series`] instead
 /// of a libm `exp` (the kernel at θ + d is e^{−θ²κ}·e^{−(2θ + d)·d·κ}).
 ///
 /// The scanner's measurement ŷ = a_cir·C(θ) + b_cir is the same form ([`scaled`](Self::scaled)).

@@ -379,11 +379,10 @@ fn the_former_implementations_bit_for_bit() {
         assert!(same(eh + y_bias, yh) && same(-2.0 * th * inv_t0sq * eh, dh), "scanner H θ={th:e}");
         // (a move whose exponent is beyond the series' range gives the kernel at the target by
         // exp: the former e·exp(x) could be 0·∞ after a jump, found by the FMI 3.0 call fuzzer)
-        let moved =
-            |e: f64, x: f64, to: f64| if x.abs() <= EXP_SERIES_RANGE { e * exp_near_zero(x) } else { gauss(to) };
+        let moved = |e: f64, x: f64, to: f64| if x.abs() <= EXP_SERIES_RANGE { e * exp_series(x) } else { gauss(to) };
         for thb in [th * (1.0 - 1e-4), th + 1e-5, th - 3e-4, -th] {
             let x = -(thb - th) * (thb + th) * inv_t0sq;
-            let eb = if x.abs() <= EXP_SERIES_RANGE { aC0 * e * exp_near_zero(x) } else { aC0 * gauss(thb) };
+            let eb = if x.abs() <= EXP_SERIES_RANGE { aC0 * e * exp_series(x) } else { aC0 * gauss(thb) };
             assert!(same(eb, meas.term_moved(e, th, thb)), "scanner ŷ moved θ={th:e} → {thb:e}");
             assert!(same(moved(e, x, thb), meas.kernel_moved(e, th, thb)), "scanner kernel moved θ={th:e} → {thb:e}");
             assert!(same(-2.0 * thb * inv_t0sq * eb, meas.slope_of_term(thb, eb)));
@@ -400,14 +399,21 @@ fn the_former_implementations_bit_for_bit() {
     }
 }
 
-/// exp_near_zero: the polynomial branch agrees with libm to 2 ulp and the branches meet.
+/// exp_series agrees with libm to 2 ulp over its range, and a kernel move meets the kernel by
+/// `exp` at the range's edge (the series inside, `exp` of the target beyond).
 #[test]
-fn exp_near_zero_matches_libm() {
+fn exp_series_matches_libm() {
     for i in -1000..=1000 {
         let t = i as f64 / 1000.0 / 256.0;
-        assert!((exp_near_zero(t) - t.exp()).abs() <= 2.0 * f64::EPSILON * t.exp(), "{t}");
+        assert!((exp_series(t) - t.exp()).abs() <= 2.0 * f64::EPSILON * t.exp(), "{t}");
     }
-    assert_eq!(exp_near_zero(0.01), 0.01f64.exp());
+    let g = CentredGaussian::new(1.0, 0.2, 0.0);
+    let from = 0.06;
+    for to in [0.06125, 0.06135] {
+        // exponents −(to − from)(to + from)/θ0² = −3.79e-3 (inside) and −4.10e-3 (beyond 2⁻⁸)
+        let k = g.kernel_moved(g.kernel(from), from, to);
+        assert!((k - g.kernel(to)).abs() <= 4.0 * f64::EPSILON * g.kernel(to), "{to}: {k:e}");
+    }
 }
 
 /// A kernel moved across a jump (an exponent beyond the series' range) is the kernel at the
