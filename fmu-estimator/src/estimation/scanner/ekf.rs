@@ -9,7 +9,6 @@ use nalgebra::Vector2;
 use super::model::check_measurement;
 use super::{Estimate, ScannerModel, UpdateInfo};
 use crate::estimation::{check_estimate, scalar_update_joseph, symmetrize, EkfError};
-use mems_core::profile::{exp_series, EXP_SERIES_RANGE};
 
 impl ScannerModel {
     /// EKF prediction over one sample with the drive V at its start (Algorithm 1, step 1).
@@ -88,16 +87,9 @@ impl ScannerModel {
         // (with a measurement, a bad prior shows as S ≤ 0 or in the posterior's check)
         let thb = (self.c_delay * x)[(0, 0)];
         let m = &self.measurement;
-        // the kernel at θ_b moved from θ's: e·z, and the term a·e·z (term_moved's arithmetic;
-        // beyond the series' range the kernel at θ_b by exp, as CentredGaussian::kernel_moved)
-        let x = -(thb - th) * (thb + th) * m.inv_w2;
-        let (eb, ez) = if x.abs() <= EXP_SERIES_RANGE {
-            let z = exp_series(x);
-            (m.amplitude * e * z, e * z)
-        } else {
-            let k = m.kernel(thb);
-            (m.amplitude * k, k)
-        };
+        // the term a·e·z and the kernel e·z at θ_b, moved from θ's (one series: inlined, the
+        // two share it)
+        let (eb, ez) = (m.term_moved(e, th, thb), m.kernel_moved(e, th, thb));
         let H = self.c_delay * m.slope_of_term(thb, eb);
         let (post, nis) = scalar_update_joseph(&prior, &H, y - (eb + m.base), self.params.R, "y_cap")?;
         check_estimate(&post, "the EKF update")?;

@@ -144,19 +144,51 @@ fn usable(S: f64, x: (f64, f64), p: (f64, f64, f64)) -> bool {
     all_finite([S, x.0, x.1, p.0, p.1, p.2]) && S > 0.0 && p.0 > 0.0 && det > 0.0
 }
 
-/// G·P·Gᵀ + Q for G = [[1, Ts], [g, a]] and symmetric P, Q (three entries each).
+/// G·P·Gᵀ + Q for G = [[1, Ts], [g, a]] and symmetric P, Q (three entries each); with
+/// [`Separate`] the general step's arithmetic, bit for bit.
 #[inline(always)]
 fn propagate<A: MulAdd>(p: (f64, f64, f64), Ts: f64, g: f64, a: f64, q: (f64, f64, f64)) -> (f64, f64, f64) {
     let (p00, p01, p11) = p;
     let (n00, n01) = (A::ma(Ts, p01, p00), A::ma(Ts, p11, p01));
     let (n10, n11) = (A::ma(g, p00, a * p01), A::ma(g, p01, a * p11));
-    (A::ma(Ts, n01, n00) + q.0, A::ma(Ts, n11, n10) + q.1, A::ma(g, n10, A::ma(a, n11, q.2)))
+    (A::ma(Ts, n01, n00) + q.0, A::ma(Ts, n11, n10) + q.1, A::ma(g, n10, a * n11) + q.2)
+}
+
+/// The exact recomputation's recursion over the window (explicit Euler): the propagated mean,
+/// P, Φ = ∂x_n/∂x_j, W (three entries of the symmetric ones) and the Gaussian kernel at the mean.
+/// With [`Separate`] it is the general step's (`ScannerFilter::resync_present_explicit` and the
+/// warm-up's extension); the fast path's recomputation runs it with its own multiply-adds.
+pub(super) struct Recursion {
+    pub(super) x: (f64, f64),
+    pub(super) p: (f64, f64, f64),
+    pub(super) f: (f64, f64, f64, f64),
+    pub(super) w: (f64, f64, f64),
+    pub(super) e: f64,
+}
+
+impl Recursion {
+    /// One step with the drive `v`; returns its g = ∂ω⁺/∂θ.
+    #[inline(always)]
+    pub(super) fn step<A: MulAdd>(&mut self, m: &ScannerModel, v: f64) -> f64 {
+        let (Ts, a) = (m.params.Ts, m.a22);
+        let q = (m.Q[(0, 0)], m.Q[(0, 1)], m.Q[(1, 1)]);
+        let (th, om) = self.x;
+        let (th1, om1, g) = m.predict_explicit::<A>(th, om, self.e, v);
+        self.p = propagate::<A>(self.p, Ts, g, a, q);
+        let f = self.f;
+        self.f = (A::ma(Ts, f.2, f.0), A::ma(Ts, f.3, f.1), A::ma(g, f.0, a * f.2), A::ma(g, f.1, a * f.3));
+        self.w = propagate::<A>(self.w, Ts, g, a, q);
+        // the kernel at the next step's angle, moved from this one's
+        self.e = m.kernel_moved::<A>(self.e, th, th1);
+        self.x = (th1, om1);
+        g
+    }
 }
 
 impl ScannerModel {
     /// The Gaussian kernel at `to` from the kernel `e` at `from`
     /// ([`mems_core::profile::CentredGaussian::kernel_moved`]; beyond the series' range, a jump,
-    /// the kernel at `to` by `exp`, as there).
+    /// the kernel at `to` by `exp`, as there; with [`Separate`], its bits).
     #[inline(always)]
     fn kernel_moved<A: MulAdd>(&self, e: f64, from: f64, to: f64) -> f64 {
         let x = -(to - from) * (to + from) * self.measurement.inv_w2;
@@ -168,7 +200,8 @@ impl ScannerModel {
     }
 
     /// The prediction of explicit Euler from (θ, ω) with the kernel e at θ:
-    /// (θ + Ts·ω, ω⁺, g = ∂ω⁺/∂θ) ([`ScannerModel::transition_linearized_with`]).
+    /// (θ + Ts·ω, ω⁺, g = ∂ω⁺/∂θ) ([`ScannerModel::transition_linearized_with`]; with
+    /// [`Separate`], its bits).
     #[inline(always)]
     fn predict_explicit<A: MulAdd>(&self, th: f64, om: f64, e: f64, v: f64) -> (f64, f64, f64) {
         let v2 = self.Ts_over_2J * v * v;
@@ -396,37 +429,22 @@ impl ScannerFilter {
         self.resync_hot::<Fused>()
     }
 
-    /// [`ScannerFilter::resync_present_explicit`] (the exact recomputation of the present
-    /// estimate, Φ, W and the window's Jacobians) with the multiply-adds of `A`.
+    /// The exact recomputation of the present estimate, Φ, W and the window's Jacobians
+    /// (explicit Euler: [`Recursion`] over the window from the delayed posterior) with the
+    /// multiply-adds of `A`; with [`Separate`] it is the general step's
+    /// ([`ScannerFilter::resync_present_explicit`]).
     #[inline(always)]
-    fn resync_hot<A: MulAdd>(&mut self) {
+    pub(super) fn resync_hot<A: MulAdd>(&mut self) {
         let m = self.model;
-        let (Ts, a) = (m.params.Ts, m.a22);
-        let q = (m.Q[(0, 0)], m.Q[(0, 1)], m.Q[(1, 1)]);
-        let (mut th, mut om) = (self.est.x[0], self.est.x[1]);
-        let P = &self.est.P;
-        let mut p = (P[(0, 0)], 0.5 * (P[(0, 1)] + P[(1, 0)]), P[(1, 1)]);
-        let mut f = (1.0, 0.0, 0.0, 1.0);
-        let mut w = (0.0, 0.0, 0.0);
-        let mut e = m.gauss(th);
-        self.e_est = e;
+        let mut r = self.recursion_from_posterior();
+        self.e_est = r.e;
         let start = self.window_start();
         let len = self.drive.len();
         let mut s = self.slot(start);
         for _ in start..self.n {
-            let (th1, om1, g) = m.predict_explicit::<A>(th, om, e, self.drive[s]);
-            p = propagate::<A>(p, Ts, g, a, q);
-            f = (A::ma(Ts, f.2, f.0), A::ma(Ts, f.3, f.1), A::ma(g, f.0, a * f.2), A::ma(g, f.1, a * f.3));
-            w = propagate::<A>(w, Ts, g, a, q);
-            self.jac[s] = g;
-            e = m.kernel_moved::<A>(e, th, th1);
-            (th, om) = (th1, om1);
+            self.jac[s] = r.step::<A>(&m, self.drive[s]);
             s = if s + 1 == len { 0 } else { s + 1 };
         }
-        self.present = Estimate { x: Vector2::new(th, om), P: Matrix2::new(p.0, p.1, p.1, p.2) };
-        self.e_present = e;
-        self.phi = Matrix2::new(f.0, f.1, f.2, f.3);
-        self.w = Matrix2::new(w.0, w.1, w.1, w.2);
-        self.since_sync = 0;
+        self.store_recursion(&r);
     }
 }

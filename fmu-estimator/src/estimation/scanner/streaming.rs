@@ -6,7 +6,7 @@
 use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
 
-use super::hot::{Fused, MulAdd, Separate};
+use super::hot::{Fused, MulAdd, Recursion, Separate};
 use super::model::check_measurement;
 use super::ukf::is_pd2;
 use super::{same_bits, same_encoding, Estimate, Euler, FilterKind, ScannerFilterParams, ScannerModel, UpdateInfo};
@@ -29,45 +29,6 @@ pub struct FilterStats {
     pub cholesky_repairs: u64,
     pub joseph_repairs: u64,
     pub ekf_fallbacks: u64,
-}
-
-/// The exact recomputation's recursion over the window (explicit Euler): the propagated mean,
-/// P, Φ = ∂x_n/∂x_j, W (three entries of the symmetric ones) and the Gaussian kernel at the mean.
-struct Recursion {
-    x: Vector2<f64>,
-    p: (f64, f64, f64),
-    f: (f64, f64, f64, f64),
-    w: (f64, f64, f64),
-    e: f64,
-}
-
-impl Recursion {
-    /// One step with the drive `v`; returns its g = ∂ω⁺/∂θ.
-    #[inline(always)]
-    fn step(&mut self, m: &ScannerModel, v: f64) -> f64 {
-        let (Ts, a) = (m.params.Ts, m.a22);
-        let (q00, q01, q11) = (m.Q[(0, 0)], m.Q[(0, 1)], m.Q[(1, 1)]);
-        let x = self.x;
-        let (xn, G) = m.transition_linearized_with(&x, v, self.e);
-        let g = G[(1, 0)];
-        // P ← G·P·Gᵀ + Q
-        let (p00, p01, p11) = self.p;
-        let (n00, n01) = (p00 + Ts * p01, p01 + Ts * p11);
-        let (n10, n11) = (g * p00 + a * p01, g * p01 + a * p11);
-        self.p = (n00 + Ts * n01 + q00, n10 + Ts * n11 + q01, g * n10 + a * n11 + q11);
-        // Φ ← G·Φ
-        let (f00, f01, f10, f11) = self.f;
-        self.f = (f00 + Ts * f10, f01 + Ts * f11, g * f00 + a * f10, g * f01 + a * f11);
-        // W ← G·W·Gᵀ + Q
-        let (w00, w01, w11) = self.w;
-        let (n00, n01) = (w00 + Ts * w01, w01 + Ts * w11);
-        let (n10, n11) = (g * w00 + a * w01, g * w01 + a * w11);
-        self.w = (n00 + Ts * n01 + q00, n10 + Ts * n11 + q01, g * n10 + a * n11 + q11);
-        // the kernel at the next step's angle, moved from this one's
-        self.e = m.capacitance_profile().kernel_moved(self.e, x[0], xn[0]);
-        self.x = xn;
-        g
-    }
 }
 
 /// What [`ScannerFilter::step`] did.
@@ -541,28 +502,24 @@ impl ScannerFilter {
     /// G = [[1, Ts], [g, a]] written out (as in
     /// [`advance_present_explicit`](Self::advance_present_explicit)), and the Gaussian kernel
     /// e^{−θ²/θ0²} of each step moved from the previous step's (θ advances by Ts·ω, so the
-    /// factor's exponent is tiny: [`mems_core::profile::exp_near_zero`]) instead of one libm
+    /// factor's exponent is tiny: [`mems_core::profile::exp_series`]) instead of one libm
     /// `exp` per step; the first step's kernel, and any step whose exponent is not tiny, by
     /// `exp`. Equal to the generic recursion to ≤ 1e-12 relative (tests).
     #[inline(always)]
     pub(super) fn resync_present_explicit(&mut self) {
-        let m = self.model;
+        self.resync_hot::<Separate>();
+    }
+
+    /// The recursion's start at the delayed posterior: Φ = I, W = 0, the kernel by `exp`.
+    pub(super) fn recursion_from_posterior(&self) -> Recursion {
         let P = &self.est.P;
-        let mut r = Recursion {
-            x: self.est.x,
+        Recursion {
+            x: (self.est.x[0], self.est.x[1]),
             p: (P[(0, 0)], 0.5 * (P[(0, 1)] + P[(1, 0)]), P[(1, 1)]),
             f: (1.0, 0.0, 0.0, 1.0),
             w: (0.0, 0.0, 0.0),
-            e: m.gauss(self.est.x[0]),
-        };
-        self.e_est = r.e;
-        let start = self.window_start();
-        for i in start..self.n {
-            let g = r.step(&m, self.drive_at(i));
-            let s = self.slot(i);
-            self.jac[s] = g;
+            e: self.model.gauss(self.est.x[0]),
         }
-        self.store_recursion(&r);
     }
 
     /// The warm-up's present estimate one sample further: the first `lag` samples carry no
@@ -574,22 +531,24 @@ impl ScannerFilter {
         let P = &self.present.P;
         let (f, w) = (&self.phi, &self.w);
         let mut r = Recursion {
-            x: self.present.x,
+            x: (self.present.x[0], self.present.x[1]),
             p: (P[(0, 0)], P[(0, 1)], P[(1, 1)]),
             f: (f[(0, 0)], f[(0, 1)], f[(1, 0)], f[(1, 1)]),
             w: (w[(0, 0)], w[(0, 1)], w[(1, 1)]),
             e: self.e_present,
         };
         let i = self.n - 1;
-        let g = r.step(&m, self.drive_at(i));
+        let g = r.step::<Separate>(&m, self.drive_at(i));
         let s = self.slot(i);
         self.jac[s] = g;
         self.store_recursion(&r);
     }
 
-    fn store_recursion(&mut self, r: &Recursion) {
+    /// The recursion's end as the present estimate, Φ and W (an exact recomputation: the slide
+    /// starts afresh).
+    pub(super) fn store_recursion(&mut self, r: &Recursion) {
         let (p, f, w) = (r.p, r.f, r.w);
-        self.present = Estimate { x: r.x, P: Matrix2::new(p.0, p.1, p.1, p.2) };
+        self.present = Estimate { x: Vector2::new(r.x.0, r.x.1), P: Matrix2::new(p.0, p.1, p.1, p.2) };
         self.e_present = r.e;
         self.phi = Matrix2::new(f.0, f.1, f.2, f.3);
         self.w = Matrix2::new(w.0, w.1, w.1, w.2);
@@ -733,10 +692,10 @@ impl ScannerFilter {
     /// start of the communication step). An error (infinite y, non-finite v, or a filter step
     /// that failed, [`EkfError`]) leaves the estimator unchanged.
     ///
-    /// On an x86-64 processor with AVX2 the step runs as code compiled for it (three-operand
-    /// instructions: about a fifth fewer instructions than SSE2 needs for the same arithmetic).
-    /// The arithmetic is the same, and so are the bits: no multiply-add is fused (tests compare
-    /// the two builds bit for bit; [`with_baseline_isa`](Self::with_baseline_isa)).
+    /// On an x86-64 processor with AVX2 and FMA the step runs as code compiled for them. The
+    /// general step's arithmetic is the same there, bit for bit; the fast path ([`super::hot`])
+    /// fuses its multiply-adds, so its estimates differ from the SSE2 build's in the last digits
+    /// (tests: ≤ 1e-12 relative; [`with_baseline_isa`](Self::with_baseline_isa)).
     #[inline]
     pub fn step(&mut self, v: f64, y: f64) -> Result<StepReport, EkfError> {
         #[cfg(target_arch = "x86_64")]
