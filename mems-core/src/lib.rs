@@ -5,6 +5,7 @@
 //! - `alloc_count` (feature `test-support`, for tests and benchmarks only): a per-thread
 //!   allocation counter to prove that hot paths allocate nothing;
 //! - [`device`]: fabricated devices, drawn from the tolerances of a design by `device_seed`;
+//! - [`fma`]: the two roundings of a·b + c the filters' fast paths are compiled with;
 //! - [`flicker`]: 1/f noise with a corner above a white floor (an octave bank of Gauss–Markov
 //!   processes, seeded and serialisable);
 //! - [`noise`]: seeded, serialisable noise (xoshiro256++, polar Gaussian);
@@ -20,6 +21,7 @@ pub mod alloc_count;
 pub mod amplifier;
 pub mod device;
 pub mod flicker;
+pub mod fma;
 pub mod noise;
 pub mod profile;
 pub mod quadrature;

@@ -29,7 +29,10 @@ use serde::{Deserialize, Serialize};
 pub mod gaussian;
 pub mod logistic;
 
-pub use gaussian::{exp_series, CentredGaussian, GaussianSum, GaussianTerm, EXP_SERIES_RANGE, MAX_TERMS};
+pub use gaussian::{
+    exp_poly, exp_poly_with, exp_series, exp_series_with, CentredGaussian, GaussianSum, GaussianTerm, EXP_POLY_RANGE,
+    EXP_SERIES_RANGE, MAX_TERMS,
+};
 pub use logistic::{ln_cosh, logistic_gain, logistic_gain_integral, logistic_gain_slope};
 
 /// A capacitance profile C(θ) of comb electrodes (module doc). All fields SI.

@@ -16,6 +16,8 @@
 //! outputs would change in the last bits.
 use serde::{Deserialize, Serialize};
 
+use crate::fma::{MulAdd, Separate};
+
 /// One Gaussian term `a·exp(−((θ − c)/w)²)`: amplitude a \[F\], centre c \[rad\], width w \[rad\].
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct GaussianTerm {
@@ -209,10 +211,88 @@ pub const EXP_SERIES_RANGE: f64 = 1.0 / 256.0;
 /// few multiply-adds instead of a libm call ([`CentredGaussian::kernel_moved`]).
 #[inline(always)]
 pub fn exp_series(x: f64) -> f64 {
-    const C: [f64; 7] = [1.0, 1.0, 1.0 / 2.0, 1.0 / 6.0, 1.0 / 24.0, 1.0 / 120.0, 1.0 / 720.0];
+    exp_series_with::<Separate>(x)
+}
+
+/// [`exp_series`] with the multiply-adds of `A` ([`crate::fma`]; with [`Separate`] it is
+/// `exp_series`, bit for bit). Branch-free: the caller tests the range of its arguments (the
+/// scanner's UKF all of its sigma points' at once, so that they are evaluated in vectors).
+#[inline(always)]
+pub fn exp_series_with<A: MulAdd>(x: f64) -> f64 {
     let x2 = x * x;
     let x4 = x2 * x2;
-    (C[0] + C[1] * x) + x2 * (C[2] + C[3] * x) + x4 * ((C[4] + C[5] * x) + x2 * C[6])
+    let lo = A::ma(x2, A::ma(x, 1.0 / 6.0, 0.5), 1.0 + x);
+    let hi = A::ma(x2, 1.0 / 720.0, A::ma(x, 1.0 / 120.0, 1.0 / 24.0));
+    A::ma(x4, hi, lo)
+}
+
+/// The range |x| ≤ 708 in which [`exp_poly`] computes e^x itself (beyond it, and for NaN, it
+/// returns libm's `exp`: e^x is then subnormal, beyond f64 or not a number).
+pub const EXP_POLY_RANGE: f64 = 708.0;
+
+/// e^x, always inlined, by Cody–Waite range reduction x = n·ln 2 + r (|r| ≤ ½·ln 2 + 2⁻⁴⁴) and
+/// a degree-13 Taylor polynomial of e^r in Estrin form, `(1 + r) + r²·q(r)`, scaled by 2ⁿ
+/// through the exponent bits. Remainder |r|¹⁴/14! ≤ 4.4e-18 relative; the reduction is exact
+/// but for the rounding of n·ln2_lo; the evaluation rounds the final sum once plus a few ulp
+/// of the small term r²·q. The relative error to the correctly rounded e^x is below 2.3e-16
+/// (about one ulp; tested against libm over the whole range). For the filters whose chain of
+/// dependent operations goes through an exponential per sample (the Gaussian comb profile of
+/// case B): a libm call spills every live floating-point register (the x86-64 SysV ABI saves
+/// none) and its latency sits on the chain; this is a few dozen independent multiply-adds.
+/// Outside [`EXP_POLY_RANGE`] (and NaN) it is libm's `exp`.
+#[inline(always)]
+pub fn exp_poly(x: f64) -> f64 {
+    exp_poly_with::<Separate>(x)
+}
+
+/// [`exp_poly`] with the multiply-adds of `A` ([`crate::fma`]; with [`Separate`] it is
+/// `exp_poly`). The bound on the error holds for both.
+#[inline(always)]
+pub fn exp_poly_with<A: MulAdd>(x: f64) -> f64 {
+    if !(x.abs() <= EXP_POLY_RANGE) {
+        return x.exp();
+    }
+    const LOG2E: f64 = std::f64::consts::LOG2_E;
+    // fdlibm's split of ln 2: n·LN2_HI is exact for |n| < 2¹¹
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+    // 1.5·2⁵²: adding it rounds to the nearest integer, which then sits in the low bits
+    const SHIFT: f64 = 6755399441055744.0;
+    let t = A::ma(x, LOG2E, SHIFT);
+    let n = t - SHIFT;
+    let r = A::ma(-n, LN2_LO, A::ma(-n, LN2_HI, x));
+    // q(r) = Σ_{k=2}^{13} r^{k−2}/k!
+    const C: [f64; 12] = [
+        1.0 / 2.0,
+        1.0 / 6.0,
+        1.0 / 24.0,
+        1.0 / 120.0,
+        1.0 / 720.0,
+        1.0 / 5040.0,
+        1.0 / 40320.0,
+        1.0 / 362880.0,
+        1.0 / 3628800.0,
+        1.0 / 39916800.0,
+        1.0 / 479001600.0,
+        1.0 / 6227020800.0,
+    ];
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let r8 = r4 * r4;
+    let a = [
+        A::ma(C[1], r, C[0]),
+        A::ma(C[3], r, C[2]),
+        A::ma(C[5], r, C[4]),
+        A::ma(C[7], r, C[6]),
+        A::ma(C[9], r, C[8]),
+        A::ma(C[11], r, C[10]),
+    ];
+    let b = [A::ma(a[1], r2, a[0]), A::ma(a[3], r2, a[2]), A::ma(a[5], r2, a[4])];
+    let q = A::ma(b[2], r8, A::ma(b[1], r4, b[0]));
+    let p = A::ma(r2, q, 1.0 + r);
+    // 2ⁿ: n + 1023 in the exponent field (|n| ≤ 1022 here, a normal number)
+    let scale = f64::from_bits((t.to_bits().wrapping_add(1023)) << 52);
+    p * scale
 }
 
 /// A centred Gaussian `C(θ) = a·e^{−θ²·κ} + b` with κ = 1/w² precomputed: the form the case-C

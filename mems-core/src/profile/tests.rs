@@ -406,6 +406,8 @@ fn exp_series_matches_libm() {
     for i in -1000..=1000 {
         let t = i as f64 / 1000.0 / 256.0;
         assert!((exp_series(t) - t.exp()).abs() <= 2.0 * f64::EPSILON * t.exp(), "{t}");
+        let f = exp_series_with::<crate::fma::Fused>(t);
+        assert!((f - t.exp()).abs() <= 2.0 * f64::EPSILON * t.exp(), "{t} (fused)");
     }
     let g = CentredGaussian::new(1.0, 0.2, 0.0);
     let from = 0.06;
@@ -433,4 +435,36 @@ fn kernel_moves_survive_jumps() {
     // within the range, the move is the series (no exp)
     let e = g.kernel(near);
     assert_eq!(g.kernel_moved(e, near, near + 1e-4), e * exp_series(-(1e-4) * (2.0 * near + 1e-4) * g.inv_w2));
+}
+
+/// exp_poly against libm over its whole range, in both roundings of its multiply-adds: at most
+/// 1 ulp apart (relative 2.3e-16) at 200 001 evenly spaced points and 10⁶ random ones, exact at
+/// 0, and libm's value beyond the range (subnormal, overflowing, infinite and NaN arguments).
+#[test]
+fn exp_poly_matches_libm() {
+    use crate::fma::Fused;
+    let mut worst: f64 = 0.0;
+    let mut check = |x: f64| {
+        let b = x.exp();
+        for a in [exp_poly(x), exp_poly_with::<Fused>(x)] {
+            let rel = ((a - b) / b).abs();
+            worst = worst.max(rel);
+            assert!(rel <= 2.3e-16, "exp_poly({x:e}) = {a:e}, libm {b:e}: relative {rel:e}");
+        }
+    };
+    for i in -100_000..=100_000 {
+        check(i as f64 * (EXP_POLY_RANGE / 100_000.0));
+    }
+    let mut rng = crate::noise::Rng::new(17);
+    for _ in 0..1_000_000 {
+        check((2.0 * rng.uniform() - 1.0) * EXP_POLY_RANGE);
+        check((2.0 * rng.uniform() - 1.0) * 1e-3);
+    }
+    println!("exp_poly: worst relative difference to libm {worst:e}");
+    assert_eq!(exp_poly(0.0), 1.0);
+    assert_eq!(exp_poly(-0.0), 1.0);
+    for x in [-708.5, -745.0, -800.0, 709.5, 710.0, f64::INFINITY, f64::NEG_INFINITY] {
+        assert_eq!(exp_poly(x).to_bits(), x.exp().to_bits(), "{x}");
+    }
+    assert!(exp_poly(f64::NAN).is_nan());
 }

@@ -27,46 +27,29 @@
 //! and bound their distance; the estimate of one path is not the bits of the other's.
 #![allow(non_snake_case)]
 
+use mems_core::fma::{all_finite, Fused, MulAdd, Separate};
+use mems_core::profile::exp_series_with;
 use nalgebra::{Matrix2, Vector2};
 
 use super::streaming::{ScannerFilter, StepReport, PRESENT_RESYNC};
 use super::{Estimate, Euler, FilterKind, ScannerModel, UpdateInfo};
 
-/// How the fast path evaluates a·b + c: [`Separate`] (a multiplication, then an addition: the
-/// bits of every other path) or [`Fused`] (one fused multiply-add, one rounding: the AVX2 + FMA
-/// build of [`ScannerFilter::step`]).
-pub(super) trait MulAdd {
-    fn ma(a: f64, b: f64, c: f64) -> f64;
+/// The fast path's multiply-adds ([`mems_core::fma`]) and what else differs between its builds:
+/// the exact recomputation, out of line in the build of `A`.
+pub(super) trait Build: MulAdd {
     /// [`ScannerFilter::resync_hot`] in this build, out of line (inlined into the step, its loop
     /// kept the step's values in registers and spilled its own).
     fn resync(f: &mut ScannerFilter);
 }
 
-/// a·b + c rounded twice.
-pub(super) enum Separate {}
-
-/// a·b + c rounded once (`f64::mul_add`; only where the processor fuses it, else it is a libm
-/// call).
-pub(super) enum Fused {}
-
-impl MulAdd for Separate {
-    #[inline(always)]
-    fn ma(a: f64, b: f64, c: f64) -> f64 {
-        a * b + c
-    }
-
+impl Build for Separate {
     #[inline(never)]
     fn resync(f: &mut ScannerFilter) {
         f.resync_hot::<Separate>()
     }
 }
 
-impl MulAdd for Fused {
-    #[inline(always)]
-    fn ma(a: f64, b: f64, c: f64) -> f64 {
-        a.mul_add(b, c)
-    }
-
+impl Build for Fused {
     fn resync(f: &mut ScannerFilter) {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `Fused` is the arithmetic of the AVX2 + FMA build only, which runs on a
@@ -79,20 +62,8 @@ impl MulAdd for Fused {
     }
 }
 
-/// The range |x| ≤ 2⁻⁸ of [`exp_series`] (mems-core's).
+/// The range |x| ≤ 2⁻⁸ of [`exp_series_with`].
 const SERIES_RANGE: f64 = mems_core::profile::EXP_SERIES_RANGE;
-
-/// e^x for |x| ≤ [`SERIES_RANGE`] by [`mems_core::profile::exp_series`]'s polynomial with the
-/// multiply-adds of `A`, without a range test (the caller tests the range of its arguments, the
-/// UKF all at once): branch-free, so that the compiler evaluates the sigma points' in vectors.
-#[inline(always)]
-fn exp_series<A: MulAdd>(x: f64) -> f64 {
-    let x2 = x * x;
-    let x4 = x2 * x2;
-    let lo = A::ma(x2, A::ma(x, 1.0 / 6.0, 0.5), 1.0 + x);
-    let hi = A::ma(x2, 1.0 / 720.0, A::ma(x, 1.0 / 120.0, 1.0 / 24.0));
-    A::ma(x4, hi, lo)
-}
 
 /// Four lanes (the UKF's sigma points 1..4), element by element: written so that the compiler
 /// keeps them in one vector register where the build has them (AVX2).
@@ -122,18 +93,6 @@ struct HotStep {
     nis: f64,
     xi: (f64, f64),
     anchor: (f64, f64),
-}
-
-/// Every value is finite, or (conservatively) false: the sum s of finite values is finite
-/// unless it overflows, and s − s is 0 exactly for a finite s (NaN for ±∞ and NaN), so this is
-/// one sum and one comparison (`is_finite` per value made the compiler test the bit patterns of
-/// each in integer registers). A false "not finite" from an overflowing sum only sends the
-/// sample to the general step.
-#[inline(always)]
-#[allow(clippy::eq_op)]
-fn all_finite<const N: usize>(v: [f64; N]) -> bool {
-    let s = v.iter().fold(0.0, |s, &x| s + x);
-    s - s == 0.0
 }
 
 /// The posterior of a fast step is usable: S > 0, the mean and the symmetric covariance
@@ -193,7 +152,7 @@ impl ScannerModel {
     fn kernel_moved<A: MulAdd>(&self, e: f64, from: f64, to: f64) -> f64 {
         let x = -(to - from) * (to + from) * self.measurement.inv_w2;
         if x.abs() <= SERIES_RANGE {
-            e * exp_series::<A>(x)
+            e * exp_series_with::<A>(x)
         } else {
             self.gauss(to)
         }
@@ -231,7 +190,7 @@ impl ScannerModel {
         let m = &self.measurement;
         // the kernel at θ_b moved from θ's (beyond the series' range, by exp: kernel_moved)
         let xz = -(thb - th) * (thb + th) * m.inv_w2;
-        let ez = if xz.abs() <= SERIES_RANGE { e * exp_series::<A>(xz) } else { m.kernel(thb) };
+        let ez = if xz.abs() <= SERIES_RANGE { e * exp_series_with::<A>(xz) } else { m.kernel(thb) };
         let eb = m.amplitude * ez;
         let dh = m.slope_of_term(thb, eb);
         let (h0, h1) = (cd0 * dh, cd1 * dh);
@@ -273,7 +232,7 @@ impl ScannerModel {
         let t = [th + u, th - u, th, th];
         let o = [om + d1, om - d1, om + d2, om - d2];
         let kv = self.Ts_over_2J * v * v * self.capacitance_profile().slope_coefficient();
-        let e = [e0 * exp_series::<A>(xe[0]), e0 * exp_series::<A>(xe[1]), e0, e0];
+        let e = [e0 * exp_series_with::<A>(xe[0]), e0 * exp_series_with::<A>(xe[1]), e0, e0];
         // propagated points X_i = g(sigma point i) and the centre X₀
         let xt = lanes(|i| A::ma(Ts, o[i], t[i]));
         let xo = lanes(|i| A::ma(a21, t[i], A::ma(a, o[i], kv * t[i] * e[i])));
@@ -290,9 +249,9 @@ impl ScannerModel {
             return None;
         }
         let b = meas.base;
-        let z = lanes(|i| exp_series::<A>(ex[i]));
+        let z = lanes(|i| exp_series_with::<A>(ex[i]));
         let Y = lanes(|i| A::ma(meas.amplitude * e[i], z[i], b));
-        let z0 = exp_series::<A>(ex0);
+        let z0 = exp_series_with::<A>(ex0);
         let Y0 = A::ma(meas.amplitude * e0, z0, b);
         // unscented statistics (ukf_core's sums, the points 1..4 in lanes)
         let (wm0, wc0, wi) = (w.wm0, w.wc0, w.wi);
@@ -322,7 +281,7 @@ impl ScannerFilter {
     /// The common sample by the fast path (module docs): Some with the step's report, the
     /// sample consumed; None if this sample is not one the fast path does, nothing changed.
     #[inline(always)]
-    pub(super) fn try_step_hot<A: MulAdd>(&mut self, v: f64, y: f64) -> Option<StepReport> {
+    pub(super) fn try_step_hot<A: Build>(&mut self, v: f64, y: f64) -> Option<StepReport> {
         let m = &self.model;
         let lag = m.lag as u64;
         let k = self.n;

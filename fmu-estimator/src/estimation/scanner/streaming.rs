@@ -6,12 +6,13 @@
 use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
 
-use super::hot::{Fused, MulAdd, Recursion, Separate};
+use super::hot::{Build, Recursion};
 use super::model::check_measurement;
 use super::ukf::is_pd2;
 use super::{same_bits, same_encoding, Estimate, Euler, FilterKind, ScannerFilterParams, ScannerModel, UpdateInfo};
 use crate::estimation::period_metrics::{Period, PeriodMetrics, PeriodMetricsConfig};
 use crate::estimation::{symmetrize, EkfError};
+use mems_core::fma::{Fused, Separate};
 use mems_core::state_check::{all_finite, ensure, finite, same};
 
 /// Counters over a run.
@@ -699,10 +700,7 @@ impl ScannerFilter {
     #[inline]
     pub fn step(&mut self, v: f64, y: f64) -> Result<StepReport, EkfError> {
         #[cfg(target_arch = "x86_64")]
-        if !self.baseline_isa
-            && std::arch::is_x86_feature_detected!("avx2")
-            && std::arch::is_x86_feature_detected!("fma")
-        {
+        if !self.baseline_isa && mems_core::fma::has_avx2_fma() {
             // SAFETY: the processor has AVX2 and FMA (checked on the line above).
             return unsafe { self.step_avx2(v, y) };
         }
@@ -725,7 +723,7 @@ impl ScannerFilter {
 
     /// [`step`](Self::step) for the instruction set it is compiled for.
     #[inline(always)]
-    fn step_any<A: MulAdd>(&mut self, v: f64, y: f64) -> Result<StepReport, EkfError> {
+    fn step_any<A: Build>(&mut self, v: f64, y: f64) -> Result<StepReport, EkfError> {
         if let Some(r) = self.try_step_hot::<A>(v, y) {
             return Ok(r);
         }

@@ -1,10 +1,10 @@
-use super::hot::Separate;
 use super::ukf::{chol2, is_pd2};
 use super::*;
 use crate::estimation::period_metrics::{score_periods, PeriodScore};
 use crate::estimation::period_metrics::{Period, PeriodMetrics, PeriodMetricsConfig};
 use crate::estimation::EkfError;
 use crate::estimation::InitialState;
+use mems_core::fma::Separate;
 use mems_core::noise::Rng;
 use nalgebra::{Matrix2, RowVector2, Vector2};
 use std::f64::consts::PI;
