@@ -21,7 +21,10 @@
 //!   Jacobian of h_cap(θ)·ω, H = \[h_cap′(θ̂⁻)·ω̂⁻, h_cap(θ̂⁻)\] with h_cap′ = −R_s·V_bias·d²C_s/dθ²
 //!   (in every update, the re-filtered samples of a late fusion included);
 //! - `hybrid = false`: the same detector runs (its detections are counted and reported) but
-//!   nothing is fused — the plain EKF baseline on the same data.
+//!   nothing is fused — the plain EKF baseline on the same data;
+//! - the common sample (Gaussian profile, finite y_cap, no crossing) goes by a fast path
+//!   (`estimation::hybrid_ekf` `hot`: the same filter within 1e-12 relative of Table 4.1 as
+//!   written), compiled for AVX2 + FMA where the processor has them.
 //!
 //! # Timing
 //!

@@ -209,9 +209,16 @@ impl DogDesign {
     }
 
     /// `lag·ΠLᵢ`: the integer taps divided by it are the effective kernel.
+    /// Per sample (the response's scale): the product in integers, converted once — the same
+    /// value as the product of the factors in f64, which is exact while it stays below 2⁵³
+    /// (ΠLᵢ ≤ 2⁴⁴ for every design); beyond, that product as before.
+    #[inline]
     pub(super) fn divisor(&self) -> f64 {
-        let p: f64 = self.boxes().iter().map(|&l| l as f64).product();
-        p * self.lag as f64
+        let exact = self.boxes().iter().try_fold(1u64, |p, &l| p.checked_mul(l as u64));
+        match exact.and_then(|p| p.checked_mul(self.lag as u64)) {
+            Some(p) if p < 1 << 53 => p as f64,
+            _ => self.boxes().iter().map(|&l| l as f64).product::<f64>() * self.lag as f64,
+        }
     }
 
     /// The integer taps of the causal kernel, k\[j\], j = 0 … 2D (`R[n − D] ∝ Σ k[j]·q[n − j]`).

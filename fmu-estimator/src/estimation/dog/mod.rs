@@ -78,7 +78,7 @@ pub use design::{DogConfig, DogDesign};
 pub use offline::{
     convolve_valid, detect_offline, noise_gain, non_maximum_suppression, sampled_dog_kernel, sanitize, OfflineKernel,
 };
-pub use streaming::{PushUndo, StreamingDog};
+pub use streaming::StreamingDog;
 
 /// Largest width w accepted (window and ring sizes are allocated from it once).
 pub const MAX_WIDTH: usize = 8192;

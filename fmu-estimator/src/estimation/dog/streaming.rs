@@ -56,23 +56,32 @@ fn pow2_at_least(n: usize) -> usize {
     n.next_power_of_two().max(2)
 }
 
-/// What one [`StreamingDog::push_undoable`] changed (a few words: the counters, the running
-/// sums, the ring, response and deque slots it wrote, with their old values).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct PushUndo {
+/// One input sample's effect on the detector, computed and not yet applied
+/// ([`StreamingDog::stage`], [`StreamingDog::commit`]): the hybrid filter's sample is
+/// transactional, so the detector's part of it is applied only once the filter's has succeeded.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Staged {
+    /// the sample's index (the detector's `samples()` when it was staged)
     n: u64,
+    /// the quantised input (a NaN's held value)
+    q: i64,
+    nan: bool,
+    /// the running sums after the sample
     acc: [i128; MAX_BOXES],
-    last_q: i64,
-    missing: u64,
-    saturated: u64,
-    last_det: Option<u64>,
-    last_response: Option<f64>,
-    dq_head: u64,
+    /// the response, once the kernel has filled
+    r: Option<f64>,
+    /// where the response enters the deque (its tail after the pops) and the deque's head
+    /// after the window has moved
     dq_tail: u64,
-    ring: [(usize, i128); MAX_BOXES + 1],
-    n_ring: usize,
-    resp: Option<(usize, f64)>,
-    dq: Option<(usize, u64, f64)>,
+    dq_head: u64,
+    detection: Option<Detection>,
+}
+
+impl Staged {
+    /// The detection this sample completes, if any (its crossing at sample `n − latency`).
+    pub(crate) fn detection(&self) -> Option<Detection> {
+        self.detection
+    }
 }
 
 /// The causal detector (module doc). State of fixed size, allocated once in [`StreamingDog::new`].
@@ -412,19 +421,6 @@ impl StreamingDog {
         Ok(())
     }
 
-    #[inline]
-    fn quantise(&mut self, y: f64) -> i64 {
-        if y.is_nan() {
-            self.missing += 1;
-            return self.last_q;
-        }
-        let q = self.quantised(y);
-        // (below 2⁶² in magnitude the largest f64 is 2⁶² − 512: ±2⁶² only by saturation)
-        self.saturated += (q.abs() == CLIP) as u64;
-        self.last_q = q;
-        q
-    }
-
     /// The quantised value of an input that is not NaN: the integer nearest to y/Δ, saturated
     /// at ±2⁶².
     #[inline]
@@ -453,131 +449,134 @@ impl StreamingDog {
     /// sample n − latency, if there is one. O(1) amortised, no allocation.
     #[inline]
     pub fn push(&mut self, y: f64) -> Option<Detection> {
-        self.push_recorded::<false>(y, &mut PushUndo::default())
+        let s = self.stage(y);
+        self.commit(&s);
+        s.detection
     }
 
-    /// [`StreamingDog::push`], recording in `undo` what it changes, so that
-    /// [`StreamingDog::undo`] can take the sample back (the hybrid filter's sample is
-    /// transactional: a failed EKF update after the push leaves the detector as it was).
+    /// What [`push`](Self::push) of `y` would do, computed without changing the detector;
+    /// [`commit`](Self::commit) applies it. The work of a push but its writes.
     #[inline(always)]
-    pub fn push_undoable(&mut self, y: f64, undo: &mut PushUndo) -> Option<Detection> {
-        self.push_recorded::<true>(y, undo)
+    pub(crate) fn stage(&self, y: f64) -> Staged {
+        match self.design.n_boxes {
+            4 => self.stage_n::<4>(y),
+            3 => self.stage_n::<3>(y),
+            2 => self.stage_n::<2>(y),
+            _ => self.stage_n::<0>(y),
+        }
     }
 
-    /// Takes back the push that recorded `undo` (the last one): the detector is bit for bit
-    /// what it was before it.
-    pub fn undo(&mut self, undo: &PushUndo) {
-        for &(i, old) in undo.ring[..undo.n_ring].iter().rev() {
-            self.ring[i] = old;
-        }
-        if let Some((i, old)) = undo.resp {
-            self.resp[i] = old;
-        }
-        if let Some((i, j, v)) = undo.dq {
-            self.dq_idx[i] = j;
-            self.dq_val[i] = v;
-        }
-        self.n = undo.n;
-        self.acc = undo.acc;
-        self.last_q = undo.last_q;
-        self.missing = undo.missing;
-        self.saturated = undo.saturated;
-        self.last_det = undo.last_det;
-        self.last_response = undo.last_response;
-        self.dq_head = undo.dq_head;
-        self.dq_tail = undo.dq_tail;
-    }
-
+    /// [`stage`](Self::stage) for a cascade of `B` boxes (the loops unrolled; 0: as many as the
+    /// design says, at most [`MAX_BOXES`]).
     #[inline(always)]
-    fn push_recorded<const RECORD: bool>(&mut self, y: f64, undo: &mut PushUndo) -> Option<Detection> {
-        if RECORD {
-            *undo = PushUndo {
-                n: self.n,
-                acc: self.acc,
-                last_q: self.last_q,
-                missing: self.missing,
-                saturated: self.saturated,
-                last_det: self.last_det,
-                last_response: self.last_response,
-                dq_head: self.dq_head,
-                dq_tail: self.dq_tail,
-                ..PushUndo::default()
-            };
-        }
+    #[allow(clippy::needless_range_loop)] // four parallel arrays by stage
+    fn stage_n<const B: usize>(&self, y: f64) -> Staged {
+        let d = &self.design;
         let n = self.n;
-        self.n += 1;
-        let mut v = self.quantise(y) as i128;
-        for s in 0..self.design.n_boxes.min(MAX_BOXES) {
-            let len = self.design.boxes[s] as u64;
+        let nan = y.is_nan();
+        let q = if nan { self.last_q } else { self.quantised(y) };
+        let mut acc = self.acc;
+        let mut v = q as i128;
+        for s in 0..if B > 0 { B } else { d.n_boxes.min(MAX_BOXES) } {
+            let len = d.boxes[s] as u64;
             let (b, mk) = (self.base[s], self.mask[s]);
+            // the input that leaves the box (its slot is not the one the sample will take:
+            // the ring is longer than the box)
             let old = self.ring[b + (n.wrapping_sub(len) & mk) as usize];
-            if RECORD {
-                let at = b + (n & mk) as usize;
-                undo.ring[undo.n_ring] = (at, self.ring[at]);
-                undo.n_ring += 1;
-            }
-            self.ring[b + (n & mk) as usize] = v;
-            self.acc[s] += v - old;
-            v = self.acc[s];
+            acc[s] += v - old;
+            v = acc[s];
         }
-        let b = self.base[MAX_BOXES];
-        let old = self.ring[b + (n.wrapping_sub(self.design.lag as u64) & 3) as usize];
-        if RECORD {
-            let at = b + (n & 3) as usize;
-            undo.ring[undo.n_ring] = (at, self.ring[at]);
-            undo.n_ring += 1;
-        }
-        self.ring[b + (n & 3) as usize] = v;
+        let old = self.ring[self.base[MAX_BOXES] + (n.wrapping_sub(d.lag as u64) & 3) as usize];
         let r = self.scale(v - old);
-
-        let d2 = 2 * self.design.delay as u64;
+        let (mut h, mut t) = (self.dq_head, self.dq_tail);
+        let mut staged = Staged { n, q, nan, acc, r: None, dq_tail: t, dq_head: h, detection: None };
+        let d2 = 2 * d.delay as u64;
         if n < d2 {
-            return None; // the kernel reaches before the first sample: not valid
+            return staged; // the kernel reaches before the first sample: not valid
         }
-        self.last_response = Some(r);
-        if RECORD {
-            let at = (n & self.resp_mask) as usize;
-            undo.resp = Some((at, self.resp[at]));
-        }
-        self.resp[(n & self.resp_mask) as usize] = r;
+        staged.r = Some(r);
         // monotonic deque: values non-increasing from the head (earliest maximum first). It never
         // holds more than a + b + 1 entries; should a corrupted state say otherwise it is emptied,
         // so that both loops below are bounded by its capacity (a restored state is checked, see
-        // `check_restored`: this is defence in depth)
-        if self.dq_tail.wrapping_sub(self.dq_head) > self.dq_mask {
-            self.dq_head = self.dq_tail;
+        // `check_restored`: this is defence in depth). The new entry (n, r) goes to position t
+        // after the pops; the positions h..t then name distinct slots, none of them t's.
+        let m = self.dq_mask;
+        if t.wrapping_sub(h) > m {
+            h = t;
         }
-        while self.dq_tail > self.dq_head && self.dq_val[((self.dq_tail - 1) & self.dq_mask) as usize] < r {
-            self.dq_tail -= 1;
+        while t > h && self.dq_val[((t - 1) & m) as usize] < r {
+            t -= 1;
         }
-        let slot = (self.dq_tail & self.dq_mask) as usize;
-        if RECORD {
-            undo.dq = Some((slot, self.dq_idx[slot], self.dq_val[slot]));
+        let (a, b) = (d.ahead as u64, d.behind as u64);
+        // window [c − b, c + a] of the candidate c = n − a: the head moves past the entries that
+        // left it (n − idx > a + b; it stops at the new entry whatever the stored indices)
+        while h < t && n.saturating_sub(self.dq_idx[(h & m) as usize]) > a + b {
+            h += 1;
         }
+        (staged.dq_tail, staged.dq_head) = (t, h);
+        if n < d2 + a + b {
+            return staged; // the window is not all valid yet
+        }
+        let c = n - a;
+        let (hi, hv) = if h < t { (self.dq_idx[(h & m) as usize], self.dq_val[(h & m) as usize]) } else { (n, r) };
+        if hi == c && hv > d.min_response && self.last_det.is_none_or(|l| c.saturating_sub(l) > b) {
+            // the responses around c (c + 1 ≤ n; the ring holds a + 2 > n − (c − 1) of them)
+            let at = |j: u64| if j == n { r } else { self.resp[(j & self.resp_mask) as usize] };
+            let frac = parabolic(at(c - 1), at(c), at(c + 1));
+            staged.detection = Some(Detection { index: c - d.delay as u64, frac, response: hv });
+        }
+        staged
+    }
+
+    /// Applies what [`stage`](Self::stage) computed, to the detector it was staged on (the same
+    /// sample count; a stale one is ignored). The detector is then bit for
+    /// bit what [`push`](Self::push) makes it.
+    #[inline(always)]
+    pub(crate) fn commit(&mut self, s: &Staged) {
+        match self.design.n_boxes {
+            4 => self.commit_n::<4>(s),
+            3 => self.commit_n::<3>(s),
+            2 => self.commit_n::<2>(s),
+            _ => self.commit_n::<0>(s),
+        }
+    }
+
+    /// [`commit`](Self::commit) for a cascade of `B` boxes (as [`stage_n`](Self::stage_n)).
+    #[inline(always)]
+    fn commit_n<const B: usize>(&mut self, s: &Staged) {
+        let n = self.n;
+        if s.n != n {
+            return;
+        }
+        self.n += 1;
+        if s.nan {
+            self.missing += 1;
+        } else {
+            // (below 2⁶² in magnitude the largest f64 is 2⁶² − 512: ±2⁶² only by saturation)
+            self.saturated += (s.q.abs() == CLIP) as u64;
+            self.last_q = s.q;
+        }
+        let d = &self.design;
+        let mut v = s.q as i128;
+        for st in 0..if B > 0 { B } else { d.n_boxes.min(MAX_BOXES) } {
+            let (b, mk) = (self.base[st], self.mask[st]);
+            self.ring[b + (n & mk) as usize] = v;
+            self.acc[st] = s.acc[st];
+            v = s.acc[st];
+        }
+        self.ring[self.base[MAX_BOXES] + (n & 3) as usize] = v;
+        let Some(r) = s.r else {
+            return;
+        };
+        self.last_response = Some(r);
+        self.resp[(n & self.resp_mask) as usize] = r;
+        let slot = (s.dq_tail & self.dq_mask) as usize;
         self.dq_idx[slot] = n;
         self.dq_val[slot] = r;
-        self.dq_tail += 1;
-        let (a, b) = (self.design.ahead as u64, self.design.behind as u64);
-        // window [c − b, c + a] of the candidate c = n − a
-        // (n − idx > a + b: stops at the newest entry whatever the stored indices)
-        while n.saturating_sub(self.dq_idx[(self.dq_head & self.dq_mask) as usize]) > a + b {
-            self.dq_head += 1;
-        }
-        if n < d2 + a + b {
-            return None; // the window is not all valid yet
-        }
-        let h = (self.dq_head & self.dq_mask) as usize;
-        let c = n - a;
-        if self.dq_idx[h] == c
-            && self.dq_val[h] > self.design.min_response
-            && self.last_det.is_none_or(|l| c.saturating_sub(l) > b)
-        {
-            self.last_det = Some(c);
-            let at = |j: u64| self.resp[(j & self.resp_mask) as usize];
-            let frac = parabolic(at(c - 1), at(c), at(c + 1));
-            Some(Detection { index: c - self.design.delay as u64, frac, response: self.dq_val[h] })
-        } else {
-            None
+        self.dq_tail = s.dq_tail + 1;
+        self.dq_head = s.dq_head;
+        if s.detection.is_some() {
+            self.last_det = Some(n - d.ahead as u64);
         }
     }
 }

@@ -5,26 +5,29 @@
 //! samples — drive, y_cap and the a-priori estimate — and on a detection re-runs the filter from
 //! x̂⁻(t_c): the update at c now includes θ_th, then c + 1 … k − 1 with their stored inputs, then
 //! sample k as usual, overwriting the stored a-priori estimates. Every Jacobian (in the model's
-//! form, [`Jacobian`](super::Jacobian)) is re-evaluated along the new trajectory, so the result is exactly (bit for bit, tested to 1e-12) what a filter
+//! form, [`Jacobian`](super::Jacobian)) is re-evaluated along the new trajectory, so the result is exactly (tested to 1e-12) what a filter
 //! that had been told the detection at sample c in advance computes ([`filter_offline`](super::filter_offline)). Cost:
 //! L extra steps per detection (two per period of motion: at w = 400 and 800 samples per period,
-//! ≈ ½ extra step per sample on average); the ring and a scratch buffer of the same size are
-//! allocated once. `hybrid = false` runs the same detector (its detections are reported, not
+//! ≈ ½ extra step per sample on average; the re-filtered samples by the fast path, each handing
+//! the next the comb kernel at its prior, so that no exponential of a step's result sits on the
+//! re-filtering's chain: `ThresholdModel::try_step_carried`); the ring and a scratch buffer
+//! of the same size are allocated once. `hybrid = false` runs the same detector (its detections are reported, not
 //! fused) and is the plain EKF on the same data.
 //!
-//! **A sample is transactional.** [`HybridEkf::step`] computes — the detector's push (recorded,
-//! [`StreamingDog::push_undoable`]), the re-filtering into the scratch buffer, the update at
-//! sample k — and only then commits to the history, the prior and the counters; a numerical
-//! failure anywhere takes the detector's push back, so an `Err` leaves the filter as it was
+//! **A sample is transactional.** [`HybridEkf::step`] computes — the detector's push (staged:
+//! computed, not yet applied), the re-filtering into the scratch buffer, the update at sample
+//! k — and only then commits to the history, the prior, the counters and the detector; after a
+//! numerical failure anywhere nothing has been written, so an `Err` leaves the filter as it was
 //! (the importer may go on with other inputs, or restore a saved state). The scratch buffer
 //! holds nothing between samples: it is neither part of a saved state nor of equality.
 #![allow(non_snake_case)]
 
+use mems_core::fma::{Fused, MulAdd, Separate};
 use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
 
 use super::{Estimate, ThresholdModel, UpdateInfo};
-use crate::estimation::dog::{Detection, DogDesign, PushUndo, StreamingDog};
+use crate::estimation::dog::{Detection, DogDesign, StreamingDog};
 use crate::estimation::{check_estimate, EkfError};
 
 /// The re-filtering's work buffer (the module doc): its contents never outlive a sample, so it
@@ -89,6 +92,14 @@ pub struct HybridEkf {
     #[serde(skip)]
     pub(super) scratch: Scratch,
     pub(super) counters: Counters,
+    /// every sample by the general step, none by the fast path (the reference for the tests and
+    /// the benchmark; not part of a state)
+    #[serde(skip)]
+    pub(super) reference: bool,
+    /// the baseline build of the step even where AVX2 + FMA are available (tests, benchmark;
+    /// not part of a state)
+    #[serde(skip)]
+    pub(super) baseline_isa: bool,
 }
 
 impl HybridEkf {
@@ -109,7 +120,23 @@ impl HybridEkf {
             mask: (cap - 1) as u64,
             scratch: Scratch(vec![zero; design.latency()].into_boxed_slice()),
             counters: Counters::default(),
+            reference: false,
+            baseline_isa: false,
         })
+    }
+
+    /// The same filter with every sample by [`ThresholdModel::step_general`] (`true`) or by
+    /// [`ThresholdModel::step`], the fast path where it applies (`false`, the default).
+    pub fn with_reference_step(mut self, reference: bool) -> Self {
+        self.reference = reference;
+        self
+    }
+
+    /// The same filter stepped in the baseline build (`true`) or, where the processor has them,
+    /// in the AVX2 + FMA build (`false`, the default; [`step`](Self::step)).
+    pub fn with_baseline_isa(mut self, baseline: bool) -> Self {
+        self.baseline_isa = baseline;
+        self
     }
 
     /// Back to `init` (or the construction's initial estimate), detector and history cleared (the
@@ -142,6 +169,8 @@ impl HybridEkf {
         self.hist_prior.copy_from_slice(&src.hist_prior);
         self.mask = src.mask;
         self.counters = src.counters;
+        self.reference = src.reference;
+        self.baseline_isa = src.baseline_isa;
     }
 
     pub fn model(&self) -> &ThresholdModel {
@@ -264,26 +293,55 @@ impl HybridEkf {
 
     /// Consumes sample k (drive `v` \[V\], `y` = y_cap \[V\]; NaN y is missing). See the module doc:
     /// an `Err` leaves the filter as it was.
+    ///
+    /// On an x86-64 processor with AVX2 and FMA the step runs as code compiled for them, and the
+    /// fast path of the model's step ([`ThresholdModel::step`]) fuses its multiply-adds: its
+    /// estimates then differ from the baseline build's in the last digits (tests: ≤ 1e-12
+    /// relative; [`with_baseline_isa`](Self::with_baseline_isa)). The general step is the same
+    /// bits in both.
+    #[inline]
     pub fn step(&mut self, v: f64, y: f64) -> Result<StepOutput, EkfError> {
+        #[cfg(target_arch = "x86_64")]
+        if !self.baseline_isa && mems_core::fma::has_avx2_fma() {
+            // SAFETY: the processor has AVX2 and FMA (checked on the line above).
+            return unsafe { self.step_avx2(v, y) };
+        }
+        self.step_sse2(v, y)
+    }
+
+    /// [`step`](Self::step) in the baseline build (out of line: `step` is a small dispatch).
+    #[inline(never)]
+    fn step_sse2(&mut self, v: f64, y: f64) -> Result<StepOutput, EkfError> {
+        self.step_any::<Separate>(v, y)
+    }
+
+    /// [`step`](Self::step) compiled for AVX2 + FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn step_avx2(&mut self, v: f64, y: f64) -> Result<StepOutput, EkfError> {
+        self.step_any::<Fused>(v, y)
+    }
+
+    #[inline(always)]
+    fn step_any<A: MulAdd>(&mut self, v: f64, y: f64) -> Result<StepOutput, EkfError> {
         if !v.is_finite() {
             return Err(EkfError::InfiniteMeasurement { what: "v_drive", value: v });
         }
         if y.is_infinite() {
             return Err(EkfError::InfiniteMeasurement { what: "y_cap", value: y });
         }
-        let mut undo = PushUndo::default();
-        let detection = self.detector.push_undoable(y, &mut undo);
-        let r = self.advance(v, y, detection);
-        if r.is_err() {
-            self.detector.undo(&undo);
+        let staged = self.detector.stage(y);
+        let r = self.advance::<A>(v, y, staged.detection());
+        if r.is_ok() {
+            self.detector.commit(&staged);
         }
         r
     }
 
     /// Sample k after the detector's push: computes, then commits (nothing before the commit
-    /// changes the filter but the scratch buffer).
-    #[inline]
-    fn advance(&mut self, v: f64, y: f64, detection: Option<Detection>) -> Result<StepOutput, EkfError> {
+    /// changes the filter but the scratch buffer). Always inlined: into each build of the step.
+    #[inline(always)]
+    fn advance<A: MulAdd>(&mut self, v: f64, y: f64, detection: Option<Detection>) -> Result<StepOutput, EkfError> {
         let k = self.counters.samples;
         let mask = self.mask;
         let latency = self.latency();
@@ -304,10 +362,30 @@ impl HybridEkf {
             }
             let c = d.index;
             let mut e = self.hist_prior[(c & mask) as usize];
+            // sample c fuses the crossing (the general step); c + 1 … k − 1 by the fast path, each
+            // step handing the next the comb kernel at its prior (ThresholdModel::try_step_carried:
+            // no exponential of a step's result on the re-filtering's chain); NaN: not known
+            let mut kernel = f64::NAN;
             for (i, j) in (c..k).enumerate() {
                 let at = (j & mask) as usize;
-                let fix = if j == c { Some(d.frac) } else { None };
-                let (_, next, _) = self.model.step_inlined(&e, self.hist_v[at], self.hist_y[at], fix)?;
+                let (vj, yj) = (self.hist_v[at], self.hist_y[at]);
+                let carried = if j == c || self.reference {
+                    None
+                } else {
+                    let known = if kernel.is_nan() { self.model.hot_kernel::<A>(&e) } else { Some(kernel) };
+                    known.and_then(|kn| self.model.try_step_carried::<A>(&e, kn, vj, yj))
+                };
+                let next = match carried {
+                    Some(s) => {
+                        kernel = s.kernel_next;
+                        s.next
+                    }
+                    None => {
+                        kernel = f64::NAN;
+                        let fix = if j == c { Some(d.frac) } else { None };
+                        self.model.step_inlined::<A>(&e, vj, yj, fix, self.reference)?.1
+                    }
+                };
                 self.scratch.0[i] = next;
                 e = next;
             }
@@ -315,7 +393,7 @@ impl HybridEkf {
             refiltered = (k - c) as usize;
             from = c;
         }
-        let (post, next, info) = self.model.step_inlined(&prior_k, v, y, None)?;
+        let (post, next, info) = self.model.step_inlined::<A>(&prior_k, v, y, None, self.reference)?;
         // commit
         for i in 0..refiltered {
             self.hist_prior[((from + 1 + i as u64) & mask) as usize] = self.scratch.0[i];

@@ -9,7 +9,9 @@
 //! - [`update`]: one sample of Table 4.1 ([`ThresholdModel`]) and the offline reference filter
 //!   told every crossing in advance ([`filter_offline`]);
 //! - [`late_fusion`]: the streaming filter with the DOG detector, fusing late detections at their
-//!   crossing instant by re-filtering ([`HybridEkf`]).
+//!   crossing instant by re-filtering ([`HybridEkf`]);
+//! - `hot`: the fast path of the common sample (the Gaussian profile, a finite y_cap, no
+//!   crossing): the same filter in scalars, within 1e-12 relative of the general step.
 //!
 //! # What the tests find on synthetic power-cut-off records (80 ms free decay from 0.15 rad)
 //!
@@ -29,6 +31,7 @@
 //! non-positive-definite covariance) takes the detector's push of the sample back
 //! ([`HybridEkf::step`] is transactional).
 
+mod hot;
 pub mod late_fusion;
 pub mod process;
 pub mod sensor;

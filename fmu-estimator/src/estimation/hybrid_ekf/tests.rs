@@ -364,7 +364,8 @@ fn plain_mode_is_the_ekf_without_crossings() {
     let rec = free_decay(5_000, 0.15, SIGMA_N, 4);
     let m = model(Discretisation::ForwardEuler, CrossingFusion::AtSample, SIGMA_N, 1e-6);
     let init = initial(&rec, 4);
-    let mut f = HybridEkf::new(m, dog(SIGMA_N), init, false).expect("filter");
+    // (the baseline build: ThresholdModel::step's fast path, the same arithmetic, the same bits)
+    let mut f = HybridEkf::new(m, dog(SIGMA_N), init, false).expect("filter").with_baseline_isa(true);
     let out = run(&mut f, &rec);
     let off = filter_offline(&m, &init, &rec.v, &rec.y, &[]).expect("offline");
     assert!(out.iter().any(|o| o.detection.is_some()));
@@ -707,7 +708,9 @@ const REFERENCE: &str = "pseudo_linear_reference.csv";
 /// exact discretisation + sub-sample fusion + peak-slope crossing angle, hybrid; the plain
 /// EKF), each `(name, model, hybrid)`; rows every 250th sample and the last.
 /// `jacobian`: None the model as [`ThresholdModel::new`] makes it (the API before the choice).
-fn reference_runs(jacobian: Option<Jacobian>) -> Vec<(&'static str, Vec<StepOutput>)> {
+/// `reference`: every sample by the general step (Table 4.1 as written, which the reference
+/// holds bit for bit), else by the fast path where it applies.
+fn reference_runs(jacobian: Option<Jacobian>, reference: bool) -> Vec<(&'static str, Vec<StepOutput>)> {
     let rec = free_decay(20_000, 0.15, SIGMA_N, 31);
     let init = initial(&rec, 31);
     let configs = [
@@ -735,7 +738,7 @@ fn reference_runs(jacobian: Option<Jacobian>) -> Vec<(&'static str, Vec<StepOutp
                 Some(j) => m.with_jacobian(j),
                 None => m,
             };
-            let mut f = HybridEkf::new(m, dog(SIGMA_N), init, hybrid).expect("filter");
+            let mut f = HybridEkf::new(m, dog(SIGMA_N), init, hybrid).expect("filter").with_reference_step(reference);
             (name, run(&mut f, &rec))
         })
         .collect()
@@ -767,7 +770,7 @@ fn write_pseudo_linear_reference() {
     let mut text = String::from(
         "# x^-(t_k+1) of the pseudo-linear hybrid EKF (hybrid_ekf/tests.rs, reference_runs): f64 bits in hex\nname,k,theta,omega,P00,P01,P11\n",
     );
-    for r in reference_rows(&reference_runs(None)) {
+    for r in reference_rows(&reference_runs(None, true)) {
         text.push_str(&r);
         text.push('\n');
     }
@@ -775,7 +778,7 @@ fn write_pseudo_linear_reference() {
 }
 
 /// `jacobian = 1` (the default) is bit for bit the filter from before the choice of Jacobian
-/// existed: the reference was written by the filter of commit 9741c5c (branch arch) and is
+/// existed, by the general step (the fast path is bounded against it in `tests/hot.rs`): the reference was written by the filter of commit 9741c5c (branch arch) and is
 /// compared with tolerance 0 — the pseudo-linear row is the same arithmetic in the same order,
 /// so nothing may round differently (the bits assume the same libm `exp` as this build's;
 /// another platform's may round it differently and would need its own reference). The full
@@ -785,7 +788,7 @@ fn pseudo_linear_is_the_reference_bit_for_bit() {
     let want: Vec<&str> =
         include_str!("pseudo_linear_reference.csv").lines().filter(|l| !l.starts_with('#')).skip(1).collect();
     for jacobian in [None, Some(Jacobian::PseudoLinear)] {
-        let runs = reference_runs(jacobian);
+        let runs = reference_runs(jacobian, true);
         assert!(runs.iter().all(|(name, o)| name.ends_with("plain") || o.iter().filter(|o| o.fused).count() > 40));
         let got = reference_rows(&runs);
         assert_eq!(got.len(), want.len());
@@ -793,7 +796,7 @@ fn pseudo_linear_is_the_reference_bit_for_bit() {
             assert_eq!(g, w, "{jacobian:?}: the first row that differs from {REFERENCE}");
         }
     }
-    let full = reference_rows(&reference_runs(Some(Jacobian::Full)));
+    let full = reference_rows(&reference_runs(Some(Jacobian::Full), true));
     assert!(full.iter().zip(&want).filter(|(g, w)| g != w).count() > want.len() * 9 / 10);
 }
 
@@ -883,3 +886,5 @@ fn full_jacobian_on_a_sharp_comb_peak_with_a_large_P_theta() {
         assert!(fu[0] <= ratio * pl[0], "{label}: full θ RMSE {} vs pseudo-linear {}", fu[0], pl[0]);
     }
 }
+
+mod hot;

@@ -22,6 +22,7 @@
 //! ──predict(v_k)──► x̂⁻(t_{k+1})` (as in case A; Table 4.1 writes the prediction first).
 #![allow(non_snake_case)]
 
+use mems_core::fma::{MulAdd, Separate};
 use nalgebra::{RowVector2, Vector2};
 use serde::{Deserialize, Serialize};
 
@@ -110,21 +111,9 @@ impl ThresholdModel {
 
     /// Table 4.1 steps 2–4 at one sample: `crossing = Some(frac)` if a threshold crossing is
     /// fused here (at `index + frac`). Returns the posterior, checked finite and positive definite.
+    /// The rare crossing fusion is out of line (`fuse_crossing`).
     #[inline]
     pub fn update(&self, prior: &Estimate, y: f64, crossing: Option<f64>) -> Result<(Estimate, UpdateInfo), EkfError> {
-        self.update_inlined(prior, y, crossing)
-    }
-
-    /// [`update`](Self::update), always inlined, with the rare crossing fusion out of line
-    /// ([`fuse_crossing`](Self::fuse_crossing)): [`step_inlined`](Self::step_inlined) calls
-    /// it so that the posterior does not come back through memory (the same arithmetic).
-    #[inline(always)]
-    fn update_inlined(
-        &self,
-        prior: &Estimate,
-        y: f64,
-        crossing: Option<f64>,
-    ) -> Result<(Estimate, UpdateInfo), EkfError> {
         if y.is_infinite() {
             return Err(EkfError::InfiniteMeasurement { what: "y_cap", value: y });
         }
@@ -171,9 +160,76 @@ impl ThresholdModel {
     }
 
     /// One sample: update at t_k, then predict to t_{k+1} with the drive `v` held. Returns
-    /// (x̂⁺(t_k), x̂⁻(t_{k+1}), what the update did).
-    #[inline]
+    /// (x̂⁺(t_k), x̂⁻(t_{k+1}), what the update did). The common sample (Gaussian profile, finite
+    /// y_cap, no crossing) goes by the fast path (`hot`: the same filter, its estimates
+    /// within 1e-12 relative of [`step_general`](Self::step_general)'s); every other sample, and
+    /// any sample the fast path declines, by the general step.
+    #[inline(always)]
     pub fn step(
+        &self,
+        prior: &Estimate,
+        v: f64,
+        y: f64,
+        crossing: Option<f64>,
+    ) -> Result<(Estimate, Estimate, UpdateInfo), EkfError> {
+        if crossing.is_none() {
+            if let Some(r) = self.try_step_hot::<Separate>(prior, v, y) {
+                return Ok(r);
+            }
+        }
+        self.step_declined(*prior, v, y, crossing)
+    }
+
+    /// [`step`](Self::step) with the fast path's multiply-adds of `A` (`reference`: every sample
+    /// by the general step), always inlined, the general step too: the hybrid filter's sample
+    /// loop and its re-filtering call it. Which form keeps the filter's chain of dependent
+    /// operations fastest depends on the caller, by measurement: in `HybridEkf::step` this one
+    /// (92 ns per sample against 115 with the general step out of line, threshold bench, w 400
+    /// with fusion); in a bare loop over [`step`](Self::step) the general step out of line on a
+    /// copy ([`step_declined`](Self::step_declined)), where the loop's estimate otherwise lives
+    /// in memory, stored piecewise by one sample and reloaded in 16-byte halves by the next,
+    /// which misses the store forwarding (the bench's bare step, 66 → 45 ns).
+    #[inline(always)]
+    pub(crate) fn step_inlined<A: MulAdd>(
+        &self,
+        prior: &Estimate,
+        v: f64,
+        y: f64,
+        crossing: Option<f64>,
+        reference: bool,
+    ) -> Result<(Estimate, Estimate, UpdateInfo), EkfError> {
+        if crossing.is_none() && !reference {
+            if let Some(r) = self.try_step_hot::<A>(prior, v, y) {
+                return Ok(r);
+            }
+        }
+        if !v.is_finite() {
+            return Err(EkfError::InfiniteMeasurement { what: "v_drive", value: v });
+        }
+        let (post, info) = self.update(prior, y, crossing)?;
+        let next = self.process.predict(&post, v);
+        check_estimate(&next, "the prediction")?;
+        Ok((post, next, info))
+    }
+
+    /// [`step_general`](Self::step_general) of a copy, out of line: the sample the fast path of
+    /// [`step`](Self::step) does not do ([`step_inlined`](Self::step_inlined) says why a copy).
+    #[cold]
+    #[inline(never)]
+    fn step_declined(
+        &self,
+        prior: Estimate,
+        v: f64,
+        y: f64,
+        crossing: Option<f64>,
+    ) -> Result<(Estimate, Estimate, UpdateInfo), EkfError> {
+        self.step_general(&prior, v, y, crossing)
+    }
+
+    /// [`step`](Self::step) without the fast path: Table 4.1 as written (the Joseph form, libm's
+    /// exponentials), the reference the fast path is tested against.
+    #[inline]
+    pub fn step_general(
         &self,
         prior: &Estimate,
         v: f64,
@@ -184,29 +240,6 @@ impl ThresholdModel {
             return Err(EkfError::InfiniteMeasurement { what: "v_drive", value: v });
         }
         let (post, info) = self.update(prior, y, crossing)?;
-        let next = self.process.predict(&post, v);
-        check_estimate(&next, "the prediction")?;
-        Ok((post, next, info))
-    }
-
-    /// [`step`](Self::step) (the same three lines), always inlined: the hybrid filter's sample
-    /// loop calls it so that the result stays in registers (returned through memory, its
-    /// 16-byte reloads of fields the callee had stored piecewise missed the store forwarding on
-    /// the filter's dependency chain: ≈ 20 % of `HybridEkf::step`'s perf samples). `step`
-    /// itself stays as it was: inlined into a caller's loop it ran slower (the threshold
-    /// bench's bare `ekf_step`, 76 → 83 ns).
-    #[inline(always)]
-    pub(crate) fn step_inlined(
-        &self,
-        prior: &Estimate,
-        v: f64,
-        y: f64,
-        crossing: Option<f64>,
-    ) -> Result<(Estimate, Estimate, UpdateInfo), EkfError> {
-        if !v.is_finite() {
-            return Err(EkfError::InfiniteMeasurement { what: "v_drive", value: v });
-        }
-        let (post, info) = self.update_inlined(prior, y, crossing)?;
         let next = self.process.predict(&post, v);
         check_estimate(&next, "the prediction")?;
         Ok((post, next, info))
