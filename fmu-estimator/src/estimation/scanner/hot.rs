@@ -174,34 +174,66 @@ impl ScannerModel {
         (A::ma(self.params.Ts, om, th), om1, A::ma(v2, c2, self.a21))
     }
 
+    /// The kernel at `to` from the kernel `e` at `from` as [`kernel_moved`](Self::kernel_moved)
+    /// with κ folded into the sum, −(to − from)·(to·κ + from·κ): one operation less on the chain
+    /// from a posterior angle to its kernel (from·κ is known before `to`). The fast path's own
+    /// (it rounds differently from the general step's move).
+    #[inline(always)]
+    fn kernel_moved_hot<A: MulAdd>(&self, e: f64, from: f64, to: f64) -> f64 {
+        let kap = self.measurement.inv_w2;
+        let x = -(to - from) * A::ma(to, kap, from * kap);
+        if x.abs() <= SERIES_RANGE {
+            e * exp_series_with::<A>(x)
+        } else {
+            self.gauss(to)
+        }
+    }
+
     /// The EKF step of [`ekf_step_from_kernel`](Self::ekf_step_from_kernel) for explicit Euler
     /// and a finite measurement, with the simple-form covariance (module docs). None: the
     /// general step is needed.
+    ///
+    /// Arranged for a short chain of dependent operations from the kernel e at the posterior
+    /// angle to the next posterior: the prediction's torque terms as coefficient·e (the
+    /// coefficients known before e); the measurement's slope as K·z with z the series of the
+    /// kernel's move to θ_b and K = e·a·(−2κ·θ_b); P⁻·Hᵀ = dh·α and S = dh²·β + R with α = P⁻·c,
+    /// β = c·α (c = the delay row) computed beside the kernel; the gain's ν/S by one division.
     #[inline(always)]
     fn ekf_hot<A: MulAdd>(&self, x: (f64, f64), p: (f64, f64, f64), e: f64, v: f64, y: f64) -> Option<HotStep> {
         let Ts = self.params.Ts;
         let (th, om) = x;
-        let (th1, om1, g) = self.predict_explicit::<A>(th, om, e, v);
+        // the prediction (predict_explicit's), the kernel's factor last
+        let v2 = self.Ts_over_2J * v * v;
+        let cap = self.capacitance_profile();
+        let kap = cap.inv_w2;
+        let s = th * th * kap;
+        let k1 = v2 * (-2.0 * th * kap * cap.amplitude);
+        let k2 = v2 * (-2.0 * kap * cap.amplitude * A::ma(-2.0, s, 1.0));
+        let th1 = A::ma(Ts, om, th);
+        let om1 = A::ma(k1, e, A::ma(self.a21, th, self.a22 * om));
+        let g = A::ma(k2, e, self.a21);
         let q = &self.Q;
         let (m00, m01, m11) = propagate::<A>(p, Ts, g, self.a22, (q[(0, 0)], q[(0, 1)], q[(1, 1)]));
-        // measurement at the delayed angle θ_b = c·x⁻, its kernel moved from θ's
+        // measurement at the delayed angle θ_b = c·x⁻, its kernel moved from θ's (beyond the
+        // series' range, by exp: kernel_moved)
         let (cd0, cd1) = (self.c_delay[0], self.c_delay[1]);
-        let thb = A::ma(cd0, th1, cd1 * om1);
+        let thb = A::ma(cd1, om1, cd0 * th1);
         let m = &self.measurement;
-        // the kernel at θ_b moved from θ's (beyond the series' range, by exp: kernel_moved)
-        let xz = -(thb - th) * (thb + th) * m.inv_w2;
-        let ez = if xz.abs() <= SERIES_RANGE { e * exp_series_with::<A>(xz) } else { m.kernel(thb) };
-        let eb = m.amplitude * ez;
-        let dh = m.slope_of_term(thb, eb);
-        let (h0, h1) = (cd0 * dh, cd1 * dh);
-        let (ph0, ph1) = (A::ma(m00, h0, m01 * h1), A::ma(m01, h0, m11 * h1));
-        let S = A::ma(h0, ph0, A::ma(h1, ph1, self.params.R));
+        let xz = -(thb - th) * A::ma(thb, m.inv_w2, th * m.inv_w2);
+        let (z, eb) = if xz.abs() <= SERIES_RANGE { (exp_series_with::<A>(xz), e) } else { (m.kernel(thb), 1.0) };
+        let ae = eb * m.amplitude;
+        let dh = (ae * (-2.0 * m.inv_w2 * thb)) * z;
+        let (al0, al1) = (A::ma(m00, cd0, m01 * cd1), A::ma(m01, cd0, m11 * cd1));
+        let beta = A::ma(cd0, al0, cd1 * al1);
+        let S = A::ma(dh * dh, beta, self.params.R);
+        let nu = A::ma(-ae, z, y - m.base);
+        let qn = nu / S;
         let r = 1.0 / S;
-        let nu = y - (eb + m.base);
+        let (ph0, ph1) = (dh * al0, dh * al1);
+        let xp = (A::ma(ph0, qn, th1), A::ma(ph1, qn, om1));
         let (k0, k1) = (ph0 * r, ph1 * r);
-        let xp = (A::ma(k0, nu, th1), A::ma(k1, nu, om1));
         let pp = (A::ma(-k0, ph0, m00), A::ma(-k0, ph1, m01), A::ma(-k1, ph1, m11));
-        usable(S, xp, pp).then_some(HotStep { x: xp, p: pp, nis: nu * nu * r, xi: (th1, om1), anchor: (thb, ez) })
+        usable(S, xp, pp).then_some(HotStep { x: xp, p: pp, nis: nu * qn, xi: (th1, om1), anchor: (thb, eb * z) })
     }
 
     /// The unscented step of [`ukf_core`](Self::ukf_core) for explicit Euler and a finite
@@ -322,7 +354,7 @@ impl ScannerFilter {
             FilterKind::Ukf => m.ukf_hot::<A>(est, pe, self.e_est, v_prev, y),
         }?;
         let (ta, ea) = st.anchor;
-        let e_est = m.kernel_moved::<A>(ea, ta, st.x.0);
+        let e_est = m.kernel_moved_hot::<A>(ea, ta, st.x.0);
         // commit the filter's part (nothing can fail from here on; committed early, the values
         // are not kept in registers through the slide)
         let (p00, p01, p11) = st.p;
