@@ -389,7 +389,7 @@ impl Model for ThresholdEstimator {
                     t + k as f64 * ts
                 )
             })?;
-            out.est = o.prior_next;
+            out.est = *f.prior();
             if let Some(d) = o.detection {
                 out.event = true;
                 out.count = out.count.saturating_add(1);

@@ -42,13 +42,12 @@ impl PartialEq for Scratch {
     }
 }
 
-/// What one [`HybridEkf::step`] produced.
+/// What one [`HybridEkf::step`] produced. The prediction to the next sample, x̂⁻(t_{k+1}) (a
+/// co-simulation output "at t + h"), is [`HybridEkf::prior`] after the step.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StepOutput {
     /// x̂⁺(t_k): every measurement up to sample k and every crossing known by now
     pub posterior: Estimate,
-    /// x̂⁻(t_{k+1}): the prediction to the next sample (a co-simulation output "at t + h")
-    pub prior_next: Estimate,
     /// the crossing the detector reported at this sample (at sample `index` = k − latency)
     pub detection: Option<Detection>,
     /// the detection was fused (re-filtered from its crossing sample); false if `hybrid = false`
@@ -409,6 +408,6 @@ impl HybridEkf {
         c.detections += detection.is_some() as u64;
         c.fused += (refiltered > 0) as u64;
         c.refiltered_steps += refiltered as u64;
-        Ok(StepOutput { posterior: post, prior_next: next, detection, fused: refiltered > 0, info, refiltered })
+        Ok(StepOutput { posterior: post, detection, fused: refiltered > 0, info, refiltered })
     }
 }

@@ -84,8 +84,21 @@ fn initial(rec: &Record, seed: u64) -> Estimate {
     Estimate::new(Vector2::new(rec.theta[0] + 1e-3 * rng.normal(), rec.omega[0] + rng.normal()), P0)
 }
 
-fn run(f: &mut HybridEkf, rec: &Record) -> Vec<StepOutput> {
-    rec.v.iter().zip(&rec.y).map(|(&v, &y)| f.step(v, y).expect("step")).collect()
+/// A step's output with the prediction it leaves, x̂⁻(t_{k+1}) ([`HybridEkf::prior`] after it).
+struct Out {
+    step: StepOutput,
+    prior_next: Estimate,
+}
+
+impl std::ops::Deref for Out {
+    type Target = StepOutput;
+    fn deref(&self) -> &StepOutput {
+        &self.step
+    }
+}
+
+fn run(f: &mut HybridEkf, rec: &Record) -> Vec<Out> {
+    rec.v.iter().zip(&rec.y).map(|(&v, &y)| Out { step: f.step(v, y).expect("step"), prior_next: *f.prior() }).collect()
 }
 
 #[test]
@@ -710,7 +723,7 @@ const REFERENCE: &str = "pseudo_linear_reference.csv";
 /// `jacobian`: None the model as [`ThresholdModel::new`] makes it (the API before the choice).
 /// `reference`: every sample by the general step (Table 4.1 as written, which the reference
 /// holds bit for bit), else by the fast path where it applies.
-fn reference_runs(jacobian: Option<Jacobian>, reference: bool) -> Vec<(&'static str, Vec<StepOutput>)> {
+fn reference_runs(jacobian: Option<Jacobian>, reference: bool) -> Vec<(&'static str, Vec<Out>)> {
     let rec = free_decay(20_000, 0.15, SIGMA_N, 31);
     let init = initial(&rec, 31);
     let configs = [
@@ -746,7 +759,7 @@ fn reference_runs(jacobian: Option<Jacobian>, reference: bool) -> Vec<(&'static 
 
 /// The reference rows of `runs`: `name,k,theta,omega,P00,P01,P11` of x̂⁻(t_{k+1}), each f64 as
 /// the 16 hex digits of its bits.
-fn reference_rows(runs: &[(&'static str, Vec<StepOutput>)]) -> Vec<String> {
+fn reference_rows(runs: &[(&'static str, Vec<Out>)]) -> Vec<String> {
     let mut rows = Vec::new();
     for (name, out) in runs {
         let n = out.len();

@@ -105,7 +105,8 @@ fn steps_follow_the_core_filter() {
     a.do_step(0.0, 3.0 * a.p.Ts, 3).expect("step");
     let mut want = None;
     for _ in 0..3 {
-        want = Some(core.step(0.0, 0.3).expect("core step").prior_next);
+        core.step(0.0, 0.3).expect("core step");
+        want = Some(*core.prior());
     }
     assert_eq!(Some(a.est), want);
     let mut b = m.clone();
