@@ -155,6 +155,14 @@ def threshold(out, quick):
     out['threshold_hybrid_ratio'] = h['ratio']
     ratio(out, 'threshold_hybrid_ratio', h['ratio'], 'filterpy ExtendedKalmanFilter update+predict, ns per step',
           r['filterpy_ns'], 'Rust HybridEkf::step (w 400, late fusion), ns per step', h['ns_per_step'])
+    # the general step the fast path stands in for, and the baseline build (same run)
+    out['threshold_hybrid_general_step_ns'] = r['hybrid_general_ns']
+    out['threshold_hybrid_baseline_step_ns'] = r['hybrid_baseline_ns']
+    out['threshold_hybrid_fast_path_speedup'] = r['hybrid_general_ns'] / h['ns_per_step']
+    ratio(out, 'threshold_hybrid_fast_path_speedup', out['threshold_hybrid_fast_path_speedup'],
+          'HybridEkf::step by the general step (w 400, late fusion), ns per step', r['hybrid_general_ns'],
+          'HybridEkf::step (fast path, the build for this processor), ns per step', h['ns_per_step'])
+    out['threshold_ekf_general_step_ns'] = r['ekf_general_ns']
     out['threshold_plain_step_ns'] = hyb[(400, False)]['ns_per_step']
     out['threshold_ekf_step_ns'] = r['ekf_step_ns']
     out['threshold_ekf_ratio'] = r['ratio']
@@ -366,8 +374,11 @@ ROWS = [
     ('scanner_ekf_ratio', 'x', 'filterpy EKF / ScannerModel::ekf_step (the same work)'),
     ('scanner_ukf_ratio', 'x', 'filterpy UKF / ScannerModel::ukf_step'),
     ('threshold_hybrid_step_ns', 'ns', 'case B HybridEkf::step, the FMU\'s default (w 400, sigma 15, late fusion)'),
+    ('threshold_hybrid_general_step_ns', 'ns', 'the same by the general step the fast path stands in for, same run'),
+    ('threshold_hybrid_baseline_step_ns', 'ns', 'the same in the baseline build (no AVX2/FMA), same run'),
     ('threshold_hybrid_ratio', 'x', 'filterpy EKF / HybridEkf::step (default)'),
     ('threshold_ekf_step_ns', 'ns', 'case B bare EKF step (update + predict)'),
+    ('threshold_ekf_general_step_ns', 'ns', 'the bare step by the general step (Table 4.1 as written), same run'),
     ('threshold_ekf_ratio', 'x', 'filterpy EKF / the bare EKF step'),
     ('dog_ns_per_sample', 'ns', 'streaming DOG detector, w 400, sigma 15, per sample'),
     ('dog_direct_over_streaming', 'x', 'direct convolution of the offline DOG / streaming, w 400'),

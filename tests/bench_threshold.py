@@ -143,7 +143,9 @@ def run_filterpy(model, v, y, p, record):
 
 def measure(quick=False, manifest=None, keep=None):
     """Runs the benchmark and returns its figures: `filterpy_ns` and `ekf_step_ns` (the bare Rust
-    EKF step) with their `ratio`; `hybrid` (per w and late fusion on/off, HybridEkf::step ns and
+    EKF step; `ekf_general_ns` the general step it stands in for) with their `ratio`;
+    `hybrid_general_ns`, `hybrid_baseline_ns` (the FMU's default w 400 with fusion by the general
+    step and in the baseline build, same run); `hybrid` (per w and late fusion on/off, HybridEkf::step ns and
     the ratio filterpy/this), `dog` (per sigma and w: streaming and direct ns per sample, boxes,
     detections), `flatness` (max/min of the streaming cost over widths with the same boxes), the
     estimates' differences and `problems` (what main reports as failures). quick: filterpy on
@@ -172,6 +174,8 @@ def measure(quick=False, manifest=None, keep=None):
                 detections_per_pass=int(kv['detections_per_pass']))
            for name, kv in rust if name == 'dog_stream']
     ekf_ns = next(float(kv['ns_per_step']) for name, kv in rust if name == 'ekf_step')
+    ekf_general_ns = next(float(kv['general_ns_per_step']) for name, kv in rust if name == 'ekf_step')
+    variants = next(kv for name, kv in rust if name == 'hybrid_variants')
     hyb = [dict(w=int(kv['w']), hybrid=bool(int(kv['hybrid'])), ns_per_step=float(kv['ns_per_step']),
                 fused_per_pass=int(kv['fused_per_pass']), ratio=py_ns / float(kv['ns_per_step']))
            for name, kv in rust if name == 'hybrid_step']
@@ -185,7 +189,10 @@ def measure(quick=False, manifest=None, keep=None):
     if dx > 1e-8 or dp > 1e-8:
         problems.append(f'the estimates of filterpy and Rust differ (dx {dx:.2e}, dP {dp:.2e}): not the same filter')
     import filterpy
-    return dict(filterpy_ns=py_ns, ekf_step_ns=ekf_ns, ratio=py_ns / ekf_ns, hybrid=hyb, dog=dog, flatness=flatness,
+    return dict(filterpy_ns=py_ns, ekf_step_ns=ekf_ns, ekf_general_ns=ekf_general_ns,
+                hybrid_general_ns=float(variants['general_ns_per_step']),
+                hybrid_baseline_ns=float(variants['baseline_ns_per_step']),
+                ratio=py_ns / ekf_ns, hybrid=hyb, dog=dog, flatness=flatness,
                 max_dx=dx, max_dp=dp, same_estimates=dx <= 1e-8 and dp <= 1e-8, problems=problems, samples=len(y),
                 filterpy=filterpy.__version__, rust_out=rust_out)
 

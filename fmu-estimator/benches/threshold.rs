@@ -4,7 +4,8 @@
 //! the offline (`nlfilter`) form (which grows with w); the bare EKF step (update + predict, the
 //! quantity filterpy's `ExtendedKalmanFilter` is compared with); and the full
 //! `HybridEkf::step` (detector + EKF, with and without late fusion, whose re-filtering costs
-//! ⌊w/2⌋ extra steps per crossing). Best of several rounds; every timed loop is checked to
+//! ⌊w/2⌋ extra steps per crossing); for the FMU's default (w 400, fusion) and the bare step also
+//! the general step the fast path stands in for, and the baseline build (no AVX2/FMA), same run. Best of several rounds; every timed loop is checked to
 //! allocate nothing (a counting global allocator).
 //!
 //! Data: 80 ms of free oscillation after the power cut-off (500 kHz, 0.15 rad decaying at
@@ -162,7 +163,19 @@ fn main() {
         }
     });
     black_box(sink);
-    println!("RESULT ekf_step scheme=ForwardEuler ns_per_step={ns_ekf:.2}");
+    // the general step (Table 4.1 as written) the fast path stands in for, same data
+    let ns_general = best_ns(N * passes, "EKF general step", || {
+        for _ in 0..passes {
+            let mut e = x0;
+            for &v in &y {
+                let (post, next, _) = m.step_general(&e, 0.0, black_box(v), None).expect("step");
+                sink += post.x[0];
+                e = next;
+            }
+        }
+    });
+    black_box(sink);
+    println!("RESULT ekf_step scheme=ForwardEuler ns_per_step={ns_ekf:.2} general_ns_per_step={ns_general:.2}");
 
     // --- the full filter ------------------------------------------------------------------------
     for w in [80usize, 400, 4000] {
@@ -185,6 +198,27 @@ fn main() {
             );
         }
     }
+    // the FMU's default (w 400, late fusion) by the general step and in the baseline build, the
+    // same run
+    let variant = |reference: bool, baseline: bool| {
+        let mut f = HybridEkf::new(m, design(400, 15.0), x0, true)
+            .expect("filter")
+            .with_reference_step(reference)
+            .with_baseline_isa(baseline);
+        let mut fused = 0u64;
+        let ns = best_ns(N * passes, "HybridEkf::step variant", || {
+            for _ in 0..passes {
+                f.reset(None).expect("reset");
+                for &v in &y {
+                    fused += f.step(0.0, black_box(v)).expect("step").fused as u64;
+                }
+            }
+        });
+        black_box(fused);
+        ns
+    };
+    let (ns_gen, ns_base) = (variant(true, false), variant(false, true));
+    println!("RESULT hybrid_variants w=400 general_ns_per_step={ns_gen:.2} baseline_ns_per_step={ns_base:.2}");
 
     // --- data for the filterpy comparison ------------------------------------------------------
     if let Ok(dir) = std::env::var("THRESHOLD_BENCH_OUT") {
