@@ -3,7 +3,9 @@
 //! - [`alloc_count`]: the test binary's global allocator (`mems_core::alloc_count`), counting per
 //!   thread, for the tests that prove a hot path allocates nothing;
 //! - [`synthetic`]: synthetic case-B records (comb profile, y_cap of a motion, true crossings),
-//!   used by the tests of the DOG detector, of the hybrid EKF and of the ThresholdEstimator FMU.
+//!   used by the tests of the DOG detector, of the hybrid EKF and of the ThresholdEstimator FMU;
+//! - [`Gap`]: the largest distance between two runs of a two-state filter (the fast paths'
+//!   tests against the general steps they replace).
 //!
 //! The reference quadrature the closed forms are checked against is `mems_core::quadrature`
 //! (the library's own reference `capacitance_quadrature` uses it too).
@@ -15,6 +17,38 @@ pub use mems_core::alloc_count;
 
 #[global_allocator]
 static A: alloc_count::Counting = alloc_count::Counting;
+
+/// Largest distance between the estimates of two runs of a two-state filter: x relative to a
+/// scale of the motion plus σ (|x| alone is ~0 at a zero crossing), P₀₀ and P₁₁ relative to
+/// themselves, P₀₁ relative to √(P₀₀·P₁₁); and the NIS relative to max(NIS, 1).
+#[derive(Default, Debug)]
+pub struct Gap {
+    pub x: f64,
+    pub p: f64,
+    pub nis: f64,
+}
+
+impl Gap {
+    /// `a` against the reference `b`, x relative to `scale` (θ, ω) plus σ; `a`'s P must be
+    /// symmetric.
+    pub fn add(&mut self, a: &crate::estimation::Estimate, b: &crate::estimation::Estimate, scale: &[f64; 2]) {
+        for (i, m) in scale.iter().enumerate() {
+            self.x = self.x.max((a.x[i] - b.x[i]).abs() / (m + b.P[(i, i)].sqrt()));
+        }
+        let sd = (b.P[(0, 0)] * b.P[(1, 1)]).sqrt();
+        self.p = self
+            .p
+            .max(((a.P[(0, 0)] - b.P[(0, 0)]) / b.P[(0, 0)]).abs())
+            .max(((a.P[(1, 1)] - b.P[(1, 1)]) / b.P[(1, 1)]).abs())
+            .max(((a.P[(0, 1)] - b.P[(0, 1)]) / sd).abs());
+        assert_eq!(a.P[(0, 1)], a.P[(1, 0)], "P is not symmetric");
+    }
+
+    /// The NIS `a` against the reference `b`.
+    pub fn nis(&mut self, a: f64, b: f64) {
+        self.nis = self.nis.max((a - b).abs() / b.max(1.0));
+    }
+}
 
 pub mod synthetic {
     //! Synthetic case-B records: the comb profile of the tests, y_cap of a given motion, sinusoidal

@@ -77,6 +77,19 @@ fn free_decay_with(profile: &CapacitanceProfile, n: usize, theta0: f64, sigma_n:
     Record { theta: th, omega: om, v: vec![0.0; n], y }
 }
 
+/// A logistic-gain comb profile with its threshold at θ_th (Eq. 74–75).
+fn logistic_profile() -> CapacitanceProfile {
+    CapacitanceProfile::Logistic {
+        n_g: 3.4e-3,
+        n_theta: 200.0,
+        theta_th: THETA_TH,
+        c0: 1e-12,
+        cb: 5e-12,
+        r_s: R_S,
+        v_bias: V_BIAS,
+    }
+}
+
 fn initial(rec: &Record, seed: u64) -> Estimate {
     // from the reference at the start of the record (SPEC §6.6), with its uncertainty
     let mut rng = Rng::new(seed ^ 0x5EED);
@@ -234,15 +247,7 @@ fn y_cap_rows_match_finite_differences() {
     let profiles = [
         synthetic::profile(),
         CapacitanceProfile::Gaussian { c0: 2e-12, theta0: 0.02, cb: 5e-12, theta_th: THETA_TH },
-        CapacitanceProfile::Logistic {
-            n_g: 3.4e-3,
-            n_theta: 200.0,
-            theta_th: THETA_TH,
-            c0: 1e-12,
-            cb: 5e-12,
-            r_s: R_S,
-            v_bias: V_BIAS,
-        },
+        logistic_profile(),
     ];
     for prof in profiles {
         let s = CombSensorModel::new(prof, R_S, V_BIAS, SIGMA_N * SIGMA_N, 1e-6).expect("sensor");

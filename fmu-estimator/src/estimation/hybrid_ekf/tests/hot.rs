@@ -2,36 +2,11 @@
 //! replaces, its AVX2 + FMA build against the baseline build, the carried comb kernel of the
 //! re-filtering, and the detector's staged push (the helpers are the parent module's).
 use super::*;
+use crate::test_support::Gap;
 use mems_core::fma::{Fused, MulAdd, Separate};
 
-/// Largest distance between estimates: x relative to a scale of the motion (0.15 rad, 600 rad/s:
-/// |x| alone is ~0 at a zero crossing) plus σ, P₀₀ and P₁₁ relative to themselves, P₀₁ relative
-/// to √(P₀₀·P₁₁).
-#[derive(Default, Debug)]
-struct Gap {
-    x: f64,
-    p: f64,
-    nis: f64,
-}
-
-impl Gap {
-    fn add(&mut self, a: &Estimate, b: &Estimate) {
-        for (i, m) in [0.15, 600.0].iter().enumerate() {
-            self.x = self.x.max((a.x[i] - b.x[i]).abs() / (m + b.P[(i, i)].sqrt()));
-        }
-        let sd = (b.P[(0, 0)] * b.P[(1, 1)]).sqrt();
-        self.p = self
-            .p
-            .max(((a.P[(0, 0)] - b.P[(0, 0)]) / b.P[(0, 0)]).abs())
-            .max(((a.P[(1, 1)] - b.P[(1, 1)]) / b.P[(1, 1)]).abs())
-            .max(((a.P[(0, 1)] - b.P[(0, 1)]) / sd).abs());
-        assert_eq!(a.P[(0, 1)], a.P[(1, 0)], "P is not symmetric");
-    }
-
-    fn nis(&mut self, a: f64, b: f64) {
-        self.nis = self.nis.max((a - b).abs() / b.max(1.0));
-    }
-}
+/// The motion's scale the distances of x are relative to (0.15 rad, 600 rad/s).
+const SCALE: [f64; 2] = [0.15, 600.0];
 
 /// A random a-priori state of the motion the filter sees: |θ| ≤ 0.2 rad, |ω| ≤ 700 rad/s, a
 /// covariance with σ_θ 0.03–3 mrad, σ_ω 0.1–3 rad/s and a correlation within ±0.9.
@@ -68,8 +43,8 @@ fn fast_step_equals_the_general_step() {
             let y = m.sensor.h_cap(prior.x[0]) * prior.x[1] + SIGMA_N * rng.normal();
             let want = m.step_general(&prior, v, y, None).expect("general step");
             let got = m.try_step_hot::<A>(&prior, v, y).unwrap_or_else(|| panic!("{name}: declined {prior:?}"));
-            gap.add(&got.0, &want.0);
-            gap.add(&got.1, &want.1);
+            gap.add(&got.0, &want.0, &SCALE);
+            gap.add(&got.1, &want.1, &SCALE);
             gap.nis(got.2.nis, want.2.nis);
             assert_eq!((got.2.fused_y, got.2.fused_theta, got.2.skipped_nan), (true, false, false));
         }
@@ -114,8 +89,8 @@ fn fast_path_equals_the_general_step_over_records() {
             let mut gap = Gap::default();
             for (k, (a, b)) in got.iter().zip(&want).enumerate() {
                 assert_eq!((a.detection, a.fused, a.refiltered), (b.detection, b.fused, b.refiltered), "{name} {k}");
-                gap.add(&a.posterior, &b.posterior);
-                gap.add(&a.prior_next, &b.prior_next);
+                gap.add(&a.posterior, &b.posterior, &SCALE);
+                gap.add(&a.prior_next, &b.prior_next, &SCALE);
                 gap.nis(a.info.nis, b.info.nis);
             }
             println!("{name} baseline {baseline}: {gap:?}");
@@ -194,15 +169,7 @@ fn the_fast_path_declines_what_it_does_not_do() {
     let mut skew = prior;
     skew.P[(1, 0)] *= 1.0 + 1e-12;
     assert!(m.try_step_hot::<Separate>(&skew, 0.0, y).is_none(), "asymmetric P");
-    let logistic = CapacitanceProfile::Logistic {
-        n_g: 3.4e-3,
-        n_theta: 200.0,
-        theta_th: THETA_TH,
-        c0: 1e-12,
-        cb: 5e-12,
-        r_s: R_S,
-        v_bias: V_BIAS,
-    };
+    let logistic = logistic_profile();
     let ml = model_with(logistic, Discretisation::ForwardEuler, CrossingFusion::AtSample, SIGMA_N, 1e-6);
     assert!(ml.try_step_hot::<Separate>(&prior, 0.0, y).is_none(), "logistic profile");
     assert_eq!(ml.step(&prior, 0.0, y, None), ml.step_general(&prior, 0.0, y, None));

@@ -2,32 +2,7 @@
 //! replaces, and the AVX2 + FMA build of the step against the SSE2 build (the helpers are the
 //! parent module's).
 use super::*;
-
-/// Largest distance between two runs of the same record, over every sample: the delayed
-/// posterior and the present estimate, x relative to the amplitude so far + σ (|x| alone is
-/// ~1e-5 rad at a zero crossing), P₀₀ and P₁₁ relative to themselves, P₀₁ relative to
-/// √(P₀₀·P₁₁); and the NIS relative to max(NIS, 1).
-#[derive(Default, Debug)]
-struct Gap {
-    x: f64,
-    p: f64,
-    nis: f64,
-}
-
-impl Gap {
-    fn add(&mut self, a: &Estimate, b: &Estimate, amp: &[f64; 2]) {
-        for (i, m) in amp.iter().enumerate() {
-            self.x = self.x.max((a.x[i] - b.x[i]).abs() / (m + b.P[(i, i)].sqrt()));
-        }
-        let sd = (b.P[(0, 0)] * b.P[(1, 1)]).sqrt();
-        self.p = self
-            .p
-            .max(((a.P[(0, 0)] - b.P[(0, 0)]) / b.P[(0, 0)]).abs())
-            .max(((a.P[(1, 1)] - b.P[(1, 1)]) / b.P[(1, 1)]).abs())
-            .max(((a.P[(0, 1)] - b.P[(0, 1)]) / sd).abs());
-        assert_eq!(a.P[(0, 1)], a.P[(1, 0)], "P is not symmetric");
-    }
-}
+use crate::test_support::Gap;
 
 /// Runs `a` and `b` over the record (y NaN at every `nan_every`-th sample) and returns their
 /// largest gap, after checking that they counted the same events and found the same periods
@@ -52,7 +27,7 @@ fn compare(a: &mut ScannerFilter, b: &mut ScannerFilter, r: &Record, nan_every: 
         match (ra.info, rb.info) {
             (Some(ia), Some(ib)) => {
                 assert_eq!((ia.fused, ia.skipped_nan), (ib.fused, ib.skipped_nan), "sample {k}");
-                gap.nis = gap.nis.max((ia.nis - ib.nis).abs() / ib.nis.max(1.0));
+                gap.nis(ia.nis, ib.nis);
             }
             (None, None) => {}
             other => panic!("sample {k}: {other:?}"),
