@@ -447,7 +447,7 @@ impl StreamingDog {
 
     /// Consumes input sample n = `samples()` and returns the detection whose crossing is at
     /// sample n − latency, if there is one. O(1) amortised, no allocation.
-    #[inline]
+    #[inline(always)]
     pub fn push(&mut self, y: f64) -> Option<Detection> {
         let s = self.stage(y);
         self.commit(&s);
@@ -475,7 +475,11 @@ impl StreamingDog {
         let n = self.n;
         let nan = y.is_nan();
         let q = if nan { self.last_q } else { self.quantised(y) };
-        let mut acc = self.acc;
+        // the boxes' new sums, each read from its own (a copy of the whole array read values
+        // the previous commit had just stored in other widths: the store forwarding failed on
+        // the cascade's chain from one sample to the next); the entries past the boxes are not
+        // committed
+        let mut acc = [0i128; MAX_BOXES];
         let mut v = q as i128;
         for s in 0..if B > 0 { B } else { d.n_boxes.min(MAX_BOXES) } {
             let len = d.boxes[s] as u64;
@@ -483,7 +487,7 @@ impl StreamingDog {
             // the input that leaves the box (its slot is not the one the sample will take:
             // the ring is longer than the box)
             let old = self.ring[b + (n.wrapping_sub(len) & mk) as usize];
-            acc[s] += v - old;
+            acc[s] = self.acc[s] + (v - old);
             v = acc[s];
         }
         let old = self.ring[self.base[MAX_BOXES] + (n.wrapping_sub(d.lag as u64) & 3) as usize];
