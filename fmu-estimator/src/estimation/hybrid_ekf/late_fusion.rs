@@ -365,14 +365,18 @@ impl HybridEkf {
             // step handing the next the comb kernel at its prior (ThresholdModel::try_step_carried:
             // no exponential of a step's result on the re-filtering's chain); NaN: not known
             let mut kernel = f64::NAN;
+            // the model as a local: the loop's stores (the scratch buffer) cannot alias it, so
+            // its constants stay in registers; the general step (the crossing, a declined sample)
+            // out of line on a copy, so that the estimate need not live in memory
+            let model = self.model;
             for (i, j) in (c..k).enumerate() {
                 let at = (j & mask) as usize;
                 let (vj, yj) = (self.hist_v[at], self.hist_y[at]);
                 let carried = if j == c || self.reference {
                     None
                 } else {
-                    let known = if kernel.is_nan() { self.model.hot_kernel::<A>(&e) } else { Some(kernel) };
-                    known.and_then(|kn| self.model.try_step_carried::<A>(&e, kn, vj, yj))
+                    let known = if kernel.is_nan() { model.hot_kernel::<A>(&e) } else { Some(kernel) };
+                    known.and_then(|kn| model.try_step_carried::<A>(&e, kn, vj, yj))
                 };
                 let next = match carried {
                     Some(s) => {
@@ -382,7 +386,7 @@ impl HybridEkf {
                     None => {
                         kernel = f64::NAN;
                         let fix = if j == c { Some(d.frac) } else { None };
-                        self.model.step_inlined::<A>(&e, vj, yj, fix, self.reference)?.1
+                        model.step_declined(e, vj, yj, fix)?.1
                     }
                 };
                 self.scratch.0[i] = next;

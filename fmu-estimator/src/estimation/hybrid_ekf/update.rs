@@ -216,7 +216,7 @@ impl ThresholdModel {
     /// [`step`](Self::step) does not do ([`step_inlined`](Self::step_inlined) says why a copy).
     #[cold]
     #[inline(never)]
-    fn step_declined(
+    pub(super) fn step_declined(
         &self,
         prior: Estimate,
         v: f64,
