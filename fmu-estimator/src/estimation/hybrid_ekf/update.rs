@@ -182,13 +182,14 @@ impl ThresholdModel {
 
     /// [`step`](Self::step) with the fast path's multiply-adds of `A` (`reference`: every sample
     /// by the general step), always inlined, the general step too: the hybrid filter's sample
-    /// loop and its re-filtering call it. Which form keeps the filter's chain of dependent
-    /// operations fastest depends on the caller, by measurement: in `HybridEkf::step` this one
-    /// (92 ns per sample against 115 with the general step out of line, threshold bench, w 400
-    /// with fusion); in a bare loop over [`step`](Self::step) the general step out of line on a
-    /// copy ([`step_declined`](Self::step_declined)), where the loop's estimate otherwise lives
-    /// in memory, stored piecewise by one sample and reloaded in 16-byte halves by the next,
-    /// which misses the store forwarding (the bench's bare step, 66 → 45 ns).
+    /// (`HybridEkf::step`'s own, after any re-filtering) calls it. Which form keeps the filter
+    /// fastest depends on the caller, by measurement: there this one (92 ns per sample against
+    /// 115 with the general step out of line, threshold bench, w 400 with fusion); in a loop of
+    /// steps — a bare loop over [`step`](Self::step), the late fusion's re-filtering — the
+    /// general step out of line on a copy ([`step_declined`](Self::step_declined)), where the
+    /// loop's estimate otherwise lives in memory, stored piecewise by one step and reloaded in
+    /// 16-byte halves by the next, which misses the store forwarding (the bench's bare step,
+    /// 66 → 45 ns).
     #[inline(always)]
     pub(crate) fn step_inlined<A: MulAdd>(
         &self,
@@ -213,7 +214,8 @@ impl ThresholdModel {
     }
 
     /// [`step_general`](Self::step_general) of a copy, out of line: the sample the fast path of
-    /// [`step`](Self::step) does not do ([`step_inlined`](Self::step_inlined) says why a copy).
+    /// [`step`](Self::step) or of the re-filtering does not do ([`step_inlined`](Self::step_inlined)
+    /// says why a copy).
     #[cold]
     #[inline(never)]
     pub(super) fn step_declined(
