@@ -86,6 +86,12 @@ def ratio(out, key, value, num, num_value, den, den_value):
                               denominator=dict(what=den, value=den_value))
 
 
+def put_ratio(out, key, num, num_value, den, den_value):
+    """Writes out[key] = num_value / den_value and records it as a ratio with both sides."""
+    out[key] = num_value / den_value
+    ratio(out, key, out[key], num, num_value, den, den_value)
+
+
 # ---- the benchmarks ------------------------------------------------------------------------
 
 def stage_ekf(out, quick):
@@ -110,11 +116,10 @@ def stage_ekf(out, quick):
     # the path the default replaced (Joseph form, the series bank), timed in the same run
     old = rows[(4, 'pseudo', 'joseph')]
     out['stage_ekf_replaced_ns_4ch'] = old['series_ns']
-    out['stage_ekf_default_speedup_4ch'] = old['series_ns'] / out['stage_ekf_default_ns_4ch']
-    ratio(out, 'stage_ekf_default_speedup_4ch', out['stage_ekf_default_speedup_4ch'],
-          'Rust StageEkf::step, the replaced default (Joseph form, series bank), ns per step (4 ch)', old['series_ns'],
-          'Rust StageEkf::step, the default (information form, fitted table), ns per step (4 ch)',
-          out['stage_ekf_default_ns_4ch'])
+    put_ratio(out, 'stage_ekf_default_speedup_4ch',
+              'Rust StageEkf::step, the replaced default (Joseph form, series bank), ns per step (4 ch)',
+              old['series_ns'], 'Rust StageEkf::step, the default (information form, fitted table), ns per step (4 ch)',
+              out['stage_ekf_default_ns_4ch'])
     out['checks']['stage_ekf_same_estimates'] = r['same_estimates']
     out['details']['stage_ekf'] = {k: v for k, v in r.items() if k != 'rust_out'}
 
@@ -129,10 +134,9 @@ def scanner(out, quick):
         # the general step the fast path stands in for, and the SSE2 build (same run)
         out[f'scanner_{low}_general_step_ns'] = x['general_step_ns']
         out[f'scanner_{low}_sse2_step_ns'] = x['sse2_step_ns']
-        out[f'scanner_{low}_fast_path_speedup'] = x['general_step_ns'] / x['step_ns']
-        ratio(out, f'scanner_{low}_fast_path_speedup', out[f'scanner_{low}_fast_path_speedup'],
-              'ScannerFilter::step by the general step (the reference paths), ns per sample', x['general_step_ns'],
-              'ScannerFilter::step (fast path, the build for this processor), ns per sample', x['step_ns'])
+        put_ratio(out, f'scanner_{low}_fast_path_speedup',
+                  'ScannerFilter::step by the general step (the reference paths), ns per sample', x['general_step_ns'],
+                  'ScannerFilter::step (fast path, the build for this processor), ns per sample', x['step_ns'])
         out[f'scanner_{low}_ratio'] = x['ratio_core']
         out[f'scanner_{low}_step_ratio'] = x['ratio_step']
         ratio(out, f'scanner_{low}_ratio', x['ratio_core'], f'filterpy {f} predict+update, ns per step', x['filterpy_ns'],
@@ -158,10 +162,9 @@ def threshold(out, quick):
     # the general step the fast path stands in for, and the baseline build (same run)
     out['threshold_hybrid_general_step_ns'] = r['hybrid_general_ns']
     out['threshold_hybrid_baseline_step_ns'] = r['hybrid_baseline_ns']
-    out['threshold_hybrid_fast_path_speedup'] = r['hybrid_general_ns'] / h['ns_per_step']
-    ratio(out, 'threshold_hybrid_fast_path_speedup', out['threshold_hybrid_fast_path_speedup'],
-          'HybridEkf::step by the general step (w 400, late fusion), ns per step', r['hybrid_general_ns'],
-          'HybridEkf::step (fast path, the build for this processor), ns per step', h['ns_per_step'])
+    put_ratio(out, 'threshold_hybrid_fast_path_speedup',
+              'HybridEkf::step by the general step (w 400, late fusion), ns per step', r['hybrid_general_ns'],
+              'HybridEkf::step (fast path, the build for this processor), ns per step', h['ns_per_step'])
     out['threshold_ekf_general_step_ns'] = r['ekf_general_ns']
     out['threshold_plain_step_ns'] = hyb[(400, False)]['ns_per_step']
     out['threshold_ekf_step_ns'] = r['ekf_step_ns']
@@ -171,10 +174,9 @@ def threshold(out, quick):
     g = dog[(15.0, 400)]
     out['dog_ns_per_sample'] = g['ns_per_sample']
     out['dog_direct_ns_per_sample'] = g['direct_ns_per_sample']
-    out['dog_direct_over_streaming'] = g['direct_ns_per_sample'] / g['ns_per_sample']
-    ratio(out, 'dog_direct_over_streaming', out['dog_direct_over_streaming'],
-          'direct convolution of the offline DOG (w 400, sigma 15), ns per sample', g['direct_ns_per_sample'],
-          'streaming DOG detector (w 400, sigma 15), ns per sample', g['ns_per_sample'])
+    put_ratio(out, 'dog_direct_over_streaming',
+              'direct convolution of the offline DOG (w 400, sigma 15), ns per sample', g['direct_ns_per_sample'],
+              'streaming DOG detector (w 400, sigma 15), ns per sample', g['ns_per_sample'])
     out['dog_ns_per_sample_w4000'] = dog[(15.0, 4000)]['ns_per_sample']
     out['dog_flatness_max_over_min'] = max(f['max_over_min'] for f in r['flatness'])
     out['checks']['threshold_same_estimates'] = r['same_estimates']
@@ -241,9 +243,8 @@ def fmi_overhead(out, quick):
     for name, section in (('comb_sensor', 'CombSensor (Gaussian)'), ('parallel_plate', 'ParallelPlateSensor')):
         fmi, bare = find(section, 'through the FMI layer'), find(section, 'bare library call')
         out[f'fmi_{name}_ns'] = fmi
-        out[f'fmi_{name}_over_bare'] = fmi / bare
-        ratio(out, f'fmi_{name}_over_bare', fmi / bare, f'{section} through the FMI layer, ns per sample', fmi,
-              f'{section}, the bare library call, ns per sample', bare)
+        put_ratio(out, f'fmi_{name}_over_bare', f'{section} through the FMI layer, ns per sample', fmi,
+                  f'{section}, the bare library call, ns per sample', bare)
 
 
 def runner(out, quick):
