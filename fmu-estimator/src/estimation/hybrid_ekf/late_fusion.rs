@@ -5,7 +5,7 @@
 //! samples — drive, y_cap and the a-priori estimate — and on a detection re-runs the filter from
 //! x̂⁻(t_c): the update at c now includes θ_th, then c + 1 … k − 1 with their stored inputs, then
 //! sample k as usual, overwriting the stored a-priori estimates. Every Jacobian (in the model's
-//! form, [`Jacobian`](super::Jacobian)) is re-evaluated along the new trajectory, so the result is exactly (tested to 1e-12) what a filter
+//! form, [`Jacobian`](super::Jacobian)) is re-evaluated along the new trajectory, so the result is (to the rounding, tested to 1e-12) what a filter
 //! that had been told the detection at sample c in advance computes ([`filter_offline`](super::filter_offline)). Cost:
 //! L extra steps per detection (two per period of motion: at w = 400 and 800 samples per period,
 //! ≈ ½ extra step per sample on average; the re-filtered samples by the fast path, each handing
