@@ -5,6 +5,9 @@ cd "$PROJECT_ROOT"
 echo "== cargo fmt --check, cargo clippy -D warnings =="
 cargo fmt --all --check
 cargo clippy --release --workspace --all-targets --quiet -- -D warnings
+echo "== cargo doc -D warnings (the public docs, and the private items' for the developers) =="
+RUSTDOCFLAGS="-D warnings" cargo doc --release --no-deps --workspace --quiet
+RUSTDOCFLAGS="-D warnings --document-private-items" cargo doc --release --no-deps --workspace --quiet
 echo "== cargo test (release) =="
 cargo test --release --workspace --quiet
 echo "== pytest =="

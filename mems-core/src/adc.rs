@@ -1,7 +1,7 @@
 //! The data-acquisition converter that records a sensing voltage: quantisation and clipping.
 //!
 //! `bits` = 0 is no converter (the value passes unchanged, bit for bit). Otherwise a bipolar
-//! converter of full scale ±`range` [V] with `2^bits` codes, two's complement:
+//! converter of full scale ±`range` \[V\] with `2^bits` codes, two's complement:
 //! - `LSB = 2·range/2^bits`;
 //! - mid-tread rounding: code `k = round(y/LSB)` (halves away from zero), value `k·LSB`, so 0 V
 //!   is a level and a signal smaller than LSB/2 reads 0;
@@ -23,7 +23,7 @@ impl Adc {
     /// No converter: [`Adc::quantise`] returns its input.
     pub const OFF: Adc = Adc { bits: 0, range: 0.0 };
 
-    /// `adc_bits` 0 (off) or 1 … 32 and, with a converter, `adc_range` > 0 and finite [V].
+    /// `adc_bits` 0 (off) or 1 … 32 and, with a converter, `adc_range` > 0 and finite \[V\].
     /// Messages name the variable and the value.
     pub fn new(bits: i32, range: f64) -> Result<Self, String> {
         if !(0..=32).contains(&bits) {
@@ -42,12 +42,12 @@ impl Adc {
         self.bits > 0
     }
 
-    /// The full scale [V] (0 when off).
+    /// The full scale \[V\] (0 when off).
     pub fn range(&self) -> f64 {
         self.range
     }
 
-    /// The quantisation step [V] (0 when off).
+    /// The quantisation step \[V\] (0 when off).
     pub fn lsb(&self) -> f64 {
         if self.bits == 0 {
             0.0

@@ -72,7 +72,7 @@ impl Segment {
 }
 
 impl Amplifier {
-    /// An amplifier of bandwidth `bandwidth` [Hz] (0: ideal) and output-referred input noise
+    /// An amplifier of bandwidth `bandwidth` \[Hz\] (0: ideal) and output-referred input noise
     /// `density` [V/√Hz], seeded by `seed`, its output settled at `v0`. Messages name the
     /// parameters.
     pub fn new(bandwidth: f64, density: f64, seed: u64, v0: f64) -> Result<Self, String> {
@@ -88,7 +88,7 @@ impl Amplifier {
         Ok(Amplifier { bandwidth, density, x0: v0, n: 0.0, rng: Rng::new(seed) })
     }
 
-    /// τ [s] (0 when ideal).
+    /// τ \[s\] (0 when ideal).
     pub fn tau(&self) -> f64 {
         if self.bandwidth > 0.0 {
             1.0 / (2.0 * std::f64::consts::PI * self.bandwidth)

@@ -35,7 +35,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::noise::{Rng, Ziggurat};
 
-/// Low cut-off of the 1/f part [Hz]: the lowest pole is at or above it.
+/// Low cut-off of the 1/f part \[Hz\]: the lowest pole is at or above it.
 pub const F_LOW: f64 = 0.01;
 /// Most processes a bank holds (a step of 1 ps would need 46).
 pub const MAX_POLES: usize = 64;
@@ -68,7 +68,7 @@ pub fn poles(h: f64) -> usize {
 }
 
 impl Flicker {
-    /// The 1/f part for white noise of `sigma` per sample and corner `corner` [Hz]; off (always
+    /// The 1/f part for white noise of `sigma` per sample and corner `corner` \[Hz\]; off (always
     /// 0) when either is 0.
     pub fn new(corner: f64, sigma: f64) -> Result<Self, String> {
         if !(corner.is_finite() && corner >= 0.0) {
@@ -93,7 +93,7 @@ impl Flicker {
         self.corner > 0.0 && self.sigma > 0.0
     }
 
-    /// The step the bank was built for [s] (0 before the first step or when off).
+    /// The step the bank was built for \[s\] (0 before the first step or when off).
     pub fn step_size(&self) -> f64 {
         self.h
     }

@@ -157,8 +157,8 @@ impl Rng {
 const ZIG_R: f64 = 3.442619855899;
 const ZIG_V: f64 = 9.912_563_035_262_17e-3;
 
-/// The layer table of [`Rng::normal_ziggurat`]: edges `x[i]` (x[0] = v/f(r) the base strip's
-/// equivalent width, x[1] = r, …, x[128] = 0) and `ratio[i] = x[i+1]/x[i]`, with f(x) = exp(−x²/2).
+/// The layer table of [`Rng::normal_ziggurat`]: edges `x[i]` (x\[0\] = v/f(r) the base strip's
+/// equivalent width, x\[1\] = r, …, x\[128\] = 0) and `ratio[i] = x[i+1]/x[i]`, with f(x) = exp(−x²/2).
 #[derive(Debug)]
 pub struct Ziggurat {
     x: [f64; 129],

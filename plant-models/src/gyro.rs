@@ -15,7 +15,7 @@ pub const T_REF_DEGC: f64 = 22.9;
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct GyroParams {
-    /// Sample rate [Hz] and time of the first sample [s].
+    /// Sample rate \[Hz\] and time of the first sample \[s\].
     pub rate: f64,
     pub phase: f64,
     /// Scale factors at T_ref.
@@ -204,7 +204,7 @@ impl Gyro {
     }
 
     /// The true rate is `w` at time `t` (≥ the previous call's time): take every sample in
-    /// (previous t, t], interpolating the true rate in between ([`Gyro::interpolate`]). At most
+    /// (previous t, t], interpolating the true rate in between (\[`Gyro::interpolate`\]). At most
     /// as many as the clock has in that interval (plus one for rounding), whatever the state.
     pub fn observe(&mut self, t: f64, w: [f64; 3], temperature: f64) {
         let most = ((t - self.prev_t) * self.p.rate).ceil().clamp(0.0, 1e15) as u64 + 1;

@@ -88,15 +88,15 @@ impl ScannerDevice {
 /// Settings of a run that are not part of the device.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ScannerConfig {
-    /// MuJoCo timestep [s]; `None`: the MJCF's.
+    /// MuJoCo timestep \[s\]; `None`: the MJCF's.
     pub timestep: Option<f64>,
     pub theta_start: f64,
     pub omega_start: f64,
-    /// DC bias of the separate sensing comb [V] (ignored without one).
+    /// DC bias of the separate sensing comb \[V\] (ignored without one).
     pub v_bias: f64,
-    /// Amplitude of a carrier far above the mechanics on the drive electrodes [V].
+    /// Amplitude of a carrier far above the mechanics on the drive electrodes \[V\].
     pub v_carrier: f64,
-    /// Temperature of the thermal torque noise [K]; 0 switches it off.
+    /// Temperature of the thermal torque noise \[K\]; 0 switches it off.
     pub t_noise: f64,
     pub seed: u64,
     /// The fabricated device (`mems_core::device`): 0 the MJCF's design.
@@ -194,7 +194,7 @@ impl Scanner {
         t
     }
 
-    /// Drive capacitance [F] at the current angle.
+    /// Drive capacitance \[F\] at the current angle.
     pub fn c_drive(&self) -> f64 {
         self.dev.drive.capacitance(self.theta())
     }

@@ -3,7 +3,7 @@
 //! MuJoCo, driven by four PZT legs whose forces MuJoCo does not have:
 //!
 //! - legs at (±a, 0) take `±u_tilt_y` (torque about Y), legs at (0, ±a) take `±u_tilt_x`
-//!   (torque about X), all four take `u_z` (vertical force); each leg pushes `g·u` [N];
+//!   (torque about X), all four take `u_z` (vertical force); each leg pushes `g·u` \[N\];
 //! - the Y pair is misaligned by ψ about Z (the off-axis coupling: a torque `2ag·sin ψ·u_tilt_y`
 //!   about X) and its gains differ by ±δ (a vertical force `2gδ·u_tilt_y`);
 //! - the stage's active off-axis compensation (option) adds `−(1 − r)·sin ψ·u_tilt_y` to the X
@@ -35,7 +35,7 @@ pub struct StageDevice {
     gyro_adr: usize,
     /// The site the gyro sensor is on.
     gyro_site: usize,
-    /// Leg force per volt [N/V], lever arm [m], misalignment ψ [rad], gain mismatch δ,
+    /// Leg force per volt [N/V], lever arm \[m\], misalignment ψ \[rad\], gain mismatch δ,
     /// compensation residual r.
     pub gain: f64,
     pub arm: f64,
@@ -207,14 +207,14 @@ impl Stage {
         &self.sim
     }
 
-    /// Whether the plant takes MuJoCo's RK4 steps itself ([`Stage::advance_own`],
-    /// [`Stage::advance_rigid`]) or each is an `mj_step` with the forcing from the passive-force
+    /// Whether the plant takes MuJoCo's RK4 steps itself (\[`Stage::advance_own`\],
+    /// \[`Stage::advance_rigid`\]) or each is an `mj_step` with the forcing from the passive-force
     /// callback.
     pub fn steps_itself(&self) -> bool {
         self.own
     }
 
-    /// Whether the stages are evaluated from the rigid body's closed form ([`Stage::advance_rigid`]).
+    /// Whether the stages are evaluated from the rigid body's closed form (\[`Stage::advance_rigid`\]).
     pub fn closed_form(&self) -> bool {
         self.rigid.is_some()
     }
@@ -226,7 +226,7 @@ impl Stage {
         self.rigid = None;
     }
 
-    /// Evaluates every stage with MuJoCo's functions ([`Stage::advance_own`]) instead of the
+    /// Evaluates every stage with MuJoCo's functions (\[`Stage::advance_own`\]) instead of the
     /// closed form (for the tests comparing the two).
     pub fn use_mujoco_dynamics(&mut self) {
         self.rigid = None;

@@ -54,7 +54,7 @@ pub struct CombSensor {
     y_cap: f64,
     c_s: f64,
     shape: CapacitanceProfile,
-    /// The device's feedthrough gain [s] (`k_ft` at device_seed 0).
+    /// The device's feedthrough gain \[s\] (`k_ft` at device_seed 0).
     k_ft_device: f64,
     noise: f64,
     rng: Rng,

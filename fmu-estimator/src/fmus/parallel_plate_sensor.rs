@@ -26,7 +26,7 @@ use fmu_export::{Context, DefaultExperiment, Model, StateInfo};
 use mems_core::device::Device;
 use mems_core::noise::Rng;
 
-/// One channel of a fabricated device: its gap offset [m], gain and feedthrough [s].
+/// One channel of a fabricated device: its gap offset \[m\], gain and feedthrough \[s\].
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ChannelDevice {
     pub gap_offset: f64,

@@ -224,8 +224,8 @@ impl Sos {
         self.state = [[0.0; 2]; MAX_SECTIONS];
     }
 
-    /// Frequency response at `f` [Hz] for sampling rate `fs` (normally the design rate):
-    /// (|H(e^{jω})|, continuous phase [rad]), ω = 2π·f/fs. The phase is the sum of the
+    /// Frequency response at `f` \[Hz\] for sampling rate `fs` (normally the design rate):
+    /// (|H(e^{jω})|, continuous phase \[rad\]), ω = 2π·f/fs. The phase is the sum of the
     /// sections' principal phases, which for these Butterworth sections is the unwrapped phase
     /// on 0 < f < fs/2 (module doc). The identity filter returns (1, 0).
     pub fn response(&self, f: f64, fs: f64) -> (f64, f64) {
@@ -247,7 +247,7 @@ impl Sos {
         (mag, phase)
     }
 
-    /// Group delay −dφ/dω at `f` [Hz] for sampling rate `fs`, in seconds (analytic, module
+    /// Group delay −dφ/dω at `f` \[Hz\] for sampling rate `fs`, in seconds (analytic, module
     /// doc). The identity filter returns 0.
     pub fn group_delay(&self, f: f64, fs: f64) -> f64 {
         let w = 2.0 * PI * f / fs;
@@ -277,12 +277,12 @@ impl Sos {
         self.order
     }
 
-    /// Design cut-off [Hz] (0 for the identity).
+    /// Design cut-off \[Hz\] (0 for the identity).
     pub fn cutoff(&self) -> f64 {
         self.fc
     }
 
-    /// Design sampling rate [Hz] (0 for the identity).
+    /// Design sampling rate \[Hz\] (0 for the identity).
     pub fn design_rate(&self) -> f64 {
         self.fs
     }

@@ -33,8 +33,8 @@ pub struct Recorder {
 }
 
 impl Recorder {
-    /// `channels` channels with white noise of `sigma` per sample, 1/f corner `corner` [Hz],
-    /// converter `bits`, `range` [V]. Messages name the variables.
+    /// `channels` channels with white noise of `sigma` per sample, 1/f corner `corner` \[Hz\],
+    /// converter `bits`, `range` \[V\]. Messages name the variables.
     pub fn new(channels: usize, sigma: f64, corner: f64, bits: i32, range: f64, seed: i32) -> Result<Self, String> {
         let fl = Flicker::new(corner, sigma)?;
         Ok(Recorder {

@@ -6,7 +6,7 @@
 //!   Real is a C double, its Integer a 32-bit int), with its attributes on it (a String's start
 //!   as a `<Start value=…>` child);
 //! - value references are unique across all types: a variable's is its index in the table plus
-//!   one (the 2.0 layer numbers each type from 0); 0 is the independent variable `time` [s]
+//!   one (the 2.0 layer numbers each type from 0); 0 is the independent variable `time` \[s\]
 //!   that 3.0 requires (exactly one, causality `independent`), listed first;
 //! - `instantiationToken` instead of `guid`: the same 128-bit interface hash, taken over the 3.0
 //!   value references and this generator's version, so the 3.0 token changes with the 3.0

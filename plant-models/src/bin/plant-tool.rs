@@ -14,7 +14,7 @@
 //! `sweep` runs the FMU's own model code (the `MicroScannerPlant` struct through the FMI
 //! layer's `Model` trait, without the C interface) on the MJCF of `mjcf/<device>/`, with the
 //! drive `V(t) = v_offset + v_amp·sin φ(t)`, `φ = 2π∫f`, `f(t)` piecewise linear through
-//! `sched=t0:f0,t1:f1,...` [s:Hz], `V = v_after` from `cut=<t>` on; inputs are set per
+//! `sched=t0:f0,t1:f1,...` \[s:Hz\], `V = v_after` from `cut=<t>` on; inputs are set per
 //! communication step `h` with their rate (first-order hold). It writes one row per window of
 //! `window` seconds to `out` (CSV) and, if `trace=<file>`, every `decimate`-th step from
 //! `trace_from` on. Keys: sched, cut, v_offset (30), v_amp (30), v_after (0), h, window, out,

@@ -218,7 +218,7 @@ pub struct SimState {
     /// Device folder name and FNV-1a hash of its MJCF files.
     pub device: String,
     pub mjcf_hash: u64,
-    /// Nominal substep [s].
+    /// Nominal substep \[s\].
     pub timestep: f64,
     /// `mjSTATE_INTEGRATION` (time first).
     pub state: Vec<f64>,
@@ -295,10 +295,10 @@ impl Sim {
     ///   (actuation, acceleration, semi-implicit Euler with implicit damping): the forces are
     ///   held over the step and evaluated at the same state as MuJoCo's own spring and damper.
     /// - any other integrator (RK4): `mj_step`, with the forces added to `qfrc_passive` by the
-    ///   passive-force callback ([`passive_callback`]) at each of the integrator's evaluations,
+    ///   passive-force callback (`passive::passive_callback`) at each of the integrator's evaluations,
     ///   at that evaluation's state and time: the forcing is as exact within the step as
     ///   MuJoCo's own forces. The callback finds this step's forces through the `mjData`
-    ///   pointer it is called with ([`FORCINGS`]), never through a global "current instance".
+    ///   pointer it is called with (\[`FORCINGS`\]), never through a global "current instance".
     ///
     /// Either way `sensordata` holds the sensors of the state at the step's start afterwards.
     pub fn step(&mut self, dt: f64, mut force: impl FnMut(f64, &[f64], &[f64], &mut [f64])) -> Result<(), String> {

@@ -6,7 +6,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use mujoco_rs::mujoco_c::{self, mjData, mjModel};
 
-/// The custom forces of one [`Sim::step`]: `(time, qpos, qvel, out)`.
+/// The custom forces of one [`Sim::step`](super::Sim::step): `(time, qpos, qvel, out)`.
 pub(super) type Forcing<'a> = dyn FnMut(f64, &[f64], &[f64], &mut [f64]) + 'a;
 
 thread_local! {

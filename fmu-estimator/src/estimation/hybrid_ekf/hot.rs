@@ -15,7 +15,7 @@
 //! — the same filter as the general step ([`ThresholdModel::step_general`]) in cheaper forms:
 //! the covariance update in the simple form P⁻ − K·(P⁻Hᵀ)ᵀ, which is the Joseph form's matrix
 //! for the optimal gain; multiplications by 1/θ0 instead of divisions; the exponentials by
-//! [`exp_poly`] (inlined, within one ulp of libm) instead of libm calls, whose latency sat on
+//! [`exp_poly`](mems_core::profile::exp_poly) (inlined, within one ulp of libm) instead of libm calls, whose latency sat on
 //! the filter's chain of dependent operations and whose calls spilled every live register.
 //! So the estimates differ from the general step's in the last digits (tested: relative
 //! 1e-12 in x, P and NIS over whole records, both Jacobians, both discretisations, with and

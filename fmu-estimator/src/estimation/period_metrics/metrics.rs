@@ -40,7 +40,7 @@ pub struct Period {
     /// time and value of the minimum between the two maxima
     pub t_trough: f64,
     pub theta_min: f64,
-    /// half peak-to-peak [rad]
+    /// half peak-to-peak \[rad\]
     pub amplitude: f64,
     /// the prior drive peak (NaN if none was seen)
     pub t_drive_peak: f64,
@@ -243,7 +243,7 @@ impl PeriodMetrics {
         p
     }
 
-    /// One sample at time t: drive voltage `v` [V] and angle `theta` [rad]. Returns the motion
+    /// One sample at time t: drive voltage `v` \[V\] and angle `theta` \[rad\]. Returns the motion
     /// period completed at this sample, if any. Non-finite values are ignored by the tracker
     /// they feed. Always inlined, as [`PeakTracker::push`] is.
     #[inline(always)]

@@ -65,7 +65,7 @@ impl PeakTrackerConfig {
 /// A located maximum or minimum.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Extremum {
-    /// time of the extremum (sub-sample) [s]
+    /// time of the extremum (sub-sample) \[s\]
     pub t: f64,
     /// value at the extremum (unit of the signal)
     pub value: f64,

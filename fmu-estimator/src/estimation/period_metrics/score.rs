@@ -9,10 +9,10 @@ pub struct PeriodScore {
     pub n_paired: usize,
     /// of those, periods with a phase in both (the phase RMSE is over these)
     pub n_phase: usize,
-    /// RMSE and mean error of the amplitude [deg]
+    /// RMSE and mean error of the amplitude \[deg\]
     pub amplitude_rmse_deg: f64,
     pub amplitude_bias_deg: f64,
-    /// RMSE and mean error of the phase [deg]; each difference wrapped into [−90°, 90°)
+    /// RMSE and mean error of the phase \[deg\]; each difference wrapped into [−90°, 90°)
     /// (phases live in [0°, 180°), so 179° vs 1° is an error of 2°)
     pub phase_rmse_deg: f64,
     pub phase_bias_deg: f64,

@@ -57,7 +57,7 @@ impl ScannerModel {
     }
 
     /// [`ekf_step_xi`](Self::ekf_step_xi) given the kernel `e` = exp(−(θ/θ0)²) at the
-    /// posterior's angle θ = post.x[0] (the streaming filter carries it from sample to sample
+    /// posterior's angle θ = post.x\[0\] (the streaming filter carries it from sample to sample
     /// instead of calling `exp`). Also returns an anchor (θ_a, e_a): the kernel e_a at an angle
     /// θ_a near the new posterior's (the measured angle c·x⁻, whose kernel the update computes
     /// anyway), from which the next sample's kernel is moved by

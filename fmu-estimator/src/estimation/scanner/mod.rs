@@ -71,7 +71,7 @@ pub use crate::estimation::Estimate;
 /// Largest lag ⌊delay/Ts⌋ accepted (the drive ring holds lag + 2 samples).
 pub const MAX_LAG: usize = 1 << 20;
 
-/// Smallest sample period accepted [s] (10 GHz, a thousand times the 10 MHz DAQ of case C).
+/// Smallest sample period accepted \[s\] (10 GHz, a thousand times the 10 MHz DAQ of case C).
 /// A communication step of h costs h/Ts samples: without a floor a sample period mistyped or
 /// forged in a serialized state (2.3e-17 s) turns one 0.1 µs step into 4.3e9 samples.
 pub const MIN_TS: f64 = 1e-10;

@@ -152,7 +152,7 @@ impl ScannerModel {
         self.measurement.kernel(theta)
     }
 
-    /// C(θ) [F] (Eq. 105).
+    /// C(θ) \[F\] (Eq. 105).
     #[inline]
     pub fn capacitance(&self, theta: f64) -> f64 {
         self.capacitance_profile().value(theta)

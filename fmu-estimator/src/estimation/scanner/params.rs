@@ -57,7 +57,7 @@ impl Euler {
 /// intro). SI units.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ScannerFilterParams {
-    /// sample period [s]
+    /// sample period \[s\]
     pub Ts: f64,
     /// moment of inertia [kg·m²]
     pub J: f64,
@@ -65,16 +65,16 @@ pub struct ScannerFilterParams {
     pub k: f64,
     /// viscous damping [N·m·s/rad]
     pub b: f64,
-    /// Gaussian capacitance profile (Eq. 105): C0 [F], θ0 [rad], Cb [F]
+    /// Gaussian capacitance profile (Eq. 105): C0 \[F\], θ0 \[rad\], Cb \[F\]
     pub C0: f64,
     pub theta0: f64,
     pub Cb: f64,
-    /// lumped circuit gain [V/F] and offset [V] (Eq. 104)
+    /// lumped circuit gain [V/F] and offset \[V\] (Eq. 104)
     pub a_cir: f64,
     pub b_cir: f64,
     /// process noise: variance of the angular acceleration per sample [rad²/s⁴] (Eq. 84)
     pub Q_theta: f64,
-    /// measurement noise variance [V²]
+    /// measurement noise variance \[V²\]
     pub R: f64,
     pub filter: FilterKind,
     /// which first-order Euler step (Eq. 82 is [`Euler::Explicit`])
@@ -83,7 +83,7 @@ pub struct ScannerFilterParams {
     pub ukf_alpha: f64,
     pub ukf_beta: f64,
     pub ukf_kappa: f64,
-    /// calibrated circuit delay d ≥ 0 [s]: y at t reflects θ(t − d)
+    /// calibrated circuit delay d ≥ 0 \[s\]: y at t reflects θ(t − d)
     pub delay: f64,
     /// initial state at the first sample and its variances
     pub initial: InitialState,

@@ -57,7 +57,7 @@ pub struct ScannerFilter {
     pub(super) est: Estimate,
     /// samples consumed
     pub(super) n: u64,
-    /// time of sample 0 [s]
+    /// time of sample 0 \[s\]
     pub(super) t_start: f64,
     /// drive samples, sample i at index i mod len (len = lag + 2)
     pub(super) drive: Vec<f64>,
@@ -77,8 +77,8 @@ pub struct ScannerFilter {
     pub(super) jac: Vec<f64>,
     /// incremental steps since the last exact recomputation
     pub(super) since_sync: u64,
-    /// The Gaussian kernel exp(−(θ/θ0)²) at the posterior's angle est.x[0] and at the present
-    /// estimate's present.x[0], carried from sample to sample (each moved from a kernel at a
+    /// The Gaussian kernel exp(−(θ/θ0)²) at the posterior's angle est.x\[0\] and at the present
+    /// estimate's present.x\[0\], carried from sample to sample (each moved from a kernel at a
     /// nearby angle by
     /// [`CentredGaussian::kernel_moved`](mems_core::profile::CentredGaussian::kernel_moved): one short series instead of a libm
     /// `exp` on the filter's and the slide's chains); recomputed by `exp` at every exact
@@ -159,7 +159,7 @@ impl ScannerFilter {
     }
 
     /// The same estimator doing every sample by the general step (the reference of the fast
-    /// path, [`super::hot`]; for tests and benchmarks).
+    /// path, `super::hot`; for tests and benchmarks).
     pub fn with_reference_step(mut self, on: bool) -> Self {
         self.reference_step = on;
         self
@@ -364,7 +364,7 @@ impl ScannerFilter {
         self.n
     }
 
-    /// Time of sample 0 [s].
+    /// Time of sample 0 \[s\].
     pub fn t_start(&self) -> f64 {
         self.t_start
     }
@@ -689,12 +689,12 @@ impl ScannerFilter {
         self.since_sync += 1;
     }
 
-    /// One sample: the drive `v` [V] and the measurement `y` [V] at t_n (both as set at the
+    /// One sample: the drive `v` \[V\] and the measurement `y` \[V\] at t_n (both as set at the
     /// start of the communication step). An error (infinite y, non-finite v, or a filter step
     /// that failed, [`EkfError`]) leaves the estimator unchanged.
     ///
     /// On an x86-64 processor with AVX2 and FMA the step runs as code compiled for them. The
-    /// general step's arithmetic is the same there, bit for bit; the fast path ([`super::hot`])
+    /// general step's arithmetic is the same there, bit for bit; the fast path (`super::hot`)
     /// fuses its multiply-adds, so its estimates differ from the SSE2 build's in the last digits
     /// (tests: ≤ 1e-12 relative; [`with_baseline_isa`](Self::with_baseline_isa)).
     #[inline]

@@ -121,7 +121,7 @@ impl ScannerModel {
         Ok((est, info))
     }
 
-    /// [`ukf_step_xi`](Self::ukf_step_xi) given the kernel `e` = exp(−(θ/θ0)²) at post.x[0],
+    /// [`ukf_step_xi`](Self::ukf_step_xi) given the kernel `e` = exp(−(θ/θ0)²) at post.x\[0\],
     /// returning an anchor (θ_a, e_a) for the next sample's kernel as
     /// [`ekf_step_from_kernel`](Self::ekf_step_from_kernel) does (here the measured angle of
     /// the central sigma point). With e = `gauss(θ)` the estimate is bit for bit
@@ -150,7 +150,7 @@ impl ScannerModel {
         Ok((est, fb, anchor))
     }
 
-    /// The unscented predict + update from mean x, the kernel e0 = exp(−(θ/θ0)²) at x[0] and
+    /// The unscented predict + update from mean x, the kernel e0 = exp(−(θ/θ0)²) at x\[0\] and
     /// the Cholesky factor l of P; with the anchor of
     /// [`ukf_step_from_kernel`](Self::ukf_step_from_kernel). None: the result is unusable even
     /// after the Joseph repair (the caller falls back to the EKF).

@@ -12,7 +12,7 @@ pub(super) const BANK_TERMS: usize = 10;
 /// |θ| ≈ 6.8 mrad on the outer channels (closing side), ≈ 9.9 mrad on the inner ones, so the
 /// whole 6 mrad box runs the fixed-degree path. Beyond it (and outside the physical domain)
 /// the bank falls back to [`capacitance_single_d2`], i.e. the adaptive series up to s = 1/2
-/// and the closed form above (the cut-off of [`kernel1`]).
+/// and the closed form above (the cut-off of [`kernel1`](super::kernel::kernel1)).
 pub(super) const BANK_S_MAX: f64 = 0.015;
 
 /// A(P) = artanh(P)/P = Σ sⁿ/(2n+1).
@@ -37,7 +37,7 @@ pub(super) const BANK_CA1: [f64; BANK_TERMS] = {
     t
 };
 
-/// A″(P) = Σ (2n+1)(2n+2)/(2n+3)·sⁿ (= 2A_s + 4s·A_ss of [`kernel1`]).
+/// A″(P) = Σ (2n+1)(2n+2)/(2n+3)·sⁿ (= 2A_s + 4s·A_ss of [`kernel1`](super::kernel::kernel1)).
 pub(super) const BANK_CA2: [f64; BANK_TERMS] = {
     let mut t = [0.0; BANK_TERMS];
     let mut n = 0;
