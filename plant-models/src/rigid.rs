@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::mj::Sim;
 
-/// Mass \[kg\] and principal moments [kg·m²] of the body, the joints' springs and dampers, and the
+/// Mass \[kg\] and principal moments \[kg·m²\] of the body, the joints' springs and dampers, and the
 /// address of each joint (x, y, z, rx, ry, rz) in `qpos` / `qvel`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RigidBody {

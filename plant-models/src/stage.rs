@@ -35,7 +35,7 @@ pub struct StageDevice {
     gyro_adr: usize,
     /// The site the gyro sensor is on.
     gyro_site: usize,
-    /// Leg force per volt [N/V], lever arm \[m\], misalignment ψ \[rad\], gain mismatch δ,
+    /// Leg force per volt \[N/V\], lever arm \[m\], misalignment ψ \[rad\], gain mismatch δ,
     /// compensation residual r.
     pub gain: f64,
     pub arm: f64,

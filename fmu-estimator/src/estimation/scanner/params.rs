@@ -69,7 +69,7 @@ pub struct ScannerFilterParams {
     pub C0: f64,
     pub theta0: f64,
     pub Cb: f64,
-    /// lumped circuit gain [V/F] and offset \[V\] (Eq. 104)
+    /// lumped circuit gain \[V/F\] and offset \[V\] (Eq. 104)
     pub a_cir: f64,
     pub b_cir: f64,
     /// process noise: variance of the angular acceleration per sample [rad²/s⁴] (Eq. 84)

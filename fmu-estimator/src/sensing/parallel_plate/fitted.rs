@@ -75,7 +75,7 @@ struct Tables {
     mid_c: [f64; CENTRAL_PIECES],
     /// centres of the outer pieces, side + (θ > 0) then side −
     mid_o: Vec<f64>,
-    /// C′ and C″ coefficients, [piece·(degree+1) + k]\[lane\]
+    /// C′ and C″ coefficients, \[piece·(degree+1) + k\]\[lane\]
     c1: Vec<[f64; 4]>,
     c2: Vec<[f64; 4]>,
     o1: Vec<[f64; 4]>,
